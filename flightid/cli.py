@@ -1,0 +1,245 @@
+"""The ``flightid`` command line: simulate, import, reconstruct, estimate, compare, run, demo.
+
+Every command prints one line ``flightid: error: ...`` and exits 2 on bad input; no
+tracebacks (set FLIGHTID_DEBUG=1 to see one).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from pathlib import Path
+
+from .errors import FlightIDError
+
+
+def _name_value(text: str) -> tuple[str, float]:
+    name, sep, value = text.partition("=")
+    if not sep:
+        raise argparse.ArgumentTypeError(f"expected NAME=VALUE, got '{text}'")
+    try:
+        return name.strip(), float(value)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"value of {name} is not a number: '{value}'") from None
+
+
+def _add_output(p: argparse.ArgumentParser, what: str, required: bool = True) -> None:
+    p.add_argument("-o", "--output", required=required, help=what)
+    p.add_argument("--force", action="store_true", help="replace existing output files")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="flightid",
+        description="Flight-test data reduction: aerodynamic derivatives by the Delta method, "
+                    "output error and least squares.")
+    parser.add_argument("--version", action="version", version=f"flightid {__import__('flightid').__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    sub.required = True
+
+    p = sub.add_parser("simulate", help="fly a manoeuvre in a simulator and write a record",
+                       description="Fly one of the paper's cases (or a preset manoeuvre) and write STEM.csv + STEM.json.")
+    p.add_argument("--model", choices=("jsbsim", "lateral"), default="jsbsim",
+                   help="jsbsim: 6-DOF ATTAS (default); lateral: the paper's decoupled 3-DOF model")
+    p.add_argument("--case", required=True, help="manoeuvre preset: 1-7 (the paper's cases)")
+    p.add_argument("--noise", type=float, default=None, metavar="PCT",
+                   help="measurement noise, %% of each signal's maximum amplitude (default: the case's own)")
+    p.add_argument("--seed", type=int, default=0, help="noise seed")
+    p.add_argument("--speed-kts", type=float, default=160.0, help="indicated airspeed, knots")
+    p.add_argument("--altitude-ft", type=float, default=16000.0, help="altitude, feet")
+    p.add_argument("--duration", type=float, default=None, help="record length, s (default: the case's)")
+    p.add_argument("--rate-hz", type=float, default=25.0, help="sample rate of the record, Hz")
+    p.add_argument("--sensors", default=None, metavar="PRESET|FILE.json",
+                   help="sensor errors to apply (biases, scale factors, delays, positions)")
+    p.add_argument("--nonlinear", type=_name_value, action="append", default=[], metavar="NAME=K",
+                   help="3-DOF only: cubic term, e.g. Cn_beta3=2.0 (C += K beta^3)")
+    _add_output(p, "output stem: writes STEM.csv and STEM.json")
+
+    p = sub.add_parser("import", help="convert a flight record from another format into the contract",
+                       description="Import real flight data (ATTAS .mat, or CSV with a column map).")
+    p.add_argument("file", help="input file")
+    p.add_argument("--format", choices=("attas", "csv"), default=None, help="input format (default: by extension)")
+    p.add_argument("--map", default=None, metavar="FILE.json", help="csv: column map and unit declarations")
+    p.add_argument("--start", type=float, default=None, metavar="T0", help="window start, s")
+    p.add_argument("--end", type=float, default=None, metavar="T1", help="window end, s")
+    _add_output(p, "output stem (several manoeuvres: STEM_1, STEM_2, ...)")
+
+    p = sub.add_parser("reconstruct", help="data-compatibility check: flight-path reconstruction",
+                       description="Estimate sensor biases, scale factors and delays with an EKF and RTS smoother; "
+                                   "write corrected records.")
+    p.add_argument("records", nargs="+", help="records (STEM.csv) of one flight, analysed together")
+    p.add_argument("--no-delays", action="store_true", help="do not search for time delays")
+    _add_output(p, "output stem (several records: STEM_1, STEM_2, ...)")
+
+    p = sub.add_parser("estimate", help="estimate the derivatives from one or more records",
+                       description="Estimate the 18 lateral-directional parameters and write EST.json.")
+    p.add_argument("records", nargs="+", help="records (STEM.csv), analysed together")
+    p.add_argument("--method", choices=("ls", "delta", "oem"), default="ls", help="estimator (default ls)")
+    g = p.add_argument_group("delta method")
+    g.add_argument("--mode", choices=("paper", "refined"), default=None, help="paper (faithful) or refined")
+    g.add_argument("--seed", type=int, default=None, help="network weight seed")
+    g.add_argument("--neurons", type=int, default=None, help="hidden neurons")
+    g.add_argument("--iterations", type=int, default=None, help="training iterations (epochs)")
+    g.add_argument("--delta", type=float, default=None, metavar="F", help="perturbation, fraction of each input's range")
+    g.add_argument("--local-by", choices=("beta", "alpha", "V"), default=None, help="local derivatives binned by VAR")
+    g = p.add_argument_group("output error")
+    g.add_argument("--start", default=None, metavar="ls|delta|FILE.json", help="start values (default ls)")
+    g.add_argument("--fix", type=_name_value, action="append", default=[], metavar="NAME=VALUE",
+                   help="hold a parameter fixed")
+    p.add_argument("--truth", action="store_true", help="print the record's true values beside the estimate")
+    _add_output(p, "estimate file EST.json")
+
+    p = sub.add_parser("compare", help="comparison report of estimates (markdown, HTML, figures)",
+                       description="Compare estimates against each other and against truth or reference values.")
+    p.add_argument("estimates", nargs="+", help="estimate files EST.json")
+    p.add_argument("--truth", default=None, metavar="STEM.json", help="record sidecar with the true values")
+    p.add_argument("--reference", default=None, metavar="FILE.json", help="reference values (estimate format)")
+    _add_output(p, "output folder")
+
+    p = sub.add_parser("run", help="a data-reduction run described in a TOML file")
+    p.add_argument("config", help="CONFIG.toml")
+    p.add_argument("--force", action="store_true", help="replace existing outputs")
+
+    p = sub.add_parser("campaign", help="Monte-Carlo campaign or fleet reduction on Dask")
+    p.add_argument("config", help="CONFIG.toml")
+    p.add_argument("--scheduler", default=None, metavar="ADDRESS", help="existing Dask scheduler")
+    p.add_argument("--workers", type=int, default=None, help="local workers (default: one per core)")
+    p.add_argument("--resume", action="store_true", help="compute only the runs that are missing")
+    _add_output(p, "output folder")
+
+    p = sub.add_parser("demo", help="the whole chain on the embedded default case",
+                       description="Simulate, reconstruct, estimate by every method and write a comparison report.")
+    p.add_argument("-o", "--output", default="flightid-demo", help="output folder (default flightid-demo)")
+    p.add_argument("--force", action="store_true", help="replace an existing report")
+    return parser
+
+
+# ---- commands ---------------------------------------------------------------------------
+def cmd_simulate(a) -> None:
+    from .manoeuvres import preset
+    from .simulation import simulate
+
+    manoeuvre = preset(a.case)
+    opts = dict(speed_kts=a.speed_kts, altitude_ft=a.altitude_ft, rate_hz=a.rate_hz, duration=a.duration,
+                noise_pct=a.noise, seed=a.seed)
+    if a.nonlinear:
+        if a.model != "lateral":
+            raise FlightIDError("--nonlinear is for the 3-DOF model (--model lateral)")
+        opts["nonlinear"] = dict(a.nonlinear)
+    if a.model == "jsbsim" and a.noise is None:
+        opts["noise_pct"] = manoeuvre.noise_pct
+    record = simulate(manoeuvre, a.model, **opts)
+    if a.sensors:
+        from .sensors import apply_sensors
+
+        record = apply_sensors(record, a.sensors, seed=a.seed)
+    csv_path, _ = record.write(a.output, force=a.force)
+    print(f"wrote {csv_path} ({len(record)} samples, {record.t[-1]:g} s) and its sidecar")
+
+
+def cmd_import(a) -> None:
+    from .importers import import_file
+
+    records = import_file(a.file, format=a.format, column_map=a.map, start=a.start, end=a.end)
+    stems = [a.output] if len(records) == 1 else [f"{a.output}_{i + 1}" for i in range(len(records))]
+    from .records import check_writable, record_paths
+
+    for s in stems:  # check them all before writing any
+        check_writable(record_paths(s), a.force)
+    for rec, s in zip(records, stems):
+        csv_path, _ = rec.write(s, force=a.force)
+        print(f"wrote {csv_path} ({len(rec)} samples, t = {rec.t[0]:g}-{rec.t[-1]:g} s)")
+
+
+def cmd_reconstruct(a) -> None:
+    from .reconstruction import reconstruct_cli
+
+    reconstruct_cli(a)
+
+
+def cmd_estimate(a) -> None:
+    from .estimators import make_estimator
+    from .records import read_records
+    from .report.tables import format_table
+
+    records = read_records(a.records)
+    opts = {}
+    if a.method == "delta":
+        opts = dict(mode=a.mode, seed=a.seed, neurons=a.neurons, iterations=a.iterations, delta=a.delta,
+                    local_by=a.local_by)
+    elif a.method == "oem":
+        opts = dict(start=a.start, fix=dict(a.fix) or None)
+    else:
+        used = [n for n in ("mode", "seed", "neurons", "iterations", "delta", "local_by", "start") if getattr(a, n) is not None]
+        if used or a.fix:
+            raise FlightIDError(f"option(s) {', '.join('--' + u.replace('_', '-') for u in used or ['fix'])} "
+                                f"do not apply to --method {a.method}")
+    from .records import check_writable
+
+    check_writable([Path(a.output)], a.force)  # fail before the work, not after
+    estimate = make_estimator(a.method, **opts).fit(records if len(records) > 1 else records[0])
+    estimate.record = [str(Path(r)) for r in a.records] if len(a.records) > 1 else str(Path(a.records[0]))
+    estimate.write(a.output, force=a.force)
+    truth = records[0].meta.get("truth") if a.truth else None
+    print(format_table([estimate], truth=truth))
+    for w in estimate.diagnostics.get("warnings", []):
+        print(f"warning: {w}", file=sys.stderr)
+    for label, c in (estimate.diagnostics.get("combinations") or {}).items():
+        std = f" (std {c['std']:.4f})" if c.get("std") is not None else ""
+        print(f"identifiable combination: {label} = {c['value']:+.4f}{std}")
+    print(f"wrote {a.output}")
+
+
+def cmd_compare(a) -> None:
+    from .report import compare_cli
+
+    compare_cli(a)
+
+
+def cmd_run(a) -> None:
+    from .pipeline import run_config
+
+    run_config(a.config, force=a.force)
+
+
+def cmd_campaign(a) -> None:
+    from .campaign import campaign_cli
+
+    campaign_cli(a)
+
+
+def cmd_demo(a) -> None:
+    from .pipeline import run_demo
+
+    run_demo(a.output, force=a.force)
+
+
+COMMANDS = {"simulate": cmd_simulate, "import": cmd_import, "reconstruct": cmd_reconstruct,
+            "estimate": cmd_estimate, "compare": cmd_compare, "run": cmd_run, "campaign": cmd_campaign,
+            "demo": cmd_demo}
+
+
+def main(argv=None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        COMMANDS[args.command](args)
+    except FlightIDError as exc:
+        print(f"flightid: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("flightid: interrupted", file=sys.stderr)
+        return 130
+    except Exception as exc:  # an internal failure still gets one line, not a traceback
+        if os.environ.get("FLIGHTID_DEBUG"):
+            raise
+        msg = " ".join(str(exc).split()) or type(exc).__name__
+        print(f"flightid: internal error ({type(exc).__name__}): {msg} (FLIGHTID_DEBUG=1 shows the traceback)",
+              file=sys.stderr)
+        return 1
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,154 @@
+"""Identifiability diagnosis shared by every estimator.
+
+Before any parameter is reported, the regressors are checked: inputs that do not move
+(no excitation), inputs that move together (aileron and rudder applied identically, the
+paper's case 4), and the conditioning of the whole regressor set. Parameters the data
+cannot determine are marked ``"identifiable": false`` and the combination that *is*
+determined (e.g. ``Cl_da + Cl_dr``) is named, so that no number is passed off as an estimate.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import pandas as pd
+
+from ..records import COEFFICIENTS
+
+#: |correlation| above which two regressors cannot be told apart.
+INSEPARABLE_CORRELATION = 0.98
+#: |correlation| above which estimates of the pair are to be read with care.
+HIGH_CORRELATION = 0.90
+#: Regressor standard deviation below which it counts as not excited (radians, or the
+#: non-dimensional rates).
+MIN_EXCITATION = 1e-5
+
+
+@dataclass
+class Identifiability:
+    """What the regressors allow: correlations, conditioning, and what cannot be separated."""
+
+    correlation: pd.DataFrame
+    condition_number: float
+    unexcited: list[str] = field(default_factory=list)
+    groups: list[dict] = field(default_factory=list)  # {"members": [...], "ratios": {member: k}}
+    warnings: list[str] = field(default_factory=list)
+
+    def unidentifiable(self) -> dict[str, str]:
+        """Regressor name -> reason, for every regressor whose derivatives cannot be estimated alone."""
+        out = {x: "input not excited (no variation in the record)" for x in self.unexcited}
+        for g in self.groups:
+            names = " and ".join(g["members"])
+            for x in g["members"]:
+                out[x] = f"{names} move together (|correlation| > {INSEPARABLE_CORRELATION}); only their combination is identifiable"
+        return out
+
+    def combination_name(self, coefficient: str, group: dict) -> str:
+        terms = []
+        for x in group["members"]:
+            k = group["ratios"][x]
+            terms.append(f"{coefficient}_{x}" if abs(k - 1) < 1e-3 else f"{k:.4g}*{coefficient}_{x}")
+        return " + ".join(terms)
+
+    def combinations(self) -> dict[str, tuple[str, dict]]:
+        """Name of each identifiable combination -> (coefficient, {parameter: weight})."""
+        out = {}
+        for g in self.groups:
+            for c in COEFFICIENTS:
+                out[self.combination_name(c, g)] = (c, {f"{c}_{x}": g["ratios"][x] for x in g["members"]})
+        return out
+
+    def to_dict(self) -> dict:
+        return {
+            "correlation": {k: {kk: float(vv) for kk, vv in row.items()} for k, row in self.correlation.to_dict("index").items()},
+            "condition_number": float(self.condition_number),
+            "unexcited": list(self.unexcited),
+            "inseparable_groups": [{"members": g["members"], "ratios": g["ratios"]} for g in self.groups],
+            "warnings": list(self.warnings),
+        }
+
+
+def diagnose(regressors: pd.DataFrame) -> Identifiability:
+    """Diagnose a regressor table (columns beta, p, r, da, dr, ...)."""
+    X = regressors.to_numpy(dtype=float)
+    names = list(regressors.columns)
+    std = X.std(axis=0)
+    unexcited = [n for n, s in zip(names, std) if s < MIN_EXCITATION]
+    live = [i for i, n in enumerate(names) if n not in unexcited]
+    corr = pd.DataFrame(np.eye(len(names)), index=names, columns=names)
+    if len(live) > 1:
+        c = np.corrcoef(X[:, live], rowvar=False)
+        corr.iloc[live, live] = c
+    warnings = [f"input {n} is not excited: its derivatives cannot be estimated" for n in unexcited]
+    # Condition number of the centred, scaled regressors (the intercept is separate).
+    Z = (X[:, live] - X[:, live].mean(axis=0)) / np.where(std[live] > 0, std[live], 1.0)
+    sv = np.linalg.svd(Z, compute_uv=False) if live else np.array([1.0])
+    cond = float(sv[0] / sv[-1]) if sv[-1] > 0 else float("inf")
+
+    # Groups of regressors that move together (union of highly correlated pairs).
+    parent = {n: n for n in names}
+
+    def find(n):
+        while parent[n] != n:
+            n = parent[n]
+        return n
+
+    for i in live:
+        for j in live:
+            if j > i:
+                a, b = names[i], names[j]
+                rho = corr.loc[a, b]
+                if abs(rho) > INSEPARABLE_CORRELATION:
+                    parent[find(b)] = find(a)
+                elif abs(rho) > HIGH_CORRELATION:
+                    warnings.append(f"{a} and {b} are highly correlated ({rho:+.3f}): their derivatives are poorly separated")
+    groups = []
+    for root in {find(names[i]) for i in live}:
+        members = [names[i] for i in live if find(names[i]) == root]
+        if len(members) > 1:
+            lead = members[0]
+            x0 = regressors[lead].to_numpy(dtype=float)
+            x0 = x0 - x0.mean()
+            ratios = {}
+            for m in members:
+                xm = regressors[m].to_numpy(dtype=float)
+                xm = xm - xm.mean()
+                ratios[m] = float(xm @ x0 / (x0 @ x0))  # x_m ~ k x_lead
+            groups.append({"members": members, "ratios": ratios})
+            warnings.append(
+                f"inputs {' and '.join(members)} cannot be told apart: only combinations such as "
+                f"{Identifiability(corr, cond).combination_name('Cl', groups[-1])} are identifiable"
+            )
+    if np.isfinite(cond) and cond > 30:
+        warnings.append(f"regressor condition number {cond:.0f}: estimates are strongly correlated")
+    return Identifiability(corr, cond, unexcited, groups, warnings)
+
+
+def mark_unidentifiable(parameters: dict, diagnosis: Identifiability) -> dict:
+    """Flag the parameters of every unidentifiable regressor (std set to None) in place."""
+    bad = diagnosis.unidentifiable()
+    for name, entry in parameters.items():
+        _, _, x = name.partition("_")
+        if x in bad:
+            entry["identifiable"] = False
+            entry["std"] = None
+    return parameters
+
+
+def combination_values(parameters: dict, diagnosis: Identifiability, covariance: dict | None = None) -> dict:
+    """Value (and std where a covariance is given) of every identifiable combination.
+
+    ``covariance`` maps each coefficient to (names, matrix) of its parameters' covariance.
+    """
+    out = {}
+    for label, (coef, weights) in diagnosis.combinations().items():
+        value = sum(w * float(parameters[p]["value"]) for p, w in weights.items())
+        std = None
+        if covariance and coef in covariance:
+            names, cov = covariance[coef]
+            w = np.array([weights.get(n, 0.0) for n in names])
+            var = float(w @ cov @ w)
+            std = float(np.sqrt(var)) if var >= 0 else None
+        out[label] = {"value": value, "std": std}
+    return out

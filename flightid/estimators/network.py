@@ -1,0 +1,322 @@
+"""Feed-forward networks that map regressors to one aerodynamic coefficient, and their training.
+
+Two networks live here:
+
+* :class:`PaperNetwork` — the Delta-method paper's network: one hidden layer of logistic
+  neurons with a gain on the hidden and the output layer, inputs scaled to [-1, 1] and the
+  output to [0.1, 0.9], weights drawn from a seed, trained by sequential (pattern)
+  back-propagation with learning rate and momentum until the epoch-to-epoch change of the
+  mean square error falls below a tolerance or the epoch limit is reached. The training loop
+  is compiled with numba (:func:`train_sequential`).
+* :class:`RefinedNetwork` — a linear path beside a tanh hidden layer,
+  ``y = c + a.x + v.tanh(W x + b)``, on standardised inputs and output, with weight decay on
+  the nonlinear part only and full-batch L-BFGS training (scipy) with the exact gradient. The
+  linear path carries what the data cannot tell apart from a straight line, so that between
+  the few levels a multistep input visits the slope is not left to chance; the hidden layer
+  takes up genuine curvature (local derivatives).
+
+Both give predictions in physical units and the exact gradient of the output with respect
+to the physical inputs.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+from numba import njit
+from scipy.optimize import minimize
+
+from ..errors import FlightIDError
+
+
+# ---------------------------------------------------------------------------------------------
+# Paper mode: logistic network, sequential back-propagation (compiled)
+# ---------------------------------------------------------------------------------------------
+@njit(cache=True)
+def _logistic(z):
+    # Clipped so that exp never overflows; the clipped region has a derivative of ~1e-30 anyway.
+    if z < -60.0:
+        z = -60.0
+    elif z > 60.0:
+        z = 60.0
+    return 1.0 / (1.0 + math.exp(-z))
+
+
+@njit(cache=True)
+def forward_logistic(X, W1, b1, W2, b2, gain):
+    """Outputs (n,) of the logistic network for scaled inputs X (n, d)."""
+    n, d = X.shape
+    H = W1.shape[0]
+    out = np.empty(n)
+    for i in range(n):
+        z = b2
+        for j in range(H):
+            a = b1[j]
+            for k in range(d):
+                a += W1[j, k] * X[i, k]
+            z += W2[j] * _logistic(gain * a)
+        out[i] = _logistic(gain * z)
+    return out
+
+
+@njit(cache=True)
+def train_sequential(X, y, W1, b1, W2, b2, learning_rate, momentum, gain, max_epochs, tolerance):
+    """Sequential (pattern) back-propagation with momentum, in place on W1, b1, W2 (b2 returned).
+
+    Each pattern, in record order, updates every weight by
+    ``dw = learning_rate * delta * activation + momentum * dw_previous``; the error is
+    ``E = (y - o)^2 / 2`` per pattern. After each epoch the mean square error of the whole
+    set is computed; training stops when it changes by less than ``tolerance`` or after
+    ``max_epochs``. Returns (b2, mse history of length epochs).
+    """
+    n, d = X.shape
+    H = W1.shape[0]
+    dW1 = np.zeros((H, d))
+    db1 = np.zeros(H)
+    dW2 = np.zeros(H)
+    db2 = 0.0
+    h = np.empty(H)
+    dh = np.empty(H)
+    history = np.empty(max_epochs)
+    prev = np.inf
+    epochs = 0
+    for epoch in range(max_epochs):
+        for i in range(n):
+            # forward
+            z = b2
+            for j in range(H):
+                a = b1[j]
+                for k in range(d):
+                    a += W1[j, k] * X[i, k]
+                h[j] = _logistic(gain * a)
+                z += W2[j] * h[j]
+            o = _logistic(gain * z)
+            # backward: local gradients with the weights before this pattern's update
+            delta_o = (y[i] - o) * gain * o * (1.0 - o)
+            for j in range(H):
+                dh[j] = delta_o * W2[j] * gain * h[j] * (1.0 - h[j])
+            # updates
+            for j in range(H):
+                dW2[j] = learning_rate * delta_o * h[j] + momentum * dW2[j]
+                W2[j] += dW2[j]
+            db2 = learning_rate * delta_o + momentum * db2
+            b2 += db2
+            for j in range(H):
+                for k in range(d):
+                    dW1[j, k] = learning_rate * dh[j] * X[i, k] + momentum * dW1[j, k]
+                    W1[j, k] += dW1[j, k]
+                db1[j] = learning_rate * dh[j] + momentum * db1[j]
+                b1[j] += db1[j]
+        out = forward_logistic(X, W1, b1, W2, b2, gain)
+        mse = 0.0
+        for i in range(n):
+            mse += (y[i] - out[i]) ** 2
+        mse /= n
+        history[epoch] = mse
+        epochs = epoch + 1
+        if abs(prev - mse) < tolerance:
+            break
+        prev = mse
+    return b2, history[:epochs]
+
+
+@njit(cache=True)
+def gradient_logistic(X, W1, b1, W2, b2, gain):
+    """d output / d scaled input (n, d) of the logistic network."""
+    n, d = X.shape
+    H = W1.shape[0]
+    G = np.zeros((n, d))
+    h = np.empty(H)
+    for i in range(n):
+        z = b2
+        for j in range(H):
+            a = b1[j]
+            for k in range(d):
+                a += W1[j, k] * X[i, k]
+            h[j] = _logistic(gain * a)
+            z += W2[j] * h[j]
+        o = _logistic(gain * z)
+        go = gain * o * (1.0 - o)
+        for j in range(H):
+            gh = go * W2[j] * gain * h[j] * (1.0 - h[j])
+            for k in range(d):
+                G[i, k] += gh * W1[j, k]
+    return G
+
+
+def initial_weights(n_inputs: int, neurons: int, seed: int, spread: float = 0.5):
+    """Weights and biases uniform in [-spread, spread] from ``numpy.random.default_rng(seed)``,
+    drawn in the order W1, b1, W2, b2 (the reference implementation in the tests relies on it)."""
+    rng = np.random.default_rng(seed)
+    W1 = rng.uniform(-spread, spread, (neurons, n_inputs))
+    b1 = rng.uniform(-spread, spread, neurons)
+    W2 = rng.uniform(-spread, spread, neurons)
+    b2 = float(rng.uniform(-spread, spread))
+    return W1, b1, W2, b2
+
+
+class MinMaxScaling:
+    """Affine map of each column from its [min, max] to [lo, hi]; a constant column maps to the middle."""
+
+    def __init__(self, data: np.ndarray, lo: float, hi: float):
+        data = np.asarray(data, dtype=float)
+        self.lo, self.hi = lo, hi
+        self.min = data.min(axis=0)
+        span = data.max(axis=0) - self.min
+        self.constant = span <= 0
+        self.span = np.where(self.constant, 1.0, span)
+        self.offset = np.where(self.constant, 0.5, 0.0)  # constant columns land in the middle
+
+    @property
+    def factor(self) -> np.ndarray:
+        """d scaled / d physical."""
+        return (self.hi - self.lo) / self.span
+
+    def forward(self, x):
+        return self.lo + (self.hi - self.lo) * ((np.asarray(x, dtype=float) - self.min) / self.span + self.offset)
+
+    def inverse(self, s):
+        return ((np.asarray(s, dtype=float) - self.lo) / (self.hi - self.lo) - self.offset) * self.span + self.min
+
+
+class PaperNetwork:
+    """The paper's network for one coefficient (see the module docstring).
+
+    ``fit(X, y)`` takes physical inputs (n, d) and targets (n,); ``predict`` and
+    ``gradient`` work in physical units. After fitting: ``mse_history`` (scaled units),
+    ``epochs``, ``mse`` (physical units), ``train_seconds``.
+    """
+
+    def __init__(self, neurons: int = 6, learning_rate: float = 0.3, momentum: float = 0.5,
+                 gain: float = 0.85, iterations: int = 5000, tolerance: float = 1e-9, seed: int = 0):
+        if neurons < 1 or iterations < 1:
+            raise FlightIDError("the network needs at least one hidden neuron and one iteration")
+        if not (learning_rate > 0 and 0 <= momentum < 1 and gain > 0 and tolerance >= 0):
+            raise FlightIDError("need learning rate > 0, 0 <= momentum < 1, gain > 0, tolerance >= 0")
+        self.neurons, self.learning_rate, self.momentum = int(neurons), float(learning_rate), float(momentum)
+        self.gain, self.iterations, self.tolerance, self.seed = float(gain), int(iterations), float(tolerance), int(seed)
+
+    def fit(self, X: np.ndarray, y: np.ndarray) -> "PaperNetwork":
+        X = np.ascontiguousarray(X, dtype=float)
+        y = np.ascontiguousarray(y, dtype=float)
+        self.x_scale = MinMaxScaling(X, -1.0, 1.0)
+        self.y_scale = MinMaxScaling(y[:, None], 0.1, 0.9)
+        Xs = np.ascontiguousarray(self.x_scale.forward(X))
+        ys = np.ascontiguousarray(self.y_scale.forward(y[:, None])[:, 0])
+        self.W1, self.b1, self.W2, b2 = initial_weights(X.shape[1], self.neurons, self.seed)
+        t0 = time.perf_counter()
+        self.b2, self.mse_history = train_sequential(Xs, ys, self.W1, self.b1, self.W2, b2, self.learning_rate,
+                                                     self.momentum, self.gain, self.iterations, self.tolerance)
+        self.train_seconds = time.perf_counter() - t0
+        self.epochs = len(self.mse_history)
+        self.mse = float(np.mean((self.predict(X) - y) ** 2))
+        return self
+
+    def predict(self, X: np.ndarray) -> np.ndarray:
+        Xs = np.ascontiguousarray(self.x_scale.forward(X))
+        out = forward_logistic(Xs, self.W1, self.b1, self.W2, self.b2, self.gain)
+        return self.y_scale.inverse(out[:, None])[:, 0]
+
+    def gradient(self, X: np.ndarray) -> np.ndarray:
+        """d prediction / d physical input, (n, d)."""
+        Xs = np.ascontiguousarray(self.x_scale.forward(X))
+        G = gradient_logistic(Xs, self.W1, self.b1, self.W2, self.b2, self.gain)
+        dy_ds = self.y_scale.span[0] / (self.y_scale.hi - self.y_scale.lo)
+        return G * self.x_scale.factor[None, :] * dy_ds
+
+
+# ---------------------------------------------------------------------------------------------
+# Refined mode: linear path + tanh layer, weight decay, full-batch L-BFGS
+# ---------------------------------------------------------------------------------------------
+class RefinedNetwork:
+    """``y = c + a.x + v.tanh(W x + b)`` on standardised data (see the module docstring).
+
+    The loss is ``sum_i w_i (y_i - t_i)^2 / sum_i w_i + decay * (|W|^2 + |v|^2)`` in
+    standardised units; sample weights ``w`` allow (block-)bootstrap ensembles. The linear path
+    is started from the weighted least-squares solution, the hidden weights from the seed.
+    """
+
+    def __init__(self, neurons: int = 6, decay: float = 1e-4, max_iterations: int = 3000,
+                 tolerance: float = 1e-12, seed: int = 0):
+        if neurons < 0 or decay < 0 or max_iterations < 1:
+            raise FlightIDError("refined network: need neurons >= 0, decay >= 0, max_iterations >= 1")
+        self.neurons, self.decay, self.max_iterations = int(neurons), float(decay), int(max_iterations)
+        self.tolerance, self.seed = float(tolerance), int(seed)
+
+    # parameter vector layout: W (H*d), b (H), v (H), a (d), c
+    def _unpack(self, theta, d):
+        H = self.neurons
+        i = 0
+        W = theta[i:i + H * d].reshape(H, d); i += H * d
+        b = theta[i:i + H]; i += H
+        v = theta[i:i + H]; i += H
+        a = theta[i:i + d]; i += d
+        return W, b, v, a, theta[i]
+
+    def _loss(self, theta, Xs, ys, w):
+        n, d = Xs.shape
+        W, b, v, a, c = self._unpack(theta, d)
+        T = np.tanh(Xs @ W.T + b)                       # (n, H)
+        e = c + Xs @ a + T @ v - ys                     # (n,)
+        we = w * e
+        loss = float(we @ e) + self.decay * (float(np.sum(W * W)) + float(v @ v))
+        g_e = 2.0 * we                                  # d loss / d e
+        gv = T.T @ g_e + 2.0 * self.decay * v
+        gZ = (g_e[:, None] * v[None, :]) * (1.0 - T * T)  # (n, H)
+        gW = gZ.T @ Xs + 2.0 * self.decay * W
+        gb = gZ.sum(axis=0)
+        ga = Xs.T @ g_e
+        gc = g_e.sum()
+        return loss, np.concatenate([gW.ravel(), gb, gv, ga, [gc]])
+
+    def fit(self, X: np.ndarray, y: np.ndarray, sample_weight: np.ndarray | None = None) -> "RefinedNetwork":
+        X = np.asarray(X, dtype=float)
+        y = np.asarray(y, dtype=float)
+        n, d = X.shape
+        w = np.ones(n) if sample_weight is None else np.asarray(sample_weight, dtype=float)
+        w = w / w.sum()
+        self.x_mean, self.x_std = X.mean(axis=0), X.std(axis=0)
+        self.x_std = np.where(self.x_std > 0, self.x_std, 1.0)
+        self.y_mean, self.y_std = float(y.mean()), float(y.std()) or 1.0
+        Xs = (X - self.x_mean) / self.x_std
+        ys = (y - self.y_mean) / self.y_std
+        # Linear path from weighted least squares; hidden layer small and random from the seed.
+        A = np.column_stack([np.ones(n), Xs]) * np.sqrt(w)[:, None]
+        lin = np.linalg.lstsq(A, ys * np.sqrt(w), rcond=None)[0]
+        rng = np.random.default_rng(self.seed)
+        H = self.neurons
+        W0 = rng.normal(0.0, 1.0 / math.sqrt(d), (H, d))
+        b0 = rng.normal(0.0, 0.5, H)
+        v0 = rng.normal(0.0, 0.05, H)
+        theta0 = np.concatenate([W0.ravel(), b0, v0, lin[1:], [lin[0]]])
+        t0 = time.perf_counter()
+        res = minimize(self._loss, theta0, args=(Xs, ys, w), jac=True, method="L-BFGS-B",
+                       options={"maxiter": self.max_iterations, "ftol": self.tolerance, "gtol": 1e-10,
+                                "maxcor": 30})
+        self.train_seconds = time.perf_counter() - t0
+        self.theta = res.x
+        self.iterations = int(res.nit)
+        self.converged = bool(res.success)
+        self.mse = float(np.mean((self.predict(X) - y) ** 2))
+        return self
+
+    def predict(self, X: np.ndarray) -> np.ndarray:
+        Xs = (np.asarray(X, dtype=float) - self.x_mean) / self.x_std
+        W, b, v, a, c = self._unpack(self.theta, Xs.shape[1])
+        return self.y_mean + self.y_std * (c + Xs @ a + np.tanh(Xs @ W.T + b) @ v)
+
+    def gradient(self, X: np.ndarray) -> np.ndarray:
+        """d prediction / d physical input, (n, d)."""
+        Xs = (np.asarray(X, dtype=float) - self.x_mean) / self.x_std
+        W, b, v, a, c = self._unpack(self.theta, Xs.shape[1])
+        T = np.tanh(Xs @ W.T + b)
+        G = a[None, :] + ((1.0 - T * T) * v[None, :]) @ W
+        return G * (self.y_std / self.x_std)[None, :]
+
+    def linear_slopes(self, X: np.ndarray | None = None) -> np.ndarray:
+        """The linear path alone, in physical units (d,)."""
+        d = len(self.x_mean)
+        a = self._unpack(self.theta, d)[3]
+        return a * self.y_std / self.x_std

@@ -1,0 +1,213 @@
+"""Manoeuvre library: control-input time histories for flight tests and simulations.
+
+A :class:`Signal` is a function of time (seconds) returning a deflection in radians;
+a :class:`Manoeuvre` bundles the aileron, rudder and elevator signals of one test point
+(deflections about the trim setting). ``preset("case5")`` gives the Delta-method paper's
+simulated cases 1-7.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Callable, Sequence
+
+import numpy as np
+
+from .errors import FlightIDError
+
+DEG = np.pi / 180.0
+
+
+class Signal:
+    """A control input u(t); add, scale and delay signals to build combinations."""
+
+    def __init__(self, func: Callable[[np.ndarray], np.ndarray], end: float = 0.0, label: str = ""):
+        self._func = func
+        self.end = float(end)  # time after which the signal is back to rest (0 if it never moves)
+        self.label = label
+
+    def __call__(self, t) -> np.ndarray:
+        t = np.asarray(t, dtype=float)
+        return np.asarray(self._func(t), dtype=float) * np.ones_like(t)
+
+    def __add__(self, other: "Signal") -> "Signal":
+        return Signal(lambda t: self(t) + other(t), max(self.end, other.end), f"{self.label}+{other.label}")
+
+    def __mul__(self, k: float) -> "Signal":
+        return Signal(lambda t: k * self(t), self.end, f"{k:g}*{self.label}")
+
+    __rmul__ = __mul__
+
+    def delayed(self, seconds: float) -> "Signal":
+        return Signal(lambda t: self(t - seconds), self.end + seconds, f"{self.label} delayed {seconds:g}s")
+
+
+def zero() -> Signal:
+    return Signal(lambda t: np.zeros_like(t), 0.0, "0")
+
+
+def _ramp_step(t: np.ndarray, t0: float, rise: float) -> np.ndarray:
+    """0 before t0, 1 after t0 + rise, linear in between (rise = 0: a clean step)."""
+    if rise <= 0:
+        return (t >= t0).astype(float)
+    return np.clip((t - t0) / rise, 0.0, 1.0)
+
+
+def parse_pattern(pattern: str | Sequence[int]) -> list[int]:
+    """'3-2-1-1' or (3, 2, 1, 1) -> signed step lengths with alternating signs.
+
+    Signed integers are taken as given: (2, -1, -1, 2) keeps its own signs.
+    """
+    if isinstance(pattern, str):
+        try:
+            steps = [int(s) for s in pattern.replace(" ", "").split("-") if s]
+        except ValueError:
+            raise FlightIDError(f"multistep pattern '{pattern}' must look like 3-2-1-1") from None
+        return [n if i % 2 == 0 else -n for i, n in enumerate(steps)]
+    steps = [int(s) for s in pattern]
+    if all(s > 0 for s in steps):
+        return [n if i % 2 == 0 else -n for i, n in enumerate(steps)]
+    return steps
+
+
+def multistep(pattern="3-2-1-1", time_unit: float = 0.7, amplitude: float = 2 * DEG,
+              start: float = 1.0, rise_time: float = 0.0) -> Signal:
+    """A multistep input: each step lasts n time units at +/-amplitude (3-2-1-1 by default)."""
+    steps = parse_pattern(pattern)
+    if time_unit <= 0 or not steps:
+        raise FlightIDError("multistep needs a positive time unit and at least one step")
+    edges = [start]
+    for n in steps:
+        edges.append(edges[-1] + abs(n) * time_unit)
+    levels = [np.sign(n) * amplitude for n in steps]
+
+    def f(t):
+        u = np.zeros_like(t)
+        prev = 0.0
+        for t0, lvl in zip(edges[:-1] + [edges[-1]], levels + [0.0]):
+            u = u + (lvl - prev) * _ramp_step(t, t0, rise_time)
+            prev = lvl
+        return u
+
+    name = "-".join(str(abs(n)) for n in steps)
+    return Signal(f, edges[-1] + rise_time, f"{name} multistep")
+
+
+def doublet(width: float = 1.0, amplitude: float = 2 * DEG, start: float = 1.0, rise_time: float = 0.0) -> Signal:
+    return multistep((1, 1), width, amplitude, start, rise_time)
+
+
+def pulse(width: float = 1.0, amplitude: float = 2 * DEG, start: float = 1.0, rise_time: float = 0.0) -> Signal:
+    return multistep((1,), width, amplitude, start, rise_time)
+
+
+def step(amplitude: float = 2 * DEG, start: float = 1.0, rise_time: float = 0.0) -> Signal:
+    return Signal(lambda t: amplitude * _ramp_step(t, start, rise_time), np.inf, "step")
+
+
+def sinusoid(amplitude: float = 2 * DEG, frequency_hz: float = 0.25, start: float = 1.0,
+             cycles: float = 3.0, phase: float = 0.0) -> Signal:
+    """A sine burst of a whole number of cycles (or any count), zero outside it."""
+    if frequency_hz <= 0 or cycles <= 0:
+        raise FlightIDError("sinusoid needs a positive frequency and number of cycles")
+    end = start + cycles / frequency_hz
+
+    def f(t):
+        inside = (t >= start) & (t <= end)
+        return np.where(inside, amplitude * np.sin(2 * np.pi * frequency_hz * (t - start) + phase), 0.0)
+
+    return Signal(f, end, f"sine {frequency_hz:g} Hz")
+
+
+def random_input(amplitude: float = 2 * DEG, bandwidth_hz: float = 1.0, duration: float = 10.0,
+                 start: float = 1.0, seed: int = 0) -> Signal:
+    """Band-limited Gaussian noise (low-pass filtered white noise), std = amplitude, seeded."""
+    from scipy.signal import butter, sosfiltfilt
+
+    fs = max(50.0, 20 * bandwidth_hz)
+    n = int(np.ceil(duration * fs)) + 1
+    white = np.random.default_rng(seed).standard_normal(n + 200)
+    sos = butter(4, bandwidth_hz / (fs / 2), output="sos")
+    shaped = sosfiltfilt(sos, white)[100:100 + n]
+    shaped *= np.hanning(n) ** 0.25  # start and end at rest without a jump
+    shaped *= amplitude / max(np.std(shaped), 1e-12)
+    grid = start + np.arange(n) / fs
+
+    def f(t):
+        return np.interp(t, grid, shaped, left=0.0, right=0.0)
+
+    return Signal(f, start + duration, f"random {bandwidth_hz:g} Hz")
+
+
+@dataclass
+class Manoeuvre:
+    """The control inputs of one test point, as deflections about the trim setting."""
+
+    da: Signal = field(default_factory=zero)
+    dr: Signal = field(default_factory=zero)
+    de: Signal = field(default_factory=zero)
+    duration: float = 20.0
+    name: str = "manoeuvre"
+    noise_pct: float = 0.0  # measurement noise the case prescribes (the paper's case 7: 5 %)
+
+    def evaluate(self, t) -> dict[str, np.ndarray]:
+        return {"da": self.da(t), "dr": self.dr(t), "de": self.de(t)}
+
+    def describe(self) -> str:
+        parts = [f"{k}: {s.label}" for k, s in (("da", self.da), ("dr", self.dr), ("de", self.de)) if s.label != "0"]
+        return f"{self.name} ({'; '.join(parts)}; {self.duration:g} s)"
+
+
+def combination(da: Signal | None = None, dr: Signal | None = None, de: Signal | None = None,
+                rudder_delay: float = 0.0, duration: float | None = None, name: str = "combination") -> Manoeuvre:
+    """Aileron and rudder (and elevator) inputs together, the rudder delayed by ``rudder_delay`` s."""
+    da = da or zero()
+    dr = (dr or zero()).delayed(rudder_delay) if rudder_delay else (dr or zero())
+    de = de or zero()
+    ends = [s.end for s in (da, dr, de) if np.isfinite(s.end)]
+    if duration is None:
+        duration = (max(ends) if ends else 0.0) + 8.0
+    return Manoeuvre(da, dr, de, duration, name)
+
+
+def _case6_inputs() -> tuple[Signal, Signal]:
+    """Near-3-2-1-1 aileron and rudder applied almost together, as a pilot flies them:
+    rounded edges, slightly different timing and amplitudes, a little unsteadiness."""
+    da = multistep("3-2-1-1", 0.70, 2.0 * DEG, start=1.0, rise_time=0.15) + random_input(
+        0.15 * DEG, 1.5, 6.0, 1.0, seed=61)
+    dr = multistep("3-2-1-1", 0.76, 1.8 * DEG, start=1.25, rise_time=0.2) + random_input(
+        0.15 * DEG, 1.5, 6.0, 1.2, seed=62)
+    return da, dr
+
+
+def preset(name: str) -> Manoeuvre:
+    """The Delta-method paper's simulated cases ('case1' .. 'case7')."""
+    key = str(name).lower().replace(" ", "")
+    if key.isdigit():
+        key = "case" + key
+    a = 2.0 * DEG
+    if key == "case1":  # multistep 3-2-1-1 aileron
+        m = combination(da=multistep("3-2-1-1", 0.7, a, 1.0), duration=15.0)
+    elif key == "case2":  # arbitrarily varying aileron
+        m = combination(da=random_input(a, 0.8, 10.0, 1.0, seed=2), duration=15.0)
+    elif key == "case3":  # sinusoidal aileron
+        m = combination(da=sinusoid(a, 0.2, 1.0, 2.0), duration=15.0)
+    elif key == "case4":  # identical 3-2-1-1 aileron and rudder at once
+        s = multistep("3-2-1-1", 0.7, a, 1.0)
+        m = combination(da=s, dr=s, duration=15.0)
+    elif key == "case5":  # aileron 3-2-1-1, then 1 s after it ends, rudder 3-2-1-1
+        s = multistep("3-2-1-1", 0.7, a, 1.0)
+        # the rudder's 3-2-1-1 starts 1 s after the aileron's ends (s.end), i.e. s.end after its own start
+        m = combination(da=s, dr=s, rudder_delay=s.end, duration=20.0)
+    elif key in ("case6", "case7"):
+        da, dr = _case6_inputs()
+        m = combination(da=da, dr=dr, duration=15.0)
+        if key == "case7":
+            m.noise_pct = 5.0
+    else:
+        raise FlightIDError(f"unknown manoeuvre preset '{name}' (known: case1 .. case7)")
+    m.name = key
+    return m
+
+
+PRESETS = tuple(f"case{i}" for i in range(1, 8))

@@ -1,0 +1,380 @@
+"""The data contract: flight records and estimates, their validation and their files.
+
+A :class:`FlightRecord` is a uniformly sampled time history (a pandas DataFrame whose
+columns are the channel names of ``CONVENTIONS.md``) plus its sidecar metadata; it is
+stored as ``NAME.csv`` + ``NAME.json``. An :class:`Estimate` is a parameter table with
+accuracy figures and diagnostics, stored as one JSON file. Every stage of the toolkit
+reads and writes these two types and nothing else.
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+import math
+import os
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Iterable
+
+import numpy as np
+import pandas as pd
+
+from .aircraft import AircraftConstants
+from .errors import FlightIDError
+
+COEFFICIENTS = ("Cy", "Cl", "Cn")
+REGRESSORS = ("beta", "p", "r", "da", "dr")  # the derivative names, in table order
+PARAMETERS = tuple(f"{c}_{x}" for c in COEFFICIENTS for x in ("0",) + REGRESSORS)
+
+#: Every channel the contract knows, with its unit.
+CHANNELS = {
+    "t": "s", "V": "m/s", "alpha": "rad", "beta": "rad", "p": "rad/s", "q": "rad/s",
+    "r": "rad/s", "pdot": "rad/s^2", "qdot": "rad/s^2", "rdot": "rad/s^2", "phi": "rad",
+    "theta": "rad", "psi": "rad", "ax": "m/s^2", "ay": "m/s^2", "az": "m/s^2", "da": "rad",
+    "dr": "rad", "de": "rad", "rho": "kg/m^3", "qbar": "Pa", "h": "m", "Cy": "-", "Cl": "-",
+    "Cn": "-",
+}
+
+#: Largest magnitude that is still plausible in radians (rad/s for the rates); a channel
+#: beyond it almost certainly carries degrees.
+PLAUSIBLE_RADIANS = {
+    "alpha": 1.0, "beta": 1.0, "phi": 3.5, "theta": 1.7, "p": 4.0, "q": 4.0, "r": 4.0,
+    "da": 0.8, "dr": 0.8, "de": 0.8,
+}
+
+#: Channels each stage needs. ``qbar`` is derived from rho and V when absent.
+STAGE_CHANNELS = {
+    "coefficients": ("t", "V", "p", "r", "ay"),
+    "regressors": ("t", "V", "beta", "p", "r", "da", "dr"),
+    "ls": ("t", "V", "beta", "p", "r", "da", "dr"),
+    "delta": ("t", "V", "beta", "p", "r", "da", "dr"),
+    "oem": ("t", "V", "beta", "p", "r", "phi", "da", "dr"),
+    "reconstruct": ("t", "V", "alpha", "beta", "p", "q", "r", "phi", "theta", "ax", "ay", "az"),
+}
+
+MIN_SAMPLES = 20
+
+
+@dataclass
+class FlightRecord:
+    """One manoeuvre's time history and its sidecar.
+
+    ``data`` holds the channels (SI units, radians), ``meta`` the sidecar: ``aircraft``
+    (required), ``sensors``, ``source``, and for simulations ``truth`` and
+    ``sensor_truth``, which no estimator may read.
+    """
+
+    data: pd.DataFrame
+    meta: dict = field(default_factory=dict)
+    name: str = "record"
+
+    # ---- access -------------------------------------------------------------------
+    def __getitem__(self, channel: str) -> np.ndarray:
+        if channel == "qbar" and "qbar" not in self.data:
+            self.require(["rho"], "dynamic pressure (qbar or rho)")
+            return 0.5 * self["rho"] * self["V"] ** 2
+        if channel not in self.data:
+            raise FlightIDError(f"{self.name}: channel '{channel}' missing")
+        return self.data[channel].to_numpy(dtype=float)
+
+    def __len__(self) -> int:
+        return len(self.data)
+
+    def has(self, *channels: str) -> bool:
+        return all(c in self.data or (c == "qbar" and "rho" in self.data) for c in channels)
+
+    @property
+    def t(self) -> np.ndarray:
+        return self["t"]
+
+    @property
+    def dt(self) -> float:
+        t = self.t
+        return float((t[-1] - t[0]) / (len(t) - 1))
+
+    @property
+    def aircraft(self) -> AircraftConstants:
+        if "aircraft" not in self.meta:
+            raise FlightIDError(f"{self.name}: sidecar has no 'aircraft' section")
+        return AircraftConstants.from_dict(self.meta["aircraft"])
+
+    def sensor_position(self, key: str) -> np.ndarray:
+        """Position of a sensor (``accel_position``, ``flow_position``) from the CG; CG if absent."""
+        pos = (self.meta.get("sensors") or {}).get(key)
+        if pos is None:
+            return np.zeros(3)
+        arr = np.asarray(pos, dtype=float)
+        if arr.shape != (3,) or not np.all(np.isfinite(arr)):
+            raise FlightIDError(f"{self.name}: sidecar sensors.{key} must be [x, y, z] in metres")
+        return arr
+
+    # ---- derived records -------------------------------------------------------
+    def copy(self) -> "FlightRecord":
+        return FlightRecord(self.data.copy(), copy.deepcopy(self.meta), self.name)
+
+    def with_channels(self, **channels) -> "FlightRecord":
+        """A copy with channels added or replaced (arrays of the record's length)."""
+        out = self.copy()
+        for k, v in channels.items():
+            out.data[k] = np.asarray(v, dtype=float)
+        return out
+
+    def window(self, start: float | None = None, end: float | None = None) -> "FlightRecord":
+        """The samples with start <= t <= end (seconds, record time)."""
+        t = self.t
+        lo = t[0] if start is None else start
+        hi = t[-1] if end is None else end
+        if lo > t[-1] + 1e-9 or hi < t[0] - 1e-9 or hi <= lo:
+            raise FlightIDError(
+                f"{self.name}: window {lo:g}-{hi:g} s is outside the record ({t[0]:g}-{t[-1]:g} s)"
+            )
+        keep = (t >= lo - 1e-9) & (t <= hi + 1e-9)
+        out = FlightRecord(self.data.loc[keep].reset_index(drop=True), copy.deepcopy(self.meta), self.name)
+        out.meta.setdefault("window", [float(lo), float(hi)])
+        return out
+
+    # ---- validation -------------------------------------------------------------
+    def require(self, channels: Iterable[str], stage: str) -> None:
+        missing = [c for c in channels if not self.has(c)]
+        if missing:
+            s = "s" if len(missing) > 1 else ""
+            raise FlightIDError(f"{self.name}: channel{s} {', '.join(repr(m) for m in missing)} missing, needed for {stage}")
+
+    def validate(self, stage: str | None = None, extra: Iterable[str] = ()) -> "FlightRecord":
+        """Check the record for ``stage`` and raise a one-line FlightIDError on the first problem."""
+        need = list(STAGE_CHANNELS.get(stage, ("t",))) + list(extra)
+        if stage in ("ls", "delta", "oem", "coefficients") and not self.has("qbar"):
+            need.append("rho")
+        self.require(need, stage or "any stage")
+        if stage in ("ls", "delta") and not all(c in self.data for c in COEFFICIENTS):
+            self.require(STAGE_CHANNELS["coefficients"], f"{stage} (aerodynamic coefficients)")
+        validate_frame(self.data, self.name)
+        self.aircraft  # noqa: B018  (raises on missing or malformed constants)
+        return self
+
+    # ---- files --------------------------------------------------------------------
+    @classmethod
+    def read(cls, path: str | os.PathLike) -> "FlightRecord":
+        csv_path, json_path = record_paths(path)
+        if not csv_path.exists():
+            raise FlightIDError(f"record file not found: {csv_path}")
+        if not json_path.exists():
+            raise FlightIDError(f"sidecar missing: {json_path} (every record needs NAME.json beside NAME.csv)")
+        meta = read_json(json_path, "sidecar")
+        if not isinstance(meta, dict):
+            raise FlightIDError(f"malformed sidecar {json_path}: expected a JSON object")
+        try:
+            data = pd.read_csv(csv_path)
+        except Exception as exc:  # pandas raises many kinds
+            raise FlightIDError(f"cannot read {csv_path}: {str(exc).splitlines()[0]}") from None
+        data.columns = [str(c).strip() for c in data.columns]
+        bad = [c for c in data.columns if not pd.api.types.is_numeric_dtype(data[c])]
+        if bad:
+            raise FlightIDError(f"{csv_path.name}: column '{bad[0]}' is not numeric")
+        if "t" not in data:
+            raise FlightIDError(f"{csv_path.name}: channel 't' (time) missing")
+        rec = cls(data.astype(float), meta, csv_path.stem)
+        if "aircraft" not in meta:
+            raise FlightIDError(f"malformed sidecar {json_path}: no 'aircraft' section")
+        rec.aircraft  # noqa: B018
+        return rec
+
+    def write(self, stem: str | os.PathLike, force: bool = False) -> tuple[Path, Path]:
+        csv_path, json_path = record_paths(stem)
+        check_writable([csv_path, json_path], force)
+        cols = ["t"] + [c for c in self.data.columns if c != "t"]
+        csv_text = self.data[cols].to_csv(index=False, float_format="%.12g", lineterminator="\n")
+        atomic_write({csv_path: csv_text, json_path: to_json(self.meta)})
+        return csv_path, json_path
+
+
+def validate_frame(data: pd.DataFrame, name: str = "record") -> None:
+    """Sample count, finiteness, uniform time and radian plausibility of a channel table."""
+    n = len(data)
+    if n < MIN_SAMPLES:
+        raise FlightIDError(f"{name}: too few samples ({n}); at least {MIN_SAMPLES} are needed")
+    values = data.to_numpy(dtype=float)
+    bad_rows = np.where(~np.all(np.isfinite(values), axis=1))[0]
+    if bad_rows.size:
+        cols = [c for c in data.columns if not np.all(np.isfinite(data[c].to_numpy(dtype=float)))]
+        raise FlightIDError(
+            f"{name}: NaN or inf values in {len(bad_rows)} row(s) ({_ranges(bad_rows)}) of channel(s) {', '.join(cols)}"
+        )
+    t = data["t"].to_numpy(dtype=float)
+    dt = np.diff(t)
+    if np.any(dt <= 0):
+        i = int(np.argmax(dt <= 0))
+        raise FlightIDError(f"{name}: time not increasing at row {i + 1} (t = {t[i + 1]:g} s)")
+    mean_dt = (t[-1] - t[0]) / (n - 1)
+    if np.max(np.abs(dt - mean_dt)) > 0.01 * mean_dt:
+        i = int(np.argmax(np.abs(dt - mean_dt)))
+        raise FlightIDError(
+            f"{name}: time not uniformly sampled (step {dt[i]:g} s at row {i + 1}, mean {mean_dt:g} s); "
+            "resample or split the record"
+        )
+    for ch, limit in PLAUSIBLE_RADIANS.items():
+        if ch in data:
+            peak = float(np.max(np.abs(data[ch].to_numpy(dtype=float))))
+            if peak > limit:
+                unit = "rad/s" if ch in ("p", "q", "r") else "rad"
+                raise FlightIDError(
+                    f"{name}: channel '{ch}' reaches {peak:.3g}, implausible in {unit}: degrees where radians are expected?"
+                )
+    if "V" in data and np.any(data["V"].to_numpy(dtype=float) <= 0):
+        raise FlightIDError(f"{name}: channel 'V' (true airspeed) must be positive")
+
+
+def _ranges(rows: np.ndarray, most: int = 4) -> str:
+    """Rows as 1-based data-row ranges, e.g. 'rows 12-40, 77'."""
+    parts, start, prev = [], rows[0], rows[0]
+    for r in list(rows[1:]) + [None]:
+        if r is not None and r == prev + 1:
+            prev = r
+            continue
+        parts.append(f"{start + 1}" if start == prev else f"{start + 1}-{prev + 1}")
+        if r is not None:
+            start = prev = r
+    more = f", ... ({len(parts) - most} more)" if len(parts) > most else ""
+    return "rows " + ", ".join(parts[:most]) + more
+
+
+@dataclass
+class Estimate:
+    """A parameter table: ``parameters[name] = {"value", "std", ["identifiable"]}``."""
+
+    method: str
+    parameters: dict
+    record: str | list = ""
+    diagnostics: dict = field(default_factory=dict)
+
+    def value(self, name: str) -> float:
+        return float(self.parameters[name]["value"])
+
+    def std(self, name: str) -> float | None:
+        s = self.parameters[name].get("std")
+        return None if s is None else float(s)
+
+    def identifiable(self, name: str) -> bool:
+        return bool(self.parameters[name].get("identifiable", True))
+
+    def values(self) -> dict:
+        return {k: self.value(k) for k in self.parameters}
+
+    def to_frame(self) -> pd.DataFrame:
+        rows = [
+            {"parameter": k, "value": v.get("value"), "std": v.get("std"), "identifiable": v.get("identifiable", True)}
+            for k, v in self.parameters.items()
+        ]
+        return pd.DataFrame(rows).set_index("parameter")
+
+    def to_dict(self) -> dict:
+        return {"method": self.method, "record": self.record, "parameters": self.parameters,
+                "diagnostics": self.diagnostics}
+
+    @classmethod
+    def from_dict(cls, d: dict, source: str = "estimate") -> "Estimate":
+        if not isinstance(d, dict) or "parameters" not in d or not isinstance(d["parameters"], dict):
+            raise FlightIDError(f"{source}: not an estimate (expected an object with 'parameters')")
+        params = {}
+        for k, v in d["parameters"].items():
+            if isinstance(v, (int, float)):
+                v = {"value": v, "std": None}
+            if not isinstance(v, dict) or "value" not in v:
+                raise FlightIDError(f"{source}: parameter '{k}' has no 'value'")
+            params[k] = dict(v)
+        return cls(str(d.get("method", "unknown")), params, d.get("record", ""), dict(d.get("diagnostics") or {}))
+
+    @classmethod
+    def read(cls, path: str | os.PathLike) -> "Estimate":
+        path = Path(path)
+        if not path.exists():
+            raise FlightIDError(f"estimate file not found: {path}")
+        return cls.from_dict(read_json(path, "estimate"), str(path))
+
+    def write(self, path: str | os.PathLike, force: bool = False) -> Path:
+        path = Path(path)
+        check_writable([path], force)
+        atomic_write({path: to_json(self.to_dict())})
+        return path
+
+
+# ---- file helpers --------------------------------------------------------------------
+def record_paths(path: str | os.PathLike) -> tuple[Path, Path]:
+    """(NAME.csv, NAME.json) for a stem or either file name."""
+    p = Path(path)
+    if p.suffix.lower() in (".csv", ".json"):
+        p = p.with_suffix("")
+    return p.with_name(p.name + ".csv"), p.with_name(p.name + ".json")
+
+
+def read_json(path: Path, what: str):
+    try:
+        with open(path, encoding="utf-8") as fh:
+            return json.load(fh)
+    except json.JSONDecodeError as exc:
+        raise FlightIDError(f"malformed {what} {path}: {exc.msg} at line {exc.lineno}") from None
+    except OSError as exc:
+        raise FlightIDError(f"cannot read {what} {path}: {exc.strerror}") from None
+
+
+def _json_default(obj):
+    if isinstance(obj, np.generic):
+        return obj.item()
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    if isinstance(obj, Path):
+        return str(obj)
+    if isinstance(obj, (set, tuple)):
+        return list(obj)
+    raise TypeError(f"not JSON serialisable: {type(obj).__name__}")
+
+
+def _clean(obj):
+    """Replace non-finite floats by None so that the JSON stays standard."""
+    if isinstance(obj, dict):
+        return {str(k): _clean(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_clean(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return _clean(obj.tolist())
+    if isinstance(obj, (float, np.floating)):
+        return float(obj) if math.isfinite(obj) else None
+    return obj
+
+
+def to_json(obj) -> str:
+    return json.dumps(_clean(obj), indent=2, default=_json_default) + "\n"
+
+
+def check_writable(paths: Iterable[Path], force: bool) -> None:
+    for p in paths:
+        p = Path(p)
+        if p.exists() and not force:
+            raise FlightIDError(f"output {p} exists; use --force to replace it")
+        if not p.parent.exists():
+            p.parent.mkdir(parents=True, exist_ok=True)
+
+
+def atomic_write(files: dict) -> None:
+    """Write each {path: text or bytes} to a temporary file beside it, then rename into place."""
+    staged = []
+    try:
+        for path, content in files.items():
+            path = Path(path)
+            fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+            mode = "wb" if isinstance(content, bytes) else "w"
+            with os.fdopen(fd, mode, **({} if mode == "wb" else {"encoding": "utf-8"})) as fh:
+                fh.write(content)
+            staged.append((tmp, path))
+        for tmp, path in staged:
+            os.replace(tmp, path)
+    finally:
+        for tmp, _ in staged:
+            if os.path.exists(tmp):
+                os.unlink(tmp)
+
+
+def read_records(paths: Iterable[str | os.PathLike]) -> list[FlightRecord]:
+    return [FlightRecord.read(p) for p in paths]

@@ -1,0 +1,22 @@
+"""Flight simulators that write records in the data contract: the 3-DOF lateral reference
+model (``lateral``) and the JSBSim 6-DOF ATTAS (``jsbsim``)."""
+
+from __future__ import annotations
+
+from ..errors import FlightIDError
+from ..manoeuvres import Manoeuvre
+
+MODELS = ("jsbsim", "lateral")
+
+
+def simulate(manoeuvre: Manoeuvre, model: str = "jsbsim", **options):
+    """Fly ``manoeuvre`` in the named model; options as the model's simulate function takes them."""
+    if model == "lateral":
+        from .lateral import simulate_lateral
+
+        return simulate_lateral(manoeuvre, **options)
+    if model == "jsbsim":
+        from .jsbsim import simulate_jsbsim
+
+        return simulate_jsbsim(manoeuvre, **options)
+    raise FlightIDError(f"unknown model '{model}' (known: {', '.join(MODELS)})")

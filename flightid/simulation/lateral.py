@@ -1,0 +1,187 @@
+"""The Delta-method paper's decoupled 3-DOF lateral-directional model (eqs. 1a-1d, 2a-2c), RK4.
+
+States v, p, r, phi (and psi, for the record); the longitudinal motion is frozen at trim
+(u, w, theta constant). The side-force equation keeps the ``p*w`` and
+``g*cos(theta)*sin(phi)`` terms. Derivatives use the half span ``s`` (CONVENTIONS.md).
+The compiled right-hand side :func:`lateral_rates` is shared with the output-error model.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pandas as pd
+from numba import njit
+
+from ..aircraft import ATTAS, AircraftConstants, attas_derivatives
+from ..atmosphere import FT, G0, isa_density, true_airspeed
+from ..errors import FlightIDError
+from ..manoeuvres import Manoeuvre
+from ..records import COEFFICIENTS, PARAMETERS, REGRESSORS, FlightRecord
+
+#: Nominal lift curve of the ATTAS at 1 deg landing flap, used only to set the frozen trim alpha.
+CL_0_NOMINAL, CL_ALPHA_NOMINAL = 0.25, 5.1
+
+
+def derivative_matrix(derivatives: dict) -> np.ndarray:
+    """(3, 6) matrix: rows Cy, Cl, Cn; columns 0, beta, p, r, da, dr (missing entries 0)."""
+    mat = np.zeros((3, 6))
+    for i, c in enumerate(COEFFICIENTS):
+        for j, x in enumerate(("0",) + REGRESSORS):
+            mat[i, j] = float(derivatives.get(f"{c}_{x}", 0.0))
+    return mat
+
+
+def cubic_matrix(nonlinear: dict | None) -> np.ndarray:
+    """(3, 5) cubic coefficients from names like 'Cn_beta3' (C += k * x**3)."""
+    mat = np.zeros((3, 5))
+    for name, k in (nonlinear or {}).items():
+        try:
+            c, x = name.split("_", 1)
+            i, j = COEFFICIENTS.index(c), REGRESSORS.index(x.rstrip("3"))
+            assert x.endswith("3")
+        except (ValueError, AssertionError):
+            raise FlightIDError(f"nonlinear term '{name}' must look like Cn_beta3 (a cubic in one regressor)") from None
+        mat[i, j] = float(k)
+    return mat
+
+
+@njit(cache=True)
+def lateral_rates(v, p, r, phi, da, dr, u, w, theta, rho, derivs, cubic, mass, Ix, Iz, Ixz, S, s):
+    """vdot, pdot, rdot and the coefficients Cy, Cl, Cn of the decoupled lateral model."""
+    V = math.sqrt(u * u + v * v + w * w)
+    beta = math.asin(v / V)
+    qbar = 0.5 * rho * V * V
+    x1 = beta
+    x2 = p * s / V
+    x3 = r * s / V
+    C = np.empty(3)
+    for k in range(3):
+        C[k] = (derivs[k, 0] + derivs[k, 1] * x1 + derivs[k, 2] * x2 + derivs[k, 3] * x3
+                + derivs[k, 4] * da + derivs[k, 5] * dr
+                + cubic[k, 0] * x1 ** 3 + cubic[k, 1] * x2 ** 3 + cubic[k, 2] * x3 ** 3
+                + cubic[k, 3] * da ** 3 + cubic[k, 4] * dr ** 3)
+    Y = qbar * S * C[0]
+    L = qbar * S * s * C[1]
+    N = qbar * S * s * C[2]
+    vdot = -r * u + p * w + 9.80665 * math.cos(theta) * math.sin(phi) + Y / mass
+    D = Ix * Iz - Ixz * Ixz
+    pdot = (Iz * L + Ixz * N) / D
+    rdot = (Ix * N + Ixz * L) / D
+    return vdot, pdot, rdot, C
+
+
+@njit(cache=True)
+def _state_rates(x, da, dr, u, w, theta, rho, derivs, cubic, mass, Ix, Iz, Ixz, S, s):
+    vdot, pdot, rdot, _ = lateral_rates(x[0], x[1], x[2], x[3], da, dr, u, w, theta, rho,
+                                        derivs, cubic, mass, Ix, Iz, Ixz, S, s)
+    out = np.empty(5)
+    out[0] = vdot
+    out[1] = pdot
+    out[2] = rdot
+    out[3] = x[1]                                      # eq. 1d: phidot = p
+    out[4] = x[2] * math.cos(x[3]) / math.cos(theta)   # heading, for the record only
+    return out
+
+
+@njit(cache=True)
+def integrate_rk4(x0, h, inputs, u, w, theta, rho, derivs, cubic, mass, Ix, Iz, Ixz, S, s):
+    """Fixed-step RK4. ``inputs`` (2n+1, 2) holds da, dr at every half step; returns (n+1, 5)."""
+    n = (inputs.shape[0] - 1) // 2
+    X = np.empty((n + 1, 5))
+    X[0] = x0
+    x = x0.copy()
+    for i in range(n):
+        a0, r0 = inputs[2 * i, 0], inputs[2 * i, 1]
+        a1, r1 = inputs[2 * i + 1, 0], inputs[2 * i + 1, 1]
+        a2, r2 = inputs[2 * i + 2, 0], inputs[2 * i + 2, 1]
+        k1 = _state_rates(x, a0, r0, u, w, theta, rho, derivs, cubic, mass, Ix, Iz, Ixz, S, s)
+        k2 = _state_rates(x + 0.5 * h * k1, a1, r1, u, w, theta, rho, derivs, cubic, mass, Ix, Iz, Ixz, S, s)
+        k3 = _state_rates(x + 0.5 * h * k2, a1, r1, u, w, theta, rho, derivs, cubic, mass, Ix, Iz, Ixz, S, s)
+        k4 = _state_rates(x + h * k3, a2, r2, u, w, theta, rho, derivs, cubic, mass, Ix, Iz, Ixz, S, s)
+        x = x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+        X[i + 1] = x
+    return X
+
+
+def trim_condition(speed_kts: float, altitude_ft: float, aircraft: AircraftConstants) -> dict:
+    """The frozen longitudinal trim of the 3-DOF model: level flight at the given indicated speed."""
+    if not 40.0 <= speed_kts <= 600.0:
+        raise FlightIDError(f"speed {speed_kts:g} kn is outside the 3-DOF model's range (40-600 kn)")
+    if not 0.0 <= altitude_ft <= 36000.0:
+        raise FlightIDError(f"altitude {altitude_ft:g} ft is outside the standard troposphere (0-36,000 ft)")
+    h = altitude_ft * FT
+    rho = float(isa_density(h))
+    V = true_airspeed(speed_kts, altitude_ft)
+    CL = aircraft.mass * G0 / (0.5 * rho * V * V * aircraft.S)
+    alpha = (CL - CL_0_NOMINAL) / CL_ALPHA_NOMINAL
+    return {"speed_kts": speed_kts, "altitude_ft": altitude_ft, "h": h, "rho": rho, "V": V,
+            "alpha": alpha, "theta": alpha, "CL": CL}
+
+
+def simulate_lateral(manoeuvre: Manoeuvre, speed_kts: float = 160.0, altitude_ft: float = 16000.0,
+                     derivatives: dict | None = None, aircraft: AircraftConstants = ATTAS,
+                     rate_hz: float = 25.0, integration_hz: float = 100.0, duration: float | None = None,
+                     noise_pct: float | None = None, seed: int = 0, nonlinear: dict | None = None) -> FlightRecord:
+    """Fly ``manoeuvre`` in the 3-DOF lateral model and return a record of every lateral channel.
+
+    ``derivatives`` defaults to the ATTAS reference values at ``speed_kts``; ``noise_pct``
+    (default: the manoeuvre's own, e.g. 5 % for case 7) adds the paper's measurement noise.
+    """
+    derivatives = dict(attas_derivatives(speed_kts) if derivatives is None else derivatives)
+    duration = float(manoeuvre.duration if duration is None else duration)
+    if rate_hz <= 0 or integration_hz < rate_hz or duration <= 0:
+        raise FlightIDError("need rate_hz > 0, integration_hz >= rate_hz and a positive duration")
+    sub = max(1, int(round(integration_hz / rate_hz)))
+    dt = 1.0 / rate_hz
+    h = dt / sub
+    n_out = int(round(duration * rate_hz)) + 1
+    n_steps = (n_out - 1) * sub
+    trim = trim_condition(speed_kts, altitude_ft, aircraft)
+    V0, alpha, theta, rho = trim["V"], trim["alpha"], trim["theta"], trim["rho"]
+    u, w = V0 * math.cos(alpha), V0 * math.sin(alpha)
+
+    t_half = np.arange(2 * n_steps + 1) * (h / 2)
+    ctl = manoeuvre.evaluate(t_half)
+    inputs = np.column_stack([ctl["da"], ctl["dr"]])
+    D, K = derivative_matrix(derivatives), cubic_matrix(nonlinear)
+    ac = aircraft
+    args = (u, w, theta, rho, D, K, ac.mass, ac.Ix, ac.Iz, ac.Ixz, ac.S, ac.s)
+    X = integrate_rk4(np.zeros(5), h, inputs, *args)[::sub]
+    U = inputs[::2 * sub]
+    t = np.arange(n_out) * dt
+
+    v, p, r, phi, psi = X.T
+    out = [lateral_rates(*X[i, :4], U[i, 0], U[i, 1], *args) for i in range(n_out)]
+    vdot, pdot, rdot = (np.array([o[k] for o in out]) for k in range(3))
+    V = np.sqrt(u * u + v * v + w * w)
+    qbar = 0.5 * rho * V * V
+    ay = qbar * ac.S * np.array([o[3][0] for o in out]) / ac.mass
+    # Specific force along x and z for the frozen longitudinal motion (udot = wdot = 0).
+    ax = -r * v + G0 * math.sin(theta)
+    az = p * v - G0 * math.cos(theta) * np.cos(phi)
+    data = pd.DataFrame({
+        "t": t, "V": V, "alpha": np.full(n_out, math.atan2(w, u)), "beta": np.arcsin(v / V),
+        "p": p, "q": np.zeros(n_out), "r": r, "pdot": pdot, "qdot": np.zeros(n_out), "rdot": rdot,
+        "phi": phi, "theta": np.full(n_out, theta), "psi": psi, "ax": ax, "ay": ay, "az": az,
+        "da": U[:, 0], "dr": U[:, 1], "de": np.zeros(n_out), "rho": np.full(n_out, rho), "qbar": qbar,
+        "h": np.full(n_out, trim["h"]),
+    })
+    meta = {
+        "aircraft": ac.to_dict(),
+        "sensors": {"accel_position": [0.0, 0.0, 0.0]},
+        "source": f"flightid 3-DOF lateral model, {manoeuvre.describe()}, {speed_kts:g} kn, {altitude_ft:g} ft",
+        "condition": trim,
+        "manoeuvre": manoeuvre.name,
+        "truth": {k: float(derivatives.get(k, 0.0)) for k in PARAMETERS},
+    }
+    if nonlinear:
+        meta["truth_nonlinear"] = {k: float(v) for k, v in nonlinear.items()}
+    record = FlightRecord(data, meta, manoeuvre.name)
+    pct = manoeuvre.noise_pct if noise_pct is None else noise_pct
+    if pct:
+        from ..sensors import add_noise
+
+        record = add_noise(record, pct, seed)
+    return record
