@@ -1,0 +1,476 @@
+"""Fly manoeuvres in the JSBSim 6-DOF ATTAS model and record them in the data contract.
+
+The aircraft lives in the package's own ``aircraft/ATTAS/`` folder (``flightid/_aircraft`` in
+a wheel); JSBSim's aircraft, engine and systems paths all point into it, so nothing of
+JSBSim's bundled data is used. The same XML is the one source of truth for the record's
+sidecar: :func:`aircraft_constants` reads mass, inertia and geometry from it and
+:func:`truth_derivatives` reads the lateral derivative tables from it.
+
+Simulation (:func:`simulate_jsbsim`): level flight at an equivalent airspeed (the contract's
+"indicated" speed; set as ``ic/ve-kts``) trimmed by JSBSim's full trim, then the manoeuvre's
+deflections added to the trim setting as surface commands (``fcs/*-cmd-rad``), through
+first-order actuators (20 1/s, 60 deg/s) whose outputs are the recorded ``da``, ``dr``,
+``de``. The integration rate is rounded up to a whole multiple of the output rate
+(120 Hz -> 125 Hz for 25 Hz output) so that every sample is an integration step: state,
+surfaces, forces and accelerations of a sample are all of the same instant. Fuel burn is
+frozen (the mass and inertia stay those of the sidecar); the flight starts at the equator
+heading north, where the Earth's rotation gives no lateral Coriolis force.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import ctypes
+import io
+import math
+import os
+import sys
+import tempfile
+import threading
+import xml.etree.ElementTree as ET
+from functools import lru_cache
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from ..aircraft import AircraftConstants
+from ..errors import FlightIDError
+from ..manoeuvres import Manoeuvre
+from ..records import PARAMETERS, FlightRecord
+
+MODEL = "ATTAS"
+
+# JSBSim's units (its slug is 32.174049 lb of 0.45359237 kg).
+FT = 0.3048
+LBF = 4.4482216152605
+SLUG = 32.174049 * 0.45359237
+KT = 1852.0 / 3600.0
+PSF = LBF / FT**2
+SLUG_FT3 = SLUG / FT**3
+
+#: Where the linear range of the derivative tables ends (the record's excursion flag).
+LINEAR_BETA_DEG = 5.0
+LINEAR_ALPHA_EXCURSION_DEG = 3.0
+
+_UNITS = {  # to SI
+    "M": 1.0, "FT": FT, "IN": 0.0254, "M2": 1.0, "FT2": FT**2, "KG": 1.0, "LBS": 0.45359237,
+    "SLUG": SLUG, "KG*M2": 1.0, "SLUG*FT2": SLUG * FT**2,
+}
+
+
+# ---- the model folder ---------------------------------------------------------------------
+def aircraft_root() -> Path:
+    """The folder holding the aircraft models: ``flightid/_aircraft`` in a wheel, the source
+    checkout's top-level ``aircraft/`` in an editable install."""
+    import flightid
+
+    pkg = Path(flightid.__file__).resolve().parent
+    for root in (pkg / "_aircraft", pkg.parent / "aircraft"):
+        if (root / MODEL / f"{MODEL}.xml").is_file():
+            return root
+    raise FlightIDError(
+        f"JSBSim model {MODEL} not found: neither {pkg / '_aircraft'} nor {pkg.parent / 'aircraft'} "
+        f"holds {MODEL}/{MODEL}.xml (reinstall flightid)"
+    )
+
+
+def model_file() -> Path:
+    return aircraft_root() / MODEL / f"{MODEL}.xml"
+
+
+@lru_cache(maxsize=4)
+def _parse(path: str, mtime: float) -> ET.Element:
+    try:
+        return ET.parse(path).getroot()
+    except ET.ParseError as exc:
+        raise FlightIDError(f"malformed JSBSim model {path}: {exc}") from None
+
+
+def _xml_root() -> ET.Element:
+    path = model_file()
+    return _parse(str(path), path.stat().st_mtime)
+
+
+def _number(el: ET.Element | None, what: str, default_unit: str) -> float:
+    if el is None or el.text is None:
+        raise FlightIDError(f"JSBSim model {MODEL}: element '{what}' missing")
+    unit = el.get("unit", default_unit).upper()
+    if unit not in _UNITS:
+        raise FlightIDError(f"JSBSim model {MODEL}: unit '{unit}' of '{what}' not understood")
+    return float(el.text) * _UNITS[unit]
+
+
+def _location(el: ET.Element) -> np.ndarray:
+    k = _UNITS[el.get("unit", "IN").upper()]
+    return np.array([float(el.find(a).text) * k for a in ("x", "y", "z")])
+
+
+# ---- constants and truth read from the XML ----------------------------------------------------
+def aircraft_constants() -> AircraftConstants:
+    """Mass, inertia and reference geometry as the XML gives them (SI; s = span/2).
+
+    The mass is the empty weight plus the fuel and point masses; the fuel sits at the CG
+    (so the inertia is the XML's) and its burn is frozen in flight.
+    """
+    root = _xml_root()
+    metrics, mb = root.find("metrics"), root.find("mass_balance")
+    if metrics is None or mb is None:
+        raise FlightIDError(f"JSBSim model {MODEL}: <metrics> or <mass_balance> missing")
+    mass = _number(mb.find("emptywt"), "emptywt", "LBS")
+    for pm in mb.findall("pointmass"):
+        mass += _number(pm.find("weight"), "pointmass weight", "LBS")
+    for tank in root.findall("propulsion/tank"):
+        mass += _number(tank.find("contents"), "tank contents", "LBS")
+    inertia = {k: _number(mb.find(k), k, "SLUG*FT2") for k in ("ixx", "iyy", "izz")}
+    ixz_el = mb.find("ixz")
+    ixz = _number(ixz_el, "ixz", "SLUG*FT2") if ixz_el is not None else 0.0
+    if mb.get("negated_crossproduct_inertia", "true").lower() != "false":
+        ixz = -ixz  # the file gives -integral(x z dm)
+    locs = {el.get("name"): el for el in metrics.findall("location")}
+    cg = _location(mb.find("location[@name='CG']"))
+    aero_rp = _location(locs["AERORP"]) if "AERORP" in locs else cg
+    d = aero_rp - cg
+    moment_reference = (-d[0], d[1], -d[2])  # structural (x aft, z up) -> body axes
+    return AircraftConstants(
+        # rounded to 1e-3 kg m^2: the XML's SLUG*FT2 figures carry 1e-6 slug ft^2
+        name=MODEL, mass=round(mass, 6), Ix=round(inertia["ixx"], 3), Iy=round(inertia["iyy"], 3),
+        Iz=round(inertia["izz"], 3), Ixz=round(ixz, 3),
+        S=_number(metrics.find("wingarea"), "wingarea", "FT2"),
+        s=0.5 * _number(metrics.find("wingspan"), "wingspan", "FT"),
+        cbar=_number(metrics.find("chord"), "chord", "FT"),
+        moment_reference=tuple(float(round(x, 9)) + 0.0 for x in moment_reference),
+    )
+
+
+def _derivative_tables() -> dict[str, tuple[str, np.ndarray, np.ndarray]]:
+    """name -> (independent variable, breakpoints, values) of each aero/derivatives/* function."""
+    tables = {}
+    for fn in _xml_root().iter("function"):
+        name = fn.get("name", "")
+        if not name.startswith("aero/derivatives/"):
+            continue
+        key = name.rsplit("/", 1)[1]
+        table = fn.find("table")
+        if table is None:
+            value = fn.find("value")
+            tables[key] = ("", np.zeros(1), np.array([float(value.text)]))
+            continue
+        var = table.find("independentVar").text.strip()
+        rows = np.array([[float(x) for x in line.split()] for line in table.find("tableData").text.strip().splitlines()])
+        tables[key] = (var, rows[:, 0], rows[:, 1])
+    missing = [p for p in PARAMETERS if p not in tables]
+    if missing:
+        raise FlightIDError(f"JSBSim model {MODEL}: derivative tables missing for {', '.join(missing)}")
+    return tables
+
+
+def truth_derivatives(speed_kts: float, altitude_ft: float = 16000.0) -> dict:
+    """The 18 derivatives (half-span normalisation, about the CG) the model flies at level
+    trim at ``speed_kts`` equivalent airspeed, interpolated in the XML's tables as JSBSim
+    does (linear, held constant beyond the ends). The tables are against equivalent airspeed,
+    so the altitude does not enter."""
+    out = {}
+    for name in PARAMETERS:
+        var, x, y = _derivative_tables()[name]
+        if var in ("", None):
+            out[name] = float(y[0])
+        elif var == "velocities/ve-kts":
+            out[name] = float(np.interp(speed_kts, x, y))
+        else:
+            raise FlightIDError(f"JSBSim model {MODEL}: table {name} is against '{var}', expected velocities/ve-kts")
+    return out
+
+
+# ---- JSBSim plumbing ------------------------------------------------------------------
+_QUIET_LOCK = threading.Lock()  # the redirection is process-wide: one at a time
+
+
+def _flush_c_stdio() -> None:
+    try:
+        ctypes.CDLL(None).fflush(None)
+    except Exception:  # no C library handle on this platform: nothing buffered we can reach
+        pass
+
+
+@contextlib.contextmanager
+def _quiet(box: list):
+    """Silence JSBSim's console output and keep it in ``box``: its C++ streams reach either the
+    process's file descriptors 1 and 2 or Python's ``sys.stdout``/``sys.stderr`` (the bindings
+    may route them there), so both are redirected. Process-wide while it lasts: used only
+    around loading and trimming."""
+    with _QUIET_LOCK:
+        for stream in (sys.stdout, sys.stderr):
+            try:
+                stream.flush()
+            except Exception:
+                pass
+        saved = [os.dup(1), os.dup(2)]
+        py_out = io.StringIO()
+        with tempfile.TemporaryFile() as tmp:
+            try:
+                os.dup2(tmp.fileno(), 1)
+                os.dup2(tmp.fileno(), 2)
+                with contextlib.redirect_stdout(py_out), contextlib.redirect_stderr(py_out):
+                    yield box
+            finally:
+                _flush_c_stdio()
+                os.dup2(saved[0], 1)
+                os.dup2(saved[1], 2)
+                for fd in saved:
+                    os.close(fd)
+                tmp.seek(0)
+                box.append(tmp.read().decode("utf-8", "replace") + py_out.getvalue())
+
+
+def _new_fdm(dt: float, chatter: list):
+    import jsbsim
+
+    root = aircraft_root()
+    old = os.environ.get("JSBSIM_DEBUG")
+    os.environ["JSBSIM_DEBUG"] = "0"  # no banner from the constructor
+    try:
+        with _quiet(chatter):
+            fdm = jsbsim.FGFDMExec(str(root), None)
+            fdm.set_debug_level(0)
+            ok = fdm.load_model_with_paths(MODEL, ".", f"{MODEL}/Engines", MODEL, True)
+    finally:
+        if old is None:
+            os.environ.pop("JSBSIM_DEBUG", None)
+        else:
+            os.environ["JSBSIM_DEBUG"] = old
+    if not ok:
+        said = " ".join(chatter[-1].split())[:200] if chatter else ""
+        raise FlightIDError(f"JSBSim could not load {root / MODEL / (MODEL + '.xml')}: {said or 'no reason given'}")
+    fdm.set_dt(dt)
+    return fdm
+
+
+#: Adams-Bashforth 3 for all four of JSBSim's integrations: converged at 125 Hz (JSBSim's
+#: default rectangular Euler for the body rates differs from the converged responses by 1-4 %).
+INTEGRATORS = {f"simulation/integrator/{a}/{b}": 4 for a in ("rate", "position") for b in ("rotational", "translational")}
+
+_TRIM_AXES = {
+    "wdot": "no lift balance (angle of attack at its limit: too slow for level flight?)",
+    "udot": "no thrust-drag balance (throttle at its limit)",
+    "qdot": "no pitching-moment balance (elevator at its limit)",
+    "vdot": "no side-force balance", "pdot": "no rolling-moment balance", "rdot": "no yawing-moment balance",
+}
+
+
+def _trim_reason(text: str) -> str:
+    for axis, why in _TRIM_AXES.items():
+        if f"{axis} doesn't appear to be trimmable" in text:
+            return why
+    lines = [ln.strip() for ln in text.splitlines() if ln.strip()]
+    return lines[-1][:120] if lines else "JSBSim's trim did not converge"
+
+
+def _trim(fdm, speed_kts: float, altitude_ft: float) -> None:
+    import jsbsim
+
+    # Order matters: the position first (setting it re-derives the airspeed), the speed last.
+    ic = {"ic/lat-geod-deg": 0.0, "ic/long-gc-deg": 0.0, "ic/psi-true-deg": 0.0, "ic/phi-deg": 0.0,
+          "ic/gamma-deg": 0.0, "ic/beta-deg": 0.0, "ic/terrain-elevation-ft": 0.0,
+          "ic/h-sl-ft": altitude_ft, "ic/ve-kts": speed_kts}
+    for k, v in ic.items():
+        fdm[k] = v
+    for k, v in INTEGRATORS.items():
+        fdm[k] = v
+    fdm["propulsion/set-running"] = -1
+    fdm["propulsion/fuel_freeze"] = 1
+    fdm["gear/gear-cmd-norm"] = 0.0
+    fdm["gear/gear-pos-norm"] = 0.0
+    chatter: list = []
+    where = f"trim failed at {speed_kts:g} kn, {altitude_ft:g} ft"
+    try:
+        with _quiet(chatter):
+            fdm.run_ic()
+            fdm["simulation/do_simple_trim"] = 1  # full trim: all six accelerations
+    except jsbsim.TrimFailureError:
+        raise FlightIDError(f"{where}: {_trim_reason(chatter[-1] if chatter else '')}") from None
+    except Exception as exc:  # JSBSim raises plain errors on bad initial conditions
+        raise FlightIDError(f"{where}: {' '.join(str(exc).split())[:160]}") from None
+    resid = {k: abs(fdm[f"accelerations/{k}"]) for k in ("udot-ft_sec2", "vdot-ft_sec2", "wdot-ft_sec2")}
+    resid.update({k: abs(fdm[f"accelerations/{k}"]) for k in ("pdot-rad_sec2", "qdot-rad_sec2", "rdot-rad_sec2")})
+    worst = max(resid, key=lambda k: resid[k] / (0.01 if "ft" in k else 1e-4))
+    if resid[worst] > (0.01 if "ft" in worst else 1e-4):
+        raise FlightIDError(f"{where}: residual {worst.split('-')[0]} = {resid[worst]:.3g} after JSBSim's trim")
+    if abs(fdm["velocities/ve-kts"] - speed_kts) > 0.01:
+        raise FlightIDError(f"{where}: JSBSim flies {fdm['velocities/ve-kts']:.2f} kn, not {speed_kts:g} kn")
+
+
+#: Record channel -> (JSBSim property, factor to SI).
+_CHANNEL_PROPERTIES = {
+    "V": ("velocities/vt-fps", FT),
+    "alpha": ("aero/alpha-rad", 1.0), "beta": ("aero/beta-rad", 1.0),
+    "p": ("velocities/p-rad_sec", 1.0), "q": ("velocities/q-rad_sec", 1.0), "r": ("velocities/r-rad_sec", 1.0),
+    "pdot": ("accelerations/pdot-rad_sec2", 1.0), "qdot": ("accelerations/qdot-rad_sec2", 1.0),
+    "rdot": ("accelerations/rdot-rad_sec2", 1.0),
+    "phi": ("attitude/phi-rad", 1.0), "theta": ("attitude/theta-rad", 1.0), "psi": ("attitude/psi-rad", 1.0),
+    "ax": ("forces/fbx-total-lbs", LBF), "ay": ("forces/fby-total-lbs", LBF), "az": ("forces/fbz-total-lbs", LBF),
+    "da": ("fcs/da-rad", 1.0), "dr": ("fcs/dr-rad", 1.0), "de": ("fcs/de-rad", 1.0),
+    "rho": ("atmosphere/rho-slugs_ft3", SLUG_FT3), "qbar": ("aero/qbar-psf", PSF), "h": ("position/h-sl-ft", FT),
+    "ve_kts": ("velocities/ve-kts", 1.0), "mass": ("inertia/mass-slugs", SLUG),
+}
+_COMMANDS = {"da": "fcs/aileron-cmd-rad", "dr": "fcs/rudder-cmd-rad", "de": "fcs/elevator-cmd-rad"}
+
+
+def _surface_limits() -> dict[str, tuple[float, float]]:
+    out = {}
+    for act in _xml_root().iter("actuator"):
+        o = act.find("output")
+        clip = act.find("clipto")
+        if o is not None and clip is not None:
+            ch = o.text.strip().split("/")[-1].replace("-rad", "")
+            out[ch] = (float(clip.find("min").text), float(clip.find("max").text))
+    return out
+
+
+def _excursion(data: pd.DataFrame, trim_alpha: float, trim_V: float) -> dict:
+    deg = math.degrees
+    beta = float(np.max(np.abs(data["beta"])))
+    dalpha = float(np.max(np.abs(data["alpha"] - trim_alpha)))
+    reasons = []
+    if deg(beta) > LINEAR_BETA_DEG:
+        reasons.append(f"|beta| reaches {deg(beta):.1f} deg > {LINEAR_BETA_DEG:g} deg")
+    if deg(dalpha) > LINEAR_ALPHA_EXCURSION_DEG:
+        reasons.append(f"alpha leaves trim by {deg(dalpha):.1f} deg > {LINEAR_ALPHA_EXCURSION_DEG:g} deg")
+    saturated = []
+    for ch, (lo, hi) in _surface_limits().items():
+        if ch in data and (np.min(data[ch]) <= lo + 1e-6 or np.max(data[ch]) >= hi - 1e-6):
+            saturated.append(ch)
+    if saturated:
+        reasons.append(f"surface(s) {', '.join(saturated)} at their deflection limit")
+    return {
+        "peak_abs_beta": beta, "peak_abs_beta_deg": deg(beta),
+        "peak_abs_p": float(np.max(np.abs(data["p"]))), "peak_abs_r": float(np.max(np.abs(data["r"]))),
+        "peak_abs_phi_deg": deg(float(np.max(np.abs(data["phi"])))),
+        "alpha_excursion": dalpha, "alpha_excursion_deg": deg(dalpha),
+        "speed_change_max": float(np.max(np.abs(data["V"] - trim_V))),
+        "altitude_change_max": float(np.max(np.abs(data["h"] - data["h"].iloc[0]))),
+        "linear_range": {"beta_deg": LINEAR_BETA_DEG, "alpha_excursion_deg": LINEAR_ALPHA_EXCURSION_DEG},
+        "left_linear_range": bool(reasons),
+        "reasons": reasons,
+    }
+
+
+# ---- the simulation -------------------------------------------------------------------------
+def simulate_jsbsim(manoeuvre: Manoeuvre, speed_kts: float = 160.0, altitude_ft: float = 16000.0,
+                    rate_hz: float = 25.0, integration_hz: float = 120.0, duration: float | None = None,
+                    noise_pct: float | None = None, seed: int = 0) -> FlightRecord:
+    """Fly ``manoeuvre`` (deflections about trim) in the JSBSim ATTAS from level trim at
+    ``speed_kts`` equivalent airspeed and ``altitude_ft``; return a record of every contract
+    channel at ``rate_hz`` (accelerations at the CG).
+
+    ``noise_pct`` adds the paper's measurement noise (None: the manoeuvre's own, e.g. 5 %
+    for case 7). A condition the aircraft cannot trim at raises a one-line FlightIDError.
+    """
+    import jsbsim
+
+    speed_kts, altitude_ft = float(speed_kts), float(altitude_ft)
+    duration = float(manoeuvre.duration if duration is None else duration)
+    if not (math.isfinite(speed_kts) and speed_kts > 0):
+        raise FlightIDError(f"speed must be a positive number of knots, got {speed_kts:g}")
+    if not -1000.0 <= altitude_ft <= 45000.0:
+        raise FlightIDError(f"altitude {altitude_ft:g} ft is outside the model's range (-1,000 to 45,000 ft)")
+    if not (rate_hz > 0 and integration_hz >= rate_hz):
+        raise FlightIDError(f"need rate_hz > 0 and integration_hz >= rate_hz (got {rate_hz:g}, {integration_hz:g})")
+    if not 0 < duration <= 3600:
+        raise FlightIDError(f"duration must be between 0 and 3600 s, got {duration:g}")
+    sub = max(1, math.ceil(integration_hz / rate_hz - 1e-9))
+    dt = 1.0 / (rate_hz * sub)
+    n_out = int(round(duration * rate_hz)) + 1
+    n_steps = (n_out - 1) * sub
+
+    fdm = _new_fdm(dt, [])
+    _trim(fdm, speed_kts, altitude_ft)
+    pm = fdm.get_property_manager()
+    nodes = {ch: (pm.get_node(prop, False), k) for ch, (prop, k) in _CHANNEL_PROPERTIES.items()}
+    cmd_nodes = [pm.get_node(_COMMANDS[c], False) for c in ("da", "dr", "de")]
+    if any(n is None for n, _ in nodes.values()) or any(n is None for n in cmd_nodes):
+        raise FlightIDError(f"JSBSim model {MODEL} lacks a property the driver needs")
+    trim = {
+        "alpha": fdm["aero/alpha-rad"], "theta": fdm["attitude/theta-rad"], "V": fdm["velocities/vt-fps"] * FT,
+        "de": fdm["fcs/de-rad"], "da": fdm["fcs/da-rad"], "dr": fdm["fcs/dr-rad"],
+        "throttle": fdm["fcs/throttle-cmd-norm[0]"],
+        "thrust": (fdm["propulsion/engine[0]/thrust-lbs"] + fdm["propulsion/engine[1]/thrust-lbs"]) * LBF,
+    }
+
+    # The manoeuvre at every integration step, evaluated at once.
+    t_steps = np.arange(1, n_steps + 1) * dt
+    u = manoeuvre.evaluate(t_steps)
+    commands = np.column_stack([u["da"], u["dr"], u["de"]])
+    if not np.all(np.isfinite(commands)):
+        raise FlightIDError(f"manoeuvre {manoeuvre.name} gives non-finite deflections")
+
+    names = list(_CHANNEL_PROPERTIES)
+    getters = [nodes[c][0].get_double_value for c in names]
+    out = np.empty((n_out, len(names)))
+    out[0] = [g() for g in getters]
+    set_da, set_dr, set_de = (n.set_double_value for n in cmd_nodes)
+    run = fdm.run
+    k = 1
+    for j in range(n_steps):
+        c = commands[j]
+        set_da(c[0])
+        set_dr(c[1])
+        set_de(c[2])
+        if not run():
+            raise FlightIDError(f"JSBSim stopped at t = {t_steps[j]:.2f} s flying {manoeuvre.name}")
+        if (j + 1) % sub == 0:
+            out[k] = [g() for g in getters]
+            k += 1
+
+    scale = np.array([_CHANNEL_PROPERTIES[c][1] for c in names])
+    out *= scale
+    cols = dict(zip(names, out.T))
+    mass = cols.pop("mass")
+    ve_kts = cols.pop("ve_kts")
+    for a in ("ax", "ay", "az"):
+        cols[a] = cols[a] / mass  # specific force: non-gravitational force per unit mass, body axes
+    psi = cols["psi"]
+    cols["psi"] = np.unwrap(np.mod(psi + np.pi, 2 * np.pi) - np.pi)
+    data = pd.DataFrame({"t": np.arange(n_out) / rate_hz, **cols})
+    if not np.all(np.isfinite(data.to_numpy())):
+        raise FlightIDError(f"JSBSim diverged flying {manoeuvre.name} at {speed_kts:g} kn")
+    if float(np.min(data["h"])) <= 0.0:
+        raise FlightIDError(f"the aircraft reached the ground flying {manoeuvre.name} from {altitude_ft:g} ft")
+
+    ac = aircraft_constants()
+    h0 = float(data["h"].iloc[0])
+    condition = {
+        "speed_kts": speed_kts, "speed_type": "equivalent airspeed (JSBSim ic/ve-kts)",
+        "altitude_ft": altitude_ft, "h": h0, "V": trim["V"], "rho": float(data["rho"].iloc[0]),
+        "qbar": float(data["qbar"].iloc[0]), "mach": fdm["velocities/mach"],
+        "alpha": trim["alpha"], "theta": trim["theta"], "gamma": 0.0,
+        "trim_de": trim["de"], "trim_da": trim["da"], "trim_dr": trim["dr"],
+        "trim_throttle": trim["throttle"], "trim_thrust_N": trim["thrust"],
+        "flap_deg": fdm["fcs/flap-pos-deg"], "mass_kg": float(mass[0]),
+        "speed_range_kts": [float(np.min(ve_kts)), float(np.max(ve_kts))],
+    }
+    meta = {
+        "aircraft": ac.to_dict(),
+        "sensors": {"accel_position": [0.0, 0.0, 0.0]},
+        "source": (f"JSBSim {jsbsim.__version__} 6-DOF {MODEL} model (flightid aircraft/{MODEL}), "
+                   f"{manoeuvre.describe()}, {speed_kts:g} kn EAS, {altitude_ft:g} ft"),
+        "condition": condition,
+        "manoeuvre": manoeuvre.name,
+        "truth": truth_derivatives(speed_kts, altitude_ft),
+        "excursion": _excursion(data, trim["alpha"], trim["V"]),
+        "simulation": {
+            "model": "jsbsim", "jsbsim_version": jsbsim.__version__, "rate_hz": rate_hz,
+            "integration_hz": rate_hz * sub, "integrator": "Adams-Bashforth 3", "actuators": "first-order lag 20 1/s, rate limit 60 deg/s",
+            "da, dr, de": "surface positions the aerodynamics saw (trim + manoeuvre through the actuators)",
+        },
+    }
+    record = FlightRecord(data, meta, manoeuvre.name)
+    pct = manoeuvre.noise_pct if noise_pct is None else noise_pct
+    if pct:
+        from ..sensors import add_noise
+
+        record = add_noise(record, pct, seed)
+    return record
+
+
+__all__ = ["aircraft_constants", "aircraft_root", "model_file", "simulate_jsbsim", "truth_derivatives"]

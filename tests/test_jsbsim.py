@@ -1,0 +1,285 @@
+"""The JSBSim ATTAS model and its driver: constants and truth from the XML, sign conventions
+and moment scaling, records, cross-checks against the 3-DOF model and least squares."""
+
+from __future__ import annotations
+
+import math
+import shutil
+import time
+
+import numpy as np
+import pytest
+
+import flightid
+from flightid.aircraft import ATTAS, ATTAS_REFERENCE_DERIVATIVES, attas_derivatives
+from flightid.atmosphere import true_airspeed
+from flightid.errors import FlightIDError
+from flightid.manoeuvres import Manoeuvre, Signal, preset
+from flightid.records import CHANNELS, PARAMETERS, FlightRecord
+from flightid.simulation import jsbsim as J
+
+STRONG = ("Cl_p", "Cl_beta", "Cl_da", "Cn_r", "Cn_beta", "Cn_dr", "Cy_beta", "Cy_dr")
+RECORD_CHANNELS = ("t", "V", "alpha", "beta", "p", "q", "r", "pdot", "qdot", "rdot", "phi", "theta", "psi",
+                   "ax", "ay", "az", "da", "dr", "de", "rho", "qbar", "h")
+
+
+@pytest.fixture(scope="module")
+def case5():
+    return {kts: J.simulate_jsbsim(preset("case5"), kts) for kts in (160.0, 250.0)}
+
+
+def trimmed_fdm(kts=160.0):
+    fdm = J._new_fdm(1.0 / 125.0, [])
+    J._trim(fdm, kts, 16000.0)
+    return fdm
+
+
+# ---- the model and its one source of truth ---------------------------------------------------
+def test_constants_from_xml_are_the_attas_and_what_jsbsim_flies():
+    ac = J.aircraft_constants()
+    for k in ("mass", "Ix", "Iy", "Iz", "Ixz", "S", "s", "cbar"):
+        assert getattr(ac, k) == pytest.approx(getattr(ATTAS, k), rel=1e-9), k
+    assert ac.moment_reference == (0.0, 0.0, 0.0)
+    fdm = trimmed_fdm()
+    assert fdm["inertia/mass-slugs"] * J.SLUG == pytest.approx(ac.mass, rel=1e-9)
+    k = J.SLUG * J.FT**2
+    assert fdm["inertia/ixx-slugs_ft2"] * k == pytest.approx(ac.Ix, rel=1e-7)
+    assert fdm["inertia/izz-slugs_ft2"] * k == pytest.approx(ac.Iz, rel=1e-7)
+    # JSBSim reports the tensor element, -Ixz
+    assert -fdm["inertia/ixz-slugs_ft2"] * k == pytest.approx(ac.Ixz, rel=1e-7)
+    assert fdm["metrics/bw-ft"] * J.FT == pytest.approx(2 * ac.s, rel=1e-8)
+
+
+def test_truth_tables_are_the_papers_values():
+    for kts, ref in ATTAS_REFERENCE_DERIVATIVES.items():
+        assert J.truth_derivatives(kts) == ref
+    # between and beyond the table points: linear, then constant, as the 3-DOF model's
+    for kts in (130.0, 205.0, 300.0):
+        t = J.truth_derivatives(kts)
+        ref = attas_derivatives(kts)
+        assert all(t[k] == pytest.approx(ref[k], abs=1e-12) for k in PARAMETERS)
+    # and the running model evaluates exactly those tables
+    fdm = trimmed_fdm(205.0)
+    t = J.truth_derivatives(205.0)
+    for k in PARAMETERS:
+        assert fdm[f"aero/derivatives/{k}"] == pytest.approx(t[k], abs=1e-12), k
+
+
+def test_generated_xml_is_up_to_date():
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("make_attas_xml", J.aircraft_root().parent / "tools" / "make_attas_xml.py")
+    if spec is None or not (J.aircraft_root().parent / "tools" / "make_attas_xml.py").exists():
+        pytest.skip("generator not in this installation")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    assert mod.main(["--check"]) == 0
+
+
+def test_moments_signs_and_half_span_scaling():
+    """JSBSim's aerodynamic forces and moments equal qbar S (Cy ...), qbar S s (Cl ...), with the
+    contract's signs: +da rolls left, +dr yaws the nose left and pushes the tail right."""
+    fdm = trimmed_fdm()
+    ref = ATTAS_REFERENCE_DERIVATIVES[160.0]
+    s, S = ATTAS.s, ATTAS.S
+    checked = 0
+    for step in range(300):
+        t = (step + 1) / 125.0
+        fdm["fcs/aileron-cmd-rad"] = 0.03 if 0.1 < t < 1.0 else 0.0
+        fdm["fcs/rudder-cmd-rad"] = 0.03 if 0.6 < t < 2.0 else 0.0
+        fdm.run()
+        if step == 20:  # aileron only so far: rolling left
+            assert fdm["fcs/da-rad"] > 0.02 and fdm["velocities/p-rad_sec"] < 0
+            assert fdm["moments/l-aero-lbsft"] < 0
+        if step == 100:  # rudder deflected: yawing left, side force to the right
+            assert fdm["fcs/dr-rad"] > 0.02 and fdm["moments/n-aero-lbsft"] < 0
+            assert fdm["forces/fby-aero-lbs"] > 0
+        if step % 25 == 0:
+            V = fdm["velocities/vt-fps"] * J.FT
+            qS = fdm["aero/qbar-psf"] * J.PSF * S
+            x = {"beta": fdm["aero/beta-rad"], "p": fdm["velocities/p-rad_sec"] * s / V,
+                 "r": fdm["velocities/r-rad_sec"] * s / V, "da": fdm["fcs/da-rad"], "dr": fdm["fcs/dr-rad"]}
+            # the tables at this instant's equivalent airspeed (it drifts a little from 160 kn)
+            d = J.truth_derivatives(fdm["velocities/ve-kts"])
+            C = {c: sum(d[f"{c}_{k}"] * v for k, v in x.items()) for c in ("Cy", "Cl", "Cn")}
+            assert fdm["forces/fby-aero-lbs"] * J.LBF == pytest.approx(qS * C["Cy"], rel=1e-6, abs=1e-6)
+            assert fdm["moments/l-aero-lbsft"] * J.LBF * J.FT == pytest.approx(qS * s * C["Cl"], rel=1e-6, abs=1e-5)
+            assert fdm["moments/n-aero-lbsft"] * J.LBF * J.FT == pytest.approx(qS * s * C["Cn"], rel=1e-6, abs=1e-5)
+            checked += 1
+    assert checked == 12 and abs(ref["Cl_da"]) > 0
+
+
+# ---- records ---------------------------------------------------------------------------------
+def test_record_channels_and_sidecar(case5):
+    rec = case5[160.0]
+    assert tuple(rec.data.columns) == RECORD_CHANNELS and set(RECORD_CHANNELS) <= set(CHANNELS)
+    rec.validate("ls")
+    rec.validate("reconstruct")
+    assert rec.dt == pytest.approx(0.04) and rec.t[-1] == pytest.approx(20.0)
+    m = rec.meta
+    assert m["truth"] == ATTAS_REFERENCE_DERIVATIVES[160.0]
+    assert m["aircraft"] == J.aircraft_constants().to_dict()
+    assert m["sensors"] == {"accel_position": [0.0, 0.0, 0.0]}
+    c = m["condition"]
+    assert c["V"] == pytest.approx(true_airspeed(160.0, 16000.0), rel=2e-4)  # EAS 160 kn at 16,000 ft
+    assert c["speed_kts"] == 160.0 and c["flap_deg"] == 1.0
+    assert 0.06 < c["alpha"] < 0.1 and c["theta"] == pytest.approx(c["alpha"], abs=1e-6)
+    assert m["simulation"]["integration_hz"] == 125.0
+    # specific force at the CG in level flight: az ~ -g cos(theta), ax ~ g sin(theta)
+    g = 9.76
+    assert rec["az"][0] == pytest.approx(-g * math.cos(c["theta"]), abs=0.03)
+    assert rec["ax"][0] == pytest.approx(g * math.sin(c["theta"]), abs=0.01)
+    # surfaces: trim plus the manoeuvre through the actuators
+    assert rec["de"][0] == pytest.approx(c["trim_de"]) and abs(rec["da"][0]) < 1e-12
+    assert np.max(rec["da"]) == pytest.approx(2 * math.pi / 180, rel=1e-3)
+    ex = m["excursion"]
+    assert ex["left_linear_range"] is False and ex["reasons"] == []
+    assert 1.0 < ex["peak_abs_beta_deg"] < 5.0 and ex["peak_abs_p"] == pytest.approx(np.max(np.abs(rec["p"])))
+
+
+def test_record_round_trip_and_no_console_output(tmp_path, capfd):
+    rec = J.simulate_jsbsim(preset("case1"), 160.0, duration=3.0, rate_hz=50.0)
+    with pytest.raises(FlightIDError):
+        J.simulate_jsbsim(preset("case1"), 60.0)
+    out, err = capfd.readouterr()
+    assert out == "" and err == ""
+    assert rec.dt == pytest.approx(0.02) and rec.meta["simulation"]["integration_hz"] == 150.0
+    rec.write(tmp_path / "j")
+    back = FlightRecord.read(tmp_path / "j")
+    assert np.allclose(back["p"], rec["p"], rtol=1e-10, atol=1e-14)
+    assert back.meta["truth"] == rec.meta["truth"]
+
+
+def test_noise_goes_through_the_sensor_model():
+    rec = J.simulate_jsbsim(preset("case1"), 160.0, duration=5.0, noise_pct=1.0, seed=3)
+    assert rec.meta["sensor_truth"]["noise_pct"] == 1.0
+    clean = J.simulate_jsbsim(preset("case1"), 160.0, duration=5.0)
+    assert not np.allclose(rec["p"], clean["p"]) and np.allclose(rec["q"], clean["q"])
+
+
+# ---- equation-error recovery ------------------------------------------------------------------
+def independent_fit(rec: FlightRecord) -> dict:
+    """Equation error from the record's own channels, without the toolkit's coefficient code."""
+    ac = rec.aircraft
+    p, q, r, pd, rd = (rec[c] for c in ("p", "q", "r", "pdot", "rdot"))
+    qS = rec["qbar"] * ac.S
+    Y = {"Cy": ac.mass * rec["ay"] / qS,
+         "Cl": (ac.Ix * pd - ac.Ixz * (rd + p * q) + (ac.Iz - ac.Iy) * q * r) / (qS * ac.s),
+         "Cn": (ac.Iz * rd - ac.Ixz * (pd - q * r) + (ac.Iy - ac.Ix) * p * q) / (qS * ac.s)}
+    X = np.column_stack([np.ones(len(p)), rec["beta"], p * ac.s / rec["V"], r * ac.s / rec["V"], rec["da"], rec["dr"]])
+    out = {}
+    for c, y in Y.items():
+        theta = np.linalg.lstsq(X, y, rcond=None)[0]
+        out.update({f"{c}_{x}": float(v) for x, v in zip(("0", "beta", "p", "r", "da", "dr"), theta)})
+    return out
+
+
+def assert_recovers(est: dict, truth: dict, strong_rel: float, weak_abs: float):
+    for k in PARAMETERS:
+        if k in STRONG:
+            assert est[k] == pytest.approx(truth[k], rel=strong_rel), k
+        else:
+            assert est[k] == pytest.approx(truth[k], abs=weak_abs), k
+
+
+@pytest.mark.parametrize("kts", [160.0, 250.0])
+def test_equation_error_recovers_the_tables(case5, kts, tmp_path):
+    """Noiseless case 5: measured errors are below 0.1 % (strong) and 5e-4 (others); the issue
+    asks for 3 % and 0.01; asserted here with margin at 1 % and 0.003."""
+    rec = case5[kts]
+    truth = ATTAS_REFERENCE_DERIVATIVES[kts]
+    rec.write(tmp_path / "j")
+    assert_recovers(independent_fit(FlightRecord.read(tmp_path / "j")), truth, 0.01, 0.003)
+    from flightid.estimators.least_squares import LeastSquares
+
+    est = LeastSquares().fit(rec)
+    assert_recovers(est.values(), truth, 0.01, 0.003)
+
+
+# ---- against the 3-DOF model ---------------------------------------------------------------------
+def nrms(a, b):
+    return float(np.sqrt(np.mean((a - b) ** 2)) / np.sqrt(np.mean(b**2)))
+
+
+@pytest.mark.parametrize("kts, limits", [(160.0, {"p": 0.015, "r": 0.05, "beta": 0.03}),
+                                         (250.0, {"p": 0.008, "r": 0.02, "beta": 0.015})])
+def test_small_inputs_agree_with_the_3dof_model(kts, limits):
+    """p, r, beta of JSBSim and of the paper's 3-DOF model fed the same surface positions,
+    derivatives, aircraft and condition: normalised RMS difference rms(x6 - x3)/rms(x3).
+    Measured: 160 kn p 0.0055, r 0.033, beta 0.016 (mostly the 3-DOF's phidot = p, which drops
+    r tan(theta) at theta = 4.5 deg); 250 kn p 0.0026, r 0.0094, beta 0.0074."""
+    from flightid.simulation.lateral import simulate_lateral
+
+    rate = 125.0  # one sample per integration step: the 3-DOF sees the surfaces JSBSim flew
+    jrec = J.simulate_jsbsim(preset("case5"), kts, rate_hz=rate, integration_hz=rate)
+    t = jrec.t
+
+    def recorded(ch):
+        x = jrec[ch] - jrec[ch][0]
+        return Signal(lambda tt: np.interp(tt, t, x), t[-1], ch)
+
+    m = Manoeuvre(da=recorded("da"), dr=recorded("dr"), duration=float(t[-1]), name="case5 surfaces")
+    lrec = simulate_lateral(m, kts, 16000.0, derivatives=jrec.meta["truth"], aircraft=J.aircraft_constants(),
+                            rate_hz=rate, integration_hz=rate)
+    n = min(len(lrec), len(jrec))
+    got = {ch: nrms(jrec[ch][:n], lrec[ch][:n]) for ch in limits}
+    assert all(got[ch] < limits[ch] for ch in limits), got
+    # and the comparison can tell a wrong sign: flipping Cn_dr in the 3-DOF is far off
+    wrong = dict(jrec.meta["truth"], Cn_dr=-jrec.meta["truth"]["Cn_dr"])
+    lbad = simulate_lateral(m, kts, 16000.0, derivatives=wrong, aircraft=J.aircraft_constants(),
+                            rate_hz=rate, integration_hz=rate)
+    assert nrms(jrec["r"][:n], lbad["r"][:n]) > 0.5
+
+
+# ---- the edges -------------------------------------------------------------------------------------
+def test_large_inputs_fly_and_say_they_left_the_linear_range():
+    m = preset("case5")
+    m.da, m.dr = m.da * 5.0, m.dr * 5.0  # 10 deg 3-2-1-1s
+    rec = J.simulate_jsbsim(m, 160.0)
+    rec.validate("ls")
+    ex = rec.meta["excursion"]
+    assert ex["left_linear_range"] is True
+    assert ex["peak_abs_beta_deg"] > 10.0 and any("beta" in r for r in ex["reasons"])
+    assert ex["peak_abs_beta"] == pytest.approx(np.max(np.abs(rec["beta"])))
+    # beyond 5 deg the sideslip terms fall off: least squares now sees a weaker Cn_beta
+    fit = independent_fit(rec)
+    assert fit["Cn_beta"] < 0.97 * rec.meta["truth"]["Cn_beta"]
+
+
+@pytest.mark.parametrize("kts, why", [(60.0, "angle of attack"), (400.0, "throttle")])
+def test_impossible_condition_is_a_one_line_trim_error(kts, why):
+    with pytest.raises(FlightIDError) as info:
+        J.simulate_jsbsim(preset("case5"), kts, 16000.0)
+    msg = str(info.value)
+    assert msg.startswith(f"trim failed at {kts:g} kn, 16000 ft: ") and why in msg and "\n" not in msg
+
+
+def test_bad_arguments():
+    for kw in ({"rate_hz": 0.0}, {"integration_hz": 10.0}, {"duration": -1.0}, {"altitude_ft": 90000.0}):
+        with pytest.raises(FlightIDError):
+            J.simulate_jsbsim(preset("case1"), 160.0, **kw)
+
+
+def test_loads_from_the_wheel_layout(tmp_path, monkeypatch):
+    """In a wheel the model is flightid/_aircraft/ATTAS: aircraft_root finds it there and
+    JSBSim flies from that copy alone."""
+    pkg = tmp_path / "site" / "flightid"
+    pkg.mkdir(parents=True)
+    (pkg / "__init__.py").write_text("")
+    shutil.copytree(J.aircraft_root() / "ATTAS", pkg / "_aircraft" / "ATTAS")
+    monkeypatch.setattr(flightid, "__file__", str(pkg / "__init__.py"))
+    assert J.aircraft_root() == (pkg / "_aircraft").resolve()
+    rec = J.simulate_jsbsim(preset("case1"), 160.0, duration=2.0)
+    assert rec.meta["truth"] == ATTAS_REFERENCE_DERIVATIVES[160.0]
+    shutil.rmtree(pkg / "_aircraft")
+    with pytest.raises(FlightIDError, match="not found"):
+        J.aircraft_root()
+
+
+def test_thirty_seconds_in_well_under_two_seconds():
+    m = preset("case5")
+    J.simulate_jsbsim(m, 160.0, duration=2.0)  # warm the imports
+    t0 = time.perf_counter()
+    rec = J.simulate_jsbsim(m, 160.0, duration=30.0)
+    elapsed = time.perf_counter() - t0
+    assert len(rec) == 751 and elapsed < 1.0, elapsed  # measured 0.13 s alone on one core
