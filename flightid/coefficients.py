@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import numpy as np
 import pandas as pd
-from scipy.signal import savgol_filter
 
 from .atmosphere import G0
 from .errors import FlightIDError
@@ -25,6 +24,8 @@ EXTRA_REGRESSORS = {"q": "q cbar/V", "betadot": "beta_dot s/V"}
 
 def smooth_derivative(t: np.ndarray, x: np.ndarray, window_s: float = 0.28, order: int = 3) -> np.ndarray:
     """Time derivative by a Savitzky-Golay filter over about ``window_s`` seconds."""
+    from scipy.signal import savgol_filter  # imported here: scipy.signal costs ~1 s at start-up
+
     dt = float((t[-1] - t[0]) / (len(t) - 1))
     win = max(int(round(window_s / dt)), order + 2) | 1  # odd, long enough for the polynomial
     if win > len(x):
@@ -91,13 +92,23 @@ def coefficient_table(record: FlightRecord) -> pd.DataFrame:
     return pd.DataFrame({"Cy": Cy, "Cl": L / (qS * ac.s), "Cn": N / (qS * ac.s)})
 
 
+def sideslip_at_cg(record: FlightRecord) -> np.ndarray:
+    """beta at the CG from a vane at the sidecar's ``flow_position``: the rotation adds
+    omega x r_f to the local flow, so beta_vane = beta_cg + (r x_f - p z_f) / V."""
+    pos = record.sensor_position("flow_position")
+    beta = record["beta"]
+    if not np.any(pos):
+        return beta
+    return beta - (record["r"] * pos[0] - record["p"] * pos[2]) / record["V"]
+
+
 def regressor_table(record: FlightRecord, extra=()) -> pd.DataFrame:
-    """beta, p s/V, r s/V, da, dr (columns beta, p, r, da, dr) and any of the extras
-    ``q`` (q cbar/V) and ``betadot`` (beta_dot s/V)."""
+    """beta (at the CG), p s/V, r s/V, da, dr (columns beta, p, r, da, dr) and any of the
+    extras ``q`` (q cbar/V) and ``betadot`` (beta_dot s/V)."""
     record.require(("V", "beta", "p", "r", "da", "dr"), "regressors")
     ac = record.aircraft
     V = record["V"]
-    table = {"beta": record["beta"], "p": record["p"] * ac.s / V, "r": record["r"] * ac.s / V,
+    table = {"beta": sideslip_at_cg(record), "p": record["p"] * ac.s / V, "r": record["r"] * ac.s / V,
              "da": record["da"], "dr": record["dr"]}
     for name in extra:
         if name == "q":
@@ -106,7 +117,7 @@ def regressor_table(record: FlightRecord, extra=()) -> pd.DataFrame:
                 raise FlightIDError("regressor q cbar/V needs the mean chord 'cbar' in the sidecar")
             table["q"] = record["q"] * ac.cbar / V
         elif name == "betadot":
-            table["betadot"] = smooth_derivative(record.t, record["beta"]) * ac.s / V
+            table["betadot"] = smooth_derivative(record.t, table["beta"]) * ac.s / V
         else:
             raise FlightIDError(f"unknown extra regressor '{name}' (known: {', '.join(EXTRA_REGRESSORS)})")
     return pd.DataFrame(table)

@@ -105,6 +105,31 @@ def integrate_rk4(x0, h, inputs, u, w, theta, rho, derivs, cubic, mass, Ix, Iz, 
     return X
 
 
+@njit(cache=True)
+def integrate_rk4_stages(x0, h, start, mid, end, u, w, theta, rho, derivs, cubic, mass, Ix, Iz, Ixz, S, s):
+    """Fixed-step RK4 with the inputs of each step given per stage: ``start`` (n, 2) just after
+    the step's start, ``mid`` (n, 2) at its middle, ``end`` (n, 2) just before its end.
+
+    One-sided values at the step ends make a piecewise-smooth input (a multistep whose edges
+    fall on the integration grid) integrate to RK4 accuracy; sampling a jump exactly at a grid
+    point would put it into the previous step's last stage, an O(h) error. Returns (n+1, 5).
+    """
+    n = start.shape[0]
+    X = np.empty((n + 1, 5))
+    X[0] = x0
+    x = x0.copy()
+    for i in range(n):
+        k1 = _state_rates(x, start[i, 0], start[i, 1], u, w, theta, rho, derivs, cubic, mass, Ix, Iz, Ixz, S, s)
+        k2 = _state_rates(x + 0.5 * h * k1, mid[i, 0], mid[i, 1], u, w, theta, rho, derivs, cubic, mass, Ix, Iz,
+                          Ixz, S, s)
+        k3 = _state_rates(x + 0.5 * h * k2, mid[i, 0], mid[i, 1], u, w, theta, rho, derivs, cubic, mass, Ix, Iz,
+                          Ixz, S, s)
+        k4 = _state_rates(x + h * k3, end[i, 0], end[i, 1], u, w, theta, rho, derivs, cubic, mass, Ix, Iz, Ixz, S, s)
+        x = x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+        X[i + 1] = x
+    return X
+
+
 def trim_condition(speed_kts: float, altitude_ft: float, aircraft: AircraftConstants) -> dict:
     """The frozen longitudinal trim of the 3-DOF model: level flight at the given indicated speed."""
     if not 40.0 <= speed_kts <= 600.0:
@@ -142,15 +167,19 @@ def simulate_lateral(manoeuvre: Manoeuvre, speed_kts: float = 160.0, altitude_ft
     V0, alpha, theta, rho = trim["V"], trim["alpha"], trim["theta"], trim["rho"]
     u, w = V0 * math.cos(alpha), V0 * math.sin(alpha)
 
-    t_half = np.arange(2 * n_steps + 1) * (h / 2)
-    ctl = manoeuvre.evaluate(t_half)
-    inputs = np.column_stack([ctl["da"], ctl["dr"]])
+    def controls(times):
+        ctl = manoeuvre.evaluate(times)
+        return np.column_stack([ctl["da"], ctl["dr"]])
+
+    grid = np.arange(n_steps + 1) * h
+    eps = 1e-6 * h  # one-sided limits at the step ends (see integrate_rk4_stages)
     D, K = derivative_matrix(derivatives), cubic_matrix(nonlinear)
     ac = aircraft
     args = (u, w, theta, rho, D, K, ac.mass, ac.Ix, ac.Iz, ac.Ixz, ac.S, ac.s)
-    X = integrate_rk4(np.zeros(5), h, inputs, *args)[::sub]
-    U = inputs[::2 * sub]
+    X = integrate_rk4_stages(np.zeros(5), h, controls(grid[:-1] + eps), controls(grid[:-1] + h / 2),
+                             controls(grid[1:] - eps), *args)[::sub]
     t = np.arange(n_out) * dt
+    U = controls(t + eps)  # the inputs as recorded: their values from each sample on
 
     v, p, r, phi, psi = X.T
     out = [lateral_rates(*X[i, :4], U[i, 0], U[i, 1], *args) for i in range(n_out)]
@@ -174,6 +203,7 @@ def simulate_lateral(manoeuvre: Manoeuvre, speed_kts: float = 160.0, altitude_ft
         "source": f"flightid 3-DOF lateral model, {manoeuvre.describe()}, {speed_kts:g} kn, {altitude_ft:g} ft",
         "condition": trim,
         "manoeuvre": manoeuvre.name,
+        "kinematics": "decoupled (phidot = p)",
         "truth": {k: float(derivatives.get(k, 0.0)) for k in PARAMETERS},
     }
     if nonlinear:

@@ -1,0 +1,778 @@
+"""Output-error maximum-likelihood estimation of the lateral-directional derivatives.
+
+The model (:mod:`.lateral_model`) is simulated from the measured inputs and the record's
+longitudinal variables; the 18 parameters of the contract (plus output biases and each
+record's initial state) are adjusted so that its outputs match the measured beta, p, r, phi,
+ay, pdot, rdot in the maximum-likelihood sense, the measurement-noise covariance R being
+re-estimated at every iteration (diagonal by default). The optimiser is Gauss-Newton on the
+Fisher information, with step halving and a Levenberg-Marquardt fallback; sensitivities are
+central (or forward) differences of the compiled simulation, the bias sensitivities exact.
+
+Results: the estimates with Cramer-Rao standard deviations (by default corrected for
+coloured residuals as in SIDPAC, the plain bounds kept in the diagnostics), the parameter
+correlation matrix with pairs above 0.9 flagged, the fit per output (R^2, residual std,
+Theil's U), the cost history and a convergence / divergence report. Parameters the data cannot
+determine (inputs not excited, inputs moved together, a singular Fisher information) are
+marked ``"identifiable": false`` and their identifiable combinations reported.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from ..coefficients import regressor_table
+from ..errors import FlightIDError
+from ..records import COEFFICIENTS, PARAMETERS, REGRESSORS, Estimate, FlightRecord
+from . import identifiability as ident
+from .lateral_model import OUTPUTS, constants_vector, exogenous_table, initial_state, simulate_record, uses_euler_kinematics
+
+STATE_NAMES = ("beta0", "p0", "r0", "phi0")
+#: Output biases estimated by default: the accelerations, whose offsets the C_0 terms cannot
+#: absorb. Biases of beta, r (and phi with a free initial bank angle) are confounded with
+#: Cy_0, Cl_0, Cn_0 (a constant sideslip offset is exactly a change of the three C_0).
+DEFAULT_BIASES = ("ay", "pdot", "rdot")
+#: |correlation| of two estimates above which the pair is flagged.
+FLAG_CORRELATION = 0.9
+#: Eigenvalue of the correlation-scaled Fisher information below which a direction of the
+#: parameter space counts as not determined by the data (a combination 10^4 times less
+#: accurate than its members alone).
+NULL_EIGENVALUE = 1e-8
+#: Floor of the noise variance, relative to each output's variance (noiseless data).
+NOISE_FLOOR = 1e-20
+
+
+def _derivative_index(name: str) -> tuple[int, int]:
+    c, _, x = name.partition("_")
+    return COEFFICIENTS.index(c), (("0",) + REGRESSORS).index(x)
+
+
+class _Record:
+    """One record prepared for the model: exogenous table, measurements, constants."""
+
+    def __init__(self, record: FlightRecord, label: str, outputs, kinematics: str, substeps: int):
+        self.record = record
+        self.label = label
+        self.outputs = [o for o in OUTPUTS if record.has(o)] if outputs is None or outputs == "auto" else list(outputs)
+        self.ex, self.notes = exogenous_table(record)
+        self.c = constants_vector(record)
+        self.euler = uses_euler_kinematics(record, kinematics)
+        self.h = record.dt
+        self.substeps = int(substeps)
+        self.cols = np.array([OUTPUTS.index(o) for o in self.outputs])
+        self.z = np.column_stack([record[o] for o in self.outputs])
+        self.n = len(record)
+
+    def simulate(self, D: np.ndarray, x0: np.ndarray) -> np.ndarray:
+        return simulate_record(D, x0, self.ex, self.c, self.h, self.euler, self.substeps)
+
+    def measured_initial_state(self) -> np.ndarray:
+        """beta0 (at the CG), p0, r0, phi0 from the first samples (a short mean against noise)."""
+        rec, k = self.record, min(3, self.n)
+        V = rec["V"][:k].mean()
+        p0, r0, phi0 = rec["p"][:k].mean(), rec["r"][:k].mean(), rec["phi"][:k].mean()
+        xf, _, zf = rec.sensor_position("flow_position")
+        beta0 = rec["beta"][:k].mean() - (r0 * xf - p0 * zf) / V
+        return np.array([beta0, p0, r0, phi0])
+
+
+class OutputError:
+    """Output-error maximum-likelihood estimator (Gauss-Newton / Levenberg-Marquardt).
+
+    Parameters
+    ----------
+    start : "ls" (equation-error least squares, default), "delta" (the Delta method, refined
+        mode), a dict {name: value} (missing names from least squares), or the path of an
+        estimate JSON file.
+    fix : {name: value} parameters held fixed: any of the 18, or ``bias_<output>``.
+    outputs : output channels to match (default: all of beta, p, r, phi, ay, pdot, rdot the
+        record has).
+    estimate_biases : True (biases of ay, pdot, rdot, as present), False, or a list of outputs.
+        One bias per output and record.
+    estimate_initial_state : estimate beta, p, r, phi at each record's first sample (else the
+        measured values are used).
+    max_iterations, tolerance : iteration cap; convergence when the relative change of the
+        cost (det R) is below ``tolerance``.
+    colored_residual_correction : report Cramer-Rao bounds corrected for coloured residuals
+        (SIDPAC's method, Morelli & Klein); the plain bounds stay in the diagnostics.
+    noise_covariance : "diagonal" (default) or "full".
+    kinematics : "auto" (Euler kinematics, except for records of the project's decoupled 3-DOF
+        model), "euler" or "decoupled" (phidot = p).
+    substeps : RK4 steps per sample interval.
+    sensitivities : "central" or "forward" differences.
+    """
+
+    method = "oem"
+
+    def __init__(self, start="ls", fix=None, outputs=None, estimate_biases=True, estimate_initial_state=True,
+                 max_iterations=50, tolerance=1e-6, colored_residual_correction=True, noise_covariance="diagonal",
+                 kinematics="auto", substeps=1, sensitivities="central"):
+        self.start = "ls" if start is None else start
+        self.fix = dict(fix or {})
+        self.outputs = outputs
+        self.estimate_biases = estimate_biases
+        self.estimate_initial_state = bool(estimate_initial_state)
+        self.max_iterations = int(max_iterations)
+        self.tolerance = float(tolerance)
+        self.colored_residual_correction = bool(colored_residual_correction)
+        self.noise_covariance = noise_covariance
+        self.kinematics = kinematics
+        self.substeps = int(substeps)
+        self.sensitivities = sensitivities
+        if noise_covariance not in ("diagonal", "full"):
+            raise FlightIDError(f"noise_covariance must be 'diagonal' or 'full', got '{noise_covariance}'")
+        if sensitivities not in ("central", "forward"):
+            raise FlightIDError(f"sensitivities must be 'central' or 'forward', got '{sensitivities}'")
+        if self.max_iterations < 1 or not self.tolerance > 0 or self.substeps < 1:
+            raise FlightIDError("need max_iterations >= 1, tolerance > 0 and substeps >= 1")
+        if outputs is not None and outputs != "auto":
+            bad = [o for o in outputs if o not in OUTPUTS]
+            if bad:
+                raise FlightIDError(f"unknown output '{bad[0]}' (known: {', '.join(OUTPUTS)})")
+
+    # ------------------------------------------------------------------------------------
+    def fit(self, records: FlightRecord | list[FlightRecord]) -> Estimate:
+        t_start = time.perf_counter()
+        recs = list(records) if isinstance(records, (list, tuple)) else [records]
+        if not recs:
+            raise FlightIDError("output error needs at least one record")
+        for r in recs:
+            r.validate("oem")
+        labels = _labels(recs)
+        data = [_Record(r, lab, self.outputs, self.kinematics, self.substeps) for r, lab in zip(recs, labels)]
+        for d in data:
+            missing = [o for o in d.outputs if not d.record.has(o)]
+            if missing:
+                raise FlightIDError(f"{d.label}: output channel '{missing[0]}' requested but not in the record")
+        out_names = sorted({o for d in data for o in d.outputs}, key=OUTPUTS.index)
+        warnings = [f"{d.label}: {n}" for d in data for n in d.notes]
+
+        # -- identifiability of the measured inputs and motion, before anything is estimated
+        X = pd.concat([regressor_table(r) for r in recs], ignore_index=True)
+        diagnosis = ident.diagnose(X)
+        warnings += diagnosis.warnings
+        bad_regressors = diagnosis.unidentifiable()
+
+        # -- start values
+        t0 = time.perf_counter()
+        start_values, start_info = self._start_values(recs)
+        t_start_values = time.perf_counter() - t0
+
+        # -- parameter layout: 18 derivatives, per record initial state and output biases
+        names, values, free, kinds = [], [], [], []
+        unident = {}
+        group_lead = {}
+        for g in diagnosis.groups:
+            for m in g["members"][1:]:
+                group_lead[m] = g
+        fix = self._checked_fix(out_names)
+        for p in PARAMETERS:
+            _, _, x = p.partition("_")
+            names.append(p)
+            kinds.append(("aero",) + _derivative_index(p))
+            v = float(start_values.get(p, 0.0))
+            is_free = True
+            if p in fix:
+                v, is_free = fix[p], False
+            elif x in bad_regressors:
+                unident[p] = bad_regressors[x]
+                if x in group_lead:      # carried by the group's lead input
+                    v, is_free = 0.0, False
+                elif x in diagnosis.unexcited:
+                    is_free = False
+            values.append(v)
+            free.append(is_free)
+        bias_outputs = self._bias_outputs(out_names)
+        for i, d in enumerate(data):
+            x0 = d.measured_initial_state()
+            for k, s in enumerate(STATE_NAMES):
+                names.append(f"{s}[{d.label}]")
+                kinds.append(("x0", i, k))
+                values.append(float(x0[k]))
+                free.append(self.estimate_initial_state)
+            for o in d.outputs:
+                if o in bias_outputs or f"bias_{o}" in fix:
+                    names.append(f"bias_{o}[{d.label}]")
+                    kinds.append(("bias", i, d.outputs.index(o)))
+                    values.append(float(fix.get(f"bias_{o}", 0.0)))
+                    free.append(f"bias_{o}" not in fix)
+        theta = np.array(values)
+        free = np.array(free)
+        problem = _Problem(data, kinds, self.sensitivities)
+        if not np.all(np.isfinite(problem.residuals(theta)[0])):
+            raise FlightIDError("output error: the model diverges at the start values (simulation overflows); "
+                                "give other start values (--start) or fix the unstable derivatives")
+
+        # -- Gauss-Newton iterations
+        t0 = time.perf_counter()
+        result = self._iterate(problem, theta, free, names)
+        t_iter = time.perf_counter() - t0
+        theta = result["theta"]
+
+        # -- accuracy: Fisher information at the optimum
+        t0 = time.perf_counter()
+        E, _ = problem.residuals(theta)
+        R = _noise_covariance(E, problem, self.noise_covariance)
+        S = problem.jacobian(theta, free)
+        F = _fisher(S, R)
+        fidx = np.where(free)[0]
+        fnames = [names[i] for i in fidx]
+        cov, null_groups, no_info = _covariance(F, fnames)
+        cov_colored = _colored_covariance(S, E, R, cov, problem) if self.colored_residual_correction else None
+        t_cov = time.perf_counter() - t0
+
+        # -- parameters not determined by the Fisher information
+        for name in no_info:
+            if name in PARAMETERS:
+                unident.setdefault(name, "the outputs do not depend on it (no information in the data)")
+        combos = {}
+        for grp in null_groups:
+            members = list(grp["members"])
+            aero = [m for m in members if m in PARAMETERS]
+            label = " + ".join(f"{w:.4g}*{m}" if abs(w - 1) > 1e-3 else m for m, w in grp["combination"].items())
+            for m in aero:
+                unident.setdefault(m, f"inseparable in the Fisher information ({', '.join(members)}); "
+                                      f"only combinations such as {label} are identifiable")
+            if aero:
+                combos[label] = {"value": float(sum(w * theta[names.index(m)] for m, w in grp["combination"].items())),
+                                 "std": grp["std"]}
+        std_plain = np.full(len(names), np.nan)
+        std_plain[fidx] = np.sqrt(np.clip(np.diag(cov), 0, None))
+        std_used = std_plain.copy()
+        std_colored = np.full(len(names), np.nan)
+        if cov_colored is not None:
+            # the correction only ever widens the bounds: below the plain bound it is the
+            # periodogram's scatter at the sensitivities' low frequencies, not information
+            std_colored[fidx] = np.sqrt(np.clip(np.diag(cov_colored), 0, None))
+            std_used = np.fmax(std_plain, std_colored)
+
+        # -- parameter table
+        params = {}
+        for j, p in enumerate(PARAMETERS):
+            entry = {"value": float(theta[j]), "std": _finite(std_used[j])}
+            if not free[j]:
+                entry["std"] = None
+                if p in fix:
+                    entry["fixed"] = True
+            if p in unident:
+                entry["identifiable"] = False
+                entry["std"] = None
+            params[p] = entry
+        for g in diagnosis.groups:  # combinations of inputs that moved together
+            lead = g["members"][0]
+            for c in COEFFICIENTS:
+                lead_name = f"{c}_{lead}"
+                if lead_name in fix:
+                    continue
+                label = diagnosis.combination_name(c, g)
+                j = names.index(lead_name)
+                combos[label] = {"value": float(theta[j]), "std": _finite(std_used[j])}
+                w = np.array([g["ratios"][m] for m in g["members"]])
+                for m, wm in zip(g["members"], w):  # minimum-norm split, not an estimate
+                    params[f"{c}_{m}"]["value"] = float(theta[j] * wm / (w @ w))
+
+        # -- fit statistics, correlation, model description for simulate_outputs
+        E_final, Y_final = problem.residuals(theta)
+        fit = _fit_statistics(problem, E_final, Y_final)
+        corr = _correlation(cov_colored if cov_colored is not None else cov)
+        pairs = [{"a": fnames[a], "b": fnames[b], "correlation": float(corr[a, b])}
+                 for a in range(len(fnames)) for b in range(a + 1, len(fnames))
+                 if abs(corr[a, b]) > FLAG_CORRELATION]
+        for pr in pairs:
+            if pr["a"] in PARAMETERS and pr["b"] in PARAMETERS:
+                warnings.append(f"{pr['a']} and {pr['b']} are strongly correlated ({pr['correlation']:+.3f})")
+        if not result["converged"]:
+            warnings.append(f"output error did not converge: {result['divergence']['reason']}")
+        if unident:
+            warnings.append("not identifiable from these data: " + ", ".join(sorted(unident, key=PARAMETERS.index)))
+        aero_free = [n for n in fnames if n in PARAMETERS]
+        records_info = {}
+        for i, d in enumerate(data):
+            xs = {s: float(theta[names.index(f"{s}[{d.label}]")]) for s in STATE_NAMES}
+            bs = {o: float(theta[names.index(f"bias_{o}[{d.label}]")]) for o in d.outputs
+                  if f"bias_{o}[{d.label}]" in names}
+            xs_std = {s: _finite(std_used[names.index(f"{s}[{d.label}]")]) for s in STATE_NAMES}
+            bs_std = {o: _finite(std_used[names.index(f"bias_{o}[{d.label}]")]) for o in bs}
+            records_info[d.label] = {"name": d.record.name, "initial_state": xs, "initial_state_std": xs_std,
+                                     "biases": bs, "biases_std": bs_std, "outputs": d.outputs,
+                                     "kinematics": "euler" if d.euler else "decoupled", "samples": d.n}
+        diagnostics = {
+            "iterations": result["iterations"],
+            "converged": result["converged"],
+            "cost_history": result["cost_history"],
+            "weighted_cost_history": result["weighted_history"],
+            "cost": "det(R), the determinant of the estimated noise covariance (maximum likelihood)",
+            "divergence": result["divergence"],
+            "noise_covariance": _noise_dict(R, out_names, problem),
+            "fit": fit,
+            "std_source": ("max(cramer_rao, colored_residual)" if cov_colored is not None else "cramer_rao"),
+            "cramer_rao_std": {n: _finite(std_plain[names.index(n)]) for n in PARAMETERS if free[names.index(n)]},
+            "colored_residual_std": ({n: _finite(std_colored[names.index(n)]) for n in PARAMETERS
+                                      if free[names.index(n)]} if cov_colored is not None else None),
+            "correlation": {"parameters": aero_free,
+                            "matrix": [[float(corr[fnames.index(a), fnames.index(b)]) for b in aero_free]
+                                       for a in aero_free]},
+            "high_correlations": pairs,
+            "fisher_condition_number": result.get("fisher_condition", None),
+            "identifiability": diagnosis.to_dict(),
+            "start": start_info,
+            "model": {"outputs": out_names, "substeps": self.substeps, "records": records_info,
+                      "biases_estimated": sorted(bias_outputs, key=OUTPUTS.index),
+                      "initial_state_estimated": self.estimate_initial_state,
+                      "noise_covariance": self.noise_covariance,
+                      "sensitivities": self.sensitivities},
+            "free_parameters": len(fidx),
+            "samples": int(sum(d.n for d in data)),
+            "warnings": warnings,
+            "timings": {"start_values_s": t_start_values, "iterations_s": t_iter,
+                        "per_iteration_s": t_iter / max(result["iterations"], 1),
+                        "covariance_s": t_cov, "total_s": time.perf_counter() - t_start},
+        }
+        if fix:
+            diagnostics["fixed"] = fix
+        if combos:
+            diagnostics["combinations"] = combos
+        if unident:
+            diagnostics["unidentifiable"] = {k: unident[k] for k in PARAMETERS if k in unident}
+        record_field = [r.name for r in recs] if len(recs) > 1 else recs[0].name
+        return Estimate(self.method, params, record_field, diagnostics)
+
+    # ------------------------------------------------------------------------------------
+    def _checked_fix(self, out_names) -> dict:
+        fix = {}
+        for k, v in self.fix.items():
+            try:
+                v = float(v)
+            except (TypeError, ValueError):
+                raise FlightIDError(f"fixed value of {k} is not a number: {v!r}") from None
+            if k in PARAMETERS or (k.startswith("bias_") and k[5:] in out_names):
+                fix[k] = v
+            else:
+                raise FlightIDError(f"cannot fix '{k}': not one of the 18 parameters or bias_<output> "
+                                    f"(outputs: {', '.join(out_names)})")
+        return fix
+
+    def _bias_outputs(self, out_names) -> set:
+        eb = self.estimate_biases
+        if eb is True:
+            return {o for o in DEFAULT_BIASES if o in out_names}
+        if not eb:
+            return set()
+        chosen = set(eb)
+        bad = [o for o in chosen if o not in OUTPUTS]
+        if bad:
+            raise FlightIDError(f"estimate_biases: unknown output '{bad[0]}' (known: {', '.join(OUTPUTS)})")
+        return chosen & set(out_names)
+
+    def _start_values(self, recs) -> tuple[dict, dict]:
+        """Start values of the 18 parameters and where they came from."""
+        start = self.start
+        if isinstance(start, (str, Path)) and str(start) in ("ls", "delta"):
+            if start == "ls":
+                from .least_squares import LeastSquares
+
+                est = LeastSquares().fit(recs)
+            else:
+                try:
+                    from .delta_method import DeltaMethod
+                except ImportError as exc:
+                    raise FlightIDError(f"start 'delta' needs the Delta-method estimator, not available ({exc})") from None
+                est = DeltaMethod(mode="refined").fit(recs)
+            return est.values(), {"source": start, "values": est.values()}
+        if isinstance(start, dict):
+            given = {}
+            for k, v in start.items():
+                if k not in PARAMETERS:
+                    raise FlightIDError(f"start value for unknown parameter '{k}' (known: {', '.join(PARAMETERS)})")
+                try:
+                    given[k] = float(v["value"] if isinstance(v, dict) else v)
+                except (TypeError, ValueError, KeyError):
+                    raise FlightIDError(f"start value of {k} is not a number: {v!r}") from None
+            source = "user values"
+        elif isinstance(start, (str, Path)):
+            est = Estimate.read(start)
+            given = {k: v for k, v in est.values().items() if k in PARAMETERS}
+            source = f"estimate file {start} ({est.method})"
+        else:
+            raise FlightIDError(f"start must be 'ls', 'delta', a dict of values or an estimate file, got {start!r}")
+        missing = [p for p in PARAMETERS if p not in given]
+        values = dict(given)
+        if missing:
+            from .least_squares import LeastSquares
+
+            ls = LeastSquares().fit(recs).values()
+            values.update({p: ls[p] for p in missing})
+            source += f"; least squares for {', '.join(missing)}"
+        return values, {"source": source, "values": values}
+
+    def _iterate(self, problem: "_Problem", theta: np.ndarray, free: np.ndarray, names) -> dict:
+        """Gauss-Newton with R re-estimated each iteration, step halving, then Levenberg-Marquardt."""
+        E, _ = problem.residuals(theta)
+        R = _noise_covariance(E, problem, self.noise_covariance)
+        cost = _log_det(R)
+        history, whistory = [math.exp(cost) if cost > -700 else 0.0], [_weighted(E, R)]
+        halvings, lm_steps, increases = 0, 0, 0
+        converged, reason, it = False, None, 0
+        cond = None
+        for it in range(1, self.max_iterations + 1):
+            S = problem.jacobian(theta, free)
+            F = _fisher(S, R)
+            g = _gradient(S, E, R)
+            d = np.sqrt(np.diag(F))
+            d[d == 0] = 1.0
+            Fs = F / np.outer(d, d)
+            w, U = np.linalg.eigh(Fs)
+            cond = float(w[-1] / max(w[0], 1e-300))
+            # minimum-norm step: directions with (almost) no information are not moved along
+            keep = w > NULL_EIGENVALUE * w[-1] * 1e-4
+            gs = g / d
+            J0 = _weighted(E, R)
+            step_full = np.zeros_like(theta)
+            accepted = False
+
+            def trial(step_free):
+                cand = theta.copy()
+                cand[free] += step_free
+                En, _ = problem.residuals(cand)
+                Jn = _weighted(En, R) if np.all(np.isfinite(En)) else np.inf
+                return cand, En, Jn
+
+            step = (U[:, keep] @ ((U[:, keep].T @ gs) / w[keep])) / d
+            alpha = 1.0
+            for _ in range(10):
+                cand, En, Jn = trial(alpha * step)
+                if Jn < J0:
+                    accepted = True
+                    break
+                alpha *= 0.5
+                halvings += 1
+            if not accepted:  # Levenberg-Marquardt: damped steps towards the gradient
+                for lam in (1e-3, 1e-2, 1e-1, 1.0, 10.0, 100.0, 1e3):
+                    lm_steps += 1
+                    step = (U @ ((U.T @ gs) / (w + lam))) / d
+                    cand, En, Jn = trial(step)
+                    if Jn < J0:
+                        accepted = True
+                        break
+            if not accepted:
+                # no direction lowers the cost: at the minimum to numerical precision, or stuck
+                rel_grad = float(np.max(np.abs(gs))) / max(J0, 1e-300) ** 0.5
+                if J0 < 1e-20 * len(E) or rel_grad < 1e-6:
+                    converged = True
+                else:
+                    reason = "no step reduces the cost (stuck); try other start values"
+                break
+            step_full[free] = cand[free] - theta[free]
+            theta, E = cand, En
+            R_new = _noise_covariance(E, problem, self.noise_covariance)
+            cost_new = _log_det(R_new)
+            change = abs(math.expm1(cost_new - cost)) if cost_new - cost < 700 else np.inf
+            if cost_new > cost + 1e-12:
+                increases += 1
+            R, cost = R_new, cost_new
+            history.append(math.exp(cost) if cost > -700 else 0.0)
+            whistory.append(_weighted(E, R))
+            scale = np.abs(theta[free]) + 1e-3
+            small_step = float(np.max(np.abs(step_full[free]) / scale)) < 1e-9
+            if change < self.tolerance or small_step:
+                converged = True
+                break
+        if not converged and reason is None:
+            reason = f"iteration cap ({self.max_iterations}) reached, last relative cost change {change:.3g}"
+        divergence = {"diverged": (not converged) and increases > 0, "reason": reason,
+                      "cost_increases": increases, "step_halvings": halvings, "levenberg_marquardt_steps": lm_steps}
+        return {"theta": theta, "iterations": it, "converged": converged, "cost_history": history,
+                "weighted_history": whistory, "divergence": divergence, "fisher_condition": cond}
+
+
+# ---------------------------------------------------------------------------------------------
+# The stacked problem over all records
+# ---------------------------------------------------------------------------------------------
+class _Problem:
+    """Residuals and sensitivities of the parameter vector over all records."""
+
+    def __init__(self, data: list[_Record], kinds: list[tuple], sensitivities: str):
+        self.data = data
+        self.kinds = kinds
+        self.central = sensitivities == "central"
+        self.aero = [(j, k[1], k[2]) for j, k in enumerate(kinds) if k[0] == "aero"]
+        self.out_names = sorted({o for d in data for o in d.outputs}, key=OUTPUTS.index)
+        # rows of the stacked residual table: record i, output column -> global output index
+        self.offsets = np.cumsum([0] + [d.n for d in data])
+        self.gcols = [np.array([self.out_names.index(o) for o in d.outputs]) for d in data]
+        self.mask = np.zeros((self.offsets[-1], len(self.out_names)), dtype=bool)
+        for i, d in enumerate(data):
+            self.mask[self.offsets[i]:self.offsets[i + 1], self.gcols[i]] = True
+
+    def unpack(self, theta: np.ndarray):
+        D = np.zeros((3, 6))
+        for j, a, b in self.aero:
+            D[a, b] = theta[j]
+        states = [np.zeros(4) for _ in self.data]
+        biases = [np.zeros(len(d.outputs)) for d in self.data]
+        for j, k in enumerate(self.kinds):
+            if k[0] == "x0":
+                states[k[1]][k[2]] = theta[j]
+            elif k[0] == "bias":
+                biases[k[1]][k[2]] = theta[j]
+        return D, states, biases
+
+    def _model(self, i: int, D, s) -> np.ndarray:
+        d = self.data[i]
+        x0 = initial_state(s[0], s[1], s[2], s[3], d.ex[0])
+        return d.simulate(D, x0)[:, d.cols]
+
+    def residuals(self, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Stacked residuals z - y and model outputs y, (N, n_outputs); unmeasured cells are 0."""
+        D, states, biases = self.unpack(theta)
+        E = np.zeros(self.mask.shape)
+        Y = np.zeros(self.mask.shape)
+        for i, d in enumerate(self.data):
+            y = self._model(i, D, states[i]) + biases[i]
+            rows = slice(self.offsets[i], self.offsets[i + 1])
+            Y[rows, self.gcols[i]] = y
+            E[rows, self.gcols[i]] = d.z - y
+        return E, Y
+
+    def jacobian(self, theta: np.ndarray, free: np.ndarray) -> np.ndarray:
+        """Output sensitivities dy/dtheta (N, n_outputs, n_free) by finite differences of the
+        compiled simulation (exact for the biases)."""
+        D, states, biases = self.unpack(theta)
+        fidx = np.where(free)[0]
+        S = np.zeros(self.mask.shape + (len(fidx),))
+        base = [self._model(i, D, states[i]) for i in range(len(self.data))] if not self.central else None
+        for col, j in enumerate(fidx):
+            k = self.kinds[j]
+            if k[0] == "bias":
+                i = k[1]
+                S[self.offsets[i]:self.offsets[i + 1], self.gcols[i][k[2]], col] = 1.0
+                continue
+            if k[0] == "aero":
+                h = 1e-6 * max(abs(theta[j]), 0.05)
+                targets = range(len(self.data))
+            else:
+                h = 1e-7 * max(abs(theta[j]), 0.01)  # rad, rad/s
+                targets = [k[1]]
+            for i in targets:
+                Dp, Dm = D.copy(), D.copy()
+                sp, sm = states[i].copy(), states[i].copy()
+                if k[0] == "aero":
+                    Dp[k[1], k[2]] += h
+                    Dm[k[1], k[2]] -= h
+                else:
+                    sp[k[2]] += h
+                    sm[k[2]] -= h
+                yp = self._model(i, Dp, sp)
+                if self.central:
+                    ym = self._model(i, Dm, sm)
+                    sens = (yp - ym) / (2 * h)
+                else:
+                    sens = (yp - base[i]) / h
+                S[self.offsets[i]:self.offsets[i + 1], self.gcols[i], col] = sens
+        S[~np.isfinite(S)] = 0.0
+        return S
+
+
+# ---------------------------------------------------------------------------------------------
+# Likelihood pieces
+# ---------------------------------------------------------------------------------------------
+def _noise_covariance(E: np.ndarray, problem: _Problem, kind: str) -> np.ndarray:
+    """Maximum-likelihood R from the residuals (per output, over the samples that have it)."""
+    counts = problem.mask.sum(axis=0).astype(float)
+    z_var = np.array([np.var(np.concatenate([d.z[:, list(d.outputs).index(o)] for d in problem.data
+                                              if o in d.outputs])) for o in problem.out_names])
+    floor = NOISE_FLOOR * np.maximum(z_var, 1e-12)
+    if kind == "full" and np.all(problem.mask):
+        R = E.T @ E / len(E)
+        R[np.diag_indices_from(R)] = np.maximum(np.diag(R), floor)
+        return R
+    var = np.sum(E * E, axis=0) / counts
+    return np.diag(np.maximum(var, floor))
+
+
+def _log_det(R: np.ndarray) -> float:
+    sign, logdet = np.linalg.slogdet(R)
+    return float(logdet) if sign > 0 else float("inf")
+
+
+def _weighted(E: np.ndarray, R: np.ndarray) -> float:
+    """Sum over samples of e' R^-1 e."""
+    if not np.all(np.isfinite(E)):
+        return float("inf")
+    return float(np.sum((E @ np.linalg.inv(R)) * E))
+
+
+def _fisher(S: np.ndarray, R: np.ndarray) -> np.ndarray:
+    W = np.linalg.inv(R)
+    if np.count_nonzero(W - np.diag(np.diag(W))) == 0:
+        F = np.zeros((S.shape[2], S.shape[2]))
+        for j in range(S.shape[1]):
+            Sj = S[:, j, :]
+            F += (Sj.T @ Sj) * W[j, j]
+        return F
+    SW = np.einsum("kjp,ji->kip", S, W)
+    return np.einsum("kip,kiq->pq", SW, S)
+
+
+def _gradient(S: np.ndarray, E: np.ndarray, R: np.ndarray) -> np.ndarray:
+    W = np.linalg.inv(R)
+    return np.einsum("kjp,kj->p", S, E @ W)
+
+
+def _covariance(F: np.ndarray, fnames: list[str]) -> tuple[np.ndarray, list[dict], list[str]]:
+    """Inverse Fisher information (pseudo-inverse across null directions), the null directions
+    as groups of parameters with their identifiable combination, and the parameters without
+    any information."""
+    n = len(fnames)
+    diag = np.diag(F).copy()
+    no_info_idx = [i for i in range(n) if not diag[i] > 1e-300 or not np.isfinite(diag[i])]
+    d = np.sqrt(np.where(diag > 0, diag, 1.0))
+    Fs = F / np.outer(d, d)
+    for i in no_info_idx:
+        Fs[i, :] = 0.0
+        Fs[:, i] = 0.0
+        Fs[i, i] = 1.0
+    w, U = np.linalg.eigh(Fs)
+    null = w < NULL_EIGENVALUE * max(w[-1], 1e-300)
+    inv_w = np.where(null, 0.0, 1.0 / np.where(null, 1.0, w))
+    cov = (U * inv_w) @ U.T / np.outer(d, d)
+    for i in no_info_idx:
+        cov[i, :] = 0.0
+        cov[:, i] = 0.0
+        cov[i, i] = np.inf
+    groups = []
+    for k in np.where(null)[0]:
+        v = U[:, k]
+        members = [fnames[i] for i in range(n) if abs(v[i]) > 0.1 and i not in no_info_idx]
+        if len(members) < 2:
+            continue
+        idx = [fnames.index(m) for m in members]
+        # the identifiable combination within the group: its best-determined direction
+        sub = Fs[np.ix_(idx, idx)]
+        ws, Us = np.linalg.eigh(sub)
+        u = Us[:, -1] / d[idx]
+        u = u / u[np.argmax(np.abs(u))]
+        std = float(1.0 / math.sqrt(ws[-1]) * np.linalg.norm(u * d[idx])) if ws[-1] > 0 else None
+        groups.append({"members": members, "combination": {m: float(c) for m, c in zip(members, u)}, "std": std})
+    return cov, groups, [fnames[i] for i in no_info_idx]
+
+
+def _colored_covariance(S, E, R, cov, problem: _Problem) -> np.ndarray:
+    """Cramer-Rao covariance corrected for coloured residuals (Morelli & Klein; SIDPAC):
+    F^-1 [sum_ij S_i' W Ree(i-j) W S_j] F^-1, Ree the residual autocorrelation per output."""
+    W = np.diag(1.0 / np.diag(R))
+    p = S.shape[2]
+    M = np.zeros((p, p))
+    for i, d in enumerate(problem.data):
+        rows = slice(problem.offsets[i], problem.offsets[i + 1])
+        n = d.n
+        nfft = 1 << int(math.ceil(math.log2(2 * n)))
+        for j in problem.gcols[i]:
+            e = E[rows, j]
+            ef = np.fft.rfft(e, nfft)
+            acf = np.fft.irfft(ef * np.conj(ef), nfft)[:n] / n   # biased autocorrelation, lags 0..n-1
+            kern = np.zeros(nfft)
+            kern[:n] = acf
+            kern[nfft - n + 1:] = acf[1:][::-1]
+            A = S[rows, j, :] * W[j, j]
+            TA = np.fft.irfft(np.fft.rfft(A, nfft, axis=0) * np.fft.rfft(kern)[:, None], nfft, axis=0)[:n]
+            M += A.T @ TA
+    finite = np.all(np.isfinite(cov), axis=0)
+    out = np.full_like(cov, np.inf)
+    c = cov[np.ix_(finite, finite)]
+    out[np.ix_(finite, finite)] = c @ M[np.ix_(finite, finite)] @ c
+    return out
+
+
+def _correlation(cov: np.ndarray) -> np.ndarray:
+    sd = np.sqrt(np.clip(np.diag(cov), 0, None))
+    ok = np.isfinite(sd) & (sd > 0)
+    corr = np.eye(len(sd))
+    corr[np.ix_(ok, ok)] = cov[np.ix_(ok, ok)] / np.outer(sd[ok], sd[ok])
+    return np.clip(corr, -1.0, 1.0)
+
+
+def _fit_statistics(problem: _Problem, E: np.ndarray, Y: np.ndarray) -> dict:
+    """R^2, residual std, Theil's inequality coefficient U and lag-1 autocorrelation per output."""
+    out = {}
+    for j, o in enumerate(problem.out_names):
+        m = problem.mask[:, j]
+        e, y = E[m, j], Y[m, j]
+        z = y + e
+        ss_res = float(e @ e)
+        zc = z - z.mean()
+        ss_tot = float(zc @ zc)
+        ec = e - e.mean()
+        den = float(ec @ ec)
+        rms = lambda a: float(np.sqrt(np.mean(a * a)))  # noqa: E731
+        out[o] = {"R2": 1.0 - ss_res / ss_tot if ss_tot > 0 else float("nan"),
+                  "residual_std": float(np.std(e)), "residual_rms": rms(e),
+                  "theil_u": rms(e) / (rms(z) + rms(y)) if rms(z) + rms(y) > 0 else float("nan"),
+                  "lag1_autocorrelation": float(ec[1:] @ ec[:-1] / den) if den > 0 else 0.0,
+                  "n": int(m.sum())}
+    return out
+
+
+def _noise_dict(R: np.ndarray, out_names, problem) -> dict:
+    out = {"diagonal": {o: float(R[j, j]) for j, o in enumerate(out_names)},
+           "std": {o: float(math.sqrt(R[j, j])) for j, o in enumerate(out_names)}}
+    if np.count_nonzero(R - np.diag(np.diag(R))):
+        out["matrix"] = R.tolist()
+        out["order"] = list(out_names)
+    return out
+
+
+def _finite(x) -> float | None:
+    x = float(x)
+    return x if math.isfinite(x) else None
+
+
+def _labels(recs) -> list[str]:
+    names = [r.name for r in recs]
+    out = []
+    for i, n in enumerate(names):
+        out.append(n if names.count(n) == 1 else f"{n}#{i + 1}")
+    return out
+
+
+# ---------------------------------------------------------------------------------------------
+def simulate_outputs(estimate: Estimate, record: FlightRecord) -> pd.DataFrame:
+    """Model outputs (t and the record's beta, p, r, phi, ay, pdot, rdot) of ``estimate`` over
+    ``record``'s inputs and time points, with the output biases and initial state the estimate
+    found for that record (by name; for an estimate of another method or record: the measured
+    initial state and no biases)."""
+    missing = [p for p in PARAMETERS if p not in estimate.parameters]
+    if missing:
+        raise FlightIDError(f"estimate lacks parameter(s) {', '.join(missing)} needed to simulate the model")
+    record.validate("oem")
+    model = (estimate.diagnostics or {}).get("model") or {}
+    infos = model.get("records") or {}
+    info = None
+    for label, inf in infos.items():
+        if label == record.name or inf.get("name") == record.name:
+            info = inf
+            break
+    if info is None and len(infos) == 1:
+        info = next(iter(infos.values()))
+    kin = (info or {}).get("kinematics", "auto")
+    d = _Record(record, record.name, None, kin, int(model.get("substeps", 1)))
+    D = np.zeros((3, 6))
+    for p in PARAMETERS:
+        a, b = _derivative_index(p)
+        D[a, b] = estimate.value(p)
+    if info is not None:
+        s = info["initial_state"]
+        x0 = np.array([s[k] for k in STATE_NAMES])
+        biases = info.get("biases", {})
+    else:
+        x0, biases = d.measured_initial_state(), {}
+    y = simulate_record(D, initial_state(*x0, d.ex[0]), d.ex, d.c, d.h, d.euler, d.substeps)
+    out = {"t": record.t}
+    for o in OUTPUTS:
+        if record.has(o):
+            out[o] = y[:, OUTPUTS.index(o)] + float(biases.get(o, 0.0))
+    return pd.DataFrame(out)
