@@ -1,0 +1,112 @@
+"""Import of the DLR ATTAS 45-channel flight records (Jategaonkar, *Flight Vehicle System
+Identification*, supplementary data) into the data contract.
+
+Units to SI and radians; aileron da = (DAIL_R - DAIL_L) / 2 and rudder dr = DRUD, whose signs
+agree with the contract (checked on fAttasAilRud1: the roll acceleration answers da with
+Cl_da < 0, the yaw acceleration answers dr with Cn_dr < 0); HQNH ft -> h in m. The sidecar
+gets the ATTAS constants with the aerodynamic centre as moment reference point and the
+accelerometer and nose-boom positions. The "...CG" accelerations and flow channels are taken
+as measured at those sensor positions, as the source's own processing treats them; the
+data-compatibility check (``flightid reconstruct``) transfers them to the CG.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from ..aircraft import ATTAS, ATTAS_GEOMETRY
+from ..atmosphere import FT
+from ..errors import FlightIDError
+from ..records import FlightRecord
+
+#: The 45 columns of an ATTAS record, in order (1-based numbering in the source's README).
+ATTAS_COLUMNS = (
+    "T", "AXCG", "AYCG", "AZCG", "AYCKP", "AZCKP", "PRGX", "QRGY", "RRGZ", "PHI", "THE", "PSI", "ALCG",
+    "BECG", "VTASCG", "HQNH", "PDOT", "QDOT", "RDOT", "HRADIO", "VCAS", "DELV", "IHTRM", "N1T1L", "N1T2R",
+    "DLC_L", "DLC_R", "DAIL_L", "DAIL_R", "DRUD", "MACH", "SAT", "PSTAT", "RHO", "PHLAT", "LALON", "FN_L",
+    "FN_R", "FUELUS", "BEDOT", "FW", "ALDOT", "FLAP", "DSPL_L", "DSPL_R",
+)
+
+DEG = np.pi / 180.0
+
+#: Contract channel -> (function of the named columns), all in SI units and radians.
+CHANNEL_MAP = {
+    "t": lambda c: c["T"],
+    "V": lambda c: c["VTASCG"],
+    "alpha": lambda c: c["ALCG"] * DEG,
+    "beta": lambda c: c["BECG"] * DEG,
+    "p": lambda c: c["PRGX"] * DEG,
+    "q": lambda c: c["QRGY"] * DEG,
+    "r": lambda c: c["RRGZ"] * DEG,
+    "pdot": lambda c: c["PDOT"] * DEG,
+    "qdot": lambda c: c["QDOT"] * DEG,
+    "rdot": lambda c: c["RDOT"] * DEG,
+    "phi": lambda c: c["PHI"] * DEG,
+    "theta": lambda c: c["THE"] * DEG,
+    "psi": lambda c: c["PSI"] * DEG,
+    "ax": lambda c: c["AXCG"],
+    "ay": lambda c: c["AYCG"],
+    "az": lambda c: c["AZCG"],
+    "da": lambda c: 0.5 * (c["DAIL_R"] - c["DAIL_L"]) * DEG,
+    "dr": lambda c: c["DRUD"] * DEG,
+    "de": lambda c: c["DELV"] * DEG,
+    "rho": lambda c: c["RHO"],
+    "h": lambda c: c["HQNH"] * FT,
+    # Extras beyond the contract, kept for the engineer (SI): Mach number and total thrust.
+    "mach": lambda c: c["MACH"],
+    "thrust": lambda c: c["FN_L"] + c["FN_R"],
+}
+
+CG_ASSUMPTION = (
+    "accelerations AXCG/AYCG/AZCG taken as measured at the accelerometer (sensors.accel_position) and "
+    "ALCG/BECG/VTASCG at the nose boom (sensors.flow_position), as the source's own processing treats "
+    "them despite their names; `flightid reconstruct` transfers them to the CG"
+)
+
+
+def _load_matrix(path: Path) -> np.ndarray:
+    from scipy.io import loadmat
+
+    try:
+        content = loadmat(str(path))
+    except Exception as exc:  # scipy raises several kinds for a file that is not a .mat
+        raise FlightIDError(f"cannot read {path} as a MATLAB file: {str(exc).splitlines()[0]}") from None
+    arrays = {k: v for k, v in content.items() if not k.startswith("__") and isinstance(v, np.ndarray)}
+    cands = [v for k, v in arrays.items() if v.ndim == 2 and v.shape[1] == len(ATTAS_COLUMNS)]
+    if path.stem in arrays and arrays[path.stem].ndim == 2 and arrays[path.stem].shape[1] == len(ATTAS_COLUMNS):
+        mat = arrays[path.stem]
+    elif len(cands) == 1:
+        mat = cands[0]
+    else:
+        shapes = ", ".join(f"{k} {v.shape}" for k, v in arrays.items()) or "none"
+        raise FlightIDError(f"{path.name}: expected one array of shape (samples, {len(ATTAS_COLUMNS)}) "
+                            f"(the ATTAS 45-channel format); found {shapes}")
+    if not np.issubdtype(mat.dtype, np.number):
+        raise FlightIDError(f"{path.name}: the data array is not numeric")
+    return np.asarray(mat, dtype=float)
+
+
+def read_attas(path: str | Path) -> FlightRecord:
+    """The whole file as one record (not yet split at time jumps, not validated)."""
+    path = Path(path)
+    mat = _load_matrix(path)
+    cols = {name: mat[:, i] for i, name in enumerate(ATTAS_COLUMNS)}
+    data = pd.DataFrame({ch: np.asarray(f(cols), dtype=float) for ch, f in CHANNEL_MAP.items()})
+    aircraft = ATTAS.to_dict()
+    aircraft["moment_reference"] = list(ATTAS_GEOMETRY["aerodynamic_centre"])
+    meta = {
+        "aircraft": aircraft,
+        "sensors": {"accel_position": list(ATTAS_GEOMETRY["accel_position"]),
+                    "flow_position": list(ATTAS_GEOMETRY["flow_position"])},
+        "source": f"ATTAS flight record {path.name} (Jategaonkar, Flight Vehicle System Identification); "
+                  f"{CG_ASSUMPTION}",
+        "import": {"file": str(path), "format": "attas",
+                   "conversions": "deg -> rad, deg/s -> rad/s, deg/s^2 -> rad/s^2, HQNH ft -> h m; "
+                                  "da = (DAIL_R - DAIL_L)/2, dr = DRUD, de = DELV; mach = MACH; "
+                                  "thrust = FN_L + FN_R (N)",
+                   "sensor_assumption": CG_ASSUMPTION},
+    }
+    return FlightRecord(data, meta, path.stem)

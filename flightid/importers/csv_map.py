@@ -1,0 +1,146 @@
+"""Import of any flight-test CSV through a column map with unit declarations.
+
+The map (a JSON file, ``flightid import FILE.csv --map MAP.json``) says which column of the
+file is which contract channel and in which unit it is recorded::
+
+    {
+      "columns": {
+        "t": "TIME",                                   # a column already in SI
+        "alpha": {"column": "AOA", "unit": "deg"},
+        "da": {"columns": ["AIL_R", "AIL_L"], "weights": [0.5, -0.5], "unit": "deg"},
+        "dr": {"column": "RUDDER", "unit": "deg", "scale": -1.0},   # sign flip to the contract
+        "h": {"column": "ALT", "unit": "ft", "offset": 0.0}
+      },
+      "aircraft": "ATTAS" | {"name": ..., "mass": ..., ...},      # required
+      "sensors": {"accel_position": [x, y, z], "flow_position": [x, y, z]},
+      "source": "free text",
+      "delimiter": ",", "skip_rows": 0
+    }
+
+A channel value = (sum of weight * column) converted from ``unit`` to SI, times ``scale``,
+plus ``offset`` (in SI). Units must fit the channel's dimension (no degrees for an airspeed).
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from ..aircraft import AircraftConstants
+from ..atmosphere import FT, G0, KT
+from ..errors import FlightIDError
+from ..records import CHANNELS, FlightRecord
+
+DEG = np.pi / 180.0
+
+#: unit name -> (dimension, factor to SI)
+UNITS = {
+    "s": ("time", 1.0), "ms": ("time", 1e-3), "min": ("time", 60.0),
+    "rad": ("angle", 1.0), "deg": ("angle", DEG),
+    "rad/s": ("rate", 1.0), "deg/s": ("rate", DEG),
+    "rad/s^2": ("angacc", 1.0), "deg/s^2": ("angacc", DEG),
+    "m/s": ("speed", 1.0), "kt": ("speed", KT), "kts": ("speed", KT), "knots": ("speed", KT),
+    "km/h": ("speed", 1 / 3.6), "ft/s": ("speed", FT),
+    "m/s^2": ("accel", 1.0), "g": ("accel", G0), "ft/s^2": ("accel", FT),
+    "m": ("length", 1.0), "ft": ("length", FT), "km": ("length", 1000.0),
+    "kg/m^3": ("density", 1.0), "slug/ft^3": ("density", 515.378818),
+    "Pa": ("pressure", 1.0), "hPa": ("pressure", 100.0), "psf": ("pressure", 47.880259),
+    "-": ("none", 1.0),
+}
+#: the dimension of each contract unit
+CONTRACT_DIMENSION = {"s": "time", "rad": "angle", "rad/s": "rate", "rad/s^2": "angacc", "m/s": "speed",
+                      "m/s^2": "accel", "m": "length", "kg/m^3": "density", "Pa": "pressure", "-": "none"}
+_MAP_KEYS = {"columns", "aircraft", "sensors", "source", "delimiter", "skip_rows", "name"}
+_CHANNEL_KEYS = {"column", "columns", "weights", "unit", "scale", "offset"}
+
+
+def load_map(column_map: str | Path | dict) -> dict:
+    """The column map, checked: from a JSON file or a dict."""
+    if isinstance(column_map, dict):
+        m, where = column_map, "column map"
+    else:
+        path = Path(column_map)
+        if not path.exists():
+            raise FlightIDError(f"column map not found: {path}")
+        try:
+            m = json.loads(path.read_text(encoding="utf-8"))
+        except json.JSONDecodeError as exc:
+            raise FlightIDError(f"malformed column map {path}: {exc.msg} at line {exc.lineno}") from None
+        where = f"column map {path}"
+    if not isinstance(m, dict) or not isinstance(m.get("columns"), dict):
+        raise FlightIDError(f"{where}: expected an object with a 'columns' object (channel -> column)")
+    unknown = set(m) - _MAP_KEYS
+    if unknown:
+        raise FlightIDError(f"{where}: unknown key(s) {', '.join(sorted(unknown))} (known: {', '.join(sorted(_MAP_KEYS))})")
+    if "t" not in m["columns"]:
+        raise FlightIDError(f"{where}: no column for time 't'")
+    if "aircraft" not in m:
+        raise FlightIDError(f"{where}: no 'aircraft' (a known name such as \"ATTAS\" or the constants)")
+    out = {}
+    for ch, spec in m["columns"].items():
+        if ch not in CHANNELS:
+            raise FlightIDError(f"{where}: '{ch}' is not a contract channel (known: {', '.join(CHANNELS)})")
+        if isinstance(spec, str):
+            spec = {"column": spec}
+        if not isinstance(spec, dict) or set(spec) - _CHANNEL_KEYS:
+            raise FlightIDError(f"{where}: channel '{ch}' must be a column name or an object with "
+                                f"{', '.join(sorted(_CHANNEL_KEYS))}")
+        if ("column" in spec) == ("columns" in spec):
+            raise FlightIDError(f"{where}: channel '{ch}' needs exactly one of 'column' or 'columns'")
+        cols = [spec["column"]] if "column" in spec else list(spec["columns"])
+        weights = [1.0] if "column" in spec else [float(w) for w in spec.get("weights", [1.0] * len(cols))]
+        if len(weights) != len(cols) or not cols:
+            raise FlightIDError(f"{where}: channel '{ch}': one weight per column")
+        target = CHANNELS[ch]
+        unit = spec.get("unit", target)
+        if unit not in UNITS:
+            raise FlightIDError(f"{where}: channel '{ch}': unknown unit '{unit}' (known: {', '.join(UNITS)})")
+        if UNITS[unit][0] != CONTRACT_DIMENSION[target]:
+            raise FlightIDError(f"{where}: channel '{ch}' is in {target}; unit '{unit}' does not convert to it")
+        out[ch] = {"columns": [str(c) for c in cols], "weights": weights, "unit": unit,
+                   "factor": UNITS[unit][1], "scale": float(spec.get("scale", 1.0)),
+                   "offset": float(spec.get("offset", 0.0))}
+    result = dict(m)
+    result["columns"] = out
+    return result
+
+
+def read_csv_mapped(path: str | Path, column_map) -> FlightRecord:
+    """The CSV file as one record in the contract (not yet split at time jumps)."""
+    path = Path(path)
+    m = load_map(column_map)
+    if not path.exists():
+        raise FlightIDError(f"input file not found: {path}")
+    try:
+        raw = pd.read_csv(path, sep=m.get("delimiter", ","), skiprows=int(m.get("skip_rows", 0)))
+    except Exception as exc:
+        raise FlightIDError(f"cannot read {path}: {str(exc).splitlines()[0]}") from None
+    raw.columns = [str(c).strip() for c in raw.columns]
+    data = {}
+    for ch, spec in m["columns"].items():
+        total = np.zeros(len(raw))
+        for col, w in zip(spec["columns"], spec["weights"]):
+            if col not in raw:
+                raise FlightIDError(f"{path.name}: column '{col}' (for channel '{ch}') not in the file "
+                                    f"(columns: {', '.join(raw.columns[:12])}{' ...' if len(raw.columns) > 12 else ''})")
+            vals = pd.to_numeric(raw[col], errors="coerce").to_numpy(dtype=float)
+            bad = np.isnan(vals) & raw[col].notna().to_numpy()
+            if bad.any():
+                i = int(np.argmax(bad))
+                raise FlightIDError(f"{path.name}: column '{col}' row {i + 1} is not a number: {raw[col].iloc[i]!r}")
+            total = total + w * vals
+        data[ch] = total * spec["factor"] * spec["scale"] + spec["offset"]
+    ac = m["aircraft"]
+    aircraft = (AircraftConstants.from_dict({"name": ac}) if isinstance(ac, str) else AircraftConstants.from_dict(ac)).to_dict()
+    meta = {"aircraft": aircraft, "source": m.get("source", f"imported from {path.name}"),
+            "import": {"file": str(path), "format": "csv",
+                       "map": {ch: {k: v for k, v in s.items() if k != "factor"} for ch, s in m["columns"].items()}}}
+    if "sensors" in m:
+        meta["sensors"] = m["sensors"]
+    rec = FlightRecord(pd.DataFrame(data), meta, m.get("name", path.stem))
+    for key in ("accel_position", "flow_position"):
+        rec.sensor_position(key)  # checks the form
+    return rec

@@ -1,0 +1,379 @@
+"""Flight-path reconstruction: an independent 6-DOF simulator with known sensor errors, the
+filterpy and numba filters against each other, broken input, multi-record analysis, the CLI,
+and (when ../shared is present) the real ATTAS records against the published biases."""
+
+from __future__ import annotations
+
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from flightid.aircraft import ATTAS, attas_derivatives
+from flightid.errors import FlightIDError
+from flightid.records import FlightRecord
+
+SHARED = Path(__file__).resolve().parents[1].parent / "shared"
+ATTAS_DIR = SHARED / "reference" / "attas"
+G = 9.80665
+
+
+# ---- an independent 6-DOF simulator ---------------------------------------------------------
+# Rigid body, flat earth, no wind, linear aerodynamics: the ATTAS lateral derivatives (half-span
+# normalisation, about the CG) and a simple longitudinal model; RK4 at 200 Hz. It shares no code
+# with flightid's reconstruction (which integrates only kinematics driven by measured signals).
+LONGITUDINAL = {"CL_0": 0.25, "CL_alpha": 5.1, "CL_q": 8.0, "CL_de": 0.40, "CD_0": 0.025, "CD_k": 0.045,
+                "Cm_0": 0.06, "Cm_alpha": -1.2, "Cm_q": -18.0, "Cm_de": -1.5}
+
+
+def _ramp(t, t0, rise=0.1):
+    return np.clip((t - t0) / rise, 0.0, 1.0)
+
+
+def multistep(t, pattern, unit, amplitude, start, rise=0.1):
+    """A multistep with ramped edges at the times ``t`` (array)."""
+    u, edge = np.zeros_like(t), start
+    levels = [float(np.sign(n)) for n in pattern] + [0.0]
+    prev = 0.0
+    for n, lvl in zip([0] + list(pattern), levels):
+        edge += abs(n) * unit
+        u += (lvl - prev) * amplitude * _ramp(t, edge, rise)
+        prev = lvl
+    return u
+
+
+def default_inputs(t):
+    """Aileron 3-2-1-1 (2 s), rudder 2-1-1-2 (12 s), elevator 3-2-1-1 (24 s), radians about trim,
+    at the times ``t`` (array)."""
+    d2r = math.pi / 180
+    da = multistep(t, (3, -2, 1, -1), 0.8, 3.0 * d2r, 2.0)
+    dr = multistep(t, (2, -1, -1, 2), 0.9, 2.5 * d2r, 12.0)
+    de = multistep(t, (3, -2, 1, -1), 0.6, 0.5 * d2r, 24.0)
+    return da, dr, de
+
+
+class SixDof:
+    def __init__(self, lateral, rho=0.73):
+        self.ac = ATTAS
+        self.lat = lateral
+        self.lat_rows = [[lateral.get(f"{c}_{k}", 0.0) for k in ("0", "beta", "p", "r", "da", "dr")]
+                         for c in ("Cy", "Cl", "Cn")]
+        self.lon = LONGITUDINAL
+        self.rho = rho
+
+    def forces(self, x, da, dr, de, thrust):
+        u, v, w, p, q, r = x[:6]
+        ac, D = self.ac, self.lon
+        V = math.sqrt(u * u + v * v + w * w)
+        alpha, beta = math.atan2(w, u), math.asin(v / V)
+        qS = 0.5 * self.rho * V * V * ac.S
+        reg = (1.0, beta, p * ac.s / V, r * ac.s / V, da, dr)
+        Cy, Cl, Cn = (sum(c * x_ for c, x_ in zip(row, reg)) for row in self.lat_rows)
+        qc = q * ac.cbar / (2 * V)
+        CL = D["CL_0"] + D["CL_alpha"] * alpha + D["CL_q"] * qc + D["CL_de"] * de
+        CD = D["CD_0"] + D["CD_k"] * CL * CL
+        Cm = D["Cm_0"] + D["Cm_alpha"] * alpha + D["Cm_q"] * qc + D["Cm_de"] * de
+        ca, sa = math.cos(alpha), math.sin(alpha)
+        F = (qS * (-CD * ca + CL * sa) + thrust, qS * Cy, qS * (-CD * sa - CL * ca))
+        return F, (qS * ac.s * Cl, qS * ac.cbar * Cm, qS * ac.s * Cn)
+
+    def rates(self, x, ctl):
+        u, v, w, p, q, r, phi, th, psi, h = x
+        ac = self.ac
+        F, M = self.forces(x, *ctl)
+        a = (F[0] / ac.mass, F[1] / ac.mass, F[2] / ac.mass)
+        sf, cf, st, ct = math.sin(phi), math.cos(phi), math.sin(th), math.cos(th)
+        udot = r * v - q * w - G * st + a[0]
+        vdot = p * w - r * u + G * ct * sf + a[1]
+        wdot = q * u - p * v + G * ct * cf + a[2]
+        Lm = M[0] + ac.Ixz * p * q - (ac.Iz - ac.Iy) * q * r
+        Nm = M[2] - ac.Ixz * q * r - (ac.Iy - ac.Ix) * p * q
+        D = ac.Ix * ac.Iz - ac.Ixz ** 2
+        pdot = (ac.Iz * Lm + ac.Ixz * Nm) / D
+        rdot = (ac.Ix * Nm + ac.Ixz * Lm) / D
+        qdot = (M[1] - (ac.Ix - ac.Iz) * p * r - ac.Ixz * (p * p - r * r)) / ac.Iy
+        phidot = p + (q * sf + r * cf) * st / ct
+        thdot = q * cf - r * sf
+        psidot = (q * sf + r * cf) / ct
+        hdot = u * st - v * sf * ct - w * cf * ct
+        return np.array([udot, vdot, wdot, pdot, qdot, rdot, phidot, thdot, psidot, hdot]), a
+
+    def trim(self, V, h):
+        from scipy.optimize import fsolve
+
+        def res(z):
+            alpha, de, T = z
+            x = np.array([V * math.cos(alpha), 0, V * math.sin(alpha), 0, 0, 0, 0, alpha, 0, h])
+            d, _ = self.rates(x, (0.0, 0.0, float(de), float(T)))
+            return [d[0], d[2], d[4]]
+
+        alpha, de, T = fsolve(res, [0.05, 0.0, 20000.0], xtol=1e-12)
+        return alpha, de, T
+
+    def fly(self, inputs, duration=40.0, dt=0.04, sub=2, V=131.0, h=4877.0):
+        alpha, de0, T = self.trim(V, h)
+        x = np.array([V * math.cos(alpha), 0, V * math.sin(alpha), 0, 0, 0, 0, alpha, 0.2, h])
+        hh = dt / sub
+        n = int(round(duration / dt)) + 1
+        rows = []
+        # controls at every half integration step
+        da, dr, de = inputs(np.arange(2 * sub * (n - 1) + 2) * (hh / 2))
+        controls = [(a, b, de0 + c, T) for a, b, c in zip(da, dr, de)]
+
+        def ctl(i, j, half=0):
+            return controls[2 * (i * sub + j) + half]
+
+        for i in range(n):
+            t = i * dt
+            c = ctl(i, 0)
+            d, a = self.rates(x, c)
+            u, v, w = x[:3]
+            Vt = math.sqrt(u * u + v * v + w * w)
+            rows.append([t, Vt, math.atan2(w, u), math.asin(v / Vt), *x[3:6], *d[3:6], *x[6:9], *a, c[0], c[1],
+                         c[2], self.rho, x[9]])
+            if i == n - 1:
+                break
+            for j in range(sub):
+                k1, _ = self.rates(x, ctl(i, j))
+                k2, _ = self.rates(x + 0.5 * hh * k1, ctl(i, j, 1))
+                k3, _ = self.rates(x + 0.5 * hh * k2, ctl(i, j, 1))
+                k4, _ = self.rates(x + hh * k3, ctl(i, j, 2))
+                x = x + hh / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        cols = ["t", "V", "alpha", "beta", "p", "q", "r", "pdot", "qdot", "rdot", "phi", "theta", "psi",
+                "ax", "ay", "az", "da", "dr", "de", "rho", "h"]
+        data = pd.DataFrame(rows, columns=cols)
+        meta = {"aircraft": ATTAS.to_dict(), "sensors": {"accel_position": [0.0, 0.0, 0.0]},
+                "source": "test 6-DOF simulator (tests/test_reconstruction.py)",
+                "truth": {k: float(v) for k, v in self.lat.items()}}
+        return FlightRecord(data, meta, "sixdof")
+
+
+def sixdof_record(duration=40.0, inputs=default_inputs):
+    lat = dict(attas_derivatives(160.0))
+    return SixDof(lat).fly(inputs, duration=duration)
+
+
+#: The sensor errors of the issue's check: biases on p, r, ay and beta, a 0.12 s delay on beta,
+#: 1.5 % noise, the ATTAS accelerometer and nose-boom positions.
+CHECK_SENSORS = {
+    "name": "issue-4 check",
+    "accel_position": [-1.010, 0.886, 0.103],
+    "flow_position": [13.080, -0.010, -0.027],
+    "noise_pct": 1.5,
+    "noise_channels": ["beta", "p", "r", "phi", "ay", "pdot", "rdot", "alpha", "q", "theta", "ax", "az"],
+    "channels": {"p": {"bias": 0.004}, "r": {"bias": -0.003}, "ay": {"bias": 0.06},
+                 "beta": {"bias": 0.01, "delay": 0.12},
+                 "V": {"noise_std": 0.2}, "psi": {"noise_std": 0.002}, "h": {"noise_std": 1.0}},
+}
+
+
+@pytest.fixture(scope="module")
+def true_record():
+    return sixdof_record()
+
+
+@pytest.fixture(scope="module")
+def measured_record(true_record):
+    from flightid.sensors import apply_sensors
+
+    return apply_sensors(true_record, CHECK_SENSORS, seed=3)
+
+
+@pytest.fixture(scope="module")
+def reconstruction(measured_record):
+    from flightid.reconstruction import FlightPathReconstruction
+
+    return FlightPathReconstruction().fit(measured_record)
+
+
+# ---- tests ----------------------------------------------------------------------------------
+def test_simulator_is_kinematically_consistent(true_record):
+    """The test simulator itself: its clean record passes through the filter with tiny
+    innovations and no biases (else every other test here would be testing the simulator)."""
+    from flightid.reconstruction import FlightPathReconstruction
+
+    res = FlightPathReconstruction(estimate_delays=False, iterations=1, engine="numba").fit(true_record)
+    for ch in ("p", "q", "r"):
+        assert abs(res.bias[ch]) < 2e-5
+    for ch in ("ax", "ay", "az"):
+        assert abs(res.bias[ch]) < 2e-3
+    assert abs(res.scale["beta"] - 1) < 5e-3
+    assert res.innovation["channels"]["beta"]["rms"] < 1e-4
+
+
+def test_biases_and_delay_recovered(reconstruction):
+    truth = CHECK_SENSORS["channels"]
+    for ch in ("p", "r", "ay", "beta"):
+        b, s = reconstruction.bias[ch], reconstruction.std["bias"][ch]
+        true = truth[ch]["bias"]
+        assert abs(b - true) <= max(0.1 * abs(true), 2 * s), (ch, b, true, s)
+    # the channels without bias come out near zero (within 3 std or a small absolute amount)
+    for ch, tol in (("q", 3e-4), ("ax", 0.02), ("az", 0.03), ("alpha", 2e-3)):
+        assert abs(reconstruction.bias[ch]) < max(tol, 3 * reconstruction.std["bias"][ch]), ch
+    assert abs(reconstruction.delay["beta"] - 0.12) < 0.04
+    assert abs(reconstruction.delay["alpha"]) < 0.04
+    curve = reconstruction.delay_cost["beta"]
+    assert curve["cost"][int(np.argmin(curve["cost"]))] == 0.0 and len(curve["cost"]) == len(curve["delay"])
+    assert curve["cost"][0] > 20  # zero delay is clearly worse
+    assert reconstruction.innovation["consistent"], reconstruction.innovation
+
+
+def test_corrected_record_contract(reconstruction, measured_record):
+    rec = reconstruction.records[0]
+    meta = rec.meta["reconstruction"]
+    assert set(meta) >= {"bias", "scale", "delay", "std", "innovations"}
+    assert rec.meta["sensors"]["accel_position"] == [0.0, 0.0, 0.0]
+    assert rec.meta["sensors"]["flow_position"] == [0.0, 0.0, 0.0]
+    assert meta["original_sensors"]["flow_position"] == CHECK_SENSORS["flow_position"]
+    assert "sensor_truth" not in meta  # the estimator did not copy the truth
+    for ch in ("beta_s", "alpha_s", "V_s", "phi_s"):
+        assert rec.has(ch)
+    assert len(rec) == len(measured_record) - meta["trimmed_samples"]
+    rec.validate("ls")
+
+
+def test_corrected_channels_match_truth(reconstruction, true_record, measured_record):
+    """What is left in the corrected channels is the sensor noise, no offset."""
+    rec = reconstruction.records[0]
+    n = len(rec)
+    noise = measured_record.meta["sensor_truth"]["noise_std"]
+    for ch in ("beta", "p", "r", "ay", "alpha"):
+        err = rec[ch] - true_record[ch][:n]
+        assert abs(np.mean(err)) < max(0.2 * noise[ch], 2.5 * reconstruction.std["bias"][ch]), ch
+        assert np.std(err) < 1.2 * noise[ch], ch
+    # the smoothed sideslip is closer to the truth than the corrected measurement
+    assert np.std(rec["beta_s"] - true_record["beta"][:n]) < 0.5 * np.std(rec["beta"] - true_record["beta"][:n])
+
+
+def test_least_squares_on_corrected_record(reconstruction, measured_record, true_record):
+    from flightid.estimators.least_squares import LeastSquares
+
+    truth = true_record.meta["truth"]
+    raw = LeastSquares().fit(measured_record)
+    corr = LeastSquares().fit(reconstruction.records[0])
+    strong = ("Cy_beta", "Cl_beta", "Cl_p", "Cl_r", "Cl_da", "Cn_beta", "Cn_r", "Cn_dr")
+    err_raw = {k: abs(raw.value(k) / truth[k] - 1) for k in strong}
+    err_corr = {k: abs(corr.value(k) / truth[k] - 1) for k in strong}
+    for k in strong:
+        assert err_corr[k] < 0.05, (k, corr.value(k), truth[k])
+    assert max(err_raw.values()) > 3 * max(err_corr.values()), (err_raw, err_corr)
+
+
+def test_filterpy_and_numba_engines_agree(measured_record):
+    from flightid.reconstruction import FlightPathReconstruction
+
+    rec = measured_record.window(0, 12)
+    a = FlightPathReconstruction(estimate_delays=False, iterations=1, engine="numba").fit(rec)
+    b = FlightPathReconstruction(estimate_delays=False, iterations=1, engine="filterpy").fit(rec)
+    for ch in a.bias:
+        assert abs(a.bias[ch] - b.bias[ch]) <= 1e-9 + 1e-6 * abs(a.bias[ch])
+    assert np.allclose(a.records[0]["beta_s"], b.records[0]["beta_s"], atol=1e-8)
+    assert a.innovation["cost"] == pytest.approx(b.innovation["cost"], rel=1e-8)
+
+
+def test_several_records_common_biases(true_record):
+    """Two manoeuvres analysed together: each its own initial state, common biases."""
+    from flightid.reconstruction import FlightPathReconstruction
+    from flightid.sensors import apply_sensors
+
+    spec = {"channels": {"p": {"bias": 0.004, "noise_std": 2e-4}, "q": {"bias": -0.002, "noise_std": 2e-4},
+                         "r": {"noise_std": 2e-4}, "beta": {"noise_std": 3e-4}, "alpha": {"noise_std": 3e-4}}}
+    first = apply_sensors(true_record.window(0, 20), spec, seed=1)
+    second = apply_sensors(true_record.window(20.04, 40), spec, seed=2)
+    second.data["t"] += 100.0  # later in the flight
+    res = FlightPathReconstruction(estimate_delays=False, iterations=2, engine="numba").fit([first, second])
+    assert len(res.records) == 2
+    assert abs(res.bias["p"] - 0.004) < 3e-4 and abs(res.bias["q"] + 0.002) < 3e-4
+    assert res.records[1]["t"][0] == pytest.approx(120.04)
+    assert np.std(res.records[1]["beta_s"] - second["beta"]) < 1e-3
+
+
+def test_inconsistent_noise_is_reported(measured_record):
+    from flightid.reconstruction import FlightPathReconstruction
+
+    rec = measured_record.window(0, 15)
+    res = FlightPathReconstruction(estimate_delays=False, iterations=1, engine="numba",
+                                   noise={"beta": 3e-4, "alpha": 2.5e-4, "phi": 1.5e-3}).fit(rec)  # 3x too small
+    assert not res.innovation["consistent"]
+    assert any("inconsistent" in w for w in res.warnings)
+
+
+@pytest.mark.parametrize("breakage, message", [
+    ("zeros", "constant"), ("nan", "NaN"), ("short", "too few samples"),
+])
+def test_broken_input_is_refused(measured_record, breakage, message):
+    from flightid.reconstruction import FlightPathReconstruction
+
+    rec = measured_record.window(0, 10)
+    if breakage == "zeros":
+        rec.data["r"] = 0.0
+    elif breakage == "nan":
+        rec.data.loc[100:140, "beta"] = np.nan
+    else:
+        rec = FlightRecord(rec.data.iloc[:10].copy(), rec.meta, "short")
+    with pytest.raises(FlightIDError, match=message):
+        FlightPathReconstruction(engine="numba").fit(rec)
+
+
+def test_wrong_sign_is_not_presented_as_a_result(measured_record):
+    """A flipped rate channel makes the filter fail loudly (diverged or inconsistent)."""
+    from flightid.reconstruction import FlightPathReconstruction
+
+    rec = measured_record.window(0, 15)
+    rec.data["p"] = -rec.data["p"]
+    try:
+        res = FlightPathReconstruction(estimate_delays=False, iterations=1, engine="numba").fit(rec)
+    except FlightIDError as exc:  # refused outright (a clear one-line error) is fine too
+        assert "\n" not in str(exc)
+    else:
+        assert not res.innovation["consistent"] and res.warnings
+
+
+def test_cli_reconstruct(measured_record, tmp_path, cli):
+    stem = tmp_path / "m"
+    measured_record.window(0, 12).write(stem)
+    out = tmp_path / "c"
+    r = cli("reconstruct", f"{stem}.csv", "-o", out, "--no-delays")
+    assert r.returncode == 0, r.stderr
+    assert "bias p" in r.stdout and "innovations" in r.stdout
+    rec = FlightRecord.read(f"{out}.csv")
+    assert abs(rec.meta["reconstruction"]["bias"]["p"] - 0.004) < 1e-3
+    r = cli("reconstruct", f"{stem}.csv", "-o", out, "--no-delays")
+    assert r.returncode == 2 and "exists" in r.stderr
+    two = cli("reconstruct", f"{stem}.csv", f"{stem}.csv", "-o", tmp_path / "two", "--no-delays")
+    assert two.returncode == 0, two.stderr
+    assert (tmp_path / "two_1.csv").exists() and (tmp_path / "two_2.json").exists()
+
+
+# ---- the real ATTAS records -----------------------------------------------------------------
+PUBLISHED = {"ax": 6.76e-3, "ay": -1.51e-3, "az": 8.40e-2, "p": 1.03e-3, "q": 3.41e-3, "r": 9.96e-4}
+
+
+@pytest.mark.skipif(not ATTAS_DIR.exists(), reason=f"ATTAS reference data not found at {ATTAS_DIR}")
+def test_attas_biases_match_published():
+    """fAttasElv1 with the aileron and rudder parts of fAttasAilRud1, analysed together.
+
+    ax, az, p, q (and r) agree in sign and within a factor 1.5 with the published values. The
+    ay bias is not determined to that level by these data in this model (its own std is about
+    0.006 m/s^2, four times the published -1.5e-3): it is only required to be consistent with
+    the published value within 2.5 of its std (see the issue-4 report)."""
+    from flightid.importers import import_file
+    from flightid.reconstruction import FlightPathReconstruction
+
+    records = import_file(ATTAS_DIR / "fAttasElv1.mat") + import_file(ATTAS_DIR / "fAttasAilRud1.mat")
+    assert len(records) == 3
+    res = FlightPathReconstruction(estimate_delays=False, engine="numba").fit(records)
+    for ch, pub in PUBLISHED.items():
+        est = res.bias[ch]
+        if ch == "ay":
+            assert abs(est - pub) < 2.5 * res.std["bias"][ch], (ch, est, pub)
+        else:
+            assert np.sign(est) == np.sign(pub) and 1 / 1.5 <= est / pub <= 1.5, (ch, est, pub)
+    # every record goes on through the chain: the corrected records are valid contract records
+    from flightid.estimators.least_squares import LeastSquares
+
+    est = LeastSquares().fit(res.records[1:])
+    assert est.value("Cl_da") < 0 and est.value("Cn_dr") < 0 and est.value("Cl_p") < 0
