@@ -224,6 +224,69 @@ def validate_frame(data: pd.DataFrame, name: str = "record") -> None:
                 )
     if "V" in data and np.any(data["V"].to_numpy(dtype=float) <= 0):
         raise FlightIDError(f"{name}: channel 'V' (true airspeed) must be positive")
+    check_units_by_kinematics(data, name)
+
+
+#: A kinematic relation whose gain is beyond this factor (either way) means degrees somewhere:
+#: the factor between degrees and radians is 57, a consistent record's gain is 1 +/- sensor errors.
+KINEMATIC_UNIT_FACTOR = 10.0
+#: Fit quality (R^2) a kinematic relation must reach before its gain is judged.
+KINEMATIC_MIN_R2 = 0.8
+
+
+def _kinematic_gain(measured: np.ndarray, rate: np.ndarray, t: np.ndarray) -> float | None:
+    """Gain k in measured(t) = c0 + c1 t + k * integral(rate) (the trend absorbs sensor
+    biases), or None where the relation is not excited or does not fit well enough to judge."""
+    integral = np.concatenate([[0.0], np.cumsum(0.5 * (rate[1:] + rate[:-1]) * np.diff(t))])
+    trend = np.column_stack([np.ones_like(t), t - t[0]])
+
+    def detrend(x):
+        c, *_ = np.linalg.lstsq(trend, x, rcond=None)
+        return x - trend @ c
+
+    integral, measured = detrend(integral), detrend(measured)
+    ii, mm = float(integral @ integral), float(measured @ measured)
+    if np.sqrt(ii / len(t)) < 1e-4 or mm <= 0:
+        return None
+    k = float(integral @ measured) / ii
+    r2 = 1.0 - float(np.sum((measured - k * integral) ** 2)) / mm
+    return k if r2 > KINEMATIC_MIN_R2 else None
+
+
+def check_units_by_kinematics(data: pd.DataFrame, name: str = "record") -> None:
+    """Degrees that pass the magnitude limits (a gentle manoeuvre's beta of 0.7 deg, a yaw
+    rate of 3 deg/s): the Euler kinematics (phi against p, psi against r) and the side-force
+    kinematics (beta against ay, phi, p, r) must hold with a gain near 1, not near 57 or 1/57."""
+    t = data["t"].to_numpy(dtype=float)
+
+    def col(c, default=0.0):
+        return data[c].to_numpy(dtype=float) if c in data else np.full(len(t), default)
+
+    theta, q, r, phi, p = col("theta"), col("q"), col("r"), col("phi"), col("p")
+    f = KINEMATIC_UNIT_FACTOR
+    rel = []  # (gain, channel blamed when the gain is large, channel blamed when it is small, relation)
+    if "p" in data and "phi" in data:
+        k = _kinematic_gain(phi, p + np.tan(theta) * (q * np.sin(phi) + r * np.cos(phi)), t)
+        rel.append((k, "phi", "p", "p"))
+    if "r" in data and "psi" in data:
+        k = _kinematic_gain(np.unwrap(col("psi")), (q * np.sin(phi) + r * np.cos(phi)) / np.cos(theta), t)
+        rel.append((k, "psi", "r", "r"))
+    if all(c in data for c in ("beta", "ay", "V", "p", "r", "phi")):
+        alpha, V = col("alpha"), col("V")
+        rate = (col("ay") + 9.80665 * np.cos(theta) * np.sin(phi)) / V + p * np.sin(alpha) - r * np.cos(alpha)
+        rel.append((_kinematic_gain(col("beta"), rate, t), "beta", "r", "ay, phi, p and r"))
+    for k, big, small, source in rel:
+        if k is None:
+            continue
+        if k > f:
+            raise FlightIDError(
+                f"{name}: channel '{big}' changes {k:.0f} times more than the kinematics with {source} allow: "
+                "degrees where radians are expected?")
+        if k < 1.0 / f:
+            unit = "rad/s" if small in ("p", "q", "r") else "rad"
+            raise FlightIDError(
+                f"{name}: channel '{small}' is about {1.0 / k:.0f} times too large for the motion of '{big}': "
+                f"degrees where {unit} are expected?")
 
 
 def _ranges(rows: np.ndarray, most: int = 4) -> str:
@@ -364,10 +427,10 @@ def atomic_write(files: dict) -> None:
         for path, content in files.items():
             path = Path(path)
             fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+            staged.append((tmp, path))  # before writing, so that a failed write is cleaned up too
             mode = "wb" if isinstance(content, bytes) else "w"
             with os.fdopen(fd, mode, **({} if mode == "wb" else {"encoding": "utf-8"})) as fh:
                 fh.write(content)
-            staged.append((tmp, path))
         for tmp, path in staged:
             os.replace(tmp, path)
     finally:

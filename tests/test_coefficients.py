@@ -1,0 +1,138 @@
+"""Aerodynamic coefficients from measured data (eq. 3): lever arms, moment reference, differentiator."""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from flightid.coefficients import coefficient_table, regressor_table, smooth_derivative, stacked_tables
+from flightid.errors import FlightIDError
+from flightid.records import FlightRecord
+
+
+def model_coefficients(record):
+    """Cy, Cl, Cn of the record's own truth model, from its regressors (computed here)."""
+    ac, tr = record.meta["aircraft"], record.meta["truth"]
+    V = record["V"]
+    X = np.column_stack([np.ones(len(V)), record["beta"], record["p"] * ac["s"] / V, record["r"] * ac["s"] / V,
+                         record["da"], record["dr"]])
+    return {c: X @ np.array([tr[f"{c}_{x}"] for x in ("0", "beta", "p", "r", "da", "dr")]) for c in ("Cy", "Cl", "Cn")}
+
+
+def test_independent_record_coefficients_equal_its_model(independent_record):
+    """Accelerometer 3 m from the CG, derivatives about a point 0.6 m ahead and 0.3 m above it,
+    a pitch-rate oscillation: eq. 3 with lever arms, q terms and the moment transfer must give
+    back the simulator's own coefficients to rounding."""
+    table = coefficient_table(independent_record)
+    truth = model_coefficients(independent_record)
+    for c in ("Cy", "Cl", "Cn"):
+        scale = np.max(np.abs(truth[c] - truth[c].mean()))
+        assert np.max(np.abs(table[c].to_numpy() - truth[c])) < 1e-9 * scale, c
+
+
+def lever_arm_ay(rec, pos):
+    """Lateral specific force at ``pos`` from the CG one, written out by hand."""
+    x, y, z = pos
+    p, q, r = rec["p"], rec["q"], rec["r"]
+    # (omega_dot x r)_y = rdot x - pdot z ; (omega x (omega x r))_y = q (p x + q y + r z) - y |omega|^2
+    return (rec["ay"] + rec["rdot"] * x - rec["pdot"] * z
+            + q * (p * x + q * y + r * z) - y * (p * p + q * q + r * r))
+
+
+def test_lever_arm_offset_accelerometer_gives_the_cg_coefficients(case5_record):
+    pos = (-4.0, 1.2, 0.9)
+    moved = case5_record.with_channels(ay=lever_arm_ay(case5_record, pos))
+    moved.meta["sensors"] = {"accel_position": list(pos)}
+    at_cg = coefficient_table(case5_record)
+    off = coefficient_table(moved)
+    assert np.max(np.abs(moved["ay"] - case5_record["ay"])) > 0.05  # the offset matters (m/s^2)
+    np.testing.assert_allclose(off["Cy"], at_cg["Cy"], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(off[["Cl", "Cn"]], at_cg[["Cl", "Cn"]], rtol=0, atol=1e-15)
+    # ignoring the position would be wrong by far more than that
+    wrong = moved.copy()
+    wrong.meta["sensors"] = {}
+    assert np.max(np.abs(coefficient_table(wrong)["Cy"] - at_cg["Cy"])) > 1e-3
+    # and Cy is the simulator's own
+    np.testing.assert_allclose(at_cg["Cy"], model_coefficients(case5_record)["Cy"], atol=1e-12)
+
+
+def test_moment_reference_transfer_by_hand():
+    """Two samples of made-up motion; the moments about P worked out here term by term."""
+    ac = {"name": "hand", "mass": 1000.0, "Ix": 2000.0, "Iy": 3000.0, "Iz": 4000.0, "Ixz": 100.0,
+          "S": 10.0, "s": 5.0, "moment_reference": [0.5, 0.1, -0.2]}
+    n = 25
+    vals = dict(t=np.arange(n) * 0.1, V=np.full(n, 50.0), rho=np.full(n, 1.0), p=np.full(n, 0.2),
+                q=np.full(n, 0.05), r=np.full(n, -0.1), pdot=np.full(n, 0.3), qdot=np.zeros(n),
+                rdot=np.full(n, -0.4), ax=np.full(n, 0.6), ay=np.full(n, 1.5), az=np.full(n, -9.0))
+    rec = FlightRecord(pd.DataFrame(vals), {"aircraft": ac}, "hand")
+    got = coefficient_table(rec).iloc[0]
+    qS = 0.5 * 1.0 * 50.0 ** 2 * 10.0  # 12500
+    # moments about the CG (Euler): L = Ix pdot - Ixz rdot - Ixz p q + (Iz - Iy) q r
+    L_cg = 2000 * 0.3 - 100 * (-0.4) - 100 * 0.2 * 0.05 + (4000 - 3000) * 0.05 * (-0.1)   # 634.0
+    N_cg = 4000 * (-0.4) - 100 * 0.3 + 100 * 0.05 * (-0.1) - (2000 - 3000) * 0.2 * 0.05   # -1620.5
+    Fx, Fy, Fz = 600.0, 1500.0, -9000.0  # m * specific force
+    # about P: M_P = M_cg - r_P x F; (r x F)_x = y Fz - z Fy, (r x F)_z = x Fy - y Fx
+    L_P = L_cg - (0.1 * Fz - (-0.2) * Fy)  # 634 - (-900 + 300) = 1234
+    N_P = N_cg - (0.5 * Fy - 0.1 * Fx)     # -1620.5 - 690 = -2310.5
+    assert L_cg == pytest.approx(634.0) and N_cg == pytest.approx(-1620.5)
+    assert got["Cy"] == pytest.approx(1500.0 / qS, rel=1e-12)
+    assert got["Cl"] == pytest.approx(L_P / (qS * 5.0), rel=1e-12)
+    assert got["Cn"] == pytest.approx(N_P / (qS * 5.0), rel=1e-12)
+    # without a reference point the CG moments come back
+    rec.meta["aircraft"] = {k: v for k, v in ac.items() if k != "moment_reference"}
+    cg = coefficient_table(rec).iloc[0]
+    assert cg["Cl"] == pytest.approx(L_cg / (qS * 5.0), rel=1e-12)
+    assert cg["Cn"] == pytest.approx(N_cg / (qS * 5.0), rel=1e-12)
+
+
+def test_smooth_differentiator_on_a_sine():
+    rate = 25.0
+    t = np.arange(0.0, 20.0, 1 / rate)
+    w = 2 * np.pi * 0.5
+    x = np.sin(w * t + 0.3)
+    exact = w * np.cos(w * t + 0.3)
+    d = smooth_derivative(t, x)
+    assert np.max(np.abs(d - exact)[5:-5]) < 1e-4 * w    # interior: measured 5e-5
+    assert np.max(np.abs(d - exact)) < 5e-3 * w          # the polynomial-fitted ends: measured 2.4e-3
+    # it smooths: on a noisy sine the error is far below a central difference's
+    rng = np.random.default_rng(0)
+    xn = x + rng.normal(0, 0.01, x.shape)
+    err_sg = np.std((smooth_derivative(t, xn) - exact)[5:-5])
+    err_cd = np.std((np.gradient(xn, t) - exact)[5:-5])
+    assert err_sg < 0.8 * err_cd  # measured 0.74: a 7-point cubic smooths only a little at 25 Hz
+    with pytest.raises(FlightIDError, match="too short"):
+        smooth_derivative(t[:4], x[:4])
+
+
+def test_missing_pdot_rdot_are_differentiated(case5_record):
+    """Case 5 without pdot and rdot: Cl and Cn from differentiated p and r, close to the model's
+    away from the input edges (where a 0.28 s smoother must round a jump in pdot)."""
+    rec = FlightRecord(case5_record.data.drop(columns=["pdot", "rdot"]), case5_record.meta, "nodot")
+    got = coefficient_table(rec)
+    ref = coefficient_table(case5_record)
+    t = rec.t
+    edges = np.concatenate([1.0 + 0.7 * np.cumsum([0, 3, 2, 1, 1]), 6.9 + 0.7 * np.cumsum([0, 3, 2, 1, 1])])
+    calm = np.min(np.abs(t[:, None] - edges[None, :]), axis=1) > 0.3
+    for c in ("Cl", "Cn"):
+        scale = np.max(np.abs(ref[c]))
+        assert np.max(np.abs(got[c] - ref[c])[calm]) < 0.01 * scale, c
+        assert np.max(np.abs(got[c] - ref[c])) > 1e-6 * scale  # it really was differentiated
+
+
+def test_regressor_table_and_given_coefficients(case5_record):
+    rec = case5_record
+    X = regressor_table(rec)
+    assert list(X.columns) == ["beta", "p", "r", "da", "dr"]
+    np.testing.assert_allclose(X["p"], rec["p"] * 10.75 / rec["V"])
+    np.testing.assert_allclose(X["r"], rec["r"] * 10.75 / rec["V"])
+    np.testing.assert_array_equal(X["beta"], rec["beta"])
+    # a record that carries Cy, Cl, Cn is taken as it is
+    given = rec.with_channels(Cy=np.full(len(rec), 0.1), Cl=np.full(len(rec), 0.2), Cn=np.full(len(rec), 0.3))
+    np.testing.assert_array_equal(coefficient_table(given)["Cl"], 0.2)
+    Xs, Ys = stacked_tables([rec, rec])
+    assert len(Xs) == len(Ys) == 2 * len(rec)
+    with pytest.raises(FlightIDError, match="cbar"):
+        nochord = rec.copy()
+        nochord.meta["aircraft"] = {k: v for k, v in rec.meta["aircraft"].items() if k != "cbar"}
+        regressor_table(nochord, extra=("q",))

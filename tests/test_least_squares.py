@@ -1,0 +1,214 @@
+"""Equation-error least squares: exact recovery, independent re-fits, standard errors,
+identifiability, and the issue's acceptance checks through the command line."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pandas as pd
+import pytest
+
+import independent_sim
+from conftest import ACCEL_POSITION, MOMENT_REFERENCE, independent_inputs
+from flightid.estimators import make_estimator
+from flightid.estimators.least_squares import LeastSquares
+from flightid.manoeuvres import preset
+from flightid.records import PARAMETERS, Estimate
+from flightid.sensors import add_noise
+from flightid.simulation.lateral import simulate_lateral
+
+TERMS = ("0", "beta", "p", "r", "da", "dr")
+
+
+def numpy_equation_error_fit(data: pd.DataFrame, ac: dict) -> dict:
+    """The paper's eq. 3 and an OLS fit with intercept, in plain numpy (q = 0, sensors at the CG)."""
+    qS = data["qbar"] * ac["S"] if "qbar" in data else 0.5 * data["rho"] * data["V"] ** 2 * ac["S"]
+    Cy = ac["mass"] * data["ay"] / qS
+    L = ac["Ix"] * data["pdot"] - ac["Ixz"] * data["rdot"]
+    N = ac["Iz"] * data["rdot"] - ac["Ixz"] * data["pdot"]
+    Y = {"Cy": Cy, "Cl": L / (qS * ac["s"]), "Cn": N / (qS * ac["s"])}
+    V = data["V"]
+    A = np.column_stack([np.ones(len(data)), data["beta"], data["p"] * ac["s"] / V, data["r"] * ac["s"] / V,
+                         data["da"], data["dr"]])
+    out = {}
+    for c, y in Y.items():
+        theta, *_ = np.linalg.lstsq(A, y.to_numpy(), rcond=None)
+        out.update({f"{c}_{x}": float(v) for x, v in zip(TERMS, theta)})
+    return out
+
+
+def assert_close_to_truth(values: dict, truth: dict, rel: float):
+    """|estimate - truth| <= rel * |truth|; a zero truth is held to rel times the largest
+    derivative of its coefficient."""
+    for k in PARAMETERS:
+        scale = abs(truth[k]) or max(abs(truth[f"{k[:2]}_{x}"]) for x in TERMS)
+        assert abs(values[k] - truth[k]) <= rel * scale, (k, values[k], truth[k])
+
+
+def test_noiseless_case5_recovers_all_18_exactly(case5_record):
+    est = LeastSquares().fit(case5_record)
+    truth = case5_record.meta["truth"]
+    assert set(est.parameters) == set(PARAMETERS)
+    for k in PARAMETERS:
+        assert est.value(k) == pytest.approx(truth[k], abs=1e-6), k
+        assert est.identifiable(k)
+    for c in ("Cy", "Cl", "Cn"):
+        assert est.diagnostics["fit"][c]["R2"] > 1 - 1e-12
+    assert est.method == "ls" and est.record == "case5"
+
+
+def test_standard_errors_are_the_ols_ones():
+    """At 3 % noise: values, standard errors and R^2 against an OLS written out here."""
+    rec = simulate_lateral(preset("case5"), noise_pct=3.0, seed=11)
+    est = make_estimator("ls").fit(rec)
+    from flightid.coefficients import coefficient_table, regressor_table
+
+    X, Y = regressor_table(rec), coefficient_table(rec)
+    A = np.column_stack([np.ones(len(X)), X.to_numpy()])
+    n, k = A.shape
+    for c in ("Cy", "Cl", "Cn"):
+        y = Y[c].to_numpy()
+        theta = np.linalg.solve(A.T @ A, A.T @ y)
+        res = y - A @ theta
+        se = np.sqrt(np.diag(res @ res / (n - k) * np.linalg.inv(A.T @ A)))
+        for j, x in enumerate(TERMS):
+            assert est.value(f"{c}_{x}") == pytest.approx(theta[j], rel=1e-9, abs=1e-12)
+            assert est.std(f"{c}_{x}") == pytest.approx(se[j], rel=1e-6)
+        fit = est.diagnostics["fit"][c]
+        assert fit["R2"] == pytest.approx(1 - res @ res / np.sum((y - y.mean()) ** 2), rel=1e-9)
+        assert fit["n"] == n
+        assert abs(fit["lag1_autocorrelation"]) < 0.2  # white measurement noise
+
+
+def test_cli_case5_independent_numpy_fit_within_0p1_percent(cli, tmp_path):
+    """Acceptance: `flightid simulate --model lateral --case 5 -o x`; an equation-error fit of
+    x.csv done here from its ay, pdot, rdot recovers the sidecar's truth within 0.1 %."""
+    res = cli("simulate", "--model", "lateral", "--case", "5", "-o", "x", cwd=tmp_path)
+    assert res.returncode == 0, res.stderr
+    data = pd.read_csv(tmp_path / "x.csv")
+    meta = json.loads((tmp_path / "x.json").read_text())
+    fitted = numpy_equation_error_fit(data, meta["aircraft"])
+    assert_close_to_truth(fitted, meta["truth"], rel=1e-3)
+    # and the truth is the ATTAS reference at 160 kn
+    assert meta["truth"]["Cl_p"] == -0.978 and meta["truth"]["Cn_dr"] == -0.166
+
+
+def test_cli_estimate_independent_simulator_noiseless_within_0p5_percent(cli, independent_files, tmp_path):
+    """Acceptance: a record of another simulator (TestJet, non-zero Cy_0, Cl_0, Cn_0,
+    accelerometer away from the CG, moment reference off the CG): all 18 within 0.5 %."""
+    out = tmp_path / "est.json"
+    res = cli("estimate", f"{independent_files}.csv", "--method", "ls", "-o", out, "--truth")
+    assert res.returncode == 0, res.stderr
+    est = Estimate.read(out)
+    truth = json.loads(independent_files.with_suffix(".json").read_text())["truth"]
+    assert all(truth[k] != 0 for k in ("Cy_0", "Cl_0", "Cn_0"))
+    assert_close_to_truth(est.values(), truth, rel=5e-3)
+    assert max(abs(est.value(k) / truth[k] - 1) for k in PARAMETERS) < 1e-9  # measured ~1e-13
+    assert "Cl_p" in res.stdout and "truth" in res.stdout
+
+
+def test_cli_estimate_independent_simulator_2pct_noise_within_3_sigma(cli, independent_record, tmp_path):
+    noisy = add_noise(independent_record, 2.0, seed=5)
+    stem = tmp_path / "testjet_2pct"
+    independent_sim.write_record(noisy, stem)
+    out = tmp_path / "est.json"
+    res = cli("estimate", f"{stem}.csv", "-o", out)
+    assert res.returncode == 0, res.stderr
+    est = Estimate.read(out)
+    truth = noisy.meta["truth"]
+    z = {k: (est.value(k) - truth[k]) / est.std(k) for k in PARAMETERS}
+    assert max(abs(v) for v in z.values()) < 3.0, z
+    assert all(est.std(k) > 0 for k in PARAMETERS)
+
+
+def test_independent_simulator_without_recorded_angular_accelerations():
+    """pdot, rdot absent: the toolkit differentiates p and r. On smooth inputs the strong
+    derivatives stay within 1 %."""
+    pulses = [independent_sim.gaussian_pulse(2.0, 0.5, 0.03), independent_sim.gaussian_pulse(6.0, 0.6, -0.03),
+              independent_sim.gaussian_pulse(9.0, 0.4, 0.02)]
+    rec = independent_sim.independent_record(
+        independent_sim.default_aircraft(), independent_sim.default_derivatives(),
+        lambda t: (pulses[0](t) + pulses[2](t), pulses[1](t)), duration=12.0, dt=0.04,
+        accel_position=ACCEL_POSITION, moment_reference=MOMENT_REFERENCE, include_accelerations=False)
+    assert "pdot" not in rec.data
+    est = LeastSquares().fit(rec)
+    truth = rec.meta["truth"]
+    for k in ("Cy_beta", "Cl_beta", "Cl_p", "Cl_r", "Cl_da", "Cn_beta", "Cn_r", "Cn_dr", "Cy_dr"):
+        assert est.value(k) == pytest.approx(truth[k], rel=0.01), k
+
+
+def test_flow_vane_ahead_of_the_cg():
+    """beta measured by a vane 7.5 m ahead of the CG (exact local-flow kinematics in the
+    independent simulator); the toolkit's linearised vane-to-CG correction keeps LS within
+    0.2 % (measured 0.08 %); ignoring the vane position would not."""
+    rec = independent_sim.independent_record(
+        independent_sim.default_aircraft(), independent_sim.default_derivatives(), independent_inputs,
+        accel_position=ACCEL_POSITION, flow_position=[7.5, 0.0, -0.4], pitch_rate_amplitude=0.01)
+    truth = rec.meta["truth"]
+    est = LeastSquares().fit(rec)
+    assert max(abs(est.value(k) / truth[k] - 1) for k in PARAMETERS) < 2e-3
+    ignored = rec.copy()
+    del ignored.meta["sensors"]["flow_position"]
+    bad = LeastSquares().fit(ignored)
+    assert max(abs(bad.value(k) / truth[k] - 1) for k in PARAMETERS) > 0.05
+
+
+def test_case4_identical_inputs_give_combinations_not_estimates(cli):
+    rec = simulate_lateral(preset("case4"))
+    est = LeastSquares().fit(rec)
+    truth = rec.meta["truth"]
+    for c in ("Cy", "Cl", "Cn"):
+        for x in ("da", "dr"):
+            assert est.parameters[f"{c}_{x}"]["identifiable"] is False
+            assert est.std(f"{c}_{x}") is None
+        combo = est.diagnostics["combinations"][f"{c}_da + {c}_dr"]
+        assert combo["value"] == pytest.approx(truth[f"{c}_da"] + truth[f"{c}_dr"], abs=1e-9)
+        for x in ("0", "beta", "p", "r"):  # the rest is still estimated, exactly
+            assert est.identifiable(f"{c}_{x}")
+            assert est.value(f"{c}_{x}") == pytest.approx(truth[f"{c}_{x}"], abs=1e-9)
+    assert "Cl_da" in est.diagnostics["unidentifiable"]
+    assert any("cannot be told apart" in w for w in est.diagnostics["warnings"])
+
+
+def test_case1_no_rudder_flags_rudder_derivatives():
+    rec = simulate_lateral(preset("case1"))
+    est = LeastSquares().fit(rec)
+    truth = rec.meta["truth"]
+    for c in ("Cy", "Cl", "Cn"):
+        assert est.parameters[f"{c}_dr"]["identifiable"] is False
+        assert est.std(f"{c}_dr") is None
+        for x in ("0", "beta", "p", "r", "da"):
+            assert est.identifiable(f"{c}_{x}")
+            assert est.value(f"{c}_{x}") == pytest.approx(truth[f"{c}_{x}"], abs=1e-9)
+    assert "not excited" in est.diagnostics["unidentifiable"]["Cn_dr"]
+    assert "combinations" not in est.diagnostics
+
+
+def test_case6_correlated_inputs_are_separable_with_a_warning():
+    rec = simulate_lateral(preset("case6"))
+    est = LeastSquares().fit(rec)
+    truth = rec.meta["truth"]
+    assert all(est.identifiable(k) for k in PARAMETERS)
+    assert all(est.value(k) == pytest.approx(truth[k], abs=1e-8) for k in PARAMETERS)
+    assert any("highly correlated" in w and "da" in w for w in est.diagnostics["warnings"])
+
+
+def test_several_records_are_fitted_together():
+    """Case 1 has no rudder and case 4 moves it with the aileron; together they separate."""
+    r1, r4 = simulate_lateral(preset("case1")), simulate_lateral(preset("case4"))
+    est = LeastSquares().fit([r1, r4])
+    assert all(est.identifiable(k) for k in PARAMETERS)
+    for k in PARAMETERS:
+        assert est.value(k) == pytest.approx(r1.meta["truth"][k], abs=1e-9), k
+    assert est.record == ["case1", "case4"]
+    assert est.diagnostics["samples"] == len(r1) + len(r4)
+
+
+def test_estimate_round_trip(case5_record, tmp_path):
+    est = LeastSquares().fit(case5_record)
+    path = est.write(tmp_path / "e.json")
+    back = Estimate.read(path)
+    assert back.values() == pytest.approx(est.values())
+    assert back.method == "ls"
+    assert list(back.to_frame().index) == list(PARAMETERS)

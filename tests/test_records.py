@@ -1,0 +1,332 @@
+"""The data contract: record and estimate files, and every validation rule with its message."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from flightid.aircraft import ATTAS, AircraftConstants, get_aircraft
+from flightid.errors import FlightIDError
+from flightid.records import (MIN_SAMPLES, PARAMETERS, Estimate, FlightRecord, atomic_write, read_records,
+                              record_paths)
+
+
+def sha(path) -> str:
+    return hashlib.sha256(open(path, "rb").read()).hexdigest()
+
+
+def write_raw(tmp_path, name, data: pd.DataFrame, meta) -> str:
+    """A record written by hand (not by flightid): NAME.csv + NAME.json."""
+    data.to_csv(tmp_path / f"{name}.csv", index=False)
+    (tmp_path / f"{name}.json").write_text(meta if isinstance(meta, str) else json.dumps(meta))
+    return str(tmp_path / f"{name}.csv")
+
+
+@pytest.fixture()
+def good(case5_record):
+    return case5_record.copy()
+
+
+def message(excinfo) -> str:
+    msg = str(excinfo.value)
+    assert "\n" not in msg and len(msg) < 300
+    return msg
+
+
+# ---- files ------------------------------------------------------------------------------
+def test_round_trip_preserves_channels_and_sidecar(good, tmp_path):
+    csv_path, json_path = good.write(tmp_path / "r")
+    assert (csv_path.name, json_path.name) == ("r.csv", "r.json")
+    header = csv_path.read_text().splitlines()[0].split(",")
+    assert header[0] == "t" and "ay" in header
+    back = FlightRecord.read(tmp_path / "r.csv")
+    assert back.name == "r"
+    assert list(back.data.columns) == list(good.data.columns)
+    np.testing.assert_allclose(back.data.to_numpy(), good.data.to_numpy(), rtol=1e-11, atol=1e-300)
+    assert back.meta["truth"] == good.meta["truth"]
+    assert back.aircraft == ATTAS
+    for spelling in ("r", "r.json", tmp_path / "r"):
+        FlightRecord.read(tmp_path / spelling if isinstance(spelling, str) else spelling)
+    assert record_paths("a/b.csv") == record_paths("a/b")
+
+
+def test_sidecar_naming_a_known_aircraft_only(good, tmp_path):
+    path = write_raw(tmp_path, "named", good.data, {"aircraft": {"name": "attas"}})
+    assert FlightRecord.read(path).aircraft == ATTAS
+    assert get_aircraft("ATTAS") is ATTAS
+
+
+def test_sidecar_aircraft_constants_of_another_aircraft(good, tmp_path):
+    ac = {"name": "Other", "mass": 5000, "Ix": 1e4, "Iy": 2e4, "Iz": 3e4, "Ixz": -500, "S": 20, "s": 6,
+          "moment_reference": [0.1, 0, 0], "wing_sweep": 0.3}
+    rec = FlightRecord.read(write_raw(tmp_path, "other", good.data, {"aircraft": ac}))
+    c = rec.aircraft
+    assert (c.name, c.mass, c.Ixz, c.s, c.moment_reference) == ("Other", 5000.0, -500.0, 6.0, (0.1, 0.0, 0.0))
+    assert c.extra == {"wing_sweep": 0.3} and c.to_dict()["wing_sweep"] == 0.3
+    assert AircraftConstants.from_dict(c.to_dict()) == c
+
+
+# ---- validation rules -------------------------------------------------------------------
+def test_missing_channel_is_named(good):
+    rec = FlightRecord(good.data.drop(columns=["ay"]), good.meta, "noay")
+    with pytest.raises(FlightIDError) as e:
+        rec.validate("ls")
+    assert "'ay'" in message(e) and "missing" in message(e) and "noay" in message(e)
+    rec = FlightRecord(good.data.drop(columns=["beta", "dr"]), good.meta, "two")
+    with pytest.raises(FlightIDError, match="channels 'beta', 'dr' missing, needed for ls"):
+        rec.validate("ls")
+    with pytest.raises(FlightIDError, match="'phi'"):
+        FlightRecord(good.data.drop(columns=["phi"]), good.meta, "x").validate("oem")
+
+
+def test_qbar_from_rho_and_v_or_missing(good):
+    no_qbar = FlightRecord(good.data.drop(columns=["qbar"]), good.meta, "x")
+    np.testing.assert_allclose(no_qbar["qbar"], good["qbar"], rtol=1e-12)
+    no_qbar.validate("ls")
+    neither = FlightRecord(good.data.drop(columns=["qbar", "rho"]), good.meta, "x")
+    with pytest.raises(FlightIDError, match="'rho'"):
+        neither.validate("ls")
+
+
+def test_nan_and_inf_rows_are_listed(good):
+    data = good.data.copy()
+    data.loc[10:12, "beta"] = np.nan
+    data.loc[40, "p"] = np.inf
+    with pytest.raises(FlightIDError) as e:
+        FlightRecord(data, good.meta, "holes").validate("ls")
+    msg = message(e)
+    assert "4 row(s)" in msg and "rows 11-13, 41" in msg and "beta" in msg and "p" in msg
+
+
+def test_nan_rows_in_a_csv_file(good, tmp_path):
+    data = good.data.copy()
+    data.loc[[5, 6, 200], "r"] = np.nan
+    rec = FlightRecord.read(write_raw(tmp_path, "nan", data, good.meta))
+    with pytest.raises(FlightIDError, match=r"rows 6-7, 201"):
+        rec.validate("ls")
+
+
+def test_time_not_increasing(good):
+    data = good.data.copy()
+    data.loc[100, "t"] = data.loc[99, "t"]
+    with pytest.raises(FlightIDError) as e:
+        FlightRecord(data, good.meta, "x").validate()
+    assert "time not increasing at row 100" in message(e)
+    data = good.data.iloc[::-1].reset_index(drop=True)
+    with pytest.raises(FlightIDError, match="time not increasing"):
+        FlightRecord(data, good.meta, "x").validate()
+
+
+def test_time_not_uniform(good):
+    data = good.data.drop(index=[50, 51]).reset_index(drop=True)  # a gap of 3 samples
+    with pytest.raises(FlightIDError) as e:
+        FlightRecord(data, good.meta, "gap").validate("ls")
+    assert "not uniformly sampled" in message(e) and "row 50" in message(e)
+    jitter = good.data.copy()
+    jitter["t"] = jitter["t"] + np.random.default_rng(0).uniform(-1e-5, 1e-5, len(jitter))
+    FlightRecord(jitter, good.meta, "jitter").validate("ls")  # 0.03 % jitter is fine
+
+
+def test_too_few_samples(good):
+    short = FlightRecord(good.data.iloc[:MIN_SAMPLES - 1], good.meta, "short")
+    with pytest.raises(FlightIDError, match=f"too few samples \\({MIN_SAMPLES - 1}\\)"):
+        short.validate("ls")
+    FlightRecord(good.data.iloc[:MIN_SAMPLES], good.meta, "ok").validate("ls")
+
+
+@pytest.mark.parametrize("channel, unit", [("beta", "rad"), ("p", "rad/s"), ("phi", "rad"), ("da", "rad"),
+                                           ("r", "rad/s")])
+def test_degrees_are_refused(good, channel, unit):
+    data = good.data.copy()
+    data[channel] = np.degrees(data[channel])
+    if channel == "r":  # case 5's r peaks at 3 deg/s: make it a stronger manoeuvre
+        data[channel] *= 2
+    with pytest.raises(FlightIDError) as e:
+        FlightRecord(data, good.meta, "deg").validate("ls")
+    msg = message(e)
+    assert f"'{channel}'" in msg and "degrees" in msg and unit in msg
+
+
+def test_non_positive_airspeed(good):
+    data = good.data.copy()
+    data.loc[3, "V"] = 0.0
+    with pytest.raises(FlightIDError, match="'V'"):
+        FlightRecord(data, good.meta, "x").validate("ls")
+
+
+def test_missing_sidecar(good, tmp_path):
+    good.data.to_csv(tmp_path / "lonely.csv", index=False)
+    with pytest.raises(FlightIDError) as e:
+        FlightRecord.read(tmp_path / "lonely.csv")
+    assert "sidecar missing" in message(e) and "lonely.json" in message(e)
+    with pytest.raises(FlightIDError, match="record file not found"):
+        FlightRecord.read(tmp_path / "nothing.csv")
+
+
+@pytest.mark.parametrize("text, expect", [
+    ('{"aircraft": {"name": "ATTAS"}', "malformed sidecar"),        # truncated JSON
+    ("[1, 2, 3]", "expected a JSON object"),
+    ('{"source": "no aircraft"}', "no 'aircraft' section"),
+    ('{"aircraft": "ATTAS"}', "must be an object"),
+    ('{"aircraft": {"name": "X", "mass": 1, "Ix": 1}}', "missing Iy, Iz, Ixz, S, s"),
+    ('{"aircraft": {"name": "X", "mass": "heavy", "Ix": 1, "Iy": 1, "Iz": 1, "Ixz": 0, "S": 1, "s": 1}}',
+     "'mass' is not a number"),
+    ('{"aircraft": {"name": "X", "mass": -1, "Ix": 1, "Iy": 1, "Iz": 1, "Ixz": 0, "S": 1, "s": 1}}',
+     "'mass' must be positive"),
+    ('{"aircraft": {"name": "ATTAS", "moment_reference": [1, 2]}}', None),  # a known name: constants by name
+])
+def test_malformed_sidecar(good, tmp_path, text, expect):
+    path = write_raw(tmp_path, "bad", good.data, text)
+    if expect is None:
+        assert FlightRecord.read(path).aircraft == ATTAS
+        return
+    with pytest.raises(FlightIDError) as e:
+        FlightRecord.read(path)
+    assert expect in message(e)
+
+
+def test_unknown_aircraft_without_constants(good, tmp_path):
+    path = write_raw(tmp_path, "unknown", good.data, {"aircraft": {"name": "Cessna 172"}})
+    with pytest.raises(FlightIDError) as e:
+        FlightRecord.read(path)
+    assert "unknown aircraft 'Cessna 172'" in message(e) and "ATTAS" in message(e)
+
+
+def test_non_numeric_column_and_missing_time(good, tmp_path):
+    data = good.data.copy()
+    data["beta"] = data["beta"].astype(str)
+    data.loc[3, "beta"] = "n/a?"
+    with pytest.raises(FlightIDError, match="column 'beta' is not numeric"):
+        FlightRecord.read(write_raw(tmp_path, "text", data, good.meta))
+    with pytest.raises(FlightIDError, match="'t'"):
+        FlightRecord.read(write_raw(tmp_path, "not", good.data.drop(columns=["t"]), good.meta))
+
+
+# ---- outputs ----------------------------------------------------------------------------
+def test_outputs_not_replaced_without_force(good, tmp_path):
+    good.write(tmp_path / "r")
+    before = sha(tmp_path / "r.csv"), sha(tmp_path / "r.json")
+    other = good.with_channels(beta=good["beta"] * 0.5)
+    with pytest.raises(FlightIDError) as e:
+        other.write(tmp_path / "r")
+    assert "exists" in message(e) and "--force" in message(e)
+    assert (sha(tmp_path / "r.csv"), sha(tmp_path / "r.json")) == before
+    other.write(tmp_path / "r", force=True)
+    assert sha(tmp_path / "r.csv") != before[0]
+    est = Estimate("ls", {k: {"value": 0.0, "std": None} for k in PARAMETERS})
+    est.write(tmp_path / "e.json")
+    with pytest.raises(FlightIDError, match="exists"):
+        est.write(tmp_path / "e.json")
+    est.write(tmp_path / "e.json", force=True)
+
+
+def test_atomic_write_leaves_no_temporary_files(good, tmp_path):
+    good.write(tmp_path / "r")
+    Estimate("ls", {"Cl_p": {"value": -1.0, "std": 0.1}}).write(tmp_path / "e.json")
+    assert sorted(os.listdir(tmp_path)) == ["e.json", "r.csv", "r.json"]
+    # a failure while writing: the old file stays and no temporary file is left behind
+    (tmp_path / "keep.txt").write_text("old")
+    with pytest.raises(TypeError):
+        atomic_write({tmp_path / "keep.txt": "new", tmp_path / "other.txt": 12345})
+    assert (tmp_path / "keep.txt").read_text() == "old"
+    assert sorted(os.listdir(tmp_path)) == ["e.json", "keep.txt", "r.csv", "r.json"]
+
+
+def test_reading_and_estimating_leave_the_inputs_unmodified(good, tmp_path):
+    from flightid.estimators.least_squares import LeastSquares
+
+    good.write(tmp_path / "r")
+    before = sha(tmp_path / "r.csv"), sha(tmp_path / "r.json")
+    recs = read_records([tmp_path / "r.csv"])
+    LeastSquares().fit(recs[0]).write(tmp_path / "e.json")
+    assert (sha(tmp_path / "r.csv"), sha(tmp_path / "r.json")) == before
+    assert sorted(os.listdir(tmp_path)) == ["e.json", "r.csv", "r.json"]
+
+
+def test_estimate_file_format(tmp_path):
+    params = {k: {"value": 0.1 * i, "std": 0.01} for i, k in enumerate(PARAMETERS)}
+    params["Cn_da"] = {"value": 0.0, "std": None, "identifiable": False}
+    est = Estimate("ls", params, "case5.csv", {"fit": {"Cl": {"R2": float("nan")}}, "samples": np.int64(501)})
+    path = est.write(tmp_path / "e.json")
+    raw = json.loads(path.read_text())  # standard JSON: NaN written as null, numpy ints as ints
+    assert set(raw) == {"method", "record", "parameters", "diagnostics"}
+    assert raw["diagnostics"]["fit"]["Cl"]["R2"] is None and raw["diagnostics"]["samples"] == 501
+    back = Estimate.read(path)
+    assert back.identifiable("Cn_da") is False and back.std("Cn_da") is None
+    assert back.value("Cl_p") == pytest.approx(params["Cl_p"]["value"])
+    assert back.to_frame().loc["Cn_da", "identifiable"] == False  # noqa: E712
+    (tmp_path / "bad.json").write_text('{"method": "ls"}')
+    with pytest.raises(FlightIDError, match="not an estimate"):
+        Estimate.read(tmp_path / "bad.json")
+    with pytest.raises(FlightIDError, match="not found"):
+        Estimate.read(tmp_path / "missing.json")
+
+
+def test_window(good):
+    w = good.window(2.0, 5.0)
+    assert w.t[0] == pytest.approx(2.0) and w.t[-1] == pytest.approx(5.0) and len(w) == 76
+    assert w.meta["window"] == [2.0, 5.0]
+    with pytest.raises(FlightIDError, match="outside the record"):
+        good.window(30.0, 40.0)
+
+
+# ---- degrees below the magnitude limits: the kinematic consistency check ----------------
+@pytest.fixture(scope="module")
+def gentle():
+    """Case 1 (aileron only): beta peaks at 0.74 deg and r at 1.4 deg/s, both within the
+    magnitude limits even in degrees."""
+    from flightid.manoeuvres import preset
+    from flightid.simulation.lateral import simulate_lateral
+
+    return simulate_lateral(preset("case1"))
+
+
+@pytest.mark.parametrize("channel, words", [
+    ("beta", ["'beta' changes 57 times more", "degrees"]),
+    ("r", ["'r' is about 57 times too large", "'psi'", "rad/s"]),
+    ("psi", ["'psi' changes 57 times more", "degrees"]),
+])
+def test_degrees_within_the_magnitude_limits_are_caught_by_kinematics(gentle, channel, words):
+    data = gentle.data.copy()
+    data[channel] = np.degrees(data[channel])
+    from flightid.records import PLAUSIBLE_RADIANS
+
+    assert np.max(np.abs(data[channel])) < PLAUSIBLE_RADIANS.get(channel, np.inf)  # magnitude alone passes
+    with pytest.raises(FlightIDError) as e:
+        FlightRecord(data, gentle.meta, "gentle").validate("ls")
+    for w in words:
+        assert w in message(e)
+
+
+def test_kinematic_check_passes_consistent_records(gentle, independent_record):
+    from flightid.manoeuvres import preset
+    from flightid.simulation.lateral import simulate_lateral
+
+    gentle.validate("ls")
+    independent_record.validate("ls")  # full Euler kinematics, pitch rate, sensor offsets
+    simulate_lateral(preset("case2"), noise_pct=5.0, seed=2).validate("ls")
+    # the yaw rate in deg/s without a heading channel: the side-force kinematics find it (case 5)
+    case5 = simulate_lateral(preset("case5"))
+    data = case5.data.drop(columns=["psi"])
+    data["r"] = np.degrees(data["r"])
+    with pytest.raises(FlightIDError, match="'r' is about 5[78] times too large for the motion of 'beta'"):
+        FlightRecord(data, case5.meta, "x").validate("ls")
+
+
+def test_real_attas_records_pass_the_kinematic_check():
+    from pathlib import Path
+
+    from conftest import REPO
+
+    mat = REPO.parent / "shared" / "reference" / "attas" / "fAttasAilRud1.mat"
+    if not mat.exists():
+        pytest.skip(f"ATTAS reference data not found at {mat}")
+    from flightid.importers import import_file
+
+    for rec in import_file(str(mat)):
+        rec.validate("ls")
