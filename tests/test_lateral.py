@@ -53,7 +53,8 @@ def isa_rho(h):
 def test_simulator_matches_independent_solve_ivp():
     man = smooth_manoeuvre()
     der = attas_derivatives(160.0)
-    rec = simulate_lateral(man, speed_kts=160.0, altitude_ft=16000.0, rate_hz=25.0, integration_hz=100.0)
+    rec = simulate_lateral(man, speed_kts=160.0, altitude_ft=16000.0, rate_hz=25.0, integration_hz=100.0,
+                           input_hold="exact")
     # Flight condition: ISA density and TAS from EAS, computed independently.
     rho = isa_rho(16000 * 0.3048)
     assert rec["rho"][0] == pytest.approx(rho, rel=2e-4)
@@ -94,7 +95,7 @@ def test_step_inputs_match_piecewise_solve_ivp():
     a jump) against the fixed-step RK4, whose edges fall on its 100 Hz grid."""
     man = preset("case5")
     der = attas_derivatives(160.0)
-    rec = simulate_lateral(man)
+    rec = simulate_lateral(man, input_hold="exact")
     V0, alpha, theta, rho = rec["V"][0], rec["alpha"][0], rec["theta"][0], rec["rho"][0]
     u, w = V0 * math.cos(alpha), V0 * math.sin(alpha)
     t = rec.t
@@ -137,7 +138,7 @@ def test_roll_subsidence_after_aileron_step():
     der.update(Cl_p=-0.978, Cl_da=-0.247)
     step_t, amp = 1.0, 1.0 * DEG
     man = Manoeuvre(Signal(lambda t: amp * (t >= step_t), np.inf, "step"), duration=5.0, name="roll step")
-    rec = simulate_lateral(man, derivatives=der, aircraft=ac, rate_hz=50.0, integration_hz=100.0)
+    rec = simulate_lateral(man, derivatives=der, aircraft=ac, rate_hz=50.0, integration_hz=100.0, input_hold="exact")
     V, qbar = rec["V"][0], rec["qbar"][0]
     p_ss = -der["Cl_da"] * amp * V / (der["Cl_p"] * ac.s)
     tau = -ac.Ix * V / (qbar * ac.S * ac.s ** 2 * der["Cl_p"])
@@ -234,3 +235,31 @@ def test_bad_flight_condition_is_refused():
         simulate_lateral(preset("case1"), speed_kts=5.0)
     with pytest.raises(FlightIDError, match="altitude"):
         simulate_lateral(preset("case1"), altitude_ft=60000.0)
+
+
+def test_linear_input_hold_flies_the_recorded_inputs():
+    """Default input_hold='linear': the simulator flies the sampled inputs, linearly
+    interpolated, so an independent integration driven by the record's own da, dr agrees."""
+    man = preset("case5")
+    der = attas_derivatives(160.0)
+    rec = simulate_lateral(man)
+    assert rec.meta["input_hold"] == "linear"
+    t = rec.t
+    np.testing.assert_allclose(rec["da"], man.da(t + 1e-9), atol=1e-15)  # steps show from their sample on
+    V0, alpha, theta, rho = rec["V"][0], rec["alpha"][0], rec["theta"][0], rec["rho"][0]
+    u, w = V0 * math.cos(alpha), V0 * math.sin(alpha)
+    da_rec, dr_rec = rec["da"], rec["dr"]
+    x = np.zeros(5)
+    ref = np.empty((len(t), 5))
+    ref[0] = x
+    for k in range(len(t) - 1):  # restart at every sample: the interpolated input has kinks there
+        sol = solve_ivp(lambda tt, xx: rhs_independent(
+            tt, xx, ATTAS, der, u, w, theta, rho,
+            lambda s: np.interp(s, t[k:k + 2], da_rec[k:k + 2]),
+            lambda s: np.interp(s, t[k:k + 2], dr_rec[k:k + 2]))[0],
+            (t[k], t[k + 1]), x, method="DOP853", rtol=1e-11, atol=1e-14)
+        x = sol.y[:, -1]
+        ref[k + 1] = x
+    for j, ch in ((1, "p"), (2, "r"), (3, "phi")):
+        err = np.max(np.abs(rec[ch] - ref[:, j])) / np.max(np.abs(ref[:, j]))
+        assert err < 1e-8, (ch, err)

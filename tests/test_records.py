@@ -314,7 +314,7 @@ def test_kinematic_check_passes_consistent_records(gentle, independent_record):
     case5 = simulate_lateral(preset("case5"))
     data = case5.data.drop(columns=["psi"])
     data["r"] = np.degrees(data["r"])
-    with pytest.raises(FlightIDError, match="'r' is about 5[78] times too large for the motion of 'beta'"):
+    with pytest.raises(FlightIDError, match="'r' is about (5[5-9]|6[0-2]) times too large for the motion of 'beta'"):
         FlightRecord(data, case5.meta, "x").validate("ls")
 
 

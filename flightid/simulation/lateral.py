@@ -86,26 +86,6 @@ def _state_rates(x, da, dr, u, w, theta, rho, derivs, cubic, mass, Ix, Iz, Ixz, 
 
 
 @njit(cache=True)
-def integrate_rk4(x0, h, inputs, u, w, theta, rho, derivs, cubic, mass, Ix, Iz, Ixz, S, s):
-    """Fixed-step RK4. ``inputs`` (2n+1, 2) holds da, dr at every half step; returns (n+1, 5)."""
-    n = (inputs.shape[0] - 1) // 2
-    X = np.empty((n + 1, 5))
-    X[0] = x0
-    x = x0.copy()
-    for i in range(n):
-        a0, r0 = inputs[2 * i, 0], inputs[2 * i, 1]
-        a1, r1 = inputs[2 * i + 1, 0], inputs[2 * i + 1, 1]
-        a2, r2 = inputs[2 * i + 2, 0], inputs[2 * i + 2, 1]
-        k1 = _state_rates(x, a0, r0, u, w, theta, rho, derivs, cubic, mass, Ix, Iz, Ixz, S, s)
-        k2 = _state_rates(x + 0.5 * h * k1, a1, r1, u, w, theta, rho, derivs, cubic, mass, Ix, Iz, Ixz, S, s)
-        k3 = _state_rates(x + 0.5 * h * k2, a1, r1, u, w, theta, rho, derivs, cubic, mass, Ix, Iz, Ixz, S, s)
-        k4 = _state_rates(x + h * k3, a2, r2, u, w, theta, rho, derivs, cubic, mass, Ix, Iz, Ixz, S, s)
-        x = x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
-        X[i + 1] = x
-    return X
-
-
-@njit(cache=True)
 def integrate_rk4_stages(x0, h, start, mid, end, u, w, theta, rho, derivs, cubic, mass, Ix, Iz, Ixz, S, s):
     """Fixed-step RK4 with the inputs of each step given per stage: ``start`` (n, 2) just after
     the step's start, ``mid`` (n, 2) at its middle, ``end`` (n, 2) just before its end.
@@ -148,12 +128,19 @@ def trim_condition(speed_kts: float, altitude_ft: float, aircraft: AircraftConst
 def simulate_lateral(manoeuvre: Manoeuvre, speed_kts: float = 160.0, altitude_ft: float = 16000.0,
                      derivatives: dict | None = None, aircraft: AircraftConstants = ATTAS,
                      rate_hz: float = 25.0, integration_hz: float = 100.0, duration: float | None = None,
-                     noise_pct: float | None = None, seed: int = 0, nonlinear: dict | None = None) -> FlightRecord:
+                     noise_pct: float | None = None, seed: int = 0, nonlinear: dict | None = None,
+                     input_hold: str = "linear") -> FlightRecord:
     """Fly ``manoeuvre`` in the 3-DOF lateral model and return a record of every lateral channel.
 
     ``derivatives`` defaults to the ATTAS reference values at ``speed_kts``; ``noise_pct``
     (default: the manoeuvre's own, e.g. 5 % for case 7) adds the paper's measurement noise.
+    ``input_hold="linear"`` flies the inputs as the record samples them, linearly interpolated
+    between samples (what any model of the record, e.g. output error, can know of them: an
+    ideal step between two samples would otherwise be a model error of its own);
+    ``"exact"`` flies the continuous manoeuvre, steps at their exact times.
     """
+    if input_hold not in ("linear", "exact"):
+        raise FlightIDError(f"input_hold must be 'linear' or 'exact', not '{input_hold}'")
     derivatives = dict(attas_derivatives(speed_kts) if derivatives is None else derivatives)
     duration = float(manoeuvre.duration if duration is None else duration)
     if rate_hz <= 0 or integration_hz < rate_hz or duration <= 0:
@@ -167,19 +154,26 @@ def simulate_lateral(manoeuvre: Manoeuvre, speed_kts: float = 160.0, altitude_ft
     V0, alpha, theta, rho = trim["V"], trim["alpha"], trim["theta"], trim["rho"]
     u, w = V0 * math.cos(alpha), V0 * math.sin(alpha)
 
-    def controls(times):
+    t = np.arange(n_out) * dt
+    eps = 1e-6 * h  # one-sided limits at the step ends (see integrate_rk4_stages)
+
+    def flown(times):
         ctl = manoeuvre.evaluate(times)
         return np.column_stack([ctl["da"], ctl["dr"]])
 
+    U = flown(t + eps)  # the inputs as recorded: their values from each sample on
+    if input_hold == "exact":
+        controls = flown
+    else:
+        def controls(times):
+            return np.column_stack([np.interp(times, t, U[:, 0]), np.interp(times, t, U[:, 1])])
+
     grid = np.arange(n_steps + 1) * h
-    eps = 1e-6 * h  # one-sided limits at the step ends (see integrate_rk4_stages)
     D, K = derivative_matrix(derivatives), cubic_matrix(nonlinear)
     ac = aircraft
     args = (u, w, theta, rho, D, K, ac.mass, ac.Ix, ac.Iz, ac.Ixz, ac.S, ac.s)
     X = integrate_rk4_stages(np.zeros(5), h, controls(grid[:-1] + eps), controls(grid[:-1] + h / 2),
                              controls(grid[1:] - eps), *args)[::sub]
-    t = np.arange(n_out) * dt
-    U = controls(t + eps)  # the inputs as recorded: their values from each sample on
 
     v, p, r, phi, psi = X.T
     out = [lateral_rates(*X[i, :4], U[i, 0], U[i, 1], *args) for i in range(n_out)]
@@ -204,6 +198,7 @@ def simulate_lateral(manoeuvre: Manoeuvre, speed_kts: float = 160.0, altitude_ft
         "condition": trim,
         "manoeuvre": manoeuvre.name,
         "kinematics": "decoupled (phidot = p)",
+        "input_hold": input_hold,
         "truth": {k: float(derivatives.get(k, 0.0)) for k in PARAMETERS},
     }
     if nonlinear:
