@@ -204,7 +204,9 @@ def preset(name: str) -> Manoeuvre:
         m = combination(da=s, dr=s, rudder_delay=s.end, duration=20.0)
     elif key in ("case6", "case7"):
         da, dr = _case6_inputs()
-        m = combination(da=da, dr=dr, duration=15.0)
+        # 10 s: the 3-2-1-1s and about one Dutch-roll period of free response. A long quiet
+        # tail would add nothing but noise to a record whose noise is scaled to its peak.
+        m = combination(da=da, dr=dr, duration=10.0)
         if key == "case7":
             m.noise_pct = 5.0
     else:

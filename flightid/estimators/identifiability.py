@@ -2,7 +2,9 @@
 
 Before any parameter is reported, the regressors are checked: inputs that do not move
 (no excitation), inputs that move together (aileron and rudder applied identically, the
-paper's case 4), and the conditioning of the whole regressor set. Parameters the data
+paper's case 4), the conditioning of the whole regressor set, each regressor's variance
+inflation factor, and the near-null directions of the scaled regressors (combinations of
+more than two inputs that the data cannot see). Parameters the data
 cannot determine are marked ``"identifiable": false`` and the combination that *is*
 determined (e.g. ``Cl_da + Cl_dr``) is named, so that no number is passed off as an estimate.
 """
@@ -34,6 +36,8 @@ class Identifiability:
     unexcited: list[str] = field(default_factory=list)
     groups: list[dict] = field(default_factory=list)  # {"members": [...], "ratios": {member: k}}
     warnings: list[str] = field(default_factory=list)
+    variance_inflation: dict = field(default_factory=dict)  # regressor -> VIF = 1 / (1 - R^2 on the others)
+    near_dependencies: list[dict] = field(default_factory=list)  # {"singular_ratio", "direction": {x: w}}
 
     def unidentifiable(self) -> dict[str, str]:
         """Regressor name -> reason, for every regressor whose derivatives cannot be estimated alone."""
@@ -65,6 +69,8 @@ class Identifiability:
             "condition_number": float(self.condition_number),
             "unexcited": list(self.unexcited),
             "inseparable_groups": [{"members": g["members"], "ratios": g["ratios"]} for g in self.groups],
+            "variance_inflation": {k: float(v) for k, v in self.variance_inflation.items()},
+            "near_dependencies": [dict(d) for d in self.near_dependencies],
             "warnings": list(self.warnings),
         }
 
@@ -122,7 +128,50 @@ def diagnose(regressors: pd.DataFrame) -> Identifiability:
             )
     if np.isfinite(cond) and cond > 30:
         warnings.append(f"regressor condition number {cond:.0f}: estimates are strongly correlated")
-    return Identifiability(corr, cond, unexcited, groups, warnings)
+    vif = variance_inflation(Z, [names[i] for i in live])
+    near = near_dependencies(Z, [names[i] for i in live])
+    grouped = {m for g in groups for m in g["members"]}
+    for dep in near:
+        members = [x for x, w in dep["direction"].items() if abs(w) > 0.2]
+        if len(members) > 2 or not set(members) <= grouped:
+            warnings.append(
+                "near-linear dependence among " + ", ".join(members)
+                + f" (singular value ratio {dep['singular_ratio']:.0f}): their derivatives trade off against each other"
+            )
+    return Identifiability(corr, cond, unexcited, groups, warnings, vif, near)
+
+
+def variance_inflation(Z: np.ndarray, names: list[str]) -> dict:
+    """VIF of each column of the centred, scaled regressors Z: 1 / (1 - R^2) of the column
+    regressed on all the others (inf where it is a combination of them). A parameter's
+    variance is VIF times what it would be with uncorrelated regressors."""
+    out = {}
+    if Z.shape[1] < 2:
+        return {n: 1.0 for n in names}
+    for j, n in enumerate(names):
+        others = np.delete(Z, j, axis=1)
+        coef, *_ = np.linalg.lstsq(others, Z[:, j], rcond=None)
+        res = Z[:, j] - others @ coef
+        ss = float(Z[:, j] @ Z[:, j])
+        r2 = 1.0 - float(res @ res) / ss if ss > 0 else 1.0
+        out[n] = float(1.0 / (1.0 - r2)) if r2 < 1.0 - 1e-12 else float("inf")
+    return out
+
+
+def near_dependencies(Z: np.ndarray, names: list[str], ratio: float = 30.0) -> list[dict]:
+    """Directions w (unit, in scaled regressors) along which Z w is nearly zero: the right
+    singular vectors whose singular value is below the largest / ``ratio``. Each says which
+    combination of inputs the data cannot see, beyond pairwise correlation."""
+    if Z.shape[1] < 2 or Z.shape[0] < Z.shape[1]:
+        return []
+    _, sv, Vt = np.linalg.svd(Z, full_matrices=False)
+    out = []
+    for k in range(len(sv)):
+        r = sv[0] / sv[k] if sv[k] > 0 else float("inf")
+        if r > ratio:
+            w = Vt[k] / np.max(np.abs(Vt[k]))
+            out.append({"singular_ratio": float(r), "direction": {n: float(x) for n, x in zip(names, w)}})
+    return out
 
 
 def mark_unidentifiable(parameters: dict, diagnosis: Identifiability) -> dict:

@@ -4,7 +4,9 @@ Two networks live here:
 
 * :class:`PaperNetwork` — the Delta-method paper's network: one hidden layer of logistic
   neurons with a gain on the hidden and the output layer, inputs scaled to [-1, 1] and the
-  output to [0.1, 0.9], weights drawn from a seed, trained by sequential (pattern)
+  output to [0.3, 0.7] (the logistic's near-linear middle: with the common [0.1, 0.9] the
+  output neuron's curvature inflated every derivative by 15-20 % on the paper's case 5 after
+  its 5000 epochs; [0.3, 0.7] brought that to 5-10 %), weights drawn from a seed, trained by sequential (pattern)
   back-propagation with learning rate and momentum until the epoch-to-epoch change of the
   mean square error falls below a tolerance or the epoch limit is reached. The training loop
   is compiled with numba (:func:`train_sequential`).
@@ -67,9 +69,10 @@ def train_sequential(X, y, W1, b1, W2, b2, learning_rate, momentum, gain, max_ep
 
     Each pattern, in record order, updates every weight by
     ``dw = learning_rate * delta * activation + momentum * dw_previous``; the error is
-    ``E = (y - o)^2 / 2`` per pattern. After each epoch the mean square error of the whole
-    set is computed; training stops when it changes by less than ``tolerance`` or after
-    ``max_epochs``. Returns (b2, mse history of length epochs).
+    ``E = (y - o)^2 / 2`` per pattern. The epoch's mean square error is that of the patterns
+    as they were presented (the usual pattern-mode error, no extra pass over the data);
+    training stops when it changes by less than ``tolerance`` from one epoch to the next or
+    after ``max_epochs``. Returns (b2, mse history of length epochs).
     """
     n, d = X.shape
     H = W1.shape[0]
@@ -83,6 +86,7 @@ def train_sequential(X, y, W1, b1, W2, b2, learning_rate, momentum, gain, max_ep
     prev = np.inf
     epochs = 0
     for epoch in range(max_epochs):
+        sse = 0.0
         for i in range(n):
             # forward
             z = b2
@@ -93,8 +97,10 @@ def train_sequential(X, y, W1, b1, W2, b2, learning_rate, momentum, gain, max_ep
                 h[j] = _logistic(gain * a)
                 z += W2[j] * h[j]
             o = _logistic(gain * z)
+            err = y[i] - o
+            sse += err * err
             # backward: local gradients with the weights before this pattern's update
-            delta_o = (y[i] - o) * gain * o * (1.0 - o)
+            delta_o = err * gain * o * (1.0 - o)
             for j in range(H):
                 dh[j] = delta_o * W2[j] * gain * h[j] * (1.0 - h[j])
             # updates
@@ -109,11 +115,7 @@ def train_sequential(X, y, W1, b1, W2, b2, learning_rate, momentum, gain, max_ep
                     W1[j, k] += dW1[j, k]
                 db1[j] = learning_rate * dh[j] + momentum * db1[j]
                 b1[j] += db1[j]
-        out = forward_logistic(X, W1, b1, W2, b2, gain)
-        mse = 0.0
-        for i in range(n):
-            mse += (y[i] - out[i]) ** 2
-        mse /= n
+        mse = sse / n
         history[epoch] = mse
         epochs = epoch + 1
         if abs(prev - mse) < tolerance:
@@ -181,6 +183,10 @@ class MinMaxScaling:
         return ((np.asarray(s, dtype=float) - self.lo) / (self.hi - self.lo) - self.offset) * self.span + self.min
 
 
+#: Range the paper network's target is scaled to (see the module docstring).
+OUTPUT_RANGE = (0.3, 0.7)
+
+
 class PaperNetwork:
     """The paper's network for one coefficient (see the module docstring).
 
@@ -202,7 +208,7 @@ class PaperNetwork:
         X = np.ascontiguousarray(X, dtype=float)
         y = np.ascontiguousarray(y, dtype=float)
         self.x_scale = MinMaxScaling(X, -1.0, 1.0)
-        self.y_scale = MinMaxScaling(y[:, None], 0.1, 0.9)
+        self.y_scale = MinMaxScaling(y[:, None], *OUTPUT_RANGE)
         Xs = np.ascontiguousarray(self.x_scale.forward(X))
         ys = np.ascontiguousarray(self.y_scale.forward(y[:, None])[:, 0])
         self.W1, self.b1, self.W2, b2 = initial_weights(X.shape[1], self.neurons, self.seed)
@@ -230,20 +236,64 @@ class PaperNetwork:
 # ---------------------------------------------------------------------------------------------
 # Refined mode: linear path + tanh layer, weight decay, full-batch L-BFGS
 # ---------------------------------------------------------------------------------------------
+@njit(cache=True)
+def _refined_loss(theta, Xs, ys, w, H, decay):
+    """Loss and exact gradient of the refined network (layout W (H*d), b, v, a, c).
+
+    Compiled single-threaded loops: with matrices this small, multithreaded BLAS calls cost
+    more in thread start-up than they compute (4x slower on a loaded 2-core machine)."""
+    n, d = Xs.shape
+    iW, ib, iv, ia = 0, H * d, H * d + H, H * d + 2 * H
+    ic = ia + d
+    grad = np.zeros(theta.size)
+    loss = 0.0
+    T = np.empty(H)
+    for i in range(n):
+        e = theta[ic] - ys[i]
+        for k in range(d):
+            e += theta[ia + k] * Xs[i, k]
+        for j in range(H):
+            z = theta[ib + j]
+            for k in range(d):
+                z += theta[iW + j * d + k] * Xs[i, k]
+            T[j] = math.tanh(z)
+            e += theta[iv + j] * T[j]
+        loss += w[i] * e * e
+        ge = 2.0 * w[i] * e
+        grad[ic] += ge
+        for k in range(d):
+            grad[ia + k] += ge * Xs[i, k]
+        for j in range(H):
+            grad[iv + j] += ge * T[j]
+            gz = ge * theta[iv + j] * (1.0 - T[j] * T[j])
+            grad[ib + j] += gz
+            for k in range(d):
+                grad[iW + j * d + k] += gz * Xs[i, k]
+    for q in range(H * d):
+        loss += decay * theta[iW + q] * theta[iW + q]
+        grad[iW + q] += 2.0 * decay * theta[iW + q]
+    for j in range(H):
+        loss += decay * theta[iv + j] * theta[iv + j]
+        grad[iv + j] += 2.0 * decay * theta[iv + j]
+    return loss, grad
+
+
 class RefinedNetwork:
     """``y = c + a.x + v.tanh(W x + b)`` on standardised data (see the module docstring).
 
-    The loss is ``sum_i w_i (y_i - t_i)^2 / sum_i w_i + decay * (|W|^2 + |v|^2)`` in
-    standardised units; sample weights ``w`` allow (block-)bootstrap ensembles. The linear path
+    The loss is ``sum_i w_i (y_i - t_i)^2 / sum_i w_i + lambda * (|W|^2 + |v|^2)`` in
+    standardised units; sample weights ``w`` allow (block-)bootstrap ensembles. With
+    ``relative_decay`` (default) ``lambda = decay * s2``, s2 the mean square residual of the
+    weighted linear least-squares fit (standardised), else ``lambda = decay``. The linear path
     is started from the weighted least-squares solution, the hidden weights from the seed.
     """
 
-    def __init__(self, neurons: int = 6, decay: float = 1e-4, max_iterations: int = 3000,
-                 tolerance: float = 1e-12, seed: int = 0):
+    def __init__(self, neurons: int = 6, decay: float = 0.3, max_iterations: int = 3000,
+                 tolerance: float = 1e-11, seed: int = 0, relative_decay: bool = True):
         if neurons < 0 or decay < 0 or max_iterations < 1:
             raise FlightIDError("refined network: need neurons >= 0, decay >= 0, max_iterations >= 1")
         self.neurons, self.decay, self.max_iterations = int(neurons), float(decay), int(max_iterations)
-        self.tolerance, self.seed = float(tolerance), int(seed)
+        self.tolerance, self.seed, self.relative_decay = float(tolerance), int(seed), bool(relative_decay)
 
     # parameter vector layout: W (H*d), b (H), v (H), a (d), c
     def _unpack(self, theta, d):
@@ -256,20 +306,7 @@ class RefinedNetwork:
         return W, b, v, a, theta[i]
 
     def _loss(self, theta, Xs, ys, w):
-        n, d = Xs.shape
-        W, b, v, a, c = self._unpack(theta, d)
-        T = np.tanh(Xs @ W.T + b)                       # (n, H)
-        e = c + Xs @ a + T @ v - ys                     # (n,)
-        we = w * e
-        loss = float(we @ e) + self.decay * (float(np.sum(W * W)) + float(v @ v))
-        g_e = 2.0 * we                                  # d loss / d e
-        gv = T.T @ g_e + 2.0 * self.decay * v
-        gZ = (g_e[:, None] * v[None, :]) * (1.0 - T * T)  # (n, H)
-        gW = gZ.T @ Xs + 2.0 * self.decay * W
-        gb = gZ.sum(axis=0)
-        ga = Xs.T @ g_e
-        gc = g_e.sum()
-        return loss, np.concatenate([gW.ravel(), gb, gv, ga, [gc]])
+        return _refined_loss(theta, Xs, ys, w, self.neurons, self.decay_used)
 
     def fit(self, X: np.ndarray, y: np.ndarray, sample_weight: np.ndarray | None = None) -> "RefinedNetwork":
         X = np.asarray(X, dtype=float)
@@ -285,6 +322,12 @@ class RefinedNetwork:
         # Linear path from weighted least squares; hidden layer small and random from the seed.
         A = np.column_stack([np.ones(n), Xs]) * np.sqrt(w)[:, None]
         lin = np.linalg.lstsq(A, ys * np.sqrt(w), rcond=None)[0]
+        # Decay relative to what the straight line leaves unexplained: on clean data the hidden
+        # layer is free to follow genuine curvature, on noisy data it is held to what the
+        # noise cannot fake.
+        resid = ys * np.sqrt(w) - A @ lin
+        self.linear_residual = float(resid @ resid)
+        self.decay_used = self.decay * self.linear_residual if self.relative_decay else self.decay
         rng = np.random.default_rng(self.seed)
         H = self.neurons
         W0 = rng.normal(0.0, 1.0 / math.sqrt(d), (H, d))
@@ -292,9 +335,10 @@ class RefinedNetwork:
         v0 = rng.normal(0.0, 0.05, H)
         theta0 = np.concatenate([W0.ravel(), b0, v0, lin[1:], [lin[0]]])
         t0 = time.perf_counter()
+        Xs, ys, w = np.ascontiguousarray(Xs), np.ascontiguousarray(ys), np.ascontiguousarray(w)
         res = minimize(self._loss, theta0, args=(Xs, ys, w), jac=True, method="L-BFGS-B",
-                       options={"maxiter": self.max_iterations, "ftol": self.tolerance, "gtol": 1e-10,
-                                "maxcor": 30})
+                       options={"maxiter": self.max_iterations, "ftol": self.tolerance, "gtol": 1e-9,
+                                "maxcor": 10})
         self.train_seconds = time.perf_counter() - t0
         self.theta = res.x
         self.iterations = int(res.nit)
