@@ -1,0 +1,301 @@
+"""The report's figures, drawn headless (matplotlib Agg, no pyplot state) and returned as PNG bytes.
+
+- :func:`parameter_figure`: every method's estimates (± 2 std) beside the truth/reference;
+- :func:`delta_histograms`: the Delta method's per-point estimates with the trimmed band
+  (the paper's Fig. 2);
+- :func:`coefficient_figure`: measured against model total coefficients Cy, Cl, Cn (Fig. 4);
+- :func:`output_fit_figure`: measured against model outputs of the output-error fit, with residuals;
+- :func:`inputs_figure`: control inputs and motion, with the regressor correlation matrix.
+
+Plots are in engineering units (deg, deg/s) although everything inside is SI and radians.
+"""
+
+from __future__ import annotations
+
+import io
+import math
+
+import matplotlib
+import numpy as np
+# The Agg canvas on a bare Figure: headless, and no pyplot state shared with the caller.
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+
+from ..records import REGRESSORS
+
+DEG = 180.0 / math.pi
+
+#: Colour per method column, in the order the methods appear (measured data are black).
+PALETTE = ("#1f77b4", "#d62728", "#2ca02c", "#ff7f0e", "#9467bd", "#8c564b", "#e377c2", "#17becf")
+
+#: channel -> (label, unit, factor from SI)
+CHANNEL_DISPLAY = {
+    "beta": ("sideslip β", "deg", DEG),
+    "p": ("roll rate p", "deg/s", DEG),
+    "r": ("yaw rate r", "deg/s", DEG),
+    "phi": ("bank angle φ", "deg", DEG),
+    "ay": ("lateral acceleration a_y", "m/s²", 1.0),
+    "pdot": ("roll acceleration ṗ", "deg/s²", DEG),
+    "rdot": ("yaw acceleration ṙ", "deg/s²", DEG),
+    "da": ("aileron δa", "deg", DEG),
+    "dr": ("rudder δr", "deg", DEG),
+    "de": ("elevator δe", "deg", DEG),
+}
+
+REGRESSOR_DISPLAY = {"beta": "β", "p": "p s/V", "r": "r s/V", "da": "δa", "dr": "δr"}
+
+RC = {
+    "font.size": 9.5, "axes.titlesize": 10.5, "axes.labelsize": 9.5, "legend.fontsize": 8.5,
+    "xtick.labelsize": 8.5, "ytick.labelsize": 8.5, "axes.grid": True, "grid.alpha": 0.3,
+    "axes.spines.top": False, "axes.spines.right": False,
+}
+
+
+def colours(labels: list[str]) -> dict[str, str]:
+    return {lab: PALETTE[i % len(PALETTE)] for i, lab in enumerate(labels)}
+
+
+def new_figure(width: float, height: float, layout: str | None = "constrained") -> Figure:
+    """A bare Agg figure. Grids of many panels pass ``layout=None`` and set their margins with
+    :func:`margins`: the constrained layout costs as much as drawing them."""
+    with matplotlib.rc_context(RC):
+        fig = Figure(figsize=(width, height), dpi=110, layout=layout)
+    FigureCanvasAgg(fig)
+    return fig
+
+
+def margins(fig: Figure, left: float, right: float, bottom: float, top: float, wspace: float, hspace: float) -> None:
+    """Subplot margins in inches (left, right, bottom, top) and relative gaps."""
+    w, h = fig.get_size_inches()
+    fig.subplots_adjust(left=left / w, right=1 - right / w, bottom=bottom / h, top=1 - top / h,
+                        wspace=wspace, hspace=hspace)
+
+
+def png_bytes(fig: Figure, dpi: int = 110) -> bytes:
+    buf = io.BytesIO()
+    with matplotlib.rc_context(RC):
+        fig.savefig(buf, format="png", dpi=dpi)
+    return buf.getvalue()
+
+
+def _subplots(fig: Figure, *args, **kw):
+    with matplotlib.rc_context(RC):
+        return fig.subplots(*args, **kw)
+
+
+# ---- parameter overview ------------------------------------------------------------------
+def parameter_figure(names: list[str], estimates: dict[str, dict], base: dict | None, base_label: str,
+                     colour: dict[str, str]) -> Figure:
+    """One small panel per parameter (rows Cy, Cl, Cn; columns 0, beta, p, r, da, dr), each on
+    its own scale: every method a dot with ± 2 std bars (a cross where not identifiable), the
+    truth/reference a dashed line. ``estimates``: label -> {name: (value, std, ok)}."""
+    from matplotlib.lines import Line2D
+    from matplotlib.ticker import MaxNLocator
+
+    coefs = [c for c in ("Cy", "Cl", "Cn") if any(n.startswith(c + "_") for n in names)]
+    cols = ("0",) + REGRESSORS
+    labels = list(estimates)
+    fig = new_figure(13.0, 1.2 + (0.95 + 0.22 * len(labels)) * len(coefs), layout=None)
+    left = 0.35 + 0.075 * max(len(lab) for lab in labels)
+    margins(fig, left, 0.25, 0.7, 0.7, 0.28, 0.8)
+    with matplotlib.rc_context(RC):
+        axes = np.atleast_2d(fig.subplots(len(coefs), len(cols), squeeze=False))
+        y = np.arange(len(labels))[::-1]
+        for i, c in enumerate(coefs):
+            for j, x in enumerate(cols):
+                ax, n = axes[i, j], f"{c}_{x}"
+                xs = []
+                for yi, lab in zip(y, labels):
+                    v, s, ok = estimates[lab].get(n, (None, None, True))
+                    if v is None:
+                        continue
+                    xs += [v] if s is None else [v - 2 * s, v + 2 * s]
+                    ax.errorbar(v, yi, xerr=None if s is None else 2 * s, fmt="o" if ok else "x", ms=5,
+                                color=colour[lab], capsize=2.5, lw=1.2)
+                if base and base.get(n) is not None:
+                    ax.axvline(base[n], color="black", ls="--", lw=1.1)
+                    xs.append(base[n])
+                if xs:
+                    lo, hi = min(xs), max(xs)
+                    pad = 0.15 * (hi - lo) if hi > lo else max(abs(hi) * 0.05, 1e-3)
+                    ax.set_xlim(lo - pad, hi + pad)
+                else:
+                    ax.text(0.5, 0.5, "not estimated", ha="center", va="center", transform=ax.transAxes,
+                            color="0.5", fontsize=8)
+                ax.set_ylim(-0.7, len(labels) - 0.3)
+                ax.set_yticks(y, labels if j == 0 else [""] * len(labels))
+                ax.xaxis.set_major_locator(MaxNLocator(3))
+                ax.tick_params(axis="x", labelsize=7.5)
+                ax.grid(axis="y", visible=False)
+                ax.set_title(n, fontsize=9.5)
+        handles = [Line2D([], [], color=colour[lab], marker="o", ls="", label=lab) for lab in labels]
+        if base:
+            handles.append(Line2D([], [], color="black", ls="--", label=base_label))
+        handles.append(Line2D([], [], color="0.3", marker="x", ls="", label="not identifiable"))
+        fig.legend(handles=handles, loc="upper center", ncol=len(handles), frameon=False,
+                   bbox_to_anchor=(0.5, 1.0))
+        fig.supxlabel("parameter value [-]; bars ± 2 std", fontsize=9, y=0.1 / fig.get_size_inches()[1])
+    return fig
+
+
+# ---- Delta method ------------------------------------------------------------------------
+def delta_histograms(coefficient: str, per_point: dict[str, list], band: dict[str, list], estimate: dict[str, float],
+                     base: dict | None, base_label: str, title: str) -> Figure:
+    """Histograms of one coefficient's per-point Delta estimates; the trimmed band shaded,
+    the reported value (trimmed mean) solid, the truth/reference dashed."""
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
+    from matplotlib.ticker import MaxNLocator
+
+    names = [n for n in per_point if n.startswith(coefficient + "_")]
+    ncol = min(3, len(names))
+    nrow = math.ceil(len(names) / ncol)
+    fig = new_figure(3.7 * ncol + 0.4, 2.5 * nrow + 0.95, layout=None)
+    margins(fig, 0.65, 0.2, 0.55, 0.85, 0.3, 0.6)
+    with matplotlib.rc_context(RC):
+        axes = np.atleast_1d(fig.subplots(nrow, ncol, squeeze=False)).ravel()
+        for ax, n in zip(axes, names):
+            x = np.asarray(per_point[n], dtype=float)
+            x = x[np.isfinite(x)]
+            if x.size == 0:
+                ax.set_visible(False)
+                continue
+            lo_b, hi_b = (list(band[n])[:2] if band.get(n) else [None, None])
+            # Show the body of the distribution; per-point values can have far tails.
+            q1, q99 = np.percentile(x, [1, 99])
+            marks = [v for v in (lo_b, hi_b, estimate.get(n)) if v is not None]
+            lo, hi = min([q1] + marks), max([q99] + marks)
+            truth = (base or {}).get(n)
+            # The truth widens the axis only if that keeps the histogram readable; else an arrow.
+            if truth is not None and (hi - lo) > 0 and lo - 0.5 * (hi - lo) <= truth <= hi + 0.5 * (hi - lo):
+                lo, hi = min(lo, truth), max(hi, truth)
+            pad = 0.06 * (hi - lo) if hi > lo else max(abs(hi), 1e-3) * 0.1
+            lo, hi = lo - pad, hi + pad
+            shown = x[(x >= lo) & (x <= hi)]
+            if lo_b is not None and hi_b is not None:
+                ax.axvspan(lo_b, hi_b, color="#f2c14e", alpha=0.35, zorder=0, lw=0)
+            ax.hist(shown, bins=int(min(60, max(15, 2 * np.sqrt(shown.size)))), range=(lo, hi), color="#6f8fc0",
+                    alpha=0.85, edgecolor="#3d5a8a", lw=0.4, zorder=2)
+            if estimate.get(n) is not None:
+                ax.axvline(estimate[n], color="#b2182b", lw=1.6, zorder=3)
+            if truth is not None and lo <= truth <= hi:
+                ax.axvline(truth, color="black", ls="--", lw=1.2, zorder=3)
+            elif truth is not None:
+                right = truth > hi
+                ax.annotate(f"{base_label} {truth:+.4f}", xy=(0.99 if right else 0.01, 0.9), xycoords="axes fraction",
+                            ha="right" if right else "left", va="center", fontsize=8,
+                            arrowprops=None, bbox=dict(boxstyle="rarrow" if right else "larrow", fc="white", ec="0.3", lw=0.8))
+            ax.set_xlim(lo, hi)
+            ax.xaxis.set_major_locator(MaxNLocator(4))
+            ax.set_xlabel(f"{n} [-]")
+            ax.set_ylabel("count")
+            cut = x.size - shown.size
+            head = f"{n} = {estimate[n]:+.4f}" if estimate.get(n) is not None else n
+            ax.set_title(head + (f"  ({cut} of {x.size} off-scale)" if cut else f"  (n = {x.size})"), fontsize=9.5)
+        for ax in axes[len(names):]:
+            ax.set_visible(False)
+        handles = [Patch(color="#f2c14e", alpha=0.35, label="trimmed band (the values averaged)"),
+                   Line2D([], [], color="#b2182b", lw=1.6, label="estimate (trimmed mean)")]
+        if base:
+            handles.append(Line2D([], [], color="black", ls="--", lw=1.2, label=base_label))
+        h = fig.get_size_inches()[1]
+        fig.suptitle(title, y=1 - 0.1 / h, va="top")
+        fig.legend(handles=handles, loc="upper center", ncol=len(handles), frameon=False,
+                   bbox_to_anchor=(0.5, 1 - 0.38 / h))
+    return fig
+
+
+# ---- total coefficients ----------------------------------------------------------------
+def coefficient_figure(t: np.ndarray, measured, models: dict, colour: dict[str, str], title: str) -> Figure:
+    """Measured (eq. 3) against each method's model total coefficients, Cy, Cl, Cn over time.
+    ``measured``: DataFrame Cy/Cl/Cn; ``models``: label -> DataFrame of the same columns."""
+    fig = new_figure(11.0, 7.4)
+    with matplotlib.rc_context(RC):
+        axes = fig.subplots(3, 1, sharex=True)
+        for ax, c in zip(axes, ("Cy", "Cl", "Cn")):
+            ax.plot(t, measured[c], color="black", lw=1.4, label="measured (eq. 3)")
+            for lab, m in models.items():
+                if c in m:
+                    res = measured[c].to_numpy() - m[c].to_numpy()
+                    rms = float(np.sqrt(np.mean(res ** 2)))
+                    ax.plot(t, m[c], color=colour[lab], lw=1.1, ls="--", label=f"{lab} (rms {rms:.2e})")
+            ax.set_ylabel(f"{c} [-]")
+            ax.legend(loc="best", ncol=min(3, len(models) + 1), framealpha=0.85)
+        axes[-1].set_xlabel("time [s]")
+        fig.suptitle(title)
+    return fig
+
+
+def output_fit_figure(t: np.ndarray, measured: dict, models: dict, colour: dict[str, str], title: str) -> Figure:
+    """Per output a row: measured against model (left) and the residual measured - model (right).
+    ``measured``: channel -> SI array; ``models``: label -> {channel: SI array}."""
+    channels = [c for c in measured if any(c in m for m in models.values())]
+    fig = new_figure(11.5, 1.75 * len(channels) + 1.0, layout=None)
+    margins(fig, 0.85, 0.2, 0.5, 0.65, 0.2, 0.5)
+    with matplotlib.rc_context(RC):
+        axes = fig.subplots(len(channels), 2, sharex=True, squeeze=False, width_ratios=[2.2, 1])
+        for (ax, axr), ch in zip(axes, channels):
+            name, unit, k = CHANNEL_DISPLAY.get(ch, (ch, "SI", 1.0))
+            y = np.asarray(measured[ch]) * k
+            ax.plot(t, y, color="black", lw=1.2, label="measured")
+            span = float(np.ptp(y)) or 1.0
+            for lab, m in models.items():
+                if ch not in m:
+                    continue
+                ym = np.asarray(m[ch]) * k
+                ax.plot(t, ym, color=colour[lab], lw=1.0, ls="--", label=lab)
+                axr.plot(t, y - ym, color=colour[lab], lw=0.8, label=lab)
+            # A diverged model must not squash the measurement into a line.
+            ax.set_ylim(y.min() - 0.25 * span, y.max() + 0.25 * span)
+            ax.set_ylabel(f"{ch} [{unit}]")
+            ax.set_title(name, loc="left", fontsize=9)
+            axr.axhline(0.0, color="0.5", lw=0.7)
+            axr.set_title("residual", loc="left", fontsize=9)
+            axr.set_ylabel(f"[{unit}]")
+        axes[0, 0].legend(loc="upper right", ncol=len(models) + 1, framealpha=0.85)
+        axes[-1, 0].set_xlabel("time [s]")
+        axes[-1, 1].set_xlabel("time [s]")
+        fig.suptitle(title)
+    return fig
+
+
+# ---- inputs and identifiability ----------------------------------------------------------
+def inputs_figure(t: np.ndarray, channels: dict, correlation, condition_number: float, title: str) -> Figure:
+    """Control inputs (deg) and motion (deg, deg/s) over time, and the regressor correlation matrix."""
+    fig = new_figure(12.0, 5.6)
+    with matplotlib.rc_context(RC):
+        gs = fig.add_gridspec(2, 2, width_ratios=[2.3, 1])
+        ax_u = fig.add_subplot(gs[0, 0])
+        ax_x = fig.add_subplot(gs[1, 0], sharex=ax_u)
+        ax_c = fig.add_subplot(gs[:, 1])
+        for ch, style in (("da", "#1f77b4"), ("dr", "#d62728"), ("de", "#2ca02c")):
+            if ch in channels and np.ptp(channels[ch]) > 1e-6:
+                name, unit, k = CHANNEL_DISPLAY[ch]
+                ax_u.plot(t, np.asarray(channels[ch]) * k, color=style, lw=1.2, label=name)
+        ax_u.set_ylabel("deflection [deg]")
+        ax_u.set_title("control inputs", loc="left", fontsize=9.5)
+        ax_u.legend(loc="upper right")
+        for ch, style in (("beta", "#9467bd"), ("p", "#ff7f0e"), ("r", "#17becf")):
+            if ch in channels:
+                name, unit, k = CHANNEL_DISPLAY[ch]
+                ax_x.plot(t, np.asarray(channels[ch]) * k, color=style, lw=1.1, label=f"{name} [{unit}]")
+        ax_x.set_ylabel("deg, deg/s")
+        ax_x.set_xlabel("time [s]")
+        ax_x.set_title("response", loc="left", fontsize=9.5)
+        ax_x.legend(loc="upper right")
+        names = list(correlation.columns)
+        C = correlation.to_numpy(dtype=float)
+        im = ax_c.imshow(C, vmin=-1, vmax=1, cmap="RdBu_r")
+        ticks = [REGRESSOR_DISPLAY.get(n, n) for n in names]
+        ax_c.set_xticks(range(len(names)), ticks)
+        ax_c.set_yticks(range(len(names)), ticks)
+        ax_c.grid(False)
+        for i in range(len(names)):
+            for j in range(len(names)):
+                ax_c.text(j, i, f"{C[i, j]:+.2f}", ha="center", va="center", fontsize=8,
+                          color="white" if abs(C[i, j]) > 0.6 else "black")
+        cond = f"{condition_number:.1f}" if np.isfinite(condition_number) else "∞"
+        ax_c.set_title(f"regressor correlation (condition number {cond})", fontsize=9.5)
+        fig.colorbar(im, ax=ax_c, shrink=0.7, label="correlation")
+        fig.suptitle(title)
+    return fig

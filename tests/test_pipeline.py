@@ -1,0 +1,236 @@
+"""``flightid run`` / ``flightid demo``: whole-config validation before any work, a small run on
+the 3-DOF model end to end, the shipped example configs, and the demo's fallbacks."""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+import time
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from flightid.errors import FlightIDError
+from flightid.manoeuvres import preset
+from flightid.pipeline import DEMO_CONFIG, RunConfig, run, with_fallbacks
+from flightid.records import PARAMETERS, Estimate
+from flightid.simulation.lateral import simulate_lateral
+
+REPO = Path(__file__).resolve().parents[1]
+ATTAS_DIR = REPO.parent / "shared" / "reference" / "attas"
+
+SMALL = """
+title = "small run"
+output = "{out}"
+
+[[records]]
+name = "c5"
+model = "lateral"
+case = 5
+noise_pct = 1.0
+seed = 2
+
+[[methods]]
+method = "ls"
+"""
+
+
+def _write(tmp_path, text, name="run.toml"):
+    p = tmp_path / name
+    p.write_text(text)
+    return p
+
+
+@pytest.fixture(scope="module")
+def csv_record(tmp_path_factory):
+    """A 3-DOF record (t = 0-15 s) as a plain CSV with a column map, for the csv importer."""
+    d = tmp_path_factory.mktemp("csvrec")
+    rec = simulate_lateral(preset("case1"))
+    rec.data.to_csv(d / "flight.csv", index=False)
+    cols = {c: c for c in rec.data.columns}
+    (d / "map.json").write_text(json.dumps({"columns": cols, "aircraft": "ATTAS"}))
+    return d
+
+
+def test_small_run_end_to_end(tmp_path):
+    out = tmp_path / "out"
+    cfg = RunConfig.from_toml(_write(tmp_path, SMALL.format(out=out.as_posix())))
+    res = run(cfg, progress=False)
+    assert (out / "report.md").exists() and (out / "report.html").exists()
+    assert (out / "records" / "c5.csv").exists() and (out / "run.json").exists()
+    est = Estimate.read(out / "estimates" / "ls.json")
+    assert Path(est.record) == out / "records" / "c5.csv"
+    truth = res.truth
+    assert truth is not None and truth["Cl_p"] == pytest.approx(-0.978)
+    assert est.value("Cl_p") == pytest.approx(truth["Cl_p"], rel=0.02)
+    assert est.value("Cn_dr") == pytest.approx(truth["Cn_dr"], rel=0.02)
+    csv = pd.read_csv(out / "parameters.csv", index_col=0)
+    assert list(csv.index) == list(PARAMETERS) and csv["ls"].notna().all()
+    # refuse to overwrite, before any work
+    t0 = time.perf_counter()
+    with pytest.raises(FlightIDError, match="exists; use --force"):
+        run(cfg, progress=False)
+    assert time.perf_counter() - t0 < 1.0
+
+
+@pytest.mark.parametrize("patch, message", [
+    ({"model": "lateral", "case": 5, "speed_kts": "fast"}, "speed_kts must be a number"),
+    ({"model": "lateral", "case": 9}, "unknown manoeuvre preset"),
+    ({"model": "wind-tunnel", "case": 5}, "unknown model"),
+    ({"model": "lateral", "case": 5, "colour": "red"}, "unknown key 'colour'"),
+    ({"path": "missing/flight.mat", "format": "attas"}, "record file not found"),
+    ({"case": 5}, "give either model"),
+])
+def test_bad_records_fail_in_one_line(tmp_path, patch, message):
+    data = {"output": str(tmp_path / "o"), "records": [patch], "methods": [{"method": "ls"}]}
+    with pytest.raises(FlightIDError, match=message) as exc:
+        RunConfig.from_dict(data, base_dir=tmp_path)
+    assert "\n" not in str(exc.value)
+
+
+@pytest.mark.parametrize("section, message", [
+    ({"methods": [{"method": "kalman"}]}, "unknown method 'kalman'"),
+    ({"methods": [{"method": "ls", "neurons": 4}]}, "unknown ls option 'neurons'"),
+    ({"methods": [{"method": "ls"}, {"method": "ls"}]}, "label 'ls' used twice"),
+    ({"methods": []}, "no \\[\\[methods\\]\\]"),
+    ({"reconstruction": {"delays": True}}, "unknown reconstruction option 'delays'"),
+    ({"reference": {"values": {"Cl_pp": 1.0}}}, "unknown parameter 'Cl_pp'"),
+    ({"reference": {"file": "nowhere.json"}}, "reference file not found"),
+    ({"reference": {"builtin": "attas-999"}}, "unknown builtin reference"),
+    ({"outputs": "x"}, "unknown key 'outputs'"),
+])
+def test_bad_sections_fail_in_one_line(tmp_path, section, message):
+    data = {"output": str(tmp_path / "o"), "records": [{"model": "lateral", "case": 5}], "methods": [{"method": "ls"}]}
+    data.update(section)
+    if "reconstruction" in section:
+        pytest.importorskip("flightid.reconstruction", reason="reconstruction not available")
+    with pytest.raises(FlightIDError, match=message):
+        RunConfig.from_dict(data, base_dir=tmp_path)
+
+
+def test_window_outside_the_record_fails_before_the_estimators(tmp_path, csv_record, monkeypatch):
+    pytest.importorskip("flightid.importers", reason="importers not available")
+    text = f"""
+output = "{(tmp_path / 'o').as_posix()}"
+[[records]]
+name = "flight"
+path = "{(csv_record / 'flight.csv').as_posix()}"
+format = "csv"
+column_map = "{(csv_record / 'map.json').as_posix()}"
+windows = [[1.0, 6.0], [10.0, 40.0]]
+[[methods]]
+method = "ls"
+"""
+    cfg = RunConfig.from_toml(_write(tmp_path, text))
+    import flightid.estimators as E
+
+    def no_estimation(*a, **k):
+        raise AssertionError("an estimator was built before the windows were checked")
+
+    monkeypatch.setattr(E, "make_estimator", no_estimation)
+    with pytest.raises(FlightIDError, match=r"window 10-40 s is outside flight.csv \(t = 0-15 s\)"):
+        run(cfg, progress=False)
+    assert not (tmp_path / "o" / "report.md").exists()
+
+
+def test_windows_cut_real_records(tmp_path, csv_record):
+    pytest.importorskip("flightid.importers", reason="importers not available")
+    from flightid.pipeline import acquire_records
+
+    text = f"""
+output = "{(tmp_path / 'o').as_posix()}"
+[[records]]
+name = "flight"
+path = "flight.csv"
+column_map = "map.json"
+windows = [[1.0, 6.0], [8.0, 14.0]]
+[[methods]]
+method = "ls"
+"""
+    cfg = RunConfig.from_toml(_write(csv_record, text, "windows.toml"))
+    recs, use, _ = acquire_records(cfg)
+    assert [r.name for r in recs] == ["flight_1", "flight_2"] and use == [True, True]
+    assert recs[0].t[0] == pytest.approx(1.0) and recs[0].t[-1] == pytest.approx(6.0)
+    assert recs[1].t[0] == pytest.approx(8.0) and recs[1].t[-1] == pytest.approx(14.0)
+
+
+def test_cli_run_bad_config_is_one_line_and_quick(tmp_path, cli):
+    cfg = _write(tmp_path, SMALL.format(out=(tmp_path / "o").as_posix()).replace('method = "ls"', 'method = "lsq"'))
+    t0 = time.perf_counter()
+    r = cli("run", cfg)
+    assert r.returncode == 2
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("flightid: error:") and "unknown method 'lsq'" in lines[0]
+    assert time.perf_counter() - t0 < 30
+    assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize("name", sorted(p.name for p in (REPO / "tools" / "configs").glob("*.toml")))
+def test_shipped_configs_validate(name):
+    path = REPO / "tools" / "configs" / name
+    text = path.read_text()
+    if "shared/reference/attas" in text and not ATTAS_DIR.exists():
+        pytest.skip("ATTAS reference records not present beside the repository")
+    cfg = RunConfig.from_toml(path)
+    assert cfg.methods and cfg.records
+
+
+def test_demo_config_validates_and_falls_back(monkeypatch):
+    cfg = RunConfig.from_dict(DEMO_CONFIG, source="demo")
+    assert [m.label for m in cfg.methods] == ["ls", "oem", "delta-paper", "delta-refined"]
+    assert cfg.records[0].model == "jsbsim" and cfg.reconstruction is not None
+    # Without the JSBSim driver the demo flies the 3-DOF model and says so.
+    monkeypatch.setitem(sys.modules, "flightid.simulation.jsbsim", None)
+    data, notes = with_fallbacks(DEMO_CONFIG)
+    assert data["records"][0]["model"] == "lateral"
+    assert any("JSBSim simulator not available" in n for n in notes)
+    assert DEMO_CONFIG["records"][0]["model"] == "jsbsim"  # the embedded default is untouched
+
+
+@pytest.mark.skipif(not os.environ.get("FLIGHTID_SLOW"), reason="full demo (about 1-2 min): set FLIGHTID_SLOW=1")
+def test_full_demo(tmp_path, cli):
+    t0 = time.perf_counter()
+    r = cli("demo", "-o", tmp_path / "demo", timeout=600)
+    elapsed = time.perf_counter() - t0
+    assert r.returncode == 0, r.stderr
+    out = tmp_path / "demo"
+    for f in ("report.md", "report.html", "parameters.png", "coefficients_case5.png", "output_fit_case5.png",
+              "inputs_case5.png", "delta_delta-paper_Cl.png", "delta_delta-refined_Cl.png"):
+        assert (out / f).exists(), f
+    csv = pd.read_csv(out / "parameters.csv", index_col=0)
+    for lab in ("ls", "oem", "delta-paper", "delta-refined"):
+        assert csv[lab].notna().all(), lab
+    assert "report:" in r.stdout and "Cn_dr" in r.stdout
+    assert elapsed < 240
+
+
+@pytest.mark.skipif(not ATTAS_DIR.exists(), reason="ATTAS reference records not present beside the repository")
+def test_attas_window_outside_the_record_via_cli(tmp_path, cli):
+    text = (REPO / "tools" / "configs" / "attas_ailrud1.toml").read_text()
+    text = text.replace("[110.16, 140.16]", "[110.16, 150.0]").replace("../../../shared", ATTAS_DIR.parents[1].as_posix())
+    text = text.replace('output = "flightid-attas-ailrud1"', f'output = "{(tmp_path / "o").as_posix()}"')
+    r = cli("run", _write(tmp_path, text))
+    assert r.returncode == 2
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1, r.stderr
+    assert "window 110.16-150 s is outside fAttasAilRud1.mat" in lines[0]
+    assert not (tmp_path / "o").exists()
+
+
+def test_reconstruction_section_against_the_true_sensor_errors():
+    from types import SimpleNamespace
+
+    from flightid.pipeline import reconstruction_section
+
+    recon = SimpleNamespace(bias={"ay": -0.042, "beta": 0.01}, scale={"beta": 1.03}, delay={"beta": 0.12, "V": 0.0},
+                            std={"bias": {"ay": 0.01, "beta": float("nan")}, "scale": {}, "delay": {}})
+    rec = simulate_lateral(preset("case5"))
+    rec.meta["sensor_truth"] = {"bias": {"ay": -0.04, "beta": -0.004}, "scale": {"beta": 1.04}, "delay": {"beta": 0.12}}
+    table = reconstruction_section(recon, [rec]).blocks[1]
+    rows = {r[0]: r for r in table.rows}
+    assert rows["bias ay"][2:] == ["-0.042", "0.01", "-0.04", "-0.002"]
+    assert rows["bias beta"][3] == "–" and rows["bias beta"][5] == "+0.014"
+    assert rows["scale beta"][4:] == ["+1.04", "-0.01"]
+    assert rows["delay V"][4:] == ["+0", "+0"]
