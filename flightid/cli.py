@@ -97,15 +97,21 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--reference", default=None, metavar="FILE.json", help="reference values (estimate format)")
     _add_output(p, "output folder")
 
-    p = sub.add_parser("run", help="a data-reduction run described in a TOML file")
+    p = sub.add_parser("run", help="a data-reduction run described in a TOML file",
+                       description="Records, reconstruction, methods, reference values and output folder from "
+                                   "CONFIG.toml; the whole file is checked before any work starts.")
     p.add_argument("config", help="CONFIG.toml")
-    p.add_argument("--force", action="store_true", help="replace existing outputs")
+    _add_output(p, "output folder (default: the config's 'output')", required=False)
 
     p = sub.add_parser("campaign", help="Monte-Carlo campaign or fleet reduction on Dask")
     p.add_argument("config", help="CONFIG.toml")
     p.add_argument("--scheduler", default=None, metavar="ADDRESS", help="existing Dask scheduler")
     p.add_argument("--workers", type=int, default=None, help="local workers (default: one per core)")
     p.add_argument("--resume", action="store_true", help="compute only the runs that are missing")
+    _add_output(p, "output folder")
+
+    p = sub.add_parser("campaign-report", help="figures and summary of a finished campaign")
+    p.add_argument("results", help="campaign folder (or its results table)")
     _add_output(p, "output folder")
 
     p = sub.add_parser("demo", help="the whole chain on the embedded default case",
@@ -200,13 +206,19 @@ def cmd_compare(a) -> None:
 def cmd_run(a) -> None:
     from .pipeline import run_config
 
-    run_config(a.config, force=a.force)
+    run_config(a.config, force=a.force, output=a.output)
 
 
 def cmd_campaign(a) -> None:
     from .campaign import campaign_cli
 
     campaign_cli(a)
+
+
+def cmd_campaign_report(a) -> None:
+    from .report.campaign import campaign_report_cli
+
+    campaign_report_cli(a)
 
 
 def cmd_demo(a) -> None:
@@ -217,7 +229,7 @@ def cmd_demo(a) -> None:
 
 COMMANDS = {"simulate": cmd_simulate, "import": cmd_import, "reconstruct": cmd_reconstruct,
             "estimate": cmd_estimate, "compare": cmd_compare, "run": cmd_run, "campaign": cmd_campaign,
-            "demo": cmd_demo}
+            "campaign-report": cmd_campaign_report, "demo": cmd_demo}
 
 
 def main(argv=None) -> int:

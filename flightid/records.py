@@ -420,6 +420,15 @@ def check_writable(paths: Iterable[Path], force: bool) -> None:
             p.parent.mkdir(parents=True, exist_ok=True)
 
 
+def _current_umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+_UMASK = _current_umask()
+
+
 def atomic_write(files: dict) -> None:
     """Write each {path: text or bytes} to a temporary file beside it, then rename into place."""
     staged = []
@@ -428,6 +437,7 @@ def atomic_write(files: dict) -> None:
             path = Path(path)
             fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
             staged.append((tmp, path))  # before writing, so that a failed write is cleaned up too
+            os.chmod(tmp, 0o666 & ~_UMASK)  # mkstemp makes 0600; outputs get the usual permissions
             mode = "wb" if isinstance(content, bytes) else "w"
             with os.fdopen(fd, mode, **({} if mode == "wb" else {"encoding": "utf-8"})) as fh:
                 fh.write(content)
