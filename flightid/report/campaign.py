@@ -1,0 +1,297 @@
+"""The campaign report: figures and a markdown summary of a finished Monte-Carlo campaign.
+
+- ``errors_<condition>.png``: error distributions per method (box plots over the runs, one
+  panel per parameter) with the mean reported +/- 2 std beside them;
+- ``honesty.png``: the honesty ratio (mean reported std / actual spread) per parameter and method;
+- ``accuracy_vs_noise.png``: RMS error (and mean reported std) against the noise level;
+- ``summary.md`` and ``summary.csv``: the numbers behind them.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import matplotlib
+import numpy as np
+import pandas as pd
+
+from ..errors import FlightIDError
+from ..records import COEFFICIENTS, PARAMETERS, REGRESSORS, atomic_write, check_writable
+from .figures import RC, colours, png_bytes
+
+COLUMN_TITLES = {"0": "0", "beta": "β", "p": "p", "r": "r", "da": "δa", "dr": "δr"}
+LINESTYLES = ("-", "--", ":", "-.")
+
+
+def _conditions(summary: pd.DataFrame, exclude=()) -> list[str]:
+    from ..campaign.table import GROUP_COLUMNS
+
+    return [c for c in GROUP_COLUMNS if c in summary and c not in exclude]
+
+
+def condition_label(row, columns) -> str:
+    parts = []
+    for c in columns:
+        v = row[c]
+        if v is None or (isinstance(v, float) and math.isnan(v)) or v == "":
+            continue
+        if c == "noise_pct":
+            parts.append(f"noise {v:g} %")
+        elif c == "speed_kts":
+            parts.append(f"{v:g} kn")
+        elif c == "altitude_ft":
+            parts.append(f"{v:g} ft")
+        elif isinstance(v, float):
+            parts.append(f"{c} {v:g}")
+        else:
+            parts.append(str(v))
+    return ", ".join(parts) or "all runs"
+
+
+def _slug(text: str) -> str:
+    keep = "".join(ch if ch.isalnum() else "_" for ch in text.replace(" %", "pct"))
+    return "_".join(p for p in keep.split("_") if p) or "all"
+
+
+def new_figure(width: float, height: float):
+    """A headless figure with a fixed layout (constrained layout costs seconds on 18 panels)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    with matplotlib.rc_context(RC):
+        fig = Figure(figsize=(width, height), dpi=110)
+    FigureCanvasAgg(fig)
+    return fig
+
+
+def _panels(fig):
+    with matplotlib.rc_context(RC):
+        return fig.subplots(len(COEFFICIENTS), 1 + len(REGRESSORS), squeeze=False)
+
+
+def error_figure(rows: pd.DataFrame, methods: list[str], title: str):
+    """Box plots of the estimation error per method, one panel per parameter; the grey bar
+    beside each box is +/- 2 x the method's mean reported std (an honest method's box sits
+    inside it)."""
+    colour = colours(methods)
+    fig = new_figure(14.0, 7.2)
+    axes = _panels(fig)
+    with matplotlib.rc_context(RC):
+        for i, c in enumerate(COEFFICIENTS):
+            for j, x in enumerate(("0",) + REGRESSORS):
+                ax = axes[i][j]
+                p = f"{c}_{x}"
+                data, stds, pos = [], [], []
+                for k, m in enumerate(methods):
+                    g = rows[(rows["parameter"] == p) & (rows["method"] == m)]
+                    g = g[g["identifiable"].fillna(False).astype(bool)]
+                    err = g["error"].to_numpy(float)
+                    err = err[np.isfinite(err)]
+                    if not len(err):
+                        continue
+                    data.append(err)
+                    stds.append(float(np.nanmean(g["std"].to_numpy(float))) if g["std"].notna().any() else np.nan)
+                    pos.append(k)
+                if data:
+                    bp = ax.boxplot(data, positions=pos, widths=0.5, showfliers=True, patch_artist=True,
+                                    flierprops={"markersize": 2.5})
+                    for patch, k in zip(bp["boxes"], pos):
+                        patch.set_facecolor(colour[methods[k]])
+                        patch.set_alpha(0.55)
+                    for s, k in zip(stds, pos):
+                        if np.isfinite(s):
+                            ax.plot([k + 0.38, k + 0.38], [-2 * s, 2 * s], color="0.45", lw=3, alpha=0.6,
+                                    solid_capstyle="butt")
+                ax.axhline(0.0, color="k", lw=0.8)
+                ax.set_xticks(range(len(methods)))
+                ax.set_xticklabels(methods if i == len(COEFFICIENTS) - 1 else [], rotation=45, ha="right")
+                ax.set_xlim(-0.6, len(methods) - 0.4)
+                ax.set_title(f"{c}_{COLUMN_TITLES[x]}")
+                ax.ticklabel_format(axis="y", style="sci", scilimits=(-2, 3))
+        axes[0][0].set_ylabel("error (estimate - truth)")
+        fig.suptitle(f"Estimation errors over the runs: {title}  (grey: ± 2 × mean reported std)")
+        fig.subplots_adjust(left=0.05, right=0.99, top=0.91, bottom=0.05 + 0.0075 * max(len(m) for m in methods),
+                            wspace=0.42, hspace=0.32)
+    return fig
+
+
+def honesty_figure(summary: pd.DataFrame, methods: list[str], cond_cols: list[str]):
+    """Honesty ratio per parameter, one panel per condition, a marker per method (log scale);
+    1 is an honest std, below it the method claims more accuracy than it delivers."""
+    colour = colours(methods)
+    groups = list(summary.groupby(cond_cols, dropna=False, sort=False)) if cond_cols else [(None, summary)]
+    fig = new_figure(12.0, 0.9 + 2.3 * len(groups))
+    with matplotlib.rc_context(RC):
+        axes = fig.subplots(len(groups), 1, squeeze=False)[:, 0]
+        names = [p for p in PARAMETERS if p in set(summary["parameter"])]
+        for ax, (key, g) in zip(axes, groups):
+            for k, m in enumerate(methods):
+                gm = g[g["method"] == m].set_index("parameter").reindex(names)
+                x = np.arange(len(names)) + (k - (len(methods) - 1) / 2) * 0.12
+                ax.plot(x, gm["honesty_ratio"].to_numpy(float), "o", color=colour[m], ms=4.5, label=m)
+            ax.axhline(1.0, color="k", lw=0.8)
+            ax.axhspan(0.5, 2.0, color="0.85", alpha=0.5, lw=0)
+            ax.set_yscale("log")
+            vals = g["honesty_ratio"].to_numpy(float)
+            vals = vals[np.isfinite(vals) & (vals > 0)]
+            lo = min([0.4] + list(vals * 0.8))
+            hi = max([2.5] + list(vals * 1.25))
+            ax.set_ylim(lo, hi)
+            ticks = [v for v in (0.01, 0.03, 0.1, 0.25, 0.5, 1, 2, 4, 10, 30, 100) if lo <= v <= hi]
+            ax.set_yticks(ticks, [f"{v:g}" for v in ticks])
+            ax.minorticks_off()
+            ax.set_xticks(range(len(names)))
+            ax.set_xticklabels(names, rotation=60, ha="right", fontsize=7.5)
+            ax.set_ylabel("mean std / spread")
+            label = condition_label(g.iloc[0], cond_cols) if cond_cols else "all runs"
+            ax.set_title(label)
+        axes[0].legend(loc="upper right", ncol=len(methods))
+        fig.suptitle("Honesty ratio: mean reported std / actual spread of the estimates (band: 0.5-2)")
+        height = 0.9 + 2.3 * len(groups)
+        fig.subplots_adjust(left=0.07, right=0.99, top=1 - 0.75 / height, bottom=0.75 / height, hspace=0.75)
+    return fig
+
+
+def noise_figure(summary: pd.DataFrame, methods: list[str], other_cols: list[str]):
+    """RMS error (filled markers) and mean reported std (open markers, thin lines) against the
+    noise level, one panel per parameter; line style per remaining condition (e.g. the case)."""
+    colour = colours(methods)
+    fig = new_figure(14.0, 7.2)
+    axes = _panels(fig)
+    groups = list(summary.groupby(other_cols, dropna=False, sort=False)) if other_cols else [(None, summary)]
+    with matplotlib.rc_context(RC):
+        for i, c in enumerate(COEFFICIENTS):
+            for j, x in enumerate(("0",) + REGRESSORS):
+                ax = axes[i][j]
+                p = f"{c}_{x}"
+                for gi, (key, g) in enumerate(groups):
+                    ls = LINESTYLES[gi % len(LINESTYLES)]
+                    for m in methods:
+                        gm = g[(g["method"] == m) & (g["parameter"] == p)].sort_values("noise_pct")
+                        if not len(gm):
+                            continue
+                        ax.plot(gm["noise_pct"], gm["rms_error"], ls, marker="o", ms=3.5, color=colour[m], lw=1.5)
+                        ax.plot(gm["noise_pct"], gm["mean_std"], ls, marker="o", ms=3.5, mfc="white",
+                                color=colour[m], lw=0.7, alpha=0.8)
+                ax.set_title(f"{c}_{COLUMN_TITLES[x]}")
+                ax.ticklabel_format(axis="y", style="sci", scilimits=(-2, 3))
+                if i == len(COEFFICIENTS) - 1:
+                    ax.set_xlabel("noise, % of max amplitude")
+        axes[0][0].set_ylabel("RMS error")
+        from matplotlib.lines import Line2D
+
+        handles = [Line2D([], [], color=colour[m], marker="o", label=m) for m in methods]
+        handles += [Line2D([], [], color="0.3", marker="o", mfc="white", lw=0.7,
+                           label="open markers, thin: mean reported std")]
+        if other_cols:
+            handles += [Line2D([], [], color="0.3", ls=LINESTYLES[gi % len(LINESTYLES)],
+                               label=condition_label(g.iloc[0], other_cols)) for gi, (_, g) in enumerate(groups)]
+        fig.legend(handles=handles, loc="lower center", ncol=min(len(handles), 8))
+        fig.suptitle("Accuracy against measurement noise: RMS error over the seeds")
+        fig.subplots_adjust(left=0.05, right=0.99, top=0.91, bottom=0.14, wspace=0.42, hspace=0.35)
+    return fig
+
+
+def _fmt(v, prec=3) -> str:
+    if v is None or (isinstance(v, float) and not math.isfinite(v)):
+        return "-"
+    if isinstance(v, (int, np.integer)):
+        return str(v)
+    return f"{v:.{prec}g}"
+
+
+def _md_table(frame: pd.DataFrame) -> str:
+    head = "| " + " | ".join(frame.columns) + " |\n|" + "|".join("---" for _ in frame.columns) + "|\n"
+    body = "".join("| " + " | ".join(_fmt(v) if not isinstance(v, str) else v for v in row) + " |\n"
+                   for row in frame.itertuples(index=False))
+    return head + body
+
+
+def summary_markdown(table: pd.DataFrame, summary: pd.DataFrame, name: str, figures: list[str]) -> str:
+    from ..campaign.table import honesty_overview
+
+    runs = table["run_id"].nunique()
+    failed = table[table["status"] == "failed"]
+    lines = [f"# Campaign report: {name}", "",
+             f"{runs} runs, {table['method'].nunique()} methods ({', '.join(table['method'].unique())}), "
+             f"{failed['run_id'].nunique()} runs with a failure.", ""]
+    lines += ["## Honesty ratio per condition and method", "",
+              "Honesty ratio = mean reported std / actual spread (sample std over the seeds); 1 is honest, "
+              "below 1 the method claims more accuracy than it delivers. `within_2std`: fraction of the runs "
+              "whose error is inside 2 reported std (0.95 for an honest, unbiased method).", "",
+              _md_table(honesty_overview(summary)), ""]
+    cond_cols = _conditions(summary)
+    groups = list(summary.groupby(cond_cols, dropna=False, sort=False)) if cond_cols else [(None, summary)]
+    for _, g in groups:
+        label = condition_label(g.iloc[0], cond_cols) if cond_cols else "all runs"
+        lines += [f"## {label}", ""]
+        cols = ["method", "parameter", "runs", "truth", "mean_estimate", "bias", "rms_error", "median_abs_error",
+                "mean_std", "spread", "honesty_ratio", "within_2std"]
+        lines += [_md_table(g[cols]), ""]
+    if len(failed):
+        lines += ["## Failures", ""]
+        f = failed.drop_duplicates(["run_id", "method"])[["run_id", "method", "stage", "message"]]
+        lines += [_md_table(f.head(50)), ""]
+        if len(f) > 50:
+            lines += [f"... and {len(f) - 50} more (see results.parquet, column 'message').", ""]
+    lines += ["## Figures", ""] + [f"![{f}]({f})" for f in figures] + [""]
+    return "\n".join(lines)
+
+
+def _campaign_name(src: Path | None) -> str:
+    """The name in the campaign's ``campaign.json`` (beside its results), else the folder's."""
+    if src is None:
+        return "campaign"
+    folder = src if src.is_dir() else src.parent
+    try:
+        import json
+
+        with open(folder / "campaign.json", encoding="utf-8") as fh:
+            return str(json.load(fh).get("name") or folder.name)
+    except (OSError, ValueError):
+        return folder.name
+
+
+def campaign_report(results, output_dir: str | Path, force: bool = False, name: str | None = None) -> list[Path]:
+    """Write the figures and summary of a campaign (its folder, its results file or a table)."""
+    from ..campaign.runner import read_results
+    from ..campaign.table import summarize
+
+    if isinstance(results, pd.DataFrame):
+        table, src = results, None
+    else:
+        src = Path(results)
+        table = read_results(src)
+    if not len(table) or "run_id" not in table:
+        raise FlightIDError("the campaign results table is empty")
+    out = Path(output_dir)
+    summary = summarize(table)
+    methods = list(dict.fromkeys(table["method"]))
+    ok = table[(table["status"] == "ok") & (table["parameter"] != "")]
+    cond_cols = _conditions(summary)
+    files: dict[Path, bytes | str] = {}
+    groups = list(ok.groupby(cond_cols, dropna=False, sort=False)) if cond_cols else [(None, ok)]
+    for _, g in groups:
+        label = condition_label(g.iloc[0], cond_cols) if cond_cols else "all runs"
+        files[out / f"errors_{_slug(label)}.png"] = png_bytes(error_figure(g, methods, label))
+    estimated = summary[summary["parameter"] != ""]  # conditions whose every run failed have no parameters
+    if len(estimated):
+        files[out / "honesty.png"] = png_bytes(honesty_figure(estimated, methods, cond_cols))
+        if "noise_pct" in cond_cols and estimated["noise_pct"].nunique() > 1:
+            others = [c for c in cond_cols if c != "noise_pct" and estimated[c].nunique(dropna=False) > 1]
+            files[out / "accuracy_vs_noise.png"] = png_bytes(noise_figure(estimated, methods, others))
+    figures = [p.name for p in files]
+    if name is None:
+        name = _campaign_name(src)
+    files[out / "summary.md"] = summary_markdown(table, summary, name, figures)
+    files[out / "summary.csv"] = summary.to_csv(index=False, float_format="%.10g", lineterminator="\n")
+    check_writable(list(files), force)
+    atomic_write(files)
+    return list(files)
+
+
+def campaign_report_cli(args) -> None:
+    """``flightid campaign-report RESULTS -o DIR [--force]``."""
+    paths = campaign_report(args.results, args.output, force=args.force)
+    print(f"wrote {len(paths)} files to {args.output}: {', '.join(p.name for p in paths)}")

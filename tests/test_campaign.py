@@ -1,0 +1,270 @@
+"""Monte-Carlo campaigns on Dask: config validation, pure runs, failures in the table,
+resume without recomputation, the same numbers on any worker, and the summary statistics."""
+
+from __future__ import annotations
+
+import json
+import logging
+import math
+import re
+import statistics
+from pathlib import Path
+
+import pytest
+
+from flightid.aircraft import attas_derivatives
+from flightid.campaign import (Campaign, build_table, execute_run, read_config, read_results, reproducible_part,
+                               summarize)
+from flightid.cli import main
+from flightid.errors import FlightIDError
+from flightid.manoeuvres import preset
+from flightid.records import PARAMETERS
+from flightid.simulation import simulate
+
+distributed = pytest.importorskip("distributed")
+
+SMALL = """
+[campaign]
+name = "test"
+[grid]
+model = "lateral"
+case = "case5"
+noise_pct = [1.0, 5.0]
+seed = {start = 0, stop = 4}
+[[runs]]
+case = "case5"
+speed_kts = 700.0
+noise_pct = 1.0
+[[methods]]
+method = "ls"
+"""
+
+
+@pytest.fixture(scope="module")
+def scheduler():
+    """A 2-worker cluster started here; campaigns are submitted to it by address."""
+    cluster = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                       dashboard_address=None, silence_logs=logging.CRITICAL)
+    yield cluster.scheduler_address
+    cluster.close()
+
+
+def write(tmp_path: Path, text: str, name="c.toml") -> Path:
+    p = tmp_path / name
+    p.write_text(text)
+    return p
+
+
+# ---- configuration ---------------------------------------------------------------------
+def test_grid_expands_in_order_with_seed_ranges(tmp_path):
+    info, runs, methods = read_config(write(tmp_path, SMALL))
+    assert info["name"] == "test"
+    assert len(runs) == 2 * 4 + 1
+    assert [r.fields["noise_pct"] for r in runs[:8]] == [1.0] * 4 + [5.0] * 4
+    assert [r.seed for r in runs[:4]] == [0, 1, 2, 3]
+    assert runs[-1].fields["speed_kts"] == 700.0
+    assert [m.label for m in methods] == ["ls"]
+
+
+@pytest.mark.parametrize("text, message", [
+    (SMALL.replace("[grid]", "[grid]\nnoise = 1"), "unknown key 'noise' in [grid]"),
+    (SMALL.replace('method = "ls"', 'method = "ridge"'), "unknown method 'ridge'"),
+    (SMALL.replace('case = "case5"\nnoise', 'case = "case9"\nnoise'), "unknown manoeuvre preset 'case9'"),
+    (SMALL.replace("stop = 4", "stop = 0"), "seed range 0..0"),
+    (SMALL.replace('model = "lateral"', 'model = "x15"'), "unknown model 'x15'"),
+    (SMALL.replace("[[runs]]\ncase", "[[runs]]\nwibble = 1\ncase"), "unknown key 'wibble'"),
+    (SMALL.replace("[campaign]", "[campain]"), "unknown key 'campain'"),
+    (SMALL.replace('method = "ls"', 'method = "ls"\noptions = {mode = "paper"}'), "bad option for method 'ls'"),
+    (SMALL.replace("noise_pct = [1.0, 5.0]", "noise_pct = [1.0, -5.0]"), "noise_pct must be between"),
+    (SMALL.replace("speed_kts = 700.0\nnoise_pct = 1.0", "noise_pct = 5.0\nseed = 2"), "appears twice"),
+    (SMALL + "[[records]]\npath = 'nowhere/*.csv'\n", "no record matches 'nowhere/*.csv'"),
+    ("[grid]\ncase = 'case5'\n", "lists no methods"),
+    ("[grid\ncase = 'case5'\n", "malformed campaign file"),
+])
+def test_bad_config_is_one_line_error(tmp_path, text, message):
+    with pytest.raises(FlightIDError, match=re.escape(message)) as exc:
+        read_config(write(tmp_path, text))
+    assert "\n" not in str(exc.value)
+
+
+def test_cli_bad_config_exits_2_before_starting(tmp_path, capsys):
+    cfg = write(tmp_path, SMALL.replace('method = "ls"', 'method = "ridge"'))
+    assert main(["campaign", str(cfg), "-o", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("flightid: error:") and "ridge" in err and "\n" not in err
+    assert not (tmp_path / "out").exists()
+
+
+# ---- one run -------------------------------------------------------------------------------
+def test_run_is_pure_and_matches_a_direct_estimate(tmp_path):
+    campaign = Campaign([{"case": "case5", "noise_pct": 1.0, "seed": 3}], ["ls"])
+    args = (campaign.ids[0], campaign.runs[0].to_dict(), [m.to_dict() for m in campaign.methods])
+    a, b = execute_run(*args), execute_run(*args)
+    assert a["status"] == "ok" and a["estimates"][0]["rows"] == b["estimates"][0]["rows"]
+    # the same numbers as simulating and estimating by hand
+    from flightid.estimators import make_estimator
+
+    est = make_estimator("ls").fit(simulate(preset("case5"), "lateral", noise_pct=1.0, seed=3))
+    rows = {r["parameter"]: r for r in a["estimates"][0]["rows"]}
+    truth = attas_derivatives(160.0)
+    assert list(rows) == list(PARAMETERS)
+    for p in PARAMETERS:
+        assert rows[p]["estimate"] == est.value(p) and rows[p]["std"] == est.std(p)
+        assert rows[p]["truth"] == truth[p]
+        assert rows[p]["error"] == pytest.approx(est.value(p) - truth[p], abs=1e-15)
+    assert rows["Cl_p"]["fit_R2"] > 0.99
+
+
+def test_failures_are_results_not_exceptions():
+    campaign = Campaign([{"case": "case5", "speed_kts": 700.0}, {"case": "case5", "duration": 0.4}], ["ls"])
+    methods = [m.to_dict() for m in campaign.methods]
+    sim = execute_run(campaign.ids[0], campaign.runs[0].to_dict(), methods)
+    assert sim["status"] == "failed" and sim["stage"] == "simulation" and "700 kn" in sim["message"]
+    short = execute_run(campaign.ids[1], campaign.runs[1].to_dict(), methods)  # 11 samples: too few for ls
+    assert short["status"] == "failed" and short["stage"] == "estimate" and "too few samples" in short["message"]
+    table = build_table([sim, short])
+    assert list(table["status"]) == ["failed", "failed"] and list(table["parameter"]) == ["", ""]
+    assert "700 kn" in table["message"].iloc[0]
+
+
+# ---- summary statistics ------------------------------------------------------------------
+def _fake_result(i, errors, stds, truth=-1.0, noise=1.0):
+    rows = [{"parameter": "Cl_p", "estimate": truth + e, "std": s, "truth": truth, "error": e, "identifiable": True,
+             "fit_R2": None, "fit_residual_std": None, "warnings": "", "diagnostics": "{}"}
+            for e, s in [(errors[i], stds[i])]]
+    return {"run_id": f"r{i}-{noise}", "spec": {"kind": "simulation", "model": "lateral", "case": "case5",
+                                                "noise_pct": noise, "seed": i},
+            "methods": [{"method": "ls", "label": "ls", "options": {}}], "status": "ok", "stage": "", "message": "",
+            "estimates": [{"method": "ls", "estimator": "ls", "options": "{}", "status": "ok", "message": "",
+                           "rows": rows}], "timing": {}, "worker": "w"}
+
+
+def test_summary_statistics_against_hand_computation():
+    errors, stds = [0.1, -0.1, 0.25, 0.0, 0.05], [0.1, 0.1, 0.1, 0.12, 0.08]
+    results = [_fake_result(i, errors, stds) for i in range(5)]
+    failed = {**_fake_result(9, [0] * 10, [0] * 10), "status": "failed", "stage": "simulation",
+              "message": "boom", "estimates": []}
+    other = [_fake_result(i, [0.5, -0.5], [1.0, 1.0], noise=5.0) for i in range(2)]
+    s = summarize(build_table(results + [failed] + other))
+    assert list(s["noise_pct"]) == [1.0, 5.0]
+    row = s.iloc[0]
+    spread = statistics.stdev([-1.0 + e for e in errors])
+    assert row["runs"] == 5 and row["failed_runs"] == 1
+    assert row["bias"] == pytest.approx(statistics.fmean(errors))
+    assert row["rms_error"] == pytest.approx(math.sqrt(sum(e * e for e in errors) / 5))
+    assert row["median_abs_error"] == pytest.approx(0.1)
+    assert row["spread"] == pytest.approx(spread)
+    assert row["mean_std"] == pytest.approx(0.1)
+    assert row["honesty_ratio"] == pytest.approx(0.1 / spread)
+    assert row["within_2std"] == pytest.approx(4 / 5)  # 0.25 > 2 * 0.1
+    assert s.iloc[1]["honesty_ratio"] == pytest.approx(1.0 / math.sqrt(0.5))
+
+
+def test_identical_estimates_have_no_honesty_ratio():
+    results = [_fake_result(i, [0.01] * 3, [0.1] * 3) for i in range(3)]
+    row = summarize(build_table(results)).iloc[0]
+    assert row["spread"] == 0.0 and math.isnan(row["honesty_ratio"]) and row["within_2std"] == 1.0
+
+
+# ---- campaigns on Dask -------------------------------------------------------------------
+def test_campaign_on_a_scheduler_resume_and_force(tmp_path, scheduler):
+    campaign = Campaign.from_toml(write(tmp_path, SMALL))
+    out = tmp_path / "out"
+    first = campaign.run(out, scheduler=scheduler, progress=False)
+    table = first.table
+    assert len(first.computed) == 9 and not first.reused and not first.incomplete
+    assert table["run_id"].nunique() == 9
+    assert len(table) == 8 * 18 + 1
+    assert first.failed_runs == [campaign.ids[-1]]
+    assert "outside the 3-DOF model's range" in table.loc[table["status"] == "failed", "message"].iloc[0]
+    # rows in campaign order, whatever the completion order; the file on disk is the same table
+    assert list(dict.fromkeys(table["run_id"])) == campaign.ids
+    assert table.equals(read_results(out))
+    assert set(table["worker"]) - {""}  # recorded
+    # every worker computed exactly what this process computes
+    for rid, spec in list(zip(campaign.ids, campaign.runs))[:3]:
+        local = build_table([execute_run(rid, spec.to_dict(), [m.to_dict() for m in campaign.methods])])
+        assert reproducible_part(local).equals(reproducible_part(table[table["run_id"] == rid].reset_index(drop=True)))
+    # statistical sanity against the truth: least squares at 1 % noise finds Cl_p within 2 %
+    s = first.summary.set_index(["noise_pct", "parameter"])
+    assert abs(s.loc[(1.0, "Cl_p"), "bias"]) < 0.02 * 0.978
+    assert s.loc[(1.0, "Cl_p"), "failed_runs"] == 0 and s.loc[(5.0, "Cl_p"), "runs"] == 4
+    lost = first.summary[first.summary["speed_kts"] == 700.0]  # every run failed: one line, no parameter
+    assert len(lost) == 1 and lost["failed_runs"].iloc[0] == 1 and lost["parameter"].iloc[0] == ""
+
+    # an existing result needs --resume or --force
+    with pytest.raises(FlightIDError, match="already holds campaign results"):
+        campaign.run(out, scheduler=scheduler, progress=False)
+    # resume after losing two runs: only those two are computed, nothing is duplicated
+    lost = [campaign.ids[1], campaign.ids[6]]
+    kept_mtime = (out / "runs" / f"{campaign.ids[0]}.json").stat().st_mtime_ns
+    for rid in lost:
+        (out / "runs" / f"{rid}.json").unlink()
+    again = campaign.run(out, scheduler=scheduler, resume=True, progress=False)
+    assert sorted(again.computed) == sorted(lost) and len(again.reused) == 7
+    assert (out / "runs" / f"{campaign.ids[0]}.json").stat().st_mtime_ns == kept_mtime
+    assert reproducible_part(again.table).equals(reproducible_part(table))
+    nothing = campaign.run(out, scheduler=scheduler, resume=True, progress=False)
+    assert nothing.computed == [] and len(nothing.reused) == 9
+    assert len(list((out / "runs").glob("*.json"))) == 9
+    # --force starts again
+    forced = campaign.run(out, scheduler=scheduler, force=True, progress=False)
+    assert len(forced.computed) == 9
+    with pytest.raises(FlightIDError, match="give one of them"):
+        campaign.run(out, scheduler=scheduler, force=True, resume=True, progress=False)
+
+
+def test_record_campaign_with_globs_and_windows(tmp_path, scheduler):
+    rec = simulate(preset("case5"), "lateral", noise_pct=1.0, seed=7)
+    rec.write(tmp_path / "flights" / "f1")
+    rec.write(tmp_path / "flights" / "f2")
+    cfg = write(tmp_path, """
+[[records]]
+path = "flights/*.csv"
+windows = [[0.0, 12.0], [0.0, 20.0]]
+group = "sim 160 kn"
+[[methods]]
+method = "ls"
+""")
+    result = Campaign.from_toml(cfg).run(tmp_path / "out", scheduler=scheduler, progress=False)
+    t = result.table
+    assert t["run_id"].nunique() == 4 and (t["status"] == "ok").all()
+    assert sorted(set(t["window_end"])) == [12.0, 20.0]
+    # truth comes from the sidecar; the full window equals estimating the record directly
+    from flightid.estimators import make_estimator
+
+    from flightid.records import FlightRecord
+
+    est = make_estimator("ls").fit(FlightRecord.read(tmp_path / "flights" / "f2.csv"))
+    full = t[(t["record"].str.endswith("f2.csv")) & (t["window_end"] == 20.0)].set_index("parameter")
+    for p in PARAMETERS:
+        assert full.loc[p, "estimate"] == est.value(p)
+        assert full.loc[p, "truth"] == rec.meta["truth"][p]
+    short = t[t["window_end"] == 12.0]
+    assert json.loads(short["diagnostics"].iloc[0])["samples"] == 12 * 25 + 1
+
+
+def test_cli_local_cluster_two_workers_same_numbers_as_scheduler(tmp_path, scheduler, capsys):
+    cfg = write(tmp_path, SMALL)
+    assert main(["campaign", str(cfg), "-o", str(tmp_path / "a"), "--workers", "2"]) == 0
+    out = capsys.readouterr().out
+    assert "9 runs computed, 0 reused, 1 failed" in out and "honesty ratio" in out
+    assert main(["campaign", str(cfg), "-o", str(tmp_path / "b"), "--scheduler", scheduler]) == 0
+    a, b = read_results(tmp_path / "a"), read_results(tmp_path / "b")
+    assert reproducible_part(a).equals(reproducible_part(b))
+    # the report turns the table into figures and a summary
+    assert main(["campaign-report", str(tmp_path / "a"), "-o", str(tmp_path / "rep")]) == 0
+    names = {p.name for p in (tmp_path / "rep").iterdir()}
+    assert {"honesty.png", "accuracy_vs_noise.png", "summary.md", "summary.csv"} <= names
+    assert sum(n.startswith("errors_") for n in names) == 2
+    md = (tmp_path / "rep" / "summary.md").read_text()
+    assert "outside the 3-DOF model's range" in md and "| ls | Cl_p |" in md
+    assert main(["campaign-report", str(tmp_path / "a"), "-o", str(tmp_path / "rep")]) == 2  # needs --force
+
+
+def test_workers_and_scheduler_are_exclusive(tmp_path):
+    campaign = Campaign([{"case": "case5"}], ["ls"])
+    with pytest.raises(FlightIDError, match="--workers sizes the local cluster"):
+        campaign.run(tmp_path / "out", scheduler="tcp://127.0.0.1:1", workers=2, progress=False)
+    with pytest.raises(FlightIDError, match="at least 1"):
+        campaign.run(tmp_path / "out", workers=0, progress=False)

@@ -1,0 +1,158 @@
+"""Acceptance checks of issue 8 on a real campaign (minutes, not a unit test).
+
+    python3 tools/campaign_checks.py timing [CONFIG] [-o DIR]
+        runs CONFIG (default tools/campaign_small.toml) with 1 and then 2 local workers, checks
+        that the per-run numbers are identical and prints the wall times and their ratio.
+    python3 tools/campaign_checks.py resume [CONFIG] [-o DIR] [--reference DIR/workers2]
+        starts the campaign as a subprocess, SIGKILLs one worker process when about a third of
+        the runs are written, SIGINTs the campaign at about 60 %, reruns it with --resume, and
+        checks: no finished run was recomputed or rewritten, no run file is missing or extra,
+        and the final table equals an uninterrupted run's.
+
+Timings mean something only on an otherwise quiet machine: the load average is printed
+before and after each timed run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import re
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
+
+from flightid.campaign import Campaign, read_results, reproducible_part  # noqa: E402
+
+
+def load() -> str:
+    return " ".join(f"{x:.2f}" for x in os.getloadavg())
+
+
+def cli(*args, **kw) -> subprocess.Popen:
+    env = dict(os.environ, PYTHONPATH=str(REPO) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    return subprocess.Popen([sys.executable, "-m", "flightid.cli", *map(str, args)], env=env, text=True,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, **kw)
+
+
+def run_to_end(*args) -> tuple[str, float]:
+    t0 = time.perf_counter()
+    p = cli(*args)
+    out, err = p.communicate()
+    wall = time.perf_counter() - t0
+    if p.returncode != 0:
+        raise SystemExit(f"campaign failed ({p.returncode}): {err.strip().splitlines()[-1:]}")
+    return out, wall
+
+
+def timing(config: Path, out: Path) -> None:
+    walls = {}
+    for n in (1, 2):
+        d = out / f"workers{n}"
+        print(f"load average before {n} worker(s): {load()}")
+        text, wall = run_to_end("campaign", config, "-o", d, "--workers", n, "--force")
+        m = re.search(r"runs ([\d.]+) s", text)
+        walls[n] = (wall, float(m.group(1)) if m else float("nan"))
+        print(f"{n} worker(s): wall {wall:.1f} s (runs phase {walls[n][1]:.1f} s); load after: {load()}")
+    a, b = read_results(out / "workers1"), read_results(out / "workers2")
+    same = reproducible_part(a).equals(reproducible_part(b))
+    print(f"per-run numbers identical with 1 and 2 workers: {same} ({len(a)} rows)")
+    print(f"wall-time ratio 1/2 workers: {walls[1][0] / walls[2][0]:.2f} "
+          f"(runs phase only: {walls[1][1] / walls[2][1]:.2f})")
+    if not same:
+        raise SystemExit(1)
+
+
+def worker_pids(parent: int) -> list[int]:
+    """The Dask worker processes a campaign started (spawned children of the campaign process)."""
+    pids = []
+    for d in Path("/proc").iterdir():
+        if not d.name.isdigit():
+            continue
+        try:
+            stat = (d / "stat").read_text().rsplit(")", 1)[1].split()
+            cmd = (d / "cmdline").read_bytes().replace(b"\0", b" ").decode(errors="replace")
+        except OSError:
+            continue
+        if int(stat[1]) == parent and "spawn_main" in cmd:
+            pids.append(int(d.name))
+    return sorted(pids)
+
+
+def resume(config: Path, out: Path, reference: Path | None) -> None:
+    campaign = Campaign.from_toml(config)
+    total = len(campaign.ids)
+    d = out / "interrupted"
+    runs = d / "runs"
+    p = cli("campaign", config, "-o", d, "--workers", 2, "--force")
+    killed_worker = None
+    while p.poll() is None:
+        n = len(list(runs.glob("*.json"))) if runs.exists() else 0
+        if killed_worker is None and n >= total // 3:
+            pids = worker_pids(p.pid)
+            if pids:
+                killed_worker = pids[0]
+                os.kill(killed_worker, signal.SIGKILL)
+                print(f"{n}/{total} runs written: SIGKILL worker process {killed_worker} (of {pids})")
+        if killed_worker is not None and n >= int(0.6 * total):
+            children = worker_pids(p.pid)
+            os.kill(p.pid, signal.SIGINT)
+            print(f"{n}/{total} runs written: SIGINT the campaign (pid {p.pid})")
+            try:
+                _, err = p.communicate(timeout=60)
+            except subprocess.TimeoutExpired:
+                p.kill()
+                _, err = p.communicate()
+                print("the campaign did not stop within 60 s of SIGINT; killed it")
+            print(f"campaign exit code {p.returncode}; its last words: {err.strip().splitlines()[-1:]}")
+            time.sleep(1.0)
+            alive = [c for c in children if Path(f"/proc/{c}").exists()]
+            print(f"worker processes left running after the interrupt: {alive or 'none'}")
+            break
+        time.sleep(0.2)
+    else:
+        raise SystemExit("the campaign finished before it could be interrupted; use a longer config")
+    before = {f.name: f.stat().st_mtime_ns for f in runs.glob("*.json")}
+    print(f"{len(before)} of {total} runs saved before the resume")
+    text, wall = run_to_end("campaign", config, "-o", d, "--resume", "--workers", 2)
+    m = re.search(r"(\d+) runs computed, (\d+) reused", text)
+    computed, reused = int(m.group(1)), int(m.group(2))
+    after = {f.name: f.stat().st_mtime_ns for f in runs.glob("*.json")}
+    untouched = all(after.get(k) == v for k, v in before.items())
+    print(f"resume: {computed} computed, {reused} reused in {wall:.1f} s; "
+          f"expected {total - len(before)} computed, {len(before)} reused")
+    print(f"files written before the interrupt untouched by the resume: {untouched}; "
+          f"run files now {len(after)} (campaign has {total}); ids match: {set(after) == {f'{i}.json' for i in campaign.ids}}")
+    if reference is None:
+        reference = out / "uninterrupted"
+        run_to_end("campaign", config, "-o", reference, "--workers", 2, "--force")
+    same = reproducible_part(read_results(d)).equals(reproducible_part(read_results(reference)))
+    print(f"final table equals the uninterrupted run's ({reference}): {same}")
+    ok = (same and untouched and computed == total - len(before) and reused == len(before)
+          and len(after) == total)
+    print("RESUME CHECK", "PASSED" if ok else "FAILED")
+    if not ok:
+        raise SystemExit(1)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("check", choices=("timing", "resume"))
+    ap.add_argument("config", nargs="?", default=str(REPO / "tools" / "campaign_small.toml"))
+    ap.add_argument("-o", "--output", default="campaign-checks")
+    ap.add_argument("--reference", default=None, help="resume: an uninterrupted run of the same config")
+    a = ap.parse_args()
+    out = Path(a.output)
+    if a.check == "timing":
+        timing(Path(a.config), out)
+    else:
+        resume(Path(a.config), out, Path(a.reference) if a.reference else None)
+
+
+if __name__ == "__main__":
+    main()
