@@ -273,22 +273,10 @@ def test_delta_start_unavailable_is_a_clear_error(monkeypatch):
 
 # ---------------------------------------------------------------------------------------------
 def attas_records():
-    from scipy.io import loadmat
+    """Aileron and rudder parts of fAttasAilRud1 through the project's importer."""
+    from flightid.importers import import_file
 
-    a = loadmat(str(ATTAS_MAT))["fAttasAilRud1"]
-    d = np.pi / 180
-    ac = {"name": "ATTAS", "mass": 17631.0, "Ix": 1.33367e5, "Iy": 2.52687e5, "Iz": 3.59593e5, "Ixz": 1.1442e4,
-          "S": 64.0, "s": 10.75, "cbar": 3.159, "moment_reference": [-0.02, -0.01, -0.12]}
-    sensors = {"accel_position": [-1.010, 0.886, 0.103], "flow_position": [13.080, -0.010, -0.027]}
-    data = pd.DataFrame({
-        "t": a[:, 0], "ax": a[:, 1], "ay": a[:, 2], "az": a[:, 3], "p": a[:, 6] * d, "q": a[:, 7] * d, "r": a[:, 8] * d,
-        "phi": a[:, 9] * d, "theta": a[:, 10] * d, "alpha": a[:, 12] * d, "beta": a[:, 13] * d, "V": a[:, 14],
-        "pdot": a[:, 16] * d, "rdot": a[:, 18] * d, "da": (a[:, 28] - a[:, 27]) / 2 * d, "dr": a[:, 29] * d,
-        "rho": a[:, 33]})
-    gap = int(np.argmax(np.diff(data["t"].to_numpy()) > 0.1)) + 1
-    meta = {"aircraft": ac, "sensors": sensors, "source": "fAttasAilRud1 (test loader)"}
-    return [FlightRecord(data.iloc[:gap].reset_index(drop=True), meta, "ail"),
-            FlightRecord(data.iloc[gap:].reset_index(drop=True), meta, "rud")]
+    return import_file(ATTAS_MAT, format="attas")
 
 
 @pytest.mark.skipif(not ATTAS_MAT.exists(), reason=f"ATTAS reference data not found at {ATTAS_MAT}")

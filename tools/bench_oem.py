@@ -21,8 +21,6 @@ import time
 from contextlib import contextmanager
 from pathlib import Path
 
-import numpy as np
-import pandas as pd
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
@@ -64,24 +62,15 @@ def interpreted_model():
 
 
 def attas_records(flow_at_nose: bool = True) -> list[FlightRecord]:
-    """fAttasAilRud1 read with scipy (columns of the ATTAS README), split at its time gap."""
-    from scipy.io import loadmat
+    """fAttasAilRud1's two parts through the project's importer; ``flow_at_nose=False`` takes
+    the flow angles as measured at the CG instead of at the nose boom."""
+    from flightid.importers import import_file
 
-    a = loadmat(str(ATTAS_MAT))["fAttasAilRud1"]
-    d = np.pi / 180
-    ac = {"name": "ATTAS", "mass": 17631.0, "Ix": 1.33367e5, "Iy": 2.52687e5, "Iz": 3.59593e5, "Ixz": 1.1442e4,
-          "S": 64.0, "s": 10.75, "cbar": 3.159, "moment_reference": [-0.02, -0.01, -0.12]}
-    sensors = {"accel_position": [-1.010, 0.886, 0.103],
-               "flow_position": [13.080, -0.010, -0.027] if flow_at_nose else [0.0, 0.0, 0.0]}
-    data = pd.DataFrame({
-        "t": a[:, 0], "ax": a[:, 1], "ay": a[:, 2], "az": a[:, 3], "p": a[:, 6] * d, "q": a[:, 7] * d, "r": a[:, 8] * d,
-        "phi": a[:, 9] * d, "theta": a[:, 10] * d, "alpha": a[:, 12] * d, "beta": a[:, 13] * d, "V": a[:, 14],
-        "pdot": a[:, 16] * d, "rdot": a[:, 18] * d, "da": (a[:, 28] - a[:, 27]) / 2 * d, "dr": a[:, 29] * d,
-        "rho": a[:, 33]})
-    gap = int(np.argmax(np.diff(data["t"].to_numpy()) > 0.1)) + 1
-    meta = {"aircraft": ac, "sensors": sensors, "source": "fAttasAilRud1 (bench loader)"}
-    return [FlightRecord(data.iloc[:gap].reset_index(drop=True), meta, "ail"),
-            FlightRecord(data.iloc[gap:].reset_index(drop=True), meta, "rud")]
+    records = import_file(ATTAS_MAT, format="attas")
+    if not flow_at_nose:
+        for rec in records:
+            rec.meta["sensors"]["flow_position"] = [0.0, 0.0, 0.0]
+    return records
 
 
 def main() -> None:
