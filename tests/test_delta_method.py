@@ -50,10 +50,12 @@ def test_paper_mode_case5_in_the_papers_class(paper_case5, case5_record):
     for p in SLOPES:
         v = paper_case5.value(p)
         if p in STRONG:
-            assert abs(v / truth[p] - 1) < 0.20, (p, v, truth[p])
+            # the issue's bar is 20 %; measured at most 7.2 % (Cl_p)
+            assert abs(v / truth[p] - 1) < 0.10, (p, v, truth[p])
         else:
-            # measured: Cy_p +0.064, Cy_r +0.067 (the weak side-force derivatives), others < 0.02
-            assert abs(v - truth[p]) < 0.08, (p, v, truth[p])
+            # measured (seed 0, 5000 epochs, output scaled to [0.4, 0.6]): Cy_r +0.041,
+            # Cy_p +0.027, the others < 0.02; the paper's own case 5 had Cy_p -0.05, Cy_r -0.27
+            assert abs(v - truth[p]) < 0.05, (p, v, truth[p])
     d = paper_case5.diagnostics
     assert d["mode"] == "paper" and d["settings"]["learning_rate"] == 0.3
     n = len(case5_record)
@@ -64,7 +66,7 @@ def test_paper_mode_case5_in_the_papers_class(paper_case5, case5_record):
     # the paper's std: the trimmed sample std of the per-point estimates
     assert paper_case5.std("Cl_p") == pytest.approx(trimmed_statistics(pts)[1])
     for c in ("Cy", "Cl", "Cn"):
-        assert 0 < d["fit"][c]["iterations"] <= 5000 and d["fit"][c]["mse"] < 1e-5
+        assert d["fit"][c]["iterations"] == 5000 and d["fit"][c]["mse"] < 1e-5  # the paper's 5000 epochs
 
 
 def test_paper_mode_same_seed_same_numbers(case5_record):
@@ -162,5 +164,118 @@ def test_identifiability_extensions_on_case4_and_case5():
     dep = d4.near_dependencies[0]["direction"]
     assert abs(dep["da"]) == pytest.approx(1.0) and dep["da"] * dep["dr"] < 0  # da - dr is invisible
     assert d4.to_dict()["variance_inflation"]["da"] == float("inf")
+    # conditioning of what is estimated (da + dr as one column), not of the singular raw set
+    assert d4.condition_number_unmerged > 1e6 and d4.condition_number < 10  # measured 4.7
+    assert not any("condition number" in w for w in d4.warnings)
     d5 = diagnose(regressor_table(simulate_lateral(preset("case5"))))
     assert max(d5.variance_inflation.values()) < 3 and not d5.near_dependencies and not d5.groups
+    assert d5.condition_number == d5.condition_number_unmerged < 5  # measured 2.5
+
+
+# ---- refined mode on noisy data: the kinematic smoother and the case-7 Monte Carlo ------------
+def _smoother_inputs(rec):
+    from flightid.coefficients import coefficient_table, regressor_table
+
+    ac = rec.aircraft
+    return regressor_table(rec)["beta"].to_numpy(), coefficient_table(rec)["Cy"].to_numpy() * rec["qbar"] * ac.S / ac.mass
+
+
+def _low_band(x, dt, hz=1.0):
+    """The part of x below ``hz`` (where the regressions' information lives)."""
+    X = np.fft.rfft(x)
+    X[np.fft.rfftfreq(len(x), dt) > hz] = 0.0
+    return np.fft.irfft(X, len(x))
+
+
+def test_kinematic_smoother_keeps_signals_and_removes_noise():
+    from flightid.estimators.delta_method import kinematic_smoother
+
+    clean = simulate_lateral(preset("case7"), noise_pct=0)
+    noisy = simulate_lateral(preset("case7"), seed=1)
+    sigma = {c: white_noise_std(noisy[c]) for c in ("beta", "p", "r", "phi", "psi", "pdot", "rdot", "ay")}
+    beta, ay = _smoother_inputs(clean)
+    out = kinematic_smoother(clean, beta, ay, sigma)
+    # the 3-DOF model flies phi' = p: the likelihood picks that over the exact kinematics
+    assert out["roll_kinematics"]["chosen"] == "decoupled"
+    assert set(out["relations"]) == {"p'", "r'", "phi'", "psi'", "beta'"}
+    truth = {"beta": beta, **{c: clean[c] for c in ("p", "r", "pdot", "rdot")}}
+    for c, x in truth.items():  # clean signals pass (measured: at most 0.25 % of the amplitude)
+        assert np.max(np.abs(out["channels"][c] - x)) < 0.005 * np.max(np.abs(x)), c
+    nb, nay = _smoother_inputs(noisy)
+    out = kinematic_smoother(noisy, nb, nay, sigma)
+
+    def ratio(c, band=False):
+        raw = nb if c == "beta" else noisy[c]
+        e, e_raw = out["channels"][c] - truth[c], raw - truth[c]
+        if band:
+            e, e_raw = _low_band(e, noisy.dt), _low_band(e_raw, noisy.dt)
+        return np.std(e) / np.std(e_raw)
+
+    # error std smoothed / raw, measured on seeds 1-3: beta 0.05-0.08, p 0.23-0.24, r 0.07;
+    # rdot below 1 Hz 0.11-0.22 (heading and r); pdot 0.97-0.995 over the band (its gain lies
+    # below the 0.5 Hz crossover with p, a small part of white noise)
+    assert ratio("beta") < 0.15 and ratio("p") < 0.3 and ratio("r") < 0.12
+    assert ratio("rdot", band=True) < 0.35 and ratio("pdot") < 1.0
+
+
+def test_kinematic_smoother_exact_roll_kinematics_on_independent_record(independent_record):
+    from flightid.estimators.delta_method import kinematic_smoother
+
+    rec = independent_record  # phi' = p + tan(theta)(q sin(phi) + r cos(phi)), pitching
+    beta, ay = _smoother_inputs(rec)
+    sigma = {c: 0.01 * np.max(np.abs(x)) for c, x in (("beta", beta), ("ay", ay))}
+    sigma.update({c: 0.01 * np.max(np.abs(rec[c])) for c in ("p", "r", "phi", "pdot", "rdot")})
+    out = kinematic_smoother(rec, beta, ay, sigma)
+    chi = out["roll_kinematics"]["chi_square"]
+    assert out["roll_kinematics"]["chosen"] == "exact" and chi["decoupled"] > 10 * chi["exact"]
+    for c in ("p", "r", "pdot", "rdot"):  # measured: < 0.12 % of the amplitude (rms)
+        assert np.sqrt(np.mean((out["channels"][c] - rec[c]) ** 2)) < 0.003 * np.max(np.abs(rec[c])), c
+
+
+def test_refined_mode_case7_removes_attenuation_with_honest_std():
+    """8 noise seeds of case 7 (5 % noise): least squares on the raw regressors is pulled
+    towards zero (Cl_p by ~0.09); refined mode is not, and its std matches its spread."""
+    from flightid.estimators.least_squares import LeastSquares
+
+    names = ("Cl_p", "Cl_da", "Cn_r", "Cn_beta", "Cy_beta")
+    vals, stds, ls = {p: [] for p in names}, {p: [] for p in names}, []
+    truth = None
+    for seed in range(8):
+        rec = simulate_lateral(preset("case7"), seed=seed)
+        truth = rec.meta["truth"]
+        est = DeltaMethod(mode="refined", ensemble=6).fit(rec)
+        for p in names:
+            vals[p].append(est.value(p))
+            stds[p].append(est.std(p))
+        ls.append(LeastSquares().fit(rec).value("Cl_p"))
+    assert np.mean(ls) - truth["Cl_p"] > 0.06  # the attenuation (measured +0.09)
+    for p in names:
+        v = np.array(vals[p])
+        spread = np.std(v, ddof=1)
+        # measured (100 seeds): |bias| < 0.15 spread; mean std / spread 0.75-1.7
+        assert abs(v.mean() - truth[p]) < 1.5 * spread, (p, v.mean() - truth[p], spread)
+        assert 0.4 < np.mean(stds[p]) / spread < 2.5, (p, np.mean(stds[p]) / spread)
+    assert abs(np.mean(vals["Cl_p"]) - truth["Cl_p"]) < 0.02
+
+
+def test_refined_value_comes_from_the_unweighted_network(case5_record):
+    short = case5_record.window(0, 12)
+    one = DeltaMethod(mode="refined", ensemble=1).fit(short)
+    four = DeltaMethod(mode="refined", ensemble=4).fit(short)
+    for p in ("Cl_p", "Cn_beta", "Cl_0"):
+        assert one.value(p) == four.value(p)  # same network, fitted to the data as they are
+        assert one.std(p) == 0.0 and four.std(p) > 0.0  # spread of the bootstrap members
+
+
+def test_refined_mode_reports_channels_inconsistent_with_the_kinematics():
+    from flightid.sensors import apply_sensors
+
+    base = simulate_lateral(preset("case7"), noise_pct=0)
+    biased = apply_sensors(base, "default", seed=1)  # biases, scale errors, 0.12 s beta delay, 1 % noise
+    est = DeltaMethod(mode="refined", ensemble=2).fit(biased)
+    ks = est.diagnostics["regressor_smoothing"][0]["kinematic_smoother"]
+    assert ks["chi_square_per_sample"] > 5  # measured 9.1
+    assert any("disagree with the kinematics" in w for w in est.diagnostics["warnings"])
+    noisy = DeltaMethod(mode="refined", ensemble=2).fit(simulate_lateral(preset("case7"), seed=0))
+    assert noisy.diagnostics["regressor_smoothing"][0]["kinematic_smoother"]["chi_square_per_sample"] < 1.5  # 0.78
+    assert not any("kinematics" in w for w in noisy.diagnostics["warnings"])

@@ -138,3 +138,26 @@ def test_bad_network_settings():
         PaperNetwork(momentum=1.5)
     with pytest.raises(FlightIDError):
         RefinedNetwork(decay=-1)
+
+
+def test_compiled_lbfgs_reaches_scipys_minimum():
+    """The compiled L-BFGS against scipy's L-BFGS-B on the same loss, from the same start."""
+    from scipy.optimize import minimize
+
+    from flightid.estimators.network import _refined_loss, minimize_lbfgs
+
+    rng = np.random.default_rng(3)
+    n, d, H = 150, 4, 5
+    Xs = rng.normal(size=(n, d))
+    ys = np.tanh(Xs @ rng.normal(size=d)) + 0.3 * Xs[:, 0] + 0.05 * rng.normal(size=n)
+    ys = (ys - ys.mean()) / ys.std()
+    w = np.full(n, 1.0 / n)
+    theta0 = 0.3 * rng.normal(size=H * d + 2 * H + d + 1)
+    theta, loss, iterations, converged = minimize_lbfgs(theta0, Xs, ys, w, H, 1e-3, 5000, 1e-13, 1e-10, 10)
+    ref = minimize(_refined_loss, theta0, args=(Xs, ys, w, H, 1e-3), jac=True, method="L-BFGS-B",
+                   options={"maxiter": 5000, "ftol": 1e-13, "gtol": 1e-10})
+    assert converged and 10 < iterations < 5000
+    assert loss == pytest.approx(_refined_loss(theta, Xs, ys, w, H, 1e-3)[0])
+    # the same minimum (measured: losses equal to 1e-9 relative, 270-480 iterations vs 250-550)
+    assert loss == pytest.approx(ref.fun, rel=1e-6)
+    assert np.max(np.abs(_refined_loss(theta, Xs, ys, w, H, 1e-3)[1])) < 1e-5

@@ -4,8 +4,12 @@ Paper mode: seconds per network for 200 and 1500 samples x 5000 epochs of sequen
 back-propagation (numba), and the plain numpy reference of the tests timed over a few epochs in
 the same run (per-epoch ratio); a whole paper-mode estimate of an 800-sample record including
 the JIT compile in a fresh process. Refined mode: seconds per estimate of case 5 and case 7.
+With ``--approaches N``: the case-7 comparison of refined-mode variants (regressor treatment),
+least squares and output error over N noise seeds, as the number of the 15 parameters whose
+median absolute error beats the paper's own case-7 error in each block of 20 seeds, the
+medians over all N of the parameters at the bar, and the range of mean std / spread.
 
-    python3 tools/bench_delta.py
+    python3 tools/bench_delta.py [--approaches 100] [--no-timing]
 """
 
 from __future__ import annotations
@@ -20,6 +24,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "tests"))
+sys.path.insert(0, str(ROOT / "tools"))
 
 from flightid.estimators.network import initial_weights, train_sequential  # noqa: E402
 from test_network import reference_sequential_backprop  # noqa: E402
@@ -62,7 +67,65 @@ print(len(rec), time.perf_counter() - t1, time.perf_counter() - t0)
 """
 
 
+APPROACHES = {
+    "refined (default: kinematic smoother with heading, roll kinematics by likelihood)": dict(mode="refined"),
+    "refined, smoother without the heading": dict(mode="refined", use_heading=False),
+    "refined, smoother with the exact roll kinematics imposed": dict(mode="refined", roll_kinematics="exact"),
+    "refined, Savitzky-Golay regressors (0.4 s), raw targets": dict(mode="refined", smoothing="savgol"),
+    "refined, raw regressors and targets": dict(mode="refined", smoothing="none"),
+}
+
+
+def approaches(seeds: int):
+    """Case-7 Monte Carlo of the refined-mode variants, LS and OEM (see the module docstring)."""
+    from flightid.estimators.delta_method import DeltaMethod
+    from flightid.estimators.least_squares import LeastSquares
+    from flightid.estimators.output_error import OutputError
+    from flightid.manoeuvres import preset
+    from flightid.simulation.lateral import simulate_lateral
+    from reproduce_paper import TABLE_ROWS, paper_case7_error
+
+    records = [simulate_lateral(preset("case7"), seed=s) for s in range(seeds)]
+    truth = records[0].meta["truth"]
+    bar = paper_case7_error(truth)
+    makers = {name: (lambda o=opts: DeltaMethod(**o)) for name, opts in APPROACHES.items()}
+    makers["least squares, raw"] = LeastSquares
+    makers["output error"] = OutputError
+    hard = ("Cl_p", "Cl_beta", "Cl_da", "Cl_dr", "Cy_dr")
+    print(f"case 7 (5 % noise), seeds 0-{seeds - 1}: wins (of 15) per block of 20 seeds; medians of |error| "
+          f"over all seeds (* beats the paper: " + ", ".join(f"{p} {bar[p]:.3f}" for p in hard) + ")")
+    for name, make in makers.items():
+        t0 = time.perf_counter()
+        vals = {p: [] for p in TABLE_ROWS}
+        stds = {p: [] for p in TABLE_ROWS}
+        for rec in records:
+            est = make().fit(rec)
+            for p in TABLE_ROWS:
+                vals[p].append(est.value(p))
+                stds[p].append(np.nan if est.std(p) is None else est.std(p))
+        per_est = (time.perf_counter() - t0) / seeds
+        err = {p: np.abs(np.array(vals[p]) - truth[p]) for p in TABLE_ROWS}
+        blocks = [int(sum(np.median(err[p][b:b + 20]) < bar[p] for p in TABLE_ROWS)) for b in range(0, seeds - 19, 20)]
+        ratios = [np.nanmean(stds[p]) / np.std(vals[p], ddof=1) for p in TABLE_ROWS]
+        meds = " ".join(f"{p} {np.median(err[p]):.4f}{'*' if np.median(err[p]) < bar[p] else ''}" for p in hard)
+        print(f"  {name}\n    blocks {blocks} mean {np.mean(blocks):.1f}; {meds}; "
+              f"std/spread {np.nanmin(ratios):.2f}-{np.nanmax(ratios):.2f}; {per_est:.2f} s per estimate")
+
+
 def main():
+    import argparse
+
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--approaches", type=int, default=0, help="seeds of the case-7 comparison (0: skip)")
+    ap.add_argument("--no-timing", action="store_true")
+    a = ap.parse_args()
+    if not a.no_timing:
+        timing()
+    if a.approaches:
+        approaches(a.approaches)
+
+
+def timing():
     print("paper mode, sequential back-propagation, 6 neurons, 5 inputs, 5000 epochs (tolerance 0)")
     print(f"{'samples':>8} {'numba s/network':>16} {'numpy s/epoch':>14} {'numpy s/network (extrap.)':>26} {'ratio':>8}")
     for n in (200, 1500):
@@ -82,7 +145,7 @@ def main():
     from flightid.manoeuvres import preset
     from flightid.simulation.lateral import simulate_lateral
 
-    print("refined mode (8-member ensemble, 3 coefficients)")
+    print("refined mode (1 + 8 networks per coefficient, 3 coefficients)")
     for case in ("case5", "case7"):
         rec = simulate_lateral(preset(case), seed=0)
         DeltaMethod(mode="refined", ensemble=1).fit(rec)

@@ -1,14 +1,17 @@
-"""Reproduce the Delta-method paper's Table 1 (simulated cases) and a case-7 Monte Carlo.
+"""Reproduce the Delta-method paper's Table 1 (simulated cases 4-7) and a case-7 Monte Carlo.
 
-For cases 1-7 on the 3-DOF model (and on JSBSim when ``flightid.simulation.jsbsim`` is
-available) prints, per parameter: truth, the paper's published value (cases 4-7), paper mode,
-refined mode, least squares and output error (when ``flightid.estimators.output_error`` is
-available). Then, for case 7 over ``--seeds`` noise seeds: bias, RMS and median absolute error,
-the paper's own case-7 error, and the mean reported std against the actual spread.
+For each case on the 3-DOF model and on JSBSim (``simulate_jsbsim(preset(case), speed_kts=160)``)
+prints, per parameter in the paper's row order: truth, the paper's published value, paper mode,
+refined mode, least squares and output error, with each method's time. Then, for case 7 over
+``--seeds`` noise seeds (0 .. seeds-1): per method, bias, RMS and median absolute error, the
+paper's own case-7 error (|published - truth|) and whether the median beats it, and the mean
+reported std against the actual spread.
 
     python3 tools/reproduce_paper.py [--cases 4,5,6,7] [--seeds 20] [--no-jsbsim] [--mc-only]
+                                     [--mc-methods refined,ls,oem]
 
-Run it alone: a full run takes minutes.
+Run it alone: a full run takes a few minutes (paper mode trains 3 networks x 5000 epochs per
+record).
 """
 
 from __future__ import annotations
@@ -84,11 +87,16 @@ def fmt(est, p):
     return f"{e['value']:+.3f}{mark}"
 
 
+def estimators(oe_cls) -> dict:
+    """Name -> factory of every method in the tables (None where unavailable)."""
+    return {"paper": lambda: DeltaMethod(mode="paper"), "refined": lambda: DeltaMethod(mode="refined"),
+            "ls": LeastSquares, "oem": oe_cls}
+
+
 def table(label, record, case_no, oe_cls):
     truth = record.meta["truth"]
     ests, times = {}, {}
-    for name, make in (("paper", lambda: DeltaMethod(mode="paper")), ("refined", lambda: DeltaMethod(mode="refined")),
-                       ("ls", LeastSquares), ("oem", oe_cls)):
+    for name, make in estimators(oe_cls).items():
         if make is None:
             ests[name] = None
             continue
@@ -101,33 +109,42 @@ def table(label, record, case_no, oe_cls):
         times[name] = time.perf_counter() - t0
     pub = PUBLISHED.get(case_no, {})
     print(f"\n{label}   (* = flagged unidentifiable; times: " + ", ".join(f"{k} {v:.1f} s" for k, v in times.items()) + ")")
-    print(f"{'param':8s} {'truth':>7s} {'paper pub.':>11s} {'paper mode':>11s} {'refined':>9s} {'ls':>8s} {'oem':>8s}")
+    print(f"{'param':8s} {'truth':>7s} {'published':>10s} {'paper mode':>11s} {'refined':>9s} {'ls':>8s} {'oem':>8s}")
     for p in TABLE_ROWS:
         pv = f"{pub[p][0]:+.3f}" if p in pub else "-"
-        print(f"{p:8s} {truth[p]:+7.3f} {pv:>11s} {fmt(ests['paper'], p):>11s} {fmt(ests['refined'], p):>9s} "
+        print(f"{p:8s} {truth[p]:+7.3f} {pv:>10s} {fmt(ests['paper'], p):>11s} {fmt(ests['refined'], p):>9s} "
               f"{fmt(ests['ls'], p):>8s} {fmt(ests['oem'], p):>8s}")
     combos = (ests["refined"].diagnostics.get("combinations") if ests["refined"] else None) or {}
     for k, v in combos.items():
         c = k.split("_")[0]
         print(f"  identifiable: {k} = {v['value']:+.4f} (truth {truth[c + '_da'] + truth[c + '_dr']:+.4f})")
+    warnings = (ests["refined"].diagnostics.get("warnings") if ests["refined"] else None) or []
+    for w in warnings:
+        print(f"  warning: {w}")
 
 
-def monte_carlo(seeds: int, methods=("refined",)):
+def monte_carlo(seeds: int, methods=("refined", "ls", "oem"), oe_cls=None):
+    makers = estimators(oe_cls)
+    methods = [m for m in methods if makers.get(m) is not None]
     rows = {m: {p: [] for p in TABLE_ROWS} for m in methods}
     stds = {m: {p: [] for p in TABLE_ROWS} for m in methods}
+    seconds = {m: 0.0 for m in methods}
     truth = None
-    t0 = time.perf_counter()
     for s in range(seeds):
         rec = simulate_lateral(preset("case7"), seed=s)
         truth = rec.meta["truth"]
         for m in methods:
-            est = DeltaMethod(mode=m).fit(rec) if m in ("paper", "refined") else LeastSquares().fit(rec)
+            t0 = time.perf_counter()
+            est = makers[m]().fit(rec)
+            seconds[m] += time.perf_counter() - t0
             for p in TABLE_ROWS:
                 rows[m][p].append(est.value(p))
-                stds[m][p].append(est.std(p) or np.nan)
+                stds[m][p].append(np.nan if est.std(p) is None else est.std(p))
     bar = paper_case7_error(truth)
+    summary = {}
     for m in methods:
-        print(f"\ncase 7 Monte Carlo, {seeds} noise seeds, {m} ({time.perf_counter() - t0:.0f} s in all)")
+        print(f"\ncase 7 Monte Carlo, 3-DOF model, 5 % noise, seeds 0-{seeds - 1}, {m} "
+              f"({seconds[m] / seeds:.2f} s per estimate)")
         print(f"{'param':8s} {'truth':>7s} {'bias':>8s} {'rms err':>8s} {'med|err|':>9s} {'paper err':>9s} "
               f"{'beats':>5s} {'mean std':>9s} {'spread':>8s} {'ratio':>6s}")
         wins = within2 = 0
@@ -137,36 +154,39 @@ def monte_carlo(seeds: int, methods=("refined",)):
             med = float(np.median(np.abs(e)))
             win = med < bar[p]
             spread = float(np.std(v, ddof=1))
-            ms = float(np.nanmean(stds[m][p]))
+            ms = float(np.nanmean(stds[m][p])) if np.any(np.isfinite(stds[m][p])) else float("nan")
             ratio = ms / spread if spread > 0 else float("nan")
             wins += win
-            within2 += 0.5 <= ratio <= 2.0
+            within2 += bool(0.5 <= ratio <= 2.0)
             print(f"{p:8s} {truth[p]:+7.3f} {e.mean():+8.4f} {np.sqrt(np.mean(e ** 2)):8.4f} {med:9.4f} "
                   f"{bar[p]:9.4f} {'yes' if win else 'no':>5s} {ms:9.4f} {spread:8.4f} {ratio:6.2f}")
-        print(f"beats the paper's case-7 error on {wins} of 15; reported std within a factor 2 of the spread on {within2} of 15")
+        print(f"{m}: beats the paper's case-7 error on {wins} of 15; mean reported std within a factor 2 "
+              f"of the spread on {within2} of 15")
+        summary[m] = (wins, within2)
+    return summary
 
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--cases", default="1,2,3,4,5,6,7")
+    ap.add_argument("--cases", default="4,5,6,7")
     ap.add_argument("--seeds", type=int, default=20)
     ap.add_argument("--no-jsbsim", action="store_true")
     ap.add_argument("--mc-only", action="store_true")
-    ap.add_argument("--mc-methods", default="refined", help="comma list of paper, refined, ls")
+    ap.add_argument("--mc-methods", default="refined,ls,oem", help="comma list of paper, refined, ls, oem")
     a = ap.parse_args(argv)
+    oe_cls = optional_output_error()
     if not a.mc_only:
-        oe_cls = optional_output_error()
         jsb = None if a.no_jsbsim else optional_jsbsim()
         for c in [int(x) for x in a.cases.split(",") if x]:
             m = preset(f"case{c}")
             table(f"case {c}, 3-DOF model ({m.describe()})", simulate_lateral(m, seed=0), c, oe_cls)
             if jsb is not None:
                 try:
-                    table(f"case {c}, JSBSim", jsb(m, speed_kts=160), c, oe_cls)
+                    table(f"case {c}, JSBSim 6-DOF ATTAS, 160 kn", jsb(m, speed_kts=160), c, oe_cls)
                 except Exception as exc:
                     print(f"  (JSBSim case {c} failed: {exc})")
     if a.seeds > 0:
-        monte_carlo(a.seeds, tuple(a.mc_methods.split(",")))
+        monte_carlo(a.seeds, tuple(x for x in a.mc_methods.split(",") if x), oe_cls)
 
 
 if __name__ == "__main__":

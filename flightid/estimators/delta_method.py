@@ -12,16 +12,23 @@ Two modes:
 ``paper``
     The paper's network and training, faithfully (:class:`~.network.PaperNetwork`): 6 logistic
     neurons, gain 0.85, sequential back-propagation with learning rate 0.3 and momentum 0.5,
-    5000 epochs or an MSE change below the tolerance. Std: the trimmed sample std.
+    5000 epochs (or until the MSE changes by less than ``tolerance``, default 0). Std: the
+    trimmed sample std.
 ``refined``
-    What makes the method trustworthy on multistep and noisy data: noisy regressors beta, p, r
-    smoothed first (zero-phase cubic Savitzky-Golay over 0.4 s, on the measurements alone, and
-    only where their third differences show white noise above 0.5 % of the amplitude); networks with a linear path beside the tanh
-    layer and weight decay on the nonlinear part (:class:`~.network.RefinedNetwork`), trained
-    full-batch by L-BFGS; an ensemble whose members see block-bootstrap weights of the data, so
-    that their spread measures what the data allow; derivatives from the exact input gradient
-    (the +/-Delta figures are kept as a check). Value: ensemble mean of the members' trimmed
-    means. Std: ensemble spread.
+    What makes the method trustworthy on multistep and noisy data. Where the measurements carry
+    white noise above 0.5 % of their amplitude (third differences), beta, p, r, phi and pdot,
+    rdot, ay are smoothed jointly under the exact kinematic relations between them and the
+    heading (:func:`kinematic_smoother`, no aerodynamics): the regressors lose most of their
+    noise and with it most of the errors-in-variables attenuation that noisy regressors put
+    into least squares or any network (Cl_p 10 % low at 5 % noise), and the Cl, Cn targets,
+    computed from the smoothed pdot, rdot, part of theirs; Cy stays on the measured ay. Clean
+    data stay untouched. Then networks with a linear path beside the tanh layer and weight
+    decay on the nonlinear part (:class:`~.network.RefinedNetwork`), trained full-batch by a
+    compiled L-BFGS; derivatives from the exact input gradient (the +/-Delta figures are kept as
+    a check). Value: the trimmed mean of the network fitted to the data as they are. Std: the
+    spread of an ensemble of networks fitted to block-bootstrap reweightings of the data (the
+    bootstrap measures what the data allow; averaging the members instead would add their
+    resampling noise to the value).
 
 Where regressors cannot be told apart (:mod:`.identifiability`), the affected derivatives
 are marked ``"identifiable": false`` and the identifiable combination is estimated directly,
@@ -40,7 +47,7 @@ from ..coefficients import coefficient_table, regressor_table
 from ..errors import FlightIDError
 from ..records import COEFFICIENTS, REGRESSORS, Estimate, FlightRecord
 from . import identifiability as ident
-from .network import PaperNetwork, RefinedNetwork
+from .network import OUTPUT_RANGE, PaperNetwork, RefinedNetwork
 
 MODES = ("paper", "refined")
 #: Default perturbation: this fraction of each input's range (max - min) over the data.
@@ -54,6 +61,14 @@ MOTION_REGRESSORS = ("beta", "p", "r")
 #: Savitzky-Golay window for the regressor smoothing: short beside the Dutch roll and roll
 #: mode, long enough to cut white noise variance about fourfold at 25 Hz.
 SMOOTHING_WINDOW_S = 0.4
+#: White noise (std) above this fraction of a channel's amplitude counts as measurable.
+NOISE_THRESHOLD = 0.005
+#: The kinematic smoother trusts no channel better than this fraction of its amplitude.
+NOISE_FLOOR = 1e-3
+#: Chi-square per relation sample of the kinematic smoother above which the record's channels
+#: are reported as inconsistent (white noise alone: 0.78-0.93 on case 7 at 1-5 %; the "default"
+#: sensor preset, with its biases, scale errors and 0.12 s sideslip delay: 9).
+INCONSISTENCY = 3.0
 
 
 # ---------------------------------------------------------------------------------------------
@@ -84,7 +99,7 @@ def local_curve(by: np.ndarray, values: np.ndarray, bins: int) -> dict:
 
 
 # ---------------------------------------------------------------------------------------------
-# Regressor noise (refined mode)
+# Measurement noise (refined mode)
 # ---------------------------------------------------------------------------------------------
 def white_noise_std(x: np.ndarray) -> float:
     """Std of the white noise on a smooth signal, from the robust spread (MAD) of its third
@@ -94,6 +109,147 @@ def white_noise_std(x: np.ndarray) -> float:
         return 0.0
     d = np.diff(x, 3)
     return float(1.4826 * np.median(np.abs(d - np.median(d))) / math.sqrt(20.0))
+
+
+#: Constraint weight relative to the noise of the derivative it stands for: the relations are
+#: exact kinematics, held to 1 % of the measurement noise (softer would let noise through,
+#: harder only costs conditioning).
+CONSTRAINT_STIFFNESS = 100.0
+#: Roll kinematics the smoother may impose: a real aircraft's (and JSBSim's), and the paper's
+#: decoupled 3-DOF model's (eq. 1d, ``phi' = p``).
+ROLL_KINEMATICS = ("auto", "exact", "decoupled")
+
+
+def constrained_smoother(measured: dict, noise: dict, relations: list, dt: float) -> tuple[dict, float]:
+    """Least-squares estimate of the true time histories of the channels in ``measured`` (each
+    weighted by the inverse of its white-noise std in ``noise``) subject to the linear relations
+    ``x' = sum_k c_k(t) y_k + u(t)``, each in its trapezoidal form ``(x[i+1] - x[i]) / dt =
+    (f[i] + f[i+1]) / 2`` (exact for a derivative linear between samples) and weighted
+    ``CONSTRAINT_STIFFNESS`` times harder than the noise of its right-hand side. ``relations``:
+    (x, [(y, c_array)], u_array or None). One sparse normal-equation solve. Returns the
+    smoothed channels and the weighted residual sum of squares (a chi-square: twice the
+    negative log-likelihood up to a constant, for comparing relations on the same data)."""
+    import scipy.sparse as sparse
+    from scipy.sparse.linalg import spsolve
+
+    used = sorted(measured)
+    n = len(measured[used[0]])
+    index = {c: k for k, c in enumerate(used)}
+    sigma = {c: max(float(noise[c]), 1e-12) for c in used}
+    rows, cols, vals, rhs = [], [], [], []
+    row = 0
+    for c in used:  # the measurements
+        rows.append(np.arange(row, row + n))
+        cols.append(np.arange(index[c] * n, index[c] * n + n))
+        vals.append(np.full(n, 1.0 / sigma[c]))
+        rhs.append(np.asarray(measured[c], dtype=float) / sigma[c])
+        row += n
+    i = np.arange(n - 1)
+    for x, terms, u in relations:
+        s_rhs = math.sqrt(sum((float(np.mean(np.abs(c))) * sigma[y]) ** 2 for y, c in terms))
+        w = CONSTRAINT_STIFFNESS / max(s_rhs, 1e-12)
+        r = row + i
+        rows += [r, r]
+        cols += [index[x] * n + i + 1, index[x] * n + i]
+        vals += [np.full(n - 1, w / dt), np.full(n - 1, -w / dt)]
+        for y, c in terms:
+            rows += [r, r]
+            cols += [index[y] * n + i, index[y] * n + i + 1]
+            vals += [-0.5 * w * c[:-1], -0.5 * w * c[1:]]
+        rhs.append(0.5 * w * (u[:-1] + u[1:]) if u is not None else np.zeros(n - 1))
+        row += n - 1
+    b = np.concatenate(rhs)
+    M = sparse.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
+                          shape=(row, len(used) * n))
+    solution = spsolve((M.T @ M).tocsc(), M.T @ b)
+    cost = float(np.sum((M @ solution - b) ** 2))
+    return {c: solution[index[c] * n:(index[c] + 1) * n] for c in used}, cost
+
+
+def kinematic_smoother(record: FlightRecord, beta: np.ndarray, ay_cg: np.ndarray, noise: dict,
+                       use_heading: bool = True, roll_kinematics: str = "auto") -> dict:
+    """Joint smoothing of beta, p, r, phi, psi and pdot, rdot, ay under the exact kinematic
+    relations between them, and nothing else (no aerodynamics):
+
+        p' = pdot,  r' = rdot,  phi' = p + k tan(theta) (q sin(phi) + r cos(phi)),
+        psi' = (q sin(phi) + r cos(phi)) / cos(theta),
+        beta' = (ay + g cos(theta) sin(phi)) / (V cos(beta)) + p sin(alpha) - r cos(alpha)
+
+    (:func:`constrained_smoother`; q, alpha, theta, V as recorded and taken as known, q = 0
+    where the record has none; the sideslip relation linearised about the measured phi and
+    beta, for constant V). Below a pair's crossover frequency the derivative comes mostly from
+    differentiating the state, above it the state from integrating the derivative; the
+    relations pass every true signal undistorted (no smoothing lag, no rounding of the steps a
+    control puts into pdot), only noise is traded.
+
+    Roll kinematics: k = 1 is a real aircraft's (and JSBSim's), k = 0 the paper's decoupled
+    3-DOF model's (``phi' = p``). Imposing k = 1 on a k = 0 record distorted the smoothed p by
+    0.5 % of its amplitude and biased Cl_r by -4 % (case 7, 100 seeds). ``"auto"`` smooths with
+    both and keeps the one that fits the measurements better (the lower chi-square: a
+    likelihood-ratio choice, right on 11 of 12 case-7 records at 5 % noise, on 12 of 12 at 1 %;
+    where it picks wrong only the tan(theta) term, ~8 % of r here, is misplaced).
+
+    ``beta`` is the sideslip at the CG, ``ay_cg`` the CG specific force (the measured ones),
+    ``noise`` each channel's white-noise std; a relation is used only where all its channels are
+    measured. The heading enters only through its own measured noise: an inertial heading is
+    far more precise than 5 % of the rates, and then carries most of what is known of r at low
+    frequency. Returns the smoothed channels (those in at least one relation), the relations
+    used and the roll-kinematics choice with the chi-square of each candidate.
+    """
+    from ..atmosphere import G0
+
+    if roll_kinematics not in ROLL_KINEMATICS:
+        raise FlightIDError(f"unknown roll kinematics '{roll_kinematics}' (known: {', '.join(ROLL_KINEMATICS)})")
+    n = len(beta)
+    one = np.ones(n)
+    measured = {"beta": beta, "ay": ay_cg}
+    measured.update({c: record[c] for c in ("p", "r", "phi", "pdot", "rdot") if record.has(c)})
+    if record.has("psi") and use_heading:
+        measured["psi"] = np.unwrap(record["psi"])
+    V = record["V"]
+    alpha = record["alpha"] if record.has("alpha") else np.zeros(n)
+    theta = record["theta"] if record.has("theta") else np.zeros(n)
+    q = record["q"] if record.has("q") else np.zeros(n)
+    base = [("p", [("pdot", one)], None), ("r", [("rdot", one)], None)]
+    roll = {}
+    if "phi" in measured:
+        phi = measured["phi"]
+        q_term = q * np.sin(phi) / np.cos(theta)
+        base.append(("psi", [("r", np.cos(phi) / np.cos(theta))], q_term))
+        cb = V * np.cos(beta)
+        base.append(("beta", [("ay", 1.0 / cb), ("phi", G0 * np.cos(theta) * np.cos(phi) / cb),
+                              ("p", np.sin(alpha)), ("r", -np.cos(alpha))],
+                     G0 * np.cos(theta) * (np.sin(phi) - np.cos(phi) * phi) / cb))
+        roll = {"exact": ("phi", [("p", one), ("r", np.tan(theta) * np.cos(phi))], q_term * np.sin(theta)),
+                "decoupled": ("phi", [("p", one)], None)}
+
+    def usable(relations):
+        return [(x, terms, u) for x, terms, u in relations
+                if x in measured and all(y in measured for y, _ in terms)]
+
+    candidates = {k: usable(base + [rel]) for k, rel in roll.items()} or {"none": usable(base)}
+    if roll_kinematics != "auto" and roll_kinematics in candidates:
+        candidates = {roll_kinematics: candidates[roll_kinematics]}
+    # A channel is trusted to no better than NOISE_FLOOR of its amplitude: the trapezoidal
+    # relations are exact for derivatives linear between samples (the accelerations of inputs
+    # recorded that way), not for the smooth rates behind phi and psi, and a noiseless heading
+    # held to them exactly bent r by 0.2 % and rdot by 1.6 % of their amplitudes.
+    sigma = {c: max(float(noise[c]), NOISE_FLOOR * float(np.max(np.abs(x - np.median(x)))))
+             for c, x in measured.items()}
+    results = {}
+    for name, relations in candidates.items():
+        if relations:
+            used = {x for x, _, _ in relations} | {y for _, terms, _ in relations for y, _ in terms}
+            results[name] = constrained_smoother({c: measured[c] for c in used}, sigma, relations, record.dt)
+    if not results:
+        return {"channels": {}, "relations": [], "roll_kinematics": None}
+    chosen = min(results, key=lambda k: results[k][1])
+    # chi-square per relation sample: about 1 where the channels agree with the kinematics to
+    # within their white noise; far above where biases, delays or scale errors remain
+    consistency = results[chosen][1] / max(1, (n - 1) * len(candidates[chosen]))
+    return {"channels": results[chosen][0], "relations": [x + "'" for x, _, _ in candidates[chosen]],
+            "roll_kinematics": {"chosen": chosen, "chi_square": {k: v[1] for k, v in results.items()}},
+            "chi_square_per_sample": consistency}
 
 
 def smooth_savgol(t: np.ndarray, x: np.ndarray, window_s: float = SMOOTHING_WINDOW_S, order: int = 3) -> np.ndarray:
@@ -133,11 +289,18 @@ class DeltaMethod:
     learning_rate, momentum, gain, tolerance : paper-mode training (the paper's 0.3, 0.5, 0.85).
     extra_inputs : extra regressors ("q", "betadot") for every network, or a dict
         {coefficient: (extras...)}; their derivatives go to diagnostics["extra_parameters"].
-    ensemble : refined mode, number of networks per coefficient.
+    ensemble : refined mode, number of bootstrap networks per coefficient behind the std (one more
+        network, fitted to the unweighted data, gives the values; ensemble=1: that one alone, std 0).
     decay : refined mode, weight decay on the nonlinear part, relative to the mean square
         residual of a straight-line fit (standardised units): see RefinedNetwork.
-    smoothing : refined mode, "auto" (Savitzky-Golay smoothing of beta, p, r where they carry
-        measurable white noise), "savgol" or "spline" (GCV smoothing spline) always, or "none".
+    smoothing : refined mode, "auto" (the kinematic smoother where the record's channels carry
+        measurable white noise; Savitzky-Golay for a noisy regressor no relation covers),
+        "savgol" or "spline" (GCV smoothing spline) of beta, p, r always, or "none".
+    use_heading : refined mode, let the kinematic smoother use the heading psi where the record
+        has it (weighted by its own measured noise; False leaves it out).
+    roll_kinematics : refined mode, the smoother's roll relation: "auto" (the better fit of the
+        two), "exact" (phi' = p + tan(theta)(q sin(phi) + r cos(phi))) or "decoupled" (phi' = p,
+        the paper's 3-DOF model).
     block_seconds : refined mode, length of the bootstrap blocks.
     local_bins : number of bins of the local derivative curves.
     """
@@ -145,9 +308,9 @@ class DeltaMethod:
     method = "delta"
 
     def __init__(self, mode="paper", seed=0, neurons=6, iterations=5000, delta=None, local_by=None,
-                 learning_rate=0.3, momentum=0.5, gain=0.85, tolerance=1e-9, extra_inputs=(),
+                 learning_rate=0.3, momentum=0.5, gain=0.85, tolerance=0.0, extra_inputs=(),
                  ensemble=8, decay=0.3, smoothing="auto", block_seconds=1.0, local_bins=8,
-                 trim=TRIM_FRACTION):
+                 trim=TRIM_FRACTION, use_heading=True, roll_kinematics="auto"):
         if mode not in MODES:
             raise FlightIDError(f"unknown Delta-method mode '{mode}' (known: {', '.join(MODES)})")
         if isinstance(delta, (int, float)) and not (0 < float(delta) < 1):
@@ -164,6 +327,9 @@ class DeltaMethod:
         self.extra_inputs = extra_inputs
         self.ensemble, self.decay, self.smoothing = int(ensemble), float(decay), smoothing
         self.block_seconds, self.local_bins, self.trim = float(block_seconds), int(local_bins), float(trim)
+        if roll_kinematics not in ROLL_KINEMATICS:
+            raise FlightIDError(f"unknown roll kinematics '{roll_kinematics}' (known: {', '.join(ROLL_KINEMATICS)})")
+        self.use_heading, self.roll_kinematics = bool(use_heading), roll_kinematics
         # Build one network now so that bad network settings fail before any work.
         if mode == "paper":
             PaperNetwork(neurons, learning_rate, momentum, gain, iterations, tolerance, seed)
@@ -180,12 +346,13 @@ class DeltaMethod:
         all_extra = sorted({x for c in COEFFICIENTS for x in self._extras(c)})
         X_parts, Y_parts, by_parts, smoothing_log = [], [], [], []
         for rec in recs:
-            X = regressor_table(rec, extra=all_extra)
             if self.mode == "refined" and self.smoothing != "none":
-                X, log = self._smooth(rec, X)
+                X, Y, log = self._denoised_tables(rec, all_extra)
                 smoothing_log.append(log)
+            else:
+                X, Y = regressor_table(rec, extra=all_extra), coefficient_table(rec)
             X_parts.append(X)
-            Y_parts.append(coefficient_table(rec))
+            Y_parts.append(Y)
             if self.local_by is not None:
                 by_parts.append(self._local_variable(rec, X))
         X = pd.concat(X_parts, ignore_index=True)
@@ -193,24 +360,89 @@ class DeltaMethod:
         by = np.concatenate(by_parts) if by_parts else None
         return X, Y, by, smoothing_log
 
-    def _smooth(self, rec: FlightRecord, X: pd.DataFrame):
-        """Smoothed beta, p, r where the measurements carry noise (refined mode)."""
-        X = X.copy()
+    def _denoised_tables(self, rec: FlightRecord, extra):
+        """Regressors and coefficients with the measurement noise of beta, p, r (and of the
+        pdot, rdot behind Cl, Cn) reduced where it is measurable (refined mode).
+
+        ``auto``: where any of the channels the kinematics tie together (beta, p, r, phi, psi,
+        pdot, rdot, ay) carries white noise above 0.5 % of its amplitude, they are smoothed by
+        :func:`kinematic_smoother`: the regressors beta, p, r from the smoothed states, Cl and Cn
+        from the smoothed rates and angular accelerations, Cy from the measured ay; a noisy
+        regressor no relation covers is Savitzky-Golay smoothed. Clean data stay untouched.
+        ``savgol``/``spline``: smoothing of beta, p, r always, coefficients as measured.
+        """
+        X = regressor_table(rec, extra=extra)
+        Y = coefficient_table(rec)
         log = {"record": rec.name}
-        for name in MOTION_REGRESSORS:
-            x = X[name].to_numpy()
+
+        def noise(x):
             sigma = white_noise_std(x)
             amplitude = float(np.max(np.abs(x - np.median(x)))) or 1.0
-            noisy = sigma > 0.005 * amplitude  # 0.5 % of the amplitude: clean data stay untouched
-            if self.smoothing == "spline":
-                X[name] = smooth_spline(rec.t, x)
-                log[name] = {"smoothed": True, "noise_std": sigma, "noise_pct_of_amplitude": 100 * sigma / amplitude}
-            elif self.smoothing == "savgol" or (self.smoothing == "auto" and noisy):
-                X[name] = smooth_savgol(rec.t, x)
-                log[name] = {"smoothed": True, "noise_std": sigma, "noise_pct_of_amplitude": 100 * sigma / amplitude}
+            return sigma, amplitude, sigma > NOISE_THRESHOLD * amplitude
+
+        if self.smoothing in ("savgol", "spline"):
+            for name in MOTION_REGRESSORS:
+                x = X[name].to_numpy()
+                sigma, amplitude, _ = noise(x)
+                X[name] = smooth_spline(rec.t, x) if self.smoothing == "spline" else smooth_savgol(rec.t, x)
+                log[name] = {"method": self.smoothing, "noise_std": sigma,
+                             "noise_pct_of_amplitude": 100 * sigma / amplitude, "smoothed": True}
+            return X, Y, log
+
+        ac = rec.aircraft
+        V = rec["V"]
+        beta = X["beta"].to_numpy()
+        ay_cg = Y["Cy"].to_numpy() * rec["qbar"] * ac.S / ac.mass
+        channels = {"beta": beta, "ay": ay_cg}
+        channels.update({c: rec[c] for c in ("p", "r", "phi", "pdot", "rdot") if rec.has(c)})
+        if rec.has("psi") and self.use_heading:
+            channels["psi"] = np.unwrap(rec["psi"])
+        sigmas, any_noisy = {}, False
+        for c, x in channels.items():
+            sigma, amplitude, noisy = noise(x)
+            any_noisy |= noisy
+            sigmas[c] = sigma
+            log[c] = {"noise_std": sigma, "noise_pct_of_amplitude": 100 * sigma / amplitude, "noisy": bool(noisy)}
+        smoothed = {}
+        if any_noisy:
+            ks = kinematic_smoother(rec, beta, ay_cg, sigmas, self.use_heading, self.roll_kinematics)
+            smoothed = ks["channels"]
+            log["kinematic_smoother"] = {"relations": ks["relations"], "channels": sorted(smoothed),
+                                         "roll_kinematics": ks["roll_kinematics"],
+                                         "chi_square_per_sample": ks.get("chi_square_per_sample")}
+            if (ks.get("chi_square_per_sample") or 0.0) > INCONSISTENCY:
+                log["warning"] = (f"{rec.name}: the measured channels disagree with the kinematics "
+                                  f"(chi-square {ks['chi_square_per_sample']:.1f} per sample, about 1 expected): "
+                                  "sensor biases, delays or scale errors remain; reconstruct the flight path first")
+        for name in MOTION_REGRESSORS:
+            entry = log.setdefault(name, {})
+            if name in smoothed:
+                entry.update({"method": "kinematic smoother", "smoothed": True})
+            elif entry.get("noisy"):
+                smoothed[name] = smooth_savgol(rec.t, X[name].to_numpy() if name == "beta" else rec[name])
+                entry.update({"method": "savgol", "smoothed": True})
             else:
-                log[name] = {"smoothed": False, "noise_std": sigma, "noise_pct_of_amplitude": 100 * sigma / amplitude}
-        return X, log
+                entry.update({"method": "none", "smoothed": False})
+        if not smoothed:
+            return X, Y, log
+        # Coefficients from the smoothed rates and angular accelerations (the moment equations'
+        # inertia-coupling and lever-arm terms use the rates too); Cy stays on the measured ay,
+        # whose smoothed value would share errors with the smoothed sideslip and yaw rate.
+        motion = {c: smoothed[c] for c in ("p", "r", "pdot", "rdot") if c in smoothed}
+        if any(c in motion for c in ("pdot", "rdot")):
+            Cy = Y["Cy"]
+            Y = coefficient_table(rec.with_channels(**motion))
+            Y["Cy"] = Cy.to_numpy()
+        for name in ("p", "r"):
+            if name in smoothed:
+                X[name] = smoothed[name] * ac.s / V
+        if "beta" in smoothed:
+            X["beta"] = smoothed["beta"]
+            if "betadot" in X.columns:  # the extra regressor follows the smoothed sideslip
+                from ..coefficients import smooth_derivative
+
+                X["betadot"] = smooth_derivative(rec.t, X["beta"].to_numpy()) * ac.s / V
+        return X, Y, log
 
     def _local_variable(self, rec: FlightRecord, X: pd.DataFrame) -> np.ndarray:
         v = self.local_by
@@ -260,6 +492,9 @@ class DeltaMethod:
             # Per-point derivative estimates of every member: (members, n, d)
             grads = np.stack([self._per_point(net, X, deltas) for net in nets])
             zero = np.array([float(net.predict(np.zeros((1, len(names))))[0]) for net in nets])
+            # Refined mode: nets[0] is fitted to the data as they are and gives the values;
+            # the bootstrap members after it give the spread (the std). Paper mode: one network.
+            spread = slice(1, None) if len(nets) > 1 else slice(0, 1)
             directions = {}
             for g in diagnosis.groups:
                 w = np.zeros(len(names))
@@ -274,10 +509,10 @@ class DeltaMethod:
                     m, s, _, _ = trimmed_statistics(grads[k, :, j], self.trim)
                     member_values.append(m)
                     member_std.append(s)
-                points = grads[:, :, j].mean(axis=0)
+                points = grads[0, :, j]
                 mean, pstd, lo, hi = trimmed_statistics(points, self.trim)
-                value = float(np.mean(member_values))
-                std = pstd if self.mode == "paper" else self._ensemble_std(member_values)
+                value = float(member_values[0])
+                std = pstd if self.mode == "paper" else self._ensemble_std(member_values[spread])
                 entry = {"value": value, "std": std}
                 per_point[pname] = points.tolist()
                 band[pname] = [lo, hi]
@@ -287,15 +522,14 @@ class DeltaMethod:
                     extra_params[pname] = entry
                 if by is not None:
                     local[pname] = {"by": self.local_by, **local_curve(by, points, self.local_bins)}
-            parameters[f"{coef}_0"] = {"value": float(np.mean(zero)),
-                                       "std": None if self.mode == "paper" else self._ensemble_std(zero)}
+            parameters[f"{coef}_0"] = {"value": float(zero[0]),
+                                       "std": None if self.mode == "paper" else self._ensemble_std(zero[spread])}
             for label, w in directions.items():
                 vals = [self._directional(net, X, w, deltas) for net in nets]
-                pts = np.mean(vals, axis=0)
-                mean, pstd, lo, hi = trimmed_statistics(pts, self.trim)
+                mean, pstd, lo, hi = trimmed_statistics(vals[0], self.trim)
                 member = [trimmed_statistics(v, self.trim)[0] for v in vals]
-                combos[label] = {"value": float(np.mean(member)),
-                                 "std": pstd if self.mode == "paper" else self._ensemble_std(member)}
+                combos[label] = {"value": float(member[0]),
+                                 "std": pstd if self.mode == "paper" else self._ensemble_std(member[spread])}
             fit_info[coef] = self._fit_summary(nets, y, X, train_s)
             if self.mode == "refined":
                 checks[coef] = self._delta_check(nets, X, deltas, names)
@@ -312,7 +546,7 @@ class DeltaMethod:
             "per_point": per_point,
             "trimmed_band": band,
             "identifiability": diagnosis.to_dict(),
-            "warnings": list(diagnosis.warnings),
+            "warnings": list(diagnosis.warnings) + [log["warning"] for log in smoothing_log if "warning" in log],
             "timing_s": time.perf_counter() - t_start,
         }
         if smoothing_log:
@@ -336,11 +570,12 @@ class DeltaMethod:
             net = PaperNetwork(self.neurons, self.learning_rate, self.momentum, self.gain, self.iterations,
                                self.tolerance, self.seed)
             return [net.fit(X, y)]
-        weights = self._bootstrap_weights(recs)
+        # The network of the data as they are, then the bootstrap members (none for ensemble=1).
+        weights = [np.ones(len(y))] + (self._bootstrap_weights(recs) if self.ensemble > 1 else [])
         nets = []
-        for k in range(self.ensemble):
+        for k, w in enumerate(weights):
             net = RefinedNetwork(self.neurons, self.decay, self.iterations, seed=self.seed + k)
-            nets.append(net.fit(X, y, sample_weight=weights[k]))
+            nets.append(net.fit(X, y, sample_weight=w))
         return nets
 
     def _bootstrap_weights(self, recs: list[FlightRecord]) -> list[np.ndarray]:
@@ -415,10 +650,13 @@ class DeltaMethod:
         if self.mode == "paper":
             s.update({"learning_rate": self.learning_rate, "momentum": self.momentum, "gain": self.gain,
                       "tolerance": self.tolerance, "training": "sequential back-propagation (numba)",
-                      "output_scaling": [0.3, 0.7], "input_scaling": [-1.0, 1.0]})
+                      "output_scaling": list(OUTPUT_RANGE), "input_scaling": [-1.0, 1.0]})
         else:
             s.update({"ensemble": self.ensemble, "decay": self.decay, "smoothing": self.smoothing,
-                      "block_seconds": self.block_seconds, "training": "full-batch L-BFGS, linear path + tanh layer",
+                      "use_heading": self.use_heading, "roll_kinematics": self.roll_kinematics,
+                      "block_seconds": self.block_seconds,
+                      "training": "full-batch L-BFGS (compiled), linear path + tanh layer",
+                      "value": "network of the unweighted data", "std": "spread of the bootstrap ensemble",
                       "derivatives": "exact input gradient"})
         if self.local_by:
             s["local_by"] = self.local_by

@@ -32,12 +32,16 @@ class Identifiability:
     """What the regressors allow: correlations, conditioning, and what cannot be separated."""
 
     correlation: pd.DataFrame
+    #: Condition number of the centred, scaled regressors with each inseparable group merged
+    #: into one column: the conditioning of what is actually estimated.
     condition_number: float
     unexcited: list[str] = field(default_factory=list)
     groups: list[dict] = field(default_factory=list)  # {"members": [...], "ratios": {member: k}}
     warnings: list[str] = field(default_factory=list)
     variance_inflation: dict = field(default_factory=dict)  # regressor -> VIF = 1 / (1 - R^2 on the others)
     near_dependencies: list[dict] = field(default_factory=list)  # {"singular_ratio", "direction": {x: w}}
+    #: The same before merging (infinite or huge where inputs move together).
+    condition_number_unmerged: float = float("nan")
 
     def unidentifiable(self) -> dict[str, str]:
         """Regressor name -> reason, for every regressor whose derivatives cannot be estimated alone."""
@@ -67,6 +71,7 @@ class Identifiability:
         return {
             "correlation": {k: {kk: float(vv) for kk, vv in row.items()} for k, row in self.correlation.to_dict("index").items()},
             "condition_number": float(self.condition_number),
+            "condition_number_unmerged": float(self.condition_number_unmerged),
             "unexcited": list(self.unexcited),
             "inseparable_groups": [{"members": g["members"], "ratios": g["ratios"]} for g in self.groups],
             "variance_inflation": {k: float(v) for k, v in self.variance_inflation.items()},
@@ -89,8 +94,7 @@ def diagnose(regressors: pd.DataFrame) -> Identifiability:
     warnings = [f"input {n} is not excited: its derivatives cannot be estimated" for n in unexcited]
     # Condition number of the centred, scaled regressors (the intercept is separate).
     Z = (X[:, live] - X[:, live].mean(axis=0)) / np.where(std[live] > 0, std[live], 1.0)
-    sv = np.linalg.svd(Z, compute_uv=False) if live else np.array([1.0])
-    cond = float(sv[0] / sv[-1]) if sv[-1] > 0 else float("inf")
+    cond_unmerged = condition_number(Z)
 
     # Groups of regressors that move together (union of highly correlated pairs).
     parent = {n: n for n in names}
@@ -124,10 +128,13 @@ def diagnose(regressors: pd.DataFrame) -> Identifiability:
             groups.append({"members": members, "ratios": ratios})
             warnings.append(
                 f"inputs {' and '.join(members)} cannot be told apart: only combinations such as "
-                f"{Identifiability(corr, cond).combination_name('Cl', groups[-1])} are identifiable"
+                f"{Identifiability(corr, cond_unmerged).combination_name('Cl', groups[-1])} are identifiable"
             )
+    cond = condition_number(merge_groups(Z, [names[i] for i in live], groups)) if groups else cond_unmerged
     if np.isfinite(cond) and cond > 30:
-        warnings.append(f"regressor condition number {cond:.0f}: estimates are strongly correlated")
+        merged = (f" with {', '.join(' + '.join(g['members']) for g in groups)} merged into one column"
+                  f" ({cond_unmerged:.3g} before merging)") if groups else ""
+        warnings.append(f"regressor condition number {cond:.0f}{merged}: estimates are strongly correlated")
     vif = variance_inflation(Z, [names[i] for i in live])
     near = near_dependencies(Z, [names[i] for i in live])
     grouped = {m for g in groups for m in g["members"]}
@@ -138,7 +145,27 @@ def diagnose(regressors: pd.DataFrame) -> Identifiability:
                 "near-linear dependence among " + ", ".join(members)
                 + f" (singular value ratio {dep['singular_ratio']:.0f}): their derivatives trade off against each other"
             )
-    return Identifiability(corr, cond, unexcited, groups, warnings, vif, near)
+    return Identifiability(corr, cond, unexcited, groups, warnings, vif, near, cond_unmerged)
+
+
+def condition_number(Z: np.ndarray) -> float:
+    """Ratio of the largest to the smallest singular value of Z (1 for no columns)."""
+    if Z.shape[1] == 0:
+        return 1.0
+    sv = np.linalg.svd(Z, compute_uv=False)
+    return float(sv[0] / sv[-1]) if sv[-1] > 0 else float("inf")
+
+
+def merge_groups(Z: np.ndarray, names: list[str], groups: list[dict]) -> np.ndarray:
+    """Scaled regressors Z with each inseparable group replaced by one column: the mean of its
+    members' scaled columns, each signed as it moves with the group's lead (what an estimator
+    that fits the group through one combination actually sees)."""
+    grouped = {m for g in groups for m in g["members"]}
+    cols = [Z[:, j] for j, n in enumerate(names) if n not in grouped]
+    for g in groups:
+        members = [names.index(m) for m in g["members"]]
+        cols.append(np.mean([np.sign(g["ratios"][names[j]] or 1.0) * Z[:, j] for j in members], axis=0))
+    return np.column_stack(cols) if cols else np.zeros((Z.shape[0], 0))
 
 
 def variance_inflation(Z: np.ndarray, names: list[str]) -> dict:

@@ -3,16 +3,23 @@
 Two networks live here:
 
 * :class:`PaperNetwork` — the Delta-method paper's network: one hidden layer of logistic
-  neurons with a gain on the hidden and the output layer, inputs scaled to [-1, 1] and the
-  output to [0.3, 0.7] (the logistic's near-linear middle: with the common [0.1, 0.9] the
-  output neuron's curvature inflated every derivative by 15-20 % on the paper's case 5 after
-  its 5000 epochs; [0.3, 0.7] brought that to 5-10 %), weights drawn from a seed, trained by sequential (pattern)
-  back-propagation with learning rate and momentum until the epoch-to-epoch change of the
-  mean square error falls below a tolerance or the epoch limit is reached. The training loop
-  is compiled with numba (:func:`train_sequential`).
+  neurons with a gain on the hidden and the output layer, weights drawn from a seed, trained by
+  sequential (pattern) back-propagation with learning rate and momentum for the paper's 5000
+  epochs (optionally stopping earlier when the epoch-to-epoch change of the mean square error
+  falls below a tolerance; the paper does not publish its value, so the default is 0: all 5000).
+  Inputs are scaled to [-1, 1] and the output to [0.4, 0.6]. The paper tuned the input-output
+  scaling but did not publish it; the output range decides how much of the output logistic's
+  curvature the network has to undo (its slope o(1-o) falls 16 % from the middle to 0.3/0.7,
+  4 % to 0.4/0.6). Measured on the noiseless case 5 after 5000 epochs: with [0.1, 0.9] the
+  strong derivatives came out up to 67 % off (seed 0); with [0.3, 0.7] within 8 %, but the weak
+  Cy_p, Cy_r up to 0.12 off (seeds 0-4); with [0.4, 0.6] within 7 % and the weak ones within
+  0.03-0.055 (seeds 0-4; 0.041 for the default seed 0). An MSE tolerance of 1e-9 stopped
+  training after 80-1300 epochs and left every derivative 5-12 % high. The training loop is
+  compiled with numba (:func:`train_sequential`).
 * :class:`RefinedNetwork` — a linear path beside a tanh hidden layer,
   ``y = c + a.x + v.tanh(W x + b)``, on standardised inputs and output, with weight decay on
-  the nonlinear part only and full-batch L-BFGS training (scipy) with the exact gradient. The
+  the nonlinear part only and full-batch L-BFGS training (compiled, :func:`minimize_lbfgs`)
+  with the exact gradient. The
   linear path carries what the data cannot tell apart from a straight line, so that between
   the few levels a multistep input visits the slope is not left to chance; the hidden layer
   takes up genuine curvature (local derivatives).
@@ -28,7 +35,6 @@ import time
 
 import numpy as np
 from numba import njit
-from scipy.optimize import minimize
 
 from ..errors import FlightIDError
 
@@ -184,7 +190,7 @@ class MinMaxScaling:
 
 
 #: Range the paper network's target is scaled to (see the module docstring).
-OUTPUT_RANGE = (0.3, 0.7)
+OUTPUT_RANGE = (0.4, 0.6)
 
 
 class PaperNetwork:
@@ -196,7 +202,7 @@ class PaperNetwork:
     """
 
     def __init__(self, neurons: int = 6, learning_rate: float = 0.3, momentum: float = 0.5,
-                 gain: float = 0.85, iterations: int = 5000, tolerance: float = 1e-9, seed: int = 0):
+                 gain: float = 0.85, iterations: int = 5000, tolerance: float = 0.0, seed: int = 0):
         if neurons < 1 or iterations < 1:
             raise FlightIDError("the network needs at least one hidden neuron and one iteration")
         if not (learning_rate > 0 and 0 <= momentum < 1 and gain > 0 and tolerance >= 0):
@@ -278,6 +284,86 @@ def _refined_loss(theta, Xs, ys, w, H, decay):
     return loss, grad
 
 
+@njit(cache=True)
+def minimize_lbfgs(theta0, Xs, ys, w, H, decay, max_iterations, ftol, gtol, memory):
+    """Limited-memory BFGS on :func:`_refined_loss`, compiled, without BLAS.
+
+    Two-loop recursion over the last ``memory`` steps, backtracking (Armijo) line search with
+    quadratic interpolation, a pair skipped where its curvature ``s.y`` is not positive. Stops
+    when the largest gradient component is below ``gtol``, when the relative decrease of the
+    loss is below ``ftol`` (scipy L-BFGS-B's tests), or after ``max_iterations``.
+    (scipy's L-BFGS-B does the same work through BLAS calls on vectors of ~50 elements, whose
+    thread synchronisation on a busy 2-core machine cost 20x the arithmetic.)
+    Returns (theta, loss, iterations, converged).
+    """
+    P = theta0.size
+    x = theta0.copy()
+    f, g = _refined_loss(x, Xs, ys, w, H, decay)
+    S = np.zeros((memory, P))
+    Yd = np.zeros((memory, P))
+    rho = np.zeros(memory)
+    alpha = np.zeros(memory)
+    stored = 0
+    newest = -1
+    converged = False
+    it = 0
+    while it < max_iterations:
+        if np.max(np.abs(g)) <= gtol:
+            converged = True
+            break
+        # search direction: -H g by the two-loop recursion
+        q = g.copy()
+        for k in range(stored):
+            i = (newest - k) % memory
+            alpha[i] = rho[i] * np.dot(S[i], q)
+            q -= alpha[i] * Yd[i]
+        if stored > 0:
+            q *= np.dot(S[newest], Yd[newest]) / np.dot(Yd[newest], Yd[newest])
+        else:
+            q *= 1.0 / max(1.0, math.sqrt(np.dot(g, g)))
+        for k in range(stored - 1, -1, -1):
+            i = (newest - k) % memory
+            b = rho[i] * np.dot(Yd[i], q)
+            q += (alpha[i] - b) * S[i]
+        d = -q
+        gd = np.dot(g, d)
+        if gd >= 0.0:  # not a descent direction: restart from steepest descent
+            stored = 0
+            d = -g / max(1.0, math.sqrt(np.dot(g, g)))
+            gd = np.dot(g, d)
+        step = 1.0
+        accepted = False
+        for _ in range(60):
+            xn = x + step * d
+            fn, gn = _refined_loss(xn, Xs, ys, w, H, decay)
+            if fn <= f + 1e-4 * step * gd:
+                accepted = True
+                break
+            # minimiser of the quadratic through f, gd and fn, kept within [0.1, 0.5] of the step
+            denom = 2.0 * (fn - f - step * gd)
+            trial = -gd * step * step / denom if denom > 0 else 0.5 * step
+            step = min(max(trial, 0.1 * step), 0.5 * step)
+        it += 1
+        if not accepted:
+            converged = True  # no decrease possible along a descent direction: at the floor
+            break
+        s = xn - x
+        yv = gn - g
+        sy = np.dot(s, yv)
+        if sy > 1e-12 * math.sqrt(np.dot(s, s) * np.dot(yv, yv)):
+            newest = (newest + 1) % memory
+            S[newest] = s
+            Yd[newest] = yv
+            rho[newest] = 1.0 / sy
+            stored = min(stored + 1, memory)
+        decrease = f - fn
+        x, f, g = xn, fn, gn
+        if decrease <= ftol * max(abs(f), abs(f + decrease), 1.0):
+            converged = True
+            break
+    return x, f, it, converged
+
+
 class RefinedNetwork:
     """``y = c + a.x + v.tanh(W x + b)`` on standardised data (see the module docstring).
 
@@ -336,13 +422,11 @@ class RefinedNetwork:
         theta0 = np.concatenate([W0.ravel(), b0, v0, lin[1:], [lin[0]]])
         t0 = time.perf_counter()
         Xs, ys, w = np.ascontiguousarray(Xs), np.ascontiguousarray(ys), np.ascontiguousarray(w)
-        res = minimize(self._loss, theta0, args=(Xs, ys, w), jac=True, method="L-BFGS-B",
-                       options={"maxiter": self.max_iterations, "ftol": self.tolerance, "gtol": 1e-9,
-                                "maxcor": 10})
+        self.theta, loss, iterations, converged = minimize_lbfgs(
+            theta0, Xs, ys, w, H, self.decay_used, self.max_iterations, self.tolerance, 1e-9, 10)
         self.train_seconds = time.perf_counter() - t0
-        self.theta = res.x
-        self.iterations = int(res.nit)
-        self.converged = bool(res.success)
+        self.iterations = int(iterations)
+        self.converged = bool(converged)
         self.mse = float(np.mean((self.predict(X) - y) ** 2))
         return self
 
