@@ -40,6 +40,10 @@ def test_attas_split_units_and_sidecar():
     assert a.meta["aircraft"]["moment_reference"] == [-0.02, -0.01, -0.12]
     assert a.meta["sensors"] == {"accel_position": [-1.010, 0.886, 0.103], "flow_position": [13.080, -0.010, -0.027]}
     assert "nose boom" in a.meta["source"] and "part 1 of 2" in a.meta["source"]
+    # where the flight was (the reconstruction's normal gravity): the file's mean PHLAT/LALON
+    assert a.meta["condition"]["latitude_deg"] == pytest.approx(np.mean(raw[:, 34]))
+    assert a.meta["condition"]["longitude_deg"] == pytest.approx(np.mean(raw[:, 35]))
+    assert 53.0 < a.meta["condition"]["latitude_deg"] < 53.2
     for r in recs:
         r.validate("reconstruct")
 

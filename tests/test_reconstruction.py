@@ -356,24 +356,124 @@ PUBLISHED = {"ax": 6.76e-3, "ay": -1.51e-3, "az": 8.40e-2, "p": 1.03e-3, "q": 3.
 def test_attas_biases_match_published():
     """fAttasElv1 with the aileron and rudder parts of fAttasAilRud1, analysed together.
 
-    ax, az, p, q (and r) agree in sign and within a factor 1.5 with the published values. The
-    ay bias is not determined to that level by these data in this model (its own std is about
-    0.006 m/s^2, four times the published -1.5e-3): it is only required to be consistent with
-    the published value within 2.5 of its std (see the issue-4 report)."""
+    The default filter (input and state noise, the state-noise level chosen by the likelihood:
+    these real data want much more than a simulation) finds ax, az, p, q, r in sign and within
+    a factor 1.5 of the published values; ay it cannot determine to that level (its std is
+    about 0.02 m/s^2): it is only required to agree within 2.5 std. The output-error variant,
+    the source's own kind of reconstruction (inputs exact, each manoeuvre's initial state
+    estimated, WGS84 gravity at the latitude of the flight), finds all six, ay at 1.49 times the
+    published value (see tools/reconstruct_attas.py for the table)."""
     from flightid.importers import import_file
     from flightid.reconstruction import FlightPathReconstruction
 
     records = import_file(ATTAS_DIR / "fAttasElv1.mat") + import_file(ATTAS_DIR / "fAttasAilRud1.mat")
     assert len(records) == 3
     res = FlightPathReconstruction(estimate_delays=False, engine="numba").fit(records)
+    assert all(9.795 < g["g"] < 9.800 and "WGS84" in g["source"] for g in res.gravity.values())  # 53 deg N
     for ch, pub in PUBLISHED.items():
         est = res.bias[ch]
         if ch == "ay":
             assert abs(est - pub) < 2.5 * res.std["bias"][ch], (ch, est, pub)
         else:
             assert np.sign(est) == np.sign(pub) and 1 / 1.5 <= est / pub <= 1.5, (ch, est, pub)
+    oe = FlightPathReconstruction(estimate_delays=False, engine="numba", output_error=True).fit(records)
+    for ch, pub in PUBLISHED.items():
+        ratio = oe.bias[ch] / pub
+        assert 1 / 1.5 <= ratio <= (1.6 if ch == "ay" else 1.5), (ch, oe.bias[ch], pub)
+    assert oe.innovation["cost"] > res.innovation["cost"] + 1000  # the filter is the far better model
     # every record goes on through the chain: the corrected records are valid contract records
     from flightid.estimators.least_squares import LeastSquares
 
     est = LeastSquares().fit(res.records[1:])
     assert est.value("Cl_da") < 0 and est.value("Cn_dr") < 0 and est.value("Cl_p") < 0
+
+
+# ---- gravity ------------------------------------------------------------------------------
+def test_normal_gravity_is_wgs84():
+    """Against the WGS84 defining values (NIMA TR8350.2): normal gravity on the ellipsoid at the
+    equator and the pole, and the free-air gradient -3.086e-6 s^-2 near the surface."""
+    from flightid.reconstruction import normal_gravity
+
+    assert normal_gravity(0.0) == pytest.approx(9.7803253359, abs=1e-9)
+    assert normal_gravity(90.0) == pytest.approx(9.8321849378, abs=1e-9)
+    assert normal_gravity(-90.0) == normal_gravity(90.0)
+    assert (normal_gravity(45.0, 1000.0) - normal_gravity(45.0)) / 1000.0 == pytest.approx(-3.086e-6, rel=3e-3)
+
+
+# ---- the demo's flight: JSBSim ATTAS, case 5, default sensors -----------------------------------
+@pytest.fixture(scope="module")
+def demo_flight():
+    """The ``flightid demo`` record: JSBSim ATTAS at 160 kn flying case 5 (a lateral manoeuvre:
+    alpha hardly moves), measured through the default sensor preset, seed 1, reconstructed."""
+    from flightid.manoeuvres import preset
+    from flightid.reconstruction import FlightPathReconstruction
+    from flightid.sensors import apply_sensors
+    from flightid.simulation import simulate
+
+    true = simulate(preset("case5"), "jsbsim", speed_kts=160.0, altitude_ft=16000.0, noise_pct=0.0)
+    measured = apply_sensors(true, "default", seed=1)
+    return true, measured, FlightPathReconstruction().fit(measured)
+
+
+def test_demo_sensor_errors_recovered(demo_flight):
+    """Every bias within 10 % or 2 std of the truth; alpha's scale (not identifiable from a
+    lateral manoeuvre) held at 1 and said so; beta's scale and delay right. With alpha's scale
+    held, alpha's bias is the measurement's offset at the mean alpha: bias + (scale - 1) * mean."""
+    true, measured, res = demo_flight
+    st = measured.meta["sensor_truth"]
+    assert "scale_alpha" in res.held and "not identifiable: held at 1" in res.held["scale_alpha"]
+    assert res.scale["alpha"] == 1.0 and res.std["scale"]["alpha"] is None
+    assert not res.identifiable["scale_alpha"]
+    assert any("held at 1" in w for w in res.warnings)
+    for ch in ("ax", "ay", "az", "p", "q", "r", "alpha", "beta"):
+        b, sd = res.bias[ch], res.std["bias"][ch]
+        tv = st["bias"].get(ch, 0.0)
+        if ch == "alpha":
+            tv += (st["scale"]["alpha"] - 1.0) * float(np.mean(true["alpha"]))
+        assert abs(b - tv) <= max(0.1 * abs(tv), 2 * sd), (ch, b, tv, sd)
+    assert abs(res.bias["beta"] - st["bias"]["beta"]) < 0.006  # not the old +0.011 for a true -0.004
+    k, sd = res.scale["beta"], res.std["scale"]["beta"]
+    assert abs(k - st["scale"]["beta"]) <= max(2 * sd, 0.1 * abs(st["scale"]["beta"] - 1)), (k, sd)
+    assert abs(res.delay["beta"] - st["delay"]["beta"]) < 0.02
+    # g of the equator at the record's altitude (the JSBSim Earth), not standard gravity
+    g = res.gravity[measured.name]
+    assert g["g"] == pytest.approx(9.7653, abs=2e-4) and "WGS84" in g["source"]
+    # the sidecar of the corrected record says the same
+    meta = res.records[0].meta["reconstruction"]
+    assert "not identifiable: held at 1" in meta["held"]["scale_alpha"]
+    assert meta["scale"]["alpha"] == 1.0 and meta["gravity"][measured.name]["g"] == g["g"]
+    assert meta["estimation"]["method"] == "ml" and meta["estimation"]["ml_converged"]
+
+
+def test_demo_corrected_record_has_no_offsets(demo_flight):
+    """Least squares on the corrected record: the zero-offset coefficients (0 in the model) are
+    zero within 3 std or 0.002, where the std includes what the reconstruction's beta-bias
+    uncertainty does to them (C_0 moves by C_beta * d_beta); the sideslip starts at the truth."""
+    from flightid.estimators.least_squares import LeastSquares
+
+    true, measured, res = demo_flight
+    rec = res.records[0]
+    est = LeastSquares().fit(rec)
+    sd_beta = res.std["bias"]["beta"]
+    for c in ("Cy", "Cl", "Cn"):
+        c0 = est.value(f"{c}_0")
+        sd = math.hypot(est.std(f"{c}_0"), est.value(f"{c}_beta") * sd_beta)
+        assert abs(c0) < max(3 * sd, 0.002), (c, c0, sd)
+    n = len(rec)
+    err = rec["beta"][:10] - true["beta"][:10]
+    assert abs(np.mean(err)) < 2 * sd_beta + 1e-3  # was -0.8 deg = -0.014 rad
+    assert abs(np.mean(rec["alpha"] - true["alpha"][:n])) < 2 * res.std["bias"]["alpha"] + 1e-4
+
+
+def test_scale_of_a_moving_flow_angle_is_estimated(true_record):
+    """The counterpart of holding alpha's scale in the demo: where alpha moves (this record has
+    an elevator 3-2-1-1), a 5 % vane scale error is estimated, not held."""
+    from flightid.reconstruction import FlightPathReconstruction
+    from flightid.sensors import apply_sensors
+
+    spec = {"channels": {"alpha": {"scale": 1.05, "noise_std": 3e-4}, "beta": {"noise_std": 3e-4},
+                         "p": {"noise_std": 2e-4}, "q": {"noise_std": 2e-4}, "r": {"noise_std": 2e-4}}}
+    rec = apply_sensors(true_record.window(20, 36), spec, seed=4)
+    res = FlightPathReconstruction(estimate_delays=False, engine="numba", iterations=1).fit(rec)
+    assert "scale_alpha" not in res.held
+    assert abs(res.scale["alpha"] - 1.05) < max(2 * res.std["scale"]["alpha"], 0.005), res.scale

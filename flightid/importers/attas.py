@@ -5,7 +5,8 @@ Units to SI and radians; aileron da = (DAIL_R - DAIL_L) / 2 and rudder dr = DRUD
 agree with the contract (checked on fAttasAilRud1: the roll acceleration answers da with
 Cl_da < 0, the yaw acceleration answers dr with Cn_dr < 0); HQNH ft -> h in m. The sidecar
 gets the ATTAS constants with the aerodynamic centre as moment reference point and the
-accelerometer and nose-boom positions. The "...CG" accelerations and flow channels are taken
+accelerometer and nose-boom positions, and ``condition.latitude_deg``/``longitude_deg`` (the
+record's mean PHLAT/LALON). The "...CG" accelerations and flow channels are taken
 as measured at those sensor positions, as the source's own processing treats them; the
 data-compatibility check (``flightid reconstruct``) transfers them to the CG.
 """
@@ -103,6 +104,8 @@ def read_attas(path: str | Path) -> FlightRecord:
                     "flow_position": list(ATTAS_GEOMETRY["flow_position"])},
         "source": f"ATTAS flight record {path.name} (Jategaonkar, Flight Vehicle System Identification); "
                   f"{CG_ASSUMPTION}",
+        # Where the flight was: the flight-path reconstruction's normal gravity needs the latitude.
+        "condition": {"latitude_deg": float(np.mean(cols["PHLAT"])), "longitude_deg": float(np.mean(cols["LALON"]))},
         "import": {"file": str(path), "format": "attas",
                    "conversions": "deg -> rad, deg/s -> rad/s, deg/s^2 -> rad/s^2, HQNH ft -> h m; "
                                   "da = (DAIL_R - DAIL_L)/2, dr = DRUD, de = DELV; mach = MACH; "

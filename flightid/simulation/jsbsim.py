@@ -442,6 +442,7 @@ def simulate_jsbsim(manoeuvre: Manoeuvre, speed_kts: float = 160.0, altitude_ft:
     condition = {
         "speed_kts": speed_kts, "speed_type": "equivalent airspeed (JSBSim ic/ve-kts)",
         "altitude_ft": altitude_ft, "h": h0, "V": trim["V"], "rho": float(data["rho"].iloc[0]),
+        "latitude_deg": fdm["ic/lat-geod-deg"], "longitude_deg": fdm["ic/long-gc-deg"],
         "qbar": float(data["qbar"].iloc[0]), "mach": fdm["velocities/mach"],
         "alpha": trim["alpha"], "theta": trim["theta"], "gamma": 0.0,
         "trim_de": trim["de"], "trim_da": trim["da"], "trim_dr": trim["dr"],
