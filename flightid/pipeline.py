@@ -27,6 +27,8 @@ import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
+
 from .errors import FlightIDError
 from .records import Estimate, FlightRecord, atomic_write, check_writable, record_paths, to_json
 
@@ -270,11 +272,6 @@ def _record_spec(r, i: int, base: Path, where: str) -> RecordSpec:
     for a, b in windows:
         if a is not None and b is not None and b <= a:
             raise FlightIDError(f"{w}: window {a:g}-{b:g} s ends before it starts")
-    try:
-        from .importers import import_file  # noqa: F401
-    except ImportError:
-        raise FlightIDError(f"{w}: importing real records is not available in this installation "
-                            "(flightid.importers.import_file missing)") from None
     return RecordSpec(name or path.stem, path=path, format=fmt, column_map=column_map, windows=windows,
                       sensors=sensors, seed=seed, estimate=estimate)
 
@@ -638,69 +635,44 @@ def reconstruction_section(recon, measured: list[FlightRecord] | None = None):
     truth = next((r.meta["sensor_truth"] for r in measured or [] if isinstance(r.meta.get("sensor_truth"), dict)), None)
     units = {"ax": "m/s²", "ay": "m/s²", "az": "m/s²", "p": "rad/s", "q": "rad/s", "r": "rad/s",
              "alpha": "rad", "beta": "rad", "V": "m/s", "phi": "rad", "theta": "rad", "psi": "rad", "h": "m"}
+    held = getattr(recon, "held", {}) or {}
+
+    def mean_true(ch):
+        """Mean of the true channel over the records (measured = scale * true + bias)."""
+        vals = [r[ch] for r in measured or [] if r.has(ch)]
+        if not vals or truth is None:
+            return 0.0
+        sc, bi = (truth.get("scale") or {}).get(ch, 1.0), (truth.get("bias") or {}).get(ch, 0.0)
+        return (float(np.mean(np.concatenate(vals))) - bi) / sc
+
     rows = []
     for kind, values, neutral in (("bias", recon.bias, 0.0), ("scale", recon.scale, 1.0), ("delay", recon.delay, 0.0)):
         stds = (recon.std or {}).get(kind, {})
         for ch, v in (values or {}).items():
             unit = "-" if kind == "scale" else ("s" if kind == "delay" else units.get(ch, "SI"))
             sd = stds.get(ch)
-            row = [f"{kind} {ch}", unit, f"{v:+.5g}",
+            is_held = kind == "scale" and f"scale_{ch}" in held
+            row = [f"{kind} {ch}", unit, f"{v:+.5g}" + (" (held)" if is_held else ""),
                    f"{sd:.3g}" if isinstance(sd, (int, float)) and math.isfinite(sd) else "–"]
             if truth is not None:
                 tv = (truth.get(kind) or {}).get(ch, neutral)
-                row += [f"{tv:+.5g}", f"{v - tv:+.3g}"]
+                if kind == "bias" and f"scale_{ch}" in held:
+                    # With the scale held at 1 the bias absorbs (scale - 1) * mean: compare like with like.
+                    tv = tv + ((truth.get("scale") or {}).get(ch, 1.0) - 1.0) * mean_true(ch)
+                row += [f"{tv:+.5g}", "–" if is_held else f"{v - tv:+.3g}"]
             rows.append(row)
     header = ["sensor error", "unit", "estimate", "std"] + (["true", "estimate − true"] if truth else [])
     sec = Section("Data-compatibility check (flight-path reconstruction)")
-    sec.add("EKF + RTS smoother over " + ", ".join(r.name for r in measured or []) +
+    how = {"ml": "Maximum-likelihood (filter-error) fit with an EKF + RTS smoother",
+           "ekf": "EKF + RTS smoother with the sensor errors as augmented states"}
+    est_method = (getattr(recon, "estimation", {}) or {}).get("method", "ekf")
+    sec.add(how.get(est_method, est_method) + " over " + ", ".join(r.name for r in measured or []) +
             ": the sensor biases, scale factors and delays below were estimated and removed before the "
             "estimators ran (measured = scale × true(t − delay) + bias).")
-    sec.add(Table(header, rows, ["Rows with a true value are simulations with known sensor errors."] if truth else []))
+    notes = ["Rows with a true value are simulations with known sensor errors."] if truth else []
+    notes += [f"{k.replace('_', ' ')}: {why}" for k, why in held.items()]
+    sec.add(Table(header, rows, notes))
     return sec
-
-
-def with_fallbacks(data: dict) -> tuple[dict, list[str]]:
-    """The demo's stand-ins, in a raw configuration, for parts that are not installed: the 3-DOF
-    lateral model for JSBSim, no reconstruction, fewer methods, each with a warning."""
-    data = copy.deepcopy(data)
-    warnings = []
-    for spec in data.get("records", []):
-        if spec.get("model") == "jsbsim":
-            try:
-                import jsbsim  # noqa: F401
-
-                from .simulation.jsbsim import simulate_jsbsim  # noqa: F401
-            except ImportError as exc:
-                spec["model"] = "lateral"
-                warnings.append(f"JSBSim simulator not available ({exc}): the demo flies the 3-DOF lateral model")
-        if spec.get("sensors"):
-            from . import sensors as S
-
-            if not hasattr(S, "apply_sensors"):
-                spec.pop("sensors")
-                spec["noise_pct"] = 1.0
-                warnings.append("sensor model not available: the demo adds 1 % noise instead of the default sensor errors")
-    rec = data.get("reconstruction")
-    if rec is not None and rec.get("enabled", True):
-        try:
-            from .reconstruction import FlightPathReconstruction  # noqa: F401
-        except ImportError as exc:
-            data.pop("reconstruction")
-            warnings.append(f"flight-path reconstruction not available ({exc}): estimating from the measured record")
-    from .estimators import estimator_class
-
-    kept = []
-    for m in data.get("methods", []):
-        try:
-            estimator_class(m["method"])
-            kept.append(m)
-        except FlightIDError:
-            warnings.append(f"method {m.get('label', m['method'])} not available in this installation: "
-                            "left out of the demo")
-    if not kept:
-        raise FlightIDError("no estimation method is available in this installation")
-    data["methods"] = kept
-    return data, warnings
 
 
 # ---- entry points ----------------------------------------------------------------------------
@@ -734,8 +706,7 @@ def run_config(path: str | Path, force: bool = False, progress: bool = True, out
 
 def run_demo(output: str | Path = "flightid-demo", force: bool = False, progress: bool = True) -> RunResult:
     """``flightid demo``: the whole chain on the embedded default (:data:`DEMO_CONFIG`)."""
-    data, notes = with_fallbacks(DEMO_CONFIG)
-    config = RunConfig.from_dict(data, source="demo", output=output)
-    result = run(config, force=force, progress=progress, notes=notes)
+    config = RunConfig.from_dict(copy.deepcopy(DEMO_CONFIG), source="demo", output=output)
+    result = run(config, force=force, progress=progress)
     _print_result(result)
     return result

@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import json
 import os
-import sys
 import time
 from pathlib import Path
 
@@ -14,7 +13,7 @@ import pytest
 
 from flightid.errors import FlightIDError
 from flightid.manoeuvres import preset
-from flightid.pipeline import DEMO_CONFIG, RunConfig, run, with_fallbacks
+from flightid.pipeline import DEMO_CONFIG, RunConfig, run
 from flightid.records import PARAMETERS, Estimate
 from flightid.simulation.lateral import simulate_lateral
 
@@ -181,12 +180,6 @@ def test_demo_config_validates_and_falls_back(monkeypatch):
     cfg = RunConfig.from_dict(DEMO_CONFIG, source="demo")
     assert [m.label for m in cfg.methods] == ["ls", "oem", "delta-paper", "delta-refined"]
     assert cfg.records[0].model == "jsbsim" and cfg.reconstruction is not None
-    # Without the JSBSim driver the demo flies the 3-DOF model and says so.
-    monkeypatch.setitem(sys.modules, "flightid.simulation.jsbsim", None)
-    data, notes = with_fallbacks(DEMO_CONFIG)
-    assert data["records"][0]["model"] == "lateral"
-    assert any("JSBSim simulator not available" in n for n in notes)
-    assert DEMO_CONFIG["records"][0]["model"] == "jsbsim"  # the embedded default is untouched
 
 
 @pytest.mark.skipif(not os.environ.get("FLIGHTID_SLOW"), reason="full demo (about 1-2 min): set FLIGHTID_SLOW=1")
