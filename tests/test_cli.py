@@ -153,10 +153,3 @@ def test_help_on_every_command(cli):
     assert res.returncode == 0 and "flightid" in res.stdout
 
 
-@pytest.mark.slow
-def test_demo_writes_its_outputs(cli, tmp_path):
-    res = cli("demo", "-o", tmp_path / "demo", timeout=1800)
-    assert res.returncode == 0, res.stderr
-    files = [p for p in (tmp_path / "demo").rglob("*") if p.is_file()]
-    assert files and all(p.stat().st_size > 0 for p in files)
-    assert not [p for p in files if p.name.endswith(".tmp")]

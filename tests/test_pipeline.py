@@ -4,7 +4,6 @@ the 3-DOF model end to end, the shipped example configs, and the demo's fallback
 from __future__ import annotations
 
 import json
-import os
 import time
 from pathlib import Path
 
@@ -182,7 +181,6 @@ def test_demo_config_validates_and_falls_back(monkeypatch):
     assert cfg.records[0].model == "jsbsim" and cfg.reconstruction is not None
 
 
-@pytest.mark.skipif(not os.environ.get("FLIGHTID_SLOW"), reason="full demo (about 1-2 min): set FLIGHTID_SLOW=1")
 def test_full_demo(tmp_path, cli):
     t0 = time.perf_counter()
     r = cli("demo", "-o", tmp_path / "demo", timeout=600)
@@ -196,6 +194,9 @@ def test_full_demo(tmp_path, cli):
     for lab in ("ls", "oem", "delta-paper", "delta-refined"):
         assert csv[lab].notna().all(), lab
     assert "report:" in r.stdout and "Cn_dr" in r.stdout
+    files = [p for p in out.rglob("*") if p.is_file()]
+    assert all(p.stat().st_size > 0 for p in files)
+    assert not [p for p in files if p.name.endswith(".tmp")]  # every output written atomically
     assert elapsed < 240
 
 
