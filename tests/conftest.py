@@ -67,22 +67,3 @@ def independent_files(independent_record, tmp_path_factory):
     stem = tmp_path_factory.mktemp("independent") / "testjet"
     independent_sim.write_record(independent_record, stem)
     return stem
-
-
-# ---- the `slow` marker: skipped unless --runslow (keeps the default suite under a minute) ----
-def pytest_addoption(parser):
-    parser.addoption("--runslow", action="store_true", default=False,
-                     help="also run tests marked slow (e.g. the full `flightid demo`)")
-
-
-def pytest_configure(config):
-    config.addinivalue_line("markers", "slow: long end-to-end test, run only with --runslow")
-
-
-def pytest_collection_modifyitems(config, items):
-    if config.getoption("--runslow") or os.environ.get("FLIGHTID_SLOW") or os.environ.get("FLIGHTID_RUN_SLOW"):
-        return
-    skip = pytest.mark.skip(reason="slow: run with --runslow (or FLIGHTID_SLOW=1)")
-    for item in items:
-        if "slow" in item.keywords:
-            item.add_marker(skip)
