@@ -52,11 +52,17 @@ def rates(record: FlightRecord) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return record["p"], (record["q"] if record.has("q") else np.zeros(len(record))), record["r"]
 
 
+def accel_at(a: np.ndarray, omega: np.ndarray, omega_dot: np.ndarray, displacement) -> np.ndarray:
+    """Specific force at a point displaced by ``displacement`` (m) from where ``a`` is given,
+    on a rigid body: a + omega_dot x d + omega x (omega x d). Arrays of shape (n, 3)."""
+    d = np.broadcast_to(np.asarray(displacement, dtype=float), a.shape)
+    return a + np.cross(omega_dot, d) + np.cross(omega, np.cross(omega, d))
+
+
 def transfer_to_cg(a_sensor: np.ndarray, omega: np.ndarray, omega_dot: np.ndarray, position) -> np.ndarray:
     """Specific force at the CG from an accelerometer at ``position`` (m from the CG):
     a_cg = a_sensor - omega_dot x r - omega x (omega x r). Arrays of shape (n, 3)."""
-    rvec = np.broadcast_to(np.asarray(position, dtype=float), omega.shape)
-    return a_sensor - np.cross(omega_dot, rvec) - np.cross(omega, np.cross(omega, rvec))
+    return accel_at(a_sensor, omega, omega_dot, -np.asarray(position, dtype=float))
 
 
 def coefficient_table(record: FlightRecord) -> pd.DataFrame:

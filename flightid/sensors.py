@@ -37,6 +37,7 @@ from pathlib import Path
 import numpy as np
 
 from .aircraft import ATTAS_GEOMETRY
+from .coefficients import accel_at
 from .errors import FlightIDError
 from .records import CHANNELS, FlightRecord
 
@@ -186,13 +187,6 @@ def angular_motion(record: FlightRecord) -> tuple[np.ndarray, np.ndarray]:
 
     p, q, r = rates(record)
     return np.column_stack([p, q, r]), np.column_stack(angular_accelerations(record))
-
-
-def accel_at(a: np.ndarray, omega: np.ndarray, omega_dot: np.ndarray, displacement) -> np.ndarray:
-    """Specific force at a point displaced by ``displacement`` (m) from where ``a`` is given:
-    a + omega_dot x d + omega x (omega x d)."""
-    d = np.broadcast_to(np.asarray(displacement, dtype=float), a.shape)
-    return a + np.cross(omega_dot, d) + np.cross(omega, np.cross(omega, d))
 
 
 def flow_at(V, alpha, beta, omega: np.ndarray, displacement):
