@@ -22,6 +22,7 @@ import numpy as np
 import pandas as pd
 
 from .aircraft import AircraftConstants
+from .atmosphere import G0
 from .errors import FlightIDError
 
 COEFFICIENTS = ("Cy", "Cl", "Cn")
@@ -273,7 +274,7 @@ def check_units_by_kinematics(data: pd.DataFrame, name: str = "record") -> None:
         rel.append((k, "psi", "r", "r"))
     if all(c in data for c in ("beta", "ay", "V", "p", "r", "phi")):
         alpha, V = col("alpha"), col("V")
-        rate = (col("ay") + 9.80665 * np.cos(theta) * np.sin(phi)) / V + p * np.sin(alpha) - r * np.cos(alpha)
+        rate = (col("ay") + G0 * np.cos(theta) * np.sin(phi)) / V + p * np.sin(alpha) - r * np.cos(alpha)
         rel.append((_kinematic_gain(col("beta"), rate, t), "beta", "r", "ay, phi, p and r"))
     for k, big, small, source in rel:
         if k is None:

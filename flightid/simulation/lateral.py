@@ -65,7 +65,7 @@ def lateral_rates(v, p, r, phi, da, dr, u, w, theta, rho, derivs, cubic, mass, I
     Y = qbar * S * C[0]
     L = qbar * S * s * C[1]
     N = qbar * S * s * C[2]
-    vdot = -r * u + p * w + 9.80665 * math.cos(theta) * math.sin(phi) + Y / mass
+    vdot = -r * u + p * w + G0 * math.cos(theta) * math.sin(phi) + Y / mass
     D = Ix * Iz - Ixz * Ixz
     pdot = (Iz * L + Ixz * N) / D
     rdot = (Ix * N + Ixz * L) / D
