@@ -10,3 +10,22 @@ class FlightIDError(ValueError):
 
     def __init__(self, message: str):
         super().__init__(" ".join(str(message).split()))
+
+
+def construct(cls, options: dict, what: str):
+    """``cls(**options)`` for options a user wrote (a config file, a campaign): an option the
+    constructor does not take, or a value it rejects, becomes a one-line FlightIDError."""
+    import inspect
+
+    params = inspect.signature(cls.__init__).parameters
+    if not any(p.kind == p.VAR_KEYWORD for p in params.values()):
+        known = [n for n in params if n != "self"]
+        bad = [k for k in options if k not in known]
+        if bad:
+            raise FlightIDError(f"unknown {what} option '{bad[0]}' (known: {', '.join(known)})")
+    try:
+        return cls(**options)
+    except FlightIDError:
+        raise
+    except (TypeError, ValueError) as exc:
+        raise FlightIDError(f"bad {what} option ({' '.join(str(exc).split())})") from None

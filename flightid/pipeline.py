@@ -19,7 +19,6 @@ config file's folder; the output folder is relative to the current directory.
 from __future__ import annotations
 
 import copy
-import inspect
 import math
 import sys
 import time
@@ -29,7 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import FlightIDError
+from .errors import FlightIDError, construct
 from .records import Estimate, FlightRecord, atomic_write, check_writable, record_paths, to_json
 
 #: The embedded demo: JSBSim ATTAS at 160 kn, the paper's case 5 inputs, the default sensor
@@ -311,18 +310,8 @@ def _simulator(model: str, where: str):
     return f
 
 
-def _options_check(cls, options: dict, where: str, what: str) -> None:
-    params = inspect.signature(cls.__init__).parameters
-    if any(p.kind == p.VAR_KEYWORD for p in params.values()):
-        return
-    known = [n for n in params if n != "self"]
-    bad = [k for k in options if k not in known]
-    if bad:
-        raise FlightIDError(f"{where}: unknown {what} option '{bad[0]}' (known: {', '.join(known)})")
-
-
 def _method_spec(m, i: int, base: Path, where: str) -> MethodSpec:
-    from .estimators import REGISTRY, estimator_class
+    from .estimators import REGISTRY, make_estimator
 
     w = f"{where}: [[methods]] #{i + 1}"
     if not isinstance(m, dict) or "method" not in m:
@@ -330,23 +319,16 @@ def _method_spec(m, i: int, base: Path, where: str) -> MethodSpec:
     method = m["method"]
     if method not in REGISTRY:
         raise FlightIDError(f"{w}: unknown method '{method}' (known: {', '.join(REGISTRY)})")
-    try:
-        cls = estimator_class(method)
-    except FlightIDError as exc:
-        raise FlightIDError(f"{w}: {exc}") from None
     options = {k: v for k, v in m.items() if k not in ("method", "label")}
-    _options_check(cls, options, w, method)
     if method == "oem" and isinstance(options.get("start"), str) and options["start"].endswith(".json"):
         p = _resolve(base, options["start"])
         if not p.exists():
             raise FlightIDError(f"{w}: start-value file not found: {p}")
         options["start"] = str(p)
     try:
-        cls(**options)  # the constructor checks the values
+        make_estimator(method, **options)  # checks the option names and values
     except FlightIDError as exc:
         raise FlightIDError(f"{w}: {exc}") from None
-    except (TypeError, ValueError) as exc:
-        raise FlightIDError(f"{w}: bad {method} option ({' '.join(str(exc).split())})") from None
     label = m.get("label")
     if label is None:
         mode = options.get("mode")
@@ -372,13 +354,10 @@ def _reconstruction_spec(r, where: str) -> dict | None:
         if enabled:
             raise FlightIDError(f"{w}: the flight-path reconstruction is not available in this installation ({exc})") from None
         return None
-    _options_check(FlightPathReconstruction, options, w, "reconstruction")
     try:
-        FlightPathReconstruction(**options)
+        construct(FlightPathReconstruction, options, "reconstruction")
     except FlightIDError as exc:
         raise FlightIDError(f"{w}: {exc}") from None
-    except (TypeError, ValueError) as exc:
-        raise FlightIDError(f"{w}: bad option ({' '.join(str(exc).split())})") from None
     return options if enabled else None
 
 

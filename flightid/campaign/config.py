@@ -303,8 +303,8 @@ def parse_methods(entries) -> list[MethodSpec]:
             raise FlightIDError(f"{where}: method label '{m.label}' used twice; give each a distinct 'label'")
         labels.add(m.label)
         try:
-            make_estimator(m.method, **m.options_for(0))
-        except TypeError as exc:
+            make_estimator(m.method, **m.options_for(0))  # checks the option names and values
+        except FlightIDError as exc:
             raise FlightIDError(f"{where}: bad option for method '{m.method}': {exc}") from None
         out.append(m)
     return out

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from importlib import import_module
 
-from ..errors import FlightIDError
+from ..errors import FlightIDError, construct
 
 #: method name -> (module, class)
 REGISTRY = {
@@ -31,5 +31,6 @@ def estimator_class(method: str):
 
 
 def make_estimator(method: str, **options):
-    """An estimator by method name, with its constructor options (None values are dropped)."""
-    return estimator_class(method)(**{k: v for k, v in options.items() if v is not None})
+    """An estimator by method name, with its constructor options (None values are dropped);
+    an unknown or bad option is a one-line FlightIDError."""
+    return construct(estimator_class(method), {k: v for k, v in options.items() if v is not None}, method)
