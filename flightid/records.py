@@ -450,5 +450,15 @@ def atomic_write(files: dict) -> None:
                 os.unlink(tmp)
 
 
+def as_records(records, stage: str) -> list[FlightRecord]:
+    """One record or several, as a list, each validated for ``stage`` (an estimator's input check)."""
+    recs = list(records) if isinstance(records, (list, tuple)) else [records]
+    if not recs:
+        raise FlightIDError(f"no records given for {stage}")
+    for r in recs:
+        r.validate(stage)
+    return recs
+
+
 def read_records(paths: Iterable[str | os.PathLike]) -> list[FlightRecord]:
     return [FlightRecord.read(p) for p in paths]

@@ -45,7 +45,7 @@ import pandas as pd
 
 from ..coefficients import coefficient_table, regressor_table
 from ..errors import FlightIDError
-from ..records import COEFFICIENTS, REGRESSORS, Estimate, FlightRecord
+from ..records import COEFFICIENTS, REGRESSORS, Estimate, FlightRecord, as_records
 from . import identifiability as ident
 from .network import OUTPUT_RANGE, PaperNetwork, RefinedNetwork
 
@@ -469,11 +469,7 @@ class DeltaMethod:
     # ---- fitting --------------------------------------------------------------------------
     def fit(self, records: FlightRecord | list[FlightRecord]) -> Estimate:
         t_start = time.perf_counter()
-        recs = list(records) if isinstance(records, (list, tuple)) else [records]
-        if not recs:
-            raise FlightIDError("no records to estimate from")
-        for r in recs:
-            r.validate("delta")
+        recs = as_records(records, "delta")
         X_all, Y, by, smoothing_log = self._tables(recs)
         diagnosis = ident.diagnose(X_all[list(REGRESSORS)])
         bad = diagnosis.unidentifiable()

@@ -13,7 +13,7 @@ import numpy as np
 
 from ..coefficients import stacked_tables
 from ..errors import FlightIDError
-from ..records import COEFFICIENTS, REGRESSORS, Estimate, FlightRecord
+from ..records import COEFFICIENTS, REGRESSORS, Estimate, FlightRecord, as_records
 from . import identifiability as ident
 
 
@@ -49,9 +49,7 @@ class LeastSquares:
 
     def fit(self, records: FlightRecord | list[FlightRecord]) -> Estimate:
         t0 = time.perf_counter()
-        recs = records if isinstance(records, (list, tuple)) else [records]
-        for r in recs:
-            r.validate("ls")
+        recs = as_records(records, "ls")
         X, Y = stacked_tables(recs)
         X = X[list(self.regressors)]
         diagnosis = ident.diagnose(X)

@@ -27,7 +27,7 @@ import pandas as pd
 
 from ..coefficients import regressor_table
 from ..errors import FlightIDError
-from ..records import COEFFICIENTS, PARAMETERS, REGRESSORS, Estimate, FlightRecord
+from ..records import COEFFICIENTS, PARAMETERS, REGRESSORS, Estimate, FlightRecord, as_records
 from . import identifiability as ident
 from .lateral_model import OUTPUTS, constants_vector, exogenous_table, initial_state, simulate_record, uses_euler_kinematics
 
@@ -137,11 +137,7 @@ class OutputError:
     # ------------------------------------------------------------------------------------
     def fit(self, records: FlightRecord | list[FlightRecord]) -> Estimate:
         t_start = time.perf_counter()
-        recs = list(records) if isinstance(records, (list, tuple)) else [records]
-        if not recs:
-            raise FlightIDError("output error needs at least one record")
-        for r in recs:
-            r.validate("oem")
+        recs = as_records(records, "oem")
         labels = _labels(recs)
         data = [_Record(r, lab, self.outputs, self.kinematics, self.substeps) for r, lab in zip(recs, labels)]
         for d in data:
