@@ -170,6 +170,18 @@ def combination(da: Signal | None = None, dr: Signal | None = None, de: Signal |
     return Manoeuvre(da, dr, de, duration, name)
 
 
+def replay(record, name: str = "recorded surfaces") -> Manoeuvre:
+    """The surface deflections a record flew, about their first (trim) sample, as a manoeuvre
+    (linear between samples): to fly one model's or one flight's inputs in another model."""
+    t = record.t
+
+    def recorded(ch):
+        x = record[ch] - record[ch][0] if record.has(ch) else np.zeros(len(t))
+        return Signal(lambda tt: np.interp(tt, t, x), t[-1], ch)
+
+    return Manoeuvre(recorded("da"), recorded("dr"), recorded("de"), float(t[-1] - t[0]), name)
+
+
 def _case6_inputs() -> tuple[Signal, Signal]:
     """Near-3-2-1-1 aileron and rudder applied almost together, as a pilot flies them:
     rounded edges, the rudder 0.04 s late with slower edges and a smaller amplitude, a little

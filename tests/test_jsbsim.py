@@ -14,7 +14,7 @@ import flightid
 from flightid.aircraft import ATTAS, ATTAS_REFERENCE_DERIVATIVES, attas_derivatives
 from flightid.atmosphere import true_airspeed
 from flightid.errors import FlightIDError
-from flightid.manoeuvres import Manoeuvre, Signal, preset
+from flightid.manoeuvres import preset, replay
 from flightid.records import CHANNELS, PARAMETERS, FlightRecord
 from flightid.simulation import jsbsim as J
 
@@ -212,13 +212,7 @@ def test_small_inputs_agree_with_the_3dof_model(kts, limits):
 
     rate = 125.0  # one sample per integration step: the 3-DOF sees the surfaces JSBSim flew
     jrec = J.simulate_jsbsim(preset("case5"), kts, rate_hz=rate, integration_hz=rate)
-    t = jrec.t
-
-    def recorded(ch):
-        x = jrec[ch] - jrec[ch][0]
-        return Signal(lambda tt: np.interp(tt, t, x), t[-1], ch)
-
-    m = Manoeuvre(da=recorded("da"), dr=recorded("dr"), duration=float(t[-1]), name="case5 surfaces")
+    m = replay(jrec, "case5 surfaces")
     lrec = simulate_lateral(m, kts, 16000.0, derivatives=jrec.meta["truth"], aircraft=J.aircraft_constants(),
                             rate_hz=rate, integration_hz=rate)
     n = min(len(lrec), len(jrec))

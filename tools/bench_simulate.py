@@ -32,7 +32,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from flightid.manoeuvres import Manoeuvre, Signal, preset  # noqa: E402
+from flightid.manoeuvres import preset, replay  # noqa: E402
 from flightid.simulation import jsbsim as J  # noqa: E402
 
 
@@ -59,13 +59,7 @@ def compare(kts: float) -> list[tuple[str, dict]]:
     rows = []
     rate = 125.0
     j = J.simulate_jsbsim(preset("case5"), kts, rate_hz=rate, integration_hz=rate)
-    t = j.t
-
-    def recorded(ch):
-        x = j[ch] - j[ch][0]
-        return Signal(lambda tt: np.interp(tt, t, x), t[-1], ch)
-
-    fed = Manoeuvre(da=recorded("da"), dr=recorded("dr"), duration=float(t[-1]), name="surfaces")
+    fed = replay(j, "surfaces")
     ac = J.aircraft_constants()
     for label, m in (("same surface positions", fed), ("same commands (no actuators)", preset("case5"))):
         lat = simulate_lateral(m, kts, 16000.0, derivatives=j.meta["truth"], aircraft=ac, rate_hz=rate,
