@@ -31,7 +31,6 @@ Specification (preset or JSON file)::
 from __future__ import annotations
 
 import copy
-import json
 from pathlib import Path
 
 import numpy as np
@@ -39,7 +38,7 @@ import numpy as np
 from .aircraft import ATTAS_GEOMETRY
 from .coefficients import accel_at
 from .errors import FlightIDError
-from .records import CHANNELS, FlightRecord
+from .records import CHANNELS, FlightRecord, read_json
 
 #: The measured channels the paper's pseudo-noise goes on (motion variables and the
 #: accelerations the coefficients are computed from).
@@ -130,10 +129,7 @@ def load_spec(spec: str | dict) -> dict:
         if not path.exists():
             raise FlightIDError(f"sensor specification '{spec}' is neither a preset "
                                 f"({', '.join(sorted(PRESETS))}) nor an existing JSON file")
-        try:
-            out = json.loads(path.read_text(encoding="utf-8"))
-        except json.JSONDecodeError as exc:
-            raise FlightIDError(f"malformed sensor specification {path}: {exc.msg} at line {exc.lineno}") from None
+        out = read_json(path, "sensor specification")
         where = f"sensor specification {path}"
         if not isinstance(out, dict):
             raise FlightIDError(f"{where}: expected a JSON object")

@@ -23,7 +23,6 @@ plus ``offset`` (in SI). Units must fit the channel's dimension (no degrees for 
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
@@ -32,7 +31,7 @@ import pandas as pd
 from ..aircraft import AircraftConstants
 from ..atmosphere import FT, G0, KT
 from ..errors import FlightIDError
-from ..records import CHANNELS, FlightRecord
+from ..records import CHANNELS, FlightRecord, read_json
 
 DEG = np.pi / 180.0
 
@@ -65,10 +64,7 @@ def load_map(column_map: str | Path | dict) -> dict:
         path = Path(column_map)
         if not path.exists():
             raise FlightIDError(f"column map not found: {path}")
-        try:
-            m = json.loads(path.read_text(encoding="utf-8"))
-        except json.JSONDecodeError as exc:
-            raise FlightIDError(f"malformed column map {path}: {exc.msg} at line {exc.lineno}") from None
+        m = read_json(path, "column map")
         where = f"column map {path}"
     if not isinstance(m, dict) or not isinstance(m.get("columns"), dict):
         raise FlightIDError(f"{where}: expected an object with a 'columns' object (channel -> column)")
