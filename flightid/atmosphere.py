@@ -4,10 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 
-G0 = 9.80665          # m/s^2
+from .units import FT, KT
+
 RHO0 = 1.225          # kg/m^3, sea level
-KT = 0.514444         # m/s per knot
-FT = 0.3048           # m per foot
 
 
 def isa_density(h_m):

@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from .atmosphere import G0
+from .units import G0
 from .errors import FlightIDError
 from .records import COEFFICIENTS, FlightRecord
 

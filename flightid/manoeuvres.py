@@ -14,8 +14,8 @@ from typing import Callable, Sequence
 import numpy as np
 
 from .errors import FlightIDError
+from .units import DEG
 
-DEG = np.pi / 180.0
 
 
 class Signal:

@@ -57,7 +57,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numba import njit
 
-from .atmosphere import G0
+from .units import G0
 from .errors import FlightIDError
 from .records import FlightRecord, check_writable, read_records, record_paths
 from .sensors import flow_at

@@ -22,7 +22,7 @@ import numpy as np
 import pandas as pd
 
 from .aircraft import AircraftConstants
-from .atmosphere import G0
+from .units import G0
 from .errors import FlightIDError
 
 COEFFICIENTS = ("Cy", "Cl", "Cn")
@@ -70,6 +70,7 @@ class FlightRecord:
     data: pd.DataFrame
     meta: dict = field(default_factory=dict)
     name: str = "record"
+    path: Path | None = None  # the CSV file it was read from, where it came from a file
 
     # ---- access -------------------------------------------------------------------
     def __getitem__(self, channel: str) -> np.ndarray:
@@ -113,7 +114,7 @@ class FlightRecord:
 
     # ---- derived records -------------------------------------------------------
     def copy(self) -> "FlightRecord":
-        return FlightRecord(self.data.copy(), copy.deepcopy(self.meta), self.name)
+        return FlightRecord(self.data.copy(), copy.deepcopy(self.meta), self.name, self.path)
 
     def with_channels(self, **channels) -> "FlightRecord":
         """A copy with channels added or replaced (arrays of the record's length)."""
@@ -132,7 +133,7 @@ class FlightRecord:
                 f"{self.name}: window {lo:g}-{hi:g} s is outside the record ({t[0]:g}-{t[-1]:g} s)"
             )
         keep = (t >= lo - 1e-9) & (t <= hi + 1e-9)
-        out = FlightRecord(self.data.loc[keep].reset_index(drop=True), copy.deepcopy(self.meta), self.name)
+        out = FlightRecord(self.data.loc[keep].reset_index(drop=True), copy.deepcopy(self.meta), self.name, self.path)
         out.meta.setdefault("window", [float(lo), float(hi)])
         return out
 
@@ -176,7 +177,7 @@ class FlightRecord:
             raise FlightIDError(f"{csv_path.name}: column '{bad[0]}' is not numeric")
         if "t" not in data:
             raise FlightIDError(f"{csv_path.name}: channel 't' (time) missing")
-        rec = cls(data.astype(float), meta, csv_path.stem)
+        rec = cls(data.astype(float), meta, csv_path.stem, csv_path)
         if "aircraft" not in meta:
             raise FlightIDError(f"malformed sidecar {json_path}: no 'aircraft' section")
         rec.aircraft  # noqa: B018
@@ -306,12 +307,27 @@ def _ranges(rows: np.ndarray, most: int = 4) -> str:
 
 @dataclass
 class Estimate:
-    """A parameter table: ``parameters[name] = {"value", "std", ["identifiable"]}``."""
+    """The one result type of every estimator and of the reconstruction.
+
+    ``parameters[name] = {"value", "std", ["identifiable"]}``; ``warnings``: one-line notes a
+    user must read; ``timing_s``: wall time of the fit; ``fit``: fit statistics keyed by
+    coefficient (``{"Cl": {"R2": ..., "residual_std": ...}}``) for every method; ``record``:
+    the record name (a list for several records); ``record_path``: their paths where known;
+    ``options``: the estimator's constructor options as given; ``diagnostics``: the rest,
+    method-specific. ``records``: records the fit produced (the reconstruction's corrected
+    records), not written to the JSON file.
+    """
 
     method: str
     parameters: dict
     record: str | list = ""
     diagnostics: dict = field(default_factory=dict)
+    warnings: list = field(default_factory=list)
+    timing_s: float = float("nan")
+    fit: dict = field(default_factory=dict)
+    record_path: str | list | None = None
+    options: dict = field(default_factory=dict)
+    records: list = field(default_factory=list, repr=False)
 
     def value(self, name: str) -> float:
         return float(self.parameters[name]["value"])
@@ -334,8 +350,9 @@ class Estimate:
         return pd.DataFrame(rows).set_index("parameter")
 
     def to_dict(self) -> dict:
-        return {"method": self.method, "record": self.record, "parameters": self.parameters,
-                "diagnostics": self.diagnostics}
+        return {"method": self.method, "record": self.record, "record_path": self.record_path,
+                "parameters": self.parameters, "fit": self.fit, "warnings": list(self.warnings),
+                "timing_s": self.timing_s, "options": self.options, "diagnostics": self.diagnostics}
 
     @classmethod
     def from_dict(cls, d: dict, source: str = "estimate") -> "Estimate":
@@ -348,7 +365,15 @@ class Estimate:
             if not isinstance(v, dict) or "value" not in v:
                 raise FlightIDError(f"{source}: parameter '{k}' has no 'value'")
             params[k] = dict(v)
-        return cls(str(d.get("method", "unknown")), params, d.get("record", ""), dict(d.get("diagnostics") or {}))
+        diagnostics = dict(d.get("diagnostics") or {})
+        # Files written before the shared result contract kept these inside the diagnostics.
+        warnings = d.get("warnings", diagnostics.get("warnings", []))
+        fit = d.get("fit", diagnostics.get("fit", {}))
+        timing = d.get("timing_s", diagnostics.get("timing_s"))
+        return cls(str(d.get("method", "unknown")), params, d.get("record", ""), diagnostics,
+                   warnings=list(warnings or []), fit=dict(fit or {}) if isinstance(fit, dict) else {},
+                   timing_s=float(timing) if isinstance(timing, (int, float)) else float("nan"),
+                   record_path=d.get("record_path"), options=dict(d.get("options") or {}))
 
     @classmethod
     def read(cls, path: str | os.PathLike) -> "Estimate":

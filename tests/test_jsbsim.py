@@ -17,6 +17,7 @@ from flightid.errors import FlightIDError
 from flightid.manoeuvres import preset, replay
 from flightid.records import CHANNELS, PARAMETERS, FlightRecord
 from flightid.simulation import jsbsim as J
+from flightid.units import KT
 
 STRONG = ("Cl_p", "Cl_beta", "Cl_da", "Cn_r", "Cn_beta", "Cn_dr", "Cy_beta", "Cy_dr")
 RECORD_CHANNELS = ("t", "V", "alpha", "beta", "p", "q", "r", "pdot", "qdot", "rdot", "phi", "theta", "psi",
@@ -121,7 +122,10 @@ def test_record_channels_and_sidecar(case5):
     assert m["aircraft"] == J.aircraft_constants().to_dict()
     assert m["sensors"] == {"accel_position": [0.0, 0.0, 0.0]}
     c = m["condition"]
-    assert c["V"] == pytest.approx(true_airspeed(160.0, 16000.0), rel=2e-4)  # EAS 160 kn at 16,000 ft
+    # EAS 160 kn: TAS = EAS sqrt(rho0/rho) with JSBSim's own density (its atmosphere differs
+    # from flightid's ISA by about 2e-4 at 16,000 ft)
+    assert c["V"] == pytest.approx(160.0 * KT * math.sqrt(1.225 / rec["rho"][0]), rel=1e-5)
+    assert c["V"] == pytest.approx(true_airspeed(160.0, 16000.0), rel=5e-4)
     assert c["speed_kts"] == 160.0 and c["flap_deg"] == 1.0
     assert 0.06 < c["alpha"] < 0.1 and c["theta"] == pytest.approx(c["alpha"], abs=1e-6)
     assert m["simulation"]["integration_hz"] == 125.0

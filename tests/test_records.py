@@ -251,12 +251,16 @@ def test_reading_and_estimating_leave_the_inputs_unmodified(good, tmp_path):
 def test_estimate_file_format(tmp_path):
     params = {k: {"value": 0.1 * i, "std": 0.01} for i, k in enumerate(PARAMETERS)}
     params["Cn_da"] = {"value": 0.0, "std": None, "identifiable": False}
-    est = Estimate("ls", params, "case5.csv", {"fit": {"Cl": {"R2": float("nan")}}, "samples": np.int64(501)})
+    est = Estimate("ls", params, "case5", {"samples": np.int64(501)}, fit={"Cl": {"R2": float("nan")}},
+                   warnings=["one"], timing_s=0.25, record_path="/data/case5.csv")
     path = est.write(tmp_path / "e.json")
     raw = json.loads(path.read_text())  # standard JSON: NaN written as null, numpy ints as ints
-    assert set(raw) == {"method", "record", "parameters", "diagnostics"}
-    assert raw["diagnostics"]["fit"]["Cl"]["R2"] is None and raw["diagnostics"]["samples"] == 501
+    assert set(raw) == {"method", "record", "record_path", "parameters", "fit", "warnings", "timing_s",
+                        "options", "diagnostics"}
+    assert raw["fit"]["Cl"]["R2"] is None and raw["diagnostics"]["samples"] == 501
+    assert raw["record"] == "case5" and raw["record_path"] == "/data/case5.csv"
     back = Estimate.read(path)
+    assert back.warnings == ["one"] and back.timing_s == 0.25 and back.record_path == "/data/case5.csv"
     assert back.identifiable("Cn_da") is False and back.std("Cn_da") is None
     assert back.value("Cl_p") == pytest.approx(params["Cl_p"]["value"])
     assert back.to_frame().loc["Cn_da", "identifiable"] == False  # noqa: E712

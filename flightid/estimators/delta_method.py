@@ -196,7 +196,7 @@ def kinematic_smoother(record: FlightRecord, beta: np.ndarray, ay_cg: np.ndarray
     frequency. Returns the smoothed channels (those in at least one relation), the relations
     used and the roll-kinematics choice with the chi-square of each candidate.
     """
-    from ..atmosphere import G0
+    from ..units import G0
 
     if roll_kinematics not in ROLL_KINEMATICS:
         raise FlightIDError(f"unknown roll kinematics '{roll_kinematics}' (known: {', '.join(ROLL_KINEMATICS)})")

@@ -27,7 +27,7 @@ import math
 import numpy as np
 from numba import njit
 
-from ..atmosphere import G0
+from ..units import G0
 from ..coefficients import angular_accelerations, rates, transfer_to_cg
 from ..errors import FlightIDError
 from ..records import FlightRecord

@@ -14,24 +14,8 @@ import numpy as np
 from ..coefficients import stacked_tables
 from ..errors import FlightIDError
 from ..records import COEFFICIENTS, REGRESSORS, Estimate, FlightRecord, as_records
+from ..statistics import residual_statistics
 from . import identifiability as ident
-
-
-def residual_diagnostics(residual: np.ndarray, y: np.ndarray) -> dict:
-    """R^2, residual std, lag-1 autocorrelation and Durbin-Watson statistic of a fit."""
-    ss_res = float(residual @ residual)
-    yc = y - y.mean()
-    ss_tot = float(yc @ yc)
-    rc = residual - residual.mean()
-    denom = float(rc @ rc)
-    lag1 = float(rc[1:] @ rc[:-1] / denom) if denom > 0 else 0.0
-    return {
-        "R2": 1.0 - ss_res / ss_tot if ss_tot > 0 else float("nan"),
-        "residual_std": float(np.sqrt(ss_res / max(len(y), 1))),
-        "lag1_autocorrelation": lag1,
-        "durbin_watson": float(np.sum(np.diff(residual) ** 2) / ss_res) if ss_res > 0 else float("nan"),
-        "max_abs_residual": float(np.max(np.abs(residual))) if len(residual) else 0.0,
-    }
 
 
 class LeastSquares:
@@ -75,7 +59,7 @@ class LeastSquares:
             s2 = float(res @ res) / (n - k)
             cov = s2 * np.linalg.pinv(A.T @ A)
             se = np.sqrt(np.clip(np.diag(cov), 0, None))
-            fit[coef] = residual_diagnostics(res, y)
+            fit[coef] = residual_statistics(res, y)
             fit[coef]["n"] = n
             entries = {f"{coef}_{x}": {"value": 0.0, "std": None, "identifiable": False} for x in ("0",) + self.regressors}
             for j, (c, g) in enumerate(zip(columns, weights)):

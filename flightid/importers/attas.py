@@ -19,9 +19,9 @@ import numpy as np
 import pandas as pd
 
 from ..aircraft import ATTAS, ATTAS_GEOMETRY
-from ..atmosphere import FT
 from ..errors import FlightIDError
 from ..records import FlightRecord
+from ..units import DEG, FT
 
 #: The 45 columns of an ATTAS record, in order (1-based numbering in the source's README).
 ATTAS_COLUMNS = (
@@ -31,7 +31,6 @@ ATTAS_COLUMNS = (
     "FN_R", "FUELUS", "BEDOT", "FW", "ALDOT", "FLAP", "DSPL_L", "DSPL_R",
 )
 
-DEG = np.pi / 180.0
 
 #: Contract channel -> (function of the named columns), all in SI units and radians.
 CHANNEL_MAP = {

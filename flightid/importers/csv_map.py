@@ -29,11 +29,10 @@ import numpy as np
 import pandas as pd
 
 from ..aircraft import AircraftConstants
-from ..atmosphere import FT, G0, KT
 from ..errors import FlightIDError
 from ..records import CHANNELS, FlightRecord, read_json
+from ..units import DEG, FT, G0, KT
 
-DEG = np.pi / 180.0
 
 #: unit name -> (dimension, factor to SI)
 UNITS = {

@@ -22,24 +22,25 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from ..records import REGRESSORS
+from ..units import DEG
 
-DEG = 180.0 / math.pi
+PER_DEG = 1.0 / DEG  # degrees per radian, for display
 
 #: Colour per method column, in the order the methods appear (measured data are black).
 PALETTE = ("#1f77b4", "#d62728", "#2ca02c", "#ff7f0e", "#9467bd", "#8c564b", "#e377c2", "#17becf")
 
 #: channel -> (label, unit, factor from SI)
 CHANNEL_DISPLAY = {
-    "beta": ("sideslip β", "deg", DEG),
-    "p": ("roll rate p", "deg/s", DEG),
-    "r": ("yaw rate r", "deg/s", DEG),
-    "phi": ("bank angle φ", "deg", DEG),
+    "beta": ("sideslip β", "deg", PER_DEG),
+    "p": ("roll rate p", "deg/s", PER_DEG),
+    "r": ("yaw rate r", "deg/s", PER_DEG),
+    "phi": ("bank angle φ", "deg", PER_DEG),
     "ay": ("lateral acceleration a_y", "m/s²", 1.0),
-    "pdot": ("roll acceleration ṗ", "deg/s²", DEG),
-    "rdot": ("yaw acceleration ṙ", "deg/s²", DEG),
-    "da": ("aileron δa", "deg", DEG),
-    "dr": ("rudder δr", "deg", DEG),
-    "de": ("elevator δe", "deg", DEG),
+    "pdot": ("roll acceleration ṗ", "deg/s²", PER_DEG),
+    "rdot": ("yaw acceleration ṙ", "deg/s²", PER_DEG),
+    "da": ("aileron δa", "deg", PER_DEG),
+    "dr": ("rudder δr", "deg", PER_DEG),
+    "de": ("elevator δe", "deg", PER_DEG),
 }
 
 REGRESSOR_DISPLAY = {"beta": "β", "p": "p s/V", "r": "r s/V", "da": "δa", "dr": "δr"}

@@ -38,14 +38,13 @@ from ..aircraft import AircraftConstants
 from ..errors import FlightIDError
 from ..manoeuvres import Manoeuvre
 from ..records import PARAMETERS, FlightRecord
+from ..units import FT, KT
 
 MODEL = "ATTAS"
 
 # JSBSim's units (its slug is 32.174049 lb of 0.45359237 kg).
-FT = 0.3048
 LBF = 4.4482216152605
 SLUG = 32.174049 * 0.45359237
-KT = 1852.0 / 3600.0
 PSF = LBF / FT**2
 SLUG_FT3 = SLUG / FT**3
 

@@ -15,7 +15,8 @@ import pandas as pd
 from numba import njit
 
 from ..aircraft import ATTAS, AircraftConstants, attas_derivatives
-from ..atmosphere import FT, G0, isa_density, true_airspeed
+from ..atmosphere import isa_density, true_airspeed
+from ..units import FT, G0
 from ..errors import FlightIDError
 from ..manoeuvres import Manoeuvre
 from ..records import COEFFICIENTS, PARAMETERS, REGRESSORS, FlightRecord

@@ -1,0 +1,31 @@
+"""Fit statistics shared by every estimator and the report: one definition of R^2 and of the
+residual checks (whiteness, largest residual)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def residual_statistics(residual: np.ndarray, measured: np.ndarray) -> dict:
+    """R^2 of ``measured`` explained by ``measured - residual``, residual std, lag-1
+    autocorrelation, Durbin-Watson statistic and largest absolute residual."""
+    residual = np.asarray(residual, dtype=float)
+    measured = np.asarray(measured, dtype=float)
+    ss_res = float(residual @ residual)
+    yc = measured - measured.mean() if len(measured) else measured
+    ss_tot = float(yc @ yc)
+    rc = residual - residual.mean() if len(residual) else residual
+    denom = float(rc @ rc)
+    return {
+        "R2": 1.0 - ss_res / ss_tot if ss_tot > 0 else float("nan"),
+        "residual_std": float(np.sqrt(ss_res / max(len(measured), 1))),
+        "lag1_autocorrelation": float(rc[1:] @ rc[:-1] / denom) if denom > 0 else 0.0,
+        "durbin_watson": float(np.sum(np.diff(residual) ** 2) / ss_res) if ss_res > 0 else float("nan"),
+        "max_abs_residual": float(np.max(np.abs(residual))) if len(residual) else 0.0,
+    }
+
+
+def r_squared(measured: np.ndarray, model: np.ndarray) -> float:
+    """Coefficient of determination of ``model`` against ``measured``."""
+    measured = np.asarray(measured, dtype=float)
+    return residual_statistics(measured - np.asarray(model, dtype=float), measured)["R2"]
