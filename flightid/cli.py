@@ -92,9 +92,11 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("compare", help="comparison report of estimates (markdown, HTML, figures)",
                        description="Compare estimates against each other and against truth or reference values.")
-    p.add_argument("estimates", nargs="+", help="estimate files EST.json")
+    p.add_argument("estimates", nargs="+", help="estimate files EST.json (written by flightid, or by hand: "
+                                                "{\"method\": ..., \"parameters\": {\"Cl_p\": {\"value\": ..., \"std\": ...}}})")
     p.add_argument("--truth", default=None, metavar="STEM.json", help="record sidecar with the true values")
-    p.add_argument("--reference", default=None, metavar="FILE.json", help="reference values (estimate format)")
+    p.add_argument("--reference", default=None, metavar="FILE.json",
+                   help="reference values: an estimate file, or an object of parameter: number")
     _add_output(p, "output folder")
 
     p = sub.add_parser("run", help="a data-reduction run described in a TOML file",

@@ -19,14 +19,11 @@ config file's folder; the output folder is relative to the current directory.
 from __future__ import annotations
 
 import copy
-import math
 import sys
 import time
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
-
-import numpy as np
 
 from .errors import FlightIDError, construct
 from .records import Estimate, FlightRecord, atomic_write, check_writable, record_paths, to_json
@@ -572,11 +569,11 @@ def run(config: RunConfig, force: bool = False, progress: bool = True, notes: li
 
         ref = config.reference
         description = list(config.description)
-        sections = [reconstruction_section(recon, measured)] if recon is not None else []
         report = bar.run("report", lambda: compare(
-            estimates, truth=truth, reference=(ref or {}).get("values"), records=est_records, output_dir=out,
-            force=force, labels=[m.label for m in config.methods], title=config.title, notes=warnings,
-            description=description, reference_label=(ref or {}).get("label"), sections=sections))
+            {m.label: est for m, est in zip(config.methods, estimates)}, truth=truth,
+            reference=(ref or {}).get("values"), reconstruction=recon, measured=measured, records=est_records,
+            output_dir=out, force=force, title=config.title, notes=warnings, description=description,
+            reference_label=(ref or {}).get("label")))
         ok = True
     finally:
         bar.close(ok)
@@ -606,52 +603,7 @@ def _record_files(rec: FlightRecord, csv_path: Path, json_path: Path) -> dict:
             json_path: to_json(rec.meta)}
 
 
-def reconstruction_section(recon, measured: list[FlightRecord] | None = None):
-    """The report section of a flight-path reconstruction: each estimated sensor error with its
-    std, beside the true one where the records are simulations that carry ``sensor_truth``."""
-    from .report.markdown import Section, Table
-
-    truth = next((r.meta["sensor_truth"] for r in measured or [] if isinstance(r.meta.get("sensor_truth"), dict)), None)
-    units = {"ax": "m/s²", "ay": "m/s²", "az": "m/s²", "p": "rad/s", "q": "rad/s", "r": "rad/s",
-             "alpha": "rad", "beta": "rad", "V": "m/s", "phi": "rad", "theta": "rad", "psi": "rad", "h": "m"}
-    held = getattr(recon, "held", {}) or {}
-
-    def mean_true(ch):
-        """Mean of the true channel over the records (measured = scale * true + bias)."""
-        vals = [r[ch] for r in measured or [] if r.has(ch)]
-        if not vals or truth is None:
-            return 0.0
-        sc, bi = (truth.get("scale") or {}).get(ch, 1.0), (truth.get("bias") or {}).get(ch, 0.0)
-        return (float(np.mean(np.concatenate(vals))) - bi) / sc
-
-    rows = []
-    for kind, values, neutral in (("bias", recon.bias, 0.0), ("scale", recon.scale, 1.0), ("delay", recon.delay, 0.0)):
-        stds = (recon.std or {}).get(kind, {})
-        for ch, v in (values or {}).items():
-            unit = "-" if kind == "scale" else ("s" if kind == "delay" else units.get(ch, "SI"))
-            sd = stds.get(ch)
-            is_held = kind == "scale" and f"scale_{ch}" in held
-            row = [f"{kind} {ch}", unit, f"{v:+.5g}" + (" (held)" if is_held else ""),
-                   f"{sd:.3g}" if isinstance(sd, (int, float)) and math.isfinite(sd) else "–"]
-            if truth is not None:
-                tv = (truth.get(kind) or {}).get(ch, neutral)
-                if kind == "bias" and f"scale_{ch}" in held:
-                    # With the scale held at 1 the bias absorbs (scale - 1) * mean: compare like with like.
-                    tv = tv + ((truth.get("scale") or {}).get(ch, 1.0) - 1.0) * mean_true(ch)
-                row += [f"{tv:+.5g}", "–" if is_held else f"{v - tv:+.3g}"]
-            rows.append(row)
-    header = ["sensor error", "unit", "estimate", "std"] + (["true", "estimate − true"] if truth else [])
-    sec = Section("Data-compatibility check (flight-path reconstruction)")
-    how = {"ml": "Maximum-likelihood (filter-error) fit with an EKF + RTS smoother",
-           "ekf": "EKF + RTS smoother with the sensor errors as augmented states"}
-    est_method = (getattr(recon, "estimation", {}) or {}).get("method", "ekf")
-    sec.add(how.get(est_method, est_method) + " over " + ", ".join(r.name for r in measured or []) +
-            ": the sensor biases, scale factors and delays below were estimated and removed before the "
-            "estimators ran (measured = scale × true(t − delay) + bias).")
-    notes = ["Rows with a true value are simulations with known sensor errors."] if truth else []
-    notes += [f"{k.replace('_', ' ')}: {why}" for k, why in held.items()]
-    sec.add(Table(header, rows, notes))
-    return sec
+from .report.reconstruction import reconstruction_section  # noqa: E402,F401 - moved to the report, kept importable
 
 
 # ---- entry points ----------------------------------------------------------------------------

@@ -1,8 +1,9 @@
 """The report's figures, drawn headless (matplotlib Agg, no pyplot state) and returned as PNG bytes.
 
 - :func:`parameter_figure`: every method's estimates (± 2 std) beside the truth/reference;
-- :func:`delta_histograms`: the Delta method's per-point estimates with the trimmed band
-  (the paper's Fig. 2);
+- :func:`delta_histograms`: what the Delta method's std means: the per-point estimates with the
+  trimmed band (paper mode, the paper's Fig. 2), the bootstrap networks' values (refined mode),
+  never a histogram of values that agree to rounding;
 - :func:`coefficient_figure`: measured against model total coefficients Cy, Cl, Cn (Fig. 4);
 - :func:`output_fit_figure`: measured against model outputs of the output-error fit, with residuals;
 - :func:`inputs_figure`: control inputs and motion, with the regressor correlation matrix.
@@ -14,6 +15,8 @@ from __future__ import annotations
 
 import io
 import math
+import zlib
+from dataclasses import dataclass
 
 import matplotlib
 import numpy as np
@@ -23,11 +26,15 @@ from matplotlib.figure import Figure
 
 from ..records import REGRESSORS
 from ..units import DEG
+from .formatting import fmt_std, fmt_value
 
 PER_DEG = 1.0 / DEG  # degrees per radian, for display
 
-#: Colour per method column, in the order the methods appear (measured data are black).
-PALETTE = ("#1f77b4", "#d62728", "#2ca02c", "#ff7f0e", "#9467bd", "#8c564b", "#e377c2", "#17becf")
+#: Colour of each method, the same in every report (measured data are black).
+METHOD_COLOURS = {"ls": "#1f77b4", "oem": "#d62728", "delta-paper": "#2ca02c", "delta": "#2ca02c",
+                  "delta-refined": "#ff7f0e"}
+#: Colours of other labels (and of a method's second estimate), chosen by the label's hash.
+EXTRA_COLOURS = ("#9467bd", "#8c564b", "#e377c2", "#17becf", "#bcbd22", "#7f7f7f", "#393b79", "#637939")
 
 #: channel -> (label, unit, factor from SI)
 CHANNEL_DISPLAY = {
@@ -52,8 +59,19 @@ RC = {
 }
 
 
-def colours(labels: list[str]) -> dict[str, str]:
-    return {lab: PALETTE[i % len(PALETTE)] for i, lab in enumerate(labels)}
+def colours(labels: list[str], methods: list[str] | None = None) -> dict[str, str]:
+    """Colour per label: its method's fixed colour (``methods``: method[-mode] per label, default
+    the labels themselves), else one picked by the label's hash; never by column order."""
+    out, used = {}, set()
+    for lab, key in zip(labels, methods or labels):
+        c = METHOD_COLOURS.get(str(key)) or METHOD_COLOURS.get(str(lab))
+        if c is None or c in used:
+            start = zlib.crc32(str(lab).encode())
+            free = [EXTRA_COLOURS[(start + k) % len(EXTRA_COLOURS)] for k in range(len(EXTRA_COLOURS))]
+            c = next((x for x in free if x not in used), free[0])
+        out[lab] = c
+        used.add(c)
+    return out
 
 
 def new_figure(width: float, height: float, layout: str | None = "constrained") -> Figure:
@@ -140,15 +158,126 @@ def parameter_figure(names: list[str], estimates: dict[str, dict], base: dict | 
 
 
 # ---- Delta method ------------------------------------------------------------------------
-def delta_histograms(coefficient: str, per_point: dict[str, list], band: dict[str, list], estimate: dict[str, float],
-                     base: dict | None, base_label: str, title: str) -> Figure:
-    """Histograms of one coefficient's per-point Delta estimates; the trimmed band shaded,
-    the reported value (trimmed mean) solid, the truth/reference dashed."""
+#: Per-point values that agree to this relative spread have no distribution worth drawing.
+NO_SPREAD = 1e-6
+
+
+@dataclass
+class DeltaPanel:
+    """One Delta-method parameter: per-point values, trimmed band, value, std (and what it is),
+    and the bootstrap networks' values where the estimate stores them."""
+
+    points: list
+    band: list | None
+    value: float | None
+    std: float | None
+    members: list | None = None
+    std_label: str = "std"
+
+
+def relative_spread(x: np.ndarray) -> float:
+    return float(np.ptp(x)) / max(float(np.max(np.abs(x))), 1e-300) if x.size else 0.0
+
+
+def panel_kind(panel: DeltaPanel) -> str:
+    """"members" (the bootstrap values), "points" (a real per-point spread) or "line" (per-point
+    values that agree to rounding: a line, no histogram narrower than its own noise)."""
+    m = np.asarray(panel.members if panel.members is not None else [], dtype=float)
+    if np.isfinite(m).sum() >= 2:
+        return "members"
+    x = np.asarray(panel.points, dtype=float)
+    x = x[np.isfinite(x)]
+    return "points" if x.size and relative_spread(x) > NO_SPREAD else "line"
+
+
+def _limits(values: list[float], marks: list, truth) -> tuple[float, float]:
+    lo, hi = min(list(values) + marks), max(list(values) + marks)
+    if truth is not None and (hi - lo) > 0 and lo - 0.5 * (hi - lo) <= truth <= hi + 0.5 * (hi - lo):
+        lo, hi = min(lo, truth), max(hi, truth)  # the truth widens the axis only if it stays readable
+    pad = 0.06 * (hi - lo) if hi > lo else max(abs(hi), 1e-3) * 0.05
+    return lo - pad, hi + pad
+
+
+def _delta_panel(ax, n: str, p: DeltaPanel, truth, base_label: str) -> None:
+    kind = panel_kind(p)
+    x = np.asarray(p.points, dtype=float)
+    x = x[np.isfinite(x)]
+    v, s = p.value, p.std
+    sband = [v - s, v + s] if v is not None and s else []
+    if kind == "members":
+        data = np.asarray(p.members, dtype=float)
+        data = data[np.isfinite(data)]
+        lo, hi = _limits(list(data), sband + ([v] if v is not None else []), truth)
+    elif kind == "points":
+        data = x
+        marks = [b for b in (p.band or [])[:2] if b is not None] + ([v] if v is not None else [])
+        lo, hi = _limits(list(np.percentile(x, [1, 99])), marks, truth)  # the body; per-point tails can be far
+    else:
+        data = np.array([])
+        centre = v if v is not None else (float(np.mean(x)) if x.size else 0.0)
+        half = max(3 * (s or 0.0), 1e-3 * abs(centre), 1e-4)
+        # No distribution to keep readable: the truth always on the axis.
+        lo, hi = _limits([centre - half, centre + half], [] if truth is None else [truth], None)
+    if kind == "points" and p.band:
+        ax.axvspan(p.band[0], p.band[1], color="#f2c14e", alpha=0.35, zorder=0, lw=0)
+    elif sband:
+        ax.axvspan(*sband, color="#b9d3ee", alpha=0.5, zorder=0, lw=0)
+    shown = data[(data >= lo) & (data <= hi)]
+    if shown.size:
+        bins = int(min(60, max(15, 2 * np.sqrt(shown.size)))) if kind == "points" else max(5, min(15, shown.size // 2))
+        ax.hist(shown, bins=bins, range=(lo, hi), color="#6f8fc0", alpha=0.85, edgecolor="#3d5a8a", lw=0.4, zorder=2)
+    if kind == "line":
+        ax.text(0.5, 0.2, f"per-point values agree\nto {relative_spread(x):.0e} (relative):\nno spread to draw",
+                transform=ax.transAxes, ha="center", va="center", fontsize=8, color="0.35", zorder=4,
+                bbox=dict(fc="white", ec="none", alpha=0.8))
+        ax.set_yticks([])
+    if v is not None:
+        ax.axvline(v, color="#b2182b", lw=1.6, zorder=3)
+    if truth is not None and lo <= truth <= hi:
+        ax.axvline(truth, color="black", ls="--", lw=1.2, zorder=3)
+    elif truth is not None:
+        right = truth > hi
+        ax.annotate(f"{base_label} {truth:+.4f}", xy=(0.99 if right else 0.01, 0.9), xycoords="axes fraction",
+                    ha="right" if right else "left", va="center", fontsize=8,
+                    bbox=dict(boxstyle="rarrow" if right else "larrow", fc="white", ec="0.3", lw=0.8))
+    ax.set_xlim(lo, hi)
+    ax.ticklabel_format(axis="x", useOffset=False)  # no offset printed over the label
+    ax.set_xlabel(f"{n} [-]")
+    ax.set_ylabel("count" if kind != "line" else "")
+    cut = data.size - shown.size
+    count = {"members": f"{data.size} networks", "points": f"n = {data.size}", "line": f"n = {x.size}"}[kind]
+    head = n if v is None else f"{n} = {fmt_value(v)}" + (f" ± {fmt_std(s)}" if s is not None else "")
+    ax.set_title(head + (f"  ({cut} of {data.size} off-scale)" if cut else f"  ({count})"), fontsize=9.5)
+
+
+def _delta_legend(panels: dict[str, DeltaPanel], base, base_label: str) -> list:
     from matplotlib.lines import Line2D
     from matplotlib.patches import Patch
+
+    kinds = {panel_kind(p) for p in panels.values()}
+    std_label = next(iter(panels.values())).std_label
+    handles = []
+    if "points" in kinds:
+        handles += [Patch(color="#6f8fc0", label="per-point estimates"),
+                    Patch(color="#f2c14e", alpha=0.35, label="trimmed band (the values averaged)")]
+    if "members" in kinds:
+        handles.append(Patch(color="#6f8fc0", label="bootstrap networks' values"))
+    if kinds - {"points"}:
+        handles.append(Patch(color="#b9d3ee", alpha=0.5, label=f"estimate ± {std_label}"))
+    what = "trimmed mean" if kinds == {"points"} else "reported value"
+    handles.append(Line2D([], [], color="#b2182b", lw=1.6, label=f"estimate ({what})"))
+    if base:
+        handles.append(Line2D([], [], color="black", ls="--", lw=1.2, label=base_label))
+    return handles
+
+
+def delta_histograms(panels: dict[str, DeltaPanel], base: dict | None, base_label: str, title: str) -> Figure:
+    """One coefficient's Delta-method parameters, a panel each: the distribution behind the
+    reported std (bootstrap networks, or the per-point estimates with the trimmed band), or,
+    where the per-point values agree to rounding, the value with its std and no histogram."""
     from matplotlib.ticker import MaxNLocator
 
-    names = [n for n in per_point if n.startswith(coefficient + "_")]
+    names = list(panels)
     ncol = min(3, len(names))
     nrow = math.ceil(len(names) / ncol)
     fig = new_figure(3.7 * ncol + 0.4, 2.5 * nrow + 0.95, layout=None)
@@ -156,49 +285,11 @@ def delta_histograms(coefficient: str, per_point: dict[str, list], band: dict[st
     with matplotlib.rc_context(RC):
         axes = np.atleast_1d(fig.subplots(nrow, ncol, squeeze=False)).ravel()
         for ax, n in zip(axes, names):
-            x = np.asarray(per_point[n], dtype=float)
-            x = x[np.isfinite(x)]
-            if x.size == 0:
-                ax.set_visible(False)
-                continue
-            lo_b, hi_b = (list(band[n])[:2] if band.get(n) else [None, None])
-            # Show the body of the distribution; per-point values can have far tails.
-            q1, q99 = np.percentile(x, [1, 99])
-            marks = [v for v in (lo_b, hi_b, estimate.get(n)) if v is not None]
-            lo, hi = min([q1] + marks), max([q99] + marks)
-            truth = (base or {}).get(n)
-            # The truth widens the axis only if that keeps the histogram readable; else an arrow.
-            if truth is not None and (hi - lo) > 0 and lo - 0.5 * (hi - lo) <= truth <= hi + 0.5 * (hi - lo):
-                lo, hi = min(lo, truth), max(hi, truth)
-            pad = 0.06 * (hi - lo) if hi > lo else max(abs(hi), 1e-3) * 0.1
-            lo, hi = lo - pad, hi + pad
-            shown = x[(x >= lo) & (x <= hi)]
-            if lo_b is not None and hi_b is not None:
-                ax.axvspan(lo_b, hi_b, color="#f2c14e", alpha=0.35, zorder=0, lw=0)
-            ax.hist(shown, bins=int(min(60, max(15, 2 * np.sqrt(shown.size)))), range=(lo, hi), color="#6f8fc0",
-                    alpha=0.85, edgecolor="#3d5a8a", lw=0.4, zorder=2)
-            if estimate.get(n) is not None:
-                ax.axvline(estimate[n], color="#b2182b", lw=1.6, zorder=3)
-            if truth is not None and lo <= truth <= hi:
-                ax.axvline(truth, color="black", ls="--", lw=1.2, zorder=3)
-            elif truth is not None:
-                right = truth > hi
-                ax.annotate(f"{base_label} {truth:+.4f}", xy=(0.99 if right else 0.01, 0.9), xycoords="axes fraction",
-                            ha="right" if right else "left", va="center", fontsize=8,
-                            arrowprops=None, bbox=dict(boxstyle="rarrow" if right else "larrow", fc="white", ec="0.3", lw=0.8))
-            ax.set_xlim(lo, hi)
+            _delta_panel(ax, n, panels[n], (base or {}).get(n), base_label)
             ax.xaxis.set_major_locator(MaxNLocator(4))
-            ax.set_xlabel(f"{n} [-]")
-            ax.set_ylabel("count")
-            cut = x.size - shown.size
-            head = f"{n} = {estimate[n]:+.4f}" if estimate.get(n) is not None else n
-            ax.set_title(head + (f"  ({cut} of {x.size} off-scale)" if cut else f"  (n = {x.size})"), fontsize=9.5)
         for ax in axes[len(names):]:
             ax.set_visible(False)
-        handles = [Patch(color="#f2c14e", alpha=0.35, label="trimmed band (the values averaged)"),
-                   Line2D([], [], color="#b2182b", lw=1.6, label="estimate (trimmed mean)")]
-        if base:
-            handles.append(Line2D([], [], color="black", ls="--", lw=1.2, label=base_label))
+        handles = _delta_legend(panels, base, base_label)
         h = fig.get_size_inches()[1]
         fig.suptitle(title, y=1 - 0.1 / h, va="top")
         fig.legend(handles=handles, loc="upper center", ncol=len(handles), frameon=False,
@@ -221,7 +312,8 @@ def coefficient_figure(t: np.ndarray, measured, models: dict, colour: dict[str, 
                     rms = float(np.sqrt(np.mean(res ** 2)))
                     ax.plot(t, m[c], color=colour[lab], lw=1.1, ls="--", label=f"{lab} (rms {rms:.2e})")
             ax.set_ylabel(f"{c} [-]")
-            ax.legend(loc="best", ncol=min(3, len(models) + 1), framealpha=0.85)
+            # Outside the axes, right: a legend never hides a peak.
+            ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
         axes[-1].set_xlabel("time [s]")
         fig.suptitle(title)
     return fig
@@ -231,8 +323,8 @@ def output_fit_figure(t: np.ndarray, measured: dict, models: dict, colour: dict[
     """Per output a row: measured against model (left) and the residual measured - model (right).
     ``measured``: channel -> SI array; ``models``: label -> {channel: SI array}."""
     channels = [c for c in measured if any(c in m for m in models.values())]
-    fig = new_figure(11.5, 1.75 * len(channels) + 1.0, layout=None)
-    margins(fig, 0.85, 0.2, 0.5, 0.65, 0.2, 0.5)
+    fig = new_figure(11.5, 1.75 * len(channels) + 1.2, layout=None)
+    margins(fig, 0.85, 0.2, 0.5, 0.85, 0.2, 0.5)
     with matplotlib.rc_context(RC):
         axes = fig.subplots(len(channels), 2, sharex=True, squeeze=False, width_ratios=[2.2, 1])
         for (ax, axr), ch in zip(axes, channels):
@@ -253,10 +345,13 @@ def output_fit_figure(t: np.ndarray, measured: dict, models: dict, colour: dict[
             axr.axhline(0.0, color="0.5", lw=0.7)
             axr.set_title("residual", loc="left", fontsize=9)
             axr.set_ylabel(f"[{unit}]")
-        axes[0, 0].legend(loc="upper right", ncol=len(models) + 1, framealpha=0.85)
         axes[-1, 0].set_xlabel("time [s]")
         axes[-1, 1].set_xlabel("time [s]")
-        fig.suptitle(title)
+        h = fig.get_size_inches()[1]
+        fig.suptitle(title, y=1 - 0.1 / h, va="top")
+        # Above the panels, below the title: a legend never hides a peak.
+        fig.legend(*axes[0, 0].get_legend_handles_labels(), loc="upper center", ncol=len(models) + 1,
+                   frameon=False, bbox_to_anchor=(0.5, 1 - 0.36 / h))
     return fig
 
 
@@ -275,7 +370,7 @@ def inputs_figure(t: np.ndarray, channels: dict, correlation, condition_number: 
                 ax_u.plot(t, np.asarray(channels[ch]) * k, color=style, lw=1.2, label=name)
         ax_u.set_ylabel("deflection [deg]")
         ax_u.set_title("control inputs", loc="left", fontsize=9.5)
-        ax_u.legend(loc="upper right")
+        ax_u.legend(loc="lower right", bbox_to_anchor=(1.0, 1.0), ncol=3, frameon=False)  # above the axes
         for ch, style in (("beta", "#9467bd"), ("p", "#ff7f0e"), ("r", "#17becf")):
             if ch in channels:
                 name, unit, k = CHANNEL_DISPLAY[ch]
@@ -283,7 +378,7 @@ def inputs_figure(t: np.ndarray, channels: dict, correlation, condition_number: 
         ax_x.set_ylabel("deg, deg/s")
         ax_x.set_xlabel("time [s]")
         ax_x.set_title("response", loc="left", fontsize=9.5)
-        ax_x.legend(loc="upper right")
+        ax_x.legend(loc="lower right", bbox_to_anchor=(1.0, 1.0), ncol=3, frameon=False)
         names = list(correlation.columns)
         C = correlation.to_numpy(dtype=float)
         im = ax_c.imshow(C, vmin=-1, vmax=1, cmap="RdBu_r")

@@ -1,8 +1,9 @@
 """Parameter tables: estimates side by side with truth or reference values, as text, markdown or CSV.
 
 One row per parameter (every parameter of the contract, in the contract's order, then any
-extra names an estimate carries); per method its value, its own accuracy figure (std), whether
-it is identifiable, and, when a truth or reference column is given, the error against it.
+extra names an estimate carries); per method its value, its own accuracy figure (std, whose
+meaning depends on the method: :func:`std_kind`), whether it is identifiable, and, when a
+truth or reference column is given, the error against it.
 """
 
 from __future__ import annotations
@@ -11,25 +12,37 @@ import math
 
 import pandas as pd
 
-from ..records import PARAMETERS, Estimate
+from ..records import COEFFICIENTS, PARAMETERS, Estimate
+from .formatting import fmt_std, fmt_value, missing, unique_labels
+
+#: The offsets C_0: trim-dependent, judged by their absolute error and shown apart from the derivatives.
+OFFSETS = tuple(f"{c}_0" for c in COEFFICIENTS)
+
+#: What each method's std is, and its short form for column headers and legends.
+STD_KINDS = {"oem": ("Cramér-Rao bound", "CR bound"), "ls": ("standard error", "std error"),
+             "delta-paper": ("trimmed per-point standard deviation", "trimmed std"),
+             "delta-refined": ("spread of the bootstrap networks", "bootstrap std")}
 
 #: |truth| below which a relative error is not meaningful (zero-valued true parameters).
 RELATIVE_ERROR_FLOOR = 1e-3
 
 
-def _base_label(est: Estimate) -> str:
-    mode = (est.diagnostics or {}).get("mode")
+def method_key(est: Estimate) -> str:
+    """method[-mode] of an estimate (``delta-refined``), whatever label it is shown under."""
+    mode = (est.diagnostics or {}).get("mode") or (est.options or {}).get("mode")
     return f"{est.method}-{mode}" if mode and not str(est.method).endswith(str(mode)) else str(est.method)
 
 
 def method_labels(estimates: list[Estimate], labels: list[str] | None = None) -> list[str]:
     """Column label of each estimate: the given label, else method[-mode]; repeats get #2, #3."""
-    out, seen = [], {}
-    for i, e in enumerate(estimates):
-        lab = labels[i] if labels and i < len(labels) and labels[i] else _base_label(e)
-        seen[lab] = seen.get(lab, 0) + 1
-        out.append(lab if seen[lab] == 1 else f"{lab}#{seen[lab]}")
-    return out
+    return unique_labels(labels[i] if labels and i < len(labels) and labels[i] else method_key(e)
+                         for i, e in enumerate(estimates))
+
+
+def std_kind(est: Estimate) -> tuple[str, str]:
+    """(what the estimate's std is, its short form): by method, ``as given`` for others."""
+    key = method_key(est)
+    return STD_KINDS.get(key) or STD_KINDS.get(str(est.method)) or ("std as given in the estimate", "std")
 
 
 def reference_values(reference) -> dict[str, float]:
@@ -58,8 +71,8 @@ def _num_or_none(x):
 
 def parameter_table(estimates: list[Estimate], truth: dict | None = None, reference: dict | None = None,
                     labels: list[str] | None = None) -> pd.DataFrame:
-    """One row per parameter; per method ``LABEL`` (value), ``LABEL std``, ``LABEL ok``
-    (False where the method flagged it unidentifiable) and, against the truth (else the
+    """One row per parameter; per method ``LABEL`` (value), ``LABEL std``, ``LABEL identifiable``
+    (False where the method flagged it unidentifiable from the data) and, against the truth (else the
     reference), ``LABEL error`` (value - base) and ``LABEL error %`` (relative to |base|)."""
     truth_v = reference_values(truth) if truth is not None else None
     ref_v = reference_values(reference) if reference is not None else None
@@ -79,7 +92,7 @@ def parameter_table(estimates: list[Estimate], truth: dict | None = None, refere
             value = None if entry is None else _num_or_none(entry.get("value"))
             row[lab] = value
             row[f"{lab} std"] = None if entry is None else _num_or_none(entry.get("std"))
-            row[f"{lab} ok"] = None if entry is None else bool(entry.get("identifiable", True))
+            row[f"{lab} identifiable"] = None if entry is None else bool(entry.get("identifiable", True))
             if truth_v is not None or ref_v is not None:
                 err = None if (base is None or value is None) else value - base
                 row[f"{lab} error"] = err
@@ -90,18 +103,12 @@ def parameter_table(estimates: list[Estimate], truth: dict | None = None, refere
 
 
 def _flagged(ok) -> bool:
-    """True where a method marked the parameter not identifiable (ok is a bool or numpy bool)."""
-    return ok is not None and not (isinstance(ok, float) and math.isnan(ok)) and not bool(ok)
+    """True where a method marked the parameter not identifiable (a bool or numpy bool)."""
+    return not missing(ok) and not bool(ok)
 
 
-def _missing(x) -> bool:
-    return x is None or (isinstance(x, float) and math.isnan(x))
-
-
-def _num(x, width=9, prec=4) -> str:
-    if _missing(x):
-        return "-".rjust(width)
-    return f"{x:+.{prec}f}".rjust(width)
+def _num(x, width=9) -> str:
+    return ("-" if missing(x) else fmt_value(x)).rjust(width)
 
 
 def format_table(estimates: list[Estimate], truth: dict | None = None, reference: dict | None = None,
@@ -126,8 +133,8 @@ def format_table(estimates: list[Estimate], truth: dict | None = None, reference
         if reference is not None:
             line += " " + _num(row.get("reference"))
         for m in methods:
-            v, s, ok = row.get(m), row.get(f"{m} std"), row.get(f"{m} ok")
-            cell = _num(v) + (f" ({s:.4f})" if not _missing(s) else " (  -   )")
+            v, s, ok = row.get(m), row.get(f"{m} std"), row.get(f"{m} identifiable")
+            cell = _num(v) + (f" ({fmt_std(s)})" if not missing(s) else " (  -   )")
             cell += "*" if _flagged(ok) else " "
             line += cell.rjust(22)
         lines.append(line)
@@ -136,58 +143,42 @@ def format_table(estimates: list[Estimate], truth: dict | None = None, reference
     return "\n".join(lines)
 
 
-def _fmt(x, prec=4, signed=True) -> str:
-    """4 decimals like the paper's tables; small non-zero numbers in scientific notation so
-    that a C_0 of 3e-5 does not read as zero."""
-    if _missing(x):
+def _error_cell(err, rel) -> str:
+    if missing(err):
         return "–"
-    if x != 0 and abs(x) < 10 ** -(prec - 1):
-        return f"{x:+.2e}" if signed else f"{x:.2e}"
-    return f"{x:+.{prec}f}" if signed else f"{x:.{prec}f}"
+    return fmt_value(err) + ("" if missing(rel) else f" ({rel:+.1f} %)")
 
 
 def report_rows(estimates: list[Estimate], truth: dict | None = None, reference: dict | None = None,
-                labels: list[str] | None = None) -> tuple[list[str], list[list[str]], list[str]]:
+                labels: list[str] | None = None, names=None,
+                std_labels: dict[str, str] | None = None) -> tuple[list[str], list[list[str]], list[str]]:
     """Header, rows and footnotes of the report's parameter table (strings, for markdown/HTML).
 
-    Per method a value cell ``-0.9746 ± 0.0037`` (``*`` = not identifiable) and, with a truth
-    or reference, an error cell ``+0.0034 (0.3 %)``.
+    Rows: ``names`` (default every parameter). Per method a value cell ``-0.9746 ± 0.0037``
+    (``*`` = not identifiable) under the header ``LABEL value ± KIND`` (``std_labels``: which std
+    each method gives) and, with a truth or reference, an error cell ``+0.0034 (0.3 %)``.
     """
     df = parameter_table(estimates, truth, reference, labels)
     methods = method_labels(estimates, labels)
+    kinds = std_labels or {}
     compare_to = "truth" if truth is not None else ("reference" if reference is not None else None)
-    header = ["parameter"]
-    if truth is not None:
-        header.append("truth")
-    if reference is not None:
-        header.append("reference")
+    header = ["parameter"] + [c for c, given in (("truth", truth), ("reference", reference)) if given is not None]
     for m in methods:
-        header.append(f"{m} value ± std")
+        header.append(f"{m} value ± {kinds.get(m, 'std')}")
         if compare_to:
             header.append(f"{m} error")
     rows, starred = [], False
-    for p, row in df.iterrows():
-        cells = [p]
-        if truth is not None:
-            cells.append(_fmt(row.get("truth")))
-        if reference is not None:
-            cells.append(_fmt(row.get("reference")))
+    for p, row in df.loc[[n for n in (names or df.index) if n in df.index]].iterrows():
+        cells = [p] + [fmt_value(row.get(c)) for c in ("truth", "reference") if c in header]
         for m in methods:
-            v, s, ok = row.get(m), row.get(f"{m} std"), row.get(f"{m} ok")
-            if _missing(v):
-                cell = "not estimated"
-            else:
-                cell = _fmt(v) + ("" if _missing(s) else f" ± {_fmt(s, signed=False)}")
-                if _flagged(ok):
-                    cell += " *"
-                    starred = True
+            v, s, ok = row.get(m), row.get(f"{m} std"), row.get(f"{m} identifiable")
+            cell = "not estimated" if missing(v) else fmt_value(v) + ("" if missing(s) else f" ± {fmt_std(s)}")
+            if not missing(v) and _flagged(ok):
+                cell += " *"
+                starred = True
             cells.append(cell)
             if compare_to:
-                err, rel = row.get(f"{m} error"), row.get(f"{m} error %")
-                if _missing(err):
-                    cells.append("–")
-                else:
-                    cells.append(_fmt(err) + ("" if _missing(rel) else f" ({rel:+.1f} %)"))
+                cells.append(_error_cell(row.get(f"{m} error"), row.get(f"{m} error %")))
         rows.append(cells)
     notes = []
     if starred:
@@ -195,6 +186,4 @@ def report_rows(estimates: list[Estimate], truth: dict | None = None, reference:
     if compare_to:
         notes.append(f"error = value − {compare_to}; the percentage is relative to |{compare_to}| "
                      f"(not given where |{compare_to}| < {RELATIVE_ERROR_FLOOR:g}).")
-    notes.append("std is each method's own accuracy figure: Cramér-Rao bound (oem), standard error (ls), "
-                 "trimmed sample standard deviation (delta).")
     return header, rows, notes

@@ -1,0 +1,202 @@
+"""The comparison report in three steps: :func:`collect` what is compared, build one section per
+question (:mod:`flightid.report.sections`), :func:`write` the files."""
+
+from __future__ import annotations
+
+import os
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import pandas as pd
+
+from ..errors import FlightIDError
+from ..records import FlightRecord, atomic_write, check_writable
+from . import figures as F
+from . import sections as S
+from .condition import Condition, record_condition, reference_at_condition, truth_condition
+from .formatting import unique_labels
+from .html import to_html
+from .inputs import RecordFinder, load_estimates, load_reference, load_truth, read_estimate
+from .markdown import Document, Section, to_markdown
+from .tables import format_table, method_key, parameter_table
+
+#: The files of a report, beside its figures.
+REPORT_FILES = ("report.md", "report.html", "parameters.csv", "summary.csv")
+
+
+@dataclass
+class ReportResult:
+    """What :func:`compare` wrote, and the numbers behind it."""
+
+    output_dir: Path
+    markdown: Path
+    html: Path
+    table_csv: Path
+    summary_csv: Path
+    figures: list[Path]
+    table: pd.DataFrame
+    summary: pd.DataFrame
+    labels: list[str]
+    warnings: list[str] = field(default_factory=list)
+    skipped: list[str] = field(default_factory=list)
+
+
+@dataclass
+class Comparison:
+    """Everything the sections draw on, collected once."""
+
+    labels: list[str]
+    estimates: list
+    bases: list                      # each estimate file's folder (None for objects)
+    est_records: list                # per estimate, the records it came from
+    records: list                    # the records, each once, in first-seen order
+    record_labels: list
+    truth: dict | None
+    truth_source: object
+    reference: dict | None
+    reference_label: str
+    reference_source: object
+    colour: dict
+    conditions: list                 # of the records
+    truth_conditions: list
+    reference_condition: Condition | None
+    condition_notes: list
+    reconstruction: object = None    # the upstream reconstruction result
+    measured: list | None = None     # the records the reconstruction was fitted to
+    reconstructed: bool = False      # the records went through a reconstruction
+    figures: bool = True
+    notes: list = field(default_factory=list)     # earlier stages' warnings
+    skipped: list = field(default_factory=list)   # what the report could not show
+    table: pd.DataFrame | None = None
+
+    @property
+    def base(self) -> dict | None:
+        return self.truth if self.truth is not None else self.reference
+
+    @property
+    def base_label(self) -> str:
+        return "truth" if self.truth is not None else self.reference_label
+
+    def attempt(self, what: str, func):
+        """Draw one figure; a failure skips it with a note instead of losing the report."""
+        try:
+            return func()
+        except FlightIDError as exc:
+            self.skipped.append(f"{what} not drawn: {exc}")
+        except Exception as exc:  # noqa: BLE001 - an internal failure must not cost the whole report
+            if os.environ.get("FLIGHTID_DEBUG"):
+                raise
+            self.skipped.append(f"{what} not drawn (internal error {type(exc).__name__}: {' '.join(str(exc).split())})")
+        return None
+
+    def users(self, rec: FlightRecord) -> list[tuple[str, object]]:
+        """(label, estimate) of the methods estimated from ``rec``."""
+        return [(lab, est) for lab, est, recs in zip(self.labels, self.estimates, self.est_records)
+                if any(r is rec for r in recs)]
+
+
+def _was_reconstructed(reconstruction, records) -> bool:
+    return reconstruction is not None or any(isinstance(r.meta.get("reconstruction"), dict) for r in records)
+
+
+def collect(results, truth=None, reference=None, records=None, reconstruction=None, measured=None,
+            labels=None, notes=None, figures=True, reference_label=None) -> Comparison:
+    """Read and check every input; find the records; bring the reference to their condition."""
+    labs, ests, bases = load_estimates(results, labels)
+    finder = RecordFinder(records)
+    est_records = [finder.for_estimate(e, b) for e, b in zip(ests, bases)]
+    uniq: list[FlightRecord] = []
+    for recs in est_records:
+        uniq += [r for r in recs if all(r is not u for u in uniq)]
+    rec_labels = unique_labels(r.name for r in uniq)
+    conditions = [record_condition(r, f"record {n}") for r, n in zip(uniq, rec_labels)]
+    truth_v = load_truth(truth)
+    truth_conds = [c for c in (truth_condition(r) for r in uniq) if c is not None] if truth_v is not None else []
+    ref_v, ref_label = load_reference(reference)
+    aircraft = {str(r.meta.get("aircraft", {}).get("name", "")).lower() for r in uniq
+                if isinstance(r.meta.get("aircraft"), dict)} - {""}
+    ref_used, interpolated_label, ref_cond, cond_notes = reference_at_condition(ref_v, ref_label, conditions, aircraft)
+    if ref_used is not ref_v:
+        ref_label = interpolated_label  # a label naming the table's own speed would now be wrong
+    else:
+        ref_label = reference_label or ref_label
+    cmp = Comparison(labs, ests, bases, est_records, uniq, rec_labels, truth_v, truth, ref_used, ref_label,
+                     reference, F.colours(labs, [method_key(e) for e in ests]), conditions, truth_conds, ref_cond,
+                     cond_notes if ref_v is not None else [], reconstruction, measured,
+                     _was_reconstructed(reconstruction, uniq), figures, list(notes or []))
+    cmp.skipped += finder.notes
+    cmp.table = parameter_table(ests, truth_v, ref_used, labs)
+    return cmp
+
+
+def compare(results, truth=None, reference=None, *, reconstruction=None, measured=None, records=None,
+            output_dir: str | Path = "flightid-report", force: bool = False, title: str | None = None,
+            notes: list[str] | None = None, description: list[str] | None = None, figures: bool = True,
+            reference_label: str | None = None, sections: list[Section] | None = None,
+            labels: list[str] | None = None) -> ReportResult:
+    """Write the comparison report of ``results`` into ``output_dir``.
+
+    Parameters
+    ----------
+    results : ``{label: result}``, a result being an Estimate or an EST.json path (a list of
+        results is labelled method[-mode]; ``labels`` then names them).
+    truth : true values: a dict, a simulated FlightRecord, or its sidecar STEM.json.
+    reference : reference values: an Estimate, a dict, or a JSON file (estimate format or
+        name: value). A built-in ATTAS table is interpolated to the records' speed.
+    reconstruction : the flight-path reconstruction the records went through: its warnings and
+        its section (estimated sensor errors, beside the true ones of simulated records).
+    measured : the records the reconstruction was fitted to (default: the corrected ones).
+    records : FlightRecords (list or {name: record}) the estimates came from; records named
+        by ``estimate.record`` that are not given are read from disk.
+    force : replace an existing report (otherwise refuse, before any work).
+    notes : warnings of earlier stages (``"[stage] text"``) to list in the report.
+    description : paragraphs for the report's introduction (what was run).
+    figures : draw the figures (False: tables and text only, much faster).
+    reference_label : name of the reference values in the report.
+    sections : extra report sections, after the parameters.
+    """
+    out = Path(output_dir)
+    if out.exists() and not out.is_dir():
+        raise FlightIDError(f"output {out} exists and is not a folder")
+    if not force:  # before any work, and without creating the folder
+        for p in (out / f for f in REPORT_FILES):
+            if p.exists():
+                raise FlightIDError(f"output {p} exists; use --force to replace it")
+    cmp = collect(results, truth, reference, records, reconstruction, measured, labels, notes, figures,
+                  reference_label)
+    doc, summary = S.build(cmp, title, description, sections)
+    return write(out, doc, cmp, summary, force)
+
+
+def write(out: Path, doc: Document, cmp: Comparison, summary: pd.DataFrame, force: bool) -> ReportResult:
+    """Write the document, its figures and the two CSV tables in one go (all or nothing)."""
+    md_path, html_path, csv_path, summary_path = (out / f for f in REPORT_FILES)
+    figs = doc.figures()
+    fig_paths = [out / f.name for f in figs]
+    check_writable([md_path, html_path, csv_path, summary_path] + fig_paths, force)
+    files = {f_path: f.png for f_path, f in zip(fig_paths, figs)}
+    files[csv_path] = cmp.table.to_csv(float_format="%.6g", lineterminator="\n")
+    files[summary_path] = summary.to_csv(float_format="%.6g", lineterminator="\n")
+    files[md_path] = to_markdown(doc)
+    files[html_path] = to_html(doc)
+    atomic_write(files)
+    return ReportResult(out, md_path, html_path, csv_path, summary_path, fig_paths, cmp.table, summary, cmp.labels,
+                        S.warning_lines(cmp), S.unique(cmp.skipped))
+
+
+def compare_cli(args) -> ReportResult:
+    """``flightid compare``: args.estimates (paths), .truth, .reference, .output, .force."""
+    result = compare(list(args.estimates), truth=args.truth, reference=args.reference, output_dir=args.output,
+                     force=args.force)
+    cmp_truth = load_truth(args.truth)
+    ests = [read_estimate(p) for p in args.estimates]
+    ref = result.table["reference"].dropna().to_dict() if "reference" in result.table else None
+    print(format_table(ests, truth=cmp_truth, reference=ref, labels=result.labels))
+    for w in result.warnings:
+        print(f"warning: {w}", file=sys.stderr)
+    for n in result.skipped:
+        print(f"note: {n}", file=sys.stderr)
+    print(f"wrote {result.markdown}, {result.html} and {len(result.figures)} figures")
+    return result
+

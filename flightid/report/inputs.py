@@ -1,0 +1,191 @@
+"""What a comparison report reads: estimates (checked entry by entry), truth and reference values,
+and the records the estimates name."""
+
+from __future__ import annotations
+
+import difflib
+import math
+import os
+from pathlib import Path
+
+from ..errors import FlightIDError
+from ..records import PARAMETERS, Estimate, FlightRecord, read_json
+from .tables import method_labels, reference_values
+
+
+def _is_number(x) -> bool:
+    return isinstance(x, (int, float)) and not isinstance(x, bool)
+
+
+def _unknown_name(source: str, name: str) -> FlightIDError:
+    close = difflib.get_close_matches(str(name), PARAMETERS, n=1)
+    hint = f"; did you mean '{close[0]}'?" if close else ""
+    return FlightIDError(f"{source}: unknown parameter '{name}' (known: {PARAMETERS[0]} ... {PARAMETERS[-1]}, "
+                         f"the contract's 18){hint}")
+
+
+def check_parameters(parameters: dict, source: str) -> None:
+    """Refuse, in one line naming the entry, a parameter the contract does not know or a value,
+    std or identifiable flag of the wrong type (hand-written estimates). ``parameters``: an
+    estimate's, as objects {"value", "std", "identifiable"} or bare numbers."""
+    for name, entry in parameters.items():
+        if name not in PARAMETERS:
+            raise _unknown_name(source, name)
+        if not isinstance(entry, dict):
+            entry = {"value": entry}
+        v, s = entry.get("value"), entry.get("std")
+        if v is not None and not (_is_number(v) and math.isfinite(v)):
+            raise FlightIDError(f"{source}: parameter '{name}': value {v!r} is not a number")
+        if s is not None and not (_is_number(s) and (s >= 0 or math.isnan(s))):
+            raise FlightIDError(f"{source}: parameter '{name}': std {s!r} is not a non-negative number or null")
+        if not isinstance(entry.get("identifiable", True), bool):
+            raise FlightIDError(f"{source}: parameter '{name}': identifiable {entry['identifiable']!r} "
+                                "is not true or false")
+
+
+def check_estimate(est: Estimate, source: str) -> Estimate:
+    """``est``, once :func:`check_parameters` found nothing wrong with its parameters."""
+    check_parameters(est.parameters, source)
+    return est
+
+
+def read_estimate(path) -> Estimate:
+    """An EST.json file, every parameter entry checked before it is used."""
+    path = Path(path)
+    if not path.exists():
+        raise FlightIDError(f"estimate file not found: {path}")
+    data = read_json(path, "estimate")
+    if isinstance(data, dict) and isinstance(data.get("parameters"), dict):
+        check_parameters(data["parameters"], str(path))
+    return Estimate.from_dict(data, str(path))
+
+
+def load_estimates(results, labels: list[str] | None = None) -> tuple[list[str], list[Estimate], list[Path | None]]:
+    """Labels, estimates and each estimate file's folder (None for objects) from ``{label: result}``,
+    a list of results or one result; a result is an Estimate or an EST.json path."""
+    if isinstance(results, (Estimate, str, os.PathLike)):
+        results = [results]
+    if isinstance(results, dict):
+        labels, results = list(results), list(results.values())
+    ests, bases = [], []
+    for r in results:
+        if isinstance(r, Estimate):
+            ests.append(check_estimate(r, f"estimate {r.method}"))
+            bases.append(None)
+        else:
+            ests.append(read_estimate(r))
+            bases.append(Path(r).resolve().parent)
+    if not ests:
+        raise FlightIDError("no estimates to compare")
+    return method_labels(ests, labels), ests, bases
+
+
+def load_truth(truth) -> dict[str, float] | None:
+    """True values from a dict, a FlightRecord, or a record sidecar / csv path (its ``truth``)."""
+    if truth is None:
+        return None
+    if isinstance(truth, FlightRecord):
+        if "truth" not in truth.meta:
+            raise FlightIDError(f"record {truth.name} has no 'truth' section (only simulations have one)")
+        return reference_values(truth.meta["truth"])
+    if isinstance(truth, dict):
+        return reference_values(truth)
+    path = Path(truth)
+    if path.suffix.lower() == ".csv" or path.suffix == "":
+        path = path.with_suffix(".json")
+    if not path.exists():
+        raise FlightIDError(f"truth file not found: {path}")
+    data = read_json(path, "truth file")
+    if isinstance(data, dict) and isinstance(data.get("truth"), dict):
+        return reference_values(data["truth"])
+    raise FlightIDError(f"{path}: no 'truth' section (give the sidecar STEM.json of a simulated record)")
+
+
+def _checked_values(values: dict, source: str) -> dict[str, float]:
+    check_parameters(values, source)
+    return reference_values(values)
+
+
+def load_reference(reference) -> tuple[dict[str, float] | None, str]:
+    """Reference values and their label from an Estimate, a dict, or a JSON file (estimate
+    format, or a plain {name: value} object)."""
+    if reference is None:
+        return None, "reference"
+    if isinstance(reference, Estimate):
+        return reference_values(check_estimate(reference, "reference")), reference.method
+    if isinstance(reference, dict):
+        if "parameters" in reference:
+            est = check_estimate(Estimate.from_dict(reference, "reference"), "reference")
+            return reference_values(est), est.method
+        return _checked_values(reference, "reference"), "reference"
+    path = Path(reference)
+    if not path.exists():
+        raise FlightIDError(f"reference file not found: {path}")
+    data = read_json(path, "reference file")
+    if isinstance(data, dict) and isinstance(data.get("parameters"), dict):
+        check_parameters(data["parameters"], str(path))
+        est = Estimate.from_dict(data, str(path))
+        return reference_values(est), est.method if est.method != "unknown" else path.stem
+    if isinstance(data, dict) and all(_is_number(v) for v in data.values()):
+        return _checked_values(data, str(path)), path.stem
+    raise FlightIDError(f"{path}: not a reference (expected an estimate file or an object of name: value)")
+
+
+def record_keys(est: Estimate) -> list[str]:
+    """The record names (or paths) an estimate says it came from."""
+    rec = est.record
+    if not rec:
+        return []
+    return [str(r) for r in (rec if isinstance(rec, (list, tuple)) else [rec]) if r]
+
+
+class RecordFinder:
+    """Finds the records estimates name: among those given, else as files (as written, or
+    relative to the estimate file's folder)."""
+
+    def __init__(self, records):
+        if records is None:
+            records = []
+        if isinstance(records, FlightRecord):
+            records = [records]
+        self.given = dict(records) if isinstance(records, dict) else {r.name: r for r in records}
+        self.cache: dict[str, FlightRecord] = {}
+        self.notes: list[str] = []
+
+    def _given(self, key: str) -> FlightRecord | None:
+        stem = Path(key).with_suffix("").name if Path(key).suffix.lower() in (".csv", ".json") else Path(key).name
+        for name, rec in self.given.items():
+            if key == name or stem == name or Path(name).name == stem:
+                return rec
+        return None
+
+    def find(self, key: str, base: Path | None) -> FlightRecord | None:
+        rec = self._given(key)
+        if rec is not None:
+            return rec
+        candidates = [Path(key)]
+        if base is not None:
+            if not Path(key).is_absolute():
+                candidates.append(base / key)
+            # a run folder moved or opened from elsewhere: beside the estimate, or OUT/records/
+            candidates += [base / Path(key).name, base.parent / "records" / Path(key).name]
+        for c in candidates:
+            c = c if c.suffix.lower() == ".csv" else c.with_name(c.name + ".csv")
+            if c.exists():
+                ck = str(c.resolve())
+                if ck not in self.cache:
+                    try:
+                        self.cache[ck] = FlightRecord.read(c)
+                    except FlightIDError as exc:
+                        self.notes.append(f"record {c} could not be read ({exc}): its figures are skipped")
+                        return None
+                return self.cache[ck]
+        self.notes.append(f"record '{key}' not found: its time-history figures are skipped")
+        return None
+
+    def for_estimate(self, est: Estimate, base: Path | None) -> list[FlightRecord]:
+        keys = record_keys(est)
+        if not keys:
+            return list(self.given.values())  # hand-written estimate: the records the caller gave
+        found = [self.find(k, base) for k in keys]
+        return [r for r in found if r is not None]
