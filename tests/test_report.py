@@ -218,3 +218,251 @@ def test_output_error_fit_with_true_parameters(tmp_path):
     assert set(r2) >= {"beta", "p", "r", "phi", "ay"}
     assert min(r2.values()) > 0.99, r2
     assert not res.skipped
+
+
+# ---- the report says what is true ---------------------------------------------------------------
+from types import SimpleNamespace  # noqa: E402
+
+from flightid.aircraft import ATTAS_REFERENCE_DERIVATIVES  # noqa: E402
+from flightid.cli import main  # noqa: E402
+from flightid.report import figures as F  # noqa: E402
+from flightid.report.compare import collect  # noqa: E402
+from flightid.report.formatting import fmt_std, unique_labels  # noqa: E402
+from flightid.report.sections import record_description  # noqa: E402
+
+
+def test_tiny_stds_print_in_scientific_notation_everywhere(tmp_path):
+    assert fmt_std(3.93e-05) == "3.9e-05" and fmt_std(0.0037) == "0.0037" and fmt_std(0.0) == "0"
+    est = Estimate("ls", {"Cy_0": {"value": -0.0023, "std": 3.93e-05}, "Cl_p": {"value": -0.97, "std": 0.0035}})
+    text = format_table([est])
+    assert "(3.9e-05)" in text and "(0.0000)" not in text and "(0.0035)" in text
+    compare({"ls": est}, output_dir=tmp_path / "rep", figures=False)
+    md = (tmp_path / "rep" / "report.md").read_text()
+    assert "± 3.9e-05" in md and "± 0.0000" not in md
+
+
+def test_one_label_deduplication():
+    assert unique_labels(["a", "b", "a", "a"]) == ["a", "b", "a#2", "a#3"]
+
+
+def test_method_colours_do_not_depend_on_the_column_order():
+    one = F.colours(["ls", "oem", "delta-paper", "delta-refined"])
+    two = F.colours(["delta-refined", "oem", "ls", "delta-paper"])
+    assert one == two
+    assert len(set(one.values())) == 4
+    # a method shown under the user's label keeps its method's colour
+    a = Estimate("ls", {"Cl_p": {"value": -0.9, "std": 0.01}})
+    b = Estimate("delta", {"Cl_p": {"value": -0.9, "std": 0.01}}, diagnostics={"mode": "refined"})
+    c1 = collect({"least squares": a, "Delta": b}).colour
+    c2 = collect({"Delta": b, "least squares": a}).colour
+    assert c1 == c2 and c1["least squares"] == one["ls"] and c1["Delta"] == one["delta-refined"]
+    # two estimates of one method still get two colours, the same ones in either order
+    d = F.colours(["ls", "ls again"], ["ls", "ls"])
+    assert d["ls"] != d["ls again"] and F.colours(["ls again", "ls"], ["ls", "ls"])["ls again"] != one["ls"]
+
+
+@pytest.mark.parametrize("entry, named", [({"Cl_pp": {"value": -0.9}}, "'Cl_pp'"),
+                                          ({"Cl_p": {"value": "-0.9"}}, "'Cl_p'"),
+                                          ({"Cl_p": "abc"}, "'Cl_p'"),
+                                          ({"Cl_p": {"value": -0.9, "std": "small"}}, "'Cl_p'")])
+def test_bad_hand_written_estimate_is_refused_in_one_line(tmp_path, capsys, entry, named):
+    (tmp_path / "bad.json").write_text(json.dumps({"method": "mine", "parameters": entry}))
+    assert main(["compare", str(tmp_path / "bad.json"), "-o", str(tmp_path / "rep")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and named in err[0] and "internal error" not in err[0], err
+    assert not (tmp_path / "rep").exists()
+    if "Cl_pp" in named:
+        assert "did you mean 'Cl_p'" in err[0]
+
+
+def test_misspelt_reference_name_is_refused(tmp_path):
+    with pytest.raises(FlightIDError, match="unknown parameter 'Cn_rr'"):
+        load_reference({"Cn_rr": -0.5})
+
+
+def _linear_attas(kts):
+    w = (kts - 160.0) / (250.0 - 160.0)
+    lo, hi = ATTAS_REFERENCE_DERIVATIVES[160.0], ATTAS_REFERENCE_DERIVATIVES[250.0]
+    return {k: lo[k] + w * (hi[k] - lo[k]) for k in lo}
+
+
+def test_builtin_reference_is_interpolated_to_the_records_speed(tmp_path):
+    rec = simulate_lateral(preset("case5"), speed_kts=200.0)
+    est = make_estimator("ls").fit(rec)
+    res = compare({"ls": est}, reference=ATTAS_REFERENCE_DERIVATIVES[160.0], records=[rec],
+                  output_dir=tmp_path / "rep", figures=False)
+    csv = pd.read_csv(tmp_path / "rep" / "parameters.csv", index_col=0)
+    eas = float(np.mean(rec["V"] * np.sqrt(rec["rho"] / 1.225))) / (1852.0 / 3600.0)
+    assert eas == pytest.approx(200.0, abs=0.1)
+    expected = _linear_attas(eas)
+    for p in PARAMETERS:
+        assert res.table.loc[p, "reference"] == pytest.approx(expected[p], abs=1e-9), p
+        assert csv.loc[p, "reference"] == pytest.approx(expected[p], rel=1e-5, abs=1e-9), p
+    assert csv.loc["Cl_r", "reference"] != pytest.approx(ATTAS_REFERENCE_DERIVATIVES[160.0]["Cl_r"], abs=1e-3)
+    md = res.markdown.read_text()
+    assert "interpolated linearly between the 160 and 250 kn tables" in md and "200.0 kn" in md
+    # the estimates from a 200 kn record are close to the 200 kn reference, not to the 160 kn one
+    assert abs(res.table.loc["Cl_r", "ls error"]) < 0.01
+
+
+def test_reference_outside_the_tables_says_the_conditions_differ(tmp_path):
+    rec = simulate_lateral(preset("case5"), speed_kts=130.0)
+    est = make_estimator("ls").fit(rec)
+    res = compare({"ls": est}, reference=ATTAS_REFERENCE_DERIVATIVES[160.0], records=[rec],
+                  output_dir=tmp_path / "rep", figures=False)
+    md = res.markdown.read_text()
+    assert "compares different flight conditions" in md and "130.0 kn EAS" in md
+    assert res.table.loc["Cl_p", "reference"] == ATTAS_REFERENCE_DERIVATIVES[160.0]["Cl_p"]
+
+
+def test_flight_condition_of_record_and_truth_in_the_markdown(tmp_path):
+    rec = simulate_lateral(preset("case5"), speed_kts=200.0, altitude_ft=10000.0)
+    est = make_estimator("ls").fit(rec)
+    compare({"ls": est}, truth=rec, records=[rec], output_dir=tmp_path / "rep", figures=False)
+    md = (tmp_path / "rep" / "report.md").read_text()
+    sec = md[md.index("## Flight condition"):md.index("## Parameter estimates")]
+    row = next(line for line in sec.splitlines() if line.startswith("| record case5"))
+    cells = [c.strip() for c in row.strip("|").split("|")]
+    V = rec.meta["condition"]["V"]  # the simulator's trim TAS
+    h = 10000.0 * 0.3048
+    mach = V / np.sqrt(1.4 * 287.053 * (288.15 - 0.0065 * h))  # ISA speed of sound
+    assert cells[1].startswith(f"{V:.1f} m/s")
+    assert cells[2].startswith("200.0")
+    assert cells[3] == "10,000" and cells[4] == f"{mach:.3f}" and cells[5] == "17,631"
+    assert "| truth (case5: trim condition) |" in sec
+
+
+def test_offsets_are_judged_apart_in_summary_and_table(case5_files, tmp_path):
+    d, rec, est = case5_files
+    truth = rec.meta["truth"]
+    res = compare({"ls": est}, truth=truth, output_dir=tmp_path / "rep", figures=False)
+
+    def within(names):
+        ok = [p for p in names if est.std(p)]
+        return f"{sum(abs(est.value(p) - truth[p]) <= 2 * est.std(p) for p in ok)}/{len(ok)}"
+    offsets = ["Cy_0", "Cl_0", "Cn_0"]
+    derivs = [p for p in PARAMETERS if p not in offsets]
+    assert res.summary.loc["ls", "within 2 std"] == within(derivs)
+    assert res.summary.loc["ls", "offsets within 2 std"] == within(offsets)
+    rel = [abs(100 * (est.value(p) - truth[p]) / truth[p]) for p in derivs if abs(truth[p]) >= 1e-3]
+    assert res.summary.loc["ls", "median |error| %"] == pytest.approx(np.median(rel))
+    md = res.markdown.read_text()
+    offset_table = md[md.index("Offsets C_0"):]
+    assert all(f"| {p} |" in offset_table for p in offsets)
+    assert "| Cl_p |" not in offset_table.split("\n\n")[1]
+    csv = pd.read_csv(tmp_path / "rep" / "parameters.csv", index_col=0)
+    assert "ls identifiable" in csv and not any(c.endswith(" ok") for c in csv.columns)
+
+
+def test_std_is_named_by_method_in_the_table(tmp_path):
+    ests = {"ls": Estimate("ls", {"Cl_p": {"value": -0.9, "std": 0.01}}),
+            "oem": Estimate("oem", {"Cl_p": {"value": -0.9, "std": 0.01}}),
+            "dp": Estimate("delta", {"Cl_p": {"value": -0.9, "std": 0.01}}, diagnostics={"mode": "paper"}),
+            "dr": Estimate("delta", {"Cl_p": {"value": -0.9, "std": 0.01}}, diagnostics={"mode": "refined"})}
+    md = compare(ests, output_dir=tmp_path / "rep", figures=False).markdown.read_text()
+    for head in ("ls value ± std error", "oem value ± CR bound", "dp value ± trimmed std", "dr value ± bootstrap std"):
+        assert head in md, head
+    assert "trimmed sample standard deviation" not in md
+
+
+def _refined_delta(members: bool):
+    rng = np.random.default_rng(1)
+    # Refined mode: the gradients of a near-linear network agree to ~1e-10 over the points.
+    per_point = {p: (v + 1e-11 * rng.standard_normal(200)).tolist()
+                 for p, v in (("Cl_p", -0.977), ("Cl_r", 0.42), ("Cl_beta", -0.126))}
+    boot = {p: (np.mean(v) + 0.002 * rng.standard_normal(8)).tolist() for p, v in per_point.items()}
+    diag = {"mode": "refined", "per_point": per_point,
+            "trimmed_band": {p: [min(v), max(v)] for p, v in per_point.items()}}
+    if members:
+        diag["bootstrap"] = boot
+    params = {p: {"value": float(np.mean(v)), "std": float(np.std(boot[p], ddof=1))} for p, v in per_point.items()}
+    return Estimate("delta", params, diagnostics=diag)
+
+
+def test_refined_delta_draws_no_histogram_of_rounding_noise():
+    est = _refined_delta(members=False)
+    d = est.diagnostics
+    panels = {n: F.DeltaPanel(d["per_point"][n], d["trimmed_band"][n], est.value(n), est.std(n), None, "bootstrap std")
+              for n in d["per_point"]}
+    assert {F.panel_kind(p) for p in panels.values()} == {"line"}
+    fig = F.delta_histograms(panels, {"Cl_p": -0.978}, "truth", "refined")
+    F.png_bytes(fig)
+    for ax in [a for a in fig.axes if a.get_visible()]:
+        assert ax.xaxis.get_major_formatter().get_offset() == ""   # no offset printed over the label
+        lo, hi = ax.get_xlim()
+        assert hi - lo > 1e-4                                        # not a 1e-11 wide axis
+        assert not [p for p in ax.patches if p.get_height() > 0 and p.get_width() < 1e-9]
+    with_members = {n: F.DeltaPanel(p.points, p.band, p.value, p.std, _refined_delta(True).diagnostics["bootstrap"][n],
+                                    "bootstrap std") for n, p in panels.items()}
+    assert {F.panel_kind(p) for p in with_members.values()} == {"members"}
+    paper = F.DeltaPanel((-0.98 + 0.02 * np.random.default_rng(0).standard_normal(300)).tolist(), [-0.99, -0.97],
+                         -0.98, 0.01, None, "trimmed std")
+    assert F.panel_kind(paper) == "points"
+
+
+def test_refined_delta_report_draws_the_bootstrap_members(tmp_path):
+    res = compare({"delta-refined": _refined_delta(members=True)}, truth={"Cl_p": -0.978}, output_dir=tmp_path / "rep")
+    assert (tmp_path / "rep" / "delta_delta-refined_Cl.png") in res.figures
+    md = res.markdown.read_text()
+    assert "the bootstrap networks' values, whose spread is the std" in md
+    res = compare({"delta-refined": _refined_delta(members=False)}, output_dir=tmp_path / "rep2")
+    assert "does not store the bootstrap networks' values" in res.markdown.read_text()
+
+
+def test_no_self_contradiction_in_the_warnings(tmp_path):
+    a = simulate_lateral(preset("case5"), noise_pct=1.0, seed=1)
+    b = simulate_lateral(preset("case6"), noise_pct=1.0, seed=2)
+    b.name = "case6"
+    for r in (a, b):
+        r.meta["reconstruction"] = {"method": "ml"}  # these records went through a reconstruction
+    advice = "case5: the measured channels disagree with the kinematics: errors remain; reconstruct the flight path first"
+    est = make_estimator("ls").fit([a, b])
+    est.warnings = list(est.warnings) + [advice]
+    recon = SimpleNamespace(bias={"ay": 0.01}, scale={}, delay={}, std={"bias": {"ay": 0.001}},
+                            warnings=["innovations inconsistent", "second recon warning"])
+    res = compare({"ls": est}, records=[a, b], reconstruction=recon, output_dir=tmp_path / "rep", figures=False)
+    md = res.markdown.read_text()
+    assert "reconstruct the flight path first" not in md and "went through left them" in md
+    assert "no warnings" not in md.lower()
+    assert "3 warnings from the stages of this reduction" in md
+    assert "[reconstruction] innovations inconsistent" in md
+    assert "## Data-compatibility check (flight-path reconstruction)" in md and "| bias ay |" in md
+    # without a reconstruction the advice stands
+    c = simulate_lateral(preset("case5"), noise_pct=1.0, seed=1)
+    est2 = make_estimator("ls").fit(c)
+    est2.warnings = [advice]
+    md = compare({"ls": est2}, records=[c], output_dir=tmp_path / "rep2", figures=False).markdown.read_text()
+    assert "reconstruct the flight path first" in md
+
+
+def test_one_end_time_per_window():
+    rec = simulate_lateral(preset("case5")).window(1.0, 9.0)
+    rec.meta["source"] = "ATTAS flight record; part 1 of 2 (t = 0-19.84 s)"
+    line = record_description(rec, "case5")
+    assert f"t = 1–{rec.t[-1]:g} s" in line
+    assert "of which this record is the window" in line
+    whole = simulate_lateral(preset("case5"))
+    whole.meta["source"] = f"part 1 of 1 (t = 0-{whole.t[-1]:g} s)"
+    assert "window" not in record_description(whole, "case5")
+
+
+def test_legends_sit_outside_the_curves(case5_files):
+    _, rec, est = case5_files
+    X, Y = regressor_table(rec), coefficient_table(rec)
+    models = {"ls": model_coefficients(est.parameters, X)[0]}
+    fig = F.coefficient_figure(rec.t, Y, models, F.colours(["ls"]), "t")
+    F.png_bytes(fig)
+    renderer = fig.canvas.get_renderer()
+    for ax in fig.axes:
+        leg = ax.get_legend()
+        assert leg is not None
+        lb, ab = leg.get_window_extent(renderer), ax.get_window_extent(renderer)
+        assert lb.x0 >= ab.x1 - 1, "legend overlaps the axes"
+
+
+def test_compare_takes_label_result_dict_and_the_list_form(case5_files, tmp_path):
+    d, _, est = case5_files
+    res = compare({"least squares": est, "from file": d / "ls.json"}, output_dir=tmp_path / "rep", figures=False)
+    assert res.labels == ["least squares", "from file"]
+    assert res.table.loc["Cl_p", "from file"] == pytest.approx(res.table.loc["Cl_p", "least squares"])
+    assert compare([est, est], output_dir=tmp_path / "rep2", figures=False).labels == ["ls", "ls#2"]

@@ -61,17 +61,22 @@ RC = {
 
 def colours(labels: list[str], methods: list[str] | None = None) -> dict[str, str]:
     """Colour per label: its method's fixed colour (``methods``: method[-mode] per label, default
-    the labels themselves), else one picked by the label's hash; never by column order."""
-    out, used = {}, set()
-    for lab, key in zip(labels, methods or labels):
-        c = METHOD_COLOURS.get(str(key)) or METHOD_COLOURS.get(str(lab))
-        if c is None or c in used:
+    the labels themselves), else one picked by the label's hash; never by column order. Of two
+    labels of one method, the one named after the method keeps the method's colour (neither
+    does if neither is), so that the choice does not depend on the order either."""
+    keys = [str(k) for k in (methods or labels)]
+    out = {}
+    for lab, key in zip(labels, keys):
+        c = METHOD_COLOURS.get(key) or METHOD_COLOURS.get(str(lab))
+        shared = keys.count(key) > 1 and str(lab) != key
+        if c is not None and not shared:
+            out[lab] = c
+    for lab in labels:
+        if lab not in out:
             start = zlib.crc32(str(lab).encode())
             free = [EXTRA_COLOURS[(start + k) % len(EXTRA_COLOURS)] for k in range(len(EXTRA_COLOURS))]
-            c = next((x for x in free if x not in used), free[0])
-        out[lab] = c
-        used.add(c)
-    return out
+            out[lab] = next((x for x in free if x not in out.values()), free[0])
+    return {lab: out[lab] for lab in labels}
 
 
 def new_figure(width: float, height: float, layout: str | None = "constrained") -> Figure:
@@ -210,7 +215,7 @@ def _delta_panel(ax, n: str, p: DeltaPanel, truth, base_label: str) -> None:
         lo, hi = _limits(list(data), sband + ([v] if v is not None else []), truth)
     elif kind == "points":
         data = x
-        marks = [b for b in (p.band or [])[:2] if b is not None] + ([v] if v is not None else [])
+        marks = [b for b in (p.band or [])[:2] if b is not None] + ([v] if v is not None else []) + sband
         lo, hi = _limits(list(np.percentile(x, [1, 99])), marks, truth)  # the body; per-point tails can be far
     else:
         data = np.array([])
@@ -226,6 +231,7 @@ def _delta_panel(ax, n: str, p: DeltaPanel, truth, base_label: str) -> None:
     if shown.size:
         bins = int(min(60, max(15, 2 * np.sqrt(shown.size)))) if kind == "points" else max(5, min(15, shown.size // 2))
         ax.hist(shown, bins=bins, range=(lo, hi), color="#6f8fc0", alpha=0.85, edgecolor="#3d5a8a", lw=0.4, zorder=2)
+        ax.set_ylim(0, 1.15 * ax.get_ylim()[1])  # headroom: the std bar above the tallest bin
     if kind == "line":
         ax.text(0.5, 0.2, f"per-point values agree\nto {relative_spread(x):.0e} (relative):\nno spread to draw",
                 transform=ax.transAxes, ha="center", va="center", fontsize=8, color="0.35", zorder=4,
@@ -233,6 +239,10 @@ def _delta_panel(ax, n: str, p: DeltaPanel, truth, base_label: str) -> None:
         ax.set_yticks([])
     if v is not None:
         ax.axvline(v, color="#b2182b", lw=1.6, zorder=3)
+    if kind == "points" and sband:
+        # The table's std, whatever it is (trimmed per-point std, bootstrap spread), as a bar.
+        ax.errorbar(v, 0.93, xerr=s, transform=ax.get_xaxis_transform(), color="#b2182b", capsize=3, lw=1.4,
+                    zorder=4)
     if truth is not None and lo <= truth <= hi:
         ax.axvline(truth, color="black", ls="--", lw=1.2, zorder=3)
     elif truth is not None:
@@ -262,6 +272,8 @@ def _delta_legend(panels: dict[str, DeltaPanel], base, base_label: str) -> list:
                     Patch(color="#f2c14e", alpha=0.35, label="trimmed band (the values averaged)")]
     if "members" in kinds:
         handles.append(Patch(color="#6f8fc0", label="bootstrap networks' values"))
+    if "points" in kinds:
+        handles.append(Line2D([], [], color="#b2182b", marker="|", ms=8, lw=1.4, label=f"± {std_label}"))
     if kinds - {"points"}:
         handles.append(Patch(color="#b9d3ee", alpha=0.5, label=f"estimate ± {std_label}"))
     what = "trimmed mean" if kinds == {"points"} else "reported value"
