@@ -126,7 +126,7 @@ def test_refuses_to_overwrite_without_force(case5_files, tmp_path):
     assert res.figures == [] and "R² Cl" in res.markdown.read_text()
 
 
-def test_hand_written_estimates_through_the_cli(case5_files, tmp_path, cli):
+def test_hand_written_estimates_through_the_cli(case5_files, tmp_path, capsys):
     """Estimates written by hand in the contract (method, parameters, values; no diagnostics)."""
     d, rec, _ = case5_files
     hand = {"method": "oem", "parameters": {"Cl_p": {"value": -0.95, "std": 0.01}, "Cn_r": -0.5,
@@ -136,10 +136,14 @@ def test_hand_written_estimates_through_the_cli(case5_files, tmp_path, cli):
               "parameters": {p: {"value": v} for p, v in rec.meta["truth"].items()}}
     (tmp_path / "linked.json").write_text(json.dumps(linked))
     (tmp_path / "ref.json").write_text(json.dumps({"Cl_p": -0.978, "Cn_r": -0.495}))
-    r = cli("compare", tmp_path / "hand.json", tmp_path / "linked.json", "--reference", tmp_path / "ref.json",
-            "-o", tmp_path / "rep")
-    assert r.returncode == 0, r.stderr
-    assert "Cl_p" in r.stdout and "reference" in r.stdout
+    from flightid.cli import main
+
+    code = main(["compare", str(tmp_path / "hand.json"), str(tmp_path / "linked.json"), "--reference",
+                 str(tmp_path / "ref.json"), "-o", str(tmp_path / "rep")])
+    out = capsys.readouterr()
+    assert code == 0, out.err
+    assert "Cl_p" in out.out and "reference" in out.out and "internal error" not in out.err
+    assert re.search(r"^Cl_p\s+-0\.9780\s+-0\.9500 \(0\.0100\)", out.out, re.M)
     out = tmp_path / "rep"
     md = (out / "report.md").read_text()
     assert (out / "report.html").exists()

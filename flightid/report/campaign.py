@@ -145,8 +145,9 @@ def honesty_figure(summary: pd.DataFrame, methods: list[str], cond_cols: list[st
             ax.set_xticklabels(names, rotation=60, ha="right", fontsize=7.5)
             ax.set_ylabel("mean std / spread")
             label = condition_label(g.iloc[0], cond_cols) if cond_cols else "all runs"
-            ax.set_title(label)
-        axes[0].legend(loc="upper right", ncol=len(methods))
+            ax.set_title(label, loc="left")
+        # Above the first panel, right of its title: a legend never hides a point.
+        axes[0].legend(loc="lower right", bbox_to_anchor=(1.0, 1.0), ncol=len(methods), frameon=False)
         fig.suptitle("Honesty ratio: mean reported std / actual spread of the estimates (band: 0.5-2)")
         height = 0.9 + 2.3 * len(groups)
         fig.subplots_adjust(left=0.07, right=0.99, top=1 - 0.75 / height, bottom=0.75 / height, hspace=0.75)

@@ -40,6 +40,9 @@ class ReportResult:
     labels: list[str]
     warnings: list[str] = field(default_factory=list)
     skipped: list[str] = field(default_factory=list)
+    #: the reference as compared (a built-in table brought to the records' speed) and its label
+    reference: dict | None = None
+    reference_label: str | None = None
 
 
 @dataclass
@@ -182,17 +185,18 @@ def write(out: Path, doc: Document, cmp: Comparison, summary: pd.DataFrame, forc
     files[html_path] = to_html(doc)
     atomic_write(files)
     return ReportResult(out, md_path, html_path, csv_path, summary_path, fig_paths, cmp.table, summary, cmp.labels,
-                        S.warning_lines(cmp), S.unique(cmp.skipped))
+                        S.warning_lines(cmp), S.unique(cmp.skipped), cmp.reference,
+                        cmp.reference_label if cmp.reference is not None else None)
 
 
 def compare_cli(args) -> ReportResult:
     """``flightid compare``: args.estimates (paths), .truth, .reference, .output, .force."""
     result = compare(list(args.estimates), truth=args.truth, reference=args.reference, output_dir=args.output,
                      force=args.force)
-    cmp_truth = load_truth(args.truth)
     ests = [read_estimate(p) for p in args.estimates]
-    ref = result.table["reference"].dropna().to_dict() if "reference" in result.table else None
-    print(format_table(ests, truth=cmp_truth, reference=ref, labels=result.labels))
+    print(format_table(ests, truth=load_truth(args.truth), reference=result.reference, labels=result.labels))
+    if result.reference is not None:
+        print(f"(reference: {result.reference_label})")
     for w in result.warnings:
         print(f"warning: {w}", file=sys.stderr)
     for n in result.skipped:
