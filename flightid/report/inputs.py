@@ -49,15 +49,24 @@ def check_estimate(est: Estimate, source: str) -> Estimate:
     return est
 
 
-def read_estimate(path) -> Estimate:
-    """An EST.json file, every parameter entry checked before it is used."""
+def _read(path, what: str):
     path = Path(path)
     if not path.exists():
-        raise FlightIDError(f"estimate file not found: {path}")
-    data = read_json(path, "estimate")
+        raise FlightIDError(f"{what} file not found: {path}")
+    return path, read_json(path, what)
+
+
+def _estimate_from(data, source: str) -> Estimate:
+    """An estimate from its JSON object, every parameter entry checked before it is used."""
     if isinstance(data, dict) and isinstance(data.get("parameters"), dict):
-        check_parameters(data["parameters"], str(path))
-    return Estimate.from_dict(data, str(path))
+        check_parameters(data["parameters"], source)
+    return Estimate.from_dict(data, source)
+
+
+def read_estimate(path) -> Estimate:
+    """An EST.json file, every parameter entry checked."""
+    path, data = _read(path, "estimate")
+    return _estimate_from(data, str(path))
 
 
 def load_estimates(results, labels: list[str] | None = None) -> tuple[list[str], list[Estimate], list[Path | None]]:
@@ -93,9 +102,7 @@ def load_truth(truth) -> dict[str, float] | None:
     path = Path(truth)
     if path.suffix.lower() == ".csv" or path.suffix == "":
         path = path.with_suffix(".json")
-    if not path.exists():
-        raise FlightIDError(f"truth file not found: {path}")
-    data = read_json(path, "truth file")
+    path, data = _read(path, "truth")
     if isinstance(data, dict) and isinstance(data.get("truth"), dict):
         return reference_values(data["truth"])
     raise FlightIDError(f"{path}: no 'truth' section (give the sidecar STEM.json of a simulated record)")
@@ -115,16 +122,12 @@ def load_reference(reference) -> tuple[dict[str, float] | None, str]:
         return reference_values(check_estimate(reference, "reference")), reference.method
     if isinstance(reference, dict):
         if "parameters" in reference:
-            est = check_estimate(Estimate.from_dict(reference, "reference"), "reference")
+            est = _estimate_from(reference, "reference")
             return reference_values(est), est.method
         return _checked_values(reference, "reference"), "reference"
-    path = Path(reference)
-    if not path.exists():
-        raise FlightIDError(f"reference file not found: {path}")
-    data = read_json(path, "reference file")
-    if isinstance(data, dict) and isinstance(data.get("parameters"), dict):
-        check_parameters(data["parameters"], str(path))
-        est = Estimate.from_dict(data, str(path))
+    path, data = _read(reference, "reference")
+    if isinstance(data, dict) and "parameters" in data:
+        est = _estimate_from(data, str(path))
         return reference_values(est), est.method if est.method != "unknown" else path.stem
     if isinstance(data, dict) and all(_is_number(v) for v in data.values()):
         return _checked_values(data, str(path)), path.stem
