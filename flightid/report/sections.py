@@ -240,6 +240,9 @@ def parameter_section(cmp) -> Section:
                                           std_labels=kinds)
         sec.add(what)
         sec.add(Table(header, rows, notes + (["std: " + _std_kinds(cmp) + "."] if names is OFFSETS else [])))
+    sec.add("parameters.csv holds these numbers unrounded, per method the columns LABEL (value), LABEL std, "
+            "LABEL identifiable (False: the data cannot determine it; the value is not an estimate)"
+            + (", LABEL error and LABEL error %." if cmp.base is not None else "."))
     combos = combination_lines(cmp)
     if combos:
         sec.add("Identifiable combinations (where single parameters are not):")

@@ -140,6 +140,7 @@ def format_table(estimates: list[Estimate], truth: dict | None = None, reference
         lines.append(line)
     if any(e.parameters.get(p, {}).get("identifiable", True) is False for e in estimates for p in names):
         lines.append("* not identifiable from these data: the value is not an estimate")
+    lines.append("(std) " + "; ".join(f"{m}: {std_kind(e)[0]}" for m, e in zip(methods, estimates)))
     return "\n".join(lines)
 
 
