@@ -470,3 +470,15 @@ def test_compare_takes_label_result_dict_and_the_list_form(case5_files, tmp_path
     assert res.labels == ["least squares", "from file"]
     assert res.table.loc["Cl_p", "from file"] == pytest.approx(res.table.loc["Cl_p", "least squares"])
     assert compare([est, est], output_dir=tmp_path / "rep2", figures=False).labels == ["ls", "ls#2"]
+
+
+def test_a_record_that_left_its_trim_condition_says_so(tmp_path):
+    rec = simulate_lateral(preset("case5"))
+    rec.meta["condition"] = dict(rec.meta["condition"], speed_kts=150.0)  # the truth's trim: 150 kn
+    est = make_estimator("ls").fit(rec)
+    md = compare({"ls": est}, truth=rec, records=[rec], output_dir=tmp_path / "rep", figures=False).markdown.read_text()
+    assert "flew away from the trim condition its truth belongs to (160.0 kn EAS against 150.0 kn)" in md
+    rec2 = simulate_lateral(preset("case5"))
+    md = compare({"ls": make_estimator("ls").fit(rec2)}, truth=rec2, records=[rec2], output_dir=tmp_path / "rep2",
+                 figures=False).markdown.read_text()
+    assert "flew away" not in md

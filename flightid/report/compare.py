@@ -14,7 +14,7 @@ from ..errors import FlightIDError
 from ..records import FlightRecord, atomic_write, check_writable
 from . import figures as F
 from . import sections as S
-from .condition import Condition, record_condition, reference_at_condition, truth_condition
+from .condition import Condition, record_condition, reference_at_condition, truth_condition, truth_notes
 from .formatting import unique_labels
 from .html import to_html
 from .inputs import RecordFinder, load_estimates, load_reference, load_truth, read_estimate
@@ -126,7 +126,8 @@ def collect(results, truth=None, reference=None, records=None, reconstruction=No
         ref_label = reference_label or ref_label
     cmp = Comparison(labs, ests, bases, est_records, uniq, rec_labels, truth_v, truth, ref_used, ref_label,
                      reference, F.colours(labs, [method_key(e) for e in ests]), conditions, truth_conds, ref_cond,
-                     cond_notes if ref_v is not None else [], reconstruction, measured,
+                     (truth_notes(uniq, conditions) if truth_v is not None else []) + cond_notes,
+                     reconstruction, measured,
                      _was_reconstructed(reconstruction, uniq), figures, list(notes or []))
     cmp.skipped += finder.notes
     cmp.table = parameter_table(ests, truth_v, ref_used, labs)

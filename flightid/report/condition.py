@@ -22,6 +22,8 @@ from ..units import FT, KT
 
 #: Speeds closer than this to a table's speed are that table's condition (kn EAS).
 SAME_SPEED_KTS = 2.0
+#: A record whose mean altitude is further than this from its truth's trim altitude left it (ft).
+SAME_ALTITUDE_FT = 500.0
 #: ISA troposphere: sea-level temperature (K), lapse rate (K/m), gamma * R for air (J/kg/K).
 T0, LAPSE, GAMMA_R = 288.15, 0.0065, 1.4 * 287.053
 
@@ -124,3 +126,21 @@ def reference_at_condition(values: dict | None, label: str, conditions: list[Con
             f"{hi:g} kn tables to the records' mean equivalent airspeed, {speed:.1f} kn (the speed the tables "
             "are scheduled on; altitude, Mach and mass are not interpolated).")
     return attas_derivatives(speed), f"ATTAS tables at {speed:.0f} kn", ref_cond, [note]
+
+
+def truth_notes(records: list[FlightRecord], conditions: list[Condition]) -> list[str]:
+    """Where a simulated record's mean condition left the trim condition its truth belongs to."""
+    notes = []
+    for rec, cond in zip(records, conditions):
+        trim = truth_condition(rec)
+        if trim is None:
+            continue
+        gone = []
+        if None not in (trim.eas_kts, cond.eas_kts) and abs(cond.eas_kts - trim.eas_kts) > SAME_SPEED_KTS:
+            gone.append(f"{cond.eas_kts:.1f} kn EAS against {trim.eas_kts:.1f} kn")
+        if None not in (trim.altitude_ft, cond.altitude_ft) and abs(cond.altitude_ft - trim.altitude_ft) > SAME_ALTITUDE_FT:
+            gone.append(f"{cond.altitude_ft:,.0f} ft against {trim.altitude_ft:,.0f} ft")
+        if gone:
+            notes.append(f"Record {rec.name} flew away from the trim condition its truth belongs to ("
+                         + "; ".join(gone) + "): its errors against the truth include that change of condition.")
+    return notes
