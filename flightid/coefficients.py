@@ -1,8 +1,10 @@
 """Aerodynamic coefficients and regressors from measured data (the paper's eq. 3).
 
-``coefficient_table`` gives Cy, Cl, Cn from the accelerations, rates and angular
-accelerations, the accelerometer transferred to the CG (lever-arm terms) and the moments
-transferred to the sidecar's moment reference point. ``regressor_table`` gives the
+``coefficient_table`` gives Cy, Cl, Cn and CL, CD, Cm (CONVENTIONS.md "Longitudinal") from
+the accelerations, rates and angular accelerations: one computation of the aerodynamic force
+and moment, the accelerometer transferred to the CG (lever-arm terms), the thrust's force and
+moment removed (the ``thrust`` channel along the sidecar's ``engines`` thrust line) and the
+moments transferred to the sidecar's moment reference point. ``regressor_table`` gives the
 normalised motion and control variables the estimators regress on. Angular accelerations
 missing from the record come from a smoothing (Savitzky-Golay) differentiator.
 """
@@ -14,12 +16,19 @@ import pandas as pd
 
 from .units import G0
 from .errors import FlightIDError
-from .records import COEFFICIENTS, FlightRecord
+from .records import COEFFICIENTS, LONGITUDINAL_COEFFICIENTS, STAGE_CHANNELS, FlightRecord
 
 #: Regressor columns: the contract's derivative names (p means p s/V, r means r s/V) and the
 #: optional extras the paper adds for real data.
 REGRESSOR_COLUMNS = ("beta", "p", "r", "da", "dr")
-EXTRA_REGRESSORS = {"q": "q cbar/V", "betadot": "beta_dot s/V"}
+EXTRA_REGRESSORS = {"q": "q cbar/V", "betadot": "beta_dot s/V", "alphadot": "alpha_dot cbar/(2V)"}
+#: The longitudinal regressor columns: q means q cbar/(2V), alpha2 alpha^2 (CONVENTIONS.md).
+LONGITUDINAL_REGRESSOR_COLUMNS = ("alpha", "alpha2", "q", "de")
+
+AXES = ("lateral", "longitudinal")
+#: Channels each axis's coefficients need (qbar, or rho, besides).
+COEFFICIENT_CHANNELS = {"lateral": ("V", "p", "r", "ay"), "longitudinal": STAGE_CHANNELS["longitudinal coefficients"][1:]}
+AXIS_COEFFICIENTS = {"lateral": COEFFICIENTS, "longitudinal": LONGITUDINAL_COEFFICIENTS}
 
 
 def smooth_derivative(t: np.ndarray, x: np.ndarray, window_s: float = 0.28, order: int = 3) -> np.ndarray:
@@ -48,8 +57,9 @@ def angular_accelerations(record: FlightRecord) -> tuple[np.ndarray, np.ndarray,
 
 
 def rates(record: FlightRecord) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """p, q, r; q taken as zero where a lateral record has no pitch rate."""
-    return record["p"], (record["q"] if record.has("q") else np.zeros(len(record))), record["r"]
+    """p, q, r; a rate the record lacks is taken as zero (q of a lateral record, p and r of a
+    longitudinal one)."""
+    return tuple(record[c] if record.has(c) else np.zeros(len(record)) for c in ("p", "q", "r"))
 
 
 def accel_at(a: np.ndarray, omega: np.ndarray, omega_dot: np.ndarray, displacement) -> np.ndarray:
@@ -65,37 +75,121 @@ def transfer_to_cg(a_sensor: np.ndarray, omega: np.ndarray, omega_dot: np.ndarra
     return accel_at(a_sensor, omega, omega_dot, -np.asarray(position, dtype=float))
 
 
-def coefficient_table(record: FlightRecord) -> pd.DataFrame:
-    """Cy, Cl, Cn of the record (eq. 3), about the moment reference point.
+def coefficient_axes(record: FlightRecord, axis: str | None = None) -> tuple[str, ...]:
+    """The axes whose coefficients to compute: ``axis`` ('lateral', 'longitudinal' or 'both'),
+    or for None every axis the record carries the coefficients or the channels of (the
+    longitudinal one also needs the mean chord)."""
+    if axis == "both":
+        return AXES
+    if axis in AXES:
+        return (axis,)
+    if axis is not None:
+        raise FlightIDError(f"axis must be lateral, longitudinal or both, got {axis!r}")
+    chord = np.isfinite(record.aircraft.cbar)
+    axes = tuple(a for a in AXES if all(record.has(c) for c in AXIS_COEFFICIENTS[a])
+                 or (record.has(*COEFFICIENT_CHANNELS[a]) and (a == "lateral" or chord)))
+    if not axes:
+        raise FlightIDError(f"{record.name}: neither the lateral channels (V, p, r, ay) nor the longitudinal ones "
+                            "(V, alpha, q, ax, az) are there for aerodynamic coefficients")
+    return axes
 
-    A record that already carries all three coefficients is taken as it is.
+
+def thrust_line(record: FlightRecord) -> tuple[np.ndarray, float]:
+    """``engines.thrust_position`` (m from the CG, body axes; the CG if absent) and
+    ``engines.thrust_inclination`` (rad above body x; 0 if absent) of the sidecar."""
+    engines = record.meta.get("engines") or {}
+    if not isinstance(engines, dict):
+        raise FlightIDError(f"{record.name}: sidecar 'engines' must be an object with thrust_position, thrust_inclination")
+    try:
+        pos = np.asarray(engines.get("thrust_position", (0.0, 0.0, 0.0)), dtype=float)
+        inclination = float(engines.get("thrust_inclination", 0.0))
+    except (TypeError, ValueError):
+        pos, inclination = np.full(1, np.nan), np.nan
+    if pos.shape != (3,) or not np.all(np.isfinite(pos)) or not np.isfinite(inclination):
+        raise FlightIDError(f"{record.name}: sidecar engines.thrust_position must be [x, y, z] in metres "
+                            "and engines.thrust_inclination a number of radians")
+    return pos, inclination
+
+
+def aerodynamic_loads(record: FlightRecord) -> tuple[np.ndarray, np.ndarray, list[str]]:
+    """Aerodynamic force (N, body axes) and moment (N m, about the moment reference point)
+    of each sample, both (n, 3), and notes on what was assumed.
+
+    The force is the mass times the specific force at the CG (the accelerometer transferred
+    with the lever-arm terms) less the thrust ``T (cos i, 0, -sin i)``; the moment is the
+    Euler equations' less the thrust's moment about the CG, then transferred to the reference
+    point P: M_P = M_cg - r_P x F. Absent a ``thrust`` channel the thrust is taken as zero.
     """
-    if all(record.has(c) for c in COEFFICIENTS):
-        return pd.DataFrame({c: record[c] for c in COEFFICIENTS})
-    record.require(("V", "p", "r", "ay", "qbar"), "aerodynamic coefficients")
     ac = record.aircraft
     p, q, r = rates(record)
     pdot, qdot, rdot = angular_accelerations(record)
-    qbar = record["qbar"]
     n = len(p)
     omega = np.column_stack([p, q, r])
     omega_dot = np.column_stack([pdot, qdot, rdot])
-    pos = record.sensor_position("accel_position")
-    ax = record["ax"] if record.has("ax") else np.zeros(n)
-    az = record["az"] if record.has("az") else np.full(n, -G0)
-    a_cg = transfer_to_cg(np.column_stack([ax, record["ay"], az]), omega, omega_dot, pos)
-    qS = qbar * ac.S
-    Cy = ac.mass * a_cg[:, 1] / qS
+    a = np.column_stack([record[c] if record.has(c) else np.full(n, g) for c, g in (("ax", 0.0), ("ay", 0.0), ("az", -G0))])
+    force = ac.mass * transfer_to_cg(a, omega, omega_dot, record.sensor_position("accel_position"))
     L = pdot * ac.Ix - rdot * ac.Ixz - p * q * ac.Ixz + q * r * (ac.Iz - ac.Iy)
+    M = qdot * ac.Iy + p * r * (ac.Ix - ac.Iz) + (p * p - r * r) * ac.Ixz
     N = rdot * ac.Iz - pdot * ac.Ixz + q * r * ac.Ixz - p * q * (ac.Ix - ac.Iy)
+    moment = np.column_stack([L, M, N])
+    notes = []
+    if record.has("thrust"):
+        pos, inclination = thrust_line(record)
+        T = record["thrust"]
+        thrust = np.column_stack([T * np.cos(inclination), np.zeros(n), -T * np.sin(inclination)])
+        force = force - thrust
+        moment = moment - np.cross(np.broadcast_to(pos, thrust.shape), thrust)
+        if "engines" not in record.meta:
+            notes.append("no sidecar 'engines': thrust taken through the CG along body x")
+    else:
+        notes.append("no 'thrust' channel: thrust taken as zero")
     ref = np.asarray(ac.moment_reference, dtype=float)
     if np.any(ref != 0):
-        # Moments about the reference point P: M_P = M_cg - r_P x F, F the external force
-        # without gravity (thrust included, which is small in the lateral axes).
-        F = ac.mass * a_cg
-        M = np.column_stack([L, np.zeros(n), N]) - np.cross(np.broadcast_to(ref, F.shape), F)
-        L, N = M[:, 0], M[:, 2]
-    return pd.DataFrame({"Cy": Cy, "Cl": L / (qS * ac.s), "Cn": N / (qS * ac.s)})
+        moment = moment - np.cross(np.broadcast_to(ref, force.shape), force)
+    return force, moment, notes
+
+
+def coefficient_table(record: FlightRecord, axis: str | None = None) -> pd.DataFrame:
+    """Cy, Cl, Cn (eq. 3) and CL, CD, Cm (stability axes, CONVENTIONS.md) of the record, about
+    the moment reference point, for ``axis`` (see :func:`coefficient_axes`; None: what the
+    record has). ``attrs["notes"]`` says what was assumed (thrust absent, ...).
+
+    An axis whose coefficients the record already carries is taken as it is.
+    """
+    axes = coefficient_axes(record, axis)
+    computed = [a for a in axes if not all(record.has(c) for c in AXIS_COEFFICIENTS[a])]
+    for a in computed:
+        record.require(COEFFICIENT_CHANNELS[a] + ("qbar",), f"{a} aerodynamic coefficients")
+    out, notes = {}, []
+    if computed:
+        ac = record.aircraft
+        force, moment, notes = aerodynamic_loads(record)
+        qS = record["qbar"] * ac.S
+    for a in axes:
+        if a not in computed:
+            out.update({c: record[c] for c in AXIS_COEFFICIENTS[a]})
+        elif a == "lateral":
+            out.update({"Cy": force[:, 1] / qS, "Cl": moment[:, 0] / (qS * ac.s), "Cn": moment[:, 2] / (qS * ac.s)})
+        else:
+            chord = _chord(ac, f"{record.name}: Cm")
+            alpha = alpha_at_cg(record)
+            CX, CZ = force[:, 0] / qS, force[:, 2] / qS
+            out.update({"CL": CX * np.sin(alpha) - CZ * np.cos(alpha), "CD": -CX * np.cos(alpha) - CZ * np.sin(alpha),
+                        "Cm": moment[:, 1] / (qS * chord)})
+    table = pd.DataFrame(out)
+    table.attrs["notes"] = notes if "longitudinal" in computed else []  # the thrust matters to CL, CD, Cm
+    return table
+
+
+def alpha_at_cg(record: FlightRecord) -> np.ndarray:
+    """alpha at the CG from a vane at the sidecar's ``flow_position``: the rotation adds
+    omega x r_f to the local flow, so alpha_vane = alpha_cg + (p y_f - q x_f) / V."""
+    pos = record.sensor_position("flow_position")
+    alpha = record["alpha"]
+    if not np.any(pos):
+        return alpha
+    p, q, _ = rates(record)
+    return alpha - (p * pos[1] - q * pos[0]) / record["V"]
 
 
 def sideslip_at_cg(record: FlightRecord) -> np.ndarray:
@@ -108,30 +202,53 @@ def sideslip_at_cg(record: FlightRecord) -> np.ndarray:
     return beta - (record["r"] * pos[0] - record["p"] * pos[2]) / record["V"]
 
 
-def regressor_table(record: FlightRecord, extra=()) -> pd.DataFrame:
-    """beta (at the CG), p s/V, r s/V, da, dr (columns beta, p, r, da, dr) and any of the
-    extras ``q`` (q cbar/V) and ``betadot`` (beta_dot s/V)."""
-    record.require(("V", "beta", "p", "r", "da", "dr"), "regressors")
+def regressor_table(record: FlightRecord, extra=(), axis: str | None = "lateral") -> pd.DataFrame:
+    """The regressors of ``axis`` ('lateral' by default, 'longitudinal', 'both', or None: what
+    the record has, as :func:`coefficient_axes`):
+
+    - lateral: beta (at the CG), p s/V, r s/V, da, dr (columns beta, p, r, da, dr);
+    - longitudinal: alpha (at the CG), alpha^2, q cbar/(2V), de (columns alpha, alpha2, q, de);
+
+    and any of the extras ``q`` (q cbar/V, lateral only: the longitudinal q is q cbar/(2V)),
+    ``betadot`` (beta_dot s/V) and ``alphadot`` (alpha_dot cbar/(2V))."""
+    axes = coefficient_axes(record, axis)
     ac = record.aircraft
-    V = record["V"]
-    table = {"beta": sideslip_at_cg(record), "p": record["p"] * ac.s / V, "r": record["r"] * ac.s / V,
-             "da": record["da"], "dr": record["dr"]}
+    V = record["V"] if record.has("V") else None
+    table = {}
+    if "lateral" in axes:
+        record.require(("V", "beta", "p", "r", "da", "dr"), "regressors")
+        table.update({"beta": sideslip_at_cg(record), "p": record["p"] * ac.s / V, "r": record["r"] * ac.s / V,
+                      "da": record["da"], "dr": record["dr"]})
+    if "longitudinal" in axes:
+        record.require(STAGE_CHANNELS["longitudinal regressors"], "longitudinal regressors")
+        chord = _chord(ac, "the longitudinal regressors")
+        alpha = alpha_at_cg(record)
+        table.update({"alpha": alpha, "alpha2": alpha * alpha, "q": record["q"] * chord / (2 * V), "de": record["de"]})
     for name in extra:
         if name == "q":
+            if "longitudinal" in axes:
+                raise FlightIDError("extra regressor q (q cbar/V) clashes with the longitudinal q (q cbar/(2V))")
             record.require(("q",), "regressor q cbar/V")
-            if not np.isfinite(ac.cbar):
-                raise FlightIDError("regressor q cbar/V needs the mean chord 'cbar' in the sidecar")
-            table["q"] = record["q"] * ac.cbar / V
+            table["q"] = record["q"] * _chord(ac, "regressor q cbar/V") / V
         elif name == "betadot":
-            table["betadot"] = smooth_derivative(record.t, table["beta"]) * ac.s / V
+            table["betadot"] = smooth_derivative(record.t, table["beta"] if "beta" in table else sideslip_at_cg(record)) * ac.s / V
+        elif name == "alphadot":
+            alpha = table["alpha"] if "alpha" in table else alpha_at_cg(record)
+            table["alphadot"] = smooth_derivative(record.t, alpha) * _chord(ac, "regressor alphadot") / (2 * V)
         else:
             raise FlightIDError(f"unknown extra regressor '{name}' (known: {', '.join(EXTRA_REGRESSORS)})")
     return pd.DataFrame(table)
 
 
-def stacked_tables(records, extra=()) -> tuple[pd.DataFrame, pd.DataFrame]:
-    """Regressors and coefficients of several records, one after the other."""
+def _chord(ac, what: str) -> float:
+    if not np.isfinite(ac.cbar):
+        raise FlightIDError(f"{what} needs the mean chord 'cbar' in the sidecar")
+    return ac.cbar
+
+
+def stacked_tables(records, extra=(), axis: str = "lateral") -> tuple[pd.DataFrame, pd.DataFrame]:
+    """Regressors and coefficients of ``axis`` of several records, one after the other."""
     recs = records if isinstance(records, (list, tuple)) else [records]
-    X = pd.concat([regressor_table(r, extra) for r in recs], ignore_index=True)
-    Y = pd.concat([coefficient_table(r) for r in recs], ignore_index=True)
+    X = pd.concat([regressor_table(r, extra, axis) for r in recs], ignore_index=True)
+    Y = pd.concat([coefficient_table(r, axis) for r in recs], ignore_index=True)
     return X, Y

@@ -3,7 +3,8 @@
 A :class:`Signal` is a function of time (seconds) returning a deflection in radians;
 a :class:`Manoeuvre` bundles the aileron, rudder and elevator signals of one test point
 (deflections about the trim setting). ``preset("case5")`` gives the Delta-method paper's
-simulated cases 1-7.
+simulated cases 1-7; ``preset("elv3211")``, ``"elvdoublet"``, ``"elvpulse"`` and ``"combined"``
+the elevator manoeuvres of the longitudinal axis.
 """
 
 from __future__ import annotations
@@ -195,11 +196,41 @@ def _case6_inputs() -> tuple[Signal, Signal]:
     return da, dr
 
 
+#: Elevator inputs: trailing edge up first (nose up), 1.5 deg, the 3-2-1-1's time unit 0.7 s
+#: near 1.6/omega of the ATTAS short period (about 2.3 rad/s at 160 kn); the angle of attack
+#: stays within 3 deg of trim from 140 to 260 kn.
+ELEVATOR_AMPLITUDE = -1.5 * DEG
+ELEVATOR_TIME_UNIT = 0.7
+
+
+def _elevator_preset(key: str) -> Manoeuvre | None:
+    """The longitudinal presets: 'elv3211' (short period), 'elvdoublet', 'elvpulse' (a 2 s
+    pulse and a minute of free response: the phugoid) and 'combined' (elevator, aileron and
+    rudder 3-2-1-1s one after the other, as one flight-test run)."""
+    e, tu = ELEVATOR_AMPLITUDE, ELEVATOR_TIME_UNIT
+    if key == "elv3211":
+        return combination(de=multistep("3-2-1-1", tu, e, 1.0), duration=15.0)
+    if key == "elvdoublet":
+        return combination(de=doublet(1.2, e, 1.0), duration=12.0)
+    if key == "elvpulse":
+        return combination(de=pulse(2.0, e, 1.0), duration=60.0)
+    if key == "combined":
+        a = 2.0 * DEG
+        return combination(de=multistep("3-2-1-1", tu, e, 1.0), da=multistep("3-2-1-1", 0.7, a, 8.0),
+                           dr=multistep("3-2-1-1", 0.7, a, 15.0), duration=28.0)
+    return None
+
+
 def preset(name: str) -> Manoeuvre:
-    """The Delta-method paper's simulated cases ('case1' .. 'case7')."""
+    """The Delta-method paper's simulated cases ('case1' .. 'case7') and the elevator
+    manoeuvres ('elv3211', 'elvdoublet', 'elvpulse', 'combined')."""
     key = str(name).lower().replace(" ", "")
     if key.isdigit():
         key = "case" + key
+    elevator = _elevator_preset(key)
+    if elevator is not None:
+        elevator.name = key
+        return elevator
     a = 2.0 * DEG
     if key == "case1":  # multistep 3-2-1-1 aileron
         m = combination(da=multistep("3-2-1-1", 0.7, a, 1.0), duration=15.0)
@@ -222,9 +253,11 @@ def preset(name: str) -> Manoeuvre:
         if key == "case7":
             m.noise_pct = 5.0
     else:
-        raise FlightIDError(f"unknown manoeuvre preset '{name}' (known: case1 .. case7)")
+        raise FlightIDError(f"unknown manoeuvre preset '{name}' (known: case1 .. case7, {', '.join(ELEVATOR_PRESETS)})")
     m.name = key
     return m
 
 
+#: The paper's cases, and the elevator manoeuvres beside them.
 PRESETS = tuple(f"case{i}" for i in range(1, 8))
+ELEVATOR_PRESETS = ("elv3211", "elvdoublet", "elvpulse", "combined")

@@ -29,13 +29,19 @@ COEFFICIENTS = ("Cy", "Cl", "Cn")
 REGRESSORS = ("beta", "p", "r", "da", "dr")  # the derivative names, in table order
 PARAMETERS = tuple(f"{c}_{x}" for c in COEFFICIENTS for x in ("0",) + REGRESSORS)
 
+#: The longitudinal models of CONVENTIONS.md: coefficient -> its regressors (q means
+#: q cbar/(2V), alpha2 alpha^2); Cm_alphadot (alphadot cbar/(2V)) is the optional extra.
+LONGITUDINAL_MODELS = {"CL": ("alpha", "q", "de"), "CD": ("alpha", "alpha2", "de"), "Cm": ("alpha", "q", "de")}
+LONGITUDINAL_COEFFICIENTS = tuple(LONGITUDINAL_MODELS)
+LONGITUDINAL_PARAMETERS = tuple(f"{c}_{x}" for c, xs in LONGITUDINAL_MODELS.items() for x in ("0",) + xs)
+
 #: Every channel the contract knows, with its unit.
 CHANNELS = {
     "t": "s", "V": "m/s", "alpha": "rad", "beta": "rad", "p": "rad/s", "q": "rad/s",
     "r": "rad/s", "pdot": "rad/s^2", "qdot": "rad/s^2", "rdot": "rad/s^2", "phi": "rad",
     "theta": "rad", "psi": "rad", "ax": "m/s^2", "ay": "m/s^2", "az": "m/s^2", "da": "rad",
     "dr": "rad", "de": "rad", "rho": "kg/m^3", "qbar": "Pa", "h": "m", "Cy": "-", "Cl": "-",
-    "Cn": "-",
+    "Cn": "-", "thrust": "N", "CL": "-", "CD": "-", "Cm": "-",
 }
 
 #: Largest magnitude that is still plausible in radians (rad/s for the rates); a channel
@@ -53,6 +59,8 @@ STAGE_CHANNELS = {
     "delta": ("t", "V", "beta", "p", "r", "da", "dr"),
     "oem": ("t", "V", "beta", "p", "r", "phi", "da", "dr"),
     "reconstruct": ("t", "V", "alpha", "beta", "p", "q", "r", "phi", "theta", "ax", "ay", "az"),
+    "longitudinal coefficients": ("t", "V", "alpha", "q", "ax", "az"),
+    "longitudinal regressors": ("t", "V", "alpha", "q", "de"),
 }
 
 MIN_SAMPLES = 20

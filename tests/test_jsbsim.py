@@ -15,13 +15,22 @@ from flightid.aircraft import ATTAS, ATTAS_REFERENCE_DERIVATIVES, attas_derivati
 from flightid.atmosphere import true_airspeed
 from flightid.errors import FlightIDError
 from flightid.manoeuvres import preset, replay
-from flightid.records import CHANNELS, PARAMETERS, FlightRecord
+from flightid.records import CHANNELS, LONGITUDINAL_MODELS, LONGITUDINAL_PARAMETERS, PARAMETERS, FlightRecord
 from flightid.simulation import jsbsim as J
 from flightid.units import KT
 
 STRONG = ("Cl_p", "Cl_beta", "Cl_da", "Cn_r", "Cn_beta", "Cn_dr", "Cy_beta", "Cy_dr")
 RECORD_CHANNELS = ("t", "V", "alpha", "beta", "p", "q", "r", "pdot", "qdot", "rdot", "phi", "theta", "psi",
-                   "ax", "ay", "az", "da", "dr", "de", "rho", "qbar", "h")
+                   "ax", "ay", "az", "da", "dr", "de", "rho", "qbar", "h", "thrust")
+#: The longitudinal design values the generator writes (tools/make_attas_xml.py).
+LONGITUDINAL_160 = {"CL_0": 0.25, "CL_alpha": 5.1, "CL_q": 6.0, "CL_de": 0.36, "CD_0": 0.038, "CD_alpha": 0.16,
+                    "CD_alpha2": 1.75, "CD_de": 0.05, "Cm_0": 0.10, "Cm_alpha": -1.10, "Cm_q": -26.0, "Cm_de": -1.50}
+#: The engines' thrust line: the ATTAS engine position with the two engines' y cancelling.
+ENGINES = {"thrust_position": [-1.343, 0.0, -0.652], "thrust_inclination": 0.0}
+
+
+def lateral(truth: dict) -> dict:
+    return {k: truth[k] for k in PARAMETERS}
 
 
 @pytest.fixture(scope="module")
@@ -53,7 +62,9 @@ def test_constants_from_xml_are_the_attas_and_what_jsbsim_flies():
 
 def test_truth_tables_are_the_papers_values():
     for kts, ref in ATTAS_REFERENCE_DERIVATIVES.items():
-        assert J.truth_derivatives(kts) == ref
+        assert lateral(J.truth_derivatives(kts)) == ref
+    assert list(J.truth_derivatives(160.0)) == list(PARAMETERS + LONGITUDINAL_PARAMETERS)
+    assert {k: J.truth_derivatives(160.0)[k] for k in LONGITUDINAL_PARAMETERS} == LONGITUDINAL_160
     # between and beyond the table points: linear, then constant, as the 3-DOF model's
     for kts in (130.0, 205.0, 300.0):
         t = J.truth_derivatives(kts)
@@ -62,7 +73,7 @@ def test_truth_tables_are_the_papers_values():
     # and the running model evaluates exactly those tables
     fdm = trimmed_fdm(205.0)
     t = J.truth_derivatives(205.0)
-    for k in PARAMETERS:
+    for k in PARAMETERS + LONGITUDINAL_PARAMETERS:
         assert fdm[f"aero/derivatives/{k}"] == pytest.approx(t[k], abs=1e-12), k
 
 
@@ -110,6 +121,72 @@ def test_moments_signs_and_half_span_scaling():
     assert checked == 12 and abs(ref["Cl_da"]) > 0
 
 
+def longitudinal_model(d: dict, alpha, qhat, de) -> dict:
+    """CL, CD, Cm of the contract's longitudinal models with derivatives ``d``."""
+    x = {"alpha": alpha, "alpha2": alpha * alpha, "q": qhat, "de": de}
+    return {c: d[f"{c}_0"] + sum(d[f"{c}_{k}"] * x[k] for k in xs) for c, xs in LONGITUDINAL_MODELS.items()}
+
+
+def test_lift_drag_and_pitching_moment_are_the_stability_axis_tables():
+    """During an elevator 3-2-1-1 at 200 kn (between the table speeds), JSBSim's body-axis
+    aerodynamic forces are exactly qbar S (CL sin(alpha) - CD cos(alpha), -(CL cos(alpha) +
+    CD sin(alpha))) and its pitching moment qbar S cbar Cm, with CL, CD, Cm the contract's
+    models of the truth tables at the instant's equivalent airspeed; the thrust acts along
+    body x through the engines' line, above the CG: a nose-down moment -0.652 m x T."""
+    fdm = J._new_fdm(1.0 / 125.0, [])
+    J._trim(fdm, 200.0, 16000.0)
+    de_cmd = preset("elv3211").de
+    c, S = ATTAS.cbar, ATTAS.S
+    checked, de_seen = 0, []
+    for step in range(1000):
+        fdm["fcs/elevator-cmd-rad"] = float(de_cmd(np.array([(step + 1) / 125.0]))[0])
+        fdm.run()
+        de_seen.append(fdm["fcs/de-rad"])
+        if step % 50:
+            continue
+        V, alpha = fdm["velocities/vt-fps"] * J.FT, fdm["aero/alpha-rad"]
+        qS = fdm["aero/qbar-psf"] * J.PSF * S
+        C = longitudinal_model(J.truth_derivatives(fdm["velocities/ve-kts"]), alpha,
+                               fdm["velocities/q-aero-rad_sec"] * c / (2 * V), fdm["fcs/de-rad"])
+        X = qS * (C["CL"] * math.sin(alpha) - C["CD"] * math.cos(alpha))
+        Z = -qS * (C["CL"] * math.cos(alpha) + C["CD"] * math.sin(alpha))
+        assert fdm["forces/fbx-aero-lbs"] * J.LBF == pytest.approx(X, rel=1e-6)
+        assert fdm["forces/fbz-aero-lbs"] * J.LBF == pytest.approx(Z, rel=1e-6)
+        assert fdm["moments/m-aero-lbsft"] * J.LBF * J.FT == pytest.approx(qS * c * C["Cm"], abs=1e-6 * qS * c)
+        T = (fdm["propulsion/engine[0]/thrust-lbs"] + fdm["propulsion/engine[1]/thrust-lbs"]) * J.LBF
+        assert fdm["forces/fbx-prop-lbs"] * J.LBF == pytest.approx(T, rel=1e-12)
+        assert fdm["moments/m-prop-lbsft"] * J.LBF * J.FT == pytest.approx(-0.652 * T, rel=1e-8)
+        checked += 1
+    assert checked == 20 and np.ptp(de_seen) > math.radians(2.9)  # the 3-2-1-1 went through
+
+
+@pytest.mark.parametrize("altitude_ft", [16000.0, 10000.0])
+def test_trim_over_the_speed_range_and_the_thrust_balances_the_drag(altitude_ft):
+    """Level trim from 140 to 260 kn: alpha within the linear range, the elevator within its
+    travel, and the recorded thrust (positive) is the drag of the tables along the flight
+    path, T cos(alpha + i) = D, and with the lift carries the weight. Measured at 16,000 ft:
+    140 kn alpha 6.72 deg, de -1.74 deg, throttle 0.605, thrust 16.2 kN; 260 kn alpha -0.30 deg,
+    de 3.54 deg, throttle 0.843, thrust 28.3 kN; T cos(alpha)/D = 1 to 1.4e-5."""
+    seen = {}
+    for kts in (140.0, 200.0, 260.0):
+        rec = J.simulate_jsbsim(preset("elv3211"), kts, altitude_ft, duration=1.0)
+        c, tr, eng = rec.meta["condition"], rec.meta["truth"], rec.meta["engines"]
+        alpha, de, T = rec["alpha"][0], rec["de"][0], rec["thrust"][0]
+        assert T > 5000.0 and T == pytest.approx(c["trim_thrust_N"], rel=1e-12)
+        assert -0.05 < alpha < 0.15 and -0.2 < de < 0.2 and 0.3 < c["trim_throttle"] < 0.95
+        qS = rec["qbar"][0] * ATTAS.S
+        C = longitudinal_model(tr, alpha, 0.0, de)
+        drag, lift = qS * C["CD"], qS * C["CL"]
+        i = eng["thrust_inclination"]
+        g = math.hypot(rec["ax"][0], rec["az"][0])  # level flight: the specific force is gravity's
+        assert T * math.cos(alpha + i) == pytest.approx(drag, rel=1e-4)  # measured 1.4e-5 at most
+        assert lift + T * math.sin(alpha + i) == pytest.approx(ATTAS.mass * g, rel=1e-6)  # measured 3e-9
+        assert 9.75 < g < 9.78
+        seen[kts] = (alpha, T)
+    # slower flies at a higher angle of attack; faster needs more thrust
+    assert seen[140.0][0] > seen[200.0][0] > seen[260.0][0] and seen[260.0][1] > seen[200.0][1]
+
+
 # ---- records ---------------------------------------------------------------------------------
 def test_record_channels_and_sidecar(case5):
     rec = case5[160.0]
@@ -118,8 +195,9 @@ def test_record_channels_and_sidecar(case5):
     rec.validate("reconstruct")
     assert rec.dt == pytest.approx(0.04) and rec.t[-1] == pytest.approx(20.0)
     m = rec.meta
-    assert m["truth"] == ATTAS_REFERENCE_DERIVATIVES[160.0]
-    assert m["aircraft"] == J.aircraft_constants().to_dict()
+    assert lateral(m["truth"]) == ATTAS_REFERENCE_DERIVATIVES[160.0]
+    assert m["aircraft"] == J.aircraft_constants().to_dict() and m["aircraft"]["cbar"] == 3.159
+    assert m["engines"] == ENGINES
     assert m["sensors"] == {"accel_position": [0.0, 0.0, 0.0]}
     c = m["condition"]
     # EAS 160 kn: TAS = EAS sqrt(rho0/rho) with JSBSim's own density (its atmosphere differs
@@ -200,6 +278,63 @@ def test_equation_error_recovers_the_tables(case5, kts, tmp_path):
     assert_recovers(est.values(), truth, 0.01, 0.003)
 
 
+def independent_longitudinal_fit(rec: FlightRecord) -> dict:
+    """Equation error on the longitudinal axis from the record's own channels and sidecar,
+    without the toolkit's coefficient code: thrust along its line removed, stability axes."""
+    ac, eng = rec.aircraft, rec.meta["engines"]
+    x, _, z = eng["thrust_position"]
+    i = eng["thrust_inclination"]
+    T = rec["thrust"]
+    Tx, Tz = T * np.cos(i), -T * np.sin(i)
+    alpha, V, qS = rec["alpha"], rec["V"], rec["qbar"] * ac.S
+    CX, CZ = (ac.mass * rec["ax"] - Tx) / qS, (ac.mass * rec["az"] - Tz) / qS
+    p, q, r = rec["p"], rec["q"], rec["r"]
+    M = ac.Iy * rec["qdot"] + (ac.Ix - ac.Iz) * p * r + ac.Ixz * (p * p - r * r) - (z * Tx - x * Tz)
+    Y = {"CL": CX * np.sin(alpha) - CZ * np.cos(alpha), "CD": -CX * np.cos(alpha) - CZ * np.sin(alpha),
+         "Cm": M / (qS * ac.cbar)}
+    x_of = {"alpha": alpha, "alpha2": alpha**2, "q": q * ac.cbar / (2 * V), "de": rec["de"]}
+    out = {}
+    for c, xs in LONGITUDINAL_MODELS.items():
+        X = np.column_stack([np.ones(len(alpha))] + [x_of[k] for k in xs])
+        theta = np.linalg.lstsq(X, Y[c], rcond=None)[0]
+        out.update({f"{c}_{k}": float(v) for k, v in zip(("0",) + xs, theta)})
+    return out
+
+
+LONGITUDINAL_STRONG = ("CL_0", "CL_alpha", "CL_de", "CD_0", "Cm_0", "Cm_alpha", "Cm_q", "Cm_de")
+
+
+@pytest.mark.parametrize("kts", [160.0, 220.0])
+def test_equation_error_recovers_the_longitudinal_tables(kts, tmp_path):
+    """Noiseless elevator 3-2-1-1, fitted from the CSV and sidecar alone. Measured errors:
+    160 kn all below 0.003 %; 220 kn (between the table speeds: the derivatives drift with
+    the 4 kn the speed changes) strong ones below 0.1 % but CL_de -1.5 %, weak CL_q -1.9 %,
+    the drag's below 1e-6 %. The issue asks for 3 % on the strong ones."""
+    rec = J.simulate_jsbsim(preset("elv3211"), kts)
+    rec.write(tmp_path / "elv")
+    back = FlightRecord.read(tmp_path / "elv")
+    truth = back.meta["truth"]
+    est = independent_longitudinal_fit(back)
+    assert set(est) == set(LONGITUDINAL_PARAMETERS)
+    for k in LONGITUDINAL_PARAMETERS:
+        tol = 0.002 if k.startswith("CD") else (0.005 if k in LONGITUDINAL_STRONG and k != "CL_de" else 0.03)
+        assert est[k] == pytest.approx(truth[k], rel=tol), (k, est[k], truth[k])
+    assert back.meta["excursion"]["left_linear_range"] is False
+    # the thrust matters: ignoring it is far off in CD_0 (measured 0.061 at 160 kn) and its
+    # moment in Cm_0 (0.013: 0.652 m x 16 kN over qbar S cbar)
+    wrong = independent_longitudinal_fit(back.with_channels(thrust=np.zeros(len(back))))
+    assert abs(wrong["CD_0"] - truth["CD_0"]) > 0.5 * truth["CD_0"] and abs(wrong["Cm_0"] - truth["Cm_0"]) > 0.005
+
+
+def test_the_3dof_model_ignores_the_elevator():
+    """The 3-DOF lateral model freezes the longitudinal motion: an elevator manoeuvre flies
+    as no input at all, and its record says so (de 0, no motion)."""
+    from flightid.simulation.lateral import simulate_lateral
+
+    rec = simulate_lateral(preset("elv3211"), 160.0)
+    assert np.all(rec["de"] == 0.0) and np.all(rec["p"] == 0.0) and np.all(rec["q"] == 0.0)
+
+
 # ---- against the 3-DOF model ---------------------------------------------------------------------
 def nrms(a, b):
     return float(np.sqrt(np.mean((a - b) ** 2)) / np.sqrt(np.mean(b**2)))
@@ -268,7 +403,7 @@ def test_loads_from_the_wheel_layout(tmp_path, monkeypatch):
     monkeypatch.setattr(flightid, "__file__", str(pkg / "__init__.py"))
     assert J.aircraft_root() == (pkg / "_aircraft").resolve()
     rec = J.simulate_jsbsim(preset("case1"), 160.0, duration=2.0)
-    assert rec.meta["truth"] == ATTAS_REFERENCE_DERIVATIVES[160.0]
+    assert lateral(rec.meta["truth"]) == ATTAS_REFERENCE_DERIVATIVES[160.0]
     shutil.rmtree(pkg / "_aircraft")
     with pytest.raises(FlightIDError, match="not found"):
         J.aircraft_root()

@@ -5,7 +5,7 @@ The committed XML under ``aircraft/ATTAS/`` is what JSBSim loads and what
 ``flightid.simulation.jsbsim`` reads the aircraft constants and the true derivatives from;
 this script is how it was made, so that the mass, inertia, geometry and the lateral
 derivative tables come from one place (``flightid.aircraft``) and the longitudinal design
-values below are written down with their reasons.
+tables below are written down with their reasons.
 
     python3 tools/make_attas_xml.py           # rewrite aircraft/ATTAS/
     python3 tools/make_attas_xml.py --check   # exit 1 if the committed files differ
@@ -16,6 +16,10 @@ Conventions written into the XML (CONVENTIONS.md):
 - rolling and yawing moments ``qbar S (b/2) Cl``: the contract's half-span coefficients, so the
   moment JSBSim applies is the published one (JSBSim's own Cl would be Cl/2);
 - rate regressors ``p s/V`` = ``p * aero/bi2vel`` (bi2vel = b/(2V) = s/V);
+- lift and drag in stability axes written as body-axis X and Z forces, so that the
+  contract's CL = CX sin(alpha) - CZ cos(alpha) and CD = -CX cos(alpha) - CZ sin(alpha) of
+  the accelerometers (thrust removed) are exactly the tables' CL, CD; pitching moment
+  ``qbar S cbar Cm``, its rate regressor ``q cbar/(2V)`` = ``q * aero/ci2vel``;
 - ``fcs/da-rad`` = (right - left)/2, trailing edge down positive (positive rolls left);
   ``fcs/dr-rad`` trailing edge left positive (positive yaws the nose left);
   ``fcs/de-rad`` trailing edge down positive;
@@ -34,6 +38,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from flightid.aircraft import ATTAS, ATTAS_GEOMETRY, ATTAS_REFERENCE_DERIVATIVES  # noqa: E402
+from flightid.records import LONGITUDINAL_MODELS, LONGITUDINAL_PARAMETERS  # noqa: E402
 
 OUT = ROOT / "aircraft" / "ATTAS"
 
@@ -44,21 +49,29 @@ CG_STRUCTURAL = (10.0, 0.0, 0.0)
 #: aircraft's with the test's fuel, is exactly the one flown; fuel burn is frozen by the driver.
 FUEL_KG = (1500.0, 1500.0)
 
-#: Longitudinal aerodynamics: ATTAS-like design values (not published with the reference data),
-#: chosen so that the trim at 1 deg landing flap matches the real record fAttasAilRud1
-#: (200 kn CAS, 16,000 ft: alpha about 2 deg, thrust about 2 x 9.6 kN).
-LONGITUDINAL = {
-    # lift: CL(alpha) linear 5.1/rad to 10 deg, CL_max 1.40 at 16 deg; CL0 0.238 clean +
-    # 0.012 per degree of landing flap (0.25 at 1 deg, the 3-DOF model's nominal lift curve)
-    "CL_alpha_table_deg": [(-10.0, -0.6521), (0.0, 0.238), (10.0, 1.1281), (12.0, 1.28),
-                           (14.0, 1.37), (16.0, 1.40), (18.0, 1.32), (22.0, 1.10), (30.0, 0.95)],
-    "CL_flap_per_deg": 0.012, "CL_de": 0.36, "CL_q": 6.0, "CL_adot": 2.0,
-    # drag polar CD0 + K CL^2, flap and sideslip (nonlinear) increments
-    "CD0": 0.033, "K": 0.065, "CD_flap_per_deg": 0.0008, "CD_beta2": 0.40, "CD_de2": 0.10,
-    # pitching moment about the CG: static margin about 0.2 cbar
-    "Cm0": 0.060, "Cm_alpha": -1.10, "Cm_de": -1.50, "Cm_q": -20.0, "Cm_adot": -6.0,
-    "Cm_flap_per_deg": -0.002,
+#: Longitudinal derivatives (CONVENTIONS.md "Longitudinal": stability-axis CL, CD, Cm about the
+#: CG, q as q cbar/(2V), de trailing edge down positive) against equivalent airspeed, written
+#: like the lateral tables. ATTAS-like design values, not identified ones: an equation-error
+#: fit of the real fAttasElv1 (200 kn, 16,000 ft, thrust and its moment removed) gives
+#: CL_alpha 5.6, CL_de 0.76, Cm_0 0.11, Cm_alpha -1.04, Cm_q -33, Cm_de -1.46, CD_0 0.037,
+#: CD_alpha 0.15, CD_alpha2 1.9. CL_0 0.25 and CL_alpha 5.1 at 160 kn are the 3-DOF model's
+#: nominal lift curve (the same trim angle of attack); the speed dependence is a mild
+#: compressibility growth of the lift and moment slopes. Cm_0 puts the trim elevator near the
+#: real flight's (+2.3 deg at 200 kn). There is no Cm_alphadot term: Cm_q is the whole pitch
+#: damping, as in the ATTAS toolbox's own models.
+LONGITUDINAL_DERIVATIVES = {
+    160.0: {"CL_0": 0.25, "CL_alpha": 5.1, "CL_q": 6.0, "CL_de": 0.36,
+            "CD_0": 0.038, "CD_alpha": 0.16, "CD_alpha2": 1.75, "CD_de": 0.05,
+            "Cm_0": 0.10, "Cm_alpha": -1.10, "Cm_q": -26.0, "Cm_de": -1.50},
+    250.0: {"CL_0": 0.25, "CL_alpha": 5.4, "CL_q": 6.3, "CL_de": 0.38,
+            "CD_0": 0.038, "CD_alpha": 0.16, "CD_alpha2": 1.75, "CD_de": 0.05,
+            "Cm_0": 0.10, "Cm_alpha": -1.18, "Cm_q": -27.5, "Cm_de": -1.58},
 }
+
+#: Stall: lift lost against the linear lift curve (of 160 kn), zero from -10 to 12 deg angle of
+#: attack, so that the derivatives are the truth there; CL_max about 1.40 at 16 deg.
+CL_STALL_DEG = [(-30.0, 1.40), (-20.0, 0.53), (-10.0, 0.0), (12.0, 0.0), (14.0, -0.126),
+                (16.0, -0.274), (18.0, -0.532), (22.0, -1.11), (30.0, -1.97)]
 
 #: Sideslip seen by the beta terms of Cy, Cl, Cn: exactly beta within +/-5 deg (the tables'
 #: linear range), falling off beyond it (fin and dihedral effect losing effectiveness).
@@ -73,13 +86,15 @@ SURFACES = {
     "rudder": {"min": -25.0, "max": 25.0, "lag": 20.0, "rate": 60.0},
 }
 
-#: Engines: two Rolls-Royce/SNECMA M45H turbofans, 7,760 lbf static thrust each.
-ENGINE = {"milthrust_lbf": 7760.0, "bypass": 2.8, "tsfc": 0.46}
+#: Engines: two Rolls-Royce/SNECMA M45H turbofans, 7,760 lbf static thrust each, their thrust
+#: lines parallel to body x (no inclination: the source gives none).
+ENGINE = {"milthrust_lbf": 7760.0, "bypass": 2.8, "tsfc": 0.46, "inclination_deg": 0.0}
 
 #: kg m^2 in one slug ft^2 (JSBSim's slug: 32.174049 lb of 0.45359237 kg).
 KG_M2_PER_SLUG_FT2 = 32.174049 * 0.45359237 * 0.3048 ** 2
 
-DERIVATIVE_ORDER = [f"{c}_{x}" for c in ("Cy", "Cl", "Cn") for x in ("0", "beta", "p", "r", "da", "dr")]
+LATERAL_REGRESSORS = ("beta", "p", "r", "da", "dr")
+DERIVATIVE_ORDER = [f"{c}_{x}" for c in ("Cy", "Cl", "Cn") for x in ("0",) + LATERAL_REGRESSORS]
 
 
 def body_to_structural(pos):
@@ -102,39 +117,37 @@ def table1(var: str, rows, indent: str, fmt: str = "{:.6g}") -> str:
             f"{indent}  <tableData>\n{lines}\n{indent}  </tableData>\n{indent}</table>\n")
 
 
-def derivative_functions(indent: str) -> str:
+def derivative_functions(tables: dict, order, indent: str) -> str:
+    """aero/derivatives/<name>: each derivative's table against equivalent airspeed."""
     out = []
-    speeds = sorted(ATTAS_REFERENCE_DERIVATIVES)
-    for name in DERIVATIVE_ORDER:
-        rows = [(kts, ATTAS_REFERENCE_DERIVATIVES[kts][name]) for kts in speeds]
+    speeds = sorted(tables)
+    for name in order:
+        rows = [(kts, tables[kts][name]) for kts in speeds]
         out.append(f'{indent}<function name="aero/derivatives/{name}">\n'
-                   f"{indent}  <description>{name} (half-span normalisation, about the CG) against "
+                   f"{indent}  <description>{name} (contract normalisation, about the CG) against "
                    f"equivalent airspeed; constant outside {speeds[0]:g}-{speeds[-1]:g} kn</description>\n"
                    + table1("velocities/ve-kts", rows, indent + "  ")
                    + f"{indent}</function>\n")
     return "".join(out)
 
 
-def coefficient_sum(coef: str, indent: str) -> str:
-    """aero/attas/<coef> = C_0 + C_beta beta_eff + C_p p s/V + C_r r s/V + C_da da + C_dr dr."""
-    terms = [
-        ("0", None),
-        ("beta", "aero/attas/beta-effective-rad"),
-        ("p", "aero/attas/p-norm"),
-        ("r", "aero/attas/r-norm"),
-        ("da", "fcs/da-rad"),
-        ("dr", "fcs/dr-rad"),
-    ]
-    parts = []
-    for x, var in terms:
-        if var is None:
-            parts.append(f"{indent}    <property>aero/derivatives/{coef}_0</property>\n")
-        else:
-            parts.append(f"{indent}    <product> <property>aero/derivatives/{coef}_{x}</property> "
-                         f"<property>{var}</property> </product>\n")
+#: The properties the derivatives multiply, by regressor name.
+REGRESSOR_PROPERTIES = {
+    "beta": "aero/attas/beta-effective-rad", "p": "aero/attas/p-norm", "r": "aero/attas/r-norm",
+    "da": "fcs/da-rad", "dr": "fcs/dr-rad",
+    "alpha": "aero/alpha-rad", "alpha2": "aero/attas/alpha-squared", "q": "aero/attas/q-norm", "de": "fcs/de-rad",
+}
+
+
+def coefficient_sum(coef: str, regressors, indent: str, increment: str = "") -> str:
+    """aero/attas/<coef> = C_0 + sum of C_x times the property of x (+ a nonlinear increment)."""
+    parts = [f"{indent}    <property>aero/derivatives/{coef}_0</property>\n"]
+    for x in regressors:
+        parts.append(f"{indent}    <product> <property>aero/derivatives/{coef}_{x}</property> "
+                     f"<property>{REGRESSOR_PROPERTIES[x]}</property> </product>\n")
     return (f'{indent}<function name="aero/attas/{coef}">\n'
             f"{indent}  <description>{coef}, contract normalisation (CONVENTIONS.md)</description>\n"
-            f"{indent}  <sum>\n" + "".join(parts) + f"{indent}  </sum>\n{indent}</function>\n")
+            f"{indent}  <sum>\n" + "".join(parts) + increment + f"{indent}  </sum>\n{indent}</function>\n")
 
 
 def fcs_channel(name: str, norm_prop: list[str], norm_sign: float, rad_cmd: str, out: str) -> str:
@@ -168,7 +181,6 @@ def fcs_channel(name: str, norm_prop: list[str], norm_sign: float, rad_cmd: str,
 
 def aircraft_xml() -> str:
     ac, geo = ATTAS, ATTAS_GEOMETRY
-    L = LONGITUDINAL
     cg = CG_STRUCTURAL
     accel = body_to_structural(geo["accel_position"])
     flow = body_to_structural(geo["flow_position"])
@@ -176,10 +188,9 @@ def aircraft_xml() -> str:
                body_to_structural((geo["engine_position"][0], -geo["engine_position"][1], geo["engine_position"][2]))]
     engines.sort(key=lambda p: p[1])  # left engine first
     empty_kg = ac.mass - sum(FUEL_KG)
-    i = "    "
-    cl_rows = [(a, c) for a, c in L["CL_alpha_table_deg"]]
+    stall = "      <property>aero/attas/CL-stall</property>\n"
+    stall_rows = [(np.radians(a), c) for a, c in CL_STALL_DEG]
     beta_rows = [(np.radians(a), np.radians(b)) for a, b in BETA_EFFECTIVE_DEG]
-    d = DERIVATIVE_ORDER
 
     accel_sensors = "".join(f"""    <accelerometer name="sensors/accel-{ax.lower()}">
 {loc(None, accel, '      ')}      <axis> {ax} </axis>
@@ -208,7 +219,7 @@ def aircraft_xml() -> str:
         prop += f"""  <engine file="M45H">
     <feed> {n} </feed>
     <thruster file="direct">
-{loc(None, pos, '      ')}      <orient unit="DEG"> <roll> 0 </roll> <pitch> 0 </pitch> <yaw> 0 </yaw> </orient>
+{loc(None, pos, '      ')}      <orient unit="DEG"> <roll> 0 </roll> <pitch> {ENGINE['inclination_deg']:g} </pitch> <yaw> 0 </yaw> </orient>
     </thruster>
   </engine>
 """
@@ -240,8 +251,11 @@ def aircraft_xml() -> str:
   <note> The lateral derivatives are tables against equivalent airspeed whose values at 160
    and 250 kn are the published ATTAS values (Cn_da at 250 kn is illegible in the source
    and kept 0); the beta terms are linear within +/-5 deg of sideslip and fall off beyond.
-   The longitudinal aerodynamics, the engines and the actuators are ATTAS-like design
-   values (see tools/make_attas_xml.py), not identified ones. </note>
+   The longitudinal derivatives (aero/derivatives/CL_*, CD_*, Cm_*: stability-axis lift and
+   drag, pitching moment about the CG, q cbar/(2V) = q * aero/ci2vel) are tables against
+   equivalent airspeed too, exact from -10 to 12 deg angle of attack (a stall increment
+   beyond); they, the engines and the actuators are ATTAS-like design values (see
+   tools/make_attas_xml.py), not identified ones. </note>
   <note> Sensors (from the CG, body axes): accelerometer {tuple(geo['accel_position'])} m
    (the accelerometers below), nose-boom flow sensors {tuple(geo['flow_position'])} m
    (structural {tuple(round(v, 4) for v in flow)} m). </note>
@@ -316,7 +330,7 @@ def aircraft_xml() -> str:
   <alphalimits unit="DEG"> <min> -10 </min> <max> 16 </max> </alphalimits>
 
   <!-- ===== lateral-directional: derivative tables (the truth) ===== -->
-{derivative_functions('  ')}
+{derivative_functions(ATTAS_REFERENCE_DERIVATIVES, DERIVATIVE_ORDER, '  ')}
   <function name="aero/attas/beta-effective-rad">
     <description>sideslip the beta terms see: beta within +/-5 deg, less beyond</description>
 {table1('aero/beta-rad', beta_rows, '    ')}  </function>
@@ -328,43 +342,26 @@ def aircraft_xml() -> str:
     <description>r s/V</description>
     <product> <property>velocities/r-aero-rad_sec</property> <property>aero/bi2vel</property> </product>
   </function>
-{coefficient_sum('Cy', '  ')}{coefficient_sum('Cl', '  ')}{coefficient_sum('Cn', '  ')}
-  <!-- ===== longitudinal (design values) ===== -->
-  <function name="aero/attas/CL">
-    <description>lift coefficient</description>
-    <sum>
-{table1('aero/alpha-deg', cl_rows, '      ')}      <product> <property>fcs/flap-pos-deg</property> <value> {L['CL_flap_per_deg']} </value> </product>
-      <product> <property>fcs/de-rad</property> <value> {L['CL_de']} </value> </product>
-      <product> <property>velocities/q-aero-rad_sec</property> <property>aero/ci2vel</property> <value> {L['CL_q']} </value> </product>
-      <product> <property>aero/alphadot-rad_sec</property> <property>aero/ci2vel</property> <value> {L['CL_adot']} </value> </product>
-    </sum>
+{''.join(coefficient_sum(c, LATERAL_REGRESSORS, '  ') for c in ('Cy', 'Cl', 'Cn'))}
+  <!-- ===== longitudinal: derivative tables (the truth; design values) ===== -->
+{derivative_functions(LONGITUDINAL_DERIVATIVES, LONGITUDINAL_PARAMETERS, '  ')}
+  <function name="aero/attas/q-norm">
+    <description>q cbar/(2V) (ci2vel = cbar/(2V))</description>
+    <product> <property>velocities/q-aero-rad_sec</property> <property>aero/ci2vel</property> </product>
   </function>
-  <function name="aero/attas/CD">
-    <description>drag coefficient: polar, flap, sideslip and elevator increments</description>
-    <sum>
-      <value> {L['CD0']} </value>
-      <product> <property>aero/attas/CL</property> <property>aero/attas/CL</property> <value> {L['K']} </value> </product>
-      <product> <property>fcs/flap-pos-deg</property> <value> {L['CD_flap_per_deg']} </value> </product>
-      <product> <property>aero/beta-rad</property> <property>aero/beta-rad</property> <value> {L['CD_beta2']} </value> </product>
-      <product> <property>fcs/de-rad</property> <property>fcs/de-rad</property> <value> {L['CD_de2']} </value> </product>
-    </sum>
+  <function name="aero/attas/alpha-squared">
+    <description>alpha^2 (rad^2)</description>
+    <product> <property>aero/alpha-rad</property> <property>aero/alpha-rad</property> </product>
   </function>
-  <function name="aero/attas/Cm">
-    <description>pitching moment coefficient about the CG</description>
-    <sum>
-      <value> {L['Cm0']} </value>
-      <product> <property>aero/alpha-rad</property> <value> {L['Cm_alpha']} </value> </product>
-      <product> <property>fcs/de-rad</property> <value> {L['Cm_de']} </value> </product>
-      <product> <property>velocities/q-aero-rad_sec</property> <property>aero/ci2vel</property> <value> {L['Cm_q']} </value> </product>
-      <product> <property>aero/alphadot-rad_sec</property> <property>aero/ci2vel</property> <value> {L['Cm_adot']} </value> </product>
-      <product> <property>fcs/flap-pos-deg</property> <value> {L['Cm_flap_per_deg']} </value> </product>
-    </sum>
-  </function>
-
+  <function name="aero/attas/CL-stall">
+    <description>lift lost in the stall: 0 from -10 to 12 deg angle of attack</description>
+{table1('aero/alpha-rad', stall_rows, '    ')}  </function>
+{''.join(coefficient_sum(c, xs, '  ', stall if c == 'CL' else '') for c, xs in LONGITUDINAL_MODELS.items())}
   <!-- ===== forces (body axes) and moments (about the aerodynamic reference point = CG) ===== -->
   <axis name="X">
     <function name="aero/force/X-lbs">
-      <description>X = qbar S (CL sin(alpha) - CD cos(alpha))</description>
+      <description>X = qbar S (CL sin(alpha) - CD cos(alpha)): the stability-axis CL, CD of the
+       contract give back exactly CL = CX sin(alpha) - CZ cos(alpha), CD = -CX cos(alpha) - CZ sin(alpha)</description>
       <product>
         <property>aero/qbar-psf</property> <property>metrics/Sw-sqft</property>
         <difference>

@@ -19,8 +19,11 @@
   <note> The lateral derivatives are tables against equivalent airspeed whose values at 160
    and 250 kn are the published ATTAS values (Cn_da at 250 kn is illegible in the source
    and kept 0); the beta terms are linear within +/-5 deg of sideslip and fall off beyond.
-   The longitudinal aerodynamics, the engines and the actuators are ATTAS-like design
-   values (see tools/make_attas_xml.py), not identified ones. </note>
+   The longitudinal derivatives (aero/derivatives/CL_*, CD_*, Cm_*: stability-axis lift and
+   drag, pitching moment about the CG, q cbar/(2V) = q * aero/ci2vel) are tables against
+   equivalent airspeed too, exact from -10 to 12 deg angle of attack (a stall increment
+   beyond); they, the engines and the actuators are ATTAS-like design values (see
+   tools/make_attas_xml.py), not identified ones. </note>
   <note> Sensors (from the CG, body axes): accelerometer (-1.01, 0.886, 0.103) m
    (the accelerometers below), nose-boom flow sensors (13.08, -0.01, -0.027) m
    (structural (-3.08, -0.01, 0.027) m). </note>
@@ -269,7 +272,7 @@
 
   <!-- ===== lateral-directional: derivative tables (the truth) ===== -->
   <function name="aero/derivatives/Cy_0">
-    <description>Cy_0 (half-span normalisation, about the CG) against equivalent airspeed; constant outside 160-250 kn</description>
+    <description>Cy_0 (contract normalisation, about the CG) against equivalent airspeed; constant outside 160-250 kn</description>
     <table>
       <independentVar lookup="row">velocities/ve-kts</independentVar>
       <tableData>
@@ -279,7 +282,7 @@
     </table>
   </function>
   <function name="aero/derivatives/Cy_beta">
-    <description>Cy_beta (half-span normalisation, about the CG) against equivalent airspeed; constant outside 160-250 kn</description>
+    <description>Cy_beta (contract normalisation, about the CG) against equivalent airspeed; constant outside 160-250 kn</description>
     <table>
       <independentVar lookup="row">velocities/ve-kts</independentVar>
       <tableData>
@@ -289,7 +292,7 @@
     </table>
   </function>
   <function name="aero/derivatives/Cy_p">
-    <description>Cy_p (half-span normalisation, about the CG) against equivalent airspeed; constant outside 160-250 kn</description>
+    <description>Cy_p (contract normalisation, about the CG) against equivalent airspeed; constant outside 160-250 kn</description>
     <table>
       <independentVar lookup="row">velocities/ve-kts</independentVar>
       <tableData>
@@ -299,7 +302,7 @@
     </table>
   </function>
   <function name="aero/derivatives/Cy_r">
-    <description>Cy_r (half-span normalisation, about the CG) against equivalent airspeed; constant outside 160-250 kn</description>
+    <description>Cy_r (contract normalisation, about the CG) against equivalent airspeed; constant outside 160-250 kn</description>
     <table>
       <independentVar lookup="row">velocities/ve-kts</independentVar>
       <tableData>
@@ -309,7 +312,7 @@
     </table>
   </function>
   <function name="aero/derivatives/Cy_da">
-    <description>Cy_da (half-span normalisation, about the CG) against equivalent airspeed; constant outside 160-250 kn</description>
+    <description>Cy_da (contract normalisation, about the CG) against equivalent airspeed; constant outside 160-250 kn</description>
     <table>
       <independentVar lookup="row">velocities/ve-kts</independentVar>
       <tableData>
@@ -319,7 +322,7 @@
     </table>
   </function>
   <function name="aero/derivatives/Cy_dr">
-    <description>Cy_dr (half-span normalisation, about the CG) against equivalent airspeed; constant outside 160-250 kn</description>
+    <description>Cy_dr (contract normalisation, about the CG) against equivalent airspeed; constant outside 160-250 kn</description>
     <table>
       <independentVar lookup="row">velocities/ve-kts</independentVar>
       <tableData>
@@ -329,7 +332,7 @@
     </table>
   </function>
   <function name="aero/derivatives/Cl_0">
-    <description>Cl_0 (half-span normalisation, about the CG) against equivalent airspeed; constant outside 160-250 kn</description>
+    <description>Cl_0 (contract normalisation, about the CG) against equivalent airspeed; constant outside 160-250 kn</description>
     <table>
       <independentVar lookup="row">velocities/ve-kts</independentVar>
       <tableData>
@@ -339,7 +342,7 @@
     </table>
   </function>
   <function name="aero/derivatives/Cl_beta">
-    <description>Cl_beta (half-span normalisation, about the CG) against equivalent airspeed; constant outside 160-250 kn</description>
+    <description>Cl_beta (contract normalisation, about the CG) against equivalent airspeed; constant outside 160-250 kn</description>
     <table>
       <independentVar lookup="row">velocities/ve-kts</independentVar>
       <tableData>
@@ -349,7 +352,7 @@
     </table>
   </function>
   <function name="aero/derivatives/Cl_p">
-    <description>Cl_p (half-span normalisation, about the CG) against equivalent airspeed; constant outside 160-250 kn</description>
+    <description>Cl_p (contract normalisation, about the CG) against equivalent airspeed; constant outside 160-250 kn</description>
     <table>
       <independentVar lookup="row">velocities/ve-kts</independentVar>
       <tableData>
@@ -359,7 +362,7 @@
     </table>
   </function>
   <function name="aero/derivatives/Cl_r">
-    <description>Cl_r (half-span normalisation, about the CG) against equivalent airspeed; constant outside 160-250 kn</description>
+    <description>Cl_r (contract normalisation, about the CG) against equivalent airspeed; constant outside 160-250 kn</description>
     <table>
       <independentVar lookup="row">velocities/ve-kts</independentVar>
       <tableData>
@@ -369,7 +372,7 @@
     </table>
   </function>
   <function name="aero/derivatives/Cl_da">
-    <description>Cl_da (half-span normalisation, about the CG) against equivalent airspeed; constant outside 160-250 kn</description>
+    <description>Cl_da (contract normalisation, about the CG) against equivalent airspeed; constant outside 160-250 kn</description>
     <table>
       <independentVar lookup="row">velocities/ve-kts</independentVar>
       <tableData>
@@ -379,7 +382,7 @@
     </table>
   </function>
   <function name="aero/derivatives/Cl_dr">
-    <description>Cl_dr (half-span normalisation, about the CG) against equivalent airspeed; constant outside 160-250 kn</description>
+    <description>Cl_dr (contract normalisation, about the CG) against equivalent airspeed; constant outside 160-250 kn</description>
     <table>
       <independentVar lookup="row">velocities/ve-kts</independentVar>
       <tableData>
@@ -389,7 +392,7 @@
     </table>
   </function>
   <function name="aero/derivatives/Cn_0">
-    <description>Cn_0 (half-span normalisation, about the CG) against equivalent airspeed; constant outside 160-250 kn</description>
+    <description>Cn_0 (contract normalisation, about the CG) against equivalent airspeed; constant outside 160-250 kn</description>
     <table>
       <independentVar lookup="row">velocities/ve-kts</independentVar>
       <tableData>
@@ -399,7 +402,7 @@
     </table>
   </function>
   <function name="aero/derivatives/Cn_beta">
-    <description>Cn_beta (half-span normalisation, about the CG) against equivalent airspeed; constant outside 160-250 kn</description>
+    <description>Cn_beta (contract normalisation, about the CG) against equivalent airspeed; constant outside 160-250 kn</description>
     <table>
       <independentVar lookup="row">velocities/ve-kts</independentVar>
       <tableData>
@@ -409,7 +412,7 @@
     </table>
   </function>
   <function name="aero/derivatives/Cn_p">
-    <description>Cn_p (half-span normalisation, about the CG) against equivalent airspeed; constant outside 160-250 kn</description>
+    <description>Cn_p (contract normalisation, about the CG) against equivalent airspeed; constant outside 160-250 kn</description>
     <table>
       <independentVar lookup="row">velocities/ve-kts</independentVar>
       <tableData>
@@ -419,7 +422,7 @@
     </table>
   </function>
   <function name="aero/derivatives/Cn_r">
-    <description>Cn_r (half-span normalisation, about the CG) against equivalent airspeed; constant outside 160-250 kn</description>
+    <description>Cn_r (contract normalisation, about the CG) against equivalent airspeed; constant outside 160-250 kn</description>
     <table>
       <independentVar lookup="row">velocities/ve-kts</independentVar>
       <tableData>
@@ -429,7 +432,7 @@
     </table>
   </function>
   <function name="aero/derivatives/Cn_da">
-    <description>Cn_da (half-span normalisation, about the CG) against equivalent airspeed; constant outside 160-250 kn</description>
+    <description>Cn_da (contract normalisation, about the CG) against equivalent airspeed; constant outside 160-250 kn</description>
     <table>
       <independentVar lookup="row">velocities/ve-kts</independentVar>
       <tableData>
@@ -439,7 +442,7 @@
     </table>
   </function>
   <function name="aero/derivatives/Cn_dr">
-    <description>Cn_dr (half-span normalisation, about the CG) against equivalent airspeed; constant outside 160-250 kn</description>
+    <description>Cn_dr (contract normalisation, about the CG) against equivalent airspeed; constant outside 160-250 kn</description>
     <table>
       <independentVar lookup="row">velocities/ve-kts</independentVar>
       <tableData>
@@ -507,56 +510,187 @@
     </sum>
   </function>
 
-  <!-- ===== longitudinal (design values) ===== -->
+  <!-- ===== longitudinal: derivative tables (the truth; design values) ===== -->
+  <function name="aero/derivatives/CL_0">
+    <description>CL_0 (contract normalisation, about the CG) against equivalent airspeed; constant outside 160-250 kn</description>
+    <table>
+      <independentVar lookup="row">velocities/ve-kts</independentVar>
+      <tableData>
+          160        0.25
+          250        0.25
+      </tableData>
+    </table>
+  </function>
+  <function name="aero/derivatives/CL_alpha">
+    <description>CL_alpha (contract normalisation, about the CG) against equivalent airspeed; constant outside 160-250 kn</description>
+    <table>
+      <independentVar lookup="row">velocities/ve-kts</independentVar>
+      <tableData>
+          160        5.1
+          250        5.4
+      </tableData>
+    </table>
+  </function>
+  <function name="aero/derivatives/CL_q">
+    <description>CL_q (contract normalisation, about the CG) against equivalent airspeed; constant outside 160-250 kn</description>
+    <table>
+      <independentVar lookup="row">velocities/ve-kts</independentVar>
+      <tableData>
+          160        6
+          250        6.3
+      </tableData>
+    </table>
+  </function>
+  <function name="aero/derivatives/CL_de">
+    <description>CL_de (contract normalisation, about the CG) against equivalent airspeed; constant outside 160-250 kn</description>
+    <table>
+      <independentVar lookup="row">velocities/ve-kts</independentVar>
+      <tableData>
+          160        0.36
+          250        0.38
+      </tableData>
+    </table>
+  </function>
+  <function name="aero/derivatives/CD_0">
+    <description>CD_0 (contract normalisation, about the CG) against equivalent airspeed; constant outside 160-250 kn</description>
+    <table>
+      <independentVar lookup="row">velocities/ve-kts</independentVar>
+      <tableData>
+          160        0.038
+          250        0.038
+      </tableData>
+    </table>
+  </function>
+  <function name="aero/derivatives/CD_alpha">
+    <description>CD_alpha (contract normalisation, about the CG) against equivalent airspeed; constant outside 160-250 kn</description>
+    <table>
+      <independentVar lookup="row">velocities/ve-kts</independentVar>
+      <tableData>
+          160        0.16
+          250        0.16
+      </tableData>
+    </table>
+  </function>
+  <function name="aero/derivatives/CD_alpha2">
+    <description>CD_alpha2 (contract normalisation, about the CG) against equivalent airspeed; constant outside 160-250 kn</description>
+    <table>
+      <independentVar lookup="row">velocities/ve-kts</independentVar>
+      <tableData>
+          160        1.75
+          250        1.75
+      </tableData>
+    </table>
+  </function>
+  <function name="aero/derivatives/CD_de">
+    <description>CD_de (contract normalisation, about the CG) against equivalent airspeed; constant outside 160-250 kn</description>
+    <table>
+      <independentVar lookup="row">velocities/ve-kts</independentVar>
+      <tableData>
+          160        0.05
+          250        0.05
+      </tableData>
+    </table>
+  </function>
+  <function name="aero/derivatives/Cm_0">
+    <description>Cm_0 (contract normalisation, about the CG) against equivalent airspeed; constant outside 160-250 kn</description>
+    <table>
+      <independentVar lookup="row">velocities/ve-kts</independentVar>
+      <tableData>
+          160        0.1
+          250        0.1
+      </tableData>
+    </table>
+  </function>
+  <function name="aero/derivatives/Cm_alpha">
+    <description>Cm_alpha (contract normalisation, about the CG) against equivalent airspeed; constant outside 160-250 kn</description>
+    <table>
+      <independentVar lookup="row">velocities/ve-kts</independentVar>
+      <tableData>
+          160        -1.1
+          250        -1.18
+      </tableData>
+    </table>
+  </function>
+  <function name="aero/derivatives/Cm_q">
+    <description>Cm_q (contract normalisation, about the CG) against equivalent airspeed; constant outside 160-250 kn</description>
+    <table>
+      <independentVar lookup="row">velocities/ve-kts</independentVar>
+      <tableData>
+          160        -26
+          250        -27.5
+      </tableData>
+    </table>
+  </function>
+  <function name="aero/derivatives/Cm_de">
+    <description>Cm_de (contract normalisation, about the CG) against equivalent airspeed; constant outside 160-250 kn</description>
+    <table>
+      <independentVar lookup="row">velocities/ve-kts</independentVar>
+      <tableData>
+          160        -1.5
+          250        -1.58
+      </tableData>
+    </table>
+  </function>
+
+  <function name="aero/attas/q-norm">
+    <description>q cbar/(2V) (ci2vel = cbar/(2V))</description>
+    <product> <property>velocities/q-aero-rad_sec</property> <property>aero/ci2vel</property> </product>
+  </function>
+  <function name="aero/attas/alpha-squared">
+    <description>alpha^2 (rad^2)</description>
+    <product> <property>aero/alpha-rad</property> <property>aero/alpha-rad</property> </product>
+  </function>
+  <function name="aero/attas/CL-stall">
+    <description>lift lost in the stall: 0 from -10 to 12 deg angle of attack</description>
+    <table>
+      <independentVar lookup="row">aero/alpha-rad</independentVar>
+      <tableData>
+          -0.523599  1.4
+          -0.349066  0.53
+          -0.174533  0
+          0.20944    0
+          0.244346   -0.126
+          0.279253   -0.274
+          0.314159   -0.532
+          0.383972   -1.11
+          0.523599   -1.97
+      </tableData>
+    </table>
+  </function>
   <function name="aero/attas/CL">
-    <description>lift coefficient</description>
+    <description>CL, contract normalisation (CONVENTIONS.md)</description>
     <sum>
-      <table>
-        <independentVar lookup="row">aero/alpha-deg</independentVar>
-        <tableData>
-            -10        -0.6521
-            0          0.238
-            10         1.1281
-            12         1.28
-            14         1.37
-            16         1.4
-            18         1.32
-            22         1.1
-            30         0.95
-        </tableData>
-      </table>
-      <product> <property>fcs/flap-pos-deg</property> <value> 0.012 </value> </product>
-      <product> <property>fcs/de-rad</property> <value> 0.36 </value> </product>
-      <product> <property>velocities/q-aero-rad_sec</property> <property>aero/ci2vel</property> <value> 6.0 </value> </product>
-      <product> <property>aero/alphadot-rad_sec</property> <property>aero/ci2vel</property> <value> 2.0 </value> </product>
+      <property>aero/derivatives/CL_0</property>
+      <product> <property>aero/derivatives/CL_alpha</property> <property>aero/alpha-rad</property> </product>
+      <product> <property>aero/derivatives/CL_q</property> <property>aero/attas/q-norm</property> </product>
+      <product> <property>aero/derivatives/CL_de</property> <property>fcs/de-rad</property> </product>
+      <property>aero/attas/CL-stall</property>
     </sum>
   </function>
   <function name="aero/attas/CD">
-    <description>drag coefficient: polar, flap, sideslip and elevator increments</description>
+    <description>CD, contract normalisation (CONVENTIONS.md)</description>
     <sum>
-      <value> 0.033 </value>
-      <product> <property>aero/attas/CL</property> <property>aero/attas/CL</property> <value> 0.065 </value> </product>
-      <product> <property>fcs/flap-pos-deg</property> <value> 0.0008 </value> </product>
-      <product> <property>aero/beta-rad</property> <property>aero/beta-rad</property> <value> 0.4 </value> </product>
-      <product> <property>fcs/de-rad</property> <property>fcs/de-rad</property> <value> 0.1 </value> </product>
+      <property>aero/derivatives/CD_0</property>
+      <product> <property>aero/derivatives/CD_alpha</property> <property>aero/alpha-rad</property> </product>
+      <product> <property>aero/derivatives/CD_alpha2</property> <property>aero/attas/alpha-squared</property> </product>
+      <product> <property>aero/derivatives/CD_de</property> <property>fcs/de-rad</property> </product>
     </sum>
   </function>
   <function name="aero/attas/Cm">
-    <description>pitching moment coefficient about the CG</description>
+    <description>Cm, contract normalisation (CONVENTIONS.md)</description>
     <sum>
-      <value> 0.06 </value>
-      <product> <property>aero/alpha-rad</property> <value> -1.1 </value> </product>
-      <product> <property>fcs/de-rad</property> <value> -1.5 </value> </product>
-      <product> <property>velocities/q-aero-rad_sec</property> <property>aero/ci2vel</property> <value> -20.0 </value> </product>
-      <product> <property>aero/alphadot-rad_sec</property> <property>aero/ci2vel</property> <value> -6.0 </value> </product>
-      <product> <property>fcs/flap-pos-deg</property> <value> -0.002 </value> </product>
+      <property>aero/derivatives/Cm_0</property>
+      <product> <property>aero/derivatives/Cm_alpha</property> <property>aero/alpha-rad</property> </product>
+      <product> <property>aero/derivatives/Cm_q</property> <property>aero/attas/q-norm</property> </product>
+      <product> <property>aero/derivatives/Cm_de</property> <property>fcs/de-rad</property> </product>
     </sum>
   </function>
 
   <!-- ===== forces (body axes) and moments (about the aerodynamic reference point = CG) ===== -->
   <axis name="X">
     <function name="aero/force/X-lbs">
-      <description>X = qbar S (CL sin(alpha) - CD cos(alpha))</description>
+      <description>X = qbar S (CL sin(alpha) - CD cos(alpha)): the stability-axis CL, CD of the
+       contract give back exactly CL = CX sin(alpha) - CZ cos(alpha), CD = -CX cos(alpha) - CZ sin(alpha)</description>
       <product>
         <property>aero/qbar-psf</property> <property>metrics/Sw-sqft</property>
         <difference>

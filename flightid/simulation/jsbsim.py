@@ -3,8 +3,9 @@
 The aircraft lives in the package's own ``aircraft/ATTAS/`` folder (``flightid/_aircraft`` in
 a wheel); JSBSim's aircraft, engine and systems paths all point into it, so nothing of
 JSBSim's bundled data is used. The same XML is the one source of truth for the record's
-sidecar: :func:`aircraft_constants` reads mass, inertia and geometry from it and
-:func:`truth_derivatives` reads the lateral derivative tables from it.
+sidecar: :func:`aircraft_constants` reads mass, inertia and geometry from it,
+:func:`truth_derivatives` the lateral and longitudinal derivative tables and :func:`engines`
+the thrust line.
 
 Simulation (:func:`simulate_jsbsim`): level flight at an equivalent airspeed (the contract's
 "indicated" speed; set as ``ic/ve-kts``) trimmed by JSBSim's full trim, then the manoeuvre's
@@ -37,7 +38,7 @@ import pandas as pd
 from ..aircraft import AircraftConstants
 from ..errors import FlightIDError
 from ..manoeuvres import Manoeuvre
-from ..records import PARAMETERS, FlightRecord
+from ..records import LONGITUDINAL_PARAMETERS, PARAMETERS, FlightRecord
 from ..units import FT, KT
 
 MODEL = "ATTAS"
@@ -158,19 +159,20 @@ def _derivative_tables() -> dict[str, tuple[str, np.ndarray, np.ndarray]]:
         var = table.find("independentVar").text.strip()
         rows = np.array([[float(x) for x in line.split()] for line in table.find("tableData").text.strip().splitlines()])
         tables[key] = (var, rows[:, 0], rows[:, 1])
-    missing = [p for p in PARAMETERS if p not in tables]
+    missing = [p for p in PARAMETERS + LONGITUDINAL_PARAMETERS if p not in tables]
     if missing:
         raise FlightIDError(f"JSBSim model {MODEL}: derivative tables missing for {', '.join(missing)}")
     return tables
 
 
 def truth_derivatives(speed_kts: float, altitude_ft: float = 16000.0) -> dict:
-    """The 18 derivatives (half-span normalisation, about the CG) the model flies at level
-    trim at ``speed_kts`` equivalent airspeed, interpolated in the XML's tables as JSBSim
-    does (linear, held constant beyond the ends). The tables are against equivalent airspeed,
-    so the altitude does not enter."""
+    """The derivatives the model flies at level trim at ``speed_kts`` equivalent airspeed:
+    the 18 lateral ones (half-span normalisation) and the 16 longitudinal ones (stability-axis
+    CL, CD, q cbar/(2V)), all about the CG, interpolated in the XML's tables as JSBSim does
+    (linear, held constant beyond the ends). The tables are against equivalent airspeed, so
+    the altitude does not enter."""
     out = {}
-    for name in PARAMETERS:
+    for name in PARAMETERS + LONGITUDINAL_PARAMETERS:
         var, x, y = _derivative_tables()[name]
         if var in ("", None):
             out[name] = float(y[0])
@@ -179,6 +181,26 @@ def truth_derivatives(speed_kts: float, altitude_ft: float = 16000.0) -> dict:
         else:
             raise FlightIDError(f"JSBSim model {MODEL}: table {name} is against '{var}', expected velocities/ve-kts")
     return out
+
+
+def engines() -> dict:
+    """The sidecar's ``engines``: the total thrust's point of action (the mean of the
+    thrusters' locations, m from the CG, body axes: the engines are alike and fly at the same
+    throttle) and its inclination above body x (rad), from the XML."""
+    root = _xml_root()
+    cg = _location(root.find("mass_balance/location[@name='CG']"))
+    places, pitches = [], []
+    for thruster in root.findall("propulsion/engine/thruster"):
+        d = _location(thruster.find("location")) - cg
+        places.append((-d[0], d[1], -d[2]))  # structural (x aft, z up) -> body axes
+        orient = thruster.find("orient")
+        pitch = orient.find("pitch") if orient is not None else None
+        unit = orient.get("unit", "RAD").upper() if orient is not None else "RAD"
+        pitches.append(0.0 if pitch is None else float(pitch.text) * (math.pi / 180 if unit == "DEG" else 1.0))
+    if not places or max(pitches) - min(pitches) > 1e-12:
+        raise FlightIDError(f"JSBSim model {MODEL}: needs thrusters of one inclination")
+    return {"thrust_position": [round(float(x), 9) + 0.0 for x in np.mean(places, axis=0)],
+            "thrust_inclination": pitches[0]}
 
 
 # ---- JSBSim plumbing ------------------------------------------------------------------
@@ -310,6 +332,8 @@ _CHANNEL_PROPERTIES = {
     "ax": ("forces/fbx-total-lbs", LBF), "ay": ("forces/fby-total-lbs", LBF), "az": ("forces/fbz-total-lbs", LBF),
     "da": ("fcs/da-rad", 1.0), "dr": ("fcs/dr-rad", 1.0), "de": ("fcs/de-rad", 1.0),
     "rho": ("atmosphere/rho-slugs_ft3", SLUG_FT3), "qbar": ("aero/qbar-psf", PSF), "h": ("position/h-sl-ft", FT),
+    # total thrust: the propulsive force along body x, the thrust lines' direction (engines())
+    "thrust": ("forces/fbx-prop-lbs", LBF),
     "ve_kts": ("velocities/ve-kts", 1.0), "mass": ("inertia/mass-slugs", SLUG),
 }
 _COMMANDS = {"da": "fcs/aileron-cmd-rad", "dr": "fcs/rudder-cmd-rad", "de": "fcs/elevator-cmd-rad"}
@@ -452,6 +476,7 @@ def simulate_jsbsim(manoeuvre: Manoeuvre, speed_kts: float = 160.0, altitude_ft:
     meta = {
         "aircraft": ac.to_dict(),
         "sensors": {"accel_position": [0.0, 0.0, 0.0]},
+        "engines": engines(),
         "source": (f"JSBSim {jsbsim.__version__} 6-DOF {MODEL} model (flightid aircraft/{MODEL}), "
                    f"{manoeuvre.describe()}, {speed_kts:g} kn EAS, {altitude_ft:g} ft"),
         "condition": condition,
@@ -473,4 +498,4 @@ def simulate_jsbsim(manoeuvre: Manoeuvre, speed_kts: float = 160.0, altitude_ft:
     return record
 
 
-__all__ = ["aircraft_constants", "aircraft_root", "model_file", "simulate_jsbsim", "truth_derivatives"]
+__all__ = ["aircraft_constants", "aircraft_root", "engines", "model_file", "simulate_jsbsim", "truth_derivatives"]
