@@ -1,4 +1,5 @@
-"""Aerodynamic coefficients from measured data (eq. 3): lever arms, moment reference, differentiator."""
+"""Aerodynamic coefficients from measured data (eq. 3 and the longitudinal CL, CD, Cm): lever arms,
+moment reference, thrust, differentiator."""
 
 from __future__ import annotations
 
@@ -6,9 +7,9 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from flightid.coefficients import coefficient_table, regressor_table, smooth_derivative, stacked_tables
+from flightid.coefficients import accel_at, coefficient_table, regressor_table, smooth_derivative, stacked_tables
 from flightid.errors import FlightIDError
-from flightid.records import FlightRecord
+from flightid.records import LONGITUDINAL_MODELS, FlightRecord
 
 
 def model_coefficients(record):
@@ -136,3 +137,112 @@ def test_regressor_table_and_given_coefficients(case5_record):
         nochord = rec.copy()
         nochord.meta["aircraft"] = {k: v for k, v in rec.meta["aircraft"].items() if k != "cbar"}
         regressor_table(nochord, extra=("q",))
+
+
+# ---- the longitudinal axis ---------------------------------------------------------------------
+def test_longitudinal_coefficients_by_hand():
+    """Constant made-up motion with thrust on an inclined line away from the CG and a moment
+    reference point: CL, CD, Cm worked out here term by term (CONVENTIONS.md "Longitudinal")."""
+    ac = {"name": "hand", "mass": 1000.0, "Ix": 2000.0, "Iy": 3000.0, "Iz": 4000.0, "Ixz": 100.0,
+          "S": 10.0, "s": 5.0, "cbar": 2.0, "moment_reference": [0.5, 0.1, -0.2]}
+    n = 25
+    vals = dict(t=np.arange(n) * 0.1, V=np.full(n, 50.0), rho=np.full(n, 1.0), alpha=np.full(n, 0.1),
+                p=np.full(n, 0.2), q=np.full(n, 0.05), r=np.full(n, -0.1), pdot=np.zeros(n), qdot=np.full(n, 0.3),
+                rdot=np.zeros(n), ax=np.full(n, 1.2), az=np.full(n, -9.0), thrust=np.full(n, 2000.0))
+    engines = {"thrust_position": [-1.0, 0.0, -0.5], "thrust_inclination": 0.05}
+    rec = FlightRecord(pd.DataFrame(vals), {"aircraft": ac, "engines": engines}, "hand")
+    got = coefficient_table(rec, "longitudinal").iloc[0]
+    qS = 12500.0
+    Tx, Tz = 2000.0 * np.cos(0.05), -2000.0 * np.sin(0.05)       # 1997.50, -99.96
+    Fx, Fz = 1000.0 * 1.2 - Tx, 1000.0 * -9.0 - Tz                # aerodynamic force
+    CX, CZ = Fx / qS, Fz / qS
+    # Euler: M = Iy qdot + (Ix - Iz) p r + Ixz (p^2 - r^2) = 900 + 40 + 3 = 943
+    M_cg = 3000 * 0.3 + (2000 - 4000) * 0.2 * (-0.1) + 100 * (0.2**2 - 0.1**2)
+    M_thrust = -0.5 * Tx - (-1.0) * Tz                            # z Tx - x Tz
+    M_P = M_cg - M_thrust - (-0.2 * Fx - 0.5 * Fz)                # - (r_P x F)_y = -(z F_x - x F_z)
+    assert M_cg == pytest.approx(943.0)
+    assert got["CL"] == pytest.approx(CX * np.sin(0.1) - CZ * np.cos(0.1), rel=1e-12)
+    assert got["CD"] == pytest.approx(-CX * np.cos(0.1) - CZ * np.sin(0.1), rel=1e-12)
+    assert got["Cm"] == pytest.approx(M_P / (qS * 2.0), rel=1e-12)
+    assert list(coefficient_table(rec).columns) == ["CL", "CD", "Cm"]  # no ay: the lateral axis is not there
+    assert coefficient_table(rec).attrs["notes"] == []
+    # without the thrust channel: thrust taken as zero, and the table says so
+    bare = FlightRecord(rec.data.drop(columns=["thrust"]), rec.meta, "bare")
+    t0 = coefficient_table(bare)
+    assert t0.attrs["notes"] == ["no 'thrust' channel: thrust taken as zero"]
+    assert t0["CD"].iloc[0] == pytest.approx(-(1200 / qS) * np.cos(0.1) + (9000 / qS) * np.sin(0.1), rel=1e-12)
+    with pytest.raises(FlightIDError, match="thrust_position"):
+        coefficient_table(FlightRecord(rec.data, {"aircraft": ac, "engines": {"thrust_position": [1, 2]}}, "bad"))
+    with pytest.raises(FlightIDError, match="'ay' missing"):
+        coefficient_table(rec, "both")
+    with pytest.raises(FlightIDError, match="axis must be"):
+        coefficient_table(rec, "pitch")
+
+
+@pytest.fixture(scope="module")
+def combined():
+    from flightid.manoeuvres import preset
+    from flightid.simulation.jsbsim import simulate_jsbsim
+
+    # 140 kn: below the tables' first speed, the derivatives do not drift with the speed
+    return simulate_jsbsim(preset("combined"), 140.0)
+
+
+def model_longitudinal(record, X):
+    tr = record.meta["truth"]
+    return {c: tr[f"{c}_0"] + sum(tr[f"{c}_{x}"] * X[x].to_numpy() for x in xs) for c, xs in LONGITUDINAL_MODELS.items()}
+
+
+def test_jsbsim_coefficients_of_both_axes_are_its_tables(combined):
+    """Elevator, aileron and rudder 3-2-1-1s one after the other: all six coefficients from the
+    accelerometers, rates and thrust equal the truth models on the record's regressors, and an
+    accelerometer and a flow sensor away from the CG give the same ones."""
+    rec = combined
+    Y = coefficient_table(rec)
+    X = regressor_table(rec, axis="both")
+    assert list(Y.columns) == ["Cy", "Cl", "Cn", "CL", "CD", "Cm"]
+    assert list(X.columns) == ["beta", "p", "r", "da", "dr", "alpha", "alpha2", "q", "de"]
+    np.testing.assert_allclose(X["q"], rec["q"] * 3.159 / (2 * rec["V"]), rtol=1e-14)
+    model = model_longitudinal(rec, X)
+    for c in ("CL", "CD", "Cm"):
+        span = np.ptp(Y[c])
+        assert np.max(np.abs(Y[c] - model[c])) < 2e-5 * span, c  # measured 6e-7 (CL), 8e-9 (CD), 1.5e-5 (Cm)
+    for c in ("Cy", "Cl", "Cn"):
+        assert np.ptp(Y[c]) > 0.01
+    # the accelerometer 3 m behind, 1 m right, 0.5 m below the CG, the vane 10 m ahead
+    pos, vane = np.array([-3.0, 1.0, 0.5]), np.array([10.0, 0.0, -0.3])
+    omega = np.column_stack([rec["p"], rec["q"], rec["r"]])
+    omega_dot = np.column_stack([rec["pdot"], rec["qdot"], rec["rdot"]])
+    a = accel_at(np.column_stack([rec["ax"], rec["ay"], rec["az"]]), omega, omega_dot, pos)
+    alpha_vane = rec["alpha"] + (rec["p"] * vane[1] - rec["q"] * vane[0]) / rec["V"]
+    moved = rec.with_channels(ax=a[:, 0], ay=a[:, 1], az=a[:, 2], alpha=alpha_vane)
+    moved.meta["sensors"] = {"accel_position": list(pos), "flow_position": list(vane)}
+    Ym, Xm = coefficient_table(moved), regressor_table(moved, axis="longitudinal")
+    assert np.max(np.abs(moved["az"] - rec["az"])) > 0.1 and np.max(np.abs(alpha_vane - rec["alpha"])) > 0.005
+    np.testing.assert_allclose(Ym.to_numpy(), Y.to_numpy(), rtol=0, atol=1e-12)
+    np.testing.assert_allclose(Xm["alpha"], rec["alpha"], rtol=0, atol=1e-15)
+
+
+def test_a_longitudinal_only_record(combined):
+    """No beta, p, r, ay, da, dr: the longitudinal coefficients and regressors still come, with
+    qdot differentiated from q (close to the recorded one away from the elevator's steps)."""
+    keep = ["t", "V", "alpha", "q", "theta", "ax", "az", "de", "rho", "qbar", "h", "thrust"]
+    full = combined.window(0.0, 7.5)  # the elevator part
+    rec = FlightRecord(full.data[keep], full.meta, "lon")
+    Y, X = coefficient_table(rec), regressor_table(rec, axis=None)
+    assert list(Y.columns) == ["CL", "CD", "Cm"] and list(X.columns) == ["alpha", "alpha2", "q", "de"]
+    ref = coefficient_table(full)
+    np.testing.assert_allclose(Y[["CL", "CD"]], ref[["CL", "CD"]], rtol=0, atol=1e-12)
+    t = rec.t
+    edges = 1.0 + 0.7 * np.cumsum([0, 3, 2, 1, 1])
+    calm = np.min(np.abs(t[:, None] - edges[None, :]), axis=1) > 0.3
+    err = np.abs(Y["Cm"] - ref["Cm"])
+    # measured 1.3e-4 of the span away from the steps, 0.065 at them
+    assert np.max(err[calm]) < 1e-3 * np.ptp(ref["Cm"]) and np.max(err) > 1e-2 * np.ptp(ref["Cm"])
+    with pytest.raises(FlightIDError, match="'beta'"):
+        regressor_table(rec)  # the lateral default
+    with pytest.raises(FlightIDError, match="clashes"):
+        regressor_table(rec, extra=("q",), axis="longitudinal")
+    ad = regressor_table(rec, extra=("alphadot",), axis="longitudinal")["alphadot"]
+    exact = np.gradient(rec["alpha"], t) * 3.159 / (2 * rec["V"])
+    assert np.max(np.abs(ad - exact)[calm]) < 0.01 * np.max(np.abs(exact))  # measured 1.5e-3

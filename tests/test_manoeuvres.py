@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from flightid.errors import FlightIDError
-from flightid.manoeuvres import (DEG, PRESETS, Manoeuvre, combination, doublet, multistep, parse_pattern,
+from flightid.manoeuvres import (DEG, ELEVATOR_PRESETS, PRESETS, Manoeuvre, combination, doublet, multistep, parse_pattern,
                                  preset, pulse, random_input, sinusoid, step)
 
 A = 2.0 * DEG
@@ -155,3 +155,31 @@ def test_manoeuvre_default_is_at_rest():
     u = m.evaluate(np.linspace(0, 10, 11))
     assert all(np.all(v == 0) for v in u.values())
     assert "case5" in preset("case5").describe()
+
+
+def test_elevator_presets():
+    """elv3211, elvdoublet, elvpulse: elevator only, trailing edge up (nose up) first, 1.5 deg;
+    combined: the elevator 3-2-1-1, then the aileron's, then the rudder's, none overlapping."""
+    t = np.arange(0.0, 60.0, 0.01)
+    e = -1.5 * DEG
+    u = {c: preset(c).evaluate(t) for c in ELEVATOR_PRESETS}
+    assert {c: preset(c).name for c in ELEVATOR_PRESETS} == {c: c for c in ELEVATOR_PRESETS}
+    assert preset("ELV 3211").name == "elv3211"
+    for c in ("elv3211", "elvdoublet", "elvpulse"):
+        assert np.all(u[c]["da"] == 0) and np.all(u[c]["dr"] == 0), c
+        assert np.min(u[c]["de"]) == pytest.approx(e) and preset(c).noise_pct == 0.0
+    np.testing.assert_array_equal(u["elv3211"]["de"], multistep("3-2-1-1", 0.7, e, 1.0)(t))
+    assert level_at(preset("elv3211").de, 1.5) == e and level_at(preset("elv3211").de, 3.5) == -e
+    assert level_at(preset("elvdoublet").de, 1.5) == e and level_at(preset("elvdoublet").de, 2.5) == -e
+    assert preset("elvdoublet").de.end == pytest.approx(3.4)
+    pulse_de = u["elvpulse"]["de"]
+    assert np.sum(pulse_de != 0) * 0.01 == pytest.approx(2.0, abs=0.011) and np.max(pulse_de) == 0.0
+    assert preset("elvpulse").duration == 60.0  # a phugoid period and more of free response
+    c = u["combined"]
+    np.testing.assert_array_equal(c["de"], u["elv3211"]["de"])
+    busy = [t[np.nonzero(c[k])[0][[0, -1]]] for k in ("de", "da", "dr")]
+    assert busy[0][1] < busy[1][0] and busy[1][1] < busy[2][0]  # one after the other
+    assert np.max(c["da"]) == pytest.approx(2 * DEG) and np.max(c["dr"]) == pytest.approx(2 * DEG)
+    assert preset("combined").duration >= busy[2][1] + 5.0
+    with pytest.raises(FlightIDError, match="elvpulse"):
+        preset("elv2")

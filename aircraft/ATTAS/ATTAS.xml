@@ -4,8 +4,8 @@
 
  <fileheader>
   <author> flightid </author>
-  <description> DLR ATTAS (modified VFW-614) research aircraft, for lateral-directional system
-   identification studies, landing flap 1 deg </description>
+  <description> DLR ATTAS (modified VFW-614) research aircraft, for lateral-directional and
+   longitudinal system identification studies, landing flap 1 deg </description>
   <reference refID="Jategaonkar" author="R. V. Jategaonkar"
    title="Flight Vehicle System Identification: A Time-Domain Methodology (mass, inertia, geometry)" date="2015"/>
   <reference refID="Delta" author="(the Delta-method paper)"
