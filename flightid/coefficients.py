@@ -212,15 +212,17 @@ def regressor_table(record: FlightRecord, extra=(), axis: str | None = "lateral"
     and any of the extras ``q`` (q cbar/V, lateral only: the longitudinal q is q cbar/(2V)),
     ``betadot`` (beta_dot s/V) and ``alphadot`` (alpha_dot cbar/(2V))."""
     axes = coefficient_axes(record, axis)
-    ac = record.aircraft
-    V = record["V"] if record.has("V") else None
-    table = {}
     if "lateral" in axes:
         record.require(("V", "beta", "p", "r", "da", "dr"), "regressors")
+    if "longitudinal" in axes:
+        record.require(STAGE_CHANNELS["longitudinal regressors"], "longitudinal regressors")
+    ac = record.aircraft
+    V = record["V"]
+    table = {}
+    if "lateral" in axes:
         table.update({"beta": sideslip_at_cg(record), "p": record["p"] * ac.s / V, "r": record["r"] * ac.s / V,
                       "da": record["da"], "dr": record["dr"]})
     if "longitudinal" in axes:
-        record.require(STAGE_CHANNELS["longitudinal regressors"], "longitudinal regressors")
         chord = _chord(ac, "the longitudinal regressors")
         alpha = alpha_at_cg(record)
         table.update({"alpha": alpha, "alpha2": alpha * alpha, "q": record["q"] * chord / (2 * V), "de": record["de"]})

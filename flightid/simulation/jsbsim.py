@@ -197,8 +197,10 @@ def engines() -> dict:
         pitch = orient.find("pitch") if orient is not None else None
         unit = orient.get("unit", "RAD").upper() if orient is not None else "RAD"
         pitches.append(0.0 if pitch is None else float(pitch.text) * (math.pi / 180 if unit == "DEG" else 1.0))
-    if not places or max(pitches) - min(pitches) > 1e-12:
-        raise FlightIDError(f"JSBSim model {MODEL}: needs thrusters of one inclination")
+    if not places or any(abs(i) > 1e-12 for i in pitches):
+        # the thrust channel is the propulsive force along body x: the total thrust only so
+        raise FlightIDError(f"JSBSim model {MODEL}: the driver records thrust as the force along body x "
+                            "and needs thrust lines along it (thruster pitch 0)")
     return {"thrust_position": [round(float(x), 9) + 0.0 for x in np.mean(places, axis=0)],
             "thrust_inclination": pitches[0]}
 
@@ -332,7 +334,7 @@ _CHANNEL_PROPERTIES = {
     "ax": ("forces/fbx-total-lbs", LBF), "ay": ("forces/fby-total-lbs", LBF), "az": ("forces/fbz-total-lbs", LBF),
     "da": ("fcs/da-rad", 1.0), "dr": ("fcs/dr-rad", 1.0), "de": ("fcs/de-rad", 1.0),
     "rho": ("atmosphere/rho-slugs_ft3", SLUG_FT3), "qbar": ("aero/qbar-psf", PSF), "h": ("position/h-sl-ft", FT),
-    # total thrust: the propulsive force along body x, the thrust lines' direction (engines())
+    # total thrust: the propulsive force along body x, which the thrust lines are (engines())
     "thrust": ("forces/fbx-prop-lbs", LBF),
     "ve_kts": ("velocities/ve-kts", 1.0), "mass": ("inertia/mass-slugs", SLUG),
 }
