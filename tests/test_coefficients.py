@@ -184,8 +184,7 @@ def combined():
     from flightid.manoeuvres import preset
     from flightid.simulation.jsbsim import simulate_jsbsim
 
-    # 140 kn: below the tables' first speed, the derivatives do not drift with the speed
-    return simulate_jsbsim(preset("combined"), 140.0)
+    return simulate_jsbsim(preset("combined"), 180.0)
 
 
 def model_longitudinal(record, X):
@@ -206,7 +205,7 @@ def test_jsbsim_coefficients_of_both_axes_are_its_tables(combined):
     model = model_longitudinal(rec, X)
     for c in ("CL", "CD", "Cm"):
         span = np.ptp(Y[c])
-        assert np.max(np.abs(Y[c] - model[c])) < 2e-5 * span, c  # measured 6e-7 (CL), 8e-9 (CD), 1.5e-5 (Cm)
+        assert np.max(np.abs(Y[c] - model[c])) < 2e-5 * span, c  # measured 5e-7 (CL), 8e-9 (CD), 1.7e-5 (Cm)
     for c in ("Cy", "Cl", "Cn"):
         assert np.ptp(Y[c]) > 0.01
     # the accelerometer 3 m behind, 1 m right, 0.5 m below the CG, the vane 10 m ahead
@@ -237,7 +236,7 @@ def test_a_longitudinal_only_record(combined):
     edges = 1.0 + 0.7 * np.cumsum([0, 3, 2, 1, 1])
     calm = np.min(np.abs(t[:, None] - edges[None, :]), axis=1) > 0.3
     err = np.abs(Y["Cm"] - ref["Cm"])
-    # measured 1.3e-4 of the span away from the steps, 0.065 at them
+    # measured 1.4e-4 of the span away from the steps, 0.068 at them
     assert np.max(err[calm]) < 1e-3 * np.ptp(ref["Cm"]) and np.max(err) > 1e-2 * np.ptp(ref["Cm"])
     with pytest.raises(FlightIDError, match="'beta'"):
         regressor_table(rec)  # the lateral default
@@ -245,4 +244,4 @@ def test_a_longitudinal_only_record(combined):
         regressor_table(rec, extra=("q",), axis="longitudinal")
     ad = regressor_table(rec, extra=("alphadot",), axis="longitudinal")["alphadot"]
     exact = np.gradient(rec["alpha"], t) * 3.159 / (2 * rec["V"])
-    assert np.max(np.abs(ad - exact)[calm]) < 0.01 * np.max(np.abs(exact))  # measured 1.5e-3
+    assert np.max(np.abs(ad - exact)[calm]) < 0.02 * np.max(np.abs(exact))  # measured 6e-3

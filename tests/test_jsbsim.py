@@ -22,7 +22,7 @@ from flightid.units import KT
 STRONG = ("Cl_p", "Cl_beta", "Cl_da", "Cn_r", "Cn_beta", "Cn_dr", "Cy_beta", "Cy_dr")
 RECORD_CHANNELS = ("t", "V", "alpha", "beta", "p", "q", "r", "pdot", "qdot", "rdot", "phi", "theta", "psi",
                    "ax", "ay", "az", "da", "dr", "de", "rho", "qbar", "h", "thrust")
-#: The longitudinal design values the generator writes (tools/make_attas_xml.py).
+#: The longitudinal design values the generator writes (tools/make_attas_xml.py), at every speed.
 LONGITUDINAL_160 = {"CL_0": 0.25, "CL_alpha": 5.1, "CL_q": 6.0, "CL_de": 0.36, "CD_0": 0.038, "CD_alpha": 0.16,
                     "CD_alpha2": 1.75, "CD_de": 0.05, "Cm_0": 0.10, "Cm_alpha": -1.10, "Cm_q": -26.0, "Cm_de": -1.50}
 #: The engines' thrust line: the ATTAS engine position with the two engines' y cancelling.
@@ -64,7 +64,8 @@ def test_truth_tables_are_the_papers_values():
     for kts, ref in ATTAS_REFERENCE_DERIVATIVES.items():
         assert lateral(J.truth_derivatives(kts)) == ref
     assert list(J.truth_derivatives(160.0)) == list(PARAMETERS + LONGITUDINAL_PARAMETERS)
-    assert {k: J.truth_derivatives(160.0)[k] for k in LONGITUDINAL_PARAMETERS} == LONGITUDINAL_160
+    for kts in (120.0, 160.0, 205.0, 300.0):  # the longitudinal design does not change with speed
+        assert {k: J.truth_derivatives(kts)[k] for k in LONGITUDINAL_PARAMETERS} == LONGITUDINAL_160
     # between and beyond the table points: linear, then constant, as the 3-DOF model's
     for kts in (130.0, 205.0, 300.0):
         t = J.truth_derivatives(kts)
@@ -165,8 +166,8 @@ def test_trim_over_the_speed_range_and_the_thrust_balances_the_drag(altitude_ft)
     """Level trim from 140 to 260 kn: alpha within the linear range, the elevator within its
     travel, and the recorded thrust (positive) is the drag of the tables along the flight
     path, T cos(alpha + i) = D, and with the lift carries the weight. Measured at 16,000 ft:
-    140 kn alpha 6.72 deg, de -1.74 deg, throttle 0.605, thrust 16.2 kN; 260 kn alpha -0.30 deg,
-    de 3.54 deg, throttle 0.843, thrust 28.3 kN; T cos(alpha)/D = 1 to 1.4e-5."""
+    140 kn alpha 6.72 deg, de -1.74 deg, throttle 0.605, thrust 16.2 kN; 260 kn alpha -0.31 deg,
+    de 3.73 deg, throttle 0.844, thrust 28.4 kN; T cos(alpha)/D = 1 to 1.4e-5."""
     seen = {}
     for kts in (140.0, 200.0, 260.0):
         rec = J.simulate_jsbsim(preset("elv3211"), kts, altitude_ft, duration=1.0)
@@ -301,15 +302,11 @@ def independent_longitudinal_fit(rec: FlightRecord) -> dict:
     return out
 
 
-LONGITUDINAL_STRONG = ("CL_0", "CL_alpha", "CL_de", "CD_0", "Cm_0", "Cm_alpha", "Cm_q", "Cm_de")
-
-
 @pytest.mark.parametrize("kts", [160.0, 220.0])
 def test_equation_error_recovers_the_longitudinal_tables(kts, tmp_path):
-    """Noiseless elevator 3-2-1-1, fitted from the CSV and sidecar alone. Measured errors:
-    160 kn all below 0.003 %; 220 kn (between the table speeds: the derivatives drift with
-    the 4 kn the speed changes) strong ones below 0.1 % but CL_de -1.5 %, weak CL_q -1.9 %,
-    the drag's below 1e-6 %. The issue asks for 3 % on the strong ones."""
+    """Noiseless elevator 3-2-1-1, fitted from the CSV and sidecar alone. Measured errors at
+    both speeds: CL_q and Cm_q 0.0014 %, the others below 0.0003 %, the drag's below 1e-6 %.
+    The issue asks for 3 % on the strong ones; asserted at 0.01 % (all)."""
     rec = J.simulate_jsbsim(preset("elv3211"), kts)
     rec.write(tmp_path / "elv")
     back = FlightRecord.read(tmp_path / "elv")
@@ -317,8 +314,7 @@ def test_equation_error_recovers_the_longitudinal_tables(kts, tmp_path):
     est = independent_longitudinal_fit(back)
     assert set(est) == set(LONGITUDINAL_PARAMETERS)
     for k in LONGITUDINAL_PARAMETERS:
-        tol = 0.002 if k.startswith("CD") else (0.005 if k in LONGITUDINAL_STRONG and k != "CL_de" else 0.03)
-        assert est[k] == pytest.approx(truth[k], rel=tol), (k, est[k], truth[k])
+        assert est[k] == pytest.approx(truth[k], rel=1e-4), (k, est[k], truth[k])
     assert back.meta["excursion"]["left_linear_range"] is False
     # the thrust matters: ignoring it is far off in CD_0 (measured 0.061 at 160 kn) and its
     # moment in Cm_0 (0.013: 0.652 m x 16 kN over qbar S cbar)

@@ -54,21 +54,20 @@ FUEL_KG = (1500.0, 1500.0)
 #: like the lateral tables. ATTAS-like design values, not identified ones: an equation-error
 #: fit of the real fAttasElv1 (200 kn, 16,000 ft, thrust and its moment removed) gives
 #: CL_alpha 5.6, CL_de 0.76, Cm_0 0.11, Cm_alpha -1.04, Cm_q -33, Cm_de -1.46, CD_0 0.037,
-#: CD_alpha 0.15, CD_alpha2 1.9. CL_0 0.25 and CL_alpha 5.1 at 160 kn are the 3-DOF model's
-#: nominal lift curve (the same trim angle of attack); the speed dependence is a mild
-#: compressibility growth of the lift and moment slopes. Cm_0 puts the trim elevator near the
-#: real flight's (+2.3 deg at 200 kn). There is no Cm_alphadot term: Cm_q is the whole pitch
-#: damping, as in the ATTAS toolbox's own models.
-LONGITUDINAL_DERIVATIVES = {
-    160.0: {"CL_0": 0.25, "CL_alpha": 5.1, "CL_q": 6.0, "CL_de": 0.36,
-            "CD_0": 0.038, "CD_alpha": 0.16, "CD_alpha2": 1.75, "CD_de": 0.05,
-            "Cm_0": 0.10, "Cm_alpha": -1.10, "Cm_q": -26.0, "Cm_de": -1.50},
-    250.0: {"CL_0": 0.25, "CL_alpha": 5.4, "CL_q": 6.3, "CL_de": 0.38,
-            "CD_0": 0.038, "CD_alpha": 0.16, "CD_alpha2": 1.75, "CD_de": 0.05,
-            "Cm_0": 0.10, "Cm_alpha": -1.18, "Cm_q": -27.5, "Cm_de": -1.58},
-}
+#: CD_alpha 0.15, CD_alpha2 1.9. CL_0 0.25 and CL_alpha 5.1 are the 3-DOF model's nominal lift
+#: curve (the same trim angle of attack); Cm_0 puts the trim elevator near the real flight's
+#: (+2.3 deg at 200 kn). The values do not change with speed: the speed changes within one
+#: manoeuvre (a few knots in a 3-2-1-1, 15 kn in a phugoid) would otherwise act as speed
+#: derivatives the contract's models do not have, and the truth would hold at the trim speed
+#: only (a compressibility growth of CL_alpha by 6 % from 160 to 250 kn biased CL_q and CL_de
+#: of a 3-2-1-1 at 220 kn by 2 %, and Cm_q of a phugoid by 12 %). There is no Cm_alphadot
+#: term: Cm_q is the whole pitch damping, as in the ATTAS toolbox's own models.
+LONGITUDINAL_VALUES = {"CL_0": 0.25, "CL_alpha": 5.1, "CL_q": 6.0, "CL_de": 0.36,
+                       "CD_0": 0.038, "CD_alpha": 0.16, "CD_alpha2": 1.75, "CD_de": 0.05,
+                       "Cm_0": 0.10, "Cm_alpha": -1.10, "Cm_q": -26.0, "Cm_de": -1.50}
+LONGITUDINAL_DERIVATIVES = {kts: LONGITUDINAL_VALUES for kts in (160.0, 250.0)}
 
-#: Stall: lift lost against the linear lift curve (of 160 kn), zero from -10 to 12 deg angle of
+#: Stall: lift lost against the linear lift curve, zero from -10 to 12 deg angle of
 #: attack, so that the derivatives are the truth there; CL_max about 1.40 at 16 deg.
 CL_STALL_DEG = [(-30.0, 1.40), (-20.0, 0.53), (-10.0, 0.0), (12.0, 0.0), (14.0, -0.126),
                 (16.0, -0.274), (18.0, -0.532), (22.0, -1.11), (30.0, -1.97)]

@@ -527,7 +527,7 @@
       <independentVar lookup="row">velocities/ve-kts</independentVar>
       <tableData>
           160        5.1
-          250        5.4
+          250        5.1
       </tableData>
     </table>
   </function>
@@ -537,7 +537,7 @@
       <independentVar lookup="row">velocities/ve-kts</independentVar>
       <tableData>
           160        6
-          250        6.3
+          250        6
       </tableData>
     </table>
   </function>
@@ -547,7 +547,7 @@
       <independentVar lookup="row">velocities/ve-kts</independentVar>
       <tableData>
           160        0.36
-          250        0.38
+          250        0.36
       </tableData>
     </table>
   </function>
@@ -607,7 +607,7 @@
       <independentVar lookup="row">velocities/ve-kts</independentVar>
       <tableData>
           160        -1.1
-          250        -1.18
+          250        -1.1
       </tableData>
     </table>
   </function>
@@ -617,7 +617,7 @@
       <independentVar lookup="row">velocities/ve-kts</independentVar>
       <tableData>
           160        -26
-          250        -27.5
+          250        -26
       </tableData>
     </table>
   </function>
@@ -627,7 +627,7 @@
       <independentVar lookup="row">velocities/ve-kts</independentVar>
       <tableData>
           160        -1.5
-          250        -1.58
+          250        -1.5
       </tableData>
     </table>
   </function>
