@@ -181,25 +181,25 @@ def coefficient_table(record: FlightRecord, axis: str | None = None) -> pd.DataF
     return table
 
 
-def alpha_at_cg(record: FlightRecord) -> np.ndarray:
-    """alpha at the CG from a vane at the sidecar's ``flow_position``: the rotation adds
-    omega x r_f to the local flow, so alpha_vane = alpha_cg + (p y_f - q x_f) / V."""
+def flow_angle_at_cg(record: FlightRecord, angle: str) -> np.ndarray:
+    """``alpha`` or ``beta`` at the CG from vanes at the sidecar's ``flow_position``: the
+    rotation adds omega x r_f to the local flow, so to first order
+    alpha_vane = alpha_cg + (p y_f - q x_f) / V and beta_vane = beta_cg + (r x_f - p z_f) / V."""
     pos = record.sensor_position("flow_position")
-    alpha = record["alpha"]
+    measured = record[angle]
     if not np.any(pos):
-        return alpha
-    p, q, _ = rates(record)
-    return alpha - (p * pos[1] - q * pos[0]) / record["V"]
+        return measured
+    p, q, r = rates(record)
+    local = p * pos[1] - q * pos[0] if angle == "alpha" else r * pos[0] - p * pos[2]
+    return measured - local / record["V"]
+
+
+def alpha_at_cg(record: FlightRecord) -> np.ndarray:
+    return flow_angle_at_cg(record, "alpha")
 
 
 def sideslip_at_cg(record: FlightRecord) -> np.ndarray:
-    """beta at the CG from a vane at the sidecar's ``flow_position``: the rotation adds
-    omega x r_f to the local flow, so beta_vane = beta_cg + (r x_f - p z_f) / V."""
-    pos = record.sensor_position("flow_position")
-    beta = record["beta"]
-    if not np.any(pos):
-        return beta
-    return beta - (record["r"] * pos[0] - record["p"] * pos[2]) / record["V"]
+    return flow_angle_at_cg(record, "beta")
 
 
 def regressor_table(record: FlightRecord, extra=(), axis: str | None = "lateral") -> pd.DataFrame:
