@@ -38,7 +38,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from flightid.aircraft import ATTAS, ATTAS_GEOMETRY, ATTAS_REFERENCE_DERIVATIVES  # noqa: E402
-from flightid.records import LONGITUDINAL_MODELS, LONGITUDINAL_PARAMETERS  # noqa: E402
+from flightid.records import COEFFICIENTS, LONGITUDINAL_MODELS, LONGITUDINAL_PARAMETERS, PARAMETERS, REGRESSORS  # noqa: E402
 
 OUT = ROOT / "aircraft" / "ATTAS"
 
@@ -92,8 +92,6 @@ ENGINE = {"milthrust_lbf": 7760.0, "bypass": 2.8, "tsfc": 0.46, "inclination_deg
 #: kg m^2 in one slug ft^2 (JSBSim's slug: 32.174049 lb of 0.45359237 kg).
 KG_M2_PER_SLUG_FT2 = 32.174049 * 0.45359237 * 0.3048 ** 2
 
-LATERAL_REGRESSORS = ("beta", "p", "r", "da", "dr")
-DERIVATIVE_ORDER = [f"{c}_{x}" for c in ("Cy", "Cl", "Cn") for x in ("0",) + LATERAL_REGRESSORS]
 
 
 def body_to_structural(pos):
@@ -329,7 +327,7 @@ def aircraft_xml() -> str:
   <alphalimits unit="DEG"> <min> -10 </min> <max> 16 </max> </alphalimits>
 
   <!-- ===== lateral-directional: derivative tables (the truth) ===== -->
-{derivative_functions(ATTAS_REFERENCE_DERIVATIVES, DERIVATIVE_ORDER, '  ')}
+{derivative_functions(ATTAS_REFERENCE_DERIVATIVES, PARAMETERS, '  ')}
   <function name="aero/attas/beta-effective-rad">
     <description>sideslip the beta terms see: beta within +/-5 deg, less beyond</description>
 {table1('aero/beta-rad', beta_rows, '    ')}  </function>
@@ -341,7 +339,7 @@ def aircraft_xml() -> str:
     <description>r s/V</description>
     <product> <property>velocities/r-aero-rad_sec</property> <property>aero/bi2vel</property> </product>
   </function>
-{''.join(coefficient_sum(c, LATERAL_REGRESSORS, '  ') for c in ('Cy', 'Cl', 'Cn'))}
+{''.join(coefficient_sum(c, REGRESSORS, '  ') for c in COEFFICIENTS)}
   <!-- ===== longitudinal: derivative tables (the truth; design values) ===== -->
 {derivative_functions(LONGITUDINAL_DERIVATIVES, LONGITUDINAL_PARAMETERS, '  ')}
   <function name="aero/attas/q-norm">
