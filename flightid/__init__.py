@@ -3,12 +3,27 @@
 The pipeline, one module each: ``records`` (the data contract) -> ``simulation`` /
 ``importers`` (where records come from) -> ``sensors`` -> ``reconstruction``
 (data-compatibility check) -> ``coefficients`` -> ``estimators`` (ls, oem, delta) -> ``report``.
+
+The estimator classes (:class:`LeastSquares`, :class:`OutputError`, :class:`DeltaMethod`,
+:class:`FlightPathReconstruction`) are imported on first use: their modules compile numba
+kernels, which ``import flightid`` alone should not pay for.
 """
+
+from importlib import import_module
 
 from .aircraft import ATTAS, AircraftConstants, get_aircraft
 from .errors import FlightIDError
 from .records import PARAMETERS, Estimate, FlightRecord
 
 __version__ = "0.1.0"
-__all__ = ["ATTAS", "AircraftConstants", "Estimate", "FlightIDError", "FlightRecord", "PARAMETERS",
-           "get_aircraft", "__version__"]
+#: class name -> module, for the lazy imports below
+_LAZY = {"LeastSquares": ".estimators", "OutputError": ".estimators", "DeltaMethod": ".estimators",
+         "FlightPathReconstruction": ".reconstruction"}
+__all__ = ["ATTAS", "AircraftConstants", "DeltaMethod", "Estimate", "FlightIDError", "FlightPathReconstruction",
+           "FlightRecord", "LeastSquares", "OutputError", "PARAMETERS", "get_aircraft", "__version__"]
+
+
+def __getattr__(name: str):
+    if name in _LAZY:
+        return getattr(import_module(_LAZY[name], __name__), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

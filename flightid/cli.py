@@ -76,11 +76,14 @@ def build_parser() -> argparse.ArgumentParser:
                        description="Estimate the 18 lateral-directional parameters and write EST.json.")
     p.add_argument("records", nargs="+", help="records (STEM.csv), analysed together")
     p.add_argument("--method", choices=("ls", "delta", "oem"), default="ls", help="estimator (default ls)")
+    p.add_argument("--max-iterations", type=int, default=None, metavar="N",
+                   help="iteration cap: delta, training epochs (paper) or L-BFGS iterations (refined); "
+                        "oem, Gauss-Newton iterations")
+    p.add_argument("--iterations", type=int, default=None, help=argparse.SUPPRESS)  # old name of --max-iterations
     g = p.add_argument_group("delta method")
     g.add_argument("--mode", choices=("paper", "refined"), default=None, help="paper (faithful) or refined")
     g.add_argument("--seed", type=int, default=None, help="network weight seed")
     g.add_argument("--neurons", type=int, default=None, help="hidden neurons")
-    g.add_argument("--iterations", type=int, default=None, help="training iterations (epochs)")
     g.add_argument("--delta", type=float, default=None, metavar="F", help="perturbation, fraction of each input's range")
     g.add_argument("--local-by", choices=("beta", "alpha", "V"), default=None, help="local derivatives binned by VAR")
     g = p.add_argument_group("output error")
@@ -168,30 +171,30 @@ def cmd_reconstruct(a) -> None:
 
 def cmd_estimate(a) -> None:
     from .estimators import make_estimator
-    from .records import read_records
+    from .records import check_writable, read_records
     from .report.tables import format_table
 
+    if a.iterations is not None:  # the old spelling, read for one more release
+        print("flightid: warning: --iterations is now --max-iterations", file=sys.stderr)
+        a.max_iterations = a.max_iterations if a.max_iterations is not None else a.iterations
+    option_names = {"delta": ("mode", "seed", "neurons", "max_iterations", "delta", "local_by"),
+                    "oem": ("start", "max_iterations", "fix"), "ls": ()}[a.method]
+    given = {n: getattr(a, n) for n in ("mode", "seed", "neurons", "max_iterations", "delta", "local_by", "start")
+             if getattr(a, n) is not None}
+    if a.fix:
+        given["fix"] = dict(a.fix)
+    wrong = [n for n in given if n not in option_names]
+    if wrong:
+        raise FlightIDError(f"option(s) {', '.join('--' + n.replace('_', '-') for n in wrong)} "
+                            f"do not apply to --method {a.method}")
+    estimator = make_estimator(a.method, **given)  # a bad option fails here, before any work
     records = read_records(a.records)
-    opts = {}
-    if a.method == "delta":
-        opts = dict(mode=a.mode, seed=a.seed, neurons=a.neurons, iterations=a.iterations, delta=a.delta,
-                    local_by=a.local_by)
-    elif a.method == "oem":
-        opts = dict(start=a.start, fix=dict(a.fix) or None)
-    else:
-        used = [n for n in ("mode", "seed", "neurons", "iterations", "delta", "local_by", "start") if getattr(a, n) is not None]
-        if used or a.fix:
-            raise FlightIDError(f"option(s) {', '.join('--' + u.replace('_', '-') for u in used or ['fix'])} "
-                                f"do not apply to --method {a.method}")
-    from .records import check_writable
-
     check_writable([Path(a.output)], a.force)  # fail before the work, not after
-    estimate = make_estimator(a.method, **opts).fit(records if len(records) > 1 else records[0])
-    estimate.record = [str(Path(r)) for r in a.records] if len(a.records) > 1 else str(Path(a.records[0]))
+    estimate = estimator.fit(records if len(records) > 1 else records[0])
     estimate.write(a.output, force=a.force)
     truth = records[0].meta.get("truth") if a.truth else None
     print(format_table([estimate], truth=truth))
-    for w in estimate.diagnostics.get("warnings", []):
+    for w in estimate.warnings:
         print(f"warning: {w}", file=sys.stderr)
     for label, c in (estimate.diagnostics.get("combinations") or {}).items():
         std = f" (std {c['std']:.4f})" if c.get("std") is not None else ""

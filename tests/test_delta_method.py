@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from flightid.errors import FlightIDError
+from flightid.estimators import make_estimator
 from flightid.estimators.delta_method import DeltaMethod, local_curve, trimmed_statistics, white_noise_std
 from flightid.manoeuvres import preset
 from flightid.records import FlightRecord, PARAMETERS
@@ -66,14 +67,14 @@ def test_paper_mode_case5_in_the_papers_class(paper_case5, case5_record):
     # the paper's std: the trimmed sample std of the per-point estimates
     assert paper_case5.std("Cl_p") == pytest.approx(trimmed_statistics(pts)[1])
     for c in ("Cy", "Cl", "Cn"):
-        assert d["fit"][c]["iterations"] == 5000 and d["fit"][c]["mse"] < 1e-5  # the paper's 5000 epochs
+        assert d["training"][c]["iterations"] == 5000 and d["training"][c]["mse"] < 1e-5  # the paper's 5000 epochs
 
 
 def test_paper_mode_same_seed_same_numbers(case5_record):
     short = case5_record.window(0, 12)
-    a = DeltaMethod(seed=3, iterations=300).fit(short)
-    b = DeltaMethod(seed=3, iterations=300).fit(short)
-    c = DeltaMethod(seed=4, iterations=300).fit(short)
+    a = DeltaMethod(seed=3, max_iterations=300).fit(short)
+    b = DeltaMethod(seed=3, max_iterations=300).fit(short)
+    c = DeltaMethod(seed=4, max_iterations=300).fit(short)
     assert a.parameters == b.parameters
     assert a.parameters != c.parameters
 
@@ -110,7 +111,7 @@ def test_case4_controls_flagged_and_sums_reported():
     assert combos["Cl_da + Cl_dr"]["value"] == pytest.approx(truth["Cl_da"] + truth["Cl_dr"], abs=0.003)
     assert combos["Cn_da + Cn_dr"]["value"] == pytest.approx(truth["Cn_da"] + truth["Cn_dr"], abs=0.003)
     assert "Cl_da" in est.diagnostics["unidentifiable"]
-    assert any("cannot be told apart" in w for w in est.diagnostics["warnings"])
+    assert any("cannot be told apart" in w for w in est.warnings)
 
 
 def test_local_derivatives_follow_a_cubic_yaw_term():
@@ -139,12 +140,19 @@ def test_extra_inputs_reported_in_diagnostics(case5_record):
 
 
 def test_bad_options_and_records(case5_record):
+    # the constructor stores what it is given; fit and make_estimator check it, before any work
+    assert DeltaMethod(mode="magic").mode == "magic"
     with pytest.raises(FlightIDError, match="mode"):
-        DeltaMethod(mode="magic")
+        DeltaMethod(mode="magic").fit(case5_record)
+    with pytest.raises(FlightIDError, match="mode"):
+        make_estimator("delta", mode="magic")
     with pytest.raises(FlightIDError, match="fraction"):
-        DeltaMethod(delta=2.0)
-    with pytest.raises(FlightIDError):
-        DeltaMethod(neurons=0)
+        DeltaMethod(delta=2.0).fit(case5_record)
+    for bad, words in (({"neurons": 0}, "neurons"), ({"ensemble": 0}, "ensemble"), ({"trim": 0.5}, "trim"),
+                       ({"kinematics": "exactly"}, "kinematics"), ({"extra_inputs": ("r",)}, "extra regressor"),
+                       ({"momentum": 1.5}, "momentum")):
+        with pytest.raises(FlightIDError, match=words):
+            make_estimator("delta", **bad)
     with pytest.raises(FlightIDError, match="alpha"):
         DeltaMethod(mode="refined", ensemble=1, local_by="alpha").fit(
             FlightRecord(case5_record.data.drop(columns=["alpha"]), case5_record.meta, "noalpha"))
@@ -196,7 +204,7 @@ def test_kinematic_smoother_keeps_signals_and_removes_noise():
     beta, ay = _smoother_inputs(clean)
     out = kinematic_smoother(clean, beta, ay, sigma)
     # the 3-DOF model flies phi' = p: the likelihood picks that over the exact kinematics
-    assert out["roll_kinematics"]["chosen"] == "decoupled"
+    assert out["kinematics"]["chosen"] == "decoupled"
     assert set(out["relations"]) == {"p'", "r'", "phi'", "psi'", "beta'"}
     truth = {"beta": beta, **{c: clean[c] for c in ("p", "r", "pdot", "rdot")}}
     for c, x in truth.items():  # clean signals pass (measured: at most 0.25 % of the amplitude)
@@ -226,8 +234,8 @@ def test_kinematic_smoother_exact_roll_kinematics_on_independent_record(independ
     sigma = {c: 0.01 * np.max(np.abs(x)) for c, x in (("beta", beta), ("ay", ay))}
     sigma.update({c: 0.01 * np.max(np.abs(rec[c])) for c in ("p", "r", "phi", "pdot", "rdot")})
     out = kinematic_smoother(rec, beta, ay, sigma)
-    chi = out["roll_kinematics"]["chi_square"]
-    assert out["roll_kinematics"]["chosen"] == "exact" and chi["decoupled"] > 10 * chi["exact"]
+    chi = out["kinematics"]["chi_square"]
+    assert out["kinematics"]["chosen"] == "euler" and chi["decoupled"] > 10 * chi["euler"]
     for c in ("p", "r", "pdot", "rdot"):  # measured: < 0.12 % of the amplitude (rms)
         assert np.sqrt(np.mean((out["channels"][c] - rec[c]) ** 2)) < 0.003 * np.max(np.abs(rec[c])), c
 
@@ -275,7 +283,20 @@ def test_refined_mode_reports_channels_inconsistent_with_the_kinematics():
     est = DeltaMethod(mode="refined", ensemble=2).fit(biased)
     ks = est.diagnostics["regressor_smoothing"][0]["kinematic_smoother"]
     assert ks["chi_square_per_sample"] > 5  # measured 9.1
-    assert any("disagree with the kinematics" in w for w in est.diagnostics["warnings"])
+    assert any("disagree with the kinematics" in w for w in est.warnings)
     noisy = DeltaMethod(mode="refined", ensemble=2).fit(simulate_lateral(preset("case7"), seed=0))
     assert noisy.diagnostics["regressor_smoothing"][0]["kinematic_smoother"]["chi_square_per_sample"] < 1.5  # 0.78
-    assert not any("kinematics" in w for w in noisy.diagnostics["warnings"])
+    assert not any("kinematics" in w for w in noisy.warnings)
+
+
+def test_old_option_names_still_read_with_a_deprecation_warning(case5_record):
+    with pytest.warns(DeprecationWarning) as caught:
+        old = DeltaMethod(seed=3, iterations=300, roll_kinematics="decoupled")
+    assert sorted(str(w.message).split("'")[1] for w in caught) == ["iterations", "roll_kinematics"]
+    assert old.max_iterations == 300 and old.kinematics == "decoupled"
+    assert "iterations" not in old.get_params() and "roll_kinematics" not in old.get_params()
+    with pytest.warns(DeprecationWarning):
+        via_config = make_estimator("delta", seed=3, iterations=300)
+    assert via_config.get_params() == DeltaMethod(seed=3, max_iterations=300).get_params()
+    with pytest.warns(DeprecationWarning, match="'exact' is now called 'euler'"):
+        make_estimator("delta", mode="refined", kinematics="exact")

@@ -54,7 +54,7 @@ def test_noiseless_case5_recovers_all_18_exactly(case5_record):
         assert est.value(k) == pytest.approx(truth[k], abs=1e-6), k
         assert est.identifiable(k)
     for c in ("Cy", "Cl", "Cn"):
-        assert est.diagnostics["fit"][c]["R2"] > 1 - 1e-12
+        assert est.fit[c]["R2"] > 1 - 1e-12
     assert est.method == "ls" and est.record == "case5"
 
 
@@ -75,7 +75,7 @@ def test_standard_errors_are_the_ols_ones():
         for j, x in enumerate(TERMS):
             assert est.value(f"{c}_{x}") == pytest.approx(theta[j], rel=1e-9, abs=1e-12)
             assert est.std(f"{c}_{x}") == pytest.approx(se[j], rel=1e-6)
-        fit = est.diagnostics["fit"][c]
+        fit = est.fit[c]
         assert fit["R2"] == pytest.approx(1 - res @ res / np.sum((y - y.mean()) ** 2), rel=1e-9)
         assert fit["n"] == n
         assert abs(fit["lag1_autocorrelation"]) < 0.2  # white measurement noise
@@ -168,7 +168,7 @@ def test_case4_identical_inputs_give_combinations_not_estimates(cli):
             assert est.identifiable(f"{c}_{x}")
             assert est.value(f"{c}_{x}") == pytest.approx(truth[f"{c}_{x}"], abs=1e-9)
     assert "Cl_da" in est.diagnostics["unidentifiable"]
-    assert any("cannot be told apart" in w for w in est.diagnostics["warnings"])
+    assert any("cannot be told apart" in w for w in est.warnings)
 
 
 def test_case1_no_rudder_flags_rudder_derivatives():
@@ -191,7 +191,7 @@ def test_case6_correlated_inputs_are_separable_with_a_warning():
     truth = rec.meta["truth"]
     assert all(est.identifiable(k) for k in PARAMETERS)
     assert all(est.value(k) == pytest.approx(truth[k], abs=1e-8) for k in PARAMETERS)
-    assert any("highly correlated" in w and "da" in w for w in est.diagnostics["warnings"])
+    assert any("highly correlated" in w and "da" in w for w in est.warnings)
 
 
 def test_several_records_are_fitted_together():

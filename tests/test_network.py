@@ -71,9 +71,9 @@ def test_paper_network_is_deterministic_and_gradient_is_exact(patterns):
     X, y = patterns
     Xp = X * np.array([0.05, 0.02, 0.01, 0.03, 0.03])  # physical-looking ranges
     yp = 0.01 * y
-    a = PaperNetwork(iterations=200, seed=5).fit(Xp, yp)
-    b = PaperNetwork(iterations=200, seed=5).fit(Xp, yp)
-    c = PaperNetwork(iterations=200, seed=6).fit(Xp, yp)
+    a = PaperNetwork(max_iterations=200, seed=5).fit(Xp, yp)
+    b = PaperNetwork(max_iterations=200, seed=5).fit(Xp, yp)
+    c = PaperNetwork(max_iterations=200, seed=6).fit(Xp, yp)
     np.testing.assert_array_equal(a.predict(Xp), b.predict(Xp))
     assert np.max(np.abs(a.predict(Xp) - c.predict(Xp))) > 0
     G = a.gradient(Xp)

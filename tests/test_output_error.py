@@ -17,6 +17,7 @@ from scipy.integrate import solve_ivp
 
 from flightid.aircraft import AircraftConstants
 from flightid.errors import FlightIDError
+from flightid.estimators import make_estimator
 from flightid.estimators.output_error import OutputError, simulate_outputs
 from flightid.manoeuvres import DEG, Manoeuvre, combination, multistep, preset
 from flightid.records import PARAMETERS, FlightRecord
@@ -182,7 +183,7 @@ def test_independent_simulator_2pct_noise_within_3_cramer_rao(jet_noisy):
         assert abs(est.value(p) - JET_TRUTH[p]) < 3 * std, (p, est.value(p), JET_TRUTH[p], std)
     for p in STRONG:
         assert est.std(p) < 0.05 * abs(JET_TRUTH[p]), (p, est.std(p))
-    fit = est.diagnostics["fit"]
+    fit = est.diagnostics["outputs_fit"]
     assert set(fit) == {"beta", "p", "r", "phi", "ay", "pdot", "rdot"}
     assert fit["p"]["R2"] > 0.99 and fit["p"]["theil_u"] < 0.05
     # the noise estimate is the noise that was added
@@ -198,7 +199,8 @@ def test_simulate_outputs_reproduces_the_fit(jet_noisy):
     for ch in ("beta", "p", "r", "phi", "ay"):
         res = rec[ch] - sim[ch].to_numpy()
         assert np.std(res) == pytest.approx(noise[ch], rel=0.1), ch
-        assert np.std(res) == pytest.approx(est.diagnostics["fit"][ch]["residual_std"], rel=1e-6)
+        # residual_std is the rms residual (flightid.statistics)
+        assert np.sqrt(np.mean(res ** 2)) == pytest.approx(est.diagnostics["outputs_fit"][ch]["residual_std"], rel=1e-6)
 
 
 def test_monte_carlo_spread_matches_cramer_rao():
@@ -223,7 +225,7 @@ def test_no_excitation_is_diagnosed_not_estimated():
         for x in ("beta", "p", "r", "da", "dr"):
             name = f"{c}_{x}"
             assert name in unident and not est.identifiable(name) and est.std(name) is None
-    assert any("not excited" in w for w in est.diagnostics["warnings"])
+    assert any("not excited" in w for w in est.warnings)
 
 
 def test_identical_aileron_and_rudder_give_the_combination():
@@ -253,22 +255,13 @@ def test_fixed_parameters_and_start_options(tmp_path):
         OutputError(fix={"Cl_q": 0.0}).fit(rec)
     with pytest.raises(FlightIDError, match="start"):
         OutputError(start=42).fit(rec)
-
-
-def test_delta_start_unavailable_is_a_clear_error(monkeypatch):
-    import builtins
-
-    real_import = builtins.__import__
-
-    def no_delta(name, *args, **kw):
-        if name.endswith("delta_method"):
-            raise ImportError("no module named delta_method")
-        return real_import(name, *args, **kw)
-
-    monkeypatch.setattr(builtins, "__import__", no_delta)
-    rec = simulate_lateral(preset("case5"), duration=8.0)
-    with pytest.raises(FlightIDError, match="Delta-method"):
-        OutputError(start="delta").fit(rec)
+    with pytest.raises(FlightIDError, match="cannot fix 'Cl_q'"):  # before any fit
+        make_estimator("oem", fix={"Cl_q": 0.0})
+    for bad, words in (({"max_iterations": 0}, "max_iterations"), ({"tolerance": -1.0}, "tolerance"),
+                       ({"kinematics": "exact"}, "kinematics"), ({"outputs": ["beta", "q"]}, "unknown output 'q'"),
+                       ({"noise_covariance": "block"}, "noise_covariance")):
+        with pytest.raises(FlightIDError, match=words):
+            make_estimator("oem", **bad)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -284,7 +277,7 @@ def test_attas_real_data_converges_from_least_squares():
     recs = attas_records()
     est = OutputError().fit(recs)
     assert est.diagnostics["converged"], est.diagnostics["divergence"]
-    fit = est.diagnostics["fit"]
+    fit = est.diagnostics["outputs_fit"]
     for ch in ("p", "r", "phi", "beta"):
         assert fit[ch]["R2"] > 0.9, (ch, fit[ch])
     for p, lo, hi in (("Cl_p", -1.3, -0.6), ("Cl_da", -0.35, -0.15), ("Cn_beta", 0.1, 0.4), ("Cn_dr", -0.25, -0.1)):

@@ -159,11 +159,11 @@ def test_warnings_and_unidentifiable_parameters_reach_the_report(tmp_path):
     rec = simulate_lateral(preset("case4"), noise_pct=1.0, seed=1)  # identical aileron and rudder
     rec.meta["warnings"] = ["test warning from the record"]
     est = make_estimator("ls").fit(rec)
-    assert est.diagnostics["warnings"]
+    assert est.warnings
     res = compare([est], truth=rec, records=[rec], output_dir=tmp_path / "rep",
                   notes=["[reconstruction] a stage warning"])
     md = (tmp_path / "rep" / "report.md").read_text()
-    for w in est.diagnostics["warnings"]:
+    for w in est.warnings:
         assert w in md
     assert "test warning from the record" in md and "a stage warning" in md
     assert " * |" in md and "not identifiable" in md

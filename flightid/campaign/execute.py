@@ -76,8 +76,8 @@ def _scalar_diagnostics(diag: dict) -> str:
 def estimate_rows(estimate, truth: dict) -> list[dict]:
     """One row per parameter of an estimate: value, std, truth, error, identifiable, fit summary."""
     diag = estimate.diagnostics or {}
-    fits = diag.get("fit") if isinstance(diag.get("fit"), dict) else {}
-    warnings = "; ".join(str(w) for w in diag.get("warnings", []) or [])
+    fits = estimate.fit if isinstance(estimate.fit, dict) else {}
+    warnings = "; ".join(str(w) for w in estimate.warnings or [])
     summary = _scalar_diagnostics(diag)
     names = [p for p in PARAMETERS if p in estimate.parameters]
     names += sorted(set(estimate.parameters) - set(names))

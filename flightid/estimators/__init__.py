@@ -1,9 +1,13 @@
-"""Estimators sharing one contract: configure in the constructor, ``fit(records)`` returns an
-:class:`~flightid.records.Estimate`.
+"""Estimators sharing one contract (:class:`~.base.Estimator`): options in the constructor,
+stored as given; ``fit(records)`` checks them and returns an :class:`~flightid.records.Estimate`.
 
-- ``ls``: equation-error least squares (:mod:`.least_squares`)
-- ``oem``: output-error maximum likelihood with Cramer-Rao bounds (:mod:`.output_error`)
-- ``delta``: the Delta method, neural network (:mod:`.delta_method`)
+- ``ls``: equation-error least squares (:class:`LeastSquares`, :mod:`.least_squares`)
+- ``oem``: output-error maximum likelihood with Cramer-Rao bounds (:class:`OutputError`,
+  :mod:`.output_error`)
+- ``delta``: the Delta method, neural network (:class:`DeltaMethod`, :mod:`.delta_method`)
+
+The classes are imported on first use (module ``__getattr__``): their modules compile numba
+kernels, which ``import flightid.estimators`` alone should not pay for.
 """
 
 from __future__ import annotations
@@ -11,6 +15,7 @@ from __future__ import annotations
 from importlib import import_module
 
 from ..errors import FlightIDError, construct
+from .base import Estimator
 
 #: method name -> (module, class)
 REGISTRY = {
@@ -18,19 +23,33 @@ REGISTRY = {
     "oem": (".output_error", "OutputError"),
     "delta": (".delta_method", "DeltaMethod"),
 }
+_CLASSES = {cls: module for module, cls in REGISTRY.values()}
+
+__all__ = ["REGISTRY", "DeltaMethod", "Estimator", "LeastSquares", "OutputError", "estimator_class",
+           "make_estimator"]
 
 
-def estimator_class(method: str):
+def __getattr__(name: str):
+    if name in _CLASSES:
+        return getattr(import_module(_CLASSES[name], __name__), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def estimator_class(method: str) -> type[Estimator]:
     if method not in REGISTRY:
         raise FlightIDError(f"unknown method '{method}' (known: {', '.join(REGISTRY)})")
     module, cls = REGISTRY[method]
-    try:
-        return getattr(import_module(module, __name__), cls)
-    except (ImportError, AttributeError) as exc:
-        raise FlightIDError(f"method '{method}' is not available in this installation ({exc})") from None
+    return getattr(import_module(module, __name__), cls)
 
 
-def make_estimator(method: str, **options):
+def make_estimator(method: str, **options) -> Estimator:
     """An estimator by method name, with its constructor options (None values are dropped);
-    an unknown or bad option is a one-line FlightIDError."""
-    return construct(estimator_class(method), {k: v for k, v in options.items() if v is not None}, method)
+    an unknown or bad option is a one-line FlightIDError, raised here, before any fit."""
+    estimator = construct(estimator_class(method), {k: v for k, v in options.items() if v is not None}, method)
+    try:
+        estimator._checked_options()
+    except FlightIDError:
+        raise
+    except (TypeError, ValueError) as exc:
+        raise FlightIDError(f"bad {method} option ({' '.join(str(exc).split())})") from None
+    return estimator

@@ -9,8 +9,12 @@ signature, so a configured estimator can be printed, copied and written to a run
 from __future__ import annotations
 
 import inspect
+import math
+import numbers
 import time
+import warnings as _warnings
 
+from ..errors import FlightIDError
 from ..records import Estimate, FlightRecord
 
 
@@ -19,12 +23,29 @@ class Estimator:
 
     #: the method name used in configs, the CLI and estimate files
     method: str = ""
+    #: old option name -> current name (docs/GLOSSARY.md). The constructor still takes the
+    #: old name, keyword-only, for one release and stores its value under the current name
+    #: with a DeprecationWarning (:meth:`_take_renamed`); ``get_params`` lists current names only.
+    renamed: dict = {}
 
     @classmethod
     def _param_names(cls) -> list[str]:
         sig = inspect.signature(cls.__init__)
         kinds = (inspect.Parameter.POSITIONAL_OR_KEYWORD, inspect.Parameter.KEYWORD_ONLY)
-        return [n for n, p in sig.parameters.items() if n != "self" and p.kind in kinds]
+        return [n for n, p in sig.parameters.items()
+                if n != "self" and p.kind in kinds and n not in cls.renamed]
+
+    def _take_renamed(self, **given) -> None:
+        """Store options given under an old name (:attr:`renamed`) under the current one."""
+        for old, value in given.items():
+            if value is not None:
+                new = self.renamed[old]
+                deprecated(f"{type(self).__name__} option '{old}' is now called '{new}'")
+                setattr(self, new, value)
+
+    def _checked_options(self) -> None:
+        """Check the options as given; a bad one is a one-line FlightIDError. ``fit`` calls it
+        before any work, :func:`~flightid.estimators.make_estimator` right after construction."""
 
     def get_params(self) -> dict:
         """The constructor options, as given."""
@@ -51,6 +72,11 @@ class Estimator:
                            options=_plain(self.get_params()), **extra)
 
 
+def deprecated(message: str) -> None:
+    """A DeprecationWarning for an old option name or value, readable for one more release."""
+    _warnings.warn(f"{message}; the old spelling goes in the next release", DeprecationWarning, stacklevel=4)
+
+
 def _plain(options: dict) -> dict:
     """Options as JSON-ready values (tuples as lists, other objects by their repr)."""
     def plain(v):
@@ -62,3 +88,25 @@ def _plain(options: dict) -> dict:
             return {str(k): plain(x) for k, x in v.items()}
         return repr(v)
     return {k: plain(v) for k, v in options.items()}
+
+
+def check_choice(name: str, value, choices) -> None:
+    """One-line FlightIDError unless ``value`` is one of ``choices``."""
+    if not isinstance(value, str) or value not in choices:
+        raise FlightIDError(f"{name} must be one of {', '.join(choices)}; got {value!r}")
+
+
+def check_integer(name: str, value, minimum: int) -> None:
+    """One-line FlightIDError unless ``value`` is an integer >= ``minimum``."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < minimum:
+        raise FlightIDError(f"{name} must be an integer >= {minimum}; got {value!r}")
+
+
+def check_number(name: str, value, low: float, high: float = math.inf, *, low_open=False, high_open=False) -> None:
+    """One-line FlightIDError unless ``value`` is a finite number in [low, high] (open ends as asked)."""
+    ok = not isinstance(value, bool) and isinstance(value, numbers.Real) and math.isfinite(value)
+    if ok:
+        ok = (value > low if low_open else value >= low) and (value < high if high_open else value <= high)
+    if not ok:
+        lo, hi = ("(" if low_open else "[") + f"{low:g}", f"{high:g}" + (")" if high_open else "]")
+        raise FlightIDError(f"{name} must be a number in {lo}, {hi}; got {value!r}")

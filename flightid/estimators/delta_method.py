@@ -20,7 +20,7 @@ Two modes:
     rdot, ay are smoothed jointly under the exact kinematic relations between them and the
     heading (:func:`kinematic_smoother`, no aerodynamics): the regressors lose most of their
     noise and with it most of the errors-in-variables attenuation that noisy regressors put
-    into least squares or any network (Cl_p 10 % low at 5 % noise), and the Cl, Cn targets,
+    into least squares or any network, and the Cl, Cn targets,
     computed from the smoothed pdot, rdot, part of theirs; Cy stays on the measured ay. Clean
     data stay untouched. Then networks with a linear path beside the tanh layer and weight
     decay on the nonlinear part (:class:`~.network.RefinedNetwork`), trained full-batch by a
@@ -43,10 +43,13 @@ import time
 import numpy as np
 import pandas as pd
 
-from ..coefficients import coefficient_table, regressor_table
+from ..coefficients import EXTRA_REGRESSORS, coefficient_table, regressor_table
 from ..errors import FlightIDError
 from ..records import COEFFICIENTS, REGRESSORS, Estimate, FlightRecord, as_records
+from ..statistics import residual_statistics
 from . import identifiability as ident
+from .base import Estimator, check_choice, check_integer, check_number, deprecated
+from .lateral_model import KINEMATICS
 from .network import OUTPUT_RANGE, PaperNetwork, RefinedNetwork
 
 MODES = ("paper", "refined")
@@ -115,9 +118,6 @@ def white_noise_std(x: np.ndarray) -> float:
 #: exact kinematics, held to 1 % of the measurement noise (softer would let noise through,
 #: harder only costs conditioning).
 CONSTRAINT_STIFFNESS = 100.0
-#: Roll kinematics the smoother may impose: a real aircraft's (and JSBSim's), and the paper's
-#: decoupled 3-DOF model's (eq. 1d, ``phi' = p``).
-ROLL_KINEMATICS = ("auto", "exact", "decoupled")
 
 
 def constrained_smoother(measured: dict, noise: dict, relations: list, dt: float) -> tuple[dict, float]:
@@ -167,7 +167,7 @@ def constrained_smoother(measured: dict, noise: dict, relations: list, dt: float
 
 
 def kinematic_smoother(record: FlightRecord, beta: np.ndarray, ay_cg: np.ndarray, noise: dict,
-                       use_heading: bool = True, roll_kinematics: str = "auto") -> dict:
+                       use_heading: bool = True, kinematics: str = "auto") -> dict:
     """Joint smoothing of beta, p, r, phi, psi and pdot, rdot, ay under the exact kinematic
     relations between them, and nothing else (no aerodynamics):
 
@@ -182,12 +182,12 @@ def kinematic_smoother(record: FlightRecord, beta: np.ndarray, ay_cg: np.ndarray
     relations pass every true signal undistorted (no smoothing lag, no rounding of the steps a
     control puts into pdot), only noise is traded.
 
-    Roll kinematics: k = 1 is a real aircraft's (and JSBSim's), k = 0 the paper's decoupled
-    3-DOF model's (``phi' = p``). Imposing k = 1 on a k = 0 record distorted the smoothed p by
-    0.5 % of its amplitude and biased Cl_r by -4 % (case 7, 100 seeds). ``"auto"`` smooths with
-    both and keeps the one that fits the measurements better (the lower chi-square: a
-    likelihood-ratio choice, right on 11 of 12 case-7 records at 5 % noise, on 12 of 12 at 1 %;
-    where it picks wrong only the tan(theta) term, ~8 % of r here, is misplaced).
+    Roll kinematics (``kinematics``, :data:`~.lateral_model.KINEMATICS`): k = 1 ("euler") is a
+    real aircraft's (and JSBSim's), k = 0 ("decoupled") the paper's decoupled 3-DOF model's
+    (``phi' = p``); imposing the wrong one distorts the smoothed p and biases Cl_r. ``"auto"``
+    smooths with both and keeps the one that fits the measurements better (the lower
+    chi-square: a likelihood-ratio choice; where it picks wrong only the tan(theta) term is
+    misplaced).
 
     ``beta`` is the sideslip at the CG, ``ay_cg`` the CG specific force (the measured ones),
     ``noise`` each channel's white-noise std; a relation is used only where all its channels are
@@ -198,8 +198,8 @@ def kinematic_smoother(record: FlightRecord, beta: np.ndarray, ay_cg: np.ndarray
     """
     from ..units import G0
 
-    if roll_kinematics not in ROLL_KINEMATICS:
-        raise FlightIDError(f"unknown roll kinematics '{roll_kinematics}' (known: {', '.join(ROLL_KINEMATICS)})")
+    if kinematics not in KINEMATICS:
+        raise FlightIDError(f"unknown kinematics '{kinematics}' (known: {', '.join(KINEMATICS)})")
     n = len(beta)
     one = np.ones(n)
     measured = {"beta": beta, "ay": ay_cg}
@@ -220,7 +220,7 @@ def kinematic_smoother(record: FlightRecord, beta: np.ndarray, ay_cg: np.ndarray
         base.append(("beta", [("ay", 1.0 / cb), ("phi", G0 * np.cos(theta) * np.cos(phi) / cb),
                               ("p", np.sin(alpha)), ("r", -np.cos(alpha))],
                      G0 * np.cos(theta) * (np.sin(phi) - np.cos(phi) * phi) / cb))
-        roll = {"exact": ("phi", [("p", one), ("r", np.tan(theta) * np.cos(phi))], q_term * np.sin(theta)),
+        roll = {"euler": ("phi", [("p", one), ("r", np.tan(theta) * np.cos(phi))], q_term * np.sin(theta)),
                 "decoupled": ("phi", [("p", one)], None)}
 
     def usable(relations):
@@ -228,8 +228,8 @@ def kinematic_smoother(record: FlightRecord, beta: np.ndarray, ay_cg: np.ndarray
                 if x in measured and all(y in measured for y, _ in terms)]
 
     candidates = {k: usable(base + [rel]) for k, rel in roll.items()} or {"none": usable(base)}
-    if roll_kinematics != "auto" and roll_kinematics in candidates:
-        candidates = {roll_kinematics: candidates[roll_kinematics]}
+    if kinematics != "auto" and kinematics in candidates:
+        candidates = {kinematics: candidates[kinematics]}
     # A channel is trusted to no better than NOISE_FLOOR of its amplitude: the trapezoidal
     # relations are exact for derivatives linear between samples (the accelerations of inputs
     # recorded that way), not for the smooth rates behind phi and psi, and a noiseless heading
@@ -242,13 +242,13 @@ def kinematic_smoother(record: FlightRecord, beta: np.ndarray, ay_cg: np.ndarray
             used = {x for x, _, _ in relations} | {y for _, terms, _ in relations for y, _ in terms}
             results[name] = constrained_smoother({c: measured[c] for c in used}, sigma, relations, record.dt)
     if not results:
-        return {"channels": {}, "relations": [], "roll_kinematics": None}
+        return {"channels": {}, "relations": [], "kinematics": None}
     chosen = min(results, key=lambda k: results[k][1])
     # chi-square per relation sample: about 1 where the channels agree with the kinematics to
     # within their white noise; far above where biases, delays or scale errors remain
     consistency = results[chosen][1] / max(1, (n - 1) * len(candidates[chosen]))
     return {"channels": results[chosen][0], "relations": [x + "'" for x, _, _ in candidates[chosen]],
-            "roll_kinematics": {"chosen": chosen, "chi_square": {k: v[1] for k, v in results.items()}},
+            "kinematics": {"chosen": chosen, "chi_square": {k: v[1] for k, v in results.items()}},
             "chi_square_per_sample": consistency}
 
 
@@ -274,7 +274,7 @@ def smooth_spline(t: np.ndarray, x: np.ndarray) -> np.ndarray:
 # ---------------------------------------------------------------------------------------------
 # The estimator
 # ---------------------------------------------------------------------------------------------
-class DeltaMethod:
+class DeltaMethod(Estimator):
     """The Delta method (see the module docstring).
 
     Parameters
@@ -282,7 +282,7 @@ class DeltaMethod:
     mode : "paper" or "refined".
     seed : seed of the initial weights (refined: of the first ensemble member and the bootstrap).
     neurons : hidden neurons per network (paper: 6).
-    iterations : epoch limit (paper mode) or L-BFGS iteration limit (refined mode).
+    max_iterations : epoch limit (paper mode) or L-BFGS iteration limit (refined mode).
     delta : perturbation as a fraction of each input's range (default 0.01), or a dict
         {input: absolute perturbation} in the input's own units.
     local_by : None, or a variable (beta, alpha, V, ...) to bin the per-point estimates by.
@@ -298,49 +298,89 @@ class DeltaMethod:
         "savgol" or "spline" (GCV smoothing spline) of beta, p, r always, or "none".
     use_heading : refined mode, let the kinematic smoother use the heading psi where the record
         has it (weighted by its own measured noise; False leaves it out).
-    roll_kinematics : refined mode, the smoother's roll relation: "auto" (the better fit of the
-        two), "exact" (phi' = p + tan(theta)(q sin(phi) + r cos(phi))) or "decoupled" (phi' = p,
+    kinematics : refined mode, the smoother's roll relation: "auto" (the better fit of the
+        two), "euler" (phi' = p + tan(theta)(q sin(phi) + r cos(phi))) or "decoupled" (phi' = p,
         the paper's 3-DOF model).
     block_seconds : refined mode, length of the bootstrap blocks.
     local_bins : number of bins of the local derivative curves.
+    trim : fraction of the sorted per-point estimates dropped at each end.
+
+    Old names, read for one release with a DeprecationWarning: ``iterations`` (now
+    ``max_iterations``), ``roll_kinematics`` (now ``kinematics``) and its value "exact" (now
+    "euler").
+
+    Std of an estimate: paper mode, the trimmed per-point std; refined mode, the spread of the
+    bootstrap ensemble. ``fit`` of the result: the networks' predictions (the ensemble mean)
+    against the coefficients they were trained on; the training record is in
+    ``diagnostics["training"]``.
     """
 
     method = "delta"
+    renamed = {"iterations": "max_iterations", "roll_kinematics": "kinematics"}
 
-    def __init__(self, mode="paper", seed=0, neurons=6, iterations=5000, delta=None, local_by=None,
+    def __init__(self, mode="paper", seed=0, neurons=6, max_iterations=5000, delta=None, local_by=None,
                  learning_rate=0.3, momentum=0.5, gain=0.85, tolerance=0.0, extra_inputs=(),
                  ensemble=8, decay=0.3, smoothing="auto", block_seconds=1.0, local_bins=8,
-                 trim=TRIM_FRACTION, use_heading=True, roll_kinematics="auto"):
-        if mode not in MODES:
-            raise FlightIDError(f"unknown Delta-method mode '{mode}' (known: {', '.join(MODES)})")
-        if isinstance(delta, (int, float)) and not (0 < float(delta) < 1):
-            raise FlightIDError(f"--delta must be a fraction of the input range between 0 and 1, got {delta:g}")
-        if smoothing not in ("auto", "savgol", "spline", "none"):
-            raise FlightIDError(f"unknown regressor smoothing '{smoothing}' (known: auto, savgol, spline, none)")
-        if int(ensemble) < 1 or not 0 <= trim < 0.5 or int(local_bins) < 1:
-            raise FlightIDError("need ensemble >= 1, 0 <= trim < 0.5 and local_bins >= 1")
-        if local_by is not None and not isinstance(local_by, str):
-            raise FlightIDError("local_by must be a variable name such as beta, alpha or V")
-        self.mode, self.seed, self.neurons, self.iterations = mode, int(seed), int(neurons), int(iterations)
-        self.delta, self.local_by = delta, local_by
-        self.learning_rate, self.momentum, self.gain, self.tolerance = learning_rate, momentum, gain, tolerance
+                 trim=TRIM_FRACTION, use_heading=True, kinematics="auto", *, iterations=None, roll_kinematics=None):
+        self.mode = mode
+        self.seed = seed
+        self.neurons = neurons
+        self.max_iterations = max_iterations
+        self.delta = delta
+        self.local_by = local_by
+        self.learning_rate = learning_rate
+        self.momentum = momentum
+        self.gain = gain
+        self.tolerance = tolerance
         self.extra_inputs = extra_inputs
-        self.ensemble, self.decay, self.smoothing = int(ensemble), float(decay), smoothing
-        self.block_seconds, self.local_bins, self.trim = float(block_seconds), int(local_bins), float(trim)
-        if roll_kinematics not in ROLL_KINEMATICS:
-            raise FlightIDError(f"unknown roll kinematics '{roll_kinematics}' (known: {', '.join(ROLL_KINEMATICS)})")
-        self.use_heading, self.roll_kinematics = bool(use_heading), roll_kinematics
-        # Build one network now so that bad network settings fail before any work.
-        if mode == "paper":
-            PaperNetwork(neurons, learning_rate, momentum, gain, iterations, tolerance, seed)
-        else:
-            RefinedNetwork(neurons, decay, iterations, seed=seed)
+        self.ensemble = ensemble
+        self.decay = decay
+        self.smoothing = smoothing
+        self.block_seconds = block_seconds
+        self.local_bins = local_bins
+        self.trim = trim
+        self.use_heading = use_heading
+        self.kinematics = kinematics
+        self._take_renamed(iterations=iterations, roll_kinematics=roll_kinematics)
+
+    def _checked_options(self) -> None:
+        if self.mode not in MODES:
+            raise FlightIDError(f"unknown Delta-method mode '{self.mode}' (known: {', '.join(MODES)})")
+        delta = self.delta
+        if isinstance(delta, dict):
+            for k, v in delta.items():
+                check_number(f"delta of {k}", v, 0.0, low_open=True)
+        elif delta is not None:
+            if not isinstance(delta, (int, float)) or isinstance(delta, bool) or not 0 < float(delta) < 1:
+                raise FlightIDError(f"--delta must be a fraction of the input range between 0 and 1, got {delta!r}")
+        check_choice("smoothing", self.smoothing, ("auto", "savgol", "spline", "none"))
+        check_integer("seed", self.seed, 0)
+        check_integer("neurons", self.neurons, 1 if self.mode == "paper" else 0)
+        check_integer("max_iterations", self.max_iterations, 1)
+        check_integer("ensemble", self.ensemble, 1)
+        check_integer("local_bins", self.local_bins, 1)
+        check_number("trim", self.trim, 0.0, 0.5, high_open=True)
+        check_number("block_seconds", self.block_seconds, 0.0, low_open=True)
+        if self.local_by is not None and not isinstance(self.local_by, str):
+            raise FlightIDError("local_by must be a variable name such as beta, alpha or V")
+        if self.kinematics == "exact":
+            deprecated("DeltaMethod kinematics 'exact' is now called 'euler'")
+        elif self.kinematics not in KINEMATICS:
+            raise FlightIDError(f"unknown kinematics '{self.kinematics}' (known: {', '.join(KINEMATICS)})")
+        extras = self.extra_inputs.values() if isinstance(self.extra_inputs, dict) else [self.extra_inputs or ()]
+        for group in extras:
+            bad = [x for x in ([group] if isinstance(group, str) else group) if x not in EXTRA_REGRESSORS]
+            if bad:
+                raise FlightIDError(f"unknown extra regressor '{bad[0]}' (known: {', '.join(EXTRA_REGRESSORS)})")
+        self._network(0)  # the network's own checks of its settings
+
+    def _roll_kinematics(self) -> str:
+        return "euler" if self.kinematics == "exact" else self.kinematics
 
     # ---- inputs ---------------------------------------------------------------------------
     def _extras(self, coef: str) -> tuple:
-        if isinstance(self.extra_inputs, dict):
-            return tuple(self.extra_inputs.get(coef, ()))
-        return tuple(self.extra_inputs or ())
+        extras = self.extra_inputs.get(coef, ()) if isinstance(self.extra_inputs, dict) else self.extra_inputs
+        return (extras,) if isinstance(extras, str) else tuple(extras or ())
 
     def _tables(self, recs: list[FlightRecord]):
         all_extra = sorted({x for c in COEFFICIENTS for x in self._extras(c)})
@@ -405,10 +445,10 @@ class DeltaMethod:
             log[c] = {"noise_std": sigma, "noise_pct_of_amplitude": 100 * sigma / amplitude, "noisy": bool(noisy)}
         smoothed = {}
         if any_noisy:
-            ks = kinematic_smoother(rec, beta, ay_cg, sigmas, self.use_heading, self.roll_kinematics)
+            ks = kinematic_smoother(rec, beta, ay_cg, sigmas, self.use_heading, self._roll_kinematics())
             smoothed = ks["channels"]
             log["kinematic_smoother"] = {"relations": ks["relations"], "channels": sorted(smoothed),
-                                         "roll_kinematics": ks["roll_kinematics"],
+                                         "kinematics": ks["kinematics"],
                                          "chi_square_per_sample": ks.get("chi_square_per_sample")}
             if (ks.get("chi_square_per_sample") or 0.0) > INCONSISTENCY:
                 log["warning"] = (f"{rec.name}: the measured channels disagree with the kinematics "
@@ -468,111 +508,94 @@ class DeltaMethod:
 
     # ---- fitting --------------------------------------------------------------------------
     def fit(self, records: FlightRecord | list[FlightRecord]) -> Estimate:
-        t_start = time.perf_counter()
+        started = time.perf_counter()
+        self._checked_options()
         recs = as_records(records, "delta")
         X_all, Y, by, smoothing_log = self._tables(recs)
         diagnosis = ident.diagnose(X_all[list(REGRESSORS)])
-        bad = diagnosis.unidentifiable()
-
-        parameters, per_point, band, fit_info, extra_params, local = {}, {}, {}, {}, {}, {}
-        combos, checks = {}, {}
+        parts = {k: {} for k in ("parameters", "per_point", "trimmed_band", "extra_parameters", "local",
+                                 "combinations", "gradient_vs_delta", "training", "fit")}
         for coef in COEFFICIENTS:
-            names = list(REGRESSORS) + list(self._extras(coef))
-            X = X_all[names].to_numpy(dtype=float)
-            y = Y[coef].to_numpy(dtype=float)
-            deltas = self._deltas(X, names)
-            t0 = time.perf_counter()
-            nets = self._train(X, y, recs)
-            train_s = time.perf_counter() - t0
-
-            # Per-point derivative estimates of every member: (members, n, d)
-            grads = np.stack([self._per_point(net, X, deltas) for net in nets])
-            zero = np.array([float(net.predict(np.zeros((1, len(names))))[0]) for net in nets])
-            # Refined mode: nets[0] is fitted to the data as they are and gives the values;
-            # the bootstrap members after it give the spread (the std). Paper mode: one network.
-            spread = slice(1, None) if len(nets) > 1 else slice(0, 1)
-            directions = {}
-            for g in diagnosis.groups:
-                w = np.zeros(len(names))
-                for m in g["members"]:
-                    w[names.index(m)] = g["ratios"][m]
-                directions[diagnosis.combination_name(coef, g)] = w
-
-            for j, x in enumerate(names):
-                pname = f"{coef}_{x}"
-                member_values, member_std = [], []
-                for k in range(len(nets)):
-                    m, s, _, _ = trimmed_statistics(grads[k, :, j], self.trim)
-                    member_values.append(m)
-                    member_std.append(s)
-                points = grads[0, :, j]
-                mean, pstd, lo, hi = trimmed_statistics(points, self.trim)
-                value = float(member_values[0])
-                std = pstd if self.mode == "paper" else self._ensemble_std(member_values[spread])
-                entry = {"value": value, "std": std}
-                per_point[pname] = points.tolist()
-                band[pname] = [lo, hi]
-                if x in REGRESSORS:
-                    parameters[pname] = entry
-                else:
-                    extra_params[pname] = entry
-                if by is not None:
-                    local[pname] = {"by": self.local_by, **local_curve(by, points, self.local_bins)}
-            parameters[f"{coef}_0"] = {"value": float(zero[0]),
-                                       "std": None if self.mode == "paper" else self._ensemble_std(zero[spread])}
-            for label, w in directions.items():
-                vals = [self._directional(net, X, w, deltas) for net in nets]
-                mean, pstd, lo, hi = trimmed_statistics(vals[0], self.trim)
-                member = [trimmed_statistics(v, self.trim)[0] for v in vals]
-                combos[label] = {"value": float(member[0]),
-                                 "std": pstd if self.mode == "paper" else self._ensemble_std(member[spread])}
-            fit_info[coef] = self._fit_summary(nets, y, X, train_s)
-            if self.mode == "refined":
-                checks[coef] = self._delta_check(nets, X, deltas, names)
-
+            self._fit_coefficient(coef, X_all, Y, by, recs, diagnosis, parts)
+        parameters, fit = parts.pop("parameters"), parts.pop("fit")
         ident.mark_unidentifiable(parameters, diagnosis)
         for e in parameters.values():
             if e.get("identifiable", True):
                 e.pop("identifiable", None)
-        diagnostics = {
-            "mode": self.mode,
-            "settings": self._settings(),
-            "samples": int(len(X_all)),
-            "fit": fit_info,
-            "per_point": per_point,
-            "trimmed_band": band,
-            "identifiability": diagnosis.to_dict(),
-            "warnings": list(diagnosis.warnings) + [log["warning"] for log in smoothing_log if "warning" in log],
-            "timing_s": time.perf_counter() - t_start,
-        }
+        diagnostics = {"mode": self.mode, "settings": self._settings(), "samples": int(len(X_all)),
+                       "training": parts.pop("training"), "per_point": parts.pop("per_point"),
+                       "trimmed_band": parts.pop("trimmed_band"), "identifiability": diagnosis.to_dict()}
         if smoothing_log:
             diagnostics["regressor_smoothing"] = smoothing_log
-        if extra_params:
-            diagnostics["extra_parameters"] = extra_params
-        if combos:
-            diagnostics["combinations"] = combos
+        bad = diagnosis.unidentifiable()
         if bad:
-            diagnostics["unidentifiable"] = {f"{c}_{x}": why for c in COEFFICIENTS for x, why in bad.items()}
-        if local:
-            diagnostics["local"] = local
-        if checks:
-            diagnostics["gradient_vs_delta"] = checks
-        record = [r.name for r in recs] if len(recs) > 1 else recs[0].name
-        return Estimate(self.method, parameters, record, diagnostics)
+            parts["unidentifiable"] = {f"{c}_{x}": why for c in COEFFICIENTS for x, why in bad.items()}
+        diagnostics.update({k: v for k, v in parts.items() if v})
+        warnings = list(diagnosis.warnings) + [log["warning"] for log in smoothing_log if "warning" in log]
+        return self._result(recs, parameters, started, fit=fit, warnings=warnings, diagnostics=diagnostics)
+
+    def _fit_coefficient(self, coef: str, X_all: pd.DataFrame, Y: pd.DataFrame, by, recs, diagnosis, parts: dict):
+        """Networks of one coefficient, its derivatives and combinations, fit and training record."""
+        names = list(REGRESSORS) + list(self._extras(coef))
+        X = X_all[names].to_numpy(dtype=float)
+        y = Y[coef].to_numpy(dtype=float)
+        deltas = self._deltas(X, names)
+        t0 = time.perf_counter()
+        nets = self._train(X, y, recs)
+        train_s = time.perf_counter() - t0
+        # Refined mode: nets[0] is fitted to the data as they are and gives the values; the
+        # bootstrap members after it give the spread (the std). Paper mode: one network.
+        spread = slice(1, None) if len(nets) > 1 else slice(0, 1)
+        self._derivatives(coef, names, nets, X, deltas, spread, by, parts)
+        for g in diagnosis.groups:
+            w = np.zeros(len(names))
+            for m in g["members"]:
+                w[names.index(m)] = g["ratios"][m]
+            vals = [self._directional(net, X, w, deltas) for net in nets]
+            member = [trimmed_statistics(v, self.trim)[0] for v in vals]
+            std = trimmed_statistics(vals[0], self.trim)[1] if self.mode == "paper" else self._ensemble_std(member[spread])
+            parts["combinations"][diagnosis.combination_name(coef, g)] = {"value": float(member[0]), "std": std}
+        prediction = np.mean([net.predict(X) for net in nets], axis=0)
+        parts["fit"][coef] = {**residual_statistics(y - prediction, y), "n": int(len(y))}
+        parts["training"][coef] = self._training_summary(nets, y, prediction, train_s)
+        if self.mode == "refined":
+            parts["gradient_vs_delta"][coef] = self._delta_check(nets, X, deltas, names)
+
+    def _derivatives(self, coef, names, nets, X, deltas, spread, by, parts: dict) -> None:
+        """Per input: the trimmed mean of the per-point estimates and its std; C_0 from the
+        prediction at zero inputs."""
+        # per-point derivative estimates of every member: (members, n, d)
+        grads = np.stack([self._per_point(net, X, deltas) for net in nets])
+        for j, x in enumerate(names):
+            pname = f"{coef}_{x}"
+            member_values = [trimmed_statistics(grads[k, :, j], self.trim)[0] for k in range(len(nets))]
+            points = grads[0, :, j]
+            _, pstd, lo, hi = trimmed_statistics(points, self.trim)
+            std = pstd if self.mode == "paper" else self._ensemble_std(member_values[spread])
+            target = parts["parameters"] if x in REGRESSORS else parts["extra_parameters"]
+            target[pname] = {"value": float(member_values[0]), "std": std}
+            parts["per_point"][pname] = points.tolist()
+            parts["trimmed_band"][pname] = [lo, hi]
+            if by is not None:
+                parts["local"][pname] = {"by": self.local_by, **local_curve(by, points, self.local_bins)}
+        zero = np.array([float(net.predict(np.zeros((1, len(names))))[0]) for net in nets])
+        parts["parameters"][f"{coef}_0"] = {"value": float(zero[0]),
+                                            "std": None if self.mode == "paper" else self._ensemble_std(zero[spread])}
 
     # ---- networks -----------------------------------------------------------------------------
+    def _network(self, k: int):
+        """The untrained network of ensemble member ``k`` (paper mode: the one network)."""
+        if self.mode == "paper":
+            return PaperNetwork(self.neurons, self.learning_rate, self.momentum, self.gain, self.max_iterations,
+                                self.tolerance, self.seed)
+        return RefinedNetwork(self.neurons, self.decay, self.max_iterations, seed=self.seed + k)
+
     def _train(self, X: np.ndarray, y: np.ndarray, recs: list[FlightRecord]) -> list:
         if self.mode == "paper":
-            net = PaperNetwork(self.neurons, self.learning_rate, self.momentum, self.gain, self.iterations,
-                               self.tolerance, self.seed)
-            return [net.fit(X, y)]
+            return [self._network(0).fit(X, y)]
         # The network of the data as they are, then the bootstrap members (none for ensemble=1).
         weights = [np.ones(len(y))] + (self._bootstrap_weights(recs) if self.ensemble > 1 else [])
-        nets = []
-        for k, w in enumerate(weights):
-            net = RefinedNetwork(self.neurons, self.decay, self.iterations, seed=self.seed + k)
-            nets.append(net.fit(X, y, sample_weight=w))
-        return nets
+        return [self._network(k).fit(X, y, sample_weight=w) for k, w in enumerate(weights)]
 
     def _bootstrap_weights(self, recs: list[FlightRecord]) -> list[np.ndarray]:
         """Bayesian block bootstrap: each member weighs contiguous blocks of ``block_seconds``
@@ -624,23 +647,21 @@ class DeltaMethod:
         fd = np.mean([self._central_differences(net, X, deltas) for net in nets], axis=0)
         return {x: trimmed_statistics(fd[:, j], self.trim)[0] for j, x in enumerate(names)}
 
-    def _fit_summary(self, nets, y, X, train_s) -> dict:
-        pred = np.mean([net.predict(X) for net in nets], axis=0)
-        mse = float(np.mean((pred - y) ** 2))
-        var = float(np.var(y))
-        out = {"mse": mse, "rmse": math.sqrt(mse), "R2": 1.0 - mse / var if var > 0 else float("nan"),
-               "train_seconds": train_s}
+    def _training_summary(self, nets, y, prediction, train_s) -> dict:
+        """Training record of one coefficient's networks: mean square error of the ensemble-mean
+        prediction, iterations, convergence, time."""
+        out = {"mse": float(np.mean((prediction - y) ** 2)), "train_seconds": train_s}
         if self.mode == "paper":
             net = nets[0]
-            out.update({"iterations": net.epochs, "mse_scaled_final": float(net.mse_history[-1]),
-                        "stopped_by": "tolerance" if net.epochs < self.iterations else "iteration limit"})
+            out.update({"iterations": net.iterations, "mse_scaled_final": float(net.mse_history[-1]),
+                        "stopped_by": "tolerance" if net.iterations < self.max_iterations else "iteration limit"})
         else:
             out.update({"iterations": [n.iterations for n in nets], "converged": all(n.converged for n in nets),
                         "member_mse": [n.mse for n in nets]})
         return out
 
     def _settings(self) -> dict:
-        s = {"seed": self.seed, "neurons": self.neurons, "iterations": self.iterations,
+        s = {"seed": self.seed, "neurons": self.neurons, "max_iterations": self.max_iterations,
              "delta": self.delta if self.delta is not None else f"{DEFAULT_DELTA_FRACTION} of each input's range",
              "trim": self.trim, "extra_inputs": self.extra_inputs if isinstance(self.extra_inputs, dict) else list(self.extra_inputs)}
         if self.mode == "paper":
@@ -649,7 +670,7 @@ class DeltaMethod:
                       "output_scaling": list(OUTPUT_RANGE), "input_scaling": [-1.0, 1.0]})
         else:
             s.update({"ensemble": self.ensemble, "decay": self.decay, "smoothing": self.smoothing,
-                      "use_heading": self.use_heading, "roll_kinematics": self.roll_kinematics,
+                      "use_heading": self.use_heading, "kinematics": self._roll_kinematics(),
                       "block_seconds": self.block_seconds,
                       "training": "full-batch L-BFGS (compiled), linear path + tanh layer",
                       "value": "network of the unweighted data", "std": "spread of the bootstrap ensemble",

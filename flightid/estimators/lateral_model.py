@@ -37,6 +37,10 @@ OUTPUTS = ("beta", "p", "r", "phi", "ay", "pdot", "rdot")
 #: Columns of the exogenous table: the measured inputs and the record's longitudinal variables.
 EXOGENOUS = ("da", "dr", "u", "w", "q", "cos_theta", "tan_theta", "rho", "fx_m", "fz_m")
 NEX = len(EXOGENOUS)
+#: Values of the ``kinematics`` option (docs/GLOSSARY.md): Euler kinematics ``phidot = p +
+#: tan(theta) (q sin(phi) + r cos(phi))`` unless the record is the decoupled 3-DOF model's
+#: ("auto"), always Euler ("euler"), or the paper's ``phidot = p`` ("decoupled").
+KINEMATICS = ("auto", "euler", "decoupled")
 #: Layout of the constants vector.
 CONSTANTS = ("mass", "Ix", "Iy", "Iz", "Ixz", "S", "s", "xP", "yP", "zP", "xa", "ya", "za", "xf", "yf", "zf")
 

@@ -7,20 +7,15 @@ Two networks live here:
   sequential (pattern) back-propagation with learning rate and momentum for the paper's 5000
   epochs (optionally stopping earlier when the epoch-to-epoch change of the mean square error
   falls below a tolerance; the paper does not publish its value, so the default is 0: all 5000).
-  Inputs are scaled to [-1, 1] and the output to [0.4, 0.6]. The paper tuned the input-output
-  scaling but did not publish it; the output range decides how much of the output logistic's
-  curvature the network has to undo (its slope o(1-o) falls 16 % from the middle to 0.3/0.7,
-  4 % to 0.4/0.6). Measured on the noiseless case 5 after 5000 epochs: with [0.1, 0.9] the
-  strong derivatives came out up to 67 % off (seed 0); with [0.3, 0.7] within 8 %, but the weak
-  Cy_p, Cy_r up to 0.12 off (seeds 0-4); with [0.4, 0.6] within 7 % and the weak ones within
-  0.03-0.055 (seeds 0-4; 0.041 for the default seed 0). An MSE tolerance of 1e-9 stopped
-  training after 80-1300 epochs and left every derivative 5-12 % high. The training loop is
-  compiled with numba (:func:`train_sequential`).
+  Inputs are scaled to [-1, 1] and the output to [0.4, 0.6] (:data:`OUTPUT_RANGE`). The paper
+  tuned the input-output scaling but did not publish it; the output range decides how much of
+  the output logistic's curvature the network has to undo (its slope o(1-o) falls 16 % from the
+  middle to 0.3/0.7, 4 % to 0.4/0.6): the narrower range leaves the weak derivatives least
+  distorted. The training loop is compiled with numba (:func:`train_sequential`).
 * :class:`RefinedNetwork` — a linear path beside a tanh hidden layer,
   ``y = c + a.x + v.tanh(W x + b)``, on standardised inputs and output, with weight decay on
   the nonlinear part only and full-batch L-BFGS training (compiled, :func:`minimize_lbfgs`)
-  with the exact gradient. The
-  linear path carries what the data cannot tell apart from a straight line, so that between
+  with the exact gradient. The linear path carries what the data cannot tell apart from a straight line, so that between
   the few levels a multistep input visits the slope is not left to chance; the hidden layer
   takes up genuine curvature (local derivatives).
 
@@ -37,6 +32,7 @@ import numpy as np
 from numba import njit
 
 from ..errors import FlightIDError
+from .base import deprecated
 
 
 # ---------------------------------------------------------------------------------------------
@@ -70,7 +66,7 @@ def forward_logistic(X, W1, b1, W2, b2, gain):
 
 
 @njit(cache=True)
-def train_sequential(X, y, W1, b1, W2, b2, learning_rate, momentum, gain, max_epochs, tolerance):
+def train_sequential(X, y, W1, b1, W2, b2, learning_rate, momentum, gain, max_iterations, tolerance):
     """Sequential (pattern) back-propagation with momentum, in place on W1, b1, W2 (b2 returned).
 
     Each pattern, in record order, updates every weight by
@@ -78,7 +74,7 @@ def train_sequential(X, y, W1, b1, W2, b2, learning_rate, momentum, gain, max_ep
     ``E = (y - o)^2 / 2`` per pattern. The epoch's mean square error is that of the patterns
     as they were presented (the usual pattern-mode error, no extra pass over the data);
     training stops when it changes by less than ``tolerance`` from one epoch to the next or
-    after ``max_epochs``. Returns (b2, mse history of length epochs).
+    after ``max_iterations`` epochs. Returns (b2, mse history of length epochs).
     """
     n, d = X.shape
     H = W1.shape[0]
@@ -88,10 +84,10 @@ def train_sequential(X, y, W1, b1, W2, b2, learning_rate, momentum, gain, max_ep
     db2 = 0.0
     h = np.empty(H)
     dh = np.empty(H)
-    history = np.empty(max_epochs)
+    history = np.empty(max_iterations)
     prev = np.inf
     epochs = 0
-    for epoch in range(max_epochs):
+    for epoch in range(max_iterations):
         sse = 0.0
         for i in range(n):
             # forward
@@ -197,18 +193,24 @@ class PaperNetwork:
     """The paper's network for one coefficient (see the module docstring).
 
     ``fit(X, y)`` takes physical inputs (n, d) and targets (n,); ``predict`` and
-    ``gradient`` work in physical units. After fitting: ``mse_history`` (scaled units),
-    ``epochs``, ``mse`` (physical units), ``train_seconds``.
+    ``gradient`` work in physical units. ``max_iterations`` caps the epochs. After fitting:
+    ``mse_history`` (scaled units), ``iterations`` (epochs trained), ``mse`` (physical units),
+    ``train_seconds``.
     """
 
     def __init__(self, neurons: int = 6, learning_rate: float = 0.3, momentum: float = 0.5,
-                 gain: float = 0.85, iterations: int = 5000, tolerance: float = 0.0, seed: int = 0):
-        if neurons < 1 or iterations < 1:
+                 gain: float = 0.85, max_iterations: int = 5000, tolerance: float = 0.0, seed: int = 0,
+                 *, iterations: int | None = None):
+        if iterations is not None:
+            deprecated("PaperNetwork option 'iterations' is now called 'max_iterations'")
+            max_iterations = iterations
+        if neurons < 1 or max_iterations < 1:
             raise FlightIDError("the network needs at least one hidden neuron and one iteration")
         if not (learning_rate > 0 and 0 <= momentum < 1 and gain > 0 and tolerance >= 0):
             raise FlightIDError("need learning rate > 0, 0 <= momentum < 1, gain > 0, tolerance >= 0")
         self.neurons, self.learning_rate, self.momentum = int(neurons), float(learning_rate), float(momentum)
-        self.gain, self.iterations, self.tolerance, self.seed = float(gain), int(iterations), float(tolerance), int(seed)
+        self.gain, self.max_iterations = float(gain), int(max_iterations)
+        self.tolerance, self.seed = float(tolerance), int(seed)
 
     def fit(self, X: np.ndarray, y: np.ndarray) -> "PaperNetwork":
         X = np.ascontiguousarray(X, dtype=float)
@@ -220,9 +222,9 @@ class PaperNetwork:
         self.W1, self.b1, self.W2, b2 = initial_weights(X.shape[1], self.neurons, self.seed)
         t0 = time.perf_counter()
         self.b2, self.mse_history = train_sequential(Xs, ys, self.W1, self.b1, self.W2, b2, self.learning_rate,
-                                                     self.momentum, self.gain, self.iterations, self.tolerance)
+                                                     self.momentum, self.gain, self.max_iterations, self.tolerance)
         self.train_seconds = time.perf_counter() - t0
-        self.epochs = len(self.mse_history)
+        self.iterations = len(self.mse_history)
         self.mse = float(np.mean((self.predict(X) - y) ** 2))
         return self
 
@@ -247,7 +249,7 @@ def _refined_loss(theta, Xs, ys, w, H, decay):
     """Loss and exact gradient of the refined network (layout W (H*d), b, v, a, c).
 
     Compiled single-threaded loops: with matrices this small, multithreaded BLAS calls cost
-    more in thread start-up than they compute (4x slower on a loaded 2-core machine)."""
+    more in thread start-up than they compute."""
     n, d = Xs.shape
     iW, ib, iv, ia = 0, H * d, H * d + H, H * d + 2 * H
     ic = ia + d
@@ -291,9 +293,9 @@ def minimize_lbfgs(theta0, Xs, ys, w, H, decay, max_iterations, ftol, gtol, memo
     Two-loop recursion over the last ``memory`` steps, backtracking (Armijo) line search with
     quadratic interpolation, a pair skipped where its curvature ``s.y`` is not positive. Stops
     when the largest gradient component is below ``gtol``, when the relative decrease of the
-    loss is below ``ftol`` (scipy L-BFGS-B's tests), or after ``max_iterations``.
-    (scipy's L-BFGS-B does the same work through BLAS calls on vectors of ~50 elements, whose
-    thread synchronisation on a busy 2-core machine cost 20x the arithmetic.)
+    loss is below ``ftol`` (scipy L-BFGS-B's tests), or after ``max_iterations``. (scipy's
+    L-BFGS-B does the same work through BLAS calls on vectors of ~50 elements, whose thread
+    synchronisation costs more than the arithmetic at this size.)
     Returns (theta, loss, iterations, converged).
     """
     P = theta0.size

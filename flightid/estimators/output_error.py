@@ -10,8 +10,10 @@ central (or forward) differences of the compiled simulation, the bias sensitivit
 
 Results: the estimates with Cramer-Rao standard deviations (by default corrected for
 coloured residuals as in SIDPAC, the plain bounds kept in the diagnostics), the parameter
-correlation matrix with pairs above 0.9 flagged, the fit per output (R^2, residual std,
-Theil's U), the cost history and a convergence / divergence report. Parameters the data cannot
+correlation matrix with pairs above 0.9 flagged, the fit per coefficient (the linear model with
+the estimates against the measured coefficients, the result's ``fit``) and per output channel
+(residual statistics and Theil's U, ``diagnostics["outputs_fit"]``), the cost history and a
+convergence / divergence report. Parameters the data cannot
 determine (inputs not excited, inputs moved together, a singular Fisher information) are
 marked ``"identifiable": false`` and their identifiable combinations reported.
 """
@@ -28,8 +30,12 @@ import pandas as pd
 from ..coefficients import regressor_table
 from ..errors import FlightIDError
 from ..records import COEFFICIENTS, PARAMETERS, REGRESSORS, Estimate, FlightRecord, as_records
+from ..statistics import residual_statistics
 from . import identifiability as ident
-from .lateral_model import OUTPUTS, constants_vector, exogenous_table, initial_state, simulate_record, uses_euler_kinematics
+from .base import Estimator, check_choice, check_integer, check_number
+from .coefficient_fit import coefficient_fit
+from .lateral_model import (KINEMATICS, OUTPUTS, constants_vector, exogenous_table, initial_state, simulate_record,
+                            uses_euler_kinematics)
 
 STATE_NAMES = ("beta0", "p0", "r0", "phi0")
 #: Output biases estimated by default: the accelerations, whose offsets the C_0 terms cannot
@@ -58,6 +64,9 @@ class _Record:
         self.record = record
         self.label = label
         self.outputs = [o for o in OUTPUTS if record.has(o)] if outputs is None or outputs == "auto" else list(outputs)
+        missing = [o for o in self.outputs if not record.has(o)]
+        if missing:
+            raise FlightIDError(f"{label}: output channel '{missing[0]}' requested but not in the record")
         self.ex, self.notes = exogenous_table(record)
         self.c = constants_vector(record)
         self.euler = uses_euler_kinematics(record, kinematics)
@@ -80,7 +89,7 @@ class _Record:
         return np.array([beta0, p0, r0, phi0])
 
 
-class OutputError:
+class OutputError(Estimator):
     """Output-error maximum-likelihood estimator (Gauss-Newton / Levenberg-Marquardt).
 
     Parameters
@@ -104,6 +113,11 @@ class OutputError:
         model), "euler" or "decoupled" (phidot = p).
     substeps : RK4 steps per sample interval.
     sensitivities : "central" or "forward" differences.
+
+    Std of an estimate: its Cramer-Rao bound (see ``colored_residual_correction``).
+    ``fit`` of the result: the linear model with the estimates on the measured regressors
+    against the measured coefficients; the fit of the output channels is in
+    ``diagnostics["outputs_fit"]``.
     """
 
     method = "oem"
@@ -111,290 +125,181 @@ class OutputError:
     def __init__(self, start="ls", fix=None, outputs=None, estimate_biases=True, estimate_initial_state=True,
                  max_iterations=50, tolerance=1e-6, colored_residual_correction=True, noise_covariance="diagonal",
                  kinematics="auto", substeps=1, sensitivities="central"):
-        self.start = "ls" if start is None else start
-        self.fix = dict(fix or {})
+        self.start = start
+        self.fix = fix
         self.outputs = outputs
         self.estimate_biases = estimate_biases
-        self.estimate_initial_state = bool(estimate_initial_state)
-        self.max_iterations = int(max_iterations)
-        self.tolerance = float(tolerance)
-        self.colored_residual_correction = bool(colored_residual_correction)
+        self.estimate_initial_state = estimate_initial_state
+        self.max_iterations = max_iterations
+        self.tolerance = tolerance
+        self.colored_residual_correction = colored_residual_correction
         self.noise_covariance = noise_covariance
         self.kinematics = kinematics
-        self.substeps = int(substeps)
+        self.substeps = substeps
         self.sensitivities = sensitivities
-        if noise_covariance not in ("diagonal", "full"):
-            raise FlightIDError(f"noise_covariance must be 'diagonal' or 'full', got '{noise_covariance}'")
-        if sensitivities not in ("central", "forward"):
-            raise FlightIDError(f"sensitivities must be 'central' or 'forward', got '{sensitivities}'")
-        if self.max_iterations < 1 or not self.tolerance > 0 or self.substeps < 1:
-            raise FlightIDError("need max_iterations >= 1, tolerance > 0 and substeps >= 1")
-        if outputs is not None and outputs != "auto":
-            bad = [o for o in outputs if o not in OUTPUTS]
-            if bad:
-                raise FlightIDError(f"unknown output '{bad[0]}' (known: {', '.join(OUTPUTS)})")
+
+    def _checked_options(self) -> None:
+        check_choice("noise_covariance", self.noise_covariance, ("diagonal", "full"))
+        check_choice("sensitivities", self.sensitivities, ("central", "forward"))
+        check_choice("kinematics", self.kinematics, KINEMATICS)
+        check_integer("max_iterations", self.max_iterations, 1)
+        check_integer("substeps", self.substeps, 1)
+        check_number("tolerance", self.tolerance, 0.0, low_open=True)
+        if self.outputs is not None and self.outputs != "auto":
+            _check_outputs("outputs", self.outputs)
+        if self.estimate_biases not in (True, False):
+            _check_outputs("estimate_biases", self.estimate_biases)
+        _checked_fix(self.fix, OUTPUTS)
+        start = self.start
+        if isinstance(start, dict):
+            _start_dict(start)
+        elif start is not None and not isinstance(start, (str, Path)):
+            raise FlightIDError(f"start must be 'ls', 'delta', a dict of values or an estimate file, got {start!r}")
 
     # ------------------------------------------------------------------------------------
     def fit(self, records: FlightRecord | list[FlightRecord]) -> Estimate:
-        t_start = time.perf_counter()
-        recs = as_records(records, "oem")
-        labels = _labels(recs)
-        data = [_Record(r, lab, self.outputs, self.kinematics, self.substeps) for r, lab in zip(recs, labels)]
-        for d in data:
-            missing = [o for o in d.outputs if not d.record.has(o)]
-            if missing:
-                raise FlightIDError(f"{d.label}: output channel '{missing[0]}' requested but not in the record")
+        started = time.perf_counter()
+        self._checked_options()
+        setup = self._prepare(as_records(records, "oem"))
+        t0 = time.perf_counter()
+        run = self._iterate(setup.problem, setup.theta, setup.free)
+        t_iter = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        acc = self._accuracy(setup, run["theta"])
+        timings = {"start_values_s": setup.start_seconds, "iterations_s": t_iter,
+                   "per_iteration_s": t_iter / max(run["iterations"], 1), "covariance_s": time.perf_counter() - t0}
+        return self._assemble(setup, run, acc, timings, started)
+
+    def _prepare(self, recs: list[FlightRecord]) -> "_Setup":
+        """The records prepared for the model, their identifiability, the start values and the
+        parameter layout; a model diverging at the start values is refused here."""
+        data = [_Record(r, lab, self.outputs, self.kinematics, self.substeps) for r, lab in zip(recs, _labels(recs))]
         out_names = sorted({o for d in data for o in d.outputs}, key=OUTPUTS.index)
         warnings = [f"{d.label}: {n}" for d in data for n in d.notes]
-
-        # -- identifiability of the measured inputs and motion, before anything is estimated
-        X = pd.concat([regressor_table(r) for r in recs], ignore_index=True)
-        diagnosis = ident.diagnose(X)
+        # identifiability of the measured inputs and motion, before anything is estimated
+        diagnosis = ident.diagnose(pd.concat([regressor_table(r) for r in recs], ignore_index=True))
         warnings += diagnosis.warnings
-        bad_regressors = diagnosis.unidentifiable()
-
-        # -- start values
+        fix = _checked_fix(self.fix, out_names)
         t0 = time.perf_counter()
         start_values, start_info = self._start_values(recs)
-        t_start_values = time.perf_counter() - t0
-
-        # -- parameter layout: 18 derivatives, per record initial state and output biases
-        names, values, free, kinds = [], [], [], []
-        unident = {}
-        group_lead = {}
-        for g in diagnosis.groups:
-            for m in g["members"][1:]:
-                group_lead[m] = g
-        fix = self._checked_fix(out_names)
-        for p in PARAMETERS:
-            _, _, x = p.partition("_")
-            names.append(p)
-            kinds.append(("aero",) + _derivative_index(p))
-            v = float(start_values.get(p, 0.0))
-            is_free = True
-            if p in fix:
-                v, is_free = fix[p], False
-            elif x in bad_regressors:
-                unident[p] = bad_regressors[x]
-                if x in group_lead:      # carried by the group's lead input
-                    v, is_free = 0.0, False
-                elif x in diagnosis.unexcited:
-                    is_free = False
-            values.append(v)
-            free.append(is_free)
-        bias_outputs = self._bias_outputs(out_names)
-        for i, d in enumerate(data):
-            x0 = d.measured_initial_state()
-            for k, s in enumerate(STATE_NAMES):
-                names.append(f"{s}[{d.label}]")
-                kinds.append(("x0", i, k))
-                values.append(float(x0[k]))
-                free.append(self.estimate_initial_state)
-            for o in d.outputs:
-                if o in bias_outputs or f"bias_{o}" in fix:
-                    names.append(f"bias_{o}[{d.label}]")
-                    kinds.append(("bias", i, d.outputs.index(o)))
-                    values.append(float(fix.get(f"bias_{o}", 0.0)))
-                    free.append(f"bias_{o}" not in fix)
-        theta = np.array(values)
-        free = np.array(free)
-        problem = _Problem(data, kinds, self.sensitivities)
-        if not np.all(np.isfinite(problem.residuals(theta)[0])):
+        start_seconds = time.perf_counter() - t0
+        setup = _Setup(recs, data, out_names, diagnosis, fix, self._bias_outputs(out_names), warnings,
+                       start_info, start_seconds)
+        setup.lay_out(start_values, bool(self.estimate_initial_state))
+        setup.problem = _Problem(data, setup.kinds, self.sensitivities)
+        if not np.all(np.isfinite(setup.problem.residuals(setup.theta)[0])):
             raise FlightIDError("output error: the model diverges at the start values (simulation overflows); "
                                 "give other start values (--start) or fix the unstable derivatives")
+        return setup
 
-        # -- Gauss-Newton iterations
-        t0 = time.perf_counter()
-        result = self._iterate(problem, theta, free, names)
-        t_iter = time.perf_counter() - t0
-        theta = result["theta"]
-
-        # -- accuracy: Fisher information at the optimum
-        t0 = time.perf_counter()
+    def _accuracy(self, setup: "_Setup", theta: np.ndarray) -> dict:
+        """Noise covariance, Fisher information and Cramer-Rao bounds at the optimum: plain,
+        corrected for coloured residuals, and the one reported (the wider of the two)."""
+        problem, free, names = setup.problem, setup.free, setup.names
         E, _ = problem.residuals(theta)
         R = _noise_covariance(E, problem, self.noise_covariance)
         S = problem.jacobian(theta, free)
-        F = _fisher(S, R)
         fidx = np.where(free)[0]
         fnames = [names[i] for i in fidx]
-        cov, null_groups, no_info = _covariance(F, fnames)
+        cov, null_groups, no_info = _covariance(_fisher(S, R), fnames)
         cov_colored = _colored_covariance(S, E, R, cov, problem) if self.colored_residual_correction else None
-        t_cov = time.perf_counter() - t0
-
-        # -- parameters not determined by the Fisher information
-        for name in no_info:
-            if name in PARAMETERS:
-                unident.setdefault(name, "the outputs do not depend on it (no information in the data)")
-        combos = {}
-        for grp in null_groups:
-            members = list(grp["members"])
-            aero = [m for m in members if m in PARAMETERS]
-            label = " + ".join(f"{w:.4g}*{m}" if abs(w - 1) > 1e-3 else m for m, w in grp["combination"].items())
-            for m in aero:
-                unident.setdefault(m, f"inseparable in the Fisher information ({', '.join(members)}); "
-                                      f"only combinations such as {label} are identifiable")
-            if aero:
-                combos[label] = {"value": float(sum(w * theta[names.index(m)] for m, w in grp["combination"].items())),
-                                 "std": grp["std"]}
         std_plain = np.full(len(names), np.nan)
         std_plain[fidx] = np.sqrt(np.clip(np.diag(cov), 0, None))
-        std_used = std_plain.copy()
-        std_colored = np.full(len(names), np.nan)
+        std_used, std_colored = std_plain.copy(), np.full(len(names), np.nan)
         if cov_colored is not None:
             # the correction only ever widens the bounds: below the plain bound it is the
             # periodogram's scatter at the sensitivities' low frequencies, not information
             std_colored[fidx] = np.sqrt(np.clip(np.diag(cov_colored), 0, None))
             std_used = np.fmax(std_plain, std_colored)
-
-        # -- parameter table
-        params = {}
-        for j, p in enumerate(PARAMETERS):
-            entry = {"value": float(theta[j]), "std": _finite(std_used[j])}
-            if not free[j]:
-                entry["std"] = None
-                if p in fix:
-                    entry["fixed"] = True
-            if p in unident:
-                entry["identifiable"] = False
-                entry["std"] = None
-            params[p] = entry
-        for g in diagnosis.groups:  # combinations of inputs that moved together
-            lead = g["members"][0]
-            for c in COEFFICIENTS:
-                lead_name = f"{c}_{lead}"
-                if lead_name in fix:
-                    continue
-                label = diagnosis.combination_name(c, g)
-                j = names.index(lead_name)
-                combos[label] = {"value": float(theta[j]), "std": _finite(std_used[j])}
-                w = np.array([g["ratios"][m] for m in g["members"]])
-                for m, wm in zip(g["members"], w):  # minimum-norm split, not an estimate
-                    params[f"{c}_{m}"]["value"] = float(theta[j] * wm / (w @ w))
-
-        # -- fit statistics, correlation, model description for simulate_outputs
-        E_final, Y_final = problem.residuals(theta)
-        fit = _fit_statistics(problem, E_final, Y_final)
         corr = _correlation(cov_colored if cov_colored is not None else cov)
+        return {"R": R, "fnames": fnames, "null_groups": null_groups, "no_info": no_info, "corr": corr,
+                "colored": cov_colored is not None, "std_plain": std_plain, "std_colored": std_colored,
+                "std_used": std_used}
+
+    def _assemble(self, setup: "_Setup", run: dict, acc: dict, timings: dict, started: float) -> Estimate:
+        """The estimate: parameter table, combinations, both fits, warnings and diagnostics."""
+        theta, names, std = run["theta"], setup.names, acc["std_used"]
+        unident = dict(setup.unident)
+        combos = _fisher_combinations(acc["null_groups"], acc["no_info"], theta, names, unident)
+        params = _parameter_table(theta, std, setup.free, setup.fix, unident)
+        combos.update(_input_combinations(setup.diagnosis, setup.fix, theta, std, names, params))
+        E, Y = setup.problem.residuals(theta)
+        fnames, corr = acc["fnames"], acc["corr"]
         pairs = [{"a": fnames[a], "b": fnames[b], "correlation": float(corr[a, b])}
-                 for a in range(len(fnames)) for b in range(a + 1, len(fnames))
-                 if abs(corr[a, b]) > FLAG_CORRELATION]
-        for pr in pairs:
-            if pr["a"] in PARAMETERS and pr["b"] in PARAMETERS:
-                warnings.append(f"{pr['a']} and {pr['b']} are strongly correlated ({pr['correlation']:+.3f})")
-        if not result["converged"]:
-            warnings.append(f"output error did not converge: {result['divergence']['reason']}")
+                 for a in range(len(fnames)) for b in range(a + 1, len(fnames)) if abs(corr[a, b]) > FLAG_CORRELATION]
+        warnings = setup.warnings + [f"{pr['a']} and {pr['b']} are strongly correlated ({pr['correlation']:+.3f})"
+                                     for pr in pairs if pr["a"] in PARAMETERS and pr["b"] in PARAMETERS]
+        if not run["converged"]:
+            warnings.append(f"output error did not converge: {run['divergence']['reason']}")
         if unident:
             warnings.append("not identifiable from these data: " + ", ".join(sorted(unident, key=PARAMETERS.index)))
-        aero_free = [n for n in fnames if n in PARAMETERS]
-        records_info = {}
-        for i, d in enumerate(data):
-            xs = {s: float(theta[names.index(f"{s}[{d.label}]")]) for s in STATE_NAMES}
-            bs = {o: float(theta[names.index(f"bias_{o}[{d.label}]")]) for o in d.outputs
-                  if f"bias_{o}[{d.label}]" in names}
-            xs_std = {s: _finite(std_used[names.index(f"{s}[{d.label}]")]) for s in STATE_NAMES}
-            bs_std = {o: _finite(std_used[names.index(f"bias_{o}[{d.label}]")]) for o in bs}
-            records_info[d.label] = {"name": d.record.name, "initial_state": xs, "initial_state_std": xs_std,
-                                     "biases": bs, "biases_std": bs_std, "outputs": d.outputs,
-                                     "kinematics": "euler" if d.euler else "decoupled", "samples": d.n}
-        diagnostics = {
-            "iterations": result["iterations"],
-            "converged": result["converged"],
-            "cost_history": result["cost_history"],
-            "weighted_cost_history": result["weighted_history"],
+        diagnostics = self._diagnostics(setup, run, acc, pairs, timings)
+        diagnostics["outputs_fit"] = _output_fit(setup.problem, E, Y)
+        for key, value in (("fixed", setup.fix), ("combinations", combos),
+                           ("unidentifiable", {k: unident[k] for k in PARAMETERS if k in unident})):
+            if value:
+                diagnostics[key] = value
+        return self._result(setup.recs, params, started, fit=coefficient_fit(setup.recs, params), warnings=warnings,
+                            diagnostics=diagnostics)
+
+    def _diagnostics(self, setup: "_Setup", run: dict, acc: dict, pairs: list, timings: dict) -> dict:
+        names, free, theta = setup.names, setup.free, run["theta"]
+        aero_free = [n for n in acc["fnames"] if n in PARAMETERS]
+        fnames, corr = acc["fnames"], acc["corr"]
+        free_aero = [n for n in PARAMETERS if free[names.index(n)]]
+        return {
+            "iterations": run["iterations"],
+            "converged": run["converged"],
+            "cost_history": run["cost_history"],
+            "weighted_cost_history": run["weighted_history"],
             "cost": "det(R), the determinant of the estimated noise covariance (maximum likelihood)",
-            "divergence": result["divergence"],
-            "noise_covariance": _noise_dict(R, out_names, problem),
-            "fit": fit,
-            "std_source": ("max(cramer_rao, colored_residual)" if cov_colored is not None else "cramer_rao"),
-            "cramer_rao_std": {n: _finite(std_plain[names.index(n)]) for n in PARAMETERS if free[names.index(n)]},
-            "colored_residual_std": ({n: _finite(std_colored[names.index(n)]) for n in PARAMETERS
-                                      if free[names.index(n)]} if cov_colored is not None else None),
+            "divergence": run["divergence"],
+            "noise_covariance": _noise_dict(acc["R"], setup.out_names),
+            "std_source": "max(cramer_rao, colored_residual)" if acc["colored"] else "cramer_rao",
+            "cramer_rao_std": {n: _finite(acc["std_plain"][names.index(n)]) for n in free_aero},
+            "colored_residual_std": ({n: _finite(acc["std_colored"][names.index(n)]) for n in free_aero}
+                                     if acc["colored"] else None),
             "correlation": {"parameters": aero_free,
                             "matrix": [[float(corr[fnames.index(a), fnames.index(b)]) for b in aero_free]
                                        for a in aero_free]},
             "high_correlations": pairs,
-            "fisher_condition_number": result.get("fisher_condition", None),
-            "identifiability": diagnosis.to_dict(),
-            "start": start_info,
-            "model": {"outputs": out_names, "substeps": self.substeps, "records": records_info,
-                      "biases_estimated": sorted(bias_outputs, key=OUTPUTS.index),
-                      "initial_state_estimated": self.estimate_initial_state,
-                      "noise_covariance": self.noise_covariance,
-                      "sensitivities": self.sensitivities},
-            "free_parameters": len(fidx),
-            "samples": int(sum(d.n for d in data)),
-            "warnings": warnings,
-            "timings": {"start_values_s": t_start_values, "iterations_s": t_iter,
-                        "per_iteration_s": t_iter / max(result["iterations"], 1),
-                        "covariance_s": t_cov, "total_s": time.perf_counter() - t_start},
+            "fisher_condition_number": run.get("fisher_condition"),
+            "identifiability": setup.diagnosis.to_dict(),
+            "start": setup.start_info,
+            "model": {"outputs": setup.out_names, "substeps": self.substeps,
+                      "records": _records_info(setup, theta, acc["std_used"]),
+                      "biases_estimated": sorted(setup.bias_outputs, key=OUTPUTS.index),
+                      "initial_state_estimated": bool(self.estimate_initial_state),
+                      "noise_covariance": self.noise_covariance, "sensitivities": self.sensitivities},
+            "free_parameters": len(fnames),
+            "samples": int(sum(d.n for d in setup.data)),
+            "timings": timings,
         }
-        if fix:
-            diagnostics["fixed"] = fix
-        if combos:
-            diagnostics["combinations"] = combos
-        if unident:
-            diagnostics["unidentifiable"] = {k: unident[k] for k in PARAMETERS if k in unident}
-        record_field = [r.name for r in recs] if len(recs) > 1 else recs[0].name
-        return Estimate(self.method, params, record_field, diagnostics)
 
     # ------------------------------------------------------------------------------------
-    def _checked_fix(self, out_names) -> dict:
-        fix = {}
-        for k, v in self.fix.items():
-            try:
-                v = float(v)
-            except (TypeError, ValueError):
-                raise FlightIDError(f"fixed value of {k} is not a number: {v!r}") from None
-            if k in PARAMETERS or (k.startswith("bias_") and k[5:] in out_names):
-                fix[k] = v
-            else:
-                raise FlightIDError(f"cannot fix '{k}': not one of the 18 parameters or bias_<output> "
-                                    f"(outputs: {', '.join(out_names)})")
-        return fix
-
     def _bias_outputs(self, out_names) -> set:
         eb = self.estimate_biases
         if eb is True:
             return {o for o in DEFAULT_BIASES if o in out_names}
         if not eb:
             return set()
-        chosen = set(eb)
-        bad = [o for o in chosen if o not in OUTPUTS]
-        if bad:
-            raise FlightIDError(f"estimate_biases: unknown output '{bad[0]}' (known: {', '.join(OUTPUTS)})")
-        return chosen & set(out_names)
+        return set(eb) & set(out_names)
 
     def _start_values(self, recs) -> tuple[dict, dict]:
         """Start values of the 18 parameters and where they came from."""
-        start = self.start
+        start = "ls" if self.start is None else self.start
         if isinstance(start, (str, Path)) and str(start) in ("ls", "delta"):
-            if start == "ls":
-                from .least_squares import LeastSquares
+            from .delta_method import DeltaMethod
+            from .least_squares import LeastSquares
 
-                est = LeastSquares().fit(recs)
-            else:
-                try:
-                    from .delta_method import DeltaMethod
-                except ImportError as exc:
-                    raise FlightIDError(f"start 'delta' needs the Delta-method estimator, not available ({exc})") from None
-                est = DeltaMethod(mode="refined").fit(recs)
+            est = (LeastSquares() if start == "ls" else DeltaMethod(mode="refined")).fit(recs)
             return est.values(), {"source": start, "values": est.values()}
         if isinstance(start, dict):
-            given = {}
-            for k, v in start.items():
-                if k not in PARAMETERS:
-                    raise FlightIDError(f"start value for unknown parameter '{k}' (known: {', '.join(PARAMETERS)})")
-                try:
-                    given[k] = float(v["value"] if isinstance(v, dict) else v)
-                except (TypeError, ValueError, KeyError):
-                    raise FlightIDError(f"start value of {k} is not a number: {v!r}") from None
-            source = "user values"
-        elif isinstance(start, (str, Path)):
+            given, source = _start_dict(start), "user values"
+        else:
             est = Estimate.read(start)
             given = {k: v for k, v in est.values().items() if k in PARAMETERS}
             source = f"estimate file {start} ({est.method})"
-        else:
-            raise FlightIDError(f"start must be 'ls', 'delta', a dict of values or an estimate file, got {start!r}")
         missing = [p for p in PARAMETERS if p not in given]
         values = dict(given)
         if missing:
@@ -405,84 +310,233 @@ class OutputError:
             source += f"; least squares for {', '.join(missing)}"
         return values, {"source": source, "values": values}
 
-    def _iterate(self, problem: "_Problem", theta: np.ndarray, free: np.ndarray, names) -> dict:
+    def _iterate(self, problem: "_Problem", theta: np.ndarray, free: np.ndarray) -> dict:
         """Gauss-Newton with R re-estimated each iteration, step halving, then Levenberg-Marquardt."""
         E, _ = problem.residuals(theta)
         R = _noise_covariance(E, problem, self.noise_covariance)
         cost = _log_det(R)
         history, whistory = [math.exp(cost) if cost > -700 else 0.0], [_weighted(E, R)]
-        halvings, lm_steps, increases = 0, 0, 0
-        converged, reason, it = False, None, 0
-        cond = None
+        counts = {"cost_increases": 0, "step_halvings": 0, "levenberg_marquardt_steps": 0}
+        converged, reason, it, cond, change = False, None, 0, None, np.inf
         for it in range(1, self.max_iterations + 1):
             S = problem.jacobian(theta, free)
-            F = _fisher(S, R)
-            g = _gradient(S, E, R)
-            d = np.sqrt(np.diag(F))
-            d[d == 0] = 1.0
-            Fs = F / np.outer(d, d)
-            w, U = np.linalg.eigh(Fs)
-            cond = float(w[-1] / max(w[0], 1e-300))
-            # minimum-norm step: directions with (almost) no information are not moved along
-            keep = w > NULL_EIGENVALUE * w[-1] * 1e-4
-            gs = g / d
-            J0 = _weighted(E, R)
-            step_full = np.zeros_like(theta)
-            accepted = False
-
-            def trial(step_free):
-                cand = theta.copy()
-                cand[free] += step_free
-                En, _ = problem.residuals(cand)
-                Jn = _weighted(En, R) if np.all(np.isfinite(En)) else np.inf
-                return cand, En, Jn
-
-            step = (U[:, keep] @ ((U[:, keep].T @ gs) / w[keep])) / d
-            alpha = 1.0
-            for _ in range(10):
-                cand, En, Jn = trial(alpha * step)
-                if Jn < J0:
-                    accepted = True
-                    break
-                alpha *= 0.5
-                halvings += 1
-            if not accepted:  # Levenberg-Marquardt: damped steps towards the gradient
-                for lam in (1e-3, 1e-2, 1e-1, 1.0, 10.0, 100.0, 1e3):
-                    lm_steps += 1
-                    step = (U @ ((U.T @ gs) / (w + lam))) / d
-                    cand, En, Jn = trial(step)
-                    if Jn < J0:
-                        accepted = True
-                        break
-            if not accepted:
-                # no direction lowers the cost: at the minimum to numerical precision, or stuck
-                rel_grad = float(np.max(np.abs(gs))) / max(J0, 1e-300) ** 0.5
-                if J0 < 1e-20 * len(E) or rel_grad < 1e-6:
-                    converged = True
-                else:
-                    reason = "no step reduces the cost (stuck); try other start values"
+            cand, En, cond, at_minimum = _lower_cost(problem, theta, free, E, R, S, counts)
+            if cand is None:  # no direction lowers the cost: at the minimum to numerical precision, or stuck
+                converged = at_minimum
+                reason = None if at_minimum else "no step reduces the cost (stuck); try other start values"
                 break
-            step_full[free] = cand[free] - theta[free]
+            step = cand[free] - theta[free]
             theta, E = cand, En
             R_new = _noise_covariance(E, problem, self.noise_covariance)
             cost_new = _log_det(R_new)
             change = abs(math.expm1(cost_new - cost)) if cost_new - cost < 700 else np.inf
             if cost_new > cost + 1e-12:
-                increases += 1
+                counts["cost_increases"] += 1
             R, cost = R_new, cost_new
             history.append(math.exp(cost) if cost > -700 else 0.0)
             whistory.append(_weighted(E, R))
-            scale = np.abs(theta[free]) + 1e-3
-            small_step = float(np.max(np.abs(step_full[free]) / scale)) < 1e-9
+            small_step = float(np.max(np.abs(step) / (np.abs(theta[free]) + 1e-3))) < 1e-9
             if change < self.tolerance or small_step:
                 converged = True
                 break
         if not converged and reason is None:
             reason = f"iteration cap ({self.max_iterations}) reached, last relative cost change {change:.3g}"
-        divergence = {"diverged": (not converged) and increases > 0, "reason": reason,
-                      "cost_increases": increases, "step_halvings": halvings, "levenberg_marquardt_steps": lm_steps}
+        divergence = {"diverged": (not converged) and counts["cost_increases"] > 0, "reason": reason, **counts}
         return {"theta": theta, "iterations": it, "converged": converged, "cost_history": history,
                 "weighted_history": whistory, "divergence": divergence, "fisher_condition": cond}
+
+
+# ---------------------------------------------------------------------------------------------
+# Options, parameter layout and the pieces of the result
+# ---------------------------------------------------------------------------------------------
+def _check_outputs(option: str, outputs) -> None:
+    if isinstance(outputs, str) or not all(isinstance(o, str) for o in outputs):
+        raise FlightIDError(f"{option} must be a list of outputs (known: {', '.join(OUTPUTS)})")
+    bad = [o for o in outputs if o not in OUTPUTS]
+    if bad:
+        raise FlightIDError(f"{option}: unknown output '{bad[0]}' (known: {', '.join(OUTPUTS)})")
+
+
+def _checked_fix(fix, out_names) -> dict:
+    """The fixed values as numbers, each of the 18 parameters or ``bias_<output>``."""
+    if fix is not None and not isinstance(fix, dict):
+        raise FlightIDError(f"fix must be a dict {{name: value}}, got {fix!r}")
+    out = {}
+    for k, v in (fix or {}).items():
+        try:
+            v = float(v)
+        except (TypeError, ValueError):
+            raise FlightIDError(f"fixed value of {k} is not a number: {v!r}") from None
+        if not (k in PARAMETERS or (k.startswith("bias_") and k[5:] in out_names)):
+            raise FlightIDError(f"cannot fix '{k}': not one of the 18 parameters or bias_<output> "
+                                f"(outputs: {', '.join(out_names)})")
+        out[k] = v
+    return out
+
+
+def _start_dict(start: dict) -> dict:
+    """User start values {name: value or {"value": ...}} as numbers."""
+    given = {}
+    for k, v in start.items():
+        if k not in PARAMETERS:
+            raise FlightIDError(f"start value for unknown parameter '{k}' (known: {', '.join(PARAMETERS)})")
+        try:
+            given[k] = float(v["value"] if isinstance(v, dict) else v)
+        except (TypeError, ValueError, KeyError):
+            raise FlightIDError(f"start value of {k} is not a number: {v!r}") from None
+    return given
+
+
+class _Setup:
+    """Per-fit state: the prepared records and the parameter vector's layout (18 derivatives,
+    then per record the initial state and the output biases)."""
+
+    def __init__(self, recs, data, out_names, diagnosis, fix, bias_outputs, warnings, start_info, start_seconds):
+        self.recs, self.data, self.out_names, self.diagnosis = recs, data, out_names, diagnosis
+        self.fix, self.bias_outputs, self.warnings = fix, bias_outputs, warnings
+        self.start_info, self.start_seconds = start_info, start_seconds
+        self.names, self.kinds, self.unident = [], [], {}
+        self.theta = self.free = self.problem = None
+
+    def lay_out(self, start_values: dict, estimate_initial_state: bool) -> None:
+        values, free = [], []
+
+        def add(name, kind, value, is_free):
+            self.names.append(name)
+            self.kinds.append(kind)
+            values.append(float(value))
+            free.append(bool(is_free))
+
+        bad = self.diagnosis.unidentifiable()
+        group_lead = {m: g for g in self.diagnosis.groups for m in g["members"][1:]}
+        for p in PARAMETERS:
+            x = p.partition("_")[2]
+            v, is_free = start_values.get(p, 0.0), True
+            if p in self.fix:
+                v, is_free = self.fix[p], False
+            elif x in bad:
+                self.unident[p] = bad[x]
+                if x in group_lead:      # carried by the group's lead input
+                    v, is_free = 0.0, False
+                elif x in self.diagnosis.unexcited:
+                    is_free = False
+            add(p, ("aero",) + _derivative_index(p), v, is_free)
+        for i, d in enumerate(self.data):
+            x0 = d.measured_initial_state()
+            for k, s in enumerate(STATE_NAMES):
+                add(f"{s}[{d.label}]", ("x0", i, k), x0[k], estimate_initial_state)
+            for o in d.outputs:
+                if o in self.bias_outputs or f"bias_{o}" in self.fix:
+                    add(f"bias_{o}[{d.label}]", ("bias", i, d.outputs.index(o)), self.fix.get(f"bias_{o}", 0.0),
+                        f"bias_{o}" not in self.fix)
+        self.theta, self.free = np.array(values), np.array(free)
+
+
+def _lower_cost(problem: "_Problem", theta, free, E, R, S, counts: dict) -> tuple:
+    """A step from ``theta`` that lowers the weighted cost: the minimum-norm Gauss-Newton step
+    (directions with almost no information are not moved along), halved up to 10 times, then
+    Levenberg-Marquardt steps of growing damping towards the gradient. Returns (theta, E) of
+    the accepted step or (None, None), the Fisher condition number, and whether, without a
+    step, theta is at the minimum to numerical precision (else: stuck)."""
+    F, g = _fisher(S, R), _gradient(S, E, R)
+    d = np.sqrt(np.diag(F))
+    d[d == 0] = 1.0
+    w, U = np.linalg.eigh(F / np.outer(d, d))
+    cond = float(w[-1] / max(w[0], 1e-300))
+    keep = w > NULL_EIGENVALUE * w[-1] * 1e-4
+    gs = g / d
+    J0 = _weighted(E, R)
+
+    def trial(step_free):
+        cand = theta.copy()
+        cand[free] += step_free
+        En, _ = problem.residuals(cand)
+        Jn = _weighted(En, R) if np.all(np.isfinite(En)) else np.inf
+        return cand, En, Jn
+
+    step = (U[:, keep] @ ((U[:, keep].T @ gs) / w[keep])) / d
+    alpha = 1.0
+    for _ in range(10):
+        cand, En, Jn = trial(alpha * step)
+        if Jn < J0:
+            return cand, En, cond, False
+        alpha *= 0.5
+        counts["step_halvings"] += 1
+    for lam in (1e-3, 1e-2, 1e-1, 1.0, 10.0, 100.0, 1e3):
+        counts["levenberg_marquardt_steps"] += 1
+        cand, En, Jn = trial((U @ ((U.T @ gs) / (w + lam))) / d)
+        if Jn < J0:
+            return cand, En, cond, False
+    rel_grad = float(np.max(np.abs(gs))) / max(J0, 1e-300) ** 0.5
+    return None, None, cond, bool(J0 < 1e-20 * len(E) or rel_grad < 1e-6)
+
+
+def _fisher_combinations(null_groups, no_info, theta, names, unident: dict) -> dict:
+    """Parameters the Fisher information does not determine, into ``unident``; the identifiable
+    combinations of the inseparable groups with their bounds."""
+    for name in no_info:
+        if name in PARAMETERS:
+            unident.setdefault(name, "the outputs do not depend on it (no information in the data)")
+    combos = {}
+    for grp in null_groups:
+        members = list(grp["members"])
+        aero = [m for m in members if m in PARAMETERS]
+        label = " + ".join(f"{w:.4g}*{m}" if abs(w - 1) > 1e-3 else m for m, w in grp["combination"].items())
+        for m in aero:
+            unident.setdefault(m, f"inseparable in the Fisher information ({', '.join(members)}); "
+                                  f"only combinations such as {label} are identifiable")
+        if aero:
+            combos[label] = {"value": float(sum(w * theta[names.index(m)] for m, w in grp["combination"].items())),
+                             "std": grp["std"]}
+    return combos
+
+
+def _parameter_table(theta, std, free, fix, unident) -> dict:
+    params = {}
+    for j, p in enumerate(PARAMETERS):
+        entry = {"value": float(theta[j]), "std": _finite(std[j])}
+        if not free[j]:
+            entry["std"] = None
+            if p in fix:
+                entry["fixed"] = True
+        if p in unident:
+            entry["identifiable"] = False
+            entry["std"] = None
+        params[p] = entry
+    return params
+
+
+def _input_combinations(diagnosis, fix, theta, std, names, params) -> dict:
+    """Combinations of inputs that moved together (the group lead carries them); the members'
+    values in ``params`` set to the minimum-norm split, which is not an estimate."""
+    combos = {}
+    for g in diagnosis.groups:
+        lead = g["members"][0]
+        for c in COEFFICIENTS:
+            lead_name = f"{c}_{lead}"
+            if lead_name in fix:
+                continue
+            j = names.index(lead_name)
+            combos[diagnosis.combination_name(c, g)] = {"value": float(theta[j]), "std": _finite(std[j])}
+            w = np.array([g["ratios"][m] for m in g["members"]])
+            for m, wm in zip(g["members"], w):
+                params[f"{c}_{m}"]["value"] = float(theta[j] * wm / (w @ w))
+    return combos
+
+
+def _records_info(setup: _Setup, theta, std) -> dict:
+    """Per record: initial state and output biases with their bounds, outputs, kinematics."""
+    names, out = setup.names, {}
+    for d in setup.data:
+        idx = {s: names.index(f"{s}[{d.label}]") for s in STATE_NAMES}
+        bias_idx = {o: names.index(f"bias_{o}[{d.label}]") for o in d.outputs if f"bias_{o}[{d.label}]" in names}
+        out[d.label] = {"name": d.record.name,
+                        "initial_state": {s: float(theta[j]) for s, j in idx.items()},
+                        "initial_state_std": {s: _finite(std[j]) for s, j in idx.items()},
+                        "biases": {o: float(theta[j]) for o, j in bias_idx.items()},
+                        "biases_std": {o: _finite(std[j]) for o, j in bias_idx.items()},
+                        "outputs": d.outputs, "kinematics": "euler" if d.euler else "decoupled", "samples": d.n}
+    return out
 
 
 # ---------------------------------------------------------------------------------------------
@@ -692,28 +746,22 @@ def _correlation(cov: np.ndarray) -> np.ndarray:
     return np.clip(corr, -1.0, 1.0)
 
 
-def _fit_statistics(problem: _Problem, E: np.ndarray, Y: np.ndarray) -> dict:
-    """R^2, residual std, Theil's inequality coefficient U and lag-1 autocorrelation per output."""
+def _output_fit(problem: _Problem, E: np.ndarray, Y: np.ndarray) -> dict:
+    """Per output channel: the residual statistics (:func:`~flightid.statistics.residual_statistics`),
+    Theil's inequality coefficient U and the number of samples."""
     out = {}
     for j, o in enumerate(problem.out_names):
         m = problem.mask[:, j]
         e, y = E[m, j], Y[m, j]
         z = y + e
-        ss_res = float(e @ e)
-        zc = z - z.mean()
-        ss_tot = float(zc @ zc)
-        ec = e - e.mean()
-        den = float(ec @ ec)
-        rms = lambda a: float(np.sqrt(np.mean(a * a)))  # noqa: E731
-        out[o] = {"R2": 1.0 - ss_res / ss_tot if ss_tot > 0 else float("nan"),
-                  "residual_std": float(np.std(e)), "residual_rms": rms(e),
-                  "theil_u": rms(e) / (rms(z) + rms(y)) if rms(z) + rms(y) > 0 else float("nan"),
-                  "lag1_autocorrelation": float(ec[1:] @ ec[:-1] / den) if den > 0 else 0.0,
-                  "n": int(m.sum())}
+        rms_z, rms_y = (float(np.sqrt(np.mean(a * a))) for a in (z, y))
+        stats = residual_statistics(e, z)
+        theil = stats["residual_std"] / (rms_z + rms_y) if rms_z + rms_y > 0 else float("nan")
+        out[o] = {**stats, "theil_u": theil, "n": int(m.sum())}
     return out
 
 
-def _noise_dict(R: np.ndarray, out_names, problem) -> dict:
+def _noise_dict(R: np.ndarray, out_names) -> dict:
     out = {"diagonal": {o: float(R[j, j]) for j, o in enumerate(out_names)},
            "std": {o: float(math.sqrt(R[j, j])) for j, o in enumerate(out_names)}}
     if np.count_nonzero(R - np.diag(np.diag(R))):
