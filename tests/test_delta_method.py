@@ -300,3 +300,19 @@ def test_old_option_names_still_read_with_a_deprecation_warning(case5_record):
     assert via_config.get_params() == DeltaMethod(seed=3, max_iterations=300).get_params()
     with pytest.warns(DeprecationWarning, match="'exact' is now called 'euler'"):
         make_estimator("delta", mode="refined", kinematics="exact")
+
+
+def test_cli_max_iterations_and_its_old_spelling(case5_record, tmp_path, capsys):
+    from flightid.cli import main
+    from flightid.records import Estimate
+
+    csv, _ = case5_record.window(0, 6).write(tmp_path / "short")
+    assert main(["estimate", str(csv), "--method", "delta", "--max-iterations", "40", "-o", str(tmp_path / "a.json")]) == 0
+    new = Estimate.read(tmp_path / "a.json")
+    assert new.options["max_iterations"] == 40 and new.diagnostics["training"]["Cl"]["iterations"] == 40
+    capsys.readouterr()
+    assert main(["estimate", str(csv), "--method", "delta", "--iterations", "40", "-o", str(tmp_path / "b.json")]) == 0
+    assert "--iterations is now --max-iterations" in capsys.readouterr().err
+    assert Estimate.read(tmp_path / "b.json").parameters == new.parameters
+    assert main(["estimate", str(csv), "--method", "ls", "--max-iterations", "40", "-o", str(tmp_path / "c.json")]) == 2
+    assert "--max-iterations do not apply to --method ls" in capsys.readouterr().err

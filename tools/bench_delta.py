@@ -70,7 +70,7 @@ print(len(rec), time.perf_counter() - t1, time.perf_counter() - t0)
 APPROACHES = {
     "refined (default: kinematic smoother with heading, roll kinematics by likelihood)": dict(mode="refined"),
     "refined, smoother without the heading": dict(mode="refined", use_heading=False),
-    "refined, smoother with the exact roll kinematics imposed": dict(mode="refined", roll_kinematics="exact"),
+    "refined, smoother with the Euler roll kinematics imposed": dict(mode="refined", kinematics="euler"),
     "refined, Savitzky-Golay regressors (0.4 s), raw targets": dict(mode="refined", smoothing="savgol"),
     "refined, raw regressors and targets": dict(mode="refined", smoothing="none"),
 }
@@ -151,7 +151,7 @@ def timing():
         DeltaMethod(mode="refined", ensemble=1).fit(rec)
         t0 = time.perf_counter()
         est = DeltaMethod(mode="refined").fit(rec)
-        its = {c: est.diagnostics["fit"][c]["iterations"] for c in ("Cy", "Cl", "Cn")}
+        its = {c: est.diagnostics["training"][c]["iterations"] for c in ("Cy", "Cl", "Cn")}
         print(f"  {case} ({len(rec)} samples): {time.perf_counter() - t0:.2f} s; L-BFGS iterations {its}")
 
 

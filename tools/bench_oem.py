@@ -136,12 +136,14 @@ def main() -> None:
             for p in PARAMETERS:
                 print(f"{p:8s} {ls.value(p):9.4f} {ls.std(p):8.4f} {oem.value(p):9.4f} {oem.std(p):8.4f} "
                       f"{dg['cramer_rao_std'][p]:8.4f}")
-            print("fit:   " + "  ".join(f"{k} R2={v['R2']:.4f} U={v['theil_u']:.3f} sd={v['residual_std']:.4g}"
-                                        for k, v in dg["fit"].items()))
-            for w in dg["warnings"]:
+            print("output fit:      " + "  ".join(f"{k} R2={v['R2']:.4f} U={v['theil_u']:.3f} rms={v['residual_std']:.4g}"
+                                                  for k, v in dg["outputs_fit"].items()))
+            print("coefficient fit: " + "  ".join(f"{k} R2={v['R2']:.4f}" for k, v in oem.fit.items()))
+            for w in oem.warnings:
                 print("warning:", w)
             out["attas"]["nose" if nose else "cg"] = {"ls": ls.to_dict()["parameters"], "oem": oem.to_dict()["parameters"],
-                                                      "fit": dg["fit"], "iterations": dg["iterations"],
+                                                      "outputs_fit": dg["outputs_fit"], "fit": oem.fit,
+                                                      "iterations": dg["iterations"],
                                                       "converged": dg["converged"], "det_R": dg["cost_history"][-1]}
     else:
         print(f"\n(ATTAS data not found at {ATTAS_MAT}: real-data part skipped)")

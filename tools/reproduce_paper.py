@@ -25,9 +25,9 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from flightid.estimators.delta_method import DeltaMethod  # noqa: E402
-from flightid.estimators.least_squares import LeastSquares  # noqa: E402
+from flightid import DeltaMethod, LeastSquares, OutputError  # noqa: E402
 from flightid.manoeuvres import preset  # noqa: E402
+from flightid.simulation.jsbsim import simulate_jsbsim  # noqa: E402
 from flightid.simulation.lateral import simulate_lateral  # noqa: E402
 
 #: The 15 derivatives of the paper's tables, in its row order.
@@ -61,22 +61,6 @@ def paper_case7_error(truth: dict) -> dict:
     return {p: abs(PUBLISHED[7][p][0] - truth[p]) for p in TABLE_ROWS}
 
 
-def optional_output_error():
-    try:
-        from flightid.estimators.output_error import OutputError
-    except Exception:
-        return None
-    return OutputError
-
-
-def optional_jsbsim():
-    try:
-        from flightid.simulation.jsbsim import simulate_jsbsim
-    except Exception:
-        return None
-    return simulate_jsbsim
-
-
 def fmt(est, p):
     if est is None:
         return "-"
@@ -87,16 +71,16 @@ def fmt(est, p):
     return f"{e['value']:+.3f}{mark}"
 
 
-def estimators(oe_cls) -> dict:
-    """Name -> factory of every method in the tables (None where unavailable)."""
+def estimators() -> dict:
+    """Name -> factory of every method in the tables."""
     return {"paper": lambda: DeltaMethod(mode="paper"), "refined": lambda: DeltaMethod(mode="refined"),
-            "ls": LeastSquares, "oem": oe_cls}
+            "ls": LeastSquares, "oem": OutputError}
 
 
-def table(label, record, case_no, oe_cls):
+def table(label, record, case_no):
     truth = record.meta["truth"]
     ests, times = {}, {}
-    for name, make in estimators(oe_cls).items():
+    for name, make in estimators().items():
         if make is None:
             ests[name] = None
             continue
@@ -118,14 +102,15 @@ def table(label, record, case_no, oe_cls):
     for k, v in combos.items():
         c = k.split("_")[0]
         print(f"  identifiable: {k} = {v['value']:+.4f} (truth {truth[c + '_da'] + truth[c + '_dr']:+.4f})")
-    warnings = (ests["refined"].diagnostics.get("warnings") if ests["refined"] else None) or []
-    for w in warnings:
+    for w in ests["refined"].warnings if ests["refined"] else []:
         print(f"  warning: {w}")
 
 
-def monte_carlo(seeds: int, methods=("refined", "ls", "oem"), oe_cls=None):
-    makers = estimators(oe_cls)
-    methods = [m for m in methods if makers.get(m) is not None]
+def monte_carlo(seeds: int, methods=("refined", "ls", "oem")):
+    makers = estimators()
+    unknown = [m for m in methods if m not in makers]
+    if unknown:
+        raise SystemExit(f"unknown method(s) {', '.join(unknown)} (known: {', '.join(makers)})")
     rows = {m: {p: [] for p in TABLE_ROWS} for m in methods}
     stds = {m: {p: [] for p in TABLE_ROWS} for m in methods}
     seconds = {m: 0.0 for m in methods}
@@ -174,19 +159,17 @@ def main(argv=None):
     ap.add_argument("--mc-only", action="store_true")
     ap.add_argument("--mc-methods", default="refined,ls,oem", help="comma list of paper, refined, ls, oem")
     a = ap.parse_args(argv)
-    oe_cls = optional_output_error()
     if not a.mc_only:
-        jsb = None if a.no_jsbsim else optional_jsbsim()
         for c in [int(x) for x in a.cases.split(",") if x]:
             m = preset(f"case{c}")
-            table(f"case {c}, 3-DOF model ({m.describe()})", simulate_lateral(m, seed=0), c, oe_cls)
-            if jsb is not None:
+            table(f"case {c}, 3-DOF model ({m.describe()})", simulate_lateral(m, seed=0), c)
+            if not a.no_jsbsim:
                 try:
-                    table(f"case {c}, JSBSim 6-DOF ATTAS, 160 kn", jsb(m, speed_kts=160), c, oe_cls)
+                    table(f"case {c}, JSBSim 6-DOF ATTAS, 160 kn", simulate_jsbsim(m, speed_kts=160), c)
                 except Exception as exc:
                     print(f"  (JSBSim case {c} failed: {exc})")
     if a.seeds > 0:
-        monte_carlo(a.seeds, tuple(x for x in a.mc_methods.split(",") if x), oe_cls)
+        monte_carlo(a.seeds, tuple(x for x in a.mc_methods.split(",") if x))
 
 
 if __name__ == "__main__":

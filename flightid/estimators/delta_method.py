@@ -43,7 +43,7 @@ import time
 import numpy as np
 import pandas as pd
 
-from ..coefficients import EXTRA_REGRESSORS, coefficient_table, regressor_table
+from ..coefficients import EXTRA_REGRESSORS, coefficient_table, regressor_table, smooth_derivative
 from ..errors import FlightIDError
 from ..records import COEFFICIENTS, REGRESSORS, Estimate, FlightRecord, as_records
 from ..statistics import residual_statistics
@@ -57,8 +57,6 @@ MODES = ("paper", "refined")
 DEFAULT_DELTA_FRACTION = 0.01
 #: Fraction dropped at each end of the sorted per-point estimates (the paper's 25 %).
 TRIM_FRACTION = 0.25
-#: Channels that local derivatives can be binned against, beside the regressors.
-LOCAL_VARIABLES = ("beta", "alpha", "V", "p", "r", "da", "dr", "phi")
 #: Regressors that are measured (noisy) motion variables and may be smoothed in refined mode.
 MOTION_REGRESSORS = ("beta", "p", "r")
 #: Savitzky-Golay window for the regressor smoothing: short beside the Dutch roll and roll
@@ -196,32 +194,14 @@ def kinematic_smoother(record: FlightRecord, beta: np.ndarray, ay_cg: np.ndarray
     frequency. Returns the smoothed channels (those in at least one relation), the relations
     used and the roll-kinematics choice with the chi-square of each candidate.
     """
-    from ..units import G0
-
     if kinematics not in KINEMATICS:
         raise FlightIDError(f"unknown kinematics '{kinematics}' (known: {', '.join(KINEMATICS)})")
     n = len(beta)
-    one = np.ones(n)
     measured = {"beta": beta, "ay": ay_cg}
     measured.update({c: record[c] for c in ("p", "r", "phi", "pdot", "rdot") if record.has(c)})
     if record.has("psi") and use_heading:
         measured["psi"] = np.unwrap(record["psi"])
-    V = record["V"]
-    alpha = record["alpha"] if record.has("alpha") else np.zeros(n)
-    theta = record["theta"] if record.has("theta") else np.zeros(n)
-    q = record["q"] if record.has("q") else np.zeros(n)
-    base = [("p", [("pdot", one)], None), ("r", [("rdot", one)], None)]
-    roll = {}
-    if "phi" in measured:
-        phi = measured["phi"]
-        q_term = q * np.sin(phi) / np.cos(theta)
-        base.append(("psi", [("r", np.cos(phi) / np.cos(theta))], q_term))
-        cb = V * np.cos(beta)
-        base.append(("beta", [("ay", 1.0 / cb), ("phi", G0 * np.cos(theta) * np.cos(phi) / cb),
-                              ("p", np.sin(alpha)), ("r", -np.cos(alpha))],
-                     G0 * np.cos(theta) * (np.sin(phi) - np.cos(phi) * phi) / cb))
-        roll = {"euler": ("phi", [("p", one), ("r", np.tan(theta) * np.cos(phi))], q_term * np.sin(theta)),
-                "decoupled": ("phi", [("p", one)], None)}
+    base, roll = _kinematic_relations(record, measured)
 
     def usable(relations):
         return [(x, terms, u) for x, terms, u in relations
@@ -252,6 +232,32 @@ def kinematic_smoother(record: FlightRecord, beta: np.ndarray, ay_cg: np.ndarray
             "chi_square_per_sample": consistency}
 
 
+def _kinematic_relations(record: FlightRecord, measured: dict) -> tuple[list, dict]:
+    """The relations of :func:`kinematic_smoother` as (x, [(y, c)], u): those every record
+    obeys, and the two candidate roll relations by name (none without a bank angle)."""
+    from ..units import G0
+
+    n = len(measured["beta"])
+    one = np.ones(n)
+    beta, V = measured["beta"], record["V"]
+    alpha = record["alpha"] if record.has("alpha") else np.zeros(n)
+    theta = record["theta"] if record.has("theta") else np.zeros(n)
+    q = record["q"] if record.has("q") else np.zeros(n)
+    base = [("p", [("pdot", one)], None), ("r", [("rdot", one)], None)]
+    if "phi" not in measured:
+        return base, {}
+    phi = measured["phi"]
+    q_term = q * np.sin(phi) / np.cos(theta)
+    base.append(("psi", [("r", np.cos(phi) / np.cos(theta))], q_term))
+    cb = V * np.cos(beta)
+    base.append(("beta", [("ay", 1.0 / cb), ("phi", G0 * np.cos(theta) * np.cos(phi) / cb),
+                          ("p", np.sin(alpha)), ("r", -np.cos(alpha))],
+                 G0 * np.cos(theta) * (np.sin(phi) - np.cos(phi) * phi) / cb))
+    roll = {"euler": ("phi", [("p", one), ("r", np.tan(theta) * np.cos(phi))], q_term * np.sin(theta)),
+            "decoupled": ("phi", [("p", one)], None)}
+    return base, roll
+
+
 def smooth_savgol(t: np.ndarray, x: np.ndarray, window_s: float = SMOOTHING_WINDOW_S, order: int = 3) -> np.ndarray:
     """Zero-phase Savitzky-Golay smoothing (cubic, about ``window_s`` seconds)."""
     from scipy.signal import savgol_filter
@@ -269,6 +275,34 @@ def smooth_spline(t: np.ndarray, x: np.ndarray) -> np.ndarray:
 
     scale = float(np.std(x)) or 1.0
     return make_smoothing_spline(t, x / scale)(t) * scale
+
+
+def _noise_level(x: np.ndarray) -> tuple[float, float, bool]:
+    """White-noise std of a channel, its amplitude, and whether the noise is measurable."""
+    sigma = white_noise_std(x)
+    amplitude = float(np.max(np.abs(x - np.median(x)))) or 1.0
+    return sigma, amplitude, sigma > NOISE_THRESHOLD * amplitude
+
+
+def _with_smoothed(rec: FlightRecord, X: pd.DataFrame, Y: pd.DataFrame, smoothed: dict):
+    """Regressors from the smoothed beta, p, r; Cl, Cn from the smoothed rates and angular
+    accelerations (the moment equations' inertia-coupling and lever-arm terms use the rates
+    too). Cy stays on the measured ay, whose smoothed value would share errors with the
+    smoothed sideslip and yaw rate."""
+    ac, V = rec.aircraft, rec["V"]
+    motion = {c: smoothed[c] for c in ("p", "r", "pdot", "rdot") if c in smoothed}
+    if any(c in motion for c in ("pdot", "rdot")):
+        Cy = Y["Cy"]
+        Y = coefficient_table(rec.with_channels(**motion))
+        Y["Cy"] = Cy.to_numpy()
+    for name in ("p", "r"):
+        if name in smoothed:
+            X[name] = smoothed[name] * ac.s / V
+    if "beta" in smoothed:
+        X["beta"] = smoothed["beta"]
+        if "betadot" in X.columns:  # the extra regressor follows the smoothed sideslip
+            X["betadot"] = smooth_derivative(rec.t, X["beta"].to_numpy()) * ac.s / V
+    return X, Y
 
 
 # ---------------------------------------------------------------------------------------------
@@ -414,46 +448,15 @@ class DeltaMethod(Estimator):
         X = regressor_table(rec, extra=extra)
         Y = coefficient_table(rec)
         log = {"record": rec.name}
-
-        def noise(x):
-            sigma = white_noise_std(x)
-            amplitude = float(np.max(np.abs(x - np.median(x)))) or 1.0
-            return sigma, amplitude, sigma > NOISE_THRESHOLD * amplitude
-
         if self.smoothing in ("savgol", "spline"):
             for name in MOTION_REGRESSORS:
                 x = X[name].to_numpy()
-                sigma, amplitude, _ = noise(x)
+                sigma, amplitude, _ = _noise_level(x)
                 X[name] = smooth_spline(rec.t, x) if self.smoothing == "spline" else smooth_savgol(rec.t, x)
                 log[name] = {"method": self.smoothing, "noise_std": sigma,
                              "noise_pct_of_amplitude": 100 * sigma / amplitude, "smoothed": True}
             return X, Y, log
-
-        ac = rec.aircraft
-        V = rec["V"]
-        beta = X["beta"].to_numpy()
-        ay_cg = Y["Cy"].to_numpy() * rec["qbar"] * ac.S / ac.mass
-        channels = {"beta": beta, "ay": ay_cg}
-        channels.update({c: rec[c] for c in ("p", "r", "phi", "pdot", "rdot") if rec.has(c)})
-        if rec.has("psi") and self.use_heading:
-            channels["psi"] = np.unwrap(rec["psi"])
-        sigmas, any_noisy = {}, False
-        for c, x in channels.items():
-            sigma, amplitude, noisy = noise(x)
-            any_noisy |= noisy
-            sigmas[c] = sigma
-            log[c] = {"noise_std": sigma, "noise_pct_of_amplitude": 100 * sigma / amplitude, "noisy": bool(noisy)}
-        smoothed = {}
-        if any_noisy:
-            ks = kinematic_smoother(rec, beta, ay_cg, sigmas, self.use_heading, self._roll_kinematics())
-            smoothed = ks["channels"]
-            log["kinematic_smoother"] = {"relations": ks["relations"], "channels": sorted(smoothed),
-                                         "kinematics": ks["kinematics"],
-                                         "chi_square_per_sample": ks.get("chi_square_per_sample")}
-            if (ks.get("chi_square_per_sample") or 0.0) > INCONSISTENCY:
-                log["warning"] = (f"{rec.name}: the measured channels disagree with the kinematics "
-                                  f"(chi-square {ks['chi_square_per_sample']:.1f} per sample, about 1 expected): "
-                                  "sensor biases, delays or scale errors remain; reconstruct the flight path first")
+        smoothed = self._kinematically_smoothed(rec, X, Y, log)
         for name in MOTION_REGRESSORS:
             entry = log.setdefault(name, {})
             if name in smoothed:
@@ -465,24 +468,36 @@ class DeltaMethod(Estimator):
                 entry.update({"method": "none", "smoothed": False})
         if not smoothed:
             return X, Y, log
-        # Coefficients from the smoothed rates and angular accelerations (the moment equations'
-        # inertia-coupling and lever-arm terms use the rates too); Cy stays on the measured ay,
-        # whose smoothed value would share errors with the smoothed sideslip and yaw rate.
-        motion = {c: smoothed[c] for c in ("p", "r", "pdot", "rdot") if c in smoothed}
-        if any(c in motion for c in ("pdot", "rdot")):
-            Cy = Y["Cy"]
-            Y = coefficient_table(rec.with_channels(**motion))
-            Y["Cy"] = Cy.to_numpy()
-        for name in ("p", "r"):
-            if name in smoothed:
-                X[name] = smoothed[name] * ac.s / V
-        if "beta" in smoothed:
-            X["beta"] = smoothed["beta"]
-            if "betadot" in X.columns:  # the extra regressor follows the smoothed sideslip
-                from ..coefficients import smooth_derivative
+        return (*_with_smoothed(rec, X, Y, smoothed), log)
 
-                X["betadot"] = smooth_derivative(rec.t, X["beta"].to_numpy()) * ac.s / V
-        return X, Y, log
+    def _kinematically_smoothed(self, rec: FlightRecord, X: pd.DataFrame, Y: pd.DataFrame, log: dict) -> dict:
+        """The channels of :func:`kinematic_smoother` where any of them is measurably noisy
+        (else none); each channel's noise, the smoother's choices and any inconsistency into ``log``."""
+        ac = rec.aircraft
+        beta = X["beta"].to_numpy()
+        ay_cg = Y["Cy"].to_numpy() * rec["qbar"] * ac.S / ac.mass
+        channels = {"beta": beta, "ay": ay_cg}
+        channels.update({c: rec[c] for c in ("p", "r", "phi", "pdot", "rdot") if rec.has(c)})
+        if rec.has("psi") and self.use_heading:
+            channels["psi"] = np.unwrap(rec["psi"])
+        sigmas, any_noisy = {}, False
+        for c, x in channels.items():
+            sigma, amplitude, noisy = _noise_level(x)
+            any_noisy |= noisy
+            sigmas[c] = sigma
+            log[c] = {"noise_std": sigma, "noise_pct_of_amplitude": 100 * sigma / amplitude, "noisy": bool(noisy)}
+        if not any_noisy:
+            return {}
+        ks = kinematic_smoother(rec, beta, ay_cg, sigmas, self.use_heading, self._roll_kinematics())
+        smoothed = ks["channels"]
+        log["kinematic_smoother"] = {"relations": ks["relations"], "channels": sorted(smoothed),
+                                     "kinematics": ks["kinematics"],
+                                     "chi_square_per_sample": ks.get("chi_square_per_sample")}
+        if (ks.get("chi_square_per_sample") or 0.0) > INCONSISTENCY:
+            log["warning"] = (f"{rec.name}: the measured channels disagree with the kinematics "
+                              f"(chi-square {ks['chi_square_per_sample']:.1f} per sample, about 1 expected): "
+                              "sensor biases, delays or scale errors remain; reconstruct the flight path first")
+        return smoothed
 
     def _local_variable(self, rec: FlightRecord, X: pd.DataFrame) -> np.ndarray:
         v = self.local_by

@@ -59,14 +59,6 @@ class Identifiability:
             terms.append(f"{coefficient}_{x}" if abs(k - 1) < 1e-3 else f"{k:.4g}*{coefficient}_{x}")
         return " + ".join(terms)
 
-    def combinations(self) -> dict[str, tuple[str, dict]]:
-        """Name of each identifiable combination -> (coefficient, {parameter: weight})."""
-        out = {}
-        for g in self.groups:
-            for c in COEFFICIENTS:
-                out[self.combination_name(c, g)] = (c, {f"{c}_{x}": g["ratios"][x] for x in g["members"]})
-        return out
-
     def to_dict(self) -> dict:
         return {
             "correlation": {k: {kk: float(vv) for kk, vv in row.items()} for k, row in self.correlation.to_dict("index").items()},
@@ -96,40 +88,7 @@ def diagnose(regressors: pd.DataFrame) -> Identifiability:
     Z = (X[:, live] - X[:, live].mean(axis=0)) / np.where(std[live] > 0, std[live], 1.0)
     cond_unmerged = condition_number(Z)
 
-    # Groups of regressors that move together (union of highly correlated pairs).
-    parent = {n: n for n in names}
-
-    def find(n):
-        while parent[n] != n:
-            n = parent[n]
-        return n
-
-    for i in live:
-        for j in live:
-            if j > i:
-                a, b = names[i], names[j]
-                rho = corr.loc[a, b]
-                if abs(rho) > INSEPARABLE_CORRELATION:
-                    parent[find(b)] = find(a)
-                elif abs(rho) > HIGH_CORRELATION:
-                    warnings.append(f"{a} and {b} are highly correlated ({rho:+.3f}): their derivatives are poorly separated")
-    groups = []
-    for root in {find(names[i]) for i in live}:
-        members = [names[i] for i in live if find(names[i]) == root]
-        if len(members) > 1:
-            lead = members[0]
-            x0 = regressors[lead].to_numpy(dtype=float)
-            x0 = x0 - x0.mean()
-            ratios = {}
-            for m in members:
-                xm = regressors[m].to_numpy(dtype=float)
-                xm = xm - xm.mean()
-                ratios[m] = float(xm @ x0 / (x0 @ x0))  # x_m ~ k x_lead
-            groups.append({"members": members, "ratios": ratios})
-            warnings.append(
-                f"inputs {' and '.join(members)} cannot be told apart: only combinations such as "
-                f"{Identifiability(corr, cond_unmerged).combination_name('Cl', groups[-1])} are identifiable"
-            )
+    groups = _inseparable_groups(regressors, [names[i] for i in live], corr, warnings)
     cond = condition_number(merge_groups(Z, [names[i] for i in live], groups)) if groups else cond_unmerged
     if np.isfinite(cond) and cond > 30:
         merged = (f" with {', '.join(' + '.join(g['members']) for g in groups)} merged into one column"
@@ -146,6 +105,41 @@ def diagnose(regressors: pd.DataFrame) -> Identifiability:
                 + f" (singular value ratio {dep['singular_ratio']:.0f}): their derivatives trade off against each other"
             )
     return Identifiability(corr, cond, unexcited, groups, warnings, vif, near, cond_unmerged)
+
+
+def _inseparable_groups(regressors: pd.DataFrame, live: list[str], corr: pd.DataFrame, warnings: list) -> list[dict]:
+    """Groups of excited regressors that move together (the union of pairs with |correlation|
+    above INSEPARABLE_CORRELATION), each with its members' ratios to the lead (first) member;
+    a warning for each group and for each merely highly correlated pair."""
+    parent = {n: n for n in live}
+
+    def find(n):
+        while parent[n] != n:
+            n = parent[n]
+        return n
+
+    for i, a in enumerate(live):
+        for b in live[i + 1:]:
+            rho = corr.loc[a, b]
+            if abs(rho) > INSEPARABLE_CORRELATION:
+                parent[find(b)] = find(a)
+            elif abs(rho) > HIGH_CORRELATION:
+                warnings.append(f"{a} and {b} are highly correlated ({rho:+.3f}): their derivatives are poorly separated")
+    groups = []
+    for root in dict.fromkeys(find(n) for n in live):  # in regressor order, not hash order
+        members = [n for n in live if find(n) == root]
+        if len(members) < 2:
+            continue
+        x0 = regressors[members[0]].to_numpy(dtype=float)
+        x0 = x0 - x0.mean()
+        ratios = {}
+        for m in members:
+            xm = regressors[m].to_numpy(dtype=float)
+            ratios[m] = float((xm - xm.mean()) @ x0 / (x0 @ x0))  # x_m ~ k x_lead
+        groups.append({"members": members, "ratios": ratios})
+        warnings.append(f"inputs {' and '.join(members)} cannot be told apart: only combinations such as "
+                        f"{Identifiability(corr, float('nan')).combination_name('Cl', groups[-1])} are identifiable")
+    return groups
 
 
 def condition_number(Z: np.ndarray) -> float:
@@ -210,21 +204,3 @@ def mark_unidentifiable(parameters: dict, diagnosis: Identifiability) -> dict:
             entry["identifiable"] = False
             entry["std"] = None
     return parameters
-
-
-def combination_values(parameters: dict, diagnosis: Identifiability, covariance: dict | None = None) -> dict:
-    """Value (and std where a covariance is given) of every identifiable combination.
-
-    ``covariance`` maps each coefficient to (names, matrix) of its parameters' covariance.
-    """
-    out = {}
-    for label, (coef, weights) in diagnosis.combinations().items():
-        value = sum(w * float(parameters[p]["value"]) for p, w in weights.items())
-        std = None
-        if covariance and coef in covariance:
-            names, cov = covariance[coef]
-            w = np.array([weights.get(n, 0.0) for n in names])
-            var = float(w @ cov @ w)
-            std = float(np.sqrt(var)) if var >= 0 else None
-        out[label] = {"value": value, "std": std}
-    return out

@@ -444,9 +444,3 @@ class RefinedNetwork:
         T = np.tanh(Xs @ W.T + b)
         G = a[None, :] + ((1.0 - T * T) * v[None, :]) @ W
         return G * (self.y_std / self.x_std)[None, :]
-
-    def linear_slopes(self, X: np.ndarray | None = None) -> np.ndarray:
-        """The linear path alone, in physical units (d,)."""
-        d = len(self.x_mean)
-        a = self._unpack(self.theta, d)[3]
-        return a * self.y_std / self.x_std
