@@ -19,7 +19,7 @@ from flightid.aircraft import AircraftConstants
 from flightid.errors import FlightIDError
 from flightid.estimators import make_estimator
 from flightid.estimators.output_error import OutputError, simulate_outputs
-from flightid.manoeuvres import DEG, Manoeuvre, combination, multistep, preset
+from flightid.manoeuvres import DEG, Manoeuvre, combination, multistep
 from flightid.records import PARAMETERS, FlightRecord
 from flightid.sensors import add_noise
 from flightid.simulation.lateral import simulate_lateral

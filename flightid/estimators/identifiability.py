@@ -16,8 +16,6 @@ from dataclasses import dataclass, field
 import numpy as np
 import pandas as pd
 
-from ..records import COEFFICIENTS
-
 #: |correlation| above which two regressors cannot be told apart.
 INSEPARABLE_CORRELATION = 0.98
 #: |correlation| above which estimates of the pair are to be read with care.
