@@ -18,10 +18,14 @@ from ..statistics import residual_statistics
 
 
 def model_coefficients(parameters: dict, regressors: pd.DataFrame) -> tuple[pd.DataFrame, list[str]]:
-    """Cy, Cl, Cn of the linear model with ``parameters`` ({name: {"value"}} or {name: value})
-    on a regressor table; also the parameter names that were missing (taken as 0). A
-    coefficient none of whose parameters is given is left out."""
-    values = {k: float(v["value"] if isinstance(v, dict) else v) for k, v in parameters.items()}
+    """Cy, Cl, Cn of the linear model with ``parameters`` ({name: {"value"}} or {name: value};
+    a None value counts as missing) on a regressor table; also the parameter names that were
+    missing (taken as 0). A coefficient none of whose parameters is given is left out."""
+    values = {}
+    for k, v in parameters.items():
+        v = v.get("value") if isinstance(v, dict) else v
+        if v is not None:
+            values[k] = float(v)
     missing, out = [], {}
     for c in COEFFICIENTS:
         if not any(f"{c}_{x}" in values for x in ("0",) + REGRESSORS):
