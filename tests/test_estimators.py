@@ -110,3 +110,23 @@ def test_estimator_classes_importable_from_the_package():
     assert flightid.LeastSquares is LeastSquares and FlightPathReconstruction.__name__ == "FlightPathReconstruction"
     with pytest.raises(AttributeError):
         flightid.NoSuchEstimator  # noqa: B018
+
+
+def test_cli_estimate_names_the_record_and_compare_finds_it_by_path(stored_record, tmp_path, monkeypatch):
+    """`flightid estimate` writes record = the name and record_path = the path given; `compare`
+    run from elsewhere finds the record through that path (relative to the estimate's folder)."""
+    import os
+
+    from flightid.cli import main
+    from flightid.records import Estimate
+
+    work = tmp_path / "work"
+    (work / "rec").mkdir(parents=True)
+    stored_record.write(work / "rec" / "case5")
+    monkeypatch.chdir(work)
+    assert main(["estimate", os.path.join("rec", "case5.csv"), "-o", "ls.json"]) == 0
+    est = Estimate.read(work / "ls.json")
+    assert est.record == "case5" and est.record_path == os.path.join("rec", "case5.csv")
+    monkeypatch.chdir(tmp_path)
+    assert main(["compare", str(work / "ls.json"), "-o", "rep"]) == 0
+    assert "not found" not in (tmp_path / "rep" / "report.md").read_text()
