@@ -316,3 +316,12 @@ def test_cli_max_iterations_and_its_old_spelling(case5_record, tmp_path, capsys)
     assert Estimate.read(tmp_path / "b.json").parameters == new.parameters
     assert main(["estimate", str(csv), "--method", "ls", "--max-iterations", "40", "-o", str(tmp_path / "c.json")]) == 2
     assert "--max-iterations do not apply to --method ls" in capsys.readouterr().err
+
+
+def test_refined_std_is_the_spread_of_the_stored_bootstrap_members(case5_record):
+    est = DeltaMethod(mode="refined", ensemble=3).fit(case5_record.window(0, 10))
+    members = est.diagnostics["bootstrap"]["members"]
+    assert set(members) == set(PARAMETERS)
+    for p in PARAMETERS:
+        assert len(members[p]) == 3 and est.std(p) == pytest.approx(np.std(members[p], ddof=1), rel=1e-12)
+    assert "bootstrap" not in DeltaMethod(mode="refined", ensemble=1).fit(case5_record.window(0, 10)).diagnostics

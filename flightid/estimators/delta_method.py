@@ -28,7 +28,8 @@ Two modes:
     a check). Value: the trimmed mean of the network fitted to the data as they are. Std: the
     spread of an ensemble of networks fitted to block-bootstrap reweightings of the data (the
     bootstrap measures what the data allow; averaging the members instead would add their
-    resampling noise to the value).
+    resampling noise to the value). The members' values are in
+    ``diagnostics["bootstrap"]["members"]`` (per parameter).
 
 Where regressors cannot be told apart (:mod:`.identifiability`), the affected derivatives
 are marked ``"identifiable": false`` and the identifiable combination is estimated directly,
@@ -529,7 +530,7 @@ class DeltaMethod(Estimator):
         X_all, Y, by, smoothing_log = self._tables(recs)
         diagnosis = ident.diagnose(X_all[list(REGRESSORS)])
         parts = {k: {} for k in ("parameters", "per_point", "trimmed_band", "extra_parameters", "local",
-                                 "combinations", "gradient_vs_delta", "training", "fit")}
+                                 "combinations", "gradient_vs_delta", "training", "fit", "bootstrap")}
         for coef in COEFFICIENTS:
             self._fit_coefficient(coef, X_all, Y, by, recs, diagnosis, parts)
         parameters, fit = parts.pop("parameters"), parts.pop("fit")
@@ -545,6 +546,8 @@ class DeltaMethod(Estimator):
         bad = diagnosis.unidentifiable()
         if bad:
             parts["unidentifiable"] = {f"{c}_{x}": why for c in COEFFICIENTS for x, why in bad.items()}
+        if parts["bootstrap"]:  # refined mode: the values whose spread is the std
+            parts["bootstrap"] = {"members": parts["bootstrap"]}
         diagnostics.update({k: v for k, v in parts.items() if v})
         warnings = list(diagnosis.warnings) + [log["warning"] for log in smoothing_log if "warning" in log]
         return self._result(recs, parameters, started, fit=fit, warnings=warnings, diagnostics=diagnostics)
@@ -589,6 +592,8 @@ class DeltaMethod(Estimator):
             std = pstd if self.mode == "paper" else self._ensemble_std(member_values[spread])
             target = parts["parameters"] if x in REGRESSORS else parts["extra_parameters"]
             target[pname] = {"value": float(member_values[0]), "std": std}
+            if len(nets) > 1:
+                parts["bootstrap"][pname] = [float(v) for v in member_values[spread]]
             parts["per_point"][pname] = points.tolist()
             parts["trimmed_band"][pname] = [lo, hi]
             if by is not None:
@@ -596,6 +601,8 @@ class DeltaMethod(Estimator):
         zero = np.array([float(net.predict(np.zeros((1, len(names))))[0]) for net in nets])
         parts["parameters"][f"{coef}_0"] = {"value": float(zero[0]),
                                             "std": None if self.mode == "paper" else self._ensemble_std(zero[spread])}
+        if len(nets) > 1:
+            parts["bootstrap"][f"{coef}_0"] = [float(v) for v in zero[spread]]
 
     # ---- networks -----------------------------------------------------------------------------
     def _network(self, k: int):

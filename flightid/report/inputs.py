@@ -135,11 +135,16 @@ def load_reference(reference) -> tuple[dict[str, float] | None, str]:
 
 
 def record_keys(est: Estimate) -> list[str]:
-    """The record names (or paths) an estimate says it came from."""
-    rec = est.record
-    if not rec:
-        return []
-    return [str(r) for r in (rec if isinstance(rec, (list, tuple)) else [rec]) if r]
+    """The records an estimate says it came from: each by its path where known
+    (``record_path``), else by its name (``record``, which files written before may give as
+    a path)."""
+    def as_list(x):
+        return list(x) if isinstance(x, (list, tuple)) else [x]
+
+    names = as_list(est.record) if est.record else []
+    paths = as_list(est.record_path) if est.record_path else []
+    paths += [None] * (len(names) - len(paths))
+    return [str(p or n) for n, p in zip(names, paths) if p or n]
 
 
 class RecordFinder:

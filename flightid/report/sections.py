@@ -14,8 +14,9 @@ import pandas as pd
 
 from ..coefficients import coefficient_table, regressor_table, stacked_tables
 from ..errors import FlightIDError
+from ..estimators.coefficient_fit import model_coefficients
 from ..estimators.identifiability import diagnose
-from ..records import COEFFICIENTS, PARAMETERS, REGRESSORS, FlightRecord
+from ..records import COEFFICIENTS, PARAMETERS, FlightRecord
 from ..statistics import r_squared
 from ..units import KT
 from . import figures as F
@@ -23,7 +24,7 @@ from .formatting import fmt_std, fmt_value, missing
 from .inputs import record_keys
 from .markdown import Document, Figure, Section, Table
 from .reconstruction import reconstruction_section
-from .tables import OFFSETS, RELATIVE_ERROR_FLOOR, reference_values, report_rows, std_kind
+from .tables import OFFSETS, RELATIVE_ERROR_FLOOR, report_rows, std_kind
 
 #: Outputs of the output-error model drawn in the fit figure, in this order.
 OUTPUT_CHANNELS = ("beta", "p", "r", "phi", "ay", "pdot", "rdot")
@@ -98,26 +99,6 @@ def estimate_timing(est) -> float | None:
         if isinstance(t, (int, float)) and not isinstance(t, bool):
             return float(t)
     return None
-
-
-def model_coefficients(parameters: dict, regressors: pd.DataFrame) -> tuple[pd.DataFrame, list[str]]:
-    """Cy, Cl, Cn of the linear model of CONVENTIONS.md with the given parameters on a
-    regressor table; also the parameter names that were missing (taken as 0)."""
-    values = reference_values(parameters)
-    missing_names, out = [], {}
-    for c in COEFFICIENTS:
-        names = [f"{c}_{x}" for x in ("0",) + REGRESSORS]
-        if not any(n in values for n in names):
-            continue  # the estimate says nothing about this coefficient
-        y = np.full(len(regressors), values.get(f"{c}_0", 0.0))
-        for x in REGRESSORS:
-            n = f"{c}_{x}"
-            if n not in values:
-                missing_names.append(n)
-                continue
-            y = y + values[n] * regressors[x].to_numpy(dtype=float)
-        out[c] = y
-    return pd.DataFrame(out), missing_names
 
 
 def _model_fit(cmp, lab, est, recs) -> dict[str, float]:
