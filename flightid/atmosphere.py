@@ -15,7 +15,9 @@ def isa_density(h_m):
     return RHO0 * (1.0 - 2.25577e-5 * h) ** 4.25588
 
 
-def true_airspeed(indicated_kts: float, altitude_ft: float) -> float:
-    """TAS in m/s for an indicated (taken as equivalent) airspeed in knots at an altitude in feet."""
+def true_airspeed(eas_kts: float, altitude_ft: float) -> float:
+    """TAS in m/s for an equivalent airspeed (EAS) in knots at an ISA altitude in feet:
+    TAS = EAS sqrt(rho0 / rho). Every ``speed_kts`` of the toolkit (the ``--speed-kts``
+    option, run and campaign configs, the sidecar's ``condition.speed_kts``) is EAS."""
     rho = float(isa_density(altitude_ft * FT))
-    return indicated_kts * KT * np.sqrt(RHO0 / rho)
+    return eas_kts * KT * np.sqrt(RHO0 / rho)

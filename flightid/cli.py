@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import os
 import sys
+import warnings
 from pathlib import Path
 
 from .errors import FlightIDError
@@ -46,7 +47,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--noise", type=float, default=None, metavar="PCT",
                    help="measurement noise, %% of each signal's maximum amplitude (default: the case's own)")
     p.add_argument("--seed", type=int, default=0, help="noise seed")
-    p.add_argument("--speed-kts", type=float, default=160.0, help="indicated airspeed, knots")
+    p.add_argument("--speed-kts", type=float, default=160.0, help="equivalent airspeed (EAS) of the trim, knots (default 160)")
     p.add_argument("--altitude-ft", type=float, default=16000.0, help="altitude, feet")
     p.add_argument("--duration", type=float, default=None, help="record length, s (default: the case's)")
     p.add_argument("--rate-hz", type=float, default=25.0, help="sample rate of the record, Hz")
@@ -234,13 +235,33 @@ COMMANDS = {"simulate": cmd_simulate, "import": cmd_import, "reconstruct": cmd_r
             "campaign-report": cmd_campaign_report, "demo": cmd_demo}
 
 
+def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
+    print(f"flightid: warning: {' '.join(str(message).split())}", file=sys.stderr)
+
+
 def main(argv=None) -> int:
+    """Run one command; returns the exit code (0, 2 for bad input, 1 for an internal error)."""
     parser = build_parser()
     args = parser.parse_args(argv)
+    with warnings.catch_warnings():
+        # a library warning (an unknown column, a deprecated option) is shown once, in one line
+        warnings.simplefilter("once", UserWarning)
+        warnings.simplefilter("once", DeprecationWarning)
+        warnings.showwarning = _show_warning
+        return _run(args)
+
+
+def _run(args) -> int:
     try:
         COMMANDS[args.command](args)
     except FlightIDError as exc:
         print(f"flightid: error: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:  # the file system said no (a folder where a file goes, no permission, disk full)
+        if os.environ.get("FLIGHTID_DEBUG"):
+            raise
+        where = f" {exc.filename}" if exc.filename else ""
+        print(f"flightid: error: cannot write or read{where}: {exc.strerror or exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("flightid: interrupted", file=sys.stderr)

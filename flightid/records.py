@@ -14,6 +14,7 @@ import json
 import math
 import os
 import tempfile
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Iterable
@@ -50,6 +51,16 @@ PLAUSIBLE_RADIANS = {
     "alpha": 1.0, "beta": 1.0, "phi": 3.5, "theta": 1.7, "p": 4.0, "q": 4.0, "r": 4.0,
     "da": 0.8, "dr": 0.8, "de": 0.8,
 }
+
+#: Largest magnitude that is still plausible in degrees (deg/s for the rates): a channel beyond
+#: its radian limit but within this one probably carries degrees; beyond both it is implausible.
+PLAUSIBLE_DEGREES = {
+    "alpha": 180.0, "beta": 180.0, "phi": 180.0, "theta": 90.0, "p": 400.0, "q": 400.0, "r": 400.0,
+    "da": 90.0, "dr": 90.0, "de": 90.0,
+}
+
+#: Column separators a CSV written by hand or by a spreadsheet may use instead of the comma.
+OTHER_SEPARATORS = {";": "';'", "\t": "a tab", "|": "'|'"}
 
 #: Channels each stage needs. ``qbar`` is derived from rho and V when absent.
 STAGE_CHANNELS = {
@@ -175,17 +186,8 @@ class FlightRecord:
         meta = read_json(json_path, "sidecar")
         if not isinstance(meta, dict):
             raise FlightIDError(f"malformed sidecar {json_path}: expected a JSON object")
-        try:
-            data = pd.read_csv(csv_path)
-        except Exception as exc:  # pandas raises many kinds
-            raise FlightIDError(f"cannot read {csv_path}: {str(exc).splitlines()[0]}") from None
-        data.columns = [str(c).strip() for c in data.columns]
-        bad = [c for c in data.columns if not pd.api.types.is_numeric_dtype(data[c])]
-        if bad:
-            raise FlightIDError(f"{csv_path.name}: column '{bad[0]}' is not numeric")
-        if "t" not in data:
-            raise FlightIDError(f"{csv_path.name}: channel 't' (time) missing")
-        rec = cls(data.astype(float), meta, csv_path.stem, csv_path)
+        data = _read_channels(csv_path)
+        rec = cls(data, meta, csv_path.stem, csv_path)
         if "aircraft" not in meta:
             raise FlightIDError(f"malformed sidecar {json_path}: no 'aircraft' section")
         rec.aircraft  # noqa: B018
@@ -196,8 +198,41 @@ class FlightRecord:
         check_writable([csv_path, json_path], force)
         cols = ["t"] + [c for c in self.data.columns if c != "t"]
         csv_text = self.data[cols].to_csv(index=False, float_format="%.12g", lineterminator="\n")
-        atomic_write({csv_path: csv_text, json_path: to_json(self.meta)})
+        atomic_write({csv_path: csv_text, json_path: to_json(self.meta)}, force=force)
         return csv_path, json_path
+
+
+def _read_channels(csv_path: Path) -> pd.DataFrame:
+    """The channel table of a record file: comma-separated, numeric, with a time column.
+    A column the contract does not know is kept and mentioned once (a warning)."""
+    try:
+        data = pd.read_csv(csv_path)
+    except Exception as exc:  # pandas raises many kinds
+        raise FlightIDError(f"cannot read {csv_path}: {str(exc).splitlines()[0]}") from None
+    data.columns = [str(c).strip() for c in data.columns]
+    if len(data.columns) == 1:
+        _refuse_other_separator(csv_path, data.columns[0])
+    bad = [c for c in data.columns if not pd.api.types.is_numeric_dtype(data[c])]
+    if bad:
+        raise FlightIDError(f"{csv_path.name}: column '{bad[0]}' is not numeric")
+    if "t" not in data:
+        raise FlightIDError(f"{csv_path.name}: channel 't' (time) missing")
+    unknown = [c for c in data.columns if c not in CHANNELS]
+    if unknown:
+        s = "s" if len(unknown) > 1 else ""
+        warnings.warn(f"{csv_path.name}: column{s} {', '.join(repr(c) for c in unknown)} not in the contract; "
+                      "carried along, not used", UserWarning, stacklevel=3)
+    return data.astype(float)
+
+
+def _refuse_other_separator(csv_path: Path, header: str) -> None:
+    """A record is comma-separated; one whose header splits on another separator is refused by
+    name rather than read, since such files often write decimal commas too (1,5 for 1.5)."""
+    for sep, said in OTHER_SEPARATORS.items():
+        if len(header.split(sep)) > 1:
+            raise FlightIDError(
+                f"{csv_path.name}: columns are separated by {said}, a record's CSV uses commas "
+                f"(or import it with a column map whose \"delimiter\" is {said})")
 
 
 def validate_frame(data: pd.DataFrame, name: str = "record") -> None:
@@ -224,17 +259,31 @@ def validate_frame(data: pd.DataFrame, name: str = "record") -> None:
             f"{name}: time not uniformly sampled (step {dt[i]:g} s at row {i + 1}, mean {mean_dt:g} s); "
             "resample or split the record"
         )
-    for ch, limit in PLAUSIBLE_RADIANS.items():
-        if ch in data:
-            peak = float(np.max(np.abs(data[ch].to_numpy(dtype=float))))
-            if peak > limit:
-                unit = "rad/s" if ch in ("p", "q", "r") else "rad"
-                raise FlightIDError(
-                    f"{name}: channel '{ch}' reaches {peak:.3g}, implausible in {unit}: degrees where radians are expected?"
-                )
+    check_magnitudes(data, name)
     if "V" in data and np.any(data["V"].to_numpy(dtype=float) <= 0):
         raise FlightIDError(f"{name}: channel 'V' (true airspeed) must be positive")
     check_units_by_kinematics(data, name)
+
+
+def check_magnitudes(data: pd.DataFrame, name: str = "record") -> None:
+    """Angles and rates beyond their radian limit: degrees where they fit the degree range of
+    the channel, otherwise an implausible value (a unit or logging error of another kind)."""
+    for ch, limit in PLAUSIBLE_RADIANS.items():
+        if ch not in data:
+            continue
+        values = np.abs(data[ch].to_numpy(dtype=float))
+        i = int(np.argmax(values))
+        peak = float(values[i])
+        if peak <= limit:
+            continue
+        rate = ch in ("p", "q", "r")
+        unit = "rad/s" if rate else "rad"
+        if peak <= PLAUSIBLE_DEGREES[ch]:
+            raise FlightIDError(
+                f"{name}: channel '{ch}' reaches {peak:.3g}, implausible in {unit}: degrees where radians are expected?")
+        raise FlightIDError(
+            f"{name}: channel '{ch}' reaches {peak:.3g} at row {i + 1}, an implausible value in {unit} "
+            f"(and in {'deg/s' if rate else 'deg'}: beyond {PLAUSIBLE_DEGREES[ch]:g})")
 
 
 #: A kinematic relation whose gain is beyond this factor (either way) means degrees somewhere:
@@ -393,7 +442,7 @@ class Estimate:
     def write(self, path: str | os.PathLike, force: bool = False) -> Path:
         path = Path(path)
         check_writable([path], force)
-        atomic_write({path: to_json(self.to_dict())})
+        atomic_write({path: to_json(self.to_dict())}, force=force)
         return path
 
 
@@ -446,8 +495,14 @@ def to_json(obj) -> str:
 
 
 def check_writable(paths: Iterable[Path], force: bool) -> None:
+    """Refuse outputs that exist (unless ``force``) or are folders; create missing parent folders.
+
+    An early check, so that a run fails before its work; :func:`atomic_write` with
+    ``force=False`` is what makes "replaced only with --force" hold when two writers race."""
     for p in paths:
         p = Path(p)
+        if p.is_dir():
+            raise FlightIDError(f"output {p} is a folder; give a file name (or stem) instead")
         if p.exists() and not force:
             raise FlightIDError(f"output {p} exists; use --force to replace it")
         if not p.parent.exists():
@@ -463,8 +518,34 @@ def _current_umask() -> int:
 _UMASK = _current_umask()
 
 
-def atomic_write(files: dict) -> None:
-    """Write each {path: text or bytes} to a temporary file beside it, then rename into place."""
+def _exists_error(path: Path) -> FlightIDError:
+    if path.is_dir():
+        return FlightIDError(f"output {path} is a folder; give a file name (or stem) instead")
+    return FlightIDError(f"output {path} exists; use --force to replace it")
+
+
+def _create_exclusively(tmp: str, path: Path) -> None:
+    """Put the finished ``tmp`` at ``path`` only if nothing is there: a hard link fails when the
+    target exists, so of two racing writers exactly one wins. Where the file system has no hard
+    links, an O_EXCL claim of the name followed by a rename does the same."""
+    try:
+        os.link(tmp, path)
+        return
+    except FileExistsError:
+        raise
+    except (OSError, AttributeError):  # no hard links here (some network and FAT file systems)
+        pass
+    os.close(os.open(path, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o666))
+    os.replace(tmp, path)
+
+
+def atomic_write(files: dict, force: bool = True) -> None:
+    """Write each {path: text or bytes} to a temporary file beside it, then move it into place.
+
+    ``force=True`` replaces existing files. ``force=False`` creates every target exclusively,
+    all or none: if any exists (or another writer claims it first), the ones this call
+    created are removed again and a one-line ``exists; use --force`` FlightIDError is raised.
+    """
     staged = []
     try:
         for path, content in files.items():
@@ -475,12 +556,29 @@ def atomic_write(files: dict) -> None:
             mode = "wb" if isinstance(content, bytes) else "w"
             with os.fdopen(fd, mode, **({} if mode == "wb" else {"encoding": "utf-8"})) as fh:
                 fh.write(content)
-        for tmp, path in staged:
-            os.replace(tmp, path)
+        if force:
+            for tmp, path in staged:
+                if path.is_dir():
+                    raise _exists_error(path)
+                os.replace(tmp, path)
+        else:
+            _claim_all(staged)
     finally:
         for tmp, _ in staged:
             if os.path.exists(tmp):
                 os.unlink(tmp)
+
+
+def _claim_all(staged: list) -> None:
+    claimed = []
+    for tmp, path in staged:
+        try:
+            _create_exclusively(tmp, path)
+        except FileExistsError:
+            for p in claimed:  # all or none: give back what this writer had claimed
+                os.unlink(p)
+            raise _exists_error(path) from None
+        claimed.append(path)
 
 
 def as_records(records, stage: str) -> list[FlightRecord]:

@@ -196,7 +196,18 @@ def test_record_channels_and_sidecar(case5):
     rec.validate("reconstruct")
     assert rec.dt == pytest.approx(0.04) and rec.t[-1] == pytest.approx(20.0)
     m = rec.meta
-    assert lateral(m["truth"]) == ATTAS_REFERENCE_DERIVATIVES[160.0]
+    assert lateral(m["truth_at_trim"]) == ATTAS_REFERENCE_DERIVATIVES[160.0]
+    # truth: the tables along the record's own EAS, which rises from 160.0 to 160.6 kn as the
+    # banked aircraft sinks; the spread's ends are the tables at the ends of that range
+    lo, hi = m["condition"]["speed_range_kts"]
+    assert 159.99 < lo <= 160.0 and 160.3 < hi < 161.0
+    for k in PARAMETERS:
+        a, b = sorted((attas_derivatives(lo)[k], attas_derivatives(hi)[k]))
+        assert m["truth_spread"][k] == [pytest.approx(a, abs=1e-12), pytest.approx(b, abs=1e-12)], k
+        assert a - 1e-12 <= m["truth"][k] <= b + 1e-12, k
+        assert m["truth"][k] == pytest.approx(ATTAS_REFERENCE_DERIVATIVES[160.0][k], rel=3e-3, abs=1e-5), k
+    for k in LONGITUDINAL_160:  # constant in speed: the same all along
+        assert m["truth"][k] == m["truth_at_trim"][k] and m["truth_spread"][k] == [m["truth"][k]] * 2, k
     assert m["aircraft"] == J.aircraft_constants().to_dict() and m["aircraft"]["cbar"] == 3.159
     assert m["engines"] == ENGINES
     assert m["sensors"] == {"accel_position": [0.0, 0.0, 0.0]}
@@ -348,13 +359,13 @@ def test_small_inputs_agree_with_the_3dof_model(kts, limits):
     rate = 125.0  # one sample per integration step: the 3-DOF sees the surfaces JSBSim flew
     jrec = J.simulate_jsbsim(preset("case5"), kts, rate_hz=rate, integration_hz=rate)
     m = replay(jrec, "case5 surfaces")
-    lrec = simulate_lateral(m, kts, 16000.0, derivatives=jrec.meta["truth"], aircraft=J.aircraft_constants(),
+    lrec = simulate_lateral(m, kts, 16000.0, derivatives=jrec.meta["truth_at_trim"], aircraft=J.aircraft_constants(),
                             rate_hz=rate, integration_hz=rate)
     n = min(len(lrec), len(jrec))
     got = {ch: nrms(jrec[ch][:n], lrec[ch][:n]) for ch in limits}
     assert all(got[ch] < limits[ch] for ch in limits), got
     # and the comparison can tell a wrong sign: flipping Cn_dr in the 3-DOF is far off
-    wrong = dict(jrec.meta["truth"], Cn_dr=-jrec.meta["truth"]["Cn_dr"])
+    wrong = dict(jrec.meta["truth_at_trim"], Cn_dr=-jrec.meta["truth_at_trim"]["Cn_dr"])
     lbad = simulate_lateral(m, kts, 16000.0, derivatives=wrong, aircraft=J.aircraft_constants(),
                             rate_hz=rate, integration_hz=rate)
     assert nrms(jrec["r"][:n], lbad["r"][:n]) > 0.5
@@ -372,7 +383,30 @@ def test_large_inputs_fly_and_say_they_left_the_linear_range():
     assert ex["peak_abs_beta"] == pytest.approx(np.max(np.abs(rec["beta"])))
     # beyond 5 deg the sideslip terms fall off: least squares now sees a weaker Cn_beta
     fit = independent_fit(rec)
-    assert fit["Cn_beta"] < 0.97 * rec.meta["truth"]["Cn_beta"]
+    assert fit["Cn_beta"] < 0.97 * rec.meta["truth_at_trim"]["Cn_beta"]
+    # and the flight sped up by 10.6 m/s: the tables spread by 12 % over it, no single truth
+    assert "truth" not in rec.meta and rec.meta["excursion"]["truth_spread_max"] > J.TRUTH_SPREAD_TOLERANCE
+
+
+def test_a_drifting_flight_says_it_left_its_trim_and_has_no_single_truth():
+    """Case 5 flown for 480 s spirals down: measured 3,917 m lower, 35.7 m/s faster, 61 deg of
+    bank, EAS 160 -> 246 kn. The tables over that range differ by up to 85 % (Cn_p): the
+    sidecar states the range and the trim values, and no 'truth'."""
+    rec = J.simulate_jsbsim(preset("case5"), 160.0, duration=480.0)
+    ex, m = rec.meta["excursion"], rec.meta
+    assert rec["h"][0] - np.min(rec["h"]) > 3500.0 and np.max(rec["V"]) - rec["V"][0] > 30.0
+    assert ex["peak_abs_phi_deg"] > 55.0 and ex["peak_abs_beta_deg"] < J.LINEAR_BETA_DEG
+    assert ex["left_linear_range"] is True
+    said = " ".join(ex["reasons"])
+    for word in ("true airspeed", "altitude", "|phi|", "no single truth"):
+        assert word in said, (word, said)
+    assert "truth" not in m and lateral(m["truth_at_trim"]) == ATTAS_REFERENCE_DERIVATIVES[160.0]
+    lo, hi = m["condition"]["speed_range_kts"]
+    assert 240.0 < hi < 250.0
+    assert m["truth_spread"]["Cn_p"] == [pytest.approx(attas_derivatives(lo)["Cn_p"]),
+                                         pytest.approx(attas_derivatives(hi)["Cn_p"])]
+    # Cn_p runs from -0.115 to -0.052 over the record: more than half its magnitude
+    assert ex["truth_spread_max"] > 0.5
 
 
 @pytest.mark.parametrize("kts, why", [(60.0, "angle of attack"), (400.0, "throttle")])
@@ -399,7 +433,7 @@ def test_loads_from_the_wheel_layout(tmp_path, monkeypatch):
     monkeypatch.setattr(flightid, "__file__", str(pkg / "__init__.py"))
     assert J.aircraft_root() == (pkg / "_aircraft").resolve()
     rec = J.simulate_jsbsim(preset("case1"), 160.0, duration=2.0)
-    assert lateral(rec.meta["truth"]) == ATTAS_REFERENCE_DERIVATIVES[160.0]
+    assert lateral(rec.meta["truth_at_trim"]) == ATTAS_REFERENCE_DERIVATIVES[160.0]
     shutil.rmtree(pkg / "_aircraft")
     with pytest.raises(FlightIDError, match="not found"):
         J.aircraft_root()

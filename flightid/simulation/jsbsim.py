@@ -7,8 +7,8 @@ sidecar: :func:`aircraft_constants` reads mass, inertia and geometry from it,
 :func:`truth_derivatives` the lateral and longitudinal derivative tables and :func:`engines`
 the thrust line.
 
-Simulation (:func:`simulate_jsbsim`): level flight at an equivalent airspeed (the contract's
-"indicated" speed; set as ``ic/ve-kts``) trimmed by JSBSim's full trim, then the manoeuvre's
+Simulation (:func:`simulate_jsbsim`): level flight at an equivalent airspeed (EAS, set as
+``ic/ve-kts``; every ``speed_kts`` of the toolkit is EAS) trimmed by JSBSim's full trim, then the manoeuvre's
 deflections added to the trim setting as surface commands (``fcs/*-cmd-rad``), through
 first-order actuators (20 1/s, 60 deg/s) whose outputs are the recorded ``da``, ``dr``,
 ``de``. The integration rate is rounded up to a whole multiple of the output rate
@@ -52,6 +52,19 @@ SLUG_FT3 = SLUG / FT**3
 #: Where the linear range of the derivative tables ends (the record's excursion flag).
 LINEAR_BETA_DEG = 5.0
 LINEAR_ALPHA_EXCURSION_DEG = 3.0
+#: Where the flight has left its trim condition: the tables are speed-scheduled, and a
+#: spiral (bank, sink, speed) is no longer the small-perturbation flight they describe.
+LINEAR_SPEED_CHANGE = 0.05          # of the trim true airspeed
+LINEAR_ALTITUDE_CHANGE_M = 300.0
+LINEAR_BANK_DEG = 45.0
+#: Largest relative spread of a derivative's table value over the record, (max - min) /
+#: max(|mean|, TRUTH_MAGNITUDE_FLOOR), for the mean to be stated as the record's truth: a few
+#: per cent is the accuracy the estimators reach on the paper's noisy cases.
+TRUTH_SPREAD_TOLERANCE = 0.05
+TRUTH_MAGNITUDE_FLOOR = 0.05
+
+#: What ``speed_kts`` is, in every sidecar and option that carries it.
+SPEED_TYPE = "equivalent airspeed (EAS, knots; JSBSim ic/ve-kts)"
 
 _UNITS = {  # to SI
     "M": 1.0, "FT": FT, "IN": 0.0254, "M2": 1.0, "FT2": FT**2, "KG": 1.0, "LBS": 0.45359237,
@@ -171,16 +184,35 @@ def truth_derivatives(speed_kts: float, altitude_ft: float = 16000.0) -> dict:
     CL, CD, q cbar/(2V)), all about the CG, interpolated in the XML's tables as JSBSim does
     (linear, held constant beyond the ends). The tables are against equivalent airspeed, so
     the altitude does not enter."""
-    out = {}
+    return {name: float(v) for name, v in _tables_at(np.asarray(float(speed_kts))).items()}
+
+
+def _tables_at(ve_kts: np.ndarray) -> dict[str, np.ndarray]:
+    """Each derivative table (lateral, then longitudinal) at every equivalent airspeed (knots)
+    of ``ve_kts``."""
+    tables, out = _derivative_tables(), {}
     for name in PARAMETERS + LONGITUDINAL_PARAMETERS:
-        var, x, y = _derivative_tables()[name]
+        var, x, y = tables[name]
         if var in ("", None):
-            out[name] = float(y[0])
+            out[name] = np.full(np.shape(ve_kts), y[0])
         elif var == "velocities/ve-kts":
-            out[name] = float(np.interp(speed_kts, x, y))
+            out[name] = np.interp(ve_kts, x, y)
         else:
             raise FlightIDError(f"JSBSim model {MODEL}: table {name} is against '{var}', expected velocities/ve-kts")
     return out
+
+
+def truth_along(ve_kts: np.ndarray) -> tuple[dict, dict, float]:
+    """The tables along an equivalent-airspeed history (knots, one value per sample): (mean of
+    each derivative over the samples, {name: [min, max]}, the largest relative spread
+    (max - min) / max(|mean|, TRUTH_MAGNITUDE_FLOOR) over the derivatives)."""
+    mean, spread, worst = {}, {}, 0.0
+    for name, v in _tables_at(np.asarray(ve_kts, dtype=float)).items():
+        spread[name] = [float(np.min(v)), float(np.max(v))]
+        # a table constant over the record is its value exactly, not a mean with rounding
+        mean[name] = spread[name][0] if spread[name][0] == spread[name][1] else float(np.mean(v))
+        worst = max(worst, (spread[name][1] - spread[name][0]) / max(abs(mean[name]), TRUTH_MAGNITUDE_FLOOR))
+    return mean, spread, worst
 
 
 def engines() -> dict:
@@ -352,29 +384,41 @@ def _surface_limits() -> dict[str, tuple[float, float]]:
     return out
 
 
-def _excursion(data: pd.DataFrame, trim_alpha: float, trim_V: float) -> dict:
+def _excursion(data: pd.DataFrame, trim: dict, truth_spread: float) -> dict:
+    """How far the flight went from the trim condition the derivative tables are linear about,
+    judged on sideslip, angle of attack, surfaces, speed, altitude, bank and the spread of the
+    tables' values over the record (``truth_spread``, the largest relative spread)."""
     deg = math.degrees
     beta = float(np.max(np.abs(data["beta"])))
-    dalpha = float(np.max(np.abs(data["alpha"] - trim_alpha)))
-    reasons = []
-    if deg(beta) > LINEAR_BETA_DEG:
-        reasons.append(f"|beta| reaches {deg(beta):.1f} deg > {LINEAR_BETA_DEG:g} deg")
-    if deg(dalpha) > LINEAR_ALPHA_EXCURSION_DEG:
-        reasons.append(f"alpha leaves trim by {deg(dalpha):.1f} deg > {LINEAR_ALPHA_EXCURSION_DEG:g} deg")
-    saturated = []
-    for ch, (lo, hi) in _surface_limits().items():
-        if ch in data and (np.min(data[ch]) <= lo + 1e-6 or np.max(data[ch]) >= hi - 1e-6):
-            saturated.append(ch)
+    dalpha = float(np.max(np.abs(data["alpha"] - trim["alpha"])))
+    dV = float(np.max(np.abs(data["V"] - trim["V"])))
+    dh = float(np.max(np.abs(data["h"] - data["h"].iloc[0])))
+    phi = deg(float(np.max(np.abs(data["phi"]))))
+    checks = [
+        (deg(beta) > LINEAR_BETA_DEG, f"|beta| reaches {deg(beta):.1f} deg > {LINEAR_BETA_DEG:g} deg"),
+        (deg(dalpha) > LINEAR_ALPHA_EXCURSION_DEG,
+         f"alpha leaves trim by {deg(dalpha):.1f} deg > {LINEAR_ALPHA_EXCURSION_DEG:g} deg"),
+        (dV > LINEAR_SPEED_CHANGE * trim["V"],
+         f"true airspeed changes by {dV:.1f} m/s > {100 * LINEAR_SPEED_CHANGE:g} % of trim"),
+        (dh > LINEAR_ALTITUDE_CHANGE_M, f"altitude changes by {dh:.0f} m > {LINEAR_ALTITUDE_CHANGE_M:g} m"),
+        (phi > LINEAR_BANK_DEG, f"|phi| reaches {phi:.1f} deg > {LINEAR_BANK_DEG:g} deg"),
+        (truth_spread > TRUTH_SPREAD_TOLERANCE,
+         f"the derivative tables vary by up to {100 * truth_spread:.0f} % over the record's speed range "
+         f"(> {100 * TRUTH_SPREAD_TOLERANCE:g} %): no single truth"),
+    ]
+    reasons = [why for failed, why in checks if failed]
+    saturated = [ch for ch, (lo, hi) in _surface_limits().items()
+                 if ch in data and (np.min(data[ch]) <= lo + 1e-6 or np.max(data[ch]) >= hi - 1e-6)]
     if saturated:
         reasons.append(f"surface(s) {', '.join(saturated)} at their deflection limit")
     return {
         "peak_abs_beta": beta, "peak_abs_beta_deg": deg(beta),
         "peak_abs_p": float(np.max(np.abs(data["p"]))), "peak_abs_r": float(np.max(np.abs(data["r"]))),
-        "peak_abs_phi_deg": deg(float(np.max(np.abs(data["phi"])))),
-        "alpha_excursion": dalpha, "alpha_excursion_deg": deg(dalpha),
-        "speed_change_max": float(np.max(np.abs(data["V"] - trim_V))),
-        "altitude_change_max": float(np.max(np.abs(data["h"] - data["h"].iloc[0]))),
-        "linear_range": {"beta_deg": LINEAR_BETA_DEG, "alpha_excursion_deg": LINEAR_ALPHA_EXCURSION_DEG},
+        "peak_abs_phi_deg": phi, "alpha_excursion": dalpha, "alpha_excursion_deg": deg(dalpha),
+        "speed_change_max": dV, "altitude_change_max": dh, "truth_spread_max": truth_spread,
+        "linear_range": {"beta_deg": LINEAR_BETA_DEG, "alpha_excursion_deg": LINEAR_ALPHA_EXCURSION_DEG,
+                         "speed_change": LINEAR_SPEED_CHANGE, "altitude_change_m": LINEAR_ALTITUDE_CHANGE_M,
+                         "bank_deg": LINEAR_BANK_DEG, "truth_spread": TRUTH_SPREAD_TOLERANCE},
         "left_linear_range": bool(reasons),
         "reasons": reasons,
     }
@@ -385,16 +429,42 @@ def simulate_jsbsim(manoeuvre: Manoeuvre, speed_kts: float = 160.0, altitude_ft:
                     rate_hz: float = 25.0, integration_hz: float = 120.0, duration: float | None = None,
                     noise_pct: float | None = None, seed: int = 0) -> FlightRecord:
     """Fly ``manoeuvre`` (deflections about trim) in the JSBSim ATTAS from level trim at
-    ``speed_kts`` equivalent airspeed and ``altitude_ft``; return a record of every contract
-    channel at ``rate_hz`` (accelerations at the CG).
+    ``speed_kts`` equivalent airspeed (EAS, knots) and ``altitude_ft``; return a record of
+    every contract channel at ``rate_hz`` (accelerations at the CG).
 
-    ``noise_pct`` adds the paper's measurement noise (None: the manoeuvre's own, e.g. 5 %
-    for case 7). A condition the aircraft cannot trim at raises a one-line FlightIDError.
+    The sidecar's ``truth`` is the derivative tables averaged along the record's own EAS
+    history, ``truth_spread`` their [min, max] over it and ``truth_at_trim`` their values at
+    the trim speed. When the tables vary by more than TRUTH_SPREAD_TOLERANCE over the record
+    (the flight drifted far from trim), there is no single truth: ``truth`` is left out and
+    the excursion says why. ``noise_pct`` adds the paper's measurement noise (None: the
+    manoeuvre's own, e.g. 5 % for case 7). A condition the aircraft cannot trim at raises a
+    one-line FlightIDError.
     """
-    import jsbsim
-
     speed_kts, altitude_ft = float(speed_kts), float(altitude_ft)
     duration = float(manoeuvre.duration if duration is None else duration)
+    sub, n_out = _checked_steps(speed_kts, altitude_ft, rate_hz, integration_hz, duration)
+    fdm = _new_fdm(1.0 / (rate_hz * sub), [])
+    _trim(fdm, speed_kts, altitude_ft)
+    trim = _trim_state(fdm)
+    data, mass, ve_kts = _fly(fdm, manoeuvre, rate_hz, sub, n_out)
+    if not np.all(np.isfinite(data.to_numpy())):
+        raise FlightIDError(f"JSBSim diverged flying {manoeuvre.name} at {speed_kts:g} kn")
+    if float(np.min(data["h"])) <= 0.0:
+        raise FlightIDError(f"the aircraft reached the ground flying {manoeuvre.name} from {altitude_ft:g} ft")
+    condition = _condition(fdm, data, trim, speed_kts, altitude_ft, float(mass[0]), ve_kts)
+    meta = _sidecar(manoeuvre, condition, data, trim, ve_kts, (rate_hz, rate_hz * sub))
+    record = FlightRecord(data, meta, manoeuvre.name)
+    pct = manoeuvre.noise_pct if noise_pct is None else noise_pct
+    if pct:
+        from ..sensors import add_noise
+
+        record = add_noise(record, pct, seed)
+    return record
+
+
+def _checked_steps(speed_kts: float, altitude_ft: float, rate_hz: float, integration_hz: float,
+                   duration: float) -> tuple[int, int]:
+    """(integration steps per output sample, output samples) for checked arguments."""
     if not (math.isfinite(speed_kts) and speed_kts > 0):
         raise FlightIDError(f"speed must be a positive number of knots, got {speed_kts:g}")
     if not -1000.0 <= altitude_ft <= 45000.0:
@@ -403,34 +473,35 @@ def simulate_jsbsim(manoeuvre: Manoeuvre, speed_kts: float = 160.0, altitude_ft:
         raise FlightIDError(f"need rate_hz > 0 and integration_hz >= rate_hz (got {rate_hz:g}, {integration_hz:g})")
     if not 0 < duration <= 3600:
         raise FlightIDError(f"duration must be between 0 and 3600 s, got {duration:g}")
-    sub = max(1, math.ceil(integration_hz / rate_hz - 1e-9))
-    dt = 1.0 / (rate_hz * sub)
-    n_out = int(round(duration * rate_hz)) + 1
-    n_steps = (n_out - 1) * sub
+    return max(1, math.ceil(integration_hz / rate_hz - 1e-9)), int(round(duration * rate_hz)) + 1
 
-    fdm = _new_fdm(dt, [])
-    _trim(fdm, speed_kts, altitude_ft)
-    pm = fdm.get_property_manager()
-    nodes = {ch: (pm.get_node(prop, False), k) for ch, (prop, k) in _CHANNEL_PROPERTIES.items()}
-    cmd_nodes = [pm.get_node(_COMMANDS[c], False) for c in ("da", "dr", "de")]
-    if any(n is None for n, _ in nodes.values()) or any(n is None for n in cmd_nodes):
-        raise FlightIDError(f"JSBSim model {MODEL} lacks a property the driver needs")
-    trim = {
+
+def _trim_state(fdm) -> dict:
+    return {
         "alpha": fdm["aero/alpha-rad"], "theta": fdm["attitude/theta-rad"], "V": fdm["velocities/vt-fps"] * FT,
         "de": fdm["fcs/de-rad"], "da": fdm["fcs/da-rad"], "dr": fdm["fcs/dr-rad"],
         "throttle": fdm["fcs/throttle-cmd-norm[0]"],
         "thrust": (fdm["propulsion/engine[0]/thrust-lbs"] + fdm["propulsion/engine[1]/thrust-lbs"]) * LBF,
     }
 
-    # The manoeuvre at every integration step, evaluated at once.
+
+def _fly(fdm, manoeuvre: Manoeuvre, rate_hz: float, sub: int, n_out: int):
+    """Fly the manoeuvre's deflections at every integration step, sampling every ``sub``-th:
+    (channel table in SI, mass history, EAS history in knots)."""
+    pm = fdm.get_property_manager()
+    names = list(_CHANNEL_PROPERTIES)
+    nodes = [pm.get_node(_CHANNEL_PROPERTIES[c][0], False) for c in names]
+    cmd_nodes = [pm.get_node(_COMMANDS[c], False) for c in ("da", "dr", "de")]
+    if any(n is None for n in nodes + cmd_nodes):
+        raise FlightIDError(f"JSBSim model {MODEL} lacks a property the driver needs")
+    dt = 1.0 / (rate_hz * sub)
+    n_steps = (n_out - 1) * sub
     t_steps = np.arange(1, n_steps + 1) * dt
     u = manoeuvre.evaluate(t_steps)
     commands = np.column_stack([u["da"], u["dr"], u["de"]])
     if not np.all(np.isfinite(commands)):
         raise FlightIDError(f"manoeuvre {manoeuvre.name} gives non-finite deflections")
-
-    names = list(_CHANNEL_PROPERTIES)
-    getters = [nodes[c][0].get_double_value for c in names]
+    getters = [n.get_double_value for n in nodes]
     out = np.empty((n_out, len(names)))
     out[0] = [g() for g in getters]
     set_da, set_dr, set_de = (n.set_double_value for n in cmd_nodes)
@@ -446,58 +517,61 @@ def simulate_jsbsim(manoeuvre: Manoeuvre, speed_kts: float = 160.0, altitude_ft:
         if (j + 1) % sub == 0:
             out[k] = [g() for g in getters]
             k += 1
-
-    scale = np.array([_CHANNEL_PROPERTIES[c][1] for c in names])
-    out *= scale
+    out *= np.array([_CHANNEL_PROPERTIES[c][1] for c in names])
     cols = dict(zip(names, out.T))
-    mass = cols.pop("mass")
-    ve_kts = cols.pop("ve_kts")
+    mass, ve_kts = cols.pop("mass"), cols.pop("ve_kts")
     for a in ("ax", "ay", "az"):
         cols[a] = cols[a] / mass  # specific force: non-gravitational force per unit mass, body axes
-    psi = cols["psi"]
-    cols["psi"] = np.unwrap(np.mod(psi + np.pi, 2 * np.pi) - np.pi)
-    data = pd.DataFrame({"t": np.arange(n_out) / rate_hz, **cols})
-    if not np.all(np.isfinite(data.to_numpy())):
-        raise FlightIDError(f"JSBSim diverged flying {manoeuvre.name} at {speed_kts:g} kn")
-    if float(np.min(data["h"])) <= 0.0:
-        raise FlightIDError(f"the aircraft reached the ground flying {manoeuvre.name} from {altitude_ft:g} ft")
+    cols["psi"] = np.unwrap(np.mod(cols["psi"] + np.pi, 2 * np.pi) - np.pi)
+    return pd.DataFrame({"t": np.arange(n_out) / rate_hz, **cols}), mass, ve_kts
 
-    ac = aircraft_constants()
-    h0 = float(data["h"].iloc[0])
-    condition = {
-        "speed_kts": speed_kts, "speed_type": "equivalent airspeed (JSBSim ic/ve-kts)",
-        "altitude_ft": altitude_ft, "h": h0, "V": trim["V"], "rho": float(data["rho"].iloc[0]),
+
+def _condition(fdm, data: pd.DataFrame, trim: dict, speed_kts: float, altitude_ft: float, mass_kg: float,
+               ve_kts: np.ndarray) -> dict:
+    """The sidecar's ``condition``: the trim the flight started from, and its EAS range."""
+    return {
+        "speed_kts": speed_kts, "speed_type": SPEED_TYPE,
+        "altitude_ft": altitude_ft, "h": float(data["h"].iloc[0]), "V": trim["V"], "rho": float(data["rho"].iloc[0]),
         "latitude_deg": fdm["ic/lat-geod-deg"], "longitude_deg": fdm["ic/long-gc-deg"],
         "qbar": float(data["qbar"].iloc[0]), "mach": fdm["velocities/mach"],
         "alpha": trim["alpha"], "theta": trim["theta"], "gamma": 0.0,
         "trim_de": trim["de"], "trim_da": trim["da"], "trim_dr": trim["dr"],
         "trim_throttle": trim["throttle"], "trim_thrust_N": trim["thrust"],
-        "flap_deg": fdm["fcs/flap-pos-deg"], "mass_kg": float(mass[0]),
+        "flap_deg": fdm["fcs/flap-pos-deg"], "mass_kg": mass_kg,
         "speed_range_kts": [float(np.min(ve_kts)), float(np.max(ve_kts))],
     }
+
+
+def _sidecar(manoeuvre: Manoeuvre, condition: dict, data: pd.DataFrame, trim: dict, ve_kts: np.ndarray,
+             rates_hz: tuple[float, float]) -> dict:
+    """The record's sidecar: aircraft, condition, truth (or why there is none), excursion."""
+    import jsbsim
+
+    speed_kts, altitude_ft = condition["speed_kts"], condition["altitude_ft"]
+    truth, spread, worst = truth_along(ve_kts)
     meta = {
-        "aircraft": ac.to_dict(),
+        "aircraft": aircraft_constants().to_dict(),
         "sensors": {"accel_position": [0.0, 0.0, 0.0]},
         "engines": engines(),
         "source": (f"JSBSim {jsbsim.__version__} 6-DOF {MODEL} model (flightid aircraft/{MODEL}), "
                    f"{manoeuvre.describe()}, {speed_kts:g} kn EAS, {altitude_ft:g} ft"),
         "condition": condition,
         "manoeuvre": manoeuvre.name,
-        "truth": truth_derivatives(speed_kts, altitude_ft),
-        "excursion": _excursion(data, trim["alpha"], trim["V"]),
+        "truth": truth,
+        "truth_spread": spread,
+        "truth_at_trim": truth_derivatives(speed_kts, altitude_ft),
+        "excursion": _excursion(data, trim, worst),
         "simulation": {
-            "model": "jsbsim", "jsbsim_version": jsbsim.__version__, "rate_hz": rate_hz,
-            "integration_hz": rate_hz * sub, "integrator": "Adams-Bashforth 3", "actuators": "first-order lag 20 1/s, rate limit 60 deg/s",
+            "model": "jsbsim", "jsbsim_version": jsbsim.__version__, "rate_hz": rates_hz[0],
+            "integration_hz": rates_hz[1], "integrator": "Adams-Bashforth 3",
+            "actuators": "first-order lag 20 1/s, rate limit 60 deg/s",
             "da, dr, de": "surface positions the aerodynamics saw (trim + manoeuvre through the actuators)",
         },
     }
-    record = FlightRecord(data, meta, manoeuvre.name)
-    pct = manoeuvre.noise_pct if noise_pct is None else noise_pct
-    if pct:
-        from ..sensors import add_noise
-
-        record = add_noise(record, pct, seed)
-    return record
+    if worst > TRUTH_SPREAD_TOLERANCE:
+        del meta["truth"]  # no single value is the truth of this record; truth_spread says why
+    return meta
 
 
-__all__ = ["aircraft_constants", "aircraft_root", "engines", "model_file", "simulate_jsbsim", "truth_derivatives"]
+__all__ = ["aircraft_constants", "aircraft_root", "engines", "model_file", "simulate_jsbsim", "truth_along",
+           "truth_derivatives"]
