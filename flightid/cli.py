@@ -151,13 +151,11 @@ def cmd_import(a) -> None:
     from .importers import import_file
 
     records = import_file(a.file, format=a.format, column_map=a.map, start=a.start, end=a.end)
-    stems = [a.output] if len(records) == 1 else [f"{a.output}_{i + 1}" for i in range(len(records))]
-    from .records import check_writable, record_paths
+    from .records import write_records
 
-    for s in stems:  # check them all before writing any
-        check_writable(record_paths(s), a.force)
-    for rec, s in zip(records, stems):
-        csv_path, _ = rec.write(s, force=a.force)
+    stems = [a.output] if len(records) == 1 else [f"{a.output}_{i + 1}" for i in range(len(records))]
+    written = write_records(zip(records, stems), force=a.force)  # all parts or none
+    for rec, (csv_path, _) in zip(records, written):
         print(f"wrote {csv_path} ({len(rec)} samples, t = {rec.t[0]:g}-{rec.t[-1]:g} s)")
 
 

@@ -45,6 +45,10 @@ CHANNELS = {
     "Cn": "-", "thrust": "N", "CL": "-", "CD": "-", "Cm": "-",
 }
 
+#: Columns the contract (CONVENTIONS.md: thrust, longitudinal coefficients) or flightid's
+#: importers (mach) also write, which the lateral stages do not use: read without a warning.
+OTHER_KNOWN_COLUMNS = {"thrust": "N", "CL": "-", "CD": "-", "Cm": "-", "mach": "-"}
+
 #: Largest magnitude that is still plausible in radians (rad/s for the rates); a channel
 #: beyond it almost certainly carries degrees.
 PLAUSIBLE_RADIANS = {
@@ -194,12 +198,27 @@ class FlightRecord:
         return rec
 
     def write(self, stem: str | os.PathLike, force: bool = False) -> tuple[Path, Path]:
+        """Write STEM.csv + STEM.json; existing files are replaced only with ``force``."""
+        return write_records([(self, stem)], force)[0]
+
+    def file_texts(self) -> tuple[str, str]:
+        """(CSV text with time first, sidecar JSON text) as :meth:`write` stores them."""
+        cols = ["t"] + [c for c in self.data.columns if c != "t"]
+        return self.data[cols].to_csv(index=False, float_format="%.12g", lineterminator="\n"), to_json(self.meta)
+
+
+def write_records(records_and_stems: Iterable[tuple[FlightRecord, str | os.PathLike]],
+                  force: bool = False) -> list[tuple[Path, Path]]:
+    """Write several records as one set: without ``force`` all of their files are created, or
+    none (one exists, or another writer claims one first). Returns their (csv, json) paths."""
+    files, paths = {}, []
+    for record, stem in records_and_stems:
         csv_path, json_path = record_paths(stem)
         check_writable([csv_path, json_path], force)
-        cols = ["t"] + [c for c in self.data.columns if c != "t"]
-        csv_text = self.data[cols].to_csv(index=False, float_format="%.12g", lineterminator="\n")
-        atomic_write({csv_path: csv_text, json_path: to_json(self.meta)}, force=force)
-        return csv_path, json_path
+        files[csv_path], files[json_path] = record.file_texts()
+        paths.append((csv_path, json_path))
+    atomic_write(files, force=force)
+    return paths
 
 
 def _read_channels(csv_path: Path) -> pd.DataFrame:
@@ -217,7 +236,7 @@ def _read_channels(csv_path: Path) -> pd.DataFrame:
         raise FlightIDError(f"{csv_path.name}: column '{bad[0]}' is not numeric")
     if "t" not in data:
         raise FlightIDError(f"{csv_path.name}: channel 't' (time) missing")
-    unknown = [c for c in data.columns if c not in CHANNELS]
+    unknown = [c for c in data.columns if c not in CHANNELS and c not in OTHER_KNOWN_COLUMNS]
     if unknown:
         s = "s" if len(unknown) > 1 else ""
         warnings.warn(f"{csv_path.name}: column{s} {', '.join(repr(c) for c in unknown)} not in the contract; "

@@ -1,11 +1,14 @@
 """Shared fixtures: flightid's own case-5 record and records from the independent simulator
-(``tests/independent_sim.py``), and a helper to run the CLI in a subprocess."""
+(``tests/independent_sim.py``), and ``cli``: the command line run in this interpreter."""
 
 from __future__ import annotations
 
+import contextlib
+import io
 import os
 import subprocess
 import sys
+from dataclasses import dataclass
 from pathlib import Path
 
 import pytest
@@ -27,18 +30,52 @@ def independent_inputs(t):
     return AILERON(t), RUDDER(t)
 
 
-def run_cli(*args, cwd=None, timeout=120):
-    """``python -m flightid.cli ARGS`` in a subprocess; returns the CompletedProcess."""
+@dataclass
+class CliResult:
+    """What a run of the command line left: its exit code and what it printed."""
+
+    returncode: int
+    stdout: str
+    stderr: str
+
+
+def call_cli(*args, cwd=None, timeout=None) -> CliResult:
+    """``flightid ARGS`` in this interpreter: ``flightid.cli.main`` with its output captured,
+    run from ``cwd``; the exit code is main's return value or argparse's SystemExit code.
+    (``timeout`` is accepted for the callers written for a subprocess; it is not enforced.)"""
+    from flightid.cli import main
+
+    out, err = io.StringIO(), io.StringIO()
+    here, debug = os.getcwd(), os.environ.pop("FLIGHTID_DEBUG", None)
+    try:
+        if cwd is not None:
+            os.chdir(cwd)
+        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+            try:
+                code = main([str(a) for a in args])
+            except SystemExit as exc:  # argparse: --help, --version, usage errors
+                code = exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 1)
+    finally:
+        os.chdir(here)
+        if debug is not None:
+            os.environ["FLIGHTID_DEBUG"] = debug
+    return CliResult(code, out.getvalue(), err.getvalue())
+
+
+def run_console_script(*args, cwd=None, timeout=120):
+    """The installed ``flightid`` console script in a subprocess (the one smoke test of the
+    entry point); returns the CompletedProcess."""
     env = dict(os.environ)
     env.pop("FLIGHTID_DEBUG", None)
-    env["PYTHONPATH"] = str(REPO) + os.pathsep + env.get("PYTHONPATH", "")
-    return subprocess.run([sys.executable, "-m", "flightid.cli", *map(str, args)], cwd=cwd, env=env,
-                          capture_output=True, text=True, timeout=timeout)
+    script = Path(sys.executable).parent / "flightid"
+    command = [str(script)] if script.exists() else [sys.executable, "-m", "flightid.cli"]
+    return subprocess.run([*command, *map(str, args)], cwd=cwd, env=env, capture_output=True, text=True,
+                          timeout=timeout)
 
 
 @pytest.fixture(scope="session")
 def cli():
-    return run_cli
+    return call_cli
 
 
 @pytest.fixture(scope="session")

@@ -1,19 +1,19 @@
-"""The command line through a subprocess: one-line errors with exit code 2, --help, --force,
-untouched inputs, and the demo."""
+"""The command line, run in this interpreter (``flightid.cli.main``): one-line errors with exit
+code 2, --help, --force (also when two writers race), folder outputs, untouched inputs,
+warnings; and one smoke test of the installed console script."""
 
 from __future__ import annotations
 
 import hashlib
 import json
 import os
-import subprocess
-import sys
+import threading
 
 import numpy as np
 import pandas as pd
 import pytest
 
-from conftest import REPO
+from conftest import run_console_script
 
 COMMANDS = ("simulate", "import", "reconstruct", "estimate", "compare", "run", "campaign", "campaign-report", "demo")
 
@@ -72,7 +72,8 @@ def test_nan_rows(cli, case5_files):
     d = data.copy()
     d.loc[100:104, "r"] = np.nan
     res = cli("estimate", bad_record(folder, "nan_rows", d, meta), "-o", "e_nan.json", cwd=folder)
-    assert_one_line_error(res, "NaN", "rows 101-105", "'r'" if "'r'" in res.stderr else "r")
+    err = assert_one_line_error(res, "NaN", "rows 101-105")
+    assert err.endswith("of channel(s) r"), err
 
 
 def test_no_ay(cli, case5_files):
@@ -132,24 +133,83 @@ def test_help_on_every_command(cli):
     assert res.returncode == 0 and "usage: flightid" in res.stdout
     for cmd in COMMANDS:
         assert cmd in res.stdout
-    res = cli("estimate", "--help")
-    assert res.returncode == 0 and "--method" in res.stdout
-    # the other commands in one interpreter (each --help exits 0 after printing its usage)
-    code = ("import sys, contextlib, io\nfrom flightid.cli import main\nbad = []\n"
-            f"for cmd in {list(COMMANDS)!r}:\n"
-            "    buf = io.StringIO()\n"
-            "    try:\n"
-            "        with contextlib.redirect_stdout(buf):\n"
-            "            main([cmd, '--help'])\n"
-            "        bad.append(cmd + ': no exit')\n"
-            "    except SystemExit as e:\n"
-            "        if e.code != 0 or ('usage: flightid ' + cmd) not in buf.getvalue():\n"
-            "            bad.append(f'{cmd}: {e.code}')\n"
-            "print(bad)\n")
-    env = dict(os.environ, PYTHONPATH=str(REPO))
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=120)
-    assert out.returncode == 0 and out.stdout.strip() == "[]", (out.stdout, out.stderr)
+        one = cli(cmd, "--help")  # each --help exits 0 after printing its usage
+        assert one.returncode == 0 and f"usage: flightid {cmd}" in one.stdout, (cmd, one)
+    assert "--method" in cli("estimate", "--help").stdout
+    assert "equivalent airspeed (EAS)" in cli("simulate", "--help").stdout
     res = cli("--version")
-    assert res.returncode == 0 and "flightid" in res.stdout
+    assert res.returncode == 0 and res.stdout.startswith("flightid ")
 
 
+def test_console_script_smoke(tmp_path):
+    """The installed entry point (one interpreter): a bad request exits 2 with one line."""
+    res = run_console_script("estimate", "nothing.csv", "-o", "x.json", cwd=tmp_path)
+    assert_one_line_error(res, "record file not found", "nothing.csv")
+    assert os.listdir(tmp_path) == []
+
+
+def test_two_concurrent_writers_one_wins(case5_files, tmp_path, monkeypatch, capsys):
+    """Two `estimate` runs to one output at once: both pass the early 'exists?' check (they
+    wait for each other just before writing), exactly one writes, the other says 'exists'."""
+    import flightid.records as records
+    from flightid.cli import main
+
+    folder, data, meta = case5_files
+    bad_record(tmp_path, "rec", data, meta)
+    real_write, gate = records.atomic_write, threading.Barrier(2, timeout=60)
+
+    def racing_write(files, force=True):
+        gate.wait()  # both writers are past their checks and about to write
+        return real_write(files, force=force)
+
+    monkeypatch.setattr(records, "atomic_write", racing_write)
+    monkeypatch.delenv("FLIGHTID_DEBUG", raising=False)
+    codes = []
+    args = ["estimate", str(tmp_path / "rec.csv"), "-o", str(tmp_path / "e.json")]
+    threads = [threading.Thread(target=lambda: codes.append(main(args))) for _ in range(2)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join(120)
+    assert sorted(codes) == [0, 2], codes
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == [f"flightid: error: output {tmp_path / 'e.json'} exists; use --force to replace it"], err
+    assert json.loads((tmp_path / "e.json").read_text())["method"] == "ls"
+    assert sorted(os.listdir(tmp_path)) == ["e.json", "rec.csv", "rec.json"]  # no temporary files
+
+
+def test_folder_where_a_file_goes(cli, case5_files, tmp_path):
+    folder, data, meta = case5_files
+    bad_record(tmp_path, "rec", data, meta)
+    (tmp_path / "out.json").mkdir()
+    (tmp_path / "st.csv").mkdir()
+    for force in ((), ("--force",)):
+        res = cli("estimate", "rec.csv", "-o", "out.json", *force, cwd=tmp_path)
+        assert_one_line_error(res, "output out.json is a folder")
+        res = cli("simulate", "--model", "lateral", "--case", "1", "-o", "st", *force, cwd=tmp_path)
+        assert_one_line_error(res, "output st.csv is a folder")
+        res = cli("compare", "out.json", "-o", "rec.csv", *force, cwd=tmp_path)
+        assert res.returncode == 2 and "Traceback" not in res.stderr and len(res.stderr.splitlines()) == 1, res
+    assert sorted(os.listdir(tmp_path)) == ["out.json", "rec.csv", "rec.json", "st.csv"]
+
+
+def test_implausible_value_and_other_separator(cli, case5_files, tmp_path):
+    folder, data, meta = case5_files
+    d = data.copy()
+    d.loc[40, "r"] = 1e30
+    err = assert_one_line_error(cli("estimate", bad_record(tmp_path, "huge", d, meta), "-o", "e.json", cwd=tmp_path),
+                                "'r'", "1e+30", "row 41", "implausible value")
+    assert "degrees" not in err
+    data.to_csv(tmp_path / "semi.csv", index=False, sep=";")
+    (tmp_path / "semi.json").write_text(json.dumps(meta))
+    assert_one_line_error(cli("estimate", "semi.csv", "-o", "e.json", cwd=tmp_path), "semi.csv", "separated by ';'")
+    assert not (tmp_path / "e.json").exists()
+
+
+def test_unknown_column_is_mentioned_once(cli, case5_files, tmp_path):
+    folder, data, meta = case5_files
+    d = data.assign(oat=15.0, Nz=1.0)
+    res = cli("estimate", bad_record(tmp_path, "extra", d, meta), "-o", "e.json", cwd=tmp_path)
+    assert res.returncode == 0, res.stderr
+    lines = [ln for ln in res.stderr.splitlines() if "flightid: warning:" in ln]
+    assert len(lines) == 1 and "'oat', 'Nz'" in lines[0] and "not in the contract" in lines[0], res.stderr

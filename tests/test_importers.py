@@ -117,6 +117,19 @@ def test_csv_time_jump_splits(tmp_path):
     assert recs[1].t[0] == pytest.approx(23.0)
 
 
+def test_cli_import_writes_all_parts_or_none(tmp_path, cli):
+    path, mpath, _ = _csv_file(tmp_path, jump=True)
+    (tmp_path / "part_2.json").write_text("{}")  # one of the four files is in the way
+    r = cli("import", path, "--map", mpath, "-o", tmp_path / "part")
+    assert r.returncode == 2 and r.stderr.strip() == (
+        f"flightid: error: output {tmp_path / 'part_2.json'} exists; use --force to replace it"), r.stderr
+    assert not (tmp_path / "part_1.csv").exists() and not (tmp_path / "part_1.json").exists()
+    r = cli("import", path, "--map", mpath, "-o", tmp_path / "part", "--force")
+    assert r.returncode == 0, r.stderr
+    assert [len(FlightRecord.read(tmp_path / f"part_{k}.csv")) for k in (1, 2)] == [60, 60]
+    assert "t = 23-25.95 s" in r.stdout
+
+
 def test_csv_map_errors(tmp_path):
     path, mpath, cmap = _csv_file(tmp_path)
     with pytest.raises(FlightIDError, match="column map"):

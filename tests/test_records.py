@@ -5,6 +5,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import threading
 
 import numpy as np
 import pandas as pd
@@ -152,6 +153,26 @@ def test_degrees_are_refused(good, channel, unit):
     assert f"'{channel}'" in msg and "degrees" in msg and unit in msg
 
 
+@pytest.mark.parametrize("channel, value, unit", [("r", 1e30, "rad/s"), ("p", -600.0, "rad/s"),
+                                                  ("beta", 250.0, "rad"), ("de", 120.0, "rad")])
+def test_implausible_values_are_not_called_degrees(good, channel, value, unit):
+    """Beyond the radian limit and beyond the channel's degree range too: not a unit mix-up."""
+    data = good.data.copy()
+    data.loc[57, channel] = value
+    with pytest.raises(FlightIDError) as e:
+        FlightRecord(data, good.meta, "odd").validate("ls")
+    msg = message(e)
+    assert f"'{channel}' reaches {abs(value):.3g} at row 58, an implausible value in {unit}" in msg, msg
+    assert "radians are expected" not in msg
+
+
+def test_a_value_in_the_degree_range_is_still_called_degrees(good):
+    data = good.data.copy()
+    data.loc[57, "r"] = 350.0  # deg/s: a plausible rate in degrees, not in radians
+    with pytest.raises(FlightIDError, match="'r' reaches 350, implausible in rad/s: degrees where radians"):
+        FlightRecord(data, good.meta, "deg").validate("ls")
+
+
 def test_non_positive_airspeed(good):
     data = good.data.copy()
     data.loc[3, "V"] = 0.0
@@ -207,6 +228,27 @@ def test_non_numeric_column_and_missing_time(good, tmp_path):
         FlightRecord.read(write_raw(tmp_path, "not", good.data.drop(columns=["t"]), good.meta))
 
 
+@pytest.mark.parametrize("sep, said", [(";", "';'"), ("\t", "a tab"), ("|", "'|'")])
+def test_other_separators_are_named(good, tmp_path, sep, said):
+    good.data.to_csv(tmp_path / "semi.csv", index=False, sep=sep)
+    (tmp_path / "semi.json").write_text(json.dumps(good.meta))
+    with pytest.raises(FlightIDError) as e:
+        FlightRecord.read(tmp_path / "semi.csv")
+    assert message(e).startswith(f"semi.csv: columns are separated by {said}, a record's CSV uses commas")
+
+
+def test_unknown_columns_are_carried_with_one_warning(good, tmp_path):
+    path = write_raw(tmp_path, "extra", good.data.assign(oat=15.0), good.meta)
+    with pytest.warns(UserWarning, match=r"extra.csv: column 'oat' not in the contract; carried along") as got:
+        rec = FlightRecord.read(path)
+    assert len(got) == 1 and rec["oat"][0] == 15.0
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # a record of contract channels only reads silently
+        FlightRecord.read(write_raw(tmp_path, "plain", good.data, good.meta))
+
+
 # ---- outputs ----------------------------------------------------------------------------
 def test_outputs_not_replaced_without_force(good, tmp_path):
     good.write(tmp_path / "r")
@@ -223,6 +265,62 @@ def test_outputs_not_replaced_without_force(good, tmp_path):
     with pytest.raises(FlightIDError, match="exists"):
         est.write(tmp_path / "e.json")
     est.write(tmp_path / "e.json", force=True)
+
+
+def test_exclusive_writes_are_all_or_none(tmp_path):
+    """Without force, a set of files is created only if none of them exists."""
+    (tmp_path / "b.json").write_text("theirs")
+    with pytest.raises(FlightIDError) as e:
+        atomic_write({tmp_path / "a.csv": "mine", tmp_path / "b.json": "mine"}, force=False)
+    assert message(e) == f"output {tmp_path / 'b.json'} exists; use --force to replace it"
+    assert sorted(os.listdir(tmp_path)) == ["b.json"] and (tmp_path / "b.json").read_text() == "theirs"
+    atomic_write({tmp_path / "a.csv": "mine", tmp_path / "b.json": "mine"}, force=True)
+    assert (tmp_path / "b.json").read_text() == "mine"
+
+
+@pytest.mark.parametrize("hard_links", [True, False])
+def test_racing_writers_exactly_one_wins(tmp_path, monkeypatch, hard_links):
+    """Twenty rounds of two threads writing the same pair at the same instant: each round one
+    writer wins whole (both files are its own) and the other gets 'exists'. Also where the
+    file system has no hard links (the O_EXCL claim)."""
+    if not hard_links:
+        def no_link(src, dst):
+            raise PermissionError(1, "Operation not permitted")
+
+        monkeypatch.setattr(os, "link", no_link)
+    for round_ in range(20):
+        gate, outcome = threading.Barrier(2), {}
+        files = lambda who: {tmp_path / f"r{round_}.csv": who, tmp_path / f"r{round_}.json": who}  # noqa: E731
+
+        def write(who):
+            gate.wait()
+            try:
+                atomic_write(files(who), force=False)
+                outcome[who] = "won"
+            except FlightIDError as exc:
+                outcome[who] = str(exc)
+
+        threads = [threading.Thread(target=write, args=(who,)) for who in ("A", "B")]
+        for t in threads:
+            t.start()
+        for t in threads:
+            t.join(30)
+        winners = [w for w, o in outcome.items() if o == "won"]
+        assert len(winners) == 1, outcome
+        loser = "B" if winners == ["A"] else "A"
+        assert "exists; use --force" in outcome[loser]
+        assert {p.read_text() for p in files("").keys()} == set(winners)
+    assert len(os.listdir(tmp_path)) == 40  # no temporary files
+
+
+def test_a_folder_is_no_output_file(good, tmp_path):
+    (tmp_path / "r.json").mkdir()
+    for force in (False, True):
+        with pytest.raises(FlightIDError, match="output .*r.json is a folder"):
+            good.write(tmp_path / "r", force=force)
+        with pytest.raises(FlightIDError, match="is a folder"):
+            atomic_write({tmp_path / "r.json": "x"}, force=force)
+    assert sorted(os.listdir(tmp_path)) == ["r.json"]
 
 
 def test_atomic_write_leaves_no_temporary_files(good, tmp_path):
