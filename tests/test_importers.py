@@ -16,7 +16,12 @@ from flightid.records import FlightRecord
 
 SHARED = Path(__file__).resolve().parents[1].parent / "shared"
 ATTAS_DIR = SHARED / "reference" / "attas"
-needs_attas = pytest.mark.skipif(not ATTAS_DIR.exists(), reason=f"ATTAS reference data not found at {ATTAS_DIR}")
+
+
+def needs_attas(test):
+    """The real ATTAS records beside the repository: skipped without them, and in the slow set."""
+    skip = pytest.mark.skipif(not ATTAS_DIR.exists(), reason=f"ATTAS reference data not found at {ATTAS_DIR}")
+    return pytest.mark.slow(skip(test))
 
 
 @needs_attas

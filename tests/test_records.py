@@ -420,6 +420,7 @@ def test_kinematic_check_passes_consistent_records(gentle, independent_record):
         FlightRecord(data, case5.meta, "x").validate("ls")
 
 
+@pytest.mark.slow
 def test_real_attas_records_pass_the_kinematic_check():
     from pathlib import Path
 
