@@ -145,6 +145,10 @@ def cmd_simulate(a) -> None:
         record = apply_sensors(record, a.sensors, seed=a.seed)
     csv_path, _ = record.write(a.output, force=a.force)
     print(f"wrote {csv_path} ({len(record)} samples, {record.t[-1]:g} s) and its sidecar")
+    excursion = record.meta.get("excursion") or {}
+    if excursion.get("left_linear_range"):
+        no_truth = "" if "truth" in record.meta else "; the sidecar gives no single truth (see truth_spread)"
+        warnings.warn(f"{record.name} left its trim condition: {'; '.join(excursion['reasons'])}{no_truth}")
 
 
 def cmd_import(a) -> None:
