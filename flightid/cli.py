@@ -262,8 +262,8 @@ def _run(args) -> int:
     except OSError as exc:  # the file system said no (a folder where a file goes, no permission, disk full)
         if os.environ.get("FLIGHTID_DEBUG"):
             raise
-        where = f" {exc.filename}" if exc.filename else ""
-        print(f"flightid: error: cannot write or read{where}: {exc.strerror or exc}", file=sys.stderr)
+        where = f"{exc.filename}: " if exc.filename else ""
+        print(f"flightid: error: {where}{exc.strerror or exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("flightid: interrupted", file=sys.stderr)

@@ -529,8 +529,12 @@ def check_writable(paths: Iterable[Path], force: bool) -> None:
             raise FlightIDError(f"output {p} is a folder; give a file name (or stem) instead")
         if p.exists() and not force:
             raise FlightIDError(f"output {p} exists; use --force to replace it")
-        if not p.parent.exists():
+        if p.parent.exists() and not p.parent.is_dir():
+            raise FlightIDError(f"cannot write {p}: {p.parent} is a file, not a folder")
+        try:
             p.parent.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise FlightIDError(f"cannot create the folder {p.parent} for {p}: {exc.strerror or exc}") from None
 
 
 def _current_umask() -> int:

@@ -190,7 +190,23 @@ def test_folder_where_a_file_goes(cli, case5_files, tmp_path):
         assert_one_line_error(res, "output st.csv is a folder")
         res = cli("compare", "out.json", "-o", "rec.csv", *force, cwd=tmp_path)
         assert res.returncode == 2 and "Traceback" not in res.stderr and len(res.stderr.splitlines()) == 1, res
+    assert_one_line_error(cli("estimate", "rec.csv", "-o", "rec.csv/e.json", cwd=tmp_path),
+                          "cannot write rec.csv/e.json: rec.csv is a file, not a folder")
+    assert_one_line_error(cli("simulate", "--model", "lateral", "--case", "1", "-o", "rec.csv/sub/x", cwd=tmp_path),
+                          "cannot create the folder rec.csv/sub", "Not a directory")
     assert sorted(os.listdir(tmp_path)) == ["out.json", "rec.csv", "rec.json", "st.csv"]
+
+
+def test_file_system_refusals_are_one_line(cli, monkeypatch, tmp_path):
+    """An OSError from below (here: the disk is full) is bad luck, not a bug: exit 2, one line."""
+    import flightid.records as records
+
+    def full(*args, **kwargs):
+        raise OSError(28, "No space left on device", str(tmp_path / "x.csv"))
+
+    monkeypatch.setattr(records.tempfile, "mkstemp", full)
+    res = cli("simulate", "--model", "lateral", "--case", "1", "-o", "x", cwd=tmp_path)
+    assert_one_line_error(res, f"{tmp_path / 'x.csv'}: No space left on device")
 
 
 def test_implausible_value_and_other_separator(cli, case5_files, tmp_path):
