@@ -248,7 +248,7 @@ def main(argv=None) -> int:
     with warnings.catch_warnings():
         # a library warning (an unknown column, a deprecated option) is shown once, in one line
         warnings.simplefilter("once", UserWarning)
-        warnings.simplefilter("once", DeprecationWarning)
+        warnings.filterwarnings("once", category=DeprecationWarning, module="flightid")
         warnings.showwarning = _show_warning
         return _run(args)
 
