@@ -249,14 +249,23 @@ def _read_channels(csv_path: Path) -> pd.DataFrame:
     return data.astype(float)
 
 
+def other_separator(header: str) -> str | None:
+    """How the one column ``header`` of a CSV read with another separator splits: "';'", "a
+    tab" or "'|'", or None when it does not."""
+    for sep, said in OTHER_SEPARATORS.items():
+        if len(header.split(sep)) > 1:
+            return said
+    return None
+
+
 def _refuse_other_separator(csv_path: Path, header: str) -> None:
     """A record is comma-separated; one whose header splits on another separator is refused by
     name rather than read, since such files often write decimal commas too (1,5 for 1.5)."""
-    for sep, said in OTHER_SEPARATORS.items():
-        if len(header.split(sep)) > 1:
-            raise FlightIDError(
-                f"{csv_path.name}: columns are separated by {said}, a record's CSV uses commas "
-                f"(or import it with a column map whose \"delimiter\" is {said})")
+    said = other_separator(header)
+    if said:
+        raise FlightIDError(
+            f"{csv_path.name}: columns are separated by {said}, a record's CSV uses commas "
+            f"(or import it with a column map whose \"delimiter\" is {said})")
 
 
 def validate_frame(data: pd.DataFrame, name: str = "record") -> None:

@@ -135,6 +135,16 @@ def test_cli_import_writes_all_parts_or_none(tmp_path, cli):
     assert "t = 23-25.95 s" in r.stdout
 
 
+def test_csv_with_another_separator(tmp_path):
+    path, mpath, cmap = _csv_file(tmp_path)
+    pd.read_csv(path).to_csv(path, index=False, sep=";")
+    with pytest.raises(FlightIDError) as e:
+        import_file(path, column_map=mpath)
+    assert str(e.value).startswith("flight.csv: columns are separated by ';', not by the map's delimiter ','")
+    (rec,) = import_file(path, column_map=dict(cmap, delimiter=";"))
+    assert np.allclose(rec["V"], 250 * 0.514444)
+
+
 def test_csv_map_errors(tmp_path):
     path, mpath, cmap = _csv_file(tmp_path)
     with pytest.raises(FlightIDError, match="column map"):

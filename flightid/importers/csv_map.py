@@ -30,7 +30,7 @@ import pandas as pd
 
 from ..aircraft import AircraftConstants
 from ..errors import FlightIDError
-from ..records import CHANNELS, FlightRecord, read_json
+from ..records import CHANNELS, FlightRecord, other_separator, read_json
 from ..units import DEG, FT, G0, KT
 
 
@@ -114,6 +114,10 @@ def read_csv_mapped(path: str | Path, column_map) -> FlightRecord:
     except Exception as exc:
         raise FlightIDError(f"cannot read {path}: {str(exc).splitlines()[0]}") from None
     raw.columns = [str(c).strip() for c in raw.columns]
+    said = other_separator(raw.columns[0]) if len(raw.columns) == 1 else None
+    if said:
+        raise FlightIDError(f"{path.name}: columns are separated by {said}, not by the map's delimiter "
+                            f"{m.get('delimiter', ',')!r}: give the map \"delimiter\" (\";\", \"\\t\" or \"|\")")
     data = {}
     for ch, spec in m["columns"].items():
         total = np.zeros(len(raw))
