@@ -10,7 +10,8 @@ MODELS = ("jsbsim", "lateral")
 
 
 def simulate(manoeuvre: Manoeuvre, model: str = "jsbsim", **options):
-    """Fly ``manoeuvre`` in the named model; options as the model's simulate function takes them."""
+    """Fly ``manoeuvre`` in the named model; options as the model's simulate function takes them
+    (in both, ``speed_kts`` is the trim's equivalent airspeed, EAS, in knots)."""
     if model == "lateral":
         from .lateral import simulate_lateral
 

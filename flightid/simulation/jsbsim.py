@@ -477,6 +477,7 @@ def _checked_steps(speed_kts: float, altitude_ft: float, rate_hz: float, integra
 
 
 def _trim_state(fdm) -> dict:
+    """Angles, airspeed, surfaces, throttle and thrust of the trimmed aircraft (SI)."""
     return {
         "alpha": fdm["aero/alpha-rad"], "theta": fdm["attitude/theta-rad"], "V": fdm["velocities/vt-fps"] * FT,
         "de": fdm["fcs/de-rad"], "da": fdm["fcs/da-rad"], "dr": fdm["fcs/dr-rad"],
