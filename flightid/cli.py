@@ -145,10 +145,14 @@ def cmd_simulate(a) -> None:
         record = apply_sensors(record, a.sensors, seed=a.seed)
     csv_path, _ = record.write(a.output, force=a.force)
     print(f"wrote {csv_path} ({len(record)} samples, {record.t[-1]:g} s) and its sidecar")
-    excursion = record.meta.get("excursion") or {}
+    excursion, withheld = record.meta.get("excursion") or {}, record.meta.get("truth_withheld") or []
     if excursion.get("left_linear_range"):
-        no_truth = "" if "truth" in record.meta else "; the sidecar gives no single truth (see truth_spread)"
-        warnings.warn(f"{record.name} left its trim condition: {'; '.join(excursion['reasons'])}{no_truth}")
+        warnings.warn(f"{record.name} left its trim condition: {'; '.join(excursion['reasons'])}")
+    if withheld:
+        lo, hi = record.meta["condition"]["speed_range_kts"]
+        warnings.warn(f"{record.name}: no single true value of {', '.join(withheld)}: their tables vary by more "
+                      f"than {100 * record.meta['truth_tolerance']:g} % over the record's {lo:.1f}-{hi:.1f} kn EAS "
+                      "(the sidecar's truth_spread and truth_at_trim give them)")
 
 
 def cmd_import(a) -> None:

@@ -45,11 +45,10 @@ CHANNELS = {
     "Cn": "-", "thrust": "N", "CL": "-", "CD": "-", "Cm": "-",
 }
 
-#: Columns the contract (CONVENTIONS.md: thrust, longitudinal coefficients), flightid's
-#: importers (mach) or the reconstruction (its smoothed CG states, ``*_s``) also write, which
-#: the lateral stages do not use: read without a warning.
+#: Columns flightid's importers (mach) or the reconstruction (its smoothed CG states, ``*_s``)
+#: also write, which no stage uses: read without a warning.
 OTHER_KNOWN_COLUMNS = {
-    "thrust": "N", "CL": "-", "CD": "-", "Cm": "-", "mach": "-",
+    "mach": "-",
     "u_s": "m/s", "v_s": "m/s", "w_s": "m/s", "V_s": "m/s", "alpha_s": "rad", "beta_s": "rad",
     "phi_s": "rad", "theta_s": "rad", "psi_s": "rad", "h_s": "m",
 }

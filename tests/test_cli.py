@@ -232,16 +232,19 @@ def test_unknown_column_is_mentioned_once(cli, case5_files, tmp_path):
 
 
 def test_simulate_says_when_the_flight_drifted_from_its_trim(cli, tmp_path):
-    """`simulate --model jsbsim --case 5 --duration 480`: the spiral is reported in one warning
-    line and the sidecar holds no 'truth', only the trim values and the spread."""
+    """`simulate --model jsbsim --case 5 --duration 480`: the spiral and the withheld truth are
+    two warning lines; the sidecar's truth holds only what stayed within the tolerance."""
     res = cli("simulate", "--model", "jsbsim", "--case", "5", "--duration", "480", "-o", "long", cwd=tmp_path)
     assert res.returncode == 0, res.stderr
     lines = res.stderr.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("flightid: warning: case5 left its trim condition: "), lines
-    assert "altitude changes by 3917 m" in lines[0] and "no single truth" in lines[0]
+    assert len(lines) == 2, lines
+    assert lines[0].startswith("flightid: warning: case5 left its trim condition: true airspeed changes by ")
+    assert "altitude changes by 3809 m > 300 m" in lines[0]
+    assert lines[1].startswith("flightid: warning: case5: no single true value of Cy_p, Cy_r, Cy_da, ")
+    assert "more than 5 % over the record's 160.0-248.5 kn EAS" in lines[1]
     meta = json.loads((tmp_path / "long.json").read_text())
-    assert "truth" not in meta and meta["truth_at_trim"]["Cn_p"] == -0.115
-    assert meta["truth_spread"]["Cn_p"][1] == pytest.approx(-0.0519, abs=5e-4)
+    assert "Cn_p" not in meta["truth"] and meta["truth_at_trim"]["Cn_p"] == -0.115
+    assert meta["truth_spread"]["Cn_p"][1] == pytest.approx(-0.0501, abs=5e-4)
     assert meta["condition"]["speed_type"].startswith("equivalent airspeed")
     quiet = cli("simulate", "--model", "jsbsim", "--case", "5", "-o", "short", cwd=tmp_path)
     assert quiet.returncode == 0 and quiet.stderr == ""

@@ -384,29 +384,35 @@ def test_large_inputs_fly_and_say_they_left_the_linear_range():
     # beyond 5 deg the sideslip terms fall off: least squares now sees a weaker Cn_beta
     fit = independent_fit(rec)
     assert fit["Cn_beta"] < 0.97 * rec.meta["truth_at_trim"]["Cn_beta"]
-    # and the flight sped up by 10.6 m/s: the tables spread by 12 % over it, no single truth
-    assert "truth" not in rec.meta and rec.meta["excursion"]["truth_spread_max"] > J.TRUTH_SPREAD_TOLERANCE
+    # and the flight sped up by 11 m/s (EAS 160 -> 178 kn): four tables vary by more than 5 %
+    # over it and are withheld from the truth; Cn_beta's (0.281 -> 0.284) is not
+    assert rec.meta["truth_withheld"] == ["Cy_p", "Cy_r", "Cy_da", "Cn_p"]
+    assert "Cn_p" not in rec.meta["truth"] and rec.meta["truth"]["Cn_beta"] == pytest.approx(0.2825, abs=1e-3)
 
 
-def test_a_drifting_flight_says_it_left_its_trim_and_has_no_single_truth():
-    """Case 5 flown for 480 s spirals down: measured 3,917 m lower, 35.7 m/s faster, 61 deg of
-    bank, EAS 160 -> 246 kn. The tables over that range differ by up to 85 % (Cn_p): the
-    sidecar states the range and the trim values, and no 'truth'."""
+def test_a_drifting_flight_says_it_left_its_trim_and_withholds_the_truth_that_drifted():
+    """Case 5 flown for 480 s spirals down: measured 3,809 m lower, 37 m/s faster, 60 deg of
+    bank, EAS 160 -> 248 kn. Ten lateral tables vary by more than 5 % over that range (Cn_p by
+    88 %): the sidecar withholds them from 'truth' and gives their range and trim values."""
     rec = J.simulate_jsbsim(preset("case5"), 160.0, duration=480.0)
     ex, m = rec.meta["excursion"], rec.meta
     assert rec["h"][0] - np.min(rec["h"]) > 3500.0 and np.max(rec["V"]) - rec["V"][0] > 30.0
     assert ex["peak_abs_phi_deg"] > 55.0 and ex["peak_abs_beta_deg"] < J.LINEAR_BETA_DEG
     assert ex["left_linear_range"] is True
     said = " ".join(ex["reasons"])
-    for word in ("true airspeed", "altitude", "|phi|", "no single truth"):
+    for word in ("true airspeed changes by", "altitude changes by", "|phi| reaches"):
         assert word in said, (word, said)
-    assert "truth" not in m and lateral(m["truth_at_trim"]) == ATTAS_REFERENCE_DERIVATIVES[160.0]
+    assert lateral(m["truth_at_trim"]) == ATTAS_REFERENCE_DERIVATIVES[160.0]
     lo, hi = m["condition"]["speed_range_kts"]
     assert 240.0 < hi < 250.0
     assert m["truth_spread"]["Cn_p"] == [pytest.approx(attas_derivatives(lo)["Cn_p"]),
                                          pytest.approx(attas_derivatives(hi)["Cn_p"])]
-    # Cn_p runs from -0.115 to -0.052 over the record: more than half its magnitude
-    assert ex["truth_spread_max"] > 0.5
+    assert len(m["truth_withheld"]) == 10 and {"Cn_p", "Cy_da", "Cn_r", "Cl_r"} <= set(m["truth_withheld"])
+    assert not set(m["truth_withheld"]) & set(m["truth"])
+    for k in ("Cl_p", "Cl_da", "Cn_dr", "Cy_beta"):  # within 5 % over the record: still stated
+        a, b = sorted(m["truth_spread"][k])
+        assert a <= m["truth"][k] <= b and (b - a) / abs(m["truth"][k]) < J.TRUTH_SPREAD_TOLERANCE, k
+    assert {k: m["truth"][k] for k in LONGITUDINAL_160} == LONGITUDINAL_160  # constant in speed
 
 
 @pytest.mark.parametrize("kts, why", [(60.0, "angle of attack"), (400.0, "throttle")])

@@ -58,8 +58,9 @@ LINEAR_SPEED_CHANGE = 0.05          # of the trim true airspeed
 LINEAR_ALTITUDE_CHANGE_M = 300.0
 LINEAR_BANK_DEG = 45.0
 #: Largest relative spread of a derivative's table value over the record, (max - min) /
-#: max(|mean|, TRUTH_MAGNITUDE_FLOOR), for the mean to be stated as the record's truth: a few
-#: per cent is the accuracy the estimators reach on the paper's noisy cases.
+#: max(|mean|, TRUTH_MAGNITUDE_FLOOR), for its mean to be stated as the record's truth: a few
+#: per cent is the accuracy the estimators reach on the paper's noisy cases. The floor keeps
+#: derivatives near zero (Cy_da) from being judged on a vanishing magnitude.
 TRUTH_SPREAD_TOLERANCE = 0.05
 TRUTH_MAGNITUDE_FLOOR = 0.05
 
@@ -202,17 +203,18 @@ def _tables_at(ve_kts: np.ndarray) -> dict[str, np.ndarray]:
     return out
 
 
-def truth_along(ve_kts: np.ndarray) -> tuple[dict, dict, float]:
+def truth_along(ve_kts: np.ndarray) -> tuple[dict, dict, dict]:
     """The tables along an equivalent-airspeed history (knots, one value per sample): (mean of
-    each derivative over the samples, {name: [min, max]}, the largest relative spread
-    (max - min) / max(|mean|, TRUTH_MAGNITUDE_FLOOR) over the derivatives)."""
-    mean, spread, worst = {}, {}, 0.0
+    each derivative over the samples, {name: [min, max]}, {name: relative spread (max - min) /
+    max(|mean|, TRUTH_MAGNITUDE_FLOOR)})."""
+    mean, spread, relative = {}, {}, {}
     for name, v in _tables_at(np.asarray(ve_kts, dtype=float)).items():
-        spread[name] = [float(np.min(v)), float(np.max(v))]
+        lo, hi = float(np.min(v)), float(np.max(v))
+        spread[name] = [lo, hi]
         # a table constant over the record is its value exactly, not a mean with rounding
-        mean[name] = spread[name][0] if spread[name][0] == spread[name][1] else float(np.mean(v))
-        worst = max(worst, (spread[name][1] - spread[name][0]) / max(abs(mean[name]), TRUTH_MAGNITUDE_FLOOR))
-    return mean, spread, worst
+        mean[name] = lo if lo == hi else float(np.mean(v))
+        relative[name] = (hi - lo) / max(abs(mean[name]), TRUTH_MAGNITUDE_FLOOR)
+    return mean, spread, relative
 
 
 def engines() -> dict:
@@ -384,10 +386,9 @@ def _surface_limits() -> dict[str, tuple[float, float]]:
     return out
 
 
-def _excursion(data: pd.DataFrame, trim: dict, truth_spread: float) -> dict:
+def _excursion(data: pd.DataFrame, trim: dict) -> dict:
     """How far the flight went from the trim condition the derivative tables are linear about,
-    judged on sideslip, angle of attack, surfaces, speed, altitude, bank and the spread of the
-    tables' values over the record (``truth_spread``, the largest relative spread)."""
+    judged on sideslip, angle of attack, surfaces, speed, altitude and bank."""
     deg = math.degrees
     beta = float(np.max(np.abs(data["beta"])))
     dalpha = float(np.max(np.abs(data["alpha"] - trim["alpha"])))
@@ -402,9 +403,6 @@ def _excursion(data: pd.DataFrame, trim: dict, truth_spread: float) -> dict:
          f"true airspeed changes by {dV:.1f} m/s > {100 * LINEAR_SPEED_CHANGE:g} % of trim"),
         (dh > LINEAR_ALTITUDE_CHANGE_M, f"altitude changes by {dh:.0f} m > {LINEAR_ALTITUDE_CHANGE_M:g} m"),
         (phi > LINEAR_BANK_DEG, f"|phi| reaches {phi:.1f} deg > {LINEAR_BANK_DEG:g} deg"),
-        (truth_spread > TRUTH_SPREAD_TOLERANCE,
-         f"the derivative tables vary by up to {100 * truth_spread:.0f} % over the record's speed range "
-         f"(> {100 * TRUTH_SPREAD_TOLERANCE:g} %): no single truth"),
     ]
     reasons = [why for failed, why in checks if failed]
     saturated = [ch for ch, (lo, hi) in _surface_limits().items()
@@ -415,10 +413,10 @@ def _excursion(data: pd.DataFrame, trim: dict, truth_spread: float) -> dict:
         "peak_abs_beta": beta, "peak_abs_beta_deg": deg(beta),
         "peak_abs_p": float(np.max(np.abs(data["p"]))), "peak_abs_r": float(np.max(np.abs(data["r"]))),
         "peak_abs_phi_deg": phi, "alpha_excursion": dalpha, "alpha_excursion_deg": deg(dalpha),
-        "speed_change_max": dV, "altitude_change_max": dh, "truth_spread_max": truth_spread,
+        "speed_change_max": dV, "altitude_change_max": dh,
         "linear_range": {"beta_deg": LINEAR_BETA_DEG, "alpha_excursion_deg": LINEAR_ALPHA_EXCURSION_DEG,
                          "speed_change": LINEAR_SPEED_CHANGE, "altitude_change_m": LINEAR_ALTITUDE_CHANGE_M,
-                         "bank_deg": LINEAR_BANK_DEG, "truth_spread": TRUTH_SPREAD_TOLERANCE},
+                         "bank_deg": LINEAR_BANK_DEG},
         "left_linear_range": bool(reasons),
         "reasons": reasons,
     }
@@ -434,9 +432,10 @@ def simulate_jsbsim(manoeuvre: Manoeuvre, speed_kts: float = 160.0, altitude_ft:
 
     The sidecar's ``truth`` is the derivative tables averaged along the record's own EAS
     history, ``truth_spread`` their [min, max] over it and ``truth_at_trim`` their values at
-    the trim speed. When the tables vary by more than TRUTH_SPREAD_TOLERANCE over the record
-    (the flight drifted far from trim), there is no single truth: ``truth`` is left out and
-    the excursion says why. ``noise_pct`` adds the paper's measurement noise (None: the
+    the trim speed. A derivative whose table varies over the record by more than
+    TRUTH_SPREAD_TOLERANCE of its magnitude (the flight drifted far from its trim speed) has
+    no single true value: it is left out of ``truth`` and listed in ``truth_withheld``.
+    ``excursion`` says whether the flight left the tables' linear range. ``noise_pct`` adds the paper's measurement noise (None: the
     manoeuvre's own, e.g. 5 % for case 7). A condition the aircraft cannot trim at raises a
     one-line FlightIDError.
     """
@@ -549,7 +548,8 @@ def _sidecar(manoeuvre: Manoeuvre, condition: dict, data: pd.DataFrame, trim: di
     import jsbsim
 
     speed_kts, altitude_ft = condition["speed_kts"], condition["altitude_ft"]
-    truth, spread, worst = truth_along(ve_kts)
+    mean, spread, relative = truth_along(ve_kts)
+    withheld = [name for name, rel in relative.items() if rel > TRUTH_SPREAD_TOLERANCE]
     meta = {
         "aircraft": aircraft_constants().to_dict(),
         "sensors": {"accel_position": [0.0, 0.0, 0.0]},
@@ -558,10 +558,12 @@ def _sidecar(manoeuvre: Manoeuvre, condition: dict, data: pd.DataFrame, trim: di
                    f"{manoeuvre.describe()}, {speed_kts:g} kn EAS, {altitude_ft:g} ft"),
         "condition": condition,
         "manoeuvre": manoeuvre.name,
-        "truth": truth,
+        "truth": {name: v for name, v in mean.items() if name not in withheld},
         "truth_spread": spread,
+        "truth_withheld": withheld,
+        "truth_tolerance": TRUTH_SPREAD_TOLERANCE,
         "truth_at_trim": truth_derivatives(speed_kts, altitude_ft),
-        "excursion": _excursion(data, trim, worst),
+        "excursion": _excursion(data, trim),
         "simulation": {
             "model": "jsbsim", "jsbsim_version": jsbsim.__version__, "rate_hz": rates_hz[0],
             "integration_hz": rates_hz[1], "integrator": "Adams-Bashforth 3",
@@ -569,8 +571,6 @@ def _sidecar(manoeuvre: Manoeuvre, condition: dict, data: pd.DataFrame, trim: di
             "da, dr, de": "surface positions the aerodynamics saw (trim + manoeuvre through the actuators)",
         },
     }
-    if worst > TRUTH_SPREAD_TOLERANCE:
-        del meta["truth"]  # no single value is the truth of this record; truth_spread says why
     return meta
 
 
