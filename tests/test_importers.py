@@ -16,7 +16,12 @@ from flightid.records import FlightRecord
 
 SHARED = Path(__file__).resolve().parents[1].parent / "shared"
 ATTAS_DIR = SHARED / "reference" / "attas"
-needs_attas = pytest.mark.skipif(not ATTAS_DIR.exists(), reason=f"ATTAS reference data not found at {ATTAS_DIR}")
+
+
+def needs_attas(test):
+    """The real ATTAS records beside the repository: skipped without them, and in the slow set."""
+    skip = pytest.mark.skipif(not ATTAS_DIR.exists(), reason=f"ATTAS reference data not found at {ATTAS_DIR}")
+    return pytest.mark.slow(skip(test))
 
 
 @needs_attas
@@ -115,6 +120,29 @@ def test_csv_time_jump_splits(tmp_path):
     recs = import_file(path, column_map=mpath)
     assert [len(r) for r in recs] == [60, 60]
     assert recs[1].t[0] == pytest.approx(23.0)
+
+
+def test_cli_import_writes_all_parts_or_none(tmp_path, cli):
+    path, mpath, _ = _csv_file(tmp_path, jump=True)
+    (tmp_path / "part_2.json").write_text("{}")  # one of the four files is in the way
+    r = cli("import", path, "--map", mpath, "-o", tmp_path / "part")
+    assert r.returncode == 2 and r.stderr.strip() == (
+        f"flightid: error: output {tmp_path / 'part_2.json'} exists; use --force to replace it"), r.stderr
+    assert not (tmp_path / "part_1.csv").exists() and not (tmp_path / "part_1.json").exists()
+    r = cli("import", path, "--map", mpath, "-o", tmp_path / "part", "--force")
+    assert r.returncode == 0, r.stderr
+    assert [len(FlightRecord.read(tmp_path / f"part_{k}.csv")) for k in (1, 2)] == [60, 60]
+    assert "t = 23-25.95 s" in r.stdout
+
+
+def test_csv_with_another_separator(tmp_path):
+    path, mpath, cmap = _csv_file(tmp_path)
+    pd.read_csv(path).to_csv(path, index=False, sep=";")
+    with pytest.raises(FlightIDError) as e:
+        import_file(path, column_map=mpath)
+    assert str(e.value).startswith("flight.csv: columns are separated by ';', not by the map's delimiter ','")
+    (rec,) = import_file(path, column_map=dict(cmap, delimiter=";"))
+    assert np.allclose(rec["V"], 250 * 0.514444)
 
 
 def test_csv_map_errors(tmp_path):
