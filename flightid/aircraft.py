@@ -106,7 +106,8 @@ def get_aircraft(name: str) -> AircraftConstants:
 
 
 #: The ATTAS lateral-directional derivatives at 1 deg landing flap (the Delta-method paper's
-#: reference columns, half-span normalisation, about the CG), by indicated airspeed in knots.
+#: reference columns, half-span normalisation, about the CG), by equivalent airspeed in knots (the
+#: paper's indicated airspeed, taken as equivalent airspeed throughout the toolkit).
 #: The 250 kn Cn_da is not legible in the paper and is kept 0.
 ATTAS_REFERENCE_DERIVATIVES = {
     160.0: {"Cy_0": 0.0, "Cy_beta": -1.132, "Cy_p": 0.303, "Cy_r": 0.727, "Cy_da": 0.029, "Cy_dr": 0.191,
@@ -118,9 +119,9 @@ ATTAS_REFERENCE_DERIVATIVES = {
 }
 
 
-def attas_derivatives(indicated_kts: float = 160.0) -> dict:
-    """ATTAS reference derivatives at an indicated airspeed, linear in speed between 160 and 250 kn
+def attas_derivatives(eas_kts: float = 160.0) -> dict:
+    """ATTAS reference derivatives at an equivalent airspeed (kn), linear in speed between 160 and 250 kn
     (held constant outside), as the 3-DOF reference model uses them."""
     lo, hi = ATTAS_REFERENCE_DERIVATIVES[160.0], ATTAS_REFERENCE_DERIVATIVES[250.0]
-    w = min(max((float(indicated_kts) - 160.0) / 90.0, 0.0), 1.0)
+    w = min(max((float(eas_kts) - 160.0) / 90.0, 0.0), 1.0)
     return {k: (1 - w) * lo[k] + w * hi[k] for k in lo}

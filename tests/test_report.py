@@ -482,3 +482,8 @@ def test_a_record_that_left_its_trim_condition_says_so(tmp_path):
     md = compare({"ls": make_estimator("ls").fit(rec2)}, truth=rec2, records=[rec2], output_dir=tmp_path / "rep2",
                  figures=False).markdown.read_text()
     assert "flew away" not in md
+    # A sidecar whose truth is stated along the record's own condition (JSBSim's truth_spread):
+    # no trim-condition note, only the derivatives withheld for varying too much.
+    rec.meta.update(truth_spread={k: [v, v] for k, v in rec.meta["truth"].items()}, truth_withheld=["Cn_p"])
+    md = compare({"ls": est}, truth=rec, records=[rec], output_dir=tmp_path / "rep3", figures=False).markdown.read_text()
+    assert "flew away" not in md and "no single true value for Cn_p" in md

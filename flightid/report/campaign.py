@@ -288,7 +288,7 @@ def campaign_report(results, output_dir: str | Path, force: bool = False, name: 
     files[out / "summary.md"] = summary_markdown(table, summary, name, figures)
     files[out / "summary.csv"] = summary.to_csv(index=False, float_format="%.10g", lineterminator="\n")
     check_writable(list(files), force)
-    atomic_write(files)
+    atomic_write(files, force=force)
     return list(files)
 
 

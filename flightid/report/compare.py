@@ -184,7 +184,7 @@ def write(out: Path, doc: Document, cmp: Comparison, summary: pd.DataFrame, forc
     files[summary_path] = summary.to_csv(float_format="%.6g", lineterminator="\n")
     files[md_path] = to_markdown(doc)
     files[html_path] = to_html(doc)
-    atomic_write(files)
+    atomic_write(files, force=force)
     return ReportResult(out, md_path, html_path, csv_path, summary_path, fig_paths, cmp.table, summary, cmp.labels,
                         S.warning_lines(cmp), S.unique(cmp.skipped), cmp.reference,
                         cmp.reference_label if cmp.reference is not None else None)

@@ -2,8 +2,8 @@
 reference belong to, and the built-in ATTAS reference brought to the records' speed.
 
 The ATTAS tables (:data:`flightid.aircraft.ATTAS_REFERENCE_DERIVATIVES`) are given at 160 and
-250 kn, the speed scale the 3-DOF model schedules them on (indicated, taken as equivalent
-airspeed). A built-in table compared against records flown elsewhere in that range is replaced
+250 kn, the speed scale both simulators schedule them on (equivalent airspeed; the paper's
+indicated airspeed taken as equivalent). A built-in table compared against records flown elsewhere in that range is replaced
 by the linear interpolation to the records' mean equivalent airspeed; outside it, the report
 says that it compares different conditions.
 """
@@ -129,9 +129,20 @@ def reference_at_condition(values: dict | None, label: str, conditions: list[Con
 
 
 def truth_notes(records: list[FlightRecord], conditions: list[Condition]) -> list[str]:
-    """Where a simulated record's mean condition left the trim condition its truth belongs to."""
+    """Where a simulated record's mean condition left the condition its truth belongs to.
+
+    A sidecar with ``truth_spread`` states the truth along the record's own condition (the
+    tables' mean over the record; derivatives that varied too much are in ``truth_withheld``):
+    only the withheld names are noted. An older sidecar's truth belongs to the trim condition.
+    """
     notes = []
     for rec, cond in zip(records, conditions):
+        if "truth_spread" in rec.meta:
+            withheld = rec.meta.get("truth_withheld") or []
+            if withheld:
+                notes.append(f"Record {rec.name}: no single true value for {', '.join(withheld)} (the tables "
+                             "vary along the record's flight condition); those derivatives are not judged.")
+            continue
         trim = truth_condition(rec)
         if trim is None:
             continue

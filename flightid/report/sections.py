@@ -205,7 +205,7 @@ def condition_section(cmp) -> Section:
         return sec.add("No record available: the flight condition is not known.")
     header = ["", "TAS", "EAS kn (range)", "altitude ft", "Mach", "mass kg"]
     notes = ["Records: means over the record. EAS = TAS √(ρ/ρ0). The ATTAS tables are scheduled on "
-             "indicated airspeed, taken as equivalent airspeed."]
+             "equivalent airspeed (the paper's indicated airspeed, taken as equivalent)."]
     sec.add(Table(header, [_cond_row(c) for c in conds], notes))
     for note in cmp.condition_notes:
         sec.add(note)

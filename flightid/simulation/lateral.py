@@ -116,7 +116,7 @@ def integrate_rk4_stages(x0, h, start, mid, end, u, w, theta, rho, derivs, cubic
 
 
 def trim_condition(speed_kts: float, altitude_ft: float, aircraft: AircraftConstants) -> dict:
-    """The frozen longitudinal trim of the 3-DOF model: level flight at the given indicated speed."""
+    """The frozen longitudinal trim of the 3-DOF model: level flight at the given equivalent airspeed."""
     if not 40.0 <= speed_kts <= 600.0:
         raise FlightIDError(f"speed {speed_kts:g} kn is outside the 3-DOF model's range (40-600 kn)")
     if not 0.0 <= altitude_ft <= 36000.0:
@@ -126,7 +126,7 @@ def trim_condition(speed_kts: float, altitude_ft: float, aircraft: AircraftConst
     V = true_airspeed(speed_kts, altitude_ft)
     CL = aircraft.mass * G0 / (0.5 * rho * V * V * aircraft.S)
     alpha = (CL - CL_0_NOMINAL) / CL_ALPHA_NOMINAL
-    return {"speed_kts": speed_kts, "altitude_ft": altitude_ft, "h": h, "rho": rho, "V": V,
+    return {"speed_kts": speed_kts, "speed_type": "equivalent airspeed (EAS, knots)", "altitude_ft": altitude_ft, "h": h, "rho": rho, "V": V,
             "alpha": alpha, "theta": alpha, "CL": CL}
 
 
