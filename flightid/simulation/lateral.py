@@ -126,7 +126,8 @@ def trim_condition(speed_kts: float, altitude_ft: float, aircraft: AircraftConst
     V = true_airspeed(speed_kts, altitude_ft)
     CL = aircraft.mass * G0 / (0.5 * rho * V * V * aircraft.S)
     alpha = (CL - CL_0_NOMINAL) / CL_ALPHA_NOMINAL
-    return {"speed_kts": speed_kts, "speed_type": "equivalent airspeed (EAS, knots)", "altitude_ft": altitude_ft, "h": h, "rho": rho, "V": V,
+    return {"speed_kts": speed_kts, "speed_type": "equivalent airspeed (EAS, knots)", "altitude_ft": altitude_ft,
+            "h": h, "rho": rho, "V": V,
             "alpha": alpha, "theta": alpha, "CL": CL}
 
 
