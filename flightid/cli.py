@@ -67,9 +67,24 @@ def build_parser() -> argparse.ArgumentParser:
     _add_output(p, "output stem (several manoeuvres: STEM_1, STEM_2, ...)")
 
     p = sub.add_parser("reconstruct", help="data-compatibility check: flight-path reconstruction",
-                       description="Estimate sensor biases, scale factors and delays with an EKF and RTS smoother; "
-                                   "write corrected records.")
+                       description="Estimate sensor biases, scale factors, delays (and, if asked, instrument "
+                                   "misalignments) with an EKF and RTS smoother; write corrected records.",
+                       epilog="The options have the names of the [reconstruction] keys of a run file: "
+                              "--biases ax,p is biases = [\"ax\", \"p\"], --fix bias_p=0.001 is "
+                              "fix = {bias_p = 0.001}. 'none' gives an empty list.")
     p.add_argument("records", nargs="+", help="records (STEM.csv) of one flight, analysed together")
+    p.add_argument("--observe", default=None, metavar="CH,CH",
+                   help="observed channels (default V,alpha,beta,phi,theta,psi,h)")
+    p.add_argument("--biases", default=None, metavar="CH,CH", help="channels whose bias is estimated "
+                   "(default ax,ay,az,p,q,r,alpha,beta)")
+    p.add_argument("--scales", default=None, metavar="CH,CH", help="flow angles whose scale factor is estimated "
+                   "(default alpha,beta)")
+    p.add_argument("--delay-channels", default=None, metavar="CH,CH", help="channels whose delay is searched "
+                   "(default alpha,beta,V,phi,theta)")
+    p.add_argument("--misalignment", default=None, metavar="accel,gyro",
+                   help="instrument triads whose misalignment angles are estimated (default none)")
+    p.add_argument("--fix", type=_name_value, action="append", default=[], metavar="NAME=VALUE",
+                   help="hold a sensor error at a known value, e.g. bias_p=0.001, delay_beta=0.1 (repeatable)")
     p.add_argument("--no-delays", action="store_true", help="do not search for time delays")
     _add_output(p, "output stem (several records: STEM_1, STEM_2, ...)")
 
@@ -171,9 +186,36 @@ def cmd_import(a) -> None:
 
 
 def cmd_reconstruct(a) -> None:
-    from .reconstruction import reconstruct_cli
+    """``flightid reconstruct IN.csv [IN2.csv ...] -o STEM``: reconstruct, write, summarise."""
+    from .reconstruction import FlightPathReconstruction
+    from .records import check_writable, read_records, record_paths
 
-    reconstruct_cli(a)
+    options = {key: getattr(a, key) for key in ("observe", "biases", "scales", "delay_channels", "misalignment")
+               if getattr(a, key) is not None}
+    if a.fix:
+        options["fix"] = dict(a.fix)
+    if a.no_delays:
+        options["estimate_delays"] = False
+    estimator = FlightPathReconstruction(**options)
+    estimator._checked_options()  # a misspelt channel is refused before any work
+    records = read_records(a.records)
+    stems = [a.output] if len(records) == 1 else [f"{a.output}_{i + 1}" for i in range(len(records))]
+    for s in stems:  # check every output before any work
+        check_writable(record_paths(s), a.force)
+    result = estimator.fit(records)
+    print(result.summary())
+    if result.delay_cost:
+        print("")
+        print("delay search (cost above its minimum, by delay):")
+        for ch, c in result.delay_cost.items():
+            pts = "  ".join(f"{d:.2f}:{v:.0f}" for d, v in zip(c["delay"], c["cost"]))
+            print(f"  {ch:<6} {pts}")
+    for w in result.warnings:
+        print(f"warning: {w}")
+    for rec, s in zip(result.records, stems):
+        csv_path, _ = rec.write(s, force=a.force)
+        print(f"wrote {csv_path} ({len(rec)} samples)")
+    print(f"time {result.timing_s:.2f} s")
 
 
 def cmd_estimate(a) -> None:

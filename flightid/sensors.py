@@ -12,6 +12,19 @@ Two entry points:
   by linear interpolation), a scale factor, a bias and noise, in that order, so that
   ``x_measured(t) = scale * x_true_at_sensor(t - delay) + bias + noise`` (CONVENTIONS.md).
 
+Instrument misalignment: the accelerometer triad and the rate-gyro triad may each be mounted
+a small angle off the body axes, ``accel_misalignment`` / ``gyro_misalignment`` = [phi, theta,
+psi] in radians. The instrument axes are the body axes turned by the 3-2-1 sequence (psi about
+z, then theta about the new y, then phi about the new x), as the Euler angles turn the earth
+axes into the body axes; the triad reads the components of the true vector in its own axes,
+
+    [ax, ay, az]_measured = R(phi, theta, psi) @ [ax, ay, az]_true_at_sensor
+
+(:func:`misalignment_matrix`; to first order ax_m = ax + psi ay - theta az, ay_m = ay - psi ax
++ phi az, az_m = az + theta ax - phi ay, and the same for p, q, r), applied before the per-channel
+errors above; the gyro's angular accelerations pdot, qdot, rdot turn with it. The corrected
+value is R^T (measured - bias).
+
 The true errors are written to ``meta["sensor_truth"]`` (no estimator reads it), the sensor
 positions (metres from the CG, body axes) to ``meta["sensors"]``.
 
@@ -21,6 +34,8 @@ Specification (preset or JSON file)::
       "accel_position": [x, y, z],      # m; from the CG, or from reference_point if given
       "flow_position": [x, y, z],       # alpha/beta vanes and airspeed probe
       "reference_point": [x, y, z],     # optional: origin of the experimental axis system, m from the CG
+      "accel_misalignment": [phi, theta, psi],  # optional: rad, accelerometer triad against the body axes
+      "gyro_misalignment": [phi, theta, psi],   # optional: rad, rate-gyro triad
       "noise_pct": 1.0,                 # optional: % of max |x| on every channel in noise_channels
       "noise_channels": ["beta", ...],  # optional (default: the paper's channels)
       "channels": {"beta": {"bias": 0.004, "scale": 1.05, "delay": 0.12,
@@ -31,9 +46,11 @@ Specification (preset or JSON file)::
 from __future__ import annotations
 
 import copy
+import math
 from pathlib import Path
 
 import numpy as np
+from numba import njit
 
 from .aircraft import ATTAS_GEOMETRY
 from .coefficients import accel_at
@@ -49,7 +66,11 @@ NOISE_CHANNELS = ("beta", "p", "r", "phi", "ay", "pdot", "rdot")
 SENSOR_CHANNELS = tuple(c for c in CHANNELS if c not in ("t", "qbar", "Cy", "Cl", "Cn"))
 
 _SPEC_KEYS = {"name", "description", "accel_position", "flow_position", "reference_point", "noise_pct",
-              "noise_channels", "channels"}
+              "noise_channels", "channels", "accel_misalignment", "gyro_misalignment"}
+#: The instrument triads that may be misaligned, with the channels each one measures.
+TRIADS = {"accel": ("ax", "ay", "az"), "gyro": ("p", "q", "r")}
+#: A misalignment larger than this (rad, about 6 deg) is a wrong sign or unit, not a mounting error.
+MAX_MISALIGNMENT = 0.1
 _CHANNEL_KEYS = {"bias", "scale", "delay", "noise_std", "noise_pct"}
 
 #: Named sensor specifications. ``default`` is what ``flightid demo`` flies with.
@@ -137,13 +158,17 @@ def load_spec(spec: str | dict) -> dict:
     unknown = set(out) - _SPEC_KEYS
     if unknown:
         raise FlightIDError(f"{where}: unknown key(s) {', '.join(sorted(unknown))} (known: {', '.join(sorted(_SPEC_KEYS))})")
-    for key in ("accel_position", "flow_position", "reference_point"):
+    for key in ("accel_position", "flow_position", "reference_point", "accel_misalignment", "gyro_misalignment"):
         if key in out:
+            what = "[phi, theta, psi] in radians" if key.endswith("misalignment") else "[x, y, z] in metres"
             try:
                 vec = [float(v) for v in out[key]]
                 assert len(vec) == 3 and all(np.isfinite(vec))
             except Exception:
-                raise FlightIDError(f"{where}: '{key}' must be [x, y, z] in metres") from None
+                raise FlightIDError(f"{where}: '{key}' must be {what}") from None
+            if key.endswith("misalignment") and max(abs(v) for v in vec) > MAX_MISALIGNMENT:
+                raise FlightIDError(f"{where}: '{key}' {vec} is more than {MAX_MISALIGNMENT} rad: "
+                                    "degrees where radians are expected?")
             out[key] = vec
     chans = out.get("channels", {}) or {}
     if not isinstance(chans, dict):
@@ -199,6 +224,46 @@ def flow_at(V, alpha, beta, omega: np.ndarray, displacement):
     return Vf, np.arctan2(vel[:, 2], vel[:, 0]), np.arcsin(vel[:, 1] / Vf)
 
 
+@njit(cache=True)
+def misalignment_matrix(phi: float, theta: float, psi: float) -> np.ndarray:
+    """R(phi, theta, psi): components in the body axes -> in the axes of an instrument triad
+    turned by the 3-2-1 sequence psi, theta, phi (measured = R @ true; the inverse is R.T)."""
+    sf, cf, st, ct, sp, cp = math.sin(phi), math.cos(phi), math.sin(theta), math.cos(theta), math.sin(psi), math.cos(psi)
+    R = np.empty((3, 3))
+    R[0, 0], R[0, 1], R[0, 2] = ct * cp, ct * sp, -st
+    R[1, 0], R[1, 1], R[1, 2] = sf * st * cp - cf * sp, sf * st * sp + cf * cp, sf * ct
+    R[2, 0], R[2, 1], R[2, 2] = cf * st * cp + sf * sp, cf * st * sp - sf * cp, cf * ct
+    return R
+
+
+def misaligned(vectors: np.ndarray, angles, inverse: bool = False) -> np.ndarray:
+    """Rows of ``vectors`` (n, 3) as a triad misaligned by ``angles`` reads them (R @ v), or with
+    ``inverse`` the body-axis vectors such a triad's readings stand for (R.T @ v)."""
+    R = misalignment_matrix(*(float(a) for a in angles))
+    return vectors @ (R if inverse else R.T)
+
+
+def _misalign(record: FlightRecord, data, spec: dict) -> dict:
+    """Turn the accelerometer and rate-gyro readings (and pdot, qdot, rdot with the gyro) into the
+    misaligned triads' axes; the angles used, by triad."""
+    used = {}
+    for triad, chans in TRIADS.items():
+        angles = spec.get(f"{triad}_misalignment")
+        if angles is None or not any(angles):
+            continue
+        groups = [chans] + ([("pdot", "qdot", "rdot")] if triad == "gyro" else [])
+        for group in groups:
+            if not all(c in data for c in group):
+                if group is chans:
+                    record.require(chans, f"{triad} misalignment")
+                continue
+            v = misaligned(np.column_stack([data[c].to_numpy(dtype=float) for c in group]), angles)
+            for i, c in enumerate(group):
+                data[c] = v[:, i]
+        used[f"{triad}_misalignment"] = [float(a) for a in angles]
+    return used
+
+
 def delayed(t: np.ndarray, x: np.ndarray, delay: float) -> np.ndarray:
     """x(t - delay) by linear interpolation (fractional delays); the first value is held before
     the record starts."""
@@ -251,6 +316,7 @@ def apply_sensors(record: FlightRecord, spec: str | dict, seed: int = 0) -> Flig
         truth_pos["flow_position"] = new.tolist()
     if "reference_point" in s:
         sensors["reference_point"] = ref.tolist()
+    truth_pos.update(_misalign(record, data, s))
 
     # Noise amplitudes from the true signals, before any error is applied.
     noise_std = {}

@@ -42,6 +42,9 @@ from flightid.simulation import simulate  # noqa: E402
 
 
 def true_values(st: dict, kind: str, ch: str) -> float:
+    if kind == "misalignment":  # ch is e.g. "gyro_psi"; the truth is [phi, theta, psi] by triad
+        triad, angle = ch.split("_")
+        return float((st.get(f"{triad}_misalignment") or [0.0, 0.0, 0.0])[("phi", "theta", "psi").index(angle)])
     return float((st.get(kind) or {}).get(ch, 1.0 if kind == "scale" else 0.0))
 
 
@@ -72,8 +75,8 @@ def run(args) -> dict:
         t0 = time.perf_counter()
         res = FlightPathReconstruction(**options).fit(meas)
         times.append(time.perf_counter() - t0)
-        held = res.held if hasattr(res, "held") else {}
-        for kind in ("bias", "scale", "delay"):
+        held = res.held
+        for kind in ("bias", "scale", "delay", "misalignment"):
             for ch, v in getattr(res, kind).items():
                 tv = true_values(st, kind, ch)
                 if kind == "bias" and f"scale_{ch}" in held and true.has(ch):

@@ -43,14 +43,14 @@ class HeldInitialStates(FlightPathReconstruction):
         super().__init__(**options)
         self.v0 = v0
 
-    def _initial_state(self, z, uin, rf, params):
-        x = FlightPathReconstruction._initial_state(z, uin, rf, params)
+    def initial_state(self, z, uin, rf, params):
+        x = FlightPathReconstruction.initial_state(z, uin, rf, params)
         x[1] = self.v0
         return x
 
-    def _priors(self):
-        _, P0par = super()._priors()
-        return np.diag(np.array([1e-3, 1e-3, 1e-3, 1e-5, 1e-5, 1e-5, 1e-2]) ** 2), P0par
+    @staticmethod
+    def initial_covariance():
+        return np.diag(np.array([1e-3, 1e-3, 1e-3, 1e-5, 1e-5, 1e-5, 1e-2]) ** 2)
 
 
 VARIANTS = {

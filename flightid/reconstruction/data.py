@@ -1,0 +1,172 @@
+"""The records as the reconstruction sees them: inputs, observations, gravity, noise levels."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import FlightIDError
+from ..records import FlightRecord
+from ..units import G0
+from .model import INPUTS, NZ, OBSERVATIONS
+
+MIN_RECONSTRUCTION_SAMPLES = 50
+#: Lower limits of the noise levels (sensor resolution), per channel, SI units.
+NOISE_FLOOR = {"ax": 2e-3, "ay": 2e-3, "az": 2e-3, "p": 2e-5, "q": 2e-5, "r": 2e-5,
+               "V": 0.02, "alpha": 5e-5, "beta": 5e-5, "phi": 5e-5, "theta": 5e-5, "psi": 5e-5, "h": 0.1}
+#: Observations a record may lack (or carry as a constant placeholder) without a warning.
+OPTIONAL_OBSERVATIONS = ("psi", "h")
+
+
+def normal_gravity(latitude_deg: float, h_m: float = 0.0) -> float:
+    """WGS84 normal gravity (gravitation plus the centrifugal part of the Earth's rotation,
+    what a plumb line feels) at a geodetic latitude and height above the ellipsoid: Somigliana's
+    formula with the second-order free-air correction (NIMA TR8350.2, eqs. 4-1 and 4-3)."""
+    a, f, m = 6378137.0, 1.0 / 298.257223563, 0.00344978650684
+    s2 = math.sin(math.radians(latitude_deg)) ** 2
+    g0 = 9.7803253359 * (1.0 + 0.00193185265241 * s2) / math.sqrt(1.0 - 0.00669437999013 * s2)
+    return g0 * (1.0 - 2.0 / a * (1.0 + f + m - 2.0 * f * s2) * h_m + 3.0 * h_m * h_m / (a * a))
+
+
+def record_latitude(rec: FlightRecord) -> float | None:
+    """The record's geodetic latitude in degrees from its sidecar (``condition.latitude_deg``),
+    None when the sidecar does not say."""
+    cond = rec.meta.get("condition")
+    lat = cond.get("latitude_deg") if isinstance(cond, dict) else None
+    if lat is None:
+        return None
+    try:
+        lat = float(lat)
+    except (TypeError, ValueError):
+        raise FlightIDError(f"{rec.name}: condition.latitude_deg is not a number: {lat!r}") from None
+    if not -90.0 <= lat <= 90.0:
+        raise FlightIDError(f"{rec.name}: condition.latitude_deg {lat:g} is outside -90..90")
+    return lat
+
+
+def gravity_of(rec: FlightRecord, gravity) -> tuple[float, str]:
+    """The acceleration of gravity for ``rec`` under the option ``gravity`` ("wgs84",
+    "standard" or a value) and where it came from."""
+    if not isinstance(gravity, str):
+        return float(gravity), "given"
+    if gravity == "standard":
+        return G0, "standard gravity"
+    lat = record_latitude(rec)
+    if lat is None:
+        return G0, "standard gravity (the sidecar gives no condition.latitude_deg)"
+    h = float(np.nanmean(rec["h"])) if rec.has("h") else 0.0
+    return normal_gravity(lat, h), f"WGS84 normal gravity at latitude {lat:.4f} deg, h {h:.0f} m"
+
+
+def noise_level(x: np.ndarray) -> float:
+    """Robust white-noise std of a sampled signal from its second differences
+    (var(d2 n) = 6 var(n); the median absolute deviation ignores the manoeuvre's own curvature)."""
+    d2 = x[2:] - 2.0 * x[1:-1] + x[:-2]
+    return float(1.4826 * np.median(np.abs(d2 - np.median(d2))) / math.sqrt(6.0))
+
+
+def shift(t: np.ndarray, x: np.ndarray, delay: float) -> np.ndarray:
+    """x(t + delay): a channel with its delay shifted out; NaN beyond the record's end."""
+    if delay == 0:
+        return x.copy()
+    return np.interp(t + delay, t, x, left=np.nan, right=np.nan)
+
+
+@dataclass
+class Segment:
+    """One record prepared for the filter."""
+
+    record: FlightRecord
+    t: np.ndarray
+    inputs: np.ndarray        # (n, 7): ax, ay, az at the CG, p, q, r (measured, errors in), g
+    obs: np.ndarray           # (n, 7): measured observations (psi unwrapped), NaN where absent
+    omega_dot: np.ndarray     # (n, 3)
+    accel_position: np.ndarray
+    flow_position: np.ndarray
+    gravity: float            # m/s^2, the kinematics' g for this record
+    gravity_source: str
+    dead: tuple = ()          # observed channels left out because they are constant
+
+
+def _check_input(rec: FlightRecord, ch: str) -> None:
+    x = rec[ch]
+    if np.ptp(x) == 0:
+        raise FlightIDError(f"{rec.name}: channel '{ch}' is constant ({x[0]:g} in every sample): a dead sensor; "
+                            f"{ch} drives the kinematics (an input, not an observation) and cannot be left out "
+                            "of the flight-path reconstruction")
+
+
+def _observations(rec: FlightRecord, observe) -> tuple[np.ndarray, tuple]:
+    """The observation matrix (NaN columns for the channels not observed) and the observed
+    channels left out because they are constant (a dead sensor)."""
+    obs = np.full((len(rec), NZ), np.nan)
+    dead = []
+    for i, ch in enumerate(OBSERVATIONS):
+        if ch not in observe or not rec.has(ch):
+            continue
+        if np.ptp(rec[ch]) == 0:
+            if ch not in OPTIONAL_OBSERVATIONS:
+                dead.append(ch)
+            continue
+        obs[:, i] = np.unwrap(rec[ch]) if ch == "psi" else rec[ch]
+    return obs, tuple(dead)
+
+
+def segment(rec: FlightRecord, observe, sensor_positions: str, gravity) -> Segment:
+    """``rec`` checked and prepared: accelerations transferred to the CG, observations chosen."""
+    from ..coefficients import angular_accelerations, transfer_to_cg
+
+    rec.validate("reconstruct")
+    if len(rec) < MIN_RECONSTRUCTION_SAMPLES:
+        raise FlightIDError(f"{rec.name}: too few samples ({len(rec)}) for a flight-path reconstruction; "
+                            f"at least {MIN_RECONSTRUCTION_SAMPLES} are needed")
+    for ch in INPUTS:
+        _check_input(rec, ch)
+    omega = np.column_stack([rec["p"], rec["q"], rec["r"]])
+    omega_dot = np.column_stack(angular_accelerations(rec))
+    if sensor_positions == "cg":
+        pa, pf = np.zeros(3), np.zeros(3)
+    else:
+        pa, pf = rec.sensor_position("accel_position"), rec.sensor_position("flow_position")
+    a_cg = transfer_to_cg(np.column_stack([rec["ax"], rec["ay"], rec["az"]]), omega, omega_dot, pa)
+    g, g_source = gravity_of(rec, gravity)
+    inputs = np.column_stack([a_cg, omega, np.full(len(rec), g)])
+    obs, dead = _observations(rec, observe)
+    return Segment(rec, rec.t, inputs, obs, omega_dot, pa, pf, g, g_source, dead)
+
+
+def segments(records, observe, sensor_positions: str, gravity, warnings: list) -> list[Segment]:
+    """Every record prepared (one sample interval for all); a warning for each dead channel."""
+    segs = []
+    for rec in records:
+        if segs and abs(rec.dt - segs[0].record.dt) > 1e-3 * segs[0].record.dt:
+            raise FlightIDError(f"{rec.name}: sample interval {rec.dt:g} s differs from "
+                                f"{segs[0].record.name}'s {segs[0].record.dt:g} s; resample first")
+        s = segment(rec, observe, sensor_positions, gravity)
+        for ch in s.dead:
+            warnings.append(f"{rec.name}: channel '{ch}' is constant ({rec[ch][0]:g} in every sample), a dead "
+                            f"sensor: left out of the observations; its corrected values are the reconstructed "
+                            f"{ch}_s")
+        segs.append(s)
+    if all(np.all(np.isnan(s.obs)) for s in segs):
+        raise FlightIDError("reconstruction: no channel left to observe")
+    return segs
+
+
+def noise_levels(segs, given: dict, output_error_noise: dict | None) -> tuple[np.ndarray, np.ndarray]:
+    """Input and observation noise std (``given``, or estimated with a floor; the inputs'
+    ``output_error_noise`` where the inputs are taken as exact)."""
+    def level(ch, arrays):
+        if ch in given:
+            return float(given[ch])
+        vals = [noise_level(a[np.isfinite(a)]) for a in arrays if np.sum(np.isfinite(a)) > 10]
+        return max(float(np.median(vals)) if vals else 0.0, NOISE_FLOOR[ch])
+
+    if output_error_noise is not None:
+        sig_in = np.array([output_error_noise[ch] for ch in INPUTS])
+    else:
+        sig_in = np.array([level(ch, [s.inputs[:, i] for s in segs]) for i, ch in enumerate(INPUTS)])
+    sig_z = np.array([level(ch, [s.obs[:, i] for s in segs]) for i, ch in enumerate(OBSERVATIONS)])
+    return sig_in, sig_z

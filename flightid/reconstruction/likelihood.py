@@ -1,0 +1,360 @@
+"""The maximum-likelihood estimator of the sensor errors (the filter-error method), the
+state-noise level and the delay search, on one fit's data.
+
+A :class:`Fit` holds everything one ``FlightPathReconstruction.fit`` call works on (the
+prepared records, noise levels, which parameters are free, fixed or held, the state-noise
+multipliers), so that one estimator object can run any number of fits.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import FlightIDError
+from .data import NOISE_FLOOR, shift
+from .filter import OUTPUTS, ekf, ekf_filterpy, rts
+from .model import NEUTRAL, NK, NP, NZ, OBSERVATIONS, PARAMETER_NAMES, PARAMETERS, PSI, STATES, observe
+
+#: Prior standard deviations of the parameters (biases in the channel's unit; scales -;
+#: misalignment angles rad).
+PARAMETER_PRIOR = {"ax": 0.5, "ay": 0.5, "az": 0.5, "p": 0.02, "q": 0.02, "r": 0.02,
+                   "alpha": 0.05, "beta": 0.05, "alpha_scale": 0.2, "beta_scale": 0.2, "misalignment": 0.02}
+#: Default kinematic-state noise, std per sqrt(s) (m/s, rad, m), and the groups whose level is
+#: chosen by the likelihood as a multiple of it from :data:`STATE_NOISE_GRID`.
+STATE_NOISE = {"u": 0.05, "v": 0.05, "w": 0.05, "phi": 2e-4, "theta": 2e-4, "psi": 2e-4, "h": 0.05}
+STATE_GROUP = {"u": "velocity", "v": "velocity", "w": "velocity", "h": "height",
+               "phi": "attitude", "theta": "attitude", "psi": "attitude"}
+STATE_NOISE_GRID = 10.0 ** np.arange(-3.0, 2.01, 0.5)
+#: With ``output_error``: input noise (std per sample) and state noise (per sqrt(s)) small enough
+#: to make the filter an output-error method, large enough to keep its covariances regular.
+OUTPUT_ERROR_NOISE = {"ax": 1e-4, "ay": 1e-4, "az": 1e-4, "p": 1e-6, "q": 1e-6, "r": 1e-6,
+                      "u": 1e-4, "v": 1e-4, "w": 1e-4, "h": 1e-4, "phi": 1e-7, "theta": 1e-7, "psi": 1e-7}
+#: A flow-angle scale factor is estimated only where the channel's variation over the records
+#: is at least this many times its noise ...
+MIN_SCALE_EXCITATION = 3.0
+#: ... and its estimated std is at most this; otherwise it is held at 1 (not identifiable).
+MAX_SCALE_STD = 0.02
+#: A misalignment angle whose estimated std exceeds this (rad, 0.17 deg) is held at 0: the
+#: manoeuvres do not separate it from the biases (e.g. an accelerometer pitch angle, seen only
+#: through az times the angle, is a second ax bias while az stays near -g).
+MAX_MISALIGNMENT_STD = 3e-3
+#: How a parameter held by the data is described, and its held value.
+_HELD_AT = {"scale": "1", "misalignment": "0"}
+
+
+@dataclass
+class Fit:
+    """One fit's data and state. ``opts``: the estimator's checked options (a namespace with
+    the constructor's names); ``segs``: the prepared records."""
+
+    opts: object
+    segs: list
+    sig_in: np.ndarray
+    sig_z: np.ndarray
+    requested: set                      # parameter names the options ask to estimate
+    fixed: dict                         # parameter name -> value held by the user
+    held: dict = field(default_factory=dict)          # name -> why the data cannot determine it
+    state_scale: dict = field(default_factory=dict)   # state-noise multiplier by group
+
+    @property
+    def dt(self) -> float:
+        return self.segs[0].record.dt
+
+    # -- parameters --
+    def prior_std(self) -> np.ndarray:
+        """Prior std of each parameter, 0 where it is not free (not asked for, fixed or held)."""
+        std = np.zeros(NP)
+        for i, (kind, ch) in enumerate(PARAMETERS):
+            name = PARAMETER_NAMES[i]
+            if name in self.requested and name not in self.fixed and name not in self.held:
+                std[i] = PARAMETER_PRIOR[{"bias": ch, "scale": ch + "_scale"}.get(kind, kind)]
+        return std
+
+    def free(self) -> np.ndarray:
+        return np.where(self.prior_std() > 0)[0]
+
+    def start(self) -> np.ndarray:
+        """The parameter vector with every parameter neutral, the fixed ones at their values."""
+        return self.with_held(NEUTRAL.copy())
+
+    def with_held(self, params: np.ndarray) -> np.ndarray:
+        """``params`` with the held parameters neutral and the fixed ones at their values."""
+        out = params.copy()
+        for i, name in enumerate(PARAMETER_NAMES):
+            if name in self.held:
+                out[i] = NEUTRAL[i]
+            elif name in self.fixed:
+                out[i] = self.fixed[name]
+        return out
+
+    def hold(self, name: str, why: str) -> None:
+        """Hold parameter ``name`` at its neutral value because ``why``."""
+        kind, ch = PARAMETERS[PARAMETER_NAMES.index(name)]
+        what = ch.replace("_", " ") + " misalignment" if kind == "misalignment" else f"{kind} of {ch}"
+        tail = (f"; the {ch} bias is then the offset at the records' mean {ch}" if kind == "scale"
+                else "; the manoeuvres do not separate it from the biases")
+        self.held[name] = f"{what} not identifiable: held at {_HELD_AT[kind]} ({why}){tail}"
+
+    def hold_unexcited_scales(self) -> None:
+        """Hold the flow-angle scale factors the data cannot determine because the channel hardly
+        moves: its variation over all the records (noise removed) is less than
+        ``MIN_SCALE_EXCITATION`` times its noise. A scale factor then only trades against the
+        bias (scale * x + bias with x nearly constant) and fits the noise: the filter's
+        linearised parameter update regresses the measurement on a state estimate whose error is
+        as large as the signal, which drags the scale towards 0 (an errors-in-variables bias)
+        far outside its reported std."""
+        for ch in ("alpha", "beta"):
+            if f"scale_{ch}" not in self.requested or f"scale_{ch}" in self.fixed:
+                continue
+            i = OBSERVATIONS.index(ch)
+            x = np.concatenate([s.obs[:, i] for s in self.segs])
+            x = x[np.isfinite(x)]
+            if x.size == 0:
+                continue
+            noise = float(self.sig_z[i])
+            signal = math.sqrt(max(float(np.var(x)) - noise ** 2, 0.0))
+            if signal < MIN_SCALE_EXCITATION * noise:
+                self.hold(f"scale_{ch}", f"{ch} hardly moves: its variation {signal:.2g} rad is {signal / noise:.2g} "
+                                         f"times its noise {noise:.2g} rad, less than {MIN_SCALE_EXCITATION:g}")
+
+    def hold_imprecise(self, cov) -> bool:
+        """Hold the free scale factors and misalignment angles whose estimated std (``cov``:
+        covariance of the parameters) exceeds ``MAX_SCALE_STD`` / ``MAX_MISALIGNMENT_STD``: too
+        uncertain to correct anything, and a sign that the estimate is fitting noise. True when
+        it held one."""
+        added = False
+        for i in self.free():
+            kind, ch = PARAMETERS[i]
+            limit = {"scale": MAX_SCALE_STD, "misalignment": MAX_MISALIGNMENT_STD}.get(kind)
+            sd = math.sqrt(max(float(cov[i, i]), 0.0))
+            if limit is None or sd <= limit:
+                continue
+            self.hold(PARAMETER_NAMES[i], f"its std would be {sd:.2g}, more than {limit:g}")
+            added = True
+        return added
+
+    # -- noise --
+    def state_var(self) -> np.ndarray:
+        """Variances (per second) of the additive kinematic-state noise: the defaults (or the
+        ``state_noise`` given), times the multipliers the likelihood chose for each group."""
+        if self.opts.output_error:
+            default = {k: OUTPUT_ERROR_NOISE[k] for k in STATES}
+        else:
+            default = dict(STATE_NOISE)
+            default.update({k: float(v) for k, v in self.opts.state_noise.items()})
+        std = np.array([default[s] * self.state_scale.get(STATE_GROUP[s], 1.0) for s in STATES])
+        return std ** 2
+
+    def residual_noise(self, res) -> None:
+        """Observation noise re-estimated from the smoothed residuals (with the floor)."""
+        xs, U, RF, Z = res["xs"], res["U"], res["RF"], res["Z"]
+        zh = np.array([observe(xs[k], U[k], RF[k]) for k in range(len(xs))])
+        e = Z - zh
+        e[:, PSI] = (e[:, PSI] + np.pi) % (2 * np.pi) - np.pi
+        for i, ch in enumerate(OBSERVATIONS):
+            if ch in self.opts.noise:
+                continue
+            ok = np.isfinite(e[:, i])
+            if ok.sum() > 10:
+                self.sig_z[i] = max(float(np.sqrt(np.mean(e[ok, i] ** 2))), NOISE_FLOOR[ch])
+
+    # -- the filter --
+    def stack(self, delays, params, tail=0):
+        """Concatenated inputs, delay-shifted observations, flow positions, segment starts and
+        the initial kinematic states (from the first measurements, current parameter values).
+        ``tail`` samples at each record's end are left unobserved (so that the costs of all
+        candidate delays in a search sum over the same samples)."""
+        U = np.concatenate([s.inputs for s in self.segs])
+        Zs, X0 = [], []
+        for s in self.segs:
+            z = s.obs.copy()
+            for i, ch in enumerate(OBSERVATIONS):
+                if delays.get(ch, 0.0):
+                    z[:, i] = shift(s.t, z[:, i], delays[ch])
+            if tail:
+                z[-tail:] = np.nan
+            Zs.append(z)
+            X0.append(self.opts.initial_state(z, s.inputs[0], s.flow_position, params))
+        Z = np.concatenate(Zs)
+        RF = np.concatenate([np.broadcast_to(s.flow_position, (len(s.t), 3)) for s in self.segs])
+        starts = np.zeros(len(U), dtype=np.bool_)
+        starts[np.cumsum([0] + [len(s.t) for s in self.segs[:-1]])] = True
+        return U, Z, np.ascontiguousarray(RF), starts, np.array(X0)
+
+    def run(self, delays, params, engine="numba", smooth=False, tail=0, augmented=True):
+        """One filter pass (and the smoother with ``smooth``); with ``augmented`` the free
+        parameters are filter states (prior as in :meth:`prior_std`), else all are fixed."""
+        U, Z, RF, starts, X0 = self.stack(delays, params, tail)
+        P0 = self.opts.initial_covariance()
+        free = self.free() if augmented else np.zeros(0, dtype=np.int64)
+        act = np.concatenate([np.arange(NK), NK + free]).astype(np.int64)
+        P0par = np.diag(self.prior_std()[free] ** 2)
+        x0 = np.concatenate([np.zeros(NK), params])
+        args = (U, Z, RF, starts, X0, P0, x0, P0par, act, self.dt, self.sig_in ** 2, self.state_var(), self.sig_z ** 2)
+        res = dict(zip(OUTPUTS, (ekf if engine == "numba" else ekf_filterpy)(*args)))
+        if not np.isfinite(res["cost"]) or not np.all(np.isfinite(res["xf"])):
+            raise FlightIDError("flight-path reconstruction diverged (non-finite states): check the units and "
+                                "signs of the channels and the sensor positions")
+        if smooth:
+            res["xs"], res["Ps"] = rts(res["xf"], res["Pf"], res["xp"], res["Pp"], res["Fs"], act)
+        res.update(U=U, Z=Z, RF=RF, starts=starts, act=act)
+        return res
+
+    @staticmethod
+    def augmented_cov(res) -> np.ndarray:
+        """Covariance of all parameters (zero rows for the fixed ones) from a smoothed
+        augmented pass."""
+        free = res["act"][NK:] - NK
+        cov = np.zeros((NP, NP))
+        cov[np.ix_(free, free)] = res["Ps"][0, NK:, NK:]
+        return cov
+
+    # -- maximum likelihood --
+    def maximum_likelihood(self, delays, params):
+        """Maximum-likelihood values of the free parameters (the filter-error method): the filter
+        runs with the parameters fixed, and a Levenberg-Marquardt search minimises the sum of the
+        squared whitened innovations, with their sensitivities by forward differences. The
+        covariance is the inverse of the information matrix J'J (Cramer-Rao bound).
+
+        Why not the augmented-state estimate: a parameter carried as a filter state is updated by
+        a linearised regression on state estimates; where the data determine it weakly (the
+        sideslip bias, known only through the attitude changes) that estimate lands many of its
+        own stds away from the likelihood's maximum."""
+        free = self.free()
+        full = np.zeros((NP, NP))
+        if len(free) == 0:
+            return params, full, {"ml_iterations": 0}
+        step = 1e-3 * self.prior_std()[free]  # first differences; then 0.1 std
+
+        def evaluate(theta):
+            pp = params.copy()
+            pp[free] = theta
+            r = self.run(delays, pp, augmented=False)
+            e = r["wnu"][mask]
+            cost = float(r["cost"])
+            return e, cost, cost - float(e @ e)  # whitened innovations, cost, sum of ln det S
+
+        mask = np.isfinite(self.run(delays, params, augmented=False)["wnu"])
+        theta = params[free].copy()
+        e0, c0, ld0 = evaluate(theta)
+        lam, it, converged = 1e-3, 0, False
+        cov = np.zeros((len(free), len(free)))
+        for it in range(1, self.opts.max_ml_iterations + 1):
+            # Sensitivities by forward differences. The gradient of cost/2 is J'e (exact for the
+            # squares) plus half the gradient of ln det S (the scale factors change S through H).
+            J = np.empty((e0.size, len(free)))
+            dld = np.empty(len(free))
+            for j in range(len(free)):
+                th = theta.copy()
+                th[j] += step[j]
+                ej, _, ldj = evaluate(th)
+                J[:, j] = (ej - e0) / step[j]
+                dld[j] = (ldj - ld0) / step[j]
+            M = J.T @ J
+            g = J.T @ e0 + 0.5 * dld
+            try:
+                cov = np.linalg.inv(M)
+            except np.linalg.LinAlgError:
+                cov = np.linalg.pinv(M)
+            sd = np.sqrt(np.maximum(np.diag(cov), 1e-300))
+            step = np.clip(0.1 * sd, 1e-6 * step, step)  # differences small against the std
+            while True:
+                d = -np.linalg.solve(M + lam * np.diag(np.diag(M)), g)
+                e1, c1, ld1 = evaluate(theta + d)
+                if np.isfinite(c1) and c1 <= c0:
+                    theta, e0, c0, ld0 = theta + d, e1, c1, ld1
+                    lam = max(lam / 10.0, 1e-7)
+                    break
+                lam *= 10.0
+                if lam > 1e4:  # no step lowers the cost: at the minimum to rounding
+                    d = np.zeros_like(d)
+                    break
+            if np.all(np.abs(d) < 0.01 * sd):
+                converged = True
+                break
+        out = params.copy()
+        out[free] = theta
+        full[np.ix_(free, free)] = cov
+        return out, full, {"ml_iterations": it, "ml_converged": converged, "ml_cost": c0}
+
+    def state_noise_scan(self, delays, params) -> dict:
+        """Maximum-likelihood level of the kinematic-state noise, by group (height; velocities;
+        attitude angles): a grid of multipliers of the default levels, one group after
+        the other, with the parameters fixed. The noise stands for what the kinematics miss
+        (turbulence, unmodelled sensor dynamics); more of it than the data show makes every
+        std too large, less makes them too small."""
+        curves = {}
+        for group in ("height", "velocity", "attitude"):
+            if any(STATE_GROUP[st] == group for st in self.opts.state_noise):
+                continue  # the user's level is kept
+            costs = []
+            for m in STATE_NOISE_GRID:
+                self.state_scale[group] = float(m)
+                costs.append(float(self.run(delays, params, augmented=False)["cost"]))
+            j = int(np.argmin(costs))
+            self.state_scale[group] = float(STATE_NOISE_GRID[j])
+            curves[group] = {"multiplier": STATE_NOISE_GRID.tolist(), "cost": [c - costs[j] for c in costs],
+                             "chosen": float(STATE_NOISE_GRID[j])}
+        return curves
+
+    # -- delays --
+    def delay_search(self, params, warnings):
+        """Coordinate search: each channel's delay over the whole grid with the others held,
+        then a second sweep over +-2 samples around each result. The minimum is refined by a
+        parabola through its neighbours; a delay is adopted only where it lowers the cost by
+        more than ``delay_threshold`` below zero delay (a likelihood-ratio test). Channels with
+        a fixed delay keep it."""
+        opts, dt = self.opts, self.dt
+        delays = {ch: 0.0 for ch in OBSERVATIONS}
+        delays.update(self.fixed_delays())
+        curves = {}
+        n_grid = int(round(opts.max_delay / dt)) + 1
+        grid = np.arange(n_grid) * dt
+        chans = [c for c in opts.delay_channels if f"delay_{c}" not in self.fixed and self.observed(c)]
+        for sweep in range(2):
+            for ch in chans:
+                if sweep == 0:
+                    idx = np.arange(n_grid)
+                else:
+                    j0 = int(round(delays[ch] / dt))
+                    idx = np.unique(np.r_[0, np.arange(max(j0 - 2, 0), min(j0 + 3, n_grid))])
+                costs = np.array([self.run(dict(delays, **{ch: float(grid[j])}), params, tail=n_grid)["cost"]
+                                  for j in idx])
+                delays[ch], std, gain = _delay_minimum(costs, grid, idx, dt)
+                if gain < opts.delay_threshold:
+                    delays[ch], std = 0.0, float("nan")
+                elif sweep == 1 and idx[int(np.argmin(costs))] == n_grid - 1:
+                    warnings.append(f"delay of {ch} at the end of the search range ({opts.max_delay:g} s): "
+                                    "raise max_delay or check the channel")
+                if sweep == 0:
+                    curves[ch] = {"delay": grid.tolist(), "cost": (costs - costs.min()).tolist()}
+                curves[ch].update(std=std, gain=gain, adopted=bool(gain >= opts.delay_threshold))
+        out = {ch: delays[ch] for ch in chans}
+        out.update(self.fixed_delays())
+        return out, curves
+
+    def fixed_delays(self) -> dict:
+        return {name[len("delay_"):]: float(v) for name, v in self.fixed.items() if name.startswith("delay_")}
+
+    def observed(self, ch: str) -> bool:
+        """Whether any record observes ``ch``."""
+        i = OBSERVATIONS.index(ch)
+        return any(np.any(np.isfinite(s.obs[:, i])) for s in self.segs)
+
+
+def _delay_minimum(costs, grid, idx, dt) -> tuple[float, float, float]:
+    """The delay of least cost (refined by a parabola through its neighbours where they are on
+    the grid), its std from the curvature (cost = -2 ln L + const) and the cost reduction
+    against zero delay (``idx[0]`` is always delay 0)."""
+    j = int(np.argmin(costs))
+    best, std = float(grid[idx[j]]), float("nan")
+    if 0 < j < len(idx) - 1 and idx[j + 1] - idx[j - 1] == 2:
+        c0, c1, c2 = costs[j - 1], costs[j], costs[j + 1]
+        curv = (c0 - 2 * c1 + c2) / dt ** 2
+        if curv > 0:
+            best = float(grid[idx[j]] + 0.5 * dt * (c0 - c2) / (c0 - 2 * c1 + c2))
+            std = math.sqrt(2.0 / curv)
+    return best, std, float(costs[0] - costs[j])
