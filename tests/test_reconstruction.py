@@ -274,6 +274,36 @@ def test_filterpy_and_numba_engines_agree(measured_record):
     assert a.innovation["cost"] == pytest.approx(b.innovation["cost"], rel=1e-8)
 
 
+def test_engines_agree_with_augmented_parameters_and_misalignment(measured_record):
+    """The compiled twin pinned to filterpy's filter where the kernels do the most: the sensor
+    errors as augmented states (misalignment angles among them, at non-zero values), the
+    smoother over the stored passes of each."""
+    from flightid.reconstruction import FlightPathReconstruction
+    from flightid.reconstruction.data import noise_levels, segments
+    from flightid.reconstruction.estimator import _requested
+    from flightid.reconstruction.likelihood import Fit
+    from flightid.reconstruction.model import PARAMETER_NAMES
+
+    opts = FlightPathReconstruction(misalignment=("accel", "gyro"))._checked_options()
+    segs = segments([measured_record.window(0, 6)], opts.observe, opts.sensor_positions, opts.gravity, [])
+    fit = Fit(opts, segs, *noise_levels(segs, {}, None), _requested(opts), {})
+    params = fit.start()
+    params[PARAMETER_NAMES.index("misalignment_gyro_psi")] = 0.004
+    params[PARAMETER_NAMES.index("misalignment_accel_phi")] = -0.003
+    a = fit.run({"beta": 0.08}, params, engine="numba", smooth=True)
+    b = fit.run({"beta": 0.08}, params, engine="filterpy", smooth=True)
+    assert a["act"].size == 7 + 16  # every parameter a filter state
+    assert a["cost"] == pytest.approx(b["cost"], rel=1e-9)
+    # They differ by rounding only (filterpy forms S^-1, the twin solves with a Cholesky factor):
+    # states a millionth of their std apart, covariances and whitened innovations alike.
+    sd_f = np.sqrt(np.diagonal(a["Pf"], axis1=1, axis2=2))
+    assert np.max(np.abs(a["xf"][:, a["act"]] - b["xf"][:, a["act"]]) / sd_f) < 1e-5
+    sd_s = np.sqrt(np.diagonal(a["Ps"], axis1=1, axis2=2))
+    assert np.max(np.abs(a["xs"][:, a["act"]] - b["xs"][:, a["act"]]) / sd_s) < 1e-5
+    assert np.max(np.abs(a["Pf"] - b["Pf"]) / (sd_f[:, :, None] * sd_f[:, None, :])) < 1e-5
+    assert np.nanmax(np.abs(a["wnu"] - b["wnu"])) < 1e-5
+
+
 def test_several_records_common_biases(true_record):
     """Two manoeuvres analysed together: each its own initial state, common biases."""
     from flightid.reconstruction import FlightPathReconstruction
@@ -302,9 +332,11 @@ def test_inconsistent_noise_is_reported(measured_record):
 
 
 @pytest.mark.parametrize("breakage, message", [
-    ("zeros", "constant"), ("nan", "NaN"), ("short", "too few samples"),
+    ("zeros", "channel 'r' is constant.*drives the kinematics"), ("nan", "NaN"), ("short", "too few samples"),
 ])
 def test_broken_input_is_refused(measured_record, breakage, message):
+    """A dead input (r drives the kinematics: the filter cannot do without it) is refused with
+    one line naming it."""
     from flightid.reconstruction import FlightPathReconstruction
 
     rec = measured_record.window(0, 10)
@@ -314,8 +346,54 @@ def test_broken_input_is_refused(measured_record, breakage, message):
         rec.data.loc[100:140, "beta"] = np.nan
     else:
         rec = FlightRecord(rec.data.iloc[:10].copy(), rec.meta, "short")
-    with pytest.raises(FlightIDError, match=message):
+    with pytest.raises(FlightIDError, match=message) as exc:
         FlightPathReconstruction(engine="numba").fit(rec)
+    assert "\n" not in str(exc.value)
+
+
+def test_dead_observed_channel_is_left_out(measured_record, true_record):
+    """A constant sideslip vane: the reconstruction goes on without it, says so, estimates
+    nothing for beta, and the corrected record's beta is the reconstructed one, close to the
+    truth (the kinematics and the other observations carry it)."""
+    from flightid.reconstruction import FlightPathReconstruction
+
+    rec = measured_record.window(0, 15)
+    rec.data["beta"] = 0.0
+    res = FlightPathReconstruction(estimate_delays=False, iterations=1, engine="numba").fit(rec)
+    assert any("'beta' is constant" in w and "left out of the observations" in w for w in res.warnings)
+    assert "beta" not in res.fit and "beta" not in res.bias and "beta" not in res.scale
+    assert res.diagnostics["dead_channels"] == {rec.name: ["beta"]}
+    assert abs(res.bias["p"] - 0.004) < 5e-4 and abs(res.bias["r"] + 0.003) < 5e-4
+    out = res.records[0]
+    n = len(out)
+    assert np.array_equal(out["beta"], out["beta_s"])
+    assert np.std(out["beta"] - true_record["beta"][:n]) < 2e-3  # against a sideslip of +-0.05 rad
+
+
+def test_options_observe_fix_and_unknown_names(measured_record):
+    """Channels to observe and values held fixed (a bias known from a calibration): the fixed
+    value is removed from the corrected record as given, with no std; a misspelt channel is a
+    one-line error that lists the known ones."""
+    from flightid.reconstruction import FlightPathReconstruction
+
+    rec = measured_record.window(0, 12)
+    res = FlightPathReconstruction(estimate_delays=False, iterations=1, engine="numba", observe="V,alpha,beta,phi,theta",
+                                   biases=("p", "q", "r", "ay", "beta"), scales="none",
+                                   fix={"bias_p": 0.0038, "scale_beta": 1.0}).fit(rec)
+    p = res.parameters["bias_p"]
+    assert p["value"] == 0.0038 and p["std"] is None and p["fixed"]
+    assert np.allclose(res.records[0]["p"], rec["p"][:len(res.records[0])] - 0.0038)
+    assert set(res.fit) == {"V", "alpha", "beta", "phi", "theta"}  # psi and h not observed
+    assert "bias_ax" not in res.parameters and "scale_alpha" not in res.parameters
+    for ch, true in (("r", -0.003), ("beta", 0.01)):
+        assert abs(res.bias[ch] - true) < 3 * res.std["bias"][ch], (ch, res.bias[ch], res.std["bias"][ch])
+    assert isinstance(res.timing_s, float) and res.method == "reconstruction" and res.options["scales"] == "none"
+    for bad, message in (({"biases": ("ax", "pp")}, "biases: unknown name.*pp.*known: ax, ay"),
+                         ({"fix": {"bias_pp": 1.0}}, "fix: unknown name.*bias_pp.*known: bias_ax"),
+                         ({"misalignment": ("accelerometer",)}, "misalignment: unknown.*known: accel, gyro")):
+        with pytest.raises(FlightIDError, match=message) as exc:
+            FlightPathReconstruction(**bad).fit(rec)
+        assert "\n" not in str(exc.value)
 
 
 def test_wrong_sign_is_not_presented_as_a_result(measured_record):
@@ -330,6 +408,20 @@ def test_wrong_sign_is_not_presented_as_a_result(measured_record):
         assert "\n" not in str(exc)
     else:
         assert not res.innovation["consistent"] and res.warnings
+
+
+def test_cli_reconstruct_options(measured_record, tmp_path, cli):
+    stem = tmp_path / "m"
+    measured_record.window(0, 12).write(stem)
+    r = cli("reconstruct", f"{stem}.csv", "-o", tmp_path / "c", "--no-delays", "--observe", "V,alpha,beta,phi,theta",
+            "--scales", "none", "--fix", "bias_ax=0.01", "--fix", "bias_p=0.004")
+    assert r.returncode == 0, r.stderr
+    meta = FlightRecord.read(tmp_path / "c.csv").meta["reconstruction"]
+    assert meta["bias"]["p"] == 0.004 and meta["fixed"] == {"bias_ax": 0.01, "bias_p": 0.004}
+    assert "(fixed)" in r.stdout and "scale alpha" not in r.stdout
+    bad = cli("reconstruct", f"{stem}.csv", "-o", tmp_path / "d", "--biases", "ax,pp")
+    assert bad.returncode == 2 and "unknown name(s) pp (known: ax, ay, az, p, q, r, alpha, beta)" in bad.stderr
+    assert len(bad.stderr.strip().splitlines()) == 1 and not (tmp_path / "d.csv").exists()
 
 
 def test_cli_reconstruct(measured_record, tmp_path, cli):
@@ -477,3 +569,98 @@ def test_scale_of_a_moving_flow_angle_is_estimated(true_record):
     res = FlightPathReconstruction(estimate_delays=False, engine="numba", iterations=1).fit(rec)
     assert "scale_alpha" not in res.held
     assert abs(res.scale["alpha"] - 1.05) < max(2 * res.std["scale"]["alpha"], 0.005), res.scale
+
+
+# ---- instrument misalignment ------------------------------------------------------------------
+#: Noise only, no biases: what is left to find is the misalignment.
+QUIET_SENSORS = {"channels": {"p": {"noise_std": 2e-4}, "q": {"noise_std": 2e-4}, "r": {"noise_std": 2e-4},
+                              "alpha": {"noise_std": 3e-4}, "beta": {"noise_std": 3e-4}, "phi": {"noise_std": 3e-4},
+                              "theta": {"noise_std": 3e-4}, "psi": {"noise_std": 3e-4}, "ax": {"noise_std": 0.01},
+                              "ay": {"noise_std": 0.01}, "az": {"noise_std": 0.02}, "V": {"noise_std": 0.1},
+                              "h": {"noise_std": 0.5}}}
+HALF_DEG = 0.5 * math.pi / 180
+MISALIGNED = dict(QUIET_SENSORS, accel_misalignment=[HALF_DEG, -HALF_DEG, HALF_DEG],
+                  gyro_misalignment=[-HALF_DEG, HALF_DEG, HALF_DEG])
+
+
+def pullup_inputs(t):
+    """The default inputs with a 4 deg elevator 3-2-1-1: the normal load swings by 2.7 g, enough
+    change in the direction of the specific force to show an accelerometer roll misalignment."""
+    da, dr, _ = default_inputs(t)
+    return da, dr, multistep(t, (3, -2, 1, -1), 0.6, 4.0 * math.pi / 180, 24.0)
+
+
+def test_sensor_model_misalignment_convention(true_record):
+    """measured = R(phi, theta, psi) @ true, to first order ax_m = ax + psi ay - theta az,
+    ay_m = ay - psi ax + phi az (and the same for the rates); recorded in sensor_truth."""
+    from flightid.sensors import apply_sensors
+
+    rec = true_record.window(0, 10)
+    a = apply_sensors(rec, {"accel_misalignment": [0.002, -0.003, 0.004], "gyro_misalignment": [0.0, 0.0, 0.001]})
+    assert a.meta["sensor_truth"]["accel_misalignment"] == [0.002, -0.003, 0.004]
+    assert np.allclose(a["ax"], rec["ax"] + 0.004 * rec["ay"] + 0.003 * rec["az"], atol=2e-5)
+    assert np.allclose(a["ay"], rec["ay"] - 0.004 * rec["ax"] + 0.002 * rec["az"], atol=2e-5)
+    assert np.allclose(a["p"], rec["p"] + 0.001 * rec["q"], atol=1e-8)
+    assert np.allclose(a["q"], rec["q"] - 0.001 * rec["p"], atol=1e-8)
+    assert np.allclose(a["rdot"], rec["rdot"]) and not np.allclose(a["pdot"], rec["pdot"], rtol=0, atol=1e-9)
+    with pytest.raises(FlightIDError, match="degrees where radians"):
+        apply_sensors(rec, {"gyro_misalignment": [0.0, 0.0, 0.5]})
+
+
+@pytest.fixture(scope="module")
+def pullup_misaligned():
+    from flightid.sensors import apply_sensors
+
+    true = sixdof_record(inputs=pullup_inputs)
+    return true, apply_sensors(true, MISALIGNED, seed=5)
+
+
+def test_misalignment_estimated_where_identifiable(pullup_misaligned):
+    """Half a degree on every axis of both triads. The rate gyros' three angles are estimated
+    (each rate couples into the others, and all three move); so is the accelerometer's roll
+    angle (ay_m = ay + phi az, az swinging by 2.7 g, ay seen sharply through the sideslip). Its
+    pitch and yaw angles are held at 0 and said not identifiable: theta enters as theta az in
+    ax, seen only through the airspeed, and psi as psi ay / psi ax, too small against the noise;
+    the ax bias takes up theta times the mean az. The corrected rates are the true ones to the
+    sensor noise, and least squares on the corrected record beats the uncorrected one."""
+    from flightid.estimators.least_squares import LeastSquares
+    from flightid.reconstruction import FlightPathReconstruction
+
+    true, measured = pullup_misaligned
+    opts = {"estimate_delays": False, "iterations": 1, "engine": "numba"}
+    res = FlightPathReconstruction(misalignment=("accel", "gyro"), **opts).fit(measured)
+    mis = res.misalignment
+    for name, tv in zip(("gyro_phi", "gyro_theta", "gyro_psi", "accel_phi"), (-HALF_DEG, HALF_DEG, HALF_DEG, HALF_DEG)):
+        sd = res.std["misalignment"][name]
+        assert abs(mis[name] - tv) < 3 * sd and sd < 0.2 * HALF_DEG, (name, mis[name], tv, sd)
+        assert res.identifiable[f"misalignment_{name}"]
+    for name in ("accel_theta", "accel_psi"):
+        assert mis[name] == 0.0 and not res.identifiable[f"misalignment_{name}"]
+        assert "held at 0" in res.held[f"misalignment_{name}"]
+        assert any(w.startswith(f"accel {name[6:]} misalignment not identifiable") for w in res.warnings)
+    mean_az = float(np.mean(true["az"]))
+    assert abs(res.bias["ax"] - HALF_DEG * mean_az) < 3 * res.std["bias"]["ax"] + 2e-3  # -theta * az
+    plain = FlightPathReconstruction(**opts).fit(measured)
+    n = len(res.records[0])
+    for ch in ("p", "q", "r"):
+        err, err_plain = (np.std(r.records[0][ch] - true[ch][:n]) for r in (res, plain))
+        assert err < 1.2 * 2e-4 and err_plain > 2 * err, (ch, err, err_plain)
+    truth = true.meta["truth"]
+    strong = ("Cy_beta", "Cl_beta", "Cl_p", "Cl_r", "Cl_da", "Cn_beta", "Cn_r", "Cn_dr")
+    worst = [max(abs(LeastSquares().fit(r.records[0]).value(k) / truth[k] - 1) for k in strong) for r in (res, plain)]
+    assert worst[0] < 0.005 and worst[1] > 3 * worst[0], worst
+
+
+def test_no_misalignment_estimated_as_zero(true_record):
+    """The same estimation on aligned instruments: every angle within 3 of its stds of 0."""
+    from flightid.reconstruction import FlightPathReconstruction
+    from flightid.sensors import apply_sensors
+
+    rec = apply_sensors(true_record.window(0, 20), QUIET_SENSORS, seed=6)
+    res = FlightPathReconstruction(misalignment=("accel", "gyro"), estimate_delays=False, iterations=1,
+                                   engine="numba").fit(rec)
+    estimated = [n for n, sd in res.std["misalignment"].items() if sd is not None]
+    assert {"gyro_phi", "gyro_theta", "gyro_psi"} <= set(estimated)
+    for name, v in res.misalignment.items():
+        sd = res.std["misalignment"][name]
+        assert v == 0.0 if sd is None else abs(v) < 3 * sd, (name, v, sd)

@@ -212,7 +212,7 @@ def _sensor_errors(fit: Fit, warnings: list, timing: dict):
         last = it == opts.iterations - 1
         if opts.estimation == "ml":
             params, cov, ml_info = fit.maximum_likelihood(delays, params)
-            if fit.hold_imprecise(cov):  # a parameter the data do not determine: hold, again
+            while fit.hold_imprecise(cov):  # a parameter the data do not determine: hold, again
                 params = fit.with_held(params)
                 params, cov, ml_info = fit.maximum_likelihood(delays, params)
             if it == 0 and opts.estimate_state_noise:

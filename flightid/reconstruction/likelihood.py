@@ -121,18 +121,24 @@ class Fit:
                                          f"times its noise {noise:.2g} rad, less than {MIN_SCALE_EXCITATION:g}")
 
     def hold_imprecise(self, cov) -> bool:
-        """Hold the free scale factors and misalignment angles whose estimated std (``cov``:
-        covariance of the parameters) exceeds ``MAX_SCALE_STD`` / ``MAX_MISALIGNMENT_STD``: too
-        uncertain to correct anything, and a sign that the estimate is fitting noise. True when
-        it held one."""
+        """Hold the free scale factors whose estimated std (``cov``: covariance of the parameters)
+        exceeds ``MAX_SCALE_STD``, and the one misalignment angle whose std exceeds
+        ``MAX_MISALIGNMENT_STD`` by the largest factor: too uncertain to correct anything, and a
+        sign that the estimate is fitting noise. (One angle at a time: the three angles of a
+        triad are correlated with each other and with its biases, and holding the worst often
+        leaves the others determined.) True when it held one."""
+        sd = np.sqrt(np.maximum(np.diag(cov), 0.0))
+        worst, excess = None, 1.0
         added = False
         for i in self.free():
-            kind, ch = PARAMETERS[i]
-            limit = {"scale": MAX_SCALE_STD, "misalignment": MAX_MISALIGNMENT_STD}.get(kind)
-            sd = math.sqrt(max(float(cov[i, i]), 0.0))
-            if limit is None or sd <= limit:
-                continue
-            self.hold(PARAMETER_NAMES[i], f"its std would be {sd:.2g}, more than {limit:g}")
+            kind = PARAMETERS[i][0]
+            if kind == "scale" and sd[i] > MAX_SCALE_STD:
+                self.hold(PARAMETER_NAMES[i], f"its std would be {sd[i]:.2g}, more than {MAX_SCALE_STD:g}")
+                added = True
+            elif kind == "misalignment" and sd[i] / MAX_MISALIGNMENT_STD > excess:
+                worst, excess = i, sd[i] / MAX_MISALIGNMENT_STD
+        if worst is not None:
+            self.hold(PARAMETER_NAMES[worst], f"its std would be {sd[worst]:.2g}, more than {MAX_MISALIGNMENT_STD:g}")
             added = True
         return added
 
