@@ -273,25 +273,11 @@ def delayed(t: np.ndarray, x: np.ndarray, delay: float) -> np.ndarray:
 
 
 # ---- the model --------------------------------------------------------------------------
-def apply_sensors(record: FlightRecord, spec: str | dict, seed: int = 0) -> FlightRecord:
-    """What the instruments described by ``spec`` record of the true ``record``.
-
-    ``spec`` is a preset name (:data:`PRESETS`: clean, default, attas), a JSON file path or a
-    dict of the form in the module docstring. Sensor positions are relative to the positions
-    the record already has (a true record has its sensors at the CG). Returns a new record;
-    the true errors are in ``meta["sensor_truth"]`` (bias/scale/delay/noise_std keyed by channel).
-    """
-    s = load_spec(spec)
-    out = record.copy()
-    data = out.data
-    t = record.t
-    n = len(t)
-    if n < 2:
-        raise FlightIDError(f"{record.name}: too few samples ({n}) for a sensor model")
-    ref = np.asarray(s.get("reference_point", [0.0, 0.0, 0.0]))
-    sensors = dict(out.meta.get("sensors") or {})
+def _move_sensors(record: FlightRecord, data, s: dict, ref: np.ndarray) -> tuple[dict, dict]:
+    """The accelerometer and the flow sensors moved to their positions in ``s`` (readings of
+    ``data`` changed in place); the record's new ``sensors`` section and the positions for the truth."""
+    sensors = dict(record.meta.get("sensors") or {})
     truth_pos = {}
-
     if "accel_position" in s:
         new = ref + np.asarray(s["accel_position"])
         old = record.sensor_position("accel_position")
@@ -316,9 +302,11 @@ def apply_sensors(record: FlightRecord, spec: str | dict, seed: int = 0) -> Flig
         truth_pos["flow_position"] = new.tolist()
     if "reference_point" in s:
         sensors["reference_point"] = ref.tolist()
-    truth_pos.update(_misalign(record, data, s))
+    return sensors, truth_pos
 
-    # Noise amplitudes from the true signals, before any error is applied.
+
+def _noise_stds(record: FlightRecord, s: dict) -> dict:
+    """Noise std by channel: amplitudes from the true signals, before any error is applied."""
     noise_std = {}
     for ch in s["noise_channels"]:
         if ch in record.data and s["noise_pct"] > 0:
@@ -328,6 +316,29 @@ def apply_sensors(record: FlightRecord, spec: str | dict, seed: int = 0) -> Flig
             noise_std[ch] = errs["noise_std"]
         elif "noise_pct" in errs and ch in record.data:
             noise_std[ch] = errs["noise_pct"] / 100.0 * float(np.max(np.abs(record[ch])))
+    return noise_std
+
+
+def apply_sensors(record: FlightRecord, spec: str | dict, seed: int = 0) -> FlightRecord:
+    """What the instruments described by ``spec`` record of the true ``record``.
+
+    ``spec`` is a preset name (:data:`PRESETS`: clean, default, attas), a JSON file path or a
+    dict of the form in the module docstring. Sensor positions are relative to the positions
+    the record already has (a true record has its sensors at the CG). Returns a new record;
+    the true errors are in ``meta["sensor_truth"]`` (bias/scale/delay/noise_std keyed by channel,
+    accel_misalignment / gyro_misalignment as [phi, theta, psi] where given).
+    """
+    s = load_spec(spec)
+    out = record.copy()
+    data = out.data
+    t = record.t
+    n = len(t)
+    if n < 2:
+        raise FlightIDError(f"{record.name}: too few samples ({n}) for a sensor model")
+    ref = np.asarray(s.get("reference_point", [0.0, 0.0, 0.0]))
+    sensors, truth_pos = _move_sensors(record, data, s, ref)
+    truth_pos.update(_misalign(record, data, s))
+    noise_std = _noise_stds(record, s)
 
     bias, scale, delay = {}, {}, {}
     absent = [ch for ch in s["channels"] if ch not in data]

@@ -56,7 +56,7 @@ I_MA, I_MG = NK + 10, NK + 13  # first accelerometer / rate-gyro misalignment an
 PSI = OBSERVATIONS.index("psi")
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _unturned(x, uin, first, i_angle):
     """Three measured inputs from ``first`` less their biases, turned back from the triad's axes
     (R.T @ v with the angles at ``x[i_angle:i_angle + 3]``)."""
@@ -70,7 +70,7 @@ def _unturned(x, uin, first, i_angle):
             R[0, 2] * v0 + R[1, 2] * v1 + R[2, 2] * v2)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def body_rates(x, uin):
     """p, q, r in body axes: the measured rates in ``uin`` with the gyro biases and misalignment
     in ``x`` taken out."""

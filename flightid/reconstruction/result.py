@@ -23,6 +23,10 @@ _UNIT = {"ax": "m/s^2", "ay": "m/s^2", "az": "m/s^2", "p": "rad/s", "q": "rad/s"
          "alpha": "rad", "beta": "rad"}
 
 
+def _diagnostic(key: str, doc: str) -> property:
+    return property(lambda self: self.diagnostics.get(key, {}), doc=doc)
+
+
 @dataclass
 class ReconstructionResult(Estimate):
     """What the reconstruction found, as the shared result type.
@@ -43,57 +47,26 @@ class ReconstructionResult(Estimate):
         pre = kind + "_"
         return {n[len(pre):]: v.get(key) for n, v in self.parameters.items() if n.startswith(pre)}
 
-    @property
-    def bias(self) -> dict:
-        return self._by_kind("bias")
-
-    @property
-    def scale(self) -> dict:
-        return self._by_kind("scale")
-
-    @property
-    def delay(self) -> dict:
-        return self._by_kind("delay")
-
-    @property
-    def misalignment(self) -> dict:
-        return self._by_kind("misalignment")
-
-    @property
-    def std(self) -> dict:
-        return {kind: self._by_kind(kind, "std") for kind in KINDS}
+    bias = property(lambda self: self._by_kind("bias"), doc="{channel: bias}")
+    scale = property(lambda self: self._by_kind("scale"), doc="{flow angle: scale factor}")
+    delay = property(lambda self: self._by_kind("delay"), doc="{channel: delay, s}")
+    misalignment = property(lambda self: self._by_kind("misalignment"), doc="{'gyro_psi': angle, ...}, rad")
+    std = property(lambda self: {kind: self._by_kind(kind, "std") for kind in KINDS}, doc="{kind: {channel: std}}")
 
     @property
     def identifiable(self) -> dict:
         return {n: bool(v.get("identifiable", True)) for n, v in self.parameters.items() if not n.startswith("delay_")}
 
     @property
-    def held(self) -> dict:
-        return self.diagnostics.get("held", {})
-
-    @property
     def innovation(self) -> dict:
         return self.diagnostics["innovation"]
 
-    @property
-    def delay_cost(self) -> dict:
-        return self.diagnostics.get("delay_cost", {})
-
-    @property
-    def gravity(self) -> dict:
-        return self.diagnostics.get("gravity", {})
-
-    @property
-    def noise(self) -> dict:
-        return self.diagnostics.get("noise", {})
-
-    @property
-    def estimation(self) -> dict:
-        return self.diagnostics.get("estimation", {})
-
-    @property
-    def timings(self) -> dict:
-        return self.diagnostics.get("timings", {})
+    held = _diagnostic("held", "{parameter: why it is held at its neutral value}")
+    delay_cost = _diagnostic("delay_cost", "the delay search's cost curves by channel")
+    gravity = _diagnostic("gravity", "{record: {'g', 'source'}}")
+    noise = _diagnostic("noise", "noise levels of the inputs, observations and states")
+    estimation = _diagnostic("estimation", "how the parameters were estimated")
+    timings = _diagnostic("timings", "wall time by stage, s")
 
     def summary(self) -> str:
         """A short table of the estimated sensor errors and the innovation statistics."""
