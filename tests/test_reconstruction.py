@@ -304,6 +304,22 @@ def test_engines_agree_with_augmented_parameters_and_misalignment(measured_recor
     assert np.nanmax(np.abs(a["wnu"] - b["wnu"])) < 1e-5
 
 
+def test_one_estimator_two_fits(measured_record):
+    """The per-fit state (held scales, state-noise levels, noise) lives in the fit: a second fit
+    with the same estimator gives what a fresh estimator gives."""
+    from flightid.reconstruction import FlightPathReconstruction
+
+    opts = {"estimate_delays": False, "iterations": 1, "engine": "numba"}
+    lateral, longitudinal = measured_record.window(0, 12), measured_record.window(22, 34)
+    est = FlightPathReconstruction(**opts)
+    first = est.fit(lateral)
+    second = est.fit(longitudinal)
+    fresh = FlightPathReconstruction(**opts).fit(longitudinal)
+    assert "scale_alpha" in first.held and "scale_alpha" not in second.held and second.held == fresh.held
+    assert second.parameters == fresh.parameters and second.noise == fresh.noise
+    assert est.get_params()["iterations"] == 1 and est.fix is None
+
+
 def test_several_records_common_biases(true_record):
     """Two manoeuvres analysed together: each its own initial state, common biases."""
     from flightid.reconstruction import FlightPathReconstruction

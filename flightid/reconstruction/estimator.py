@@ -127,7 +127,8 @@ class FlightPathReconstruction(Estimator):
     # -- options --
     def _checked_options(self) -> SimpleNamespace:
         """The options normalised (tuples, dicts, floats) and checked; one-line errors."""
-        o = SimpleNamespace(**self.get_params())
+        # The options of this class's signature (a variant may take more, or take them as **options).
+        o = SimpleNamespace(**{n: getattr(self, n) for n in FlightPathReconstruction._param_names()})
         for key, known in (("observe", OBSERVATIONS), ("biases", BIAS_CHANNELS), ("scales", SCALE_CHANNELS),
                            ("misalignment", TRIADS), ("delay_channels", OBSERVATIONS)):
             setattr(o, key, _names(getattr(o, key), known, key))
