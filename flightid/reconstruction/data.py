@@ -91,11 +91,15 @@ class Segment:
 
 
 def _check_input(rec: FlightRecord, ch: str) -> None:
+    """Refuse a dead input. Unlike an observation it cannot be left out: it drives the
+    kinematics, and taking it as zero would feed the whole true signal into the model as an
+    error (sensible only if the aircraft truly did not move on that axis, which the data cannot
+    tell)."""
     x = rec[ch]
     if np.ptp(x) == 0:
         raise FlightIDError(f"{rec.name}: channel '{ch}' is constant ({x[0]:g} in every sample): a dead sensor; "
-                            f"{ch} drives the kinematics (an input, not an observation) and cannot be left out "
-                            "of the flight-path reconstruction")
+                            f"{ch} drives the kinematics (an input, not an observation), so the flight-path "
+                            "reconstruction cannot run without it: repair the channel or leave the record out")
 
 
 def _observations(rec: FlightRecord, observe) -> tuple[np.ndarray, tuple]:
