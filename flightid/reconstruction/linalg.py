@@ -39,17 +39,8 @@ def mm(A, B):
 
 @njit(cache=True)
 def mmt(A, B):
-    """A @ B.T."""
-    n, m = A.shape
-    c = B.shape[0]
-    C = np.empty((n, c))
-    for i in range(n):
-        for j in range(c):
-            v = 0.0
-            for k in range(m):
-                v += A[i, k] * B[j, k]
-            C[i, j] = v
-    return C
+    """A @ B.T (the same sums, in the same order, as :func:`mm` of the transpose)."""
+    return mm(A, np.ascontiguousarray(B.T))
 
 
 @njit(cache=True)
@@ -74,28 +65,29 @@ def cholesky(A):
 
 
 @njit(cache=True)
-def forward(L, B):
-    """L^-1 B for a lower-triangular L and a matrix B (columns solved together)."""
+def _triangular(L, B, transposed):
+    """L^-1 B, or L^-T B with ``transposed``, for a lower-triangular L (columns of B solved
+    together): forward substitution down L's rows, or back substitution up its columns."""
     n, c = B.shape
     X = np.empty((n, c))
-    for i in range(n):
+    for step in range(n):
+        i = n - 1 - step if transposed else step
+        lo, hi = (i + 1, n) if transposed else (0, i)
         for j in range(c):
             v = B[i, j]
-            for k in range(i):
-                v -= L[i, k] * X[k, j]
+            for k in range(lo, hi):
+                v -= (L[k, i] if transposed else L[i, k]) * X[k, j]
             X[i, j] = v / L[i, i]
     return X
 
 
 @njit(cache=True)
+def forward(L, B):
+    """L^-1 B for a lower-triangular L."""
+    return _triangular(L, B, False)
+
+
+@njit(cache=True)
 def backward(L, B):
     """L^-T B for a lower-triangular L."""
-    n, c = B.shape
-    X = np.empty((n, c))
-    for i in range(n - 1, -1, -1):
-        for j in range(c):
-            v = B[i, j]
-            for k in range(i + 1, n):
-                v -= L[k, i] * X[k, j]
-            X[i, j] = v / L[i, i]
-    return X
+    return _triangular(L, B, True)
