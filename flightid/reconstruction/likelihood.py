@@ -249,16 +249,9 @@ class Fit:
         lam, it, converged = 1e-3, 0, False
         cov = np.zeros((len(free), len(free)))
         for it in range(1, self.opts.max_ml_iterations + 1):
-            # Sensitivities by forward differences. The gradient of cost/2 is J'e (exact for the
-            # squares) plus half the gradient of ln det S (the scale factors change S through H).
-            J = np.empty((e0.size, len(free)))
-            dld = np.empty(len(free))
-            for j in range(len(free)):
-                th = theta.copy()
-                th[j] += step[j]
-                ej, _, ldj = evaluate(th)
-                J[:, j] = (ej - e0) / step[j]
-                dld[j] = (ldj - ld0) / step[j]
+            # The gradient of cost/2 is J'e (exact for the squares) plus half the gradient of
+            # ln det S (the scale factors change S through H).
+            J, dld = _sensitivities(evaluate, theta, e0, ld0, step)
             M = J.T @ J
             g = J.T @ e0 + 0.5 * dld
             try:
@@ -349,6 +342,20 @@ class Fit:
         """Whether any record observes ``ch``."""
         i = OBSERVATIONS.index(ch)
         return any(np.any(np.isfinite(s.obs[:, i])) for s in self.segs)
+
+
+def _sensitivities(evaluate, theta, e0, ld0, step) -> tuple[np.ndarray, np.ndarray]:
+    """Forward differences of the whitened innovations (J) and of the sum of ln det S (dld)
+    in each parameter, by ``step``."""
+    J = np.empty((e0.size, theta.size))
+    dld = np.empty(theta.size)
+    for j in range(theta.size):
+        th = theta.copy()
+        th[j] += step[j]
+        ej, _, ldj = evaluate(th)
+        J[:, j] = (ej - e0) / step[j]
+        dld[j] = (ldj - ld0) / step[j]
+    return J, dld
 
 
 def _delay_minimum(costs, grid, idx, dt) -> tuple[float, float, float]:
