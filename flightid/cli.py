@@ -71,7 +71,7 @@ def build_parser() -> argparse.ArgumentParser:
                                    "misalignments) with an EKF and RTS smoother; write corrected records.",
                        epilog="The options have the names of the [reconstruction] keys of a run file: "
                               "--biases ax,p is biases = [\"ax\", \"p\"], --fix bias_p=0.001 is "
-                              "fix = {bias_p = 0.001}. 'none' gives an empty list.")
+                              "fix = {bias_p = 0.001}, --no-delays is estimate_delays = false. 'none' gives an empty list.")
     p.add_argument("records", nargs="+", help="records (STEM.csv) of one flight, analysed together")
     p.add_argument("--observe", default=None, metavar="CH,CH",
                    help="observed channels (default V,alpha,beta,phi,theta,psi,h)")

@@ -426,18 +426,24 @@ def test_wrong_sign_is_not_presented_as_a_result(measured_record):
         assert not res.innovation["consistent"] and res.warnings
 
 
-def test_cli_reconstruct_options(measured_record, tmp_path, cli):
+def test_cli_reconstruct_options(measured_record, tmp_path, capsys):
+    """In-process: the options of the [reconstruction] table on the command line, and a
+    misspelt channel refused in one line before any work."""
+    from flightid.cli import main
+
     stem = tmp_path / "m"
     measured_record.window(0, 12).write(stem)
-    r = cli("reconstruct", f"{stem}.csv", "-o", tmp_path / "c", "--no-delays", "--observe", "V,alpha,beta,phi,theta",
-            "--scales", "none", "--fix", "bias_ax=0.01", "--fix", "bias_p=0.004")
-    assert r.returncode == 0, r.stderr
+    code = main(["reconstruct", f"{stem}.csv", "-o", str(tmp_path / "c"), "--no-delays", "--observe",
+                 "V,alpha,beta,phi,theta", "--scales", "none", "--fix", "bias_ax=0.01", "--fix", "bias_p=0.004"])
+    out = capsys.readouterr()
+    assert code == 0, out.err
     meta = FlightRecord.read(tmp_path / "c.csv").meta["reconstruction"]
     assert meta["bias"]["p"] == 0.004 and meta["fixed"] == {"bias_ax": 0.01, "bias_p": 0.004}
-    assert "(fixed)" in r.stdout and "scale alpha" not in r.stdout
-    bad = cli("reconstruct", f"{stem}.csv", "-o", tmp_path / "d", "--biases", "ax,pp")
-    assert bad.returncode == 2 and "unknown name(s) pp (known: ax, ay, az, p, q, r, alpha, beta)" in bad.stderr
-    assert len(bad.stderr.strip().splitlines()) == 1 and not (tmp_path / "d.csv").exists()
+    assert "(fixed)" in out.out and "scale alpha" not in out.out and "psi " not in out.out
+    code = main(["reconstruct", f"{stem}.csv", "-o", str(tmp_path / "d"), "--biases", "ax,pp"])
+    err = capsys.readouterr().err
+    assert code == 2 and "unknown name(s) pp (known: ax, ay, az, p, q, r, alpha, beta)" in err
+    assert len(err.strip().splitlines()) == 1 and not (tmp_path / "d.csv").exists()
 
 
 def test_cli_reconstruct(measured_record, tmp_path, cli):
