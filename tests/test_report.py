@@ -487,3 +487,21 @@ def test_a_record_that_left_its_trim_condition_says_so(tmp_path):
     rec.meta.update(truth_spread={k: [v, v] for k, v in rec.meta["truth"].items()}, truth_withheld=["Cn_p"])
     md = compare({"ls": est}, truth=rec, records=[rec], output_dir=tmp_path / "rep3", figures=False).markdown.read_text()
     assert "flew away" not in md and "no single true value for Cn_p" in md
+
+
+def test_reconstruction_section_lists_misalignment_against_the_simulated_truth():
+    from types import SimpleNamespace
+
+    from flightid.report.reconstruction import reconstruction_section
+
+    rec = simulate_lateral(preset("case5"))
+    rec.meta["sensor_truth"] = {"bias": {"p": 0.001}, "gyro_misalignment": [0.0, 0.0, 0.0087]}
+    recon = SimpleNamespace(bias={"p": 0.0011}, scale={}, delay={}, held={"misalignment_accel_phi": "not identifiable"},
+                            misalignment={"gyro_psi": 0.0090, "accel_phi": 0.0},
+                            std={"bias": {"p": 1e-4}, "misalignment": {"gyro_psi": 3e-4}}, estimation={})
+    rows = {r[0]: r for r in reconstruction_section(recon, [rec]).blocks[-1].rows}
+    assert rows["misalignment gyro_psi"][1] == "rad"
+    assert float(rows["misalignment gyro_psi"][4]) == pytest.approx(0.0087)
+    assert float(rows["misalignment gyro_psi"][5]) == pytest.approx(0.0003, abs=1e-9)
+    assert rows["misalignment accel_phi"][2].endswith("(held)") and rows["misalignment accel_phi"][5] == "–"
+    assert float(rows["bias p"][5]) == pytest.approx(1e-4, abs=1e-9)

@@ -24,9 +24,10 @@ REGISTRY = {
     "delta": (".delta_method", "DeltaMethod"),
 }
 _CLASSES = {cls: module for module, cls in REGISTRY.values()}
+_CLASSES["FlightPathReconstruction"] = "..reconstruction"  # the data-compatibility check: same contract
 
-__all__ = ["REGISTRY", "DeltaMethod", "Estimator", "LeastSquares", "OutputError", "estimator_class",
-           "make_estimator"]
+__all__ = ["REGISTRY", "DeltaMethod", "Estimator", "FlightPathReconstruction", "LeastSquares", "OutputError",
+           "estimator_class", "make_estimator"]
 
 
 def __getattr__(name: str):

@@ -30,15 +30,28 @@ def _mean_true(records: list[FlightRecord], truth: dict | None, ch: str, correct
     return (mean - bi) / sc
 
 
+def _true_misalignment(truth: dict) -> dict:
+    """{'gyro_phi': angle, ...} from a simulation's sensor_truth (``gyro_misalignment``: [phi, theta, psi])."""
+    out = {}
+    for triad in ("accel", "gyro"):
+        angles = truth.get(f"{triad}_misalignment") or [0.0, 0.0, 0.0]
+        out.update({f"{triad}_{a}": float(v) for a, v in zip(("phi", "theta", "psi"), angles)})
+    return out
+
+
 def _rows(recon, records, truth, corrected: bool) -> list[list[str]]:
     held = getattr(recon, "held", {}) or {}
+    if truth is not None:
+        truth = dict(truth, misalignment=_true_misalignment(truth))
     rows = []
-    for kind, values, neutral in (("bias", recon.bias, 0.0), ("scale", recon.scale, 1.0), ("delay", recon.delay, 0.0)):
+    kinds = (("bias", recon.bias, 0.0), ("scale", recon.scale, 1.0), ("delay", recon.delay, 0.0),
+             ("misalignment", getattr(recon, "misalignment", {}), 0.0))
+    for kind, values, neutral in kinds:
         stds = (recon.std or {}).get(kind, {})
         for ch, v in (values or {}).items():
-            unit = "-" if kind == "scale" else ("s" if kind == "delay" else BIAS_UNITS.get(ch, "SI"))
+            unit = {"scale": "-", "delay": "s", "misalignment": "rad"}.get(kind) or BIAS_UNITS.get(ch, "SI")
             sd = stds.get(ch)
-            is_held = kind == "scale" and f"scale_{ch}" in held
+            is_held = kind in ("scale", "misalignment") and f"{kind}_{ch}" in held
             row = [f"{kind} {ch}", unit, f"{v:+.5g}" + (" (held)" if is_held else ""),
                    f"{sd:.3g}" if isinstance(sd, (int, float)) and math.isfinite(sd) else "–"]
             if truth is not None:
@@ -61,8 +74,9 @@ def reconstruction_section(recon, measured: list[FlightRecord] | None = None, co
     sec = Section("Data-compatibility check (flight-path reconstruction)")
     est_method = (getattr(recon, "estimation", {}) or {}).get("method", "ekf")
     sec.add(ESTIMATION.get(est_method, est_method) + " over " + ", ".join(r.name for r in records) +
-            ": the sensor biases, scale factors and delays below were estimated and removed before the "
-            "estimators ran (measured = scale × true(t − delay) + bias).")
+            ": the sensor biases, scale factors, delays and axis misalignments below were estimated and removed "
+            "before the estimators ran (measured = scale × true(t − delay) + bias; misaligned triads: "
+            "measured = R(φ, θ, ψ) · true).")
     notes = ["Rows with a true value are simulations with known sensor errors."] if truth else []
     notes += [f"{k.replace('_', ' ')}: {why}" for k, why in held.items()]
     sec.add(Table(header, _rows(recon, records, truth, corrected), notes))
