@@ -211,7 +211,7 @@ def cmd_reconstruct(a) -> None:
             pts = "  ".join(f"{d:.2f}:{v:.0f}" for d, v in zip(c["delay"], c["cost"]))
             print(f"  {ch:<6} {pts}")
     for w in result.warnings:
-        print(f"warning: {w}")
+        _print_warning(w)
     for rec, s in zip(result.records, stems):
         csv_path, _ = rec.write(s, force=a.force)
         print(f"wrote {csv_path} ({len(rec)} samples)")
@@ -224,7 +224,7 @@ def cmd_estimate(a) -> None:
     from .report.tables import format_table
 
     if a.iterations is not None:  # the old spelling, read for one more release
-        print("flightid: warning: --iterations is now --max-iterations", file=sys.stderr)
+        _print_warning("--iterations is now --max-iterations")
         a.max_iterations = a.max_iterations if a.max_iterations is not None else a.iterations
     option_names = {"delta": ("mode", "seed", "neurons", "max_iterations", "delta", "local_by"),
                     "oem": ("start", "max_iterations", "fix"), "ls": ()}[a.method]
@@ -244,7 +244,7 @@ def cmd_estimate(a) -> None:
     truth = records[0].meta.get("truth") if a.truth else None
     print(format_table([estimate], truth=truth))
     for w in estimate.warnings:
-        print(f"warning: {w}", file=sys.stderr)
+        _print_warning(w)
     for label, c in (estimate.diagnostics.get("combinations") or {}).items():
         std = f" (std {c['std']:.4f})" if c.get("std") is not None else ""
         print(f"identifiable combination: {label} = {c['value']:+.4f}{std}")
@@ -286,8 +286,13 @@ COMMANDS = {"simulate": cmd_simulate, "import": cmd_import, "reconstruct": cmd_r
             "campaign-report": cmd_campaign_report, "demo": cmd_demo}
 
 
-def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
+def _print_warning(message) -> None:
+    """Every warning the CLI shows: one line on stderr, ``flightid: warning: ...``."""
     print(f"flightid: warning: {' '.join(str(message).split())}", file=sys.stderr)
+
+
+def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
+    _print_warning(message)
 
 
 def main(argv=None) -> int:

@@ -199,7 +199,7 @@ def compare_cli(args) -> ReportResult:
     if result.reference is not None:
         print(f"(reference: {result.reference_label})")
     for w in result.warnings:
-        print(f"warning: {w}", file=sys.stderr)
+        print(f"flightid: warning: {w}", file=sys.stderr)
     for n in result.skipped:
         print(f"note: {n}", file=sys.stderr)
     print(f"wrote {result.markdown}, {result.html} and {len(result.figures)} figures")
