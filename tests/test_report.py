@@ -351,7 +351,7 @@ def test_offsets_are_judged_apart_in_summary_and_table(case5_files, tmp_path):
     rel = [abs(100 * (est.value(p) - truth[p]) / truth[p]) for p in derivs if abs(truth[p]) >= 1e-3]
     assert res.summary.loc["ls", "median |error| %"] == pytest.approx(np.median(rel))
     md = res.markdown.read_text()
-    offset_table = md[md.index("Offsets C_0"):]
+    offset_table = md[md.index("Lateral offsets C_0"):]
     assert all(f"| {p} |" in offset_table for p in offsets)
     assert "| Cl_p |" not in offset_table.split("\n\n")[1]
     csv = pd.read_csv(tmp_path / "rep" / "parameters.csv", index_col=0)

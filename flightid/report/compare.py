@@ -14,6 +14,7 @@ from ..errors import FlightIDError
 from ..records import FlightRecord, atomic_write, check_writable
 from . import figures as F
 from . import sections as S
+from .axes import Axis, axis_tables, optional_regressors, report_axes
 from .condition import Condition, record_condition, reference_at_condition, truth_condition, truth_notes
 from .formatting import unique_labels
 from .html import to_html
@@ -72,6 +73,21 @@ class Comparison:
     notes: list = field(default_factory=list)     # earlier stages' warnings
     skipped: list = field(default_factory=list)   # what the report could not show
     table: pd.DataFrame | None = None
+    axes: list = field(default_factory=list)      # the axes the estimates carry parameters of
+    _tables: dict = field(default_factory=dict)
+
+    def tables(self, rec: FlightRecord, axis: Axis):
+        """Regressors and measured coefficients of ``axis`` on ``rec``, computed once."""
+        key = (id(rec), axis.name)
+        if key not in self._tables:
+            try:
+                self._tables[key] = axis_tables(rec, axis, optional_regressors(self.estimates))
+            except FlightIDError as exc:
+                self._tables[key] = exc
+        got = self._tables[key]
+        if isinstance(got, FlightIDError):
+            raise got
+        return got
 
     @property
     def base(self) -> dict | None:
@@ -131,6 +147,7 @@ def collect(results, truth=None, reference=None, records=None, reconstruction=No
                      _was_reconstructed(reconstruction, uniq), figures, list(notes or []))
     cmp.skipped += finder.notes
     cmp.table = parameter_table(ests, truth_v, ref_used, labs)
+    cmp.axes = report_axes(ests)
     return cmp
 
 

@@ -4,7 +4,10 @@
 - :func:`delta_histograms`: what the Delta method's std means: the per-point estimates with the
   trimmed band (paper mode, the paper's Fig. 2), the bootstrap networks' values (refined mode),
   never a histogram of values that agree to rounding;
-- :func:`coefficient_figure`: measured against model total coefficients Cy, Cl, Cn (Fig. 4);
+- :func:`coefficient_figure`: measured against model total coefficients of one axis (Cy, Cl,
+  Cn as the paper's Fig. 4; CL, CD, Cm);
+- :func:`alpha_figure`: CL, CD, Cm against alpha: measured, each method's model line with the
+  other regressors held at their means, and the partial residuals that line must pass through;
 - :func:`output_fit_figure`: measured against model outputs of the output-error fit, with residuals;
 - :func:`inputs_figure`: control inputs and motion, with the regressor correlation matrix.
 
@@ -24,7 +27,6 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from ..records import REGRESSORS
 from ..units import DEG
 from .formatting import fmt_std, fmt_value
 
@@ -48,9 +50,21 @@ CHANNEL_DISPLAY = {
     "da": ("aileron δa", "deg", PER_DEG),
     "dr": ("rudder δr", "deg", PER_DEG),
     "de": ("elevator δe", "deg", PER_DEG),
+    "V": ("true airspeed V", "m/s", 1.0),
+    "alpha": ("angle of attack α", "deg", PER_DEG),
+    "q": ("pitch rate q", "deg/s", PER_DEG),
+    "theta": ("pitch attitude θ", "deg", PER_DEG),
+    "ax": ("longitudinal acceleration a_x", "m/s²", 1.0),
+    "az": ("normal acceleration a_z", "m/s²", 1.0),
+    "qdot": ("pitch acceleration q̇", "deg/s²", PER_DEG),
 }
 
-REGRESSOR_DISPLAY = {"beta": "β", "p": "p s/V", "r": "r s/V", "da": "δa", "dr": "δr"}
+#: Regressor names as the figures print them (the longitudinal q is q cbar/(2V)).
+REGRESSOR_DISPLAY = {"beta": "β", "p": "p s/V", "r": "r s/V", "da": "δa", "dr": "δr", "alpha": "α", "alpha2": "α²",
+                     "q": "q c̄/(2V)", "de": "δe", "alphadot": "α̇ c̄/(2V)"}
+#: Line colour of each channel in the inputs figure.
+INPUT_COLOURS = {"da": "#1f77b4", "dr": "#d62728", "de": "#2ca02c", "beta": "#9467bd", "p": "#ff7f0e",
+                 "r": "#17becf", "alpha": "#9467bd", "q": "#ff7f0e"}
 
 RC = {
     "font.size": 9.5, "axes.titlesize": 10.5, "axes.labelsize": 9.5, "legend.fontsize": 8.5,
@@ -108,26 +122,29 @@ def _subplots(fig: Figure, *args, **kw):
 
 
 # ---- parameter overview ------------------------------------------------------------------
-def parameter_figure(names: list[str], estimates: dict[str, dict], base: dict | None, base_label: str,
+def parameter_figure(groups: dict[str, list[str]], estimates: dict[str, dict], base: dict | None, base_label: str,
                      colour: dict[str, str]) -> Figure:
-    """One small panel per parameter (rows Cy, Cl, Cn; columns 0, beta, p, r, da, dr), each on
-    its own scale: every method a dot with ± 2 std bars (a cross where not identifiable), the
-    truth/reference a dashed line. ``estimates``: label -> {name: (value, std, ok)}."""
+    """One small panel per parameter (a row per coefficient: ``groups`` coefficient -> its
+    parameter names, offset first), each on its own scale: every method a dot with ± 2 std bars
+    (a cross where not identifiable), the truth/reference a dashed line.
+    ``estimates``: label -> {name: (value, std, ok)}."""
     from matplotlib.lines import Line2D
     from matplotlib.ticker import MaxNLocator
 
-    coefs = [c for c in ("Cy", "Cl", "Cn") if any(n.startswith(c + "_") for n in names)]
-    cols = ("0",) + REGRESSORS
+    coefs = list(groups)
+    ncols = max(len(v) for v in groups.values())
     labels = list(estimates)
-    fig = new_figure(13.0, 1.2 + (0.95 + 0.22 * len(labels)) * len(coefs), layout=None)
+    fig = new_figure(13.0 * max(ncols, 4) / 6, 1.2 + (0.95 + 0.22 * len(labels)) * len(coefs), layout=None)
     left = 0.35 + 0.075 * max(len(lab) for lab in labels)
     margins(fig, left, 0.25, 0.7, 0.7, 0.28, 0.8)
     with matplotlib.rc_context(RC):
-        axes = np.atleast_2d(fig.subplots(len(coefs), len(cols), squeeze=False))
+        axes = np.atleast_2d(fig.subplots(len(coefs), ncols, squeeze=False))
         y = np.arange(len(labels))[::-1]
         for i, c in enumerate(coefs):
-            for j, x in enumerate(cols):
-                ax, n = axes[i, j], f"{c}_{x}"
+            for ax in axes[i, len(groups[c]):]:
+                ax.set_visible(False)
+            for j, n in enumerate(groups[c]):
+                ax = axes[i, j]
                 xs = []
                 for yi, lab in zip(y, labels):
                     v, s, ok = estimates[lab].get(n, (None, None, True))
@@ -310,14 +327,16 @@ def delta_histograms(panels: dict[str, DeltaPanel], base: dict | None, base_labe
 
 
 # ---- total coefficients ----------------------------------------------------------------
-def coefficient_figure(t: np.ndarray, measured, models: dict, colour: dict[str, str], title: str) -> Figure:
-    """Measured (eq. 3) against each method's model total coefficients, Cy, Cl, Cn over time.
-    ``measured``: DataFrame Cy/Cl/Cn; ``models``: label -> DataFrame of the same columns."""
-    fig = new_figure(11.0, 7.4)
+def coefficient_figure(t: np.ndarray, measured, models: dict, colour: dict[str, str], title: str,
+                       measured_label: str = "measured (eq. 3)") -> Figure:
+    """Measured against each method's model total coefficients over time, a row per column of
+    ``measured`` (a DataFrame: Cy, Cl, Cn or CL, CD, Cm); ``models``: label -> DataFrame."""
+    coefs = list(measured.columns)
+    fig = new_figure(11.0, 0.6 + 2.27 * len(coefs))
     with matplotlib.rc_context(RC):
-        axes = fig.subplots(3, 1, sharex=True)
-        for ax, c in zip(axes, ("Cy", "Cl", "Cn")):
-            ax.plot(t, measured[c], color="black", lw=1.4, label="measured (eq. 3)")
+        axes = np.atleast_1d(fig.subplots(len(coefs), 1, sharex=True))
+        for ax, c in zip(axes, coefs):
+            ax.plot(t, measured[c], color="black", lw=1.4, label=measured_label)
             for lab, m in models.items():
                 if c in m:
                     res = measured[c].to_numpy() - m[c].to_numpy()
@@ -329,6 +348,56 @@ def coefficient_figure(t: np.ndarray, measured, models: dict, colour: dict[str, 
         axes[-1].set_xlabel("time [s]")
         fig.suptitle(title)
     return fig
+
+
+# ---- coefficients against alpha ------------------------------------------------------------
+@dataclass
+class AlphaCurve:
+    """One coefficient against alpha (rad): the measured values, per method its model line over
+    ``grid`` with the other regressors held at ``held`` (their means over the record) and its
+    partial residuals (measured less the other regressors' deviations from their means, times
+    that method's derivatives: the points its line must pass through); ``slopes``: per line
+    the legend's text of its alpha terms."""
+
+    coefficient: str
+    alpha: np.ndarray
+    measured: np.ndarray
+    grid: np.ndarray
+    held: dict
+    lines: dict
+    partial: dict
+    slopes: dict
+    base_line: np.ndarray | None = None
+
+
+def alpha_figure(curves: list[AlphaCurve], colour: dict[str, str], base_label: str, title: str) -> Figure:
+    """A panel per coefficient against alpha (deg): measured points (grey), each method's
+    partial residuals (its colour, small) and model line, the truth/reference dashed."""
+    fig = new_figure(11.0, 0.7 + 3.1 * len(curves))
+    with matplotlib.rc_context(RC):
+        axes = np.atleast_1d(fig.subplots(len(curves), 1))
+        for ax, cv in zip(axes, curves):
+            ax.scatter(cv.alpha * PER_DEG, cv.measured, s=5, color="0.72", lw=0, label="measured", zorder=1)
+            for lab, line in cv.lines.items():
+                ax.scatter(cv.alpha * PER_DEG, cv.partial[lab], s=4, color=colour[lab], alpha=0.45, lw=0, zorder=2,
+                           label=f"{lab}: measured at the means of the others")
+                ax.plot(cv.grid * PER_DEG, line, color=colour[lab], lw=1.6, zorder=3, label=f"{lab} model: {cv.slopes[lab]}")
+            if cv.base_line is not None:
+                ax.plot(cv.grid * PER_DEG, cv.base_line, color="black", ls="--", lw=1.2, zorder=4,
+                        label=f"{base_label}: {cv.slopes.get(base_label, '')}".rstrip(": "))
+            held = ", ".join(f"{REGRESSOR_DISPLAY.get(x, x)} = {_held_text(x, v)}" for x, v in cv.held.items())
+            ax.set_title(f"{cv.coefficient} against α" + (f" (held at the record's means: {held})" if held else ""),
+                         loc="left", fontsize=9.5)
+            ax.set_xlabel("angle of attack α at the CG [deg]")
+            ax.set_ylabel(f"{cv.coefficient} [-]")
+            # Outside the axes, right: a legend never hides a point.
+            ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False, markerscale=2.5)
+        fig.suptitle(title)
+    return fig
+
+
+def _held_text(regressor: str, value: float) -> str:
+    return f"{value * PER_DEG:.2f} deg" if regressor == "de" else f"{value:.2e}"
 
 
 def output_fit_figure(t: np.ndarray, measured: dict, models: dict, colour: dict[str, str], title: str) -> Figure:
@@ -368,7 +437,8 @@ def output_fit_figure(t: np.ndarray, measured: dict, models: dict, colour: dict[
 
 
 # ---- inputs and identifiability ----------------------------------------------------------
-def inputs_figure(t: np.ndarray, channels: dict, correlation, condition_number: float, title: str) -> Figure:
+def inputs_figure(t: np.ndarray, channels: dict, correlation, condition_number: float, title: str,
+                  controls=("da", "dr", "de"), responses=("beta", "p", "r")) -> Figure:
     """Control inputs (deg) and motion (deg, deg/s) over time, and the regressor correlation matrix."""
     fig = new_figure(12.0, 5.6)
     with matplotlib.rc_context(RC):
@@ -376,17 +446,17 @@ def inputs_figure(t: np.ndarray, channels: dict, correlation, condition_number: 
         ax_u = fig.add_subplot(gs[0, 0])
         ax_x = fig.add_subplot(gs[1, 0], sharex=ax_u)
         ax_c = fig.add_subplot(gs[:, 1])
-        for ch, style in (("da", "#1f77b4"), ("dr", "#d62728"), ("de", "#2ca02c")):
+        for ch in controls:
             if ch in channels and np.ptp(channels[ch]) > 1e-6:
                 name, unit, k = CHANNEL_DISPLAY[ch]
-                ax_u.plot(t, np.asarray(channels[ch]) * k, color=style, lw=1.2, label=name)
+                ax_u.plot(t, np.asarray(channels[ch]) * k, color=INPUT_COLOURS[ch], lw=1.2, label=name)
         ax_u.set_ylabel("deflection [deg]")
         ax_u.set_title("control inputs", loc="left", fontsize=9.5)
         ax_u.legend(loc="lower right", bbox_to_anchor=(1.0, 1.0), ncol=3, frameon=False)  # above the axes
-        for ch, style in (("beta", "#9467bd"), ("p", "#ff7f0e"), ("r", "#17becf")):
+        for ch in responses:
             if ch in channels:
                 name, unit, k = CHANNEL_DISPLAY[ch]
-                ax_x.plot(t, np.asarray(channels[ch]) * k, color=style, lw=1.1, label=f"{name} [{unit}]")
+                ax_x.plot(t, np.asarray(channels[ch]) * k, color=INPUT_COLOURS[ch], lw=1.1, label=f"{name} [{unit}]")
         ax_x.set_ylabel("deg, deg/s")
         ax_x.set_xlabel("time [s]")
         ax_x.set_title("response", loc="left", fontsize=9.5)

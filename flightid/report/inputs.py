@@ -9,7 +9,8 @@ import os
 from pathlib import Path
 
 from ..errors import FlightIDError
-from ..records import PARAMETERS, Estimate, FlightRecord, read_json
+from ..records import Estimate, FlightRecord, read_json
+from .axes import AXES, KNOWN_PARAMETERS
 from .tables import method_labels, reference_values
 
 
@@ -18,10 +19,10 @@ def _is_number(x) -> bool:
 
 
 def _unknown_name(source: str, name: str) -> FlightIDError:
-    close = difflib.get_close_matches(str(name), PARAMETERS, n=1)
+    close = difflib.get_close_matches(str(name), KNOWN_PARAMETERS, n=1)
     hint = f"; did you mean '{close[0]}'?" if close else ""
-    return FlightIDError(f"{source}: unknown parameter '{name}' (known: {PARAMETERS[0]} ... {PARAMETERS[-1]}, "
-                         f"the contract's 18){hint}")
+    known = ", ".join(f"{a.name} {a.known[0]} ... {a.known[-1]}" for a in AXES)
+    return FlightIDError(f"{source}: unknown parameter '{name}' (known: the contract's {known}){hint}")
 
 
 def check_parameters(parameters: dict, source: str) -> None:
@@ -29,7 +30,7 @@ def check_parameters(parameters: dict, source: str) -> None:
     std or identifiable flag of the wrong type (hand-written estimates). ``parameters``: an
     estimate's, as objects {"value", "std", "identifiable"} or bare numbers."""
     for name, entry in parameters.items():
-        if name not in PARAMETERS:
+        if name not in KNOWN_PARAMETERS:
             raise _unknown_name(source, name)
         if not isinstance(entry, dict):
             entry = {"value": entry}

@@ -1,6 +1,8 @@
 """The comparison report's sections, one function each, from a collected
 :class:`~flightid.report.compare.Comparison`: summary, flight condition, parameters, warnings,
-inputs and identifiability, total coefficients, output-error fit, Delta-method estimates."""
+inputs and identifiability, total coefficients, coefficients against alpha, output-error fit,
+Delta-method estimates. Each section shows every axis (lateral, longitudinal) the estimates
+carry parameters of; a record without an axis's channels leaves that axis out with a note."""
 
 from __future__ import annotations
 
@@ -12,23 +14,25 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from ..coefficients import coefficient_table, regressor_table, stacked_tables
 from ..errors import FlightIDError
-from ..estimators.coefficient_fit import model_coefficients
+from ..estimators.coefficient_fit import model_coefficients as fitted_model_coefficients
 from ..estimators.identifiability import diagnose
-from ..records import COEFFICIENTS, PARAMETERS, FlightRecord
+from ..records import FlightRecord
 from ..statistics import r_squared
 from ..units import KT
 from . import figures as F
+from .axes import ALPHA_TERMS, AXES, DERIVATIVES, LONGITUDINAL, OFFSETS, carried_axes, record_axes
 from .formatting import fmt_std, fmt_value, missing
 from .inputs import record_keys
 from .markdown import Document, Figure, Section, Table
 from .reconstruction import reconstruction_section
-from .tables import OFFSETS, RELATIVE_ERROR_FLOOR, report_rows, std_kind
+from .tables import RELATIVE_ERROR_FLOOR, reference_values, report_rows, std_kind
 
-#: Outputs of the output-error model drawn in the fit figure, in this order.
-OUTPUT_CHANNELS = ("beta", "p", "r", "phi", "ay", "pdot", "rdot")
-DERIVATIVES = tuple(p for p in PARAMETERS if p not in OFFSETS)
+#: Outputs of each axis's output-error model drawn in the fit figure, in this order.
+OUTPUT_CHANNELS = {"lateral": ("beta", "p", "r", "phi", "ay", "pdot", "rdot"),
+                   "longitudinal": ("V", "alpha", "q", "theta", "ax", "az", "qdot")}
+#: What each axis's measured coefficients are.
+MEASURED = {"lateral": "measured (eq. 3)", "longitudinal": "measured (accelerations, thrust removed)"}
 
 
 def unique(items) -> list:
@@ -54,8 +58,10 @@ def build(cmp, title: str | None, description, extra_sections) -> tuple[Document
         doc.sections.append(reconstruction_section(cmp.reconstruction, measured, corrected=cmp.measured is None))
     doc.sections += list(extra_sections or [])
     warnings = Section("Warnings and notes")  # filled last (figures add notes), shown before them
-    doc.sections += [warnings, inputs_section(cmp), coefficients_section(cmp), output_fit_section(cmp),
-                     delta_section(cmp)]
+    doc.sections += [warnings, inputs_section(cmp), coefficients_section(cmp)]
+    if LONGITUDINAL in cmp.axes:
+        doc.sections.append(alpha_section(cmp))
+    doc.sections += [output_fit_section(cmp), delta_section(cmp)]
     fill_warnings(warnings, cmp)
     return doc, summary
 
@@ -101,25 +107,80 @@ def estimate_timing(est) -> float | None:
     return None
 
 
-def _model_fit(cmp, lab, est, recs) -> dict[str, float]:
-    """R² of the model total coefficients against the measured ones over the estimate's records."""
-    meas, model = [], []
-    for rec in recs:
-        try:
-            X, Y = regressor_table(rec), coefficient_table(rec)
-        except FlightIDError as exc:
-            cmp.skipped.append(f"{lab}: no model fit on record {rec.name} ({exc})")
+def model_coefficients(parameters: dict, regressors: pd.DataFrame) -> tuple[pd.DataFrame, list[str]]:
+    """Total coefficients of the linear models of CONVENTIONS.md (Cy, Cl, Cn; CL, CD, Cm) with
+    the given parameters on a regressor table; also the parameter names that were missing
+    (taken as 0). An axis the parameters say nothing about, or whose regressors the table lacks
+    (another axis's table), is left out.
+
+    Each axis is :func:`flightid.estimators.coefficient_fit.model_coefficients` (the one
+    evaluation of the models); an axis it does not evaluate (the longitudinal one, while it
+    knows the lateral models only) is evaluated by :func:`_axis_model` here."""
+    frames, missing_names = [], []
+    for axis in AXES:
+        given = {n: v for n, v in parameters.items() if n in axis.known}
+        if not given or not all(x in regressors for xs in axis.models.values() for x in xs):
             continue
-        M, absent = model_coefficients(est.parameters, X)
-        if absent:
-            cmp.skipped.append(f"{lab}: parameters {', '.join(absent)} missing from the estimate, taken as 0 "
-                               "in the model coefficients")
-        meas.append(Y)
-        model.append(M)
-    if not meas:
-        return {}
-    Ym, Mm = pd.concat(meas, ignore_index=True), pd.concat(model, ignore_index=True)
-    return {c: r_squared(Ym[c].to_numpy(), Mm[c].to_numpy()) for c in COEFFICIENTS if c in Mm}
+        M, miss = fitted_model_coefficients(given, regressors)
+        if not any(c in M for c in axis.coefficients):
+            M, miss = _axis_model(axis, given, regressors)
+        frames.append(M[[c for c in M.columns if c in axis.coefficients]])
+        missing_names += miss
+    if not frames:
+        return pd.DataFrame(index=regressors.index), missing_names
+    return pd.concat(frames, axis=1), missing_names
+
+
+def _axis_model(axis, parameters: dict, regressors: pd.DataFrame) -> tuple[pd.DataFrame, list[str]]:
+    """``axis``'s models with the given parameters, as coefficient_fit evaluates the lateral ones;
+    an optional term (Cm_alphadot) counts where given."""
+    values = reference_values(parameters)
+    missing_names, out = [], {}
+    for c, xs in axis.models.items():
+        if not any(n in values for n in axis.names(c)):
+            continue
+        y = np.full(len(regressors), values.get(f"{c}_0", 0.0))
+        for x in tuple(xs) + tuple(axis.optional.get(c, ())):
+            n = f"{c}_{x}"
+            if n not in values:
+                missing_names += [n] if x in xs else []
+                continue
+            if x not in regressors:
+                raise FlightIDError(f"{n} needs the regressor {x}, which the table lacks")
+            y = y + values[n] * regressors[x].to_numpy(dtype=float)
+        out[c] = y
+    return pd.DataFrame(out, index=regressors.index), missing_names
+
+
+def record_axes_noted(cmp, rec: FlightRecord, rname: str, axes=None) -> list:
+    """The axes of ``axes`` (default the report's) the record has the channels of; for the
+    others a note of what it lacks."""
+    have, lacking = record_axes(rec, cmp.axes if axes is None else axes)
+    for name, miss in lacking.items():
+        cmp.skipped.append(f"record {rname} has no {', '.join(miss)}: its {name} figures and fit are omitted")
+    return have
+
+
+def _model_fit(cmp, lab, est, recs) -> dict[str, float]:
+    """R² of the model total coefficients against the measured ones over the estimate's records,
+    per coefficient of the axes the estimate carries."""
+    meas: dict[str, list] = {}
+    model: dict[str, list] = {}
+    for rec in recs:
+        for axis in record_axes_noted(cmp, rec, rec.name, carried_axes([est.parameters])):
+            try:
+                X, Y = cmp.tables(rec, axis)
+            except FlightIDError as exc:
+                cmp.skipped.append(f"{lab}: no {axis.name} model fit on record {rec.name} ({exc})")
+                continue
+            M, absent = model_coefficients(est.parameters, X)
+            if absent:
+                cmp.skipped.append(f"{lab}: parameters {', '.join(absent)} missing from the estimate, taken as 0 "
+                                   "in the model coefficients")
+            for c in M:
+                meas.setdefault(c, []).append(Y[c].to_numpy())
+                model.setdefault(c, []).append(M[c].to_numpy())
+    return {c: r_squared(np.concatenate(meas[c]), np.concatenate(model[c])) for c in meas}
 
 
 def _within_two_std(table: pd.DataFrame, lab: str, names) -> str | None:
@@ -137,18 +198,29 @@ def summary_frame(cmp) -> pd.DataFrame:
     for lab, est, recs in zip(cmp.labels, cmp.estimates, cmp.est_records):
         row = {"method": lab, "records": ", ".join(r.name for r in recs) or "-"}
         fit = _model_fit(cmp, lab, est, recs)
-        row.update({f"R2 {c}": fit.get(c) for c in COEFFICIENTS})
+        row.update({f"R2 {c}": fit.get(c) for c in report_coefficients(cmp)})
         row["unidentifiable"] = int(sum(1 for e in est.parameters.values() if e.get("identifiable", True) is False))
-        row["missing"] = int(sum(1 for p in PARAMETERS if p not in est.parameters))
+        row["missing"] = int(sum(1 for a in carried_axes([est.parameters]) for p in a.parameters
+                                 if p not in est.parameters))
         if cmp.base is not None:
-            rel = cmp.table[f"{lab} error %"].reindex(list(DERIVATIVES)).dropna().abs()
+            derivs, offsets = table_rows(cmp, DERIVATIVES), table_rows(cmp, OFFSETS)
+            rel = cmp.table[f"{lab} error %"].reindex(derivs).dropna().abs()
             row["median |error| %"] = float(rel.median()) if len(rel) else None
-            row["within 2 std"] = _within_two_std(cmp.table, lab, DERIVATIVES)
-            row["offsets within 2 std"] = _within_two_std(cmp.table, lab, OFFSETS)
+            row["within 2 std"] = _within_two_std(cmp.table, lab, derivs)
+            row["offsets within 2 std"] = _within_two_std(cmp.table, lab, offsets)
         row["time s"] = estimate_timing(est)
         row["warnings"] = len(estimate_warnings(est))
         rows.append(row)
     return pd.DataFrame(rows).set_index("method")
+
+
+def report_coefficients(cmp) -> list[str]:
+    return [c for a in cmp.axes for c in a.coefficients]
+
+
+def table_rows(cmp, names) -> list[str]:
+    """Of ``names``, those the parameter table has a row of, in its order."""
+    return [n for n in cmp.table.index if n in names]
 
 
 def _summary_cell(column: str, v) -> str:
@@ -163,19 +235,21 @@ def _summary_cell(column: str, v) -> str:
 
 def summary_section(cmp, summary: pd.DataFrame) -> Section:
     with_base, b = cmp.base is not None, cmp.base_label
-    cols = ["records", "R2 Cy", "R2 Cl", "R2 Cn", "unidentifiable", "missing"]
+    r2 = [f"R2 {c}" for c in report_coefficients(cmp)]
+    cols = ["records"] + r2 + ["unidentifiable", "missing"]
     cols += ["median |error| %", "within 2 std", "offsets within 2 std"] if with_base else []
     cols += ["time s", "warnings"]
-    names = {"R2 Cy": "R² Cy", "R2 Cl": "R² Cl", "R2 Cn": "R² Cn", "missing": "not estimated",
+    names = {**{c: c.replace("R2", "R²") for c in r2}, "missing": "not estimated",
              "median |error| %": f"median |error vs {b}| %", "within 2 std": f"derivatives |error vs {b}| ≤ 2 std",
              "offsets within 2 std": f"offsets |error vs {b}| ≤ 2 std", "warnings": "estimator warnings"}
     rows = [[lab] + [_summary_cell(c, r.get(c)) for c in cols] for lab, r in summary.iterrows()]
     notes = ["R²: fit of the model total coefficients to the measured ones over the estimate's records "
              "(1 = perfect)."]
     if with_base:
-        notes.append(f"median |error| % over the 15 derivatives whose |{b}| ≥ {RELATIVE_ERROR_FLOOR:g}; "
-                     "the offsets Cy_0, Cl_0, Cn_0 (of the trim, often 0 in a table) are judged apart, by "
-                     "their absolute error against 2 std, as in the offsets table.")
+        derivs, offsets = table_rows(cmp, DERIVATIVES), table_rows(cmp, OFFSETS)
+        notes.append(f"median |error| % over the {len(derivs)} derivatives whose |{b}| ≥ {RELATIVE_ERROR_FLOOR:g}; "
+                     f"the offsets {', '.join(offsets)} (of the trim, often 0 in a table) are judged apart, by "
+                     "their absolute error against 2 std, as in the offsets tables.")
         notes.append("std: each method's own accuracy figure, " + _std_kinds(cmp) + ".")
     notes.append("estimator warnings: those of the method itself; every stage's are listed under "
                  "'Warnings and notes'.")
@@ -216,11 +290,15 @@ def condition_section(cmp) -> Section:
 def parameter_section(cmp) -> Section:
     sec = Section("Parameter estimates")
     kinds = {lab: std_kind(est)[1] for lab, est in zip(cmp.labels, cmp.estimates)}
-    for names, what in ((DERIVATIVES, "Derivatives."), (OFFSETS, "Offsets C_0 (judged by absolute error).")):
-        header, rows, notes = report_rows(cmp.estimates, cmp.truth, cmp.reference, cmp.labels, names=names,
-                                          std_labels=kinds)
-        sec.add(what)
-        sec.add(Table(header, rows, notes + (["std: " + _std_kinds(cmp) + "."] if names is OFFSETS else [])))
+    for axis in cmp.axes:
+        coefs = ", ".join(axis.coefficients)
+        for names, what in ((axis.derivatives, f"{axis.title} derivatives ({coefs})."),
+                            (axis.offsets, f"{axis.title} offsets C_0 ({', '.join(axis.offsets)}; judged by "
+                                           "absolute error).")):
+            header, rows, notes = report_rows(cmp.estimates, cmp.truth, cmp.reference, cmp.labels,
+                                              names=table_rows(cmp, names), std_labels=kinds)
+            sec.add(what)
+            sec.add(Table(header, rows, notes + (["std: " + _std_kinds(cmp) + "."] if names is axis.offsets else [])))
     sec.add("parameters.csv holds these numbers unrounded, per method the columns LABEL (value), LABEL std, "
             "LABEL identifiable (False: the data cannot determine it; the value is not an estimate)"
             + (", LABEL error and LABEL error %." if cmp.base is not None else "."))
@@ -228,8 +306,9 @@ def parameter_section(cmp) -> Section:
     if combos:
         sec.add("Identifiable combinations (where single parameters are not):")
         sec.add(combos)
+    groups = {c: [n for n in a.names(c) if n in cmp.table.index] for a in cmp.axes for c in a.coefficients}
     fig = cmp.figures and cmp.attempt("parameter overview", lambda: F.parameter_figure(
-        list(cmp.table.index), {lab: _entries(e) for lab, e in zip(cmp.labels, cmp.estimates)}, cmp.base,
+        groups, {lab: _entries(e) for lab, e in zip(cmp.labels, cmp.estimates)}, cmp.base,
         cmp.base_label, cmp.colour))
     if fig:
         sec.add(Figure("parameters.png", F.png_bytes(fig),
@@ -329,11 +408,12 @@ def fill_warnings(sec: Section, cmp) -> None:
 
 
 # ---- inputs and identifiability -------------------------------------------------------------
-def diagnosis_lines(diag) -> list[str]:
+def diagnosis_lines(diag, axis) -> list[str]:
     C = diag.correlation
-    lines = [f"condition number of the scaled regressors: {diag.condition_number:.1f}"]
-    if "da" in C and "dr" in C:
-        lines.append(f"correlation of aileron and rudder: {C.loc['da', 'dr']:+.3f}")
+    lines = [f"{axis.name} regressors: condition number of the scaled regressors {diag.condition_number:.1f}"]
+    a, b, what = axis.pair
+    if a in C and b in C:
+        lines.append(f"correlation of {what}: {C.loc[a, b]:+.3f}")
     names = list(C.columns)
     pairs = sorted(((abs(C.loc[a, b]), a, b, C.loc[a, b]) for i, a in enumerate(names) for b in names[i + 1:]),
                    reverse=True)
@@ -366,20 +446,37 @@ def inputs_section(cmp) -> Section:
     if not cmp.records:
         sec.add("No record available: the input time histories and the identifiability diagnosis are not shown.")
     for rec, rname in zip(cmp.records, cmp.record_labels):
-        diag = cmp.attempt(f"identifiability diagnosis of record {rname}", lambda rec=rec: diagnose(regressor_table(rec)))
-        if diag is None:
-            continue
         sec.add(record_description(rec, rname))
-        sec.add(diagnosis_lines(diag))
-        ch = {c: rec[c] for c in ("da", "dr", "de", "beta", "p", "r") if rec.has(c)}
-        fig = cmp.figures and cmp.attempt(f"inputs of record {rname}", lambda rec=rec, rname=rname, diag=diag, ch=ch:
-                                          F.inputs_figure(rec.t, ch, diag.correlation, diag.condition_number,
-                                                          f"{rname}: inputs and response"))
-        if fig:
-            sec.add(Figure(f"inputs_{slug(rname)}.png", F.png_bytes(fig),
-                           f"{rname}: control inputs, response and regressor correlation."))
+        axes = record_axes_noted(cmp, rec, rname)
+        _lacking_lines(sec, cmp, rec, rname)
+        for axis in axes:
+            diag = cmp.attempt(f"{axis.name} identifiability diagnosis of record {rname}",
+                               lambda rec=rec, axis=axis: diagnose(cmp.tables(rec, axis)[0]))
+            if diag is None:
+                continue
+            sec.add(diagnosis_lines(diag, axis))
+            ch = {c: rec[c] for c in axis.controls + axis.responses if rec.has(c)}
+            fig = cmp.figures and cmp.attempt(
+                f"{axis.name} inputs of record {rname}", lambda rec=rec, rname=rname, diag=diag, ch=ch, axis=axis:
+                F.inputs_figure(rec.t, ch, diag.correlation, diag.condition_number,
+                                f"{rname}: {axis.name} inputs and response", axis.controls, axis.responses))
+            if fig:
+                sec.add(Figure(figure_name("inputs", rname, axis), F.png_bytes(fig),
+                               f"{rname}: {axis.name} control inputs, response and regressor correlation."))
     _joint_diagnosis(sec, cmp)
     return sec
+
+
+def figure_name(kind: str, key: str, axis) -> str:
+    """``kind_KEY.png`` for the lateral axis (the names reports had before), ``kind_KEY_longitudinal.png``
+    for the other: never two names that differ only in case (CL and Cl)."""
+    return f"{kind}_{slug(key)}" + ("" if axis is AXES[0] else f"_{axis.name}") + ".png"
+
+
+def _lacking_lines(sec: Section, cmp, rec: FlightRecord, rname: str) -> None:
+    """A line per report axis the record lacks the channels of."""
+    for name, miss in record_axes(rec, cmp.axes)[1].items():
+        sec.add(f"Record {rname} has no {', '.join(miss)}: its {name} sections are omitted.")
 
 
 def _joint_diagnosis(sec: Section, cmp) -> None:
@@ -389,47 +486,163 @@ def _joint_diagnosis(sec: Section, cmp) -> None:
             joint.setdefault(tuple(id(r) for r in recs), []).append(lab)
     for key, users in joint.items():
         recs = [r for r in cmp.records if id(r) in key]
-        d = cmp.attempt(f"joint diagnosis of records {', '.join(r.name for r in recs)}",
-                        lambda recs=recs: diagnose(stacked_tables(recs)[0]))
-        if d is not None:
-            sec.add(f"{', '.join(users)} analysed {' and '.join(r.name for r in recs)} together: condition number "
-                    f"{d.condition_number:.1f}; " + ("; ".join(d.warnings) if d.warnings
-                                                     else "no identifiability warning."))
+        for axis in cmp.axes:
+            if any(record_axes(r, [axis])[1] for r in recs):
+                continue  # a record lacks the axis: no joint table
+            d = cmp.attempt(f"joint {axis.name} diagnosis of records {', '.join(r.name for r in recs)}",
+                            lambda recs=recs, axis=axis: diagnose(pd.concat([cmp.tables(r, axis)[0] for r in recs],
+                                                                            ignore_index=True)))
+            if d is not None:
+                sec.add(f"{', '.join(users)} analysed {' and '.join(r.name for r in recs)} together ({axis.name}): "
+                        f"condition number {d.condition_number:.1f}; "
+                        + ("; ".join(d.warnings) if d.warnings else "no identifiability warning."))
 
 
 # ---- total coefficients --------------------------------------------------------------------
+MODEL_TEXT = {"lateral": "Cy, Cl, Cn from the record by eq. 3 of the paper (accelerations, rates and angular "
+                         "accelerations); model C = C_0 + C_β β + C_p ps/V + C_r rs/V + C_δa δa + C_δr δr",
+              "longitudinal": "CL, CD, Cm in stability axes from the accelerations with the thrust removed "
+                              "(CONVENTIONS.md 'Longitudinal'); models CL = CL_0 + CL_α α + CL_q q̂ + CL_δe δe, "
+                              "CD = CD_0 + CD_α α + CD_α2 α² + CD_δe δe, Cm = Cm_0 + Cm_α α + Cm_q q̂ + Cm_δe δe "
+                              "(q̂ = q c̄/(2V))"}
+
+
+def axis_users(cmp, rec: FlightRecord, axis) -> list:
+    """(label, estimate) of the methods estimated from ``rec`` that carry ``axis``'s parameters."""
+    return [(lab, est) for lab, est in cmp.users(rec) if axis.carried_by(est.parameters)]
+
+
 def coefficients_section(cmp) -> Section:
     sec = Section("Total coefficients: measured against model")
-    sec.add("Measured: Cy, Cl, Cn from the record by eq. 3 of the paper (accelerations, rates and "
-            "angular accelerations). Model: the linear model C = C_0 + C_β β + C_p ps/V + C_r rs/V "
-            "+ C_δa δa + C_δr δr with each method's parameters on the record's regressors.")
+    for axis in cmp.axes:
+        sec.add(f"{axis.title}: measured {MODEL_TEXT[axis.name]}, with each method's parameters on the "
+                "record's regressors.")
     drawn = False
     for rec, rname in zip(cmp.records, cmp.record_labels):
-        def draw(rec=rec, rname=rname, users=cmp.users(rec)):
-            X, Y = regressor_table(rec), coefficient_table(rec)
-            models = {lab: model_coefficients(est.parameters, X)[0] for lab, est in users}
-            return F.coefficient_figure(rec.t, Y, models, cmp.colour, f"{rname}: total coefficients")
-        fig = cmp.figures and cmp.attempt(f"total coefficients of record {rname}", draw)
-        if fig:
-            drawn = True
-            sec.add(Figure(f"coefficients_{slug(rname)}.png", F.png_bytes(fig),
-                           f"{rname}: measured (eq. 3) against model total coefficients; rms of measured − model."))
+        _lacking_lines(sec, cmp, rec, rname)
+        for axis in record_axes_noted(cmp, rec, rname):
+            users = axis_users(cmp, rec, axis)
+            if not users:
+                continue
+
+            def draw(rec=rec, rname=rname, users=users, axis=axis):
+                X, Y = cmp.tables(rec, axis)
+                models = {lab: model_coefficients(est.parameters, X)[0] for lab, est in users}
+                return F.coefficient_figure(rec.t, Y[list(axis.coefficients)], models, cmp.colour,
+                                            f"{rname}: {axis.name} total coefficients", MEASURED[axis.name])
+            fig = cmp.figures and cmp.attempt(f"{axis.name} total coefficients of record {rname}", draw)
+            if fig:
+                drawn = True
+                sec.add(Figure(figure_name("coefficients", rname, axis), F.png_bytes(fig),
+                               f"{rname}: {MEASURED[axis.name]} against model {axis.name} total coefficients; "
+                               "rms of measured − model."))
+            notes = _table_notes(cmp, rec, axis)
+            if notes:
+                sec.add([f"{rname}: {n}" for n in notes])
     if not drawn:
         sec.add("Not drawn: " + ("figures were not asked for." if not cmp.figures else "no estimate's record is available."))
     return sec
 
 
+def _table_notes(cmp, rec: FlightRecord, axis) -> list[str]:
+    """What the coefficient table of ``axis`` assumed (thrust absent, ...); none where it failed."""
+    try:
+        return list(cmp.tables(rec, axis)[1].attrs.get("notes") or [])
+    except FlightIDError:
+        return []
+
+
+# ---- coefficients against alpha ----------------------------------------------------------------
+def alpha_curves(X: pd.DataFrame, Y: pd.DataFrame, users, base: dict | None, base_label: str) -> list:
+    """Per longitudinal coefficient whose model has alpha: the measured values against alpha and,
+    per method (and the truth/reference), the model line over the record's alpha range with the
+    other regressors held at their means, and the method's partial residuals."""
+    curves = []
+    alpha = X["alpha"].to_numpy(dtype=float)
+    grid = np.linspace(alpha.min(), alpha.max(), 61)
+    sources = [(lab, reference_values(est.parameters)) for lab, est in users]
+    for c, xs in LONGITUDINAL.models.items():
+        if "alpha" not in xs:
+            continue
+        terms = tuple(xs) + tuple(LONGITUDINAL.optional.get(c, ()))
+        others = [x for x in terms if x not in ALPHA_TERMS and x in X]
+        held = {x: float(X[x].mean()) for x in others}
+        shape = {"alpha": grid, "alpha2": grid ** 2}
+
+        def line(v):
+            return (v.get(f"{c}_0", 0.0) + sum(v.get(f"{c}_{x}", 0.0) * shape[x] for x in ALPHA_TERMS if x in xs)
+                    + sum(v.get(f"{c}_{x}", 0.0) * m for x, m in held.items()))
+
+        def slope(v):
+            return ", ".join(f"{c}_{x} = {fmt_value(v.get(f'{c}_{x}'))} /rad" + ("²" if x == "alpha2" else "")
+                             for x in ALPHA_TERMS if x in xs)
+        cv = F.AlphaCurve(c, alpha, Y[c].to_numpy(dtype=float), grid, held, {}, {}, {})
+        for lab, v in sources:
+            if any(n in v for n in LONGITUDINAL.names(c)):
+                cv.lines[lab], cv.slopes[lab] = line(v), slope(v)
+                cv.partial[lab] = cv.measured - sum(v.get(f"{c}_{x}", 0.0) * (X[x].to_numpy(dtype=float) - held[x])
+                                                    for x in others)
+        if base and any(n in base for n in LONGITUDINAL.names(c)):
+            cv.base_line, cv.slopes[base_label] = line(base), slope(base)
+        if cv.lines:
+            curves.append(cv)
+    return curves
+
+
+def alpha_section(cmp) -> Section:
+    sec = Section("Lift, drag and pitching moment against angle of attack")
+    sec.add("Each coefficient against α at the CG: grey the measured values; per method its model line over the "
+            "record's α range with q̂ and δe held at the record's means, and in its colour the measured values "
+            "brought to those means with its own q̂ and δe derivatives (partial residuals): a right model's line "
+            "runs through its points, and its slope is the method's C_α.")
+    for rec, rname in zip(cmp.records, cmp.record_labels):
+        if LONGITUDINAL not in record_axes(rec, [LONGITUDINAL])[0] or not cmp.figures:
+            continue
+        users = axis_users(cmp, rec, LONGITUDINAL)
+
+        def draw(rec=rec, rname=rname, users=users):
+            X, Y = cmp.tables(rec, LONGITUDINAL)
+            curves = alpha_curves(X, Y, users, cmp.base, cmp.base_label)
+            if not curves:
+                raise FlightIDError("no estimate of this record carries CL, CD or Cm parameters")
+            return F.alpha_figure(curves, cmp.colour, cmp.base_label, f"{rname}: CL, CD, Cm against α")
+        fig = users and cmp.attempt(f"coefficients against alpha of record {rname}", draw)
+        if fig:
+            sec.add(Figure(figure_name("alpha", rname, LONGITUDINAL), F.png_bytes(fig),
+                           f"{rname}: CL, CD and Cm against α; lines: each method's model at the record's mean q̂ "
+                           "and δe" + (f", dashed: {cmp.base_label}" if cmp.base else "") + "."))
+    if len(sec.blocks) == 1:
+        sec.add("Not drawn: " + ("figures were not asked for." if not cmp.figures else
+                                 "no record with the longitudinal channels of a longitudinal estimate."))
+    return sec
+
+
 # ---- output-error fit ----------------------------------------------------------------------
-def _output_fit(rec, users):
+def output_simulator(axis):
+    """The output-error module's simulation of ``axis``'s model as f(estimate, record) -> DataFrame
+    of outputs, or None where this flightid has none (its ``simulate_outputs`` takes no ``axis``
+    and there is no ``simulate_longitudinal_outputs``)."""
+    import inspect
+
+    from ..estimators import output_error as oe
+
+    sim = oe.simulate_outputs
+    if "axis" in inspect.signature(sim).parameters:
+        return lambda est, rec: sim(est, rec, axis=axis.name)
+    if axis is AXES[0]:
+        return sim
+    own = getattr(oe, f"simulate_{axis.name}_outputs", None)
+    return own if callable(own) else None
+
+
+def _output_fit(rec, users, simulate, channels):
     """Measured and model outputs of each output-error estimate on one record, and per output
     (label, channel, rms residual, R²)."""
-    from ..estimators.output_error import simulate_outputs
-
     models = {}
     for lab, est in users:
-        df = simulate_outputs(est, rec)
-        models[lab] = {c: df[c].to_numpy(dtype=float) for c in OUTPUT_CHANNELS if c in df}
-    measured = {c: rec[c] for c in OUTPUT_CHANNELS if rec.has(c) and any(c in m for m in models.values())}
+        df = simulate(est, rec)
+        models[lab] = {c: df[c].to_numpy(dtype=float) for c in channels if c in df}
+    measured = {c: rec[c] for c in channels if rec.has(c) and any(c in m for m in models.values())}
     if not measured:
         raise FlightIDError("the record has none of the model's outputs")
     stats = [(lab, c, float(np.sqrt(np.mean((measured[c] - m[c]) ** 2))), r_squared(measured[c], m[c]))
@@ -443,20 +656,36 @@ def output_fit_section(cmp) -> Section:
     if not oem:
         return sec.add("No output-error estimate among the compared ones.")
     for rec, rname in zip(cmp.records, cmp.record_labels):
-        users = [(lab, est) for lab, est in cmp.users(rec) if lab in oem]
-        res = users and cmp.attempt(f"output-error fit on record {rname}", lambda rec=rec, users=users: _output_fit(rec, users))
-        if not res:
-            continue
-        measured, models, stats = res
-        sec.add(Table(["method", "output", "rms residual", "unit", "R²"],
-                      [[lab, c, f"{rms * F.CHANNEL_DISPLAY.get(c, ('', '', 1.0))[2]:.4g}",
-                        F.CHANNEL_DISPLAY.get(c, ("", "SI", 1.0))[1], f"{r2:.4f}"] for lab, c, rms, r2 in stats]))
-        fig = cmp.figures and cmp.attempt(f"output-error fit figure of record {rname}", lambda rec=rec, rname=rname, m=measured, mo=models:
-                                          F.output_fit_figure(rec.t, m, mo, cmp.colour, f"{rname}: output-error fit"))
-        if fig:
-            sec.add(Figure(f"output_fit_{slug(rname)}.png", F.png_bytes(fig),
-                           f"{rname}: measured outputs against the output-error model, and residuals."))
+        for axis in record_axes_noted(cmp, rec, rname):
+            users = [(lab, est) for lab, est in axis_users(cmp, rec, axis) if lab in oem]
+            if users:
+                _axis_output_fit(sec, cmp, rec, rname, axis, users)
     return sec
+
+
+def _axis_output_fit(sec: Section, cmp, rec: FlightRecord, rname: str, axis, users) -> None:
+    simulate = output_simulator(axis)
+    if simulate is None:
+        msg = (f"{rname}: the output-error fit of the {axis.name} outputs is not drawn: this flightid's "
+               f"output-error module cannot simulate its {axis.name} model (simulate_outputs has no axis argument)")
+        sec.add(msg + ".")
+        cmp.skipped.append(msg)
+        return
+    res = cmp.attempt(f"{axis.name} output-error fit on record {rname}",
+                      lambda: _output_fit(rec, users, simulate, OUTPUT_CHANNELS[axis.name]))
+    if not res:
+        return
+    measured, models, stats = res
+    sec.add(f"{rname}, {axis.name} outputs:")
+    sec.add(Table(["method", "output", "rms residual", "unit", "R²"],
+                  [[lab, c, f"{rms * F.CHANNEL_DISPLAY.get(c, ('', '', 1.0))[2]:.4g}",
+                    F.CHANNEL_DISPLAY.get(c, ("", "SI", 1.0))[1], f"{r2:.4f}"] for lab, c, rms, r2 in stats]))
+    fig = cmp.figures and cmp.attempt(f"{axis.name} output-error fit figure of record {rname}", lambda:
+                                      F.output_fit_figure(rec.t, measured, models, cmp.colour,
+                                                          f"{rname}: output-error fit, {axis.name} outputs"))
+    if fig:
+        sec.add(Figure(figure_name("output_fit", rname, axis), F.png_bytes(fig),
+                       f"{rname}: measured {axis.name} outputs against the output-error model, and residuals."))
 
 
 # ---- Delta method ---------------------------------------------------------------------------
@@ -493,12 +722,13 @@ def delta_section(cmp) -> Section:
         panels = {n: F.DeltaPanel(per_point[n], (d.get("trimmed_band") or {}).get(n),
                                   est.parameters.get(n, {}).get("value"), est.parameters.get(n, {}).get("std"),
                                   members.get(n), std_kind(est)[1]) for n in per_point}
-        for c in COEFFICIENTS if cmp.figures else ():
+        for axis, c in [(a, c) for a in AXES for c in a.coefficients] if cmp.figures else ():
             mine = {n: p for n, p in panels.items() if n.startswith(c + "_")}
             fig = mine and cmp.attempt(f"{lab} {c} histograms", lambda mine=mine, c=c: F.delta_histograms(
                 mine, cmp.base, cmp.base_label, f"{lab}: {c} derivatives, {mode} mode"))
             if fig:
-                sec.add(Figure(f"delta_{slug(lab)}_{c}.png", F.png_bytes(fig), _delta_caption(lab, c, mode, bool(members))))
+                sec.add(Figure(figure_name("delta", f"{lab}_{c}", axis), F.png_bytes(fig),
+                               _delta_caption(lab, c, mode, bool(members))))
         if d.get("local"):
             sec.add(f"{lab} also reports local derivatives (diagnostics.local) over {', '.join(map(str, d['local']))}.")
     return sec

@@ -1,7 +1,7 @@
 """Parameter tables: estimates side by side with truth or reference values, as text, markdown or CSV.
 
-One row per parameter (every parameter of the contract, in the contract's order, then any
-extra names an estimate carries); per method its value, its own accuracy figure (std, whose
+One row per parameter (every parameter of the contract's axes the estimates carry, lateral
+and longitudinal, in the contract's order, then any extra names an estimate carries); per method its value, its own accuracy figure (std, whose
 meaning depends on the method: :func:`std_kind`), whether it is identifiable, and, when a
 truth or reference column is given, the error against it.
 """
@@ -12,11 +12,12 @@ import math
 
 import pandas as pd
 
-from ..records import COEFFICIENTS, PARAMETERS, Estimate
+from ..records import Estimate
+from .axes import report_axes
 from .formatting import fmt_std, fmt_value, missing, unique_labels
 
-#: The offsets C_0: trim-dependent, judged by their absolute error and shown apart from the derivatives.
-OFFSETS = tuple(f"{c}_0" for c in COEFFICIENTS)
+# The offsets C_0 (axes.OFFSETS) are trim-dependent: judged by their absolute error and shown
+# apart from the derivatives.
 
 #: What each method's std is, and its short form for column headers and legends.
 STD_KINDS = {"oem": ("Cramér-Rao bound", "CR bound"), "ls": ("standard error", "std error"),
@@ -69,6 +70,13 @@ def _num_or_none(x):
     return x if math.isfinite(x) else None
 
 
+def table_names(estimates: list[Estimate]) -> list[str]:
+    """The rows of the report's axes: every contract parameter of each axis the estimates carry,
+    an optional one (Cm_alphadot) where an estimate has it."""
+    carried = {n for e in estimates for n in e.parameters}
+    return [n for a in report_axes(estimates) for n in a.known if n in a.parameters or n in carried]
+
+
 def parameter_table(estimates: list[Estimate], truth: dict | None = None, reference: dict | None = None,
                     labels: list[str] | None = None) -> pd.DataFrame:
     """One row per parameter; per method ``LABEL`` (value), ``LABEL std``, ``LABEL identifiable``
@@ -76,7 +84,7 @@ def parameter_table(estimates: list[Estimate], truth: dict | None = None, refere
     reference), ``LABEL error`` (value - base) and ``LABEL error %`` (relative to |base|)."""
     truth_v = reference_values(truth) if truth is not None else None
     ref_v = reference_values(reference) if reference is not None else None
-    names = list(PARAMETERS)
+    names = table_names(estimates)
     names += sorted({p for e in estimates for p in e.parameters} - set(names))
     labs = method_labels(estimates, labels)
     rows = []
