@@ -373,18 +373,18 @@ class AlphaCurve:
 def alpha_figure(curves: list[AlphaCurve], colour: dict[str, str], base_label: str, title: str) -> Figure:
     """A panel per coefficient against alpha (deg): measured points (grey), each method's
     partial residuals (its colour, small) and model line, the truth/reference dashed."""
-    fig = new_figure(11.0, 0.7 + 3.1 * len(curves))
+    fig = new_figure(13.5, 0.7 + 3.1 * len(curves))
     with matplotlib.rc_context(RC):
         axes = np.atleast_1d(fig.subplots(len(curves), 1))
         for ax, cv in zip(axes, curves):
             ax.scatter(cv.alpha * PER_DEG, cv.measured, s=5, color="0.72", lw=0, label="measured", zorder=1)
             for lab, line in cv.lines.items():
-                ax.scatter(cv.alpha * PER_DEG, cv.partial[lab], s=4, color=colour[lab], alpha=0.45, lw=0, zorder=2,
-                           label=f"{lab}: measured at the means of the others")
-                ax.plot(cv.grid * PER_DEG, line, color=colour[lab], lw=1.6, zorder=3, label=f"{lab} model: {cv.slopes[lab]}")
+                ax.scatter(cv.alpha * PER_DEG, cv.partial[lab], s=6, color=colour[lab], alpha=0.5, lw=0, zorder=2)
+                ax.plot(cv.grid * PER_DEG, line, color=colour[lab], lw=1.3, zorder=3, label=f"{lab}: {cv.slopes[lab]}")
             if cv.base_line is not None:
                 ax.plot(cv.grid * PER_DEG, cv.base_line, color="black", ls="--", lw=1.2, zorder=4,
                         label=f"{base_label}: {cv.slopes.get(base_label, '')}".rstrip(": "))
+            ax.scatter([], [], s=6, color="0.35", alpha=0.6, lw=0, label="dots in a method's colour: its partial residuals")
             held = ", ".join(f"{REGRESSOR_DISPLAY.get(x, x)} = {_held_text(x, v)}" for x, v in cv.held.items())
             ax.set_title(f"{cv.coefficient} against α" + (f" (held at the record's means: {held})" if held else ""),
                          loc="left", fontsize=9.5)

@@ -16,7 +16,7 @@ import pandas as pd
 
 from ..errors import FlightIDError
 from ..estimators.coefficient_fit import model_coefficients as fitted_model_coefficients
-from ..estimators.identifiability import diagnose
+from ..estimators.identifiability import HIGH_CORRELATION, diagnose
 from ..records import FlightRecord
 from ..statistics import r_squared
 from ..units import KT
@@ -451,10 +451,10 @@ def inputs_section(cmp) -> Section:
         _lacking_lines(sec, cmp, rec, rname)
         for axis in axes:
             diag = cmp.attempt(f"{axis.name} identifiability diagnosis of record {rname}",
-                               lambda rec=rec, axis=axis: diagnose(cmp.tables(rec, axis)[0]))
+                               lambda rec=rec, axis=axis: diagnose(independent_regressors(cmp.tables(rec, axis)[0])))
             if diag is None:
                 continue
-            sec.add(diagnosis_lines(diag, axis))
+            sec.add(diagnosis_lines(diag, axis) + alpha_term_lines(cmp.tables(rec, axis)[0], axis))
             ch = {c: rec[c] for c in axis.controls + axis.responses if rec.has(c)}
             fig = cmp.figures and cmp.attempt(
                 f"{axis.name} inputs of record {rname}", lambda rec=rec, rname=rname, diag=diag, ch=ch, axis=axis:
@@ -465,6 +465,26 @@ def inputs_section(cmp) -> Section:
                                f"{rname}: {axis.name} control inputs, response and regressor correlation."))
     _joint_diagnosis(sec, cmp)
     return sec
+
+
+def independent_regressors(X: pd.DataFrame) -> pd.DataFrame:
+    """The regressors less those that are functions of another (alpha² of alpha): the diagnosis
+    judges the inputs; how well alpha² is told from alpha is :func:`alpha_term_lines`'."""
+    return X.drop(columns=[x for x in ALPHA_TERMS[1:] if x in X])
+
+
+def alpha_term_lines(X: pd.DataFrame, axis) -> list[str]:
+    """How far alpha² moves apart from alpha over the record: the models' terms in it are told
+    from their alpha terms only where it does."""
+    out = []
+    for x in (x for x in ALPHA_TERMS[1:] if x in X and "alpha" in X):
+        rho = float(np.corrcoef(X["alpha"], X[x])[0, 1]) if np.ptp(X["alpha"]) > 0 else float("nan")
+        users = [f"{c}_{x}" for c, xs in axis.models.items() if x in xs]
+        near = abs(rho) > HIGH_CORRELATION
+        out.append(f"correlation of {F.REGRESSOR_DISPLAY.get(x, x)} and α over the record: {rho:+.3f}"
+                   + (f" ({', '.join(users)} poorly separated from the α terms: a wider α range separates them)"
+                      if near else ""))
+    return out
 
 
 def figure_name(kind: str, key: str, axis) -> str:
@@ -556,7 +576,8 @@ def _table_notes(cmp, rec: FlightRecord, axis) -> list[str]:
 def alpha_curves(X: pd.DataFrame, Y: pd.DataFrame, users, base: dict | None, base_label: str) -> list:
     """Per longitudinal coefficient whose model has alpha: the measured values against alpha and,
     per method (and the truth/reference), the model line over the record's alpha range with the
-    other regressors held at their means, and the method's partial residuals."""
+    other regressors held at their means, and the method's partial residuals. A method without
+    the offset C_0 gets the line through its points' mean, and its legend says so."""
     curves = []
     alpha = X["alpha"].to_numpy(dtype=float)
     grid = np.linspace(alpha.min(), alpha.max(), 61)
@@ -567,23 +588,29 @@ def alpha_curves(X: pd.DataFrame, Y: pd.DataFrame, users, base: dict | None, bas
         terms = tuple(xs) + tuple(LONGITUDINAL.optional.get(c, ()))
         others = [x for x in terms if x not in ALPHA_TERMS and x in X]
         held = {x: float(X[x].mean()) for x in others}
-        shape = {"alpha": grid, "alpha2": grid ** 2}
+        measured = Y[c].to_numpy(dtype=float)
 
-        def line(v):
-            return (v.get(f"{c}_0", 0.0) + sum(v.get(f"{c}_{x}", 0.0) * shape[x] for x in ALPHA_TERMS if x in xs)
+        def line(v, a, offset):
+            return (offset + sum(v.get(f"{c}_{x}", 0.0) * a ** (2 if x == "alpha2" else 1) for x in ALPHA_TERMS if x in xs)
                     + sum(v.get(f"{c}_{x}", 0.0) * m for x, m in held.items()))
 
-        def slope(v):
-            return ", ".join(f"{c}_{x} = {fmt_value(v.get(f'{c}_{x}'))} /rad" + ("²" if x == "alpha2" else "")
+        def partial(v):
+            return measured - sum(v.get(f"{c}_{x}", 0.0) * (X[x].to_numpy(dtype=float) - held[x]) for x in others)
+
+        def curve(v, points):
+            offset = v.get(f"{c}_0")
+            if offset is None:  # no C_0: the line through the points' mean
+                offset = float(np.mean(points - line(v, alpha, 0.0)))
+            text = ", ".join(f"{c}_{x} = {fmt_value(v.get(f'{c}_{x}'))} /rad" + ("²" if x == "alpha2" else "")
                              for x in ALPHA_TERMS if x in xs)
-        cv = F.AlphaCurve(c, alpha, Y[c].to_numpy(dtype=float), grid, held, {}, {}, {})
+            return line(v, grid, offset), text + ("" if f"{c}_0" in v else f" (no {c}_0: through its points)")
+        cv = F.AlphaCurve(c, alpha, measured, grid, held, {}, {}, {})
         for lab, v in sources:
             if any(n in v for n in LONGITUDINAL.names(c)):
-                cv.lines[lab], cv.slopes[lab] = line(v), slope(v)
-                cv.partial[lab] = cv.measured - sum(v.get(f"{c}_{x}", 0.0) * (X[x].to_numpy(dtype=float) - held[x])
-                                                    for x in others)
+                cv.partial[lab] = partial(v)
+                cv.lines[lab], cv.slopes[lab] = curve(v, cv.partial[lab])
         if base and any(n in base for n in LONGITUDINAL.names(c)):
-            cv.base_line, cv.slopes[base_label] = line(base), slope(base)
+            cv.base_line, cv.slopes[base_label] = curve(base, partial(base))
         if cv.lines:
             curves.append(cv)
     return curves
