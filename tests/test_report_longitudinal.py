@@ -250,3 +250,22 @@ def test_axes_are_the_contract_tables():
     assert LONGITUDINAL.offsets == ("CL_0", "CD_0", "Cm_0")
     assert LONGITUDINAL.names("CD") == ("CD_0", "CD_alpha", "CD_alpha2", "CD_de")
     assert LONGITUDINAL.names("Cm")[-1] == "Cm_alphadot"
+
+
+def test_campaign_figures_have_a_row_per_coefficient_of_both_axes():
+    """A campaign's error panels: a row per coefficient the results carry, each regressor in its
+    own column; the box of each panel is that parameter's errors."""
+    from flightid.report.campaign import error_figure
+
+    rng = np.random.default_rng(2)
+    rows = pd.DataFrame([dict(method=m, parameter=p, identifiable=True, error=rng.normal(0.0, 0.01 + 0.001 * i),
+                              std=0.01) for m in ("ls", "oem") for i, p in enumerate(LONGITUDINAL_PARAMETERS + ("Cl_p",))
+                         for _ in range(20)])
+    fig = error_figure(rows, ["ls", "oem"], "test")
+    titles = [ax.get_title() for ax in fig.axes if ax.get_visible()]
+    assert titles == ["Cl_0", "Cl_β", "Cl_p", "Cl_r", "Cl_δa", "Cl_δr", "CL_0", "CL_α", "CL_q", "CL_δe",
+                      "CD_0", "CD_α", "CD_α²", "CD_δe", "Cm_0", "Cm_α", "Cm_q", "Cm_δe"]
+    panel = next(ax for ax in fig.axes if ax.get_title() == "Cm_q")
+    err = rows[(rows["parameter"] == "Cm_q") & (rows["method"] == "ls")]["error"]
+    box = panel.patches[0].get_path().get_extents()
+    assert box.y0 == pytest.approx(np.percentile(err, 25)) and box.y1 == pytest.approx(np.percentile(err, 75))

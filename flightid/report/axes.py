@@ -90,6 +90,15 @@ OFFSETS = tuple(n for a in AXES for n in a.offsets)
 DERIVATIVES = tuple(n for a in AXES for n in a.derivatives)
 
 
+def parameter_groups(names, axes=AXES) -> dict[str, list[str]]:
+    """The figures' grid: per coefficient of ``axes`` that any of ``names`` belongs to, a row of
+    its parameters in table order (offset first; an optional one only where among ``names``),
+    so that a column is the same regressor in every row of an axis."""
+    have = set(names)
+    groups = {c: [n for n in a.names(c) if n in a.parameters or n in have] for a in axes for c in a.coefficients}
+    return {c: ns for c, ns in groups.items() if have & set(ns)}
+
+
 def axis_of(name: str) -> Axis | None:
     return next((a for a in AXES if name in a.known), None)
 

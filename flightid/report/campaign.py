@@ -17,10 +17,12 @@ import numpy as np
 import pandas as pd
 
 from ..errors import FlightIDError
-from ..records import COEFFICIENTS, PARAMETERS, REGRESSORS, atomic_write, check_writable
+from ..records import atomic_write, check_writable
+from .axes import KNOWN_PARAMETERS, LATERAL, parameter_groups
 from .figures import RC, colours, png_bytes
 
-COLUMN_TITLES = {"0": "0", "beta": "β", "p": "p", "r": "r", "da": "δa", "dr": "δr"}
+COLUMN_TITLES = {"0": "0", "beta": "β", "p": "p", "r": "r", "da": "δa", "dr": "δr", "alpha": "α", "alpha2": "α²",
+                 "q": "q", "de": "δe", "alphadot": "α̇"}
 LINESTYLES = ("-", "--", ":", "-.")
 
 
@@ -65,9 +67,31 @@ def new_figure(width: float, height: float):
     return fig
 
 
-def _panels(fig):
+def _grid(rows: pd.DataFrame) -> dict[str, list[str]]:
+    """Coefficient -> its parameters the results carry (a row of panels each, lateral then
+    longitudinal); the lateral grid, empty, where they carry none."""
+    return parameter_groups(set(rows["parameter"])) or parameter_groups(LATERAL.parameters, [LATERAL])
+
+
+def _panels(fig, grid: dict[str, list[str]]):
+    """A panel per parameter of the grid, as (axes, parameter, row index); unused panels hidden."""
+    ncols = max(len(v) for v in grid.values())
     with matplotlib.rc_context(RC):
-        return fig.subplots(len(COEFFICIENTS), 1 + len(REGRESSORS), squeeze=False)
+        axes = fig.subplots(len(grid), ncols, squeeze=False)
+    for i, names in enumerate(grid.values()):
+        for ax in axes[i][len(names):]:
+            ax.set_visible(False)
+    return axes, [(axes[i][j], n, i) for i, names in enumerate(grid.values()) for j, n in enumerate(names)]
+
+
+def _panel_title(name: str) -> str:
+    c, _, x = name.partition("_")
+    return f"{c}_{COLUMN_TITLES.get(x, x)}"
+
+
+def grid_height(grid: dict) -> float:
+    """Figure height for the grid's rows (7.2 in for the lateral three)."""
+    return 0.9 + 2.1 * max(len(grid), 1)
 
 
 def error_figure(rows: pd.DataFrame, methods: list[str], title: str):
@@ -75,40 +99,38 @@ def error_figure(rows: pd.DataFrame, methods: list[str], title: str):
     beside each box is +/- 2 x the method's mean reported std (an honest method's box sits
     inside it)."""
     colour = colours(methods)
-    fig = new_figure(14.0, 7.2)
-    axes = _panels(fig)
+    grid = _grid(rows)
+    fig = new_figure(14.0, grid_height(grid))
+    axes, panels = _panels(fig, grid)
     with matplotlib.rc_context(RC):
-        for i, c in enumerate(COEFFICIENTS):
-            for j, x in enumerate(("0",) + REGRESSORS):
-                ax = axes[i][j]
-                p = f"{c}_{x}"
-                data, stds, pos = [], [], []
-                for k, m in enumerate(methods):
-                    g = rows[(rows["parameter"] == p) & (rows["method"] == m)]
-                    g = g[g["identifiable"].fillna(False).astype(bool)]
-                    err = g["error"].to_numpy(float)
-                    err = err[np.isfinite(err)]
-                    if not len(err):
-                        continue
-                    data.append(err)
-                    stds.append(float(np.nanmean(g["std"].to_numpy(float))) if g["std"].notna().any() else np.nan)
-                    pos.append(k)
-                if data:
-                    bp = ax.boxplot(data, positions=pos, widths=0.5, showfliers=True, patch_artist=True,
-                                    flierprops={"markersize": 2.5})
-                    for patch, k in zip(bp["boxes"], pos):
-                        patch.set_facecolor(colour[methods[k]])
-                        patch.set_alpha(0.55)
-                    for s, k in zip(stds, pos):
-                        if np.isfinite(s):
-                            ax.plot([k + 0.38, k + 0.38], [-2 * s, 2 * s], color="0.45", lw=3, alpha=0.6,
-                                    solid_capstyle="butt")
-                ax.axhline(0.0, color="k", lw=0.8)
-                ax.set_xticks(range(len(methods)))
-                ax.set_xticklabels(methods if i == len(COEFFICIENTS) - 1 else [], rotation=45, ha="right")
-                ax.set_xlim(-0.6, len(methods) - 0.4)
-                ax.set_title(f"{c}_{COLUMN_TITLES[x]}")
-                ax.ticklabel_format(axis="y", style="sci", scilimits=(-2, 3))
+        for ax, p, i in panels:
+            data, stds, pos = [], [], []
+            for k, m in enumerate(methods):
+                g = rows[(rows["parameter"] == p) & (rows["method"] == m)]
+                g = g[g["identifiable"].fillna(False).astype(bool)]
+                err = g["error"].to_numpy(float)
+                err = err[np.isfinite(err)]
+                if not len(err):
+                    continue
+                data.append(err)
+                stds.append(float(np.nanmean(g["std"].to_numpy(float))) if g["std"].notna().any() else np.nan)
+                pos.append(k)
+            if data:
+                bp = ax.boxplot(data, positions=pos, widths=0.5, showfliers=True, patch_artist=True,
+                                flierprops={"markersize": 2.5})
+                for patch, k in zip(bp["boxes"], pos):
+                    patch.set_facecolor(colour[methods[k]])
+                    patch.set_alpha(0.55)
+                for s, k in zip(stds, pos):
+                    if np.isfinite(s):
+                        ax.plot([k + 0.38, k + 0.38], [-2 * s, 2 * s], color="0.45", lw=3, alpha=0.6,
+                                solid_capstyle="butt")
+            ax.axhline(0.0, color="k", lw=0.8)
+            ax.set_xticks(range(len(methods)))
+            ax.set_xticklabels(methods if i == len(grid) - 1 else [], rotation=45, ha="right")
+            ax.set_xlim(-0.6, len(methods) - 0.4)
+            ax.set_title(_panel_title(p))
+            ax.ticklabel_format(axis="y", style="sci", scilimits=(-2, 3))
         axes[0][0].set_ylabel("error (estimate - truth)")
         fig.suptitle(f"Estimation errors over the runs: {title}  (grey: ± 2 × mean reported std)")
         fig.subplots_adjust(left=0.05, right=0.99, top=0.91, bottom=0.05 + 0.0075 * max(len(m) for m in methods),
@@ -124,7 +146,7 @@ def honesty_figure(summary: pd.DataFrame, methods: list[str], cond_cols: list[st
     fig = new_figure(12.0, 0.9 + 2.3 * len(groups))
     with matplotlib.rc_context(RC):
         axes = fig.subplots(len(groups), 1, squeeze=False)[:, 0]
-        names = [p for p in PARAMETERS if p in set(summary["parameter"])]
+        names = [p for p in KNOWN_PARAMETERS if p in set(summary["parameter"])]
         for ax, (key, g) in zip(axes, groups):
             for k, m in enumerate(methods):
                 gm = g[g["method"] == m].set_index("parameter").reindex(names)
@@ -158,27 +180,25 @@ def noise_figure(summary: pd.DataFrame, methods: list[str], other_cols: list[str
     """RMS error (filled markers) and mean reported std (open markers, thin lines) against the
     noise level, one panel per parameter; line style per remaining condition (e.g. the case)."""
     colour = colours(methods)
-    fig = new_figure(14.0, 7.2)
-    axes = _panels(fig)
+    grid = _grid(summary)
+    fig = new_figure(14.0, grid_height(grid))
+    axes, panels = _panels(fig, grid)
     groups = list(summary.groupby(other_cols, dropna=False, sort=False)) if other_cols else [(None, summary)]
     with matplotlib.rc_context(RC):
-        for i, c in enumerate(COEFFICIENTS):
-            for j, x in enumerate(("0",) + REGRESSORS):
-                ax = axes[i][j]
-                p = f"{c}_{x}"
-                for gi, (key, g) in enumerate(groups):
-                    ls = LINESTYLES[gi % len(LINESTYLES)]
-                    for m in methods:
-                        gm = g[(g["method"] == m) & (g["parameter"] == p)].sort_values("noise_pct")
-                        if not len(gm):
-                            continue
-                        ax.plot(gm["noise_pct"], gm["rms_error"], ls, marker="o", ms=3.5, color=colour[m], lw=1.5)
-                        ax.plot(gm["noise_pct"], gm["mean_std"], ls, marker="o", ms=3.5, mfc="white",
-                                color=colour[m], lw=0.7, alpha=0.8)
-                ax.set_title(f"{c}_{COLUMN_TITLES[x]}")
-                ax.ticklabel_format(axis="y", style="sci", scilimits=(-2, 3))
-                if i == len(COEFFICIENTS) - 1:
-                    ax.set_xlabel("noise, % of max amplitude")
+        for ax, p, i in panels:
+            for gi, (key, g) in enumerate(groups):
+                ls = LINESTYLES[gi % len(LINESTYLES)]
+                for m in methods:
+                    gm = g[(g["method"] == m) & (g["parameter"] == p)].sort_values("noise_pct")
+                    if not len(gm):
+                        continue
+                    ax.plot(gm["noise_pct"], gm["rms_error"], ls, marker="o", ms=3.5, color=colour[m], lw=1.5)
+                    ax.plot(gm["noise_pct"], gm["mean_std"], ls, marker="o", ms=3.5, mfc="white",
+                            color=colour[m], lw=0.7, alpha=0.8)
+            ax.set_title(_panel_title(p))
+            ax.ticklabel_format(axis="y", style="sci", scilimits=(-2, 3))
+            if i == len(grid) - 1:
+                ax.set_xlabel("noise, % of max amplitude")
         axes[0][0].set_ylabel("RMS error")
         from matplotlib.lines import Line2D
 

@@ -21,7 +21,7 @@ from ..records import FlightRecord
 from ..statistics import r_squared
 from ..units import KT
 from . import figures as F
-from .axes import ALPHA_TERMS, AXES, DERIVATIVES, LONGITUDINAL, OFFSETS, carried_axes, record_axes
+from .axes import ALPHA_TERMS, AXES, DERIVATIVES, LONGITUDINAL, OFFSETS, carried_axes, parameter_groups, record_axes
 from .formatting import fmt_std, fmt_value, missing
 from .inputs import record_keys
 from .markdown import Document, Figure, Section, Table
@@ -306,7 +306,7 @@ def parameter_section(cmp) -> Section:
     if combos:
         sec.add("Identifiable combinations (where single parameters are not):")
         sec.add(combos)
-    groups = {c: [n for n in a.names(c) if n in cmp.table.index] for a in cmp.axes for c in a.coefficients}
+    groups = parameter_groups(cmp.table.index, cmp.axes)
     fig = cmp.figures and cmp.attempt("parameter overview", lambda: F.parameter_figure(
         groups, {lab: _entries(e) for lab, e in zip(cmp.labels, cmp.estimates)}, cmp.base,
         cmp.base_label, cmp.colour))
