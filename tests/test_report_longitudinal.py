@@ -269,3 +269,21 @@ def test_campaign_figures_have_a_row_per_coefficient_of_both_axes():
     err = rows[(rows["parameter"] == "Cm_q") & (rows["method"] == "ls")]["error"]
     box = panel.patches[0].get_path().get_extents()
     assert box.y0 == pytest.approx(np.percentile(err, 25)) and box.y1 == pytest.approx(np.percentile(err, 75))
+
+
+def test_an_estimate_of_both_axes_keeps_each_axis_diagnostics_apart(tmp_path):
+    """Diagnostics of an estimate of both axes hold one section per axis (``axes`` names them):
+    the per-point estimates and the identifiability warnings of each reach the report."""
+    rng = np.random.default_rng(3)
+    lat = {"Cl_p": (-0.98 + 0.02 * rng.standard_normal(200)).tolist()}
+    lon = {"Cm_q": (-26.0 + 0.5 * rng.standard_normal(200)).tolist()}
+    params = {n: {"value": float(np.mean(v)), "std": float(np.std(v))} for n, v in {**lat, **lon}.items()}
+    diag = {"axes": ["lateral", "longitudinal"], "mode": "paper",
+            "lateral": {"per_point": lat, "identifiability": {"warnings": ["lateral: a warning"]}},
+            "longitudinal": {"per_point": lon, "identifiability": {"warnings": ["longitudinal: a warning"]}}}
+    res = compare([Estimate("delta", params, diagnostics=diag)], truth={"Cl_p": -0.978, "Cm_q": -26.0},
+                  output_dir=tmp_path / "rep")
+    names = sorted(f.name for f in res.figures if f.name.startswith("delta"))
+    assert names == ["delta_delta-paper_Cl.png", "delta_delta-paper_Cm_longitudinal.png"]
+    assert any(w.endswith("lateral: a warning") for w in res.warnings)
+    assert any(w.endswith("longitudinal: a warning") for w in res.warnings)

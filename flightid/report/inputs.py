@@ -135,6 +135,23 @@ def load_reference(reference) -> tuple[dict[str, float] | None, str]:
     raise FlightIDError(f"{path}: not a reference (expected an estimate file or an object of name: value)")
 
 
+def diagnostic_sections(diagnostics: dict | None) -> list[dict]:
+    """An estimate's diagnostics, a part per axis fitted: the top level, then the section of each
+    axis its ``axes`` names where it holds one per axis (an estimate of both axes)."""
+    d = diagnostics or {}
+    return [d] + [d[a] for a in d.get("axes") or () if isinstance(d.get(a), dict)]
+
+
+def merged_diagnostic(diagnostics: dict | None, key: str) -> dict:
+    """The dict ``key`` of the diagnostics (per_point, trimmed_band, ...) merged over the axis
+    sections: one entry per parameter, whichever axis it came from."""
+    out = {}
+    for part in diagnostic_sections(diagnostics):
+        if isinstance(part.get(key), dict):
+            out.update(part[key])
+    return out
+
+
 def record_keys(est: Estimate) -> list[str]:
     """The records an estimate says it came from: each by its path where known
     (``record_path``), else by its name (``record``, which files written before may give as

@@ -23,7 +23,7 @@ from ..units import KT
 from . import figures as F
 from .axes import ALPHA_TERMS, AXES, DERIVATIVES, LONGITUDINAL, OFFSETS, carried_axes, parameter_groups, record_axes
 from .formatting import fmt_std, fmt_value, missing
-from .inputs import record_keys
+from .inputs import diagnostic_sections, merged_diagnostic, record_keys
 from .markdown import Document, Figure, Section, Table
 from .reconstruction import reconstruction_section
 from .tables import RELATIVE_ERROR_FLOOR, reference_values, report_rows, std_kind
@@ -88,9 +88,10 @@ def estimate_warnings(est) -> list[str]:
     """An estimate's warnings (the result field; in the diagnostics for files written before)."""
     d = est.diagnostics or {}
     out = list(est.warnings or d.get("warnings") or [])
-    ident = d.get("identifiability")
-    if isinstance(ident, dict):
-        out += [w for w in ident.get("warnings") or [] if w not in out]
+    for part in diagnostic_sections(d):  # each axis's diagnosis, for an estimate of both
+        ident = part.get("identifiability")
+        if isinstance(ident, dict):
+            out += [w for w in ident.get("warnings") or [] if w not in out]
     return [str(w) for w in out]
 
 
@@ -115,13 +116,15 @@ def model_coefficients(parameters: dict, regressors: pd.DataFrame) -> tuple[pd.D
 
     Each axis is :func:`flightid.estimators.coefficient_fit.model_coefficients` (the one
     evaluation of the models); an axis it does not evaluate (the longitudinal one, while it
-    knows the lateral models only) is evaluated by :func:`_axis_model` here."""
+    knows the lateral models only), or with an optional term (Cm_alphadot), is evaluated by
+    :func:`_axis_model` here."""
     frames, missing_names = [], []
     for axis in AXES:
         given = {n: v for n, v in parameters.items() if n in axis.known}
         if not given or not all(x in regressors for xs in axis.models.values() for x in xs):
             continue
-        M, miss = fitted_model_coefficients(given, regressors)
+        optional = any(n not in axis.parameters for n in given)
+        M, miss = fitted_model_coefficients(given, regressors) if not optional else (pd.DataFrame(), [])
         if not any(c in M for c in axis.coefficients):
             M, miss = _axis_model(axis, given, regressors)
         frames.append(M[[c for c in M.columns if c in axis.coefficients]])
@@ -739,14 +742,17 @@ def delta_section(cmp) -> Section:
         return sec.add("No Delta-method estimate among the compared ones.")
     for lab, est in deltas:
         d = est.diagnostics or {}
-        per_point = d.get("per_point")
-        if not isinstance(per_point, dict) or not per_point:
+        per_point = merged_diagnostic(d, "per_point")  # of each axis, for an estimate of both
+        if not per_point:
             msg = f"{lab}: histograms not drawn: the estimate carries no per-point estimates (diagnostics.per_point)"
             sec.add(msg + ".")
             cmp.skipped.append(msg)
             continue
-        mode, members = str(d.get("mode") or "paper"), bootstrap_members(d)
-        panels = {n: F.DeltaPanel(per_point[n], (d.get("trimmed_band") or {}).get(n),
+        parts = diagnostic_sections(d)
+        mode = str(next((p["mode"] for p in parts if p.get("mode")), "paper"))
+        members = {n: v for p in parts for n, v in bootstrap_members(p).items()}
+        band = merged_diagnostic(d, "trimmed_band")
+        panels = {n: F.DeltaPanel(per_point[n], band.get(n),
                                   est.parameters.get(n, {}).get("value"), est.parameters.get(n, {}).get("std"),
                                   members.get(n), std_kind(est)[1]) for n in per_point}
         for axis, c in [(a, c) for a in AXES for c in a.coefficients] if cmp.figures else ():
@@ -756,8 +762,9 @@ def delta_section(cmp) -> Section:
             if fig:
                 sec.add(Figure(figure_name("delta", f"{lab}_{c}", axis), F.png_bytes(fig),
                                _delta_caption(lab, c, mode, bool(members))))
-        if d.get("local"):
-            sec.add(f"{lab} also reports local derivatives (diagnostics.local) over {', '.join(map(str, d['local']))}.")
+        local = merged_diagnostic(d, "local")
+        if local:
+            sec.add(f"{lab} also reports local derivatives (diagnostics.local) over {', '.join(map(str, local))}.")
     return sec
 
 
