@@ -9,8 +9,15 @@ folder:
 - ``parameters.csv`` (the parameter table, numeric: per method ``LABEL``, ``LABEL std``,
   ``LABEL identifiable``, ``LABEL error``, ``LABEL error %``) and ``summary.csv`` (one row per method);
 - the figures as PNG: parameter overview, input time histories with the identifiability
-  diagnosis, measured against model total coefficients, the output-error fit with
-  residuals, and the Delta method's estimates behind its std.
+  diagnosis, measured against model total coefficients, lift, drag and pitching moment
+  against angle of attack, the output-error fit with residuals, and the Delta method's
+  estimates behind its std.
+
+Every section shows each axis the estimates carry parameters of (:mod:`.axes`, from the
+contract's tables: Cy, Cl, Cn and CL, CD, Cm), in one report; a record without an axis's
+channels (a longitudinal-only record has no beta, p, r, ay, da, dr) leaves that axis's figures
+out with a note. Figure names: ``KIND_RECORD.png`` for the lateral axis, ``KIND_RECORD_longitudinal.png``
+for the longitudinal one.
 
 The report states the records' flight condition beside the truth's and the reference's, and
 brings a built-in ATTAS reference to the records' speed (:mod:`flightid.report.condition`).
@@ -18,7 +25,7 @@ What cannot be drawn (no record, no per-point estimates) is skipped with a note;
 of every stage is listed in the report.
 
 Modules: :mod:`.inputs` (reading and checking), :mod:`.compare` (collect, build, write),
-:mod:`.sections` (one function per section), :mod:`.tables`, :mod:`.figures`,
+:mod:`.sections` (one function per section), :mod:`.axes`, :mod:`.tables`, :mod:`.figures`,
 :mod:`.formatting`, :mod:`.condition`, :mod:`.reconstruction`, :mod:`.markdown`, :mod:`.html`,
 :mod:`.campaign` (the Monte-Carlo campaign report).
 """
