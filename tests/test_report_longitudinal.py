@@ -129,6 +129,10 @@ def test_alpha_lines_have_the_estimates_slopes(elv3211):
     assert (y[-1] - y[0]) / ((x[-1] - x[0]) * DEG) == pytest.approx(est.value("CL_alpha"), rel=1e-9)
     assert "α" in fig.axes[0].get_xlabel() and "[deg]" in fig.axes[0].get_xlabel()
     assert fig.axes[0].get_ylabel() == "CL [-]"
+    F.png_bytes(fig)
+    renderer = fig.canvas.get_renderer()
+    for ax in fig.axes:  # legends beside the points, never over them
+        assert ax.get_legend().get_window_extent(renderer).x0 >= ax.get_window_extent(renderer).x1 - 1
 
 
 def test_an_estimate_without_offsets_is_drawn_through_its_points(elv3211):
@@ -287,3 +291,12 @@ def test_an_estimate_of_both_axes_keeps_each_axis_diagnostics_apart(tmp_path):
     assert names == ["delta_delta-paper_Cl.png", "delta_delta-paper_Cm_longitudinal.png"]
     assert any(w.endswith("lateral: a warning") for w in res.warnings)
     assert any(w.endswith("longitudinal: a warning") for w in res.warnings)
+
+
+def test_inputs_figures_draw_every_control_once():
+    """A control is drawn in its axis's inputs figure; in a report of one axis, the other
+    axis's controls join it (the elevator beside aileron and rudder, as reports drew before)."""
+    assert S.figure_controls(LATERAL, [LATERAL]) == ("da", "dr", "de")
+    assert S.figure_controls(LATERAL, [LATERAL, LONGITUDINAL]) == ("da", "dr")
+    assert S.figure_controls(LONGITUDINAL, [LATERAL, LONGITUDINAL]) == ("de",)
+    assert S.figure_controls(LONGITUDINAL, [LONGITUDINAL]) == ("de", "da", "dr")

@@ -458,16 +458,25 @@ def inputs_section(cmp) -> Section:
             if diag is None:
                 continue
             sec.add(diagnosis_lines(diag, axis) + alpha_term_lines(cmp.tables(rec, axis)[0], axis))
-            ch = {c: rec[c] for c in axis.controls + axis.responses if rec.has(c)}
+            controls = figure_controls(axis, axes)
+            ch = {c: rec[c] for c in controls + axis.responses if rec.has(c)}
             fig = cmp.figures and cmp.attempt(
-                f"{axis.name} inputs of record {rname}", lambda rec=rec, rname=rname, diag=diag, ch=ch, axis=axis:
-                F.inputs_figure(rec.t, ch, diag.correlation, diag.condition_number,
-                                f"{rname}: {axis.name} inputs and response", axis.controls, axis.responses))
+                f"{axis.name} inputs of record {rname}", lambda rec=rec, rname=rname, diag=diag, ch=ch, axis=axis,
+                controls=controls: F.inputs_figure(rec.t, ch, diag.correlation, diag.condition_number,
+                                                   f"{rname}: {axis.name} inputs and response", controls, axis.responses))
             if fig:
                 sec.add(Figure(figure_name("inputs", rname, axis), F.png_bytes(fig),
                                f"{rname}: {axis.name} control inputs, response and regressor correlation."))
     _joint_diagnosis(sec, cmp)
     return sec
+
+
+def figure_controls(axis, shown) -> tuple:
+    """The controls ``axis``'s inputs figure draws: its own, and any other axis's that no figure
+    of ``shown`` (the axes drawn for the record) draws: the elevator beside aileron and rudder
+    in a lateral-only report (a control that does not move is not drawn)."""
+    others = [c for a in AXES if a not in shown for c in a.controls]
+    return tuple(axis.controls) + tuple(others if axis is shown[0] else ())
 
 
 def independent_regressors(X: pd.DataFrame) -> pd.DataFrame:
