@@ -82,6 +82,9 @@ STAGE_CHANNELS = {
     "longitudinal regressors": ("t", "V", "alpha", "q", "de"),
 }
 
+#: Stages of the longitudinal axis: they need the mean chord (Cm, q cbar/(2V)).
+LONGITUDINAL_STAGES = ("longitudinal coefficients", "longitudinal regressors")
+
 MIN_SAMPLES = 20
 
 
@@ -176,11 +179,15 @@ class FlightRecord:
         need = list(STAGE_CHANNELS.get(stage, ("t",))) + list(extra)
         if stage in ("ls", "delta", "oem", "coefficients") and not self.has("qbar"):
             need.append("rho")
+        if stage == "longitudinal coefficients" and not self.has("qbar"):
+            need.append("rho")
         self.require(need, stage or "any stage")
         if stage in ("ls", "delta") and not all(c in self.data for c in COEFFICIENTS):
             self.require(STAGE_CHANNELS["coefficients"], f"{stage} (aerodynamic coefficients)")
         validate_frame(self.data, self.name)
-        self.aircraft  # noqa: B018  (raises on missing or malformed constants)
+        aircraft = self.aircraft  # raises on missing or malformed constants
+        if stage in LONGITUDINAL_STAGES and not math.isfinite(aircraft.cbar):
+            raise FlightIDError(f"{self.name}: the sidecar's aircraft has no mean chord 'cbar', needed for {stage}")
         return self
 
     # ---- files --------------------------------------------------------------------

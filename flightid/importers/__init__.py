@@ -1,6 +1,8 @@
-"""Import of real flight data into the data contract: ATTAS ``.mat`` records and generic CSV
-files with a column map. A file that holds several manoeuvres joined together (a jump in the
-time channel) becomes one record per manoeuvre. The input file is only read."""
+"""Import of real flight data into the data contract: ATTAS ``.mat`` records, and any CSV,
+MATLAB ``.mat`` (named vectors or a struct of them) or Parquet file through a column map
+(:mod:`.column_map`, reading by :mod:`.sources`). A file that holds several manoeuvres joined
+together (a jump in the time channel) becomes one record per manoeuvre. The input file is
+only read."""
 
 from __future__ import annotations
 
@@ -11,8 +13,10 @@ import numpy as np
 
 from ..errors import FlightIDError
 from ..records import MIN_SAMPLES, FlightRecord
+from .sources import SOURCES, source_kind
 
-FORMATS = ("attas", "csv")
+#: "attas": the ATTAS 45-channel .mat; the others are read through a column map.
+FORMATS = ("attas",) + SOURCES
 
 
 def split_at_time_jumps(record: FlightRecord) -> list[FlightRecord]:
@@ -49,29 +53,35 @@ def import_file(path, format: str | None = None, column_map=None, start: float |
                 end: float | None = None) -> list[FlightRecord]:
     """Read a flight-data file into contract records, one per manoeuvre.
 
-    ``format``: "attas" (a 45-channel ``.mat``) or "csv" (needs ``column_map``, a JSON file or
-    dict); by extension when None. ``start``/``end`` (s, the file's time) cut a window first.
+    ``format``: "attas" (a 45-channel ``.mat``), or "csv", "mat", "parquet" read through
+    ``column_map`` (a JSON file or dict); when None, by the file's content and extension, a
+    ``.mat`` without a column map being an ATTAS record. ``start``/``end`` (s, the file's
+    time) cut a window first.
     """
     path = Path(path)
     if not path.exists():
         raise FlightIDError(f"input file not found: {path}")
     if format is None:
-        format = {".mat": "attas", ".csv": "csv"}.get(path.suffix.lower())
+        format = source_kind(path)
         if format is None:
-            raise FlightIDError(f"{path.name}: cannot tell the format from the extension; give --format ({', '.join(FORMATS)})")
+            raise FlightIDError(f"{path.name}: cannot tell the format from the extension or content; give --format "
+                                f"({', '.join(FORMATS)})")
+        if format == "mat" and column_map is None:
+            format = "attas"
     if format == "attas":
         if column_map is not None:
-            raise FlightIDError("--map is for --format csv; the ATTAS format has its own fixed columns")
+            raise FlightIDError(f"--map is for the formats {', '.join(SOURCES)}; the ATTAS format has its own "
+                                "fixed columns")
         from .attas import read_attas
 
         record = read_attas(path)
-    elif format == "csv":
+    elif format in SOURCES:
         if column_map is None:
-            raise FlightIDError(f"{path.name}: a CSV import needs a column map (--map FILE.json) naming the "
+            raise FlightIDError(f"{path.name}: a {format} import needs a column map (--map FILE.json) naming the "
                                 "columns and their units")
-        from .csv_map import read_csv_mapped
+        from .column_map import read_mapped
 
-        record = read_csv_mapped(path, column_map)
+        record = read_mapped(path, column_map, format)
     else:
         raise FlightIDError(f"unknown import format '{format}' (known: {', '.join(FORMATS)})")
     if start is not None or end is not None:

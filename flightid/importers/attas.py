@@ -5,14 +5,16 @@ Units to SI and radians; aileron da = (DAIL_R - DAIL_L) / 2 and rudder dr = DRUD
 agree with the contract (checked on fAttasAilRud1: the roll acceleration answers da with
 Cl_da < 0, the yaw acceleration answers dr with Cn_dr < 0); HQNH ft -> h in m. The sidecar
 gets the ATTAS constants with the aerodynamic centre as moment reference point and the
-accelerometer and nose-boom positions, and ``condition.latitude_deg``/``longitude_deg`` (the
-record's mean PHLAT/LALON). The "...CG" accelerations and flow channels are taken
+accelerometer and nose-boom positions, the engines' thrust line (``engines``: the total thrust
+FN_L + FN_R, in N, acts between the two engines) and ``condition.latitude_deg``/``longitude_deg``
+(the record's mean PHLAT/LALON). The "...CG" accelerations and flow channels are taken
 as measured at those sensor positions, as the source's own processing treats them; the
 data-compatibility check (``flightid reconstruct``) transfers them to the CG.
 """
 
 from __future__ import annotations
 
+import copy
 from pathlib import Path
 
 import numpy as np
@@ -22,6 +24,7 @@ from ..aircraft import ATTAS, ATTAS_GEOMETRY
 from ..errors import FlightIDError
 from ..records import FlightRecord
 from ..units import DEG, FT
+from .sources import load_mat
 
 #: The 45 columns of an ATTAS record, in order (1-based numbering in the source's README).
 ATTAS_COLUMNS = (
@@ -60,6 +63,12 @@ CHANNEL_MAP = {
     "thrust": lambda c: c["FN_L"] + c["FN_R"],
 }
 
+#: The total thrust's line: the source gives one engine at (-1.343, 2.990, -0.652) m from the
+#: CG; the two engines are mirror images, so FN_L + FN_R acts at y = 0 (their yawing moments
+#: cancel only as far as FN_L and FN_R agree). No engine inclination is given: 0.
+ENGINES = {"thrust_position": [ATTAS_GEOMETRY["engine_position"][0], 0.0, ATTAS_GEOMETRY["engine_position"][2]],
+           "thrust_inclination": 0.0}
+
 CG_ASSUMPTION = (
     "accelerations AXCG/AYCG/AZCG taken as measured at the accelerometer (sensors.accel_position) and "
     "ALCG/BECG/VTASCG at the nose boom (sensors.flow_position), as the source's own processing treats "
@@ -68,13 +77,7 @@ CG_ASSUMPTION = (
 
 
 def _load_matrix(path: Path) -> np.ndarray:
-    from scipy.io import loadmat
-
-    try:
-        content = loadmat(str(path))
-    except Exception as exc:  # scipy raises several kinds for a file that is not a .mat
-        raise FlightIDError(f"cannot read {path} as a MATLAB file: {str(exc).splitlines()[0]}") from None
-    arrays = {k: v for k, v in content.items() if not k.startswith("__") and isinstance(v, np.ndarray)}
+    arrays = {k: v for k, v in load_mat(path).items() if isinstance(v, np.ndarray)}
     cands = [v for k, v in arrays.items() if v.ndim == 2 and v.shape[1] == len(ATTAS_COLUMNS)]
     if path.stem in arrays and arrays[path.stem].ndim == 2 and arrays[path.stem].shape[1] == len(ATTAS_COLUMNS):
         mat = arrays[path.stem]
@@ -101,6 +104,7 @@ def read_attas(path: str | Path) -> FlightRecord:
         "aircraft": aircraft,
         "sensors": {"accel_position": list(ATTAS_GEOMETRY["accel_position"]),
                     "flow_position": list(ATTAS_GEOMETRY["flow_position"])},
+        "engines": copy.deepcopy(ENGINES),
         "source": f"ATTAS flight record {path.name} (Jategaonkar, Flight Vehicle System Identification); "
                   f"{CG_ASSUMPTION}",
         # Where the flight was: the flight-path reconstruction's normal gravity needs the latitude.
