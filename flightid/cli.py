@@ -58,10 +58,14 @@ def build_parser() -> argparse.ArgumentParser:
     _add_output(p, "output stem: writes STEM.csv and STEM.json")
 
     p = sub.add_parser("import", help="convert a flight record from another format into the contract",
-                       description="Import real flight data (ATTAS .mat, or CSV with a column map).")
+                       description="Import real flight data: an ATTAS .mat record, or a CSV, MATLAB .mat "
+                                   "(one vector per channel, or a struct of them; v7 or older) or Parquet file "
+                                   "with a column map.")
     p.add_argument("file", help="input file")
-    p.add_argument("--format", choices=("attas", "csv"), default=None, help="input format (default: by extension)")
-    p.add_argument("--map", default=None, metavar="FILE.json", help="csv: column map and unit declarations")
+    p.add_argument("--format", choices=("attas", "csv", "mat", "parquet"), default=None,
+                   help="input format (default: by content and extension; a .mat without --map is ATTAS)")
+    p.add_argument("--map", default=None, metavar="FILE.json",
+                   help="csv, mat, parquet: column map (channels, units, aircraft, sensors, engines)")
     p.add_argument("--start", type=float, default=None, metavar="T0", help="window start, s")
     p.add_argument("--end", type=float, default=None, metavar="T1", help="window end, s")
     _add_output(p, "output stem (several manoeuvres: STEM_1, STEM_2, ...)")
