@@ -441,3 +441,10 @@ def test_attas_elevator_longitudinal(tmp_path, cli):
     r = cli("import", path, "-o", tmp_path / "elv")
     assert r.returncode == 0, r.stderr
     assert json.loads((tmp_path / "elv.json").read_text())["engines"] == rec.meta["engines"]
+
+
+def test_a_folder_is_no_input(tmp_path):
+    for fmt in (None, "attas", "mat"):
+        with pytest.raises(FlightIDError) as e:
+            import_file(tmp_path, format=fmt, column_map=None if fmt != "mat" else {"columns": {"t": "T"}, "aircraft": "ATTAS"})
+        assert str(e.value) == f"cannot read {tmp_path}: Is a directory"

@@ -26,13 +26,20 @@ MAT_HEADER = b"MATLAB"
 def source_kind(path: Path) -> str | None:
     """"csv", "mat" or "parquet": by the file's first bytes (Parquet's magic number, the
     MATLAB header text), else by its extension; None when neither tells."""
-    with open(path, "rb") as fh:
-        head = fh.read(len(MAT_HEADER))
+    head = _first_bytes(path, len(MAT_HEADER))
     if head.startswith(PARQUET_MAGIC):
         return "parquet"
     if head.startswith(MAT_HEADER):
         return "mat"
     return EXTENSIONS.get(path.suffix.lower())
+
+
+def _first_bytes(path: Path, n: int) -> bytes:
+    try:
+        with open(path, "rb") as fh:
+            return fh.read(n)
+    except OSError as exc:
+        raise FlightIDError(f"cannot read {path}: {exc.strerror}") from None
 
 
 def load_mat(path: Path, **options) -> dict:
@@ -41,8 +48,7 @@ def load_mat(path: Path, **options) -> dict:
     h5py, which flightid does not depend on."""
     from scipy.io import loadmat
 
-    with open(path, "rb") as fh:
-        header = fh.read(128)
+    header = _first_bytes(path, 128)
     v73 = f"{path.name}: a MATLAB v7.3 (HDF5) file, which flightid does not read; save it with save(..., '-v7')"
     if header.startswith(b"MATLAB 7.3"):
         raise FlightIDError(v73)
