@@ -80,6 +80,8 @@ STAGE_CHANNELS = {
     "reconstruct": ("t", "V", "alpha", "beta", "p", "q", "r", "phi", "theta", "ax", "ay", "az"),
     "longitudinal coefficients": ("t", "V", "alpha", "q", "ax", "az"),
     "longitudinal regressors": ("t", "V", "alpha", "q", "de"),
+    "ls longitudinal": ("t", "V", "alpha", "q", "de"),
+    "oem longitudinal": ("t", "V", "alpha", "q", "theta", "de"),
 }
 
 #: Stages of the longitudinal axis: they need the mean chord (Cm, q cbar/(2V)).
@@ -177,13 +179,17 @@ class FlightRecord:
     def validate(self, stage: str | None = None, extra: Iterable[str] = ()) -> "FlightRecord":
         """Check the record for ``stage`` and raise a one-line FlightIDError on the first problem."""
         need = list(STAGE_CHANNELS.get(stage, ("t",))) + list(extra)
-        if stage in ("ls", "delta", "oem", "coefficients") and not self.has("qbar"):
+        method, _, axis = (stage or "").partition(" ")
+        if method in ("ls", "delta", "oem", "coefficients") and not self.has("qbar"):
             need.append("rho")
         if stage == "longitudinal coefficients" and not self.has("qbar"):
             need.append("rho")
         self.require(need, stage or "any stage")
-        if stage in ("ls", "delta") and not all(c in self.data for c in COEFFICIENTS):
-            self.require(STAGE_CHANNELS["coefficients"], f"{stage} (aerodynamic coefficients)")
+        longitudinal = axis == "longitudinal"
+        coefficients = LONGITUDINAL_COEFFICIENTS if longitudinal else COEFFICIENTS
+        if method in ("ls", "delta") and not all(c in self.data for c in coefficients):
+            which = "longitudinal coefficients" if longitudinal else "coefficients"
+            self.require(STAGE_CHANNELS[which], f"{stage} (aerodynamic coefficients)")
         validate_frame(self.data, self.name)
         aircraft = self.aircraft  # raises on missing or malformed constants
         if stage in LONGITUDINAL_STAGES and not math.isfinite(aircraft.cbar):

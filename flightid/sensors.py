@@ -60,6 +60,8 @@ from .records import CHANNELS, FlightRecord, read_json
 #: The measured channels the paper's pseudo-noise goes on (motion variables and the
 #: accelerations the coefficients are computed from).
 NOISE_CHANNELS = ("beta", "p", "r", "phi", "ay", "pdot", "rdot")
+#: The same for the longitudinal motion (elevator manoeuvres): the output-error model's outputs.
+LONGITUDINAL_NOISE_CHANNELS = ("V", "alpha", "q", "theta", "ax", "az", "qdot", "h")
 
 #: Channels a specification may give errors for (everything measured; not time, not qbar, not
 #: coefficients). ``da``/``dr``/``de`` are measured too (control-surface position transducers).
@@ -115,11 +117,21 @@ PRESETS = {
 PRESETS["attas-like"] = PRESETS["attas"]
 
 
-def add_noise(record: FlightRecord, pct: float, seed: int = 0, channels=NOISE_CHANNELS) -> FlightRecord:
+def add_noise(record: FlightRecord, pct: float, seed: int = 0, channels=None) -> FlightRecord:
     """The paper's measurement noise: uncorrelated Gaussian, std = pct % of each channel's
-    maximum amplitude. The std used per channel goes into ``sensor_truth.noise_std``."""
+    maximum amplitude: max |x| for the lateral channels (motion about wings level), max |x - x_0|
+    about the first sample (the trim) for the longitudinal ones, which sit on large trim values
+    (the airspeed's excursion, not its 100 m/s; az's, not g). ``channels`` None: :data:`NOISE_CHANNELS`, and
+    :data:`LONGITUDINAL_NOISE_CHANNELS` after them where the record is an elevator manoeuvre
+    (its elevator moves; the inputs stay noiseless). The std used per channel goes into
+    ``sensor_truth.noise_std``."""
     if pct < 0 or pct > 100:
         raise FlightIDError(f"noise level must be a percentage between 0 and 100, got {pct:g}")
+    if channels is None:
+        from .estimators.identifiability import excited_axes
+
+        longitudinal = "longitudinal" in excited_axes(record)
+        channels = NOISE_CHANNELS + (LONGITUDINAL_NOISE_CHANNELS if longitudinal else ())
     rng = np.random.default_rng(seed)
     out = record.copy()
     stds = {}
@@ -127,7 +139,8 @@ def add_noise(record: FlightRecord, pct: float, seed: int = 0, channels=NOISE_CH
         if ch not in out.data:
             continue
         x = out.data[ch].to_numpy(dtype=float)
-        std = pct / 100.0 * float(np.max(np.abs(x)))
+        amplitude = x - x[0] if ch in LONGITUDINAL_NOISE_CHANNELS else x
+        std = pct / 100.0 * float(np.max(np.abs(amplitude)))
         out.data[ch] = x + rng.normal(0.0, std, size=x.shape) if std > 0 else x
         stds[ch] = std
     st = out.meta.setdefault("sensor_truth", {})

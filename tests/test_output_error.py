@@ -258,7 +258,7 @@ def test_fixed_parameters_and_start_options(tmp_path):
     with pytest.raises(FlightIDError, match="cannot fix 'Cl_q'"):  # before any fit
         make_estimator("oem", fix={"Cl_q": 0.0})
     for bad, words in (({"max_iterations": 0}, "max_iterations"), ({"tolerance": -1.0}, "tolerance"),
-                       ({"kinematics": "exact"}, "kinematics"), ({"outputs": ["beta", "q"]}, "unknown output 'q'"),
+                       ({"kinematics": "exact"}, "kinematics"), ({"outputs": ["beta", "qq"]}, "unknown output 'qq'"),
                        ({"noise_covariance": "block"}, "noise_covariance")):
         with pytest.raises(FlightIDError, match=words):
             make_estimator("oem", **bad)

@@ -72,6 +72,48 @@ class Estimator:
                            options=_plain(self.get_params()), **extra)
 
 
+def combine_axes(parts: dict, statement: str) -> tuple[dict, dict, list, dict]:
+    """One estimate's parameters, fit, warnings and diagnostics from each axis's
+    ``{axis: (parameters, fit, warnings, diagnostics)}``. One axis: its diagnostics as they are;
+    both: each axis's under its name, their ``combinations`` and ``unidentifiable`` also merged
+    at the top. Either way ``axes`` lists the axes fitted and ``axis_selection`` says why."""
+    params, fit, warnings = {}, {}, []
+    for p, f, w, _ in parts.values():
+        params.update(p)
+        fit.update(f)
+        warnings += w
+    if len(parts) == 1:
+        diagnostics = dict(next(iter(parts.values()))[3])
+    else:
+        diagnostics = {a: part[3] for a, part in parts.items()}
+        for key in ("combinations", "unidentifiable"):
+            merged = {k: v for part in parts.values() for k, v in (part[3].get(key) or {}).items()}
+            if merged:
+                diagnostics[key] = merged
+    diagnostics["axes"] = list(parts)
+    diagnostics["axis_selection"] = statement
+    return params, fit, warnings, diagnostics
+
+
+def axis_diagnostics(diagnostics: dict, axis: str) -> dict:
+    """The diagnostics of one axis of an estimate (see :func:`combine_axes`): the section of
+    that name when both axes were fitted, else the whole (a lateral estimate of before the
+    axes has no ``axes``)."""
+    section = diagnostics.get(axis)
+    if isinstance(section, dict) and axis in (diagnostics.get("axes") or ()):
+        return section
+    return diagnostics
+
+
+def used_records(by_axis: dict) -> list[FlightRecord]:
+    """The records of ``{axis: records}``, each once, in the order first seen."""
+    seen = {}
+    for recs in by_axis.values():
+        for r in recs:
+            seen.setdefault(id(r), r)
+    return list(seen.values())
+
+
 def deprecated(message: str) -> None:
     """A DeprecationWarning for an old option name or value, readable for one more release."""
     _warnings.warn(f"{message}; the old spelling goes in the next release", DeprecationWarning, stacklevel=4)

@@ -16,6 +16,10 @@ from dataclasses import dataclass, field
 import numpy as np
 import pandas as pd
 
+from ..errors import FlightIDError
+from ..records import FlightRecord, as_records
+from ..units import DEG
+
 #: |correlation| above which two regressors cannot be told apart.
 INSEPARABLE_CORRELATION = 0.98
 #: |correlation| above which estimates of the pair are to be read with care.
@@ -23,6 +27,15 @@ HIGH_CORRELATION = 0.90
 #: Regressor standard deviation below which it counts as not excited (radians, or the
 #: non-dimensional rates).
 MIN_EXCITATION = 1e-5
+#: The two axes an estimator fits, the control inputs of each, and the ``axis`` option's values.
+AXES = ("lateral", "longitudinal")
+AXIS_INPUTS = {"lateral": ("da", "dr"), "longitudinal": ("de",)}
+AXIS_CHOICES = ("auto",) + AXES + ("both",)
+#: Standard deviation of a control input above which the record counts as a manoeuvre of its
+#: axis (``axis="auto"``): the pilot's corrections on the other axis stay below it (ATTAS:
+#: 0.13 deg of elevator during the aileron and rudder inputs, 0.13 deg of aileron during the
+#: elevator's), a flight-test input is well above it.
+MANOEUVRE_INPUT_STD = 0.25 * DEG
 
 
 @dataclass
@@ -40,6 +53,9 @@ class Identifiability:
     near_dependencies: list[dict] = field(default_factory=list)  # {"singular_ratio", "direction": {x: w}}
     #: The same before merging (infinite or huge where inputs move together).
     condition_number_unmerged: float = float("nan")
+    #: Regressors that are functions of another (alpha2 of alpha): left out of the diagnosis,
+    #: they share their base regressor's fate.
+    derived: dict = field(default_factory=dict)
 
     def unidentifiable(self) -> dict[str, str]:
         """Regressor name -> reason, for every regressor whose derivatives cannot be estimated alone."""
@@ -48,6 +64,9 @@ class Identifiability:
             names = " and ".join(g["members"])
             for x in g["members"]:
                 out[x] = f"{names} move together (|correlation| > {INSEPARABLE_CORRELATION}); only their combination is identifiable"
+        for x, base in self.derived.items():
+            if base in out:
+                out[x] = f"a function of {base}: " + out[base]
         return out
 
     def combination_name(self, coefficient: str, group: dict) -> str:
@@ -70,8 +89,12 @@ class Identifiability:
         }
 
 
-def diagnose(regressors: pd.DataFrame) -> Identifiability:
-    """Diagnose a regressor table (columns beta, p, r, da, dr, ...)."""
+def diagnose(regressors: pd.DataFrame, derived: dict | None = None) -> Identifiability:
+    """Diagnose a regressor table (columns beta, p, r, da, dr, ... or alpha, q, de, ...).
+    ``derived`` names columns that are functions of another ({"alpha2": "alpha"}): they are
+    left out and share the other's diagnosis."""
+    derived = {x: base for x, base in (derived or {}).items() if x in regressors.columns}
+    regressors = regressors.drop(columns=list(derived))
     X = regressors.to_numpy(dtype=float)
     names = list(regressors.columns)
     std = X.std(axis=0)
@@ -102,7 +125,7 @@ def diagnose(regressors: pd.DataFrame) -> Identifiability:
                 "near-linear dependence among " + ", ".join(members)
                 + f" (singular value ratio {dep['singular_ratio']:.0f}): their derivatives trade off against each other"
             )
-    return Identifiability(corr, cond, unexcited, groups, warnings, vif, near, cond_unmerged)
+    return Identifiability(corr, cond, unexcited, groups, warnings, vif, near, cond_unmerged, derived)
 
 
 def _inseparable_groups(regressors: pd.DataFrame, live: list[str], corr: pd.DataFrame, warnings: list) -> list[dict]:
@@ -202,3 +225,51 @@ def mark_unidentifiable(parameters: dict, diagnosis: Identifiability) -> dict:
             entry["identifiable"] = False
             entry["std"] = None
     return parameters
+
+
+# ---- which axis a record is a manoeuvre of -----------------------------------------------------
+def excited_axes(record: FlightRecord) -> tuple[str, ...]:
+    """The axes whose control inputs the record moves (std above :data:`MANOEUVRE_INPUT_STD`)."""
+    return tuple(a for a in AXES if any(record.has(c) and float(np.std(record[c])) > MANOEUVRE_INPUT_STD
+                                        for c in AXIS_INPUTS[a]))
+
+
+def axis_stage(method: str, axis: str) -> str:
+    """The record-validation stage of ``method`` on ``axis`` ("oem", "oem longitudinal", ...)."""
+    return method if axis == "lateral" else f"{method} {axis}"
+
+
+def records_by_axis(records, axis: str, method: str) -> tuple[dict, str, list[str]]:
+    """The records each axis is fitted on, validated for it, a sentence saying why, and warnings.
+
+    ``axis``: "lateral", "longitudinal", "both" (every record on the axes asked) or "auto":
+    each record on the axes whose inputs it moves (:func:`excited_axes`); a record that moves
+    none goes to the lateral axis if it has the aileron and rudder, else to the longitudinal
+    one, with a warning.
+    """
+    if axis not in AXIS_CHOICES:
+        raise FlightIDError(f"axis must be one of {', '.join(AXIS_CHOICES)}; got {axis!r}")
+    recs = list(records) if isinstance(records, (list, tuple)) else [records]
+    if not recs:
+        raise FlightIDError(f"no records given for {method}")
+    warnings = []
+    if axis != "auto":
+        axes = AXES if axis == "both" else (axis,)
+        chosen = {a: list(recs) for a in axes}
+        statement = f"axis {axis}, as asked"
+    else:
+        chosen = {a: [] for a in AXES}
+        why = []
+        for r in recs:
+            axes = excited_axes(r)
+            if not axes:
+                axes = ("lateral",) if r.has("da", "dr") else ("longitudinal",)
+                warnings.append(f"{r.name}: no control input moves by more than {MANOEUVRE_INPUT_STD / DEG:g} deg (std): "
+                                f"fitted as {axes[0]}")
+            for a in axes:
+                chosen[a].append(r)
+            why.append(f"{r.name}: {' and '.join(axes)}")
+        chosen = {a: rs for a, rs in chosen.items() if rs}
+        statement = ("axis auto, by the control inputs each record moves (std above "
+                     f"{MANOEUVRE_INPUT_STD / DEG:g} deg): " + "; ".join(why))
+    return {a: as_records(rs, axis_stage(method, a)) for a, rs in chosen.items()}, statement, warnings

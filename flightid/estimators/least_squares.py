@@ -1,7 +1,9 @@
-"""Equation-error least squares: each coefficient regressed on beta, p s/V, r s/V, da, dr.
+"""Equation-error least squares: each coefficient regressed on its model's regressors.
 
-Per coefficient the linear model of CONVENTIONS.md with intercept is fitted by ordinary
-least squares; the result carries standard errors and, per coefficient, R^2 and the
+Lateral: Cy, Cl, Cn on beta, p s/V, r s/V, da, dr; longitudinal: CL and Cm on alpha,
+q cbar/(2V), de, CD on alpha, alpha^2, de (CONVENTIONS.md "Longitudinal"); the axes a record
+is fitted on are those it excites unless asked (``axis``). Per coefficient the linear model
+with intercept is fitted by ordinary least squares; the result carries standard errors and, per coefficient, R^2 and the
 residual statistics of :func:`flightid.statistics.residual_statistics`. Inputs
 the data cannot separate are fitted through their identifiable combination and flagged.
 """
@@ -14,10 +16,10 @@ import numpy as np
 
 from ..coefficients import stacked_tables
 from ..errors import FlightIDError
-from ..records import COEFFICIENTS, REGRESSORS, Estimate, FlightRecord, as_records
+from ..records import COEFFICIENTS, LONGITUDINAL_MODELS, REGRESSORS, Estimate, FlightRecord
 from ..statistics import residual_statistics
 from . import identifiability as ident
-from .base import Estimator
+from .base import Estimator, check_choice, combine_axes, used_records
 
 
 class LeastSquares(Estimator):
@@ -25,17 +27,21 @@ class LeastSquares(Estimator):
 
     Parameters
     ----------
-    regressors : the regressor names of the linear model (default: beta, p, r, da, dr).
+    regressors : the regressor names of the lateral linear model (default: beta, p, r, da, dr).
+    axis : "auto" (default: each record on the axes whose control inputs it moves, stated in
+        ``diagnostics["axis_selection"]``), "lateral", "longitudinal" or "both".
 
     Std of an estimate: its ordinary least-squares standard error.
     """
 
     method = "ls"
 
-    def __init__(self, regressors=REGRESSORS):
+    def __init__(self, regressors=REGRESSORS, axis="auto"):
         self.regressors = regressors
+        self.axis = axis
 
     def _checked_options(self) -> None:
+        check_choice("axis", self.axis, ident.AXIS_CHOICES)
         if isinstance(self.regressors, str) or not all(isinstance(x, str) for x in self.regressors):
             raise FlightIDError(f"regressors must be a list of names (known: {', '.join(REGRESSORS)})")
         bad = [x for x in self.regressors if x not in REGRESSORS]
@@ -45,7 +51,14 @@ class LeastSquares(Estimator):
     def fit(self, records: FlightRecord | list[FlightRecord]) -> Estimate:
         started = time.perf_counter()
         self._checked_options()
-        recs = as_records(records, "ls")
+        by_axis, statement, warnings = ident.records_by_axis(records, self.axis, "ls")
+        parts = {a: (self._fit_lateral if a == "lateral" else _fit_longitudinal)(rs) for a, rs in by_axis.items()}
+        params, fit, axis_warnings, diagnostics = combine_axes(parts, statement)
+        return self._result(used_records(by_axis), params, started, fit=fit, warnings=warnings + axis_warnings,
+                            diagnostics=diagnostics)
+
+    def _fit_lateral(self, recs: list[FlightRecord]) -> tuple[dict, dict, list, dict]:
+        """Parameters, fit, warnings and diagnostics of Cy, Cl, Cn."""
         regressors = tuple(self.regressors)
         X, Y = stacked_tables(recs)
         X = X[list(regressors)]
@@ -71,7 +84,39 @@ class LeastSquares(Estimator):
             diagnostics["combinations"] = combos
         if bad:
             diagnostics["unidentifiable"] = {f"{c}_{x}": why for c in COEFFICIENTS for x, why in bad.items()}
-        return self._result(recs, params, started, fit=fit, warnings=diagnosis.warnings, diagnostics=diagnostics)
+        return params, fit, list(diagnosis.warnings), diagnostics
+
+
+def _fit_longitudinal(recs: list[FlightRecord]) -> tuple[dict, dict, list, dict]:
+    """Parameters, fit, warnings and diagnostics of CL, CD, Cm, each on its own regressors
+    (diagnosed per coefficient: CD has no q, so a q moving with de does not spoil CD_de)."""
+    X, Y = stacked_tables(recs, axis="longitudinal")
+    params, fit, combos, unident, warnings = {}, {}, {}, {}, []
+    for coef, xs in LONGITUDINAL_MODELS.items():
+        diagnosis = ident.diagnose(X[list(xs)], derived={"alpha2": "alpha"})
+        bad = diagnosis.unidentifiable()
+        columns, groups = _design_columns(xs, bad, diagnosis)
+        A = np.column_stack([np.ones(len(X))] + [X[c].to_numpy() for c in columns[1:]])
+        n, k = A.shape
+        if n <= k:
+            raise FlightIDError(f"too few samples ({n}) for {k} parameters of {coef}")
+        entries, fit[coef], found = _fit_coefficient(coef, A, Y[coef].to_numpy(), columns, groups, xs, diagnosis)
+        ident.mark_unidentifiable(entries, diagnosis)
+        params.update(entries)
+        combos.update(found)
+        unident.update({f"{coef}_{x}": why for x, why in bad.items()})
+        warnings += [w for w in diagnosis.warnings if w not in warnings]
+        if coef == "CL":
+            identifiability = diagnosis.to_dict()
+    for e in params.values():
+        if e.get("identifiable", True):
+            e.pop("identifiable", None)
+    diagnostics = {"identifiability": identifiability, "samples": len(X)}
+    if combos:
+        diagnostics["combinations"] = combos
+    if unident:
+        diagnostics["unidentifiable"] = unident
+    return params, fit, warnings, diagnostics
 
 
 def _design_columns(regressors, bad, diagnosis) -> tuple[list[str], list]:

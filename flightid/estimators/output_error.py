@@ -1,9 +1,12 @@
-"""Output-error maximum-likelihood estimation of the lateral-directional derivatives.
+"""Output-error maximum-likelihood estimation of the lateral and the longitudinal derivatives.
 
-The model (:mod:`.lateral_model`) is simulated from the measured inputs and the record's
-longitudinal variables; the 18 parameters of the contract (plus output biases and each
-record's initial state) are adjusted so that its outputs match the measured beta, p, r, phi,
-ay, pdot, rdot in the maximum-likelihood sense, the measurement-noise covariance R being
+Per axis (:mod:`.axis_models`) a model is simulated from the measured inputs and the record's
+motion on the other axis: the lateral one (:mod:`.lateral_model`) with the 18 derivatives of
+Cy, Cl, Cn matched to the measured beta, p, r, phi, ay, pdot, rdot, the longitudinal one
+(:mod:`.longitudinal_model`) with the 12 of CL, CD, Cm matched to V, alpha, q, theta, ax, az,
+qdot (and h). The axes fitted are those each record excites unless asked (``axis``); they
+share no parameter, so with both each is fitted on its own. The derivatives, output biases and
+each record's initial state are adjusted in the maximum-likelihood sense, the measurement-noise covariance R being
 re-estimated at every iteration (diagonal by default). The optimiser is Gauss-Newton on the
 Fisher information, with step halving and a Levenberg-Marquardt fallback; sensitivities are
 central (or forward) differences of the compiled simulation, the bias sensitivities exact.
@@ -27,21 +30,18 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from ..coefficients import regressor_table
 from ..errors import FlightIDError
-from ..records import COEFFICIENTS, PARAMETERS, REGRESSORS, Estimate, FlightRecord, as_records
+from ..records import LONGITUDINAL_PARAMETERS, PARAMETERS, Estimate, FlightRecord
 from ..statistics import residual_statistics
 from . import identifiability as ident
-from .base import Estimator, check_choice, check_integer, check_number
+from .axis_models import AXIS_MODELS
+from .base import Estimator, axis_diagnostics, check_choice, check_integer, check_number, combine_axes, used_records
 from .coefficient_fit import coefficient_fit
-from .lateral_model import (KINEMATICS, OUTPUTS, constants_vector, exogenous_table, initial_state, simulate_record,
-                            uses_euler_kinematics)
+from .lateral_model import KINEMATICS
 
-STATE_NAMES = ("beta0", "p0", "r0", "phi0")
-#: Output biases estimated by default: the accelerations, whose offsets the C_0 terms cannot
-#: absorb. Biases of beta, r (and phi with a free initial bank angle) are confounded with
-#: Cy_0, Cl_0, Cn_0 (a constant sideslip offset is exactly a change of the three C_0).
-DEFAULT_BIASES = ("ay", "pdot", "rdot")
+#: Every output and every derivative of both axes (option checks).
+ALL_OUTPUTS = tuple(o for m in AXIS_MODELS.values() for o in m.outputs)
+ALL_PARAMETERS = PARAMETERS + LONGITUDINAL_PARAMETERS
 #: |correlation| of two estimates above which the pair is flagged.
 FLAG_CORRELATION = 0.9
 #: Eigenvalue of the correlation-scaled Fisher information below which a direction of the
@@ -52,41 +52,32 @@ NULL_EIGENVALUE = 1e-8
 NOISE_FLOOR = 1e-20
 
 
-def _derivative_index(name: str) -> tuple[int, int]:
-    c, _, x = name.partition("_")
-    return COEFFICIENTS.index(c), (("0",) + REGRESSORS).index(x)
-
-
 class _Record:
-    """One record prepared for the model: exogenous table, measurements, constants."""
+    """One record prepared for one axis's model: the model built on it, the measurements."""
 
-    def __init__(self, record: FlightRecord, label: str, outputs, kinematics: str, substeps: int):
+    def __init__(self, record: FlightRecord, label: str, axis, outputs, kinematics: str, substeps: int):
         self.record = record
         self.label = label
-        self.outputs = [o for o in OUTPUTS if record.has(o)] if outputs is None or outputs == "auto" else list(outputs)
+        self.axis = axis
+        asked = [] if outputs is None or outputs == "auto" else [o for o in outputs if o in axis.outputs]
+        # by default every output the record has; a height that never changes (no altimeter) is none
+        self.outputs = asked or [o for o in axis.outputs if record.has(o) and (o != "h" or np.ptp(record[o]) > 0)]
         missing = [o for o in self.outputs if not record.has(o)]
         if missing:
             raise FlightIDError(f"{label}: output channel '{missing[0]}' requested but not in the record")
-        self.ex, self.notes = exogenous_table(record)
-        self.c = constants_vector(record)
-        self.euler = uses_euler_kinematics(record, kinematics)
-        self.h = record.dt
+        self.model = axis(record, kinematics)
+        self.notes = self.model.notes
         self.substeps = int(substeps)
-        self.cols = np.array([OUTPUTS.index(o) for o in self.outputs])
+        self.cols = np.array([axis.outputs.index(o) for o in self.outputs])
         self.z = np.column_stack([record[o] for o in self.outputs])
         self.n = len(record)
 
-    def simulate(self, D: np.ndarray, x0: np.ndarray) -> np.ndarray:
-        return simulate_record(D, x0, self.ex, self.c, self.h, self.euler, self.substeps)
+    def simulate(self, D: np.ndarray, state: np.ndarray) -> np.ndarray:
+        """The model's outputs (all of the axis's) from the estimator's initial state."""
+        return self.model.simulate(D, state, self.substeps)
 
     def measured_initial_state(self) -> np.ndarray:
-        """beta0 (at the CG), p0, r0, phi0 from the first samples (a short mean against noise)."""
-        rec, k = self.record, min(3, self.n)
-        V = rec["V"][:k].mean()
-        p0, r0, phi0 = rec["p"][:k].mean(), rec["r"][:k].mean(), rec["phi"][:k].mean()
-        xf, _, zf = rec.sensor_position("flow_position")
-        beta0 = rec["beta"][:k].mean() - (r0 * xf - p0 * zf) / V
-        return np.array([beta0, p0, r0, phi0])
+        return self.axis.measured_initial_state(self.record)
 
 
 class OutputError(Estimator):
@@ -97,13 +88,15 @@ class OutputError(Estimator):
     start : "ls" (equation-error least squares, default), "delta" (the Delta method, refined
         mode), a dict {name: value} (missing names from least squares), or the path of an
         estimate JSON file.
-    fix : {name: value} parameters held fixed: any of the 18, or ``bias_<output>``.
-    outputs : output channels to match (default: all of beta, p, r, phi, ay, pdot, rdot the
-        record has).
-    estimate_biases : True (biases of ay, pdot, rdot, as present), False, or a list of outputs.
-        One bias per output and record.
-    estimate_initial_state : estimate beta, p, r, phi at each record's first sample (else the
-        measured values are used).
+    fix : {name: value} parameters held fixed: any of the 18 lateral or 12 longitudinal
+        derivatives, or ``bias_<output>``.
+    outputs : output channels to match (default: all of beta, p, r, phi, ay, pdot, rdot, resp.
+        V, alpha, q, theta, ax, az, qdot, h, the record has; an axis none of whose outputs is
+        listed matches all of its own).
+    estimate_biases : True (biases of ay, pdot, rdot, resp. ax, az, qdot, as present), False, or
+        a list of outputs. One bias per output and record.
+    estimate_initial_state : estimate the state at each record's first sample (beta, p, r, phi,
+        resp. V, alpha, q, theta and h where it is an output), else the measured values are used.
     max_iterations, tolerance : iteration cap; convergence when the relative change of the
         cost (det R) is below ``tolerance``.
     colored_residual_correction : report Cramer-Rao bounds corrected for coloured residuals
@@ -113,18 +106,20 @@ class OutputError(Estimator):
         model), "euler" or "decoupled" (phidot = p).
     substeps : RK4 steps per sample interval.
     sensitivities : "central" or "forward" differences.
+    axis : "auto" (default: each record on the axes whose control inputs it moves, stated in
+        ``diagnostics["axis_selection"]``), "lateral", "longitudinal" or "both".
 
     Std of an estimate: its Cramer-Rao bound (see ``colored_residual_correction``).
     ``fit`` of the result: the linear model with the estimates on the measured regressors
     against the measured coefficients; the fit of the output channels is in
-    ``diagnostics["outputs_fit"]``.
+    ``diagnostics["outputs_fit"]`` (per axis under ``diagnostics[axis]`` when both were fitted).
     """
 
     method = "oem"
 
     def __init__(self, start="ls", fix=None, outputs=None, estimate_biases=True, estimate_initial_state=True,
                  max_iterations=50, tolerance=1e-6, colored_residual_correction=True, noise_covariance="diagonal",
-                 kinematics="auto", substeps=1, sensitivities="central"):
+                 kinematics="auto", substeps=1, sensitivities="central", axis="auto"):
         self.start = start
         self.fix = fix
         self.outputs = outputs
@@ -137,8 +132,10 @@ class OutputError(Estimator):
         self.kinematics = kinematics
         self.substeps = substeps
         self.sensitivities = sensitivities
+        self.axis = axis
 
     def _checked_options(self) -> None:
+        check_choice("axis", self.axis, ident.AXIS_CHOICES)
         check_choice("noise_covariance", self.noise_covariance, ("diagonal", "full"))
         check_choice("sensitivities", self.sensitivities, ("central", "forward"))
         check_choice("kinematics", self.kinematics, KINEMATICS)
@@ -149,7 +146,7 @@ class OutputError(Estimator):
             _check_outputs("outputs", self.outputs)
         if self.estimate_biases not in (True, False):
             _check_outputs("estimate_biases", self.estimate_biases)
-        _checked_fix(self.fix, OUTPUTS)
+        _checked_fix(self.fix, ALL_PARAMETERS, ALL_OUTPUTS)
         start = self.start
         if isinstance(start, dict):
             _start_dict(start)
@@ -160,7 +157,15 @@ class OutputError(Estimator):
     def fit(self, records: FlightRecord | list[FlightRecord]) -> Estimate:
         started = time.perf_counter()
         self._checked_options()
-        setup = self._prepare(as_records(records, "oem"))
+        by_axis, statement, warnings = ident.records_by_axis(records, self.axis, "oem")
+        parts = {a: self._fit_axis(AXIS_MODELS[a], recs) for a, recs in by_axis.items()}
+        params, fit, axis_warnings, diagnostics = combine_axes(parts, statement)
+        return self._result(used_records(by_axis), params, started, fit=fit, warnings=warnings + axis_warnings,
+                            diagnostics=diagnostics)
+
+    def _fit_axis(self, axis, recs: list[FlightRecord]) -> tuple[dict, dict, list, dict]:
+        """Parameters, coefficient fit, warnings and diagnostics of one axis's model."""
+        setup = self._prepare(axis, recs)
         t0 = time.perf_counter()
         run = self._iterate(setup.problem, setup.theta, setup.free)
         t_iter = time.perf_counter() - t0
@@ -168,22 +173,23 @@ class OutputError(Estimator):
         acc = self._accuracy(setup, run["theta"])
         timings = {"start_values_s": setup.start_seconds, "iterations_s": t_iter,
                    "per_iteration_s": t_iter / max(run["iterations"], 1), "covariance_s": time.perf_counter() - t0}
-        return self._assemble(setup, run, acc, timings, started)
+        return self._assemble(setup, run, acc, timings)
 
-    def _prepare(self, recs: list[FlightRecord]) -> "_Setup":
-        """The records prepared for the model, their identifiability, the start values and the
-        parameter layout; a model diverging at the start values is refused here."""
-        data = [_Record(r, lab, self.outputs, self.kinematics, self.substeps) for r, lab in zip(recs, _labels(recs))]
-        out_names = sorted({o for d in data for o in d.outputs}, key=OUTPUTS.index)
+    def _prepare(self, axis, recs: list[FlightRecord]) -> "_Setup":
+        """The records prepared for the axis's model, their identifiability, the start values
+        and the parameter layout; a model diverging at the start values is refused here."""
+        data = [_Record(r, lab, axis, self.outputs, self.kinematics, self.substeps) for r, lab in zip(recs, _labels(recs))]
+        out_names = sorted({o for d in data for o in d.outputs}, key=axis.outputs.index)
         warnings = [f"{d.label}: {n}" for d in data for n in d.notes]
         # identifiability of the measured inputs and motion, before anything is estimated
-        diagnosis = ident.diagnose(pd.concat([regressor_table(r) for r in recs], ignore_index=True))
+        diagnosis = ident.diagnose(axis.regressors(recs), derived=axis.derived)
         warnings += diagnosis.warnings
-        fix = _checked_fix(self.fix, out_names)
+        fix = {k: v for k, v in _checked_fix(self.fix, ALL_PARAMETERS, ALL_OUTPUTS).items()
+               if k in axis.parameters or k[5:] in out_names}
         t0 = time.perf_counter()
-        start_values, start_info = self._start_values(recs)
+        start_values, start_info = self._start_values(axis, recs)
         start_seconds = time.perf_counter() - t0
-        setup = _Setup(recs, data, out_names, diagnosis, fix, self._bias_outputs(out_names), warnings,
+        setup = _Setup(axis, recs, data, out_names, diagnosis, fix, self._bias_outputs(axis, out_names), warnings,
                        start_info, start_seconds)
         setup.lay_out(start_values, bool(self.estimate_initial_state))
         setup.problem = _Problem(data, setup.kinds, self.sensitivities)
@@ -216,37 +222,37 @@ class OutputError(Estimator):
                 "colored": cov_colored is not None, "std_plain": std_plain, "std_colored": std_colored,
                 "std_used": std_used}
 
-    def _assemble(self, setup: "_Setup", run: dict, acc: dict, timings: dict, started: float) -> Estimate:
-        """The estimate: parameter table, combinations, both fits, warnings and diagnostics."""
-        theta, names, std = run["theta"], setup.names, acc["std_used"]
+    def _assemble(self, setup: "_Setup", run: dict, acc: dict, timings: dict) -> tuple[dict, dict, list, dict]:
+        """The axis's part of the estimate: parameter table, coefficient fit, warnings and
+        diagnostics (with the combinations and the fit of the outputs)."""
+        theta, names, std, parameters = run["theta"], setup.names, acc["std_used"], setup.axis.parameters
         unident = dict(setup.unident)
-        combos = _fisher_combinations(acc["null_groups"], acc["no_info"], theta, names, unident)
-        params = _parameter_table(theta, std, setup.free, setup.fix, unident)
-        combos.update(_input_combinations(setup.diagnosis, setup.fix, theta, std, names, params))
+        combos = _fisher_combinations(acc["null_groups"], acc["no_info"], theta, names, unident, parameters)
+        params = _parameter_table(theta, std, setup.free, setup.fix, unident, parameters)
+        combos.update(_input_combinations(setup.diagnosis, setup.fix, theta, std, names, params, setup.axis))
         E, Y = setup.problem.residuals(theta)
         fnames, corr = acc["fnames"], acc["corr"]
         pairs = [{"a": fnames[a], "b": fnames[b], "correlation": float(corr[a, b])}
                  for a in range(len(fnames)) for b in range(a + 1, len(fnames)) if abs(corr[a, b]) > FLAG_CORRELATION]
         warnings = setup.warnings + [f"{pr['a']} and {pr['b']} are strongly correlated ({pr['correlation']:+.3f})"
-                                     for pr in pairs if pr["a"] in PARAMETERS and pr["b"] in PARAMETERS]
+                                     for pr in pairs if pr["a"] in parameters and pr["b"] in parameters]
         if not run["converged"]:
             warnings.append(f"output error did not converge: {run['divergence']['reason']}")
         if unident:
-            warnings.append("not identifiable from these data: " + ", ".join(sorted(unident, key=PARAMETERS.index)))
+            warnings.append("not identifiable from these data: " + ", ".join(sorted(unident, key=parameters.index)))
         diagnostics = self._diagnostics(setup, run, acc, pairs, timings)
         diagnostics["outputs_fit"] = _output_fit(setup.problem, E, Y)
         for key, value in (("fixed", setup.fix), ("combinations", combos),
-                           ("unidentifiable", {k: unident[k] for k in PARAMETERS if k in unident})):
+                           ("unidentifiable", {k: unident[k] for k in parameters if k in unident})):
             if value:
                 diagnostics[key] = value
-        return self._result(setup.recs, params, started, fit=coefficient_fit(setup.recs, params), warnings=warnings,
-                            diagnostics=diagnostics)
+        return params, coefficient_fit(setup.recs, params, setup.axis.name), warnings, diagnostics
 
     def _diagnostics(self, setup: "_Setup", run: dict, acc: dict, pairs: list, timings: dict) -> dict:
-        names, free, theta = setup.names, setup.free, run["theta"]
-        aero_free = [n for n in acc["fnames"] if n in PARAMETERS]
+        names, free, theta, parameters = setup.names, setup.free, run["theta"], setup.axis.parameters
+        aero_free = [n for n in acc["fnames"] if n in parameters]
         fnames, corr = acc["fnames"], acc["corr"]
-        free_aero = [n for n in PARAMETERS if free[names.index(n)]]
+        free_aero = [n for n in parameters if free[names.index(n)]]
         return {
             "iterations": run["iterations"],
             "converged": run["converged"],
@@ -266,9 +272,9 @@ class OutputError(Estimator):
             "fisher_condition_number": run.get("fisher_condition"),
             "identifiability": setup.diagnosis.to_dict(),
             "start": setup.start_info,
-            "model": {"outputs": setup.out_names, "substeps": self.substeps,
+            "model": {"axis": setup.axis.name, "outputs": setup.out_names, "substeps": self.substeps,
                       "records": _records_info(setup, theta, acc["std_used"]),
-                      "biases_estimated": sorted(setup.bias_outputs, key=OUTPUTS.index),
+                      "biases_estimated": sorted(setup.bias_outputs, key=setup.axis.outputs.index),
                       "initial_state_estimated": bool(self.estimate_initial_state),
                       "noise_covariance": self.noise_covariance, "sensitivities": self.sensitivities},
             "free_parameters": len(fnames),
@@ -277,35 +283,38 @@ class OutputError(Estimator):
         }
 
     # ------------------------------------------------------------------------------------
-    def _bias_outputs(self, out_names) -> set:
+    def _bias_outputs(self, axis, out_names) -> set:
         eb = self.estimate_biases
         if eb is True:
-            return {o for o in DEFAULT_BIASES if o in out_names}
+            return {o for o in axis.default_biases if o in out_names}
         if not eb:
             return set()
         return set(eb) & set(out_names)
 
-    def _start_values(self, recs) -> tuple[dict, dict]:
-        """Start values of the 18 parameters and where they came from."""
+    def _start_values(self, axis, recs) -> tuple[dict, dict]:
+        """Start values of the axis's derivatives and where they came from."""
+        from .least_squares import LeastSquares
+
         start = "ls" if self.start is None else self.start
         if isinstance(start, (str, Path)) and str(start) in ("ls", "delta"):
-            from .delta_method import DeltaMethod
-            from .least_squares import LeastSquares
+            if start == "delta" and axis.name == "lateral":
+                from .delta_method import DeltaMethod
 
-            est = (LeastSquares() if start == "ls" else DeltaMethod(mode="refined")).fit(recs)
-            return est.values(), {"source": start, "values": est.values()}
+                values = DeltaMethod(mode="refined").fit(recs).values()
+                return values, {"source": start, "values": values}
+            values = LeastSquares(axis=axis.name).fit(recs).values()
+            source = "ls" if start == "ls" else "ls (the Delta method has no longitudinal networks)"
+            return values, {"source": source, "values": values}
         if isinstance(start, dict):
             given, source = _start_dict(start), "user values"
         else:
-            est = Estimate.read(start)
-            given = {k: v for k, v in est.values().items() if k in PARAMETERS}
-            source = f"estimate file {start} ({est.method})"
-        missing = [p for p in PARAMETERS if p not in given]
-        values = dict(given)
+            given, source = Estimate.read(start), f"estimate file {start}"
+            source += f" ({given.method})"
+            given = given.values()
+        values = {k: v for k, v in given.items() if k in axis.parameters}
+        missing = [p for p in axis.parameters if p not in values]
         if missing:
-            from .least_squares import LeastSquares
-
-            ls = LeastSquares().fit(recs).values()
+            ls = LeastSquares(axis=axis.name).fit(recs).values()
             values.update({p: ls[p] for p in missing})
             source += f"; least squares for {', '.join(missing)}"
         return values, {"source": source, "values": values}
@@ -351,14 +360,14 @@ class OutputError(Estimator):
 # ---------------------------------------------------------------------------------------------
 def _check_outputs(option: str, outputs) -> None:
     if isinstance(outputs, str) or not all(isinstance(o, str) for o in outputs):
-        raise FlightIDError(f"{option} must be a list of outputs (known: {', '.join(OUTPUTS)})")
-    bad = [o for o in outputs if o not in OUTPUTS]
+        raise FlightIDError(f"{option} must be a list of outputs (known: {', '.join(ALL_OUTPUTS)})")
+    bad = [o for o in outputs if o not in ALL_OUTPUTS]
     if bad:
-        raise FlightIDError(f"{option}: unknown output '{bad[0]}' (known: {', '.join(OUTPUTS)})")
+        raise FlightIDError(f"{option}: unknown output '{bad[0]}' (known: {', '.join(ALL_OUTPUTS)})")
 
 
-def _checked_fix(fix, out_names) -> dict:
-    """The fixed values as numbers, each of the 18 parameters or ``bias_<output>``."""
+def _checked_fix(fix, parameters, out_names) -> dict:
+    """The fixed values as numbers, each one of ``parameters`` or ``bias_<output>``."""
     if fix is not None and not isinstance(fix, dict):
         raise FlightIDError(f"fix must be a dict {{name: value}}, got {fix!r}")
     out = {}
@@ -367,8 +376,9 @@ def _checked_fix(fix, out_names) -> dict:
             v = float(v)
         except (TypeError, ValueError):
             raise FlightIDError(f"fixed value of {k} is not a number: {v!r}") from None
-        if not (k in PARAMETERS or (k.startswith("bias_") and k[5:] in out_names)):
-            raise FlightIDError(f"cannot fix '{k}': not one of the 18 parameters or bias_<output> "
+        if not (k in parameters or (k.startswith("bias_") and k[5:] in out_names)):
+            raise FlightIDError(f"cannot fix '{k}': not one of the {len(PARAMETERS)} lateral or "
+                                f"{len(LONGITUDINAL_PARAMETERS)} longitudinal parameters or bias_<output> "
                                 f"(outputs: {', '.join(out_names)})")
         out[k] = v
     return out
@@ -378,8 +388,8 @@ def _start_dict(start: dict) -> dict:
     """User start values {name: value or {"value": ...}} as numbers."""
     given = {}
     for k, v in start.items():
-        if k not in PARAMETERS:
-            raise FlightIDError(f"start value for unknown parameter '{k}' (known: {', '.join(PARAMETERS)})")
+        if k not in ALL_PARAMETERS:
+            raise FlightIDError(f"start value for unknown parameter '{k}' (known: {', '.join(ALL_PARAMETERS)})")
         try:
             given[k] = float(v["value"] if isinstance(v, dict) else v)
         except (TypeError, ValueError, KeyError):
@@ -388,10 +398,11 @@ def _start_dict(start: dict) -> dict:
 
 
 class _Setup:
-    """Per-fit state: the prepared records and the parameter vector's layout (18 derivatives,
-    then per record the initial state and the output biases)."""
+    """Per-fit state of one axis: the prepared records and the parameter vector's layout (the
+    axis's derivatives, then per record the initial state and the output biases)."""
 
-    def __init__(self, recs, data, out_names, diagnosis, fix, bias_outputs, warnings, start_info, start_seconds):
+    def __init__(self, axis, recs, data, out_names, diagnosis, fix, bias_outputs, warnings, start_info, start_seconds):
+        self.axis = axis
         self.recs, self.data, self.out_names, self.diagnosis = recs, data, out_names, diagnosis
         self.fix, self.bias_outputs, self.warnings = fix, bias_outputs, warnings
         self.start_info, self.start_seconds = start_info, start_seconds
@@ -409,7 +420,7 @@ class _Setup:
 
         bad = self.diagnosis.unidentifiable()
         group_lead = {m: g for g in self.diagnosis.groups for m in g["members"][1:]}
-        for p in PARAMETERS:
+        for p in self.axis.parameters:
             x = p.partition("_")[2]
             v, is_free = start_values.get(p, 0.0), True
             if p in self.fix:
@@ -420,11 +431,12 @@ class _Setup:
                     v, is_free = 0.0, False
                 elif x in self.diagnosis.unexcited:
                     is_free = False
-            add(p, ("aero",) + _derivative_index(p), v, is_free)
+            add(p, ("aero",) + self.axis.index(p), v, is_free)
         for i, d in enumerate(self.data):
             x0 = d.measured_initial_state()
-            for k, s in enumerate(STATE_NAMES):
-                add(f"{s}[{d.label}]", ("x0", i, k), x0[k], estimate_initial_state)
+            used = d.model.states_used(d.outputs)
+            for k, s in enumerate(self.axis.states):
+                add(f"{s}[{d.label}]", ("x0", i, k), x0[k], estimate_initial_state and used[k])
             for o in d.outputs:
                 if o in self.bias_outputs or f"bias_{o}" in self.fix:
                     add(f"bias_{o}[{d.label}]", ("bias", i, d.outputs.index(o)), self.fix.get(f"bias_{o}", 0.0),
@@ -471,16 +483,16 @@ def _lower_cost(problem: "_Problem", theta, free, E, R, S, counts: dict) -> tupl
     return None, None, cond, bool(J0 < 1e-20 * len(E) or rel_grad < 1e-6)
 
 
-def _fisher_combinations(null_groups, no_info, theta, names, unident: dict) -> dict:
+def _fisher_combinations(null_groups, no_info, theta, names, unident: dict, parameters) -> dict:
     """Parameters the Fisher information does not determine, into ``unident``; the identifiable
     combinations of the inseparable groups with their bounds."""
     for name in no_info:
-        if name in PARAMETERS:
+        if name in parameters:
             unident.setdefault(name, "the outputs do not depend on it (no information in the data)")
     combos = {}
     for grp in null_groups:
         members = list(grp["members"])
-        aero = [m for m in members if m in PARAMETERS]
+        aero = [m for m in members if m in parameters]
         label = " + ".join(f"{w:.4g}*{m}" if abs(w - 1) > 1e-3 else m for m, w in grp["combination"].items())
         for m in aero:
             unident.setdefault(m, f"inseparable in the Fisher information ({', '.join(members)}); "
@@ -491,9 +503,9 @@ def _fisher_combinations(null_groups, no_info, theta, names, unident: dict) -> d
     return combos
 
 
-def _parameter_table(theta, std, free, fix, unident) -> dict:
+def _parameter_table(theta, std, free, fix, unident, parameters) -> dict:
     params = {}
-    for j, p in enumerate(PARAMETERS):
+    for j, p in enumerate(parameters):
         entry = {"value": float(theta[j]), "std": _finite(std[j])}
         if not free[j]:
             entry["std"] = None
@@ -506,15 +518,15 @@ def _parameter_table(theta, std, free, fix, unident) -> dict:
     return params
 
 
-def _input_combinations(diagnosis, fix, theta, std, names, params) -> dict:
+def _input_combinations(diagnosis, fix, theta, std, names, params, axis) -> dict:
     """Combinations of inputs that moved together (the group lead carries them); the members'
     values in ``params`` set to the minimum-norm split, which is not an estimate."""
     combos = {}
     for g in diagnosis.groups:
         lead = g["members"][0]
-        for c in COEFFICIENTS:
+        for c in axis.coefficients:
             lead_name = f"{c}_{lead}"
-            if lead_name in fix:
+            if lead_name in fix or lead_name not in names or any(f"{c}_{m}" not in params for m in g["members"]):
                 continue
             j = names.index(lead_name)
             combos[diagnosis.combination_name(c, g)] = {"value": float(theta[j]), "std": _finite(std[j])}
@@ -528,14 +540,14 @@ def _records_info(setup: _Setup, theta, std) -> dict:
     """Per record: initial state and output biases with their bounds, outputs, kinematics."""
     names, out = setup.names, {}
     for d in setup.data:
-        idx = {s: names.index(f"{s}[{d.label}]") for s in STATE_NAMES}
+        idx = {s: names.index(f"{s}[{d.label}]") for s in setup.axis.states}
         bias_idx = {o: names.index(f"bias_{o}[{d.label}]") for o in d.outputs if f"bias_{o}[{d.label}]" in names}
         out[d.label] = {"name": d.record.name,
                         "initial_state": {s: float(theta[j]) for s, j in idx.items()},
                         "initial_state_std": {s: _finite(std[j]) for s, j in idx.items()},
                         "biases": {o: float(theta[j]) for o, j in bias_idx.items()},
                         "biases_std": {o: _finite(std[j]) for o, j in bias_idx.items()},
-                        "outputs": d.outputs, "kinematics": "euler" if d.euler else "decoupled", "samples": d.n}
+                        "outputs": d.outputs, **d.model.describe(), "samples": d.n}
     return out
 
 
@@ -550,7 +562,8 @@ class _Problem:
         self.kinds = kinds
         self.central = sensitivities == "central"
         self.aero = [(j, k[1], k[2]) for j, k in enumerate(kinds) if k[0] == "aero"]
-        self.out_names = sorted({o for d in data for o in d.outputs}, key=OUTPUTS.index)
+        self.axis = data[0].axis
+        self.out_names = sorted({o for d in data for o in d.outputs}, key=self.axis.outputs.index)
         # rows of the stacked residual table: record i, output column -> global output index
         self.offsets = np.cumsum([0] + [d.n for d in data])
         self.gcols = [np.array([self.out_names.index(o) for o in d.outputs]) for d in data]
@@ -559,10 +572,10 @@ class _Problem:
             self.mask[self.offsets[i]:self.offsets[i + 1], self.gcols[i]] = True
 
     def unpack(self, theta: np.ndarray):
-        D = np.zeros((3, 6))
+        D = np.zeros((len(self.axis.coefficients), len(self.axis.columns)))
         for j, a, b in self.aero:
             D[a, b] = theta[j]
-        states = [np.zeros(4) for _ in self.data]
+        states = [np.zeros(len(self.axis.states)) for _ in self.data]
         biases = [np.zeros(len(d.outputs)) for d in self.data]
         for j, k in enumerate(self.kinds):
             if k[0] == "x0":
@@ -573,8 +586,7 @@ class _Problem:
 
     def _model(self, i: int, D, s) -> np.ndarray:
         d = self.data[i]
-        x0 = initial_state(s[0], s[1], s[2], s[3], d.ex[0])
-        return d.simulate(D, x0)[:, d.cols]
+        return d.simulate(D, s)[:, d.cols]
 
     def residuals(self, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Stacked residuals z - y and model outputs y, (N, n_outputs); unmeasured cells are 0."""
@@ -784,17 +796,28 @@ def _labels(recs) -> list[str]:
 
 
 # ---------------------------------------------------------------------------------------------
-def simulate_outputs(estimate: Estimate, record: FlightRecord) -> pd.DataFrame:
-    """Model outputs (t and the record's beta, p, r, phi, ay, pdot, rdot) of ``estimate`` over
-    ``record``'s inputs and time points, with the output biases and initial state the estimate
-    found for that record (by name; for an estimate of another method or record: the measured
-    initial state and no biases)."""
-    missing = [p for p in PARAMETERS if p not in estimate.parameters]
+def simulate_outputs(estimate: Estimate, record: FlightRecord, axis: str | None = None) -> pd.DataFrame:
+    """Model outputs of ``estimate`` over ``record``'s inputs and time points: t and the
+    record's outputs of ``axis`` (None: of each axis whose parameters the estimate has), with
+    the output biases and initial state the estimate found for that record (by name; for an
+    estimate of another method or record: the measured initial state and no biases)."""
+    if axis is not None:
+        check_choice("axis", axis, ident.AXES)
+    axes = [axis] if axis else [a for a, m in AXIS_MODELS.items() if all(p in estimate.parameters for p in m.parameters)]
+    out = {"t": record.t}
+    for a in axes or ["lateral"]:  # neither axis complete: say what the lateral model lacks
+        out.update(_simulated_axis(estimate, record, AXIS_MODELS[a]))
+    return pd.DataFrame(out)
+
+
+def _simulated_axis(estimate: Estimate, record: FlightRecord, axis) -> dict:
+    """{output: model output} of one axis's model for :func:`simulate_outputs`."""
+    missing = [p for p in axis.parameters if p not in estimate.parameters]
     if missing:
         raise FlightIDError(f"estimate lacks parameter(s) {', '.join(missing)} needed to simulate the model")
-    record.validate("oem")
-    model = (estimate.diagnostics or {}).get("model") or {}
-    infos = model.get("records") or {}
+    record.validate(axis.stage)
+    model = axis_diagnostics(estimate.diagnostics or {}, axis.name).get("model") or {}
+    infos = model.get("records") or {} if model.get("axis", "lateral") == axis.name else {}
     info = None
     for label, inf in infos.items():
         if label == record.name or inf.get("name") == record.name:
@@ -803,20 +826,13 @@ def simulate_outputs(estimate: Estimate, record: FlightRecord) -> pd.DataFrame:
     if info is None and len(infos) == 1:
         info = next(iter(infos.values()))
     kin = (info or {}).get("kinematics", "auto")
-    d = _Record(record, record.name, None, kin, int(model.get("substeps", 1)))
-    D = np.zeros((3, 6))
-    for p in PARAMETERS:
-        a, b = _derivative_index(p)
-        D[a, b] = estimate.value(p)
+    d = _Record(record, record.name, axis, None, kin, int(model.get("substeps", 1)))
+    D = axis.derivative_matrix({p: estimate.value(p) for p in axis.parameters})
     if info is not None:
         s = info["initial_state"]
-        x0 = np.array([s[k] for k in STATE_NAMES])
+        x0 = np.array([s[k] for k in axis.states])
         biases = info.get("biases", {})
     else:
         x0, biases = d.measured_initial_state(), {}
-    y = simulate_record(D, initial_state(*x0, d.ex[0]), d.ex, d.c, d.h, d.euler, d.substeps)
-    out = {"t": record.t}
-    for o in OUTPUTS:
-        if record.has(o):
-            out[o] = y[:, OUTPUTS.index(o)] + float(biases.get(o, 0.0))
-    return pd.DataFrame(out)
+    y = d.simulate(D, x0)
+    return {o: y[:, axis.outputs.index(o)] + float(biases.get(o, 0.0)) for o in axis.outputs if record.has(o)}

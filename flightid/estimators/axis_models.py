@@ -1,0 +1,139 @@
+"""The two models the output-error method fits, as it sees them: one class per axis.
+
+Each gives the axis's parameter names and where they sit in the model's derivative matrix,
+its outputs, the initial state the estimator adjusts, the output biases estimated by default,
+and, built on one record, the simulation of the outputs from a derivative matrix and an
+initial state (:mod:`.lateral_model`, :mod:`.longitudinal_model`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+
+from ..coefficients import regressor_table
+from ..records import COEFFICIENTS, LONGITUDINAL_COEFFICIENTS, LONGITUDINAL_PARAMETERS, PARAMETERS, REGRESSORS, FlightRecord
+from . import lateral_model as lat
+from . import longitudinal_model as lon
+
+
+class AxisModel:
+    """What the two axes share: the parameters' places in the derivative matrix."""
+
+    parameters: tuple = ()
+    coefficients: tuple = ()
+    columns: tuple = ()
+
+    @classmethod
+    def index(cls, name: str) -> tuple[int, int]:
+        """(row, column) of a parameter in the derivative matrix."""
+        c, _, x = name.partition("_")
+        return cls.coefficients.index(c), cls.columns.index(x)
+
+    @classmethod
+    def derivative_matrix(cls, values: dict) -> np.ndarray:
+        """The model's derivative matrix from ``{parameter: value}`` (every parameter of the axis)."""
+        D = np.zeros((len(cls.coefficients), len(cls.columns)))
+        for p in cls.parameters:
+            D[cls.index(p)] = values[p]
+        return D
+
+
+class LateralAxis(AxisModel):
+    """Cy, Cl, Cn: the 18 derivatives; outputs beta, p, r, phi, ay, pdot, rdot; initial state
+    beta (at the CG), p, r, phi; the longitudinal motion from the record."""
+
+    name = "lateral"
+    stage = "oem"
+    parameters = PARAMETERS
+    coefficients = COEFFICIENTS
+    columns = ("0",) + REGRESSORS
+    outputs = lat.OUTPUTS
+    states = ("beta0", "p0", "r0", "phi0")
+    #: the accelerations, whose offsets the C_0 terms cannot absorb. Biases of beta, r (and phi
+    #: with a free initial bank angle) are confounded with Cy_0, Cl_0, Cn_0 (a constant
+    #: sideslip offset is exactly a change of the three C_0).
+    default_biases = ("ay", "pdot", "rdot")
+    #: regressors that are functions of another (none on this axis)
+    derived: dict = {}
+
+    def __init__(self, record: FlightRecord, kinematics: str):
+        self.ex, self.notes = lat.exogenous_table(record)
+        self.c = lat.constants_vector(record)
+        self.euler = lat.uses_euler_kinematics(record, kinematics)
+        self.h = record.dt
+
+    def simulate(self, D: np.ndarray, state: np.ndarray, substeps: int) -> np.ndarray:
+        """All outputs (n, 7) from the estimator's initial ``state``."""
+        x0 = lat.initial_state(state[0], state[1], state[2], state[3], self.ex[0])
+        return lat.simulate_record(D, x0, self.ex, self.c, self.h, self.euler, substeps)
+
+    @staticmethod
+    def measured_initial_state(record: FlightRecord) -> np.ndarray:
+        """beta0 (at the CG), p0, r0, phi0 from the first samples (a short mean against noise)."""
+        k = min(3, len(record))
+        V = record["V"][:k].mean()
+        p0, r0, phi0 = record["p"][:k].mean(), record["r"][:k].mean(), record["phi"][:k].mean()
+        xf, _, zf = record.sensor_position("flow_position")
+        beta0 = record["beta"][:k].mean() - (r0 * xf - p0 * zf) / V
+        return np.array([beta0, p0, r0, phi0])
+
+    def states_used(self, outputs) -> list[bool]:
+        """Which initial states the outputs depend on (all of them here)."""
+        return [True] * len(self.states)
+
+    @staticmethod
+    def regressors(records) -> pd.DataFrame:
+        """The measured regressors the identifiability diagnosis looks at."""
+        return pd.concat([regressor_table(r) for r in records], ignore_index=True)
+
+    def describe(self) -> dict:
+        return {"kinematics": "euler" if self.euler else "decoupled"}
+
+
+class LongitudinalAxis(AxisModel):
+    """CL, CD, Cm: the 12 derivatives of CONVENTIONS.md "Longitudinal"; outputs V, alpha, q,
+    theta, ax, az, qdot, h; initial state V and alpha at the flow sensor, q, theta, h (h only
+    where it is an output); the lateral motion from the record."""
+
+    name = "longitudinal"
+    stage = "oem longitudinal"
+    parameters = LONGITUDINAL_PARAMETERS
+    coefficients = LONGITUDINAL_COEFFICIENTS
+    columns = lon.DERIVATIVE_COLUMNS
+    outputs = lon.OUTPUTS
+    states = ("V0", "alpha0", "q0", "theta0", "h0")
+    #: the accelerations, as on the lateral side: offsets of alpha and q trade with CL_0, Cm_0
+    default_biases = ("ax", "az", "qdot")
+    derived = {"alpha2": "alpha"}
+
+    def __init__(self, record: FlightRecord, kinematics: str):
+        self.ex, self.notes = lon.exogenous_table(record)
+        self.c = lon.constants_vector(record)
+        self.h = record.dt
+
+    def simulate(self, D: np.ndarray, state: np.ndarray, substeps: int) -> np.ndarray:
+        """All outputs (n, 8) from the estimator's initial ``state``."""
+        x0 = lon.initial_state(state[0], state[1], state[2], state[3], state[4], self.ex[0], self.c)
+        return lon.simulate_record(D, x0, self.ex, self.c, self.h, substeps)
+
+    @staticmethod
+    def measured_initial_state(record: FlightRecord) -> np.ndarray:
+        """V0, alpha0 (at the flow sensor, as measured), q0, theta0, h0 from the first samples."""
+        k = min(3, len(record))
+        first = [record[c][:k].mean() if record.has(c) else 0.0 for c in ("V", "alpha", "q", "theta", "h")]
+        return np.array(first, dtype=float)
+
+    def states_used(self, outputs) -> list[bool]:
+        """The height enters no equation but its own: its initial value only where h is an output."""
+        return [True, True, True, True, "h" in outputs]
+
+    @staticmethod
+    def regressors(records) -> pd.DataFrame:
+        return pd.concat([regressor_table(r, axis="longitudinal") for r in records], ignore_index=True)
+
+    def describe(self) -> dict:
+        return {}
+
+
+AXIS_MODELS = {"lateral": LateralAxis, "longitudinal": LongitudinalAxis}
