@@ -1,15 +1,18 @@
-"""Speed of the output-error estimator, and its result on the real ATTAS record.
+"""Speed of the output-error estimator on both axes, and its result on the real ATTAS record.
 
-1. A 1500-sample simulated record (3-DOF model, 60 s at 25 Hz, 2 % noise; 18 derivatives,
-   4 initial states, 3 output biases free): iterations, total time, time per iteration, after
-   a warm-up that pays the numba compilation.
-2. The same Gauss-Newton loop with the model run by the Python interpreter (the very same
-   functions, their numba wrappers swapped for the plain Python originals): time per
+1. Lateral: a 1500-sample simulated record (3-DOF model, 60 s at 25 Hz, 2 % noise; 18
+   derivatives, 4 initial states, 3 output biases free); longitudinal: a 1500-sample JSBSim
+   ATTAS elevator record (60 s at 25 Hz: 3-2-1-1, doublet, pulse; 2 % noise; 12 derivatives,
+   5 initial states, 3 output biases free). Each: iterations, total time, time per iteration,
+   after a warm-up that pays the numba compilation.
+2. The same Gauss-Newton loop with the axis's model run by the Python interpreter (the very
+   same functions, their numba wrappers swapped for the plain Python originals): time per
    iteration and the ratio, measured in the same run, and the agreement of the iterates.
 3. If /work/shared is there: fAttasAilRud1 (its two manoeuvres analysed together) by least
    squares and output error, under both readings of where the flow angles were measured.
 
-Run alone on the machine:  python3 tools/bench_oem.py [--reference-iterations 2] [--json OUT.json]
+Run alone on the machine:  python3 tools/bench_oem.py [--axis lateral|longitudinal|both]
+                           [--reference-iterations 2] [--json OUT.json]
 """
 
 from __future__ import annotations
@@ -25,11 +28,12 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from flightid.estimators import lateral_model  # noqa: E402
+from flightid.estimators import lateral_model, longitudinal_model  # noqa: E402
 from flightid.estimators.least_squares import LeastSquares  # noqa: E402
 from flightid.estimators.output_error import OutputError  # noqa: E402
-from flightid.manoeuvres import DEG, combination, multistep  # noqa: E402
+from flightid.manoeuvres import DEG, combination, doublet, multistep, pulse  # noqa: E402
 from flightid.records import PARAMETERS, FlightRecord  # noqa: E402
+from flightid.simulation import simulate  # noqa: E402
 from flightid.simulation.lateral import simulate_lateral  # noqa: E402
 
 ATTAS_MAT = ROOT.parent / "shared" / "reference" / "attas" / "fAttasAilRud1.mat"
@@ -42,23 +46,75 @@ def bench_record() -> FlightRecord:
     return simulate_lateral(combination(da=da, dr=dr, duration=60.0, name="bench"), noise_pct=2.0, seed=11)
 
 
-@contextmanager
-def interpreted_model():
-    """Run the model's numba functions as plain Python (the reference implementation)."""
-    names = ("model_rates", "_outputs_at", "_rates_at", "simulate_record")
-    saved = {n: getattr(lateral_model, n) for n in names}
-    import flightid.estimators.output_error as oe
+def longitudinal_bench_record() -> FlightRecord:
+    """60 s at 25 Hz (1501 samples) of the JSBSim ATTAS at 160 kn: elevator 3-2-1-1, doublet
+    at 20 s, pulse at 40 s (nose up first, 1.5 deg), 2 % noise."""
+    e = -1.5 * DEG
+    de = multistep("3-2-1-1", 0.7, e, 1.0) + doublet(1.2, e, 20.0) + pulse(2.0, e, 40.0)
+    return simulate(combination(de=de, duration=60.0, name="bench_longitudinal"), model="jsbsim", speed_kts=160,
+                    noise_pct=2.0, seed=11)
 
-    saved_oe = oe.simulate_record
+
+#: axis -> (its model module, the bench record)
+BENCHES = {"lateral": (lateral_model, bench_record), "longitudinal": (longitudinal_model, longitudinal_bench_record)}
+
+
+@contextmanager
+def interpreted_model(module):
+    """Run a model module's numba functions as plain Python (the reference implementation);
+    the estimator calls them through the module, so swapping its attributes is enough."""
+    saved = {n: f for n, f in vars(module).items() if hasattr(f, "py_func")}
     try:
-        for n in names:
-            setattr(lateral_model, n, saved[n].py_func)
-        oe.simulate_record = lateral_model.simulate_record
+        for n, f in saved.items():
+            setattr(module, n, f.py_func)
         yield
     finally:
         for n, f in saved.items():
-            setattr(lateral_model, n, f)
-        oe.simulate_record = saved_oe
+            setattr(module, n, f)
+
+
+def bench(axis: str, repeats: int, n_ref: int) -> dict:
+    """Compiled fit (best of ``repeats``) and the Python reference's ``n_ref`` iterations on
+    the axis's bench record; printed, and returned as figures."""
+    module, make_record = BENCHES[axis]
+    rec = make_record()
+    t0 = time.perf_counter()
+    OutputError(max_iterations=1).fit(rec)
+    warm = time.perf_counter() - t0
+    runs = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        est = OutputError().fit(rec)
+        runs.append((time.perf_counter() - t0, est))
+    total, est = min(runs, key=lambda x: x[0])
+    d = est.diagnostics
+    it, names = d["iterations"], list(est.parameters)
+    print(f"{axis}: record {len(rec)} samples, {d['free_parameters']} free parameters ({len(names)} derivatives, "
+          f"{len(d['model']['records'][rec.name]['initial_state'])} initial states, "
+          f"{len(d['model']['biases_estimated'])} biases)")
+    print(f"warm-up incl. compilation/cache load: {warm:.2f} s")
+    print(f"compiled: {it} iterations, converged={d['converged']}, fit {total:.3f} s "
+          f"(best of {repeats}), iterations {d['timings']['iterations_s']:.3f} s, "
+          f"{d['timings']['per_iteration_s'] * 1e3:.1f} ms per iteration, covariance {d['timings']['covariance_s']:.3f} s, "
+          f"start values {d['timings']['start_values_s']:.3f} s")
+    truth = rec.meta["truth"]
+    worst = max(abs(est.value(p) - truth[p]) / est.std(p) for p in names)
+    print(f"largest |estimate - truth| / std over the {len(names)}: {worst:.2f}")
+
+    compiled_n = OutputError(max_iterations=n_ref, tolerance=1e-300).fit(rec)
+    with interpreted_model(module):
+        t0 = time.perf_counter()
+        ref = OutputError(max_iterations=n_ref, tolerance=1e-300).fit(rec)
+        ref_total = time.perf_counter() - t0
+    ref_per_it = ref.diagnostics["timings"]["per_iteration_s"]
+    agree = max(abs(ref.value(p) - compiled_n.value(p)) / max(abs(compiled_n.value(p)), 1e-3) for p in names)
+    ratio = ref_per_it / d["timings"]["per_iteration_s"]
+    print(f"python reference: {n_ref} iterations, fit {ref_total:.1f} s, {ref_per_it:.2f} s per iteration; "
+          f"compiled is {ratio:.0f}x faster per iteration; iterates agree to {agree:.1e} (relative)\n")
+    return {"samples": len(rec), "free_parameters": d["free_parameters"], "iterations": it,
+            "fit_s": total, "per_iteration_s": d["timings"]["per_iteration_s"], "warmup_s": warm,
+            "reference_per_iteration_s": ref_per_it, "speedup_per_iteration": ratio,
+            "reference_agreement": agree, "largest_error_in_std": worst}
 
 
 def attas_records(flow_at_nose: bool = True) -> list[FlightRecord]:
@@ -78,47 +134,11 @@ def main() -> None:
     ap.add_argument("--reference-iterations", type=int, default=2, help="iterations of the Python reference")
     ap.add_argument("--repeats", type=int, default=3, help="timed repeats of the compiled fit")
     ap.add_argument("--json", default=None, help="write the figures to this JSON file")
+    ap.add_argument("--axis", choices=("lateral", "longitudinal", "both"), default="both", help="which benches")
     a = ap.parse_args()
     out = {}
-
-    rec = bench_record()
-    t0 = time.perf_counter()
-    OutputError(max_iterations=1).fit(rec)
-    warm = time.perf_counter() - t0
-    runs = []
-    for _ in range(a.repeats):
-        t0 = time.perf_counter()
-        est = OutputError().fit(rec)
-        runs.append((time.perf_counter() - t0, est))
-    total, est = min(runs, key=lambda x: x[0])
-    d = est.diagnostics
-    it = d["iterations"]
-    print(f"record: {len(rec)} samples, {d['free_parameters']} free parameters "
-          f"(18 derivatives, 4 initial states, {len(d['model']['biases_estimated'])} biases)")
-    print(f"warm-up incl. compilation/cache load: {warm:.2f} s")
-    print(f"compiled: {it} iterations, converged={d['converged']}, fit {total:.3f} s "
-          f"(best of {a.repeats}), iterations {d['timings']['iterations_s']:.3f} s, "
-          f"{d['timings']['per_iteration_s'] * 1e3:.1f} ms per iteration, covariance {d['timings']['covariance_s']:.3f} s, "
-          f"start values {d['timings']['start_values_s']:.3f} s")
-    truth = rec.meta["truth"]
-    worst = max(abs(est.value(p) - truth[p]) / est.std(p) for p in PARAMETERS)
-    print(f"largest |estimate - truth| / std over the 18: {worst:.2f}")
-
-    n_ref = a.reference_iterations
-    compiled_n = OutputError(max_iterations=n_ref, tolerance=1e-300).fit(rec)
-    with interpreted_model():
-        t0 = time.perf_counter()
-        ref = OutputError(max_iterations=n_ref, tolerance=1e-300).fit(rec)
-        ref_total = time.perf_counter() - t0
-    ref_per_it = ref.diagnostics["timings"]["per_iteration_s"]
-    agree = max(abs(ref.value(p) - compiled_n.value(p)) / max(abs(compiled_n.value(p)), 1e-3) for p in PARAMETERS)
-    ratio = ref_per_it / d["timings"]["per_iteration_s"]
-    print(f"python reference: {n_ref} iterations, fit {ref_total:.1f} s, {ref_per_it:.2f} s per iteration; "
-          f"compiled is {ratio:.0f}x faster per iteration; iterates agree to {agree:.1e} (relative)")
-    out["bench"] = {"samples": len(rec), "free_parameters": d["free_parameters"], "iterations": it,
-                    "fit_s": total, "per_iteration_s": d["timings"]["per_iteration_s"], "warmup_s": warm,
-                    "reference_per_iteration_s": ref_per_it, "speedup_per_iteration": ratio,
-                    "reference_agreement": agree}
+    for axis in BENCHES if a.axis == "both" else (a.axis,):
+        out["bench" if axis == "lateral" else "bench_longitudinal"] = bench(axis, a.repeats, a.reference_iterations)
 
     if ATTAS_MAT.exists():
         out["attas"] = {}
