@@ -33,8 +33,7 @@ from numba import njit
 from ..coefficients import angular_accelerations, rates, thrust_line
 from ..errors import FlightIDError
 from ..records import FlightRecord
-from ..reconstruction import normal_gravity, record_latitude
-from ..units import G0
+from ..reconstruction.data import gravity_of
 
 #: Model output channels, in the column order of :func:`simulate_record`.
 OUTPUTS = ("V", "alpha", "q", "theta", "ax", "az", "qdot", "h")
@@ -164,26 +163,16 @@ def simulate_record(D, x0, ex, c, h, substeps):
 # ---------------------------------------------------------------------------------------------
 # What a record gives the model
 # ---------------------------------------------------------------------------------------------
-def record_gravity(record: FlightRecord) -> tuple[float, str]:
-    """The acceleration of gravity of the record and where it came from: WGS84 normal gravity
-    at the sidecar's ``condition.latitude_deg`` and the record's mean height (h, else 0), as the
-    flight-path reconstruction takes it; standard gravity where the sidecar gives no latitude."""
-    lat = record_latitude(record)
-    if lat is None:
-        return G0, "standard gravity (the sidecar gives no condition.latitude_deg)"
-    h = float(np.nanmean(record["h"])) if record.has("h") else 0.0
-    return normal_gravity(lat, h), f"WGS84 normal gravity at latitude {lat:.4f} deg, h {h:.0f} m"
-
-
 def constants_vector(record: FlightRecord) -> np.ndarray:
-    """:data:`CONSTANTS` of the record (the mean chord is required)."""
+    """:data:`CONSTANTS` of the record (the mean chord is required); g is the flight-path
+    reconstruction's WGS84 normal gravity of the record (:func:`~flightid.reconstruction.data.gravity_of`)."""
     ac = record.aircraft
     if not np.isfinite(ac.cbar):
         raise FlightIDError(f"{record.name}: the longitudinal model needs the mean chord 'cbar' in the sidecar")
     (xT, _, zT), inclination = thrust_line(record)
     return np.array([ac.mass, ac.Ix, ac.Iy, ac.Iz, ac.Ixz, ac.S, ac.cbar, *ac.moment_reference,
                      *record.sensor_position("accel_position"), *record.sensor_position("flow_position"),
-                     xT, zT, math.cos(inclination), math.sin(inclination), record_gravity(record)[0]], dtype=float)
+                     xT, zT, math.cos(inclination), math.sin(inclination), gravity_of(record, "wgs84")[0]], dtype=float)
 
 
 def exogenous_table(record: FlightRecord) -> tuple[np.ndarray, list[str]]:
