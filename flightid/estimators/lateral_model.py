@@ -108,6 +108,20 @@ def _rates_at(v, p, r, phi, e, D, c, euler):
 
 
 @njit(cache=True)
+def exogenous_between(ex, i, j, substeps, e0, em, e1):
+    """The exogenous variables at the start, middle and end of RK4 step ``j`` (of ``substeps``)
+    between samples i and i + 1, linearly interpolated, into ``e0``, ``em``, ``e1``."""
+    f0 = j / substeps
+    f1 = (j + 1.0) / substeps
+    fm = 0.5 * (f0 + f1)
+    for m in range(ex.shape[1]):
+        a, b = ex[i, m], ex[i + 1, m]
+        e0[m] = a + f0 * (b - a)
+        em[m] = a + fm * (b - a)
+        e1[m] = a + f1 * (b - a)
+
+
+@njit(cache=True)
 def simulate_record(D, x0, ex, c, h, euler, substeps):
     """Outputs (n, 7) of the model from state ``x0`` = (v, p, r, phi) over the exogenous table
     ``ex`` (n, 10) sampled every ``h`` s: RK4 with ``substeps`` steps per sample, exogenous
@@ -122,14 +136,7 @@ def simulate_record(D, x0, ex, c, h, euler, substeps):
     e1 = np.empty(NEX)
     for i in range(n - 1):
         for j in range(substeps):
-            f0 = j / substeps
-            f1 = (j + 1.0) / substeps
-            fm = 0.5 * (f0 + f1)
-            for m in range(NEX):
-                a, b = ex[i, m], ex[i + 1, m]
-                e0[m] = a + f0 * (b - a)
-                em[m] = a + fm * (b - a)
-                e1[m] = a + f1 * (b - a)
+            exogenous_between(ex, i, j, substeps, e0, em, e1)
             a1, b1, c1, d1 = _rates_at(v, p, r, phi, e0, D, c, euler)
             a2, b2, c2, d2 = _rates_at(v + 0.5 * hs * a1, p + 0.5 * hs * b1, r + 0.5 * hs * c1, phi + 0.5 * hs * d1,
                                        em, D, c, euler)

@@ -64,11 +64,8 @@ class LeastSquares(Estimator):
         X = X[list(regressors)]
         diagnosis = ident.diagnose(X)
         bad = diagnosis.unidentifiable()
-        columns, groups = _design_columns(regressors, bad, diagnosis)
-        A = np.column_stack([np.ones(len(X))] + [X[c].to_numpy() for c in columns[1:]])
-        n, k = A.shape
-        if n <= k:
-            raise FlightIDError(f"too few samples ({n}) for {k} parameters per coefficient")
+        columns, groups, A = _design(X, regressors, diagnosis, "per coefficient")
+        n = len(A)
         params, fit, combos = {}, {}, {}
         for coef in COEFFICIENTS:
             entries, fit[coef], found = _fit_coefficient(coef, A, Y[coef].to_numpy(), columns, groups,
@@ -95,11 +92,7 @@ def _fit_longitudinal(recs: list[FlightRecord]) -> tuple[dict, dict, list, dict]
     for coef, xs in LONGITUDINAL_MODELS.items():
         diagnosis = ident.diagnose(X[list(xs)], derived={"alpha2": "alpha"})
         bad = diagnosis.unidentifiable()
-        columns, groups = _design_columns(xs, bad, diagnosis)
-        A = np.column_stack([np.ones(len(X))] + [X[c].to_numpy() for c in columns[1:]])
-        n, k = A.shape
-        if n <= k:
-            raise FlightIDError(f"too few samples ({n}) for {k} parameters of {coef}")
+        columns, groups, A = _design(X, xs, diagnosis, f"of {coef}")
         entries, fit[coef], found = _fit_coefficient(coef, A, Y[coef].to_numpy(), columns, groups, xs, diagnosis)
         ident.mark_unidentifiable(entries, diagnosis)
         params.update(entries)
@@ -117,6 +110,17 @@ def _fit_longitudinal(recs: list[FlightRecord]) -> tuple[dict, dict, list, dict]
     if unident:
         diagnostics["unidentifiable"] = unident
     return params, fit, warnings, diagnostics
+
+
+def _design(X, regressors, diagnosis, what: str) -> tuple[list[str], list, np.ndarray]:
+    """Columns (:func:`_design_columns`), their groups and the design matrix on the table ``X``;
+    too few samples for its columns is a one-line error naming ``what`` was fitted."""
+    columns, groups = _design_columns(regressors, diagnosis.unidentifiable(), diagnosis)
+    A = np.column_stack([np.ones(len(X))] + [X[c].to_numpy() for c in columns[1:]])
+    n, k = A.shape
+    if n <= k:
+        raise FlightIDError(f"too few samples ({n}) for {k} parameters {what}")
+    return columns, groups, A
 
 
 def _design_columns(regressors, bad, diagnosis) -> tuple[list[str], list]:

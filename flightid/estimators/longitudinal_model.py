@@ -34,6 +34,7 @@ from ..coefficients import angular_accelerations, rates, thrust_line
 from ..errors import FlightIDError
 from ..records import FlightRecord
 from ..reconstruction.data import gravity_of
+from .lateral_model import exogenous_between
 
 #: Model output channels, in the column order of :func:`simulate_record`.
 OUTPUTS = ("V", "alpha", "q", "theta", "ax", "az", "qdot", "h")
@@ -133,14 +134,7 @@ def simulate_record(D, x0, ex, c, h, substeps):
     k1, k2, k3, k4, xt = np.empty(5), np.empty(5), np.empty(5), np.empty(5), np.empty(5)
     for i in range(n - 1):
         for j in range(substeps):
-            f0 = j / substeps
-            f1 = (j + 1.0) / substeps
-            fm = 0.5 * (f0 + f1)
-            for m in range(NEX):
-                a, b = ex[i, m], ex[i + 1, m]
-                e0[m] = a + f0 * (b - a)
-                em[m] = a + fm * (b - a)
-                e1[m] = a + f1 * (b - a)
+            exogenous_between(ex, i, j, substeps, e0, em, e1)
             _rates_at(x, e0, D, c, k1)
             for m in range(5):
                 xt[m] = x[m] + 0.5 * hs * k1[m]
