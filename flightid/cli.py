@@ -93,9 +93,12 @@ def build_parser() -> argparse.ArgumentParser:
     _add_output(p, "output stem (several records: STEM_1, STEM_2, ...)")
 
     p = sub.add_parser("estimate", help="estimate the derivatives from one or more records",
-                       description="Estimate the 18 lateral-directional parameters and write EST.json.")
+                       description="Estimate the 18 lateral-directional and/or the 12 longitudinal "
+                                   "derivatives and write EST.json.")
     p.add_argument("records", nargs="+", help="records (STEM.csv), analysed together")
     p.add_argument("--method", choices=("ls", "delta", "oem"), default="ls", help="estimator (default ls)")
+    p.add_argument("--axis", default=None, metavar="auto|lateral|longitudinal|both",
+                   help="ls, oem: the axes to identify (default auto: what each record's control inputs excite)")
     p.add_argument("--max-iterations", type=int, default=None, metavar="N",
                    help="iteration cap: delta, training epochs (paper) or L-BFGS iterations (refined); "
                         "oem, Gauss-Newton iterations")
@@ -231,8 +234,8 @@ def cmd_estimate(a) -> None:
         _print_warning("--iterations is now --max-iterations")
         a.max_iterations = a.max_iterations if a.max_iterations is not None else a.iterations
     option_names = {"delta": ("mode", "seed", "neurons", "max_iterations", "delta", "local_by"),
-                    "oem": ("start", "max_iterations", "fix"), "ls": ()}[a.method]
-    given = {n: getattr(a, n) for n in ("mode", "seed", "neurons", "max_iterations", "delta", "local_by", "start")
+                    "oem": ("start", "max_iterations", "fix", "axis"), "ls": ("axis",)}[a.method]
+    given = {n: getattr(a, n) for n in ("mode", "seed", "neurons", "max_iterations", "delta", "local_by", "start", "axis")
              if getattr(a, n) is not None}
     if a.fix:
         given["fix"] = dict(a.fix)

@@ -10,7 +10,7 @@ from flightid.errors import FlightIDError
 from flightid.estimators.least_squares import LeastSquares
 from flightid.estimators.output_error import OutputError, simulate_outputs
 from flightid.manoeuvres import preset
-from flightid.records import LONGITUDINAL_PARAMETERS, PARAMETERS, FlightRecord
+from flightid.records import LONGITUDINAL_PARAMETERS, PARAMETERS, Estimate, FlightRecord
 from flightid.sensors import LONGITUDINAL_NOISE_CHANNELS, NOISE_CHANNELS, add_noise
 from flightid.simulation import simulate
 
@@ -82,6 +82,14 @@ def test_least_squares_longitudinal_noiseless(elv3211):
             assert abs(e) < 2e-3, (p, e)
 
 
+def test_least_squares_longitudinal_at_two_percent_noise_within_three_std(elv3211):
+    """Measured largest |estimate - truth| / std 1.5 (160 kn) and 1.6 (220 kn), seed 3."""
+    for rec in elv3211.values():
+        est = LeastSquares().fit(add_noise(rec, 2.0, seed=3))
+        for p in LONGITUDINAL_PARAMETERS:
+            assert abs(est.value(p) - rec.meta["truth"][p]) < 3.0 * est.std(p), p
+
+
 def test_noise_on_an_elevator_record_goes_on_the_longitudinal_channels(elv3211):
     rec = elv3211[160]
     noisy = add_noise(rec, 2.0, seed=1)
@@ -129,3 +137,15 @@ def test_axis_option_errors(elv3211, combined):
         LeastSquares(axis="roll").fit(rec)
     # a longitudinal-only record is valid for the longitudinal stages, and auto finds them
     assert LeastSquares().fit(only).diagnostics["axes"] == ["longitudinal"]
+
+
+def test_cli_estimate_axis(cli, elv3211, tmp_path):
+    elv3211[160].write(tmp_path / "elv")
+    res = cli("estimate", "elv.csv", "--axis", "longitudinal", "-o", "elv_ls.json", cwd=tmp_path)
+    assert res.returncode == 0, res.stderr
+    est = Estimate.read(tmp_path / "elv_ls.json")
+    assert est.diagnostics["axes"] == ["longitudinal"] and abs(est.value("Cm_alpha") + 1.1) < 1e-4
+    assert "Cm_alpha" in res.stdout
+    res = cli("estimate", "elv.csv", "--method", "oem", "--axis", "pitch", "-o", "elv_oem.json", cwd=tmp_path)
+    assert res.returncode == 2 and res.stderr.strip().splitlines() == [
+        "flightid: error: axis must be one of auto, lateral, longitudinal, both; got 'pitch'"]
