@@ -185,7 +185,7 @@ class OutputError(Estimator):
         diagnosis = ident.diagnose(axis.regressors(recs), derived=axis.derived)
         warnings += diagnosis.warnings
         fix = {k: v for k, v in _checked_fix(self.fix, ALL_PARAMETERS, ALL_OUTPUTS).items()
-               if k in axis.parameters or k[5:] in out_names}
+               if k in axis.parameters or (k.startswith("bias_") and k[5:] in out_names)}
         t0 = time.perf_counter()
         start_values, start_info = self._start_values(axis, recs)
         start_seconds = time.perf_counter() - t0
