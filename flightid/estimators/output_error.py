@@ -5,9 +5,9 @@ motion on the other axis: the lateral one (:mod:`.lateral_model`) with the 18 de
 Cy, Cl, Cn matched to the measured beta, p, r, phi, ay, pdot, rdot, the longitudinal one
 (:mod:`.longitudinal_model`) with the 12 of CL, CD, Cm matched to V, alpha, q, theta, ax, az,
 qdot (and h). The axes fitted are those each record excites unless asked (``axis``); they
-share no parameter, so with both each is fitted on its own. The derivatives, output biases and
-each record's initial state are adjusted in the maximum-likelihood sense, the measurement-noise covariance R being
-re-estimated at every iteration (diagonal by default). The optimiser is Gauss-Newton on the
+share no parameter, so with both each is fitted on its own. The derivatives, output biases
+and each record's initial state are adjusted in the maximum-likelihood sense, the
+measurement-noise covariance R being re-estimated at every iteration (diagonal by default). The optimiser is Gauss-Newton on the
 Fisher information, with step halving and a Levenberg-Marquardt fallback; sensitivities are
 central (or forward) differences of the compiled simulation, the bias sensitivities exact.
 
