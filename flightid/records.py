@@ -85,7 +85,7 @@ STAGE_CHANNELS = {
 }
 
 #: Stages of the longitudinal axis: they need the mean chord (Cm, q cbar/(2V)).
-LONGITUDINAL_STAGES = ("longitudinal coefficients", "longitudinal regressors")
+LONGITUDINAL_STAGES = ("longitudinal coefficients", "longitudinal regressors", "ls longitudinal", "oem longitudinal")
 
 MIN_SAMPLES = 20
 
