@@ -98,7 +98,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("records", nargs="+", help="records (STEM.csv), analysed together")
     p.add_argument("--method", choices=("ls", "delta", "oem"), default="ls", help="estimator (default ls)")
     p.add_argument("--axis", default=None, metavar="auto|lateral|longitudinal|both",
-                   help="ls, oem: the axes to identify (default auto: what each record's control inputs excite)")
+                   help="the axes to identify (default auto: what each record's control inputs excite, stated in the estimate)")
     p.add_argument("--max-iterations", type=int, default=None, metavar="N",
                    help="iteration cap: delta, training epochs (paper) or L-BFGS iterations (refined); "
                         "oem, Gauss-Newton iterations")
@@ -234,9 +234,9 @@ def cmd_estimate(a) -> None:
         _print_warning("--iterations is now --max-iterations")
         a.max_iterations = a.max_iterations if a.max_iterations is not None else a.iterations
     option_names = {"delta": ("mode", "seed", "neurons", "max_iterations", "delta", "local_by"),
-                    "oem": ("start", "max_iterations", "fix", "axis"), "ls": ("axis",)}[a.method]
-    given = {n: getattr(a, n) for n in ("mode", "seed", "neurons", "max_iterations", "delta", "local_by", "start", "axis")
-             if getattr(a, n) is not None}
+                    "oem": ("start", "max_iterations", "fix"), "ls": ()}[a.method] + ("axis",)
+    given = {n: getattr(a, n) for n in ("mode", "seed", "neurons", "max_iterations", "delta", "local_by", "start",
+                                        "axis") if getattr(a, n) is not None}
     if a.fix:
         given["fix"] = dict(a.fix)
     wrong = [n for n in given if n not in option_names]
@@ -250,6 +250,8 @@ def cmd_estimate(a) -> None:
     estimate.write(a.output, force=a.force)
     truth = records[0].meta.get("truth") if a.truth else None
     print(format_table([estimate], truth=truth))
+    if estimate.diagnostics.get("axis_selection"):
+        print(estimate.diagnostics["axis_selection"])
     for w in estimate.warnings:
         _print_warning(w)
     for label, c in (estimate.diagnostics.get("combinations") or {}).items():

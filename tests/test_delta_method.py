@@ -325,3 +325,99 @@ def test_refined_std_is_the_spread_of_the_stored_bootstrap_members(case5_record)
     for p in PARAMETERS:
         assert len(members[p]) == 3 and est.std(p) == pytest.approx(np.std(members[p], ddof=1), rel=1e-12)
     assert "bootstrap" not in DeltaMethod(mode="refined", ensemble=1).fit(case5_record.window(0, 10)).diagnostics
+
+
+# ---- the longitudinal axis ------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def elv3211():
+    """The JSBSim ATTAS flying the elevator 3-2-1-1 at 160 and 220 kn, noiseless."""
+    from flightid.simulation.jsbsim import simulate_jsbsim
+
+    return {kn: simulate_jsbsim(preset("elv3211"), kn) for kn in (160.0, 220.0)}
+
+
+#: Measured relative errors of refined mode on the noiseless elv3211 (160 kn, 220 kn), %:
+#: CL_alpha 0.018, 0.004; CL_q 0.54, 0.12; CL_de 0.70, 0.07; CD_alpha 0.11, 0.013; CD_alpha2 0.070,
+#: 0.074; CD_de 0.025, 0.038; Cm_alpha, Cm_q, Cm_de, every _0 below 0.02.
+REFINED_MARGIN = {"CL_q": 1e-2, "CL_de": 1e-2, "CD_alpha": 3e-3, "CD_alpha2": 2e-3, "CD_de": 1e-3}
+
+
+def test_refined_mode_longitudinal_jsbsim_within_one_percent(elv3211):
+    from flightid.records import LONGITUDINAL_PARAMETERS
+
+    for kn, rec in elv3211.items():
+        truth = rec.meta["truth"]
+        est = DeltaMethod(mode="refined").fit(rec)
+        assert est.diagnostics["axes"] == ["longitudinal"] and "elv3211: longitudinal" in est.diagnostics["axis_selection"]
+        assert set(est.parameters) == set(LONGITUDINAL_PARAMETERS) and set(est.fit) == {"CL", "CD", "Cm"}
+        for k in LONGITUDINAL_PARAMETERS:
+            assert est.value(k) == pytest.approx(truth[k], rel=REFINED_MARGIN.get(k, 5e-4)), (kn, k)
+            assert est.std(k) > 0
+        assert "regressor_smoothing" not in est.diagnostics or not any(
+            "kinematic_smoother" in log for log in est.diagnostics["regressor_smoothing"])  # clean data untouched
+
+
+def test_paper_mode_longitudinal_jsbsim(elv3211):
+    """The paper's network on the elevator 3-2-1-1 at 160 kn. Measured: CL_alpha +4.3 %, CL_q
+    -12.6 %, CL_de -13.1 %, Cm_alpha +3.3 %, Cm_q +4.9 %, Cm_de +3.5 %, CD_0 +3.0 %, CD_de +2.8 %;
+    CD_alpha (+60 %) and CD_alpha2 (-30 %) trade off along the nearly collinear alpha, alpha^2
+    inputs, but the local slope they give, CD_alpha + 2 CD_alpha2 alpha at the mean alpha, is
+    +3.3 % off."""
+    from flightid.coefficients import regressor_table
+
+    rec = elv3211[160.0]
+    truth = rec.meta["truth"]
+    est = DeltaMethod(mode="paper").fit(rec)
+    for k, rel in (("CL_alpha", 0.08), ("Cm_alpha", 0.06), ("Cm_q", 0.08), ("Cm_de", 0.06), ("CL_q", 0.2),
+                   ("CL_de", 0.2), ("CD_0", 0.06), ("CD_de", 0.06)):
+        assert est.value(k) == pytest.approx(truth[k], rel=rel), k
+    alpha = regressor_table(rec, axis="longitudinal")["alpha"].mean()
+    slope = est.value("CD_alpha") + 2 * est.value("CD_alpha2") * alpha
+    assert slope == pytest.approx(truth["CD_alpha"] + 2 * truth["CD_alpha2"] * alpha, rel=0.06)
+    assert est.value("CD_alpha2") == pytest.approx(truth["CD_alpha2"], rel=0.4)
+    assert est.std("Cm_q") == pytest.approx(trimmed_statistics(est.diagnostics["per_point"]["Cm_q"])[1])
+
+
+def test_refined_mode_both_axes_on_the_combined_manoeuvre():
+    """Measured: longitudinal at most 0.03 % off; lateral Cy_beta 0.03 %, Cl_beta 0.11 %, Cl_p
+    0.07 %, Cl_da 0.09 %, Cn_beta 0.12 %, Cn_r 0.23 %, Cn_dr 0.04 %."""
+    from flightid.records import LONGITUDINAL_PARAMETERS
+    from flightid.simulation.jsbsim import simulate_jsbsim
+
+    rec = simulate_jsbsim(preset("combined"), 180.0)
+    truth = rec.meta["truth"]
+    est = DeltaMethod(mode="refined").fit(rec)
+    assert set(est.parameters) == set(PARAMETERS) | set(LONGITUDINAL_PARAMETERS)
+    assert set(est.fit) == {"Cy", "Cl", "Cn", "CL", "CD", "Cm"}
+    for k in LONGITUDINAL_PARAMETERS:
+        assert est.value(k) == pytest.approx(truth[k], rel=1e-3), k
+    for k in STRONG:
+        assert est.value(k) == pytest.approx(truth[k], rel=5e-3), k
+    assert est.diagnostics["axes"] == ["lateral", "longitudinal"]
+    assert "identifiability" in est.diagnostics["lateral"] and set(est.diagnostics["longitudinal"]["identifiability"]) == {"CL, Cm", "CD"}
+
+
+def test_refined_mode_smooths_noisy_longitudinal_data(elv3211):
+    """2 % noise (flightid.sensors.add_noise, seed 0, 160 kn): the longitudinal smoother cuts
+    the noise of the alpha and q regressors about fourfold (measured 4.6x, 4.0x) and with it
+    the errors-in-variables bias: Cm_alpha -0.41 % (-1.02 % unsmoothed), Cm_q -0.18 % (-2.0 %),
+    Cm_de -0.37 % (-0.63 %), CL_alpha +0.17 % (-0.32 %). Over 10 seeds (tools/
+    longitudinal_estimators.py) the RMS error of Cm_alpha is 0.60 % against least squares' 0.80 %."""
+    from flightid.coefficients import regressor_table
+    from flightid.sensors import add_noise
+
+    clean = elv3211[160.0]
+    rec = add_noise(clean, 2.0, 0)
+    X0, Xn = regressor_table(clean, axis="longitudinal"), regressor_table(rec, axis="longitudinal")
+    X, _, log = DeltaMethod(mode="refined")._denoised_longitudinal_tables(rec, [])
+    assert log["kinematic_smoother"]["relations"] == ["alpha'", "q'", "theta'"]
+    assert 0.8 < log["kinematic_smoother"]["chi_square_per_sample"] < 1.3  # white noise alone: measured 1.05
+    for c in ("alpha", "q"):
+        assert np.std(X[c] - X0[c]) < np.std(Xn[c] - X0[c]) / 3, c
+    est = DeltaMethod(mode="refined").fit(rec)
+    truth = clean.meta["truth"]
+    for k, rel in (("Cm_alpha", 0.006), ("Cm_q", 0.004), ("Cm_de", 0.005), ("CL_alpha", 0.003)):
+        assert est.value(k) == pytest.approx(truth[k], rel=rel), k
+    unsmoothed = DeltaMethod(mode="refined", smoothing="none", ensemble=1).fit(rec)
+    assert abs(unsmoothed.value("Cm_alpha") / truth["Cm_alpha"] - 1) > 0.008
+    assert abs(unsmoothed.value("Cm_q") / truth["Cm_q"] - 1) > 0.015

@@ -212,3 +212,159 @@ def test_estimate_round_trip(case5_record, tmp_path):
     assert back.values() == pytest.approx(est.values())
     assert back.method == "ls"
     assert list(back.to_frame().index) == list(PARAMETERS)
+
+
+# ---- the longitudinal axis (CONVENTIONS.md "Longitudinal") ----------------------------------
+@pytest.fixture(scope="module")
+def elv3211():
+    """The JSBSim ATTAS flying the elevator 3-2-1-1 at 160 and 220 kn, noiseless."""
+    from flightid.simulation.jsbsim import simulate_jsbsim
+
+    return {kn: simulate_jsbsim(preset("elv3211"), kn) for kn in (160.0, 220.0)}
+
+
+@pytest.fixture(scope="module")
+def combined():
+    from flightid.simulation.jsbsim import simulate_jsbsim
+
+    return simulate_jsbsim(preset("combined"), 180.0)
+
+
+def test_longitudinal_jsbsim_elv3211_at_two_speeds(elv3211):
+    """Every longitudinal derivative of the JSBSim tables (the sidecar truth) from the
+    accelerometers, rates and thrust; the axis chosen by what the record excites."""
+    from flightid.records import LONGITUDINAL_PARAMETERS
+
+    for kn, rec in elv3211.items():
+        truth = rec.meta["truth"]
+        est = LeastSquares().fit(rec)
+        assert est.diagnostics["axis_selection"] == ("axis auto, by the controls each record moves (std above 0.25 deg): "
+                                                     "elv3211: longitudinal (da, dr did not move; de moved 3.0 deg)")
+        assert est.diagnostics["axes"] == ["longitudinal"]
+        assert set(est.parameters) == set(LONGITUDINAL_PARAMETERS)
+        assert set(est.fit) == {"CL", "CD", "Cm"}
+        for k in LONGITUDINAL_PARAMETERS:
+            # measured at most 1.4e-5 relative (CL_q and Cm_q at both speeds)
+            assert est.value(k) == pytest.approx(truth[k], rel=1e-4), (kn, k)
+            assert 0 < est.std(k) < 1e-5 * max(1.0, abs(truth[k])), (kn, k)
+        for c, f in est.fit.items():
+            assert f["R2"] > 1 - 1e-9 and f["n"] == len(rec), (kn, c)
+
+
+def test_both_axes_at_once_on_the_combined_manoeuvre(combined):
+    """Elevator, aileron and rudder one after the other: lateral and longitudinal parameters in
+    one Estimate. The lateral truth is the JSBSim tables' at the trim speed; the elevator part
+    changes the speed a little, hence the looser lateral margins."""
+    from flightid.records import LONGITUDINAL_PARAMETERS
+
+    truth = combined.meta["truth"]
+    est = LeastSquares().fit(combined)
+    assert est.diagnostics["axis_selection"] == ("axis auto, by the controls each record moves (std above 0.25 deg): "
+                                                 "combined: lateral and longitudinal (da moved 4.0 deg, dr moved 4.0 deg; "
+                                                 "de moved 3.0 deg)")
+    assert set(est.parameters) == set(PARAMETERS) | set(LONGITUDINAL_PARAMETERS)
+    assert set(est.fit) == {"Cy", "Cl", "Cn", "CL", "CD", "Cm"}
+    for k in LONGITUDINAL_PARAMETERS:
+        assert est.value(k) == pytest.approx(truth[k], rel=2e-5), k  # measured 1.2e-5 (Cm_q)
+    # measured: Cy_beta 0.04 %, Cl_beta 0.08 %, Cl_p 0.08 %, Cl_da 0.08 %, Cn_beta 0.14 %,
+    # Cn_r 0.25 %, Cn_dr 0.06 %
+    for k in ("Cy_beta", "Cl_beta", "Cl_p", "Cl_da", "Cn_beta", "Cn_r", "Cn_dr"):
+        assert est.value(k) == pytest.approx(truth[k], rel=5e-3), k
+    assert est.diagnostics["axes"] == ["lateral", "longitudinal"]
+    assert est.diagnostics["lateral"]["identifiability"]["condition_number"] > 1
+    assert set(est.diagnostics["longitudinal"]["identifiability"]) == {"CL, Cm", "CD"}
+
+
+def test_longitudinal_2pct_noise_within_3_reported_std(elv3211):
+    """flightid.sensors.add_noise at 2 %, four seeds at each speed: every estimate within 3 of
+    its reported std of the truth, and the stds not inflated (RMS of error/std above 0.5).
+    Measured over 10 seeds (tools/longitudinal_estimators.py): largest |error|/std 2.42 (CL_de,
+    160 kn), RMS per parameter 0.66-1.39."""
+    z = []
+    for kn, rec in elv3211.items():
+        truth = rec.meta["truth"]
+        for seed in range(4):
+            est = LeastSquares(axis="longitudinal").fit(add_noise(rec, 2.0, seed))
+            z += [(est.value(k) - truth[k]) / est.std(k) for k in est.parameters]
+    z = np.array(z)
+    assert np.max(np.abs(z)) < 3.0
+    assert 0.5 < np.sqrt(np.mean(z ** 2)) < 1.5
+
+
+def test_axis_auto_picks_what_the_record_excites(case5_record, elv3211, combined):
+    from flightid.estimators.axes import select_axes
+
+    assert select_axes([case5_record]).axes == ("lateral",)
+    assert select_axes([case5_record]).statement == ("axis auto, by the controls each record moves (std above 0.25 deg): "
+                                                     "case5: lateral (da moved 4.0 deg, dr moved 4.0 deg; de did not move)")
+    assert select_axes([elv3211[160.0]]).axes == ("longitudinal",)
+    assert select_axes([combined]).axes == ("lateral", "longitudinal")
+    both = select_axes([case5_record, elv3211[160.0]])  # each record on its own axis
+    assert both.records == {"lateral": [case5_record], "longitudinal": [elv3211[160.0]]}
+    est = LeastSquares().fit(case5_record)
+    assert set(est.parameters) == set(PARAMETERS) and "case5: lateral" in est.diagnostics["axis_selection"]
+
+
+def test_a_requested_axis_without_its_channels_is_one_line(elv3211, case5_record):
+    from flightid.errors import FlightIDError
+    from flightid.records import FlightRecord
+
+    rec = elv3211[160.0]
+    lon = FlightRecord(rec.data[["t", "V", "alpha", "q", "theta", "ax", "az", "de", "rho", "qbar", "h", "thrust"]],
+                       rec.meta, "lon")
+    with pytest.raises(FlightIDError, match=r"^lon: channels 'beta', 'p', 'r', 'da', 'dr', 'ay' missing, needed for the lateral axis$"):
+        LeastSquares(axis="lateral").fit(lon)
+    est = LeastSquares().fit(lon)  # auto: the longitudinal axis, saying why not the lateral one
+    assert est.diagnostics["axis_selection"] == ("axis auto, by the controls each record moves (std above 0.25 deg): lon: longitudinal (lateral channels "
+                                                 "'beta', 'p', 'r', 'da', 'dr', 'ay' missing; de moved 3.0 deg)")
+    no_alpha = FlightRecord(case5_record.data.drop(columns=["alpha"]), case5_record.meta, "c5")
+    with pytest.raises(FlightIDError, match=r"^c5: channel 'alpha' missing, needed for the longitudinal axis$"):
+        LeastSquares(axis="both").fit(no_alpha)
+    with pytest.raises(FlightIDError, match="axis must be one of auto, lateral, longitudinal, both"):
+        make_estimator("ls", axis="pitch")
+    still = LeastSquares().fit(FlightRecord(rec.data.assign(de=rec["de"][0]), rec.meta, "still"))
+    assert "still: lateral (da, dr did not move; de did not move)" in still.diagnostics["axis_selection"]
+    assert "still: no control moves by more than 0.25 deg (std): fitted as lateral, to be diagnosed" in still.warnings
+    assert not still.identifiable("Cl_da") and any("input da is not excited" in w for w in still.warnings)
+    bare = lon.data.drop(columns=["alpha"])
+    with pytest.raises(FlightIDError, match=r"^bare: channel 'alpha' missing, needed for the longitudinal axis "
+                                            r"\(de moved 3.0 deg\)$"):
+        LeastSquares().fit(FlightRecord(bare, rec.meta, "bare"))
+    with pytest.raises(FlightIDError, match=r"^bare: neither axis can be estimated \(lateral channels 'beta', .*"
+                                            r"longitudinal channel 'alpha' missing\)$"):
+        LeastSquares().fit(FlightRecord(bare.assign(de=0.0), rec.meta, "bare"))
+
+
+def test_longitudinal_regressor_options(elv3211):
+    """regressors per coefficient: CD without alpha^2 fits worse; a lateral list leaves the
+    longitudinal models alone."""
+    from flightid.errors import FlightIDError
+
+    rec = elv3211[220.0]
+    est = LeastSquares(regressors={"CD": ["alpha", "de"]}).fit(rec)
+    assert "CD_alpha2" not in est.parameters and est.fit["CD"]["R2"] < 1 - 1e-4
+    assert est.value("Cm_q") == pytest.approx(-26.0, rel=1e-4)
+    assert LeastSquares(regressors=["beta", "p", "r", "da"]).fit(rec).value("CD_alpha2") == pytest.approx(1.75, rel=1e-6)
+    with pytest.raises(FlightIDError, match="unknown regressor 'gamma'"):
+        LeastSquares(regressors={"Cm": ["alpha", "gamma"]}).fit(rec)
+    with pytest.raises(FlightIDError, match="unknown coefficient 'Cz'"):
+        LeastSquares(regressors={"Cz": ["alpha"]}).fit(rec)
+
+
+def test_cli_estimate_longitudinal_in_process(elv3211, tmp_path, capsys):
+    from flightid.cli import main
+
+    stem = tmp_path / "elv"
+    elv3211[160.0].write(stem)
+    out = tmp_path / "est.json"
+    assert main(["estimate", str(stem) + ".csv", "--method", "ls", "--axis", "longitudinal", "-o", str(out)]) == 0
+    printed = capsys.readouterr().out
+    assert "axis longitudinal: longitudinal, as asked" in printed
+    est = Estimate.read(out)
+    assert est.options["axis"] == "longitudinal"
+    assert est.value("Cm_q") == pytest.approx(-26.0, rel=1e-4) and est.value("CD_alpha2") == pytest.approx(1.75, rel=1e-4)
+    assert main(["estimate", str(stem) + ".csv", "--axis", "lateral", "-o", str(tmp_path / "e2.json")]) == 0
+    assert main(["estimate", str(stem) + ".csv", "--method", "delta", "--axis", "sideways", "-o",
+                 str(tmp_path / "e3.json")]) == 2
+    assert capsys.readouterr().err.strip().splitlines()[-1] == \
+        "flightid: error: axis must be one of auto, lateral, longitudinal, both; got 'sideways'"

@@ -1,11 +1,11 @@
 """How well a linear derivative model explains the measured coefficients.
 
-The models are those of CONVENTIONS.md: ``C = C_0 + C_beta beta + C_p p s/V + C_r r s/V + C_da da
-+ C_dr dr`` for Cy, Cl, Cn, and the longitudinal ``CL``, ``CD``, ``Cm`` of section
-"Longitudinal", evaluated with an estimate's parameters on a record's measured regressors and
-compared with the record's measured coefficients (:mod:`flightid.coefficients`). This gives a
-method that does not fit the coefficients directly (output error) the same coefficient-keyed
-fit statistics as the others.
+The models are those of CONVENTIONS.md on both axes (:mod:`.axes`): lateral ``C = C_0 +
+C_beta beta + C_p p s/V + C_r r s/V + C_da da + C_dr dr`` and longitudinal CL, CD, Cm on alpha,
+alpha^2, q cbar/(2V), de (and Cm_alphadot where an estimate has it), evaluated with an
+estimate's parameters on a record's measured regressors and compared with the record's
+measured coefficients (:mod:`flightid.coefficients`). This gives a method that does not fit
+the coefficients directly (output error) the same coefficient-keyed fit statistics as the others.
 """
 
 from __future__ import annotations
@@ -13,49 +13,67 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from ..coefficients import AXIS_COEFFICIENTS, stacked_tables
-from ..records import COEFFICIENTS, LONGITUDINAL_MODELS, REGRESSORS, FlightRecord
+from ..coefficients import stacked_tables
+from ..records import FlightRecord
 from ..statistics import residual_statistics
+from . import axes as ax
 
-#: coefficient -> the regressors of its linear model (the columns of ``regressor_table``).
-MODELS = {**{c: REGRESSORS for c in COEFFICIENTS}, **LONGITUDINAL_MODELS}
+#: Optional model terms: coefficient -> regressor, used where the parameters include them.
+OPTIONAL_TERMS = {"Cm": ("alphadot",)}
 
 
-def model_coefficients(parameters: dict, regressors: pd.DataFrame) -> tuple[pd.DataFrame, list[str]]:
-    """The coefficients of the linear models with ``parameters`` ({name: {"value"}} or
-    {name: value}; a None value counts as missing) on a regressor table; also the parameter
-    names that were missing (taken as 0). A coefficient none of whose parameters is given, or
-    whose regressors the table lacks (the other axis), is left out."""
+def _values(parameters: dict) -> dict:
+    """{name: float} of the parameters given ({name: {"value"}} or {name: value}; None is missing)."""
     values = {}
     for k, v in parameters.items():
         v = v.get("value") if isinstance(v, dict) else v
         if v is not None:
             values[k] = float(v)
+    return values
+
+
+def _terms(coef: str, axis: str, values: dict) -> tuple[str, ...]:
+    optional = tuple(x for x in OPTIONAL_TERMS.get(coef, ()) if f"{coef}_{x}" in values)
+    return ax.models(axis)[coef] + optional
+
+
+def model_coefficients(parameters: dict, regressors: pd.DataFrame) -> tuple[pd.DataFrame, list[str]]:
+    """The linear models' coefficients (Cy, Cl, Cn, CL, CD, Cm) with ``parameters``
+    ({name: {"value"}} or {name: value}; a None value counts as missing) on a regressor table;
+    also the parameter names that were missing (taken as 0). A coefficient none of whose
+    parameters is given, or whose regressors the table lacks, is left out."""
+    values = _values(parameters)
     missing, out = [], {}
-    for c, xs in MODELS.items():
-        if not any(f"{c}_{x}" in values for x in ("0",) + xs) or not all(x in regressors for x in xs):
-            continue
-        y = np.full(len(regressors), values.get(f"{c}_0", 0.0))
-        for x in xs:
-            name = f"{c}_{x}"
-            if name not in values:
-                missing.append(name)
+    for axis in ax.AXES:
+        for c in ax.coefficients(axis):
+            terms = _terms(c, axis, values)
+            if not any(f"{c}_{x}" in values for x in ("0",) + terms) or not all(x in regressors for x in terms):
                 continue
-            y = y + values[name] * regressors[x].to_numpy(dtype=float)
-        out[c] = y
+            y = np.full(len(regressors), values.get(f"{c}_0", 0.0))
+            for x in terms:
+                name = f"{c}_{x}"
+                if name not in values:
+                    missing.append(name)
+                    continue
+                y = y + values[name] * regressors[x].to_numpy(dtype=float)
+            out[c] = y
     return pd.DataFrame(out), missing
 
 
-def coefficient_fit(records: list[FlightRecord], parameters: dict, axis: str = "lateral") -> dict:
-    """{coefficient: residual statistics (and n)} of the linear model of ``axis`` ("lateral" or
-    "longitudinal") with ``parameters`` on the records' measured regressors against their
-    measured coefficients."""
-    X, Y = stacked_tables(records, axis=axis)
-    model, _ = model_coefficients(parameters, X)
+def coefficient_fit(records: list[FlightRecord], parameters: dict, axis: str | None = None) -> dict:
+    """{coefficient: residual statistics (and n)} of the linear model with ``parameters`` on the
+    records' measured regressors against their measured coefficients, for ``axis`` ("lateral"
+    or "longitudinal"; None: every axis the parameters belong to)."""
+    values = _values(parameters)
     fit = {}
-    for c in model.columns:
-        if c not in AXIS_COEFFICIENTS[axis]:
+    for axis in ax.AXES if axis is None else (axis,):
+        if not any(ax.axis_of(k) == axis for k in values):
             continue
-        measured = Y[c].to_numpy(dtype=float)
-        fit[c] = {**residual_statistics(measured - model[c].to_numpy(), measured), "n": int(len(measured))}
+        extra = tuple(dict.fromkeys(x for c in ax.coefficients(axis) for x in _terms(c, axis, values)
+                                    if x in OPTIONAL_TERMS.get(c, ())))
+        X, Y = stacked_tables(records, extra, axis)
+        model, _ = model_coefficients(parameters, X)
+        for c in model.columns:
+            measured = Y[c].to_numpy(dtype=float)
+            fit[c] = {**residual_statistics(measured - model[c].to_numpy(), measured), "n": int(len(measured))}
     return fit

@@ -1,7 +1,7 @@
 """The Delta method: derivatives from a neural network trained to map regressors to coefficients.
 
 One network per coefficient (Cy, Cl, Cn) maps beta, p s/V, r s/V, da, dr (and optional extras)
-to the coefficient. At every time point each input is perturbed by +Delta and -Delta with the
+to the coefficient (the longitudinal CL, CD, Cm: below). At every time point each input is perturbed by +Delta and -Delta with the
 others held, and ``(C+ - C-) / (2 Delta)`` (physical units) is that point's estimate of the
 derivative; the estimates are sorted, 25 % are dropped at each end, and the mean and sample
 standard deviation of the rest are the derivative and its accuracy figure. ``C_0`` is the
@@ -31,6 +31,16 @@ Two modes:
     resampling noise to the value). The members' values are in
     ``diagnostics["bootstrap"]["members"]`` (per parameter).
 
+The longitudinal axis (``axis``, :mod:`.axes`): networks for CL and Cm on alpha, q cbar/(2V), de,
+and for CD on alpha, alpha^2, de (with alphadot cbar/(2V) and V where asked in
+``extra_inputs``); every derivative is read off as above. CD_alpha and CD_alpha2 are the
+derivatives with respect to the inputs alpha and alpha^2, each perturbed with the other held,
+as the contract's model separates them. (Reading both off the local slope dCD/dalpha of a
+network on alpha alone, regressed on alpha, lost the curvature to the refined network's
+weight decay: CD_alpha2 came out 40-55 % low.) Refined mode smooths noisy longitudinal data
+under the longitudinal kinematics (q' = qdot, theta' = q cos(phi) - r sin(phi), the
+alpha-dot equation: :func:`longitudinal_smoother`), as it smooths the lateral data.
+
 Where regressors cannot be told apart (:mod:`.identifiability`), the affected derivatives
 are marked ``"identifiable": false`` and the identifiable combination is estimated directly,
 by perturbing the inseparable inputs together along the direction in which they move.
@@ -46,14 +56,17 @@ import pandas as pd
 
 from ..coefficients import EXTRA_REGRESSORS, coefficient_table, regressor_table, smooth_derivative
 from ..errors import FlightIDError
-from ..records import COEFFICIENTS, REGRESSORS, Estimate, FlightRecord, as_records
+from ..records import Estimate, FlightRecord
 from ..statistics import residual_statistics
+from . import axes as ax
 from . import identifiability as ident
-from .base import Estimator, check_choice, check_integer, check_number, deprecated
+from .base import Estimator, check_choice, check_integer, check_number, combine_axes, deprecated, used_records
 from .lateral_model import KINEMATICS
 from .network import OUTPUT_RANGE, PaperNetwork, RefinedNetwork
 
 MODES = ("paper", "refined")
+#: Extra network inputs: the extra regressors of flightid.coefficients and the airspeed V (m/s).
+EXTRA_INPUTS = tuple(EXTRA_REGRESSORS) + ("V",)
 #: Default perturbation: this fraction of each input's range (max - min) over the data.
 DEFAULT_DELTA_FRACTION = 0.01
 #: Fraction dropped at each end of the sorted per-point estimates (the paper's 25 %).
@@ -215,8 +228,7 @@ def kinematic_smoother(record: FlightRecord, beta: np.ndarray, ay_cg: np.ndarray
     # relations are exact for derivatives linear between samples (the accelerations of inputs
     # recorded that way), not for the smooth rates behind phi and psi, and a noiseless heading
     # held to them exactly bent r by 0.2 % and rdot by 1.6 % of their amplitudes.
-    sigma = {c: max(float(noise[c]), NOISE_FLOOR * float(np.max(np.abs(x - np.median(x)))))
-             for c, x in measured.items()}
+    sigma = floored_noise(measured, noise)
     results = {}
     for name, relations in candidates.items():
         if relations:
@@ -231,6 +243,47 @@ def kinematic_smoother(record: FlightRecord, beta: np.ndarray, ay_cg: np.ndarray
     return {"channels": results[chosen][0], "relations": [x + "'" for x, _, _ in candidates[chosen]],
             "kinematics": {"chosen": chosen, "chi_square": {k: v[1] for k, v in results.items()}},
             "chi_square_per_sample": consistency}
+
+
+def floored_noise(measured: dict, noise: dict) -> dict:
+    """Each channel's noise std, but no better than NOISE_FLOOR of its amplitude (the reason is
+    in :func:`kinematic_smoother`)."""
+    return {c: max(float(noise[c]), NOISE_FLOOR * float(np.max(np.abs(x - np.median(x))))) for c, x in measured.items()}
+
+
+def longitudinal_smoother(record: FlightRecord, alpha: np.ndarray, accel_cg: np.ndarray, noise: dict) -> dict:
+    """Joint smoothing of alpha, q, theta and qdot, ax, az under the exact longitudinal
+    kinematics, and nothing else (the longitudinal counterpart of :func:`kinematic_smoother`):
+
+        q' = qdot,  theta' = q cos(phi) - r sin(phi),
+        alpha' = q - tan(beta) (p cos(alpha) + r sin(alpha))
+                 + (az cos(alpha) - ax sin(alpha) + g (cos(phi) cos(theta) cos(alpha) + sin(theta) sin(alpha))) / (V cos(beta))
+
+    (:func:`constrained_smoother`; the alpha relation linear in q, ax, az with its coefficients
+    and the gravity and lateral terms evaluated on the measured channels; V, phi, beta, p, r as
+    recorded, zero where absent). ``alpha`` is the angle of attack at the CG, ``accel_cg`` the
+    CG specific force (n, 3), ``noise`` each channel's white-noise std. Returns the smoothed
+    channels, the relations used and the chi-square per relation sample."""
+    from ..units import G0
+
+    n = len(alpha)
+    zero = np.zeros(n)
+    get = {c: (record[c] if record.has(c) else zero) for c in ("phi", "beta", "p", "r")}
+    measured = {"alpha": alpha, "ax": accel_cg[:, 0], "az": accel_cg[:, 2]}
+    measured.update({c: record[c] for c in ("q", "qdot", "theta") if record.has(c)})
+    V, phi, beta = record["V"], get["phi"], get["beta"]
+    Vb = V * np.cos(beta)
+    relations = [("alpha", [("q", np.ones(n)), ("az", np.cos(alpha) / Vb), ("ax", -np.sin(alpha) / Vb)],
+                  -np.tan(beta) * (get["p"] * np.cos(alpha) + get["r"] * np.sin(alpha))
+                  + G0 * (np.cos(phi) * np.cos(measured.get("theta", zero)) * np.cos(alpha)
+                          + np.sin(measured.get("theta", zero)) * np.sin(alpha)) / Vb)]
+    if "qdot" in measured:
+        relations.append(("q", [("qdot", np.ones(n))], None))
+    if "theta" in measured:
+        relations.append(("theta", [("q", np.cos(phi))], -get["r"] * np.sin(phi)))
+    smoothed, cost = constrained_smoother(measured, floored_noise(measured, noise), relations, record.dt)
+    return {"channels": smoothed, "relations": [x + "'" for x, _, _ in relations],
+            "chi_square_per_sample": cost / max(1, (n - 1) * len(relations))}
 
 
 def _kinematic_relations(record: FlightRecord, measured: dict) -> tuple[list, dict]:
@@ -285,6 +338,44 @@ def _noise_level(x: np.ndarray) -> tuple[float, float, bool]:
     return sigma, amplitude, sigma > NOISE_THRESHOLD * amplitude
 
 
+def _logged_noise(channels: dict, log: dict) -> dict | None:
+    """Each channel's white-noise std (its level into ``log``); None where none is measurably noisy."""
+    sigmas, any_noisy = {}, False
+    for c, x in channels.items():
+        sigma, amplitude, noisy = _noise_level(x)
+        any_noisy |= noisy
+        sigmas[c] = sigma
+        log[c] = {"noise_std": sigma, "noise_pct_of_amplitude": 100 * sigma / amplitude, "noisy": bool(noisy)}
+    return sigmas if any_noisy else None
+
+
+def _log_smoother(rec: FlightRecord, result: dict, log: dict) -> None:
+    """A kinematic smoother's relations, channels and consistency into ``log`` (a warning where
+    the channels disagree with the kinematics)."""
+    chi2 = result.get("chi_square_per_sample")
+    log["kinematic_smoother"] = {"relations": result["relations"], "channels": sorted(result["channels"]),
+                                 "chi_square_per_sample": chi2}
+    if "kinematics" in result:
+        log["kinematic_smoother"]["kinematics"] = result["kinematics"]
+    if (chi2 or 0.0) > INCONSISTENCY:
+        log["warning"] = (f"{rec.name}: the measured channels disagree with the kinematics "
+                          f"(chi-square {chi2:.1f} per sample, about 1 expected): "
+                          "sensor biases, delays or scale errors remain; reconstruct the flight path first")
+
+
+def _with_smoothed_longitudinal(rec: FlightRecord, X: pd.DataFrame, smoothed: dict) -> pd.DataFrame:
+    """Regressors from the smoothed alpha (at the CG) and q."""
+    chord_2V = rec.aircraft.cbar / (2 * rec["V"])
+    if "alpha" in smoothed:
+        X["alpha"] = smoothed["alpha"]
+        X["alpha2"] = smoothed["alpha"] ** 2
+        if "alphadot" in X.columns:  # the extra regressor follows the smoothed angle of attack
+            X["alphadot"] = smooth_derivative(rec.t, X["alpha"].to_numpy()) * chord_2V
+    if "q" in smoothed:
+        X["q"] = smoothed["q"] * chord_2V
+    return X
+
+
 def _with_smoothed(rec: FlightRecord, X: pd.DataFrame, Y: pd.DataFrame, smoothed: dict):
     """Regressors from the smoothed beta, p, r; Cl, Cn from the smoothed rates and angular
     accelerations (the moment equations' inertia-coupling and lever-arm terms use the rates
@@ -294,7 +385,7 @@ def _with_smoothed(rec: FlightRecord, X: pd.DataFrame, Y: pd.DataFrame, smoothed
     motion = {c: smoothed[c] for c in ("p", "r", "pdot", "rdot") if c in smoothed}
     if any(c in motion for c in ("pdot", "rdot")):
         Cy = Y["Cy"]
-        Y = coefficient_table(rec.with_channels(**motion))
+        Y = coefficient_table(rec.with_channels(**motion), "lateral")
         Y["Cy"] = Cy.to_numpy()
     for name in ("p", "r"):
         if name in smoothed:
@@ -322,8 +413,11 @@ class DeltaMethod(Estimator):
         {input: absolute perturbation} in the input's own units.
     local_by : None, or a variable (beta, alpha, V, ...) to bin the per-point estimates by.
     learning_rate, momentum, gain, tolerance : paper-mode training (the paper's 0.3, 0.5, 0.85).
-    extra_inputs : extra regressors ("q", "betadot") for every network, or a dict
-        {coefficient: (extras...)}; their derivatives go to diagnostics["extra_parameters"].
+    extra_inputs : extra inputs ("q", "betadot", "alphadot", "V") for every network, or a dict
+        {coefficient: (extras...)}; their derivatives go to diagnostics["extra_parameters"],
+        except Cm_alphadot, a parameter of the contract's Cm model.
+    axis : "auto" (default: each record on the axes whose control inputs it moves, stated in
+        ``diagnostics["axis_selection"]``), "lateral", "longitudinal" or "both": :mod:`.axes`.
     ensemble : refined mode, number of bootstrap networks per coefficient behind the std (one more
         network, fitted to the unweighted data, gives the values; ensemble=1: that one alone, std 0).
     decay : refined mode, weight decay on the nonlinear part, relative to the mean square
@@ -356,7 +450,8 @@ class DeltaMethod(Estimator):
     def __init__(self, mode="paper", seed=0, neurons=6, max_iterations=5000, delta=None, local_by=None,
                  learning_rate=0.3, momentum=0.5, gain=0.85, tolerance=0.0, extra_inputs=(),
                  ensemble=8, decay=0.3, smoothing="auto", block_seconds=1.0, local_bins=8,
-                 trim=TRIM_FRACTION, use_heading=True, kinematics="auto", *, iterations=None, roll_kinematics=None):
+                 trim=TRIM_FRACTION, use_heading=True, kinematics="auto", axis="auto", *, iterations=None,
+                 roll_kinematics=None):
         self.mode = mode
         self.seed = seed
         self.neurons = neurons
@@ -376,6 +471,7 @@ class DeltaMethod(Estimator):
         self.trim = trim
         self.use_heading = use_heading
         self.kinematics = kinematics
+        self.axis = axis
         self._take_renamed(iterations=iterations, roll_kinematics=roll_kinematics)
 
     def _checked_options(self) -> None:
@@ -402,11 +498,12 @@ class DeltaMethod(Estimator):
             deprecated("DeltaMethod kinematics 'exact' is now called 'euler'")
         elif self.kinematics not in KINEMATICS:
             raise FlightIDError(f"unknown kinematics '{self.kinematics}' (known: {', '.join(KINEMATICS)})")
+        ax.check_axis(self.axis)
         extras = self.extra_inputs.values() if isinstance(self.extra_inputs, dict) else [self.extra_inputs or ()]
         for group in extras:
-            bad = [x for x in ([group] if isinstance(group, str) else group) if x not in EXTRA_REGRESSORS]
+            bad = [x for x in ([group] if isinstance(group, str) else group) if x not in EXTRA_INPUTS]
             if bad:
-                raise FlightIDError(f"unknown extra regressor '{bad[0]}' (known: {', '.join(EXTRA_REGRESSORS)})")
+                raise FlightIDError(f"unknown extra regressor '{bad[0]}' (known: {', '.join(EXTRA_INPUTS)})")
         self._network(0)  # the network's own checks of its settings
 
     def _roll_kinematics(self) -> str:
@@ -417,15 +514,34 @@ class DeltaMethod(Estimator):
         extras = self.extra_inputs.get(coef, ()) if isinstance(self.extra_inputs, dict) else self.extra_inputs
         return (extras,) if isinstance(extras, str) else tuple(extras or ())
 
-    def _tables(self, recs: list[FlightRecord]):
-        all_extra = sorted({x for c in COEFFICIENTS for x in self._extras(c)})
+    def _inputs(self, coef: str, axis: str) -> list[str]:
+        """The network inputs of one coefficient: its model's regressors and its extras. CD's
+        network takes alpha^2 beside alpha (see the module docstring)."""
+        model = list(ax.models(axis)[coef])
+        return model + [x for x in self._extras(coef) if x not in model]
+
+    def _diagnosis_models(self, axis: str) -> dict:
+        """{coefficient: regressors} to diagnose: the contract's model, with alphadot where asked."""
+        models = ax.models(axis)
+        if axis == "longitudinal" and "alphadot" in self._extras("Cm"):
+            models["Cm"] = models["Cm"] + ("alphadot",)
+        return models
+
+    def _tables(self, recs: list[FlightRecord], axis: str = "lateral"):
+        all_extra = sorted({x for c in ax.coefficients(axis) for x in self._extras(c)})
+        table_extra = [x for x in all_extra if x != "V"] + (["alphadot"] if axis == "longitudinal"
+                                                            and "alphadot" in self._diagnosis_models(axis)["Cm"]
+                                                            and "alphadot" not in all_extra else [])
         X_parts, Y_parts, by_parts, smoothing_log = [], [], [], []
         for rec in recs:
             if self.mode == "refined" and self.smoothing != "none":
-                X, Y, log = self._denoised_tables(rec, all_extra)
+                denoised = self._denoised_tables if axis == "lateral" else self._denoised_longitudinal_tables
+                X, Y, log = denoised(rec, table_extra)
                 smoothing_log.append(log)
             else:
-                X, Y = regressor_table(rec, extra=all_extra), coefficient_table(rec)
+                X, Y = regressor_table(rec, table_extra, axis), coefficient_table(rec, axis)
+            if "V" in all_extra:
+                X["V"] = rec["V"]
             X_parts.append(X)
             Y_parts.append(Y)
             if self.local_by is not None:
@@ -447,7 +563,7 @@ class DeltaMethod(Estimator):
         ``savgol``/``spline``: smoothing of beta, p, r always, coefficients as measured.
         """
         X = regressor_table(rec, extra=extra)
-        Y = coefficient_table(rec)
+        Y = coefficient_table(rec, "lateral")
         log = {"record": rec.name}
         if self.smoothing in ("savgol", "spline"):
             for name in MOTION_REGRESSORS:
@@ -481,24 +597,53 @@ class DeltaMethod(Estimator):
         channels.update({c: rec[c] for c in ("p", "r", "phi", "pdot", "rdot") if rec.has(c)})
         if rec.has("psi") and self.use_heading:
             channels["psi"] = np.unwrap(rec["psi"])
-        sigmas, any_noisy = {}, False
-        for c, x in channels.items():
-            sigma, amplitude, noisy = _noise_level(x)
-            any_noisy |= noisy
-            sigmas[c] = sigma
-            log[c] = {"noise_std": sigma, "noise_pct_of_amplitude": 100 * sigma / amplitude, "noisy": bool(noisy)}
-        if not any_noisy:
+        sigmas = _logged_noise(channels, log)
+        if sigmas is None:
             return {}
         ks = kinematic_smoother(rec, beta, ay_cg, sigmas, self.use_heading, self._roll_kinematics())
-        smoothed = ks["channels"]
-        log["kinematic_smoother"] = {"relations": ks["relations"], "channels": sorted(smoothed),
-                                     "kinematics": ks["kinematics"],
-                                     "chi_square_per_sample": ks.get("chi_square_per_sample")}
-        if (ks.get("chi_square_per_sample") or 0.0) > INCONSISTENCY:
-            log["warning"] = (f"{rec.name}: the measured channels disagree with the kinematics "
-                              f"(chi-square {ks['chi_square_per_sample']:.1f} per sample, about 1 expected): "
-                              "sensor biases, delays or scale errors remain; reconstruct the flight path first")
-        return smoothed
+        _log_smoother(rec, ks, log)
+        return ks["channels"]
+
+    def _denoised_longitudinal_tables(self, rec: FlightRecord, extra):
+        """The longitudinal regressors and coefficients with the measurement noise of alpha, q
+        (and of the qdot behind Cm) reduced where it is measurable (refined mode).
+
+        ``auto``: where any of alpha, q, theta, qdot, ax, az carries white noise above 0.5 % of
+        its amplitude, they are smoothed by :func:`longitudinal_smoother`: the regressors
+        alpha, alpha^2, q cbar/(2V) (and alphadot) from the smoothed states; CL, CD and Cm stay
+        on the measured accelerations. (Cm from the smoothed q and qdot shares their errors with
+        the smoothed q regressor: at 2 % noise it moved Cm_q from -0.1 % to +1.4 % off the
+        truth.) Clean data stay untouched.
+        ``savgol``/``spline``: smoothing of alpha and q always, coefficients as measured.
+        """
+        X = regressor_table(rec, extra, "longitudinal")
+        Y = coefficient_table(rec, "longitudinal")
+        log = {"record": rec.name, "axis": "longitudinal"}
+        chord_2V = rec.aircraft.cbar / (2 * rec["V"])
+        if self.smoothing in ("savgol", "spline"):
+            smoothed = {}
+            for name in ("alpha", "q"):
+                x = X[name].to_numpy()
+                sigma, amplitude, _ = _noise_level(x)
+                smoothed[name] = smooth_spline(rec.t, x) if self.smoothing == "spline" else smooth_savgol(rec.t, x)
+                log[name] = {"method": self.smoothing, "noise_std": sigma,
+                             "noise_pct_of_amplitude": 100 * sigma / amplitude, "smoothed": True}
+            smoothed["q"] = smoothed["q"] / chord_2V
+            return _with_smoothed_longitudinal(rec, X, smoothed), Y, log
+        from ..coefficients import angular_accelerations, rates, transfer_to_cg
+
+        alpha = X["alpha"].to_numpy()
+        a = np.column_stack([rec[c] if rec.has(c) else np.zeros(len(rec)) for c in ("ax", "ay", "az")])
+        a_cg = transfer_to_cg(a, np.column_stack(rates(rec)), np.column_stack(angular_accelerations(rec)),
+                              rec.sensor_position("accel_position"))
+        channels = {"alpha": alpha, "ax": a_cg[:, 0], "az": a_cg[:, 2]}
+        channels.update({c: rec[c] for c in ("q", "qdot", "theta") if rec.has(c)})
+        sigmas = _logged_noise(channels, log)
+        if sigmas is None:
+            return X, Y, log
+        ls = longitudinal_smoother(rec, alpha, a_cg, sigmas)
+        _log_smoother(rec, ls, log)
+        return _with_smoothed_longitudinal(rec, X, ls["channels"]), Y, log
 
     def _local_variable(self, rec: FlightRecord, X: pd.DataFrame) -> np.ndarray:
         v = self.local_by
@@ -526,35 +671,42 @@ class DeltaMethod(Estimator):
     def fit(self, records: FlightRecord | list[FlightRecord]) -> Estimate:
         started = time.perf_counter()
         self._checked_options()
-        recs = as_records(records, "delta")
-        X_all, Y, by, smoothing_log = self._tables(recs)
-        diagnosis = ident.diagnose(X_all[list(REGRESSORS)])
+        choice = ax.select_axes(records, self.axis, "delta")
+        parts = {a: self._fit_axis(recs, a) for a, recs in choice.records.items()}
+        params, fit, warnings, diagnostics = combine_axes(parts, choice.statement)
+        return self._result(used_records(choice.records), params, started, fit=fit,
+                            warnings=choice.warnings + warnings, diagnostics=diagnostics)
+
+    def _fit_axis(self, recs: list[FlightRecord], axis: str) -> tuple[dict, dict, list, dict]:
+        """Parameters, fit, warnings and diagnostics of one axis's coefficients."""
+        X_all, Y, by, smoothing_log = self._tables(recs, axis)
+        models = self._diagnosis_models(axis)
+        diagnoses = ident.diagnose_models(X_all, models)
         parts = {k: {} for k in ("parameters", "per_point", "trimmed_band", "extra_parameters", "local",
-                                 "combinations", "gradient_vs_delta", "training", "fit", "bootstrap")}
-        for coef in COEFFICIENTS:
-            self._fit_coefficient(coef, X_all, Y, by, recs, diagnosis, parts)
+                                 "combinations", "gradient_vs_delta", "training", "fit", "bootstrap", "unidentifiable")}
+        for coef in ax.coefficients(axis):
+            self._fit_coefficient(coef, axis, X_all, Y, by, recs, diagnoses[coef], parts)
+            bad = diagnoses[coef].unidentifiable()
+            parts["unidentifiable"].update({f"{coef}_{x}": why for x, why in bad.items() if x in models[coef]})
         parameters, fit = parts.pop("parameters"), parts.pop("fit")
-        ident.mark_unidentifiable(parameters, diagnosis)
         for e in parameters.values():
             if e.get("identifiable", True):
                 e.pop("identifiable", None)
         diagnostics = {"mode": self.mode, "settings": self._settings(), "samples": int(len(X_all)),
                        "training": parts.pop("training"), "per_point": parts.pop("per_point"),
-                       "trimmed_band": parts.pop("trimmed_band"), "identifiability": diagnosis.to_dict()}
+                       "trimmed_band": parts.pop("trimmed_band"), "identifiability": ident.diagnoses_to_dict(diagnoses)}
         if smoothing_log:
             diagnostics["regressor_smoothing"] = smoothing_log
-        bad = diagnosis.unidentifiable()
-        if bad:
-            parts["unidentifiable"] = {f"{c}_{x}": why for c in COEFFICIENTS for x, why in bad.items()}
         if parts["bootstrap"]:  # refined mode: the values whose spread is the std
             parts["bootstrap"] = {"members": parts["bootstrap"]}
         diagnostics.update({k: v for k, v in parts.items() if v})
-        warnings = list(diagnosis.warnings) + [log["warning"] for log in smoothing_log if "warning" in log]
-        return self._result(recs, parameters, started, fit=fit, warnings=warnings, diagnostics=diagnostics)
+        warnings = ident.diagnosis_warnings(diagnoses) + [log["warning"] for log in smoothing_log if "warning" in log]
+        return parameters, fit, warnings, diagnostics
 
-    def _fit_coefficient(self, coef: str, X_all: pd.DataFrame, Y: pd.DataFrame, by, recs, diagnosis, parts: dict):
+    def _fit_coefficient(self, coef: str, axis: str, X_all: pd.DataFrame, Y: pd.DataFrame, by, recs, diagnosis,
+                         parts: dict):
         """Networks of one coefficient, its derivatives and combinations, fit and training record."""
-        names = list(REGRESSORS) + list(self._extras(coef))
+        names = self._inputs(coef, axis)
         X = X_all[names].to_numpy(dtype=float)
         y = Y[coef].to_numpy(dtype=float)
         deltas = self._deltas(X, names)
@@ -564,8 +716,13 @@ class DeltaMethod(Estimator):
         # Refined mode: nets[0] is fitted to the data as they are and gives the values; the
         # bootstrap members after it give the spread (the std). Paper mode: one network.
         spread = slice(1, None) if len(nets) > 1 else slice(0, 1)
-        self._derivatives(coef, names, nets, X, deltas, spread, by, parts)
+        model = self._diagnosis_models(axis)[coef]
+        self._derivatives(coef, names, model, nets, X, deltas, spread, by, parts)
+        entries = {k: v for k, v in parts["parameters"].items() if k.partition("_")[0] == coef}
+        ident.mark_unidentifiable(entries, diagnosis)
         for g in diagnosis.groups:
+            if not all(m in names for m in g["members"]):
+                continue
             w = np.zeros(len(names))
             for m in g["members"]:
                 w[names.index(m)] = g["ratios"][m]
@@ -579,7 +736,7 @@ class DeltaMethod(Estimator):
         if self.mode == "refined":
             parts["gradient_vs_delta"][coef] = self._delta_check(nets, X, deltas, names)
 
-    def _derivatives(self, coef, names, nets, X, deltas, spread, by, parts: dict) -> None:
+    def _derivatives(self, coef, names, model, nets, X, deltas, spread, by, parts: dict) -> None:
         """Per input: the trimmed mean of the per-point estimates and its std; C_0 from the
         prediction at zero inputs."""
         # per-point derivative estimates of every member: (members, n, d)
@@ -590,7 +747,7 @@ class DeltaMethod(Estimator):
             points = grads[0, :, j]
             _, pstd, lo, hi = trimmed_statistics(points, self.trim)
             std = pstd if self.mode == "paper" else self._ensemble_std(member_values[spread])
-            target = parts["parameters"] if x in REGRESSORS else parts["extra_parameters"]
+            target = parts["parameters"] if x in model else parts["extra_parameters"]
             target[pname] = {"value": float(member_values[0]), "std": std}
             if len(nets) > 1:
                 parts["bootstrap"][pname] = [float(v) for v in member_values[spread]]

@@ -7,6 +7,22 @@ inflation factor, and the near-null directions of the scaled regressors (combina
 more than two inputs that the data cannot see). Parameters the data
 cannot determine are marked ``"identifiable": false`` and the combination that *is*
 determined (e.g. ``Cl_da + Cl_dr``) is named, so that no number is passed off as an estimate.
+
+On the longitudinal side (a table with alpha, q = q cbar/(2V) and de) three more checks:
+
+- alpha and q moving together (the short period ties them): when the variance inflation of q
+  exceeds ``SHORT_PERIOD_VIF`` (or their correlation ``HIGH_CORRELATION``), CL_q and Cm_q are
+  flagged as poorly determined, with the VIF and the condition number;
+- alphadot (alphadot cbar/(2V), the optional Cm_alphadot) follows q and alpha in any
+  conventional manoeuvre: when its variance inflation exceeds ``ALPHADOT_VIF`` the pair q,
+  alphadot is an inseparable group whose identifiable combination is ``Cm_q + k*Cm_alphadot``
+  (k about 1: alphadot = q - (lift slope) alpha + ..., the rest going into Cm_alpha, Cm_de);
+- an elevator that leaves its trim one way only (a pulse) barely excites the short period:
+  flagged, with what to fly instead.
+
+alpha2 (alpha^2) is a function of alpha, not an input (``derived``): the pair is never merged,
+however closely alpha^2 follows alpha over a small range (their correlation is warned about:
+CD_alpha and CD_alpha2 trade off), and alpha2 shares alpha's fate where alpha is unexcited.
 """
 
 from __future__ import annotations
@@ -16,10 +32,6 @@ from dataclasses import dataclass, field
 import numpy as np
 import pandas as pd
 
-from ..errors import FlightIDError
-from ..records import FlightRecord, as_records
-from ..units import DEG
-
 #: |correlation| above which two regressors cannot be told apart.
 INSEPARABLE_CORRELATION = 0.98
 #: |correlation| above which estimates of the pair are to be read with care.
@@ -27,15 +39,16 @@ HIGH_CORRELATION = 0.90
 #: Regressor standard deviation below which it counts as not excited (radians, or the
 #: non-dimensional rates).
 MIN_EXCITATION = 1e-5
-#: The two axes an estimator fits, the control inputs of each, and the ``axis`` option's values.
-AXES = ("lateral", "longitudinal")
-AXIS_INPUTS = {"lateral": ("da", "dr"), "longitudinal": ("de",)}
-AXIS_CHOICES = ("auto",) + AXES + ("both",)
-#: Standard deviation of a control input above which the record counts as a manoeuvre of its
-#: axis (``axis="auto"``): the pilot's corrections on the other axis stay below it (ATTAS:
-#: 0.13 deg of elevator during the aileron and rudder inputs, 0.13 deg of aileron during the
-#: elevator's), a flight-test input is well above it.
-MANOEUVRE_INPUT_STD = 0.25 * DEG
+#: Regressors that are functions of another ({column: base}): never merged with it into a
+#: group, and sharing its fate where it is unexcited or inseparable.
+DERIVED_REGRESSORS = {"alpha2": "alpha"}
+#: Variance inflation of q cbar/(2V) above which CL_q and Cm_q are flagged poorly determined.
+SHORT_PERIOD_VIF = 10.0
+#: Variance inflation of alphadot above which Cm_q and Cm_alphadot count as inseparable.
+ALPHADOT_VIF = 100.0
+#: An elevator whose excursions to the other side of trim stay below this fraction of its
+#: largest excursion left trim one way only (a pulse).
+ONE_SIDED = 0.1
 
 
 @dataclass
@@ -53,8 +66,9 @@ class Identifiability:
     near_dependencies: list[dict] = field(default_factory=list)  # {"singular_ratio", "direction": {x: w}}
     #: The same before merging (infinite or huge where inputs move together).
     condition_number_unmerged: float = float("nan")
-    #: Regressors that are functions of another (alpha2 of alpha): left out of the diagnosis,
-    #: they share their base regressor's fate.
+    #: The longitudinal checks (short period, alphadot, elevator pulse); empty for lateral tables.
+    longitudinal: dict = field(default_factory=dict)
+    #: The derived regressors of the table ({column: base}, e.g. alpha2 of alpha).
     derived: dict = field(default_factory=dict)
 
     def unidentifiable(self) -> dict[str, str]:
@@ -62,8 +76,9 @@ class Identifiability:
         out = {x: "input not excited (no variation in the record)" for x in self.unexcited}
         for g in self.groups:
             names = " and ".join(g["members"])
+            why = g.get("reason") or f"move together (|correlation| > {INSEPARABLE_CORRELATION})"
             for x in g["members"]:
-                out[x] = f"{names} move together (|correlation| > {INSEPARABLE_CORRELATION}); only their combination is identifiable"
+                out[x] = f"{names} {why}; only their combination is identifiable"
         for x, base in self.derived.items():
             if base in out:
                 out[x] = f"a function of {base}: " + out[base]
@@ -86,15 +101,16 @@ class Identifiability:
             "variance_inflation": {k: float(v) for k, v in self.variance_inflation.items()},
             "near_dependencies": [dict(d) for d in self.near_dependencies],
             "warnings": list(self.warnings),
+            **({"longitudinal": dict(self.longitudinal)} if self.longitudinal else {}),
         }
 
 
 def diagnose(regressors: pd.DataFrame, derived: dict | None = None) -> Identifiability:
-    """Diagnose a regressor table (columns beta, p, r, da, dr, ... or alpha, q, de, ...).
-    ``derived`` names columns that are functions of another ({"alpha2": "alpha"}): they are
-    left out and share the other's diagnosis."""
-    derived = {x: base for x, base in (derived or {}).items() if x in regressors.columns}
-    regressors = regressors.drop(columns=list(derived))
+    """Diagnose a regressor table (columns beta, p, r, da, dr, ... or alpha, alpha2, q, de, ...).
+    ``derived`` ({column: base}; default :data:`DERIVED_REGRESSORS`) names columns that are
+    functions of another: never merged with it, they share its fate."""
+    derived = {x: b for x, b in (DERIVED_REGRESSORS if derived is None else derived).items()
+               if x in regressors.columns and b in regressors.columns}
     X = regressors.to_numpy(dtype=float)
     names = list(regressors.columns)
     std = X.std(axis=0)
@@ -109,7 +125,8 @@ def diagnose(regressors: pd.DataFrame, derived: dict | None = None) -> Identifia
     Z = (X[:, live] - X[:, live].mean(axis=0)) / np.where(std[live] > 0, std[live], 1.0)
     cond_unmerged = condition_number(Z)
 
-    groups = _inseparable_groups(regressors, [names[i] for i in live], corr, warnings)
+    groups = _inseparable_groups(regressors, [names[i] for i in live], corr, warnings, derived)
+    longitudinal = _longitudinal_checks(regressors, [names[i] for i in live], Z, groups, warnings, derived)
     cond = condition_number(merge_groups(Z, [names[i] for i in live], groups)) if groups else cond_unmerged
     if np.isfinite(cond) and cond > 30:
         merged = (f" with {', '.join(' + '.join(g['members']) for g in groups)} merged into one column"
@@ -125,10 +142,11 @@ def diagnose(regressors: pd.DataFrame, derived: dict | None = None) -> Identifia
                 "near-linear dependence among " + ", ".join(members)
                 + f" (singular value ratio {dep['singular_ratio']:.0f}): their derivatives trade off against each other"
             )
-    return Identifiability(corr, cond, unexcited, groups, warnings, vif, near, cond_unmerged, derived)
+    return Identifiability(corr, cond, unexcited, groups, warnings, vif, near, cond_unmerged, longitudinal, derived)
 
 
-def _inseparable_groups(regressors: pd.DataFrame, live: list[str], corr: pd.DataFrame, warnings: list) -> list[dict]:
+def _inseparable_groups(regressors: pd.DataFrame, live: list[str], corr: pd.DataFrame, warnings: list,
+                        derived: dict) -> list[dict]:
     """Groups of excited regressors that move together (the union of pairs with |correlation|
     above INSEPARABLE_CORRELATION), each with its members' ratios to the lead (first) member;
     a warning for each group and for each merely highly correlated pair."""
@@ -142,7 +160,11 @@ def _inseparable_groups(regressors: pd.DataFrame, live: list[str], corr: pd.Data
     for i, a in enumerate(live):
         for b in live[i + 1:]:
             rho = corr.loc[a, b]
-            if abs(rho) > INSEPARABLE_CORRELATION:
+            if derived.get(a) == b or derived.get(b) == a:
+                if abs(rho) > HIGH_CORRELATION:
+                    warnings.append(f"{a} and {b} are highly correlated ({rho:+.3f}) over the range flown: "
+                                    f"the derivatives of {a} and {b} (CD_alpha, CD_alpha2) trade off")
+            elif abs(rho) > INSEPARABLE_CORRELATION:
                 parent[find(b)] = find(a)
             elif abs(rho) > HIGH_CORRELATION:
                 warnings.append(f"{a} and {b} are highly correlated ({rho:+.3f}): their derivatives are poorly separated")
@@ -158,9 +180,71 @@ def _inseparable_groups(regressors: pd.DataFrame, live: list[str], corr: pd.Data
             xm = regressors[m].to_numpy(dtype=float)
             ratios[m] = float((xm - xm.mean()) @ x0 / (x0 @ x0))  # x_m ~ k x_lead
         groups.append({"members": members, "ratios": ratios})
+        example = "Cm" if "alpha" in live else "Cl"
         warnings.append(f"inputs {' and '.join(members)} cannot be told apart: only combinations such as "
-                        f"{Identifiability(corr, float('nan')).combination_name('Cl', groups[-1])} are identifiable")
+                        f"{Identifiability(corr, float('nan')).combination_name(example, groups[-1])} are identifiable")
     return groups
+
+
+def _longitudinal_checks(regressors: pd.DataFrame, live: list[str], Z: np.ndarray, groups: list, warnings: list,
+                         derived: dict) -> dict:
+    """The longitudinal checks of the module docstring on a table with alpha, q (and de,
+    alphadot): a record of what was found (empty for other tables); warnings and, for an
+    inseparable alphadot, its group (q, alphadot) appended in place."""
+    if not {"alpha", "q"} <= set(live):
+        return {}
+    out = {}
+    core = [x for x in live if x != "alphadot" and x not in derived]
+    Zc = Z[:, [live.index(x) for x in core]]
+    vif = variance_inflation(Zc, core)
+    rho = float(np.corrcoef(regressors["alpha"], regressors["q"])[0, 1])
+    out["short_period"] = {"alpha_q_correlation": rho, "variance_inflation_q": vif["q"],
+                           "condition_number": condition_number(Zc)}
+    if vif["q"] > SHORT_PERIOD_VIF or abs(rho) > HIGH_CORRELATION:
+        out["short_period"]["poorly_determined"] = ["CL_q", "Cm_q"]
+        warnings.append(f"alpha and q cbar/(2V) move together (correlation {rho:+.3f}, variance inflation of q "
+                        f"{vif['q']:.0f}, condition number {out['short_period']['condition_number']:.0f}): "
+                        "CL_q and Cm_q are poorly determined; fly elevator inputs of several widths (3-2-1-1)")
+    if "alphadot" in live and not any("alphadot" in g["members"] for g in groups):
+        out["alphadot"] = _alphadot_group(regressors, live, Z, groups, warnings)
+    if "de" in live:
+        out["elevator"] = _elevator_shape(regressors["de"].to_numpy(dtype=float), warnings)
+    return out
+
+
+def _alphadot_group(regressors, live, Z, groups, warnings) -> dict:
+    """alphadot's variance inflation; above ALPHADOT_VIF the group (q, alphadot) with k the
+    coefficient of q in the regression of alphadot on the other regressors."""
+    vif = variance_inflation(Z, live)["alphadot"]
+    out = {"variance_inflation": vif}
+    if vif <= ALPHADOT_VIF:
+        return out
+    others = [x for x in live if x != "alphadot"]
+    A = np.column_stack([np.ones(len(regressors))] + [regressors[x].to_numpy(dtype=float) for x in others])
+    coef, *_ = np.linalg.lstsq(A, regressors["alphadot"].to_numpy(dtype=float), rcond=None)
+    k = float(coef[1 + others.index("q")])
+    group = {"members": ["q", "alphadot"], "ratios": {"q": 1.0, "alphadot": k},
+             "reason": f"are tied by the kinematics (variance inflation of alphadot {vif:.0f})"}
+    groups.append(group)
+    combination = Identifiability(pd.DataFrame(), float("nan")).combination_name("Cm", group)
+    out["combination"] = combination
+    warnings.append(f"Cm_q and Cm_alphadot cannot be told apart (alphadot follows q and alpha: variance inflation "
+                    f"{vif:.0f}); only {combination} is identifiable, separating them needs a special manoeuvre "
+                    "(alpha changed without pitch rate, e.g. vertical gusts or direct lift)")
+    return out
+
+
+def _elevator_shape(de: np.ndarray, warnings: list) -> dict:
+    """Whether the elevator left trim (its median) one way only; a warning if so."""
+    dev = de - np.median(de)
+    up, down = float(np.max(dev)), float(-np.min(dev))
+    big, small = max(up, down), min(up, down)
+    one_sided = big > 0 and small < ONE_SIDED * big
+    out = {"one_sided": bool(one_sided), "largest_excursion": big, "opposite_excursion": small}
+    if one_sided:
+        warnings.append("the elevator left trim one way only (a pulse): it barely excites the short period, so "
+                        "CL_q, Cm_q and Cm_de rest on the phugoid; fly an elevator 3-2-1-1 or doublet")
+    return out
 
 
 def condition_number(Z: np.ndarray) -> float:
@@ -216,6 +300,35 @@ def near_dependencies(Z: np.ndarray, names: list[str], ratio: float = 30.0) -> l
     return out
 
 
+def diagnose_models(regressors: pd.DataFrame, models: dict) -> dict:
+    """{coefficient: diagnosis of its own regressors} for ``models`` ({coefficient: regressor
+    names}); coefficients with the same regressors share one diagnosis."""
+    done, out = {}, {}
+    for coef, names in models.items():
+        key = tuple(names)
+        if key not in done:
+            done[key] = diagnose(regressors[list(key)])
+        out[coef] = done[key]
+    return out
+
+
+def diagnoses_to_dict(diagnoses: dict) -> dict:
+    """The diagnoses of :func:`diagnose_models` for an estimate's ``diagnostics["identifiability"]``:
+    the one diagnosis as it is where every coefficient shares it, else keyed by the
+    coefficients sharing each ("CL, Cm", "CD")."""
+    shared = {}
+    for coef, d in diagnoses.items():
+        shared.setdefault(id(d), ([], d))[0].append(coef)
+    if len(shared) == 1:
+        return next(iter(shared.values()))[1].to_dict()
+    return {", ".join(coefs): d.to_dict() for coefs, d in shared.values()}
+
+
+def diagnosis_warnings(diagnoses: dict) -> list[str]:
+    """The warnings of several diagnoses, each once, in order."""
+    return list(dict.fromkeys(w for d in diagnoses.values() for w in d.warnings))
+
+
 def mark_unidentifiable(parameters: dict, diagnosis: Identifiability) -> dict:
     """Flag the parameters of every unidentifiable regressor (std set to None) in place."""
     bad = diagnosis.unidentifiable()
@@ -225,51 +338,3 @@ def mark_unidentifiable(parameters: dict, diagnosis: Identifiability) -> dict:
             entry["identifiable"] = False
             entry["std"] = None
     return parameters
-
-
-# ---- which axis a record is a manoeuvre of -----------------------------------------------------
-def excited_axes(record: FlightRecord) -> tuple[str, ...]:
-    """The axes whose control inputs the record moves (std above :data:`MANOEUVRE_INPUT_STD`)."""
-    return tuple(a for a in AXES if any(record.has(c) and float(np.std(record[c])) > MANOEUVRE_INPUT_STD
-                                        for c in AXIS_INPUTS[a]))
-
-
-def axis_stage(method: str, axis: str) -> str:
-    """The record-validation stage of ``method`` on ``axis`` ("oem", "oem longitudinal", ...)."""
-    return method if axis == "lateral" else f"{method} {axis}"
-
-
-def records_by_axis(records, axis: str, method: str) -> tuple[dict, str, list[str]]:
-    """The records each axis is fitted on, validated for it, a sentence saying why, and warnings.
-
-    ``axis``: "lateral", "longitudinal", "both" (every record on the axes asked) or "auto":
-    each record on the axes whose inputs it moves (:func:`excited_axes`); a record that moves
-    none goes to the lateral axis if it has the aileron and rudder, else to the longitudinal
-    one, with a warning.
-    """
-    if axis not in AXIS_CHOICES:
-        raise FlightIDError(f"axis must be one of {', '.join(AXIS_CHOICES)}; got {axis!r}")
-    recs = list(records) if isinstance(records, (list, tuple)) else [records]
-    if not recs:
-        raise FlightIDError(f"no records given for {method}")
-    warnings = []
-    if axis != "auto":
-        axes = AXES if axis == "both" else (axis,)
-        chosen = {a: list(recs) for a in axes}
-        statement = f"axis {axis}, as asked"
-    else:
-        chosen = {a: [] for a in AXES}
-        why = []
-        for r in recs:
-            axes = excited_axes(r)
-            if not axes:
-                axes = ("lateral",) if r.has("da", "dr") else ("longitudinal",)
-                warnings.append(f"{r.name}: no control input moves by more than {MANOEUVRE_INPUT_STD / DEG:g} deg (std): "
-                                f"fitted as {axes[0]}")
-            for a in axes:
-                chosen[a].append(r)
-            why.append(f"{r.name}: {' and '.join(axes)}")
-        chosen = {a: rs for a, rs in chosen.items() if rs}
-        statement = ("axis auto, by the control inputs each record moves (std above "
-                     f"{MANOEUVRE_INPUT_STD / DEG:g} deg): " + "; ".join(why))
-    return {a: as_records(rs, axis_stage(method, a)) for a, rs in chosen.items()}, statement, warnings

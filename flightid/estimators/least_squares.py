@@ -1,11 +1,12 @@
-"""Equation-error least squares: each coefficient regressed on its model's regressors.
+"""Equation-error least squares of the lateral (Cy, Cl, Cn) and longitudinal (CL, CD, Cm) models.
 
-Lateral: Cy, Cl, Cn on beta, p s/V, r s/V, da, dr; longitudinal: CL and Cm on alpha,
-q cbar/(2V), de, CD on alpha, alpha^2, de (CONVENTIONS.md "Longitudinal"); the axes a record
-is fitted on are those it excites unless asked (``axis``). Per coefficient the linear model
-with intercept is fitted by ordinary least squares; the result carries standard errors and, per coefficient, R^2 and the
-residual statistics of :func:`flightid.statistics.residual_statistics`. Inputs
-the data cannot separate are fitted through their identifiable combination and flagged.
+Per coefficient the linear model of CONVENTIONS.md with intercept is fitted by ordinary
+least squares on that coefficient's own regressors (lateral: beta, p s/V, r s/V, da, dr;
+longitudinal: CL and Cm on alpha, q cbar/(2V), de, CD on alpha, alpha^2, de; optionally
+Cm_alphadot); the result carries standard errors and, per coefficient, R^2 and the residual
+statistics of :func:`flightid.statistics.residual_statistics`. The axes come from
+:func:`.axes.select_axes`. Inputs the data cannot separate (:mod:`.identifiability`, one
+diagnosis per set of regressors) are fitted through their identifiable combination and flagged.
 """
 
 from __future__ import annotations
@@ -16,10 +17,14 @@ import numpy as np
 
 from ..coefficients import stacked_tables
 from ..errors import FlightIDError
-from ..records import COEFFICIENTS, LONGITUDINAL_MODELS, REGRESSORS, Estimate, FlightRecord
+from ..records import Estimate, FlightRecord
 from ..statistics import residual_statistics
+from . import axes as ax
 from . import identifiability as ident
-from .base import Estimator, check_choice, combine_axes, used_records
+from .base import Estimator, combine_axes, used_records
+
+#: The optional longitudinal extra: Cm_alphadot on alphadot cbar/(2V).
+ALPHADOT = "alphadot"
 
 
 class LeastSquares(Estimator):
@@ -27,89 +32,98 @@ class LeastSquares(Estimator):
 
     Parameters
     ----------
-    regressors : the regressor names of the lateral linear model (default: beta, p, r, da, dr).
+    regressors : None (the contract's models), a list of regressor names of one axis (that of
+        its first name: each coefficient of that axis is regressed on them, e.g. a lateral
+        subset), or a dict {coefficient: [names]} for the coefficients to change.
     axis : "auto" (default: each record on the axes whose control inputs it moves, stated in
-        ``diagnostics["axis_selection"]``), "lateral", "longitudinal" or "both".
+        ``diagnostics["axis_selection"]``), "lateral", "longitudinal" or "both": :mod:`.axes`.
+    alphadot : add Cm_alphadot (alphadot cbar/(2V)) to the Cm model.
 
     Std of an estimate: its ordinary least-squares standard error.
     """
 
     method = "ls"
 
-    def __init__(self, regressors=REGRESSORS, axis="auto"):
+    def __init__(self, regressors=None, axis="auto", alphadot=False):
         self.regressors = regressors
         self.axis = axis
+        self.alphadot = alphadot
 
     def _checked_options(self) -> None:
-        check_choice("axis", self.axis, ident.AXIS_CHOICES)
-        if isinstance(self.regressors, str) or not all(isinstance(x, str) for x in self.regressors):
-            raise FlightIDError(f"regressors must be a list of names (known: {', '.join(REGRESSORS)})")
-        bad = [x for x in self.regressors if x not in REGRESSORS]
-        if bad:
-            raise FlightIDError(f"unknown regressor '{bad[0]}' (known: {', '.join(REGRESSORS)})")
+        ax.check_axis(self.axis)
+        if not isinstance(self.alphadot, bool):
+            raise FlightIDError(f"alphadot must be true or false; got {self.alphadot!r}")
+        for axis in ax.AXES:
+            self._models(axis)
+
+    def _models(self, axis: str) -> dict:
+        """{coefficient: regressors} of one axis with the options applied (checked)."""
+        models = ax.models(axis)
+        if axis == "longitudinal" and self.alphadot:
+            models["Cm"] = models["Cm"] + (ALPHADOT,)
+        given = self.regressors
+        if given is None:
+            return models
+        known = ax.regressors(axis) + ((ALPHADOT,) if axis == "longitudinal" else ())
+        if isinstance(given, dict):
+            every = ax.coefficients("lateral") + ax.coefficients("longitudinal")
+            unknown = [c for c in given if c not in every]
+            if unknown:
+                raise FlightIDError(f"regressors given for unknown coefficient '{unknown[0]}' (known: {', '.join(every)})")
+            changes = {c: names for c, names in given.items() if c in models}
+        else:  # a list: the regressors of the axis its first name belongs to
+            _check_names(given, ax.regressors("lateral") + ax.regressors("longitudinal") + (ALPHADOT,))
+            own = "lateral" if given and given[0] in ax.regressors("lateral") else "longitudinal"
+            changes = {c: given for c in models} if own == axis else {}
+        for c, names in changes.items():
+            _check_names(names, known)
+            models[c] = tuple(names)
+        return models
 
     def fit(self, records: FlightRecord | list[FlightRecord]) -> Estimate:
         started = time.perf_counter()
         self._checked_options()
-        by_axis, statement, warnings = ident.records_by_axis(records, self.axis, "ls")
-        parts = {a: (self._fit_lateral if a == "lateral" else _fit_longitudinal)(rs) for a, rs in by_axis.items()}
-        params, fit, axis_warnings, diagnostics = combine_axes(parts, statement)
-        return self._result(used_records(by_axis), params, started, fit=fit, warnings=warnings + axis_warnings,
-                            diagnostics=diagnostics)
+        choice = ax.select_axes(records, self.axis, "ls")
+        parts = {a: self._fit_axis(recs, a) for a, recs in choice.records.items()}
+        params, fit, warnings, diagnostics = combine_axes(parts, choice.statement)
+        return self._result(used_records(choice.records), params, started, fit=fit,
+                            warnings=choice.warnings + warnings, diagnostics=diagnostics)
 
-    def _fit_lateral(self, recs: list[FlightRecord]) -> tuple[dict, dict, list, dict]:
-        """Parameters, fit, warnings and diagnostics of Cy, Cl, Cn."""
-        regressors = tuple(self.regressors)
-        X, Y = stacked_tables(recs)
-        X = X[list(regressors)]
-        diagnosis = ident.diagnose(X)
-        bad = diagnosis.unidentifiable()
-        columns, groups, A = _design(X, regressors, diagnosis, "per coefficient")
-        n = len(A)
-        params, fit, combos = {}, {}, {}
-        for coef in COEFFICIENTS:
-            entries, fit[coef], found = _fit_coefficient(coef, A, Y[coef].to_numpy(), columns, groups,
-                                                         regressors, diagnosis)
+    def _fit_axis(self, recs: list[FlightRecord], axis: str) -> tuple[dict, dict, list, dict]:
+        """Parameters, fit, warnings and diagnostics of one axis's coefficients, each on its own
+        regressors (diagnosed per set of regressors: CD has no q, so a q moving with de does
+        not spoil CD_de)."""
+        models = self._models(axis)
+        extra = tuple(dict.fromkeys(x for names in models.values() for x in names if x == ALPHADOT))
+        X, Y = stacked_tables(recs, extra, axis)
+        diagnoses = ident.diagnose_models(X, models)
+        params, fit, combos, unident = {}, {}, {}, {}
+        for coef, names in models.items():
+            diagnosis = diagnoses[coef]
+            bad = diagnosis.unidentifiable()
+            columns, groups, A = _design(X, names, diagnosis, f"of {coef}")
+            entries, fit[coef], found = _fit_coefficient(coef, A, Y[coef].to_numpy(), columns, groups, names, diagnosis)
+            ident.mark_unidentifiable(entries, diagnosis)
+            for e in entries.values():
+                if e.get("identifiable", True):
+                    e.pop("identifiable", None)
             params.update(entries)
             combos.update(found)
-        ident.mark_unidentifiable(params, diagnosis)
-        for e in params.values():
-            if e.get("identifiable", True):
-                e.pop("identifiable", None)
-        diagnostics = {"identifiability": diagnosis.to_dict(), "samples": n}
+            unident.update({f"{coef}_{x}": why for x, why in bad.items() if x in names})
+        diagnostics = {"identifiability": ident.diagnoses_to_dict(diagnoses), "samples": int(len(X))}
         if combos:
             diagnostics["combinations"] = combos
-        if bad:
-            diagnostics["unidentifiable"] = {f"{c}_{x}": why for c in COEFFICIENTS for x, why in bad.items()}
-        return params, fit, list(diagnosis.warnings), diagnostics
+        if unident:
+            diagnostics["unidentifiable"] = unident
+        return params, fit, ident.diagnosis_warnings(diagnoses), diagnostics
 
 
-def _fit_longitudinal(recs: list[FlightRecord]) -> tuple[dict, dict, list, dict]:
-    """Parameters, fit, warnings and diagnostics of CL, CD, Cm, each on its own regressors
-    (diagnosed per coefficient: CD has no q, so a q moving with de does not spoil CD_de)."""
-    X, Y = stacked_tables(recs, axis="longitudinal")
-    params, fit, combos, unident, warnings = {}, {}, {}, {}, []
-    for coef, xs in LONGITUDINAL_MODELS.items():
-        diagnosis = ident.diagnose(X[list(xs)], derived={"alpha2": "alpha"})
-        bad = diagnosis.unidentifiable()
-        columns, groups, A = _design(X, xs, diagnosis, f"of {coef}")
-        entries, fit[coef], found = _fit_coefficient(coef, A, Y[coef].to_numpy(), columns, groups, xs, diagnosis)
-        ident.mark_unidentifiable(entries, diagnosis)
-        params.update(entries)
-        combos.update(found)
-        unident.update({f"{coef}_{x}": why for x, why in bad.items()})
-        warnings += [w for w in diagnosis.warnings if w not in warnings]
-        if coef == "CL":
-            identifiability = diagnosis.to_dict()
-    for e in params.values():
-        if e.get("identifiable", True):
-            e.pop("identifiable", None)
-    diagnostics = {"identifiability": identifiability, "samples": len(X)}
-    if combos:
-        diagnostics["combinations"] = combos
-    if unident:
-        diagnostics["unidentifiable"] = unident
-    return params, fit, warnings, diagnostics
+def _check_names(names, known) -> None:
+    if isinstance(names, str) or not isinstance(names, (list, tuple)) or not all(isinstance(x, str) for x in names):
+        raise FlightIDError(f"regressors must be a list of names (known: {', '.join(known)})")
+    bad = [x for x in names if x not in known]
+    if bad:
+        raise FlightIDError(f"unknown regressor '{bad[0]}' (known: {', '.join(known)})")
 
 
 def _design(X, regressors, diagnosis, what: str) -> tuple[list[str], list, np.ndarray]:

@@ -34,6 +34,7 @@ from ..errors import FlightIDError
 from ..records import LONGITUDINAL_PARAMETERS, PARAMETERS, Estimate, FlightRecord
 from ..statistics import residual_statistics
 from . import identifiability as ident
+from .axes import AXES, AXIS_CHOICES, select_axes
 from .axis_models import AXIS_MODELS
 from .base import Estimator, axis_diagnostics, check_choice, check_integer, check_number, combine_axes, used_records
 from .coefficient_fit import coefficient_fit
@@ -135,7 +136,7 @@ class OutputError(Estimator):
         self.axis = axis
 
     def _checked_options(self) -> None:
-        check_choice("axis", self.axis, ident.AXIS_CHOICES)
+        check_choice("axis", self.axis, AXIS_CHOICES)
         check_choice("noise_covariance", self.noise_covariance, ("diagonal", "full"))
         check_choice("sensitivities", self.sensitivities, ("central", "forward"))
         check_choice("kinematics", self.kinematics, KINEMATICS)
@@ -157,7 +158,8 @@ class OutputError(Estimator):
     def fit(self, records: FlightRecord | list[FlightRecord]) -> Estimate:
         started = time.perf_counter()
         self._checked_options()
-        by_axis, statement, warnings = ident.records_by_axis(records, self.axis, "oem")
+        choice = select_axes(records, self.axis, "oem")
+        by_axis, statement, warnings = choice.records, choice.statement, choice.warnings
         parts = {a: self._fit_axis(AXIS_MODELS[a], recs) for a, recs in by_axis.items()}
         params, fit, axis_warnings, diagnostics = combine_axes(parts, statement)
         return self._result(used_records(by_axis), params, started, fit=fit, warnings=warnings + axis_warnings,
@@ -802,7 +804,7 @@ def simulate_outputs(estimate: Estimate, record: FlightRecord, axis: str | None 
     the output biases and initial state the estimate found for that record (by name; for an
     estimate of another method or record: the measured initial state and no biases)."""
     if axis is not None:
-        check_choice("axis", axis, ident.AXES)
+        check_choice("axis", axis, AXES)
     axes = [axis] if axis else [a for a, m in AXIS_MODELS.items() if all(p in estimate.parameters for p in m.parameters)]
     out = {"t": record.t}
     for a in axes or ["lateral"]:  # neither axis complete: say what the lateral model lacks
