@@ -27,7 +27,7 @@ from ..errors import FlightIDError
 from ..records import (LONGITUDINAL_MODELS, LONGITUDINAL_PARAMETERS, PARAMETERS, REGRESSORS, STAGE_CHANNELS, FlightRecord,
                        as_records)
 from ..units import DEG
-from .base import check_choice
+from .base import check_choice, combine_axes, used_records
 
 AXES = ("lateral", "longitudinal")
 AXIS_CHOICES = ("auto",) + AXES + ("both",)
@@ -161,6 +161,18 @@ def select_axes(records, axis: str = "auto", method: str = "ls") -> AxisChoice:
                      + "; ".join(phrases))
     by_axis = {a: as_records(rs, axis_stage(method, a)) for a, rs in chosen.items()}
     return AxisChoice(by_axis, statement, warnings)
+
+
+def fit_axes(estimator, records, started: float, fit_axis):
+    """The estimate of ``estimator`` (its ``axis`` option and ``method``) on ``records``: each
+    axis :func:`select_axes` gives fitted by ``fit_axis(records, axis)`` -> (parameters, fit,
+    warnings, diagnostics), combined by :func:`~.base.combine_axes` (``started``: the
+    ``time.perf_counter()`` the fit's time counts from)."""
+    choice = select_axes(records, estimator.axis, estimator.method)
+    parts = {a: fit_axis(recs, a) for a, recs in choice.records.items()}
+    params, fit, warnings, diagnostics = combine_axes(parts, choice.statement)
+    return estimator._result(used_records(choice.records), params, started, fit=fit,
+                             warnings=choice.warnings + warnings, diagnostics=diagnostics)
 
 
 def _record_axes(rec: FlightRecord, method: str, warnings: list) -> tuple[tuple[str, ...], str]:

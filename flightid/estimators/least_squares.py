@@ -21,7 +21,7 @@ from ..records import Estimate, FlightRecord
 from ..statistics import residual_statistics
 from . import axes as ax
 from . import identifiability as ident
-from .base import Estimator, combine_axes, used_records
+from .base import Estimator
 
 #: The optional longitudinal extra: Cm_alphadot on alphadot cbar/(2V).
 ALPHADOT = "alphadot"
@@ -83,11 +83,7 @@ class LeastSquares(Estimator):
     def fit(self, records: FlightRecord | list[FlightRecord]) -> Estimate:
         started = time.perf_counter()
         self._checked_options()
-        choice = ax.select_axes(records, self.axis, "ls")
-        parts = {a: self._fit_axis(recs, a) for a, recs in choice.records.items()}
-        params, fit, warnings, diagnostics = combine_axes(parts, choice.statement)
-        return self._result(used_records(choice.records), params, started, fit=fit,
-                            warnings=choice.warnings + warnings, diagnostics=diagnostics)
+        return ax.fit_axes(self, records, started, self._fit_axis)
 
     def _fit_axis(self, recs: list[FlightRecord], axis: str) -> tuple[dict, dict, list, dict]:
         """Parameters, fit, warnings and diagnostics of one axis's coefficients, each on its own

@@ -34,9 +34,9 @@ from ..errors import FlightIDError
 from ..records import LONGITUDINAL_PARAMETERS, PARAMETERS, Estimate, FlightRecord
 from ..statistics import residual_statistics
 from . import identifiability as ident
-from .axes import AXES, AXIS_CHOICES, select_axes
+from .axes import AXES, AXIS_CHOICES, fit_axes
 from .axis_models import AXIS_MODELS
-from .base import Estimator, axis_diagnostics, check_choice, check_integer, check_number, combine_axes, used_records
+from .base import Estimator, axis_diagnostics, check_choice, check_integer, check_number
 from .coefficient_fit import coefficient_fit
 from .lateral_model import KINEMATICS
 
@@ -158,12 +158,7 @@ class OutputError(Estimator):
     def fit(self, records: FlightRecord | list[FlightRecord]) -> Estimate:
         started = time.perf_counter()
         self._checked_options()
-        choice = select_axes(records, self.axis, "oem")
-        by_axis, statement, warnings = choice.records, choice.statement, choice.warnings
-        parts = {a: self._fit_axis(AXIS_MODELS[a], recs) for a, recs in by_axis.items()}
-        params, fit, axis_warnings, diagnostics = combine_axes(parts, statement)
-        return self._result(used_records(by_axis), params, started, fit=fit, warnings=warnings + axis_warnings,
-                            diagnostics=diagnostics)
+        return fit_axes(self, records, started, lambda recs, a: self._fit_axis(AXIS_MODELS[a], recs))
 
     def _fit_axis(self, axis, recs: list[FlightRecord]) -> tuple[dict, dict, list, dict]:
         """Parameters, coefficient fit, warnings and diagnostics of one axis's model."""
