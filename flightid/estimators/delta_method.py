@@ -529,9 +529,7 @@ class DeltaMethod(Estimator):
 
     def _tables(self, recs: list[FlightRecord], axis: str = "lateral"):
         all_extra = sorted({x for c in ax.coefficients(axis) for x in self._extras(c)})
-        table_extra = [x for x in all_extra if x != "V"] + (["alphadot"] if axis == "longitudinal"
-                                                            and "alphadot" in self._diagnosis_models(axis)["Cm"]
-                                                            and "alphadot" not in all_extra else [])
+        table_extra = [x for x in all_extra if x != "V"]  # V is a record channel, not a regressor-table extra
         X_parts, Y_parts, by_parts, smoothing_log = [], [], [], []
         for rec in recs:
             if self.mode == "refined" and self.smoothing != "none":
