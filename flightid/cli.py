@@ -125,18 +125,21 @@ def build_parser() -> argparse.ArgumentParser:
                    help="reference values: an estimate file, or an object of parameter: number")
     _add_output(p, "output folder")
 
-    p = sub.add_parser("run", help="a data-reduction run described in a TOML file",
+    p = sub.add_parser("run", help="one data reduction described in a TOML file",
                        description="Records, reconstruction, methods, reference values and output folder from "
-                                   "CONFIG.toml; the whole file is checked before any work starts.")
+                                   "CONFIG.toml (the schema campaigns use too, with one data reduction); the "
+                                   "whole file is checked before any work starts.")
     p.add_argument("config", help="CONFIG.toml")
     _add_output(p, "output folder (default: the config's 'output')", required=False)
 
-    p = sub.add_parser("campaign", help="Monte-Carlo campaign or fleet reduction on Dask")
+    p = sub.add_parser("campaign", help="Monte-Carlo campaign or fleet reduction on Dask",
+                       description="Every data reduction of CONFIG.toml ([grid] and [[runs]] points, or the "
+                                   "[[records]] of a run config) by every method, on Dask, into one table.")
     p.add_argument("config", help="CONFIG.toml")
     p.add_argument("--scheduler", default=None, metavar="ADDRESS", help="existing Dask scheduler")
     p.add_argument("--workers", type=int, default=None, help="local workers (default: one per core)")
     p.add_argument("--resume", action="store_true", help="compute only the runs that are missing")
-    _add_output(p, "output folder")
+    _add_output(p, "output folder (default: the config's 'output')", required=False)
 
     p = sub.add_parser("campaign-report", help="figures and summary of a finished campaign")
     p.add_argument("results", help="campaign folder (or its results table)")
@@ -267,7 +270,7 @@ def cmd_compare(a) -> None:
 
 
 def cmd_run(a) -> None:
-    from .pipeline import run_config
+    from .runs import run_config
 
     run_config(a.config, force=a.force, output=a.output)
 
@@ -285,7 +288,7 @@ def cmd_campaign_report(a) -> None:
 
 
 def cmd_demo(a) -> None:
-    from .pipeline import run_demo
+    from .runs import run_demo
 
     run_demo(a.output, force=a.force)
 

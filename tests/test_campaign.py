@@ -13,8 +13,7 @@ from pathlib import Path
 import pytest
 
 from flightid.aircraft import attas_derivatives
-from flightid.campaign import (Campaign, build_table, execute_run, read_config, read_results, reproducible_part,
-                               summarize)
+from flightid.campaign import Campaign, build_table, execute_run, read_results, reproducible_part, summarize
 from flightid.cli import main
 from flightid.errors import FlightIDError
 from flightid.manoeuvres import preset
@@ -24,8 +23,7 @@ from flightid.simulation import simulate
 distributed = pytest.importorskip("distributed")
 
 SMALL = """
-[campaign]
-name = "test"
+title = "test"
 [grid]
 model = "lateral"
 case = "case5"
@@ -57,33 +55,40 @@ def write(tmp_path: Path, text: str, name="c.toml") -> Path:
 
 # ---- configuration ---------------------------------------------------------------------
 def test_grid_expands_in_order_with_seed_ranges(tmp_path):
-    info, runs, methods = read_config(write(tmp_path, SMALL))
-    assert info["name"] == "test"
+    campaign = Campaign.from_toml(write(tmp_path, SMALL))
+    runs = [r.records[0] for r in campaign.reductions]
+    assert campaign.name == "test"
     assert len(runs) == 2 * 4 + 1
-    assert [r.fields["noise_pct"] for r in runs[:8]] == [1.0] * 4 + [5.0] * 4
+    assert [r.source["noise_pct"] for r in runs[:8]] == [1.0] * 4 + [5.0] * 4
     assert [r.seed for r in runs[:4]] == [0, 1, 2, 3]
-    assert runs[-1].fields["speed_kts"] == 700.0
-    assert [m.label for m in methods] == ["ls"]
+    assert runs[-1].source["speed_kts"] == 700.0
+    assert [m.label for m in campaign.methods] == ["ls"]
 
 
 @pytest.mark.parametrize("text, message", [
-    (SMALL.replace("[grid]", "[grid]\nnoise = 1"), "unknown key 'noise' in [grid]"),
+    (SMALL.replace("[grid]", "[grid]\nnoise = 1"), "[grid]: unknown key 'noise'"),
     (SMALL.replace('method = "ls"', 'method = "ridge"'), "unknown method 'ridge'"),
     (SMALL.replace('case = "case5"\nnoise', 'case = "case9"\nnoise'), "unknown manoeuvre preset 'case9'"),
     (SMALL.replace("stop = 4", "stop = 0"), "seed range 0..0"),
     (SMALL.replace('model = "lateral"', 'model = "x15"'), "unknown model 'x15'"),
     (SMALL.replace("[[runs]]\ncase", "[[runs]]\nwibble = 1\ncase"), "unknown key 'wibble'"),
-    (SMALL.replace("[campaign]", "[campain]"), "unknown key 'campain'"),
-    (SMALL.replace('method = "ls"', 'method = "ls"\noptions = {mode = "paper"}'), "bad option for method 'ls'"),
+    (SMALL.replace('title = "test"', '[campain]\nname = "test"'), "unknown key 'campain'"),
+    (SMALL.replace('title = "test"', '[campaign]\nname = "test"'), "[campaign] is gone: write title ="),
+    (SMALL.replace('method = "ls"', 'method = "ls"\nmode = "paper"'), "unknown ls option 'mode'"),
     (SMALL.replace("noise_pct = [1.0, 5.0]", "noise_pct = [1.0, -5.0]"), "noise_pct must be between"),
     (SMALL.replace("speed_kts = 700.0\nnoise_pct = 1.0", "noise_pct = 5.0\nseed = 2"), "appears twice"),
-    (SMALL + "[[records]]\npath = 'nowhere/*.csv'\n", "no record matches 'nowhere/*.csv'"),
-    ("[grid]\ncase = 'case5'\n", "lists no methods"),
-    ("[grid\ncase = 'case5'\n", "malformed campaign file"),
+    (SMALL + "[[runs]]\npath = 'nowhere/*.csv'\n", "no record matches 'nowhere/*.csv'"),
+    ("[grid]\ncase = 'case5'\n", "no [[methods]]"),
+    ("[grid\ncase = 'case5'\n", "not valid TOML"),
+    (SMALL + "[[records]]\ncase = 5\n", "give [[records]] (one reduction of those records together) or [grid]"),
+    ("[[records]]\npath = 'f/*.csv'\n[[methods]]\nmethod = 'ls'\n", "[[records]] are reduced together"),
+    ("[[records]]\ncase = 5\nseed = {start = 0, stop = 3}\n[[methods]]\nmethod = 'ls'\n", "write [[runs]]"),
+    (SMALL.replace("noise_pct = 1.0\n[[methods]]", "noise_pct = 1.0\nwindows = [[0, 5]]\n[[methods]]"),
+     "unknown key 'windows'"),
 ])
 def test_bad_config_is_one_line_error(tmp_path, text, message):
     with pytest.raises(FlightIDError, match=re.escape(message)) as exc:
-        read_config(write(tmp_path, text))
+        Campaign.from_toml(write(tmp_path, text))
     assert "\n" not in str(exc.value)
 
 
@@ -97,8 +102,8 @@ def test_cli_bad_config_exits_2_before_starting(tmp_path, capsys):
 
 # ---- one run -------------------------------------------------------------------------------
 def test_run_is_pure_and_matches_a_direct_estimate(tmp_path):
-    campaign = Campaign([{"case": "case5", "noise_pct": 1.0, "seed": 3}], ["ls"])
-    args = (campaign.ids[0], campaign.runs[0].to_dict(), [m.to_dict() for m in campaign.methods])
+    campaign = Campaign.from_dict({"runs": [{"case": "case5", "noise_pct": 1.0, "seed": 3}], "methods": ["ls"]})
+    args = (campaign.ids[0], campaign.task(0))
     a, b = execute_run(*args), execute_run(*args)
     assert a["status"] == "ok" and a["estimates"][0]["rows"] == b["estimates"][0]["rows"]
     # the same numbers as simulating and estimating by hand
@@ -116,11 +121,11 @@ def test_run_is_pure_and_matches_a_direct_estimate(tmp_path):
 
 
 def test_failures_are_results_not_exceptions():
-    campaign = Campaign([{"case": "case5", "speed_kts": 700.0}, {"case": "case5", "duration": 0.4}], ["ls"])
-    methods = [m.to_dict() for m in campaign.methods]
-    sim = execute_run(campaign.ids[0], campaign.runs[0].to_dict(), methods)
+    campaign = Campaign.from_dict({"runs": [{"case": "case5", "speed_kts": 700.0}, {"case": "case5", "duration": 0.4}],
+                                   "methods": ["ls"]})
+    sim = execute_run(campaign.ids[0], campaign.task(0))
     assert sim["status"] == "failed" and sim["stage"] == "simulation" and "700 kn" in sim["message"]
-    short = execute_run(campaign.ids[1], campaign.runs[1].to_dict(), methods)  # 11 samples: too few for ls
+    short = execute_run(campaign.ids[1], campaign.task(1))  # 11 samples: too few for ls
     assert short["status"] == "failed" and short["stage"] == "estimate" and "too few samples" in short["message"]
     table = build_table([sim, short])
     assert list(table["status"]) == ["failed", "failed"] and list(table["parameter"]) == ["", ""]
@@ -182,8 +187,8 @@ def test_campaign_on_a_scheduler_resume_and_force(tmp_path, scheduler):
     assert table.equals(read_results(out))
     assert set(table["worker"]) - {""}  # recorded
     # every worker computed exactly what this process computes
-    for rid, spec in list(zip(campaign.ids, campaign.runs))[:3]:
-        local = build_table([execute_run(rid, spec.to_dict(), [m.to_dict() for m in campaign.methods])])
+    for k, rid in enumerate(campaign.ids[:3]):
+        local = build_table([execute_run(rid, campaign.task(k))])
         assert reproducible_part(local).equals(reproducible_part(table[table["run_id"] == rid].reset_index(drop=True)))
     # statistical sanity against the truth: least squares at 1 % noise finds Cl_p within 2 %
     s = first.summary.set_index(["noise_pct", "parameter"])
@@ -219,9 +224,9 @@ def test_record_campaign_with_globs_and_windows(tmp_path, scheduler):
     rec.write(tmp_path / "flights" / "f1")
     rec.write(tmp_path / "flights" / "f2")
     cfg = write(tmp_path, """
-[[records]]
+[[runs]]
 path = "flights/*.csv"
-windows = [[0.0, 12.0], [0.0, 20.0]]
+window = [[0.0, 12.0], [0.0, 20.0]]
 group = "sim 160 kn"
 [[methods]]
 method = "ls"
@@ -263,7 +268,7 @@ def test_cli_local_cluster_two_workers_same_numbers_as_scheduler(tmp_path, sched
 
 
 def test_workers_and_scheduler_are_exclusive(tmp_path):
-    campaign = Campaign([{"case": "case5"}], ["ls"])
+    campaign = Campaign.from_dict({"runs": [{"case": "case5"}], "methods": ["ls"]})
     with pytest.raises(FlightIDError, match="--workers sizes the local cluster"):
         campaign.run(tmp_path / "out", scheduler="tcp://127.0.0.1:1", workers=2, progress=False)
     with pytest.raises(FlightIDError, match="at least 1"):

@@ -1,9 +1,12 @@
 """``flightid run`` / ``flightid demo``: whole-config validation before any work, a small run on
-the 3-DOF model end to end, the shipped example configs, and the demo's fallbacks."""
+the 3-DOF model end to end, the shipped example configs parsed to what they say, the one
+schema's rules (paths, case names, method options, old-format hints), and the demo's numbers
+against the simulation's truth."""
 
 from __future__ import annotations
 
 import json
+import re
 import time
 from pathlib import Path
 
@@ -12,8 +15,8 @@ import pytest
 
 from flightid.errors import FlightIDError
 from flightid.manoeuvres import preset
-from flightid.pipeline import DEMO_CONFIG, RunConfig, run
 from flightid.records import PARAMETERS, Estimate
+from flightid.runs import DEMO_CONFIG, Config, read_config, reduction_records, run
 from flightid.simulation.lateral import simulate_lateral
 
 REPO = Path(__file__).resolve().parents[1]
@@ -54,12 +57,12 @@ def csv_record(tmp_path_factory):
 
 def test_small_run_end_to_end(tmp_path):
     out = tmp_path / "out"
-    cfg = RunConfig.from_toml(_write(tmp_path, SMALL.format(out=out.as_posix())))
+    cfg = read_config(_write(tmp_path, SMALL.format(out=out.as_posix())))
     res = run(cfg, progress=False)
     assert (out / "report.md").exists() and (out / "report.html").exists()
     assert (out / "records" / "c5.csv").exists() and (out / "run.json").exists()
     est = Estimate.read(out / "estimates" / "ls.json")
-    assert Path(est.record) == out / "records" / "c5.csv"
+    assert est.record == "c5" and Path(est.record_path) == out / "records" / "c5.csv"
     truth = res.truth
     assert truth is not None and truth["Cl_p"] == pytest.approx(-0.978)
     assert est.value("Cl_p") == pytest.approx(truth["Cl_p"], rel=0.02)
@@ -79,12 +82,16 @@ def test_small_run_end_to_end(tmp_path):
     ({"model": "wind-tunnel", "case": 5}, "unknown model"),
     ({"model": "lateral", "case": 5, "colour": "red"}, "unknown key 'colour'"),
     ({"path": "missing/flight.mat", "format": "attas"}, "record file not found"),
-    ({"case": 5}, "give either model"),
+    ({"model": "lateral", "case": 5, "path": "flight.mat"}, "give either model/case"),
+    ({"model": "lateral"}, "needs case = 1..7"),
+    ({"model": "lateral", "case": 5, "noise_pct": 120}, "noise_pct must be between 0 and 100"),
+    ({"model": "jsbsim", "case": 5, "nonlinear": {"Cn_beta3": 2.0}}, "nonlinear terms are for the 3-DOF"),
+    ({"model": "lateral", "case": 5, "sensors": "perfect"}, "neither a preset"),
 ])
 def test_bad_records_fail_in_one_line(tmp_path, patch, message):
     data = {"output": str(tmp_path / "o"), "records": [patch], "methods": [{"method": "ls"}]}
     with pytest.raises(FlightIDError, match=message) as exc:
-        RunConfig.from_dict(data, base_dir=tmp_path)
+        Config.from_dict(data, base_dir=tmp_path)
     assert "\n" not in str(exc.value)
 
 
@@ -102,14 +109,11 @@ def test_bad_records_fail_in_one_line(tmp_path, patch, message):
 def test_bad_sections_fail_in_one_line(tmp_path, section, message):
     data = {"output": str(tmp_path / "o"), "records": [{"model": "lateral", "case": 5}], "methods": [{"method": "ls"}]}
     data.update(section)
-    if "reconstruction" in section:
-        pytest.importorskip("flightid.reconstruction", reason="reconstruction not available")
     with pytest.raises(FlightIDError, match=message):
-        RunConfig.from_dict(data, base_dir=tmp_path)
+        Config.from_dict(data, base_dir=tmp_path)
 
 
 def test_window_outside_the_record_fails_before_the_estimators(tmp_path, csv_record, monkeypatch):
-    pytest.importorskip("flightid.importers", reason="importers not available")
     text = f"""
 output = "{(tmp_path / 'o').as_posix()}"
 [[records]]
@@ -121,7 +125,7 @@ windows = [[1.0, 6.0], [10.0, 40.0]]
 [[methods]]
 method = "ls"
 """
-    cfg = RunConfig.from_toml(_write(tmp_path, text))
+    cfg = read_config(_write(tmp_path, text))
     import flightid.estimators as E
 
     def no_estimation(*a, **k):
@@ -134,9 +138,6 @@ method = "ls"
 
 
 def test_windows_cut_real_records(tmp_path, csv_record):
-    pytest.importorskip("flightid.importers", reason="importers not available")
-    from flightid.pipeline import acquire_records
-
     text = f"""
 output = "{(tmp_path / 'o').as_posix()}"
 [[records]]
@@ -147,8 +148,8 @@ windows = [[1.0, 6.0], [8.0, 14.0]]
 [[methods]]
 method = "ls"
 """
-    cfg = RunConfig.from_toml(_write(csv_record, text, "windows.toml"))
-    recs, use, _ = acquire_records(cfg)
+    cfg = read_config(_write(csv_record, text, "windows.toml"))
+    recs, use = reduction_records(cfg.single())
     assert [r.name for r in recs] == ["flight_1", "flight_2"] and use == [True, True]
     assert recs[0].t[0] == pytest.approx(1.0) and recs[0].t[-1] == pytest.approx(6.0)
     assert recs[1].t[0] == pytest.approx(8.0) and recs[1].t[-1] == pytest.approx(14.0)
@@ -165,23 +166,91 @@ def test_cli_run_bad_config_is_one_line_and_quick(tmp_path, cli):
     assert not (tmp_path / "o").exists()
 
 
-@pytest.mark.parametrize("name", sorted(p.name for p in (REPO / "tools" / "configs").glob("*.toml")))
+#: What each shipped run config says: records (name, model or file, case, noise, sensors, seed,
+#: windows, estimate), method labels with their options, reconstruction options, reference.
+SHIPPED = {
+    "attas_ailrud1.toml": {
+        "records": [("elv1", "fAttasElv1.mat", "attas", [], False),
+                    ("ailrud1", "fAttasAilRud1.mat", "attas", [(50.08, 80.04), (110.16, 140.16)], True)],
+        "names": ["elv1", "ailrud1_1", "ailrud1_2"],
+        "methods": {"ls": ("ls", {}), "oem": ("oem", {"start": "ls"}),
+                    "delta-refined": ("delta", {"mode": "refined"}), "delta-paper": ("delta", {"mode": "paper"})},
+        "reconstruction": {"estimate_delays": True}, "reference": "ATTAS 160 kn (paper Ref. 9)"},
+    "jsbsim_case5.toml": {
+        "records": [("case5", "jsbsim", "case5", 0.0, "default", 1)],
+        "methods": {"ls": ("ls", {}), "oem": ("oem", {"start": "ls"}),
+                    "delta-paper": ("delta", {"mode": "paper"}), "delta-refined": ("delta", {"mode": "refined"})},
+        "reconstruction": {"estimate_delays": True, "max_delay": 0.4}},
+    "paper_case4.toml": {
+        "records": [("case4", "lateral", "case4", 0.0, None, 0)],
+        "methods": {"delta-paper": ("delta", {"mode": "paper"}), "oem": ("oem", {"start": "ls"}), "ls": ("ls", {})}},
+    "paper_case5.toml": {
+        "records": [("case5", "lateral", "case5", 0.0, None, 0)],
+        "methods": {"delta-paper": ("delta", {"mode": "paper", "seed": 0}),
+                    "delta-refined": ("delta", {"mode": "refined"}), "oem": ("oem", {"start": "ls"}),
+                    "ls": ("ls", {})}},
+    "paper_case7.toml": {
+        "records": [("case7", "lateral", "case7", 5.0, None, 7)],
+        "methods": {"delta-paper": ("delta", {"mode": "paper"}), "delta-refined": ("delta", {"mode": "refined"}),
+                    "oem": ("oem", {"start": "ls"}), "ls": ("ls", {})}},
+}
+
+
+def test_every_shipped_config_has_expectations():
+    assert sorted(p.name for p in (REPO / "tools" / "configs").glob("*.toml")) == sorted(SHIPPED)
+
+
+@pytest.mark.parametrize("name", sorted(SHIPPED))
 def test_shipped_configs_validate(name):
     path = REPO / "tools" / "configs" / name
-    text = path.read_text()
-    if "shared/reference/attas" in text and not ATTAS_DIR.exists():
+    want = SHIPPED[name]
+    if "shared/reference/attas" in path.read_text() and not ATTAS_DIR.exists():
         pytest.skip("ATTAS reference records not present beside the repository")
-    cfg = RunConfig.from_toml(path)
-    assert cfg.methods and cfg.records
+    cfg = read_config(path)
+    assert cfg.warnings == []  # converted: nothing deprecated left
+    red = cfg.single()
+    assert len(red.records) == len(want["records"])
+    for spec, exp in zip(red.records, want["records"]):
+        if spec.simulated:
+            assert (spec.name, spec.source["model"], spec.source["case"], spec.source["noise_pct"], spec.sensors,
+                    spec.seed) == exp
+            assert spec.source["speed_kts"] == 160.0 and spec.source["altitude_ft"] == 16000.0
+        else:  # a path relative to the config file, resolved to the file beside the repository
+            name_, file, fmt, windows, estimate = exp
+            assert (spec.name, Path(spec.source["path"]).name, spec.source["format"], spec.windows, spec.estimate) \
+                == (name_, file, fmt, windows, estimate)
+            assert Path(spec.source["path"]) == (ATTAS_DIR / file).resolve() and Path(spec.source["path"]).exists()
+    assert red.record_names() == want.get("names", [r[0] for r in want["records"]])
+    assert {m.label: (m.method, m.options) for m in cfg.methods} == want["methods"]
+    assert [m.label for m in cfg.methods] == list(want["methods"])  # in the file's order
+    assert cfg.reconstruction == want.get("reconstruction")
+    assert (cfg.reference or {}).get("label") == want.get("reference")
+    assert cfg.output == Path(f"flightid-{path.stem.replace('_', '-')}")
 
 
-def test_demo_config_validates_and_falls_back(monkeypatch):
-    cfg = RunConfig.from_dict(DEMO_CONFIG, source="demo")
-    assert [m.label for m in cfg.methods] == ["ls", "oem", "delta-paper", "delta-refined"]
-    assert cfg.records[0].model == "jsbsim" and cfg.reconstruction is not None
+def test_demo_config_is_jsbsim_case5_written_out():
+    """tools/configs/jsbsim_case5.toml says it is what the demo runs: the same reduction and methods."""
+    demo, shipped = Config.from_dict(DEMO_CONFIG, source="demo"), read_config(REPO / "tools" / "configs" / "jsbsim_case5.toml")
+    assert [m.to_dict() for m in demo.methods] == [m.to_dict() for m in shipped.methods]
+    assert demo.single().to_dict() == shipped.single().to_dict()
+    from flightid.reconstruction import FlightPathReconstruction
+
+    assert demo.reconstruction == {} and shipped.reconstruction["max_delay"] == 0.4  # the defaults, written out
+    assert vars(FlightPathReconstruction(**demo.reconstruction)) == vars(FlightPathReconstruction(**shipped.reconstruction))
 
 
+#: The demo's accuracy against the JSBSim truth (measured: median |error| ls 0.85 %, oem 0.34 %,
+#: delta-paper 3.6 %, delta-refined 0.32 %; the main derivatives within 1.1 % by ls, oem and
+#: delta-refined, within 4.3 % by delta-paper), with margins for another platform's rounding.
+DEMO_MEDIAN_ERROR_PCT = {"ls": 1.5, "oem": 0.8, "delta-paper": 5.0, "delta-refined": 0.8}
+DEMO_MAIN = ("Cy_beta", "Cl_beta", "Cl_p", "Cl_da", "Cn_beta", "Cn_r", "Cn_dr")
+DEMO_MAIN_ERROR_PCT = {"ls": 2.0, "oem": 1.5, "delta-paper": 6.0, "delta-refined": 1.5}
+
+
+@pytest.mark.slow
 def test_full_demo(tmp_path, cli):
+    from flightid.aircraft import attas_derivatives
+
     t0 = time.perf_counter()
     r = cli("demo", "-o", tmp_path / "demo", timeout=600)
     elapsed = time.perf_counter() - t0
@@ -190,16 +259,29 @@ def test_full_demo(tmp_path, cli):
     for f in ("report.md", "report.html", "parameters.png", "coefficients_case5.png", "output_fit_case5.png",
               "inputs_case5.png", "delta_delta-paper_Cl.png", "delta_delta-refined_Cl.png"):
         assert (out / f).exists(), f
+    truth = attas_derivatives(160.0)
     csv = pd.read_csv(out / "parameters.csv", index_col=0)
-    for lab in ("ls", "oem", "delta-paper", "delta-refined"):
+    assert csv["truth"].to_dict() == pytest.approx(truth, abs=1e-12)  # the JSBSim model's own tables
+    summary = pd.read_csv(out / "summary.csv", index_col=0)
+    for lab, limit in DEMO_MEDIAN_ERROR_PCT.items():
         assert csv[lab].notna().all(), lab
-    assert "report:" in r.stdout and "Cn_dr" in r.stdout
+        assert summary.loc[lab, "median |error| %"] < limit, lab
+        for p in DEMO_MAIN:
+            assert abs(csv.loc[p, lab] / truth[p] - 1) < DEMO_MAIN_ERROR_PCT[lab] / 100, (lab, p)
+        assert min(summary.loc[lab, c] for c in ("R2 Cy", "R2 Cl", "R2 Cn")) > 0.99
+    # what it prints is what it wrote: the table's Cl_p row holds the truth and each estimate
+    row = next(line for line in r.stdout.splitlines() if line.startswith("Cl_p"))
+    printed = [float(x) for x in re.sub(r"\([^)]*\)", " ", row).split()[1:6]]
+    assert printed == pytest.approx([truth["Cl_p"]] + [csv.loc["Cl_p", lab] for lab in
+                                                        ("ls", "oem", "delta-paper", "delta-refined")], abs=6e-5)
+    assert "report:" in r.stdout
     files = [p for p in out.rglob("*") if p.is_file()]
     assert all(p.stat().st_size > 0 for p in files)
     assert not [p for p in files if p.name.endswith(".tmp")]  # every output written atomically
     assert elapsed < 240
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(not ATTAS_DIR.exists(), reason="ATTAS reference records not present beside the repository")
 def test_attas_window_outside_the_record_via_cli(tmp_path, cli):
     text = (REPO / "tools" / "configs" / "attas_ailrud1.toml").read_text()
@@ -216,7 +298,7 @@ def test_attas_window_outside_the_record_via_cli(tmp_path, cli):
 def test_reconstruction_section_against_the_true_sensor_errors():
     from types import SimpleNamespace
 
-    from flightid.pipeline import reconstruction_section
+    from flightid.runs import reconstruction_section
 
     recon = SimpleNamespace(bias={"ay": -0.042, "beta": 0.01}, scale={"beta": 1.03}, delay={"beta": 0.12, "V": 0.0},
                             std={"bias": {"ay": 0.01, "beta": float("nan")}, "scale": {}, "delay": {}})

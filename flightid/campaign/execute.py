@@ -1,25 +1,61 @@
-"""One campaign run as a pure function of its spec: simulate (or read) -> sensors -> estimate by
-each method -> result rows. It runs on any Dask worker (or in-process) and gives the same
-numbers everywhere: all randomness comes from the spec's seed.
+"""One campaign run as a pure function of its task: the data reduction of :mod:`flightid.runs`
+(make or load the records, reconstruct them, estimate by each method) turned into result rows.
+It runs on any Dask worker (or in-process) and gives the same numbers everywhere: all
+randomness comes from the specs' seeds.
 
-A failure is part of the result, not an exception: a simulation or record that cannot be
-produced fails every method of the run; an estimator that raises fails only its own rows.
+A failure is part of the result, not an exception: records that cannot be made, or a
+reconstruction that fails, fail every method of the run; an estimator that raises fails only
+its own rows.
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
+import math
 import os
 import socket
 import time
 
 from ..errors import FlightIDError
 from ..records import PARAMETERS
-from .config import MethodSpec, RunSpec
+from ..runs.config import MethodSpec, Reduction
+from ..runs.reduce import MethodFailure, estimate_each, reconstruct, reduction_records
 
 #: Keys of a method's diagnostics that vary from one execution to the next and so stay out
 #: of the (reproducible) diagnostics column.
 _VOLATILE = ("time", "timing", "elapsed", "worker", "host", "pid")
+
+
+def task(reduction: Reduction, methods: list[MethodSpec], reconstruction: dict | None, truth: bool = True) -> dict:
+    """The JSON-ready description a worker needs to carry out one reduction."""
+    return {"reduction": reduction.to_dict(), "methods": [m.to_dict() for m in methods],
+            "reconstruction": reconstruction, "truth": truth}
+
+
+def run_id(reduction: Reduction, methods: list[MethodSpec], reconstruction: dict | None = None) -> str:
+    """Stable id of a run: readable label + hash of the reduction, the methods and the
+    reconstruction, so that a changed run never reuses an old result."""
+    what = {"run": reduction.to_dict(), "methods": [m.to_dict() for m in methods]}
+    if reconstruction is not None:
+        what["reconstruction"] = reconstruction
+    digest = hashlib.sha1(json.dumps(what, sort_keys=True, separators=(",", ":")).encode()).hexdigest()[:10]
+    safe = "".join(c if c.isalnum() or c in "._-" else "-" for c in reduction.label())
+    return f"{safe}-{digest}"
+
+
+def condition(reduction: Reduction) -> dict:
+    """The flat run fields of the results table: the first record's simulation fields, the
+    record files, the window (where there is exactly one), the group and the seed."""
+    first = reduction.records[0]
+    paths = [r.source["path"] for r in reduction.records if not r.simulated]
+    windows = [w for r in reduction.records for w in r.windows]
+    out = {"kind": "simulation" if first.simulated else "record", "sensors": first.sensors,
+           "path": "; ".join(paths) or None, "window": list(windows[0]) if len(windows) == 1 else None,
+           "group": reduction.group, "seed": reduction.seed}
+    if first.simulated:
+        out.update(first.source)
+    return out
 
 
 def _message(exc: BaseException) -> str:
@@ -39,55 +75,39 @@ def worker_name() -> str:
         return f"{socket.gethostname()}:{os.getpid()}"
 
 
-def make_record(spec: RunSpec):
-    """The run's flight record: simulated (with noise and sensor errors) or read and windowed."""
-    f = spec.fields
-    if spec.kind == "record":
-        from ..records import FlightRecord
-
-        record = FlightRecord.read(f["path"])
-        if f.get("window"):
-            record = record.window(*f["window"])
-        return record
-    from ..manoeuvres import preset
-    from ..simulation import simulate
-
-    manoeuvre = preset(f["case"])
-    opts = dict(speed_kts=f["speed_kts"], altitude_ft=f["altitude_ft"], rate_hz=f["rate_hz"],
-                duration=f["duration"], noise_pct=f["noise_pct"], seed=spec.seed)
-    if f["noise_pct"] is None:
-        opts["noise_pct"] = manoeuvre.noise_pct
-    if f.get("nonlinear"):
-        opts["nonlinear"] = dict(f["nonlinear"])
-    record = simulate(manoeuvre, f["model"], **opts)
-    if f.get("sensors"):
-        from ..sensors import apply_sensors
-
-        record = apply_sensors(record, f["sensors"], seed=spec.seed)
-    return record
-
-
 def _scalar_diagnostics(diag: dict) -> str:
     keep = {k: v for k, v in sorted(diag.items())
             if isinstance(v, (bool, int, float, str)) and not any(w in k.lower() for w in _VOLATILE)}
     return json.dumps(keep, sort_keys=True, default=str)
 
 
-def estimate_rows(estimate, truth: dict) -> list[dict]:
-    """One row per parameter of an estimate: value, std, truth, error, identifiable, fit summary."""
-    diag = estimate.diagnostics or {}
+def _fit_statistics(estimate) -> dict:
+    """The estimate's fit statistics keyed by coefficient (the result contract, ``Estimate.fit``)."""
     fits = estimate.fit if isinstance(estimate.fit, dict) else {}
-    warnings = "; ".join(str(w) for w in estimate.warnings or [])
-    summary = _scalar_diagnostics(diag)
+    if not fits:  # estimators before the shared result contract kept them in the diagnostics
+        old = (estimate.diagnostics or {}).get("fit")
+        fits = old if isinstance(old, dict) else {}
+    return fits
+
+
+def _warnings(estimate) -> list:
+    return list(estimate.warnings or (estimate.diagnostics or {}).get("warnings", []) or [])
+
+
+def estimate_rows(estimate, truth: dict, extra_warnings=()) -> list[dict]:
+    """One row per parameter of an estimate: value, std, truth, error, identifiable, fit summary."""
+    fits = _fit_statistics(estimate)
+    warnings = "; ".join(str(w) for w in list(extra_warnings) + _warnings(estimate))
+    summary = _scalar_diagnostics(estimate.diagnostics or {})
     names = [p for p in PARAMETERS if p in estimate.parameters]
     names += sorted(set(estimate.parameters) - set(names))
     rows = []
     for p in names:
         e = estimate.parameters[p]
-        value = e.get("value")
-        std = e.get("std")
+        value, std = e.get("value"), e.get("std")
         t = truth.get(p) if truth else None
-        fit = fits.get(p.split("_", 1)[0], {}) if isinstance(fits, dict) else {}
+        fit = fits.get(p.split("_", 1)[0])
+        fit = fit if isinstance(fit, dict) else {}
         rows.append({
             "parameter": p,
             "estimate": None if value is None else float(value),
@@ -95,49 +115,84 @@ def estimate_rows(estimate, truth: dict) -> list[dict]:
             "truth": None if t is None else float(t),
             "error": None if (t is None or value is None) else float(value) - float(t),
             "identifiable": bool(e.get("identifiable", True)),
-            "fit_R2": fit.get("R2") if isinstance(fit, dict) else None,
-            "fit_residual_std": fit.get("residual_std") if isinstance(fit, dict) else None,
+            "fit_R2": fit.get("R2"),
+            "fit_residual_std": fit.get("residual_std"),
             "warnings": warnings,
             "diagnostics": summary,
         })
     return rows
 
 
-def execute_run(run_id: str, spec_dict: dict, method_dicts: list[dict]) -> dict:
-    """Run one campaign run; returns a JSON-ready dict (spec, status, rows, timings, worker)."""
-    from ..estimators import make_estimator
+def _fit_time(estimate, measured: float) -> float:
+    t = getattr(estimate, "timing_s", None)
+    return float(t) if isinstance(t, (int, float)) and math.isfinite(t) else measured
 
-    t_start = time.perf_counter()
-    spec = RunSpec(spec_dict["kind"], {k: v for k, v in spec_dict.items() if k != "kind"})
-    methods = [MethodSpec(m["method"], m["label"], m.get("options", {})) for m in method_dicts]
-    result = {"run_id": run_id, "spec": spec_dict, "methods": method_dicts, "status": "ok",
-              "stage": "", "message": "", "estimates": [], "worker": worker_name()}
-    try:
-        t0 = time.perf_counter()
-        record = make_record(spec)
-        sim_time = time.perf_counter() - t0
-    except Exception as exc:  # the run's own failure, recorded in the table
-        result.update(status="failed", stage="simulation" if spec.kind == "simulation" else "record",
-                      message=_message(exc), timing={"sim_time_s": time.perf_counter() - t0,
-                                                      "run_time_s": time.perf_counter() - t_start})
-        return result
-    # The truth is for the error columns only; the estimators get the record, and never read it.
-    truth = dict(record.meta.get("truth") or {})
-    failed = 0
+
+def _method_entries(estimates: dict, methods: list[MethodSpec], seed: int, truth: dict, notes: list,
+                    fit_times: dict) -> list[dict]:
+    entries = []
     for m in methods:
-        entry = {"method": m.label, "estimator": m.method, "options": json.dumps(m.options_for(spec.seed), sort_keys=True),
+        got = estimates[m.label]
+        entry = {"method": m.label, "estimator": m.method, "options": json.dumps(m.options_for(seed), sort_keys=True),
                  "status": "ok", "message": "", "rows": []}
+        if isinstance(got, MethodFailure):
+            entry.update(status="failed", message=_message(got.error), fit_time_s=got.timing_s)
+        else:
+            entry.update(rows=estimate_rows(got, truth, notes), fit_time_s=_fit_time(got, fit_times.get(f"estimate: {m.label}", math.nan)))
+        entries.append(entry)
+    return entries
+
+
+def _stage(result: dict, stage: str, func, timing: dict, key: str):
+    """Run a stage of the reduction; on failure mark the whole run failed in that stage."""
+    t0 = time.perf_counter()
+    try:
+        return func()
+    except Exception as exc:  # the run's own failure, recorded in the table
+        result.update(status="failed", stage=stage, message=_message(exc))
+        return None
+    finally:
+        timing[key] = time.perf_counter() - t0
+
+
+def execute_run(rid: str, spec: dict) -> dict:
+    """Carry out one campaign run (a :func:`task`); returns a JSON-ready dict (conditions,
+    status, rows, timings, worker)."""
+    t_start = time.perf_counter()
+    reduction = Reduction.from_dict(spec["reduction"])
+    methods = [MethodSpec.from_dict(m) for m in spec["methods"]]
+    result = {"run_id": rid, "spec": condition(reduction), "methods": spec["methods"], "status": "ok",
+              "stage": "", "message": "", "estimates": [], "worker": worker_name()}
+    timing = result["timing"] = {}
+    first_stage = "simulation" if reduction.records[0].simulated else "record"
+    made = _stage(result, first_stage, lambda: reduction_records(reduction), timing, "sim_time_s")
+    notes = []
+    if made is not None and spec.get("reconstruction") is not None:
+        fitted = _stage(result, "reconstruction", lambda: reconstruct(made[0], spec["reconstruction"]), timing,
+                        "reconstruction_time_s")
+        made = None if fitted is None else (fitted[1], made[1])
+        notes = [] if fitted is None else [f"[reconstruction] {w}" for w in fitted[0].warnings]
+    if made is not None:
+        records, use = made
+        used = [r for r, u in zip(records, use) if u]
+        # The truth is for the error columns only; the estimators get the records and never read it.
+        truth = dict(used[0].meta.get("truth") or {}) if spec.get("truth", True) else {}
+        fit_times: dict = {}
+        estimates = estimate_each(used, methods, reduction.seed, stage=_timer(fit_times), keep_failures=True)
+        result["estimates"] = _method_entries(estimates, methods, reduction.seed, truth, notes, fit_times)
+        failed = [e for e in result["estimates"] if e["status"] != "ok"]
+        if failed:
+            result.update(status="failed" if len(failed) == len(methods) else "partial", stage="estimate",
+                          message="; ".join(f"{e['method']}: {e['message']}" for e in failed))
+    timing["run_time_s"] = time.perf_counter() - t_start
+    return result
+
+
+def _timer(times: dict):
+    def stage(name, func):
         t0 = time.perf_counter()
         try:
-            estimate = make_estimator(m.method, **m.options_for(spec.seed)).fit(record)
-            entry["rows"] = estimate_rows(estimate, truth)
-        except Exception as exc:
-            entry.update(status="failed", message=_message(exc))
-            failed += 1
-        entry["fit_time_s"] = time.perf_counter() - t0
-        result["estimates"].append(entry)
-    if failed:
-        result.update(status="failed" if failed == len(methods) else "partial", stage="estimate",
-                      message="; ".join(f"{e['method']}: {e['message']}" for e in result["estimates"] if e["message"]))
-    result["timing"] = {"sim_time_s": sim_time, "run_time_s": time.perf_counter() - t_start}
-    return result
+            return func()
+        finally:
+            times[name] = time.perf_counter() - t0
+    return stage

@@ -19,6 +19,7 @@ import json
 import logging
 import os
 import shutil
+import sys
 import time
 import warnings
 from dataclasses import dataclass, field
@@ -28,8 +29,8 @@ import pandas as pd
 
 from ..errors import FlightIDError
 from ..records import atomic_write, to_json
-from .config import MethodSpec, RunSpec, check_unique, parse_methods, parse_runs, read_config, run_id
-from .execute import execute_run
+from ..runs.config import Config, read_config
+from .execute import execute_run, run_id, task
 from .table import FLOAT_COLUMNS, build_table, honesty_overview, summarize
 
 #: Environment of local worker processes: one thread each, so that results do not depend on
@@ -53,6 +54,8 @@ class CampaignResult:
     stale: list = field(default_factory=list)      # run files on disk that belong to no run of this campaign
     wall_time_s: float = 0.0      # the whole call, cluster start and table writing included
     compute_s: float = 0.0        # from the first submission to the last result (workers warm)
+    startup_s: float = 0.0        # cluster start and warm-up of the workers
+    results_file: Path | None = None   # results.parquet, or results.csv without pyarrow
     workers: int = 0
 
     @property
@@ -103,34 +106,35 @@ def default_workers() -> int:
 
 
 class Campaign:
-    """A Monte-Carlo campaign or fleet reduction: runs x methods, executed on Dask.
+    """A Monte-Carlo campaign or fleet reduction: the data reductions of a config (one per
+    grid point), each estimated by every method, executed on Dask.
 
-    Parameters
-    ----------
-    runs : run specs, or dicts of run fields (simulation: model, case, speed_kts, ...;
-           record: path, window/windows, group, seed); lists in a dict expand as a grid.
-    methods : method names or dicts {method, label, options}.
-    name : campaign name (for the report).
+    Build it from a file (:meth:`from_toml`), a dict of the same schema (:meth:`from_dict`)
+    or a checked :class:`~flightid.runs.config.Config`.
     """
 
-    def __init__(self, runs, methods=("ls",), name: str = "campaign", description: str = "", config: str = ""):
-        self.runs: list[RunSpec] = parse_runs(list(runs))
-        if not self.runs:
-            raise FlightIDError("a campaign needs at least one run")
-        check_unique(self.runs)
-        self.methods: list[MethodSpec] = parse_methods(list(methods))
-        self.name, self.description, self.config = name, description, config
-        self.ids = [run_id(r, self.methods) for r in self.runs]
+    def __init__(self, config: Config):
+        self.config = config
+        self.reductions = config.reductions
+        self.methods = config.methods
+        self.name = config.title or (Path(config.source).stem if config.source.endswith(".toml") else "campaign")
+        self.ids = [run_id(r, self.methods, config.reconstruction) for r in self.reductions]
 
     @classmethod
     def from_toml(cls, path: str | os.PathLike) -> "Campaign":
-        info, runs, methods = read_config(path)
-        return cls(runs, methods, name=info["name"], description=info["description"], config=info["config"])
+        return cls(read_config(path))
+
+    @classmethod
+    def from_dict(cls, data: dict, base_dir: str | os.PathLike = ".") -> "Campaign":
+        return cls(Config.from_dict(data, base_dir, "campaign"))
+
+    def task(self, i: int) -> dict:
+        return task(self.reductions[i], self.methods, self.config.reconstruction, self.config.truth)
 
     def describe(self) -> dict:
-        return {"name": self.name, "description": self.description, "config": self.config,
-                "methods": [m.to_dict() for m in self.methods],
-                "runs": [{"run_id": i, **r.to_dict()} for i, r in zip(self.ids, self.runs)]}
+        return {"name": self.name, "description": " ".join(self.config.description), "config": self.config.source,
+                "methods": [m.to_dict() for m in self.methods], "reconstruction": self.config.reconstruction,
+                "runs": [{"run_id": i, **r.to_dict()} for i, r in zip(self.ids, self.reductions)]}
 
     # ---- output folder ------------------------------------------------------------
     def _prepare(self, out: Path, resume: bool, force: bool) -> RunStore:
@@ -167,7 +171,7 @@ class Campaign:
             raise FlightIDError("--workers sizes the local cluster; with --scheduler the cluster's own workers run")
         store = self._prepare(out, resume, force)
         done = store.done()
-        todo = [(i, r) for i, r in zip(self.ids, self.runs) if i not in done]
+        todo = [(i, k) for k, i in enumerate(self.ids) if i not in done]
         reused = [i for i in self.ids if i in done]
         stale = sorted(done - set(self.ids))  # files of runs this campaign no longer has (config changed)
         computed, incomplete, n_workers = [], [], 0
@@ -177,89 +181,79 @@ class Campaign:
         result = self.collect(out, store)
         result.computed, result.reused, result.incomplete, result.stale = computed, reused, incomplete, stale
         result.wall_time_s, result.workers = time.perf_counter() - t_start, n_workers
-        result.compute_s = self.compute_s
+        result.compute_s, result.startup_s = self.compute_s, self.startup_s
         return result
 
     def _compute(self, todo, store: RunStore, scheduler, workers, progress):
-        from distributed import Client, LocalCluster, as_completed
-
+        """Run ``todo`` [(run id, index)] on the cluster; (computed, incomplete, number of workers)."""
         _quiet_dask()
-        method_dicts = [m.to_dict() for m in self.methods]
-        cluster = None
-        computed, incomplete = [], []
+        t_start = time.perf_counter()
+        client, cluster = _connect(scheduler, workers)
         try:
-            if scheduler:
-                try:
-                    client = Client(scheduler, timeout="10s")
-                except (OSError, TimeoutError) as exc:
-                    raise FlightIDError(f"cannot reach the Dask scheduler at {scheduler}: {_one_line(exc)}") from None
-            else:
-                n = workers or default_workers()
-                with warnings.catch_warnings():
-                    # The dashboard is off; dask still serves /health on 8787 and warns when
-                    # another cluster on the machine already has that port.
-                    warnings.filterwarnings("ignore", message="Port .* is already in use")
-                    cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                                           dashboard_address=None, silence_logs=logging.CRITICAL,
-                                           env=dict(WORKER_ENV))
-                client = Client(cluster)
-            try:
-                n_workers = len(client.scheduler_info(n_workers=-1).get("workers", {})) or (workers or 0)
-            except TypeError:  # older distributed without the n_workers argument
-                n_workers = len(client.scheduler_info().get("workers", {}))
-            t_warm = time.perf_counter()
-            # Import the toolkit (and load the compiled kernels) on every worker before the runs,
-            # so that the first runs do not carry it and the time estimate is right from the start.
-            try:
-                client.run(warm_up, sorted({m.method for m in self.methods}),
-                           sorted({r.fields["model"] for r in self.runs if r.kind == "simulation"}))
-            except Exception as exc:  # e.g. a remote worker without flightid installed
-                client.close()
-                raise FlightIDError(f"the Dask workers cannot run flightid: {_one_line(exc)}") from None
-            self.startup_s = time.perf_counter() - t_warm
+            n_workers = _worker_count(client, workers)
+            self._warm(client)
+            self.startup_s = time.perf_counter() - t_start
             t_compute = time.perf_counter()
-            futures = {}
-            for rid, spec in todo:
-                fut = client.submit(execute_run, rid, spec.to_dict(), method_dicts, key=f"flightid-run-{rid}",
-                                    pure=False)
-                futures[fut] = rid
-            bar = _progress_bar(len(todo), len(self.ids) - len(todo), progress)
-            failed = 0
             try:
-                for fut in as_completed(futures):
-                    rid = futures[fut]
-                    try:
-                        res = fut.result()
-                    except Exception as exc:  # the machinery failed (e.g. KilledWorker): leave it for --resume
-                        incomplete.append(rid)
-                        if bar is not None:
-                            bar.write(f"run {rid} not completed ({type(exc).__name__}); --resume will retry it")
-                        continue
-                    finally:
-                        fut.release()
-                    store.write(res)
-                    computed.append(rid)
-                    failed += res["status"] != "ok"
-                    if bar is not None:
-                        bar.set_postfix(failed=failed, refresh=False)
-                        bar.update(1)
+                computed, incomplete = self._gather(client, todo, store, progress)
             finally:
                 self.compute_s = time.perf_counter() - t_compute
-                if bar is not None:
-                    bar.close()
-                for fut in futures:
-                    if not fut.done():
-                        fut.cancel()
-                client.close()
         except KeyboardInterrupt:
             n = len(store.done())
             print(f"flightid: campaign interrupted; {n} of {len(self.ids)} runs are saved in {store.dir}; "
                   "run again with --resume to finish it", flush=True)
             raise
         finally:
+            client.close()
             if cluster is not None:
                 cluster.close()
         return computed, incomplete, n_workers
+
+    def _warm(self, client) -> None:
+        """Import the toolkit and load the compiled kernels on every worker before the runs, so
+        that no run carries it and the first runs are as fast as the others."""
+        models = sorted({r.source["model"] for red in self.reductions for r in red.records if r.simulated})
+        try:
+            client.run(warm_up, sorted({m.method for m in self.methods}), models,
+                       self.config.reconstruction is not None)
+        except Exception as exc:  # e.g. a remote worker without flightid installed
+            raise FlightIDError(f"the Dask workers cannot run flightid: {_one_line(exc)}") from None
+
+    def _gather(self, client, todo, store: RunStore, progress: bool):
+        """Submit the runs, longest first (so that no long run is left alone at the end), and
+        write each result as it arrives."""
+        from distributed import as_completed
+
+        order = sorted(todo, key=lambda item: -expected_cost(self.reductions[item[1]]))
+        futures = {client.submit(execute_run, rid, self.task(k), key=f"flightid-run-{rid}", pure=False): rid
+                   for rid, k in order}
+        bar = _progress_bar(len(todo), len(self.ids) - len(todo), progress)
+        computed, incomplete, failed = [], [], 0
+        try:
+            for fut in as_completed(futures):
+                rid = futures[fut]
+                try:
+                    res = fut.result()
+                except Exception as exc:  # the machinery failed (e.g. KilledWorker): leave it for --resume
+                    incomplete.append(rid)
+                    if bar is not None:
+                        bar.write(f"run {rid} not completed ({type(exc).__name__}); --resume will retry it")
+                    continue
+                finally:
+                    fut.release()
+                store.write(res)
+                computed.append(rid)
+                failed += res["status"] != "ok"
+                if bar is not None:
+                    bar.set_postfix(failed=failed, refresh=False)
+                    bar.update(1)
+        finally:
+            if bar is not None:
+                bar.close()
+            for fut in futures:
+                if not fut.done():
+                    fut.cancel()
+        return computed, incomplete
 
     # ---- results -------------------------------------------------------------------
     def collect(self, output_dir: str | os.PathLike, store: RunStore | None = None) -> CampaignResult:
@@ -272,14 +266,60 @@ class Campaign:
         summary = summarize(table)
         files = {out / SUMMARY_FILE: summary.to_csv(index=False, float_format="%.10g", lineterminator="\n")}
         try:
-            files[out / RESULTS_FILE] = table_bytes(table)
+            results_file = out / RESULTS_FILE
+            files[results_file] = table_bytes(table)
         except ImportError:  # no pyarrow: the same table as CSV (full float precision)
-            files[out / RESULTS_CSV] = table.to_csv(index=False, float_format="%.17g", lineterminator="\n")
+            results_file = out / RESULTS_CSV
+            files[results_file] = table.to_csv(index=False, float_format="%.17g", lineterminator="\n")
         atomic_write(files)
-        return CampaignResult(table, summary, out)
+        return CampaignResult(table, summary, out, results_file=results_file)
 
 
-def warm_up(methods=(), models=()) -> int:
+def _connect(scheduler: str | None, workers: int | None):
+    """(client, cluster): a client of the scheduler at ``scheduler``, or of a new local cluster
+    of ``workers`` single-threaded processes (the cluster None with a scheduler)."""
+    from distributed import Client, LocalCluster
+
+    if scheduler:
+        try:
+            return Client(scheduler, timeout="10s"), None
+        except (OSError, TimeoutError) as exc:
+            raise FlightIDError(f"cannot reach the Dask scheduler at {scheduler}: {_one_line(exc)}") from None
+    with warnings.catch_warnings():
+        # The dashboard is off; dask still serves /health on 8787 and warns when another
+        # cluster on the machine already has that port.
+        warnings.filterwarnings("ignore", message="Port .* is already in use")
+        cluster = LocalCluster(n_workers=workers or default_workers(), threads_per_worker=1, processes=True,
+                               dashboard_address=None, silence_logs=logging.CRITICAL, env=dict(WORKER_ENV))
+    return Client(cluster), cluster
+
+
+def _worker_count(client, workers: int | None) -> int:
+    try:
+        return len(client.scheduler_info(n_workers=-1).get("workers", {})) or (workers or 0)
+    except TypeError:  # older distributed without the n_workers argument
+        return len(client.scheduler_info().get("workers", {}))
+
+
+def expected_cost(reduction) -> float:
+    """A run's relative cost, for scheduling the long ones first: its number of samples."""
+    from ..manoeuvres import preset
+
+    total = 0.0
+    for r in reduction.records:
+        s = r.source
+        if r.simulated:
+            duration = s["duration"] if s["duration"] is not None else preset(s["case"]).duration
+            total += duration * s["rate_hz"]
+        else:
+            try:
+                total += os.path.getsize(s["path"]) / 100.0  # about 100 bytes a sample
+            except OSError:
+                pass
+    return total
+
+
+def warm_up(methods=(), models=(), reconstruction: bool = False) -> int:
     """Import what the runs need (run on each worker before the first task); returns the pid."""
     from importlib import import_module
 
@@ -289,6 +329,8 @@ def warm_up(methods=(), models=()) -> int:
         estimator_class(m)
     for model in models:
         import_module(f"flightid.simulation.{model}")
+    if reconstruction:
+        import_module("flightid.reconstruction")
     return os.getpid()
 
 
@@ -340,21 +382,33 @@ def _progress_bar(todo: int, already: int, enabled: bool):
                 dynamic_ncols=True, postfix={"failed": 0})
 
 
-def campaign_cli(args) -> None:
-    """``flightid campaign CONFIG.toml -o DIR [--scheduler ADDRESS] [--workers N] [--resume] [--force]``."""
+def campaign_cli(args) -> CampaignResult:
+    """``flightid campaign CONFIG.toml [-o DIR] [--scheduler ADDRESS] [--workers N] [--resume] [--force]``."""
     campaign = Campaign.from_toml(args.config)
-    out = Path(args.output)
-    print(f"campaign '{campaign.name}': {len(campaign.runs)} runs x {len(campaign.methods)} methods "
+    for w in campaign.config.warnings:
+        print(f"flightid: warning: {w}", file=sys.stderr)
+    if args.output is None and campaign.config.output is None:
+        raise FlightIDError(f"{args.config}: no output folder: give -o DIR or output = \"DIR\" in the file")
+    out = Path(args.output if args.output is not None else campaign.config.output)
+    print(f"campaign '{campaign.name}': {len(campaign.reductions)} runs x {len(campaign.methods)} methods "
           f"({', '.join(m.label for m in campaign.methods)})", flush=True)
     result = campaign.run(out, scheduler=args.scheduler, workers=args.workers, resume=args.resume,
                           force=args.force)
+    _print_outcome(result, out)
+    if result.incomplete:
+        raise FlightIDError(f"{len(result.incomplete)} runs were lost to worker failures; "
+                            "run again with --resume to compute them")
+    return result
+
+
+def _print_outcome(result: CampaignResult, out: Path) -> None:
     failed = result.failed_runs
     if result.stale:
         print(f"note: {len(result.stale)} run files in {out / RUNS_DIR} belong to no run of this campaign "
               "(runs or methods changed); they are left out of the table")
     print(f"{len(result.computed)} runs computed, {len(result.reused)} reused, {len(failed)} failed, "
-          f"in {result.wall_time_s:.1f} s" + (f" on {result.workers} workers (runs {result.compute_s:.1f} s)"
-                                           if result.workers else ""))
+          f"in {result.wall_time_s:.1f} s" + (f" on {result.workers} workers (start-up {result.startup_s:.1f} s, "
+                                           f"runs {result.compute_s:.1f} s)" if result.workers else ""))
     for rid in failed[:5]:
         msg = result.table.loc[(result.table["run_id"] == rid) & (result.table["status"] == "failed"), "message"]
         print(f"  failed: {rid}: {msg.iloc[0]}")
@@ -365,7 +419,4 @@ def campaign_cli(args) -> None:
         with pd.option_context("display.width", 160, "display.max_columns", 20):
             print("honesty ratio (mean reported std / actual spread) over the parameters:")
             print(overview.to_string(index=False, float_format=lambda x: f"{x:.3g}"))
-    print(f"wrote {out / RESULTS_FILE} ({len(result.table)} rows) and {out / SUMMARY_FILE}")
-    if result.incomplete:
-        raise FlightIDError(f"{len(result.incomplete)} runs were lost to worker failures; "
-                            "run again with --resume to compute them")
+    print(f"wrote {result.results_file} ({len(result.table)} rows) and {out / SUMMARY_FILE}")

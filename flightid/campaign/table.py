@@ -25,12 +25,12 @@ ROW_COLUMNS = ["parameter", "estimate", "std", "truth", "error", "identifiable",
                "warnings", "diagnostics"]
 STATUS_COLUMNS = ["status", "stage", "message"]
 #: Columns that differ between executions of the same run (where and how fast it ran).
-TIMING_COLUMNS = ["sim_time_s", "fit_time_s", "run_time_s", "worker"]
+TIMING_COLUMNS = ["sim_time_s", "reconstruction_time_s", "fit_time_s", "run_time_s", "worker"]
 COLUMNS = CONDITION_COLUMNS + METHOD_COLUMNS + ROW_COLUMNS + STATUS_COLUMNS + TIMING_COLUMNS
 
 FLOAT_COLUMNS = ["speed_kts", "altitude_ft", "noise_pct", "rate_hz", "duration", "window_start", "window_end",
-                 "estimate", "std", "truth", "error", "fit_R2", "fit_residual_std", "sim_time_s", "fit_time_s",
-                 "run_time_s"]
+                 "estimate", "std", "truth", "error", "fit_R2", "fit_residual_std", "sim_time_s",
+                 "reconstruction_time_s", "fit_time_s", "run_time_s"]
 #: Run fields the summary groups by (the seed and the run id are what varies within a group).
 GROUP_COLUMNS = ["kind", "model", "case", "speed_kts", "altitude_ft", "noise_pct", "sensors", "rate_hz",
                  "duration", "nonlinear", "group"]
@@ -53,8 +53,8 @@ def result_rows(result: dict) -> list[dict]:
     """The table rows of one run's result (as :func:`~flightid.campaign.execute.execute_run` returns it)."""
     cond = _condition(result)
     timing = result.get("timing", {})
-    base_time = {"sim_time_s": timing.get("sim_time_s"), "run_time_s": timing.get("run_time_s"),
-                 "worker": result.get("worker")}
+    base_time = {"sim_time_s": timing.get("sim_time_s"), "reconstruction_time_s": timing.get("reconstruction_time_s"),
+                 "run_time_s": timing.get("run_time_s"), "worker": result.get("worker")}
     rows = []
     if result["status"] == "failed" and not result.get("estimates"):
         for m in result["methods"]:

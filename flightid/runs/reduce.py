@@ -1,0 +1,144 @@
+"""Carrying out one data reduction: make or load its records, reconstruct them, estimate by
+each method. ``flightid run``, every campaign run and the demo go through these functions.
+
+All randomness comes from the specs' seeds, so a reduction gives the same numbers in any
+process. The steps are separate functions so that a caller can time them, show progress,
+or (a campaign) record a failure as a result of the stage it happened in.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable
+
+from ..errors import FlightIDError
+from ..records import Estimate, FlightRecord
+from .config import MethodSpec, RecordSpec, Reduction
+
+
+def simulate_record(spec: RecordSpec) -> FlightRecord:
+    """Fly a simulated record's preset in its model (noise: the case's own unless given)."""
+    from ..manoeuvres import preset
+    from ..simulation import simulate
+
+    s = spec.source
+    opts = dict(speed_kts=s["speed_kts"], altitude_ft=s["altitude_ft"], rate_hz=s["rate_hz"],
+                duration=s["duration"], noise_pct=s["noise_pct"], seed=spec.seed)
+    if s.get("nonlinear"):
+        opts["nonlinear"] = dict(s["nonlinear"])
+    return simulate(preset(s["case"]), s["model"], **opts)
+
+
+def load_file(spec: RecordSpec) -> list[FlightRecord]:
+    """A record file's manoeuvres: a contract record (one), or an imported file (one per
+    manoeuvre where the file joins several)."""
+    s = spec.source
+    if s["format"] == "record":
+        return [FlightRecord.read(s["path"])]
+    from ..importers import import_file
+
+    return import_file(s["path"], format=s["format"], column_map=s.get("column_map"))
+
+
+def cut_windows(whole: list[FlightRecord], spec: RecordSpec) -> list[FlightRecord]:
+    """The spec's windows, each from the manoeuvre that holds it (none: the one manoeuvre)."""
+    path = spec.source.get("path", spec.name)
+    names = spec.names()
+    if not spec.windows:
+        if len(whole) > 1:
+            raise FlightIDError(f"{path} holds {len(whole)} manoeuvres: give windows = [[t0, t1], ...]")
+        rec = whole[0].copy()
+        rec.name = names[0]
+        return [rec]
+    out = []
+    for (a, b), name in zip(spec.windows, names):
+        rec = None
+        for cand in whole:
+            t, tol = cand.t, 0.5 * cand.dt
+            lo, hi = (t[0] if a is None else a), (t[-1] if b is None else b)
+            if lo >= t[0] - tol and hi <= t[-1] + tol:
+                rec = cand.window(lo, hi)
+                break
+        if rec is None:
+            spans = ", ".join(f"{c.t[0]:g}-{c.t[-1]:g} s" for c in whole)
+            lo, hi = ("start" if a is None else f"{a:g}"), ("end" if b is None else f"{b:g}")
+            raise FlightIDError(f"record {name}: window {lo}-{hi} s is outside {_file_name(path)} (t = {spans})")
+        rec.name = name
+        out.append(rec)
+    return out
+
+
+def _file_name(path) -> str:
+    return Path(str(path)).name
+
+
+def make_records(spec: RecordSpec) -> list[FlightRecord]:
+    """The one "make or load a record" path: simulate or load, cut the windows, apply the
+    sensor model (seeded by the spec's seed)."""
+    if spec.simulated:
+        rec = simulate_record(spec)
+        rec.name = spec.name
+        records = cut_windows([rec], spec) if spec.windows else [rec]
+    else:
+        records = cut_windows(load_file(spec), spec)
+    if spec.sensors is not None:
+        from ..sensors import apply_sensors
+
+        records = [apply_sensors(r, spec.sensors, seed=spec.seed) for r in records]
+    return records
+
+
+def reduction_records(reduction: Reduction) -> tuple[list[FlightRecord], list[bool]]:
+    """Every record of a reduction, and whether each is estimated from (else: reconstruction only)."""
+    records, use = [], []
+    for spec in reduction.records:
+        got = make_records(spec)
+        records += got
+        use += [spec.estimate] * len(got)
+    return records, use
+
+
+def reconstruct(records: list[FlightRecord], options: dict):
+    """The flight-path reconstruction of a reduction's records: (result, corrected records)."""
+    from ..reconstruction import FlightPathReconstruction
+
+    result = FlightPathReconstruction(**options).fit(records)
+    return result, list(result.records)
+
+
+def plain_stage(name: str, func: Callable):
+    return func()
+
+
+@dataclass
+class MethodFailure:
+    """An estimator that raised (kept, with its time, where the others go on)."""
+
+    error: Exception
+    timing_s: float
+
+
+def estimate_each(records: list[FlightRecord], methods: list[MethodSpec], seed: int,
+                  stage: Callable = plain_stage, keep_failures: bool = False) -> dict:
+    """The one "estimate by each method" loop: {label: Estimate}, the records reduced together.
+
+    ``stage(name, func)`` runs each fit (a progress bar, a timer). With ``keep_failures`` an
+    estimator that raises gets a :class:`MethodFailure` and the others go on.
+    """
+    from ..estimators import make_estimator
+
+    data = records if len(records) > 1 else records[0]
+    out: dict[str, Estimate | MethodFailure] = {}
+    for m in methods:
+        def fit(m=m):
+            return make_estimator(m.method, **m.options_for(seed)).fit(data)
+        t0 = time.perf_counter()
+        try:
+            out[m.label] = stage(f"estimate: {m.label}", fit)
+        except Exception as exc:
+            if not keep_failures:
+                raise
+            out[m.label] = MethodFailure(exc, time.perf_counter() - t0)
+    return out

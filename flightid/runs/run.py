@@ -1,0 +1,221 @@
+"""``flightid run``: one data reduction carried out in this process, with its files and report.
+
+Outputs go into one folder::
+
+    OUT/records/NAME.csv + .json        records the estimators saw (corrected, if reconstructed)
+    OUT/records/NAME_measured.csv       the same before the reconstruction
+    OUT/estimates/LABEL.json            one estimate per method
+    OUT/report.md, report.html, *.png, parameters.csv, summary.csv   (flightid.report.compare)
+    OUT/run.json                        the resolved configuration and the stage timings
+
+Everything that can be judged before the work is judged first: the whole configuration
+(:mod:`.config`), existing outputs, and, once the records are made (cheap), windows outside a
+record. Only then do the reconstruction and the estimators run.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from ..errors import FlightIDError
+from ..records import Estimate, FlightRecord, atomic_write, check_writable, record_paths, to_json
+from .config import Config, Reduction, read_config
+from .reduce import estimate_each, reconstruct, reduction_records
+from .section import reconstruction_section
+
+DEFAULT_OUTPUT = "flightid-run"
+
+
+@dataclass
+class RunResult:
+    """Everything a run produced (the files are in ``output``)."""
+
+    config: Config
+    output: Path
+    records: list[FlightRecord]                 # what the estimators saw
+    measured: list[FlightRecord]                # before the reconstruction (all records)
+    estimates: list[Estimate]
+    labels: list[str]
+    report: object                              # flightid.report.ReportResult
+    reconstruction: object | None = None        # the reconstruction's result
+    truth: dict | None = None
+    warnings: list[str] = field(default_factory=list)
+    timings: dict = field(default_factory=dict)
+
+
+class _Stages:
+    """A tqdm bar over the run's stages (stderr), with each stage's wall time."""
+
+    def __init__(self, names: list[str], enabled: bool):
+        self.timings: dict[str, float] = {}
+        self.bar = None
+        if enabled:
+            from tqdm import tqdm
+
+            self.bar = tqdm(total=len(names), unit="stage", file=sys.stderr, dynamic_ncols=True,
+                            bar_format="{desc:<34}{bar}| {n_fmt}/{total_fmt} [{elapsed}]")
+
+    def __call__(self, name: str, func):
+        if self.bar is not None:
+            self.bar.set_description_str(name)
+        t0 = time.perf_counter()
+        try:
+            return func()
+        finally:
+            self.timings[name] = time.perf_counter() - t0
+            if self.bar is not None:
+                self.bar.update(1)
+
+    def close(self, finished: bool = True):
+        if self.bar is not None:
+            if finished:
+                self.bar.set_description_str("done")
+            self.bar.close()
+
+
+def output_files(config: Config, out: Path) -> list[Path]:
+    """The files a run writes whose names are known before it starts."""
+    files = [out / n for n in ("report.md", "report.html", "parameters.csv", "summary.csv", "run.json")]
+    for name in config.single().record_names():
+        files += list(record_paths(out / "records" / name))
+        if config.reconstruction is not None:
+            files += list(record_paths(out / "records" / f"{name}_measured"))
+    return files + [out / "estimates" / f"{m.label}.json" for m in config.methods]
+
+
+def _refuse_existing(out: Path, paths, force: bool) -> None:
+    """check_writable without creating folders: a run that fails its checks leaves nothing behind."""
+    if out.exists() and not out.is_dir():
+        raise FlightIDError(f"output {out} exists and is not a folder")
+    if not force:
+        for p in paths:
+            if Path(p).exists():
+                raise FlightIDError(f"output {p} exists; use --force to replace it")
+
+
+def _record_files(rec: FlightRecord, stem: Path) -> dict:
+    csv_path, json_path = record_paths(stem)
+    cols = ["t"] + [c for c in rec.data.columns if c != "t"]
+    return {csv_path: rec.data[cols].to_csv(index=False, float_format="%.12g", lineterminator="\n"),
+            json_path: to_json(rec.meta)}
+
+
+def common_truth(records: list[FlightRecord], warnings: list[str]) -> dict | None:
+    """The records' true derivatives (the first record's, with a warning where they differ)."""
+    truths = [r.meta.get("truth") for r in records]
+    if not all(isinstance(t, dict) for t in truths):
+        return None
+    if any(t != truths[0] for t in truths[1:]):
+        warnings.append(f"the records' true derivatives differ; the report compares against those of {records[0].name}")
+    return truths[0]
+
+
+def _write_outputs(out: Path, corrected, measured, est_records, estimates: dict, reconstructed: bool,
+                   force: bool) -> None:
+    """Records (corrected and measured) and one estimate file per method, all at once."""
+    files, rec_paths = {}, {}
+    for rec, raw in zip(corrected, measured):
+        files.update(_record_files(rec, out / "records" / rec.name))
+        rec_paths[rec.name] = str(record_paths(out / "records" / rec.name)[0])
+        if reconstructed:
+            files.update(_record_files(raw, out / "records" / f"{raw.name}_measured"))
+    paths = [rec_paths[r.name] for r in est_records]
+    for label, est in estimates.items():
+        est.record_path = paths if len(paths) > 1 else paths[0]
+        files[out / "estimates" / f"{label}.json"] = to_json(est.to_dict())
+    check_writable(list(files), force)
+    atomic_write(files)
+
+
+def run(config: Config, output: str | Path | None = None, force: bool = False, progress: bool = True,
+        notes: list[str] | None = None) -> RunResult:
+    """Carry out a checked one-reduction config: records, reconstruction, estimation, files, report.
+
+    ``output`` replaces the config's output folder; ``notes``: warnings from before the run,
+    listed in the report. Progress bars go to stderr when ``progress``.
+    """
+    reduction: Reduction = config.single()
+    out = Path(output if output is not None else (config.output or DEFAULT_OUTPUT))
+    _refuse_existing(out, output_files(config, out), force)
+    warnings: list[str] = list(notes or [])
+    t0 = time.perf_counter()
+    measured, use = reduction_records(reduction)  # cheap: a window outside a record fails here
+    stages = (["reconstruction"] if config.reconstruction is not None else [])
+    bar = _Stages(stages + [f"estimate: {m.label}" for m in config.methods] + ["report"], progress)
+    bar.timings["records"] = time.perf_counter() - t0
+    ok = False
+    try:
+        recon, corrected = None, measured
+        if config.reconstruction is not None:
+            recon, corrected = bar("reconstruction", lambda: reconstruct(measured, config.reconstruction))
+            warnings += [f"[reconstruction] {x}" for x in recon.warnings]
+        est_records = [r for r, u in zip(corrected, use) if u]
+        estimates = estimate_each(est_records, config.methods, reduction.seed, stage=bar)
+        truth = common_truth(est_records, warnings) if config.truth else None
+        _write_outputs(out, corrected, measured, est_records, estimates, recon is not None, force)
+        report = bar("report", lambda: _report(config, out, estimates, truth, est_records, recon, measured,
+                                               warnings, force))
+        ok = True
+    finally:
+        bar.close(ok)
+    _write_run_info(config, out, bar.timings, warnings, force)
+    return RunResult(config, out, est_records, measured, list(estimates.values()), list(estimates), report,
+                     recon, truth, warnings, dict(bar.timings))
+
+
+def _report(config: Config, out: Path, estimates: dict, truth, records, recon, measured, warnings, force):
+    from ..report import compare
+
+    ref = config.reference or {}
+    sections = [reconstruction_section(recon, measured)] if recon is not None else []
+    return compare(list(estimates.values()), truth=truth, reference=ref.get("values"), records=records,
+                   output_dir=out, force=force, labels=list(estimates), title=config.title, notes=warnings,
+                   description=list(config.description), reference_label=ref.get("label"), sections=sections)
+
+
+def _write_run_info(config: Config, out: Path, timings: dict, warnings: list, force: bool) -> None:
+    info = {"config": config.to_dict(), "source": config.source, "output": str(out), "timings_s": timings,
+            "warnings": warnings, "reference_label": (config.reference or {}).get("label")}
+    run_json = out / "run.json"
+    check_writable([run_json], force)
+    atomic_write({run_json: to_json(info)})
+
+
+def print_result(result: RunResult) -> None:
+    """The console summary of a run: the parameter table, the fit summary, the report's path."""
+    from ..report.tables import format_table
+
+    reference = result.config.reference
+    print(format_table(result.estimates, truth=result.truth, reference=(reference or {}).get("values"),
+                       labels=result.labels))
+    if result.truth is not None:
+        print("(truth: the simulation's true derivatives)")
+    elif reference:
+        print(f"(reference: {reference['label']})")
+    s = result.report.summary
+    cols = [c for c in ("R2 Cy", "R2 Cl", "R2 Cn", "median |error| %", "within 2 std", "time s") if c in s]
+    print("")
+    print(s[cols].to_string(float_format=lambda x: f"{x:.4g}"))
+    for w in result.report.warnings:
+        print(f"warning: {w}", file=sys.stderr)
+    total = sum(result.timings.values())
+    print(f"\nreport: {result.report.html} (and report.md, {len(result.report.figures)} figures) — {total:.0f} s")
+
+
+def print_config_warnings(config: Config) -> None:
+    for w in config.warnings:
+        print(f"flightid: warning: {w}", file=sys.stderr)
+
+
+def run_config(path: str | Path, force: bool = False, progress: bool = True,
+               output: str | Path | None = None) -> RunResult:
+    """``flightid run CONFIG.toml``: check the whole file, run it and print the summary."""
+    config = read_config(path)
+    print_config_warnings(config)
+    config.single()
+    result = run(config, output=output, force=force, progress=progress)
+    print_result(result)
+    return result
