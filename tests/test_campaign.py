@@ -273,3 +273,121 @@ def test_workers_and_scheduler_are_exclusive(tmp_path):
         campaign.run(tmp_path / "out", scheduler="tcp://127.0.0.1:1", workers=2, progress=False)
     with pytest.raises(FlightIDError, match="at least 1"):
         campaign.run(tmp_path / "out", workers=0, progress=False)
+
+
+# ---- one schema: a fleet reduction reconstructs each flight first ----------------------------
+FLEET = """
+title = "fleet with sensor errors"
+[[runs]]
+path = "flights/*.csv"
+group = "JSBSim 160 kn"
+[reconstruction]
+enabled = true
+[[methods]]
+method = "ls"
+"""
+
+
+def test_fleet_reduction_reconstructs_each_flight_first(tmp_path, scheduler):
+    """Two JSBSim flights with the default sensor errors (biases, flow-vane scale factors, a 0.12 s
+    sideslip delay, sensors away from the CG, noise), as contract records: the campaign
+    reconstructs each before least squares, gives the numbers `flightid run` gives for the same
+    flight, and the reconstruction is what makes them right."""
+    from flightid.estimators import make_estimator
+    from flightid.records import FlightRecord
+    from flightid.runs import read_config, run
+    from flightid.sensors import apply_sensors
+
+    for i, seed in enumerate((3, 4)):
+        rec = apply_sensors(simulate(preset("case5"), "jsbsim", noise_pct=0.0), "default", seed=seed)
+        rec.write(tmp_path / "flights" / f"f{i + 1}")
+    result = Campaign.from_toml(write(tmp_path, FLEET)).run(tmp_path / "out", scheduler=scheduler, progress=False)
+    t = result.table
+    assert t["run_id"].nunique() == 2 and (t["status"] == "ok").all() and (t["reconstruction_time_s"] > 0).all()
+    assert set(t["group"]) == {"JSBSim 160 kn"}
+    # one reduction, whether a campaign point or a run of the same record with the same table
+    one = write(tmp_path, FLEET.replace('[[runs]]\npath = "flights/*.csv"\ngroup = "JSBSim 160 kn"',
+                                        f'output = "{(tmp_path / "run").as_posix()}"\n[[records]]\npath = "flights/f1.csv"'),
+                "one.toml")
+    ls_run = run(read_config(one), progress=False).estimates[0]
+    rows = t[t["record"].str.endswith("f1.csv")].set_index("parameter")
+    truth = FlightRecord.read(tmp_path / "flights" / "f1.csv").meta["truth"]
+    raw = make_estimator("ls").fit(FlightRecord.read(tmp_path / "flights" / "f1.csv"))
+    for p in PARAMETERS:
+        assert rows.loc[p, "estimate"] == ls_run.value(p) and rows.loc[p, "truth"] == truth[p]
+    for p in ("Cy_r", "Cl_r", "Cn_p", "Cn_r"):  # the rate derivatives the sensor errors spoil most
+        corrected, uncorrected = abs(rows.loc[p, "error"]), abs(raw.value(p) - truth[p])
+        assert corrected < 0.1 * uncorrected and corrected < 0.07 * abs(truth[p]), p
+    assert "[reconstruction]" in rows.loc["Cl_p", "warnings"]  # the reconstruction's notes reach the table
+
+
+@pytest.mark.xfail(strict=False, reason="until the estimator contract lands (oem fills Estimate.fit by coefficient)")
+def test_oem_rows_carry_their_fit_statistics():
+    campaign = Campaign.from_dict({"runs": [{"case": 5, "noise_pct": 1.0, "seed": 1}], "methods": ["oem", "ls"]})
+    table = build_table([execute_run(campaign.ids[0], campaign.task(0))])
+    for method in ("ls", "oem"):
+        rows = table[table["method"] == method]
+        assert len(rows) == 18 and rows["fit_R2"].notna().all() and (rows["fit_R2"] > 0.99).all(), method
+        assert rows["fit_residual_std"].notna().all() and rows["fit_time_s"].notna().all()
+
+
+def test_case_number_and_name_are_one_record(tmp_path):
+    a = Campaign.from_dict({"runs": [{"case": 5, "noise_pct": 1.0}], "methods": ["ls"]})
+    b = Campaign.from_dict({"runs": [{"case": "case5", "noise_pct": 1.0}], "methods": ["ls"]})
+    assert a.ids == b.ids and a.reductions[0].records[0].name == "case5"
+    assert a.ids[0].startswith("lateral_case5_160kt_n1_s0-")
+
+
+def test_seed_placeholder_and_deprecated_options_form():
+    new = {"runs": [{"case": 5, "seed": [3, 4]}], "methods": [{"method": "delta", "mode": "paper", "seed": "$seed"}]}
+    old = {"runs": [{"case": 5, "seed": [3, 4]}], "methods": [{"method": "delta", "options": {"mode": "paper",
+                                                                                             "seed": "$seed"}}]}
+    with pytest.warns(DeprecationWarning, match="options = {...} is read for one more release"):
+        c_old = Campaign.from_dict(old)
+    c_new = Campaign.from_dict(new)
+    assert c_old.ids == c_new.ids and not c_new.config.warnings and len(c_old.config.warnings) == 1
+    assert [c_new.task(k)["reduction"]["records"][0]["seed"] for k in (0, 1)] == [3, 4]
+    assert [c_new.methods[0].options_for(r.seed)["seed"] for r in c_new.reductions] == [3, 4]
+
+
+def test_results_message_names_the_file_written(tmp_path, scheduler, capsys, monkeypatch):
+    """Without pyarrow the table is written as results.csv, and the message says so."""
+    import flightid.campaign.runner as R
+
+    def no_pyarrow(table):
+        raise ImportError("no pyarrow")
+
+    monkeypatch.setattr(R, "table_bytes", no_pyarrow)
+    cfg = write(tmp_path, "[[runs]]\ncase = 5\nduration = 6.0\n[[methods]]\nmethod = 'ls'\n")
+    assert main(["campaign", str(cfg), "-o", str(tmp_path / "out"), "--scheduler", scheduler]) == 0
+    out = capsys.readouterr().out
+    assert f"wrote {tmp_path / 'out' / 'results.csv'} (18 rows)" in out and "parquet" not in out
+    assert (tmp_path / "out" / "results.csv").exists() and not (tmp_path / "out" / "results.parquet").exists()
+    assert len(read_results(tmp_path / "out")) == 18
+
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def test_shipped_campaigns_parse_to_what_they_say(tmp_path):
+    small = Campaign.from_toml(REPO / "tools" / "campaign_small.toml")
+    assert small.config.warnings == [] and len(small.ids) == 2 * 2 * 10 + 1
+    assert [(m.label, m.method, m.options) for m in small.methods] == [
+        ("ls", "ls", {}), ("delta-paper", "delta", {"mode": "paper", "seed": "$seed"})]
+    first, last = small.reductions[0].records[0], small.reductions[-1].records[0]
+    assert (first.source["case"], first.source["noise_pct"], first.seed) == ("case5", 1.0, 0)
+    assert (last.source["case"], last.source["speed_kts"]) == ("case5", 700.0)
+    paper = Campaign.from_toml(REPO / "tools" / "campaign_paper.toml")
+    assert len(paper.ids) == 300 and [m.label for m in paper.methods] == ["ls", "oem", "delta-paper", "delta-refined"]
+    assert {r.records[0].source["noise_pct"] for r in paper.reductions} == {0.0, 1.0, 5.0}
+    # the fleet example reads ../flights/attas_ailrud1.csv beside tools/: a copy with a record there
+    (tmp_path / "tools").mkdir()
+    (tmp_path / "tools" / "fleet.toml").write_text((REPO / "tools" / "campaign_fleet.toml").read_text())
+    simulate(preset("case5"), "lateral", duration=60.0).write(tmp_path / "flights" / "attas_ailrud1")
+    fleet = Campaign.from_toml(tmp_path / "tools" / "fleet.toml")
+    assert len(fleet.ids) == 2 + 5
+    recs = [r.records[0] for r in fleet.reductions]
+    assert {Path(r.source["path"]) for r in recs} == {(tmp_path / "flights" / "attas_ailrud1.csv").resolve()}
+    assert [r.windows for r in recs[:3]] == [[(0.0, 30.0)], [(30.0, 60.0)], [(0.0, 60.0)]]
+    assert [r.group for r in fleet.reductions] == ["ATTAS 16000 ft"] * 2 + ["ATTAS seeds"] * 5
+    assert [r.seed for r in recs[2:]] == [0, 1, 2, 3, 4] and recs[0].source["format"] == "record"

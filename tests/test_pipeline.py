@@ -310,3 +310,60 @@ def test_reconstruction_section_against_the_true_sensor_errors():
     assert rows["bias beta"][3] == "–" and rows["bias beta"][5] == "+0.014"
     assert rows["scale beta"][4:] == ["+1.04", "-0.01"]
     assert rows["delay V"][4:] == ["+0", "+0"]
+
+
+# ---- the one schema ------------------------------------------------------------------------
+def test_path_is_a_contract_record_or_a_raw_file_by_content(tmp_path, csv_record):
+    """The same key reads a contract record (sidecar, contract columns), imports a mapped CSV,
+    and refuses a CSV that is neither with the hint what to add."""
+    rec = simulate_lateral(preset("case5"), noise_pct=1.0, seed=4)
+    rec.write(tmp_path / "flight")
+    base = {"output": str(tmp_path / "o"), "methods": ["ls"]}
+    cfg = Config.from_dict({**base, "records": [{"path": "flight.csv"}]}, base_dir=tmp_path)
+    spec = cfg.single().records[0]
+    assert spec.source["format"] == "record" and spec.name == "flight"
+    got, _ = reduction_records(cfg.single())
+    from flightid.records import FlightRecord
+
+    assert got[0].data.equals(FlightRecord.read(tmp_path / "flight.csv").data) and got[0].name == "flight"
+    assert got[0].meta["truth"] == rec.meta["truth"]
+    stem = Config.from_dict({**base, "records": [{"path": "flight"}]}, base_dir=tmp_path).single().records[0]
+    assert stem.source == spec.source
+    mapped = Config.from_dict({**base, "records": [{"path": "flight.csv", "column_map": "map.json"}]},
+                              base_dir=csv_record).single().records[0]
+    assert mapped.source["format"] == "csv" and mapped.source["column_map"] == str(csv_record / "map.json")
+    with pytest.raises(FlightIDError, match="has no sidecar flight.json, so it is no contract record; to import a "
+                                            "raw CSV give column_map"):
+        Config.from_dict({**base, "records": [{"path": "flight.csv"}]}, base_dir=csv_record)
+    (tmp_path / "odd.csv").write_text("t,V,wibble\n0,1,2\n")
+    (tmp_path / "odd.json").write_text("{}")
+    with pytest.raises(FlightIDError, match="column 'wibble' is no contract channel"):
+        Config.from_dict({**base, "records": [{"path": "odd.csv"}]}, base_dir=tmp_path)
+
+
+def test_case_number_or_name_and_seed_placeholder_in_a_run(tmp_path):
+    base = {"output": str(tmp_path / "o"), "methods": [{"method": "delta", "mode": "paper", "seed": "$seed"}]}
+    a = Config.from_dict({**base, "records": [{"model": "lateral", "case": 5, "seed": 3}]})
+    b = Config.from_dict({**base, "records": [{"model": "lateral", "case": "case5", "seed": 3}]})
+    assert a.single().to_dict() == b.single().to_dict() and a.single().records[0].name == "case5"
+    assert a.methods[0].options_for(a.single().seed) == {"mode": "paper", "seed": 3}
+
+
+def test_a_run_is_one_reduction_a_grid_is_a_campaign(tmp_path):
+    cfg = Config.from_dict({"grid": {"case": [5, 7]}, "methods": ["ls"]})
+    assert len(cfg.reductions) == 2
+    with pytest.raises(FlightIDError, match="describes 2 separate data reductions.*flightid campaign"):
+        run(cfg, output=tmp_path / "o", progress=False)
+    assert not (tmp_path / "o").exists()
+    from flightid.campaign import Campaign
+
+    one = Campaign.from_toml(REPO / "tools" / "configs" / "paper_case5.toml")  # a run config is a 1-point campaign
+    assert len(one.ids) == 1 and [m.label for m in one.methods] == ["delta-paper", "delta-refined", "oem", "ls"]
+
+
+def test_start_end_are_read_with_a_deprecation_warning(tmp_path, csv_record):
+    data = {"output": str(tmp_path / "o"), "methods": ["ls"],
+            "records": [{"path": "flight.csv", "column_map": "map.json", "start": 1.0, "end": 6.0}]}
+    with pytest.warns(DeprecationWarning, match="write window = \\[t0, t1\\]"):
+        cfg = Config.from_dict(data, base_dir=csv_record)
+    assert cfg.single().records[0].windows == [(1.0, 6.0)] and len(cfg.warnings) == 1

@@ -20,6 +20,7 @@ import logging
 import os
 import shutil
 import sys
+import threading
 import time
 import warnings
 from dataclasses import dataclass, field
@@ -174,18 +175,23 @@ class Campaign:
         todo = [(i, k) for k, i in enumerate(self.ids) if i not in done]
         reused = [i for i in self.ids if i in done]
         stale = sorted(done - set(self.ids))  # files of runs this campaign no longer has (config changed)
-        computed, incomplete, n_workers = [], [], 0
+        computed, incomplete, n_workers, closing = [], [], 0, None
         self.compute_s = self.startup_s = 0.0
         if todo:
-            computed, incomplete, n_workers = self._compute(todo, store, scheduler, workers, progress)
-        result = self.collect(out, store)
+            computed, incomplete, n_workers, closing = self._compute(todo, store, scheduler, workers, progress)
+        try:
+            result = self.collect(out, store)
+        finally:
+            if closing is not None:
+                closing.join()
         result.computed, result.reused, result.incomplete, result.stale = computed, reused, incomplete, stale
         result.wall_time_s, result.workers = time.perf_counter() - t_start, n_workers
         result.compute_s, result.startup_s = self.compute_s, self.startup_s
         return result
 
     def _compute(self, todo, store: RunStore, scheduler, workers, progress):
-        """Run ``todo`` [(run id, index)] on the cluster; (computed, incomplete, number of workers)."""
+        """Run ``todo`` [(run id, index)] on the cluster; (computed, incomplete, number of
+        workers, the thread closing the cluster)."""
         _quiet_dask()
         t_start = time.perf_counter()
         client, cluster = _connect(scheduler, workers)
@@ -198,23 +204,23 @@ class Campaign:
                 computed, incomplete = self._gather(client, todo, store, progress)
             finally:
                 self.compute_s = time.perf_counter() - t_compute
-        except KeyboardInterrupt:
-            n = len(store.done())
-            print(f"flightid: campaign interrupted; {n} of {len(self.ids)} runs are saved in {store.dir}; "
-                  "run again with --resume to finish it", flush=True)
+        except BaseException as exc:
+            _close(client, cluster)
+            if isinstance(exc, KeyboardInterrupt):
+                print(f"flightid: campaign interrupted; {len(store.done())} of {len(self.ids)} runs are saved in "
+                      f"{store.dir}; run again with --resume to finish it", flush=True)
             raise
-        finally:
-            client.close()
-            if cluster is not None:
-                cluster.close()
-        return computed, incomplete, n_workers
+        # Stopping the workers takes a second or two of waiting: done while the table is built.
+        closing = threading.Thread(target=_close, args=(client, cluster), daemon=True)
+        closing.start()
+        return computed, incomplete, n_workers, closing
 
     def _warm(self, client) -> None:
         """Import the toolkit and load the compiled kernels on every worker before the runs, so
         that no run carries it and the first runs are as fast as the others."""
         models = sorted({r.source["model"] for red in self.reductions for r in red.records if r.simulated})
         try:
-            client.run(warm_up, sorted({m.method for m in self.methods}), models,
+            client.run(warm_up, [m.to_dict() for m in self.methods], models,
                        self.config.reconstruction is not None)
         except Exception as exc:  # e.g. a remote worker without flightid installed
             raise FlightIDError(f"the Dask workers cannot run flightid: {_one_line(exc)}") from None
@@ -294,6 +300,12 @@ def _connect(scheduler: str | None, workers: int | None):
     return Client(cluster), cluster
 
 
+def _close(client, cluster) -> None:
+    client.close()
+    if cluster is not None:
+        cluster.close()
+
+
 def _worker_count(client, workers: int | None) -> int:
     try:
         return len(client.scheduler_info(n_workers=-1).get("workers", {})) or (workers or 0)
@@ -319,18 +331,37 @@ def expected_cost(reduction) -> float:
     return total
 
 
+#: Length of the record each worker fits once before the runs (s of the case-5 inputs).
+WARM_UP_SECONDS = 6.0
+
+
 def warm_up(methods=(), models=(), reconstruction: bool = False) -> int:
-    """Import what the runs need (run on each worker before the first task); returns the pid."""
+    """Run on each worker before the first task: import what the runs need and call every
+    compiled kernel once (a short simulation in each model, a fit by each method with its own
+    options), so that loading the numba cache is part of the start-up, not of the first runs.
+    Returns the pid. Nothing it computes is kept."""
     from importlib import import_module
 
-    from ..estimators import estimator_class
+    from ..estimators import make_estimator
+    from ..manoeuvres import preset
+    from ..runs.config import MethodSpec
+    from ..simulation import simulate
 
-    for m in methods:
-        estimator_class(m)
-    for model in models:
-        import_module(f"flightid.simulation.{model}")
+    specs = [MethodSpec.from_dict(m) if isinstance(m, dict) else MethodSpec(m, m) for m in methods]
     if reconstruction:
         import_module("flightid.reconstruction")
+    record = None
+    for model in sorted(set(models) | {"lateral"}):
+        try:
+            rec = simulate(preset("case5"), model, duration=WARM_UP_SECONDS, noise_pct=1.0)
+            record = rec if model == "lateral" else record
+        except Exception:  # a warm-up only: the runs report their own failures
+            pass
+    for m in specs:
+        try:
+            make_estimator(m.method, **m.options_for(0)).fit(record)
+        except Exception:
+            pass
     return os.getpid()
 
 
