@@ -283,6 +283,8 @@ path = "flights/*.csv"
 group = "JSBSim 160 kn"
 [reconstruction]
 enabled = true
+[reference]
+builtin = "attas-160"
 [[methods]]
 method = "ls"
 """
@@ -313,8 +315,11 @@ def test_fleet_reduction_reconstructs_each_flight_first(tmp_path, scheduler):
     rows = t[t["record"].str.endswith("f1.csv")].set_index("parameter")
     truth = FlightRecord.read(tmp_path / "flights" / "f1.csv").meta["truth"]
     raw = make_estimator("ls").fit(FlightRecord.read(tmp_path / "flights" / "f1.csv"))
+    from flightid.aircraft import ATTAS_REFERENCE_DERIVATIVES
+
     for p in PARAMETERS:
         assert rows.loc[p, "estimate"] == ls_run.value(p) and rows.loc[p, "truth"] == truth[p]
+        assert rows.loc[p, "reference"] == ATTAS_REFERENCE_DERIVATIVES[160.0][p]
     for p in ("Cy_r", "Cl_r", "Cn_p", "Cn_r"):  # the rate derivatives the sensor errors spoil most
         corrected, uncorrected = abs(rows.loc[p, "error"]), abs(raw.value(p) - truth[p])
         assert corrected < 0.1 * uncorrected and corrected < 0.07 * abs(truth[p]), p

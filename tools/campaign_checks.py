@@ -1,8 +1,11 @@
 """Acceptance checks of issue 8 on a real campaign (minutes, not a unit test).
 
-    python3 tools/campaign_checks.py timing [CONFIG] [-o DIR]
-        runs CONFIG (default tools/campaign_small.toml) with 1 and then 2 local workers, checks
-        that the per-run numbers are identical and prints the wall times and their ratio.
+    python3 tools/campaign_checks.py timing [CONFIG] [-o DIR] [--repeats N]
+        runs CONFIG (default tools/campaign_small.toml) with 1 and 2 local workers, alternately,
+        N times each (default 3), checks that the per-run numbers are identical, and prints each
+        execution's wall time, start-up (cluster and warm-up) and runs phase, the CPU time of the
+        whole process tree, and the speed-up (1-worker / 2-worker time) from the fastest of
+        each and from the medians.
     python3 tools/campaign_checks.py resume [CONFIG] [-o DIR] [--reference DIR/workers2]
         starts the campaign as a subprocess, SIGKILLs one worker process when about a third of
         the runs are written, SIGINTs the campaign at about 60 %, reruns it with --resume, and
@@ -50,20 +53,35 @@ def run_to_end(*args) -> tuple[str, float]:
     return out, wall
 
 
-def timing(config: Path, out: Path) -> None:
-    walls = {}
-    for n in (1, 2):
-        d = out / f"workers{n}"
-        print(f"load average before {n} worker(s): {load()}")
-        text, wall = run_to_end("campaign", config, "-o", d, "--workers", n, "--force")
-        m = re.search(r"runs ([\d.]+) s", text)
-        walls[n] = (wall, float(m.group(1)) if m else float("nan"))
-        print(f"{n} worker(s): wall {wall:.1f} s (runs phase {walls[n][1]:.1f} s); load after: {load()}")
+def timed_campaign(config: Path, d: Path, workers: int) -> dict:
+    """One CLI execution: wall time, its own start-up/runs report, and the process tree's CPU time."""
+    before = os.times()
+    load0 = load()
+    text, wall = run_to_end("campaign", config, "-o", d, "--workers", workers, "--force")
+    after = os.times()
+    m = re.search(r"start-up ([\d.]+) s, runs ([\d.]+) s", text)
+    cpu = (after.children_user - before.children_user) + (after.children_system - before.children_system)
+    return {"wall": wall, "startup": float(m.group(1)) if m else float("nan"),
+            "runs": float(m.group(2)) if m else float("nan"), "cpu": cpu, "load": f"{load0} -> {load()}"}
+
+
+def timing(config: Path, out: Path, repeats: int = 3) -> None:
+    import statistics
+
+    got = {1: [], 2: []}
+    for i in range(repeats):
+        for n in (1, 2):
+            t = timed_campaign(config, out / f"workers{n}", n)
+            got[n].append(t)
+            print(f"#{i + 1} {n} worker(s): wall {t['wall']:.1f} s = start-up {t['startup']:.1f} s + runs "
+                  f"{t['runs']:.1f} s + the rest; CPU {t['cpu']:.1f} s; load {t['load']}", flush=True)
     a, b = read_results(out / "workers1"), read_results(out / "workers2")
     same = reproducible_part(a).equals(reproducible_part(b))
     print(f"per-run numbers identical with 1 and 2 workers: {same} ({len(a)} rows)")
-    print(f"wall-time ratio 1/2 workers: {walls[1][0] / walls[2][0]:.2f} "
-          f"(runs phase only: {walls[1][1] / walls[2][1]:.2f})")
+    for key, what in (("wall", "wall time"), ("runs", "runs phase")):
+        one, two = [t[key] for t in got[1]], [t[key] for t in got[2]]
+        print(f"speed-up 1/2 workers, {what}: fastest {min(one) / min(two):.2f} ({min(one):.1f} / {min(two):.1f} s), "
+              f"median {statistics.median(one) / statistics.median(two):.2f}")
     if not same:
         raise SystemExit(1)
 
@@ -146,10 +164,11 @@ def main() -> None:
     ap.add_argument("config", nargs="?", default=str(REPO / "tools" / "campaign_small.toml"))
     ap.add_argument("-o", "--output", default="campaign-checks")
     ap.add_argument("--reference", default=None, help="resume: an uninterrupted run of the same config")
+    ap.add_argument("--repeats", type=int, default=3, help="timing: executions with each worker count")
     a = ap.parse_args()
     out = Path(a.output)
     if a.check == "timing":
-        timing(Path(a.config), out)
+        timing(Path(a.config), out, a.repeats)
     else:
         resume(Path(a.config), out, Path(a.reference) if a.reference else None)
 

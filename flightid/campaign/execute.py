@@ -27,18 +27,23 @@ from ..runs.reduce import MethodFailure, estimate_each, reconstruct, reduction_r
 _VOLATILE = ("time", "timing", "elapsed", "worker", "host", "pid")
 
 
-def task(reduction: Reduction, methods: list[MethodSpec], reconstruction: dict | None, truth: bool = True) -> dict:
-    """The JSON-ready description a worker needs to carry out one reduction."""
+def task(reduction: Reduction, methods: list[MethodSpec], reconstruction: dict | None, truth: bool = True,
+         reference: dict | None = None) -> dict:
+    """The JSON-ready description a worker needs to carry out one reduction (``reference``:
+    the [reference] values, for the table's reference column)."""
     return {"reduction": reduction.to_dict(), "methods": [m.to_dict() for m in methods],
-            "reconstruction": reconstruction, "truth": truth}
+            "reconstruction": reconstruction, "truth": truth, "reference": reference}
 
 
-def run_id(reduction: Reduction, methods: list[MethodSpec], reconstruction: dict | None = None) -> str:
-    """Stable id of a run: readable label + hash of the reduction, the methods and the
-    reconstruction, so that a changed run never reuses an old result."""
+def run_id(reduction: Reduction, methods: list[MethodSpec], reconstruction: dict | None = None,
+           reference: dict | None = None) -> str:
+    """Stable id of a run: readable label + hash of the reduction, the methods, the
+    reconstruction and the reference, so that a changed run never reuses an old result."""
     what = {"run": reduction.to_dict(), "methods": [m.to_dict() for m in methods]}
     if reconstruction is not None:
         what["reconstruction"] = reconstruction
+    if reference is not None:
+        what["reference"] = reference
     digest = hashlib.sha1(json.dumps(what, sort_keys=True, separators=(",", ":")).encode()).hexdigest()[:10]
     safe = "".join(c if c.isalnum() or c in "._-" else "-" for c in reduction.label())
     return f"{safe}-{digest}"
@@ -94,8 +99,9 @@ def _warnings(estimate) -> list:
     return list(estimate.warnings or (estimate.diagnostics or {}).get("warnings", []) or [])
 
 
-def estimate_rows(estimate, truth: dict, extra_warnings=()) -> list[dict]:
-    """One row per parameter of an estimate: value, std, truth, error, identifiable, fit summary."""
+def estimate_rows(estimate, truth: dict, extra_warnings=(), reference: dict | None = None) -> list[dict]:
+    """One row per parameter of an estimate: value, std, truth, error, reference value,
+    identifiable, fit summary."""
     fits = _fit_statistics(estimate)
     warnings = "; ".join(str(w) for w in list(extra_warnings) + _warnings(estimate))
     summary = _scalar_diagnostics(estimate.diagnostics or {})
@@ -114,6 +120,7 @@ def estimate_rows(estimate, truth: dict, extra_warnings=()) -> list[dict]:
             "std": None if std is None else float(std),
             "truth": None if t is None else float(t),
             "error": None if (t is None or value is None) else float(value) - float(t),
+            "reference": (reference or {}).get(p),
             "identifiable": bool(e.get("identifiable", True)),
             "fit_R2": fit.get("R2"),
             "fit_residual_std": fit.get("residual_std"),
@@ -129,7 +136,7 @@ def _fit_time(estimate, measured: float) -> float:
 
 
 def _method_entries(estimates: dict, methods: list[MethodSpec], seed: int, truth: dict, notes: list,
-                    fit_times: dict) -> list[dict]:
+                    fit_times: dict, reference: dict | None) -> list[dict]:
     entries = []
     for m in methods:
         got = estimates[m.label]
@@ -138,7 +145,8 @@ def _method_entries(estimates: dict, methods: list[MethodSpec], seed: int, truth
         if isinstance(got, MethodFailure):
             entry.update(status="failed", message=_message(got.error), fit_time_s=got.timing_s)
         else:
-            entry.update(rows=estimate_rows(got, truth, notes), fit_time_s=_fit_time(got, fit_times.get(f"estimate: {m.label}", math.nan)))
+            measured = fit_times.get(f"estimate: {m.label}", math.nan)
+            entry.update(rows=estimate_rows(got, truth, notes, reference), fit_time_s=_fit_time(got, measured))
         entries.append(entry)
     return entries
 
@@ -179,7 +187,8 @@ def execute_run(rid: str, spec: dict) -> dict:
         truth = dict(used[0].meta.get("truth") or {}) if spec.get("truth", True) else {}
         fit_times: dict = {}
         estimates = estimate_each(used, methods, reduction.seed, stage=_timer(fit_times), keep_failures=True)
-        result["estimates"] = _method_entries(estimates, methods, reduction.seed, truth, notes, fit_times)
+        result["estimates"] = _method_entries(estimates, methods, reduction.seed, truth, notes, fit_times,
+                                              spec.get("reference"))
         failed = [e for e in result["estimates"] if e["status"] != "ok"]
         if failed:
             result.update(status="failed" if len(failed) == len(methods) else "partial", stage="estimate",

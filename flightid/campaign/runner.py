@@ -119,7 +119,8 @@ class Campaign:
         self.reductions = config.reductions
         self.methods = config.methods
         self.name = config.title or (Path(config.source).stem if config.source.endswith(".toml") else "campaign")
-        self.ids = [run_id(r, self.methods, config.reconstruction) for r in self.reductions]
+        reference = (config.reference or {}).get("values")
+        self.ids = [run_id(r, self.methods, config.reconstruction, reference) for r in self.reductions]
 
     @classmethod
     def from_toml(cls, path: str | os.PathLike) -> "Campaign":
@@ -130,7 +131,8 @@ class Campaign:
         return cls(Config.from_dict(data, base_dir, "campaign"))
 
     def task(self, i: int) -> dict:
-        return task(self.reductions[i], self.methods, self.config.reconstruction, self.config.truth)
+        reference = (self.config.reference or {}).get("values")
+        return task(self.reductions[i], self.methods, self.config.reconstruction, self.config.truth, reference)
 
     def describe(self) -> dict:
         return {"name": self.name, "description": " ".join(self.config.description), "config": self.config.source,
@@ -332,7 +334,7 @@ def expected_cost(reduction) -> float:
 
 
 #: Length of the record each worker fits once before the runs (s of the case-5 inputs).
-WARM_UP_SECONDS = 6.0
+WARM_UP_SECONDS = 3.0
 
 
 def warm_up(methods=(), models=(), reconstruction: bool = False) -> int:

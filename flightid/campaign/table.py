@@ -21,15 +21,15 @@ import pandas as pd
 CONDITION_COLUMNS = ["run_id", "kind", "model", "case", "speed_kts", "altitude_ft", "noise_pct", "sensors",
                      "rate_hz", "duration", "nonlinear", "record", "window_start", "window_end", "group", "seed"]
 METHOD_COLUMNS = ["method", "estimator", "options"]
-ROW_COLUMNS = ["parameter", "estimate", "std", "truth", "error", "identifiable", "fit_R2", "fit_residual_std",
-               "warnings", "diagnostics"]
+ROW_COLUMNS = ["parameter", "estimate", "std", "truth", "error", "reference", "identifiable", "fit_R2",
+               "fit_residual_std", "warnings", "diagnostics"]
 STATUS_COLUMNS = ["status", "stage", "message"]
 #: Columns that differ between executions of the same run (where and how fast it ran).
 TIMING_COLUMNS = ["sim_time_s", "reconstruction_time_s", "fit_time_s", "run_time_s", "worker"]
 COLUMNS = CONDITION_COLUMNS + METHOD_COLUMNS + ROW_COLUMNS + STATUS_COLUMNS + TIMING_COLUMNS
 
 FLOAT_COLUMNS = ["speed_kts", "altitude_ft", "noise_pct", "rate_hz", "duration", "window_start", "window_end",
-                 "estimate", "std", "truth", "error", "fit_R2", "fit_residual_std", "sim_time_s",
+                 "estimate", "std", "truth", "error", "reference", "fit_R2", "fit_residual_std", "sim_time_s",
                  "reconstruction_time_s", "fit_time_s", "run_time_s"]
 #: Run fields the summary groups by (the seed and the run id are what varies within a group).
 GROUP_COLUMNS = ["kind", "model", "case", "speed_kts", "altitude_ft", "noise_pct", "sensors", "rate_hz",
