@@ -326,7 +326,6 @@ def test_fleet_reduction_reconstructs_each_flight_first(tmp_path, scheduler):
     assert "[reconstruction]" in rows.loc["Cl_p", "warnings"]  # the reconstruction's notes reach the table
 
 
-@pytest.mark.xfail(strict=False, reason="until the estimator contract lands (oem fills Estimate.fit by coefficient)")
 def test_oem_rows_carry_their_fit_statistics():
     campaign = Campaign.from_dict({"runs": [{"case": 5, "noise_pct": 1.0, "seed": 1}], "methods": ["oem", "ls"]})
     table = build_table([execute_run(campaign.ids[0], campaign.task(0))])

@@ -298,7 +298,7 @@ def test_attas_window_outside_the_record_via_cli(tmp_path, cli):
 def test_reconstruction_section_against_the_true_sensor_errors():
     from types import SimpleNamespace
 
-    from flightid.runs import reconstruction_section
+    from flightid.report.reconstruction import reconstruction_section
 
     recon = SimpleNamespace(bias={"ay": -0.042, "beta": 0.01}, scale={"beta": 1.03}, delay={"beta": 0.12, "V": 0.0},
                             std={"bias": {"ay": 0.01, "beta": float("nan")}, "scale": {}, "delay": {}})

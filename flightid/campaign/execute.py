@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import hashlib
 import json
-import math
 import os
 import socket
 import time
@@ -86,24 +85,11 @@ def _scalar_diagnostics(diag: dict) -> str:
     return json.dumps(keep, sort_keys=True, default=str)
 
 
-def _fit_statistics(estimate) -> dict:
-    """The estimate's fit statistics keyed by coefficient (the result contract, ``Estimate.fit``)."""
-    fits = estimate.fit if isinstance(estimate.fit, dict) else {}
-    if not fits:  # estimators before the shared result contract kept them in the diagnostics
-        old = (estimate.diagnostics or {}).get("fit")
-        fits = old if isinstance(old, dict) else {}
-    return fits
-
-
-def _warnings(estimate) -> list:
-    return list(estimate.warnings or (estimate.diagnostics or {}).get("warnings", []) or [])
-
-
 def estimate_rows(estimate, truth: dict, extra_warnings=(), reference: dict | None = None) -> list[dict]:
     """One row per parameter of an estimate: value, std, truth, error, reference value,
     identifiable, fit summary."""
-    fits = _fit_statistics(estimate)
-    warnings = "; ".join(str(w) for w in list(extra_warnings) + _warnings(estimate))
+    fits = estimate.fit if isinstance(estimate.fit, dict) else {}  # keyed by coefficient (the contract)
+    warnings = "; ".join(str(w) for w in list(extra_warnings) + list(estimate.warnings or []))
     summary = _scalar_diagnostics(estimate.diagnostics or {})
     names = [p for p in PARAMETERS if p in estimate.parameters]
     names += sorted(set(estimate.parameters) - set(names))
@@ -130,13 +116,8 @@ def estimate_rows(estimate, truth: dict, extra_warnings=(), reference: dict | No
     return rows
 
 
-def _fit_time(estimate, measured: float) -> float:
-    t = getattr(estimate, "timing_s", None)
-    return float(t) if isinstance(t, (int, float)) and math.isfinite(t) else measured
-
-
 def _method_entries(estimates: dict, methods: list[MethodSpec], seed: int, truth: dict, notes: list,
-                    fit_times: dict, reference: dict | None) -> list[dict]:
+                    reference: dict | None) -> list[dict]:
     entries = []
     for m in methods:
         got = estimates[m.label]
@@ -145,8 +126,7 @@ def _method_entries(estimates: dict, methods: list[MethodSpec], seed: int, truth
         if isinstance(got, MethodFailure):
             entry.update(status="failed", message=_message(got.error), fit_time_s=got.timing_s)
         else:
-            measured = fit_times.get(f"estimate: {m.label}", math.nan)
-            entry.update(rows=estimate_rows(got, truth, notes, reference), fit_time_s=_fit_time(got, measured))
+            entry.update(rows=estimate_rows(got, truth, notes, reference), fit_time_s=float(got.timing_s))
         entries.append(entry)
     return entries
 
@@ -185,23 +165,11 @@ def execute_run(rid: str, spec: dict) -> dict:
         used = [r for r, u in zip(records, use) if u]
         # The truth is for the error columns only; the estimators get the records and never read it.
         truth = dict(used[0].meta.get("truth") or {}) if spec.get("truth", True) else {}
-        fit_times: dict = {}
-        estimates = estimate_each(used, methods, reduction.seed, stage=_timer(fit_times), keep_failures=True)
-        result["estimates"] = _method_entries(estimates, methods, reduction.seed, truth, notes, fit_times,
-                                              spec.get("reference"))
+        estimates = estimate_each(used, methods, reduction.seed, keep_failures=True)
+        result["estimates"] = _method_entries(estimates, methods, reduction.seed, truth, notes, spec.get("reference"))
         failed = [e for e in result["estimates"] if e["status"] != "ok"]
         if failed:
             result.update(status="failed" if len(failed) == len(methods) else "partial", stage="estimate",
                           message="; ".join(f"{e['method']}: {e['message']}" for e in failed))
     timing["run_time_s"] = time.perf_counter() - t_start
     return result
-
-
-def _timer(times: dict):
-    def stage(name, func):
-        t0 = time.perf_counter()
-        try:
-            return func()
-        finally:
-            times[name] = time.perf_counter() - t0
-    return stage

@@ -67,16 +67,14 @@ files, reference files, oem start-value files) is relative to the config file.
 ``[campaign] name`` is refused with the hint to write ``title`` instead.
 
 Modules: :mod:`.config` (the schema), :mod:`.reduce` (make or load records, reconstruct,
-estimate by each method), :mod:`.run` (``flightid run``), :mod:`.demo`, :mod:`.section`
-(the reconstruction's report section). Campaigns: :mod:`flightid.campaign`.
+estimate by each method), :mod:`.run` (``flightid run``), :mod:`.demo`. Campaigns:
+:mod:`flightid.campaign`.
 """
 
 from .config import Config, MethodSpec, RecordSpec, Reduction, read_config
 from .demo import DEMO_CONFIG, demo_config, run_demo
 from .reduce import estimate_each, make_records, reconstruct, reduction_records
 from .run import RunResult, print_result, run, run_config
-from .section import reconstruction_section
 
 __all__ = ["Config", "DEMO_CONFIG", "MethodSpec", "RecordSpec", "Reduction", "RunResult", "demo_config",
-           "estimate_each", "make_records", "print_result", "read_config", "reconstruct", "reconstruction_section",
-           "reduction_records", "run", "run_config", "run_demo"]
+           "estimate_each", "make_records", "print_result", "read_config", "reconstruct", "reduction_records", "run", "run_config", "run_demo"]

@@ -24,7 +24,6 @@ from ..errors import FlightIDError
 from ..records import Estimate, FlightRecord, atomic_write, check_writable, record_paths, to_json
 from .config import Config, Reduction, read_config
 from .reduce import estimate_each, reconstruct, reduction_records
-from .section import reconstruction_section
 
 DEFAULT_OUTPUT = "flightid-run"
 
@@ -170,10 +169,9 @@ def _report(config: Config, out: Path, estimates: dict, truth, records, recon, m
     from ..report import compare
 
     ref = config.reference or {}
-    sections = [reconstruction_section(recon, measured)] if recon is not None else []
-    return compare(list(estimates.values()), truth=truth, reference=ref.get("values"), records=records,
-                   output_dir=out, force=force, labels=list(estimates), title=config.title, notes=warnings,
-                   description=list(config.description), reference_label=ref.get("label"), sections=sections)
+    return compare(estimates, truth=truth, reference=ref.get("values"), reconstruction=recon, measured=measured,
+                   records=records, output_dir=out, force=force, title=config.title, notes=warnings,
+                   description=list(config.description), reference_label=ref.get("label"))
 
 
 def _write_run_info(config: Config, out: Path, timings: dict, warnings: list, force: bool) -> None:
