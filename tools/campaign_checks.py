@@ -82,6 +82,10 @@ def timing(config: Path, out: Path, repeats: int = 3) -> None:
         one, two = [t[key] for t in got[1]], [t[key] for t in got[2]]
         print(f"speed-up 1/2 workers, {what}: fastest {min(one) / min(two):.2f} ({min(one):.1f} / {min(two):.1f} s), "
               f"median {statistics.median(one) / statistics.median(two):.2f}")
+    one, two = min(t["wall"] for t in got[1]), min(t["wall"] for t in got[2])
+    # T1 = F + C and T2 = F + C/2 for a fixed part F that does not shrink with workers
+    print(f"implied fixed part (start-up, config, table, exit) 2*T2 - T1 = {2 * two - one:.1f} s, "
+          f"parallel part {2 * (one - two):.1f} s")
     if not same:
         raise SystemExit(1)
 
