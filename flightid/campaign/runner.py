@@ -15,6 +15,7 @@ without a file, to be computed by the next ``--resume``.
 
 from __future__ import annotations
 
+import functools
 import json
 import logging
 import os
@@ -220,10 +221,11 @@ class Campaign:
     def _warm(self, client) -> None:
         """Import the toolkit and load the compiled kernels on every worker before the runs, so
         that no run carries it and the first runs are as fast as the others."""
-        models = sorted({r.source["model"] for red in self.reductions for r in red.records if r.simulated})
+        simulated = [r.source for red in self.reductions for r in red.records if r.simulated]
+        models, cases = sorted({s["model"] for s in simulated}), sorted({s["case"] for s in simulated})
         try:
             client.run(warm_up, [m.to_dict() for m in self.methods], models,
-                       self.config.reconstruction is not None)
+                       self.config.reconstruction is not None, cases)
         except Exception as exc:  # e.g. a remote worker without flightid installed
             raise FlightIDError(f"the Dask workers cannot run flightid: {_one_line(exc)}") from None
 
@@ -315,15 +317,20 @@ def _worker_count(client, workers: int | None) -> int:
         return len(client.scheduler_info().get("workers", {}))
 
 
-def expected_cost(reduction) -> float:
-    """A run's relative cost, for scheduling the long ones first: its number of samples."""
+@functools.lru_cache(maxsize=None)
+def _case_duration(case: str) -> float:
     from ..manoeuvres import preset
 
+    return float(preset(case).duration)
+
+
+def expected_cost(reduction) -> float:
+    """A run's relative cost, for scheduling the long ones first: its number of samples."""
     total = 0.0
     for r in reduction.records:
         s = r.source
         if r.simulated:
-            duration = s["duration"] if s["duration"] is not None else preset(s["case"]).duration
+            duration = s["duration"] if s["duration"] is not None else _case_duration(s["case"])
             total += duration * s["rate_hz"]
         else:
             try:
@@ -337,11 +344,11 @@ def expected_cost(reduction) -> float:
 WARM_UP_SECONDS = 3.0
 
 
-def warm_up(methods=(), models=(), reconstruction: bool = False) -> int:
+def warm_up(methods=(), models=(), reconstruction: bool = False, cases=()) -> int:
     """Run on each worker before the first task: import what the runs need and call every
-    compiled kernel once (a short simulation in each model, a fit by each method with its own
-    options), so that loading the numba cache is part of the start-up, not of the first runs.
-    Returns the pid. Nothing it computes is kept."""
+    compiled kernel once (build each preset the runs fly, a short simulation in each model, a
+    fit by each method with its own options), so that imports and loading the numba cache are
+    part of the start-up, not of the first runs. Returns the pid. Nothing it computes is kept."""
     from importlib import import_module
 
     from ..estimators import make_estimator
@@ -352,6 +359,8 @@ def warm_up(methods=(), models=(), reconstruction: bool = False) -> int:
     specs = [MethodSpec.from_dict(m) if isinstance(m, dict) else MethodSpec(m, m) for m in methods]
     if reconstruction:
         import_module("flightid.reconstruction")
+    for case in cases:
+        preset(case)
     record = None
     for model in sorted(set(models) | {"lateral"}):
         try:

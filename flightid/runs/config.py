@@ -208,11 +208,17 @@ def _resolve(base: Path, p) -> Path:
 
 
 def case_name(value, where: str) -> str:
-    """``5``, ``"5"`` and ``"case5"`` all name the preset ``case5``."""
-    from ..manoeuvres import preset
+    """``5``, ``"5"`` and ``"case5"`` all name the preset ``case5`` (the elevator presets by name)."""
+    from ..manoeuvres import ELEVATOR_PRESETS, PRESETS, preset
 
     if isinstance(value, bool) or not isinstance(value, (int, str)):
         raise FlightIDError(f"{where}: case must be 1..7 or \"case1\"..\"case7\", got {value!r}")
+    # preset()'s own spelling rule; the preset is not built here: case 7's inputs are filtered
+    # noise, and a grid would build them for every point in the process that only checks it
+    key = str(value).lower().replace(" ", "")
+    key = "case" + key if key.isdigit() else key
+    if key in PRESETS or key in ELEVATOR_PRESETS:
+        return key
     try:
         return preset(str(value)).name
     except FlightIDError as exc:
