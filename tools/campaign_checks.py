@@ -54,15 +54,18 @@ def run_to_end(*args) -> tuple[str, float]:
 
 
 def timed_campaign(config: Path, d: Path, workers: int) -> dict:
-    """One CLI execution: wall time, its own start-up/runs report, and the process tree's CPU time."""
+    """One CLI execution: wall time, its own start-up/runs report, the process tree's CPU time,
+    the runs' CPU time in all and on the busiest worker."""
     before = os.times()
     load0 = load()
     text, wall = run_to_end("campaign", config, "-o", d, "--workers", workers, "--force")
     after = os.times()
     m = re.search(r"start-up ([\d.]+) s, runs ([\d.]+) s", text)
     cpu = (after.children_user - before.children_user) + (after.children_system - before.children_system)
+    runs = read_results(d).drop_duplicates("run_id")
     return {"wall": wall, "startup": float(m.group(1)) if m else float("nan"),
-            "runs": float(m.group(2)) if m else float("nan"), "cpu": cpu, "load": f"{load0} -> {load()}"}
+            "runs": float(m.group(2)) if m else float("nan"), "cpu": cpu, "load": f"{load0} -> {load()}",
+            "runs_cpu": float(runs["run_cpu_s"].sum()), "busiest_cpu": float(runs.groupby("worker")["run_cpu_s"].sum().max())}
 
 
 def timing(config: Path, out: Path, repeats: int = 3) -> None:
@@ -86,6 +89,14 @@ def timing(config: Path, out: Path, repeats: int = 3) -> None:
     # T1 = F + C and T2 = F + C/2 for a fixed part F that does not shrink with workers
     print(f"implied fixed part (start-up, config, table, exit) 2*T2 - T1 = {2 * two - one:.1f} s, "
           f"parallel part {2 * (one - two):.1f} s")
+    # The same from CPU times, which other users of the machine do not inflate: the serial
+    # execution's fixed part (CPU beside the runs) plus the busiest worker's runs.
+    fixed = statistics.median(t["cpu"] - t["runs_cpu"] for t in got[1])
+    serial = statistics.median(t["cpu"] for t in got[1])
+    busiest = statistics.median(t["busiest_cpu"] for t in got[2])
+    print(f"from CPU times (an idle machine): 1 worker {serial:.1f} s (fixed part {fixed:.1f} s, runs "
+          f"{serial - fixed:.1f} s), 2 workers {fixed + busiest:.1f} s (busiest worker's runs {busiest:.1f} s): "
+          f"speed-up {serial / (fixed + busiest):.2f}, runs phase {(serial - fixed) / busiest:.2f}")
     if not same:
         raise SystemExit(1)
 

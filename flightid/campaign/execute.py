@@ -146,7 +146,7 @@ def _stage(result: dict, stage: str, func, timing: dict, key: str):
 def execute_run(rid: str, spec: dict) -> dict:
     """Carry out one campaign run (a :func:`task`); returns a JSON-ready dict (conditions,
     status, rows, timings, worker)."""
-    t_start = time.perf_counter()
+    t_start, cpu_start = time.perf_counter(), time.process_time()
     reduction = Reduction.from_dict(spec["reduction"])
     methods = [MethodSpec.from_dict(m) for m in spec["methods"]]
     result = {"run_id": rid, "spec": condition(reduction), "methods": spec["methods"], "status": "ok",
@@ -172,4 +172,5 @@ def execute_run(rid: str, spec: dict) -> dict:
             result.update(status="failed" if len(failed) == len(methods) else "partial", stage="estimate",
                           message="; ".join(f"{e['method']}: {e['message']}" for e in failed))
     timing["run_time_s"] = time.perf_counter() - t_start
+    timing["run_cpu_s"] = time.process_time() - cpu_start  # the worker process's CPU time: a load-free cost
     return result

@@ -25,12 +25,12 @@ ROW_COLUMNS = ["parameter", "estimate", "std", "truth", "error", "reference", "i
                "fit_residual_std", "warnings", "diagnostics"]
 STATUS_COLUMNS = ["status", "stage", "message"]
 #: Columns that differ between executions of the same run (where and how fast it ran).
-TIMING_COLUMNS = ["sim_time_s", "reconstruction_time_s", "fit_time_s", "run_time_s", "worker"]
+TIMING_COLUMNS = ["sim_time_s", "reconstruction_time_s", "fit_time_s", "run_time_s", "run_cpu_s", "worker"]
 COLUMNS = CONDITION_COLUMNS + METHOD_COLUMNS + ROW_COLUMNS + STATUS_COLUMNS + TIMING_COLUMNS
 
 FLOAT_COLUMNS = ["speed_kts", "altitude_ft", "noise_pct", "rate_hz", "duration", "window_start", "window_end",
                  "estimate", "std", "truth", "error", "reference", "fit_R2", "fit_residual_std", "sim_time_s",
-                 "reconstruction_time_s", "fit_time_s", "run_time_s"]
+                 "reconstruction_time_s", "fit_time_s", "run_time_s", "run_cpu_s"]
 #: Run fields the summary groups by (the seed and the run id are what varies within a group).
 GROUP_COLUMNS = ["kind", "model", "case", "speed_kts", "altitude_ft", "noise_pct", "sensors", "rate_hz",
                  "duration", "nonlinear", "group"]
@@ -54,7 +54,8 @@ def result_rows(result: dict) -> list[dict]:
     cond = _condition(result)
     timing = result.get("timing", {})
     base_time = {"sim_time_s": timing.get("sim_time_s"), "reconstruction_time_s": timing.get("reconstruction_time_s"),
-                 "run_time_s": timing.get("run_time_s"), "worker": result.get("worker")}
+                 "run_time_s": timing.get("run_time_s"), "run_cpu_s": timing.get("run_cpu_s"),
+                 "worker": result.get("worker")}
     rows = []
     if result["status"] == "failed" and not result.get("estimates"):
         for m in result["methods"]:
