@@ -20,7 +20,6 @@ import json
 import logging
 import os
 import shutil
-import sys
 import threading
 import time
 import warnings
@@ -426,9 +425,7 @@ def _progress_bar(todo: int, already: int, enabled: bool):
 
 def campaign_cli(args) -> CampaignResult:
     """``flightid campaign CONFIG.toml [-o DIR] [--scheduler ADDRESS] [--workers N] [--resume] [--force]``."""
-    campaign = Campaign.from_toml(args.config)
-    for w in campaign.config.warnings:
-        print(f"flightid: warning: {w}", file=sys.stderr)
+    campaign = Campaign.from_toml(args.config)  # deprecated forms warn (the CLI shows them)
     if args.output is None and campaign.config.output is None:
         raise FlightIDError(f"{args.config}: no output folder: give -o DIR or output = \"DIR\" in the file")
     out = Path(args.output if args.output is not None else campaign.config.output)

@@ -198,21 +198,15 @@ def print_result(result: RunResult) -> None:
     print("")
     print(s[cols].to_string(float_format=lambda x: f"{x:.4g}"))
     for w in result.report.warnings:
-        print(f"warning: {w}", file=sys.stderr)
+        print(f"flightid: warning: {w}", file=sys.stderr)
     total = sum(result.timings.values())
     print(f"\nreport: {result.report.html} (and report.md, {len(result.report.figures)} figures) — {total:.0f} s")
-
-
-def print_config_warnings(config: Config) -> None:
-    for w in config.warnings:
-        print(f"flightid: warning: {w}", file=sys.stderr)
 
 
 def run_config(path: str | Path, force: bool = False, progress: bool = True,
                output: str | Path | None = None) -> RunResult:
     """``flightid run CONFIG.toml``: check the whole file, run it and print the summary."""
-    config = read_config(path)
-    print_config_warnings(config)
+    config = read_config(path)  # deprecated forms warn (DeprecationWarning; the CLI shows them)
     config.single()
     result = run(config, output=output, force=force, progress=progress)
     print_result(result)
