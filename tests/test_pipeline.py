@@ -239,9 +239,9 @@ def test_demo_config_is_jsbsim_case5_written_out():
     assert vars(FlightPathReconstruction(**demo.reconstruction)) == vars(FlightPathReconstruction(**shipped.reconstruction))
 
 
-#: The demo's accuracy against the JSBSim truth (measured: median |error| ls 0.85 %, oem 0.34 %,
-#: delta-paper 3.6 %, delta-refined 0.32 %; the main derivatives within 1.1 % by ls, oem and
-#: delta-refined, within 4.3 % by delta-paper), with margins for another platform's rounding.
+#: The demo's accuracy against the JSBSim truth (measured: median |error| ls 0.87 %, oem 0.42 %,
+#: delta-paper 3.6 %, delta-refined 0.31 %; the main derivatives within 1.2 % by ls, 0.5 % by
+#: oem and delta-refined, 4.9 % by delta-paper), with margins for another platform's rounding.
 DEMO_MEDIAN_ERROR_PCT = {"ls": 1.5, "oem": 0.8, "delta-paper": 5.0, "delta-refined": 0.8}
 DEMO_MAIN = ("Cy_beta", "Cl_beta", "Cl_p", "Cl_da", "Cn_beta", "Cn_r", "Cn_dr")
 DEMO_MAIN_ERROR_PCT = {"ls": 2.0, "oem": 1.5, "delta-paper": 6.0, "delta-refined": 1.5}
@@ -259,9 +259,9 @@ def test_full_demo(tmp_path, cli):
     for f in ("report.md", "report.html", "parameters.png", "coefficients_case5.png", "output_fit_case5.png",
               "inputs_case5.png", "delta_delta-paper_Cl.png", "delta_delta-refined_Cl.png"):
         assert (out / f).exists(), f
-    truth = attas_derivatives(160.0)
     csv = pd.read_csv(out / "parameters.csv", index_col=0)
-    assert csv["truth"].to_dict() == pytest.approx(truth, abs=1e-12)  # the JSBSim model's own tables
+    truth = csv["truth"].to_dict()  # the JSBSim tables along the record's own airspeed history
+    assert truth == pytest.approx(attas_derivatives(160.0), rel=5e-3, abs=1e-6)  # it stays near 160 kn
     summary = pd.read_csv(out / "summary.csv", index_col=0)
     for lab, limit in DEMO_MEDIAN_ERROR_PCT.items():
         assert csv[lab].notna().all(), lab
