@@ -38,6 +38,9 @@ from .table import FLOAT_COLUMNS, build_table, honesty_overview, summarize
 #: how many threads a BLAS reduction was split over, and workers do not fight for the cores.
 WORKER_ENV = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1",
               "NUMBA_NUM_THREADS": "1", "VECLIB_MAXIMUM_THREADS": "1", "NUMEXPR_NUM_THREADS": "1"}
+#: The local cluster's periodic system and memory sampling, less often: with one worker per
+#: core, every sample the scheduler, nannies and workers take is taken from the runs.
+QUIET_MONITORS = {"distributed.admin.system-monitor.interval": "2s", "distributed.worker.memory.monitor-interval": "1s"}
 RESULTS_FILE, RESULTS_CSV = "results.parquet", "results.csv"
 SUMMARY_FILE, CAMPAIGN_FILE, RUNS_DIR = "summary.csv", "campaign.json", "runs"
 
@@ -294,7 +297,9 @@ def _connect(scheduler: str | None, workers: int | None):
             return Client(scheduler, timeout="10s"), None
         except (OSError, TimeoutError) as exc:
             raise FlightIDError(f"cannot reach the Dask scheduler at {scheduler}: {_one_line(exc)}") from None
-    with warnings.catch_warnings():
+    import dask
+
+    with warnings.catch_warnings(), dask.config.set(QUIET_MONITORS):
         # The dashboard is off; dask still serves /health on 8787 and warns when another
         # cluster on the machine already has that port.
         warnings.filterwarnings("ignore", message="Port .* is already in use")
