@@ -333,7 +333,7 @@ def test_path_is_a_contract_record_or_a_raw_file_by_content(tmp_path, csv_record
                               base_dir=csv_record).single().records[0]
     assert mapped.source["format"] == "csv" and mapped.source["column_map"] == str(csv_record / "map.json")
     with pytest.raises(FlightIDError, match="has no sidecar flight.json, so it is no contract record; to import a "
-                                            "raw CSV give column_map"):
+                                            "raw file give column_map"):
         Config.from_dict({**base, "records": [{"path": "flight.csv"}]}, base_dir=csv_record)
     (tmp_path / "odd.csv").write_text("t,V,wibble\n0,1,2\n")
     (tmp_path / "odd.json").write_text("{}")

@@ -31,7 +31,6 @@ RECORD_KEYS = tuple(SIMULATION_DEFAULTS) + FILE_KEYS + COMMON_KEYS + ("window", 
 POINT_KEYS = tuple(SIMULATION_DEFAULTS) + FILE_KEYS + COMMON_KEYS + ("window", "group")
 DEFAULT_KEYS = tuple(k for k in RECORD_KEYS if k not in ("name", "window", "windows", "start", "end", "estimate", "path"))
 NUMBER_KEYS = ("speed_kts", "altitude_ft", "rate_hz", "duration", "noise_pct")
-FORMATS = ("attas", "csv", "record")
 REFERENCE_KEYS = ("file", "builtin", "values", "label")
 SEED_PLACEHOLDER = "$seed"
 
@@ -295,27 +294,34 @@ def _csv_columns(path: Path) -> list[str]:
 
 
 def file_format(path: Path, fmt: str | None, column_map: Path | None, where: str) -> str:
-    """How a record file is read: "attas" (.mat), "csv" (a raw CSV imported with its column
-    map) or "record" (a contract record: STEM.csv whose STEM.json sidecar exists and whose
-    columns are contract channels), told apart by content unless ``format`` says."""
+    """How a record file is read: imported (an ATTAS ``.mat``; with ``column_map``, a CSV, ``.mat``
+    or Parquet file through the map, its kind told by the importers) or "record" (a contract
+    record: STEM.csv whose STEM.json sidecar exists and whose columns are contract channels),
+    told apart by content unless ``format`` says."""
+    from ..importers import FORMATS as IMPORTED
+    from ..importers.sources import source_kind
     from ..records import CHANNELS, record_paths
 
     if fmt is not None:
-        if fmt not in FORMATS:
-            raise FlightIDError(f"{where}: unknown format '{fmt}' (known: {', '.join(FORMATS)})")
+        if fmt not in IMPORTED + ("record",):
+            raise FlightIDError(f"{where}: unknown format '{fmt}' (known: {', '.join(IMPORTED + ('record',))})")
         return fmt
+    if column_map is not None:
+        kind = source_kind(path)
+        if kind is None:
+            raise FlightIDError(f"{where}: cannot tell the kind of {path.name}; give format = "
+                                f"{' | '.join(repr(f) for f in IMPORTED)}")
+        return kind
     if path.suffix.lower() == ".mat":
         return "attas"
-    if column_map is not None:
-        return "csv"
     csv_path, json_path = record_paths(path)
     if not json_path.exists():
         raise FlightIDError(f"{where}: {csv_path.name} has no sidecar {json_path.name}, so it is no contract "
-                            "record; to import a raw CSV give column_map = \"MAP.json\"")
+                            "record; to import a raw file give column_map = \"MAP.json\"")
     bad = [c for c in _csv_columns(csv_path) if c not in CHANNELS]
     if bad:
         raise FlightIDError(f"{where}: {csv_path.name} has a sidecar but column '{bad[0]}' is no contract channel; "
-                            "to import it as a raw CSV give column_map = \"MAP.json\"")
+                            "to import it as a raw file give column_map = \"MAP.json\"")
     return "record"
 
 
@@ -336,9 +342,9 @@ def _file_source(e: dict, base: Path, where: str) -> dict:
             raise FlightIDError(f"{where}: column map not found: {column_map}")
     fmt = file_format(path, e.get("format"), column_map, where)
     if fmt == "attas" and column_map is not None:
-        raise FlightIDError(f"{where}: column_map is for raw CSV files; the ATTAS format has its own columns")
-    if fmt == "csv" and column_map is None:
-        raise FlightIDError(f"{where}: a raw CSV import needs column_map = \"MAP.json\" naming columns and units")
+        raise FlightIDError(f"{where}: column_map is for files read through a map; the ATTAS format has its own columns")
+    if fmt not in ("attas", "record") and column_map is None:
+        raise FlightIDError(f"{where}: a {fmt} import needs column_map = \"MAP.json\" naming columns and units")
     if fmt == "record":
         path = record_paths(path)[0]
     return {"path": str(path.resolve()), "format": fmt, "column_map": None if column_map is None else str(column_map)}
