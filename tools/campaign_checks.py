@@ -65,7 +65,8 @@ def timed_campaign(config: Path, d: Path, workers: int) -> dict:
     runs = read_results(d).drop_duplicates("run_id")
     return {"wall": wall, "startup": float(m.group(1)) if m else float("nan"),
             "runs": float(m.group(2)) if m else float("nan"), "cpu": cpu, "load": f"{load0} -> {load()}",
-            "runs_cpu": float(runs["run_cpu_s"].sum()), "busiest_cpu": float(runs.groupby("worker")["run_cpu_s"].sum().max())}
+            "runs_cpu": float(runs["run_cpu_s"].sum()),
+            "busiest_cpu": float(runs.groupby("worker")["run_cpu_s"].sum().max())}
 
 
 def timing(config: Path, out: Path, repeats: int = 3) -> None:

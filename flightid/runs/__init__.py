@@ -77,4 +77,5 @@ from .reduce import estimate_each, make_records, reconstruct, reduction_records
 from .run import RunResult, print_result, run, run_config
 
 __all__ = ["Config", "DEMO_CONFIG", "MethodSpec", "RecordSpec", "Reduction", "RunResult", "demo_config",
-           "estimate_each", "make_records", "print_result", "read_config", "reconstruct", "reduction_records", "run", "run_config", "run_demo"]
+           "estimate_each", "make_records", "print_result", "read_config", "reconstruct", "reduction_records", "run",
+           "run_config", "run_demo"]

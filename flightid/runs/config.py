@@ -29,7 +29,8 @@ FILE_KEYS = ("path", "format", "column_map")
 COMMON_KEYS = ("name", "sensors", "seed")
 RECORD_KEYS = tuple(SIMULATION_DEFAULTS) + FILE_KEYS + COMMON_KEYS + ("window", "windows", "estimate", "start", "end")
 POINT_KEYS = tuple(SIMULATION_DEFAULTS) + FILE_KEYS + COMMON_KEYS + ("window", "group")
-DEFAULT_KEYS = tuple(k for k in RECORD_KEYS if k not in ("name", "window", "windows", "start", "end", "estimate", "path"))
+DEFAULT_KEYS = tuple(k for k in RECORD_KEYS
+                     if k not in ("name", "window", "windows", "start", "end", "estimate", "path"))
 NUMBER_KEYS = ("speed_kts", "altitude_ft", "rate_hz", "duration", "noise_pct")
 REFERENCE_KEYS = ("file", "builtin", "values", "label")
 SEED_PLACEHOLDER = "$seed"
@@ -342,7 +343,8 @@ def _file_source(e: dict, base: Path, where: str) -> dict:
             raise FlightIDError(f"{where}: column map not found: {column_map}")
     fmt = file_format(path, e.get("format"), column_map, where)
     if fmt == "attas" and column_map is not None:
-        raise FlightIDError(f"{where}: column_map is for files read through a map; the ATTAS format has its own columns")
+        raise FlightIDError(f"{where}: column_map is for files read through a map; the ATTAS format has its "
+                            "own columns")
     if fmt not in ("attas", "record") and column_map is None:
         raise FlightIDError(f"{where}: a {fmt} import needs column_map = \"MAP.json\" naming columns and units")
     if fmt == "record":
@@ -568,7 +570,8 @@ def _method(e, base: Path, where: str, notes: list) -> MethodSpec:
 
 def parse_methods(entries, base: Path = Path("."), notes: list | None = None) -> list[MethodSpec]:
     if not entries:
-        raise FlightIDError("no [[methods]]: give at least one, e.g. [[methods]] method = \"ls\" (or methods = [\"ls\"])")
+        raise FlightIDError("no [[methods]]: give at least one, e.g. [[methods]] method = \"ls\" "
+                            "(or methods = [\"ls\"])")
     notes = [] if notes is None else notes
     out = []
     for i, e in enumerate(entries if isinstance(entries, list) else [entries]):
