@@ -109,6 +109,8 @@ class FlightRecord:
         if channel == "qbar" and "qbar" not in self.data:
             self.require(["rho"], "dynamic pressure (qbar or rho)")
             return 0.5 * self["rho"] * self["V"] ** 2
+        if channel == "rho" and "rho" not in self.data and "qbar" in self.data:
+            return 2.0 * self["qbar"] / self["V"] ** 2  # the density from the dynamic pressure
         if channel not in self.data:
             raise FlightIDError(f"{self.name}: channel '{channel}' missing")
         return self.data[channel].to_numpy(dtype=float)

@@ -22,7 +22,7 @@ from . import axes as ax
 OPTIONAL_TERMS = {"Cm": ("alphadot",)}
 
 
-def _values(parameters: dict) -> dict:
+def parameter_values(parameters: dict) -> dict:
     """{name: float} of the parameters given ({name: {"value"}} or {name: value}; None is missing)."""
     values = {}
     for k, v in parameters.items():
@@ -42,7 +42,7 @@ def model_coefficients(parameters: dict, regressors: pd.DataFrame) -> tuple[pd.D
     ({name: {"value"}} or {name: value}; a None value counts as missing) on a regressor table;
     also the parameter names that were missing (taken as 0). A coefficient none of whose
     parameters is given, or whose regressors the table lacks, is left out."""
-    values = _values(parameters)
+    values = parameter_values(parameters)
     missing, out = [], {}
     for axis in ax.AXES:
         for c in ax.coefficients(axis):
@@ -64,7 +64,7 @@ def coefficient_fit(records: list[FlightRecord], parameters: dict, axis: str | N
     """{coefficient: residual statistics (and n)} of the linear model with ``parameters`` on the
     records' measured regressors against their measured coefficients, for ``axis`` ("lateral"
     or "longitudinal"; None: every axis the parameters belong to)."""
-    values = _values(parameters)
+    values = parameter_values(parameters)
     fit = {}
     for axis in ax.AXES if axis is None else (axis,):
         if not any(ax.axis_of(k) == axis for k in values):

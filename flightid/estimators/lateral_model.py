@@ -203,7 +203,7 @@ def exogenous_table(record: FlightRecord) -> tuple[np.ndarray, list[str]]:
         theta = alpha.copy()
         notes.append("no theta channel: pitch attitude taken equal to alpha (level flight)")
     q = record["q"] if record.has("q") else np.zeros(n)
-    rho = record["rho"] if record.has("rho") else 2.0 * record["qbar"] / V ** 2
+    rho = record["rho"]
     p, qq, r = rates(record)
     # V, alpha, beta are measured at the flow sensor: the CG's u and w are the air velocity
     # there minus omega x r_f

@@ -196,12 +196,9 @@ def exogenous_table(record: FlightRecord) -> tuple[np.ndarray, list[str]]:
     else:
         T = np.zeros(n)
         notes.append("no 'thrust' channel: thrust taken as zero in the longitudinal model")
-    if record.has("rho"):
-        rho = record["rho"]
-    elif record.has("qbar"):
-        rho = 2.0 * record["qbar"] / V ** 2
-    else:
+    if not record.has("rho") and not record.has("qbar"):
         raise FlightIDError(f"{record.name}: the longitudinal model needs the density (rho) or the dynamic pressure (qbar)")
+    rho = record["rho"]
     ex = np.column_stack([record["de"], T, v, p, r, phi, pdot, rdot, rho])
     return np.ascontiguousarray(ex, dtype=float), notes
 

@@ -48,20 +48,27 @@ def _logistic(z):
     return 1.0 / (1.0 + math.exp(-z))
 
 
+@njit(cache=True, inline="always")
+def _pattern_forward(X, i, W1, b1, W2, b2, gain, h):
+    """Output of the network for pattern i of X; the hidden activations are left in h."""
+    z = b2
+    for j in range(W1.shape[0]):
+        a = b1[j]
+        for k in range(X.shape[1]):
+            a += W1[j, k] * X[i, k]
+        h[j] = _logistic(gain * a)
+        z += W2[j] * h[j]
+    return _logistic(gain * z)
+
+
 @njit(cache=True)
 def forward_logistic(X, W1, b1, W2, b2, gain):
     """Outputs (n,) of the logistic network for scaled inputs X (n, d)."""
-    n, d = X.shape
-    H = W1.shape[0]
+    n = X.shape[0]
     out = np.empty(n)
+    h = np.empty(W1.shape[0])
     for i in range(n):
-        z = b2
-        for j in range(H):
-            a = b1[j]
-            for k in range(d):
-                a += W1[j, k] * X[i, k]
-            z += W2[j] * _logistic(gain * a)
-        out[i] = _logistic(gain * z)
+        out[i] = _pattern_forward(X, i, W1, b1, W2, b2, gain, h)
     return out
 
 
@@ -90,15 +97,7 @@ def train_sequential(X, y, W1, b1, W2, b2, learning_rate, momentum, gain, max_it
     for epoch in range(max_iterations):
         sse = 0.0
         for i in range(n):
-            # forward
-            z = b2
-            for j in range(H):
-                a = b1[j]
-                for k in range(d):
-                    a += W1[j, k] * X[i, k]
-                h[j] = _logistic(gain * a)
-                z += W2[j] * h[j]
-            o = _logistic(gain * z)
+            o = _pattern_forward(X, i, W1, b1, W2, b2, gain, h)
             err = y[i] - o
             sse += err * err
             # backward: local gradients with the weights before this pattern's update
@@ -134,14 +133,7 @@ def gradient_logistic(X, W1, b1, W2, b2, gain):
     G = np.zeros((n, d))
     h = np.empty(H)
     for i in range(n):
-        z = b2
-        for j in range(H):
-            a = b1[j]
-            for k in range(d):
-                a += W1[j, k] * X[i, k]
-            h[j] = _logistic(gain * a)
-            z += W2[j] * h[j]
-        o = _logistic(gain * z)
+        o = _pattern_forward(X, i, W1, b1, W2, b2, gain, h)
         go = gain * o * (1.0 - o)
         for j in range(H):
             gh = go * W2[j] * gain * h[j] * (1.0 - h[j])

@@ -12,6 +12,7 @@ import math
 
 import pandas as pd
 
+from ..estimators.coefficient_fit import parameter_values
 from ..records import Estimate
 from .axes import report_axes
 from .formatting import fmt_std, fmt_value, missing, unique_labels
@@ -52,12 +53,7 @@ def reference_values(reference) -> dict[str, float]:
         return {}
     if isinstance(reference, Estimate):
         reference = reference.parameters
-    out = {}
-    for k, v in reference.items():
-        v = v.get("value") if isinstance(v, dict) else v
-        if v is not None:
-            out[k] = float(v)
-    return out
+    return parameter_values(reference)
 
 
 def _num_or_none(x):
