@@ -632,6 +632,15 @@ def _claim_all(staged: list) -> None:
         claimed.append(path)
 
 
+def unique_labels(names) -> list[str]:
+    """The names in order; the second and later copies of a name get ``#2``, ``#3``."""
+    out, seen = [], {}
+    for n in names:
+        seen[n] = seen.get(n, 0) + 1
+        out.append(n if seen[n] == 1 else f"{n}#{seen[n]}")
+    return out
+
+
 def as_records(records, stage: str) -> list[FlightRecord]:
     """One record or several, as a list, each validated for ``stage`` (an estimator's input check)."""
     recs = list(records) if isinstance(records, (list, tuple)) else [records]

@@ -31,7 +31,7 @@ import numpy as np
 import pandas as pd
 
 from ..errors import FlightIDError
-from ..records import LONGITUDINAL_PARAMETERS, PARAMETERS, Estimate, FlightRecord
+from ..records import LONGITUDINAL_PARAMETERS, PARAMETERS, Estimate, FlightRecord, unique_labels
 from ..statistics import residual_statistics
 from . import identifiability as ident
 from .axes import AXES, AXIS_CHOICES, fit_axes
@@ -175,7 +175,8 @@ class OutputError(Estimator):
     def _prepare(self, axis, recs: list[FlightRecord]) -> "_Setup":
         """The records prepared for the axis's model, their identifiability, the start values
         and the parameter layout; a model diverging at the start values is refused here."""
-        data = [_Record(r, lab, axis, self.outputs, self.kinematics, self.substeps) for r, lab in zip(recs, _labels(recs))]
+        labels = unique_labels(r.name for r in recs)
+        data = [_Record(r, lab, axis, self.outputs, self.kinematics, self.substeps) for r, lab in zip(recs, labels)]
         out_names = sorted({o for d in data for o in d.outputs}, key=axis.outputs.index)
         warnings = [f"{d.label}: {n}" for d in data for n in d.notes]
         # identifiability of the measured inputs and motion, before anything is estimated
@@ -782,14 +783,6 @@ def _noise_dict(R: np.ndarray, out_names) -> dict:
 def _finite(x) -> float | None:
     x = float(x)
     return x if math.isfinite(x) else None
-
-
-def _labels(recs) -> list[str]:
-    names = [r.name for r in recs]
-    out = []
-    for i, n in enumerate(names):
-        out.append(n if names.count(n) == 1 else f"{n}#{i + 1}")
-    return out
 
 
 # ---------------------------------------------------------------------------------------------

@@ -11,12 +11,11 @@ from pathlib import Path
 import pandas as pd
 
 from ..errors import FlightIDError
-from ..records import FlightRecord, atomic_write, check_writable
+from ..records import FlightRecord, atomic_write, check_writable, unique_labels
 from . import figures as F
 from . import sections as S
 from .axes import Axis, axis_tables, optional_regressors, report_axes
 from .condition import Condition, record_condition, reference_at_condition, truth_condition, truth_notes
-from .formatting import unique_labels
 from .html import to_html
 from .inputs import RecordFinder, load_estimates, load_reference, load_truth, read_estimate
 from .markdown import Document, Section, to_markdown

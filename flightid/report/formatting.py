@@ -3,8 +3,9 @@
 - :func:`fmt_value`: a parameter value with 4 decimals like the paper's tables, small non-zero
   numbers in scientific notation so that a C_0 of 3e-5 does not read as zero;
 - :func:`fmt_std`: a standard deviation: ``0.0037``, or ``3.9e-05`` where 4 decimals would show
-  ``0.0000``;
-- :func:`unique_labels`: repeated names get ``#2``, ``#3`` (the one label de-duplication).
+  ``0.0000``.
+
+Labels are made unique by :func:`flightid.records.unique_labels`, which the estimators use too.
 """
 
 from __future__ import annotations
@@ -41,10 +42,3 @@ def fmt_std(s) -> str:
     return f"{s:.4f}"
 
 
-def unique_labels(names) -> list[str]:
-    """The names in order; the second and later copies of a name get ``#2``, ``#3``."""
-    out, seen = [], {}
-    for n in names:
-        seen[n] = seen.get(n, 0) + 1
-        out.append(n if seen[n] == 1 else f"{n}#{seen[n]}")
-    return out

@@ -13,9 +13,9 @@ import math
 import pandas as pd
 
 from ..estimators.coefficient_fit import parameter_values
-from ..records import Estimate
+from ..records import Estimate, unique_labels
 from .axes import report_axes
-from .formatting import fmt_std, fmt_value, missing, unique_labels
+from .formatting import fmt_std, fmt_value, missing
 
 # The offsets C_0 (axes.OFFSETS) are trim-dependent: judged by their absolute error and shown
 # apart from the derivatives.
