@@ -232,6 +232,8 @@ def cmd_estimate(a) -> None:
     from .estimators import make_estimator
     from .records import check_writable, read_records
     from .report.tables import format_table
+    from .runs.config import MethodSpec
+    from .runs.reduce import estimate_each
 
     if a.iterations is not None:  # the old spelling, read for one more release
         _print_warning("--iterations is now --max-iterations")
@@ -246,10 +248,10 @@ def cmd_estimate(a) -> None:
     if wrong:
         raise FlightIDError(f"option(s) {', '.join('--' + n.replace('_', '-') for n in wrong)} "
                             f"do not apply to --method {a.method}")
-    estimator = make_estimator(a.method, **given)  # a bad option fails here, before any work
+    make_estimator(a.method, **given)  # a bad option fails here, before any work
     records = read_records(a.records)
     check_writable([Path(a.output)], a.force)  # fail before the work, not after
-    estimate = estimator.fit(records if len(records) > 1 else records[0])
+    estimate = estimate_each(records, [MethodSpec(a.method, a.method, given)], seed=given.get("seed", 0))[a.method]
     estimate.write(a.output, force=a.force)
     truth = records[0].meta.get("truth") if a.truth else None
     print(format_table([estimate], truth=truth))
