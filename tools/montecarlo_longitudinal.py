@@ -1,0 +1,144 @@
+"""Monte-Carlo check of the longitudinal estimates and their reported stds.
+
+One clean JSBSim ATTAS elevator 3-2-1-1 (``preset("elv3211")``) at ``--speed`` kn EAS, fresh
+``--noise`` % measurement noise per seed (:func:`flightid.sensors.add_noise`); per seed ``ls``,
+``oem`` and refined ``delta`` on the longitudinal axis. Per method and parameter: the bias and
+RMS of the error against the sidecar's truth, the mean reported std, the honesty RMS(error /
+std) (about 1 for an honest std; the std of that figure from N seeds is about 1/sqrt(2N)), the
+largest |error| / std, and RMS error / mean oem Cramer-Rao bound (the plain bound of each
+seed's oem fit; the issue asks for oem and refined delta within 1.5).
+
+    python3 tools/montecarlo_longitudinal.py [--seeds 30] [--speed 160] [--noise 2]
+                                             [--methods ls,oem,delta] [--workers 1] [-o DIR]
+
+``-o DIR`` writes ``runs.csv`` (one row per seed, method and parameter) and ``summary.csv``
+(the printed table). ``--ensemble``, ``--block-seconds`` and ``--smoothing`` set the refined Delta method's
+bootstrap.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import time
+from functools import partial
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from flightid import DeltaMethod, LeastSquares, OutputError  # noqa: E402
+from flightid.manoeuvres import preset  # noqa: E402
+from flightid.records import LONGITUDINAL_PARAMETERS  # noqa: E402
+from flightid.sensors import add_noise  # noqa: E402
+from flightid.simulation.jsbsim import simulate_jsbsim  # noqa: E402
+
+METHODS = ("ls", "oem", "delta")
+
+
+def estimator(method: str, delta_options: dict):
+    if method == "ls":
+        return LeastSquares(axis="longitudinal")
+    if method == "oem":
+        return OutputError(axis="longitudinal")
+    return DeltaMethod(mode="refined", axis="longitudinal", **delta_options)
+
+
+def one_seed(seed: int, clean, noise: float, methods, delta_options: dict) -> list[dict]:
+    """Rows (seed, method, parameter, value, std, and the oem Cramer-Rao std) of one noise seed."""
+    noisy = add_noise(clean, noise, seed)
+    rows = []
+    for m in methods:
+        started = time.perf_counter()
+        est = estimator(m, delta_options).fit(noisy)
+        seconds = time.perf_counter() - started
+        crb = est.diagnostics.get("cramer_rao_std", {}) if m == "oem" else {}
+        for p in LONGITUDINAL_PARAMETERS:
+            rows.append({"seed": seed, "method": m, "parameter": p, "value": est.value(p), "std": est.std(p),
+                         "cramer_rao_std": crb.get(p), "fit_seconds": seconds})
+    return rows
+
+
+def run(clean, seeds, noise: float, methods, delta_options: dict, workers: int) -> pd.DataFrame:
+    work = partial(one_seed, clean=clean, noise=noise, methods=methods, delta_options=delta_options)
+    if workers > 1:
+        from multiprocessing import get_context
+
+        with get_context("spawn").Pool(workers) as pool:
+            parts = pool.map(work, seeds)
+    else:
+        parts = [work(s) for s in seeds]
+    return pd.DataFrame([row for part in parts for row in part])
+
+
+def summary(runs: pd.DataFrame, truth: dict) -> pd.DataFrame:
+    """Per method and parameter: bias, RMS error, mean std, RMS and max of error / std, RMS / CRB."""
+    runs = runs.assign(error=runs["value"] - runs["parameter"].map(truth))
+    runs = runs.assign(z=runs["error"] / runs["std"])
+    crb = runs[runs["method"] == "oem"].groupby("parameter")["cramer_rao_std"].mean()
+    rows = []
+    for (method, p), g in runs.groupby(["method", "parameter"], sort=False):
+        rms = math.sqrt(float(np.mean(g["error"] ** 2)))
+        z = g["z"].dropna()
+        rows.append({"method": method, "parameter": p, "truth": truth[p], "n": len(g),
+                     "bias": float(g["error"].mean()), "rms_error": rms, "mean_std": float(g["std"].mean()),
+                     "rms_z": math.sqrt(float(np.mean(z ** 2))) if len(z) else math.nan,
+                     "max_abs_z": float(np.max(np.abs(z))) if len(z) else math.nan,
+                     "mean_crb": float(crb.get(p, math.nan)),
+                     "rms_over_crb": rms / float(crb.get(p, math.nan)),
+                     "mean_fit_seconds": float(g["fit_seconds"].mean())})
+    return pd.DataFrame(rows)
+
+
+def print_table(table: pd.DataFrame) -> None:
+    print(f"{'method':6s} {'parameter':10s} {'truth':>9s} {'bias':>10s} {'RMS err':>10s} {'mean std':>10s} "
+          f"{'RMS z':>6s} {'max|z|':>6s} {'oem CRB':>10s} {'RMS/CRB':>7s}")
+    for r in table.itertuples():
+        print(f"{r.method:6s} {r.parameter:10s} {r.truth:+9.4f} {r.bias:+10.2e} {r.rms_error:10.2e} "
+              f"{r.mean_std:10.2e} {r.rms_z:6.2f} {r.max_abs_z:6.2f} {r.mean_crb:10.2e} {r.rms_over_crb:7.2f}")
+    for method, g in table.groupby("method", sort=False):
+        print(f"{method}: RMS z {g['rms_z'].min():.2f}-{g['rms_z'].max():.2f}, max |z| {g['max_abs_z'].max():.2f}, "
+              f"RMS/CRB {g['rms_over_crb'].min():.2f}-{g['rms_over_crb'].max():.2f}, "
+              f"mean fit {g['mean_fit_seconds'].iloc[0]:.2f} s")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--seeds", type=int, default=30, help="number of noise seeds")
+    ap.add_argument("--first-seed", type=int, default=0)
+    ap.add_argument("--speed", type=float, default=160.0, help="kn EAS")
+    ap.add_argument("--noise", type=float, default=2.0, help="%% of each channel's amplitude")
+    ap.add_argument("--methods", default=",".join(METHODS))
+    ap.add_argument("--workers", type=int, default=1, help="processes (the seeds are independent)")
+    ap.add_argument("--ensemble", type=int, default=None, help="refined Delta: bootstrap members")
+    ap.add_argument("--block-seconds", type=float, default=None, help="refined Delta: bootstrap block length")
+    ap.add_argument("--smoothing", default=None, help="refined Delta: smoothing (auto, savgol, spline, none)")
+    ap.add_argument("-o", "--output", default=None, help="folder for runs.csv and summary.csv")
+    a = ap.parse_args()
+    methods = [m for m in a.methods.split(",") if m]
+    unknown = [m for m in methods if m not in METHODS]
+    if unknown or a.seeds < 2:
+        ap.error(f"unknown method {unknown[0]}" if unknown else "--seeds must be at least 2")
+    delta_options = {k: v for k, v in (("ensemble", a.ensemble), ("block_seconds", a.block_seconds),
+                                                 ("smoothing", a.smoothing)) if v is not None}
+    clean = simulate_jsbsim(preset("elv3211"), a.speed)
+    started = time.perf_counter()
+    runs = run(clean, range(a.first_seed, a.first_seed + a.seeds), a.noise, methods, delta_options, a.workers)
+    print(f"elv3211 at {a.speed:g} kn, {len(clean)} samples, {a.noise:g} % noise, {a.seeds} seeds, "
+          f"{time.perf_counter() - started:.0f} s with {a.workers} worker(s); delta options {delta_options or 'default'}")
+    table = summary(runs, clean.meta["truth"])
+    print_table(table)
+    print(f"(std of RMS z from {a.seeds} seeds ~ {1 / math.sqrt(2 * a.seeds):.2f})")
+    if a.output:
+        out = Path(a.output)
+        out.mkdir(parents=True, exist_ok=True)
+        runs.to_csv(out / "runs.csv", index=False)
+        table.to_csv(out / "summary.csv", index=False)
+
+
+if __name__ == "__main__":
+    main()
