@@ -421,3 +421,31 @@ def test_refined_mode_smooths_noisy_longitudinal_data(elv3211):
     unsmoothed = DeltaMethod(mode="refined", smoothing="none", ensemble=1).fit(rec)
     assert abs(unsmoothed.value("Cm_alpha") / truth["Cm_alpha"] - 1) > 0.008
     assert abs(unsmoothed.value("Cm_q") / truth["Cm_q"] - 1) > 0.015
+
+
+def test_bootstrap_block_length_follows_the_residual_correlation():
+    """Politis-White block length: about 2 samples for white noise, many for a strongly
+    correlated residual, the longest allowed where the correlations cancel the long-run
+    variance (a differenced white noise)."""
+    from flightid.estimators.delta_method import block_length
+
+    rng = np.random.default_rng(3)
+    white = rng.normal(size=2000)
+    assert block_length(white, 25) <= 3
+    ar = np.zeros(2000)
+    for i in range(1, 2000):
+        ar[i] = 0.9 * ar[i - 1] + white[i]
+    # theory for AR(1) 0.9, circular bootstrap, n = 2000: 64 samples (estimated here: 47)
+    assert 15 < block_length(ar, 100) < 100
+    assert block_length(np.diff(white), 25) == 25
+
+
+def test_auto_bootstrap_blocks_keep_the_value_and_give_a_std(case5_record):
+    short = case5_record.window(0, 12)
+    fixed = DeltaMethod(mode="refined", ensemble=3).fit(short)
+    auto = DeltaMethod(mode="refined", ensemble=3, block_seconds="auto").fit(short)
+    for p in ("Cl_p", "Cn_beta"):
+        assert auto.value(p) == fixed.value(p)  # the value network does not see the bootstrap
+        assert auto.std(p) > 0 and auto.std(p) != fixed.std(p)
+    with pytest.raises(FlightIDError, match="block_seconds"):
+        DeltaMethod(mode="refined", block_seconds="long").fit(short)

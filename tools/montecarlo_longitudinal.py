@@ -12,8 +12,8 @@ seed's oem fit; the issue asks for oem and refined delta within 1.5).
                                              [--methods ls,oem,delta] [--workers 1] [-o DIR]
 
 ``-o DIR`` writes ``runs.csv`` (one row per seed, method and parameter) and ``summary.csv``
-(the printed table). ``--ensemble``, ``--block-seconds`` and ``--smoothing`` set the refined Delta method's
-bootstrap.
+(the printed table). ``--ensemble``, ``--block-seconds`` (seconds, or ``auto``) and
+``--smoothing`` set the refined Delta method's bootstrap and smoothing.
 """
 
 from __future__ import annotations
@@ -115,7 +115,8 @@ def main() -> None:
     ap.add_argument("--methods", default=",".join(METHODS))
     ap.add_argument("--workers", type=int, default=1, help="processes (the seeds are independent)")
     ap.add_argument("--ensemble", type=int, default=None, help="refined Delta: bootstrap members")
-    ap.add_argument("--block-seconds", type=float, default=None, help="refined Delta: bootstrap block length")
+    ap.add_argument("--block-seconds", type=lambda v: v if v == "auto" else float(v), default=None,
+                    help="refined Delta: bootstrap block length (s) or auto")
     ap.add_argument("--smoothing", default=None, help="refined Delta: smoothing (auto, savgol, spline, none)")
     ap.add_argument("-o", "--output", default=None, help="folder for runs.csv and summary.csv")
     a = ap.parse_args()
@@ -129,7 +130,8 @@ def main() -> None:
     started = time.perf_counter()
     runs = run(clean, range(a.first_seed, a.first_seed + a.seeds), a.noise, methods, delta_options, a.workers)
     print(f"elv3211 at {a.speed:g} kn, {len(clean)} samples, {a.noise:g} % noise, {a.seeds} seeds, "
-          f"{time.perf_counter() - started:.0f} s with {a.workers} worker(s); delta options {delta_options or 'default'}")
+          f"{time.perf_counter() - started:.0f} s with {a.workers} worker(s); "
+          f"delta options {delta_options or 'default'}")
     table = summary(runs, clean.meta["truth"])
     print_table(table)
     print(f"(std of RMS z from {a.seeds} seeds ~ {1 / math.sqrt(2 * a.seeds):.2f})")

@@ -26,7 +26,8 @@ Two modes:
     decay on the nonlinear part (:class:`~.network.RefinedNetwork`), trained full-batch by a
     compiled L-BFGS; derivatives from the exact input gradient (the +/-Delta figures are kept as
     a check). Value: the trimmed mean of the network fitted to the data as they are. Std: the
-    spread of an ensemble of networks fitted to block-bootstrap reweightings of the data (the
+    spread of an ensemble of networks fitted to block-bootstrap reweightings of the data (blocks
+    of ``block_seconds``, or with "auto" of each record's residual correlation length; the
     bootstrap measures what the data allow; averaging the members instead would add their
     resampling noise to the value). The members' values are in
     ``diagnostics["bootstrap"]["members"]`` (per parameter).
@@ -69,6 +70,8 @@ MODES = ("paper", "refined")
 EXTRA_INPUTS = tuple(EXTRA_REGRESSORS) + ("V",)
 #: Default perturbation: this fraction of each input's range (max - min) over the data.
 DEFAULT_DELTA_FRACTION = 0.01
+#: Longest bootstrap block of ``block_seconds="auto"`` (the default fixed length).
+AUTO_BLOCK_LIMIT_S = 1.0
 #: Fraction dropped at each end of the sorted per-point estimates (the paper's 25 %).
 TRIM_FRACTION = 0.25
 #: Regressors that are measured (noisy) motion variables and may be smoothed in refined mode.
@@ -97,6 +100,34 @@ def trimmed_statistics(values: np.ndarray, trim: float = TRIM_FRACTION) -> tuple
     kept = s[k:len(s) - k] if len(s) - 2 * k >= 2 else s
     std = float(np.std(kept, ddof=1)) if len(kept) > 1 else 0.0
     return float(np.mean(kept)), std, float(kept[0]), float(kept[-1])
+
+
+def block_length(residual: np.ndarray, longest: int) -> int:
+    """Samples per bootstrap block for a residual: the automatic choice of Politis and White
+    (2004, with Patton, Politis and White 2009) for the circular block bootstrap, from the
+    flat-top lag-window estimates of the residual's autocovariance: about 2 for a white
+    residual, ``longest`` where the correlations almost cancel the long-run variance
+    (negatively correlated residuals, e.g. of a differentiated, smoothed signal). Between 2
+    and ``longest``."""
+    r = np.asarray(residual, dtype=float) - float(np.mean(residual))
+    n = len(r)
+    power = float(r @ r)
+    if power == 0.0 or n < 8:
+        return longest
+    lags = min(n - 1, 2 * longest + 10)
+    acov = np.array([float(r[:n - k] @ r[k:]) / n for k in range(lags + 1)])
+    rho = np.abs(acov / acov[0])
+    band, window = 2.0 * math.sqrt(math.log10(n) / n), max(5, math.ceil(math.sqrt(math.log10(n))))
+    m = next((m for m in range(lags - window) if np.all(rho[m + 1:m + 1 + window] < band)), lags - window)
+    M = min(2 * max(m, 1), lags)
+    k = np.arange(1, M + 1)
+    flat_top = np.clip(2.0 * (1.0 - k / M), 0.0, 1.0)
+    g0 = acov[0] + 2.0 * float(np.sum(flat_top * acov[1:M + 1]))
+    G = 2.0 * float(np.sum(flat_top * k * acov[1:M + 1]))
+    if g0 <= 0.0:
+        return longest
+    b = (2.0 * G ** 2 / (4.0 / 3.0 * g0 ** 2)) ** (1.0 / 3.0) * n ** (1.0 / 3.0)
+    return int(min(longest, max(2, round(b))))
 
 
 def local_curve(by: np.ndarray, values: np.ndarray, bins: int) -> dict:
@@ -430,7 +461,8 @@ class DeltaMethod(Estimator):
     kinematics : refined mode, the smoother's roll relation: "auto" (the better fit of the
         two), "euler" (phi' = p + tan(theta)(q sin(phi) + r cos(phi))) or "decoupled" (phi' = p,
         the paper's 3-DOF model).
-    block_seconds : refined mode, length of the bootstrap blocks.
+    block_seconds : refined mode, length of the bootstrap blocks, or "auto": each record's own
+        from its residual correlation (:func:`block_length`, at most AUTO_BLOCK_LIMIT_S).
     local_bins : number of bins of the local derivative curves.
     trim : fraction of the sorted per-point estimates dropped at each end.
 
@@ -491,7 +523,10 @@ class DeltaMethod(Estimator):
         check_integer("ensemble", self.ensemble, 1)
         check_integer("local_bins", self.local_bins, 1)
         check_number("trim", self.trim, 0.0, 0.5, high_open=True)
-        check_number("block_seconds", self.block_seconds, 0.0, low_open=True)
+        if self.block_seconds != "auto":
+            if isinstance(self.block_seconds, str):
+                raise FlightIDError(f"block_seconds must be a number of seconds or 'auto'; got {self.block_seconds!r}")
+            check_number("block_seconds", self.block_seconds, 0.0, low_open=True)
         if self.local_by is not None and not isinstance(self.local_by, str):
             raise FlightIDError("local_by must be a variable name such as beta, alpha or V")
         if self.kinematics == "exact":
@@ -766,23 +801,30 @@ class DeltaMethod(Estimator):
     def _train(self, X: np.ndarray, y: np.ndarray, recs: list[FlightRecord]) -> list:
         if self.mode == "paper":
             return [self._network(0).fit(X, y)]
-        # The network of the data as they are, then the bootstrap members (none for ensemble=1).
-        weights = [np.ones(len(y))] + (self._bootstrap_weights(recs) if self.ensemble > 1 else [])
-        return [self._network(k).fit(X, y, sample_weight=w) for k, w in enumerate(weights)]
-
-    def _bootstrap_weights(self, recs: list[FlightRecord]) -> list[np.ndarray]:
-        """Bayesian block bootstrap: each member weighs contiguous blocks of ``block_seconds``
-        by exponential(1) draws (Dirichlet over blocks), so that correlated errors within a
-        block move together. With one member there is nothing to spread: unit weights."""
-        n_total = sum(len(r) for r in recs)
+        # The network of the data as they are, then the bootstrap members (none for ensemble=1);
+        # with block_seconds="auto" their blocks follow that network's residual correlation.
+        first = self._network(0).fit(X, y, sample_weight=np.ones(len(y)))
         if self.ensemble == 1:
-            return [np.ones(n_total)]
-        block_id, offset = [], 0
+            return [first]
+        weights = self._bootstrap_weights(recs, y - first.predict(X))
+        return [first] + [self._network(k).fit(X, y, sample_weight=w) for k, w in enumerate(weights, start=1)]
+
+    def _bootstrap_weights(self, recs: list[FlightRecord], residual: np.ndarray) -> list[np.ndarray]:
+        """Bayesian block bootstrap: each member weighs contiguous blocks of each record by
+        exponential(1) draws (Dirichlet over blocks), so that correlated errors within a block
+        move together. Blocks of ``block_seconds``, or with ``"auto"`` as long as the record's
+        residual correlation asks (:func:`block_length`), at most AUTO_BLOCK_LIMIT_S: blocks
+        longer than the correlation only leave fewer of them, and a short record's few blocks
+        understate the spread."""
+        auto = self.block_seconds == "auto"
+        block_id, offset, start = [], 0, 0
         for r in recs:
-            size = max(2, int(round(self.block_seconds / r.dt)))
+            longest = max(2, int(round((AUTO_BLOCK_LIMIT_S if auto else self.block_seconds) / r.dt)))
+            size = block_length(residual[start:start + len(r)], longest) if auto else longest
             ids = np.arange(len(r)) // size
             block_id.append(ids + offset)
             offset += int(ids.max()) + 1
+            start += len(r)
         block_id = np.concatenate(block_id)
         rng = np.random.default_rng(self.seed + 10_007)
         return [rng.exponential(1.0, offset)[block_id] for _ in range(self.ensemble)]
