@@ -176,6 +176,20 @@ SHIPPED = {
         "methods": {"ls": ("ls", {}), "oem": ("oem", {"start": "ls"}),
                     "delta-refined": ("delta", {"mode": "refined"}), "delta-paper": ("delta", {"mode": "paper"})},
         "reconstruction": {"estimate_delays": True}, "reference": "ATTAS 160 kn (paper Ref. 9)"},
+    "attas_all.toml": {
+        "records": [("elv1", "fAttasElv1.mat", "attas", [], True),
+                    ("ailrud1", "fAttasAilRud1.mat", "attas", [(50.08, 80.04), (110.16, 140.16)], True)],
+        "names": ["elv1", "ailrud1_1", "ailrud1_2"],
+        "methods": {"ls": ("ls", {"axis": "auto"}), "oem": ("oem", {"axis": "auto", "start": "ls"}),
+                    "delta-refined": ("delta", {"axis": "auto", "mode": "refined"}),
+                    "delta-paper": ("delta", {"axis": "auto", "mode": "paper"})},
+        "reconstruction": {"estimate_delays": True}, "reference": "ATTAS 160 kn (paper Ref. 9)"},
+    "attas_elv1.toml": {
+        "records": [("elv1", "fAttasElv1.mat", "attas", [], True)],
+        "methods": {"ls": ("ls", {"axis": "longitudinal"}), "oem": ("oem", {"axis": "longitudinal", "start": "ls"}),
+                    "delta-refined": ("delta", {"axis": "longitudinal", "mode": "refined"}),
+                    "delta-paper": ("delta", {"axis": "longitudinal", "mode": "paper"})},
+        "reconstruction": {"estimate_delays": True}},
     "jsbsim_case5.toml": {
         "records": [("case5", "jsbsim", "case5", 0.0, "default", 1)],
         "methods": {"ls": ("ls", {}), "oem": ("oem", {"start": "ls"}),
@@ -367,3 +381,81 @@ def test_start_end_are_read_with_a_deprecation_warning(tmp_path, csv_record):
     with pytest.warns(DeprecationWarning, match="write window = \\[t0, t1\\]"):
         cfg = Config.from_dict(data, base_dir=csv_record)
     assert cfg.single().records[0].windows == [(1.0, 6.0)] and len(cfg.warnings) == 1
+
+
+def _run_shipped(name: str, out: Path):
+    return run(read_config(REPO / "tools" / "configs" / name), output=out, progress=False)
+
+
+@pytest.fixture(scope="module")
+def attas_elv1_run(tmp_path_factory):
+    if not ATTAS_DIR.exists():
+        pytest.skip("ATTAS reference records not present beside the repository")
+    return _run_shipped("attas_elv1.toml", tmp_path_factory.mktemp("elv1") / "o")
+
+
+#: fAttasElv1 (measured on the reconstructed record: CL_alpha 5.31-5.59 /rad, Cm_alpha -0.98..-1.03,
+#: Cm_q -24.3..-25.4, Cm_de -1.46..-1.52 across ls, oem, delta refined and paper, each within 3 %
+#: of the methods' median), judged with margins by the physics of a stable transport aircraft.
+ELV1_RANGES = {"CL_alpha": (4.0, 6.5), "CL_de": (0.1, 1.0), "CD_0": (0.02, 0.06), "Cm_alpha": (-1.5, -0.5),
+               "Cm_q": (-40.0, -10.0), "Cm_de": (-2.0, -1.0)}
+ELV1_STRONG = ("CL_alpha", "Cm_alpha", "Cm_q", "Cm_de")
+ELV1_LABELS = ("ls", "oem", "delta-refined", "delta-paper")
+
+
+@pytest.mark.slow
+def test_attas_elv1_longitudinal_physics(attas_elv1_run):
+    res = attas_elv1_run
+    est = dict(zip(res.labels, res.estimates))
+    assert tuple(est) == ELV1_LABELS
+    for lab, e in est.items():
+        assert e.diagnostics["axes"] == ["longitudinal"], lab
+        assert not [p for p in e.parameters if p.startswith(("Cy_", "Cl_", "Cn_"))], lab
+        for p, (lo, hi) in ELV1_RANGES.items():
+            assert lo < e.value(p) < hi, (lab, p, e.value(p))
+        assert e.fit["CL"]["R2"] > 0.99 and e.fit["Cm"]["R2"] > 0.95 and e.fit["CD"]["R2"] > 0.85, (lab, e.fit)
+    for p in ELV1_STRONG:  # the methods agree within their spread
+        values = [est[lab].value(p) for lab in ELV1_LABELS]
+        median = float(pd.Series(values).median())
+        assert all(abs(v / median - 1) < 0.08 for v in values), (p, values)
+        ls, oem = est["ls"], est["oem"]
+        assert abs(ls.value(p) - oem.value(p)) < 3 * (ls.std(p) ** 2 + oem.std(p) ** 2) ** 0.5, p
+    oem = est["oem"]
+    assert oem.diagnostics["converged"]
+    fit = oem.diagnostics["outputs_fit"]
+    for o in ("V", "alpha", "q", "theta", "ax", "az", "qdot"):  # measured: R2 0.968 (ax) to 0.997
+        assert fit[o]["R2"] > 0.94 and fit[o]["theil_u"] < 0.1, (o, fit[o])
+    rec = res.records[0]
+    assert 120 < rec["V"].mean() < 135 and 4500 < rec["h"].mean() < 5200  # 250 kn TAS at 16,000 ft
+    md = (res.output / "report.md").read_text()
+    assert "longitudinal outputs" in md and "not drawn" not in md
+    assert (res.output / "output_fit_elv1_longitudinal.png").exists()
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not ATTAS_DIR.exists(), reason="ATTAS reference records not present beside the repository")
+def test_attas_all_three_manoeuvres_both_axes(tmp_path):
+    """axis = "auto" over the three reconstructed manoeuvres: the elevator record on the
+    longitudinal axis, the aileron and rudder windows on the lateral one; each axis's
+    estimate is the fit of that axis on its records alone."""
+    from flightid.estimators import LeastSquares
+
+    res = _run_shipped("attas_all.toml", tmp_path / "o")
+    est = dict(zip(res.labels, res.estimates))
+    recs = {r.name: r for r in res.records}
+    for lab, e in est.items():
+        assert e.diagnostics["axes"] == ["lateral", "longitudinal"], lab
+        sel = e.diagnostics["axis_selection"]
+        for phrase in ("elv1: longitudinal (", "ailrud1_1: lateral (", "ailrud1_2: lateral ("):
+            assert phrase in sel, (lab, sel)
+        for p, (lo, hi) in ELV1_RANGES.items():
+            assert lo < e.value(p) < hi, (lab, p, e.value(p))
+        for p in ("Cl_beta", "Cl_p", "Cl_da", "Cn_r", "Cn_dr", "Cy_beta"):
+            assert e.value(p) < 0, (lab, p)
+        assert e.value("Cn_beta") > 0 and e.value("Cl_r") > 0, lab
+    both = est["ls"]
+    lat = LeastSquares(axis="lateral").fit([recs["ailrud1_1"], recs["ailrud1_2"]])
+    lon = LeastSquares(axis="longitudinal").fit([recs["elv1"]])
+    for part in (lat, lon):
+        for p, v in part.values().items():
+            assert both.value(p) == pytest.approx(v, rel=1e-9, abs=1e-12), p
