@@ -342,6 +342,35 @@ def test_case_number_and_name_are_one_record(tmp_path):
     assert a.ids[0].startswith("lateral_case5_160kt_n1_s0-")
 
 
+def test_elevator_cases_and_axes_in_a_campaign():
+    """case = "elv3211" (any spelling) on the JSBSim model, methods on axis = "longitudinal": the
+    rows are the longitudinal parameters, the same numbers as estimating by hand, against the
+    record's own truth (the JSBSim tables, which noiseless ls recovers)."""
+    from flightid.estimators import make_estimator
+    from flightid.records import LONGITUDINAL_PARAMETERS
+
+    spec = {"runs": [{"model": "jsbsim", "case": "ELV3211", "noise_pct": 0.0, "duration": 12.0}],
+            "methods": [{"method": "ls", "axis": "longitudinal"}]}
+    campaign = Campaign.from_dict(spec)
+    assert campaign.ids[0].startswith("jsbsim_elv3211_160kt_n0_s0-")
+    result = execute_run(campaign.ids[0], campaign.task(0))
+    assert result["status"] == "ok"
+    rows = {r["parameter"]: r for r in result["estimates"][0]["rows"]}
+    assert sorted(rows) == sorted(LONGITUDINAL_PARAMETERS)
+    rec = simulate(preset("elv3211"), "jsbsim", noise_pct=0.0, duration=12.0)
+    est = make_estimator("ls", axis="longitudinal").fit(rec)
+    for p in LONGITUDINAL_PARAMETERS:
+        assert rows[p]["estimate"] == est.value(p) and rows[p]["truth"] == rec.meta["truth"][p]
+    for p in ("CL_alpha", "CD_alpha2", "Cm_alpha", "Cm_q", "Cm_de"):
+        assert rows[p]["estimate"] == pytest.approx(rows[p]["truth"], rel=0.01), p
+    with pytest.raises(FlightIDError, match="axis must be one of auto, lateral, longitudinal, both; got 'pitch'"):
+        Campaign.from_dict({**spec, "methods": [{"method": "ls", "axis": "pitch"}]})
+    with pytest.raises(FlightIDError, match="the 3-DOF lateral model has no elevator: case 'elv3211' needs model"):
+        Campaign.from_dict({"runs": [{"model": "lateral", "case": "elv3211"}], "methods": ["ls"]})
+    with pytest.raises(FlightIDError, match=r"unknown manoeuvre preset 'elv9' \(known: .*elv3211"):
+        Campaign.from_dict({"runs": [{"model": "jsbsim", "case": "elv9"}], "methods": ["ls"]})
+
+
 def test_seed_placeholder_and_deprecated_options_form():
     new = {"runs": [{"case": 5, "seed": [3, 4]}], "methods": [{"method": "delta", "mode": "paper", "seed": "$seed"}]}
     old = {"runs": [{"case": 5, "seed": [3, 4]}], "methods": [{"method": "delta", "options": {"mode": "paper",
@@ -381,6 +410,13 @@ def test_shipped_campaigns_parse_to_what_they_say(tmp_path):
     first, last = small.reductions[0].records[0], small.reductions[-1].records[0]
     assert (first.source["case"], first.source["noise_pct"], first.seed) == ("case5", 1.0, 0)
     assert (last.source["case"], last.source["speed_kts"]) == ("case5", 700.0)
+    long = Campaign.from_toml(REPO / "tools" / "campaign_longitudinal.toml")
+    assert long.config.warnings == [] and len(long.ids) == 2 * 10
+    assert [(m.label, m.method, m.options.get("axis")) for m in long.methods] == [
+        ("ls", "ls", "longitudinal"), ("oem", "oem", "longitudinal"), ("delta-refined", "delta", "longitudinal")]
+    recs = [r.records[0] for r in long.reductions]
+    assert {(r.source["model"], r.source["case"], r.source["noise_pct"]) for r in recs} == {("jsbsim", "elv3211", 2.0)}
+    assert sorted({r.source["speed_kts"] for r in recs}) == [160.0, 220.0] and sorted({r.seed for r in recs}) == list(range(10))
     paper = Campaign.from_toml(REPO / "tools" / "campaign_paper.toml")
     assert len(paper.ids) == 300 and [m.label for m in paper.methods] == ["ls", "oem", "delta-paper", "delta-refined"]
     assert {r.records[0].source["noise_pct"] for r in paper.reductions} == {0.0, 1.0, 5.0}

@@ -212,7 +212,8 @@ def case_name(value, where: str) -> str:
     from ..manoeuvres import ELEVATOR_PRESETS, PRESETS, preset
 
     if isinstance(value, bool) or not isinstance(value, (int, str)):
-        raise FlightIDError(f"{where}: case must be 1..7 or \"case1\"..\"case7\", got {value!r}")
+        raise FlightIDError(f"{where}: case must be 1..7, \"case1\"..\"case7\" or an elevator preset "
+                            f"({', '.join(ELEVATOR_PRESETS)}), got {value!r}")
     # preset()'s own spelling rule; the preset is not built here: case 7's inputs are filtered
     # noise, and a grid would build them for every point in the process that only checks it
     key = str(value).lower().replace(" ", "")
@@ -266,9 +267,13 @@ def _simulation(e: dict, where: str) -> dict:
     if f["model"] not in MODELS:
         raise FlightIDError(f"{where}: unknown model '{f['model']}' (known: {', '.join(MODELS)})")
     if f["case"] is None:
-        raise FlightIDError(f"{where}: a simulated record needs case = 1..7 (the paper's manoeuvres); "
+        raise FlightIDError(f"{where}: a simulated record needs case = 1..7 (the paper's manoeuvres) "
+                            "or an elevator preset (\"elv3211\", ...); "
                             "a record from a file needs path = \"FILE\"")
     f["case"] = case_name(f["case"], where)
+    if f["model"] == "lateral" and f["case"].startswith("elv"):  # it would fly as no input at all
+        raise FlightIDError(f"{where}: the 3-DOF lateral model has no elevator: case '{f['case']}' "
+                            "needs model = \"jsbsim\"")
     for k in NUMBER_KEYS:
         f[k] = _number(f[k], k, where)
     if f["noise_pct"] is not None and not 0.0 <= f["noise_pct"] <= 100.0:
