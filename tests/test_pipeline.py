@@ -453,6 +453,10 @@ def test_attas_all_three_manoeuvres_both_axes(tmp_path):
         for p in ("Cl_beta", "Cl_p", "Cl_da", "Cn_r", "Cn_dr", "Cy_beta"):
             assert e.value(p) < 0, (lab, p)
         assert e.value("Cn_beta") > 0 and e.value("Cl_r") > 0, lab
+        assert e.diagnostics["axis_records"] == {"lateral": ["ailrud1_1", "ailrud1_2"], "longitudinal": ["elv1"]}
+    figures = {p.name for p in res.output.glob("*.png")}  # each axis drawn on the records it was fitted on
+    assert {"output_fit_elv1_longitudinal.png", "output_fit_ailrud1_1.png", "coefficients_ailrud1_2.png"} <= figures
+    assert not {"output_fit_elv1.png", "coefficients_ailrud1_1_longitudinal.png", "inputs_elv1.png"} & figures
     both = est["ls"]
     lat = LeastSquares(axis="lateral").fit([recs["ailrud1_1"], recs["ailrud1_2"]])
     lon = LeastSquares(axis="longitudinal").fit([recs["elv1"]])

@@ -167,10 +167,9 @@ def test_both_axes_in_one_report(combined, tmp_path):
         assert head in md, head
     assert "over the 24 derivatives" in md  # 15 lateral + 9 longitudinal
     assert "correlation of α and q c̄/(2V)" in md and "correlation of aileron and rudder" in md
-    # oem's longitudinal outputs: simulated where the output-error module can, else said so
-    if S.output_simulator(LONGITUDINAL) is None:
-        assert "the output-error fit of the longitudinal outputs is not drawn" in md
-        assert any("longitudinal outputs is not drawn" in n for n in res.skipped)
+    # oem's outputs of both axes simulated by the output-error module, each drawn
+    assert {"output_fit_combined.png", "output_fit_combined_longitudinal.png"} <= names
+    assert "combined, longitudinal outputs:" in md and "not drawn" not in md and not res.skipped
     assert "internal error" not in md
 
 
@@ -300,3 +299,23 @@ def test_inputs_figures_draw_every_control_once():
     assert S.figure_controls(LATERAL, [LATERAL, LONGITUDINAL]) == ("da", "dr")
     assert S.figure_controls(LONGITUDINAL, [LATERAL, LONGITUDINAL]) == ("de",)
     assert S.figure_controls(LONGITUDINAL, [LONGITUDINAL]) == ("de", "da", "dr")
+
+
+def test_each_axis_is_drawn_on_the_records_it_was_fitted_on(elv3211, tmp_path):
+    """ls with axis auto over an elevator and an aileron-rudder record fits the longitudinal
+    axis on the first, the lateral on the second (diagnostics["axis_records"]): the report draws
+    each axis's fit there only, and its R² in the summary is over those records alone."""
+    from flightid.estimators import LeastSquares
+
+    lateral = simulate_jsbsim(preset("case5"), 160.0)
+    est = LeastSquares().fit([elv3211, lateral])
+    assert est.diagnostics["axis_records"] == {"lateral": ["case5"], "longitudinal": ["elv3211"]}
+    res = compare({"ls": est}, records=[elv3211, lateral], output_dir=tmp_path / "rep")
+    names = {f.name for f in res.figures}
+    assert {"coefficients_elv3211_longitudinal.png", "coefficients_case5.png"} <= names
+    assert not {"coefficients_elv3211.png", "coefficients_case5_longitudinal.png"} & names
+    assert {"inputs_elv3211_longitudinal.png", "inputs_case5.png"} <= names
+    assert not {"inputs_elv3211.png", "inputs_case5_longitudinal.png"} & names
+    alone = {**LeastSquares(axis="lateral").fit(lateral).fit, **LeastSquares(axis="longitudinal").fit(elv3211).fit}
+    for c in ("Cy", "Cl", "Cn", "CL", "CD", "Cm"):
+        assert res.summary.loc["ls", f"R2 {c}"] == pytest.approx(alone[c]["R2"], abs=1e-9), c

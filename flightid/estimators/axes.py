@@ -167,10 +167,12 @@ def fit_axes(estimator, records, started: float, fit_axis):
     """The estimate of ``estimator`` (its ``axis`` option and ``method``) on ``records``: each
     axis :func:`select_axes` gives fitted by ``fit_axis(records, axis)`` -> (parameters, fit,
     warnings, diagnostics), combined by :func:`~.base.combine_axes` (``started``: the
-    ``time.perf_counter()`` the fit's time counts from)."""
+    ``time.perf_counter()`` the fit's time counts from); ``diagnostics["axis_records"]`` names
+    the records each axis was fitted on."""
     choice = select_axes(records, estimator.axis, estimator.method)
     parts = {a: fit_axis(recs, a) for a, recs in choice.records.items()}
     params, fit, warnings, diagnostics = combine_axes(parts, choice.statement)
+    diagnostics["axis_records"] = {a: [r.name for r in recs] for a, recs in choice.records.items()}
     return estimator._result(used_records(choice.records), params, started, fit=fit,
                              warnings=choice.warnings + warnings, diagnostics=diagnostics)
 

@@ -452,7 +452,8 @@ def inputs_figure(t: np.ndarray, channels: dict, correlation, condition_number: 
                 ax_u.plot(t, np.asarray(channels[ch]) * k, color=INPUT_COLOURS[ch], lw=1.2, label=name)
         ax_u.set_ylabel("deflection [deg]")
         ax_u.set_title("control inputs", loc="left", fontsize=9.5)
-        ax_u.legend(loc="lower right", bbox_to_anchor=(1.0, 1.0), ncol=3, frameon=False)  # above the axes
+        if ax_u.get_legend_handles_labels()[0]:  # no control moved: no legend
+            ax_u.legend(loc="lower right", bbox_to_anchor=(1.0, 1.0), ncol=3, frameon=False)  # above the axes
         for ch in responses:
             if ch in channels:
                 name, unit, k = CHANNEL_DISPLAY[ch]

@@ -171,6 +171,8 @@ def _model_fit(cmp, lab, est, recs) -> dict[str, float]:
     model: dict[str, list] = {}
     for rec in recs:
         for axis in record_axes_noted(cmp, rec, rec.name, carried_axes([est.parameters])):
+            if not fitted_on(est, rec, axis):
+                continue
             try:
                 X, Y = cmp.tables(rec, axis)
             except FlightIDError as exc:
@@ -450,7 +452,7 @@ def inputs_section(cmp) -> Section:
         sec.add("No record available: the input time histories and the identifiability diagnosis are not shown.")
     for rec, rname in zip(cmp.records, cmp.record_labels):
         sec.add(record_description(rec, rname))
-        axes = record_axes_noted(cmp, rec, rname)
+        axes = fitted_axes(cmp, rec, record_axes_noted(cmp, rec, rname))
         _lacking_lines(sec, cmp, rec, rname)
         for axis in axes:
             diag = cmp.attempt(f"{axis.name} identifiability diagnosis of record {rname}",
@@ -540,8 +542,22 @@ MODEL_TEXT = {"lateral": "Cy, Cl, Cn from the record by eq. 3 of the paper (acce
 
 
 def axis_users(cmp, rec: FlightRecord, axis) -> list:
-    """(label, estimate) of the methods estimated from ``rec`` that carry ``axis``'s parameters."""
-    return [(lab, est) for lab, est in cmp.users(rec) if axis.carried_by(est.parameters)]
+    """(label, estimate) of the methods that estimated ``axis``'s parameters from ``rec``: an
+    estimate that names the records of each axis (``diagnostics["axis_records"]``, e.g. the
+    elevator record on the longitudinal axis, the aileron one on the lateral) is drawn on those."""
+    return [(lab, est) for lab, est in cmp.users(rec) if axis.carried_by(est.parameters) and fitted_on(est, rec, axis)]
+
+
+def fitted_axes(cmp, rec: FlightRecord, axes: list) -> list:
+    """Of ``axes``, those some method fitted on ``rec``; all of them where none says (a record
+    no estimate used, or estimates naming no records per axis)."""
+    named = [est for _, est in cmp.users(rec) if (est.diagnostics or {}).get("axis_records")]
+    return [a for a in axes if any(a.carried_by(e.parameters) and fitted_on(e, rec, a) for e in named)] if named else axes
+
+
+def fitted_on(est, rec: FlightRecord, axis) -> bool:
+    """Whether ``est`` fitted ``axis`` on ``rec`` (an estimate naming no records per axis: yes)."""
+    return rec.name in ((est.diagnostics or {}).get("axis_records") or {}).get(axis.name, [rec.name])
 
 
 def coefficients_section(cmp) -> Section:
@@ -659,19 +675,10 @@ def alpha_section(cmp) -> Section:
 # ---- output-error fit ----------------------------------------------------------------------
 def output_simulator(axis):
     """The output-error module's simulation of ``axis``'s model as f(estimate, record) -> DataFrame
-    of outputs, or None where this flightid has none (its ``simulate_outputs`` takes no ``axis``
-    and there is no ``simulate_longitudinal_outputs``)."""
-    import inspect
+    of outputs."""
+    from ..estimators.output_error import simulate_outputs
 
-    from ..estimators import output_error as oe
-
-    sim = oe.simulate_outputs
-    if "axis" in inspect.signature(sim).parameters:
-        return lambda est, rec: sim(est, rec, axis=axis.name)
-    if axis is AXES[0]:
-        return sim
-    own = getattr(oe, f"simulate_{axis.name}_outputs", None)
-    return own if callable(own) else None
+    return lambda est, rec: simulate_outputs(est, rec, axis=axis.name)
 
 
 def _output_fit(rec, users, simulate, channels):
@@ -704,12 +711,6 @@ def output_fit_section(cmp) -> Section:
 
 def _axis_output_fit(sec: Section, cmp, rec: FlightRecord, rname: str, axis, users) -> None:
     simulate = output_simulator(axis)
-    if simulate is None:
-        msg = (f"{rname}: the output-error fit of the {axis.name} outputs is not drawn: this flightid's "
-               f"output-error module cannot simulate its {axis.name} model (simulate_outputs has no axis argument)")
-        sec.add(msg + ".")
-        cmp.skipped.append(msg)
-        return
     res = cmp.attempt(f"{axis.name} output-error fit on record {rname}",
                       lambda: _output_fit(rec, users, simulate, OUTPUT_CHANNELS[axis.name]))
     if not res:
