@@ -43,7 +43,9 @@ def build_parser() -> argparse.ArgumentParser:
                        description="Fly one of the paper's cases (or a preset manoeuvre) and write STEM.csv + STEM.json.")
     p.add_argument("--model", choices=("jsbsim", "lateral"), default="jsbsim",
                    help="jsbsim: 6-DOF ATTAS (default); lateral: the paper's decoupled 3-DOF model")
-    p.add_argument("--case", required=True, help="manoeuvre preset: 1-7 (the paper's cases)")
+    p.add_argument("--case", required=True,
+                   help="manoeuvre preset: 1-7 (the paper's cases); elevator (jsbsim model): elv3211, elvdoublet, "
+                        "elvpulse (phugoid), combined (elevator, aileron and rudder)")
     p.add_argument("--noise", type=float, default=None, metavar="PCT",
                    help="measurement noise, %% of each signal's maximum amplitude (default: the case's own)")
     p.add_argument("--seed", type=int, default=0, help="noise seed")
