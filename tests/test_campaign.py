@@ -249,6 +249,7 @@ method = "ls"
     assert json.loads(short["diagnostics"].iloc[0])["samples"] == 12 * 25 + 1
 
 
+@pytest.mark.slow  # starts worker processes / reconstructs two flights
 def test_cli_local_cluster_two_workers_same_numbers_as_scheduler(tmp_path, scheduler, capsys):
     cfg = write(tmp_path, SMALL)
     assert main(["campaign", str(cfg), "-o", str(tmp_path / "a"), "--workers", "2"]) == 0
@@ -290,6 +291,7 @@ method = "ls"
 """
 
 
+@pytest.mark.slow  # starts worker processes / reconstructs two flights
 def test_fleet_reduction_reconstructs_each_flight_first(tmp_path, scheduler):
     """Two JSBSim flights with the default sensor errors (biases, flow-vane scale factors, a 0.12 s
     sideslip delay, sensors away from the CG, noise), as contract records: the campaign

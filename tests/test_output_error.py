@@ -272,6 +272,7 @@ def attas_records():
     return import_file(ATTAS_MAT, format="attas")
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(not ATTAS_MAT.exists(), reason=f"ATTAS reference data not found at {ATTAS_MAT}")
 def test_attas_real_data_converges_from_least_squares():
     recs = attas_records()

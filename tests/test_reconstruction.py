@@ -466,6 +466,7 @@ def test_cli_reconstruct(measured_record, tmp_path, cli):
 PUBLISHED = {"ax": 6.76e-3, "ay": -1.51e-3, "az": 8.40e-2, "p": 1.03e-3, "q": 3.41e-3, "r": 9.96e-4}
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(not ATTAS_DIR.exists(), reason=f"ATTAS reference data not found at {ATTAS_DIR}")
 def test_attas_biases_match_published():
     """fAttasElv1 with the aileron and rudder parts of fAttasAilRud1, analysed together.
