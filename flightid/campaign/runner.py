@@ -40,7 +40,10 @@ WORKER_ENV = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THRE
               "NUMBA_NUM_THREADS": "1", "VECLIB_MAXIMUM_THREADS": "1", "NUMEXPR_NUM_THREADS": "1"}
 #: The local cluster's periodic system and memory sampling, less often: with one worker per
 #: core, every sample the scheduler, nannies and workers take is taken from the runs.
-QUIET_MONITORS = {"distributed.admin.system-monitor.interval": "2s", "distributed.worker.memory.monitor-interval": "1s"}
+QUIET_MONITORS = {"distributed.admin.system-monitor.interval": "2s", "distributed.worker.memory.monitor-interval": "1s",
+                  # the statistical profiler samples every worker's stack 100 times a second (taking
+                  # the GIL from the run each time)
+                  "distributed.worker.profile.enabled": False}
 RESULTS_FILE, RESULTS_CSV = "results.parquet", "results.csv"
 SUMMARY_FILE, CAMPAIGN_FILE, RUNS_DIR = "summary.csv", "campaign.json", "runs"
 
