@@ -9,7 +9,7 @@ from types import SimpleNamespace
 import numpy as np
 
 from ..errors import FlightIDError
-from ..estimators.base import Estimator
+from ..estimators.base import Estimator, check_choice
 from ..records import FlightRecord
 from .data import noise_levels, segments
 from .likelihood import OUTPUT_ERROR_NOISE, Fit
@@ -318,21 +318,18 @@ def _fixed(fix) -> dict:
 def _check_choices(o) -> None:
     gravity = o.gravity
     if isinstance(gravity, str):
-        if gravity not in ("wgs84", "standard"):
-            raise FlightIDError("reconstruction: gravity must be 'wgs84', 'standard' or a number in m/s^2")
+        check_choice("reconstruction: gravity (or a number in m/s^2)", gravity, ("wgs84", "standard"))
     elif not (isinstance(gravity, (int, float)) and 9.7 <= float(gravity) <= 9.9):
         raise FlightIDError(f"reconstruction: gravity {gravity!r} is not an Earth value (9.7-9.9 m/s^2)")
-    if o.estimation not in ("ml", "ekf"):
-        raise FlightIDError("reconstruction: estimation must be 'ml' (maximum likelihood) or 'ekf' (augmented states)")
+    check_choice("reconstruction: estimation ('ml' maximum likelihood, 'ekf' augmented states)", o.estimation,
+                 ("ml", "ekf"))
     if o.iterations < 1 or o.max_ml_iterations < 1:
         raise FlightIDError("reconstruction: iterations and max_ml_iterations must be at least 1")
     if o.output_error and (o.state_noise or any(ch in o.noise for ch in INPUTS)):
         raise FlightIDError("reconstruction: output_error takes the inputs as exact; it cannot be combined "
                             "with state_noise or input noise levels")
-    if o.sensor_positions not in ("sidecar", "cg"):
-        raise FlightIDError("reconstruction: sensor_positions must be 'sidecar' or 'cg'")
-    if o.engine not in ("filterpy", "numba"):
-        raise FlightIDError("reconstruction: engine must be 'filterpy' or 'numba'")
+    check_choice("reconstruction: sensor_positions", o.sensor_positions, ("sidecar", "cg"))
+    check_choice("reconstruction: engine", o.engine, ("filterpy", "numba"))
     if not 0 <= o.max_delay <= 2.0:
         raise FlightIDError("reconstruction: max_delay must be between 0 and 2 s")
     if not o.observe:
