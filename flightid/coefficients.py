@@ -181,6 +181,17 @@ def coefficient_table(record: FlightRecord, axis: str | None = None) -> pd.DataF
     return table
 
 
+def acceleration_dependence(record: FlightRecord, coefficient: str, channel: str) -> tuple[np.ndarray, np.ndarray]:
+    """(slope, offset) with ``coefficient = slope * record[channel] + offset`` at every sample:
+    how a computed coefficient (Cm, ...) depends on a measured angular acceleration (qdot, ...)
+    it is computed from. Exact, as every coefficient is linear in the accelerations."""
+    axis = "lateral" if coefficient in AXIS_COEFFICIENTS["lateral"] else "longitudinal"
+    zero, one = np.zeros(len(record)), np.ones(len(record))
+    offset = coefficient_table(record.with_channels(**{channel: zero}), axis)[coefficient].to_numpy()
+    slope = coefficient_table(record.with_channels(**{channel: one}), axis)[coefficient].to_numpy() - offset
+    return slope, offset
+
+
 def flow_angle_at_cg(record: FlightRecord, angle: str) -> np.ndarray:
     """``alpha`` or ``beta`` at the CG from vanes at the sidecar's ``flow_position``: the
     rotation adds omega x r_f to the local flow, so to first order

@@ -449,3 +449,35 @@ def test_auto_bootstrap_blocks_keep_the_value_and_give_a_std(case5_record):
         assert auto.std(p) > 0 and auto.std(p) != fixed.std(p)
     with pytest.raises(FlightIDError, match="block_seconds"):
         DeltaMethod(mode="refined", block_seconds="long").fit(short)
+
+
+def test_rate_integral_brings_cm_closer_to_the_truth_than_equation_error():
+    """Refined mode with rate_integral="auto" trains the Cm network on the measured pitch rate's
+    integral beside the equation error on the measured qdot: on the independent light jet at 2 %
+    noise its Cm derivatives are closer to the simulator's truth than equation error's (Monte
+    Carlo, tools/montecarlo_longitudinal.py --rate-integral auto: RMS error 1.4-1.7 of the
+    Cramer-Rao bound against 2.1-2.9)."""
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).parent))
+    from independent_longitudinal import independent_longitudinal_record
+
+    from flightid.sensors import add_noise
+
+    clean = independent_longitudinal_record(flow_position=(6.0, 0.0, 0.3), accel_position=(0.5, 0.0, 0.2),
+                                            moment_reference=(0.15, 0.0, 0.0))
+    truth = clean.meta["truth"]
+    names = ("Cm_alpha", "Cm_q", "Cm_de")
+    errors = {"off": [], "auto": []}
+    for seed in range(10):
+        rec = add_noise(clean, 2.0, seed)
+        for choice in errors:
+            est = DeltaMethod(mode="refined", axis="longitudinal", ensemble=1, decay=2.0, rate_integral=choice).fit(rec)
+            errors[choice].append([est.parameters[n]["value"] / truth[n] - 1 for n in names])
+            assert ("rate_integral" in est.diagnostics) == (choice == "auto")
+    rms = {k: np.sqrt(np.mean(np.square(v), axis=0)) for k, v in errors.items()}
+    # measured (10 seeds): RMS relative error 0.43 %, 1.06 %, 0.57 % against 0.84 %, 1.87 %, 0.62 %
+    assert np.all(rms["auto"][:2] < 0.7 * rms["off"][:2]), rms
+    assert rms["auto"][2] < 1.05 * rms["off"][2], rms
+    assert np.all(rms["auto"] < 0.015), rms

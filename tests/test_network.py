@@ -153,11 +153,74 @@ def test_compiled_lbfgs_reaches_scipys_minimum():
     ys = (ys - ys.mean()) / ys.std()
     w = np.full(n, 1.0 / n)
     theta0 = 0.3 * rng.normal(size=H * d + 2 * H + d + 1)
-    theta, loss, iterations, converged = minimize_lbfgs(theta0, Xs, ys, w, H, 1e-3, 5000, 1e-13, 1e-10, 10)
-    ref = minimize(_refined_loss, theta0, args=(Xs, ys, w, H, 1e-3), jac=True, method="L-BFGS-B",
+    none = np.zeros((0, 5))
+    theta, loss, iterations, converged = minimize_lbfgs(theta0, Xs, ys, w, H, 1e-3, 5000, 1e-13, 1e-10, 10, none)
+    ref = minimize(_refined_loss, theta0, args=(Xs, ys, w, H, 1e-3, none), jac=True, method="L-BFGS-B",
                    options={"maxiter": 5000, "ftol": 1e-13, "gtol": 1e-10})
     assert converged and 10 < iterations < 5000
-    assert loss == pytest.approx(_refined_loss(theta, Xs, ys, w, H, 1e-3)[0])
+    assert loss == pytest.approx(_refined_loss(theta, Xs, ys, w, H, 1e-3, none)[0])
     # the same minimum (measured: losses equal to 1e-9 relative, 270-480 iterations vs 250-550)
     assert loss == pytest.approx(ref.fun, rel=1e-6)
-    assert np.max(np.abs(_refined_loss(theta, Xs, ys, w, H, 1e-3)[1])) < 1e-5
+    assert np.max(np.abs(_refined_loss(theta, Xs, ys, w, H, 1e-3, none)[1])) < 1e-5
+
+
+def _rate_integral_problem(n=240, seed=5):
+    """A moment coefficient C = 0.4 - 1.1 x1 + 0.3 x2 whose acceleration C/a - b/a integrates to
+    a rate; C measured with noise 0.02, the rate with 0.002; two segments."""
+    from flightid.estimators.network import RateIntegral
+
+    rng = np.random.default_rng(seed)
+    dt = 0.05
+    t = np.arange(n) * dt
+    X = np.column_stack([np.sin(1.3 * t) + 0.2 * np.sin(4.1 * t), np.sign(np.sin(0.7 * t))])
+    C = 0.4 - 1.1 * X[:, 0] + 0.3 * X[:, 1]
+    slope = 0.8 + 0.1 * np.cos(t)
+    offset = 0.05 * np.sin(2 * t)
+    step = np.full(n, dt)
+    step[[0, n // 2]] = 0.0
+    rate = np.empty(n)
+    for i, j in ((0, n // 2), (n // 2, n)):
+        from scipy.integrate import cumulative_trapezoid
+
+        rate[i:j] = 0.3 + cumulative_trapezoid((C[i:j] - offset[i:j]) / slope[i:j], t[i:j], initial=0)
+    y = C + rng.normal(0, 0.02, n)
+    rate_meas = rate + rng.normal(0, 0.002, n)
+    ri = RateIntegral(slope, offset, rate_meas, np.full(n, 0.02 / 0.8), np.full(n, 0.002), step)
+    return X, y, C, ri
+
+
+def test_rate_integral_loss_gradient_is_exact():
+    """The rate-integral loss's gradient (the trapezoid's adjoint, the profiled segment starts)
+    against central differences."""
+    from flightid.estimators.network import _refined_loss
+
+    X, y, _, ri = _rate_integral_problem(60)
+    Xs = (X - X.mean(0)) / X.std(0)
+    ys = (y - y.mean()) / y.std()
+    cols = ri.columns(y.mean(), y.std())
+    w = np.random.default_rng(1).exponential(1.0, len(y))
+    w /= w.sum()
+    H = 3
+    theta = 0.4 * np.random.default_rng(2).normal(size=H * 2 + 2 * H + 2 + 1)
+    f, g = _refined_loss(theta, Xs, ys, w, H, 1e-3, cols)
+    num = np.array([(_refined_loss(theta + e, Xs, ys, w, H, 1e-3, cols)[0]
+                     - _refined_loss(theta - e, Xs, ys, w, H, 1e-3, cols)[0]) / 2e-6 for e in np.eye(len(theta)) * 1e-6])
+    assert np.max(np.abs(g - num)) < 1e-6 * max(1.0, np.max(np.abs(num)))
+
+
+def test_rate_integral_straight_line_recovers_the_coefficients_and_beats_equation_error():
+    """Without hidden neurons the network is the straight line: with the rate integral its
+    slopes are the generalised least-squares fit of both measurements, closer to the truth than
+    equation error on the noisy coefficient alone (the rate is 10x more precise here)."""
+    from flightid.estimators.network import RefinedNetwork
+
+    errors = {"plain": [], "rate": []}
+    for seed in range(8):
+        X, y, C, ri = _rate_integral_problem(seed=seed)
+        for kind in errors:
+            net = RefinedNetwork(neurons=0, seed=seed).fit(X, y, rate=ri if kind == "rate" else None)
+            g = net.gradient(X[:1])[0]
+            errors[kind].append(np.abs(g - [-1.1, 0.3]))
+    plain, rate = np.sqrt(np.mean(np.square(errors["plain"]), axis=0)), np.sqrt(np.mean(np.square(errors["rate"]), axis=0))
+    assert np.all(rate < 0.01)
+    assert np.all(rate < 0.5 * plain)

@@ -16,7 +16,9 @@ seed's oem fit; the issue asks for oem and refined delta within 1.5).
 
 ``-o DIR`` writes ``runs.csv`` (one row per seed, method and parameter) and ``summary.csv``
 (the printed table). ``--ensemble``, ``--block-seconds`` (seconds, or ``auto``) and
-``--smoothing`` set the refined Delta method's bootstrap and smoothing.
+``--smoothing`` set the refined Delta method's bootstrap and smoothing, ``--decay`` its hidden
+layer's weight decay and ``--rate-integral auto`` trains its Cm network on the pitch rate's
+integral beside the equation error.
 """
 
 from __future__ import annotations
@@ -133,6 +135,8 @@ def main() -> None:
     ap.add_argument("--block-seconds", type=lambda v: v if v == "auto" else float(v), default=None,
                     help="refined Delta: bootstrap block length (s) or auto")
     ap.add_argument("--smoothing", default=None, help="refined Delta: smoothing (auto, savgol, spline, none)")
+    ap.add_argument("--decay", type=float, default=None, help="refined Delta: weight decay of the hidden layer")
+    ap.add_argument("--rate-integral", default=None, help="refined Delta: off or auto (Cm on the pitch rate's integral)")
     ap.add_argument("-o", "--output", default=None, help="folder for runs.csv and summary.csv")
     a = ap.parse_args()
     methods = [m for m in a.methods.split(",") if m]
@@ -140,7 +144,8 @@ def main() -> None:
     if unknown or a.seeds < 2:
         ap.error(f"unknown method {unknown[0]}" if unknown else "--seeds must be at least 2")
     delta_options = {k: v for k, v in (("ensemble", a.ensemble), ("block_seconds", a.block_seconds),
-                                                 ("smoothing", a.smoothing)) if v is not None}
+                                                 ("smoothing", a.smoothing), ("decay", a.decay),
+                                                 ("rate_integral", a.rate_integral)) if v is not None}
     clean = clean_record(a.generator, a.speed)
     started = time.perf_counter()
     runs = run(clean, range(a.first_seed, a.first_seed + a.seeds), a.noise, methods, delta_options, a.workers)

@@ -55,7 +55,8 @@ import time
 import numpy as np
 import pandas as pd
 
-from ..coefficients import EXTRA_REGRESSORS, coefficient_table, regressor_table, smooth_derivative
+from ..coefficients import (EXTRA_REGRESSORS, acceleration_dependence, coefficient_table, regressor_table,
+                            smooth_derivative)
 from ..errors import FlightIDError
 from ..records import Estimate, FlightRecord
 from ..statistics import residual_statistics
@@ -63,7 +64,7 @@ from . import axes as ax
 from . import identifiability as ident
 from .base import Estimator, check_choice, check_integer, check_number, deprecated
 from .lateral_model import KINEMATICS
-from .network import OUTPUT_RANGE, PaperNetwork, RefinedNetwork
+from .network import OUTPUT_RANGE, PaperNetwork, RateIntegral, RefinedNetwork
 
 MODES = ("paper", "refined")
 #: Extra network inputs: the extra regressors of flightid.coefficients and the airspeed V (m/s).
@@ -101,6 +102,15 @@ SIDESLIP = ("kinematic", "auto", "measured")
 #: turbulence the air-relative beta moves with the gusts, which no ay, p, r explain (11-23 at
 #: 0.3 m/s rms, 56-119 in light and moderate turbulence); a vane delay or bias raises it too.
 SIDESLIP_CONSISTENCY = 3.0
+#: The rate-integral choices (``DeltaMethod(rate_integral=)``): "auto" trains the Cm network on
+#: the pitch rate's integral beside the equation error wherever the kinematic smoother runs on
+#: a record with measured q and qdot (:class:`~.network.RateIntegral`), "off" (the default)
+#: never. Not the default: on the Monte Carlo of tools/montecarlo_longitudinal.py it brings Cm's
+#: RMS error towards the Cramer-Rao bound, but the block bootstrap then understates the spread
+#: (see the README).
+RATE_INTEGRAL = ("off", "auto")
+#: Coefficient -> (angular rate, its measured derivative) for the rate integral.
+RATE_CHANNELS = {"Cm": ("q", "qdot")}
 
 
 # ---------------------------------------------------------------------------------------------
@@ -508,6 +518,11 @@ class DeltaMethod(Estimator):
     block_seconds : refined mode, length of the bootstrap blocks, or "auto": each record's own
         from its residual correlation (:func:`block_length`, at most AUTO_BLOCK_LIMIT_S); None
         (default): DEFAULT_BLOCK_SECONDS of the axis (1 s lateral, "auto" longitudinal).
+    rate_integral : refined mode, "off" (default): equation error alone; "auto": where the
+        kinematic smoother runs on every record and each has the measured rate and angular
+        acceleration behind a moment coefficient (q, qdot behind Cm), that coefficient's
+        networks are trained on the rate's integral beside the equation error
+        (:class:`~.network.RateIntegral`, logged in ``diagnostics["rate_integral"]``).
     local_bins : number of bins of the local derivative curves.
     trim : fraction of the sorted per-point estimates dropped at each end.
 
@@ -527,7 +542,8 @@ class DeltaMethod(Estimator):
     def __init__(self, mode="paper", seed=0, neurons=6, max_iterations=5000, delta=None, local_by=None,
                  learning_rate=0.3, momentum=0.5, gain=0.85, tolerance=0.0, extra_inputs=(),
                  ensemble=8, decay=0.3, smoothing="auto", block_seconds=None, local_bins=8,
-                 trim=TRIM_FRACTION, use_heading=True, kinematics="auto", axis="auto", sideslip="kinematic", *,
+                 trim=TRIM_FRACTION, use_heading=True, kinematics="auto", axis="auto", sideslip="kinematic",
+                 rate_integral="off", *,
                  iterations=None, roll_kinematics=None):
         self.mode = mode
         self.seed = seed
@@ -550,6 +566,7 @@ class DeltaMethod(Estimator):
         self.kinematics = kinematics
         self.axis = axis
         self.sideslip = sideslip
+        self.rate_integral = rate_integral
         self._take_renamed(iterations=iterations, roll_kinematics=roll_kinematics)
 
     def _checked_options(self) -> None:
@@ -564,6 +581,7 @@ class DeltaMethod(Estimator):
                 raise FlightIDError(f"--delta must be a fraction of the input range between 0 and 1, got {delta!r}")
         check_choice("smoothing", self.smoothing, ("auto", "savgol", "spline", "none"))
         check_choice("sideslip", self.sideslip, SIDESLIP)
+        check_choice("rate_integral", self.rate_integral, RATE_INTEGRAL)
         check_integer("seed", self.seed, 0)
         check_integer("neurons", self.neurons, 1 if self.mode == "paper" else 0)
         check_integer("max_iterations", self.max_iterations, 1)
@@ -756,12 +774,13 @@ class DeltaMethod(Estimator):
     def _fit_axis(self, recs: list[FlightRecord], axis: str) -> tuple[dict, dict, list, dict]:
         """Parameters, fit, warnings and diagnostics of one axis's coefficients."""
         X_all, Y, by, smoothing_log = self._tables(recs, axis)
+        integrals = self._rate_integrals(recs, Y, smoothing_log, axis)
         models = self._diagnosis_models(axis)
         diagnoses = ident.diagnose_models(X_all, models)
         parts = {k: {} for k in ("parameters", "per_point", "trimmed_band", "extra_parameters", "local",
                                  "combinations", "gradient_vs_delta", "training", "fit", "bootstrap", "unidentifiable")}
         for coef in ax.coefficients(axis):
-            self._fit_coefficient(coef, axis, X_all, Y, by, recs, diagnoses[coef], parts)
+            self._fit_coefficient(coef, axis, X_all, Y, by, recs, diagnoses[coef], parts, integrals.get(coef))
             bad = diagnoses[coef].unidentifiable()
             parts["unidentifiable"].update({f"{coef}_{x}": why for x, why in bad.items() if x in models[coef]})
         parameters, fit = parts.pop("parameters"), parts.pop("fit")
@@ -773,6 +792,10 @@ class DeltaMethod(Estimator):
                        "trimmed_band": parts.pop("trimmed_band"), "identifiability": ident.diagnoses_to_dict(diagnoses)}
         if smoothing_log:
             diagnostics["regressor_smoothing"] = smoothing_log
+        if integrals:
+            diagnostics["rate_integral"] = {c: {"rate": RATE_CHANNELS[c][0], "acceleration": RATE_CHANNELS[c][1],
+                                                "rate_noise": sorted(set(map(float, r.rate_noise)))}
+                                            for c, r in integrals.items()}
         if parts["bootstrap"]:  # refined mode: the values whose spread is the std
             parts["bootstrap"] = {"members": parts["bootstrap"]}
         diagnostics.update({k: v for k, v in parts.items() if v})
@@ -780,14 +803,14 @@ class DeltaMethod(Estimator):
         return parameters, fit, warnings, diagnostics
 
     def _fit_coefficient(self, coef: str, axis: str, X_all: pd.DataFrame, Y: pd.DataFrame, by, recs, diagnosis,
-                         parts: dict):
+                         parts: dict, rate: RateIntegral | None = None):
         """Networks of one coefficient, its derivatives and combinations, fit and training record."""
         names = self._inputs(coef, axis)
         X = X_all[names].to_numpy(dtype=float)
         y = Y[coef].to_numpy(dtype=float)
         deltas = self._deltas(X, names)
         t0 = time.perf_counter()
-        nets = self._train(X, y, recs, axis)
+        nets = self._train(X, y, recs, axis, rate)
         train_s = time.perf_counter() - t0
         # Refined mode: nets[0] is fitted to the data as they are and gives the values; the
         # bootstrap members after it give the spread (the std). Paper mode: one network.
@@ -845,16 +868,44 @@ class DeltaMethod(Estimator):
                                 self.tolerance, self.seed)
         return RefinedNetwork(self.neurons, self.decay, self.max_iterations, seed=self.seed + k)
 
-    def _train(self, X: np.ndarray, y: np.ndarray, recs: list[FlightRecord], axis: str) -> list:
+    def _train(self, X: np.ndarray, y: np.ndarray, recs: list[FlightRecord], axis: str,
+               rate: RateIntegral | None = None) -> list:
         if self.mode == "paper":
             return [self._network(0).fit(X, y)]
         # The network of the data as they are, then the bootstrap members (none for ensemble=1);
         # with block_seconds="auto" their blocks follow that network's residual correlation.
-        first = self._network(0).fit(X, y, sample_weight=np.ones(len(y)))
+        first = self._network(0).fit(X, y, sample_weight=np.ones(len(y)), rate=rate)
         if self.ensemble == 1:
             return [first]
         weights = self._bootstrap_weights(recs, y - first.predict(X), axis)
-        return [first] + [self._network(k).fit(X, y, sample_weight=w) for k, w in enumerate(weights, start=1)]
+        return [first] + [self._network(k).fit(X, y, sample_weight=w, rate=rate)
+                          for k, w in enumerate(weights, start=1)]
+
+    def _rate_integrals(self, recs: list[FlightRecord], Y: pd.DataFrame, smoothing_log: list, axis: str) -> dict:
+        """{coefficient: RateIntegral} of the coefficients in RATE_CHANNELS that qualify (see
+        ``rate_integral`` in the class docstring): every record smoothed by the kinematic
+        smoother, with the rate and acceleration measured and the coefficient computed from them.
+        The noise of each residual is the measured white noise (:func:`white_noise_std`,
+        floored as in :func:`floored_noise`)."""
+        if self.mode != "refined" or self.rate_integral == "off" or len(smoothing_log) != len(recs):
+            return {}
+        out = {}
+        for coef, (rate, accel) in RATE_CHANNELS.items():
+            if coef not in Y.columns or not all("kinematic_smoother" in log for log in smoothing_log):
+                continue
+            if not all(r.has(rate) and r.has(accel) and not r.has(coef) for r in recs):
+                continue
+            parts, start = [], 0
+            for r in recs:
+                y = Y[coef].to_numpy()[start:start + len(r)]
+                start += len(r)
+                slope, offset = acceleration_dependence(r, coef, accel)
+                noise = floored_noise({"a": y / slope, "q": r[rate]}, {"a": white_noise_std(y / slope),
+                                                                       "q": white_noise_std(r[rate])})
+                parts.append((slope, offset, r[rate], np.full(len(r), noise["a"]), np.full(len(r), noise["q"]),
+                              np.concatenate([[0.0], np.diff(r.t)])))
+            out[coef] = RateIntegral(*(np.concatenate(column) for column in zip(*parts)))
+        return out
 
     def _bootstrap_weights(self, recs: list[FlightRecord], residual: np.ndarray, axis: str) -> list[np.ndarray]:
         """Bayesian block bootstrap: each member weighs contiguous blocks of each record by
@@ -934,6 +985,7 @@ class DeltaMethod(Estimator):
         else:
             s.update({"ensemble": self.ensemble, "decay": self.decay, "smoothing": self.smoothing,
                       "use_heading": self.use_heading, "kinematics": self._roll_kinematics(), "sideslip": self.sideslip,
+                      "rate_integral": self.rate_integral,
                       "block_seconds": self.block_seconds if self.block_seconds is not None
                       else f"by axis: {DEFAULT_BLOCK_SECONDS}",
                       "training": "full-batch L-BFGS (compiled), linear path + tanh layer",

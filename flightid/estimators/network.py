@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import math
 import time
+from dataclasses import dataclass
 
 import numpy as np
 from numba import njit
@@ -237,49 +238,132 @@ class PaperNetwork:
 # Refined mode: linear path + tanh layer, weight decay, full-batch L-BFGS
 # ---------------------------------------------------------------------------------------------
 @njit(cache=True)
-def _refined_loss(theta, Xs, ys, w, H, decay):
-    """Loss and exact gradient of the refined network (layout W (H*d), b, v, a, c).
-
-    Compiled single-threaded loops: with matrices this small, multithreaded BLAS calls cost
-    more in thread start-up than they compute."""
+def _refined_forward(theta, Xs, H, minus):
+    """Outputs less ``minus``, u - minus (n), and the hidden activations T (n, H) of the refined
+    network (layout W (H*d), b, v, a, c), standardised units. (The target is taken off first,
+    as the plain loss always did: the same rounding, the same training path.)"""
     n, d = Xs.shape
     iW, ib, iv, ia = 0, H * d, H * d + H, H * d + 2 * H
     ic = ia + d
-    grad = np.zeros(theta.size)
-    loss = 0.0
-    T = np.empty(H)
+    u = np.empty(n)
+    T = np.empty((n, H))
     for i in range(n):
-        e = theta[ic] - ys[i]
+        e = theta[ic] - minus[i]
         for k in range(d):
             e += theta[ia + k] * Xs[i, k]
         for j in range(H):
             z = theta[ib + j]
             for k in range(d):
                 z += theta[iW + j * d + k] * Xs[i, k]
-            T[j] = math.tanh(z)
-            e += theta[iv + j] * T[j]
-        loss += w[i] * e * e
-        ge = 2.0 * w[i] * e
+            T[i, j] = math.tanh(z)
+            e += theta[iv + j] * T[i, j]
+        u[i] = e
+    return u, T
+
+
+@njit(cache=True)
+def _refined_backward(theta, Xs, T, du, H, decay):
+    """Gradient of a loss with d loss / d u = ``du`` through the network, plus the weight decay
+    on W and v; returns (decay penalty, gradient)."""
+    n, d = Xs.shape
+    iW, ib, iv, ia = 0, H * d, H * d + H, H * d + 2 * H
+    ic = ia + d
+    grad = np.zeros(theta.size)
+    for i in range(n):
+        ge = du[i]
         grad[ic] += ge
         for k in range(d):
             grad[ia + k] += ge * Xs[i, k]
         for j in range(H):
-            grad[iv + j] += ge * T[j]
-            gz = ge * theta[iv + j] * (1.0 - T[j] * T[j])
+            grad[iv + j] += ge * T[i, j]
+            gz = ge * theta[iv + j] * (1.0 - T[i, j] * T[i, j])
             grad[ib + j] += gz
             for k in range(d):
                 grad[iW + j * d + k] += gz * Xs[i, k]
+    penalty = 0.0
     for q in range(H * d):
-        loss += decay * theta[iW + q] * theta[iW + q]
+        penalty += decay * theta[iW + q] * theta[iW + q]
         grad[iW + q] += 2.0 * decay * theta[iW + q]
     for j in range(H):
-        loss += decay * theta[iv + j] * theta[iv + j]
+        penalty += decay * theta[iv + j] * theta[iv + j]
         grad[iv + j] += 2.0 * decay * theta[iv + j]
-    return loss, grad
+    return penalty, grad
 
 
 @njit(cache=True)
-def minimize_lbfgs(theta0, Xs, ys, w, H, decay, max_iterations, ftol, gtol, memory):
+def _rate_residuals(u, ys, w, rate):
+    """The two residuals of :class:`RateIntegral` (standardised network output ``u``; the
+    columns of ``rate``: g1, h0, h1, measured rate / its noise, step): the coefficient's
+    equation error ``r1 = g1 (ys - u)`` (the measured angular acceleration's, in its noise),
+    and the measured rate against the trapezoidal integral of the modelled acceleration
+    ``h0 + h1 u`` (in the rate's noise) from each segment's weighted-best start, ``r2``. A
+    step of 0 starts a segment."""
+    n = u.size
+    r1 = np.empty(n)
+    r2 = np.empty(n)
+    i = 0
+    while i < n:
+        j = i + 1
+        while j < n and rate[j, 4] > 0.0:
+            j += 1
+        integral, acc_prev, wsum, start = 0.0, 0.0, 0.0, 0.0
+        for k in range(i, j):
+            acc = rate[k, 1] + rate[k, 2] * u[k]
+            if k > i:
+                integral += 0.5 * rate[k, 4] * (acc_prev + acc)
+            acc_prev = acc
+            r2[k] = rate[k, 3] - integral
+            start += w[k] * r2[k]
+            wsum += w[k]
+        start = start / wsum if wsum > 0.0 else 0.0
+        for k in range(i, j):
+            r2[k] -= start
+            r1[k] = rate[k, 0] * (ys[k] - u[k])
+        i = j
+    return r1, r2
+
+
+@njit(cache=True)
+def _refined_loss(theta, Xs, ys, w, H, decay, rate):
+    """Loss and exact gradient of the refined network: ``sum_i w_i (u_i - ys_i)^2`` without a
+    rate integral (``rate`` with no rows), ``sum_i w_i (r1_i^2 + r2_i^2)`` with one
+    (:func:`_rate_residuals`; the segment starts are profiled out, so their gradient is 0),
+    plus the weight decay.
+
+    Compiled single-threaded loops: with matrices this small, multithreaded BLAS calls cost
+    more in thread start-up than they compute."""
+    n = Xs.shape[0]
+    plain = rate.shape[0] == 0
+    u, T = _refined_forward(theta, Xs, H, ys if plain else np.zeros(n))
+    du = np.empty(n)
+    loss = 0.0
+    if plain:
+        for i in range(n):
+            e = u[i]
+            loss += w[i] * e * e
+            du[i] = 2.0 * w[i] * e
+    else:
+        r1, r2 = _rate_residuals(u, ys, w, rate)
+        # adjoint of the trapezoidal integral: with R_k the sum over the segment's j >= k of
+        # dL/d integral_j = -2 w_j r2_j, dL/d acc_k = step_(k+1)/2 R_(k+1) + step_k/2 R_k (the
+        # two trapezoids that hold sample k)
+        R_next = 0.0
+        for k in range(n - 1, -1, -1):
+            loss += w[k] * (r1[k] * r1[k] + r2[k] * r2[k])
+            R_here = -2.0 * w[k] * r2[k] + (R_next if k + 1 < n and rate[k + 1, 4] > 0.0 else 0.0)
+            d_acc = 0.0
+            if k + 1 < n and rate[k + 1, 4] > 0.0:
+                d_acc += 0.5 * rate[k + 1, 4] * R_next
+            if rate[k, 4] > 0.0:
+                d_acc += 0.5 * rate[k, 4] * R_here
+            du[k] = -2.0 * w[k] * r1[k] * rate[k, 0] + d_acc * rate[k, 2]
+            R_next = R_here
+    penalty, grad = _refined_backward(theta, Xs, T, du, H, decay)
+    return loss + penalty, grad
+
+
+@njit(cache=True)
+def minimize_lbfgs(theta0, Xs, ys, w, H, decay, max_iterations, ftol, gtol, memory, rate):
     """Limited-memory BFGS on :func:`_refined_loss`, compiled, without BLAS.
 
     Two-loop recursion over the last ``memory`` steps, backtracking (Armijo) line search with
@@ -292,7 +376,7 @@ def minimize_lbfgs(theta0, Xs, ys, w, H, decay, max_iterations, ftol, gtol, memo
     """
     P = theta0.size
     x = theta0.copy()
-    f, g = _refined_loss(x, Xs, ys, w, H, decay)
+    f, g = _refined_loss(x, Xs, ys, w, H, decay, rate)
     S = np.zeros((memory, P))
     Yd = np.zeros((memory, P))
     rho = np.zeros(memory)
@@ -329,7 +413,7 @@ def minimize_lbfgs(theta0, Xs, ys, w, H, decay, max_iterations, ftol, gtol, memo
         accepted = False
         for _ in range(60):
             xn = x + step * d
-            fn, gn = _refined_loss(xn, Xs, ys, w, H, decay)
+            fn, gn = _refined_loss(xn, Xs, ys, w, H, decay, rate)
             if fn <= f + 1e-4 * step * gd:
                 accepted = True
                 break
@@ -356,6 +440,61 @@ def minimize_lbfgs(theta0, Xs, ys, w, H, decay, max_iterations, ftol, gtol, memo
             converged = True
             break
     return x, f, it, converged
+
+
+@dataclass
+class RateIntegral:
+    """What a measured angular rate says of a moment coefficient beside its own equation error.
+
+    Where the coefficient is computed from a measured angular acceleration, ``C = slope *
+    acceleration + offset`` sample by sample (``slope`` and ``offset`` from the inertia, the
+    dynamic pressure and the other loads), the measured rate is the integral of that
+    acceleration. The refined network's loss then adds to the acceleration's equation error
+    (in the acceleration's noise) the measured rate against the trapezoidal integral of the
+    modelled acceleration (in the rate's noise), each segment from its weighted-best start
+    (:func:`_rate_residuals`): at low frequency the rate is the better measurement of the
+    acceleration, and equation error on the acceleration alone leaves that information unused.
+    ``step`` is each sample's time step from the one before, 0 where a segment (a record)
+    starts. All arrays per sample, physical units.
+    """
+
+    slope: np.ndarray
+    offset: np.ndarray
+    rate: np.ndarray
+    acceleration_noise: np.ndarray
+    rate_noise: np.ndarray
+    step: np.ndarray
+
+    def columns(self, y_mean: float, y_std: float) -> np.ndarray:
+        """The (n, 5) array :func:`_refined_loss` takes for a network standardised by
+        ``y_mean``, ``y_std``."""
+        a, s1, s2 = self.slope, self.acceleration_noise, self.rate_noise
+        return np.ascontiguousarray(np.column_stack([y_std / (a * s1), (y_mean - self.offset) / (a * s2),
+                                                     y_std / (a * s2), self.rate / s2, self.step]))
+
+    def linear_start(self, Xs: np.ndarray, ys: np.ndarray, w: np.ndarray, columns: np.ndarray):
+        """(c, a) of the weighted least-squares straight line ``u = c + a.x`` under the same
+        two residuals, and its weighted residual sum of squares."""
+        from scipy.integrate import cumulative_trapezoid
+
+        n = len(ys)
+        g1, h0, h1, rate = columns[:, 0], columns[:, 1], columns[:, 2], columns[:, 3]
+        base = np.column_stack([np.ones(n), Xs])
+        starts = np.flatnonzero(self.step <= 0.0).tolist() + [n]
+        integral_base, integral_h0 = np.zeros_like(base), np.zeros(n)
+        segment = np.zeros((n, len(starts) - 1))
+        for k, (i, j) in enumerate(zip(starts[:-1], starts[1:])):
+            t = np.concatenate([[0.0], np.cumsum(self.step[i + 1:j])])
+            integral_base[i:j] = cumulative_trapezoid(h1[i:j, None] * base[i:j], t, axis=0, initial=0)
+            integral_h0[i:j] = cumulative_trapezoid(h0[i:j], t, initial=0)
+            segment[i:j, k] = 1.0
+        sw = np.sqrt(w)[:, None]
+        A = np.vstack([np.column_stack([g1[:, None] * base, np.zeros_like(segment)]),
+                       np.column_stack([integral_base, segment])]) * np.vstack([sw, sw])
+        b = np.concatenate([g1 * ys, rate - integral_h0]) * np.concatenate([sw[:, 0], sw[:, 0]])
+        solution = np.linalg.lstsq(A, b, rcond=None)[0]
+        resid = b - A @ solution
+        return solution[:base.shape[1]], float(resid @ resid)
 
 
 class RefinedNetwork:
@@ -385,10 +524,14 @@ class RefinedNetwork:
         a = theta[i:i + d]; i += d
         return W, b, v, a, theta[i]
 
-    def _loss(self, theta, Xs, ys, w):
-        return _refined_loss(theta, Xs, ys, w, self.neurons, self.decay_used)
+    def _loss(self, theta, Xs, ys, w, rate=None):
+        return _refined_loss(theta, Xs, ys, w, self.neurons, self.decay_used,
+                             np.zeros((0, 5)) if rate is None else rate)
 
-    def fit(self, X: np.ndarray, y: np.ndarray, sample_weight: np.ndarray | None = None) -> "RefinedNetwork":
+    def fit(self, X: np.ndarray, y: np.ndarray, sample_weight: np.ndarray | None = None,
+            rate: RateIntegral | None = None) -> "RefinedNetwork":
+        """Train on inputs ``X`` (n, d) and coefficient ``y`` (n), optionally weighted per sample,
+        optionally with the loss of a :class:`RateIntegral` instead of plain equation error."""
         X = np.asarray(X, dtype=float)
         y = np.asarray(y, dtype=float)
         n, d = X.shape
@@ -397,16 +540,14 @@ class RefinedNetwork:
         self.x_mean, self.x_std = X.mean(axis=0), X.std(axis=0)
         self.x_std = np.where(self.x_std > 0, self.x_std, 1.0)
         self.y_mean, self.y_std = float(y.mean()), float(y.std()) or 1.0
-        Xs = (X - self.x_mean) / self.x_std
-        ys = (y - self.y_mean) / self.y_std
+        Xs = np.ascontiguousarray((X - self.x_mean) / self.x_std)
+        ys = np.ascontiguousarray((y - self.y_mean) / self.y_std)
+        columns = np.zeros((0, 5)) if rate is None else rate.columns(self.y_mean, self.y_std)
         # Linear path from weighted least squares; hidden layer small and random from the seed.
-        A = np.column_stack([np.ones(n), Xs]) * np.sqrt(w)[:, None]
-        lin = np.linalg.lstsq(A, ys * np.sqrt(w), rcond=None)[0]
         # Decay relative to what the straight line leaves unexplained: on clean data the hidden
         # layer is free to follow genuine curvature, on noisy data it is held to what the
         # noise cannot fake.
-        resid = ys * np.sqrt(w) - A @ lin
-        self.linear_residual = float(resid @ resid)
+        lin, self.linear_residual = self._linear_start(Xs, ys, w, rate, columns)
         self.decay_used = self.decay * self.linear_residual if self.relative_decay else self.decay
         rng = np.random.default_rng(self.seed)
         H = self.neurons
@@ -415,14 +556,23 @@ class RefinedNetwork:
         v0 = rng.normal(0.0, 0.05, H)
         theta0 = np.concatenate([W0.ravel(), b0, v0, lin[1:], [lin[0]]])
         t0 = time.perf_counter()
-        Xs, ys, w = np.ascontiguousarray(Xs), np.ascontiguousarray(ys), np.ascontiguousarray(w)
         self.theta, loss, iterations, converged = minimize_lbfgs(
-            theta0, Xs, ys, w, H, self.decay_used, self.max_iterations, self.tolerance, 1e-9, 10)
+            theta0, Xs, ys, np.ascontiguousarray(w), H, self.decay_used, self.max_iterations, self.tolerance,
+            1e-9, 10, columns)
         self.train_seconds = time.perf_counter() - t0
         self.iterations = int(iterations)
         self.converged = bool(converged)
         self.mse = float(np.mean((self.predict(X) - y) ** 2))
         return self
+
+    @staticmethod
+    def _linear_start(Xs, ys, w, rate, columns):
+        if rate is not None:
+            return rate.linear_start(Xs, ys, w, columns)
+        A = np.column_stack([np.ones(len(ys)), Xs]) * np.sqrt(w)[:, None]
+        lin = np.linalg.lstsq(A, ys * np.sqrt(w), rcond=None)[0]
+        resid = ys * np.sqrt(w) - A @ lin
+        return lin, float(resid @ resid)
 
     def predict(self, X: np.ndarray) -> np.ndarray:
         Xs = (np.asarray(X, dtype=float) - self.x_mean) / self.x_std
