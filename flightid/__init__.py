@@ -3,7 +3,8 @@
 The pipeline, one module each: ``records`` (the data contract) -> ``simulation`` /
 ``importers`` (where records come from) -> ``sensors`` -> ``reconstruction``
 (data-compatibility check) -> ``coefficients`` -> ``estimators`` (ls, oem, fem, delta, fdee, fdoe)
--> ``validation`` (the models flown on records they were not fitted to) -> ``report``.
+-> ``validation`` (the models flown on records they were not fitted to) -> ``report``
+(``flightid.repeatability``: one method's estimates on different flights against their stds).
 
 The estimator classes (:class:`LeastSquares`, :class:`OutputError`, :class:`FilterError`,
 :class:`DeltaMethod`, :class:`FlightPathReconstruction`) are imported on first use: their modules
@@ -20,10 +21,11 @@ __version__ = "0.1.0"
 #: class name -> module, for the lazy imports below
 _LAZY = {"LeastSquares": ".estimators", "OutputError": ".estimators", "FilterError": ".estimators",
          "DeltaMethod": ".estimators", "FrequencyEquationError": ".estimators", "FrequencyOutputError": ".estimators",
-         "FlightPathReconstruction": ".reconstruction", "validate": ".validation"}
+         "FlightPathReconstruction": ".reconstruction", "validate": ".validation",
+         "repeatability": ".report.repeatability"}
 __all__ = ["ATTAS", "AircraftConstants", "DeltaMethod", "Estimate", "FilterError", "FlightIDError",
            "FlightPathReconstruction", "FlightRecord", "FrequencyEquationError", "FrequencyOutputError", "LeastSquares",
-           "OutputError", "PARAMETERS", "get_aircraft", "validate", "__version__"]
+           "OutputError", "PARAMETERS", "get_aircraft", "repeatability", "validate", "__version__"]
 
 
 def __getattr__(name: str):

@@ -1,5 +1,5 @@
 """The ``flightid`` command line: simulate, design-inputs, import, reconstruct, estimate, compare,
-validate, run, campaign, demo.
+validate, repeatability, run, campaign, demo.
 
 Every command prints one line ``flightid: error: ...`` and exits 2 on bad input; no
 tracebacks (set FLIGHTID_DEBUG=1 to see one).
@@ -185,6 +185,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--biases", choices=("default", "all", "none"), default="default",
                    help="output biases refit by least squares: default (the accelerations), all, none")
     _add_output(p, "output folder")
+
+    p = sub.add_parser("repeatability", help="judge the stds against the differences between flights",
+                       description="Estimates of one method on different flights (one flight each; several "
+                                   "methods are grouped by method[-mode]): per pair of flights and parameter the "
+                                   "difference, its std sqrt(std_a² + std_b²) and their ratio z; per method "
+                                   "RMS(z), the fraction within 2 and a chi-square test. Offsets and parameters "
+                                   "a flight does not determine are listed, not judged.")
+    p.add_argument("estimates", nargs="+", metavar="EST.json", help="estimate files, one flight each")
+    _add_output(p, "output folder: repeatability.md, repeatability.csv, repeatability_summary.csv")
 
     p = sub.add_parser("run", help="one data reduction described in a TOML file",
                        description="Records, reconstruction, methods, reference values and output folder from "
@@ -390,6 +399,12 @@ def cmd_validate(a) -> None:
     validate_cli(a)
 
 
+def cmd_repeatability(a) -> None:
+    from .report.repeatability import repeatability_cli
+
+    repeatability_cli(a)
+
+
 def cmd_run(a) -> None:
     from .runs import run_config
 
@@ -416,7 +431,7 @@ def cmd_demo(a) -> None:
 
 COMMANDS = {"simulate": cmd_simulate, "design-inputs": cmd_design_inputs, "import": cmd_import,
             "reconstruct": cmd_reconstruct, "estimate": cmd_estimate, "compare": cmd_compare, "validate": cmd_validate,
-            "run": cmd_run, "campaign": cmd_campaign,
+            "repeatability": cmd_repeatability, "run": cmd_run, "campaign": cmd_campaign,
             "campaign-report": cmd_campaign_report, "demo": cmd_demo}
 
 

@@ -132,6 +132,9 @@ class Campaign:
         if config.validation is not None:  # a campaign's table has no place for it: refuse, don't ignore
             raise FlightIDError(f"{config.source}: [validation] is for flightid run (one data reduction and its "
                                 "report); a campaign does not validate")
+        if config.repeatability is not None:  # the same: its per-flight estimates have no place in the table
+            raise FlightIDError(f"{config.source}: [repeatability] is for flightid run (one data reduction and its "
+                                "report); a campaign's runs are the flights of its own Monte-Carlo")
         self.config = config
         self.reductions = config.reductions
         self.methods = config.methods

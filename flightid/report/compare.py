@@ -74,6 +74,7 @@ class Comparison:
     table: pd.DataFrame | None = None
     axes: list = field(default_factory=list)      # the axes the estimates carry parameters of
     validation: object = None        # flightid.validation.ValidationResult on held-back records
+    repeatability: pd.DataFrame | None = None    # flightid.report.repeatability's pair table
     _tables: dict = field(default_factory=dict)
 
     def tables(self, rec: FlightRecord, axis: Axis):
@@ -155,7 +156,8 @@ def compare(results, truth=None, reference=None, *, reconstruction=None, measure
             output_dir: str | Path = "flightid-report", force: bool = False, title: str | None = None,
             notes: list[str] | None = None, description: list[str] | None = None, figures: bool = True,
             reference_label: str | None = None, sections: list[Section] | None = None,
-            labels: list[str] | None = None, validation=None) -> ReportResult:
+            labels: list[str] | None = None, validation=None,
+            repeatability: pd.DataFrame | None = None) -> ReportResult:
     """Write the comparison report of ``results`` into ``output_dir``.
 
     Parameters
@@ -178,6 +180,10 @@ def compare(results, truth=None, reference=None, *, reconstruction=None, measure
     sections : extra report sections, after the parameters.
     validation : the estimates flown on held-back records (:func:`flightid.validation.validate`):
         its section, beside the method-disagreement diagnosis, and ``validation.csv``.
+    repeatability : the pair table of estimates on single flights
+        (:func:`flightid.report.repeatability.repeatability`, one method's, or ``method_tables``):
+        the "Flight-to-flight repeatability" section, ``repeatability.csv`` and
+        ``repeatability_summary.csv``.
     """
     out = Path(output_dir)
     if out.exists() and not out.is_dir():
@@ -188,7 +194,7 @@ def compare(results, truth=None, reference=None, *, reconstruction=None, measure
                 raise FlightIDError(f"output {p} exists; use --force to replace it")
     cmp = collect(results, truth, reference, records, reconstruction, measured, labels, notes, figures,
                   reference_label)
-    cmp.validation = validation
+    cmp.validation, cmp.repeatability = validation, repeatability
     doc, summary = S.build(cmp, title, description, sections)
     return write(out, doc, cmp, summary, force)
 
@@ -205,6 +211,10 @@ def write(out: Path, doc: Document, cmp: Comparison, summary: pd.DataFrame, forc
     if cmp.validation is not None:
         files[out / "validation.csv"] = cmp.validation.table.to_csv(index=False, float_format="%.6g",
                                                                     lineterminator="\n")
+    if cmp.repeatability is not None:
+        from .repeatability import repeatability_files
+
+        files.update(repeatability_files(cmp.repeatability, out))
     files[md_path] = to_markdown(doc)
     files[html_path] = to_html(doc)
     atomic_write(files, force=force)

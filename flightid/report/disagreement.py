@@ -50,7 +50,7 @@ def disagreements(labels, estimates) -> list[dict]:
             for p in a.parameters:
                 if p not in b.parameters or p.endswith("_0"):
                     continue
-                va, vb, sa, sb = _value(a, p), _value(b, p), _std(a, p), _std(b, p)
+                va, vb, sa, sb = usable_value(a, p), usable_value(b, p), usable_std(a, p), usable_std(b, p)
                 if None in (va, vb, sa, sb):
                     continue
                 comb = math.hypot(sa, sb)
@@ -60,13 +60,15 @@ def disagreements(labels, estimates) -> list[dict]:
     return sorted(out, key=lambda d: -d["ratio"])
 
 
-def _value(est, p):
+def usable_value(est, p) -> float | None:
+    """The parameter's value where it is a finite number the data determine (else None)."""
     v = est.parameters[p].get("value")
     ok = isinstance(v, (int, float)) and math.isfinite(v) and est.parameters[p].get("identifiable", True)
     return float(v) if ok else None
 
 
-def _std(est, p):
+def usable_std(est, p) -> float | None:
+    """The parameter's std where it is a finite positive number (else None)."""
     s = est.parameters[p].get("std")
     return float(s) if isinstance(s, (int, float)) and math.isfinite(s) and s > 0 else None
 

@@ -1,6 +1,7 @@
 """The comparison report's sections, one function each, from a collected
 :class:`~flightid.report.compare.Comparison`: summary, flight condition, parameters, warnings,
-validation on held-back records and the method-disagreement diagnosis, inputs and
+validation on held-back records, the method-disagreement diagnosis, flight-to-flight
+repeatability (:mod:`.repeatability`), inputs and
 identifiability, total coefficients, coefficients against alpha, output-error fit,
 Delta-method estimates, recursive estimates (:mod:`.recursive`). Each section shows every axis (lateral, longitudinal) the estimates
 carry parameters of; a record without an axis's channels leaves that axis out with a note."""
@@ -29,6 +30,7 @@ from .markdown import Document, Figure, Section, Table
 from .disagreement import disagreement_section
 from .reconstruction import reconstruction_section
 from .recursive import recursive_section
+from .repeatability import repeatability_section
 from .tables import RELATIVE_ERROR_FLOOR, reference_values, report_rows, std_kind
 from .validation import validation_section
 
@@ -64,6 +66,8 @@ def build(cmp, title: str | None, description, extra_sections) -> tuple[Document
         doc.sections.append(validation_section(cmp.validation, cmp.colour, cmp.figures))
     if len(cmp.estimates) > 1:
         doc.sections.append(disagreement_section(cmp))
+    if cmp.repeatability is not None:
+        doc.sections.append(repeatability_section(cmp.repeatability))
     doc.sections += list(extra_sections or [])
     warnings = Section("Warnings and notes")  # filled last (figures add notes), shown before them
     doc.sections += [warnings, inputs_section(cmp), coefficients_section(cmp)]

@@ -21,7 +21,7 @@ from pathlib import Path
 from ..errors import FlightIDError, construct
 
 TOP_KEYS = ("title", "description", "output", "truth", "defaults", "grid", "runs", "records", "methods",
-            "reconstruction", "reference", "validation")
+            "reconstruction", "reference", "validation", "repeatability")
 #: Simulation fields with their defaults (the simulators' own defaults).
 SIMULATION_DEFAULTS = {"model": "lateral", "case": None, "speed_kts": 160.0, "altitude_ft": 16000.0,
                        "rate_hz": 25.0, "duration": None, "noise_pct": None, "nonlinear": None}
@@ -38,6 +38,7 @@ DEFAULT_KEYS = tuple(k for k in RECORD_KEYS
 NUMBER_KEYS = ("speed_kts", "altitude_ft", "rate_hz", "duration", "noise_pct")
 REFERENCE_KEYS = ("file", "builtin", "values", "label")
 VALIDATION_KEYS = ("records", "biases")
+REPEATABILITY_KEYS = ("records",)
 SEED_PLACEHOLDER = "$seed"
 
 #: One-line hints for keys of the formats before the one schema.
@@ -155,6 +156,9 @@ class Config:
     #: {"records": [names], "biases": ...}: records held back from the estimation, each model
     #: flown on them (flightid.validation); None: no validation
     validation: dict | None = None
+    #: {"records": [names]}: records each method also estimates alone, their differences judged
+    #: against the stds (flightid.report.repeatability); None: no repeatability check
+    repeatability: dict | None = None
 
     @classmethod
     def from_dict(cls, data: dict, base_dir: str | Path = ".", source: str = "configuration") -> "Config":
@@ -174,7 +178,7 @@ class Config:
         return {"title": self.title, "output": None if self.output is None else str(self.output),
                 "truth": self.truth, "reductions": [r.to_dict() for r in self.reductions],
                 "methods": [m.to_dict() for m in self.methods], "reconstruction": self.reconstruction,
-                "reference": self.reference, "validation": self.validation}
+                "reference": self.reference, "validation": self.validation, "repeatability": self.repeatability}
 
 
 def read_config(path: str | Path) -> Config:
@@ -707,6 +711,35 @@ def _validation(v, reductions: list) -> dict | None:
     return {"records": list(names), "biases": biases}
 
 
+def _repeatability(v, reductions: list, validation: dict | None) -> dict | None:
+    """[repeatability]: ``records``, names of records of the one reduction (after its windows)
+    or ``"all"`` (every record estimated from), each estimated alone by every method too."""
+    if v is None:
+        return None
+    where = "[repeatability]"
+    known_keys(v, REPEATABILITY_KEYS, where)
+    names = v.get("records")
+    if not (names == "all" or (isinstance(names, list) and all(isinstance(n, str) for n in names))):
+        raise FlightIDError(f"{where}: records must be \"all\" or a list of record names")
+    if len(reductions) != 1:
+        raise FlightIDError(f"{where}: names records of one data reduction ([[records]]), not of a [grid] or [[runs]]")
+    red = reductions[0]
+    if names == "all":
+        held = set((validation or {}).get("records", ()))
+        names = [n for r in red.records if r.estimate for n in r.names() if n not in held]
+    known, skipped = red.record_names(), [n for r in red.records if not r.estimate for n in r.names()]
+    bad = [n for n in names if n not in known]
+    if bad:
+        raise FlightIDError(f"{where}: no record named '{bad[0]}' (records: {', '.join(known)})")
+    if any(n in skipped for n in names):
+        raise FlightIDError(f"{where}: record '{next(n for n in names if n in skipped)}' has estimate = false "
+                            "(the reconstruction's only)")
+    if len(set(names)) < 2:
+        raise FlightIDError(f"{where}: needs at least two records to compare, got {len(set(names))} "
+                            f"({', '.join(dict.fromkeys(names)) or 'none'})")
+    return {"records": list(dict.fromkeys(names))}
+
+
 # ---- the whole file ---------------------------------------------------------------------------
 def _parse(data: dict, base: Path, source: str) -> Config:
     where = source
@@ -718,6 +751,7 @@ def _parse(data: dict, base: Path, source: str) -> Config:
         recon = _reconstruction(data.get("reconstruction"))
         reference = _reference(data.get("reference"), base)
         validation = _validation(data.get("validation"), reductions)
+        repeatability = _repeatability(data.get("repeatability"), reductions, validation)
     except FlightIDError as exc:
         msg = str(exc)
         raise FlightIDError(msg if msg.startswith(where) else f"{where}: {msg}") from None
@@ -733,4 +767,4 @@ def _parse(data: dict, base: Path, source: str) -> Config:
     desc = data.get("description", [])
     desc = [desc] if isinstance(desc, str) else [str(d) for d in desc]
     return Config(reductions, methods, recon, reference, truth, None if out is None else Path(out), title, desc,
-                  source, notes, validation)
+                  source, notes, validation, repeatability)

@@ -5,13 +5,17 @@ Outputs go into one folder::
     OUT/records/NAME.csv + .json        records the estimators saw (corrected, if reconstructed)
     OUT/records/NAME_measured.csv       the same before the reconstruction
     OUT/estimates/LABEL.json            one estimate per method
+    OUT/estimates/LABEL@RECORD.json     with [repeatability]: each method on each of its records alone
     OUT/report.md, report.html, *.png, parameters.csv, summary.csv   (flightid.report.compare)
     OUT/validation.csv                  with [validation]: each model flown on the held-back records
+    OUT/repeatability.csv, repeatability_summary.csv   with [repeatability]: the flights' differences
+                                        against their stds (flightid.report.repeatability)
     OUT/run.json                        the resolved configuration and the stage timings
 
 Everything that can be judged before the work is judged first: the whole configuration
 (:mod:`.config`), existing outputs, and, once the records are made (cheap), windows outside a
-record. Only then do the reconstruction and the estimators run.
+record and [repeatability] records that excite no axis in common. Only then do the
+reconstruction and the estimators run.
 """
 
 from __future__ import annotations
@@ -45,6 +49,9 @@ class RunResult:
     truth: dict | None = None
     warnings: list[str] = field(default_factory=list)
     timings: dict = field(default_factory=dict)
+    #: with [repeatability]: {label: {record: Estimate}} and their pair table
+    per_flight: dict | None = None
+    repeatability: object | None = None          # pandas.DataFrame (flightid.report.repeatability)
 
 
 class _Stages:
@@ -77,15 +84,23 @@ class _Stages:
             self.bar.close()
 
 
+def per_flight_label(label: str, record: str) -> str:
+    """The name of a method's estimate on one record alone: ``LABEL@RECORD``."""
+    return f"{label}@{record}"
+
+
 def output_files(config: Config, out: Path) -> list[Path]:
     """The files a run writes whose names are known before it starts."""
     files = [out / n for n in ("report.md", "report.html", "parameters.csv", "summary.csv", "run.json")]
     files += [out / "validation.csv"] if config.validation else []
+    files += [out / "repeatability.csv", out / "repeatability_summary.csv"] if config.repeatability else []
     for name in config.single().record_names():
         files += list(record_paths(out / "records" / name))
         if config.reconstruction is not None:
             files += list(record_paths(out / "records" / f"{name}_measured"))
-    return files + [out / "estimates" / f"{m.label}.json" for m in config.methods]
+    files += [out / "estimates" / f"{m.label}.json" for m in config.methods]
+    return files + [out / "estimates" / f"{per_flight_label(m.label, r)}.json"
+                    for r in (config.repeatability or {}).get("records", ()) for m in config.methods]
 
 
 def _refuse_existing(out: Path, paths, force: bool) -> None:
@@ -116,8 +131,9 @@ def common_truth(records: list[FlightRecord], warnings: list[str]) -> dict | Non
 
 
 def _write_outputs(out: Path, corrected, measured, est_records, estimates: dict, reconstructed: bool,
-                   force: bool) -> None:
-    """Records (corrected and measured) and one estimate file per method, all at once."""
+                   force: bool, per_flight: dict | None = None) -> None:
+    """Records (corrected and measured), one estimate file per method and, with
+    [repeatability], one per method and record alone, all at once."""
     files, rec_paths = {}, {}
     for rec, raw in zip(corrected, measured):
         files.update(_record_files(rec, out / "records" / rec.name))
@@ -126,13 +142,22 @@ def _write_outputs(out: Path, corrected, measured, est_records, estimates: dict,
             files.update(_record_files(raw, out / "records" / f"{raw.name}_measured"))
     paths = [rec_paths[r.name] for r in est_records]
     for label, est in estimates.items():
-        est.record_path = paths if len(paths) > 1 else paths[0]
-        files[out / "estimates" / f"{label}.json"] = to_json(est.to_dict())
-        history = recursive_csv(est)
-        if history is not None:
-            files[recursive_path(out / "estimates" / f"{label}.json")] = history
+        files.update(_estimate_files(out, label, est, paths if len(paths) > 1 else paths[0]))
+    for label, flights in (per_flight or {}).items():
+        for name, est in flights.items():
+            files.update(_estimate_files(out, per_flight_label(label, name), est, rec_paths[name]))
     check_writable(list(files), force)
     atomic_write(files)
+
+
+def _estimate_files(out: Path, name: str, est: Estimate, record_path) -> dict:
+    """estimates/NAME.json (the estimate naming ``record_path``) and its recursive history."""
+    est.record_path = record_path
+    files = {out / "estimates" / f"{name}.json": to_json(est.to_dict())}
+    history = recursive_csv(est)
+    if history is not None:
+        files[recursive_path(out / "estimates" / f"{name}.json")] = history
+    return files
 
 
 def run(config: Config, output: str | Path | None = None, force: bool = False, progress: bool = True,
@@ -148,8 +173,11 @@ def run(config: Config, output: str | Path | None = None, force: bool = False, p
     warnings: list[str] = list(notes or [])
     t0 = time.perf_counter()
     measured, use = reduction_records(reduction)  # cheap: a window outside a record fails here
+    repeat = (config.repeatability or {}).get("records", [])
+    warnings += repeatability_axes([r for r in measured if r.name in repeat])
     stages = (["reconstruction"] if config.reconstruction is not None else [])
     stages += [f"estimate: {m.label}" for m in config.methods] + (["validation"] if config.validation else [])
+    stages += [f"estimate: {per_flight_label(m.label, r)}" for r in repeat for m in config.methods]
     bar = _Stages(stages + ["report"], progress)
     bar.timings["records"] = time.perf_counter() - t0
     ok = False
@@ -161,17 +189,60 @@ def run(config: Config, output: str | Path | None = None, force: bool = False, p
         held = set((config.validation or {}).get("records", ()))
         est_records = [r for r, u in zip(corrected, use) if u and r.name not in held]
         estimates = estimate_each(est_records, config.methods, reduction.seed, stage=bar)
+        per_flight = per_flight_estimates(config, corrected, reduction.seed, bar) if repeat else None
         truth = common_truth(est_records, warnings) if config.truth else None
-        _write_outputs(out, corrected, measured, est_records, estimates, recon is not None, force)
+        _write_outputs(out, corrected, measured, est_records, estimates, recon is not None, force, per_flight)
         validation = bar("validation", lambda: _validation(config, estimates, corrected)) if held else None
+        table = _pair_table(per_flight) if repeat else None
         report = bar("report", lambda: _report(config, out, estimates, truth, est_records, recon, measured,
-                                               warnings, force, validation))
+                                               warnings, force, validation, table))
         ok = True
     finally:
         bar.close(ok)
     _write_run_info(config, out, bar.timings, warnings, force)
     return RunResult(config, out, est_records, measured, list(estimates.values()), list(estimates), report,
-                     recon, truth, warnings, dict(bar.timings))
+                     recon, truth, warnings, dict(bar.timings), per_flight, table)
+
+
+def _pair_table(per_flight: dict):
+    from ..report.repeatability import method_tables  # here: the report pulls in matplotlib
+
+    return method_tables(per_flight)
+
+
+def repeatability_axes(records: list[FlightRecord]) -> list[str]:
+    """Before any work: the [repeatability] records must excite an axis in common (the controls
+    they move, :func:`flightid.estimators.axes.excited_axes`); a record that moves no control is
+    an error, and records exciting different axes are compared where both give a parameter (a
+    note says so)."""
+    from ..estimators.axes import excited_axes
+
+    axes = {r.name: excited_axes(r) for r in records}
+    idle = [n for n, a in axes.items() if not a]
+    if idle:
+        raise FlightIDError(f"[repeatability]: record {idle[0]} moves no control (da, dr, de): it excites no axis "
+                            "to compare")
+    common = set.intersection(*(set(a) for a in axes.values()))
+    excite = "; ".join(f"{n}: {' and '.join(a)}" for n, a in axes.items())
+    if not common:
+        raise FlightIDError(f"[repeatability]: the records excite no axis in common ({excite}); compare flights "
+                            "of the same axis")
+    if len({a for a in axes.values()}) > 1:
+        return [f"[repeatability] the records excite different axes ({excite}); each pair is compared on the "
+                "parameters both estimates give"]
+    return []
+
+
+def per_flight_estimates(config: Config, corrected: list[FlightRecord], seed: int, stage) -> dict:
+    """{label: {record: Estimate}}: every method on each [repeatability] record alone (the
+    records as the joint estimation saw them: corrected)."""
+    out: dict[str, dict] = {m.label: {} for m in config.methods}
+    for name in config.repeatability["records"]:
+        rec = next(r for r in corrected if r.name == name)
+        named = (lambda what, func, name=name: stage(f"{what}@{name}", func))  # "estimate: LABEL@RECORD"
+        for label, est in estimate_each([rec], config.methods, seed, stage=named).items():
+            out[label][name] = est
+    return out
 
 
 def _validation(config: Config, estimates: dict, corrected: list[FlightRecord]):
@@ -184,13 +255,14 @@ def _validation(config: Config, estimates: dict, corrected: list[FlightRecord]):
 
 
 def _report(config: Config, out: Path, estimates: dict, truth, records, recon, measured, warnings, force,
-            validation=None):
+            validation=None, repeatability=None):
     from ..report import compare
 
     ref = config.reference or {}
     return compare(estimates, truth=truth, reference=ref.get("values"), reconstruction=recon, measured=measured,
                    records=records, output_dir=out, force=force, title=config.title, notes=warnings,
-                   description=list(config.description), reference_label=ref.get("label"), validation=validation)
+                   description=list(config.description), reference_label=ref.get("label"), validation=validation,
+                   repeatability=repeatability)
 
 
 def _write_run_info(config: Config, out: Path, timings: dict, warnings: list, force: bool) -> None:

@@ -1,0 +1,318 @@
+"""Flight-to-flight repeatability: one method's estimates on different flights of the same
+aircraft judged against the stds the method reported.
+
+For every pair of flights (a, b) and every parameter both give: the difference d = a - b, its
+std under the reported stds s = sqrt(std_a² + std_b²) (the flights' errors are independent)
+and z = d / s. Per method the summary of the derivatives compared: RMS(z) (about 1 where the
+stds are honest; above 1 they are too small by about that factor), the fraction with
+|z| <= 2, the largest |z| and where, and a chi-square test. The test statistic is, per
+parameter, Cochran's Q = sum_i (x_i - x_w)² / std_i² about the inverse-variance weighted mean
+x_w of the K flights that give it, chi-square with K - 1 degrees of freedom (with two flights
+Q = z²), summed over the parameters. With more than two flights also the scatter of the
+per-flight values (sample std) against their mean reported std, per parameter.
+
+Listed in the table but kept out of the summary, with the reason: parameters a flight marks
+not identifiable (``identifiable: false``; the identifiable combination named where the
+estimate holds one), fixed or not estimated, without a finite value or positive std, and the
+offsets C_0, which hold each flight's trim and sensor biases and are not expected to repeat.
+
+:func:`repeatability` is the computation (``flightid.repeatability``); :func:`summary` and
+:func:`scatter` summarise its table; :func:`repeatability_section` is the report's section;
+``flightid repeatability EST.json ... -o DIR`` (:func:`repeatability_cli`) writes the same as
+repeatability.md, repeatability.csv and repeatability_summary.csv.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import re
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+from scipy import stats
+
+from ..errors import FlightIDError
+from ..records import Estimate, atomic_write, check_writable
+from .disagreement import usable_std, usable_value
+from .formatting import fmt_std, fmt_value
+from .markdown import Document, Section, Table, to_markdown
+from .tables import method_key
+
+#: Two-sided level of the chi-square test behind the verdict "too small" / "too large".
+SIGNIFICANCE = 0.01
+#: |z| counted as within the stds.
+WITHIN = 2.0
+#: The files of ``flightid repeatability``.
+REPEATABILITY_FILES = ("repeatability.md", "repeatability.csv", "repeatability_summary.csv")
+OFFSET_REASON = "an offset (C_0): holds each flight's trim and sensor biases, not expected to repeat"
+COLUMNS = ["method", "parameter", "flight_a", "value_a", "std_a", "flight_b", "value_b", "std_b",
+           "difference", "combined_std", "z", "used", "reason"]
+
+
+def _by_flight(estimates) -> dict[str, Estimate]:
+    """{flight: Estimate} from a dict or a list of Estimates / EST.json paths (flight: est.record)."""
+    from .inputs import check_estimate, read_estimate
+
+    items = list(estimates.items()) if isinstance(estimates, dict) else [(None, e) for e in estimates]
+    out: dict[str, Estimate] = {}
+    for name, e in items:
+        src = str(e) if isinstance(e, (str, os.PathLike)) else f"estimate of {name or 'a flight'}"
+        est = read_estimate(e) if isinstance(e, (str, os.PathLike)) else check_estimate(e, src)
+        if name is None:
+            if not isinstance(est.record, str) or not est.record:
+                joint = ", ".join(map(str, est.record)) if isinstance(est.record, list) else "no record"
+                raise FlightIDError(f"{src}: an estimate of several records reduced together ({joint}); "
+                                    "repeatability compares estimates of one flight each")
+            name = est.record
+        if name in out:
+            raise FlightIDError(f"flight '{name}' given twice; repeatability compares different flights")
+        out[str(name)] = est
+    if len(out) < 2:
+        raise FlightIDError(f"repeatability needs estimates on at least two flights, got {len(out)}")
+    keys = sorted({method_key(e) for e in out.values()})
+    if len(keys) > 1:
+        raise FlightIDError(f"repeatability compares one method on different flights, got {', '.join(keys)}")
+    return out
+
+
+def _combination(est: Estimate, p: str) -> str:
+    combos = (est.diagnostics or {}).get("combinations") or {}
+    names = [k for k in combos if p in re.split(r"[^A-Za-z0-9_]+", str(k))]
+    return f" (identifiable: {names[0]})" if names else ""
+
+
+def exclusion(flight: str, est: Estimate, p: str) -> str | None:
+    """Why ``est`` (on ``flight``) gives no usable ``p`` for the comparison; None: usable."""
+    entry = est.parameters[p]
+    if p in ((est.diagnostics or {}).get("not_estimated") or {}):
+        return f"not estimated by {est.method}"
+    if entry.get("fixed"):
+        return f"fixed in {flight} (not estimated)"
+    if not entry.get("identifiable", True):
+        return f"not identifiable in {flight}{_combination(est, p)}"
+    if usable_value(est, p) is None:
+        return f"no finite value in {flight}"
+    if usable_std(est, p) is None:
+        return f"no positive std in {flight}"
+    return None
+
+
+def repeatability(estimates, label: str | None = None) -> pd.DataFrame:
+    """The pair table of one method's estimates on different flights.
+
+    ``estimates``: ``{flight: Estimate}`` (or EST.json paths), or a list of them (each flight
+    named by ``estimate.record``); at least two, all of one method. One row per pair of flights
+    (in the given order) and parameter both give, columns :data:`COLUMNS`: ``difference`` =
+    value_a - value_b, ``combined_std`` = sqrt(std_a² + std_b²), ``z`` their ratio, ``used``
+    (in the summary) and ``reason`` (why not). ``label``: the method column (default method[-mode]).
+    """
+    flights = _by_flight(estimates)
+    names, ests = list(flights), list(flights.values())
+    label = label or method_key(ests[0])
+    rows = []
+    for i in range(len(ests)):
+        for j in range(i + 1, len(ests)):
+            a, b = ests[i], ests[j]
+            for p in (q for q in a.parameters if q in b.parameters):
+                rows.append(_pair_row(label, p, names[i], a, names[j], b))
+    if not rows:
+        raise FlightIDError(f"{label}: the estimates on {', '.join(names)} share no parameter")
+    return pd.DataFrame(rows, columns=COLUMNS)
+
+
+def _pair_row(label: str, p: str, fa: str, a: Estimate, fb: str, b: Estimate) -> dict:
+    va, vb = a.parameters[p].get("value"), b.parameters[p].get("value")
+    sa, sb = usable_std(a, p), usable_std(b, p)
+    reason = OFFSET_REASON if p.endswith("_0") else (exclusion(fa, a, p) or exclusion(fb, b, p))
+    d = float(va) - float(vb) if usable_value(a, p) is not None and usable_value(b, p) is not None else math.nan
+    s = math.hypot(sa, sb) if sa is not None and sb is not None else math.nan
+    return {"method": label, "parameter": p, "flight_a": fa, "value_a": _number(va), "std_a": _number(sa),
+            "flight_b": fb, "value_b": _number(vb), "std_b": _number(sb), "difference": d, "combined_std": s,
+            "z": d / s if s > 0 else math.nan, "used": reason is None, "reason": reason or ""}
+
+
+def _number(x) -> float:
+    return float(x) if isinstance(x, (int, float)) and not isinstance(x, bool) else math.nan
+
+
+def method_tables(by_label: dict) -> pd.DataFrame:
+    """:func:`repeatability` of each method: ``{label: {flight: Estimate}}`` -> one table."""
+    return pd.concat([repeatability(flights, label) for label, flights in by_label.items()], ignore_index=True)
+
+
+def flight_values(rows: pd.DataFrame) -> pd.DataFrame:
+    """The per-flight value and std of each parameter in the used rows (one method's)."""
+    a = rows[["parameter", "flight_a", "value_a", "std_a"]].set_axis(["parameter", "flight", "value", "std"], axis=1)
+    b = rows[["parameter", "flight_b", "value_b", "std_b"]].set_axis(["parameter", "flight", "value", "std"], axis=1)
+    return pd.concat([a, b]).drop_duplicates(["parameter", "flight"])
+
+
+def cochran_q(values: pd.DataFrame) -> tuple[float, int]:
+    """Sum over parameters of Q = sum_i (x_i - x_w)² / std_i² and its degrees of freedom."""
+    q, dof = 0.0, 0
+    for _, g in values.groupby("parameter", sort=False):
+        w = 1.0 / g["std"].to_numpy() ** 2
+        x = g["value"].to_numpy()
+        q += float(np.sum(w * (x - np.sum(w * x) / np.sum(w)) ** 2))
+        dof += len(g) - 1
+    return q, dof
+
+
+def summary(table: pd.DataFrame) -> pd.DataFrame:
+    """One row per method of a :func:`repeatability` table: the derivatives compared (used rows)."""
+    out = []
+    for label, rows in table.groupby("method", sort=False):
+        used = rows[rows["used"]]
+        flights = list(dict.fromkeys([*rows["flight_a"], *rows["flight_b"]]))
+        row = {"method": label, "flights": len(flights), "parameters": used["parameter"].nunique(),
+               "pairs": len(used), "excluded": int(rows.loc[~rows["used"], "parameter"].nunique())}
+        if len(used):
+            z = used["z"].to_numpy()
+            worst = used.iloc[int(np.argmax(np.abs(z)))]
+            q, dof = cochran_q(flight_values(used))
+            row.update(rms_z=float(np.sqrt(np.mean(z ** 2))), within_2=float(np.mean(np.abs(z) <= WITHIN)),
+                       max_abs_z=float(abs(worst["z"])),
+                       max_at=f"{worst['parameter']} ({worst['flight_a']} - {worst['flight_b']})",
+                       chi2=q, dof=dof, p_value=float(stats.chi2.sf(q, dof)), p_lower=float(stats.chi2.cdf(q, dof)))
+        out.append(row)
+    frame = pd.DataFrame(out)
+    frame["verdict"] = [verdict(r) for r in frame.to_dict("records")]
+    return frame
+
+
+def verdict(row: dict) -> str:
+    """One sentence on a method's stds from its summary row (the chi-square test, two-sided)."""
+    lab = row["method"]
+    if not row.get("pairs"):
+        return f"{lab}: no derivative both flights determine with a std; nothing to judge."
+    rms, p, lower = row["rms_z"], row["p_value"], row["p_lower"]
+    test = f"RMS(z) {rms:.2f}, chi-square {row['chi2']:.1f} on {row['dof']} degrees of freedom"
+    if p < SIGNIFICANCE / 2:
+        return (f"{lab}: the stds are too small by about {rms:.1f}x: the flights differ by more than they "
+                f"allow ({test}, p = {p:.2g}).")
+    if lower < SIGNIFICANCE / 2:
+        return (f"{lab}: the stds are too large by about {1 / max(rms, 1e-12):.1f}x: the flights agree better "
+                f"than they say ({test}, lower-tail p = {lower:.2g}).")
+    return f"{lab}: the stds are consistent with the flight-to-flight differences ({test}, p = {p:.2f})."
+
+
+def scatter(table: pd.DataFrame) -> pd.DataFrame:
+    """Per method and parameter given by more than two flights: the sample std of the
+    per-flight values against their mean reported std."""
+    out = []
+    for label, rows in table[table["used"]].groupby("method", sort=False):
+        for p, g in flight_values(rows).groupby("parameter", sort=False):
+            if len(g) > 2:
+                sd, mean_std = float(g["value"].std(ddof=1)), float(g["std"].mean())
+                out.append({"method": label, "parameter": p, "flights": len(g), "mean": float(g["value"].mean()),
+                            "scatter_std": sd, "mean_reported_std": mean_std, "ratio": sd / mean_std})
+    return pd.DataFrame(out, columns=["method", "parameter", "flights", "mean", "scatter_std",
+                                      "mean_reported_std", "ratio"])
+
+
+# ---- the report's section ---------------------------------------------------------------------
+def _cell(x, fmt=".2f") -> str:
+    return "–" if x is None or (isinstance(x, float) and not math.isfinite(x)) else format(x, fmt)
+
+
+def summary_table(frame: pd.DataFrame) -> Table:
+    head = ["method", "flights", "derivatives", "RMS(z)", f"|z| <= {WITHIN:g}", "largest |z|", "chi-square / dof",
+            "p"]
+    rows = []
+    for r in frame.to_dict("records"):
+        if not r.get("pairs"):
+            rows.append([r["method"], str(r["flights"]), "0"] + ["–"] * 5)
+            continue
+        rows.append([r["method"], str(r["flights"]), str(r["parameters"]), _cell(r["rms_z"]),
+                     f"{100 * r['within_2']:.0f} %", f"{r['max_abs_z']:.2f} {r['max_at']}",
+                     f"{r['chi2']:.1f} / {r['dof']}", _cell(r["p_value"], ".2g")])
+    return Table(head, rows, ["z = (a - b) / sqrt(std_a² + std_b²) per derivative and pair of flights; "
+                              "p: the chi-square test's upper tail (small: the stds are too small)."])
+
+
+def pair_table(rows: pd.DataFrame) -> Table:
+    head = ["parameter", "flights (a - b)", "a ± std", "b ± std", "d", "s", "z", "note"]
+    body = []
+    for r in rows.to_dict("records"):
+        body.append([r["parameter"], f"{r['flight_a']} - {r['flight_b']}", _value_std(r["value_a"], r["std_a"]),
+                     _value_std(r["value_b"], r["std_b"]), fmt_value(r["difference"]), fmt_std(r["combined_std"]),
+                     _cell(r["z"]) if r["used"] else "–", _note(r)])
+    notes = [f"offset: {OFFSET_REASON.split(': ', 1)[1]}; not judged."] if (rows["reason"] == OFFSET_REASON).any() else []
+    return Table(head, body, notes)
+
+
+def _note(row: dict) -> str:
+    if row["used"]:
+        return ""
+    return "offset" if row["reason"] == OFFSET_REASON else f"not judged: {row['reason']}"
+
+
+def _value_std(v, s) -> str:
+    return f"{fmt_value(v)} ± {fmt_std(s)}" if math.isfinite(s) else fmt_value(v)
+
+
+def scatter_table(frame: pd.DataFrame) -> Table:
+    rows = [[r["parameter"], str(r["flights"]), fmt_value(r["mean"]), fmt_std(r["scatter_std"]),
+             fmt_std(r["mean_reported_std"]), f"{r['ratio']:.2f}"] for r in frame.to_dict("records")]
+    return Table(["parameter", "flights", "mean", "scatter (sample std)", "mean reported std", "ratio"], rows,
+                 ["ratio about 1: the reported stds describe the scatter; above 1: too small."])
+
+
+def repeatability_section(table: pd.DataFrame, title: str = "Flight-to-flight repeatability",
+                          notes: list[str] | None = None) -> Section:
+    """The summary of every method, a sentence each, then per method the pair table (and the
+    scatter with more than two flights)."""
+    sec = Section(title)
+    frame = summary(table)
+    flights = list(dict.fromkeys([*table["flight_a"], *table["flight_b"]]))
+    sec.add(f"Each method estimated on each of {', '.join(flights)} alone; the differences between the "
+            "flights judged against the stds the method reported (offsets and parameters a flight does "
+            "not determine are listed, not judged).")
+    sec.add(list(notes or []) + list(frame["verdict"]))
+    sec.add(summary_table(frame))
+    spread = scatter(table)
+    for label, rows in table.groupby("method", sort=False):
+        sec.add(f"{label}:")
+        sec.add(pair_table(rows))
+        mine = spread[spread["method"] == label]
+        if len(mine):
+            sec.add(scatter_table(mine))
+    return sec
+
+
+# ---- flightid repeatability ---------------------------------------------------------------------
+def repeatability_files(table: pd.DataFrame, out: Path) -> dict:
+    """{path: text} of repeatability.csv and repeatability_summary.csv (the report writes them too)."""
+    return {out / "repeatability.csv": table.to_csv(index=False, float_format="%.6g", lineterminator="\n"),
+            out / "repeatability_summary.csv": summary(table).to_csv(index=False, float_format="%.6g",
+                                                                     lineterminator="\n")}
+
+
+def repeatability_cli(args) -> pd.DataFrame:
+    """``flightid repeatability EST.json ... -o DIR``: estimates of one flight each, grouped by
+    method[-mode] (each group: one method on different flights)."""
+    from .inputs import read_estimate
+
+    out = Path(args.output)
+    if out.exists() and not out.is_dir():
+        raise FlightIDError(f"output {out} exists and is not a folder")
+    files = [out / f for f in REPEATABILITY_FILES]
+    if not args.force:  # before any work
+        for f in files:
+            if f.exists():
+                raise FlightIDError(f"output {f} exists; use --force to replace it")
+    groups: dict[str, list] = {}
+    for p in args.estimates:
+        groups.setdefault(method_key(read_estimate(p)), []).append(p)
+    table = method_tables(groups)
+    doc = Document("flightid flight-to-flight repeatability")
+    doc.sections.append(repeatability_section(table))
+    texts = {files[0]: to_markdown(doc), **repeatability_files(table, out)}
+    check_writable(list(texts), args.force)
+    atomic_write(texts, force=args.force)
+    for line in summary(table)["verdict"]:
+        print(line)
+    print(f"wrote {', '.join(str(f) for f in files)}")
+    return table
