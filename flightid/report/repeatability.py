@@ -8,8 +8,12 @@ stds are honest; above 1 they are too small by about that factor), the fraction 
 |z| <= 2, the largest |z| and where, and a chi-square test. The test statistic is, per
 parameter, Cochran's Q = sum_i (x_i - x_w)² / std_i² about the inverse-variance weighted mean
 x_w of the K flights that give it, chi-square with K - 1 degrees of freedom (with two flights
-Q = z²), summed over the parameters. With more than two flights also the scatter of the
-per-flight values (sample std) against their mean reported std, per parameter.
+Q = z²), summed over the parameters. The estimates carry stds, not covariances, so the test
+treats a flight's derivatives as uncorrelated; where they are correlated (CL_alpha and CL_q in a
+short period) the sum has the same mean but a wider spread, and the test rejects honest stds
+more often than its level: RMS(z) is the figure to read, the test a guide. With more than two
+flights also the scatter of the per-flight values (sample std) against their mean reported std,
+per parameter.
 
 Listed in the table but kept out of the summary, with the reason: parameters a flight marks
 not identifiable (``identifiable: false``; the identifiable combination named where the
@@ -229,7 +233,9 @@ def summary_table(frame: pd.DataFrame) -> Table:
                      f"{100 * r['within_2']:.0f} %", f"{r['max_abs_z']:.2f} {r['max_at']}",
                      f"{r['chi2']:.1f} / {r['dof']}", _cell(r["p_value"], ".2g")])
     return Table(head, rows, ["z = (a - b) / sqrt(std_a² + std_b²) per derivative and pair of flights; "
-                              "p: the chi-square test's upper tail (small: the stds are too small)."])
+                              "p: the chi-square test's upper tail (small: the stds are too small). The test "
+                              "knows the stds only: correlated derivatives of one flight make it reject honest "
+                              "stds more often than its level."])
 
 
 def pair_table(rows: pd.DataFrame) -> Table:
