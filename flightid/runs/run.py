@@ -174,7 +174,7 @@ def run(config: Config, output: str | Path | None = None, force: bool = False, p
     t0 = time.perf_counter()
     measured, use = reduction_records(reduction)  # cheap: a window outside a record fails here
     repeat = (config.repeatability or {}).get("records", [])
-    warnings += repeatability_axes([r for r in measured if r.name in repeat])
+    warnings += repeatability_axes([r for r in measured if r.name in repeat]) if repeat else []
     stages = (["reconstruction"] if config.reconstruction is not None else [])
     stages += [f"estimate: {m.label}" for m in config.methods] + (["validation"] if config.validation else [])
     stages += [f"estimate: {per_flight_label(m.label, r)}" for r in repeat for m in config.methods]
