@@ -207,3 +207,18 @@ def test_cli_writes_the_table_and_refuses_bad_input(two_flights, tmp_path, capsy
     assert main(["repeatability", paths[0], "-o", str(tmp_path / "one")]) == 2
     err = capsys.readouterr().err
     assert "at least two flights" in err and len(err.strip().splitlines()) == 1
+
+
+def test_a_campaign_refuses_repeatability(tmp_path):
+    from flightid.campaign import Campaign
+
+    with pytest.raises(FlightIDError, match=r"\[repeatability\] is for flightid run") as exc:
+        Campaign.from_dict(_run_data(tmp_path, records="all"), base_dir=tmp_path)
+    assert "\n" not in str(exc.value)
+
+
+def test_all_leaves_out_the_validation_records(tmp_path):
+    data = _run_data(tmp_path, records="all")
+    data["records"].append({"model": "lateral", "case": 4, "noise_pct": 2.0, "seed": 3, "name": "held"})
+    data["validation"] = {"records": ["held"]}
+    assert Config.from_dict(data, base_dir=tmp_path).repeatability == {"records": ["f1", "f2"]}
