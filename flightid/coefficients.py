@@ -31,14 +31,40 @@ COEFFICIENT_CHANNELS = {"lateral": ("V", "p", "r", "ay"), "longitudinal": STAGE_
 AXIS_COEFFICIENTS = {"lateral": COEFFICIENTS, "longitudinal": LONGITUDINAL_COEFFICIENTS}
 
 
-def smooth_derivative(t: np.ndarray, x: np.ndarray, window_s: float = 0.28, order: int = 3) -> np.ndarray:
-    """Time derivative by a Savitzky-Golay filter over about ``window_s`` seconds."""
-    from scipy.signal import savgol_filter  # imported here: scipy.signal costs ~1 s at start-up
+#: Longest Savitzky-Golay window of :func:`smooth_derivative` (s): short beside the short period
+#: and the Dutch roll, long enough to hold the derivative noise of 1-5 % channel noise at 25 Hz.
+DERIVATIVE_WINDOW_S = 0.28
+#: :func:`smooth_derivative` takes the shortest window whose noise gain leaves the derivative's
+#: white noise below this fraction of its amplitude.
+DERIVATIVE_NOISE_FRACTION = 0.005
+
+
+def smooth_derivative(t: np.ndarray, x: np.ndarray, window_s: float | None = None, order: int = 3) -> np.ndarray:
+    """Time derivative by a cubic Savitzky-Golay filter over about ``window_s`` seconds; None:
+    the shortest window (5 samples up to DERIVATIVE_WINDOW_S) whose noise gain on the channel's
+    measured white noise (:func:`~.statistics.white_noise_std`) keeps the derivative's noise below
+    DERIVATIVE_NOISE_FRACTION of its amplitude. A longer window than the noise asks for only
+    rounds the kinks that a control step puts into the rate (its acceleration steps)."""
+    from scipy.signal import savgol_coeffs, savgol_filter  # imported here: scipy.signal costs ~1 s at start-up
+
+    from .statistics import white_noise_std
 
     dt = float((t[-1] - t[0]) / (len(t) - 1))
-    win = max(int(round(window_s / dt)), order + 2) | 1  # odd, long enough for the polynomial
-    if win > len(x):
-        raise FlightIDError(f"record too short ({len(x)} samples) to differentiate over {window_s:g} s")
+
+    def window(seconds):
+        return max(int(round(seconds / dt)), order + 2) | 1  # odd, long enough for the polynomial
+
+    longest = window(DERIVATIVE_WINDOW_S if window_s is None else window_s)
+    if longest > len(x):
+        raise FlightIDError(f"record too short ({len(x)} samples) to differentiate over {longest * dt:g} s")
+    win = longest
+    if window_s is None:
+        sigma = white_noise_std(x)
+        amplitude = float(np.max(np.abs(savgol_filter(x, longest, order, deriv=1, delta=dt, mode="interp"))))
+        for w in range(order + 2 | 1, longest, 2):
+            if sigma * float(np.linalg.norm(savgol_coeffs(w, order, deriv=1, delta=dt))) <= DERIVATIVE_NOISE_FRACTION * amplitude:
+                win = w
+                break
     return savgol_filter(x, win, order, deriv=1, delta=dt, mode="interp")
 
 

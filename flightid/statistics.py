@@ -1,7 +1,10 @@
 """Fit statistics shared by every estimator, the validation and the report: one definition of
-R^2, of the residual checks (whiteness, largest residual) and of Theil's inequality coefficient."""
+R^2, of the residual checks (whiteness, largest residual), of Theil's inequality coefficient
+and of a channel's white-noise level."""
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 
@@ -40,3 +43,13 @@ def theil_inequality(measured: np.ndarray, model: np.ndarray) -> float:
     if rms_z + rms_y <= 0:
         return float("nan")
     return float(np.sqrt(np.mean((measured - model) ** 2))) / (rms_z + rms_y)
+
+
+def white_noise_std(x: np.ndarray) -> float:
+    """Std of the white noise on a smooth signal, from the robust spread (MAD) of its third
+    differences (variance 20 sigma^2 for white noise; a smooth signal contributes little)."""
+    x = np.asarray(x, dtype=float)
+    if len(x) < 8:
+        return 0.0
+    d = np.diff(x, 3)
+    return float(1.4826 * np.median(np.abs(d - np.median(d))) / math.sqrt(20.0))

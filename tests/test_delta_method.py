@@ -7,7 +7,8 @@ import pytest
 
 from flightid.errors import FlightIDError
 from flightid.estimators import make_estimator
-from flightid.estimators.delta_method import DeltaMethod, local_curve, trimmed_statistics, white_noise_std
+from flightid.estimators.delta_method import DeltaMethod, local_curve, trimmed_statistics
+from flightid.statistics import white_noise_std
 from flightid.manoeuvres import preset
 from flightid.records import FlightRecord, PARAMETERS
 from flightid.simulation.lateral import simulate_lateral

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 
+import numpy as np
 import pytest
 
 import independent_longitudinal as lon_sim
@@ -50,3 +51,36 @@ def test_two_percent_noise_within_three_std(jet_record, method):
     truth = noisy.meta["truth"]
     z = {p: (est.value(p) - truth[p]) / est.std(p) for p in LONGITUDINAL_PARAMETERS}
     assert max(abs(v) for v in z.values()) < 3.0, z
+
+
+def _doublet_at_samples(t):
+    """An ideal elevator doublet whose steps fall on sample instants (t = 1, 2, 3 s at 25 Hz)."""
+    return -0.03 if 1.0 <= t < 2.0 else (0.03 if 2.0 <= t < 3.0 else 0.0)
+
+
+def test_output_error_holds_step_inputs_stepping_at_samples():
+    """A simulator that holds its inputs between samples (steps at the sample instants, first
+    read at the step's sample): linear interpolation between the samples leads every step by
+    half a sample, which CL_q follows (measured 121 % off, noiseless); input_hold="auto" sees
+    piecewise-constant inputs, fits the three holds and keeps "previous" (measured < 0.01 %)."""
+    rec = lon_sim.independent_longitudinal_record(inputs=_doublet_at_samples)
+    truth = rec.meta["truth"]
+    held = OutputError().fit(rec)
+    assert held.diagnostics["input_hold"]["chosen"] == "previous"
+    assert max(abs(e) for e in errors_pct(held, truth).values()) < 0.05
+    linear = OutputError(input_hold="linear").fit(rec)
+    assert abs(errors_pct(linear, truth)["CL_q"]) > 20
+
+
+def test_input_hold_tables():
+    """The tables the RK4 interpolates between: the controls' columns held, the others linear."""
+    from flightid.estimators.lateral_model import held_tables
+
+    ex = np.column_stack([[0.0, 0.0, 1.0, 1.0], [0.0, 1.0, 2.0, 3.0]])
+    same = held_tables(ex, (0,), "linear")
+    assert same[0] is ex and same[1] is ex
+    start, end = held_tables(ex, (0,), "previous")  # interval i runs from start[i] to end[i + 1]
+    assert [(start[i, 0], end[i + 1, 0]) for i in range(3)] == [(0, 0), (0, 0), (1, 1)]
+    start, end = held_tables(ex, (0,), "next")
+    assert [(start[i, 0], end[i + 1, 0]) for i in range(3)] == [(0, 0), (1, 1), (1, 1)]
+    assert np.array_equal(start[:, 1], ex[:, 1]) and np.array_equal(end[:, 1], ex[:, 1])

@@ -36,7 +36,7 @@ def fly(record: FlightRecord, derivatives=None, constants=None) -> np.ndarray:
     c = lm.constants_vector(record) if constants is None else constants
     h0 = record["h"][0] if record.has("h") else 0.0
     x0 = lm.initial_state(record["V"][0], record["alpha"][0], record["q"][0], record["theta"][0], h0, ex[0], c)
-    return lm.simulate_record(D, x0, ex, c, record.dt, 1)
+    return lm.simulate_record(D, x0, ex, ex, ex, c, record.dt, 1)
 
 
 def relative_errors(record: FlightRecord, y: np.ndarray) -> dict:

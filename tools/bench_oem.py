@@ -97,6 +97,12 @@ def bench(axis: str, repeats: int, n_ref: int) -> dict:
           f"(best of {repeats}), iterations {d['timings']['iterations_s']:.3f} s, "
           f"{d['timings']['per_iteration_s'] * 1e3:.1f} ms per iteration, covariance {d['timings']['covariance_s']:.3f} s, "
           f"start values {d['timings']['start_values_s']:.3f} s")
+    hold = d["input_hold"]
+    if hold["log_det_R"]:  # the alternative holds were screened too
+        t0 = time.perf_counter()
+        OutputError(input_hold=hold["chosen"]).fit(rec)
+        print(f"input hold {hold['chosen']} of {', '.join(hold['log_det_R'])} (the inputs are piecewise constant); "
+              f"the fit with that hold alone {time.perf_counter() - t0:.3f} s")
     truth = rec.meta["truth"]
     worst = max(abs(est.value(p) - truth[p]) / est.std(p) for p in names)
     print(f"largest |estimate - truth| / std over the {len(names)}: {worst:.2f}")

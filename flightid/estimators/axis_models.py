@@ -76,9 +76,13 @@ class LateralAxis(AxisModel):
     #: regressors that are functions of another (none on this axis)
     derived: dict = {}
     noise_states = lat.STATES
+    #: the control inputs and their exogenous columns (held between samples as ``input_hold`` says)
+    controls = ("da", "dr")
+    control_columns = tuple(lat.EXOGENOUS.index(c) for c in controls)
 
-    def __init__(self, record: FlightRecord, kinematics: str):
+    def __init__(self, record: FlightRecord, kinematics: str, input_hold: str = "linear"):
         self.ex, self.notes = lat.exogenous_table(record)
+        self.ex_from, self.ex_to = lat.held_tables(self.ex, self.control_columns, input_hold)
         self.c = lat.constants_vector(record)
         self.euler = lat.uses_euler_kinematics(record, kinematics)
         self.h = record.dt
@@ -89,12 +93,13 @@ class LateralAxis(AxisModel):
 
     def simulate(self, D: np.ndarray, state: np.ndarray, substeps: int) -> np.ndarray:
         """All outputs (n, 7) from the estimator's initial ``state``."""
-        return lat.simulate_record(D, self.model_state(state), self.ex, self.c, self.h, self.euler, substeps)
+        return lat.simulate_record(D, self.model_state(state), self.ex, self.ex_from, self.ex_to, self.c, self.h,
+                                   self.euler, substeps)
 
     def filter(self, D, state, z, cols, bias, K, substeps: int) -> np.ndarray:
         """All outputs (n, 7) predicted by the state-corrected model (:func:`.lateral_model.filter_record`)."""
-        return lat.filter_record(D, self.model_state(state), self.ex, self.c, self.h, self.euler, substeps, z, cols,
-                                 bias, K)
+        return lat.filter_record(D, self.model_state(state), self.ex, self.ex_from, self.ex_to, self.c, self.h,
+                                 self.euler, substeps, z, cols, bias, K)
 
     def _point(self, D, x):
         return lat.linearisation_point(D, x, self.ex[0], self.c, self.euler)
@@ -139,9 +144,12 @@ class LongitudinalAxis(AxisModel):
     derived = {"alpha2": "alpha"}
     #: the height enters no other equation: it is neither corrected nor driven by process noise
     noise_states = lon.STATES[:4]
+    controls = ("de",)
+    control_columns = tuple(lon.EXOGENOUS.index(c) for c in controls)
 
-    def __init__(self, record: FlightRecord, kinematics: str):
+    def __init__(self, record: FlightRecord, kinematics: str, input_hold: str = "linear"):
         self.ex, self.notes = lon.exogenous_table(record)
+        self.ex_from, self.ex_to = lat.held_tables(self.ex, self.control_columns, input_hold)
         self.c = lon.constants_vector(record)
         self.h = record.dt
 
@@ -151,12 +159,14 @@ class LongitudinalAxis(AxisModel):
 
     def simulate(self, D: np.ndarray, state: np.ndarray, substeps: int) -> np.ndarray:
         """All outputs (n, 8) from the estimator's initial ``state``."""
-        return lon.simulate_record(D, self.model_state(state), self.ex, self.c, self.h, substeps)
+        return lon.simulate_record(D, self.model_state(state), self.ex, self.ex_from, self.ex_to, self.c, self.h,
+                                   substeps)
 
     def filter(self, D, state, z, cols, bias, K, substeps: int) -> np.ndarray:
         """All outputs (n, 8) predicted by the state-corrected model (:func:`.longitudinal_model.filter_record`);
         ``K`` has a row per integrated state (the height's zero)."""
-        return lon.filter_record(D, self.model_state(state), self.ex, self.c, self.h, substeps, z, cols, bias, K)
+        return lon.filter_record(D, self.model_state(state), self.ex, self.ex_from, self.ex_to, self.c, self.h,
+                                 substeps, z, cols, bias, K)
 
     def _point(self, D, x):
         return lon.linearisation_point(D, x, self.ex[0], self.c)

@@ -59,7 +59,7 @@ from ..coefficients import (EXTRA_REGRESSORS, acceleration_dependence, coefficie
                             smooth_derivative)
 from ..errors import FlightIDError
 from ..records import Estimate, FlightRecord
-from ..statistics import residual_statistics
+from ..statistics import residual_statistics, white_noise_std
 from . import axes as ax
 from . import identifiability as ident
 from .base import Estimator, check_choice, check_integer, check_number, deprecated
@@ -171,16 +171,6 @@ def local_curve(by: np.ndarray, values: np.ndarray, bins: int) -> dict:
 # ---------------------------------------------------------------------------------------------
 # Measurement noise (refined mode)
 # ---------------------------------------------------------------------------------------------
-def white_noise_std(x: np.ndarray) -> float:
-    """Std of the white noise on a smooth signal, from the robust spread (MAD) of its third
-    differences (variance 20 sigma^2 for white noise; a smooth signal contributes little)."""
-    x = np.asarray(x, dtype=float)
-    if len(x) < 8:
-        return 0.0
-    d = np.diff(x, 3)
-    return float(1.4826 * np.median(np.abs(d - np.median(d))) / math.sqrt(20.0))
-
-
 #: Constraint weight relative to the noise of the derivative it stands for: the relations are
 #: exact kinematics, held to 1 % of the measurement noise (softer would let noise through,
 #: harder only costs conditioning).

@@ -175,7 +175,8 @@ class FilterError(OutputError):
 
     def __init__(self, start="ls", fix=None, outputs=None, estimate_biases=True, estimate_initial_state=True,
                  max_iterations=50, tolerance=1e-4, colored_residual_correction=True, noise_covariance="diagonal",
-                 kinematics="auto", substeps=1, sensitivities="central", axis="auto", process_noise="estimate"):
+                 kinematics="auto", substeps=1, sensitivities="central", axis="auto", input_hold="auto",
+                 process_noise="estimate"):
         given = locals()
         super().__init__(**{n: given[n] for n in OutputError._param_names()})
         self.process_noise = process_noise
@@ -264,8 +265,8 @@ class FilterError(OutputError):
             return given, E, R_old
         return theta, E_new, R
 
-    def _iterate(self, problem: _FilterProblem, theta, free) -> dict:
-        run = super()._iterate(problem, theta, free)
+    def _iterate(self, problem: _FilterProblem, theta, free, max_iterations=None) -> dict:
+        run = super()._iterate(problem, theta, free, max_iterations)
         if problem.stalled:
             run["converged"] = False
             run["divergence"]["reason"] = ("R could not be revised: no filter with the innovations' covariance "

@@ -110,24 +110,48 @@ def _rates_at(v, p, r, phi, e, D, c, euler):
 
 
 @njit(cache=True)
-def exogenous_between(ex, i, j, substeps, e0, em, e1):
+def exogenous_between(ex_from, ex_to, i, j, substeps, e0, em, e1):
     """The exogenous variables at the start, middle and end of RK4 step ``j`` (of ``substeps``)
-    between samples i and i + 1, linearly interpolated, into ``e0``, ``em``, ``e1``."""
+    between samples i and i + 1, linear from ``ex_from[i]`` to ``ex_to[i + 1]``, into ``e0``,
+    ``em``, ``e1``. Both are the exogenous table itself for linear interpolation between
+    samples; :func:`held_tables` gives them for inputs held between samples."""
     f0 = j / substeps
     f1 = (j + 1.0) / substeps
     fm = 0.5 * (f0 + f1)
-    for m in range(ex.shape[1]):
-        a, b = ex[i, m], ex[i + 1, m]
+    for m in range(ex_from.shape[1]):
+        a, b = ex_from[i, m], ex_to[i + 1, m]
         e0[m] = a + f0 * (b - a)
         em[m] = a + fm * (b - a)
         e1[m] = a + f1 * (b - a)
 
 
+#: How the inputs run between samples (``OutputError(input_hold=)``): "linear" interpolation;
+#: "previous", each sample's value held until the next sample (a zero-order hold: a step at a
+#: sample instant, first read at that sample); "next", each sample's value held since the one
+#: before (a step just after a sample, first read at the next).
+INPUT_HOLDS = ("linear", "previous", "next")
+
+
+def held_tables(ex: np.ndarray, columns, hold: str) -> tuple[np.ndarray, np.ndarray]:
+    """(ex_from, ex_to) of :func:`exogenous_between` for the exogenous table ``ex`` with the
+    ``columns`` (indices, the control inputs) run between samples as ``hold`` says
+    (:data:`INPUT_HOLDS`); the other columns stay linear."""
+    if hold == "linear" or not len(columns):
+        return ex, ex
+    ex_from, ex_to = ex.copy(), ex.copy()
+    cols = list(columns)
+    if hold == "previous":
+        ex_to[1:, cols] = ex[:-1, cols]
+    else:
+        ex_from[:-1, cols] = ex[1:, cols]
+    return np.ascontiguousarray(ex_from), np.ascontiguousarray(ex_to)
+
+
 @njit(cache=True)
-def _advance(v, p, r, phi, ex, i, substeps, hs, D, c, euler, e0, em, e1):
+def _advance(v, p, r, phi, ex_from, ex_to, i, substeps, hs, D, c, euler, e0, em, e1):
     """The state (v, p, r, phi) carried by RK4 from sample i to i + 1 (``substeps`` steps of ``hs``)."""
     for j in range(substeps):
-        exogenous_between(ex, i, j, substeps, e0, em, e1)
+        exogenous_between(ex_from, ex_to, i, j, substeps, e0, em, e1)
         a1, b1, c1, d1 = _rates_at(v, p, r, phi, e0, D, c, euler)
         a2, b2, c2, d2 = _rates_at(v + 0.5 * hs * a1, p + 0.5 * hs * b1, r + 0.5 * hs * c1, phi + 0.5 * hs * d1,
                                    em, D, c, euler)
@@ -148,10 +172,10 @@ def _diverged(v, p, r, phi):
 
 
 @njit(cache=True)
-def simulate_record(D, x0, ex, c, h, euler, substeps):
+def simulate_record(D, x0, ex, ex_from, ex_to, c, h, euler, substeps):
     """Outputs (n, 7) of the model from state ``x0`` = (v, p, r, phi) over the exogenous table
     ``ex`` (n, 10) sampled every ``h`` s: RK4 with ``substeps`` steps per sample, exogenous
-    variables interpolated linearly between samples. A diverging simulation yields inf."""
+    variables between samples as :func:`exogenous_between` says. A diverging simulation yields inf."""
     n = ex.shape[0]
     out = np.empty((n, 7))
     v, p, r, phi = x0[0], x0[1], x0[2], x0[3]
@@ -161,7 +185,7 @@ def simulate_record(D, x0, ex, c, h, euler, substeps):
     em = np.empty(NEX)
     e1 = np.empty(NEX)
     for i in range(n - 1):
-        v, p, r, phi = _advance(v, p, r, phi, ex, i, substeps, hs, D, c, euler, e0, em, e1)
+        v, p, r, phi = _advance(v, p, r, phi, ex_from, ex_to, i, substeps, hs, D, c, euler, e0, em, e1)
         if _diverged(v, p, r, phi):
             out[i + 1:, :] = np.inf  # diverged: report it instead of overflowing
             return out
@@ -170,7 +194,7 @@ def simulate_record(D, x0, ex, c, h, euler, substeps):
 
 
 @njit(cache=True)
-def filter_record(D, x0, ex, c, h, euler, substeps, z, cols, bias, K):
+def filter_record(D, x0, ex, ex_from, ex_to, c, h, euler, substeps, z, cols, bias, K):
     """Predicted outputs (n, 7) of the model with a constant-gain state correction at every
     sample (the filter-error method): the state predicted for sample i is corrected by
     ``K`` (4, m) times the innovations ``z[i] - y[i, cols] - bias`` of the m measured outputs,
@@ -192,8 +216,8 @@ def filter_record(D, x0, ex, c, h, euler, substeps, z, cols, bias, K):
             e = z[i, j] - out[i, cols[j]] - bias[j]
             for m in range(4):
                 dx[m] += K[m, j] * e
-        v, p, r, phi = _advance(v + dx[0], p + dx[1], r + dx[2], phi + dx[3], ex, i, substeps, hs, D, c, euler,
-                                e0, em, e1)
+        v, p, r, phi = _advance(v + dx[0], p + dx[1], r + dx[2], phi + dx[3], ex_from, ex_to, i, substeps, hs, D,
+                                c, euler, e0, em, e1)
         if _diverged(v, p, r, phi):
             out[i + 1:, :] = np.inf
             return out

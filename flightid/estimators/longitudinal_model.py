@@ -119,11 +119,11 @@ def _rates_at(x, e, D, c, dx):
 
 
 @njit(cache=True)
-def _advance(x, ex, i, substeps, hs, D, c, e0, em, e1, k1, k2, k3, k4, xt):
+def _advance(x, ex_from, ex_to, i, substeps, hs, D, c, e0, em, e1, k1, k2, k3, k4, xt):
     """The state ``x`` (u, w, q, theta, h) carried by RK4 from sample i to i + 1, in place
     (``substeps`` steps of ``hs``; the other arrays are work space)."""
     for j in range(substeps):
-        exogenous_between(ex, i, j, substeps, e0, em, e1)
+        exogenous_between(ex_from, ex_to, i, j, substeps, e0, em, e1)
         _rates_at(x, e0, D, c, k1)
         for m in range(5):
             xt[m] = x[m] + 0.5 * hs * k1[m]
@@ -145,10 +145,11 @@ def _diverged(x):
 
 
 @njit(cache=True)
-def simulate_record(D, x0, ex, c, h, substeps):
+def simulate_record(D, x0, ex, ex_from, ex_to, c, h, substeps):
     """Outputs (n, 8) of the model from state ``x0`` = (u, w, q, theta, h) over the exogenous
     table ``ex`` (n, 9) sampled every ``h`` s: RK4 with ``substeps`` steps per sample, exogenous
-    variables interpolated linearly between samples. A diverging simulation yields inf."""
+    variables between samples as :func:`.lateral_model.exogenous_between` says. A diverging
+    simulation yields inf."""
     n = ex.shape[0]
     out = np.empty((n, 8))
     x = x0.copy()
@@ -159,7 +160,7 @@ def simulate_record(D, x0, ex, c, h, substeps):
     e1 = np.empty(NEX)
     k1, k2, k3, k4, xt = np.empty(5), np.empty(5), np.empty(5), np.empty(5), np.empty(5)
     for i in range(n - 1):
-        _advance(x, ex, i, substeps, hs, D, c, e0, em, e1, k1, k2, k3, k4, xt)
+        _advance(x, ex_from, ex_to, i, substeps, hs, D, c, e0, em, e1, k1, k2, k3, k4, xt)
         if _diverged(x):
             out[i + 1:, :] = np.inf  # report it instead of overflowing
             return out
@@ -168,7 +169,7 @@ def simulate_record(D, x0, ex, c, h, substeps):
 
 
 @njit(cache=True)
-def filter_record(D, x0, ex, c, h, substeps, z, cols, bias, K):
+def filter_record(D, x0, ex, ex_from, ex_to, c, h, substeps, z, cols, bias, K):
     """Predicted outputs (n, 8) of the model with a constant-gain state correction at every
     sample (the filter-error method): the state predicted for sample i is corrected by
     ``K`` (5, m) times the innovations ``z[i] - y[i, cols] - bias`` of the m measured outputs,
@@ -189,7 +190,7 @@ def filter_record(D, x0, ex, c, h, substeps, z, cols, bias, K):
             e = z[i, j] - out[i, cols[j]] - bias[j]
             for m in range(5):
                 x[m] += K[m, j] * e
-        _advance(x, ex, i, substeps, hs, D, c, e0, em, e1, k1, k2, k3, k4, xt)
+        _advance(x, ex_from, ex_to, i, substeps, hs, D, c, e0, em, e1, k1, k2, k3, k4, xt)
         if _diverged(x):
             out[i + 1:, :] = np.inf
             return out

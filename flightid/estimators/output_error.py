@@ -38,7 +38,7 @@ from .axes import AXES, AXIS_CHOICES, fit_axes
 from .axis_models import AXIS_MODELS
 from .base import Estimator, axis_diagnostics, check_choice, check_integer, check_number
 from .coefficient_fit import coefficient_fit
-from .lateral_model import KINEMATICS
+from .lateral_model import INPUT_HOLDS, KINEMATICS
 
 #: Every output and every derivative of both axes (option checks).
 ALL_OUTPUTS = tuple(o for m in AXIS_MODELS.values() for o in m.outputs)
@@ -56,7 +56,8 @@ NOISE_FLOOR = 1e-20
 class _Record:
     """One record prepared for one axis's model: the model built on it, the measurements."""
 
-    def __init__(self, record: FlightRecord, label: str, axis, outputs, kinematics: str, substeps: int):
+    def __init__(self, record: FlightRecord, label: str, axis, outputs, kinematics: str, substeps: int,
+                 input_hold: str = "linear"):
         self.record = record
         self.label = label
         self.axis = axis
@@ -66,7 +67,7 @@ class _Record:
         missing = [o for o in self.outputs if not record.has(o)]
         if missing:
             raise FlightIDError(f"{label}: output channel '{missing[0]}' requested but not in the record")
-        self.model = axis(record, kinematics)
+        self.model = axis(record, kinematics, input_hold)
         self.notes = self.model.notes
         self.substeps = int(substeps)
         self.cols = np.array([axis.outputs.index(o) for o in self.outputs])
@@ -106,6 +107,15 @@ class OutputError(Estimator):
     kinematics : "auto" (Euler kinematics, except for records of the project's decoupled 3-DOF
         model), "euler" or "decoupled" (phidot = p).
     substeps : RK4 steps per sample interval.
+    input_hold : how the control inputs run between samples in the simulation (the outputs at
+        a sample always see that sample's inputs): "linear" interpolation, "previous" (each
+        sample's value held until the next: a zero-order hold), "next" (held since the sample
+        before), or "auto" (default): linear, unless every record's control inputs are
+        piecewise constant (steps, as a simulator's held inputs are): then all three are fitted
+        and the one of highest likelihood is kept. Where in a sample interval a step falls,
+        the samples cannot say, and the rate derivatives follow the half-sample it moves
+        (CL_q 121 % off on a noiseless doublet stepping at sample instants, linearly
+        interpolated). The choice and each likelihood are in ``diagnostics["input_hold"]``.
     sensitivities : "central" or "forward" differences.
     axis : "auto" (default: each record on the axes whose control inputs it moves, stated in
         ``diagnostics["axis_selection"]``), "lateral", "longitudinal" or "both".
@@ -122,7 +132,7 @@ class OutputError(Estimator):
 
     def __init__(self, start="ls", fix=None, outputs=None, estimate_biases=True, estimate_initial_state=True,
                  max_iterations=50, tolerance=1e-6, colored_residual_correction=True, noise_covariance="diagonal",
-                 kinematics="auto", substeps=1, sensitivities="central", axis="auto"):
+                 kinematics="auto", substeps=1, sensitivities="central", axis="auto", input_hold="auto"):
         self.start = start
         self.fix = fix
         self.outputs = outputs
@@ -136,9 +146,11 @@ class OutputError(Estimator):
         self.substeps = substeps
         self.sensitivities = sensitivities
         self.axis = axis
+        self.input_hold = input_hold
 
     def _checked_options(self) -> None:
         check_choice("axis", self.axis, AXIS_CHOICES)
+        check_choice("input_hold", self.input_hold, ("auto",) + INPUT_HOLDS)
         check_choice("noise_covariance", self.noise_covariance, ("diagonal", "full"))
         check_choice("sensitivities", self.sensitivities, ("central", "forward"))
         check_choice("kinematics", self.kinematics, KINEMATICS)
@@ -163,22 +175,65 @@ class OutputError(Estimator):
         return fit_axes(self, records, started, lambda recs, a: self._fit_axis(AXIS_MODELS[a], recs))
 
     def _fit_axis(self, axis, recs: list[FlightRecord]) -> tuple[dict, dict, list, dict]:
-        """Parameters, coefficient fit, warnings and diagnostics of one axis's model."""
-        setup = self._prepare(axis, recs)
-        t0 = time.perf_counter()
-        run = self._iterate(setup.problem, setup.theta, setup.free)
-        t_iter = time.perf_counter() - t0
+        """Parameters, coefficient fit, warnings and diagnostics of one axis's model, with the
+        input hold of highest likelihood among those ``input_hold`` asks for."""
+        holds = self._input_holds(axis, recs)
+        fits = {holds[0]: self._fit_held(axis, recs, holds[0])}
+        warm = fits[holds[0]][3]["theta"]
+        log_det = {holds[0]: fits[holds[0]][3]["log_det_R"]}
+        for hold in holds[1:]:
+            # screened by a few iterations from where the first converged (the cost only falls
+            # further); finished only where it already beats the first
+            trial = self._run_held(axis, recs, hold, warm, HOLD_SCREEN_ITERATIONS)[1]
+            log_det[hold] = trial["log_det_R"]
+            if log_det[hold] < log_det[holds[0]]:
+                fits[hold] = self._fit_held(axis, recs, hold, trial["theta"])
+                log_det[hold] = fits[hold][3]["log_det_R"]
+        chosen = min(fits, key=lambda h: log_det[h])
+        kept = fits[chosen]
+        for key in ("theta", "log_det_R"):
+            kept[3].pop(key)
+        kept[3]["input_hold"] = {"chosen": chosen, "log_det_R": log_det if len(holds) > 1 else None,
+                                 "why": ("the control inputs are piecewise constant: the hold of highest likelihood"
+                                         if len(holds) > 1 else "as asked" if self.input_hold != "auto"
+                                         else "the control inputs are not piecewise constant")}
+        kept[3]["model"]["input_hold"] = chosen
+        return kept
+
+    def _input_holds(self, axis, recs: list[FlightRecord]) -> tuple:
+        if self.input_hold != "auto":
+            return (self.input_hold,)
+        stepped = all(_piecewise_constant(r[c]) for r in recs for c in axis.controls if r.has(c))
+        return INPUT_HOLDS if stepped else ("linear",)
+
+    def _fit_held(self, axis, recs: list[FlightRecord], hold: str, warm=None) -> tuple[dict, dict, list, dict]:
+        """The fit with one input hold, started from ``warm`` (a parameter vector of the same
+        layout) where given."""
+        setup, run, t_iter = self._run_held(axis, recs, hold, warm)
         t0 = time.perf_counter()
         acc = self._accuracy(setup, run["theta"])
         timings = {"start_values_s": setup.start_seconds, "iterations_s": t_iter,
                    "per_iteration_s": t_iter / max(run["iterations"], 1), "covariance_s": time.perf_counter() - t0}
-        return self._assemble(setup, run, acc, timings)
+        fit = self._assemble(setup, run, acc, timings)
+        fit[3]["log_det_R"], fit[3]["theta"] = run["log_det_R"], run["theta"]
+        return fit
 
-    def _prepare(self, axis, recs: list[FlightRecord]) -> "_Setup":
+    def _run_held(self, axis, recs, hold: str, warm=None, max_iterations: int | None = None):
+        """(setup, iteration run, its seconds) with one input hold, from ``warm`` where given,
+        stopped after ``max_iterations`` where given."""
+        setup = self._prepare(axis, recs, hold)
+        if warm is not None and len(warm) == len(setup.theta):
+            setup.theta = np.where(setup.free, warm, setup.theta)
+        t0 = time.perf_counter()
+        run = self._iterate(setup.problem, setup.theta, setup.free, max_iterations)
+        return setup, run, time.perf_counter() - t0
+
+    def _prepare(self, axis, recs: list[FlightRecord], hold: str = "linear") -> "_Setup":
         """The records prepared for the axis's model, their identifiability, the start values
         and the parameter layout; a model diverging at the start values is refused here."""
         labels = unique_labels(r.name for r in recs)
-        data = [_Record(r, lab, axis, self.outputs, self.kinematics, self.substeps) for r, lab in zip(recs, labels)]
+        data = [_Record(r, lab, axis, self.outputs, self.kinematics, self.substeps, hold)
+                for r, lab in zip(recs, labels)]
         out_names = sorted({o for d in data for o in d.outputs}, key=axis.outputs.index)
         warnings = [f"{d.label}: {n}" for d in data for n in d.notes]
         # identifiability of the measured inputs and motion, before anything is estimated
@@ -328,15 +383,17 @@ class OutputError(Estimator):
         (``R_old`` the one before, None at the start); output error changes nothing else."""
         return theta, E, _noise_covariance(E, problem, self.noise_covariance)
 
-    def _iterate(self, problem: "_Problem", theta: np.ndarray, free: np.ndarray) -> dict:
-        """Gauss-Newton with R re-estimated each iteration, step halving, then Levenberg-Marquardt."""
+    def _iterate(self, problem: "_Problem", theta: np.ndarray, free: np.ndarray, max_iterations=None) -> dict:
+        """Gauss-Newton with R re-estimated each iteration, step halving, then Levenberg-Marquardt
+        (at most ``max_iterations``, default the estimator's)."""
         E, _ = problem.residuals(theta)
         theta, E, R = self._noise_update(problem, theta, E, None)
         cost = _log_det(R)
         history, whistory = [math.exp(cost) if cost > -700 else 0.0], [_weighted(E, R)]
         counts = {"cost_increases": 0, "step_halvings": 0, "levenberg_marquardt_steps": 0}
         converged, reason, it, cond, change = False, None, 0, None, np.inf
-        for it in range(1, self.max_iterations + 1):
+        cap = self.max_iterations if max_iterations is None else min(max_iterations, self.max_iterations)
+        for it in range(1, cap + 1):
             S = problem.jacobian(theta, free)
             cand, En, cond, at_minimum = _lower_cost(problem, theta, free, E, R, S, counts)
             if cand is None:  # no direction lowers the cost: at the minimum to numerical precision, or stuck
@@ -357,15 +414,27 @@ class OutputError(Estimator):
                 converged = True
                 break
         if not converged and reason is None:
-            reason = f"iteration cap ({self.max_iterations}) reached, last relative cost change {change:.3g}"
+            reason = f"iteration cap ({cap}) reached, last relative cost change {change:.3g}"
         divergence = {"diverged": (not converged) and counts["cost_increases"] > 0, "reason": reason, **counts}
-        return {"theta": theta, "iterations": it, "converged": converged, "cost_history": history,
+        return {"theta": theta, "iterations": it, "converged": converged, "cost_history": history, "log_det_R": cost,
                 "weighted_history": whistory, "divergence": divergence, "fisher_condition": cond}
 
 
 # ---------------------------------------------------------------------------------------------
 # Options, parameter layout and the pieces of the result
 # ---------------------------------------------------------------------------------------------
+#: Iterations that screen an alternative input hold (``input_hold="auto"``).
+HOLD_SCREEN_ITERATIONS = 4
+
+
+def _piecewise_constant(x: np.ndarray) -> bool:
+    """Whether a control input moves in steps: it changes, and holds its value exactly over
+    most sample intervals."""
+    d = np.abs(np.diff(np.asarray(x, dtype=float)))
+    span = float(np.ptp(x)) if len(x) else 0.0
+    return span > 0 and float(np.mean(d <= 1e-12 * span)) >= 0.5
+
+
 def _check_outputs(option: str, outputs) -> None:
     if isinstance(outputs, str) or not all(isinstance(o, str) for o in outputs):
         raise FlightIDError(f"{option} must be a list of outputs (known: {', '.join(ALL_OUTPUTS)})")
@@ -832,7 +901,7 @@ def _simulated_axis(estimate: Estimate, record: FlightRecord, axis, fitted_state
     if not fitted_state:
         info = None
     kin = (info or {}).get("kinematics", "auto")
-    d = _Record(record, record.name, axis, None, kin, int(model.get("substeps", 1)))
+    d = _Record(record, record.name, axis, None, kin, int(model.get("substeps", 1)), model.get("input_hold", "linear"))
     D = axis.derivative_matrix({p: estimate.value(p) for p in axis.parameters})
     if info is not None:
         s = info["initial_state"]
