@@ -39,12 +39,14 @@ DERIVATIVE_WINDOW_S = 0.28
 DERIVATIVE_NOISE_FRACTION = 0.005
 
 
-def smooth_derivative(t: np.ndarray, x: np.ndarray, window_s: float | None = None, order: int = 3) -> np.ndarray:
+def smooth_derivative(t: np.ndarray, x: np.ndarray, window_s: float | None = None, order: int = 3,
+                      max_window: int | None = None) -> np.ndarray:
     """Time derivative by a cubic Savitzky-Golay filter over about ``window_s`` seconds; None:
     the shortest window (5 samples up to DERIVATIVE_WINDOW_S) whose noise gain on the channel's
     measured white noise (:func:`~.statistics.white_noise_std`) keeps the derivative's noise below
     DERIVATIVE_NOISE_FRACTION of its amplitude. A longer window than the noise asks for only
-    rounds the kinks that a control step puts into the rate (its acceleration steps)."""
+    rounds the kinks that a control step puts into the rate (its acceleration steps).
+    ``max_window`` (samples) caps the window (a short stretch of :func:`piecewise_derivative`)."""
     from scipy.signal import savgol_coeffs, savgol_filter  # imported here: scipy.signal costs ~1 s at start-up
 
     from .statistics import white_noise_std
@@ -55,6 +57,8 @@ def smooth_derivative(t: np.ndarray, x: np.ndarray, window_s: float | None = Non
         return max(int(round(seconds / dt)), order + 2) | 1  # odd, long enough for the polynomial
 
     longest = window(DERIVATIVE_WINDOW_S if window_s is None else window_s)
+    if max_window is not None:
+        longest = min(longest, (max_window - 1) | 1)
     if longest > len(x):
         raise FlightIDError(f"record too short ({len(x)} samples) to differentiate over {longest * dt:g} s")
     win = longest
@@ -68,15 +72,60 @@ def smooth_derivative(t: np.ndarray, x: np.ndarray, window_s: float | None = Non
     return savgol_filter(x, win, order, deriv=1, delta=dt, mode="interp")
 
 
+#: The control inputs whose steps :func:`angular_accelerations` differentiates across.
+CONTROL_CHANNELS = ("da", "dr", "de")
+
+
+def piecewise_constant(x: np.ndarray) -> bool:
+    """Whether a control input moves in steps: it changes, and holds its value exactly over
+    most sample intervals (a simulator's held inputs)."""
+    d = np.abs(np.diff(np.asarray(x, dtype=float)))
+    span = float(np.ptp(x)) if len(x) else 0.0
+    return span > 0 and float(np.mean(d <= 1e-12 * span)) >= 0.5
+
+
+def control_steps(record: FlightRecord) -> np.ndarray:
+    """Sample indices k where a piecewise-constant control input (:func:`piecewise_constant`)
+    jumps between samples k - 1 and k and holds its value for two samples on either side: the
+    rates have a kink there, their accelerations a step. (A surface that ramps over several
+    samples, as through an actuator, has no such jump: its kinks are rounded already.)"""
+    steps = []
+    for c in CONTROL_CHANNELS:
+        if record.has(c) and piecewise_constant(record[c]):
+            held = np.diff(record[c]) == 0  # held[k]: equal at k and k + 1
+            k = np.flatnonzero(~held) + 1
+            k = k[(k >= 2) & (k <= len(held) - 1)]
+            steps.append(k[held[k - 2] & held[k]])
+    return np.unique(np.concatenate(steps)) if steps else np.zeros(0, dtype=int)
+
+
+def piecewise_derivative(t: np.ndarray, x: np.ndarray, breaks) -> np.ndarray:
+    """:func:`smooth_derivative` of each stretch between ``breaks`` (sample indices starting a
+    stretch) on its own, so that no window straddles a kink; a stretch too short for the
+    cubic filter is differentiated by second-order differences (a 2-sample one by its slope;
+    :func:`control_steps` leaves none shorter)."""
+    out = np.empty(len(x))
+    edges = [0] + [int(b) for b in breaks if 0 < b < len(x)] + [len(x)]
+    for i, j in zip(edges[:-1], edges[1:]):
+        if j - i >= 7:
+            out[i:j] = smooth_derivative(t[i:j], x[i:j], max_window=j - i)
+        else:
+            out[i:j] = np.gradient(x[i:j], t[i:j])
+    return out
+
+
 def angular_accelerations(record: FlightRecord) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """pdot, qdot, rdot: the record's own, or differentiated from p, q, r."""
+    """pdot, qdot, rdot: the record's own, or differentiated from p, q, r (across the steps of
+    piecewise-constant control inputs stretch by stretch: :func:`piecewise_derivative`)."""
     t = record.t
     out = []
+    breaks = None
     for rate in ("p", "q", "r"):
         if record.has(rate + "dot"):
             out.append(record[rate + "dot"])
         elif record.has(rate):
-            out.append(smooth_derivative(t, record[rate]))
+            breaks = control_steps(record) if breaks is None else breaks
+            out.append(piecewise_derivative(t, record[rate], breaks) if len(breaks) else smooth_derivative(t, record[rate]))
         else:
             out.append(np.zeros(len(t)))
     return tuple(out)

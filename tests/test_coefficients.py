@@ -245,3 +245,25 @@ def test_a_longitudinal_only_record(combined):
     ad = regressor_table(rec, extra=("alphadot",), axis="longitudinal")["alphadot"]
     exact = np.gradient(rec["alpha"], t) * 3.159 / (2 * rec["V"])
     assert np.max(np.abs(ad - exact)[calm]) < 0.02 * np.max(np.abs(exact))  # measured 6e-3
+
+
+def test_piecewise_derivative_across_control_steps():
+    """A rate with kinks where a held control input steps (on a sample, or just after one):
+    each stretch differentiated on its own recovers the acceleration on both sides of every
+    step exactly (cubic pieces), where one filter across the kink rounds it."""
+    from flightid.coefficients import control_steps, piecewise_derivative
+
+    t = np.arange(0.0, 4.0, 0.04)
+    de = np.where((t >= 1.0) & (t < 2.0), -0.03, np.where(t >= 2.0 - 1e-9, 0.02, 0.0))
+    de[t >= 3.0] = 0.0
+    accel = np.where(t < 1.0, 0.0, np.where(t < 2.0, -1.0 + 0.3 * (t - 1.0), 0.5))
+    accel[t >= 3.0] = 0.2 * (t[t >= 3.0] - 3.0)
+    q = np.concatenate([[0.0], np.cumsum(0.5 * (accel[1:] + accel[:-1]) * np.diff(t))])
+    rec = FlightRecord(pd.DataFrame({"t": t, "de": de, "q": q}), {"aircraft": {}}, "steps")
+    breaks = control_steps(rec)
+    assert list(t[breaks].round(2)) == [1.0, 2.0, 3.0]
+    pieces = piecewise_derivative(t, q, breaks)
+    # q integrates the accelerations, linear within each stretch: differentiated exactly
+    # (measured 1e-14), up to the samples either side of each step; across them, 0.25 off
+    assert np.max(np.abs(pieces - accel)) < 1e-9
+    assert np.max(np.abs(smooth_derivative(t, q) - accel)) > 0.2

@@ -368,3 +368,22 @@ def test_cli_estimate_longitudinal_in_process(elv3211, tmp_path, capsys):
                  str(tmp_path / "e3.json")]) == 2
     assert capsys.readouterr().err.strip().splitlines()[-1] == \
         "flightid: error: axis must be one of auto, lateral, longitudinal, both; got 'sideways'"
+
+
+def test_rates_differentiated_across_ideal_steps():
+    """A record without pdot, rdot whose inputs step at sample instants (a simulator's held
+    inputs): differentiating p and r across the kinks the steps put into them biased Cl_p by
+    9.5 % (noiseless); differentiated stretch by stretch between the steps, every derivative
+    is within 0.01 % (measured)."""
+    ac, der = independent_sim.default_aircraft(), independent_sim.default_derivatives()
+
+    def steps(t):
+        da = -0.05 if 1 <= t < 3 else (0.05 if 3 <= t < 5 else 0.0)
+        dr = 0.04 if 7 <= t < 9 else (-0.04 if 9 <= t < 11 else 0.0)
+        return da, dr
+
+    rec = independent_sim.independent_record(ac, der, steps, include_accelerations=False)
+    est = LeastSquares().fit(rec)
+    for name in PARAMETERS:
+        if der[name]:
+            assert est.value(name) == pytest.approx(der[name], rel=2e-4), name

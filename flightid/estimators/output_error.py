@@ -30,6 +30,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from ..coefficients import piecewise_constant
 from ..errors import FlightIDError
 from ..records import LONGITUDINAL_PARAMETERS, PARAMETERS, Estimate, FlightRecord, unique_labels
 from ..statistics import residual_statistics, theil_inequality
@@ -203,7 +204,7 @@ class OutputError(Estimator):
     def _input_holds(self, axis, recs: list[FlightRecord]) -> tuple:
         if self.input_hold != "auto":
             return (self.input_hold,)
-        stepped = all(_piecewise_constant(r[c]) for r in recs for c in axis.controls if r.has(c))
+        stepped = all(piecewise_constant(r[c]) for r in recs for c in axis.controls if r.has(c))
         return INPUT_HOLDS if stepped else ("linear",)
 
     def _fit_held(self, axis, recs: list[FlightRecord], hold: str, warm=None) -> tuple[dict, dict, list, dict]:
@@ -425,14 +426,6 @@ class OutputError(Estimator):
 # ---------------------------------------------------------------------------------------------
 #: Iterations that screen an alternative input hold (``input_hold="auto"``).
 HOLD_SCREEN_ITERATIONS = 4
-
-
-def _piecewise_constant(x: np.ndarray) -> bool:
-    """Whether a control input moves in steps: it changes, and holds its value exactly over
-    most sample intervals."""
-    d = np.abs(np.diff(np.asarray(x, dtype=float)))
-    span = float(np.ptp(x)) if len(x) else 0.0
-    return span > 0 and float(np.mean(d <= 1e-12 * span)) >= 0.5
 
 
 def _check_outputs(option: str, outputs) -> None:
