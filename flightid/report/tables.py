@@ -22,7 +22,8 @@ from .formatting import fmt_std, fmt_value, missing
 
 #: What each method's std is, and its short form for column headers and legends.
 STD_KINDS = {"oem": ("Cramér-Rao bound", "CR bound"), "fem": ("Cramér-Rao bound of the innovations", "CR bound"), "ls": ("standard error", "std error"),
-             "delta-paper": ("trimmed per-point standard deviation", "trimmed std"),
+             "delta-paper": ("trimmed per-point standard deviation (the paper's figure: how much the local slopes vary over "
+                             "the flight, not how uncertain the value is)", "trimmed std"),
              "delta-refined": ("spread of the bootstrap networks", "bootstrap std"),
              "fdee": ("frequency-domain standard error, residual-spectrum corrected", "std error"),
              "fdoe": ("frequency-domain Cramér-Rao bound, residual-spectrum corrected", "CR bound")}
