@@ -55,8 +55,8 @@ import time
 import numpy as np
 import pandas as pd
 
-from ..coefficients import (EXTRA_REGRESSORS, acceleration_dependence, coefficient_table, regressor_table,
-                            smooth_derivative)
+from ..coefficients import (EXTRA_REGRESSORS, acceleration_dependence, coefficient_table, control_steps,
+                            regressor_table, smooth_derivative)
 from ..errors import FlightIDError
 from ..records import Estimate, FlightRecord
 from ..statistics import residual_statistics, white_noise_std
@@ -177,13 +177,16 @@ def local_curve(by: np.ndarray, values: np.ndarray, bins: int) -> dict:
 CONSTRAINT_STIFFNESS = 100.0
 
 
-def constrained_smoother(measured: dict, noise: dict, relations: list, dt: float) -> tuple[dict, float]:
+def constrained_smoother(measured: dict, noise: dict, relations: list, dt: float, breaks=()) -> tuple[dict, float]:
     """Least-squares estimate of the true time histories of the channels in ``measured`` (each
     weighted by the inverse of its white-noise std in ``noise``) subject to the linear relations
     ``x' = sum_k c_k(t) y_k + u(t)``, each in its trapezoidal form ``(x[i+1] - x[i]) / dt =
     (f[i] + f[i+1]) / 2`` (exact for a derivative linear between samples) and weighted
     ``CONSTRAINT_STIFFNESS`` times harder than the noise of its right-hand side. ``relations``:
-    (x, [(y, c_array)], u_array or None). One sparse normal-equation solve. Returns the
+    (x, [(y, c_array)], u_array or None). ``breaks``: sample indices k where a held control
+    input steps between samples k - 1 and k (:func:`~flightid.coefficients.control_steps`): the
+    accelerations step somewhere in that interval, no trapezoid holds across it, and the
+    relations leave it out. One sparse normal-equation solve. Returns the
     smoothed channels and the weighted residual sum of squares (a chi-square: twice the
     negative log-likelihood up to a constant, for comparing relations on the same data)."""
     import scipy.sparse as sparse
@@ -202,13 +205,15 @@ def constrained_smoother(measured: dict, noise: dict, relations: list, dt: float
         rhs.append(np.asarray(measured[c], dtype=float) / sigma[c])
         row += n
     i = np.arange(n - 1)
+    held = np.ones(n - 1)
+    held[[k - 1 for k in breaks if 0 < k < n]] = 0.0
     for x, terms, u in relations:
         s_rhs = math.sqrt(sum((float(np.mean(np.abs(c))) * sigma[y]) ** 2 for y, c in terms))
-        w = CONSTRAINT_STIFFNESS / max(s_rhs, 1e-12)
+        w = CONSTRAINT_STIFFNESS / max(s_rhs, 1e-12) * held
         r = row + i
         rows += [r, r]
         cols += [index[x] * n + i + 1, index[x] * n + i]
-        vals += [np.full(n - 1, w / dt), np.full(n - 1, -w / dt)]
+        vals += [w / dt, -w / dt]
         for y, c in terms:
             rows += [r, r]
             cols += [index[y] * n + i, index[y] * n + i + 1]
@@ -283,16 +288,17 @@ def kinematic_smoother(record: FlightRecord, beta: np.ndarray, ay_cg: np.ndarray
     # recorded that way), not for the smooth rates behind phi and psi, and a noiseless heading
     # held to them exactly bent r by 0.2 % and rdot by 1.6 % of their amplitudes.
     sigma = floored_noise(measured, noise)
+    breaks = control_steps(record)
     results = {}
     for name, relations in candidates.items():
         if relations:
             used = {x for x, _, _ in relations} | {y for _, terms, _ in relations for y, _ in terms}
-            results[name] = constrained_smoother({c: measured[c] for c in used}, sigma, relations, record.dt)
+            results[name] = constrained_smoother({c: measured[c] for c in used}, sigma, relations, record.dt, breaks)
     if not results:
         return {"channels": {}, "relations": [], "kinematics": None}
     chosen = min(results, key=lambda k: results[k][1])
     relations, result, sideslip_log = _sideslip_choice(measured, sigma, candidates[chosen], results[chosen],
-                                                       record.dt, sideslip)
+                                                       record.dt, sideslip, breaks)
     # chi-square per relation sample: about 1 where the channels agree with the kinematics to
     # within their white noise; far above where biases, delays or scale errors remain
     consistency = result[1] / max(1, (n - 1) * len(relations))
@@ -301,7 +307,8 @@ def kinematic_smoother(record: FlightRecord, beta: np.ndarray, ay_cg: np.ndarray
             "sideslip": sideslip_log, "chi_square_per_sample": consistency}
 
 
-def _sideslip_choice(measured: dict, sigma: dict, relations: list, result: tuple, dt: float, sideslip: str):
+def _sideslip_choice(measured: dict, sigma: dict, relations: list, result: tuple, dt: float, sideslip: str,
+                     breaks=()):
     """(relations, smoother result, log) with or without the sideslip relation (see
     :func:`kinematic_smoother`): the log gives the choice and the chi-square per relation
     sample the sideslip relation added."""
@@ -311,7 +318,7 @@ def _sideslip_choice(measured: dict, sigma: dict, relations: list, result: tuple
     if sideslip == "kinematic" or len(rest) == len(relations):
         return relations, result, {"chosen": "kinematic" if len(rest) < len(relations) else None}
     used = {x for x, _, _ in rest} | {y for _, terms, _ in rest for y, _ in terms}
-    without = constrained_smoother({c: measured[c] for c in used}, sigma, rest, dt) if rest else ({}, 0.0)
+    without = constrained_smoother({c: measured[c] for c in used}, sigma, rest, dt, breaks) if rest else ({}, 0.0)
     added = (result[1] - without[1]) / max(1, len(measured["beta"]) - 1)
     keep = sideslip == "auto" and added <= SIDESLIP_CONSISTENCY
     log = {"chosen": "kinematic" if keep else "measured", "chi_square_per_sample": added}
@@ -354,7 +361,8 @@ def longitudinal_smoother(record: FlightRecord, alpha: np.ndarray, accel_cg: np.
         relations.append(("q", [("qdot", np.ones(n))], None))
     if "theta" in measured:
         relations.append(("theta", [("q", np.cos(phi))], -get["r"] * np.sin(phi)))
-    smoothed, cost = constrained_smoother(measured, floored_noise(measured, noise), relations, record.dt)
+    smoothed, cost = constrained_smoother(measured, floored_noise(measured, noise), relations, record.dt,
+                                          control_steps(record))
     return {"channels": smoothed, "relations": [x + "'" for x, _, _ in relations],
             "chi_square_per_sample": cost / max(1, (n - 1) * len(relations))}
 
