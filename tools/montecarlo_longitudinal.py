@@ -36,6 +36,7 @@ import pandas as pd
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from tables_out import write_tables  # noqa: E402
 from flightid import DeltaMethod, LeastSquares, OutputError  # noqa: E402
 from flightid.manoeuvres import preset  # noqa: E402
 from flightid.records import LONGITUDINAL_PARAMETERS  # noqa: E402
@@ -155,11 +156,7 @@ def main() -> None:
     table = summary(runs, clean.meta["truth"])
     print_table(table)
     print(f"(std of RMS z from {a.seeds} seeds ~ {1 / math.sqrt(2 * a.seeds):.2f})")
-    if a.output:
-        out = Path(a.output)
-        out.mkdir(parents=True, exist_ok=True)
-        runs.to_csv(out / "runs.csv", index=False)
-        table.to_csv(out / "summary.csv", index=False)
+    write_tables(a.output, runs=runs, summary=table)
 
 
 if __name__ == "__main__":

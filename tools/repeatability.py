@@ -37,6 +37,7 @@ import pandas as pd
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from tables_out import write_tables  # noqa: E402
 from flightid import repeatability  # noqa: E402
 from flightid.estimators import REGISTRY, make_estimator  # noqa: E402
 from flightid.report.repeatability import SIGNIFICANCE, summary  # noqa: E402
@@ -139,11 +140,7 @@ def main() -> None:
     print("(honest stds: RMS(z) 1 within its standard error (from the spread between pairs), |z| <= 2 about "
           "0.95; the chi-square test of one pair uses the stds alone, and a flight's correlated derivatives "
           "make it reject honest stds more often than its level)")
-    if a.output:
-        out = Path(a.output)
-        out.mkdir(parents=True, exist_ok=True)
-        pairs.to_csv(out / "pairs.csv", index=False)
-        table.to_csv(out / "summary.csv", index=False)
+    write_tables(a.output, pairs=pairs, summary=table)
 
 
 if __name__ == "__main__":
