@@ -239,7 +239,8 @@ def test_refined_delta_sideslip_relation_in_turbulence():
     # the vane's beta moves with the gusts: the sideslip relation bends the smoothed channels
     assert kin_log["sideslip"]["chosen"] == "kinematic" and "beta'" in kin_log["relations"]
     assert auto_log["sideslip"]["chosen"] == "measured" and "beta'" not in auto_log["relations"]
-    assert auto_log["sideslip"]["chi_square_per_sample"] > 10 * SIDESLIP_CONSISTENCY  # measured 60-120
+    # measured 27 (60-120 with the trapezoids across the input steps, which the gusts break too)
+    assert auto_log["sideslip"]["chi_square_per_sample"] > 5 * SIDESLIP_CONSISTENCY
     assert _median_relative_error(kin, truth) > 0.15   # measured 0.37 (6 seeds)
     assert _median_relative_error(auto, truth) < 0.03  # measured 0.005
     # in calm air "auto" keeps the relation: the default's numbers exactly

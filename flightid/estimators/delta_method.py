@@ -102,6 +102,11 @@ SIDESLIP = ("kinematic", "auto", "measured")
 #: turbulence the air-relative beta moves with the gusts, which no ay, p, r explain (11-23 at
 #: 0.3 m/s rms, 56-119 in light and moderate turbulence); a vane delay or bias raises it too.
 SIDESLIP_CONSISTENCY = 3.0
+#: Chi-square per relation row that leaving the intervals of held-input steps out of the
+#: smoother's relations must save for them to be left out (:func:`_step_choice`). Measured at
+#: 2 % noise: 0.7-0.8 where the simulator interpolates its inputs between samples (the 3-DOF
+#: case 5), 4.8-6.5 where it holds them (steps at sample instants; 18-28 at 1 %, 1.1-1.3 at 5 %).
+STEP_CONSISTENCY = 3.0
 #: The rate-integral choices (``DeltaMethod(rate_integral=)``): "auto" trains the Cm network on
 #: the pitch rate's integral beside the equation error wherever the kinematic smoother runs on
 #: a record with measured q and qdot (:class:`~.network.RateIntegral`), "off" (the default)
@@ -288,23 +293,45 @@ def kinematic_smoother(record: FlightRecord, beta: np.ndarray, ay_cg: np.ndarray
     # recorded that way), not for the smooth rates behind phi and psi, and a noiseless heading
     # held to them exactly bent r by 0.2 % and rdot by 1.6 % of their amplitudes.
     sigma = floored_noise(measured, noise)
-    breaks = control_steps(record)
     results = {}
     for name, relations in candidates.items():
         if relations:
             used = {x for x, _, _ in relations} | {y for _, terms, _ in relations for y, _ in terms}
-            results[name] = constrained_smoother({c: measured[c] for c in used}, sigma, relations, record.dt, breaks)
+            results[name] = constrained_smoother({c: measured[c] for c in used}, sigma, relations, record.dt)
     if not results:
         return {"channels": {}, "relations": [], "kinematics": None}
     chosen = min(results, key=lambda k: results[k][1])
-    relations, result, sideslip_log = _sideslip_choice(measured, sigma, candidates[chosen], results[chosen],
+    used = {x for x, _, _ in candidates[chosen]} | {y for _, terms, _ in candidates[chosen] for y, _ in terms}
+    breaks, stepped, steps_log = _step_choice({c: measured[c] for c in used}, sigma, candidates[chosen],
+                                              results[chosen], record)
+    relations, result, sideslip_log = _sideslip_choice(measured, sigma, candidates[chosen], stepped,
                                                        record.dt, sideslip, breaks)
     # chi-square per relation sample: about 1 where the channels agree with the kinematics to
     # within their white noise; far above where biases, delays or scale errors remain
     consistency = result[1] / max(1, (n - 1) * len(relations))
     return {"channels": result[0], "relations": [x + "'" for x, _, _ in relations],
             "kinematics": {"chosen": chosen, "chi_square": {k: v[1] for k, v in results.items()}},
-            "sideslip": sideslip_log, "chi_square_per_sample": consistency}
+            "sideslip": sideslip_log, "input_steps": steps_log, "chi_square_per_sample": consistency}
+
+
+def _step_choice(measured: dict, sigma: dict, relations: list, result: tuple, record: FlightRecord):
+    """(breaks, smoother result, log): the record's held-input steps
+    (:func:`~flightid.coefficients.control_steps`) left out of the relations where that saves
+    more than STEP_CONSISTENCY times the chi-square of a typical relation row (at least 1) per
+    row left out -- the simulator held its
+    inputs between samples, and the accelerations step inside those intervals -- else none
+    (inputs interpolated between samples keep every trapezoid exact)."""
+    steps = control_steps(record)
+    if not len(steps):
+        return (), result, None
+    without = constrained_smoother(measured, sigma, relations, record.dt, steps)
+    saved = (result[1] - without[1]) / (len(steps) * len(relations))
+    # against the rows' own level where the channels disagree with the relations throughout
+    # (turbulence, delays): there every row left out saves more than 1
+    typical = max(1.0, result[1] / max(1, (len(record) - 1) * len(relations)))
+    log = {"steps": int(len(steps)), "chi_square_saved_per_row": float(saved),
+           "left_out": bool(saved > STEP_CONSISTENCY * typical)}
+    return (steps, without, log) if log["left_out"] else ((), result, log)
 
 
 def _sideslip_choice(measured: dict, sigma: dict, relations: list, result: tuple, dt: float, sideslip: str,
@@ -361,9 +388,10 @@ def longitudinal_smoother(record: FlightRecord, alpha: np.ndarray, accel_cg: np.
         relations.append(("q", [("qdot", np.ones(n))], None))
     if "theta" in measured:
         relations.append(("theta", [("q", np.cos(phi))], -get["r"] * np.sin(phi)))
-    smoothed, cost = constrained_smoother(measured, floored_noise(measured, noise), relations, record.dt,
-                                          control_steps(record))
-    return {"channels": smoothed, "relations": [x + "'" for x, _, _ in relations],
+    sigma = floored_noise(measured, noise)
+    _, (smoothed, cost), steps_log = _step_choice(measured, sigma, relations,
+                                                  constrained_smoother(measured, sigma, relations, record.dt), record)
+    return {"channels": smoothed, "relations": [x + "'" for x, _, _ in relations], "input_steps": steps_log,
             "chi_square_per_sample": cost / max(1, (n - 1) * len(relations))}
 
 
@@ -436,7 +464,7 @@ def _log_smoother(rec: FlightRecord, result: dict, log: dict) -> None:
     chi2 = result.get("chi_square_per_sample")
     log["kinematic_smoother"] = {"relations": result["relations"], "channels": sorted(result["channels"]),
                                  "chi_square_per_sample": chi2}
-    for key in ("kinematics", "sideslip"):
+    for key in ("kinematics", "sideslip", "input_steps"):
         if key in result:
             log["kinematic_smoother"][key] = result[key]
     if (chi2 or 0.0) > INCONSISTENCY:
