@@ -12,13 +12,15 @@ seed's oem fit; the issue asks for oem and refined delta within 1.5).
 (a simulator sharing no code with flightid; offset flow and acceleration sensors, thrust line).
 
     python3 tools/montecarlo_longitudinal.py [--seeds 30] [--speed 160] [--noise 2] [--generator jsbsim|independent]
-                                             [--methods ls,oem,delta] [--workers 1] [-o DIR]
+                                             [--methods ls,oem,delta,delta-oe] [--workers 1] [-o DIR]
 
 ``-o DIR`` writes ``runs.csv`` (one row per seed, method and parameter) and ``summary.csv``
 (the printed table). ``--ensemble``, ``--block-seconds`` (seconds, or ``auto``) and
-``--smoothing`` set the refined Delta method's bootstrap and smoothing, ``--decay`` its hidden
-layer's weight decay and ``--rate-integral auto`` trains its Cm network on the pitch rate's
-integral beside the equation error.
+``--smoothing`` set the refined Delta method's bootstrap and smoothing, ``--decay`` and
+``--neurons`` its hidden layer's weight decay and size, and ``--rate-integral auto`` trains its
+Cm network on the pitch rate's integral beside the equation error. Method ``delta-oe`` is
+refined Delta with its networks trained by output error (``training="output-error"``: Laplace
+stds, no bootstrap; ``--decay`` and ``--neurons`` apply).
 """
 
 from __future__ import annotations
@@ -43,7 +45,8 @@ from flightid.records import LONGITUDINAL_PARAMETERS  # noqa: E402
 from flightid.sensors import add_noise  # noqa: E402
 from flightid.simulation.jsbsim import simulate_jsbsim  # noqa: E402
 
-METHODS = ("ls", "oem", "delta")
+#: "delta-oe": refined Delta with its networks trained by output error (training="output-error").
+METHODS = ("ls", "oem", "delta", "delta-oe")
 
 
 def clean_record(generator: str, speed: float):
@@ -61,7 +64,10 @@ def estimator(method: str, delta_options: dict):
         return LeastSquares(axis="longitudinal")
     if method == "oem":
         return OutputError(axis="longitudinal")
-    return DeltaMethod(mode="refined", axis="longitudinal", **delta_options)
+    if method == "delta-oe":
+        options = {k: v for k, v in delta_options.items() if k in ("decay", "neurons")}
+        return DeltaMethod(mode="refined", axis="longitudinal", training="output-error", **options)
+    return DeltaMethod(mode="refined", axis="longitudinal", **{k: v for k, v in delta_options.items() if k != "neurons"})
 
 
 def one_seed(seed: int, clean, noise: float, methods, delta_options: dict) -> list[dict]:
@@ -111,10 +117,10 @@ def summary(runs: pd.DataFrame, truth: dict) -> pd.DataFrame:
 
 
 def print_table(table: pd.DataFrame) -> None:
-    print(f"{'method':6s} {'parameter':10s} {'truth':>9s} {'bias':>10s} {'RMS err':>10s} {'mean std':>10s} "
+    print(f"{'method':8s} {'parameter':10s} {'truth':>9s} {'bias':>10s} {'RMS err':>10s} {'mean std':>10s} "
           f"{'RMS z':>6s} {'max|z|':>6s} {'oem CRB':>10s} {'RMS/CRB':>7s}")
     for r in table.itertuples():
-        print(f"{r.method:6s} {r.parameter:10s} {r.truth:+9.4f} {r.bias:+10.2e} {r.rms_error:10.2e} "
+        print(f"{r.method:8s} {r.parameter:10s} {r.truth:+9.4f} {r.bias:+10.2e} {r.rms_error:10.2e} "
               f"{r.mean_std:10.2e} {r.rms_z:6.2f} {r.max_abs_z:6.2f} {r.mean_crb:10.2e} {r.rms_over_crb:7.2f}")
     for method, g in table.groupby("method", sort=False):
         print(f"{method}: RMS z {g['rms_z'].min():.2f}-{g['rms_z'].max():.2f}, max |z| {g['max_abs_z'].max():.2f}, "
@@ -130,7 +136,7 @@ def main() -> None:
     ap.add_argument("--generator", choices=("jsbsim", "independent"), default="jsbsim",
                     help="JSBSim ATTAS elv3211, or the independent light-jet simulator of tests/")
     ap.add_argument("--noise", type=float, default=2.0, help="%% of each channel's amplitude")
-    ap.add_argument("--methods", default=",".join(METHODS))
+    ap.add_argument("--methods", default="ls,oem,delta", help=f"of {','.join(METHODS)}")
     ap.add_argument("--workers", type=int, default=1, help="processes (the seeds are independent)")
     ap.add_argument("--ensemble", type=int, default=None, help="refined Delta: bootstrap members")
     ap.add_argument("--block-seconds", type=lambda v: v if v == "auto" else float(v), default=None,
@@ -138,6 +144,7 @@ def main() -> None:
     ap.add_argument("--smoothing", default=None, help="refined Delta: smoothing (auto, savgol, spline, none)")
     ap.add_argument("--decay", type=float, default=None, help="refined Delta: weight decay of the hidden layer")
     ap.add_argument("--rate-integral", default=None, help="refined Delta: off or auto (Cm on the pitch rate's integral)")
+    ap.add_argument("--neurons", type=int, default=None, help="refined Delta: hidden neurons per network")
     ap.add_argument("-o", "--output", default=None, help="folder for runs.csv and summary.csv")
     a = ap.parse_args()
     methods = [m for m in a.methods.split(",") if m]
@@ -146,7 +153,8 @@ def main() -> None:
         ap.error(f"unknown method {unknown[0]}" if unknown else "--seeds must be at least 2")
     delta_options = {k: v for k, v in (("ensemble", a.ensemble), ("block_seconds", a.block_seconds),
                                                  ("smoothing", a.smoothing), ("decay", a.decay),
-                                                 ("rate_integral", a.rate_integral)) if v is not None}
+                                                 ("rate_integral", a.rate_integral), ("neurons", a.neurons))
+                     if v is not None}
     clean = clean_record(a.generator, a.speed)
     started = time.perf_counter()
     runs = run(clean, range(a.first_seed, a.first_seed + a.seeds), a.noise, methods, delta_options, a.workers)

@@ -157,19 +157,20 @@ class LongitudinalAxis(AxisModel):
         """The integrated state (u, w, q, theta, h) of the estimator's initial ``state``."""
         return lon.initial_state(state[0], state[1], state[2], state[3], state[4], self.ex[0], self.c)
 
-    def simulate(self, D: np.ndarray, state: np.ndarray, substeps: int) -> np.ndarray:
-        """All outputs (n, 8) from the estimator's initial ``state``."""
+    def simulate(self, D: np.ndarray, state: np.ndarray, substeps: int, NW: np.ndarray = lon.NO_HIDDEN) -> np.ndarray:
+        """All outputs (n, 8) from the estimator's initial ``state`` (``NW``: the hidden layer
+        of :func:`.longitudinal_model.model_rates`, none by default)."""
         return lon.simulate_record(D, self.model_state(state), self.ex, self.ex_from, self.ex_to, self.c, self.h,
-                                   substeps)
+                                   substeps, NW)
 
-    def filter(self, D, state, z, cols, bias, K, substeps: int) -> np.ndarray:
+    def filter(self, D, state, z, cols, bias, K, substeps: int, NW: np.ndarray = lon.NO_HIDDEN) -> np.ndarray:
         """All outputs (n, 8) predicted by the state-corrected model (:func:`.longitudinal_model.filter_record`);
         ``K`` has a row per integrated state (the height's zero)."""
         return lon.filter_record(D, self.model_state(state), self.ex, self.ex_from, self.ex_to, self.c, self.h,
-                                 substeps, z, cols, bias, K)
+                                 substeps, z, cols, bias, K, NW)
 
-    def _point(self, D, x):
-        return lon.linearisation_point(D, x, self.ex[0], self.c)
+    def _point(self, D, x, NW: np.ndarray = lon.NO_HIDDEN):
+        return lon.linearisation_point(D, x, self.ex[0], self.c, NW)
 
     @staticmethod
     def measured_initial_state(record: FlightRecord) -> np.ndarray:

@@ -114,6 +114,11 @@ STEP_CONSISTENCY = 3.0
 #: RMS error towards the Cramer-Rao bound, but the block bootstrap then understates the spread
 #: (see the README).
 RATE_INTEGRAL = ("off", "auto")
+#: How refined mode trains its networks (``DeltaMethod(training=)``): "equation-error" (the
+#: default) on the coefficients computed from the measured accelerations, "output-error" inside
+#: the output-error model, matched to the measured outputs (:mod:`.network_output_error`;
+#: longitudinal axis).
+TRAINING = ("equation-error", "output-error")
 #: Coefficient -> (angular rate, its measured derivative) for the rate integral.
 RATE_CHANNELS = {"Cm": ("q", "qdot")}
 
@@ -569,7 +574,7 @@ class DeltaMethod(Estimator):
                  learning_rate=0.3, momentum=0.5, gain=0.85, tolerance=0.0, extra_inputs=(),
                  ensemble=8, decay=0.3, smoothing="auto", block_seconds=None, local_bins=8,
                  trim=TRIM_FRACTION, use_heading=True, kinematics="auto", axis="auto", sideslip="kinematic",
-                 rate_integral="off", *,
+                 rate_integral="off", training="equation-error", *,
                  iterations=None, roll_kinematics=None):
         self.mode = mode
         self.seed = seed
@@ -593,6 +598,7 @@ class DeltaMethod(Estimator):
         self.axis = axis
         self.sideslip = sideslip
         self.rate_integral = rate_integral
+        self.training = training
         self._take_renamed(iterations=iterations, roll_kinematics=roll_kinematics)
 
     def _checked_options(self) -> None:
@@ -608,6 +614,9 @@ class DeltaMethod(Estimator):
         check_choice("smoothing", self.smoothing, ("auto", "savgol", "spline", "none"))
         check_choice("sideslip", self.sideslip, SIDESLIP)
         check_choice("rate_integral", self.rate_integral, RATE_INTEGRAL)
+        check_choice("training", self.training, TRAINING)
+        if self.training == "output-error" and (self.mode != "refined" or self.extra_inputs):
+            raise FlightIDError("training 'output-error' is for refined mode without extra inputs")
         check_integer("seed", self.seed, 0)
         check_integer("neurons", self.neurons, 1 if self.mode == "paper" else 0)
         check_integer("max_iterations", self.max_iterations, 1)
@@ -799,6 +808,8 @@ class DeltaMethod(Estimator):
 
     def _fit_axis(self, recs: list[FlightRecord], axis: str) -> tuple[dict, dict, list, dict]:
         """Parameters, fit, warnings and diagnostics of one axis's coefficients."""
+        if self.training == "output-error":
+            return self._fit_by_output_error(recs, axis)
         X_all, Y, by, smoothing_log = self._tables(recs, axis)
         integrals = self._rate_integrals(recs, Y, smoothing_log, axis)
         models = self._diagnosis_models(axis)
@@ -827,6 +838,24 @@ class DeltaMethod(Estimator):
         diagnostics.update({k: v for k, v in parts.items() if v})
         warnings = ident.diagnosis_warnings(diagnoses) + [log["warning"] for log in smoothing_log if "warning" in log]
         return parameters, fit, warnings, diagnostics
+
+    def _fit_by_output_error(self, recs: list[FlightRecord], axis: str) -> tuple[dict, dict, list, dict]:
+        """The axis's networks trained inside the output-error model (:mod:`.network_output_error`)."""
+        from .network_output_error import NetworkOutputError
+
+        if axis != "longitudinal":
+            raise FlightIDError("training 'output-error' is not yet implemented on the lateral axis "
+                                "(use axis='longitudinal' or training='equation-error')")
+        oe = NetworkOutputError(self.neurons, self.decay, self.seed, self.trim,
+                                self.delta if isinstance(self.delta, (int, float)) else DEFAULT_DELTA_FRACTION, axis=axis)
+        parameters, fit, warnings, diagnostics = oe.fit_longitudinal(recs)
+        settings = {"seed": self.seed, "neurons": self.neurons, "decay": self.decay, "trim": self.trim,
+                    "value": "trimmed mean of the networks' input gradient",
+                    "std": "Laplace approximation: (Fisher information + prior precision)^-1 propagated "
+                           "to each readout, with the coloured-residual correction",
+                    "derivatives": "exact input gradient"}
+        return parameters, fit, warnings, {"mode": self.mode, "training": "output error", "settings": settings,
+                                           **{k: v for k, v in diagnostics.items() if k != "training"}}
 
     def _fit_coefficient(self, coef: str, axis: str, X_all: pd.DataFrame, Y: pd.DataFrame, by, recs, diagnosis,
                          parts: dict, rate: RateIntegral | None = None):

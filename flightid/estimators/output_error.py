@@ -263,7 +263,7 @@ class OutputError(Estimator):
         S = problem.jacobian(theta, free)
         fidx = np.where(free)[0]
         fnames = [names[i] for i in fidx]
-        cov, null_groups, no_info = _covariance(_fisher(S, R), fnames)
+        cov, null_groups, no_info = _covariance(_fisher(S, R) + problem.prior_precision(free), fnames)
         cov_colored = _colored_covariance(S, E, R, cov, problem) if self.colored_residual_correction else None
         std_plain = np.full(len(names), np.nan)
         std_plain[fidx] = np.sqrt(np.clip(np.diag(cov), 0, None))
@@ -275,7 +275,7 @@ class OutputError(Estimator):
             std_used = np.fmax(std_plain, std_colored)
         corr = _correlation(cov_colored if cov_colored is not None else cov)
         return {"R": R, "fnames": fnames, "null_groups": null_groups, "no_info": no_info, "corr": corr,
-                "colored": cov_colored is not None, "std_plain": std_plain, "std_colored": std_colored,
+                "cov": cov, "cov_colored": cov_colored, "colored": cov_colored is not None, "std_plain": std_plain, "std_colored": std_colored,
                 "std_used": std_used}
 
     def _assemble(self, setup: "_Setup", run: dict, acc: dict, timings: dict) -> tuple[dict, dict, list, dict]:
@@ -515,25 +515,27 @@ class _Setup:
 
 
 def _lower_cost(problem: "_Problem", theta, free, E, R, S, counts: dict) -> tuple:
-    """A step from ``theta`` that lowers the weighted cost: the minimum-norm Gauss-Newton step
+    """A step from ``theta`` that lowers the weighted cost (with the problem's prior term, if
+    any: :meth:`_Problem.prior_cost`): the minimum-norm Gauss-Newton step
     (directions with almost no information are not moved along), halved up to 10 times, then
     Levenberg-Marquardt steps of growing damping towards the gradient. Returns (theta, E) of
     the accepted step or (None, None), the Fisher condition number, and whether, without a
     step, theta is at the minimum to numerical precision (else: stuck)."""
-    F, g = _fisher(S, R), _gradient(S, E, R)
+    F = _fisher(S, R) + problem.prior_precision(free)
+    g = _gradient(S, E, R) - problem.prior_gradient(theta, free)
     d = np.sqrt(np.diag(F))
     d[d == 0] = 1.0
     w, U = np.linalg.eigh(F / np.outer(d, d))
     cond = float(w[-1] / max(w[0], 1e-300))
     keep = w > NULL_EIGENVALUE * w[-1] * 1e-4
     gs = g / d
-    J0 = _weighted(E, R)
+    J0 = _weighted(E, R) + problem.prior_cost(theta)
 
     def trial(step_free):
         cand = theta.copy()
         cand[free] += step_free
         En, _ = problem.residuals(cand)
-        Jn = _weighted(En, R) if np.all(np.isfinite(En)) else np.inf
+        Jn = _weighted(En, R) + problem.prior_cost(cand) if np.all(np.isfinite(En)) else np.inf
         return cand, En, Jn
 
     step = (U[:, keep] @ ((U[:, keep].T @ gs) / w[keep])) / d
@@ -643,6 +645,19 @@ class _Problem:
 
     #: the model's outputs include the output biases (else they are added, their sensitivities exact)
     biases_inside = False
+
+    def prior_precision(self, free: np.ndarray):
+        """Precision matrix of a Gaussian prior on the free parameters, added to the Fisher
+        information (0: maximum likelihood, no prior)."""
+        return 0.0
+
+    def prior_cost(self, theta: np.ndarray) -> float:
+        """The prior's term of the weighted cost, theta' P theta (0: no prior)."""
+        return 0.0
+
+    def prior_gradient(self, theta: np.ndarray, free: np.ndarray):
+        """P theta over the free parameters: half the gradient of :meth:`prior_cost` (0: no prior)."""
+        return 0.0
 
     def unpack(self, theta: np.ndarray):
         """(D, initial states, output biases) of the parameter vector."""
