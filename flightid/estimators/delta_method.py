@@ -119,6 +119,8 @@ RATE_INTEGRAL = ("off", "auto")
 #: the output-error model, matched to the measured outputs (:mod:`.network_output_error`;
 #: longitudinal axis).
 TRAINING = ("equation-error", "output-error")
+#: Gauss-Newton iterations of the output-error training at most (output error's default cap).
+OUTPUT_ERROR_ITERATIONS = 50
 #: Coefficient -> (angular rate, its measured derivative) for the rate integral.
 RATE_CHANNELS = {"Cm": ("q", "qdot")}
 
@@ -554,6 +556,15 @@ class DeltaMethod(Estimator):
         acceleration behind a moment coefficient (q, qdot behind Cm), that coefficient's
         networks are trained on the rate's integral beside the equation error
         (:class:`~.network.RateIntegral`, logged in ``diagnostics["rate_integral"]``).
+    training : refined mode, "equation-error" (default: each network fitted to its coefficient
+        computed from the measured accelerations) or "output-error" (longitudinal axis only, no
+        extra inputs): the three networks inside the output-error model, their linear paths its
+        derivative matrix, their hidden layers an extra term, fitted to the measured V, alpha,
+        q, theta, ax, az, qdot by output error's Gauss-Newton (at most 50 iterations, or
+        ``max_iterations`` if fewer) under the weight decay as a Gaussian prior
+        (:mod:`.network_output_error`); values read off the networks as above; std the Laplace
+        approximation (posterior covariance propagated to each readout), no bootstrap, no
+        smoothing; ``diagnostics["training"]`` is "output error". The lateral axis: not yet.
     local_bins : number of bins of the local derivative curves.
     trim : fraction of the sorted per-point estimates dropped at each end.
 
@@ -562,7 +573,7 @@ class DeltaMethod(Estimator):
     "euler").
 
     Std of an estimate: paper mode, the trimmed per-point std; refined mode, the spread of the
-    bootstrap ensemble. ``fit`` of the result: the networks' predictions (the ensemble mean)
+    bootstrap ensemble (with ``training="output-error"``: the Laplace approximation). ``fit`` of the result: the networks' predictions (the ensemble mean)
     against the coefficients they were trained on; the training record is in
     ``diagnostics["training"]``.
     """
@@ -847,7 +858,8 @@ class DeltaMethod(Estimator):
             raise FlightIDError("training 'output-error' is not yet implemented on the lateral axis "
                                 "(use axis='longitudinal' or training='equation-error')")
         oe = NetworkOutputError(self.neurons, self.decay, self.seed, self.trim,
-                                self.delta if isinstance(self.delta, (int, float)) else DEFAULT_DELTA_FRACTION, axis=axis)
+                                self.delta if isinstance(self.delta, (int, float)) else DEFAULT_DELTA_FRACTION, axis=axis,
+                                max_iterations=min(self.max_iterations, OUTPUT_ERROR_ITERATIONS))
         parameters, fit, warnings, diagnostics = oe.fit_longitudinal(recs)
         settings = {"seed": self.seed, "neurons": self.neurons, "decay": self.decay, "trim": self.trim,
                     "value": "trimmed mean of the networks' input gradient",

@@ -1,0 +1,76 @@
+"""Refined Delta with its networks trained by output error (``training="output-error"``), on
+records of the independent light-jet simulator (:mod:`independent_longitudinal`, no shared code)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+import independent_longitudinal as lon_sim
+from flightid import DeltaMethod, OutputError
+from flightid.errors import FlightIDError
+from flightid.records import LONGITUDINAL_PARAMETERS
+from flightid.sensors import add_noise
+
+SENSORS = dict(flow_position=(6.0, 0.0, 0.3), accel_position=(0.5, 0.0, 0.2), moment_reference=(0.15, 0.0, 0.0))
+
+
+@pytest.fixture(scope="module")
+def jet():
+    return lon_sim.independent_longitudinal_record(**SENSORS)
+
+
+def network_oe(neurons: int, **options) -> DeltaMethod:
+    return DeltaMethod(mode="refined", training="output-error", axis="longitudinal", neurons=neurons, **options)
+
+
+def test_noiseless_recovery(jet):
+    """Every derivative within 0.5 % of the simulator's truth (measured: 0.002 % at most). On
+    noiseless data the hidden layer goes on following the two models' integration differences
+    (det R falls by a few % per iteration at 1e-117), so six iterations it is."""
+    est = network_oe(1, max_iterations=6).fit(jet)
+    truth = jet.meta["truth"]
+    errors = {p: 100 * (est.value(p) - truth[p]) / abs(truth[p]) for p in LONGITUDINAL_PARAMETERS}
+    assert max(map(abs, errors.values())) < 0.5, errors
+    assert est.diagnostics["training"] == "output error"
+    assert set(est.diagnostics["per_point"]) == {p for p in LONGITUDINAL_PARAMETERS if not p.endswith("_0")}
+
+
+def test_without_neurons_it_is_output_error(jet):
+    """No hidden layer: the linear path is output error's model, so values and stds are oem's."""
+    noisy = add_noise(jet, 2.0, seed=5)
+    oem = OutputError(axis="longitudinal").fit(noisy)
+    net = network_oe(0).fit(noisy)
+    for p in LONGITUDINAL_PARAMETERS:
+        assert net.value(p) == pytest.approx(oem.value(p), rel=1e-6, abs=1e-12), p
+        assert net.std(p) == pytest.approx(oem.std(p), rel=1e-6), p
+
+
+def test_cm_closer_than_equation_error(jet):
+    """A small Monte Carlo at 2 % noise: the RMS error of each Cm derivative below the
+    equation-error refined networks' (those train on qdot alone; measured on 30 seeds: RMS / CRB
+    2.1-2.9 against about 1), and the Laplace std within a factor of 2 of the spread."""
+    errors = {"oe": [], "ee": [], "z": []}
+    truth = jet.meta["truth"]
+    cm = [p for p in LONGITUDINAL_PARAMETERS if p.startswith("Cm")]
+    for seed in range(5):
+        noisy = add_noise(jet, 2.0, seed=100 + seed)
+        oe = network_oe(1).fit(noisy)
+        ee = DeltaMethod(mode="refined", axis="longitudinal", ensemble=1).fit(noisy)
+        errors["oe"].append([oe.value(p) - truth[p] for p in cm])
+        errors["ee"].append([ee.value(p) - truth[p] for p in cm])
+        errors["z"].append([(oe.value(p) - truth[p]) / oe.std(p) for p in cm])
+    rms = {k: np.sqrt(np.mean(np.square(v), axis=0)) for k, v in errors.items()}
+    assert np.all(rms["oe"] < rms["ee"]), rms
+    assert np.all(rms["z"] < 2.0) and math.sqrt(np.mean(np.square(errors["z"]))) > 0.4, rms
+
+
+def test_refused_where_not_available(jet, case5_record):
+    with pytest.raises(FlightIDError, match="not yet"):
+        DeltaMethod(mode="refined", training="output-error", axis="lateral").fit(case5_record)
+    with pytest.raises(FlightIDError, match="refined mode"):
+        DeltaMethod(mode="paper", training="output-error").fit(jet)
+    with pytest.raises(FlightIDError, match="training"):
+        DeltaMethod(mode="refined", training="both").fit(jet)
