@@ -523,6 +523,8 @@ def _lower_cost(problem: "_Problem", theta, free, E, R, S, counts: dict) -> tupl
     step, theta is at the minimum to numerical precision (else: stuck)."""
     F = _fisher(S, R) + problem.prior_precision(free)
     g = _gradient(S, E, R) - problem.prior_gradient(theta, free)
+    if not (np.all(np.isfinite(F)) and np.all(np.isfinite(g))):  # sensitivities overflowing: no direction
+        return None, None, float("inf"), False
     d = np.sqrt(np.diag(F))
     d[d == 0] = 1.0
     w, U = np.linalg.eigh(F / np.outer(d, d))
