@@ -67,7 +67,7 @@ def estimator(method: str, delta_options: dict):
     if method == "delta-oe":
         options = {k: v for k, v in delta_options.items() if k in ("decay", "neurons")}
         return DeltaMethod(mode="refined", axis="longitudinal", training="output-error", **options)
-    return DeltaMethod(mode="refined", axis="longitudinal", **{k: v for k, v in delta_options.items() if k != "neurons"})
+    return DeltaMethod(mode="refined", axis="longitudinal", **delta_options)
 
 
 def one_seed(seed: int, clean, noise: float, methods, delta_options: dict) -> list[dict]:

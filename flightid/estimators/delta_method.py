@@ -573,9 +573,9 @@ class DeltaMethod(Estimator):
     "euler").
 
     Std of an estimate: paper mode, the trimmed per-point std; refined mode, the spread of the
-    bootstrap ensemble (with ``training="output-error"``: the Laplace approximation). ``fit`` of the result: the networks' predictions (the ensemble mean)
-    against the coefficients they were trained on; the training record is in
-    ``diagnostics["training"]``.
+    bootstrap ensemble (with ``training="output-error"``: the Laplace approximation). ``fit`` of
+    the result: the networks' predictions (the ensemble mean) against the coefficients they were
+    trained on; the training record is in ``diagnostics["training"]``.
     """
 
     method = "delta"
@@ -857,8 +857,8 @@ class DeltaMethod(Estimator):
         if axis != "longitudinal":
             raise FlightIDError("training 'output-error' is not yet implemented on the lateral axis "
                                 "(use axis='longitudinal' or training='equation-error')")
-        oe = NetworkOutputError(self.neurons, self.decay, self.seed, self.trim,
-                                self.delta if isinstance(self.delta, (int, float)) else DEFAULT_DELTA_FRACTION, axis=axis,
+        fraction = self.delta if isinstance(self.delta, (int, float)) else DEFAULT_DELTA_FRACTION
+        oe = NetworkOutputError(self.neurons, self.decay, self.seed, self.trim, fraction, axis=axis,
                                 max_iterations=min(self.max_iterations, OUTPUT_ERROR_ITERATIONS))
         parameters, fit, warnings, diagnostics = oe.fit_longitudinal(recs)
         settings = {"seed": self.seed, "neurons": self.neurons, "decay": self.decay, "trim": self.trim,

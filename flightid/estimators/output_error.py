@@ -275,8 +275,8 @@ class OutputError(Estimator):
             std_used = np.fmax(std_plain, std_colored)
         corr = _correlation(cov_colored if cov_colored is not None else cov)
         return {"R": R, "fnames": fnames, "null_groups": null_groups, "no_info": no_info, "corr": corr,
-                "cov": cov, "cov_colored": cov_colored, "colored": cov_colored is not None, "std_plain": std_plain, "std_colored": std_colored,
-                "std_used": std_used}
+                "cov": cov, "cov_colored": cov_colored, "colored": cov_colored is not None, "std_plain": std_plain,
+                "std_colored": std_colored, "std_used": std_used}
 
     def _assemble(self, setup: "_Setup", run: dict, acc: dict, timings: dict) -> tuple[dict, dict, list, dict]:
         """The axis's part of the estimate: parameter table, coefficient fit, warnings and
