@@ -523,11 +523,14 @@ def _lower_cost(problem: "_Problem", theta, free, E, R, S, counts: dict) -> tupl
     step, theta is at the minimum to numerical precision (else: stuck)."""
     F = _fisher(S, R) + problem.prior_precision(free)
     g = _gradient(S, E, R) - problem.prior_gradient(theta, free)
-    if not (np.all(np.isfinite(F)) and np.all(np.isfinite(g))):  # sensitivities overflowing: no direction
-        return None, None, float("inf"), False
     d = np.sqrt(np.diag(F))
     d[d == 0] = 1.0
-    w, U = np.linalg.eigh(F / np.outer(d, d))
+    try:
+        if not (np.all(np.isfinite(F)) and np.all(np.isfinite(g))):
+            raise np.linalg.LinAlgError("non-finite sensitivities")
+        w, U = np.linalg.eigh(F / np.outer(d, d))
+    except np.linalg.LinAlgError:  # sensitivities overflowing or degenerate: no direction to take
+        return None, None, float("inf"), False
     cond = float(w[-1] / max(w[0], 1e-300))
     keep = w > NULL_EIGENVALUE * w[-1] * 1e-4
     gs = g / d
