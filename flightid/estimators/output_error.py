@@ -523,14 +523,11 @@ def _lower_cost(problem: "_Problem", theta, free, E, R, S, counts: dict) -> tupl
     step, theta is at the minimum to numerical precision (else: stuck)."""
     F = _fisher(S, R) + problem.prior_precision(free)
     g = _gradient(S, E, R) - problem.prior_gradient(theta, free)
+    if not (np.all(np.isfinite(F)) and np.all(np.isfinite(g))):  # sensitivities overflowing: no direction
+        return None, None, float("inf"), False
     d = np.sqrt(np.diag(F))
     d[d == 0] = 1.0
-    try:
-        if not (np.all(np.isfinite(F)) and np.all(np.isfinite(g))):
-            raise np.linalg.LinAlgError("non-finite sensitivities")
-        w, U = np.linalg.eigh(F / np.outer(d, d))
-    except np.linalg.LinAlgError:  # sensitivities overflowing or degenerate: no direction to take
-        return None, None, float("inf"), False
+    w, U = _eigh(F / np.outer(d, d))
     cond = float(w[-1] / max(w[0], 1e-300))
     keep = w > NULL_EIGENVALUE * w[-1] * 1e-4
     gs = g / d
@@ -777,6 +774,18 @@ def _gradient(S: np.ndarray, E: np.ndarray, R: np.ndarray) -> np.ndarray:
     return np.einsum("kjp,kj->p", S, E @ W)
 
 
+def _eigh(M: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Eigenvalues and eigenvectors of the symmetric ``M``; where numpy's LAPACK driver does not
+    converge (it happened on a finite, unit-scaled Fisher information of 32 parameters),
+    scipy's relatively robust representation driver."""
+    try:
+        return np.linalg.eigh(M)
+    except np.linalg.LinAlgError:
+        import scipy.linalg
+
+        return scipy.linalg.eigh(M, driver="evr")
+
+
 def _covariance(F: np.ndarray, fnames: list[str]) -> tuple[np.ndarray, list[dict], list[str]]:
     """Inverse Fisher information (pseudo-inverse across null directions), the null directions
     as groups of parameters with their identifiable combination, and the parameters without
@@ -790,7 +799,7 @@ def _covariance(F: np.ndarray, fnames: list[str]) -> tuple[np.ndarray, list[dict
         Fs[i, :] = 0.0
         Fs[:, i] = 0.0
         Fs[i, i] = 1.0
-    w, U = np.linalg.eigh(Fs)
+    w, U = _eigh(Fs)
     null = w < NULL_EIGENVALUE * max(w[-1], 1e-300)
     inv_w = np.where(null, 0.0, 1.0 / np.where(null, 1.0, w))
     cov = (U * inv_w) @ U.T / np.outer(d, d)
