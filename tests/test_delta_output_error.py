@@ -12,6 +12,7 @@ import independent_longitudinal as lon_sim
 from flightid import DeltaMethod, OutputError
 from flightid.errors import FlightIDError
 from flightid.records import LONGITUDINAL_PARAMETERS
+from flightid.report.tables import std_kind
 from flightid.sensors import add_noise
 
 SENSORS = dict(flow_position=(6.0, 0.0, 0.3), accel_position=(0.5, 0.0, 0.2), moment_reference=(0.15, 0.0, 0.0))
@@ -35,6 +36,7 @@ def test_noiseless_recovery(jet):
     errors = {p: 100 * (est.value(p) - truth[p]) / abs(truth[p]) for p in LONGITUDINAL_PARAMETERS}
     assert max(map(abs, errors.values())) < 0.5, errors
     assert est.diagnostics["training"] == "output error"
+    assert std_kind(est)[1] == "Laplace std"  # the report says what the std is: no bootstrap
     assert set(est.diagnostics["per_point"]) == {p for p in LONGITUDINAL_PARAMETERS if not p.endswith("_0")}
 
 
