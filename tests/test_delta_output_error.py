@@ -76,3 +76,28 @@ def test_refused_where_not_available(jet, case5_record):
         DeltaMethod(mode="paper", training="output-error").fit(jet)
     with pytest.raises(FlightIDError, match="training"):
         DeltaMethod(mode="refined", training="both").fit(jet)
+
+
+def test_hidden_layer_adds_each_neuron_to_its_coefficient(jet):
+    """One neuron per coefficient in the compiled model equals the linear model with that
+    neuron's value v tanh(w . x + b) (x: alpha, q cbar/(2V), de; CD: alpha, alpha^2, de)
+    added to the coefficient's C_0, at a state off trim."""
+    from flightid.estimators import longitudinal_model as lm
+
+    ex, _ = lm.exogenous_table(jet)
+    c = lm.constants_vector(jet)
+    e = ex[40]
+    u, w, q, theta = 60.0, 5.0, 0.07, 0.05
+    alpha, V = math.atan2(w, u), math.hypot(u, w)
+    qh = q * c[6] / (2 * V)
+    D = lm.derivative_matrix(jet.meta["truth"])
+    NW = np.array([[[3.0, -2.0, 1.5, 0.1, 0.02]], [[-1.0, 4.0, 2.0, -0.3, 0.01]], [[2.5, 1.0, -3.0, 0.2, -0.015]]])
+    inputs = [(alpha, qh, e[0]), (alpha, alpha * alpha, e[0]), (alpha, qh, e[0])]
+    shifted = D.copy()
+    for row, x in enumerate(inputs):
+        shifted[row, 0] += NW[row, 0, 4] * math.tanh(NW[row, 0, :3] @ np.array(x) + NW[row, 0, 3])
+    state = (u, w, q, theta, *e[:6], e[8])
+    with_neurons = lm.model_rates(*state, D, c, NW)
+    # Cm's alphadot term depends on udot, wdot only, which the shifted CL, CD reproduce
+    assert np.allclose(with_neurons, lm.model_rates(*state, shifted, c), rtol=1e-12, atol=1e-12)
+    assert not np.allclose(with_neurons, lm.model_rates(*state, D, c), rtol=1e-6)
