@@ -147,6 +147,9 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--neurons", type=int, default=None, help="hidden neurons")
     g.add_argument("--delta", type=float, default=None, metavar="F", help="perturbation, fraction of each input's range")
     g.add_argument("--local-by", choices=("beta", "alpha", "V"), default=None, help="local derivatives binned by VAR")
+    g.add_argument("--training", choices=("auto", "equation-error", "output-error"), default=None,
+                   help="refined mode: how the networks are trained (default auto: output error on the "
+                        "longitudinal axis, equation error on the lateral)")
     g = p.add_argument_group("output error and filter error")
     g.add_argument("--start", default=None, metavar="ls|delta|FILE.json", help="start values (default ls)")
     g.add_argument("--fix", type=_name_value, action="append", default=[], metavar="NAME=VALUE",
@@ -349,13 +352,14 @@ def cmd_estimate(a) -> None:
     if a.iterations is not None:  # the old spelling, read for one more release
         _print_warning("--iterations is now --max-iterations")
         a.max_iterations = a.max_iterations if a.max_iterations is not None else a.iterations
-    option_names = {"delta": ("mode", "seed", "neurons", "max_iterations", "delta", "local_by", "axis"),
+    option_names = {"delta": ("mode", "seed", "neurons", "max_iterations", "delta", "local_by", "axis", "training"),
                     "oem": ("start", "max_iterations", "fix", "axis"), "ls": ("axis",),
                     "fem": ("start", "max_iterations", "fix", "process_noise", "axis"),
                     "fdee": ("band", "step", "frequencies", "recursive", "every", "axis"),
                     "fdoe": ("band", "step", "frequencies")}[a.method]
     given = {n: getattr(a, n) for n in ("mode", "seed", "neurons", "max_iterations", "delta", "local_by", "start",
-                                        "axis", "band", "step", "frequencies", "recursive", "every", "process_noise")
+                                        "axis", "band", "step", "frequencies", "recursive", "every", "process_noise",
+                                        "training")
              if getattr(a, n) is not None}
     if a.fix:
         given["fix"] = dict(a.fix)

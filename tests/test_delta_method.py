@@ -348,7 +348,7 @@ def test_refined_mode_longitudinal_jsbsim_within_one_percent(elv3211):
 
     for kn, rec in elv3211.items():
         truth = rec.meta["truth"]
-        est = DeltaMethod(mode="refined").fit(rec)
+        est = DeltaMethod(mode="refined", training="equation-error").fit(rec)
         assert est.diagnostics["axes"] == ["longitudinal"] and "elv3211: longitudinal" in est.diagnostics["axis_selection"]
         assert set(est.parameters) == set(LONGITUDINAL_PARAMETERS) and set(est.fit) == {"CL", "CD", "Cm"}
         for k in LONGITUDINAL_PARAMETERS:
@@ -356,6 +356,13 @@ def test_refined_mode_longitudinal_jsbsim_within_one_percent(elv3211):
             assert est.std(k) > 0
         assert "regressor_smoothing" not in est.diagnostics or not any(
             "kinematic_smoother" in log for log in est.diagnostics["regressor_smoothing"])  # clean data untouched
+    # the default trains the longitudinal networks by output error (measured: all 12 within 0.5 %;
+    # CL_q -0.45 %, where output error's own linear model is +3.4 % off at 25 Hz)
+    est = DeltaMethod(mode="refined").fit(elv3211[160.0])
+    assert est.diagnostics["training"] == "output error"
+    truth = elv3211[160.0].meta["truth"]
+    for k in LONGITUDINAL_PARAMETERS:
+        assert est.value(k) == pytest.approx(truth[k], rel=1e-2), k
 
 
 def test_paper_mode_longitudinal_jsbsim(elv3211):
@@ -387,7 +394,7 @@ def test_refined_mode_both_axes_on_the_combined_manoeuvre():
 
     rec = simulate_jsbsim(preset("combined"), 180.0)
     truth = rec.meta["truth"]
-    est = DeltaMethod(mode="refined").fit(rec)
+    est = DeltaMethod(mode="refined", training="equation-error").fit(rec)
     assert set(est.parameters) == set(PARAMETERS) | set(LONGITUDINAL_PARAMETERS)
     assert set(est.fit) == {"Cy", "Cl", "Cn", "CL", "CD", "Cm"}
     for k in LONGITUDINAL_PARAMETERS:
@@ -415,11 +422,11 @@ def test_refined_mode_smooths_noisy_longitudinal_data(elv3211):
     assert 0.8 < log["kinematic_smoother"]["chi_square_per_sample"] < 1.3  # white noise alone: measured 1.05
     for c in ("alpha", "q"):
         assert np.std(X[c] - X0[c]) < np.std(Xn[c] - X0[c]) / 3, c
-    est = DeltaMethod(mode="refined").fit(rec)
+    est = DeltaMethod(mode="refined", training="equation-error").fit(rec)
     truth = clean.meta["truth"]
     for k, rel in (("Cm_alpha", 0.006), ("Cm_q", 0.004), ("Cm_de", 0.005), ("CL_alpha", 0.003)):
         assert est.value(k) == pytest.approx(truth[k], rel=rel), k
-    unsmoothed = DeltaMethod(mode="refined", smoothing="none", ensemble=1).fit(rec)
+    unsmoothed = DeltaMethod(mode="refined", smoothing="none", ensemble=1, training="equation-error").fit(rec)
     assert abs(unsmoothed.value("Cm_alpha") / truth["Cm_alpha"] - 1) > 0.008
     assert abs(unsmoothed.value("Cm_q") / truth["Cm_q"] - 1) > 0.015
 
@@ -474,7 +481,8 @@ def test_rate_integral_brings_cm_closer_to_the_truth_than_equation_error():
     for seed in range(10):
         rec = add_noise(clean, 2.0, seed)
         for choice in errors:
-            est = DeltaMethod(mode="refined", axis="longitudinal", ensemble=1, decay=2.0, rate_integral=choice).fit(rec)
+            est = DeltaMethod(mode="refined", axis="longitudinal", ensemble=1, decay=2.0, rate_integral=choice,
+                              training="equation-error").fit(rec)
             errors[choice].append([est.parameters[n]["value"] / truth[n] - 1 for n in names])
             assert ("rate_integral" in est.diagnostics) == (choice == "auto")
     rms = {k: np.sqrt(np.mean(np.square(v), axis=0)) for k, v in errors.items()}

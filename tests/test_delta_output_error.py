@@ -60,7 +60,7 @@ def test_cm_closer_than_equation_error(jet):
     for seed in range(5):
         noisy = add_noise(jet, 2.0, seed=100 + seed)
         oe = network_oe(1).fit(noisy)
-        ee = DeltaMethod(mode="refined", axis="longitudinal", ensemble=1).fit(noisy)
+        ee = DeltaMethod(mode="refined", axis="longitudinal", ensemble=1, training="equation-error").fit(noisy)
         errors["oe"].append([oe.value(p) - truth[p] for p in cm])
         errors["ee"].append([ee.value(p) - truth[p] for p in cm])
         errors["z"].append([(oe.value(p) - truth[p]) / oe.std(p) for p in cm])

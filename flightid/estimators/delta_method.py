@@ -114,11 +114,14 @@ STEP_CONSISTENCY = 3.0
 #: RMS error towards the Cramer-Rao bound, but the block bootstrap then understates the spread
 #: (see the README).
 RATE_INTEGRAL = ("off", "auto")
-#: How refined mode trains its networks (``DeltaMethod(training=)``): "equation-error" (the
-#: default) on the coefficients computed from the measured accelerations, "output-error" inside
-#: the output-error model, matched to the measured outputs (:mod:`.network_output_error`;
-#: longitudinal axis).
-TRAINING = ("equation-error", "output-error")
+#: How refined mode trains its networks (``DeltaMethod(training=)``): "equation-error" on the
+#: coefficients computed from the measured accelerations, "output-error" inside the
+#: output-error model, matched to the measured outputs (:mod:`.network_output_error`;
+#: longitudinal axis), "auto" (the default): output error on the longitudinal axis (without
+#: extra inputs), equation error on the lateral one. Measured (tools/montecarlo_longitudinal.py,
+#: 30 seeds at 2 %): equation error's Cm 2.1-2.9 times the Cramer-Rao bound on the longitudinal
+#: axis, output error's 0.8-1.2 with honest stds.
+TRAINING = ("auto", "equation-error", "output-error")
 #: Gauss-Newton iterations of the output-error training at most (output error's default cap).
 OUTPUT_ERROR_ITERATIONS = 50
 #: Coefficient -> (angular rate, its measured derivative) for the rate integral.
@@ -556,9 +559,10 @@ class DeltaMethod(Estimator):
         acceleration behind a moment coefficient (q, qdot behind Cm), that coefficient's
         networks are trained on the rate's integral beside the equation error
         (:class:`~.network.RateIntegral`, logged in ``diagnostics["rate_integral"]``).
-    training : refined mode, "equation-error" (default: each network fitted to its coefficient
-        computed from the measured accelerations) or "output-error" (longitudinal axis only, no
-        extra inputs): the three networks inside the output-error model, their linear paths its
+    training : refined mode, "auto" (default: "output-error" on the longitudinal axis without
+        extra inputs, "equation-error" otherwise), "equation-error" (each network fitted to its
+        coefficient computed from the measured accelerations) or "output-error" (longitudinal
+        axis only, no extra inputs): the three networks inside the output-error model, their linear paths its
         derivative matrix, their hidden layers an extra term, fitted to the measured V, alpha,
         q, theta, ax, az, qdot by output error's Gauss-Newton (at most 50 iterations, or
         ``max_iterations`` if fewer) under the weight decay as a Gaussian prior
@@ -585,7 +589,7 @@ class DeltaMethod(Estimator):
                  learning_rate=0.3, momentum=0.5, gain=0.85, tolerance=0.0, extra_inputs=(),
                  ensemble=8, decay=0.3, smoothing="auto", block_seconds=None, local_bins=8,
                  trim=TRIM_FRACTION, use_heading=True, kinematics="auto", axis="auto", sideslip="kinematic",
-                 rate_integral="off", training="equation-error", *,
+                 rate_integral="off", training="auto", *,
                  iterations=None, roll_kinematics=None):
         self.mode = mode
         self.seed = seed
@@ -819,7 +823,7 @@ class DeltaMethod(Estimator):
 
     def _fit_axis(self, recs: list[FlightRecord], axis: str) -> tuple[dict, dict, list, dict]:
         """Parameters, fit, warnings and diagnostics of one axis's coefficients."""
-        if self.training == "output-error":
+        if self._trained_by_output_error(axis):
             return self._fit_by_output_error(recs, axis)
         X_all, Y, by, smoothing_log = self._tables(recs, axis)
         integrals = self._rate_integrals(recs, Y, smoothing_log, axis)
@@ -849,6 +853,12 @@ class DeltaMethod(Estimator):
         diagnostics.update({k: v for k, v in parts.items() if v})
         warnings = ident.diagnosis_warnings(diagnoses) + [log["warning"] for log in smoothing_log if "warning" in log]
         return parameters, fit, warnings, diagnostics
+
+    def _trained_by_output_error(self, axis: str) -> bool:
+        if self.training == "auto":
+            return self.mode == "refined" and axis == "longitudinal" and not any(
+                self._extras(c) for c in ax.coefficients(axis))
+        return self.training == "output-error"
 
     def _fit_by_output_error(self, recs: list[FlightRecord], axis: str) -> tuple[dict, dict, list, dict]:
         """The axis's networks trained inside the output-error model (:mod:`.network_output_error`)."""
