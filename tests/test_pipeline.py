@@ -446,6 +446,7 @@ def test_attas_elv1_longitudinal_physics(attas_elv1_run):
     assert 120 < rec["V"].mean() < 135 and 4500 < rec["h"].mean() < 5200  # 250 kn TAS at 16,000 ft
     md = (res.output / "report.md").read_text()
     assert "longitudinal outputs" in md and "not drawn" not in md
+    assert "Laplace std (the networks trained by output error)" in md and "bootstrap std (the" not in md
     assert (res.output / "output_fit_elv1_longitudinal.png").exists()
 
 

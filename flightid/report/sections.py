@@ -17,6 +17,7 @@ import numpy as np
 import pandas as pd
 
 from ..errors import FlightIDError
+from ..estimators.base import axis_diagnostics
 from ..estimators.coefficient_fit import model_coefficients as fitted_model_coefficients
 from ..estimators.identifiability import HIGH_CORRELATION, diagnose
 from ..records import FlightRecord
@@ -753,7 +754,10 @@ def bootstrap_members(diagnostics: dict) -> dict[str, list]:
     return {k: v for k, v in members.items() if isinstance(v, (list, tuple))} if isinstance(members, dict) else {}
 
 
-def _delta_caption(lab: str, c: str, mode: str, members: bool) -> str:
+def _delta_caption(lab: str, c: str, mode: str, members: bool, output_error: bool = False) -> str:
+    if output_error:
+        return (f"{lab}: {c} derivatives: the value ± the Laplace std (the networks trained by output error); "
+                "per-point gradients shown where they spread.")
     if mode == "refined":
         what = ("the bootstrap networks' values, whose spread is the std" if members else
                 "the value ± the bootstrap std (the estimate does not store the bootstrap networks' values)")
@@ -786,8 +790,9 @@ def delta_section(cmp) -> Section:
             fig = mine and cmp.attempt(f"{lab} {c} histograms", lambda mine=mine, c=c: F.delta_histograms(
                 mine, cmp.base, cmp.base_label, f"{lab}: {c} derivatives, {mode} mode"))
             if fig:
+                trained_oe = axis_diagnostics(d, axis.name).get("training") == "output error"
                 sec.add(Figure(figure_name("delta", f"{lab}_{c}", axis), F.png_bytes(fig),
-                               _delta_caption(lab, c, mode, bool(members))))
+                               _delta_caption(lab, c, mode, bool(members), trained_oe)))
         local = merged_diagnostic(d, "local")
         if local:
             sec.add(f"{lab} also reports local derivatives (diagnostics.local) over {', '.join(map(str, local))}.")
