@@ -47,6 +47,9 @@ from .output_error import OutputError, _Problem
 NETWORK_INPUTS = {"CL": ("alpha", "q", "de"), "CD": ("alpha", "alpha2", "de"), "Cm": ("alpha", "q", "de")}
 #: Per neuron, the parameters: the weights on the three inputs, the bias, the output weight.
 NEURON_PARAMETERS = ("w1", "w2", "w3", "b", "v")
+#: Relative step of the derivatives (the tangents of the networks) below which the training has
+#: converged (:meth:`NetworkOutputError._small_step`).
+DERIVATIVE_STEP = 1e-6
 #: Prior variance of a neuron's bias (standardised inputs): the spread of its start values.
 BIAS_PRIOR_VARIANCE = 1.0
 
@@ -121,6 +124,15 @@ class NetworkOutputError(OutputError):
         super().__init__(**options)
         self.neurons, self.decay, self.seed = int(neurons), float(decay), int(seed)
         self.trim, self.delta_fraction = float(trim), float(delta_fraction)
+
+    @staticmethod
+    def _small_step(problem, step: np.ndarray, theta: np.ndarray, free: np.ndarray) -> bool:
+        """Converged by the step once the derivatives stop moving (by 1e-6 of themselves, the
+        readouts' tangents): on noiseless data the hidden weights go on following the integration
+        differences between the record's simulator and this model, which changes det R by far
+        more than ``tolerance`` and the derivatives by nothing that matters."""
+        aero = np.array([k[0] == "aero" for k in problem.kinds]) & free
+        return bool(aero.any()) and float(np.max(np.abs(step[aero]) / (np.abs(theta[aero]) + 1e-3))) < DERIVATIVE_STEP
 
     def fit_longitudinal(self, recs) -> tuple[dict, dict, list, dict]:
         """Parameters (the networks' readouts), coefficient fit, warnings and diagnostics."""

@@ -384,6 +384,11 @@ class OutputError(Estimator):
         (``R_old`` the one before, None at the start); output error changes nothing else."""
         return theta, E, _noise_covariance(E, problem, self.noise_covariance)
 
+    @staticmethod
+    def _small_step(problem: "_Problem", step: np.ndarray, theta: np.ndarray, free: np.ndarray) -> bool:
+        """Converged by the step: no free parameter moved by more than 1e-9 of itself."""
+        return float(np.max(np.abs(step[free]) / (np.abs(theta[free]) + 1e-3))) < 1e-9
+
     def _iterate(self, problem: "_Problem", theta: np.ndarray, free: np.ndarray, max_iterations=None) -> dict:
         """Gauss-Newton with R re-estimated each iteration, step halving, then Levenberg-Marquardt
         (at most ``max_iterations``, default the estimator's)."""
@@ -410,8 +415,7 @@ class OutputError(Estimator):
             R, cost = R_new, cost_new
             history.append(math.exp(cost) if cost > -700 else 0.0)
             whistory.append(_weighted(E, R))
-            small_step = float(np.max(np.abs(step[free]) / (np.abs(theta[free]) + 1e-3))) < 1e-9
-            if change < self.tolerance or small_step:
+            if change < self.tolerance or self._small_step(problem, step, theta, free):
                 converged = True
                 break
         if not converged and reason is None:
