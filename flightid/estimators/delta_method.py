@@ -306,14 +306,13 @@ def kinematic_smoother(record: FlightRecord, beta: np.ndarray, ay_cg: np.ndarray
     results = {}
     for name, relations in candidates.items():
         if relations:
-            used = {x for x, _, _ in relations} | {y for _, terms, _ in relations for y, _ in terms}
-            results[name] = constrained_smoother({c: measured[c] for c in used}, sigma, relations, record.dt)
+            results[name] = constrained_smoother(_relation_channels(measured, relations), sigma, relations,
+                                                 record.dt)
     if not results:
         return {"channels": {}, "relations": [], "kinematics": None}
     chosen = min(results, key=lambda k: results[k][1])
-    used = {x for x, _, _ in candidates[chosen]} | {y for _, terms, _ in candidates[chosen] for y, _ in terms}
-    breaks, stepped, steps_log = _step_choice({c: measured[c] for c in used}, sigma, candidates[chosen],
-                                              results[chosen], record)
+    breaks, stepped, steps_log = _step_choice(_relation_channels(measured, candidates[chosen]), sigma,
+                                              candidates[chosen], results[chosen], record)
     relations, result, sideslip_log = _sideslip_choice(measured, sigma, candidates[chosen], stepped,
                                                        record.dt, sideslip, breaks)
     # chi-square per relation sample: about 1 where the channels agree with the kinematics to
@@ -322,6 +321,12 @@ def kinematic_smoother(record: FlightRecord, beta: np.ndarray, ay_cg: np.ndarray
     return {"channels": result[0], "relations": [x + "'" for x, _, _ in relations],
             "kinematics": {"chosen": chosen, "chi_square": {k: v[1] for k, v in results.items()}},
             "sideslip": sideslip_log, "input_steps": steps_log, "chi_square_per_sample": consistency}
+
+
+def _relation_channels(measured: dict, relations: list) -> dict:
+    """The measured channels the relations (x, [(y, c)], u) tie together."""
+    used = {x for x, _, _ in relations} | {y for _, terms, _ in relations for y, _ in terms}
+    return {c: measured[c] for c in used}
 
 
 def _step_choice(measured: dict, sigma: dict, relations: list, result: tuple, record: FlightRecord):
@@ -354,8 +359,7 @@ def _sideslip_choice(measured: dict, sigma: dict, relations: list, result: tuple
     rest = [rel for rel in relations if rel[0] != "beta"]
     if sideslip == "kinematic" or len(rest) == len(relations):
         return relations, result, {"chosen": "kinematic" if len(rest) < len(relations) else None}
-    used = {x for x, _, _ in rest} | {y for _, terms, _ in rest for y, _ in terms}
-    without = constrained_smoother({c: measured[c] for c in used}, sigma, rest, dt, breaks) if rest else ({}, 0.0)
+    without = constrained_smoother(_relation_channels(measured, rest), sigma, rest, dt, breaks) if rest else ({}, 0.0)
     added = (result[1] - without[1]) / max(1, len(measured["beta"]) - 1)
     keep = sideslip == "auto" and added <= SIDESLIP_CONSISTENCY
     log = {"chosen": "kinematic" if keep else "measured", "chi_square_per_sample": added}
