@@ -164,6 +164,17 @@ def _add_reports(sub) -> None:
                    help="output biases refit by least squares: default (the accelerations), all, none")
     _add_output(p, "output folder")
 
+    p = sub.add_parser("proof-of-match", help="fly a JSBSim model through records' inputs: the Part 60 tests",
+                       description="Trim the JSBSim model at each record's initial condition, fly the record's "
+                                   "measured control inputs open loop and judge the match by the objective tests "
+                                   "of 14 CFR Part 60 Appendix A (Table A2A) the record supports: short period, "
+                                   "phugoid, roll response, Dutch roll, spiral stability; Theil's U per channel.")
+    p.add_argument("model", metavar="MODEL_DIR", help="JSBSim root with aircraft/NAME/NAME.xml, or the aircraft folder")
+    p.add_argument("records", nargs="+", metavar="RECORD", help="records STEM.csv to fly")
+    p.add_argument("--segments", type=float, default=None, metavar="SECONDS",
+                   help="re-trim at the start of every segment of this many seconds (default: one flight)")
+    _add_output(p, "output folder: proof.md, proof.html, proof.csv, figures")
+
     p = sub.add_parser("repeatability", help="judge the stds against the differences between flights",
                        description="Estimates of one method on different flights (a flight's from all its "
                                    "manoeuvres together, or one manoeuvre's; several methods are grouped by "
@@ -431,6 +442,12 @@ def cmd_repeatability(a) -> None:
     repeatability_cli(a)
 
 
+def cmd_proof_of_match(a) -> None:
+    from .report.proof import proof_of_match_cli
+
+    proof_of_match_cli(a)
+
+
 def cmd_run(a) -> None:
     from .runs import run_config
 
@@ -457,7 +474,8 @@ def cmd_demo(a) -> None:
 
 COMMANDS = {"simulate": cmd_simulate, "design-inputs": cmd_design_inputs, "import": cmd_import,
             "reconstruct": cmd_reconstruct, "estimate": cmd_estimate, "compare": cmd_compare, "validate": cmd_validate,
-            "repeatability": cmd_repeatability, "run": cmd_run, "campaign": cmd_campaign,
+            "repeatability": cmd_repeatability, "proof-of-match": cmd_proof_of_match, "run": cmd_run,
+            "campaign": cmd_campaign,
             "campaign-report": cmd_campaign_report, "demo": cmd_demo}
 
 

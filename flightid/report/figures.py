@@ -9,7 +9,8 @@
 - :func:`alpha_figure`: CL, CD, Cm against alpha: measured, each method's model line with the
   other regressors held at their means, and the partial residuals that line must pass through;
 - :func:`output_fit_figure`: measured against model outputs of the output-error fit, with residuals;
-- :func:`inputs_figure`: control inputs and motion, with the regressor correlation matrix.
+- :func:`inputs_figure`: control inputs and motion, with the regressor correlation matrix;
+- :func:`tolerance_figure`: a proof of match's record against the model, with the tolerance bands.
 
 Plots are in engineering units (deg, deg/s) although everything inside is SI and radians.
 """
@@ -459,6 +460,40 @@ def output_fit_figure(t: np.ndarray, measured: dict, models: dict, colour: dict[
         # Above the panels, below the title: a legend never hides a peak.
         fig.legend(*axes[0, 0].get_legend_handles_labels(), loc="upper center", ncol=len(models) + 1,
                    frameon=False, bbox_to_anchor=(0.5, 1 - 0.36 / h))
+    return fig
+
+
+def tolerance_figure(t: np.ndarray, panels: dict, title: str) -> Figure:
+    """Two columns of panels, one per channel: ``panels`` {channel: (record, model, band)} in
+    SI (``nz`` in g), ``band`` None or ((start, end) s, tolerance): the record +- the tolerance
+    over that window, shaded."""
+    rows = max(1, math.ceil(len(panels) / 2))
+    fig = new_figure(11.0, 1.6 * rows + 1.0, layout=None)
+    margins(fig, 0.8, 0.2, 0.5, 0.7, 0.25, 0.55)
+    with _style():
+        axes = fig.subplots(rows, 2, sharex=True, squeeze=False).ravel()
+        for ax, (ch, (z, y, band)) in zip(axes, panels.items()):
+            name, unit, k = CHANNEL_DISPLAY.get(ch, ("load factor n_z", "g", 1.0))
+            ax.plot(t, np.asarray(z) * k, color="black", lw=1.1, label="record")
+            ax.plot(t, np.asarray(y) * k, color="#d62728", lw=1.0, ls="--", label="model")
+            if band is not None:
+                (lo, hi), tol = band
+                sl = (t >= lo) & (t <= hi)
+                zk = np.asarray(z)[sl] * k
+                ax.fill_between(t[sl], zk - tol * k, zk + tol * k, color="0.6", alpha=0.35, lw=0, label="tolerance")
+            ax.set_title(f"{name} [{unit}]", loc="left", fontsize=9)
+        for ax in axes[len(panels):]:
+            ax.set_visible(False)
+        for ax in axes[max(len(panels) - 2, 0):len(panels)]:
+            ax.set_xlabel("time [s]")
+        h = fig.get_size_inches()[1]
+        fig.suptitle(title, y=1 - 0.08 / h, va="top")
+        handles = {}
+        for ax in axes[:len(panels)]:
+            for hd, lb in zip(*ax.get_legend_handles_labels()):
+                handles.setdefault(lb, hd)
+        fig.legend(list(handles.values()), list(handles), loc="upper center", ncol=3, frameon=False,
+                   bbox_to_anchor=(0.5, 1 - 0.3 / h))
     return fig
 
 

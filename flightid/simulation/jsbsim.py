@@ -181,43 +181,51 @@ def _checked_steps(speed_kts: float, altitude_ft: float, rate_hz: float, integra
 
 def _fly(fdm, manoeuvre: Manoeuvre, rate_hz: float, sub: int, n_out: int, turbulent: bool = False,
          gust_ned: np.ndarray | None = None):
-    """Fly the manoeuvre's deflections at every integration step, sampling every ``sub``-th:
-    (channel table in SI, mass history, EAS history in knots, the wind channels of
-    WIND_PROPERTIES in SI or None in calm air). ``gust_ned`` (steps, 3): gust velocities (m/s,
-    north, east, down) to set before each step."""
+    """Fly the manoeuvre's deflections as the surface commands of every integration step (see
+    :func:`fly_commands`)."""
+    dt = 1.0 / (rate_hz * sub)
+    t_steps = np.arange(1, (n_out - 1) * sub + 1) * dt
+    u = manoeuvre.evaluate(t_steps)
+    commands = {_COMMANDS[c]: np.asarray(u[c], dtype=float) for c in ("da", "dr", "de")}
+    if not all(np.all(np.isfinite(v)) for v in commands.values()):
+        raise FlightIDError(f"manoeuvre {manoeuvre.name} gives non-finite deflections")
+    return fly_commands(fdm, commands, rate_hz, sub, n_out, manoeuvre.name, turbulent, gust_ned)
+
+
+def fly_commands(fdm, commands: dict, rate_hz: float, sub: int, n_out: int, name: str, turbulent: bool = False,
+                 gust_ned: np.ndarray | None = None):
+    """Set each JSBSim property of ``commands`` ({property: one value per integration step})
+    before every step, sampling every ``sub``-th: (channel table in SI, mass history, EAS
+    history in knots, the wind channels of WIND_PROPERTIES in SI or None in calm air).
+    ``gust_ned`` (steps, 3): gust velocities (m/s, north, east, down) to set before each step."""
     pm = fdm.get_property_manager()
     properties = {**_CHANNEL_PROPERTIES, **(WIND_PROPERTIES if turbulent else {})}
     names = list(properties)
     nodes = [pm.get_node(properties[c][0], False) for c in names]
-    cmd_nodes = [pm.get_node(_COMMANDS[c], False) for c in ("da", "dr", "de")]
+    cmd_nodes = [pm.get_node(prop, False) for prop in commands]
     if any(n is None for n in nodes + cmd_nodes):
-        raise FlightIDError(f"JSBSim model {MODEL} lacks a property the driver needs")
-    dt = 1.0 / (rate_hz * sub)
+        lacking = [p for p, n in zip([properties[c][0] for c in names] + list(commands), nodes + cmd_nodes) if n is None]
+        raise FlightIDError(f"the JSBSim model lacks the propert{'y' if len(lacking) == 1 else 'ies'} "
+                            f"{', '.join(lacking)} the driver needs")
     n_steps = (n_out - 1) * sub
-    t_steps = np.arange(1, n_steps + 1) * dt
-    u = manoeuvre.evaluate(t_steps)
-    commands = np.column_stack([u["da"], u["dr"], u["de"]])
-    if not np.all(np.isfinite(commands)):
-        raise FlightIDError(f"manoeuvre {manoeuvre.name} gives non-finite deflections")
+    table = np.column_stack([np.asarray(v, dtype=float)[:n_steps] for v in commands.values()])
     getters = [n.get_double_value for n in nodes]
     out = np.empty((n_out, len(names)))
     out[0] = [g() for g in getters]
-    set_da, set_dr, set_de = (n.set_double_value for n in cmd_nodes)
+    setters = [n.set_double_value for n in cmd_nodes]
     if gust_ned is not None:
         gust_fps = gust_ned / FT
-        set_gust = [pm.get_node(f"atmosphere/gust-{a}-fps", False).set_double_value for a in ("north", "east", "down")]
+        setters += [pm.get_node(f"atmosphere/gust-{a}-fps", False).set_double_value for a in ("north", "east", "down")]
+        table = np.column_stack([table, gust_fps[:n_steps]])
+    pairs = list(enumerate(setters))
     run = fdm.run
     k = 1
     for j in range(n_steps):
-        c = commands[j]
-        set_da(c[0])
-        set_dr(c[1])
-        set_de(c[2])
-        if gust_ned is not None:
-            for setter, g in zip(set_gust, gust_fps[j]):
-                setter(g)
+        row = table[j]
+        for i, setter in pairs:
+            setter(row[i])
         if not run():
-            raise FlightIDError(f"JSBSim stopped at t = {t_steps[j]:.2f} s flying {manoeuvre.name}")
+            raise FlightIDError(f"JSBSim stopped at t = {(j + 1) / (rate_hz * sub):.2f} s flying {name}")
         if (j + 1) % sub == 0:
             out[k] = [g() for g in getters]
             k += 1

@@ -11,6 +11,7 @@ import os
 import sys
 import tempfile
 import threading
+from pathlib import Path
 
 from ..errors import FlightIDError
 from ..units import FT
@@ -57,17 +58,24 @@ def _quiet(box: list):
                 box.append(tmp.read().decode("utf-8", "replace") + py_out.getvalue())
 
 
-def new_fdm(dt: float, chatter: list):
+def new_fdm(dt: float, chatter: list, aircraft: Path | None = None):
+    """A quiet JSBSim instance with an aircraft loaded, time step ``dt``. ``aircraft``: the
+    aircraft folder (holding ``NAME.xml``; its engines in ``NAME/Engines`` or, in a stock JSBSim
+    root's layout ``ROOT/aircraft/NAME``, in ``ROOT/engine``); None: the package's own ATTAS."""
     import jsbsim  # deferred: loading JSBSim's C++ library is slow, and only a flight needs it
 
-    root = aircraft_root()
+    folder = aircraft_root() / MODEL if aircraft is None else Path(aircraft).resolve()
+    root, name = folder.parent, folder.name
+    engine = root.parent / "engine" if root.name == "aircraft" and (root.parent / "engine").is_dir() \
+        else folder / "Engines"
+    systems = root.parent / "systems" if root.name == "aircraft" and (root.parent / "systems").is_dir() else folder
     old = os.environ.get("JSBSIM_DEBUG")
     os.environ["JSBSIM_DEBUG"] = "0"  # no banner from the constructor
     try:
         with _quiet(chatter):
             fdm = jsbsim.FGFDMExec(str(root), None)
             fdm.set_debug_level(0)
-            ok = fdm.load_model_with_paths(MODEL, ".", f"{MODEL}/Engines", MODEL, True)
+            ok = fdm.load_model_with_paths(name, str(root), str(engine), str(systems), True)
     finally:
         if old is None:
             os.environ.pop("JSBSIM_DEBUG", None)
@@ -75,7 +83,7 @@ def new_fdm(dt: float, chatter: list):
             os.environ["JSBSIM_DEBUG"] = old
     if not ok:
         said = " ".join(chatter[-1].split())[:200] if chatter else ""
-        raise FlightIDError(f"JSBSim could not load {root / MODEL / (MODEL + '.xml')}: {said or 'no reason given'}")
+        raise FlightIDError(f"JSBSim could not load {folder / (name + '.xml')}: {said or 'no reason given'}")
     fdm.set_dt(dt)
     return fdm
 
@@ -101,12 +109,15 @@ def _trim_reason(text: str) -> str:
     return lines[-1][:120] if lines else "JSBSim's trim did not converge"
 
 
-def trim_level_flight(fdm, speed_kts: float, altitude_ft: float) -> None:
+def trim_level_flight(fdm, speed_kts: float, altitude_ft: float, gamma_deg: float = 0.0) -> None:
+    """JSBSim's full trim (all six accelerations) wings level at ``speed_kts`` EAS and
+    ``altitude_ft``, climbing at the flight-path angle ``gamma_deg`` (0: level flight); a
+    condition it cannot trim at is a one-line FlightIDError saying which balance failed."""
     import jsbsim  # deferred: loading JSBSim's C++ library is slow, and only a flight needs it
 
     # Order matters: the position first (setting it re-derives the airspeed), the speed last.
     ic = {"ic/lat-geod-deg": 0.0, "ic/long-gc-deg": 0.0, "ic/psi-true-deg": 0.0, "ic/phi-deg": 0.0,
-          "ic/gamma-deg": 0.0, "ic/beta-deg": 0.0, "ic/terrain-elevation-ft": 0.0,
+          "ic/gamma-deg": gamma_deg, "ic/beta-deg": 0.0, "ic/terrain-elevation-ft": 0.0,
           "ic/h-sl-ft": altitude_ft, "ic/ve-kts": speed_kts}
     for k, v in ic.items():
         fdm[k] = v
@@ -117,7 +128,7 @@ def trim_level_flight(fdm, speed_kts: float, altitude_ft: float) -> None:
     fdm["gear/gear-cmd-norm"] = 0.0
     fdm["gear/gear-pos-norm"] = 0.0
     chatter: list = []
-    where = f"trim failed at {speed_kts:g} kn, {altitude_ft:g} ft"
+    where = f"trim failed at {speed_kts:g} kn, {altitude_ft:g} ft" + (f", gamma {gamma_deg:.2f} deg" if gamma_deg else "")
     try:
         with _quiet(chatter):
             fdm.run_ic()
