@@ -90,12 +90,12 @@ def _add_design_inputs(sub) -> None:
 
 def _add_import(sub) -> None:
     p = sub.add_parser("import", help="convert a flight record from another format into the contract",
-                       description="Import real flight data: an ATTAS .mat record, or a CSV, MATLAB .mat "
+                       description="Import real flight data: an ATTAS .mat or .asc record, or a CSV, MATLAB .mat "
                                    "(one vector per channel, or a struct of them; v7 or older) or Parquet file "
                                    "with a column map.")
     p.add_argument("file", help="input file")
     p.add_argument("--format", choices=("attas", "csv", "mat", "parquet"), default=None,
-                   help="input format (default: by content and extension; a .mat without --map is ATTAS)")
+                   help="input format (default: by content and extension; a .mat without --map and an .asc are ATTAS)")
     p.add_argument("--map", default=None, metavar="FILE.json",
                    help="csv, mat, parquet: column map (channels, units, aircraft, sensors, engines)")
     p.add_argument("--start", type=float, default=None, metavar="T0", help="window start, s")

@@ -448,3 +448,76 @@ def test_a_folder_is_no_input(tmp_path):
         with pytest.raises(FlightIDError) as e:
             import_file(tmp_path, format=fmt, column_map=None if fmt != "mat" else {"columns": {"t": "T"}, "aircraft": "ATTAS"})
         assert str(e.value) == f"cannot read {tmp_path}: Is a directory"
+
+
+@needs_attas
+def test_attas_stall_text_with_and_without_header(tmp_path, cli):
+    """fAttas_qst01.asc: the 45 columns in the .mat units but HQNH m and PSTAT Pa; the header file
+    gives the same record (its names checked; its angles and rates, which its header calls
+    degrees, found in radians by the kinematics)."""
+    plain, header = ATTAS_DIR / "fAttas_qst01.asc", ATTAS_DIR / "fAttas_qst01_withHeader.asc"
+    raw = np.loadtxt(plain)
+    (rec,) = import_file(plain)
+    assert len(rec) == 3001 and rec.t[-1] == pytest.approx(120.0)
+    d2r = np.pi / 180
+    assert np.allclose(rec["alpha"], raw[:, 12] * d2r) and np.allclose(rec["q"], raw[:, 7] * d2r)
+    assert np.allclose(rec["h"], raw[:, 15])  # metres already
+    assert 5000 < rec["h"].min() and rec["h"].max() < 5500
+    assert np.allclose(rec["de"], raw[:, 21] * d2r) and np.allclose(rec["thrust"], raw[:, 36] + raw[:, 37])
+    (hrec,) = import_file(header)
+    for ch in ("alpha", "q", "theta", "de", "h", "V", "az", "thrust"):
+        assert np.allclose(hrec[ch], rec[ch], rtol=1e-6, atol=1e-9), ch
+    assert "radians" in hrec.meta["import"]["conversions"]
+    r = cli("import", plain, "-o", tmp_path / "qst")
+    assert r.returncode == 0, r.stderr
+    assert len(FlightRecord.read(tmp_path / "qst.csv")) == 3001
+
+
+def _asc_lines(n=60, names=None, units=None):
+    """A small synthetic ATTAS text file: a level flight at 5 deg alpha (degrees, .mat units)."""
+    from flightid.importers.attas_text import ATTAS_COLUMNS, MAT_UNITS
+
+    m = np.zeros((n, len(ATTAS_COLUMNS)))
+    col = {c: i for i, c in enumerate(ATTAS_COLUMNS)}
+    m[:, col["T"]] = 0.04 * np.arange(n)
+    m[:, col["VTASCG"]], m[:, col["RHO"]], m[:, col["AZCG"]] = 90.0, 0.74, -9.81
+    m[:, col["ALCG"]] = m[:, col["THE"]] = 5.0
+    m[:, col["HQNH"]] = 5000.0
+    head = []
+    if names is not None or units is not None:
+        names = names or list(ATTAS_COLUMNS)
+        units = units or [u.upper().replace("^", "") for u in MAT_UNITS]
+        head = ["Data file: synthetic", "44 Variables plus time", "", " ".join(names), " ".join(units)]
+    return head + [" ".join(f"{v:.7e}" for v in row) for row in m]
+
+
+def test_attas_text_header_checked_and_errors(tmp_path, cli):
+    from flightid.importers.attas_text import ATTAS_COLUMNS, MAT_UNITS
+
+    path = tmp_path / "s.asc"
+    path.write_text("\n".join(_asc_lines()))
+    (rec,) = import_file(path)
+    assert rec["h"][0] == pytest.approx(5000.0) and rec["alpha"][0] == pytest.approx(np.radians(5.0))
+    units = [u.upper().replace("^", "") for u in MAT_UNITS]  # HQNH in FT, PSTAT in HPA as in the .mat files
+    path.write_text("\n".join(_asc_lines(units=units)))
+    (rec,) = import_file(path)
+    assert rec["h"][0] == pytest.approx(5000.0 * 0.3048)
+    names = list(ATTAS_COLUMNS)
+    names[12], names[13] = names[13], names[12]
+    path.write_text("\n".join(_asc_lines(names=names)))
+    with pytest.raises(FlightIDError, match="header column 13 is 'BECG', expected 'ALCG'"):
+        import_file(path)
+    bad = list(units)
+    bad[14] = "DEG"
+    path.write_text("\n".join(_asc_lines(units=bad)))
+    with pytest.raises(FlightIDError, match=r"column 15 \(VTASCG\) has the unit 'DEG', expected a speed"):
+        import_file(path)
+    lines = _asc_lines()
+    lines[7] = lines[7].rsplit(" ", 1)[0]
+    path.write_text("\n".join(lines))
+    r = cli("import", path, "-o", tmp_path / "out")
+    assert r.returncode == 2 and "a data line has 44 columns, expected 45" in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1
+    path.write_text("Data file: x\nno numbers here\n")
+    r = cli("import", path, "-o", tmp_path / "out")
+    assert r.returncode == 2 and "no line of numbers" in r.stderr

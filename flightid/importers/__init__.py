@@ -1,4 +1,4 @@
-"""Import of real flight data into the data contract: ATTAS ``.mat`` records, and any CSV,
+"""Import of real flight data into the data contract: ATTAS ``.mat`` and ``.asc`` records, and any CSV,
 MATLAB ``.mat`` (named vectors or a struct of them) or Parquet file through a column map
 (:mod:`.column_map`, reading by :mod:`.sources`). A file that holds several manoeuvres joined
 together (a jump in the time channel) becomes one record per manoeuvre. The input file is
@@ -17,7 +17,7 @@ from .attas import read_attas
 from .column_map import read_mapped
 from .sources import SOURCES, source_kind
 
-#: "attas": the ATTAS 45-channel .mat; the others are read through a column map.
+#: "attas": the ATTAS 45-channel .mat or .asc; the others are read through a column map.
 FORMATS = ("attas",) + SOURCES
 
 
@@ -55,9 +55,9 @@ def import_file(path, format: str | None = None, column_map=None, start: float |
                 end: float | None = None) -> list[FlightRecord]:
     """Read a flight-data file into contract records, one per manoeuvre.
 
-    ``format``: "attas" (a 45-channel ``.mat``), or "csv", "mat", "parquet" read through
+    ``format``: "attas" (a 45-channel ``.mat`` or ``.asc`` text file), or "csv", "mat", "parquet" read through
     ``column_map`` (a JSON file or dict); when None, by the file's content and extension, a
-    ``.mat`` without a column map being an ATTAS record. ``start``/``end`` (s, the file's
+    ``.mat`` without a column map and an ``.asc`` file being ATTAS records. ``start``/``end`` (s, the file's
     time) cut a window first.
     """
     path = Path(path)
@@ -65,7 +65,7 @@ def import_file(path, format: str | None = None, column_map=None, start: float |
     if not path.exists():
         raise FlightIDError(f"input file not found: {path}")
     if format is None:
-        format = source_kind(path)
+        format = "attas" if path.suffix.lower() == ".asc" else source_kind(path)
         if format is None:
             raise FlightIDError(f"{path.name}: cannot tell the format from the extension or content; give --format "
                                 f"({', '.join(FORMATS)})")

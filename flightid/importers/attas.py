@@ -1,5 +1,7 @@
 """Import of the DLR ATTAS 45-channel flight records (Jategaonkar, *Flight Vehicle System
-Identification*, supplementary data) into the data contract.
+Identification*, supplementary data) into the data contract: the ``.mat`` files (one array) and
+the ``.asc`` text files of the quasi-steady stall (the same 45 columns, whitespace-separated,
+with or without a header naming them and their units, :mod:`.attas_text`).
 
 Units to SI and radians; aileron da = (DAIL_R - DAIL_L) / 2 and rudder dr = DRUD, whose signs
 agree with the contract (checked on fAttasAilRud1: the roll acceleration answers da with
@@ -24,16 +26,9 @@ from ..aircraft import ATTAS, ATTAS_GEOMETRY
 from ..errors import FlightIDError
 from ..records import FlightRecord
 from ..units import DEG, FT
+from ..records.kinematic_units import diagnose
+from .attas_text import ATTAS_COLUMNS, is_attas_text, read_attas_text
 from .sources import load_mat
-
-#: The 45 columns of an ATTAS record, in order (1-based numbering in the source's README).
-ATTAS_COLUMNS = (
-    "T", "AXCG", "AYCG", "AZCG", "AYCKP", "AZCKP", "PRGX", "QRGY", "RRGZ", "PHI", "THE", "PSI", "ALCG",
-    "BECG", "VTASCG", "HQNH", "PDOT", "QDOT", "RDOT", "HRADIO", "VCAS", "DELV", "IHTRM", "N1T1L", "N1T2R",
-    "DLC_L", "DLC_R", "DAIL_L", "DAIL_R", "DRUD", "MACH", "SAT", "PSTAT", "RHO", "PHLAT", "LALON", "FN_L",
-    "FN_R", "FUELUS", "BEDOT", "FW", "ALDOT", "FLAP", "DSPL_L", "DSPL_R",
-)
-
 
 #: Contract channel -> (function of the named columns), all in SI units and radians.
 CHANNEL_MAP = {
@@ -93,9 +88,19 @@ def _load_matrix(path: Path) -> np.ndarray:
 
 
 def read_attas(path: str | Path) -> FlightRecord:
-    """The whole file as one record (not yet split at time jumps, not validated)."""
+    """The whole file (``.mat``, or ``.asc`` text) as one record (not yet split at time jumps,
+    not validated)."""
     path = Path(path)
-    mat = _load_matrix(path)
+    if not is_attas_text(path):
+        return attas_record(_load_matrix(path), path, "")
+    records = [attas_record(mat, path, note) for mat, note in read_attas_text(path)]
+    # the first reading the kinematics accept; none: the first, which validation then refuses by name
+    return next((r for r in records if not diagnose(r.data).refuses), records[0])
+
+
+def attas_record(mat: np.ndarray, path: Path, note: str) -> FlightRecord:
+    """The record of a (samples, 45) array in the ``.mat`` files' units; ``note`` says how a
+    text file's columns were brought to those units."""
     cols = {name: mat[:, i] for i, name in enumerate(ATTAS_COLUMNS)}
     data = pd.DataFrame({ch: np.asarray(f(cols), dtype=float) for ch, f in CHANNEL_MAP.items()})
     aircraft = ATTAS.to_dict()
@@ -112,7 +117,7 @@ def read_attas(path: str | Path) -> FlightRecord:
         "import": {"file": str(path), "format": "attas",
                    "conversions": "deg -> rad, deg/s -> rad/s, deg/s^2 -> rad/s^2, HQNH ft -> h m; "
                                   "da = (DAIL_R - DAIL_L)/2, dr = DRUD, de = DELV; mach = MACH; "
-                                  "thrust = FN_L + FN_R (N)",
+                                  "thrust = FN_L + FN_R (N)" + (f"; {note}" if note else ""),
                    "sensor_assumption": CG_ASSUMPTION},
     }
     return FlightRecord(data, meta, path.stem)
