@@ -17,7 +17,7 @@ from importlib import import_module
 
 from .aircraft import ATTAS, AircraftConstants, get_aircraft
 from .errors import FlightIDError
-from .records import PARAMETERS, Estimate, FlightRecord
+from .records import LATERAL_PARAMETERS, Estimate, FlightRecord
 
 __version__ = "0.1.0"
 #: class name -> module, for the lazy imports below
@@ -28,7 +28,7 @@ _LAZY = {"LeastSquares": ".estimators", "OutputError": ".estimators", "FilterErr
          "repeatability": ".report.repeatability"}
 __all__ = ["ATTAS", "AircraftConstants", "Estimate", "FilterError", "FlightIDError",
            "FlightPathReconstruction", "FlightRecord", "FrequencyEquationError", "FrequencyOutputError",
-           "LeastSquares", "OutputError", "OutputErrorDelta", "PARAMETERS", "PaperDelta", "RefinedDelta", "get_aircraft",
+           "LeastSquares", "OutputError", "OutputErrorDelta", "LATERAL_PARAMETERS", "PaperDelta", "RefinedDelta", "get_aircraft",
            "repeatability", "validate", "__version__"]
 
 

@@ -19,7 +19,7 @@ from .units import G0
 from .errors import FlightIDError
 from .excitation import AXES
 from .kinematics import angular_accelerations, rates, smooth_derivative, thrust_line, transfer_to_cg
-from .records import COEFFICIENTS, LONGITUDINAL_COEFFICIENTS, STAGE_CHANNELS, FlightRecord
+from .records import LATERAL_COEFFICIENTS, LONGITUDINAL_COEFFICIENTS, STAGE_CHANNELS, FlightRecord
 
 #: Regressor columns: the contract's derivative names (p means p s/V, r means r s/V) and the
 #: optional extras the paper adds for real data.
@@ -30,7 +30,7 @@ LONGITUDINAL_REGRESSOR_COLUMNS = ("alpha", "alpha2", "q", "de")
 
 #: Channels each axis's coefficients need (qbar, or rho, besides).
 COEFFICIENT_CHANNELS = {"lateral": ("V", "p", "r", "ay"), "longitudinal": STAGE_CHANNELS["longitudinal coefficients"][1:]}
-AXIS_COEFFICIENTS = {"lateral": COEFFICIENTS, "longitudinal": LONGITUDINAL_COEFFICIENTS}
+AXIS_COEFFICIENTS = {"lateral": LATERAL_COEFFICIENTS, "longitudinal": LONGITUDINAL_COEFFICIENTS}
 
 
 def coefficient_axes(record: FlightRecord, axis: str | None = None) -> tuple[str, ...]:

@@ -17,7 +17,7 @@ from flightid.campaign import Campaign, build_table, execute_run, read_results, 
 from flightid.cli import main
 from flightid.errors import FlightIDError
 from flightid.manoeuvres import preset
-from flightid.records import PARAMETERS
+from flightid.records import LATERAL_PARAMETERS
 from flightid.simulation import simulate
 
 distributed = pytest.importorskip("distributed")
@@ -112,8 +112,8 @@ def test_run_is_pure_and_matches_a_direct_estimate(tmp_path):
     est = make_estimator("ls").fit(simulate(preset("case5"), "lateral", noise_pct=1.0, seed=3))
     rows = {r["parameter"]: r for r in a["estimates"][0]["rows"]}
     truth = attas_derivatives(160.0)
-    assert list(rows) == list(PARAMETERS)
-    for p in PARAMETERS:
+    assert list(rows) == list(LATERAL_PARAMETERS)
+    for p in LATERAL_PARAMETERS:
         assert rows[p]["estimate"] == est.value(p) and rows[p]["std"] == est.std(p)
         assert rows[p]["truth"] == truth[p]
         assert rows[p]["error"] == pytest.approx(est.value(p) - truth[p], abs=1e-15)
@@ -242,7 +242,7 @@ method = "ls"
 
     est = make_estimator("ls").fit(FlightRecord.read(tmp_path / "flights" / "f2.csv"))
     full = t[(t["record"].str.endswith("f2.csv")) & (t["window_end"] == 20.0)].set_index("parameter")
-    for p in PARAMETERS:
+    for p in LATERAL_PARAMETERS:
         assert full.loc[p, "estimate"] == est.value(p)
         assert full.loc[p, "truth"] == rec.meta["truth"][p]
     short = t[t["window_end"] == 12.0]
@@ -319,7 +319,7 @@ def test_fleet_reduction_reconstructs_each_flight_first(tmp_path, scheduler):
     raw = make_estimator("ls").fit(FlightRecord.read(tmp_path / "flights" / "f1.csv"))
     from flightid.aircraft import ATTAS_REFERENCE_DERIVATIVES
 
-    for p in PARAMETERS:
+    for p in LATERAL_PARAMETERS:
         assert rows.loc[p, "estimate"] == ls_run.value(p) and rows.loc[p, "truth"] == truth[p]
         assert rows.loc[p, "reference"] == ATTAS_REFERENCE_DERIVATIVES[160.0][p]
     for p in ("Cy_r", "Cl_r", "Cn_p", "Cn_r"):  # the rate derivatives the sensor errors spoil most

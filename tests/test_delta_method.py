@@ -12,11 +12,11 @@ from flightid.estimators.delta_readout import local_curve, trimmed_statistics
 from flightid.estimators.delta_refined import RefinedDelta
 from flightid.statistics import white_noise_std
 from flightid.manoeuvres import preset
-from flightid.records import FlightRecord, PARAMETERS
+from flightid.records import LATERAL_PARAMETERS, FlightRecord
 from flightid.simulation.lateral import simulate_lateral
 
 STRONG = ("Cl_p", "Cl_beta", "Cl_da", "Cn_r", "Cn_beta", "Cn_dr", "Cy_beta")
-SLOPES = [p for p in PARAMETERS if not p.endswith("_0")]
+SLOPES = [p for p in LATERAL_PARAMETERS if not p.endswith("_0")]
 
 
 def test_trimmed_statistics_drop_a_quarter_at_each_end():
@@ -85,7 +85,7 @@ def test_paper_mode_same_seed_same_numbers(case5_record):
 def test_refined_mode_noiseless_case5_within_one_percent(case5_record):
     est = RefinedDelta(ensemble=3).fit(case5_record)
     truth = case5_record.meta["truth"]
-    for p in PARAMETERS:
+    for p in LATERAL_PARAMETERS:
         assert abs(est.value(p) - truth[p]) <= max(0.01 * abs(truth[p]), 0.002), (p, est.value(p), truth[p])
     assert est.diagnostics["regressor_smoothing"][0]["p"]["smoothed"] is False  # clean data untouched
 
@@ -96,7 +96,7 @@ def test_refined_mode_independent_simulator_record(independent_files):
     rec = FlightRecord.read(str(independent_files) + ".csv")
     est = RefinedDelta(ensemble=3).fit(rec)
     truth = rec.meta["truth"]
-    for p in PARAMETERS:
+    for p in LATERAL_PARAMETERS:
         assert abs(est.value(p) - truth[p]) <= max(0.01 * abs(truth[p]), 0.002), (p, est.value(p), truth[p])
     assert est.value("Cl_0") == pytest.approx(truth["Cl_0"], abs=2e-4)
 
@@ -141,7 +141,7 @@ def test_extra_inputs_reported_in_diagnostics(case5_record):
     est = RefinedDelta(ensemble=1, extra_inputs={"Cn": ("betadot",)}).fit(case5_record)
     assert "Cn_betadot" in est.diagnostics["extra_parameters"]
     assert "Cl_betadot" not in est.diagnostics["extra_parameters"]
-    assert set(est.parameters) == set(PARAMETERS)
+    assert set(est.parameters) == set(LATERAL_PARAMETERS)
 
 
 def test_bad_options_and_records(case5_record):
@@ -325,8 +325,8 @@ def test_cli_max_iterations(case5_record, tmp_path, capsys):
 def test_refined_std_is_the_spread_of_the_stored_bootstrap_members(case5_record):
     est = RefinedDelta(ensemble=3).fit(case5_record.window(0, 10))
     members = est.diagnostics["bootstrap"]["members"]
-    assert set(members) == set(PARAMETERS)
-    for p in PARAMETERS:
+    assert set(members) == set(LATERAL_PARAMETERS)
+    for p in LATERAL_PARAMETERS:
         assert len(members[p]) == 3 and est.std(p) == pytest.approx(np.std(members[p], ddof=1), rel=1e-12)
     assert "bootstrap" not in RefinedDelta(ensemble=1).fit(case5_record.window(0, 10)).diagnostics
 
@@ -400,7 +400,7 @@ def test_refined_mode_both_axes_on_the_combined_manoeuvre():
     rec = simulate_jsbsim(preset("combined"), 180.0)
     truth = rec.meta["truth"]
     est = RefinedDelta().fit(rec)
-    assert set(est.parameters) == set(PARAMETERS) | set(LONGITUDINAL_PARAMETERS)
+    assert set(est.parameters) == set(LATERAL_PARAMETERS) | set(LONGITUDINAL_PARAMETERS)
     assert set(est.fit) == {"Cy", "Cl", "Cn", "CL", "CD", "Cm"}
     for k in LONGITUDINAL_PARAMETERS:
         assert est.value(k) == pytest.approx(truth[k], rel=1e-3), k

@@ -14,7 +14,7 @@ from flightid import (Estimate, FilterError, FlightIDError, FlightPathReconstruc
                       RefinedDelta)
 from flightid.estimators import REGISTRY, make_estimator
 from flightid.manoeuvres import preset
-from flightid.records import COEFFICIENTS, PARAMETERS, FlightRecord
+from flightid.records import LATERAL_COEFFICIENTS, LATERAL_PARAMETERS, FlightRecord
 from flightid.simulation.lateral import simulate_lateral
 
 #: method -> (class, options given); each is given a tuple, which must stay a tuple
@@ -41,13 +41,13 @@ def test_every_method_returns_the_one_result_type(method, stored_record):
     est = estimator.fit(stored_record)
     wall = time.perf_counter() - before
     assert type(est) is Estimate and est.method == method == estimator.method
-    assert set(est.parameters) == set(PARAMETERS)
+    assert set(est.parameters) == set(LATERAL_PARAMETERS)
     assert isinstance(est.timing_s, float) and 0 < est.timing_s <= wall
     assert isinstance(est.warnings, list) and all(isinstance(w, str) and "\n" not in w for w in est.warnings)
     assert "warnings" not in est.diagnostics and "timing_s" not in est.diagnostics and "fit" not in est.diagnostics
     # fit statistics keyed by coefficient, for every method; noiseless data: the model explains them
-    assert set(est.fit) == set(COEFFICIENTS)
-    for c in COEFFICIENTS:
+    assert set(est.fit) == set(LATERAL_COEFFICIENTS)
+    for c in LATERAL_COEFFICIENTS:
         assert math.isfinite(est.fit[c]["R2"]) and est.fit[c]["R2"] > 0.9999, (c, est.fit[c])
         assert {"residual_std", "lag1_autocorrelation", "durbin_watson", "max_abs_residual"} <= set(est.fit[c])
     assert est.record == "case5" and est.record_path == str(stored_record.path)
@@ -69,7 +69,7 @@ def test_oem_fit_is_the_coefficient_model_and_outputs_fit_is_separate(stored_rec
 
     est = OutputError().fit(stored_record)
     X, Y = regressor_table(stored_record), coefficient_table(stored_record)
-    for c in COEFFICIENTS:
+    for c in LATERAL_COEFFICIENTS:
         model = est.value(f"{c}_0") + sum(est.value(f"{c}_{x}") * X[x].to_numpy() for x in X.columns)
         res = Y[c].to_numpy() - model
         assert est.fit[c]["residual_std"] == pytest.approx(np.sqrt(np.mean(res ** 2)), rel=1e-9)

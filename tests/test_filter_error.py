@@ -16,7 +16,7 @@ from flightid import FilterError
 from flightid.errors import FlightIDError
 from flightid.estimators import make_estimator
 from flightid.estimators.output_error import OutputError
-from flightid.records import LONGITUDINAL_PARAMETERS, PARAMETERS
+from flightid.records import LATERAL_PARAMETERS, LONGITUDINAL_PARAMETERS
 from flightid.sensors import add_noise
 from flightid.simulation.independent.lateral import default_aircraft, default_derivatives, dryden_gust, independent_record, multistep
 
@@ -30,7 +30,7 @@ def jet_record(gust=None, duration=20.0, seed=1):
 
 
 def error_in_std(est, truth) -> dict:
-    return {p: (est.value(p) - truth[p]) / est.std(p) for p in PARAMETERS}
+    return {p: (est.value(p) - truth[p]) / est.std(p) for p in LATERAL_PARAMETERS}
 
 
 @pytest.fixture(scope="module")
@@ -66,7 +66,7 @@ def test_fem_recovers_the_derivatives_where_oem_is_biased(gusty):
     truth = rec.meta["truth"]
     oem_err, fem_err = error_in_std(oem, truth), error_in_std(fem, truth)
     plain = oem.diagnostics["cramer_rao_std"]
-    oem_plain = {p: (oem.value(p) - truth[p]) / plain[p] for p in PARAMETERS}
+    oem_plain = {p: (oem.value(p) - truth[p]) / plain[p] for p in LATERAL_PARAMETERS}
     # oem's errors are far beyond its plain Cramer-Rao bounds; its coloured-residual correction
     # (the residuals' auto- and cross-covariances) widens them towards honesty, not all the way
     assert max(abs(v) for v in oem_plain.values()) > 3.0, oem_plain
@@ -88,7 +88,7 @@ def test_fem_recovers_the_derivatives_where_oem_is_biased(gusty):
 def test_zero_process_noise_is_output_error():
     rec = jet_record(None, duration=15.0, seed=2)
     oem, fem = OutputError().fit(rec), FilterError(process_noise="zero").fit(rec)
-    for p in PARAMETERS:
+    for p in LATERAL_PARAMETERS:
         assert fem.value(p) == pytest.approx(oem.value(p), rel=1e-3, abs=1e-9), p
         assert fem.std(p) == pytest.approx(oem.std(p), rel=1e-3), p
     assert fem.diagnostics["process_noise"]["F"] == {"v": 0.0, "p": 0.0, "r": 0.0, "phi": 0.0}
@@ -106,7 +106,7 @@ def test_calm_air_fem_with_estimated_noise_is_output_error(cl_beta):
     rec = add_noise(independent_record(default_aircraft(), der, lambda t: (AILERON(t), RUDDER(t)), duration=15.0),
                     2.0, 2)
     oem, fem = OutputError().fit(rec), FilterError().fit(rec)
-    for p in PARAMETERS:
+    for p in LATERAL_PARAMETERS:
         assert fem.value(p) == pytest.approx(oem.value(p), rel=1e-3), p
         assert fem.std(p) == pytest.approx(oem.std(p), rel=1e-3), p
     test = fem.diagnostics["process_noise"]["test"]

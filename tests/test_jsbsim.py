@@ -15,7 +15,7 @@ from flightid.aircraft import ATTAS, ATTAS_REFERENCE_DERIVATIVES, attas_derivati
 from flightid.atmosphere import true_airspeed
 from flightid.errors import FlightIDError
 from flightid.manoeuvres import preset, replay
-from flightid.records import CHANNELS, LONGITUDINAL_MODELS, LONGITUDINAL_PARAMETERS, PARAMETERS, FlightRecord
+from flightid.records import CHANNELS, LATERAL_PARAMETERS, LONGITUDINAL_MODELS, LONGITUDINAL_PARAMETERS, FlightRecord
 from flightid.simulation import jsbsim as J
 from flightid.units import KT
 
@@ -30,7 +30,7 @@ ENGINES = {"thrust_position": [-1.343, 0.0, -0.652], "thrust_inclination": 0.0}
 
 
 def lateral(truth: dict) -> dict:
-    return {k: truth[k] for k in PARAMETERS}
+    return {k: truth[k] for k in LATERAL_PARAMETERS}
 
 
 @pytest.fixture(scope="module")
@@ -63,18 +63,18 @@ def test_constants_from_xml_are_the_attas_and_what_jsbsim_flies():
 def test_truth_tables_are_the_papers_values():
     for kts, ref in ATTAS_REFERENCE_DERIVATIVES.items():
         assert lateral(J.truth_derivatives(kts)) == ref
-    assert list(J.truth_derivatives(160.0)) == list(PARAMETERS + LONGITUDINAL_PARAMETERS)
+    assert list(J.truth_derivatives(160.0)) == list(LATERAL_PARAMETERS + LONGITUDINAL_PARAMETERS)
     for kts in (120.0, 160.0, 205.0, 300.0):  # the longitudinal design does not change with speed
         assert {k: J.truth_derivatives(kts)[k] for k in LONGITUDINAL_PARAMETERS} == LONGITUDINAL_160
     # between and beyond the table points: linear, then constant, as the 3-DOF model's
     for kts in (130.0, 205.0, 300.0):
         t = J.truth_derivatives(kts)
         ref = attas_derivatives(kts)
-        assert all(t[k] == pytest.approx(ref[k], abs=1e-12) for k in PARAMETERS)
+        assert all(t[k] == pytest.approx(ref[k], abs=1e-12) for k in LATERAL_PARAMETERS)
     # and the running model evaluates exactly those tables
     fdm = trimmed_fdm(205.0)
     t = J.truth_derivatives(205.0)
-    for k in PARAMETERS + LONGITUDINAL_PARAMETERS:
+    for k in LATERAL_PARAMETERS + LONGITUDINAL_PARAMETERS:
         assert fdm[f"aero/derivatives/{k}"] == pytest.approx(t[k], abs=1e-12), k
 
 
@@ -201,7 +201,7 @@ def test_record_channels_and_sidecar(case5):
     # banked aircraft sinks; the spread's ends are the tables at the ends of that range
     lo, hi = m["condition"]["speed_range_kts"]
     assert 159.99 < lo <= 160.0 and 160.3 < hi < 161.0
-    for k in PARAMETERS:
+    for k in LATERAL_PARAMETERS:
         a, b = sorted((attas_derivatives(lo)[k], attas_derivatives(hi)[k]))
         assert m["truth_spread"][k] == [pytest.approx(a, abs=1e-12), pytest.approx(b, abs=1e-12)], k
         assert a - 1e-12 <= m["truth"][k] <= b + 1e-12, k
@@ -269,7 +269,7 @@ def independent_fit(rec: FlightRecord) -> dict:
 
 
 def assert_recovers(est: dict, truth: dict, strong_rel: float, weak_abs: float):
-    for k in PARAMETERS:
+    for k in LATERAL_PARAMETERS:
         if k in STRONG:
             assert est[k] == pytest.approx(truth[k], rel=strong_rel), k
         else:

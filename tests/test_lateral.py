@@ -12,7 +12,7 @@ from scipy.linalg import logm
 from flightid.aircraft import ATTAS, AircraftConstants, attas_derivatives
 from flightid.errors import FlightIDError
 from flightid.manoeuvres import DEG, Manoeuvre, Signal, preset
-from flightid.records import CHANNELS, PARAMETERS
+from flightid.records import CHANNELS, LATERAL_PARAMETERS
 from flightid.simulation.lateral import simulate_lateral
 
 G = 9.80665
@@ -134,7 +134,7 @@ def test_roll_subsidence_after_aileron_step():
     tau = -Ix V / (qbar S s^2 Cl_p). Over 4 s (8.5 tau) the airspeed, which grows with the
     sideslip the bank angle builds, changes by < 0.1 %: hence the 1e-3 tolerance."""
     ac = AircraftConstants("roll-only", mass=17631.0, Ix=1.33367e5, Iy=2.5e5, Iz=3.6e5, Ixz=0.0, S=64.0, s=10.75)
-    der = {k: 0.0 for k in PARAMETERS}
+    der = {k: 0.0 for k in LATERAL_PARAMETERS}
     der.update(Cl_p=-0.978, Cl_da=-0.247)
     step_t, amp = 1.0, 1.0 * DEG
     man = Manoeuvre(Signal(lambda t: amp * (t >= step_t), np.inf, "step"), duration=5.0, name="roll step")
@@ -201,7 +201,7 @@ def test_record_has_every_lateral_channel_and_truth(case5_record):
                "az", "da", "dr", "de", "rho", "qbar", "h"):
         assert ch in rec.data, ch
     assert set(rec.data.columns) <= set(CHANNELS)
-    assert set(rec.meta["truth"]) == set(PARAMETERS)
+    assert set(rec.meta["truth"]) == set(LATERAL_PARAMETERS)
     assert rec.meta["truth"]["Cl_p"] == -0.978
     assert rec.dt == pytest.approx(0.04)
     assert rec.t[-1] == pytest.approx(20.0)

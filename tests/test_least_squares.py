@@ -14,7 +14,7 @@ from conftest import ACCEL_POSITION, MOMENT_REFERENCE, independent_inputs
 from flightid.estimators import make_estimator
 from flightid.estimators.least_squares import LeastSquares
 from flightid.manoeuvres import preset
-from flightid.records import PARAMETERS, Estimate
+from flightid.records import LATERAL_PARAMETERS, Estimate
 from flightid.sensors import add_noise
 from flightid.simulation.lateral import simulate_lateral
 
@@ -41,7 +41,7 @@ def numpy_equation_error_fit(data: pd.DataFrame, ac: dict) -> dict:
 def assert_close_to_truth(values: dict, truth: dict, rel: float):
     """|estimate - truth| <= rel * |truth|; a zero truth is held to rel times the largest
     derivative of its coefficient."""
-    for k in PARAMETERS:
+    for k in LATERAL_PARAMETERS:
         scale = abs(truth[k]) or max(abs(truth[f"{k[:2]}_{x}"]) for x in TERMS)
         assert abs(values[k] - truth[k]) <= rel * scale, (k, values[k], truth[k])
 
@@ -49,8 +49,8 @@ def assert_close_to_truth(values: dict, truth: dict, rel: float):
 def test_noiseless_case5_recovers_all_18_exactly(case5_record):
     est = LeastSquares().fit(case5_record)
     truth = case5_record.meta["truth"]
-    assert set(est.parameters) == set(PARAMETERS)
-    for k in PARAMETERS:
+    assert set(est.parameters) == set(LATERAL_PARAMETERS)
+    for k in LATERAL_PARAMETERS:
         assert est.value(k) == pytest.approx(truth[k], abs=1e-6), k
         assert est.identifiable(k)
     for c in ("Cy", "Cl", "Cn"):
@@ -165,7 +165,7 @@ def test_cli_estimate_independent_simulator_noiseless_within_0p5_percent(cli, in
     truth = json.loads(independent_files.with_suffix(".json").read_text())["truth"]
     assert all(truth[k] != 0 for k in ("Cy_0", "Cl_0", "Cn_0"))
     assert_close_to_truth(est.values(), truth, rel=5e-3)
-    assert max(abs(est.value(k) / truth[k] - 1) for k in PARAMETERS) < 1e-9  # measured ~1e-13
+    assert max(abs(est.value(k) / truth[k] - 1) for k in LATERAL_PARAMETERS) < 1e-9  # measured ~1e-13
     assert "Cl_p" in res.stdout and "truth" in res.stdout
 
 
@@ -178,9 +178,9 @@ def test_cli_estimate_independent_simulator_2pct_noise_within_3_sigma(cli, indep
     assert res.returncode == 0, res.stderr
     est = Estimate.read(out)
     truth = noisy.meta["truth"]
-    z = {k: (est.value(k) - truth[k]) / est.std(k) for k in PARAMETERS}
+    z = {k: (est.value(k) - truth[k]) / est.std(k) for k in LATERAL_PARAMETERS}
     assert max(abs(v) for v in z.values()) < 3.0, z
-    assert all(est.std(k) > 0 for k in PARAMETERS)
+    assert all(est.std(k) > 0 for k in LATERAL_PARAMETERS)
 
 
 def test_independent_simulator_without_recorded_angular_accelerations():
@@ -208,11 +208,11 @@ def test_flow_vane_ahead_of_the_cg():
         accel_position=ACCEL_POSITION, flow_position=[7.5, 0.0, -0.4], pitch_rate_amplitude=0.01)
     truth = rec.meta["truth"]
     est = LeastSquares().fit(rec)
-    assert max(abs(est.value(k) / truth[k] - 1) for k in PARAMETERS) < 2e-3
+    assert max(abs(est.value(k) / truth[k] - 1) for k in LATERAL_PARAMETERS) < 2e-3
     ignored = rec.copy()
     del ignored.meta["sensors"]["flow_position"]
     bad = LeastSquares().fit(ignored)
-    assert max(abs(bad.value(k) / truth[k] - 1) for k in PARAMETERS) > 0.05
+    assert max(abs(bad.value(k) / truth[k] - 1) for k in LATERAL_PARAMETERS) > 0.05
 
 
 def test_case4_identical_inputs_give_combinations_not_estimates(cli):
@@ -250,8 +250,8 @@ def test_case6_correlated_inputs_are_separable_with_a_warning():
     rec = simulate_lateral(preset("case6"))
     est = LeastSquares().fit(rec)
     truth = rec.meta["truth"]
-    assert all(est.identifiable(k) for k in PARAMETERS)
-    assert all(est.value(k) == pytest.approx(truth[k], abs=1e-8) for k in PARAMETERS)
+    assert all(est.identifiable(k) for k in LATERAL_PARAMETERS)
+    assert all(est.value(k) == pytest.approx(truth[k], abs=1e-8) for k in LATERAL_PARAMETERS)
     assert any("highly correlated" in w and "da" in w for w in est.warnings)
 
 
@@ -259,8 +259,8 @@ def test_several_records_are_fitted_together():
     """Case 1 has no rudder and case 4 moves it with the aileron; together they separate."""
     r1, r4 = simulate_lateral(preset("case1")), simulate_lateral(preset("case4"))
     est = LeastSquares().fit([r1, r4])
-    assert all(est.identifiable(k) for k in PARAMETERS)
-    for k in PARAMETERS:
+    assert all(est.identifiable(k) for k in LATERAL_PARAMETERS)
+    for k in LATERAL_PARAMETERS:
         assert est.value(k) == pytest.approx(r1.meta["truth"][k], abs=1e-9), k
     assert est.record == ["case1", "case4"]
     assert est.diagnostics["samples"] == len(r1) + len(r4)
@@ -272,7 +272,7 @@ def test_estimate_round_trip(case5_record, tmp_path):
     back = Estimate.read(path)
     assert back.values() == pytest.approx(est.values())
     assert back.method == "ls"
-    assert list(back.to_frame().index) == list(PARAMETERS)
+    assert list(back.to_frame().index) == list(LATERAL_PARAMETERS)
 
 
 # ---- the longitudinal axis (CONVENTIONS.md "Longitudinal") ----------------------------------
@@ -323,7 +323,7 @@ def test_both_axes_at_once_on_the_combined_manoeuvre(combined):
     assert est.diagnostics["axis_selection"] == ("axis auto, by the controls each record moves (peak to peak within 10 s, above 0.5 deg and at least 0.5 of the other axis's): "
                                                  "combined: lateral and longitudinal (da moved 4.0 deg, dr moved 4.0 deg; "
                                                  "de moved 3.0 deg)")
-    assert set(est.parameters) == set(PARAMETERS) | set(LONGITUDINAL_PARAMETERS)
+    assert set(est.parameters) == set(LATERAL_PARAMETERS) | set(LONGITUDINAL_PARAMETERS)
     assert set(est.fit) == {"Cy", "Cl", "Cn", "CL", "CD", "Cm"}
     for k in LONGITUDINAL_PARAMETERS:
         assert est.value(k) == pytest.approx(truth[k], rel=2e-5), k  # measured 1.2e-5 (Cm_q)
@@ -363,7 +363,7 @@ def test_axis_auto_picks_what_the_record_excites(case5_record, elv3211, combined
     both = select_axes([case5_record, elv3211[160.0]])  # each record on its own axis
     assert both.records == {"lateral": [case5_record], "longitudinal": [elv3211[160.0]]}
     est = LeastSquares().fit(case5_record)
-    assert set(est.parameters) == set(PARAMETERS) and "case5: lateral" in est.diagnostics["axis_selection"]
+    assert set(est.parameters) == set(LATERAL_PARAMETERS) and "case5: lateral" in est.diagnostics["axis_selection"]
 
 
 def test_a_requested_axis_without_its_channels_is_one_line(elv3211, case5_record):
@@ -445,6 +445,6 @@ def test_rates_differentiated_across_ideal_steps():
 
     rec = independent_sim.independent_record(ac, der, steps, include_accelerations=False)
     est = LeastSquares().fit(rec)
-    for name in PARAMETERS:
+    for name in LATERAL_PARAMETERS:
         if der[name]:
             assert est.value(name) == pytest.approx(der[name], rel=2e-4), name

@@ -20,7 +20,7 @@ from flightid.errors import FlightIDError
 from flightid.estimators import make_estimator
 from flightid.estimators.output_error import OutputError, simulate_outputs
 from flightid.manoeuvres import DEG, Manoeuvre, combination, multistep
-from flightid.records import PARAMETERS, FlightRecord
+from flightid.records import LATERAL_PARAMETERS, FlightRecord
 from flightid.sensors import add_noise
 from flightid.simulation.lateral import simulate_lateral
 
@@ -132,7 +132,7 @@ def jet_noisy():
 
 
 def _rel_errors(est, truth):
-    return {p: abs(est.value(p) - truth[p]) / max(abs(truth[p]), 1e-2) for p in PARAMETERS}
+    return {p: abs(est.value(p) - truth[p]) / max(abs(truth[p]), 1e-2) for p in LATERAL_PARAMETERS}
 
 
 # ---------------------------------------------------------------------------------------------
@@ -141,7 +141,7 @@ def test_model_rates_are_the_simulators_physics():
     from flightid.simulation.lateral import derivative_matrix, lateral_rates
 
     rng = np.random.default_rng(0)
-    D = derivative_matrix({p: rng.normal(0, 0.3) for p in PARAMETERS})
+    D = derivative_matrix({p: rng.normal(0, 0.3) for p in LATERAL_PARAMETERS})
     ac = JET
     c = np.array([ac.mass, ac.Ix, ac.Iy, ac.Iz, ac.Ixz, ac.S, ac.s] + [0.0] * 9)
     for _ in range(5):
@@ -164,7 +164,7 @@ def test_noiseless_3dof_recovered_to_1e4():
     assert est.diagnostics["converged"]
     err = _rel_errors(est, rec.meta["truth"])
     assert max(err.values()) < 1e-4, err
-    assert all(est.identifiable(p) for p in PARAMETERS)
+    assert all(est.identifiable(p) for p in LATERAL_PARAMETERS)
 
 
 def test_independent_simulator_noiseless_recovered(  ):
@@ -177,7 +177,7 @@ def test_independent_simulator_noiseless_recovered(  ):
 def test_independent_simulator_2pct_noise_within_3_cramer_rao(jet_noisy):
     rec, est = jet_noisy
     assert est.diagnostics["converged"]
-    for p in PARAMETERS:
+    for p in LATERAL_PARAMETERS:
         std = est.std(p)
         assert std is not None and std > 0, p
         assert abs(est.value(p) - JET_TRUTH[p]) < 3 * std, (p, est.value(p), JET_TRUTH[p], std)
@@ -207,13 +207,13 @@ def test_monte_carlo_spread_matches_cramer_rao():
     """A few runs; the full study is tools/montecarlo_oem.py."""
     clean = jet_record(jet_manoeuvre())
     runs = [OutputError().fit(add_noise(clean, 2.0, seed)) for seed in range(100, 108)]
-    values = np.array([[e.value(p) for p in PARAMETERS] for e in runs])
-    crb = np.array([[e.diagnostics["cramer_rao_std"][p] for p in PARAMETERS] for e in runs]).mean(axis=0)
+    values = np.array([[e.value(p) for p in LATERAL_PARAMETERS] for e in runs])
+    crb = np.array([[e.diagnostics["cramer_rao_std"][p] for p in LATERAL_PARAMETERS] for e in runs]).mean(axis=0)
     ratio = values.std(axis=0, ddof=1) / crb
     pooled = math.sqrt(np.mean(ratio ** 2))
-    assert 0.5 < pooled < 2.0, dict(zip(PARAMETERS, ratio.round(2)))
-    assert np.all((ratio > 0.33) & (ratio < 3.0)), dict(zip(PARAMETERS, ratio.round(2)))
-    z = (values - np.array([JET_TRUTH[p] for p in PARAMETERS])) / crb
+    assert 0.5 < pooled < 2.0, dict(zip(LATERAL_PARAMETERS, ratio.round(2)))
+    assert np.all((ratio > 0.33) & (ratio < 3.0)), dict(zip(LATERAL_PARAMETERS, ratio.round(2)))
+    z = (values - np.array([JET_TRUTH[p] for p in LATERAL_PARAMETERS])) / crb
     assert 0.5 < math.sqrt(np.mean(z ** 2)) < 2.0
 
 

@@ -10,7 +10,7 @@ from flightid.errors import FlightIDError
 from flightid.estimators.least_squares import LeastSquares
 from flightid.estimators.output_error import OutputError, simulate_outputs
 from flightid.manoeuvres import preset
-from flightid.records import LONGITUDINAL_PARAMETERS, PARAMETERS, Estimate, FlightRecord
+from flightid.records import LATERAL_PARAMETERS, LONGITUDINAL_PARAMETERS, Estimate, FlightRecord
 from flightid.sensors import LONGITUDINAL_NOISE_CHANNELS, NOISE_CHANNELS, add_noise
 from flightid.simulation import simulate
 
@@ -111,11 +111,11 @@ def test_both_axes_from_one_run(combined):
     """Elevator, aileron and rudder 3-2-1-1s in one record: auto fits both axes, each with the
     other's motion from the record; the lateral and longitudinal tables in one estimate."""
     ls = LeastSquares().fit(combined)
-    est = OutputError(start={p: ls.value(p) for p in PARAMETERS + LONGITUDINAL_PARAMETERS}).fit(combined)
+    est = OutputError(start={p: ls.value(p) for p in LATERAL_PARAMETERS + LONGITUDINAL_PARAMETERS}).fit(combined)
     d = est.diagnostics
     assert d["axes"] == ["lateral", "longitudinal"] and "combined: lateral and longitudinal" in d["axis_selection"]
     assert d["lateral"]["model"]["axis"] == "lateral" and d["longitudinal"]["model"]["axis"] == "longitudinal"
-    assert set(est.parameters) == set(PARAMETERS + LONGITUDINAL_PARAMETERS)
+    assert set(est.parameters) == set(LATERAL_PARAMETERS + LONGITUDINAL_PARAMETERS)
     assert set(est.fit) == {"Cy", "Cl", "Cn", "CL", "CD", "Cm"}
     truth = combined.meta["truth"]
     for p in ("CL_alpha", "Cm_alpha", "Cm_q", "Cm_de", "Cl_p", "Cl_da", "Cn_beta", "Cn_dr"):

@@ -15,7 +15,7 @@ import pytest
 
 from flightid.errors import FlightIDError
 from flightid.manoeuvres import preset
-from flightid.records import PARAMETERS, Estimate
+from flightid.records import LATERAL_PARAMETERS, Estimate
 from flightid.runs import DEMO_CONFIG, Config, read_config, reduction_records, run
 from flightid.simulation.lateral import simulate_lateral
 
@@ -68,7 +68,7 @@ def test_small_run_end_to_end(tmp_path):
     assert est.value("Cl_p") == pytest.approx(truth["Cl_p"], rel=0.02)
     assert est.value("Cn_dr") == pytest.approx(truth["Cn_dr"], rel=0.02)
     csv = pd.read_csv(out / "parameters.csv", index_col=0)
-    assert list(csv.index) == list(PARAMETERS) and csv["ls"].notna().all()
+    assert list(csv.index) == list(LATERAL_PARAMETERS) and csv["ls"].notna().all()
     # refuse to overwrite, before any work
     t0 = time.perf_counter()
     with pytest.raises(FlightIDError, match="exists; use --force"):

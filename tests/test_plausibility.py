@@ -10,11 +10,11 @@ import pytest
 from flightid.records.plausibility import RANGES, implausible
 from flightid.simulation.independent import lateral as independent_sim
 from flightid.simulation.independent import longitudinal as independent_longitudinal
-from flightid.records import LONGITUDINAL_PARAMETERS, PARAMETERS
+from flightid.records import LATERAL_PARAMETERS, LONGITUDINAL_PARAMETERS
 
 
 def test_every_contract_derivative_has_a_range():
-    assert set(PARAMETERS) | set(LONGITUDINAL_PARAMETERS) <= set(RANGES)
+    assert set(LATERAL_PARAMETERS) | set(LONGITUDINAL_PARAMETERS) <= set(RANGES)
 
 
 def test_the_issue_hfb320_estimate_is_flagged():

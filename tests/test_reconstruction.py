@@ -135,14 +135,14 @@ def test_engines_agree_with_augmented_parameters_and_misalignment(measured_recor
     from flightid.reconstruction.data import noise_levels, segments
     from flightid.reconstruction.estimator import _requested
     from flightid.reconstruction.likelihood import Fit
-    from flightid.reconstruction.model import PARAMETER_NAMES
+    from flightid.reconstruction.model import SENSOR_PARAMETER_NAMES
 
     opts = FlightPathReconstruction(misalignment=("accel", "gyro"))._checked_options()
     segs = segments([measured_record.window(0, 6)], opts.observe, opts.sensor_positions, opts.gravity, [])
     fit = Fit(opts, segs, *noise_levels(segs, {}, None), _requested(opts), {})
     params = fit.start()
-    params[PARAMETER_NAMES.index("misalignment_gyro_psi")] = 0.004
-    params[PARAMETER_NAMES.index("misalignment_accel_phi")] = -0.003
+    params[SENSOR_PARAMETER_NAMES.index("misalignment_gyro_psi")] = 0.004
+    params[SENSOR_PARAMETER_NAMES.index("misalignment_accel_phi")] = -0.003
     a = fit.run({"beta": 0.08}, params, engine="numba", smooth=True)
     b = fit.run({"beta": 0.08}, params, engine="filterpy", smooth=True)
     assert a["act"].size == 7 + 16  # every parameter a filter state

@@ -13,7 +13,7 @@ import pytest
 
 from flightid.aircraft import ATTAS, AircraftConstants, get_aircraft
 from flightid.errors import FlightIDError
-from flightid.records import (MIN_SAMPLES, PARAMETERS, Estimate, FlightRecord, atomic_write, read_records,
+from flightid.records import (LATERAL_PARAMETERS, MIN_SAMPLES, Estimate, FlightRecord, atomic_write, read_records,
                               record_paths)
 
 
@@ -260,7 +260,7 @@ def test_outputs_not_replaced_without_force(good, tmp_path):
     assert (sha(tmp_path / "r.csv"), sha(tmp_path / "r.json")) == before
     other.write(tmp_path / "r", force=True)
     assert sha(tmp_path / "r.csv") != before[0]
-    est = Estimate("ls", {k: {"value": 0.0, "std": None} for k in PARAMETERS})
+    est = Estimate("ls", {k: {"value": 0.0, "std": None} for k in LATERAL_PARAMETERS})
     est.write(tmp_path / "e.json")
     with pytest.raises(FlightIDError, match="exists"):
         est.write(tmp_path / "e.json")
@@ -347,7 +347,7 @@ def test_reading_and_estimating_leave_the_inputs_unmodified(good, tmp_path):
 
 
 def test_estimate_file_format(tmp_path):
-    params = {k: {"value": 0.1 * i, "std": 0.01} for i, k in enumerate(PARAMETERS)}
+    params = {k: {"value": 0.1 * i, "std": 0.01} for i, k in enumerate(LATERAL_PARAMETERS)}
     params["Cn_da"] = {"value": 0.0, "std": None, "identifiable": False}
     est = Estimate("ls", params, "case5", {"samples": np.int64(501)}, fit={"Cl": {"R2": float("nan")}},
                    warnings=["one"], timing_s=0.25, record_path="/data/case5.csv")

@@ -15,7 +15,7 @@ from flightid.coefficients import coefficient_table, regressor_table
 from flightid.errors import FlightIDError
 from flightid.estimators import make_estimator
 from flightid.manoeuvres import preset
-from flightid.records import PARAMETERS, Estimate
+from flightid.records import LATERAL_PARAMETERS, Estimate
 from flightid.report import compare, load_reference, load_truth, model_coefficients
 from flightid.report.tables import format_table, method_labels, parameter_table
 from flightid.simulation.lateral import simulate_lateral
@@ -44,8 +44,8 @@ def test_parameter_table_errors_match_independent_arithmetic(case5_files):
     _, rec, est = case5_files
     truth = rec.meta["truth"]
     df = parameter_table([est], truth=truth)
-    assert list(df.index) == list(PARAMETERS)
-    for p in PARAMETERS:
+    assert list(df.index) == list(LATERAL_PARAMETERS)
+    for p in LATERAL_PARAMETERS:
         v = est.parameters[p]["value"]
         assert df.loc[p, "ls"] == pytest.approx(v)
         assert df.loc[p, "ls error"] == pytest.approx(v - truth[p], abs=1e-15)
@@ -61,7 +61,7 @@ def test_labels_are_unique_and_format_table_lists_every_parameter():
     c = Estimate("ls", {"Cl_p": {"value": -0.97, "std": 0.002}})
     assert method_labels([a, b, c]) == ["delta-paper", "delta-paper#2", "ls"]
     text = format_table([a, b, c], truth={"Cl_p": -0.978})
-    for p in PARAMETERS:
+    for p in LATERAL_PARAMETERS:
         assert re.search(rf"^{p}\s", text, re.M), p
     assert "-0.9000 (0.0100)" in text
 
@@ -102,10 +102,10 @@ def test_report_files_and_self_contained_html(case5_files, tmp_path):
     first = re.search(r"data:image/png;base64,([A-Za-z0-9+/=]+)", html).group(1)
     assert base64.b64decode(first)[:8] == PNG_MAGIC
     csv = pd.read_csv(out / "parameters.csv", index_col=0)
-    assert list(csv.index) == list(PARAMETERS)
+    assert list(csv.index) == list(LATERAL_PARAMETERS)
     assert csv.loc["Cl_p", "ls"] == pytest.approx(est.value("Cl_p"), rel=1e-5)
     md = (out / "report.md").read_text()
-    for p in PARAMETERS:
+    for p in LATERAL_PARAMETERS:
         assert f"| {p} |" in md
     assert "![" in md and "(parameters.png)" in md
     # R^2 of the model coefficients, recomputed here
@@ -300,7 +300,7 @@ def test_builtin_reference_is_interpolated_to_the_records_speed(tmp_path):
     eas = float(np.mean(rec["V"] * np.sqrt(rec["rho"] / 1.225))) / (1852.0 / 3600.0)
     assert eas == pytest.approx(200.0, abs=0.1)
     expected = _linear_attas(eas)
-    for p in PARAMETERS:
+    for p in LATERAL_PARAMETERS:
         assert res.table.loc[p, "reference"] == pytest.approx(expected[p], abs=1e-9), p
         assert csv.loc[p, "reference"] == pytest.approx(expected[p], rel=1e-5, abs=1e-9), p
     assert csv.loc["Cl_r", "reference"] != pytest.approx(ATTAS_REFERENCE_DERIVATIVES[160.0]["Cl_r"], abs=1e-3)
@@ -346,7 +346,7 @@ def test_offsets_are_judged_apart_in_summary_and_table(case5_files, tmp_path):
         ok = [p for p in names if est.std(p)]
         return f"{sum(abs(est.value(p) - truth[p]) <= 2 * est.std(p) for p in ok)}/{len(ok)}"
     offsets = ["Cy_0", "Cl_0", "Cn_0"]
-    derivs = [p for p in PARAMETERS if p not in offsets]
+    derivs = [p for p in LATERAL_PARAMETERS if p not in offsets]
     assert res.summary.loc["ls", "within 2 std"] == within(derivs)
     assert res.summary.loc["ls", "offsets within 2 std"] == within(offsets)
     rel = [abs(100 * (est.value(p) - truth[p]) / truth[p]) for p in derivs if abs(truth[p]) >= 1e-3]

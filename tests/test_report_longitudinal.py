@@ -13,7 +13,7 @@ import pytest
 from flightid.coefficients import coefficient_table, regressor_table
 from flightid.errors import FlightIDError
 from flightid.manoeuvres import preset
-from flightid.records import LONGITUDINAL_MODELS, LONGITUDINAL_PARAMETERS, PARAMETERS, Estimate, FlightRecord
+from flightid.records import LATERAL_PARAMETERS, LONGITUDINAL_MODELS, LONGITUDINAL_PARAMETERS, Estimate, FlightRecord
 from flightid.report import compare, load_reference
 from flightid.report import figures as F
 from flightid.report import sections as S
@@ -40,7 +40,7 @@ def perturbation(name: str, truth: dict) -> float:
     absolute 1e-3 on the offsets (whose truth may be 0)."""
     if name.endswith("_0"):
         return 1e-3
-    k = (PARAMETERS + LONGITUDINAL_PARAMETERS).index(name)
+    k = (LATERAL_PARAMETERS + LONGITUDINAL_PARAMETERS).index(name)
     return (0.03 if k % 2 == 0 else -0.02) * truth[name]
 
 
@@ -79,7 +79,7 @@ def test_true_model_fits_the_noiseless_coefficients(combined, tmp_path):
     """The truth's own derivatives on the JSBSim record: R² of CL, CD, Cm and of Cy, Cl, Cn
     near 1 (the tables are the model), and the summary's R² the one recomputed here."""
     rec = combined
-    est = hand_estimate("ls", rec, PARAMETERS + LONGITUDINAL_PARAMETERS, perturbed=False)
+    est = hand_estimate("ls", rec, LATERAL_PARAMETERS + LONGITUDINAL_PARAMETERS, perturbed=False)
     res = compare({"truth model": est}, records=[rec], output_dir=tmp_path / "rep", figures=False)
     row = res.summary.loc["truth model"]
     for c in ("CL", "CD", "Cm"):
@@ -149,7 +149,7 @@ def test_both_axes_in_one_report(combined, tmp_path):
     """An estimate of both axes and a longitudinal-only one on the combined record: both
     tables, every figure of each axis, file names that differ in more than case."""
     rec = combined
-    both = hand_estimate("oem", rec, PARAMETERS + LONGITUDINAL_PARAMETERS)
+    both = hand_estimate("oem", rec, LATERAL_PARAMETERS + LONGITUDINAL_PARAMETERS)
     lon = hand_estimate("ls", rec, LONGITUDINAL_PARAMETERS)
     res = compare({"oem": both, "ls": lon}, truth=rec, records=[rec], output_dir=tmp_path / "rep")
     names = {f.name for f in res.figures}
@@ -157,7 +157,7 @@ def test_both_axes_in_one_report(combined, tmp_path):
               "coefficients_combined_longitudinal.png", "alpha_combined_longitudinal.png"):
         assert n in names, n
     assert len({n.lower() for n in names}) == len(names)
-    assert list(res.table.index) == list(PARAMETERS + LONGITUDINAL_PARAMETERS)
+    assert list(res.table.index) == list(LATERAL_PARAMETERS + LONGITUDINAL_PARAMETERS)
     assert res.table.loc["Cl_p", "ls"] is None or pd.isna(res.table.loc["Cl_p", "ls"])
     assert res.table.loc["Cm_q", "oem error"] == pytest.approx(perturbation("Cm_q", rec.meta["truth"]))
     assert res.summary.loc["ls", "missing"] == 0  # it estimates one axis, all of it
@@ -180,7 +180,7 @@ def test_a_longitudinal_only_record(combined, tmp_path):
     full = combined.window(0.0, 7.5)  # the elevator part
     rec = FlightRecord(full.data[LONGITUDINAL_ONLY], full.meta, "lon")
     assert record_axes(rec)[0] == [LONGITUDINAL]
-    both = hand_estimate("ls", rec, PARAMETERS + LONGITUDINAL_PARAMETERS, perturbed=False)
+    both = hand_estimate("ls", rec, LATERAL_PARAMETERS + LONGITUDINAL_PARAMETERS, perturbed=False)
     res = compare({"ls": both}, truth=rec, records=[rec], output_dir=tmp_path / "rep")
     names = {f.name for f in res.figures}
     assert {"inputs_lon_longitudinal.png", "coefficients_lon_longitudinal.png", "alpha_lon_longitudinal.png"} <= names
@@ -250,7 +250,7 @@ def test_optional_cm_alphadot_in_table_and_model(elv3211, tmp_path):
 
 
 def test_axes_are_the_contract_tables():
-    assert LATERAL.parameters == PARAMETERS and LONGITUDINAL.parameters == LONGITUDINAL_PARAMETERS
+    assert LATERAL.parameters == LATERAL_PARAMETERS and LONGITUDINAL.parameters == LONGITUDINAL_PARAMETERS
     assert LONGITUDINAL.offsets == ("CL_0", "CD_0", "Cm_0")
     assert LONGITUDINAL.names("CD") == ("CD_0", "CD_alpha", "CD_alpha2", "CD_de")
     assert LONGITUDINAL.names("Cm")[-1] == "Cm_alphadot"

@@ -30,7 +30,7 @@ from flightid.models import lateral as lateral_model, longitudinal as longitudin
 from flightid.estimators.least_squares import LeastSquares
 from flightid.estimators.output_error import OutputError
 from flightid.manoeuvres import DEG, combination, doublet, multistep, pulse
-from flightid.records import PARAMETERS, FlightRecord
+from flightid.records import LATERAL_PARAMETERS, FlightRecord
 from flightid.simulation import simulate
 from flightid.simulation.lateral import simulate_lateral
 
@@ -170,7 +170,7 @@ def main(argv=None) -> None:
             print(f"\nfAttasAilRud1 (ail + rud manoeuvres together), flow angles at the {where}: "
                   f"OEM {dg['iterations']} iterations, converged={dg['converged']}, {dt:.2f} s, det R {dg['cost_history'][-1]:.3e}")
             print(f"{'param':8s} {'LS':>9s} {'LS std':>8s} {'OEM':>9s} {'OEM std':>8s} {'CR std':>8s}")
-            for p in PARAMETERS:
+            for p in LATERAL_PARAMETERS:
                 print(f"{p:8s} {ls.value(p):9.4f} {ls.std(p):8.4f} {oem.value(p):9.4f} {oem.std(p):8.4f} "
                       f"{dg['cramer_rao_std'][p]:8.4f}")
             print("output fit:      " + "  ".join(f"{k} R2={v['R2']:.4f} U={v['theil_u']:.3f} rms={v['residual_std']:.4g}"

@@ -36,7 +36,8 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 
 from flightid.aircraft import ATTAS, ATTAS_GEOMETRY, ATTAS_REFERENCE_DERIVATIVES
-from flightid.records import COEFFICIENTS, LONGITUDINAL_MODELS, LONGITUDINAL_PARAMETERS, PARAMETERS, REGRESSORS
+from flightid.records import (LATERAL_COEFFICIENTS, LATERAL_PARAMETERS, LATERAL_REGRESSORS, LONGITUDINAL_MODELS,
+                              LONGITUDINAL_PARAMETERS)
 
 OUT = ROOT / "aircraft" / "ATTAS"
 
@@ -325,7 +326,7 @@ def aircraft_xml() -> str:
   <alphalimits unit="DEG"> <min> -10 </min> <max> 16 </max> </alphalimits>
 
   <!-- ===== lateral-directional: derivative tables (the truth) ===== -->
-{derivative_functions(ATTAS_REFERENCE_DERIVATIVES, PARAMETERS, '  ')}
+{derivative_functions(ATTAS_REFERENCE_DERIVATIVES, LATERAL_PARAMETERS, '  ')}
   <function name="aero/attas/beta-effective-rad">
     <description>sideslip the beta terms see: beta within +/-5 deg, less beyond</description>
 {table1('aero/beta-rad', beta_rows, '    ')}  </function>
@@ -337,7 +338,7 @@ def aircraft_xml() -> str:
     <description>r s/V</description>
     <product> <property>velocities/r-aero-rad_sec</property> <property>aero/bi2vel</property> </product>
   </function>
-{''.join(coefficient_sum(c, REGRESSORS, '  ') for c in COEFFICIENTS)}
+{''.join(coefficient_sum(c, LATERAL_REGRESSORS, '  ') for c in LATERAL_COEFFICIENTS)}
   <!-- ===== longitudinal: derivative tables (the truth; design values) ===== -->
 {derivative_functions(LONGITUDINAL_DERIVATIVES, LONGITUDINAL_PARAMETERS, '  ')}
   <function name="aero/attas/q-norm">

@@ -28,7 +28,7 @@ import pandas as pd
 
 from flightid.estimators.output_error import OutputError
 from flightid.manoeuvres import DEG, combination, multistep
-from flightid.records import PARAMETERS
+from flightid.records import LATERAL_PARAMETERS
 from flightid.sensors import add_noise
 from flightid.simulation.lateral import simulate_lateral
 
@@ -65,7 +65,7 @@ def main(argv=None) -> None:
         est = OutputError().fit(add_noise(clean, a.noise, a.seed + k))
         not_conv += not est.diagnostics["converged"]
         row = {"seed": a.seed + k, "iterations": est.diagnostics["iterations"]}
-        for p in PARAMETERS:
+        for p in LATERAL_PARAMETERS:
             row[p] = est.value(p)
             row[p + ":crb"] = est.diagnostics["cramer_rao_std"][p]
             row[p + ":std"] = est.std(p)
@@ -79,7 +79,7 @@ def main(argv=None) -> None:
     print(f"{'param':8s} {'truth':>8s} {'mean':>9s} {'bias/sd':>8s} {'spread':>8s} {'CRB':>8s} {'ratio':>6s} "
           f"{'reported':>8s} {'ratio':>6s} {'in 2sd':>6s}")
     ratios = []
-    for p in PARAMETERS:
+    for p in LATERAL_PARAMETERS:
         v = df[p].to_numpy()
         sd = v.std(ddof=1)
         crb, rep = df[p + ":crb"].mean(), df[p + ":std"].mean()

@@ -17,7 +17,7 @@ import socket
 import time
 
 from ..errors import FlightIDError
-from ..records import PARAMETERS
+from ..records import LATERAL_PARAMETERS
 from ..runs.config import MethodSpec, Reduction
 from ..runs.reduce import MethodFailure, estimate_each, reconstruct, reduction_records
 
@@ -91,7 +91,7 @@ def estimate_rows(estimate, truth: dict, extra_warnings=(), reference: dict | No
     fits = estimate.fit if isinstance(estimate.fit, dict) else {}  # keyed by coefficient (the contract)
     warnings = "; ".join(str(w) for w in list(extra_warnings) + list(estimate.warnings or []))
     summary = _scalar_diagnostics(estimate.diagnostics or {})
-    names = [p for p in PARAMETERS if p in estimate.parameters]
+    names = [p for p in LATERAL_PARAMETERS if p in estimate.parameters]
     names += sorted(set(estimate.parameters) - set(names))
     rows = []
     for p in names:

@@ -28,7 +28,7 @@ import pandas as pd
 
 from ..coefficients import stacked_tables
 from ..errors import FlightIDError
-from ..records import REGRESSORS, FlightRecord
+from ..records import LATERAL_COEFFICIENTS, LATERAL_REGRESSORS, FlightRecord
 from ..units import G0
 from . import identifiability as ident
 from ..base import check_choice
@@ -40,8 +40,7 @@ from ..models.lateral import KINEMATICS, uses_euler_kinematics
 #: Outputs the model can fit, and the states.
 OUTPUTS = ("beta", "p", "r", "phi", "ay")
 STATES = ("beta", "p", "r", "phi")
-COEFFICIENTS = ("Cy", "Cl", "Cn")
-DERIVATIVES = tuple(f"{c}_{x}" for c in COEFFICIENTS for x in REGRESSORS)
+DERIVATIVES = tuple(f"{c}_{x}" for c in LATERAL_COEFFICIENTS for x in LATERAL_REGRESSORS)
 #: Rounds of (re-weight, fit): the output variances settle within a few.
 WEIGHT_ROUNDS = 4
 
@@ -152,7 +151,7 @@ class FrequencyOutputError(FrequencyDomain):
         params = {n: {"value": float(theta[i]), "std": float(std[i])} for i, n in enumerate(DERIVATIVES)}
         tables = _tables(recs)
         regressors = pd.concat([X for X, _ in tables], ignore_index=True)
-        diagnoses = ident.diagnose_models(regressors, {c: REGRESSORS for c in COEFFICIENTS})
+        diagnoses = ident.diagnose_models(regressors, {c: LATERAL_REGRESSORS for c in LATERAL_COEFFICIENTS})
         diagnosis = diagnoses["Cy"]
         ident.mark_unidentifiable(params, diagnosis)
         fit = centred_fit(tables, params)
@@ -160,7 +159,7 @@ class FrequencyOutputError(FrequencyDomain):
                        "frequencies_hz": [float(f) for f in grid], "outputs": list(self.outputs),
                        "outputs_fit": _outputs_fit(flights, theta, self.outputs), "std_source": source,
                        "residual_evaluations": evaluations, "start": "fdee",
-                       "not_estimated": {f"{c}_0": NOT_ESTIMATED for c in COEFFICIENTS}}
+                       "not_estimated": {f"{c}_0": NOT_ESTIMATED for c in LATERAL_COEFFICIENTS}}
         return AxisFit(params, fit, ident.diagnosis_warnings(diagnoses), diagnostics)
 
 

@@ -32,7 +32,7 @@ import pandas as pd
 
 from ..errors import FlightIDError
 from ..kinematics import piecewise_constant
-from ..records import LONGITUDINAL_PARAMETERS, PARAMETERS, Estimate, FlightRecord, unique_labels
+from ..records import LATERAL_PARAMETERS, LONGITUDINAL_PARAMETERS, Estimate, FlightRecord, unique_labels
 from ..statistics import cross_sandwich, residual_statistics, theil_inequality
 from . import identifiability as ident
 from ..models.axes import AXES, AXIS_CHOICES
@@ -45,7 +45,7 @@ from ..models.lateral import INPUT_HOLDS, KINEMATICS
 
 #: Every output and every derivative of both axes (option checks).
 ALL_OUTPUTS = tuple(o for m in AXIS_MODELS.values() for o in m.outputs)
-ALL_PARAMETERS = PARAMETERS + LONGITUDINAL_PARAMETERS
+ALL_PARAMETERS = LATERAL_PARAMETERS + LONGITUDINAL_PARAMETERS
 #: |correlation| of two estimates above which the pair is flagged.
 FLAG_CORRELATION = 0.9
 #: Eigenvalue of the correlation-scaled Fisher information below which a direction of the
@@ -413,7 +413,7 @@ def _checked_fix(fix, parameters, out_names) -> dict:
         except (TypeError, ValueError):
             raise FlightIDError(f"fixed value of {k} is not a number: {v!r}") from None
         if not (k in parameters or (k.startswith("bias_") and k[5:] in out_names)):
-            raise FlightIDError(f"cannot fix '{k}': not one of the {len(PARAMETERS)} lateral or "
+            raise FlightIDError(f"cannot fix '{k}': not one of the {len(LATERAL_PARAMETERS)} lateral or "
                                 f"{len(LONGITUDINAL_PARAMETERS)} longitudinal parameters or bias_<output> "
                                 f"(outputs: {', '.join(out_names)})")
         out[k] = v

@@ -17,7 +17,7 @@ controls moved less than the share says so in the statement.
 estimate of the axes' parts.
 
 The coefficients, regressors and parameter names of each axis come from the models of
-:mod:`flightid.records` (``REGRESSORS``, ``LONGITUDINAL_MODELS``), not from lists of their own.
+:mod:`flightid.records` (``LATERAL_REGRESSORS``, ``LONGITUDINAL_MODELS``), not from lists of their own.
 """
 
 from __future__ import annotations
@@ -27,12 +27,12 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..base import check_choice
-from ..coefficients import AXES, AXIS_COEFFICIENTS, COEFFICIENT_CHANNELS, LONGITUDINAL_REGRESSOR_COLUMNS
+from ..coefficients import AXIS_COEFFICIENTS, COEFFICIENT_CHANNELS, LONGITUDINAL_REGRESSOR_COLUMNS
 from ..errors import FlightIDError
 from ..excitation import (AXES, CONTROLS, EXCURSION_SECONDS, MANOEUVRE_EXCURSION, OTHER_AXIS_SHARE, axis_excursion,
                           control_movement, excited)
-from ..records import (LONGITUDINAL_MODELS, LONGITUDINAL_PARAMETERS, PARAMETERS, REGRESSORS, STAGE_CHANNELS, FlightRecord,
-                       as_records, record_list)
+from ..records import (LATERAL_PARAMETERS, LATERAL_REGRESSORS, LONGITUDINAL_MODELS, LONGITUDINAL_PARAMETERS,
+                       STAGE_CHANNELS, FlightRecord, as_records, record_list)
 from ..units import DEG
 
 AXIS_CHOICES = ("auto",) + AXES + ("both",)
@@ -54,18 +54,18 @@ def coefficients(axis: str) -> tuple[str, ...]:
 def models(axis: str) -> dict[str, tuple[str, ...]]:
     """{coefficient: its regressors} of one axis (the contract's linear models)."""
     if axis == "lateral":
-        return {c: REGRESSORS for c in coefficients(axis)}
+        return {c: LATERAL_REGRESSORS for c in coefficients(axis)}
     return dict(LONGITUDINAL_MODELS)
 
 
 def regressors(axis: str) -> tuple[str, ...]:
     """Every regressor of one axis, in regressor-table order."""
-    return REGRESSORS if axis == "lateral" else LONGITUDINAL_REGRESSOR_COLUMNS
+    return LATERAL_REGRESSORS if axis == "lateral" else LONGITUDINAL_REGRESSOR_COLUMNS
 
 
 def parameter_names(axis: str) -> tuple[str, ...]:
     """The contract's parameter names of one axis (CL_0, CL_alpha, ...)."""
-    return PARAMETERS if axis == "lateral" else LONGITUDINAL_PARAMETERS
+    return LATERAL_PARAMETERS if axis == "lateral" else LONGITUDINAL_PARAMETERS
 
 
 def axis_of(parameter: str) -> str | None:

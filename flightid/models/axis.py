@@ -12,7 +12,8 @@ import numpy as np
 import pandas as pd
 
 from ..coefficients import regressor_table
-from ..records import COEFFICIENTS, LONGITUDINAL_COEFFICIENTS, LONGITUDINAL_PARAMETERS, PARAMETERS, REGRESSORS, FlightRecord
+from ..records import (LATERAL_COEFFICIENTS, LATERAL_PARAMETERS, LATERAL_REGRESSORS, LONGITUDINAL_COEFFICIENTS,
+                        LONGITUDINAL_PARAMETERS, FlightRecord)
 from . import lateral as lat
 from . import longitudinal as lon
 
@@ -64,9 +65,9 @@ class LateralAxis(AxisModel):
 
     name = "lateral"
     stage = "oem"
-    parameters = PARAMETERS
-    coefficients = COEFFICIENTS
-    columns = ("0",) + REGRESSORS
+    parameters = LATERAL_PARAMETERS
+    coefficients = LATERAL_COEFFICIENTS
+    columns = ("0",) + LATERAL_REGRESSORS
     outputs = lat.OUTPUTS
     states = ("beta0", "p0", "r0", "phi0")
     #: the accelerations, whose offsets the C_0 terms cannot absorb. Biases of beta, r (and phi

@@ -52,10 +52,10 @@ states: their corrected values are the channels p, q, r.
 from .data import MIN_RECONSTRUCTION_SAMPLES, NOISE_FLOOR, noise_level, normal_gravity, record_latitude, shift
 from .estimator import FlightPathReconstruction
 from .likelihood import MAX_MISALIGNMENT_STD, MAX_SCALE_STD, MIN_SCALE_EXCITATION, PARAMETER_PRIOR, STATE_NOISE
-from .model import INPUTS, OBSERVATIONS, PARAMETER_NAMES, PARAMETERS, STATES
+from .model import INPUTS, OBSERVATIONS, SENSOR_PARAMETERS, SENSOR_PARAMETER_NAMES, STATES
 from .result import SMOOTHED_CHANNELS, ReconstructionResult
 
 __all__ = ["FlightPathReconstruction", "ReconstructionResult", "normal_gravity", "record_latitude", "noise_level",
-           "shift", "STATES", "INPUTS", "OBSERVATIONS", "PARAMETERS", "PARAMETER_NAMES", "SMOOTHED_CHANNELS",
+           "shift", "STATES", "INPUTS", "OBSERVATIONS", "SENSOR_PARAMETERS", "SENSOR_PARAMETER_NAMES", "SMOOTHED_CHANNELS",
            "NOISE_FLOOR", "PARAMETER_PRIOR", "STATE_NOISE", "MIN_SCALE_EXCITATION", "MAX_SCALE_STD",
            "MAX_MISALIGNMENT_STD", "MIN_RECONSTRUCTION_SAMPLES"]

@@ -13,7 +13,7 @@ from ..base import Estimator, check_choice
 from ..records import FlightRecord, record_list
 from .data import noise_levels, segments
 from .likelihood import OUTPUT_ERROR_NOISE, Fit
-from .model import INPUTS, NK, OBSERVATIONS, PARAMETER_NAMES, PARAMETERS, STATES
+from .model import INPUTS, NK, OBSERVATIONS, SENSOR_PARAMETERS, SENSOR_PARAMETER_NAMES, STATES
 from .result import ReconstructionResult, corrected_records, innovation_stats
 
 #: Channels whose bias may be estimated, flow angles whose scale may be, triads whose misalignment may be.
@@ -252,7 +252,7 @@ def _parameters(fit: Fit, est, cov, delays: dict, curves: dict, warnings: list) 
     "identifiable"} (and "held" or "fixed"), then the delays."""
     prior = fit.prior_std()
     out = {}
-    for i, name in enumerate(PARAMETER_NAMES):
+    for i, name in enumerate(SENSOR_PARAMETER_NAMES):
         if name in fit.held:
             out[name] = {"value": float(est[i]), "std": None, "identifiable": False, "held": fit.held[name]}
             warnings.append(fit.held[name])
@@ -263,7 +263,7 @@ def _parameters(fit: Fit, est, cov, delays: dict, curves: dict, warnings: list) 
             ident = bool(sd < 0.3 * prior[i])
             out[name] = {"value": float(est[i]), "std": sd, "identifiable": ident}
             if not ident:
-                kind, ch = PARAMETERS[i]
+                kind, ch = SENSOR_PARAMETERS[i]
                 warnings.append(f"{kind} of {ch} is poorly determined by these data (std {sd:.3g}, "
                                 f"prior {prior[i]:.3g}); its value is not an estimate")
     for ch, d in delays.items():
@@ -280,7 +280,7 @@ def _parameters(fit: Fit, est, cov, delays: dict, curves: dict, warnings: list) 
 def _requested(opts) -> set:
     """Names of the parameters the options ask to estimate."""
     names = {f"bias_{c}" for c in opts.biases} | {f"scale_{c}" for c in opts.scales}
-    names |= {n for n in PARAMETER_NAMES for t in opts.misalignment if n.startswith(f"misalignment_{t}_")}
+    names |= {n for n in SENSOR_PARAMETER_NAMES for t in opts.misalignment if n.startswith(f"misalignment_{t}_")}
     return names
 
 
@@ -311,7 +311,7 @@ def _names(value, known, key: str) -> tuple:
 
 def _fixed(fix) -> dict:
     """The ``fix`` option checked: {parameter name: number}."""
-    known = PARAMETER_NAMES + tuple(f"delay_{c}" for c in OBSERVATIONS)
+    known = SENSOR_PARAMETER_NAMES + tuple(f"delay_{c}" for c in OBSERVATIONS)
     if fix is None:
         return {}
     if not isinstance(fix, dict):

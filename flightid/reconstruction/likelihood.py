@@ -16,7 +16,7 @@ import numpy as np
 from ..errors import FlightIDError
 from .data import NOISE_FLOOR, shift
 from .filter import OUTPUTS, ekf, ekf_filterpy, rts
-from .model import NEUTRAL, NK, NP, NZ, OBSERVATIONS, PARAMETER_NAMES, PARAMETERS, PSI, STATES, observe
+from .model import NEUTRAL, NK, NP, NZ, OBSERVATIONS, PSI, SENSOR_PARAMETERS, SENSOR_PARAMETER_NAMES, STATES, observe
 
 #: Prior standard deviations of the parameters (biases in the channel's unit; scales -;
 #: misalignment angles rad).
@@ -67,8 +67,8 @@ class Fit:
     def prior_std(self) -> np.ndarray:
         """Prior std of each parameter, 0 where it is not free (not asked for, fixed or held)."""
         std = np.zeros(NP)
-        for i, (kind, ch) in enumerate(PARAMETERS):
-            name = PARAMETER_NAMES[i]
+        for i, (kind, ch) in enumerate(SENSOR_PARAMETERS):
+            name = SENSOR_PARAMETER_NAMES[i]
             if name in self.requested and name not in self.fixed and name not in self.held:
                 std[i] = PARAMETER_PRIOR[{"bias": ch, "scale": ch + "_scale"}.get(kind, kind)]
         return std
@@ -83,7 +83,7 @@ class Fit:
     def with_held(self, params: np.ndarray) -> np.ndarray:
         """``params`` with the held parameters neutral and the fixed ones at their values."""
         out = params.copy()
-        for i, name in enumerate(PARAMETER_NAMES):
+        for i, name in enumerate(SENSOR_PARAMETER_NAMES):
             if name in self.held:
                 out[i] = NEUTRAL[i]
             elif name in self.fixed:
@@ -92,7 +92,7 @@ class Fit:
 
     def hold(self, name: str, why: str) -> None:
         """Hold parameter ``name`` at its neutral value because ``why``."""
-        kind, ch = PARAMETERS[PARAMETER_NAMES.index(name)]
+        kind, ch = SENSOR_PARAMETERS[SENSOR_PARAMETER_NAMES.index(name)]
         what = ch.replace("_", " ") + " misalignment" if kind == "misalignment" else f"{kind} of {ch}"
         tail = (f"; the {ch} bias is then the offset at the records' mean {ch}" if kind == "scale"
                 else "; the manoeuvres do not separate it from the biases")
@@ -131,14 +131,14 @@ class Fit:
         worst, excess = None, 1.0
         added = False
         for i in self.free():
-            kind = PARAMETERS[i][0]
+            kind = SENSOR_PARAMETERS[i][0]
             if kind == "scale" and sd[i] > MAX_SCALE_STD:
-                self.hold(PARAMETER_NAMES[i], f"its std would be {sd[i]:.2g}, more than {MAX_SCALE_STD:g}")
+                self.hold(SENSOR_PARAMETER_NAMES[i], f"its std would be {sd[i]:.2g}, more than {MAX_SCALE_STD:g}")
                 added = True
             elif kind == "misalignment" and sd[i] / MAX_MISALIGNMENT_STD > excess:
                 worst, excess = i, sd[i] / MAX_MISALIGNMENT_STD
         if worst is not None:
-            self.hold(PARAMETER_NAMES[worst], f"its std would be {sd[worst]:.2g}, more than {MAX_MISALIGNMENT_STD:g}")
+            self.hold(SENSOR_PARAMETER_NAMES[worst], f"its std would be {sd[worst]:.2g}, more than {MAX_MISALIGNMENT_STD:g}")
             added = True
         return added
 

@@ -1,7 +1,7 @@
 """The kinematic model of the flight-path reconstruction, written once and compiled (numba).
 
 State vector x (length :data:`NX`): the kinematic states :data:`STATES` of the record, then the
-sensor-error parameters :data:`PARAMETERS` (biases of the six inputs, bias and scale of alpha
+sensor-error parameters :data:`SENSOR_PARAMETERS` (biases of the six inputs, bias and scale of alpha
 and beta, misalignment angles of the accelerometer and rate-gyro triads). The measured
 accelerations (transferred to the CG) and rates, less their biases and turned back from the
 triads' axes (measured = R(angles) @ true + bias, :func:`flightid.sensors.misalignment_matrix`),
@@ -41,14 +41,14 @@ OBSERVATIONS = ("V", "alpha", "beta", "phi", "theta", "psi", "h")
 #: Misalignment angles of a triad, in the order of the 3-2-1 sequence's arguments.
 ANGLES = ("phi", "theta", "psi")
 #: The sensor-error parameters: (kind, channel), after the seven kinematic states.
-PARAMETERS = (tuple(("bias", c) for c in INPUTS) + (("bias", "alpha"), ("scale", "alpha"), ("bias", "beta"),
+SENSOR_PARAMETERS = (tuple(("bias", c) for c in INPUTS) + (("bias", "alpha"), ("scale", "alpha"), ("bias", "beta"),
                                                    ("scale", "beta"))
               + tuple(("misalignment", f"{triad}_{a}") for triad in ("accel", "gyro") for a in ANGLES))
 #: Their names in results: ``bias_ax``, ``scale_alpha``, ``misalignment_gyro_psi``, ...
-PARAMETER_NAMES = tuple(f"{kind}_{ch}" for kind, ch in PARAMETERS)
+SENSOR_PARAMETER_NAMES = tuple(f"{kind}_{ch}" for kind, ch in SENSOR_PARAMETERS)
 #: Parameter values that mean "no error".
-NEUTRAL = np.array([0.0 if kind != "scale" else 1.0 for kind, _ in PARAMETERS])
-NK, NP = len(STATES), len(PARAMETERS)
+NEUTRAL = np.array([0.0 if kind != "scale" else 1.0 for kind, _ in SENSOR_PARAMETERS])
+NK, NP = len(STATES), len(SENSOR_PARAMETERS)
 NX = NK + NP
 NZ = len(OBSERVATIONS)
 I_BA, I_KA, I_BB, I_KB = NK + 6, NK + 7, NK + 8, NK + 9

@@ -9,9 +9,9 @@ re-exported here, so ``from flightid.records import FlightRecord`` is the import
 uses.
 """
 
-from .channels import (CHANNELS, COEFFICIENTS, LONGITUDINAL_COEFFICIENTS, LONGITUDINAL_MODELS,
-                       LONGITUDINAL_PARAMETERS, LONGITUDINAL_STAGES, MIN_SAMPLES, OTHER_KNOWN_COLUMNS,
-                       PARAMETERS, PLAUSIBLE_DEGREES, PLAUSIBLE_RADIANS, REGRESSORS, STAGE_CHANNELS)
+from .channels import (CHANNELS, LATERAL_COEFFICIENTS, LATERAL_PARAMETERS, LATERAL_REGRESSORS,
+                       LONGITUDINAL_COEFFICIENTS, LONGITUDINAL_MODELS, LONGITUDINAL_PARAMETERS, LONGITUDINAL_STAGES,
+                       MIN_SAMPLES, OTHER_KNOWN_COLUMNS, PLAUSIBLE_DEGREES, PLAUSIBLE_RADIANS, STAGE_CHANNELS)
 from .checks import check_magnitudes, check_units_by_kinematics, validate_frame
 from .files import atomic_write, check_folder_writable, check_not_input, check_writable, command_inputs, note_input
 from .io import OTHER_SEPARATORS, other_separator, read_channels, read_json, record_paths, to_json
@@ -19,9 +19,9 @@ from .labels import unique_labels
 from .types import Estimate, FlightRecord, as_records, read_records, record_list, write_records
 
 __all__ = [
-    "CHANNELS", "COEFFICIENTS", "LONGITUDINAL_COEFFICIENTS", "LONGITUDINAL_MODELS", "LONGITUDINAL_PARAMETERS",
-    "LONGITUDINAL_STAGES", "MIN_SAMPLES", "OTHER_KNOWN_COLUMNS", "PARAMETERS", "PLAUSIBLE_DEGREES",
-    "PLAUSIBLE_RADIANS", "REGRESSORS", "STAGE_CHANNELS",
+    "CHANNELS", "LATERAL_COEFFICIENTS", "LONGITUDINAL_COEFFICIENTS", "LONGITUDINAL_MODELS", "LONGITUDINAL_PARAMETERS",
+    "LONGITUDINAL_STAGES", "MIN_SAMPLES", "OTHER_KNOWN_COLUMNS", "LATERAL_PARAMETERS", "PLAUSIBLE_DEGREES",
+    "PLAUSIBLE_RADIANS", "LATERAL_REGRESSORS", "STAGE_CHANNELS",
     "check_magnitudes", "check_units_by_kinematics", "validate_frame", "atomic_write", "check_folder_writable",
     "check_writable", "check_not_input", "command_inputs", "note_input",
     "OTHER_SEPARATORS", "other_separator", "read_channels", "read_json", "record_paths", "to_json",

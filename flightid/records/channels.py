@@ -1,9 +1,9 @@
 """The contract's channel tables: the channels and their units, the lateral and longitudinal
 parameter names, the plausible magnitudes of angles and rates, and the channels each stage needs."""
 
-COEFFICIENTS = ("Cy", "Cl", "Cn")
-REGRESSORS = ("beta", "p", "r", "da", "dr")  # the derivative names, in table order
-PARAMETERS = tuple(f"{c}_{x}" for c in COEFFICIENTS for x in ("0",) + REGRESSORS)
+LATERAL_COEFFICIENTS = ("Cy", "Cl", "Cn")
+LATERAL_REGRESSORS = ("beta", "p", "r", "da", "dr")  # the derivative names, in table order
+LATERAL_PARAMETERS = tuple(f"{c}_{x}" for c in LATERAL_COEFFICIENTS for x in ("0",) + LATERAL_REGRESSORS)
 
 #: The longitudinal models of CONVENTIONS.md: coefficient -> its regressors (q means
 #: q cbar/(2V), alpha2 alpha^2); Cm_alphadot (alphadot cbar/(2V)) is the optional extra.

@@ -21,7 +21,7 @@ import pandas as pd
 
 from ..aircraft import AircraftConstants
 from ..errors import FlightIDError
-from .channels import COEFFICIENTS, LONGITUDINAL_COEFFICIENTS, LONGITUDINAL_STAGES, STAGE_CHANNELS
+from .channels import LATERAL_COEFFICIENTS, LONGITUDINAL_COEFFICIENTS, LONGITUDINAL_STAGES, STAGE_CHANNELS
 from .checks import validate_frame
 from .files import atomic_write, check_writable, note_input
 from .io import read_channels, read_json, record_paths, to_json
@@ -125,7 +125,7 @@ class FlightRecord:
             need.append("rho")
         self.require(need, stage or "any stage")
         longitudinal = axis == "longitudinal"
-        coefficients = LONGITUDINAL_COEFFICIENTS if longitudinal else COEFFICIENTS
+        coefficients = LONGITUDINAL_COEFFICIENTS if longitudinal else LATERAL_COEFFICIENTS
         if method in ("ls", "delta") and not all(c in self.data for c in coefficients):
             which = "longitudinal coefficients" if longitudinal else "coefficients"
             self.require(STAGE_CHANNELS[which], f"{stage} (aerodynamic coefficients)")

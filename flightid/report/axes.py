@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 
 from ..coefficients import COEFFICIENT_CHANNELS, coefficient_table, regressor_table
 from ..errors import FlightIDError
-from ..records import COEFFICIENTS, LONGITUDINAL_MODELS, REGRESSORS, STAGE_CHANNELS, FlightRecord
+from ..records import LATERAL_COEFFICIENTS, LATERAL_REGRESSORS, LONGITUDINAL_MODELS, STAGE_CHANNELS, FlightRecord
 
 #: Regressors that are functions of alpha alone: a plot against alpha follows them, and holds
 #: the others (q cbar/(2V), de) at their means.
@@ -77,20 +77,20 @@ class Axis:
         return [c for c in dict.fromkeys(need) if not record.has(c)]
 
 
-LATERAL = Axis("lateral", {c: REGRESSORS for c in COEFFICIENTS}, STAGE_CHANNELS["regressors"], ("da", "dr"),
+LATERAL = Axis("lateral", {c: LATERAL_REGRESSORS for c in LATERAL_COEFFICIENTS}, STAGE_CHANNELS["regressors"], ("da", "dr"),
                ("beta", "p", "r"), ("da", "dr", "aileron and rudder"))
 # CONVENTIONS.md "Longitudinal": Cm may add Cm_alphadot * alphadot cbar/(2V).
 LONGITUDINAL = Axis("longitudinal", LONGITUDINAL_MODELS, STAGE_CHANNELS["longitudinal regressors"], ("de",),
                     ("alpha", "q"), ("alpha", "q", "α and q c̄/(2V)"), {"Cm": ("alphadot",)})
-AXES = (LATERAL, LONGITUDINAL)
+REPORT_AXES = (LATERAL, LONGITUDINAL)
 
 #: Every parameter name a report knows, axis by axis in table order.
-KNOWN_PARAMETERS = tuple(n for a in AXES for n in a.known)
-OFFSETS = tuple(n for a in AXES for n in a.offsets)
-DERIVATIVES = tuple(n for a in AXES for n in a.derivatives)
+KNOWN_PARAMETERS = tuple(n for a in REPORT_AXES for n in a.known)
+OFFSETS = tuple(n for a in REPORT_AXES for n in a.offsets)
+DERIVATIVES = tuple(n for a in REPORT_AXES for n in a.derivatives)
 
 
-def parameter_groups(names, axes=AXES) -> dict[str, list[str]]:
+def parameter_groups(names, axes=REPORT_AXES) -> dict[str, list[str]]:
     """The figures' grid: per coefficient of ``axes`` that any of ``names`` belongs to, a row of
     its parameters in table order (offset first; an optional one only where among ``names``),
     so that a column is the same regressor in every row of an axis."""
@@ -99,14 +99,14 @@ def parameter_groups(names, axes=AXES) -> dict[str, list[str]]:
     return {c: ns for c, ns in groups.items() if have & set(ns)}
 
 
-def axis_of(name: str) -> Axis | None:
-    return next((a for a in AXES if name in a.known), None)
+def report_axis_of(name: str) -> Axis | None:
+    return next((a for a in REPORT_AXES if name in a.known), None)
 
 
 def carried_axes(parameter_sets) -> list[Axis]:
     """The axes any of the parameter sets (dicts or name lists) has a parameter of."""
     sets = list(parameter_sets)
-    return [a for a in AXES if any(a.carried_by(p) for p in sets)]
+    return [a for a in REPORT_AXES if any(a.carried_by(p) for p in sets)]
 
 
 def report_axes(estimates) -> list[Axis]:
@@ -114,7 +114,7 @@ def report_axes(estimates) -> list[Axis]:
     return carried_axes(e.parameters for e in estimates) or [LATERAL]
 
 
-def record_axes(record: FlightRecord, axes=AXES) -> tuple[list[Axis], dict[str, list[str]]]:
+def record_axes(record: FlightRecord, axes=REPORT_AXES) -> tuple[list[Axis], dict[str, list[str]]]:
     """Of ``axes``, those the record has the channels of, and per other axis what it lacks."""
     have, lacking = [], {}
     for a in axes:
@@ -137,7 +137,7 @@ def optional_regressors(estimates) -> dict[str, tuple[str, ...]]:
     """Per axis, the optional regressors (alphadot) some estimate carries a parameter of."""
     carried = {n for e in estimates for n in e.parameters}
     return {a.name: tuple(dict.fromkeys(x for c, xs in a.optional.items() for x in xs if f"{c}_{x}" in carried))
-            for a in AXES}
+            for a in REPORT_AXES}
 
 
 def axis_tables(record: FlightRecord, axis: Axis, extra: dict | None = None):

@@ -16,7 +16,7 @@ from ..records import FlightRecord
 from ..records.plausibility import implausible
 from ..statistics import r_squared
 from . import figures as F
-from .axes import ALPHA_TERMS, AXES, DERIVATIVES, LONGITUDINAL, OFFSETS, carried_axes, record_axes
+from .axes import ALPHA_TERMS, DERIVATIVES, LONGITUDINAL, OFFSETS, REPORT_AXES, carried_axes, record_axes
 from .formatting import fmt_value
 from .inputs import diagnostic_sections
 from .tables import RELATIVE_ERROR_FLOOR, reference_values
@@ -63,7 +63,7 @@ def model_coefficients(parameters: dict, regressors: pd.DataFrame) -> tuple[pd.D
     knows the lateral models only), or with an optional term (Cm_alphadot), is evaluated by
     :func:`_axis_model` here."""
     frames, missing_names = [], []
-    for axis in AXES:
+    for axis in REPORT_AXES:
         given = {n: v for n, v in parameters.items() if n in axis.known}
         if not given or not all(x in regressors for xs in axis.models.values() for x in xs):
             continue

@@ -24,7 +24,7 @@ import numpy as np
 
 from ..errors import FlightIDError
 from ..base import axis_diagnostics
-from .axes import axis_of
+from .axes import report_axis_of
 from .formatting import fmt_std, fmt_value
 from .markdown import Section, Table
 
@@ -153,7 +153,7 @@ def collinearity_lines(cmp, parameters) -> list[str]:
                 "(the report has the estimates alone)."] if parameters else []
     lines, fine, tables, diagnoses = [], [], {}, {}
     for p in parameters:
-        axis, (coef, _, reg) = axis_of(p), p.partition("_")
+        axis, (coef, _, reg) = report_axis_of(p), p.partition("_")
         if axis is None or axis.name not in AXIS_MODELS:
             continue
         if axis.name not in tables:

@@ -10,7 +10,7 @@ from pathlib import Path
 
 from ..errors import FlightIDError
 from ..records import Estimate, FlightRecord, read_json
-from .axes import AXES, KNOWN_PARAMETERS
+from .axes import KNOWN_PARAMETERS, REPORT_AXES
 from .tables import method_labels, reference_values
 
 
@@ -21,7 +21,7 @@ def _is_number(x) -> bool:
 def _unknown_name(source: str, name: str) -> FlightIDError:
     close = difflib.get_close_matches(str(name), KNOWN_PARAMETERS, n=1)
     hint = f"; did you mean '{close[0]}'?" if close else ""
-    known = ", ".join(f"{a.name} {a.known[0]} ... {a.known[-1]}" for a in AXES)
+    known = ", ".join(f"{a.name} {a.known[0]} ... {a.known[-1]}" for a in REPORT_AXES)
     return FlightIDError(f"{source}: unknown parameter '{name}' (known: the contract's {known}){hint}")
 
 

@@ -23,7 +23,7 @@ from ..estimators.identifiability import HIGH_CORRELATION, diagnose
 from ..records import FlightRecord
 from ..units import KT
 from . import figures as F
-from .axes import ALPHA_TERMS, AXES, DERIVATIVES, LONGITUDINAL, OFFSETS, parameter_groups, record_axes
+from .axes import ALPHA_TERMS, DERIVATIVES, LONGITUDINAL, OFFSETS, REPORT_AXES, parameter_groups, record_axes
 from .compute import (alpha_curves, axis_users, bootstrap_members, evaluate_combination, fitted_axes,
                       independent_regressors, judged_rows, model_coefficients, output_fit, output_simulator,
                       record_axes_noted, relative_rows, report_coefficients, summary_frame, table_rows, unique,
@@ -305,7 +305,7 @@ def figure_controls(axis, shown) -> tuple:
     """The controls ``axis``'s inputs figure draws: its own, and any other axis's that no figure
     of ``shown`` (the axes drawn for the record) draws: the elevator beside aileron and rudder
     in a lateral-only report (a control that does not move is not drawn)."""
-    others = [c for a in AXES if a not in shown for c in a.controls]
+    others = [c for a in REPORT_AXES if a not in shown for c in a.controls]
     return tuple(axis.controls) + tuple(others if axis is shown[0] else ())
 
 
@@ -326,7 +326,7 @@ def alpha_term_lines(X: pd.DataFrame, axis) -> list[str]:
 def figure_name(kind: str, key: str, axis) -> str:
     """``kind_KEY.png`` for the lateral axis (the names reports had before), ``kind_KEY_longitudinal.png``
     for the other: never two names that differ only in case (CL and Cl)."""
-    return f"{kind}_{slug(key)}" + ("" if axis is AXES[0] else f"_{axis.name}") + ".png"
+    return f"{kind}_{slug(key)}" + ("" if axis is REPORT_AXES[0] else f"_{axis.name}") + ".png"
 
 
 def _lacking_lines(sec: Section, cmp, rec: FlightRecord, rname: str) -> None:
@@ -499,7 +499,7 @@ def delta_section(cmp) -> Section:
         panels = {n: F.DeltaPanel(per_point[n], band.get(n),
                                   est.parameters.get(n, {}).get("value"), est.parameters.get(n, {}).get("std"),
                                   members.get(n), std_kind(est)[1]) for n in per_point}
-        for axis, c in [(a, c) for a in AXES for c in a.coefficients] if cmp.figures else ():
+        for axis, c in [(a, c) for a in REPORT_AXES for c in a.coefficients] if cmp.figures else ():
             mine = {n: p for n, p in panels.items() if n.startswith(c + "_")}
             fig = mine and cmp.attempt(f"{lab} {c} histograms", lambda mine=mine, c=c: F.delta_histograms(
                 mine, cmp.base, cmp.base_label, f"{lab}: {c} derivatives, {mode} mode"))

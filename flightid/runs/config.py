@@ -704,15 +704,15 @@ def _reference(r, base: Path) -> dict | None:
             raise FlightIDError(f"{where}: unknown builtin reference '{r['builtin']}' (known: {', '.join(table)})")
         return {"values": dict(table[key]), "label": label or f"ATTAS {key.split('-')[1]} kn (paper Ref. 9)",
                 "source": f"builtin {key}"}
-    from ..records import PARAMETERS
+    from ..records import LATERAL_PARAMETERS
 
     vals = r["values"]
     if not isinstance(vals, dict) or not all(isinstance(v, (int, float)) and not isinstance(v, bool)
                                              for v in vals.values()):
         raise FlightIDError(f"{where}: values must be a table of parameter = number")
-    bad = [k for k in vals if k not in PARAMETERS]
+    bad = [k for k in vals if k not in LATERAL_PARAMETERS]
     if bad:
-        raise FlightIDError(f"{where}: unknown parameter '{bad[0]}' (known: {', '.join(PARAMETERS)})")
+        raise FlightIDError(f"{where}: unknown parameter '{bad[0]}' (known: {', '.join(LATERAL_PARAMETERS)})")
     return {"values": {k: float(v) for k, v in vals.items()}, "label": label or "reference", "source": "inline"}
 
 

@@ -20,7 +20,7 @@ from ..records import Estimate, FlightRecord
 from .config import MethodSpec, RecordSpec, Reduction
 
 
-def simulate_record(spec: RecordSpec) -> FlightRecord:
+def record_from_spec(spec: RecordSpec) -> FlightRecord:
     """Fly a simulated record's preset in its model (noise: the case's own unless given)."""
     from ..manoeuvres import preset
     from ..simulation import simulate
@@ -83,7 +83,7 @@ def make_records(spec: RecordSpec) -> list[FlightRecord]:
     """The one "make or load a record" path: simulate or load, cut the windows, apply the
     sensor model (seeded by the spec's seed)."""
     if spec.simulated:
-        rec = simulate_record(spec)
+        rec = record_from_spec(spec)
         rec.name = spec.name
         records = cut_windows([rec], spec) if spec.windows else [rec]
     else:

@@ -17,7 +17,7 @@ import flightid
 
 from ..aircraft import AircraftConstants
 from ..errors import FlightIDError
-from ..records import LONGITUDINAL_PARAMETERS, PARAMETERS
+from ..records import LATERAL_PARAMETERS, LONGITUDINAL_PARAMETERS
 from ..units import FT
 
 
@@ -138,7 +138,7 @@ def _derivative_tables() -> dict[str, tuple[str, np.ndarray, np.ndarray]]:
         var = table.find("independentVar").text.strip()
         rows = np.array([[float(x) for x in line.split()] for line in table.find("tableData").text.strip().splitlines()])
         tables[key] = (var, rows[:, 0], rows[:, 1])
-    missing = [p for p in PARAMETERS + LONGITUDINAL_PARAMETERS if p not in tables]
+    missing = [p for p in LATERAL_PARAMETERS + LONGITUDINAL_PARAMETERS if p not in tables]
     if missing:
         raise FlightIDError(f"JSBSim model {MODEL}: derivative tables missing for {', '.join(missing)}")
     return tables
@@ -157,7 +157,7 @@ def _tables_at(ve_kts: np.ndarray) -> dict[str, np.ndarray]:
     """Each derivative table (lateral, then longitudinal) at every equivalent airspeed (knots)
     of ``ve_kts``."""
     tables, out = _derivative_tables(), {}
-    for name in PARAMETERS + LONGITUDINAL_PARAMETERS:
+    for name in LATERAL_PARAMETERS + LONGITUDINAL_PARAMETERS:
         var, x, y = tables[name]
         if var in ("", None):
             out[name] = np.full(np.shape(ve_kts), y[0])

@@ -24,7 +24,7 @@ from ..atmosphere import isa_density, true_airspeed
 from ..units import FT, G0
 from ..errors import FlightIDError
 from ..manoeuvres import Manoeuvre
-from ..records import COEFFICIENTS, PARAMETERS, REGRESSORS, FlightRecord
+from ..records import LATERAL_COEFFICIENTS, LATERAL_PARAMETERS, LATERAL_REGRESSORS, FlightRecord
 from ..sensors import add_noise
 from .turbulence import dryden_gusts, gust_truth, parse_turbulence
 
@@ -35,8 +35,8 @@ CL_0_NOMINAL, CL_ALPHA_NOMINAL = 0.25, 5.1
 def derivative_matrix(derivatives: dict) -> np.ndarray:
     """(3, 6) matrix: rows Cy, Cl, Cn; columns 0, beta, p, r, da, dr (missing entries 0)."""
     mat = np.zeros((3, 6))
-    for i, c in enumerate(COEFFICIENTS):
-        for j, x in enumerate(("0",) + REGRESSORS):
+    for i, c in enumerate(LATERAL_COEFFICIENTS):
+        for j, x in enumerate(("0",) + LATERAL_REGRESSORS):
             mat[i, j] = float(derivatives.get(f"{c}_{x}", 0.0))
     return mat
 
@@ -47,7 +47,7 @@ def cubic_matrix(nonlinear: dict | None) -> np.ndarray:
     for name, k in (nonlinear or {}).items():
         try:
             c, x = name.split("_", 1)
-            i, j = COEFFICIENTS.index(c), REGRESSORS.index(x.rstrip("3"))
+            i, j = LATERAL_COEFFICIENTS.index(c), LATERAL_REGRESSORS.index(x.rstrip("3"))
             assert x.endswith("3")
         except (ValueError, AssertionError):
             raise FlightIDError(f"nonlinear term '{name}' must look like Cn_beta3 (a cubic in one regressor)") from None
@@ -238,7 +238,7 @@ def _sidecar(manoeuvre: Manoeuvre, trim: dict, ac: AircraftConstants, derivative
         "manoeuvre": manoeuvre.name,
         "kinematics": "decoupled (phidot = p)",
         "input_hold": input_hold,
-        "truth": {k: float(derivatives.get(k, 0.0)) for k in PARAMETERS},
+        "truth": {k: float(derivatives.get(k, 0.0)) for k in LATERAL_PARAMETERS},
     }
     if nonlinear:
         meta["truth_nonlinear"] = {k: float(v) for k, v in nonlinear.items()}
