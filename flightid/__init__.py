@@ -17,7 +17,7 @@ from importlib import import_module
 
 from .aircraft import ATTAS, AircraftConstants, get_aircraft
 from .errors import FlightIDError
-from .records import PARAMETERS, Estimate, FlightRecord
+from .records import LATERAL_PARAMETERS, Estimate, FlightRecord
 
 __version__ = "0.1.0"
 #: class name -> module, for the lazy imports below
@@ -28,8 +28,8 @@ _LAZY = {"LeastSquares": ".estimators", "OutputError": ".estimators", "FilterErr
          "repeatability": ".report.repeatability", "proof_of_match": ".report.proof"}
 __all__ = ["ATTAS", "AircraftConstants", "Estimate", "FilterError", "FlightIDError",
            "FlightPathReconstruction", "FlightRecord", "FrequencyEquationError", "FrequencyOutputError",
-           "LeastSquares", "OutputError", "OutputErrorDelta", "PARAMETERS", "PaperDelta", "RefinedDelta", "get_aircraft",
-           "proof_of_match", "repeatability", "validate", "__version__"]
+           "LeastSquares", "OutputError", "OutputErrorDelta", "LATERAL_PARAMETERS", "PaperDelta", "RefinedDelta",
+           "get_aircraft", "proof_of_match", "repeatability", "validate", "__version__"]
 
 
 def __getattr__(name: str):
