@@ -24,7 +24,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..excitation import MANOEUVRE_EXCURSION
+from ..excitation import MANOEUVRE_EXCURSION, excited_axes
 from ..records import FlightRecord
 from ..units import DEG, G0
 from .free_response import fit_oscillation
@@ -185,12 +185,15 @@ def input_span(record: FlightRecord, controls: tuple) -> tuple[float, float] | N
 
 def supported_tests(record: FlightRecord) -> dict:
     """{test: (start, end) of its window in s, or the reason it is not supported} from the
-    record alone (the free oscillations are judged again on the record's fit in
-    :func:`evaluate`)."""
+    record alone: the axes its controls excite (:func:`flightid.excitation.excited_axes`), the
+    input's span, the free flight after it (the free oscillations are judged again on the
+    record's fit in :func:`evaluate`)."""
     out = {}
     t_end = float(record.t[-1])
-    lon, ail = input_span(record, ("de",)), input_span(record, ("da",))
-    lat = input_span(record, ("da", "dr"))
+    axes = excited_axes(record)  # a pilot's corrections on the other axis are no test input
+    lon = input_span(record, ("de",)) if "longitudinal" in axes else None
+    lat = input_span(record, ("da", "dr")) if "lateral" in axes else None
+    ail = input_span(record, ("da",)) if lat is not None else None
     need = {"short_period": ("q", "theta", "az"), "phugoid": ("V",), "roll_response": ("p",),
             "dutch_roll": ("beta", "phi"), "spiral": ("phi",)}
     span = {"short_period": lon, "phugoid": lon, "roll_response": ail, "dutch_roll": lat, "spiral": lat}
