@@ -25,11 +25,12 @@ _LAZY = {"LeastSquares": ".estimators", "OutputError": ".estimators", "FilterErr
          "PaperDelta": ".estimators", "RefinedDelta": ".estimators", "OutputErrorDelta": ".estimators",
          "FrequencyEquationError": ".estimators", "FrequencyOutputError": ".estimators",
          "FlightPathReconstruction": ".reconstruction", "validate": ".validation",
-         "repeatability": ".report.repeatability"}
+         "repeatability": ".report.repeatability", "structure": ".estimators.stepwise",
+         "StepwiseRegression": ".estimators.stepwise"}
 __all__ = ["ATTAS", "AircraftConstants", "Estimate", "FilterError", "FlightIDError",
            "FlightPathReconstruction", "FlightRecord", "FrequencyEquationError", "FrequencyOutputError",
-           "LeastSquares", "OutputError", "OutputErrorDelta", "PARAMETERS", "PaperDelta", "RefinedDelta", "get_aircraft",
-           "repeatability", "validate", "__version__"]
+           "LeastSquares", "OutputError", "OutputErrorDelta", "PARAMETERS", "PaperDelta", "RefinedDelta", "StepwiseRegression", "get_aircraft",
+           "repeatability", "structure", "validate", "__version__"]
 
 
 def __getattr__(name: str):

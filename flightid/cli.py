@@ -164,6 +164,23 @@ def _add_reports(sub) -> None:
                    help="output biases refit by least squares: default (the accelerations), all, none")
     _add_output(p, "output folder")
 
+    p = sub.add_parser("structure", help="stepwise regression: which terms each coefficient needs",
+                       description="Stepwise regression of the measured coefficients (forward selection and "
+                                   "backward elimination by partial F, the model of minimum predicted squared "
+                                   "error kept): structure.md (the steps, the kept model with stds, its "
+                                   "collinearity) and model.toml (the model file ls, oem, fem and validate take).")
+    p.add_argument("records", nargs="+", help="records (STEM.csv), stacked")
+    p.add_argument("--axis", choices=("lateral", "longitudinal"), default="lateral", help="axis (default lateral)")
+    p.add_argument("--f-in", type=float, default=4.0, help="partial F to enter (default 4)")
+    p.add_argument("--f-out", type=float, default=4.0, help="partial F to remove (default 4)")
+    p.add_argument("--term", action="append", default=[], metavar="EXPR",
+                   help="a term added to the pool, e.g. 'beta*abs(beta)' (repeatable)")
+    p.add_argument("--pool", choices=("default", "given"), default="default",
+                   help="default: the built-in pool and the --term ones; given: the --term ones only")
+    p.add_argument("--keep", default=None, metavar="TERMS",
+                   help="terms held in (comma-separated; 'none': a free search); default the linear terms")
+    _add_output(p, "output folder")
+
     p = sub.add_parser("repeatability", help="judge the stds against the differences between flights",
                        description="Estimates of one method on different flights (a flight's from all its "
                                    "manoeuvres together, or one manoeuvre's; several methods are grouped by "
@@ -425,6 +442,12 @@ def cmd_validate(a) -> None:
     validate_cli(a)
 
 
+def cmd_structure(a) -> None:
+    from .report.structure import structure_cli
+
+    structure_cli(a)
+
+
 def cmd_repeatability(a) -> None:
     from .report.repeatability import repeatability_cli
 
@@ -457,7 +480,7 @@ def cmd_demo(a) -> None:
 
 COMMANDS = {"simulate": cmd_simulate, "design-inputs": cmd_design_inputs, "import": cmd_import,
             "reconstruct": cmd_reconstruct, "estimate": cmd_estimate, "compare": cmd_compare, "validate": cmd_validate,
-            "repeatability": cmd_repeatability, "run": cmd_run, "campaign": cmd_campaign,
+            "structure": cmd_structure, "repeatability": cmd_repeatability, "run": cmd_run, "campaign": cmd_campaign,
             "campaign-report": cmd_campaign_report, "demo": cmd_demo}
 
 

@@ -300,14 +300,15 @@ def near_dependencies(Z: np.ndarray, names: list[str], ratio: float = 30.0) -> l
     return out
 
 
-def diagnose_models(regressors: pd.DataFrame, models: dict) -> dict:
+def diagnose_models(regressors: pd.DataFrame, models: dict, derived: dict | None = None) -> dict:
     """{coefficient: diagnosis of its own regressors} for ``models`` ({coefficient: regressor
-    names}); coefficients with the same regressors share one diagnosis."""
+    names}); coefficients with the same regressors share one diagnosis. ``derived``: more
+    columns that are functions of another (:func:`diagnose`), besides the default ones."""
     done, out = {}, {}
     for coef, names in models.items():
         key = tuple(names)
         if key not in done:
-            done[key] = diagnose(regressors[list(key)])
+            done[key] = diagnose(regressors[list(key)], None if derived is None else {**DERIVED_REGRESSORS, **derived})
         out[coef] = done[key]
     return out
 

@@ -13,12 +13,15 @@ diagnosis per set of regressors) are fitted through their identifiable combinati
 from __future__ import annotations
 
 import numpy as np
+import pandas as pd
 
 from ..coefficients import stacked_tables
 from ..errors import FlightIDError
 from ..records import FlightRecord
 from ..statistics import colored_sandwich, residual_autocovariance, residual_statistics
 from ..models import axes as ax
+from ..models.model_file import as_model, models_of
+from ..models.terms import parse_term, term_columns
 from . import identifiability as ident
 from .axis_fit import AxisEstimator, AxisFit
 
@@ -40,6 +43,9 @@ class LeastSquares(AxisEstimator):
     colored_residual_correction : widen the standard errors for coloured residuals (default;
         :func:`colored_covariance`, the time-domain correction of Morelli & Klein that SIDPAC
         applies by default); False: the plain s^2 (X'X)^-1, which assumes white residuals.
+    model : a model file (docs/guide.md "Model files"): its axis's coefficients are regressed
+        on the file's terms (in place of ``regressors``); an internal state it declares is not
+        fitted here (output error fits it).
 
     Std of an estimate: its least-squares standard error, the wider of the plain one and the
     coloured-residual corrected one (both in ``diagnostics["standard_errors"]``).
@@ -47,11 +53,12 @@ class LeastSquares(AxisEstimator):
 
     method = "ls"
 
-    def __init__(self, regressors=None, axis="auto", alphadot=False, colored_residual_correction=True):
+    def __init__(self, regressors=None, axis="auto", alphadot=False, colored_residual_correction=True, model=None):
         self.regressors = regressors
         self.axis = axis
         self.alphadot = alphadot
         self.colored_residual_correction = colored_residual_correction
+        self.model = model
 
     def _checked_options(self) -> None:
         ax.check_axis(self.axis)
@@ -60,11 +67,18 @@ class LeastSquares(AxisEstimator):
         if not isinstance(self.colored_residual_correction, bool):
             raise FlightIDError(f"colored_residual_correction must be true or false; got "
                                 f"{self.colored_residual_correction!r}")
+        as_model(self.model)
         for axis in ax.AXES:
             self._models(axis)
 
     def _models(self, axis: str) -> dict:
         """{coefficient: regressors} of one axis with the options applied (checked)."""
+        spec = models_of(self.model, axis)
+        if spec is not None:
+            models = dict(spec.terms)
+            if axis == "longitudinal" and self.alphadot:
+                models["Cm"] = models["Cm"] + (ALPHADOT,)
+            return models
         models = ax.models(axis)
         if axis == "longitudinal" and self.alphadot:
             models["Cm"] = models["Cm"] + (ALPHADOT,)
@@ -94,8 +108,9 @@ class LeastSquares(AxisEstimator):
         models = self._models(axis)
         extra = tuple(dict.fromkeys(x for names in models.values() for x in names if x == ALPHADOT))
         X, Y = stacked_tables(recs, extra, axis)
+        X, derived, notes = _with_terms(X, recs, axis, models, models_of(self.model, axis))
         ends = np.cumsum([len(r) for r in recs])[:-1] if self.colored_residual_correction else None
-        diagnoses = ident.diagnose_models(X, models)
+        diagnoses = ident.diagnose_models(X, models, derived)
         params, fit, combos, unident, plain = {}, {}, {}, {}, {}
         for coef, names in models.items():
             diagnosis = diagnoses[coef]
@@ -112,7 +127,23 @@ class LeastSquares(AxisEstimator):
             diagnostics["combinations"] = combos
         if unident:
             diagnostics["unidentifiable"] = unident
-        return AxisFit(params, fit, ident.diagnosis_warnings(diagnoses), diagnostics)
+        return AxisFit(params, fit, notes + ident.diagnosis_warnings(diagnoses), diagnostics)
+
+
+def _with_terms(X, recs, axis: str, models: dict, spec) -> tuple:
+    """The regressor table with a column for each model term it lacks, the terms' base
+    variables for the identifiability diagnosis (a term is never merged with its variable),
+    and notes (a declared internal state is not fitted by least squares)."""
+    names = list(dict.fromkeys(x for xs in models.values() for x in xs if x not in X.columns))
+    notes = [f"{axis}: the internal state '{n}' of the model is not fitted by least squares (output error fits it)"
+             for n in (spec.states if spec is not None else ())]
+    if not names:
+        return X, None, notes
+    variables = spec.state_variables() if spec is not None else ()
+    extra = term_columns(recs, axis, names, variables)
+    X = pd.concat([X, extra], axis=1)
+    base = {c: parse_term(c, axis, variables).variables[0] for c in extra.columns}
+    return X, {c: b for c, b in base.items() if b in X.columns and b != c}, notes
 
 
 def _check_names(names, known) -> None:

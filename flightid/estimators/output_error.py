@@ -36,7 +36,8 @@ from ..records import LONGITUDINAL_PARAMETERS, PARAMETERS, Estimate, FlightRecor
 from ..statistics import cross_sandwich, residual_statistics, theil_inequality
 from . import identifiability as ident
 from ..models.axes import AXES, AXIS_CHOICES
-from ..models.axis import AXIS_MODELS, BIAS_CHOICES
+from ..models.axis import AXIS_MODELS, BIAS_CHOICES, axis_model
+from ..models.model_file import as_model
 from ..base import axis_diagnostics, check_choice, check_integer, check_number
 from .axis_fit import AxisEstimator, AxisFit
 from .coefficient_fit import coefficient_fit
@@ -118,6 +119,9 @@ class OutputError(AxisEstimator):
     sensitivities : "central" or "forward" differences.
     axis : "auto" (default: each record on the axes whose control inputs it moves, stated in
         ``diagnostics["axis_selection"]``), "lateral", "longitudinal" or "both".
+    model : a model file (docs/guide.md "Model files"; e.g. written by ``flightid structure``):
+        its axis's coefficients get the file's terms, each with its own parameter, and any
+        internal state it declares; the other axis keeps the contract's linear model.
 
     Std of an estimate: its Cramer-Rao bound (see ``colored_residual_correction``).
     ``fit`` of the result: the linear model with the estimates on the measured regressors
@@ -131,7 +135,8 @@ class OutputError(AxisEstimator):
 
     def __init__(self, start="ls", fix=None, outputs=None, biases="default", estimate_initial_state=True,
                  max_iterations=50, tolerance=1e-6, colored_residual_correction=True, noise_covariance="diagonal",
-                 kinematics="auto", substeps=1, sensitivities="central", axis="auto", input_hold="auto"):
+                 kinematics="auto", substeps=1, sensitivities="central", axis="auto", input_hold="auto",
+                 model=None):
         self.start = start
         self.fix = fix
         self.outputs = outputs
@@ -146,9 +151,11 @@ class OutputError(AxisEstimator):
         self.sensitivities = sensitivities
         self.axis = axis
         self.input_hold = input_hold
+        self.model = model
 
     def _checked_options(self) -> None:
         check_choice("axis", self.axis, AXIS_CHOICES)
+        as_model(self.model)
         check_choice("input_hold", self.input_hold, ("auto",) + INPUT_HOLDS)
         check_choice("noise_covariance", self.noise_covariance, ("diagonal", "full"))
         check_choice("sensitivities", self.sensitivities, ("central", "forward"))
@@ -172,7 +179,7 @@ class OutputError(AxisEstimator):
 
     # ------------------------------------------------------------------------------------
     def _fit_axis(self, recs: list[FlightRecord], axis: str) -> AxisFit:
-        return AxisFit(*self._fit_model(AXIS_MODELS[axis], recs))
+        return AxisFit(*self._fit_model(axis_model(axis, self.model), recs))
 
     def _fit_model(self, axis, recs: list[FlightRecord]) -> tuple[dict, dict, list, dict]:
         """Parameters, coefficient fit, warnings and diagnostics of one axis's model, with the
@@ -454,7 +461,7 @@ def start_values(start, axis, recs) -> tuple[dict, dict]:
 
             values = RefinedDelta(axis="lateral").fit(recs).values()
             return values, {"source": start, "values": values}
-        values = LeastSquares(axis=axis.name).fit(recs).values()
+        values = {**_state_starts(axis), **LeastSquares(axis=axis.name, model=axis.spec).fit(recs).values()}
         source = "ls" if start == "ls" else "ls (delta-refined starts the lateral axis only)"
         return values, {"source": source, "values": values}
     if isinstance(start, dict):
@@ -464,12 +471,19 @@ def start_values(start, axis, recs) -> tuple[dict, dict]:
         source += f" ({given.method})"
         given = given.values()
     values = {k: v for k, v in given.items() if k in axis.parameters}
+    values.update({k: v for k, v in _state_starts(axis).items() if k not in values})
     missing = [p for p in axis.parameters if p not in values]
     if missing:
-        ls = LeastSquares(axis=axis.name).fit(recs).values()
+        ls = LeastSquares(axis=axis.name, model=axis.spec).fit(recs).values()
         values.update({p: ls[p] for p in missing})
         source += f"; least squares for {', '.join(missing)}"
     return values, {"source": source, "values": values}
+
+
+def _state_starts(axis) -> dict:
+    """Start values of the internal states' parameters (the model file's, :mod:`~flightid.models.states`)."""
+    spec = axis.spec
+    return {k: v for m in (spec.state_models.values() if spec else ()) for k, v in m.start_values().items()}
 
 
 class _Setup:
@@ -668,7 +682,7 @@ class _Problem:
 
     def unpack(self, theta: np.ndarray):
         """(D, initial states, output biases) of the parameter vector."""
-        D = np.zeros((len(self.axis.coefficients), len(self.axis.columns)))
+        D = np.zeros((len(self.axis.rows), len(self.axis.columns)))
         for j, a, b in self.aero:
             D[a, b] = theta[j]
         states = [np.zeros(len(self.axis.states)) for _ in self.data]

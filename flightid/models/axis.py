@@ -15,6 +15,8 @@ from ..coefficients import regressor_table
 from ..records import COEFFICIENTS, LONGITUDINAL_COEFFICIENTS, LONGITUDINAL_PARAMETERS, PARAMETERS, REGRESSORS, FlightRecord
 from . import lateral as lat
 from . import longitudinal as lon
+from .model_file import models_of
+from .terms import NO_TERMS, term_table
 
 
 class AxisModel:
@@ -23,17 +25,23 @@ class AxisModel:
     parameters: tuple = ()
     coefficients: tuple = ()
     columns: tuple = ()
+    #: rows of the derivative matrix: the coefficients, then one per internal state (:mod:`.states`)
+    rows: tuple = ()
+    #: the extra terms (:mod:`.terms`), their parameters in the columns after the contract's
+    T: np.ndarray = NO_TERMS
+    #: the model file's model (None: the contract's linear model)
+    spec = None
 
     @classmethod
     def index(cls, name: str) -> tuple[int, int]:
         """(row, column) of a parameter in the derivative matrix."""
         c, _, x = name.partition("_")
-        return cls.coefficients.index(c), cls.columns.index(x)
+        return cls.rows.index(c), cls.columns.index(x)
 
     @classmethod
     def derivative_matrix(cls, values: dict) -> np.ndarray:
         """The model's derivative matrix from ``{parameter: value}`` (every parameter of the axis)."""
-        D = np.zeros((len(cls.coefficients), len(cls.columns)))
+        D = np.zeros((len(cls.rows), len(cls.columns)))
         for p in cls.parameters:
             D[cls.index(p)] = values[p]
         return D
@@ -65,7 +73,7 @@ class LateralAxis(AxisModel):
     name = "lateral"
     stage = "oem"
     parameters = PARAMETERS
-    coefficients = COEFFICIENTS
+    coefficients = rows = COEFFICIENTS
     columns = ("0",) + REGRESSORS
     outputs = lat.OUTPUTS
     states = ("beta0", "p0", "r0", "phi0")
@@ -94,15 +102,15 @@ class LateralAxis(AxisModel):
     def simulate(self, D: np.ndarray, state: np.ndarray, substeps: int) -> np.ndarray:
         """All outputs (n, 7) from the estimator's initial ``state``."""
         return lat.simulate_record(D, self.model_state(state), self.ex, self.ex_from, self.ex_to, self.c, self.h,
-                                   self.euler, substeps)
+                                   self.euler, substeps, self.T)
 
     def filter(self, D, state, z, cols, bias, K, substeps: int) -> np.ndarray:
         """All outputs (n, 7) predicted by the state-corrected model (:func:`.lateral.filter_record`)."""
         return lat.filter_record(D, self.model_state(state), self.ex, self.ex_from, self.ex_to, self.c, self.h,
-                                 self.euler, substeps, z, cols, bias, K)
+                                 self.euler, substeps, z, cols, bias, K, self.T)
 
     def _point(self, D, x):
-        return lat.linearisation_point(D, x, self.ex[0], self.c, self.euler)
+        return lat.linearisation_point(D, x, self.ex[0], self.c, self.euler, self.T)
 
     @staticmethod
     def measured_initial_state(record: FlightRecord) -> np.ndarray:
@@ -135,7 +143,7 @@ class LongitudinalAxis(AxisModel):
     name = "longitudinal"
     stage = "oem longitudinal"
     parameters = LONGITUDINAL_PARAMETERS
-    coefficients = LONGITUDINAL_COEFFICIENTS
+    coefficients = rows = LONGITUDINAL_COEFFICIENTS
     columns = lon.DERIVATIVE_COLUMNS
     outputs = lon.OUTPUTS
     states = ("V0", "alpha0", "q0", "theta0", "h0")
@@ -161,16 +169,16 @@ class LongitudinalAxis(AxisModel):
         """All outputs (n, 8) from the estimator's initial ``state`` (``NW``: the hidden layer
         of :func:`.longitudinal.model_rates`, none by default)."""
         return lon.simulate_record(D, self.model_state(state), self.ex, self.ex_from, self.ex_to, self.c, self.h,
-                                   substeps, NW)
+                                   substeps, NW, self.T)
 
     def filter(self, D, state, z, cols, bias, K, substeps: int, NW: np.ndarray = lon.NO_HIDDEN) -> np.ndarray:
         """All outputs (n, 8) predicted by the state-corrected model (:func:`.longitudinal.filter_record`);
         ``K`` has a row per integrated state (the height's zero)."""
         return lon.filter_record(D, self.model_state(state), self.ex, self.ex_from, self.ex_to, self.c, self.h,
-                                 substeps, z, cols, bias, K, NW)
+                                 substeps, z, cols, bias, K, NW, self.T)
 
     def _point(self, D, x, NW: np.ndarray = lon.NO_HIDDEN):
-        return lon.linearisation_point(D, x, self.ex[0], self.c, NW)
+        return lon.linearisation_point(D, x, self.ex[0], self.c, NW, self.T)
 
     @staticmethod
     def measured_initial_state(record: FlightRecord) -> np.ndarray:
@@ -192,6 +200,27 @@ class LongitudinalAxis(AxisModel):
 
 
 AXIS_MODELS = {"lateral": LateralAxis, "longitudinal": LongitudinalAxis}
+
+
+def axis_model(axis: str, model=None) -> type:
+    """The axis-model class of ``axis`` with a model file's terms and states (``model``: a path,
+    a table or a :class:`~.model_file.ModelSpec`; None, or a model of the other axis: the
+    contract's linear model). The terms' parameters are the model's (a contract term the model
+    leaves out is zero); each declared state's model then builds the class that integrates it
+    (:meth:`.states.StateModel.axis_model`)."""
+    base = AXIS_MODELS[axis]
+    spec = models_of(model, axis)
+    if spec is None:
+        return base
+    terms = spec.extra_terms()
+    states = tuple(spec.state_models)
+    own = tuple(p for p in spec.parameters() if p.partition("_")[0] not in states)
+    cls = type(f"{base.__name__}Model", (base,), {
+        "parameters": own, "columns": base.columns + tuple(t.name for t in terms),
+        "T": term_table(terms, axis, spec.state_variables()), "spec": spec, "rows": base.coefficients})
+    for state in spec.state_models.values():
+        cls = state.axis_model(cls)
+    return cls
 #: Which output biases a fit of these models estimates, besides a list of outputs: "default" (each
 #: axis's ``default_biases``), "all", "none" (``OutputError(biases=)``, ``validate(biases=)``).
 BIAS_CHOICES = ("default", "all", "none")

@@ -31,6 +31,7 @@ from ..units import G0
 from ..errors import FlightIDError
 from ..kinematics import angular_accelerations, rates, transfer_to_cg
 from ..records import FlightRecord
+from .terms import NO_TERMS, term_sum
 
 #: Model output channels, in the column order of :func:`simulate_record`.
 OUTPUTS = ("beta", "p", "r", "phi", "ay", "pdot", "rdot")
@@ -48,10 +49,11 @@ CONSTANTS = ("mass", "Ix", "Iy", "Iz", "Ixz", "S", "s", "xP", "yP", "zP", "xa", 
 
 
 @njit(cache=True)
-def model_rates(v, p, r, phi, da, dr, u, w, q, cth, tth, rho, fxm, fzm, D, c, euler):
+def model_rates(v, p, r, phi, da, dr, u, w, q, cth, tth, rho, fxm, fzm, D, c, euler, T=NO_TERMS):
     """vdot, pdot, rdot, phidot and the side force per unit mass Y/m.
 
-    ``D`` is the (3, 6) derivative matrix (rows Cy, Cl, Cn; columns 0, beta, p, r, da, dr),
+    ``D`` is the (3, 6 + k) derivative matrix (rows Cy, Cl, Cn; columns 0, beta, p, r, da, dr,
+    then one per extra term of the term table ``T``, :mod:`.terms`; none by default),
     ``c`` the constants (:data:`CONSTANTS`), ``cth``/``tth`` cos and tan of the pitch attitude,
     ``fxm``/``fzm`` the measured specific forces at the CG.
     """
@@ -64,6 +66,11 @@ def model_rates(v, p, r, phi, da, dr, u, w, q, cth, tth, rho, fxm, fzm, D, c, eu
     Cy = D[0, 0] + D[0, 1] * beta + D[0, 2] * x2 + D[0, 3] * x3 + D[0, 4] * da + D[0, 5] * dr
     Cl = D[1, 0] + D[1, 1] * beta + D[1, 2] * x2 + D[1, 3] * x3 + D[1, 4] * da + D[1, 5] * dr
     Cn = D[2, 0] + D[2, 1] * beta + D[2, 2] * x2 + D[2, 3] * x3 + D[2, 4] * da + D[2, 5] * dr
+    if T.shape[0] > 0:
+        z = (beta, x2, x3, da, dr, math.atan2(w, u), 0.0, 0.0)
+        Cy += term_sum(D, 0, 6, T, z)
+        Cl += term_sum(D, 1, 6, T, z)
+        Cn += term_sum(D, 2, 6, T, z)
     Y = qS * Cy
     # moments about the CG from those about the reference point: M_cg = M_P + r_P x F
     L = qS * s * Cl + c[8] * mass * fzm - c[9] * Y
@@ -82,11 +89,11 @@ def model_rates(v, p, r, phi, da, dr, u, w, q, cth, tth, rho, fxm, fzm, D, c, eu
 
 
 @njit(cache=True)
-def _outputs_at(v, p, r, phi, ex, i, D, c, euler, out):
+def _outputs_at(v, p, r, phi, ex, i, D, c, euler, out, T=NO_TERMS):
     """Write the seven outputs of the state (v, p, r, phi) at sample ``i`` into ``out[i]``."""
     u, w, q = ex[i, 2], ex[i, 3], ex[i, 4]
     vdot, pdot, rdot, phidot, ym = model_rates(v, p, r, phi, ex[i, 0], ex[i, 1], u, w, q, ex[i, 5], ex[i, 6],
-                                               ex[i, 7], ex[i, 8], ex[i, 9], D, c, euler)
+                                               ex[i, 7], ex[i, 8], ex[i, 9], D, c, euler, T)
     xa, ya, za, xf, yf, zf = c[10], c[11], c[12], c[13], c[14], c[15]
     # flow-angle sensor: air velocity at the sensor, u_s = u + omega x r_f
     us = u + q * zf - r * yf
@@ -103,9 +110,9 @@ def _outputs_at(v, p, r, phi, ex, i, D, c, euler, out):
 
 
 @njit(cache=True)
-def _rates_at(v, p, r, phi, e, D, c, euler):
+def _rates_at(v, p, r, phi, e, D, c, euler, T=NO_TERMS):
     vdot, pdot, rdot, phidot, _ = model_rates(v, p, r, phi, e[0], e[1], e[2], e[3], e[4], e[5], e[6], e[7], e[8],
-                                              e[9], D, c, euler)
+                                              e[9], D, c, euler, T)
     return vdot, pdot, rdot, phidot
 
 
@@ -148,16 +155,16 @@ def held_tables(ex: np.ndarray, columns, hold: str) -> tuple[np.ndarray, np.ndar
 
 
 @njit(cache=True)
-def _advance(v, p, r, phi, ex_from, ex_to, i, substeps, hs, D, c, euler, e0, em, e1):
+def _advance(v, p, r, phi, ex_from, ex_to, i, substeps, hs, D, c, euler, e0, em, e1, T=NO_TERMS):
     """The state (v, p, r, phi) carried by RK4 from sample i to i + 1 (``substeps`` steps of ``hs``)."""
     for j in range(substeps):
         exogenous_between(ex_from, ex_to, i, j, substeps, e0, em, e1)
-        a1, b1, c1, d1 = _rates_at(v, p, r, phi, e0, D, c, euler)
+        a1, b1, c1, d1 = _rates_at(v, p, r, phi, e0, D, c, euler, T)
         a2, b2, c2, d2 = _rates_at(v + 0.5 * hs * a1, p + 0.5 * hs * b1, r + 0.5 * hs * c1, phi + 0.5 * hs * d1,
-                                   em, D, c, euler)
+                                   em, D, c, euler, T)
         a3, b3, c3, d3 = _rates_at(v + 0.5 * hs * a2, p + 0.5 * hs * b2, r + 0.5 * hs * c2, phi + 0.5 * hs * d2,
-                                   em, D, c, euler)
-        a4, b4, c4, d4 = _rates_at(v + hs * a3, p + hs * b3, r + hs * c3, phi + hs * d3, e1, D, c, euler)
+                                   em, D, c, euler, T)
+        a4, b4, c4, d4 = _rates_at(v + hs * a3, p + hs * b3, r + hs * c3, phi + hs * d3, e1, D, c, euler, T)
         k = hs / 6.0
         v += k * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
         p += k * (b1 + 2.0 * b2 + 2.0 * b3 + b4)
@@ -172,29 +179,30 @@ def _diverged(v, p, r, phi):
 
 
 @njit(cache=True)
-def simulate_record(D, x0, ex, ex_from, ex_to, c, h, euler, substeps):
+def simulate_record(D, x0, ex, ex_from, ex_to, c, h, euler, substeps, T=NO_TERMS):
     """Outputs (n, 7) of the model from state ``x0`` = (v, p, r, phi) over the exogenous table
     ``ex`` (n, 10) sampled every ``h`` s: RK4 with ``substeps`` steps per sample, exogenous
-    variables between samples as :func:`exogenous_between` says. A diverging simulation yields inf."""
+    variables between samples as :func:`exogenous_between` says; ``T`` the extra terms of
+    :func:`model_rates`. A diverging simulation yields inf."""
     n = ex.shape[0]
     out = np.empty((n, 7))
     v, p, r, phi = x0[0], x0[1], x0[2], x0[3]
-    _outputs_at(v, p, r, phi, ex, 0, D, c, euler, out)
+    _outputs_at(v, p, r, phi, ex, 0, D, c, euler, out, T)
     hs = h / substeps
     e0 = np.empty(NEX)
     em = np.empty(NEX)
     e1 = np.empty(NEX)
     for i in range(n - 1):
-        v, p, r, phi = _advance(v, p, r, phi, ex_from, ex_to, i, substeps, hs, D, c, euler, e0, em, e1)
+        v, p, r, phi = _advance(v, p, r, phi, ex_from, ex_to, i, substeps, hs, D, c, euler, e0, em, e1, T)
         if _diverged(v, p, r, phi):
             out[i + 1:, :] = np.inf  # diverged: report it instead of overflowing
             return out
-        _outputs_at(v, p, r, phi, ex, i + 1, D, c, euler, out)
+        _outputs_at(v, p, r, phi, ex, i + 1, D, c, euler, out, T)
     return out
 
 
 @njit(cache=True)
-def filter_record(D, x0, ex, ex_from, ex_to, c, h, euler, substeps, z, cols, bias, K):
+def filter_record(D, x0, ex, ex_from, ex_to, c, h, euler, substeps, z, cols, bias, K, T=NO_TERMS):
     """Predicted outputs (n, 7) of the model with a constant-gain state correction at every
     sample (the filter-error method): the state predicted for sample i is corrected by
     ``K`` (4, m) times the innovations ``z[i] - y[i, cols] - bias`` of the m measured outputs,
@@ -208,7 +216,7 @@ def filter_record(D, x0, ex, ex_from, ex_to, c, h, euler, substeps, z, cols, bia
     e1 = np.empty(NEX)
     dx = np.empty(4)
     for i in range(n):
-        _outputs_at(v, p, r, phi, ex, i, D, c, euler, out)
+        _outputs_at(v, p, r, phi, ex, i, D, c, euler, out, T)
         if i == n - 1:
             break
         dx[:] = 0.0
@@ -217,18 +225,18 @@ def filter_record(D, x0, ex, ex_from, ex_to, c, h, euler, substeps, z, cols, bia
             for m in range(4):
                 dx[m] += K[m, j] * e
         v, p, r, phi = _advance(v + dx[0], p + dx[1], r + dx[2], phi + dx[3], ex_from, ex_to, i, substeps, hs, D,
-                                c, euler, e0, em, e1)
+                                c, euler, e0, em, e1, T)
         if _diverged(v, p, r, phi):
             out[i + 1:, :] = np.inf
             return out
     return out
 
 
-def linearisation_point(D, x, ex_row, c, euler) -> tuple[np.ndarray, np.ndarray]:
+def linearisation_point(D, x, ex_row, c, euler, T=NO_TERMS) -> tuple[np.ndarray, np.ndarray]:
     """State rates (4) and outputs (7) of the state ``x`` = (v, p, r, phi) at one exogenous row."""
     out = np.empty((1, 7))
-    _outputs_at(x[0], x[1], x[2], x[3], ex_row[None, :], 0, D, c, euler, out)
-    return np.array(_rates_at(x[0], x[1], x[2], x[3], ex_row, D, c, euler)), out[0]
+    _outputs_at(x[0], x[1], x[2], x[3], ex_row[None, :], 0, D, c, euler, out, T)
+    return np.array(_rates_at(x[0], x[1], x[2], x[3], ex_row, D, c, euler, T)), out[0]
 
 
 # ---------------------------------------------------------------------------------------------

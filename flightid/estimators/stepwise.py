@@ -1,0 +1,317 @@
+"""Stepwise regression: which terms each coefficient's model needs (SIDPAC's ``swr``).
+
+Per coefficient of an axis a pool of candidate terms (:func:`candidate_pool`: the contract's
+linear regressors, their squares, pairwise products and ``x*abs(x)``, the angle-of-attack
+products ``alpha*x`` on the lateral axis, ``beta**2`` on the longitudinal one, and any
+expressions the user adds) is searched by forward selection and backward elimination with
+partial F statistics (Morelli & Klein, ch. 5): at each step the candidate of largest partial
+F enters if its F is at least ``f_in``, then the model term of smallest partial F leaves if
+its F is below ``f_out``; the search ends when neither happens. Along the way the predicted
+squared error ``PSE = SSE/N + sigma_max^2 p / N`` (``sigma_max^2`` the variance of the
+measured coefficient about its mean, p the number of parameters with the intercept) is
+recorded, and the model kept is the one of minimum PSE: a term must lower the mean squared
+residual by more than ``sigma_max^2 / N`` to be kept, which is what stops the partial F,
+inflated by the coloured equation-error residuals, from admitting terms that are noise.
+
+The kept model is refitted by least squares with the standard errors of
+:mod:`.least_squares` (the wider of the plain and the coloured-residual corrected one) and
+the collinearity of its regressors (variance inflation factors, the condition number of their
+correlation matrix). Candidates that do not vary, or are the same as a simpler candidate up
+to a factor, are left out of the search and listed with the reason. The chosen structure is
+a model file (:mod:`flightid.models.model_file`) that ls, oem, fem and validate take.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..coefficients import AXIS_COEFFICIENTS, stacked_tables
+from ..errors import FlightIDError
+from ..models.model_file import ModelSpec, contract_terms
+from ..models.terms import VARIABLES, parse_term, term_columns
+from ..records import record_list
+from ..base import check_choice, check_number
+from .least_squares import colored_covariance
+
+#: Default partial-F thresholds to enter and to leave the model (Morelli & Klein's F = 4:
+#: about the 95 % point of F(1, N) for any N above 20).
+F_IN, F_OUT = 4.0, 4.0
+#: |correlation| above which a candidate counts as the same as a simpler one.
+SAME_CORRELATION = 0.9999
+#: Relative variance below which a candidate counts as not varying.
+MIN_RELATIVE_STD = 1e-9
+#: The linear regressors the pools are built from.
+_LINEAR = {"lateral": ("beta", "p", "r", "da", "dr"), "longitudinal": ("alpha", "q", "de")}
+
+
+def candidate_pool(axis: str, extra=()) -> list[str]:
+    """The default candidates of ``axis`` (canonical names, simplest first), then ``extra``."""
+    lin = _LINEAR[axis]
+    pool = list(lin) + [f"{x}**2" for x in lin]
+    pool += [f"{a}*{b}" for i, a in enumerate(lin) for b in lin[i + 1:]]
+    pool += [f"{x}*abs({x})" for x in lin]
+    if axis == "lateral":
+        pool += ["alpha"] + [f"alpha*{x}" for x in lin]
+    else:
+        pool += ["beta**2", "abs(beta)"]
+    pool += [f"{x}**3" for x in lin] + list(extra)
+    return list(dict.fromkeys(parse_term(x, axis).name for x in pool))
+
+
+@dataclass
+class Step:
+    """One step of the search: what happened (start, enter, leave), to which term, its
+    partial F, and the model's R^2, PSE and terms after it."""
+
+    action: str
+    term: str
+    F: float
+    R2: float
+    PSE: float
+    terms: tuple
+
+
+@dataclass
+class CoefficientStructure:
+    """The search and its result for one coefficient."""
+
+    coefficient: str
+    steps: list
+    chosen_step: int
+    terms: tuple
+    parameters: dict
+    vif: dict
+    condition_number: float
+    excluded: dict
+    fit: dict
+
+
+@dataclass
+class StructureResult:
+    """Per coefficient of ``axis`` its :class:`CoefficientStructure`; the options and records."""
+
+    axis: str
+    coefficients: dict
+    options: dict
+    records: list
+    samples: int
+    seconds: float
+    pool: list = field(default_factory=list)
+
+    @property
+    def model(self) -> ModelSpec:
+        """The chosen structure as a model file's :class:`ModelSpec`."""
+        return ModelSpec(self.axis, {c: list(s.terms) for c, s in self.coefficients.items()})
+
+
+class StepwiseRegression:
+    """Stepwise regression of one axis's measured coefficients (see the module docstring).
+
+    Parameters
+    ----------
+    axis : "lateral" (Cy, Cl, Cn) or "longitudinal" (CL, CD, Cm).
+    f_in, f_out : partial-F thresholds to enter and to leave (4 and 4; ``f_out`` <= ``f_in``).
+    terms : expressions added to the pool (e.g. "beta*abs(beta)", "alpha**2").
+    pool : "default" (:func:`candidate_pool`) or "given": only ``terms``.
+    keep : terms held in every coefficient's model from the start (never removed): "linear"
+        (default: the contract's linear terms of each coefficient, so that the search is over
+        what the data support beyond them), a list of expressions, or none (an empty list:
+        SIDPAC's free search).
+    max_steps : cap on the steps per coefficient.
+    colored_residual_correction : the kept model's stds corrected for coloured residuals.
+    """
+
+    def __init__(self, axis="lateral", f_in=F_IN, f_out=F_OUT, terms=(), pool="default", keep="linear", max_steps=100,
+                 colored_residual_correction=True):
+        self.axis, self.f_in, self.f_out, self.terms, self.pool = axis, f_in, f_out, terms, pool
+        self.keep, self.max_steps, self.colored_residual_correction = keep, max_steps, colored_residual_correction
+
+    def _checked(self) -> list[str]:
+        check_choice("axis", self.axis, tuple(VARIABLES))
+        check_choice("pool", self.pool, ("default", "given"))
+        check_number("f_in", self.f_in, 0.0, low_open=True)
+        check_number("f_out", self.f_out, 0.0, self.f_in)
+        if isinstance(self.terms, str) or (isinstance(self.keep, str) and self.keep != "linear"):
+            raise FlightIDError("terms must be a list of expressions, keep 'linear' or a list of expressions")
+        pool = candidate_pool(self.axis, self.terms) if self.pool == "default" else \
+            list(dict.fromkeys(parse_term(x, self.axis).name for x in self.terms))
+        if not pool:
+            raise FlightIDError("stepwise regression: the pool of candidate terms is empty")
+        kept = {c: list(ts) for c, ts in contract_terms(self.axis).items()} if self.keep == "linear" else \
+            {c: [parse_term(x, self.axis).name for x in self.keep] for c in AXIS_COEFFICIENTS[self.axis]}
+        return list(dict.fromkeys([t for ts in kept.values() for t in ts] + pool)), kept
+
+    def fit(self, records) -> StructureResult:
+        """The search on ``records`` (one record or several: their samples stacked)."""
+        started = time.perf_counter()
+        pool, kept = self._checked()
+        recs = record_list(records, "ls")
+        _, Y = stacked_tables(recs, (), self.axis)
+        X = term_columns(recs, self.axis, pool)
+        ends = np.cumsum([len(r) for r in recs])[:-1] if self.colored_residual_correction else None
+        out = {}
+        for coef in AXIS_COEFFICIENTS[self.axis]:
+            out[coef] = self._coefficient(coef, X, Y[coef].to_numpy(dtype=float), kept[coef], ends)
+        options = {"f_in": float(self.f_in), "f_out": float(self.f_out), "pool": self.pool,
+                   "terms": list(self.terms), "keep": self.keep if self.keep == "linear" else list(self.keep),
+                   "max_steps": int(self.max_steps)}
+        return StructureResult(self.axis, out, options, [r.name for r in recs], int(len(X)),
+                               time.perf_counter() - started, pool)
+
+    def _coefficient(self, coef, X, y, keep, ends) -> CoefficientStructure:
+        names = list(X.columns)
+        A = X.to_numpy(dtype=float)
+        usable, excluded = screen_candidates(A, names)
+        cols = [j for j in range(len(names)) if usable[j]]
+        kept = [cols.index(names.index(k)) for k in keep if usable[names.index(k)]]
+        steps = search(A[:, cols], y, [names[j] for j in cols], self.f_in, self.f_out, kept, int(self.max_steps))
+        best = int(np.argmin([s.PSE for s in steps]))
+        terms = steps[best].terms
+        params, vif, cond, fit = refit(coef, A[:, [names.index(t) for t in terms]], y, terms, ends)
+        return CoefficientStructure(coef, steps, best, terms, params, vif, cond, excluded, fit)
+
+
+def screen_candidates(A: np.ndarray, names: list[str]) -> tuple[np.ndarray, dict]:
+    """Which candidates the search may use: not those that do not vary, nor those the same as
+    a simpler (earlier) candidate up to a factor; {name: why} of the ones left out."""
+    Ac = A - A.mean(axis=0)
+    norm = np.sqrt(np.einsum("ij,ij->j", Ac, Ac))
+    scale = np.sqrt(np.einsum("ij,ij->j", A, A)) + 1e-300
+    usable = norm > MIN_RELATIVE_STD * scale
+    excluded = {names[j]: "does not vary in the records" for j in np.where(~usable)[0]}
+    Z = Ac[:, usable] / norm[usable]
+    idx = np.where(usable)[0]
+    R = Z.T @ Z
+    for a in range(len(idx)):
+        if not usable[idx[a]]:
+            continue
+        for b in np.where(np.abs(R[a, a + 1:]) > SAME_CORRELATION)[0] + a + 1:
+            if usable[idx[b]]:
+                usable[idx[b]] = False
+                excluded[names[idx[b]]] = f"the same as {names[idx[a]]} (|correlation| {abs(R[a, b]):.5f})"
+    return usable, excluded
+
+
+def search(A: np.ndarray, y: np.ndarray, names: list[str], f_in: float, f_out: float, keep=(),
+           max_steps: int = 100) -> list[Step]:
+    """Forward selection and backward elimination by partial F on the candidate columns ``A``
+    (an intercept always in the model; ``keep`` column indices held in): the steps, the first
+    being the start model."""
+    n = len(y)
+    Z = A - A.mean(axis=0)
+    Z = Z / np.sqrt(np.einsum("ij,ij->j", Z, Z))
+    yc = y - y.mean()
+    sst = float(yc @ yc)
+    inside = list(keep)
+    steps = [_step("start", ", ".join(names[j] for j in keep), np.nan, inside, Z, yc, sst, names)]
+    seen = {frozenset(inside)}
+    for _ in range(max_steps):
+        j, F = _best_entry(Z, yc, inside, n)
+        if j is None or F < f_in or frozenset(inside + [j]) in seen:
+            break  # nothing enters, or the search would cycle back to a model it has had
+        inside.append(j)
+        seen.add(frozenset(inside))
+        steps.append(_step("enter", names[j], F, inside, Z, yc, sst, names))
+        k, F = _worst_member(Z, yc, inside, n, keep)
+        if k is not None and F < f_out:
+            inside.remove(k)
+            seen.add(frozenset(inside))
+            steps.append(_step("leave", names[k], F, inside, Z, yc, sst, names))
+    return steps
+
+
+def _sse(Z, yc, inside) -> tuple[float, np.ndarray]:
+    """Residual sum of squares of the model ``inside`` and its residual."""
+    if not inside:
+        return float(yc @ yc), yc
+    b, *_ = np.linalg.lstsq(Z[:, inside], yc, rcond=None)
+    r = yc - Z[:, inside] @ b
+    return float(r @ r), r
+
+
+def _step(action, term, F, inside, Z, yc, sst, names) -> Step:
+    n = len(yc)
+    sse, _ = _sse(Z, yc, inside)
+    p = len(inside) + 1
+    return Step(action, term, float(F), 1.0 - sse / sst if sst > 0 else float("nan"),
+                sse / n + (sst / n) * p / n, tuple(names[j] for j in inside))
+
+
+def _best_entry(Z, yc, inside, n) -> tuple[int | None, float]:
+    """The candidate of largest partial F to enter, and its F (all candidates at once: each
+    orthogonalised against the model, its reduction of the SSE is (r'x)^2 / x'x)."""
+    sse, r = _sse(Z, yc, inside)
+    if inside:
+        Q, _ = np.linalg.qr(Z[:, inside])
+        Xr = Z - Q @ (Q.T @ Z)
+    else:
+        Xr = Z
+    den = np.einsum("ij,ij->j", Xr, Xr)
+    gain = (Xr.T @ r) ** 2 / np.where(den > 1e-10, den, np.inf)
+    gain[inside] = -np.inf
+    j = int(np.argmax(gain))
+    dof = n - len(inside) - 2
+    if not np.isfinite(gain[j]) or gain[j] <= 0 or dof <= 0:
+        return None, 0.0
+    return j, float(gain[j] / max(sse - gain[j], 1e-300) * dof)
+
+
+def _worst_member(Z, yc, inside, n, keep) -> tuple[int | None, float]:
+    """The model term (not held in) of smallest partial F to leave, and its F: the SSE
+    increase of dropping term i is b_i^2 / [(Z'Z)^-1]_ii."""
+    free = [j for j in inside if j not in keep]
+    if not free:
+        return None, np.inf
+    A = Z[:, inside]
+    P = np.linalg.pinv(A.T @ A)
+    b = P @ (A.T @ yc)
+    r = yc - A @ b
+    s2 = float(r @ r) / max(n - len(inside) - 1, 1)
+    F = b ** 2 / np.maximum(np.diag(P), 1e-300) / max(s2, 1e-300)
+    pos = [inside.index(j) for j in free]
+    k = pos[int(np.argmin(F[pos]))]
+    return inside[k], float(F[k])
+
+
+def refit(coef: str, A: np.ndarray, y: np.ndarray, terms, ends) -> tuple[dict, dict, float, dict]:
+    """Least squares of the kept model (intercept first): parameters with stds (the wider of
+    the plain and the coloured-residual corrected standard error, ``ends`` None: plain), the
+    variance inflation factors, the condition number of the regressors' correlation matrix and
+    the fit (R^2, residual std)."""
+    n = len(y)
+    D = np.column_stack([np.ones(n), A])
+    theta, *_ = np.linalg.lstsq(D, y, rcond=None)
+    res = y - D @ theta
+    s2 = float(res @ res) / max(n - D.shape[1], 1)
+    P = np.linalg.pinv(D.T @ D)
+    plain = np.sqrt(np.clip(np.diag(s2 * P), 0, None))
+    se = plain if ends is None else np.fmax(plain, np.sqrt(np.clip(np.diag(colored_covariance(D, res, P, ends)), 0, None)))
+    names = ("0",) + tuple(terms)
+    params = {f"{coef}_{x}": {"value": float(t), "std": float(s), "plain_std": float(p)}
+              for x, t, s, p in zip(names, theta, se, plain)}
+    vif, cond = collinearity(A, terms)
+    yc = y - y.mean()
+    fit = {"R2": 1.0 - float(res @ res) / float(yc @ yc) if yc @ yc > 0 else float("nan"),
+           "residual_std": float(np.sqrt(res @ res / n)), "n": n}
+    return params, vif, cond, fit
+
+
+def collinearity(A: np.ndarray, terms) -> tuple[dict, float]:
+    """Variance inflation factors {term: VIF} (the diagonal of the inverse correlation matrix)
+    and the condition number of the correlation matrix of the regressors ``A``."""
+    if A.shape[1] == 0:
+        return {}, 1.0
+    Z = A - A.mean(axis=0)
+    Z = Z / np.sqrt(np.einsum("ij,ij->j", Z, Z))
+    R = Z.T @ Z
+    w = np.linalg.eigvalsh(R)
+    vif = np.diag(np.linalg.pinv(R))
+    return dict(zip(terms, vif.tolist())), float(w[-1] / max(w[0], 1e-300))
+
+
+def structure(records, axis: str = "lateral", **options) -> StructureResult:
+    """Stepwise regression of ``records`` on ``axis`` (:class:`StepwiseRegression`'s options)."""
+    return StepwiseRegression(axis=axis, **options).fit(records)

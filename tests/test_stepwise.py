@@ -1,0 +1,122 @@
+"""Stepwise regression (flightid.estimators.stepwise), the model file and its terms in ls/oem."""
+
+import numpy as np
+import pytest
+
+from flightid.cli import main
+from flightid.errors import FlightIDError
+from flightid.estimators import make_estimator
+from flightid.estimators.stepwise import candidate_pool, search, structure
+from flightid.manoeuvres import preset
+from flightid.models.model_file import from_dict, read_model
+from flightid.models.terms import parse_term
+from flightid.simulation import simulate
+
+
+def _synthetic(n=3000, seed=0):
+    rng = np.random.default_rng(seed)
+    X = rng.standard_normal((n, 6))
+    y = 1.0 + 2.0 * X[:, 0] - 1.0 * X[:, 2] + 0.5 * X[:, 0] * X[:, 1] + 0.05 * rng.standard_normal(n)
+    A = np.column_stack([X, X[:, 0] * X[:, 1], X[:, 2] ** 2])
+    return A, y, ["x0", "x1", "x2", "x3", "x4", "x5", "x0*x1", "x2**2"]
+
+
+def test_search_finds_the_true_terms_of_a_synthetic_regression():
+    A, y, names = _synthetic()
+    steps = search(A, y, names, 4.0, 4.0)
+    best = min(steps, key=lambda s: s.PSE)
+    assert set(best.terms) == {"x0", "x2", "x0*x1"}
+    assert [s.action for s in steps][:4] == ["start", "enter", "enter", "enter"]
+    assert steps[1].term == "x0"  # the largest partial F first
+
+
+def test_pse_keeps_out_a_term_of_partial_f_above_the_threshold():
+    """A true but tiny term (F well above 4) adds less to the fit than sigma_max^2 p/N costs."""
+    rng = np.random.default_rng(1)
+    n = 400
+    X = rng.standard_normal((n, 2))
+    y = 3.0 * X[:, 0] + 0.02 * X[:, 1] + 0.05 * rng.standard_normal(n)
+    steps = search(X, y, ["a", "b"], 4.0, 4.0)
+    assert [s.term for s in steps] == ["", "a", "b"] and steps[2].F > 4.0
+    assert min(steps, key=lambda s: s.PSE).terms == ("a",)
+
+
+def test_f_to_remove_takes_out_a_term_the_later_ones_explain():
+    rng = np.random.default_rng(2)
+    n = 2000
+    b, c = rng.standard_normal(n), rng.standard_normal(n)
+    a = b + c + 0.3 * rng.standard_normal(n)
+    y = b + c + 0.1 * rng.standard_normal(n)
+    steps = search(np.column_stack([a, b, c]), y, ["a", "b", "c"], 4.0, 4.0)
+    assert ("leave", "a") in [(s.action, s.term) for s in steps]
+    assert set(steps[-1].terms) == {"b", "c"}
+
+
+def test_fifty_term_pool_on_3000_samples_is_fast():
+    import time
+
+    rng = np.random.default_rng(3)
+    A = rng.standard_normal((3000, 50))
+    y = A[:, :5] @ np.arange(1, 6) + 0.1 * rng.standard_normal(3000)
+    t0 = time.perf_counter()
+    search(A, y, [f"x{i}" for i in range(50)], 4.0, 4.0)
+    assert time.perf_counter() - t0 < 2.0
+
+
+def test_terms_are_canonical_and_bad_ones_named():
+    assert parse_term("abs(beta)*beta", "lateral").name == "beta*abs(beta)"
+    assert parse_term("r*alpha", "lateral").name == "r*alpha"
+    assert parse_term("alpha*alpha", "longitudinal").name == "alpha2"
+    with pytest.raises(FlightIDError, match="'sin\\(beta\\)'"):
+        parse_term("sin(beta)", "lateral")
+    assert len(candidate_pool("lateral")) == len(set(candidate_pool("lateral")))
+
+
+def test_model_file_round_trip(tmp_path):
+    spec = from_dict({"axis": "lateral", "terms": {"Cn": ["beta", "r", "beta*beta", "beta*abs(beta)"]}})
+    path = tmp_path / "m.toml"
+    path.write_text(spec.to_toml())
+    back = read_model(path)
+    assert back.terms == spec.terms and back.terms["Cn"] == ("beta", "r", "beta**2", "beta*abs(beta)")
+    assert "Cn_beta*abs(beta)" in back.parameters() and "Cn_p" not in back.parameters()
+
+
+@pytest.fixture(scope="module")
+def cubic_record():
+    """3-DOF case 5 with a known cubic yawing-moment term Cn += -40 beta^3, 1 % noise."""
+    return simulate(preset("case5"), "lateral", noise_pct=1, seed=4, nonlinear={"Cn_beta3": -40.0})
+
+
+def test_stepwise_finds_the_cubic_term_and_ls_refits_it(cubic_record):
+    result = structure(cubic_record, "lateral")
+    extra = {c: [t for t in s.terms if t not in ("beta", "p", "r", "da", "dr")] for c, s in result.coefficients.items()}
+    assert extra == {"Cy": [], "Cl": [], "Cn": ["beta**3"]}
+    est = make_estimator("ls", model=result.model).fit(cubic_record)
+    truth = cubic_record.meta["truth"]
+    assert abs(est.value("Cn_beta**3") + 40.0) < 3 * est.std("Cn_beta**3")
+    assert abs(est.value("Cn_beta") - truth["Cn_beta"]) < 3 * est.std("Cn_beta")
+
+
+def test_oem_fits_an_extra_term(cubic_record):
+    model = {"axis": "lateral", "terms": {"Cn": ["beta", "p", "r", "da", "dr", "beta**3"]}}
+    est = make_estimator("oem", model=model, axis="lateral").fit(cubic_record)
+    truth = cubic_record.meta["truth"]
+    assert abs(est.value("Cn_beta**3") + 40.0) < 3 * est.std("Cn_beta**3")
+    for name in ("Cn_beta", "Cn_r"):
+        assert abs(est.value(name) - truth[name]) < 3 * est.std(name)
+
+
+def test_cli_errors_are_one_line(tmp_path, capsys):
+    sim = tmp_path / "c5"
+    assert main(["simulate", "--model", "lateral", "--case", "5", "-o", str(sim)]) == 0
+    bad = tmp_path / "bad.toml"
+    bad.write_text('axis = "lateral"\n[terms]\nCn = ["beta", "tan(beta)"]\n')
+    capsys.readouterr()
+    assert main(["estimate", f"{sim}.csv", "--method", "ls", "--model", str(bad), "-o", str(tmp_path / "e.json")]) != 0
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and "'tan(beta)'" in err
+    assert main(["structure", f"{sim}.csv", "--term", "beta+", "-o", str(tmp_path / "s")]) != 0
+    assert "'beta+'" in capsys.readouterr().err
+    assert main(["structure", f"{sim}.csv", "-o", str(tmp_path / "s")]) == 0
+    assert read_model(tmp_path / "s" / "model.toml").axis == "lateral"
+    assert main(["structure", f"{sim}.csv", "-o", str(tmp_path / "s")]) != 0  # exists: needs --force
