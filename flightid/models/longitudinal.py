@@ -66,7 +66,7 @@ def hidden_term(NW, row, x0, x1, x2):
 
 
 @njit(cache=True)
-def model_rates(u, w, q, theta, de, T, v, p, r, phi, rho, D, c, NW=NO_HIDDEN, X=NO_TERMS):
+def model_rates(u, w, q, theta, de, T, v, p, r, phi, rho, D, c, NW=NO_HIDDEN, terms=NO_TERMS):
     """udot, wdot, qdot, thetadot, hdot and the specific force (X + Tx)/m, (Z + Tz)/m at the CG.
 
     ``D`` is the (3, 6) derivative matrix (rows CL, CD, Cm; columns :data:`DERIVATIVE_COLUMNS`),
@@ -74,7 +74,7 @@ def model_rates(u, w, q, theta, de, T, v, p, r, phi, rho, D, c, NW=NO_HIDDEN, X=
     hidden layer of H tanh neurons to each coefficient (the Delta method's network trained by
     output error): per neuron the weights on the physical inputs (alpha, q cbar/(2V), de for
     CL and Cm; alpha, alpha^2, de for CD), the bias and the output weight. With H = 0 (the
-    default) the model is the linear one, to the bit. ``X`` is the term table of extra terms
+    default) the model is the linear one, to the bit. ``terms`` is the term table of extra terms
     (:mod:`.terms`: variables alpha, q cbar/(2V), de, beta), their parameters in the columns of
     ``D`` after :data:`DERIVATIVE_COLUMNS`; none by default.
     """
@@ -90,10 +90,10 @@ def model_rates(u, w, q, theta, de, T, v, p, r, phi, rho, D, c, NW=NO_HIDDEN, X=
         CL += hidden_term(NW, 0, alpha, qh, de)
         CD += hidden_term(NW, 1, alpha, a2, de)
     nd = len(DERIVATIVE_COLUMNS)
-    if X.shape[0] > 0:
+    if terms.shape[0] > 0:
         z = (alpha, qh, de, math.asin(min(max(v / V, -1.0), 1.0)), 0.0, 0.0, 0.0, 0.0)
-        CL += term_sum(D, 0, nd, X, z)
-        CD += term_sum(D, 1, nd, X, z)
+        CL += term_sum(D, 0, nd, terms, z)
+        CD += term_sum(D, 1, nd, terms, z)
     ca, sa = math.cos(alpha), math.sin(alpha)
     X = qS * (CL * sa - CD * ca)
     Z = -qS * (CL * ca + CD * sa)
@@ -108,8 +108,8 @@ def model_rates(u, w, q, theta, de, T, v, p, r, phi, rho, D, c, NW=NO_HIDDEN, X=
     Cm = D[2, 0] + D[2, 1] * alpha + D[2, 2] * a2 + D[2, 3] * qh + D[2, 4] * de + D[2, 5] * adh
     if NW.shape[1] > 0:
         Cm += hidden_term(NW, 2, alpha, qh, de)
-    if X.shape[0] > 0:
-        Cm += term_sum(D, 2, nd, X, (alpha, qh, de, math.asin(min(max(v / V, -1.0), 1.0)), 0.0, 0.0, 0.0, 0.0))
+    if terms.shape[0] > 0:
+        Cm += term_sum(D, 2, nd, terms, (alpha, qh, de, math.asin(min(max(v / V, -1.0), 1.0)), 0.0, 0.0, 0.0, 0.0))
     # about the CG: M_cg = M_P + (r_P x F)_y, and the thrust's moment z_T Tx - x_T Tz
     M = qS * cbar * Cm + c[9] * X - c[7] * Z + c[17] * Tx - c[16] * Tz
     qdot = (M + (Iz - Ix) * p * r + Ixz * (r * r - p * p)) / Iy
@@ -119,12 +119,12 @@ def model_rates(u, w, q, theta, de, T, v, p, r, phi, rho, D, c, NW=NO_HIDDEN, X=
 
 
 @njit(cache=True)
-def _outputs_at(x, ex, i, D, c, out, NW=NO_HIDDEN, X=NO_TERMS):
+def _outputs_at(x, ex, i, D, c, out, NW=NO_HIDDEN, terms=NO_TERMS):
     """Write the eight outputs of the state ``x`` = (u, w, q, theta, h) at sample ``i`` into ``out[i]``."""
     u, w, q, theta = x[0], x[1], x[2], x[3]
     de, T, v, p, r, phi, pdot, rdot, rho = ex[i, 0], ex[i, 1], ex[i, 2], ex[i, 3], ex[i, 4], ex[i, 5], ex[i, 6], \
         ex[i, 7], ex[i, 8]
-    _, _, qdot, _, _, fx, fz = model_rates(u, w, q, theta, de, T, v, p, r, phi, rho, D, c, NW, X)
+    _, _, qdot, _, _, fx, fz = model_rates(u, w, q, theta, de, T, v, p, r, phi, rho, D, c, NW, terms)
     xa, ya, za, xf, yf, zf = c[10], c[11], c[12], c[13], c[14], c[15]
     # flow sensor: air velocity at the sensor, u_s = u + omega x r_f
     us = u + q * zf - r * yf
@@ -144,28 +144,28 @@ def _outputs_at(x, ex, i, D, c, out, NW=NO_HIDDEN, X=NO_TERMS):
 
 
 @njit(cache=True)
-def _rates_at(x, e, D, c, dx, NW=NO_HIDDEN, X=NO_TERMS):
+def _rates_at(x, e, D, c, dx, NW=NO_HIDDEN, terms=NO_TERMS):
     udot, wdot, qdot, thetadot, hdot, _, _ = model_rates(x[0], x[1], x[2], x[3], e[0], e[1], e[2], e[3], e[4],
-                                                         e[5], e[8], D, c, NW, X)
+                                                         e[5], e[8], D, c, NW, terms)
     dx[0], dx[1], dx[2], dx[3], dx[4] = udot, wdot, qdot, thetadot, hdot
 
 
 @njit(cache=True)
-def _advance(x, ex_from, ex_to, i, substeps, hs, D, c, e0, em, e1, k1, k2, k3, k4, xt, NW=NO_HIDDEN, X=NO_TERMS):
+def _advance(x, ex_from, ex_to, i, substeps, hs, D, c, e0, em, e1, k1, k2, k3, k4, xt, NW=NO_HIDDEN, terms=NO_TERMS):
     """The state ``x`` (u, w, q, theta, h) carried by RK4 from sample i to i + 1, in place
     (``substeps`` steps of ``hs``; the other arrays are work space)."""
     for j in range(substeps):
         exogenous_between(ex_from, ex_to, i, j, substeps, e0, em, e1)
-        _rates_at(x, e0, D, c, k1, NW, X)
+        _rates_at(x, e0, D, c, k1, NW, terms)
         for m in range(5):
             xt[m] = x[m] + 0.5 * hs * k1[m]
-        _rates_at(xt, em, D, c, k2, NW, X)
+        _rates_at(xt, em, D, c, k2, NW, terms)
         for m in range(5):
             xt[m] = x[m] + 0.5 * hs * k2[m]
-        _rates_at(xt, em, D, c, k3, NW, X)
+        _rates_at(xt, em, D, c, k3, NW, terms)
         for m in range(5):
             xt[m] = x[m] + hs * k3[m]
-        _rates_at(xt, e1, D, c, k4, NW, X)
+        _rates_at(xt, e1, D, c, k4, NW, terms)
         for m in range(5):
             x[m] += hs / 6.0 * (k1[m] + 2.0 * k2[m] + 2.0 * k3[m] + k4[m])
 
@@ -177,31 +177,31 @@ def _diverged(x):
 
 
 @njit(cache=True)
-def simulate_record(D, x0, ex, ex_from, ex_to, c, h, substeps, NW=NO_HIDDEN, X=NO_TERMS):
+def simulate_record(D, x0, ex, ex_from, ex_to, c, h, substeps, NW=NO_HIDDEN, terms=NO_TERMS):
     """Outputs (n, 8) of the model from state ``x0`` = (u, w, q, theta, h) over the exogenous
     table ``ex`` (n, 9) sampled every ``h`` s: RK4 with ``substeps`` steps per sample, exogenous
     variables between samples as :func:`.lateral.exogenous_between` says; ``NW`` the
-    hidden layer and ``X`` the extra terms of :func:`model_rates`. A diverging simulation yields inf."""
+    hidden layer and ``terms`` the extra terms of :func:`model_rates`. A diverging simulation yields inf."""
     n = ex.shape[0]
     out = np.empty((n, 8))
     x = x0.copy()
-    _outputs_at(x, ex, 0, D, c, out, NW, X)
+    _outputs_at(x, ex, 0, D, c, out, NW, terms)
     hs = h / substeps
     e0 = np.empty(NEX)
     em = np.empty(NEX)
     e1 = np.empty(NEX)
     k1, k2, k3, k4, xt = np.empty(5), np.empty(5), np.empty(5), np.empty(5), np.empty(5)
     for i in range(n - 1):
-        _advance(x, ex_from, ex_to, i, substeps, hs, D, c, e0, em, e1, k1, k2, k3, k4, xt, NW, X)
+        _advance(x, ex_from, ex_to, i, substeps, hs, D, c, e0, em, e1, k1, k2, k3, k4, xt, NW, terms)
         if _diverged(x):
             out[i + 1:, :] = np.inf  # report it instead of overflowing
             return out
-        _outputs_at(x, ex, i + 1, D, c, out, NW, X)
+        _outputs_at(x, ex, i + 1, D, c, out, NW, terms)
     return out
 
 
 @njit(cache=True)
-def filter_record(D, x0, ex, ex_from, ex_to, c, h, substeps, z, cols, bias, K, NW=NO_HIDDEN, X=NO_TERMS):
+def filter_record(D, x0, ex, ex_from, ex_to, c, h, substeps, z, cols, bias, K, NW=NO_HIDDEN, terms=NO_TERMS):
     """Predicted outputs (n, 8) of the model with a constant-gain state correction at every
     sample (the filter-error method): the state predicted for sample i is corrected by
     ``K`` (5, m) times the innovations ``z[i] - y[i, cols] - bias`` of the m measured outputs,
@@ -215,26 +215,26 @@ def filter_record(D, x0, ex, ex_from, ex_to, c, h, substeps, z, cols, bias, K, N
     e1 = np.empty(NEX)
     k1, k2, k3, k4, xt = np.empty(5), np.empty(5), np.empty(5), np.empty(5), np.empty(5)
     for i in range(n):
-        _outputs_at(x, ex, i, D, c, out, NW, X)
+        _outputs_at(x, ex, i, D, c, out, NW, terms)
         if i == n - 1:
             break
         for j in range(cols.shape[0]):
             e = z[i, j] - out[i, cols[j]] - bias[j]
             for m in range(5):
                 x[m] += K[m, j] * e
-        _advance(x, ex_from, ex_to, i, substeps, hs, D, c, e0, em, e1, k1, k2, k3, k4, xt, NW, X)
+        _advance(x, ex_from, ex_to, i, substeps, hs, D, c, e0, em, e1, k1, k2, k3, k4, xt, NW, terms)
         if _diverged(x):
             out[i + 1:, :] = np.inf
             return out
     return out
 
 
-def linearisation_point(D, x, ex_row, c, NW=NO_HIDDEN, X=NO_TERMS) -> tuple[np.ndarray, np.ndarray]:
+def linearisation_point(D, x, ex_row, c, NW=NO_HIDDEN, terms=NO_TERMS) -> tuple[np.ndarray, np.ndarray]:
     """State rates (5) and outputs (8) of the state ``x`` = (u, w, q, theta, h) at one exogenous row."""
     out = np.empty((1, 8))
     dx = np.empty(5)
-    _outputs_at(np.asarray(x, dtype=float), ex_row[None, :], 0, D, c, out, NW, X)
-    _rates_at(np.asarray(x, dtype=float), ex_row, D, c, dx, NW, X)
+    _outputs_at(np.asarray(x, dtype=float), ex_row[None, :], 0, D, c, out, NW, terms)
+    _rates_at(np.asarray(x, dtype=float), ex_row, D, c, dx, NW, terms)
     return dx, out[0]
 
 
