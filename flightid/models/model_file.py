@@ -21,7 +21,7 @@ from pathlib import Path
 
 from ..coefficients import AXIS_COEFFICIENTS
 from ..errors import FlightIDError
-from ..records import LONGITUDINAL_MODELS, REGRESSORS
+from ..records import LATERAL_REGRESSORS, LONGITUDINAL_MODELS
 from .states import state_model
 from .terms import Term, is_contract_column, parse_term
 
@@ -29,7 +29,7 @@ from .terms import Term, is_contract_column, parse_term
 def contract_terms(axis: str) -> dict[str, tuple[str, ...]]:
     """{coefficient: its linear terms} of the contract."""
     if axis == "lateral":
-        return {c: REGRESSORS for c in AXIS_COEFFICIENTS["lateral"]}
+        return {c: LATERAL_REGRESSORS for c in AXIS_COEFFICIENTS["lateral"]}
     return {c: tuple(xs) for c, xs in LONGITUDINAL_MODELS.items()}
 
 
