@@ -5,7 +5,9 @@ The pipeline, one module each: ``records`` (the data contract) -> ``simulation``
 (data-compatibility check) -> ``coefficients`` -> ``models`` (the aircraft models) -> ``estimators``
 (ls, oem, fem, delta-paper, delta-refined, delta-oe, fdee, fdoe)
 -> ``validation`` (the models flown on records they were not fitted to) -> ``report``
-(``flightid.repeatability``: one method's estimates on different flights against their stds).
+(``flightid.report.repeatability``: one method's estimates on different flights against their
+stds) -> ``runs`` -> ``campaign`` -> ``cli``. No module imports one further along (the layer
+table: docs/CONVENTIONS.md, tests/test_layers.py).
 
 The estimator classes (:class:`LeastSquares`, :class:`OutputError`, :class:`FilterError`,
 :class:`PaperDelta`, :class:`RefinedDelta`, :class:`OutputErrorDelta`, :class:`FrequencyEquationError`,

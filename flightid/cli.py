@@ -275,9 +275,12 @@ def _unrecognised(args, extra: list[str]) -> str:
 # ---- commands ---------------------------------------------------------------------------
 def cmd_simulate(a) -> None:
     from .manoeuvres import preset
+    from .sensors import apply_sensors, load_spec
     from .simulation import simulate
 
     manoeuvre = preset(a.case)
+    if a.sensors:
+        load_spec(a.sensors)  # a bad specification is refused before the flight
     opts = dict(speed_kts=a.speed_kts, altitude_ft=a.altitude_ft, rate_hz=a.rate_hz, duration=a.duration,
                 noise_pct=a.noise, seed=a.seed)
     if a.nonlinear:
@@ -290,7 +293,9 @@ def cmd_simulate(a) -> None:
         raise FlightIDError("--turbulence-scale and --turbulence-seed need --turbulence")
     if a.turbulence is not None:
         opts.update(turbulence=a.turbulence, turbulence_scale=a.turbulence_scale, turbulence_seed=a.turbulence_seed)
-    record = simulate(manoeuvre, a.model, sensors=a.sensors, **opts)
+    record = simulate(manoeuvre, a.model, **opts)
+    if a.sensors:
+        record = apply_sensors(record, a.sensors, seed=a.seed)
     csv_path, _ = record.write(a.output, force=a.force)
     print(f"wrote {csv_path} ({len(record)} samples, {record.t[-1]:g} s) and its sidecar")
     excursion, withheld = record.meta.get("excursion") or {}, record.meta.get("truth_withheld") or []
@@ -420,7 +425,7 @@ def cmd_compare(a) -> None:
 
 
 def cmd_validate(a) -> None:
-    from .validation import validate_cli
+    from .report.validation import validate_cli
 
     validate_cli(a)
 

@@ -9,16 +9,14 @@ offsets no derivative can absorb (the axis's ``default_biases``, as in the outpu
 An estimate that says it did not estimate the offsets C_0 (fdee) has them refit on the record
 as well, from its coefficients (the mean of each less the estimate's derivative terms). Per output: Theil's inequality coefficient, R^2 and the residual statistics of
 :func:`flightid.statistics.residual_statistics`. :func:`validate` returns a
-:class:`ValidationResult`; :mod:`flightid.report.validation` writes and shows it, :func:`validate_cli`
-is ``flightid validate``.
+:class:`ValidationResult`; :mod:`flightid.report.validation` writes and shows it, and its
+``validate_cli`` is ``flightid validate``.
 """
 
 from __future__ import annotations
 
 import math
-import sys
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -29,8 +27,7 @@ from .estimators.coefficient_fit import model_coefficients
 from .estimators.output_error import simulate_outputs
 from .excitation import AXES, CONTROLS, excited_axes
 from .models.axis import AXIS_MODELS, BIAS_CHOICES
-from .records import Estimate, FlightRecord, as_records, read_records, unique_labels
-from .report.inputs import load_estimates
+from .records import Estimate, FlightRecord, as_records, load_estimates, read_records, unique_labels
 from .statistics import residual_statistics, theil_inequality
 
 #: Columns of the validation table, one row per method, record, axis and output.
@@ -188,28 +185,3 @@ def _validate_one(est, rec: FlightRecord, axis, biases: str) -> tuple[dict, list
             stats, theil = {k: float("nan") for k in COLUMNS[6:11]}, float("nan")
         rows.append({"output": o, "n": len(z), "theil_u": theil, **stats, "bias": b})
     return y, rows
-
-
-def validate_cli(args) -> None:
-    """``flightid validate EST.json ... RECORD.csv ... -o DIR``: .json files are estimates, the
-    rest records."""
-    from .report.validation import VALIDATION_FILES, write_validation  # deferred: its figures load matplotlib
-
-    ests = [p for p in args.files if Path(p).suffix.lower() == ".json"]
-    recs = [p for p in args.files if Path(p).suffix.lower() != ".json"]
-    if not ests:
-        raise FlightIDError("no estimate given (EST.json files, then the records to validate on)")
-    if not recs:
-        raise FlightIDError("no record given to validate on (STEM.csv files after the estimates)")
-    out = Path(args.output)
-    if not args.force:  # before any work
-        for f in VALIDATION_FILES:
-            if (out / f).exists():
-                raise FlightIDError(f"output {out / f} exists; use --force to replace it")
-    result = validate(ests, recs, biases=args.biases)
-    paths = write_validation(result, out, args.force)
-    print(result.summary.to_string(index=False, float_format=lambda x: f"{x:.4f}"))
-    for w in result.warnings:
-        print(f"flightid: warning: {w}", file=sys.stderr)
-    print(f"wrote {out / 'validation.md'}, validation.csv, validation_summary.csv and "
-          f"{len(paths) - len(VALIDATION_FILES)} figures")

@@ -411,13 +411,13 @@ def test_refined_mode_both_axes_on_the_combined_manoeuvre():
 
 
 def test_refined_mode_smooths_noisy_longitudinal_data(elv3211):
-    """2 % noise (flightid.sensors.add_noise, seed 0, 160 kn): the longitudinal smoother cuts
+    """2 % noise (flightid.noise.add_noise, seed 0, 160 kn): the longitudinal smoother cuts
     the noise of the alpha and q regressors about fourfold (measured 4.6x, 4.0x) and with it
     the errors-in-variables bias: Cm_alpha -0.41 % (-1.02 % unsmoothed), Cm_q -0.18 % (-2.0 %),
     Cm_de -0.37 % (-0.63 %), CL_alpha +0.17 % (-0.32 %). Over 10 seeds (tools/
     longitudinal_estimators.py) the RMS error of Cm_alpha is 0.60 % against least squares' 0.80 %."""
     from flightid.coefficients import regressor_table
-    from flightid.sensors import add_noise
+    from flightid.noise import add_noise
 
     clean = elv3211[160.0]
     rec = add_noise(clean, 2.0, 0)
@@ -479,7 +479,7 @@ def test_rate_integral_brings_cm_closer_to_the_truth_than_equation_error():
     0.61 (Cm_alpha), 0.82 (Cm_q), 0.79 (Cm_de), unchanged by that perturbation."""
     from flightid.simulation.independent.longitudinal import independent_longitudinal_record
 
-    from flightid.sensors import add_noise
+    from flightid.noise import add_noise
 
     clean = independent_longitudinal_record(flow_position=(6.0, 0.0, 0.3), accel_position=(0.5, 0.0, 0.2),
                                             moment_reference=(0.15, 0.0, 0.0))

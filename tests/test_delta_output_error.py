@@ -13,7 +13,7 @@ from flightid import OutputError, OutputErrorDelta, RefinedDelta
 from flightid.errors import FlightIDError
 from flightid.records import LONGITUDINAL_PARAMETERS
 from flightid.report.tables import std_kind
-from flightid.sensors import add_noise
+from flightid.noise import add_noise
 
 SENSORS = dict(flow_position=(6.0, 0.0, 0.3), accel_position=(0.5, 0.0, 0.2), moment_reference=(0.15, 0.0, 0.0))
 

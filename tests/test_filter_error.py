@@ -17,7 +17,7 @@ from flightid.errors import FlightIDError
 from flightid.estimators import make_estimator
 from flightid.estimators.output_error import OutputError
 from flightid.records import LATERAL_PARAMETERS, LONGITUDINAL_PARAMETERS
-from flightid.sensors import add_noise
+from flightid.noise import add_noise
 from flightid.simulation.independent.lateral import default_aircraft, default_derivatives, dryden_gust, independent_record, multistep
 
 AILERON = multistep((3, -2, 1, -1), 0.6, 0.035, 1.0)

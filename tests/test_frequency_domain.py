@@ -21,7 +21,7 @@ from flightid.estimators.frequency_domain import (FourierAccumulator, FrequencyE
 from flightid.estimators.frequency_output_error import DERIVATIVES, FrequencyOutputError
 from flightid.manoeuvres import preset
 from flightid.records import Estimate
-from flightid.sensors import add_noise
+from flightid.noise import add_noise
 
 #: Harmonics of the 20 s record each surface moves on: interleaved, so that the two inputs
 #: are orthogonal over the record (a simple sum of sines; the multisine design lands apart).

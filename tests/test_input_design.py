@@ -185,7 +185,7 @@ def test_a_generator_outside_the_project_flying_the_multisines():
     """flightid.simulation.independent.lateral (its own equations, solve_ivp, a business jet) flying the designed
     aileron and rudder multisines together at 2 % noise: every method identifies every control
     derivative, within 3 reported std of the generator's truth."""
-    from flightid.sensors import add_noise
+    from flightid.noise import add_noise
     from flightid.simulation.independent.lateral import default_aircraft, default_derivatives, independent_record
 
     design = design_multisines(("da", "dr"), BAND, 18.0, 1.5 * DEG)

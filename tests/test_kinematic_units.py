@@ -13,7 +13,7 @@ from conftest import ACCEL_POSITION, MOMENT_REFERENCE, independent_inputs
 from flightid.errors import FlightIDError
 from flightid.records import FlightRecord
 from flightid.records.kinematic_units import ANGULAR, MIN_MARGIN, diagnose
-from flightid.sensors import add_noise
+from flightid.noise import add_noise
 from flightid.simulation.independent import lateral as independent_sim
 from flightid.simulation.independent import longitudinal as independent_longitudinal
 from flightid.records import PLAUSIBLE_RADIANS

@@ -15,7 +15,7 @@ from flightid.estimators import make_estimator
 from flightid.estimators.least_squares import LeastSquares
 from flightid.manoeuvres import preset
 from flightid.records import LATERAL_PARAMETERS, Estimate
-from flightid.sensors import add_noise
+from flightid.noise import add_noise
 from flightid.simulation.lateral import simulate_lateral
 
 TERMS = ("0", "beta", "p", "r", "da", "dr")
@@ -337,7 +337,7 @@ def test_both_axes_at_once_on_the_combined_manoeuvre(combined):
 
 
 def test_longitudinal_2pct_noise_within_3_reported_std(elv3211):
-    """flightid.sensors.add_noise at 2 %, four seeds at each speed: every estimate within 3 of
+    """flightid.noise.add_noise at 2 %, four seeds at each speed: every estimate within 3 of
     its reported std of the truth, and the stds not inflated (RMS of error/std above 0.5).
     Measured over 10 seeds (tools/longitudinal_estimators.py): largest |error|/std 2.42 (CL_de,
     160 kn), RMS per parameter 0.66-1.39."""

@@ -12,7 +12,7 @@ import pytest
 from flightid.simulation.independent import longitudinal as lon_sim
 from flightid import LeastSquares, OutputError, RefinedDelta
 from flightid.records import LONGITUDINAL_PARAMETERS, read_records
-from flightid.sensors import add_noise
+from flightid.noise import add_noise
 
 SENSORS = dict(flow_position=(6.0, 0.0, 0.3), accel_position=(0.5, 0.0, 0.2), moment_reference=(0.15, 0.0, 0.0))
 

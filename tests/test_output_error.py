@@ -21,7 +21,7 @@ from flightid.estimators import make_estimator
 from flightid.estimators.output_error import OutputError, simulate_outputs
 from flightid.manoeuvres import DEG, Manoeuvre, combination, multistep
 from flightid.records import LATERAL_PARAMETERS, FlightRecord
-from flightid.sensors import add_noise
+from flightid.noise import add_noise
 from flightid.simulation.lateral import simulate_lateral
 
 SHARED = Path(__file__).resolve().parents[1].parent / "shared"

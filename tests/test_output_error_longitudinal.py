@@ -11,7 +11,7 @@ from flightid.estimators.least_squares import LeastSquares
 from flightid.estimators.output_error import OutputError, simulate_outputs
 from flightid.manoeuvres import preset
 from flightid.records import LATERAL_PARAMETERS, LONGITUDINAL_PARAMETERS, Estimate, FlightRecord
-from flightid.sensors import LONGITUDINAL_NOISE_CHANNELS, NOISE_CHANNELS, add_noise
+from flightid.noise import LONGITUDINAL_NOISE_CHANNELS, NOISE_CHANNELS, add_noise
 from flightid.simulation import simulate
 
 

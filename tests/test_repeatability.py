@@ -21,7 +21,7 @@ from flightid.records import Estimate, to_json
 from flightid.report.repeatability import repeatability, scatter, summary
 from flightid.runs import Config, run
 from flightid.runs.run import repeatability_axes
-from flightid.sensors import add_noise
+from flightid.noise import add_noise
 
 SENSORS = dict(flow_position=(6.0, 0.0, 0.3), accel_position=(0.5, 0.0, 0.2), moment_reference=(0.15, 0.0, 0.0))
 

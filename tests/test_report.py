@@ -15,9 +15,9 @@ from flightid.coefficients import coefficient_table, regressor_table
 from flightid.errors import FlightIDError
 from flightid.estimators import make_estimator
 from flightid.manoeuvres import preset
-from flightid.records import LATERAL_PARAMETERS, Estimate
+from flightid.records import LATERAL_PARAMETERS, Estimate, method_labels
 from flightid.report import compare, load_reference, load_truth, model_coefficients
-from flightid.report.tables import format_table, method_labels, parameter_table
+from flightid.report.tables import format_table, parameter_table
 from flightid.simulation.lateral import simulate_lateral
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
@@ -506,3 +506,12 @@ def test_reconstruction_section_lists_misalignment_against_the_simulated_truth()
     assert float(rows["misalignment gyro_psi"][5]) == pytest.approx(0.0003, abs=1e-9)
     assert rows["misalignment accel_phi"][2].endswith("(held)") and rows["misalignment accel_phi"][5] == "–"
     assert float(rows["bias p"][5]) == pytest.approx(1e-4, abs=1e-9)
+
+
+def test_the_report_knows_the_contract_names_in_table_order():
+    """The report's axis tables give exactly the contract's parameter names (records.KNOWN_PARAMETERS)."""
+    from flightid.records import KNOWN_PARAMETERS
+    from flightid.report.axes import REPORT_AXES
+
+    assert tuple(n for a in REPORT_AXES for n in a.known) == KNOWN_PARAMETERS
+    assert KNOWN_PARAMETERS[-1] == "Cm_alphadot" and len(set(KNOWN_PARAMETERS)) == len(KNOWN_PARAMETERS)

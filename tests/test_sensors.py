@@ -139,16 +139,22 @@ def test_cli_simulate_with_sensors(tmp_path, cli):
     assert rec.meta["sensors"]["flow_position"] == list(ATTAS_GEOMETRY["flow_position"])
 
 
-def test_simulate_takes_the_sensor_errors():
-    """``simulate(..., sensors=)`` is the true record measured by apply_sensors with the same seed."""
+def test_simulate_measures_with_the_sensor_errors(tmp_path, capsys):
+    """``flightid simulate --sensors`` is the simulator's record measured by apply_sensors with
+    the same seed; a bad specification is one line, before the flight, and nothing is written."""
+    from flightid.cli import main
     from flightid.manoeuvres import preset
     from flightid.simulation import simulate
 
-    kw = dict(noise_pct=1.0, seed=4, duration=6.0)
-    measured = simulate(preset("case5"), "lateral", sensors="default", **kw)
-    by_hand = apply_sensors(simulate(preset("case5"), "lateral", **kw), "default", seed=4)
-    pd.testing.assert_frame_equal(measured.data, by_hand.data)
+    args = ["simulate", "--model", "lateral", "--case", "5", "--noise", "1", "--seed", "4", "--duration", "6"]
+    assert main(args + ["--sensors", "default", "-o", str(tmp_path / "m")]) == 0
+    measured = FlightRecord.read(tmp_path / "m.csv")
+    true = simulate(preset("case5"), "lateral", noise_pct=1.0, seed=4, duration=6.0)
+    by_hand = apply_sensors(true, "default", seed=4)
+    assert np.allclose(measured.data.to_numpy(), by_hand.data[measured.data.columns].to_numpy(), rtol=1e-9, atol=1e-12)
     assert measured.meta["sensor_truth"]["delay"]["beta"] == 0.12
-    assert not np.allclose(measured.data["beta"], simulate(preset("case5"), "lateral", **kw).data["beta"])
-    with pytest.raises(FlightIDError, match="neither a preset"):
-        simulate(preset("case5"), "lateral", sensors="no-such-preset", **kw)
+    assert not np.allclose(measured.data["beta"], true.data["beta"])
+    capsys.readouterr()
+    assert main(args + ["--sensors", "no-such-preset", "-o", str(tmp_path / "bad")]) != 0
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "neither a preset" in err[0] and not list(tmp_path.glob("bad*"))

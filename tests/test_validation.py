@@ -18,7 +18,7 @@ from conftest import ACCEL_POSITION, MOMENT_REFERENCE, independent_inputs
 from flightid import FlightIDError, validate
 from flightid.estimators import LeastSquares, OutputError
 from flightid.records import Estimate, FlightRecord
-from flightid.sensors import add_noise
+from flightid.noise import add_noise
 from flightid.runs import Config, run
 from flightid.statistics import theil_inequality
 from test_importers import needs_attas

@@ -32,7 +32,7 @@ from flightid.estimators import filter_error
 from flightid.models import lateral as lateral_model
 from flightid.estimators.filter_error import FilterError
 from flightid.estimators.output_error import OutputError
-from flightid.sensors import add_noise
+from flightid.noise import add_noise
 
 
 def bench_record(sigma: float, duration: float = 60.0):

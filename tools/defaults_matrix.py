@@ -59,7 +59,7 @@ import pandas as pd
 
 from flightid.errors import FlightIDError
 from flightid.estimators import REGISTRY, make_estimator
-from flightid.sensors import add_noise
+from flightid.noise import add_noise
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -3,7 +3,7 @@
 JSBSim ATTAS, elevator 3-2-1-1 (``preset("elv3211")``) at each ``--speeds`` (kn EAS):
 noiseless, a table per speed of truth (the sidecar's, the JSBSim tables'), each method's
 estimate, std and error in %, with each method's fit time; then ``--seeds`` noise seeds at
-``--noise`` % (``flightid.sensors.add_noise``: each longitudinal channel's largest excursion
+``--noise`` % (``flightid.noise.add_noise``: each longitudinal channel's largest excursion
 from trim): per method and parameter, bias and RMS error in %, and the RMS and
 largest |error| / reported std.
 

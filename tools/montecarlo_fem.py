@@ -24,7 +24,7 @@ from flightid.simulation.independent.lateral import (default_aircraft, default_d
 
 from flightid.estimators.filter_error import FilterError
 from flightid.estimators.output_error import OutputError
-from flightid.sensors import add_noise
+from flightid.noise import add_noise
 
 AILERON = multistep((3, -2, 1, -1), 0.6, 0.035, 1.0)
 RUDDER = multistep((3, -2, 1, -1), 0.6, 0.035, 7.0)

@@ -1,7 +1,7 @@
 """Monte-Carlo check of the longitudinal estimates and their reported stds.
 
 One clean JSBSim ATTAS elevator 3-2-1-1 (``preset("elv3211")``) at ``--speed`` kn EAS, fresh
-``--noise`` % measurement noise per seed (:func:`flightid.sensors.add_noise`); per seed ``ls``,
+``--noise`` % measurement noise per seed (:func:`flightid.noise.add_noise`); per seed ``ls``,
 ``oem`` and refined ``delta`` on the longitudinal axis. Per method and parameter: the bias and
 RMS of the error against the sidecar's truth, the mean reported std, the honesty RMS(error /
 std) (about 1 for an honest std; the std of that figure from N seeds is about 1/sqrt(2N)), the
@@ -41,7 +41,7 @@ from tables_out import write_tables
 from flightid import LeastSquares, OutputError, OutputErrorDelta, RefinedDelta
 from flightid.manoeuvres import preset
 from flightid.records import LONGITUDINAL_PARAMETERS
-from flightid.sensors import add_noise
+from flightid.noise import add_noise
 from flightid.simulation.jsbsim import simulate_jsbsim
 
 #: "delta": refined Delta (delta-refined, equation error); "delta-oe": its networks trained by output error.

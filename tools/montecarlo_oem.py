@@ -1,6 +1,6 @@
 """Monte-Carlo check of the output-error Cramer-Rao bounds.
 
-The same clean record, fresh 2 % measurement noise each run (flightid.sensors.add_noise, the
+The same clean record, fresh 2 % measurement noise each run (flightid.noise.add_noise, the
 paper's noise): the spread of the estimates over the runs is compared with the mean
 Cramer-Rao standard deviation (plain, and as reported: max of plain and the
 coloured-residual correction). For white noise the ratio spread / bound should be near 1;
@@ -29,7 +29,7 @@ import pandas as pd
 from flightid.estimators.output_error import OutputError
 from flightid.manoeuvres import DEG, combination, multistep
 from flightid.records import LATERAL_PARAMETERS
-from flightid.sensors import add_noise
+from flightid.noise import add_noise
 from flightid.simulation.lateral import simulate_lateral
 
 

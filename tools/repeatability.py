@@ -1,7 +1,7 @@
 """Monte-Carlo of flight pairs: are the reported stds honest against the difference between two flights?
 
 Per pair, two elevator flights of the same aircraft with fresh ``--noise`` % measurement noise
-each (:func:`flightid.sensors.add_noise`), every method estimated on each flight alone, then
+each (:func:`flightid.noise.add_noise`), every method estimated on each flight alone, then
 :func:`flightid.repeatability` (z = (a - b) / sqrt(std_a² + std_b²) per derivative; offsets
 kept out). Printed per method, over all pairs and derivatives: RMS(z) (about 1 for honest
 stds; ± its standard error from the spread between pairs), the fraction with |z| <= 2 (about
@@ -41,7 +41,7 @@ from tables_out import write_tables
 from flightid import repeatability
 from flightid.estimators import REGISTRY, make_estimator
 from flightid.report.repeatability import SIGNIFICANCE, summary
-from flightid.sensors import add_noise
+from flightid.noise import add_noise
 
 SENSORS = dict(flow_position=(6.0, 0.0, 0.3), accel_position=(0.5, 0.0, 0.2), moment_reference=(0.15, 0.0, 0.0))
 

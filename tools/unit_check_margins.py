@@ -39,7 +39,7 @@ ATTAS = Path(__file__).resolve().parents[2] / "shared" / "reference" / "attas"
 
 def records() -> dict:
     from flightid.importers import import_file
-    from flightid.sensors import add_noise
+    from flightid.noise import add_noise
     from flightid.simulation.independent import lateral as il_lat
     from flightid.simulation.independent import longitudinal as il
     from flightid.simulation.jsbsim import simulate_jsbsim

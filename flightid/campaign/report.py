@@ -25,8 +25,8 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 
 from ..errors import FlightIDError
-from ..records import atomic_write, check_writable
-from ..report.axes import KNOWN_PARAMETERS, LATERAL, parameter_groups
+from ..records import KNOWN_PARAMETERS, atomic_write, check_writable
+from ..report.axes import LATERAL, parameter_groups
 from ..report.figures import RC, colours, png_bytes
 from .runner import read_results
 from .table import GROUP_COLUMNS, honesty_overview, summarize

@@ -10,6 +10,12 @@ LATERAL_PARAMETERS = tuple(f"{c}_{x}" for c in LATERAL_COEFFICIENTS for x in ("0
 LONGITUDINAL_MODELS = {"CL": ("alpha", "q", "de"), "CD": ("alpha", "alpha2", "de"), "Cm": ("alpha", "q", "de")}
 LONGITUDINAL_COEFFICIENTS = tuple(LONGITUDINAL_MODELS)
 LONGITUDINAL_PARAMETERS = tuple(f"{c}_{x}" for c, xs in LONGITUDINAL_MODELS.items() for x in ("0",) + xs)
+#: Regressors a longitudinal model may add (CONVENTIONS.md "Longitudinal": Cm_alphadot).
+LONGITUDINAL_OPTIONAL = {"Cm": ("alphadot",)}
+#: Every parameter name an estimate may carry, axis by axis in table order (the optional ones
+#: after their coefficient's model terms).
+KNOWN_PARAMETERS = LATERAL_PARAMETERS + tuple(
+    f"{c}_{x}" for c, xs in LONGITUDINAL_MODELS.items() for x in ("0",) + xs + LONGITUDINAL_OPTIONAL.get(c, ()))
 
 #: Every channel the contract knows, with its unit.
 CHANNELS = {

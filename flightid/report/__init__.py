@@ -31,8 +31,9 @@ Modules: :mod:`.inputs` (reading and checking), :mod:`.compare` (collect, build,
 :mod:`flightid.campaign.report`, beside the campaign.
 """
 
+from ..records import check_estimate
 from .compare import ReportResult, compare, compare_cli
-from .inputs import check_estimate, load_reference, load_truth
+from .inputs import load_reference, load_truth
 from .compute import model_coefficients
 from .tables import format_table, parameter_table
 

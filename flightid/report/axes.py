@@ -14,7 +14,8 @@ from dataclasses import dataclass, field
 
 from ..coefficients import COEFFICIENT_CHANNELS, coefficient_table, regressor_table
 from ..errors import FlightIDError
-from ..records import LATERAL_COEFFICIENTS, LATERAL_REGRESSORS, LONGITUDINAL_MODELS, STAGE_CHANNELS, FlightRecord
+from ..records import (LATERAL_COEFFICIENTS, LATERAL_REGRESSORS, LONGITUDINAL_MODELS, LONGITUDINAL_OPTIONAL,
+                       STAGE_CHANNELS, FlightRecord)
 
 #: Regressors that are functions of alpha alone: a plot against alpha follows them, and holds
 #: the others (q cbar/(2V), de) at their means.
@@ -79,13 +80,10 @@ class Axis:
 
 LATERAL = Axis("lateral", {c: LATERAL_REGRESSORS for c in LATERAL_COEFFICIENTS}, STAGE_CHANNELS["regressors"], ("da", "dr"),
                ("beta", "p", "r"), ("da", "dr", "aileron and rudder"))
-# CONVENTIONS.md "Longitudinal": Cm may add Cm_alphadot * alphadot cbar/(2V).
 LONGITUDINAL = Axis("longitudinal", LONGITUDINAL_MODELS, STAGE_CHANNELS["longitudinal regressors"], ("de",),
-                    ("alpha", "q"), ("alpha", "q", "α and q c̄/(2V)"), {"Cm": ("alphadot",)})
+                    ("alpha", "q"), ("alpha", "q", "α and q c̄/(2V)"), LONGITUDINAL_OPTIONAL)
 REPORT_AXES = (LATERAL, LONGITUDINAL)
 
-#: Every parameter name a report knows, axis by axis in table order.
-KNOWN_PARAMETERS = tuple(n for a in REPORT_AXES for n in a.known)
 OFFSETS = tuple(n for a in REPORT_AXES for n in a.offsets)
 DERIVATIVES = tuple(n for a in REPORT_AXES for n in a.derivatives)
 

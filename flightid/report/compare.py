@@ -11,17 +11,17 @@ from pathlib import Path
 import pandas as pd
 
 from ..errors import FlightIDError
-from ..records import FlightRecord, atomic_write, check_writable, unique_labels
+from ..records import FlightRecord, atomic_write, check_writable, load_estimates, method_key, read_estimate, unique_labels
 from . import figures as F
 from . import sections as S
 from .axes import Axis, axis_tables, optional_regressors, report_axes
 from .compute import unique, warning_lines
 from .condition import Condition, record_condition, reference_at_condition, truth_condition, truth_notes
 from .html import to_html
-from .inputs import RecordFinder, load_estimates, load_reference, load_truth, read_estimate
+from .inputs import RecordFinder, load_reference, load_truth
 from .markdown import Document, Section, to_markdown
 from .repeatability import repeatability_files
-from .tables import format_table, method_key, parameter_table
+from .tables import format_table, parameter_table
 
 #: The files of a report, beside its figures.
 REPORT_FILES = ("report.md", "report.html", "parameters.csv", "summary.csv")

@@ -1,93 +1,14 @@
-"""What a comparison report reads: estimates (checked entry by entry), truth and reference values,
-and the records the estimates name."""
+"""What a comparison report reads beside its estimates (:mod:`flightid.records.estimates`): truth
+and reference values, and the records the estimates name."""
 
 from __future__ import annotations
 
-import difflib
-import math
-import os
 from pathlib import Path
 
 from ..errors import FlightIDError
-from ..records import Estimate, FlightRecord, read_json
-from .axes import KNOWN_PARAMETERS, REPORT_AXES
-from .tables import method_labels, reference_values
-
-
-def _is_number(x) -> bool:
-    return isinstance(x, (int, float)) and not isinstance(x, bool)
-
-
-def _unknown_name(source: str, name: str) -> FlightIDError:
-    close = difflib.get_close_matches(str(name), KNOWN_PARAMETERS, n=1)
-    hint = f"; did you mean '{close[0]}'?" if close else ""
-    known = ", ".join(f"{a.name} {a.known[0]} ... {a.known[-1]}" for a in REPORT_AXES)
-    return FlightIDError(f"{source}: unknown parameter '{name}' (known: the contract's {known}){hint}")
-
-
-def check_parameters(parameters: dict, source: str) -> None:
-    """Refuse, in one line naming the entry, a parameter the contract does not know or a value,
-    std or identifiable flag of the wrong type (hand-written estimates). ``parameters``: an
-    estimate's, as objects {"value", "std", "identifiable"} or bare numbers."""
-    for name, entry in parameters.items():
-        if name not in KNOWN_PARAMETERS:
-            raise _unknown_name(source, name)
-        if not isinstance(entry, dict):
-            entry = {"value": entry}
-        v, s = entry.get("value"), entry.get("std")
-        if v is not None and not (_is_number(v) and math.isfinite(v)):
-            raise FlightIDError(f"{source}: parameter '{name}': value {v!r} is not a number")
-        if s is not None and not (_is_number(s) and (s >= 0 or math.isnan(s))):
-            raise FlightIDError(f"{source}: parameter '{name}': std {s!r} is not a non-negative number or null")
-        if not isinstance(entry.get("identifiable", True), bool):
-            raise FlightIDError(f"{source}: parameter '{name}': identifiable {entry['identifiable']!r} "
-                                "is not true or false")
-
-
-def check_estimate(est: Estimate, source: str) -> Estimate:
-    """``est``, once :func:`check_parameters` found nothing wrong with its parameters."""
-    check_parameters(est.parameters, source)
-    return est
-
-
-def _read(path, what: str):
-    path = Path(path)
-    if not path.exists():
-        raise FlightIDError(f"{what} file not found: {path}")
-    return path, read_json(path, what)
-
-
-def _estimate_from(data, source: str) -> Estimate:
-    """An estimate from its JSON object, every parameter entry checked before it is used."""
-    if isinstance(data, dict) and isinstance(data.get("parameters"), dict):
-        check_parameters(data["parameters"], source)
-    return Estimate.from_dict(data, source)
-
-
-def read_estimate(path) -> Estimate:
-    """An EST.json file, every parameter entry checked."""
-    path, data = _read(path, "estimate")
-    return _estimate_from(data, str(path))
-
-
-def load_estimates(results, labels: list[str] | None = None) -> tuple[list[str], list[Estimate], list[Path | None]]:
-    """Labels, estimates and each estimate file's folder (None for objects) from ``{label: result}``,
-    a list of results or one result; a result is an Estimate or an EST.json path."""
-    if isinstance(results, (Estimate, str, os.PathLike)):
-        results = [results]
-    if isinstance(results, dict):
-        labels, results = list(results), list(results.values())
-    ests, bases = [], []
-    for r in results:
-        if isinstance(r, Estimate):
-            ests.append(check_estimate(r, f"estimate {r.method}"))
-            bases.append(None)
-        else:
-            ests.append(read_estimate(r))
-            bases.append(Path(r).resolve().parent)
-    if not ests:
-        raise FlightIDError("no estimates to compare")
-    return method_labels(ests, labels), ests, bases
+from ..records import Estimate, FlightRecord
+from ..records.estimates import check_estimate, check_parameters, estimate_from, is_number, read_input
+from .tables import reference_values
 
 
 def load_truth(truth) -> dict[str, float] | None:
@@ -103,7 +24,7 @@ def load_truth(truth) -> dict[str, float] | None:
     path = Path(truth)
     if path.suffix.lower() == ".csv" or path.suffix == "":
         path = path.with_suffix(".json")
-    path, data = _read(path, "truth")
+    path, data = read_input(path, "truth")
     if isinstance(data, dict) and isinstance(data.get("truth"), dict):
         return reference_values(data["truth"])
     raise FlightIDError(f"{path}: no 'truth' section (give the sidecar STEM.json of a simulated record)")
@@ -123,14 +44,14 @@ def load_reference(reference) -> tuple[dict[str, float] | None, str]:
         return reference_values(check_estimate(reference, "reference")), reference.method
     if isinstance(reference, dict):
         if "parameters" in reference:
-            est = _estimate_from(reference, "reference")
+            est = estimate_from(reference, "reference")
             return reference_values(est), est.method
         return _checked_values(reference, "reference"), "reference"
-    path, data = _read(reference, "reference")
+    path, data = read_input(reference, "reference")
     if isinstance(data, dict) and "parameters" in data:
-        est = _estimate_from(data, str(path))
+        est = estimate_from(data, str(path))
         return reference_values(est), est.method if est.method != "unknown" else path.stem
-    if isinstance(data, dict) and all(_is_number(v) for v in data.values()):
+    if isinstance(data, dict) and all(is_number(v) for v in data.values()):
         return _checked_values(data, str(path)), path.stem
     raise FlightIDError(f"{path}: not a reference (expected an estimate file or an object of name: value)")
 

@@ -44,12 +44,10 @@ import numpy as np
 import pandas as pd
 
 from ..errors import FlightIDError
-from ..records import Estimate, atomic_write, check_writable
+from ..records import Estimate, atomic_write, check_estimate, check_writable, method_key, read_estimate
 from .disagreement import usable_std, usable_value
 from .formatting import fmt_std, fmt_value
-from .inputs import check_estimate, read_estimate
 from .markdown import Document, Section, Table, to_markdown
-from .tables import method_key
 
 #: Two-sided level of the chi-square test behind the verdict "too small" / "too large".
 SIGNIFICANCE = 0.01

@@ -13,7 +13,8 @@ import math
 import pandas as pd
 
 from ..estimators.coefficient_fit import parameter_values
-from ..records import Estimate, unique_labels
+from ..records import Estimate
+from ..records.labels import method_key, method_labels
 from .axes import report_axes
 from .formatting import fmt_std, fmt_value, missing
 
@@ -36,19 +37,6 @@ CORRECTIONS = {"ls": ", coloured-residual corrected (Morelli & Klein: the residu
 
 #: |truth| below which a relative error is not meaningful (zero-valued true parameters).
 RELATIVE_ERROR_FLOOR = 1e-3
-
-
-def method_key(est: Estimate) -> str:
-    """The method of an estimate (``delta-refined``), whatever label it is shown under; for an
-    estimate of the former ``delta`` method, ``delta-MODE``."""
-    mode = (est.diagnostics or {}).get("mode") or (est.options or {}).get("mode")
-    return f"delta-{mode}" if est.method == "delta" and mode else str(est.method)
-
-
-def method_labels(estimates: list[Estimate], labels: list[str] | None = None) -> list[str]:
-    """Column label of each estimate: the given label, else method[-mode]; repeats get #2, #3."""
-    return unique_labels(labels[i] if labels and i < len(labels) and labels[i] else method_key(e)
-                         for i, e in enumerate(estimates))
 
 
 def std_kind(est: Estimate) -> tuple[str, str]:

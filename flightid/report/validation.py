@@ -1,18 +1,19 @@
 """The validation's report: its section (one table for every method, residual figures) and the
 files of ``flightid validate`` (validation.md, validation.csv, validation_summary.csv, PNGs).
-The numbers come from :func:`flightid.validation.validate`."""
+The numbers come from :func:`flightid.validation.validate`; :func:`validate_cli` is ``flightid validate``."""
 
 from __future__ import annotations
 
 import math
+import sys
 from pathlib import Path
 
 from ..errors import FlightIDError
-from ..records import atomic_write, check_writable
+from ..records import atomic_write, check_writable, method_key
+from ..validation import validate
 from . import figures as F
 from .formatting import slug
 from .markdown import Document, Figure, Section, Table, to_markdown
-from .tables import method_key
 
 #: The files of ``flightid validate`` beside its figures.
 VALIDATION_FILES = ("validation.md", "validation.csv", "validation_summary.csv")
@@ -86,3 +87,26 @@ def write_validation(result, output_dir, force: bool = False, figures: bool = Tr
     check_writable(list(files), force)
     atomic_write(files, force=force)
     return list(files)
+
+
+def validate_cli(args) -> None:
+    """``flightid validate EST.json ... RECORD.csv ... -o DIR``: .json files are estimates, the
+    rest records."""
+    ests = [p for p in args.files if Path(p).suffix.lower() == ".json"]
+    recs = [p for p in args.files if Path(p).suffix.lower() != ".json"]
+    if not ests:
+        raise FlightIDError("no estimate given (EST.json files, then the records to validate on)")
+    if not recs:
+        raise FlightIDError("no record given to validate on (STEM.csv files after the estimates)")
+    out = Path(args.output)
+    if not args.force:  # before any work
+        for f in VALIDATION_FILES:
+            if (out / f).exists():
+                raise FlightIDError(f"output {out / f} exists; use --force to replace it")
+    result = validate(ests, recs, biases=args.biases)
+    paths = write_validation(result, out, args.force)
+    print(result.summary.to_string(index=False, float_format=lambda x: f"{x:.4f}"))
+    for w in result.warnings:
+        print(f"flightid: warning: {w}", file=sys.stderr)
+    print(f"wrote {out / 'validation.md'}, validation.csv, validation_summary.csv and "
+          f"{len(paths) - len(VALIDATION_FILES)} figures")

@@ -1,21 +1,22 @@
 """Flight simulators that write records in the data contract: the 3-DOF lateral reference
-model (``lateral``) and the JSBSim 6-DOF ATTAS (``jsbsim``); sensor errors on request."""
+model (``lateral``) and the JSBSim 6-DOF ATTAS (``jsbsim``), with the paper's pseudo-noise on
+request. The instruments' errors are the layer above: :func:`flightid.sensors.apply_sensors` on
+the simulated record."""
 
 from __future__ import annotations
 
 from ..errors import FlightIDError
 from ..manoeuvres import Manoeuvre
-from ..sensors import apply_sensors
 
 MODELS = ("jsbsim", "lateral")
 
 
-def simulate(manoeuvre: Manoeuvre, model: str = "jsbsim", sensors: str | dict | None = None, **options):
+def simulate(manoeuvre: Manoeuvre, model: str = "jsbsim", **options):
     """Fly ``manoeuvre`` in the named model; options as the model's simulate function takes them
-    (in both, ``speed_kts`` is the trim's equivalent airspeed, EAS, in knots). ``sensors``: the
-    sensor errors the record is measured with, as ``flightid simulate --sensors`` takes them (a
-    preset of :data:`flightid.sensors.PRESETS`, a JSON file or a dict), drawn with ``seed``;
-    None: the true record (with the measurement noise ``noise_pct`` asks for)."""
+    (in both, ``speed_kts`` is the trim's equivalent airspeed, EAS, in knots): the true record, with
+    the measurement noise ``noise_pct`` asks for. Sensor errors (biases, delays, sensors away from
+    the CG): ``flightid.sensors.apply_sensors(record, preset_or_spec, seed=...)`` on the result, as
+    ``flightid simulate --sensors`` does."""
     if model == "lateral":
         from .lateral import simulate_lateral  # deferred: a model loads when flown (numba, JSBSim)
 
@@ -26,4 +27,4 @@ def simulate(manoeuvre: Manoeuvre, model: str = "jsbsim", sensors: str | dict | 
         record = simulate_jsbsim(manoeuvre, **options)
     else:
         raise FlightIDError(f"unknown model '{model}' (known: {', '.join(MODELS)})")
-    return record if sensors is None else apply_sensors(record, sensors, seed=options.get("seed", 0))
+    return record

@@ -27,6 +27,7 @@ import pandas as pd
 
 from ..errors import FlightIDError
 from ..manoeuvres import Manoeuvre
+from ..noise import add_noise
 from ..records import FlightRecord
 from ..units import FT
 from .jsbsim_fdm import new_fdm, trim_level_flight, trim_state
@@ -159,8 +160,6 @@ def simulate_jsbsim(manoeuvre: Manoeuvre, speed_kts: float = 160.0, altitude_ft:
     record = FlightRecord(data, meta, manoeuvre.name)
     pct = manoeuvre.noise_pct if noise_pct is None else noise_pct
     if pct:
-        from ..sensors import add_noise  # deferred: the sensor models load numba
-
         record = add_noise(record, pct, seed)
     return record
 

@@ -13,8 +13,6 @@ from pathlib import Path
 
 import numpy as np
 
-import flightid
-
 from ..aircraft import AircraftConstants
 from ..errors import FlightIDError
 from ..records import LATERAL_PARAMETERS, LONGITUDINAL_PARAMETERS
@@ -45,7 +43,7 @@ _UNITS = {  # to SI
 def aircraft_root() -> Path:
     """The folder holding the aircraft models: ``flightid/_aircraft`` in a wheel, the source
     checkout's top-level ``aircraft/`` in an editable install."""
-    pkg = Path(flightid.__file__).resolve().parent
+    pkg = Path(__file__).resolve().parent.parent  # the flightid package folder
     for root in (pkg / "_aircraft", pkg.parent / "aircraft"):
         if (root / MODEL / f"{MODEL}.xml").is_file():
             return root

@@ -25,7 +25,7 @@ from ..units import FT, G0
 from ..errors import FlightIDError
 from ..manoeuvres import Manoeuvre
 from ..records import LATERAL_COEFFICIENTS, LATERAL_PARAMETERS, LATERAL_REGRESSORS, FlightRecord
-from ..sensors import add_noise
+from ..noise import add_noise
 from .turbulence import dryden_gusts, gust_truth, parse_turbulence
 
 #: Nominal lift curve of the ATTAS at 1 deg landing flap, used only to set the frozen trim alpha.

@@ -11,5 +11,5 @@ the estimators rather than flightid's own models (the tests' and the tools' gene
   coloured sensor noise, two small unmodelled terms, held or interpolated inputs.
 
 The lateral and longitudinal records are noiseless; a caller adds the test's noise
-(``flightid.sensors.add_noise``). The transport adds its own coloured noise (``noise_pct``).
+(``flightid.noise.add_noise``). The transport adds its own coloured noise (``noise_pct``).
 """

@@ -44,7 +44,7 @@ name="independent", gust=None)
 - ``derivatives``: the 18 names ``C{y,l,n}_{0,beta,p,r,da,dr}`` (missing ones are 0).
 - ``inputs``: callable ``t -> (da, dr)`` in radians about trim (scalar t).
 - The record is noiseless: the noise is the test condition, not the system, so a caller adds it
-  (``flightid.sensors.add_noise``).
+  (``flightid.noise.add_noise``).
 - ``include_accelerations=False`` leaves pdot and rdot out of the record (so that the
   toolkit must differentiate p and r).
 - The sidecar holds ``aircraft`` (with ``moment_reference`` only when given), ``sensors``

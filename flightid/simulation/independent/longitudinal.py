@@ -29,7 +29,7 @@ name="independent_longitudinal") -> flightid.records.FlightRecord``
 - ``derivatives``: the 12 names ``CL_{0,alpha,q,de}``, ``CD_{0,alpha,alpha2,de}``,
   ``Cm_{0,alpha,q,de}`` (:func:`default_derivatives` when None; missing ones are 0).
 - ``inputs``: callable ``t -> de`` in radians about trim (scalar t); :func:`elevator_3211` by default.
-- The record is noiseless; a caller adds noise (``flightid.sensors.add_noise``).
+- The record is noiseless; a caller adds noise (``flightid.noise.add_noise``).
 The record carries only longitudinal channels (no beta, p, r, phi, ay, da, dr).
 """
 

@@ -1,0 +1,38 @@
+"""Sizes a reader can hold at once (docs/CONVENTIONS.md, "Layers and sizes"): no function of
+flightid/ over MAX_FUNCTION_LINES lines, no class over MAX_CLASS_LINES; the command line's
+argparse table alone may run to MAX_TABLE_LINES."""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+PACKAGE = Path(__file__).resolve().parent.parent / "flightid"
+MAX_FUNCTION_LINES = 60
+MAX_CLASS_LINES = 300
+MAX_TABLE_LINES = 100
+
+
+def _is_table(file: str, name: str) -> bool:
+    """The argparse tables (cli.py's build_parser and its _add_* parts): a list of options reads as one table."""
+    return file == "cli.py" and (name == "build_parser" or name.startswith("_add_"))
+
+
+def _sizes(kind):
+    for path in sorted(PACKAGE.rglob("*.py")):
+        rel = path.relative_to(PACKAGE).as_posix()
+        for node in ast.walk(ast.parse(path.read_text(), str(path))):
+            if isinstance(node, kind):
+                start = min([node.lineno] + [d.lineno for d in node.decorator_list])
+                yield rel, node.name, node.end_lineno - start + 1
+
+
+def test_no_function_over_the_limit():
+    long = [f"{f}:{name} {n} lines" for f, name, n in _sizes((ast.FunctionDef, ast.AsyncFunctionDef))
+            if n > (MAX_TABLE_LINES if _is_table(f, name) else MAX_FUNCTION_LINES)]
+    assert not long, f"functions over {MAX_FUNCTION_LINES} lines (split them by job): " + "; ".join(long)
+
+
+def test_no_class_over_the_limit():
+    long = [f"{f}:{name} {n} lines" for f, name, n in _sizes(ast.ClassDef) if n > MAX_CLASS_LINES]
+    assert not long, f"classes over {MAX_CLASS_LINES} lines (split them by job): " + "; ".join(long)
