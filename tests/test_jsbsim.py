@@ -10,13 +10,12 @@ import time
 import numpy as np
 import pytest
 
-import flightid
 from flightid.aircraft import ATTAS, ATTAS_REFERENCE_DERIVATIVES, attas_derivatives
 from flightid.atmosphere import true_airspeed
 from flightid.errors import FlightIDError
 from flightid.manoeuvres import preset, replay
 from flightid.records import CHANNELS, LATERAL_PARAMETERS, LONGITUDINAL_MODELS, LONGITUDINAL_PARAMETERS, FlightRecord
-from flightid.simulation import jsbsim as J
+from flightid.simulation import jsbsim as J, jsbsim_model
 from flightid.units import KT
 
 STRONG = ("Cl_p", "Cl_beta", "Cl_da", "Cn_r", "Cn_beta", "Cn_dr", "Cy_beta", "Cy_dr")
@@ -437,7 +436,7 @@ def test_loads_from_the_wheel_layout(tmp_path, monkeypatch):
     pkg.mkdir(parents=True)
     (pkg / "__init__.py").write_text("")
     shutil.copytree(J.aircraft_root() / "ATTAS", pkg / "_aircraft" / "ATTAS")
-    monkeypatch.setattr(flightid, "__file__", str(pkg / "__init__.py"))
+    monkeypatch.setattr(jsbsim_model, "PACKAGE_DIR", pkg)
     assert J.aircraft_root() == (pkg / "_aircraft").resolve()
     rec = J.simulate_jsbsim(preset("case1"), 160.0, duration=2.0)
     assert lateral(rec.meta["truth_at_trim"]) == ATTAS_REFERENCE_DERIVATIVES[160.0]

@@ -605,7 +605,7 @@ def test_judge_delay_holds_what_the_curve_does_not_single_out():
     is adopted and refined by the parabola; a least cost at an end of the range, a curve whose
     rise at 0 or at the far end stays within the threshold are held at 0 with the reason; the
     threshold grows with the innovations' autocorrelation."""
-    from flightid.reconstruction.likelihood import judge_delay, variance_inflation
+    from flightid.reconstruction.delays import judge_delay, variance_inflation
 
     grid = np.arange(-2, 6) * 0.04
     clear = 400.0 * (grid - 0.1) ** 2 / 0.04 ** 2

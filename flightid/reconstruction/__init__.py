@@ -30,7 +30,7 @@ lead, since the inertial sensors' filter lag makes flow angles and attitudes lea
 ``max_delay``; a delay whose least cost is at an end of that range, or whose curve does not
 rise above its least by the threshold (``delay_threshold`` times the innovations' variance
 inflation) at 0 and at both ends, is held at 0 with the reason and a warning
-(:func:`.likelihood.judge_delay`). A shifted channel is never extrapolated: the corrected
+(:func:`.delays.judge_delay`). A shifted channel is never extrapolated: the corrected
 record is trimmed where its delay reaches past the record's ends. ``output_error=True`` takes the inputs as exact (the classic output-error
 reconstruction, as the ATTAS source did it).
 

@@ -12,6 +12,7 @@ from ..errors import FlightIDError
 from ..base import Estimator, check_choice
 from ..records import FlightRecord, record_list
 from .data import noise_levels, segments
+from .delays import delay_search
 from .likelihood import OUTPUT_ERROR_NOISE, Fit
 from .model import INPUTS, NK, OBSERVATIONS, SENSOR_PARAMETERS, SENSOR_PARAMETER_NAMES, STATES
 from .result import ReconstructionResult, corrected_records, innovation_stats
@@ -213,7 +214,7 @@ def _sensor_errors(fit: Fit, warnings: list, timing: dict):
     delays, curves = fit.fixed_delays(), {}
     if opts.estimate_delays and (opts.max_delay > 0 or opts.min_delay < 0):
         t0 = time.perf_counter()
-        delays, curves = fit.delay_search(params)
+        delays, curves = delay_search(fit, params)
         timing["delay_search_s"] = time.perf_counter() - t0
     state_curves, ml_info = {}, {}
     t0 = time.perf_counter()

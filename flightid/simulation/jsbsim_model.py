@@ -40,10 +40,14 @@ _UNITS = {  # to SI
 }
 
 
+#: The flightid package folder, where a wheel keeps the aircraft models (``_aircraft``).
+PACKAGE_DIR = Path(__file__).resolve().parent.parent
+
+
 def aircraft_root() -> Path:
     """The folder holding the aircraft models: ``flightid/_aircraft`` in a wheel, the source
     checkout's top-level ``aircraft/`` in an editable install."""
-    pkg = Path(__file__).resolve().parent.parent  # the flightid package folder
+    pkg = PACKAGE_DIR
     for root in (pkg / "_aircraft", pkg.parent / "aircraft"):
         if (root / MODEL / f"{MODEL}.xml").is_file():
             return root
