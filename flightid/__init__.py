@@ -5,7 +5,9 @@ The pipeline, one module each: ``records`` (the data contract) -> ``simulation``
 (data-compatibility check) -> ``coefficients`` -> ``models`` (the aircraft models) -> ``estimators``
 (ls, oem, fem, delta-paper, delta-refined, delta-oe, fdee, fdoe)
 -> ``validation`` (the models flown on records they were not fitted to) -> ``report``
-(``flightid.repeatability``: one method's estimates on different flights against their stds).
+(``flightid.report.repeatability``: one method's estimates on different flights against their
+stds) -> ``runs`` -> ``campaign`` -> ``cli``. No module imports one further along (the layer
+table: docs/CONVENTIONS.md, tests/test_layers.py).
 
 The estimator classes (:class:`LeastSquares`, :class:`OutputError`, :class:`FilterError`,
 :class:`PaperDelta`, :class:`RefinedDelta`, :class:`OutputErrorDelta`, :class:`FrequencyEquationError`,
@@ -25,12 +27,12 @@ _LAZY = {"LeastSquares": ".estimators", "OutputError": ".estimators", "FilterErr
          "PaperDelta": ".estimators", "RefinedDelta": ".estimators", "OutputErrorDelta": ".estimators",
          "FrequencyEquationError": ".estimators", "FrequencyOutputError": ".estimators",
          "FlightPathReconstruction": ".reconstruction", "validate": ".validation",
-         "repeatability": ".report.repeatability", "structure": ".estimators.stepwise",
-         "StepwiseRegression": ".estimators.stepwise"}
+         "repeatability": ".report.repeatability", "proof_of_match": ".report.proof",
+         "structure": ".estimators.stepwise", "StepwiseRegression": ".estimators.stepwise"}
 __all__ = ["ATTAS", "AircraftConstants", "Estimate", "FilterError", "FlightIDError",
            "FlightPathReconstruction", "FlightRecord", "FrequencyEquationError", "FrequencyOutputError",
-           "LeastSquares", "OutputError", "OutputErrorDelta", "LATERAL_PARAMETERS", "PaperDelta", "RefinedDelta", "StepwiseRegression",
-           "get_aircraft", "repeatability", "structure", "validate", "__version__"]
+           "LeastSquares", "OutputError", "OutputErrorDelta", "LATERAL_PARAMETERS", "PaperDelta", "RefinedDelta",
+           "StepwiseRegression", "get_aircraft", "proof_of_match", "repeatability", "structure", "validate", "__version__"]
 
 
 def __getattr__(name: str):

@@ -164,6 +164,30 @@ def _add_reports(sub) -> None:
                    help="output biases refit by least squares: default (the accelerations), all, none")
     _add_output(p, "output folder")
 
+    p = sub.add_parser("proof-of-match", help="fly a JSBSim model through records' inputs: the Part 60 tests",
+                       description="Trim the JSBSim model at each record's initial condition, fly the record's "
+                                   "measured control inputs open loop and judge the match by the objective tests "
+                                   "of 14 CFR Part 60 Appendix A (Table A2A) the record supports: short period, "
+                                   "phugoid, roll response, Dutch roll, spiral stability; Theil's U per channel.")
+    p.add_argument("model", metavar="MODEL_DIR", help="JSBSim root with aircraft/NAME/NAME.xml, or the aircraft folder")
+    p.add_argument("records", nargs="+", metavar="RECORD", help="records STEM.csv to fly")
+    p.add_argument("--segments", type=float, default=None, metavar="SECONDS",
+                   help="re-trim at the start of every segment of this many seconds (default: one flight)")
+    _add_output(p, "output folder: proof.md, proof.html, proof.csv, figures")
+
+    p = sub.add_parser("repeatability", help="judge the stds against the differences between flights",
+                       description="Estimates of one method on different flights (a flight's from all its "
+                                   "manoeuvres together, or one manoeuvre's; several methods are grouped by "
+                                   "method[-mode]): flight against flight, manoeuvre against the same kind of "
+                                   "manoeuvre of another flight; per pair and parameter the "
+                                   "difference, its std sqrt(std_a² + std_b²) and their ratio z; per method "
+                                   "RMS(z), the fraction within 2 and a chi-square test. Offsets and parameters "
+                                   "a flight does not determine are listed, not judged.")
+    p.add_argument("estimates", nargs="+", metavar="EST.json", help="estimate files of flights or manoeuvres")
+    _add_output(p, "output folder: repeatability.md, repeatability.csv, repeatability_summary.csv")
+
+
+def _add_structure(sub) -> None:
     p = sub.add_parser("structure", help="stepwise regression: which terms each coefficient needs",
                        description="Stepwise regression of the measured coefficients (forward selection and "
                                    "backward elimination by partial F, the model of minimum predicted squared "
@@ -180,17 +204,6 @@ def _add_reports(sub) -> None:
     p.add_argument("--keep", default=None, metavar="TERMS",
                    help="terms held in (comma-separated; 'none': a free search); default the linear terms")
     _add_output(p, "output folder")
-
-    p = sub.add_parser("repeatability", help="judge the stds against the differences between flights",
-                       description="Estimates of one method on different flights (a flight's from all its "
-                                   "manoeuvres together, or one manoeuvre's; several methods are grouped by "
-                                   "method[-mode]): flight against flight, manoeuvre against the same kind of "
-                                   "manoeuvre of another flight; per pair and parameter the "
-                                   "difference, its std sqrt(std_a² + std_b²) and their ratio z; per method "
-                                   "RMS(z), the fraction within 2 and a chi-square test. Offsets and parameters "
-                                   "a flight does not determine are listed, not judged.")
-    p.add_argument("estimates", nargs="+", metavar="EST.json", help="estimate files of flights or manoeuvres")
-    _add_output(p, "output folder: repeatability.md, repeatability.csv, repeatability_summary.csv")
 
 
 def _add_runs(sub) -> None:
@@ -238,6 +251,7 @@ def build_parser(command: str | None = None, methods: list[str] | None = None) -
     _add_reconstruct(sub, command in (None, "reconstruct"))
     _add_estimate(sub, (list(REGISTRY) if methods is None else methods) if command in (None, "estimate") else None)
     _add_reports(sub)
+    _add_structure(sub)
     _add_runs(sub)
     return parser
 
@@ -292,9 +306,12 @@ def _unrecognised(args, extra: list[str]) -> str:
 # ---- commands ---------------------------------------------------------------------------
 def cmd_simulate(a) -> None:
     from .manoeuvres import preset
+    from .sensors import apply_sensors, load_spec
     from .simulation import simulate
 
     manoeuvre = preset(a.case)
+    if a.sensors:
+        load_spec(a.sensors)  # a bad specification is refused before the flight
     opts = dict(speed_kts=a.speed_kts, altitude_ft=a.altitude_ft, rate_hz=a.rate_hz, duration=a.duration,
                 noise_pct=a.noise, seed=a.seed)
     if a.nonlinear:
@@ -307,7 +324,9 @@ def cmd_simulate(a) -> None:
         raise FlightIDError("--turbulence-scale and --turbulence-seed need --turbulence")
     if a.turbulence is not None:
         opts.update(turbulence=a.turbulence, turbulence_scale=a.turbulence_scale, turbulence_seed=a.turbulence_seed)
-    record = simulate(manoeuvre, a.model, sensors=a.sensors, **opts)
+    record = simulate(manoeuvre, a.model, **opts)
+    if a.sensors:
+        record = apply_sensors(record, a.sensors, seed=a.seed)
     csv_path, _ = record.write(a.output, force=a.force)
     print(f"wrote {csv_path} ({len(record)} samples, {record.t[-1]:g} s) and its sidecar")
     excursion, withheld = record.meta.get("excursion") or {}, record.meta.get("truth_withheld") or []
@@ -437,7 +456,7 @@ def cmd_compare(a) -> None:
 
 
 def cmd_validate(a) -> None:
-    from .validation import validate_cli
+    from .report.validation import validate_cli
 
     validate_cli(a)
 
@@ -452,6 +471,12 @@ def cmd_repeatability(a) -> None:
     from .report.repeatability import repeatability_cli
 
     repeatability_cli(a)
+
+
+def cmd_proof_of_match(a) -> None:
+    from .report.proof import proof_of_match_cli
+
+    proof_of_match_cli(a)
 
 
 def cmd_run(a) -> None:
@@ -480,8 +505,8 @@ def cmd_demo(a) -> None:
 
 COMMANDS = {"simulate": cmd_simulate, "design-inputs": cmd_design_inputs, "import": cmd_import,
             "reconstruct": cmd_reconstruct, "estimate": cmd_estimate, "compare": cmd_compare, "validate": cmd_validate,
-            "structure": cmd_structure, "repeatability": cmd_repeatability, "run": cmd_run, "campaign": cmd_campaign,
-            "campaign-report": cmd_campaign_report, "demo": cmd_demo}
+            "structure": cmd_structure, "repeatability": cmd_repeatability, "proof-of-match": cmd_proof_of_match,
+            "run": cmd_run, "campaign": cmd_campaign, "campaign-report": cmd_campaign_report, "demo": cmd_demo}
 
 
 def _print_warning(message) -> None:
