@@ -187,6 +187,25 @@ def _add_reports(sub) -> None:
     _add_output(p, "output folder: repeatability.md, repeatability.csv, repeatability_summary.csv")
 
 
+def _add_structure(sub) -> None:
+    p = sub.add_parser("structure", help="stepwise regression: which terms each coefficient needs",
+                       description="Stepwise regression of the measured coefficients (forward selection and "
+                                   "backward elimination by partial F, the model of minimum predicted squared "
+                                   "error kept): structure.md (the steps, the kept model with stds, its "
+                                   "collinearity) and model.toml (the model file ls, oem, fem and validate take).")
+    p.add_argument("records", nargs="+", help="records (STEM.csv), stacked")
+    p.add_argument("--axis", choices=("lateral", "longitudinal"), default="lateral", help="axis (default lateral)")
+    p.add_argument("--f-in", type=float, default=4.0, help="partial F to enter (default 4)")
+    p.add_argument("--f-out", type=float, default=4.0, help="partial F to remove (default 4)")
+    p.add_argument("--term", action="append", default=[], metavar="EXPR",
+                   help="a term added to the pool, e.g. 'beta*abs(beta)' (repeatable)")
+    p.add_argument("--pool", choices=("default", "given"), default="default",
+                   help="default: the built-in pool and the --term ones; given: the --term ones only")
+    p.add_argument("--keep", default=None, metavar="TERMS",
+                   help="terms held in (comma-separated; 'none': a free search); default the linear terms")
+    _add_output(p, "output folder")
+
+
 def _add_runs(sub) -> None:
     p = sub.add_parser("run", help="one data reduction described in a TOML file",
                        description="Records, reconstruction, methods, reference values and output folder from "
@@ -232,6 +251,7 @@ def build_parser(command: str | None = None, methods: list[str] | None = None) -
     _add_reconstruct(sub, command in (None, "reconstruct"))
     _add_estimate(sub, (list(REGISTRY) if methods is None else methods) if command in (None, "estimate") else None)
     _add_reports(sub)
+    _add_structure(sub)
     _add_runs(sub)
     return parser
 
@@ -286,9 +306,12 @@ def _unrecognised(args, extra: list[str]) -> str:
 # ---- commands ---------------------------------------------------------------------------
 def cmd_simulate(a) -> None:
     from .manoeuvres import preset
+    from .sensors import apply_sensors, load_spec
     from .simulation import simulate
 
     manoeuvre = preset(a.case)
+    if a.sensors:
+        load_spec(a.sensors)  # a bad specification is refused before the flight
     opts = dict(speed_kts=a.speed_kts, altitude_ft=a.altitude_ft, rate_hz=a.rate_hz, duration=a.duration,
                 noise_pct=a.noise, seed=a.seed)
     if a.nonlinear:
@@ -301,7 +324,9 @@ def cmd_simulate(a) -> None:
         raise FlightIDError("--turbulence-scale and --turbulence-seed need --turbulence")
     if a.turbulence is not None:
         opts.update(turbulence=a.turbulence, turbulence_scale=a.turbulence_scale, turbulence_seed=a.turbulence_seed)
-    record = simulate(manoeuvre, a.model, sensors=a.sensors, **opts)
+    record = simulate(manoeuvre, a.model, **opts)
+    if a.sensors:
+        record = apply_sensors(record, a.sensors, seed=a.seed)
     csv_path, _ = record.write(a.output, force=a.force)
     print(f"wrote {csv_path} ({len(record)} samples, {record.t[-1]:g} s) and its sidecar")
     excursion, withheld = record.meta.get("excursion") or {}, record.meta.get("truth_withheld") or []
@@ -431,9 +456,15 @@ def cmd_compare(a) -> None:
 
 
 def cmd_validate(a) -> None:
-    from .validation import validate_cli
+    from .report.validation import validate_cli
 
     validate_cli(a)
+
+
+def cmd_structure(a) -> None:
+    from .report.structure import structure_cli
+
+    structure_cli(a)
 
 
 def cmd_repeatability(a) -> None:
@@ -474,9 +505,8 @@ def cmd_demo(a) -> None:
 
 COMMANDS = {"simulate": cmd_simulate, "design-inputs": cmd_design_inputs, "import": cmd_import,
             "reconstruct": cmd_reconstruct, "estimate": cmd_estimate, "compare": cmd_compare, "validate": cmd_validate,
-            "repeatability": cmd_repeatability, "proof-of-match": cmd_proof_of_match, "run": cmd_run,
-            "campaign": cmd_campaign,
-            "campaign-report": cmd_campaign_report, "demo": cmd_demo}
+            "structure": cmd_structure, "repeatability": cmd_repeatability, "proof-of-match": cmd_proof_of_match,
+            "run": cmd_run, "campaign": cmd_campaign, "campaign-report": cmd_campaign_report, "demo": cmd_demo}
 
 
 def _print_warning(message) -> None:
