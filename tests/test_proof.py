@@ -169,3 +169,34 @@ def test_record_without_controls_or_trim_is_a_one_line_error(tmp_path, case5, ca
     err = capsys.readouterr().err
     assert "trim failed" in err and len(err.strip().splitlines()) == 1, err
     assert not (tmp_path / "o" / "proof.md").exists()
+
+
+def _run_data(tmp_path, **proof):
+    return {"output": str(tmp_path / "out"),
+            "records": [{"model": "jsbsim", "case": 5, "noise_pct": 0, "name": "case5"},
+                        {"model": "jsbsim", "case": 1, "noise_pct": 0, "name": "case1"}],
+            "methods": [{"method": "ls"}], "proof_of_match": proof}
+
+
+@pytest.mark.parametrize("proof, message", [
+    ({"records": ["case9"]}, "no record named 'case9'"),
+    ({"records": ["case1", "case5"]}, "every record to estimate from is held back"),
+    ({"records": "case1"}, "must be a list of record names"),
+    ({"records": ["case1"], "segments": 0}, "segments must be a positive number of seconds"),
+    ({"records": ["case1"], "base": 3}, "base must be a model name"),
+    ({"records": ["case1"], "seed": 1}, "unknown key 'seed'"),
+])
+def test_proof_of_match_config_errors(tmp_path, proof, message):
+    from flightid.runs.config import Config
+
+    with pytest.raises(FlightIDError, match=message) as exc:
+        Config.from_dict(_run_data(tmp_path, **proof), base_dir=tmp_path)
+    assert "\n" not in str(exc.value)
+
+
+def test_a_campaign_refuses_proof_of_match(tmp_path):
+    from flightid.campaign import Campaign
+
+    with pytest.raises(FlightIDError, match=r"\[proof_of_match\] is for flightid run") as exc:
+        Campaign.from_dict(_run_data(tmp_path, records=["case1"]), base_dir=tmp_path)
+    assert "\n" not in str(exc.value)

@@ -140,6 +140,9 @@ class Campaign:
         if config.repeatability is not None:  # the same: its per-flight estimates have no place in the table
             raise FlightIDError(f"{config.source}: [repeatability] is for flightid run (one data reduction and its "
                                 "report); a campaign's runs are the flights of its own Monte-Carlo")
+        if config.proof_of_match is not None:  # the same: its exported models have no place in the table
+            raise FlightIDError(f"{config.source}: [proof_of_match] is for flightid run (one data reduction and its "
+                                "report); a campaign does not export its estimates")
         self.config = config
         self.reductions = config.reductions
         self.methods = config.methods

@@ -22,7 +22,7 @@ from ..errors import FlightIDError, construct
 from .options import normalise
 
 TOP_KEYS = ("title", "description", "output", "truth", "defaults", "grid", "runs", "records", "methods",
-            "reconstruction", "reference", "validation", "repeatability")
+            "reconstruction", "reference", "validation", "repeatability", "proof_of_match")
 #: Simulation fields with their defaults (the simulators' own defaults).
 SIMULATION_DEFAULTS = {"model": "lateral", "case": None, "speed_kts": 160.0, "altitude_ft": 16000.0,
                        "rate_hz": 25.0, "duration": None, "noise_pct": None, "nonlinear": None}
@@ -39,6 +39,7 @@ DEFAULT_KEYS = tuple(k for k in RECORD_KEYS
 NUMBER_KEYS = ("speed_kts", "altitude_ft", "rate_hz", "duration", "noise_pct")
 REFERENCE_KEYS = ("file", "builtin", "values", "label")
 VALIDATION_KEYS = ("records", "biases")
+PROOF_KEYS = ("records", "segments", "base")
 REPEATABILITY_KEYS = ("records",)
 SEED_PLACEHOLDER = "$seed"
 
@@ -177,6 +178,9 @@ class Config:
     #: {"records": [names]}: records each method also estimates alone, their differences judged
     #: against the stds (flightid.report.repeatability); None: no repeatability check
     repeatability: dict | None = None
+    #: {"records": [names], "segments", "base"}: records held back from the estimation, each
+    #: method's estimate exported and flown on them (flightid.proof_of_match); None: none
+    proof_of_match: dict | None = None
 
     @classmethod
     def from_dict(cls, data: dict, base_dir: str | Path = ".", source: str = "configuration") -> "Config":
@@ -196,7 +200,8 @@ class Config:
         return {"title": self.title, "output": None if self.output is None else str(self.output),
                 "truth": self.truth, "reductions": [r.to_dict() for r in self.reductions],
                 "methods": [m.to_dict() for m in self.methods], "reconstruction": self.reconstruction,
-                "reference": self.reference, "validation": self.validation, "repeatability": self.repeatability}
+                "reference": self.reference, "validation": self.validation, "repeatability": self.repeatability,
+                "proof_of_match": self.proof_of_match}
 
 
 def read_config(path: str | Path) -> Config:
@@ -725,6 +730,16 @@ def _validation(v, reductions: list) -> dict | None:
     known_keys(v, VALIDATION_KEYS, where)
     from ..validation import BIAS_CHOICES
 
+    names = _held_records(v, reductions, where)
+    biases = v.get("biases", "default")
+    if biases not in BIAS_CHOICES:
+        raise FlightIDError(f"{where}: biases must be one of {', '.join(BIAS_CHOICES)}, got {biases!r}")
+    return {"records": list(names), "biases": biases}
+
+
+def _held_records(v: dict, reductions: list, where: str) -> list:
+    """The ``records`` of a section that holds records back from the estimation: names of
+    records of the one reduction, leaving at least one to estimate from."""
     names = v.get("records")
     if not isinstance(names, list) or not names or not all(isinstance(n, str) for n in names):
         raise FlightIDError(f"{where}: records must be a list of record names")
@@ -736,11 +751,28 @@ def _validation(v, reductions: list) -> dict | None:
         raise FlightIDError(f"{where}: no record named '{bad[0]}' (records: {', '.join(known)})")
     held = set(names)
     if not any(r.estimate and n not in held for r in reductions[0].records for n in r.names()):
-        raise FlightIDError(f"{where}: every record to estimate from is held back for validation")
-    biases = v.get("biases", "default")
-    if biases not in BIAS_CHOICES:
-        raise FlightIDError(f"{where}: biases must be one of {', '.join(BIAS_CHOICES)}, got {biases!r}")
-    return {"records": list(names), "biases": biases}
+        raise FlightIDError(f"{where}: every record to estimate from is held back")
+    return list(names)
+
+
+def _proof_of_match(v, reductions: list) -> dict | None:
+    """[proof_of_match]: ``records`` held back from the estimation (as [validation]'s); each
+    method's estimate is exported as a JSBSim model (the derivatives it does not determine from
+    ``base``, default "ATTAS") and flown on them (flightid.proof_of_match); ``segments``:
+    seconds per re-trimmed segment (default: one flight)."""
+    if v is None:
+        return None
+    where = "[proof_of_match]"
+    known_keys(v, PROOF_KEYS, where)
+    names = _held_records(v, reductions, where)
+    segments = v.get("segments")
+    if segments is not None and (isinstance(segments, bool) or not isinstance(segments, (int, float))
+                                 or not segments > 0):
+        raise FlightIDError(f"{where}: segments must be a positive number of seconds, got {segments!r}")
+    base = v.get("base", "ATTAS")
+    if not isinstance(base, str) or not base:
+        raise FlightIDError(f"{where}: base must be a model name (\"ATTAS\") or a model folder")
+    return {"records": names, "segments": None if segments is None else float(segments), "base": base}
 
 
 def _repeatability(v, reductions: list, validation: dict | None) -> dict | None:
@@ -788,6 +820,7 @@ def _parse(data: dict, base: Path, source: str) -> Config:
         reference = _reference(data.get("reference"), base)
         validation = _validation(data.get("validation"), reductions)
         repeatability = _repeatability(data.get("repeatability"), reductions, validation)
+        proof = _proof_of_match(data.get("proof_of_match"), reductions)
     except FlightIDError as exc:
         msg = str(exc)
         raise FlightIDError(msg if msg.startswith(where) else f"{where}: {msg}") from None
@@ -803,4 +836,4 @@ def _parse(data: dict, base: Path, source: str) -> Config:
     desc = data.get("description", [])
     desc = [desc] if isinstance(desc, str) else [str(d) for d in desc]
     return Config(reductions, methods, recon, reference, truth, None if out is None else Path(out), title, desc,
-                  source, notes, validation, repeatability)
+                  source, notes, validation, repeatability, proof)

@@ -8,6 +8,9 @@ Outputs go into one folder::
     OUT/estimates/LABEL@RECORD.json     with [repeatability]: each method on each of its records alone
     OUT/report.md, report.html, *.png, parameters.csv, summary.csv   (flightid.report.compare)
     OUT/validation.csv                  with [validation]: each model flown on the held-back records
+    OUT/models/LABEL/                   with [proof_of_match]: each estimate exported as a JSBSim model
+    OUT/proof/LABEL/proof.md, ...       its proof of match on the held-back records (flightid.report.proof)
+    OUT/proof_of_match.csv              every method, record and Part 60 test: pass/fail, margin
     OUT/repeatability.csv, repeatability_summary.csv   with [repeatability]: the flights' differences
                                         against their stds (flightid.report.repeatability)
     OUT/run.json                        the resolved configuration and the stage timings
@@ -54,6 +57,8 @@ class RunResult:
     #: with [repeatability]: {label: {record: Estimate}} and their pair table
     per_flight: dict | None = None
     repeatability: object | None = None          # pandas.DataFrame (flightid.report.repeatability)
+    #: with [proof_of_match]: one row per method, record and Part 60 test (proof_of_match.csv)
+    proof_of_match: object | None = None
 
 
 class _Stages:
@@ -95,6 +100,7 @@ def output_files(config: Config, out: Path) -> list[Path]:
     """The files a run writes whose names are known before it starts."""
     files = [out / n for n in ("report.md", "report.html", "parameters.csv", "summary.csv", "run.json")]
     files += [out / "validation.csv"] if config.validation else []
+    files += [out / "proof_of_match.csv"] if config.proof_of_match else []
     files += [out / "repeatability.csv", out / "repeatability_summary.csv"] if config.repeatability else []
     for name in config.single().record_names():
         files += list(record_paths(out / "records" / name))
@@ -189,6 +195,7 @@ def run(config: Config, output: str | Path | None = None, force: bool = False, p
     plan = repeatability_plan(config, measured) if repeat else {}
     stages = (["reconstruction"] if config.reconstruction is not None else [])
     stages += [f"estimate: {m.label}" for m in config.methods] + (["validation"] if config.validation else [])
+    stages += ["proof of match"] if config.proof_of_match else []
     stages += [f"estimate: {per_flight_label(m.label, u)}" for u in plan for m in config.methods]
     bar = _Stages(stages + ["report"], progress)
     bar.timings["records"] = time.perf_counter() - t0
@@ -199,12 +206,15 @@ def run(config: Config, output: str | Path | None = None, force: bool = False, p
             recon, corrected = bar("reconstruction", lambda: reconstruct(measured, config.reconstruction))
             warnings += [f"[reconstruction] {x}" for x in recon.warnings]
         held = set((config.validation or {}).get("records", ()))
-        est_records = [r for r, u in zip(corrected, use) if u and r.name not in held]
+        proof_held = set((config.proof_of_match or {}).get("records", ()))
+        est_records = [r for r, u in zip(corrected, use) if u and r.name not in held | proof_held]
         estimates = estimate_each(est_records, config.methods, reduction.seed, stage=bar)
         per_flight = per_flight_estimates(config, corrected, plan, reduction.seed, bar) if repeat else None
         truth = common_truth(est_records, warnings) if config.truth else None
         _write_outputs(out, corrected, measured, est_records, estimates, recon is not None, force, per_flight)
         validation = bar("validation", lambda: _validation(config, estimates, corrected)) if held else None
+        proof = bar("proof of match", lambda: _proof_of_match(config, estimates, corrected, est_records, out,
+                                                               force)) if proof_held else None
         table = _pair_table(per_flight) if repeat else None
         report = bar("report", lambda: _report(config, out, estimates, truth, est_records, recon, measured,
                                                warnings, force, validation, table))
@@ -213,7 +223,7 @@ def run(config: Config, output: str | Path | None = None, force: bool = False, p
         bar.close(ok)
     _write_run_info(config, out, bar.timings, warnings, force)
     return RunResult(config, out, est_records, measured, list(estimates.values()), list(estimates), report,
-                     recon, truth, warnings, dict(bar.timings), per_flight, table)
+                     recon, truth, warnings, dict(bar.timings), per_flight, table, proof)
 
 
 def _pair_table(per_flight: dict):
@@ -278,6 +288,29 @@ def _validation(config: Config, estimates: dict, corrected: list[FlightRecord]):
     return validate(estimates, held, biases=config.validation["biases"], strict=False)
 
 
+def _proof_of_match(config: Config, estimates: dict, corrected: list[FlightRecord], fitted: list[FlightRecord],
+                    out: Path, force: bool):
+    """Each estimate exported as a JSBSim model (OUT/models/LABEL) and flown on the held-back
+    records (OUT/proof/LABEL); their tests (a DataFrame) also in OUT/proof_of_match.csv."""
+    import pandas as pd
+
+    from ..exporting import export  # deferred: the exporter and the report's figures load on use
+    from ..report.proof import proof_of_match
+
+    spec = config.proof_of_match
+    held = [next(r for r in corrected if r.name == n) for n in spec["records"]]
+    tables = []
+    for label, est in estimates.items():
+        model = export(est, out / "models" / label, base=spec["base"], records=fitted, force=force)
+        result = proof_of_match(model.root, held, out / "proof" / label, segments=spec["segments"], force=force)
+        tables.append(result.table.assign(method=label))
+    table = pd.concat(tables, ignore_index=True)[["method", "record", "test", "supported", "passed", "margin", "detail"]]
+    path = out / "proof_of_match.csv"
+    check_writable([path], force)
+    atomic_write({path: table.to_csv(index=False, float_format="%.6g", lineterminator="\n")}, force=force)
+    return table
+
+
 def _report(config: Config, out: Path, estimates: dict, truth, records, recon, measured, warnings, force,
             validation=None, repeatability=None):
     from ..report import compare  # deferred: the report's figures load matplotlib
@@ -315,6 +348,12 @@ def print_result(result: RunResult) -> None:
     print(s[cols].to_string(float_format=lambda x: f"{x:.4g}"))
     for w in result.report.warnings:
         print(f"flightid: warning: {w}", file=sys.stderr)
+    if result.proof_of_match is not None:
+        print("\nproof of match (Part 60 tests on the held-back records; margin 1 - error/tolerance):")
+        for (label, rec), grp in result.proof_of_match.groupby(["method", "record"], sort=False):
+            print(f"  {label} on {rec}: " + ", ".join(
+                f"{r.test} {'PASS' if r.passed else 'FAIL'} {r.margin:+.2f}" if r.supported else f"{r.test} n/s"
+                for r in grp.itertuples()))
     total = sum(result.timings.values())
     print(f"\nreport: {result.report.html} (and report.md, {len(result.report.figures)} figures) — {total:.0f} s")
 

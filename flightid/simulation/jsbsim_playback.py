@@ -18,7 +18,8 @@ thrust the record asks of the model's trim thrust (no spool dynamics inverted).
 Segments (``segments`` seconds, opt-in): the record is cut into pieces and each is flown
 from a new trim at its own initial condition, so that a long record's drift does not carry
 from one piece into the next. The accelerations of the result are at the record's
-accelerometer position (``sensors.accel_position``), the flow angles at the CG.
+accelerometer position (``sensors.accel_position``), the airspeed and flow angles at its flow
+sensor (``sensors.flow_position``), where the record measured them.
 """
 
 from __future__ import annotations
@@ -118,7 +119,7 @@ def playback(model, record: FlightRecord, segments: float | None = None, integra
         trims.append(trim)
     data = pd.concat(pieces, ignore_index=True)
     data["t"] = record.t[: len(data)]
-    data = _at_accelerometer(data, record.sensor_position("accel_position"))
+    data = _at_sensors(data, record.sensor_position("accel_position"), record.sensor_position("flow_position"))
     meta = {"aircraft": record.meta["aircraft"], "sensors": dict(record.meta.get("sensors") or {}),
             "source": f"open-loop playback of {record.name} in the JSBSim model {aircraft}",
             "playback": {"model": str(aircraft), "segment_starts_s": [float(record.t[i]) for i, _ in bounds],
@@ -255,15 +256,22 @@ def _throttle_commands(fdm, record: FlightRecord, i0: int, i1: int, steps: np.nd
     return out
 
 
-def _at_accelerometer(data: pd.DataFrame, r: np.ndarray) -> pd.DataFrame:
-    """The CG accelerations moved to the accelerometer at ``r`` (m from the CG, body axes):
-    a_s = a + omega_dot x r + omega x (omega x r)."""
-    if not np.any(r):
-        return data
-    w = data[["p", "q", "r"]].to_numpy()
-    wdot = data[["pdot", "qdot", "rdot"]].to_numpy()
-    extra = np.cross(wdot, r) + np.cross(w, np.cross(w, r))
+def _at_sensors(data: pd.DataFrame, accel: np.ndarray, flow: np.ndarray) -> pd.DataFrame:
+    """The CG's accelerations and flow moved to the record's sensors (m from the CG, body axes):
+    a_s = a + omega_dot x r + omega x (omega x r) at ``accel``; the air velocity v + omega x r
+    at ``flow`` gives its V, alpha, beta (no upwash or sidewash: the model has none)."""
     out = data.copy()
-    for k, a in enumerate(("ax", "ay", "az")):
-        out[a] = data[a] + extra[:, k]
+    w = data[["p", "q", "r"]].to_numpy()
+    if np.any(accel):
+        wdot = data[["pdot", "qdot", "rdot"]].to_numpy()
+        extra = np.cross(wdot, accel) + np.cross(w, np.cross(w, accel))
+        for k, a in enumerate(("ax", "ay", "az")):
+            out[a] = data[a] + extra[:, k]
+    if np.any(flow):
+        V, a, b = (data[c].to_numpy() for c in ("V", "alpha", "beta"))
+        uvw = np.column_stack([V * np.cos(a) * np.cos(b), V * np.sin(b), V * np.sin(a) * np.cos(b)])
+        uvw = uvw + np.cross(w, flow)
+        out["V"] = np.linalg.norm(uvw, axis=1)
+        out["alpha"] = np.arctan2(uvw[:, 2], uvw[:, 0])
+        out["beta"] = np.arcsin(uvw[:, 1] / out["V"].to_numpy())
     return out
