@@ -5,7 +5,8 @@ The pipeline, one module each: ``records`` (the data contract) -> ``simulation``
 (data-compatibility check) -> ``coefficients`` -> ``models`` (the aircraft models) -> ``estimators``
 (ls, oem, fem, delta-paper, delta-refined, delta-oe, fdee, fdoe)
 -> ``validation`` (the models flown on records they were not fitted to) -> ``report``
-(``flightid.repeatability``: one method's estimates on different flights against their stds).
+(``flightid.repeatability``: one method's estimates on different flights against their stds)
+-> ``exporting`` (:func:`export`: estimates written back as a JSBSim aircraft).
 
 The estimator classes (:class:`LeastSquares`, :class:`OutputError`, :class:`FilterError`,
 :class:`PaperDelta`, :class:`RefinedDelta`, :class:`OutputErrorDelta`, :class:`FrequencyEquationError`,
@@ -25,11 +26,11 @@ _LAZY = {"LeastSquares": ".estimators", "OutputError": ".estimators", "FilterErr
          "PaperDelta": ".estimators", "RefinedDelta": ".estimators", "OutputErrorDelta": ".estimators",
          "FrequencyEquationError": ".estimators", "FrequencyOutputError": ".estimators",
          "FlightPathReconstruction": ".reconstruction", "validate": ".validation",
-         "repeatability": ".report.repeatability"}
+         "repeatability": ".report.repeatability", "export": ".exporting"}
 __all__ = ["ATTAS", "AircraftConstants", "Estimate", "FilterError", "FlightIDError",
            "FlightPathReconstruction", "FlightRecord", "FrequencyEquationError", "FrequencyOutputError",
-           "LeastSquares", "OutputError", "OutputErrorDelta", "PARAMETERS", "PaperDelta", "RefinedDelta", "get_aircraft",
-           "repeatability", "validate", "__version__"]
+           "LeastSquares", "OutputError", "OutputErrorDelta", "PARAMETERS", "PaperDelta", "RefinedDelta", "export",
+           "get_aircraft", "repeatability", "validate", "__version__"]
 
 
 def __getattr__(name: str):

@@ -1,5 +1,5 @@
 """The ``flightid`` command line: simulate, design-inputs, import, reconstruct, estimate, compare,
-validate, repeatability, run, campaign, demo.
+validate, repeatability, export, run, campaign, demo.
 
 Every command prints one line ``flightid: error: ...`` and exits 2 on bad input; no
 tracebacks (set FLIGHTID_DEBUG=1 to see one).
@@ -176,6 +176,24 @@ def _add_reports(sub) -> None:
     _add_output(p, "output folder: repeatability.md, repeatability.csv, repeatability_summary.csv")
 
 
+def _add_export(sub) -> None:
+    p = sub.add_parser("export", help="write estimates as a flight dynamics model (a JSBSim aircraft)",
+                       description="Write the estimates as one JSBSim aircraft: DIR/aircraft/NAME/NAME.xml, its "
+                                   "engines in DIR/aircraft/NAME/Engines, DIR/flightid_model.json (what made it). "
+                                   "Mass, inertia and geometry from the estimates' records; estimates at one flight "
+                                   "condition combine, several conditions become tables against equivalent airspeed "
+                                   "(or Mach). JSBSim loads it as FGFDMExec(DIR).load_model(NAME).")
+    p.add_argument("estimates", nargs="+", metavar="EST.json", help="estimate files")
+    p.add_argument("--format", choices=("jsbsim",), default="jsbsim", help="model format (jsbsim)")
+    p.add_argument("--base", default=None, metavar="MODEL",
+                   help="take derivatives no estimate determines from this model (ATTAS, or a model folder "
+                        "flightid wrote) at each estimate's condition; without it they are an error")
+    p.add_argument("--name", default=None, help="the aircraft's name (default: AIRCRAFT_METHOD)")
+    p.add_argument("--record", dest="records", action="append", default=None, metavar="STEM.csv",
+                   help="a record of the estimates, where their record_path does not lead to it (repeatable)")
+    _add_output(p, "output folder DIR")
+
+
 def _add_runs(sub) -> None:
     p = sub.add_parser("run", help="one data reduction described in a TOML file",
                        description="Records, reconstruction, methods, reference values and output folder from "
@@ -221,6 +239,7 @@ def build_parser(command: str | None = None, methods: list[str] | None = None) -
     _add_reconstruct(sub, command in (None, "reconstruct"))
     _add_estimate(sub, (list(REGISTRY) if methods is None else methods) if command in (None, "estimate") else None)
     _add_reports(sub)
+    _add_export(sub)
     _add_runs(sub)
     return parser
 
@@ -431,6 +450,14 @@ def cmd_repeatability(a) -> None:
     repeatability_cli(a)
 
 
+def cmd_export(a) -> None:
+    from .exporting import export
+
+    model = export(a.estimates, a.output, base=a.base, name=a.name, force=a.force, records=a.records,
+                   format=a.format)
+    print(f"wrote {model.xml} (JSBSim root {model.root}, model {model.name}) and {model.root / 'flightid_model.json'}")
+
+
 def cmd_run(a) -> None:
     from .runs import run_config
 
@@ -457,7 +484,7 @@ def cmd_demo(a) -> None:
 
 COMMANDS = {"simulate": cmd_simulate, "design-inputs": cmd_design_inputs, "import": cmd_import,
             "reconstruct": cmd_reconstruct, "estimate": cmd_estimate, "compare": cmd_compare, "validate": cmd_validate,
-            "repeatability": cmd_repeatability, "run": cmd_run, "campaign": cmd_campaign,
+            "repeatability": cmd_repeatability, "export": cmd_export, "run": cmd_run, "campaign": cmd_campaign,
             "campaign-report": cmd_campaign_report, "demo": cmd_demo}
 
 

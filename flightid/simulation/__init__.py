@@ -5,7 +5,6 @@ from __future__ import annotations
 
 from ..errors import FlightIDError
 from ..manoeuvres import Manoeuvre
-from ..sensors import apply_sensors
 
 MODELS = ("jsbsim", "lateral")
 
@@ -26,4 +25,8 @@ def simulate(manoeuvre: Manoeuvre, model: str = "jsbsim", sensors: str | dict | 
         record = simulate_jsbsim(manoeuvre, **options)
     else:
         raise FlightIDError(f"unknown model '{model}' (known: {', '.join(MODELS)})")
-    return record if sensors is None else apply_sensors(record, sensors, seed=options.get("seed", 0))
+    if sensors is None:
+        return record
+    from ..sensors import apply_sensors  # deferred: the sensor models load numba and scipy, which reading a model's tables does not need
+
+    return apply_sensors(record, sensors, seed=options.get("seed", 0))

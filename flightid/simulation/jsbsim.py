@@ -70,12 +70,12 @@ _CHANNEL_PROPERTIES = {
     "rho": ("atmosphere/rho-slugs_ft3", SLUG_FT3), "qbar": ("aero/qbar-psf", PSF), "h": ("position/h-sl-ft", FT),
     # total thrust: the propulsive force along body x, which the thrust lines are (engines())
     "thrust": ("forces/fbx-prop-lbs", LBF),
-    "ve_kts": ("velocities/ve-kts", 1.0), "mass": ("inertia/mass-slugs", SLUG),
+    "ve_kts": ("velocities/ve-kts", 1.0), "mach": ("velocities/mach", 1.0), "mass": ("inertia/mass-slugs", SLUG),
 }
 _COMMANDS = {"da": "fcs/aileron-cmd-rad", "dr": "fcs/rudder-cmd-rad", "de": "fcs/elevator-cmd-rad"}
 
 
-def _excursion(data: pd.DataFrame, trim: dict) -> dict:
+def _excursion(data: pd.DataFrame, trim: dict, model=None) -> dict:
     """How far the flight went from the trim condition the derivative tables are linear about,
     judged on sideslip, angle of attack, surfaces, speed, altitude and bank."""
     deg = math.degrees
@@ -94,7 +94,7 @@ def _excursion(data: pd.DataFrame, trim: dict) -> dict:
         (phi > LINEAR_BANK_DEG, f"|phi| reaches {phi:.1f} deg > {LINEAR_BANK_DEG:g} deg"),
     ]
     reasons = [why for failed, why in checks if failed]
-    saturated = [ch for ch, (lo, hi) in surface_limits().items()
+    saturated = [ch for ch, (lo, hi) in surface_limits(model).items()
                  if ch in data and (np.min(data[ch]) <= lo + 1e-6 or np.max(data[ch]) >= hi - 1e-6)]
     if saturated:
         reasons.append(f"surface(s) {', '.join(saturated)} at their deflection limit")
@@ -115,7 +115,8 @@ def _excursion(data: pd.DataFrame, trim: dict) -> dict:
 def simulate_jsbsim(manoeuvre: Manoeuvre, speed_kts: float = 160.0, altitude_ft: float = 16000.0,
                     rate_hz: float = 25.0, integration_hz: float = 120.0, duration: float | None = None,
                     noise_pct: float | None = None, seed: int = 0, turbulence=None,
-                    turbulence_scale: float | None = None, turbulence_seed: int | None = None) -> FlightRecord:
+                    turbulence_scale: float | None = None, turbulence_seed: int | None = None,
+                    model=None) -> FlightRecord:
     """Fly ``manoeuvre`` (deflections about trim) in the JSBSim ATTAS from level trim at
     ``speed_kts`` equivalent airspeed (EAS, knots) and ``altitude_ft``; return a record of
     every contract channel at ``rate_hz`` (accelerations at the CG).
@@ -136,23 +137,27 @@ def simulate_jsbsim(manoeuvre: Manoeuvre, speed_kts: float = 160.0, altitude_ft:
     through JSBSim's gust properties. The air data, forces and accelerations are air-relative
     as JSBSim computes them, the rates, attitude and position inertial; the gust history is
     the sidecar's ``truth_gusts``.
+
+    ``model`` flies another aircraft folder in the ATTAS's conventions in its place (an
+    exported model: :func:`~flightid.simulation.jsbsim_model.model_file`); its XML is then the
+    sidecar's source of constants and truth.
     """
     speed_kts, altitude_ft = float(speed_kts), float(altitude_ft)
     duration = float(manoeuvre.duration if duration is None else duration)
     sub, n_out = _checked_steps(speed_kts, altitude_ft, rate_hz, integration_hz, duration)
     turb = parse_turbulence(turbulence, altitude_ft, turbulence_scale,
                             seed if turbulence_seed is None else turbulence_seed)
-    fdm = new_fdm(1.0 / (rate_hz * sub), [])
+    fdm = new_fdm(1.0 / (rate_hz * sub), [], model)
     trim_level_flight(fdm, speed_kts, altitude_ft)
     trim = trim_state(fdm)
     gust_ned = start_turbulence(fdm, turb, trim["V"], 1.0 / (rate_hz * sub), (n_out - 1) * sub)
-    data, mass, ve_kts, wind = _fly(fdm, manoeuvre, rate_hz, sub, n_out, turb is not None, gust_ned)
+    data, mass, speeds, wind = _fly(fdm, manoeuvre, rate_hz, sub, n_out, turb is not None, gust_ned)
     if not np.all(np.isfinite(data.to_numpy())):
         raise FlightIDError(f"JSBSim diverged flying {manoeuvre.name} at {speed_kts:g} kn")
     if float(np.min(data["h"])) <= 0.0:
         raise FlightIDError(f"the aircraft reached the ground flying {manoeuvre.name} from {altitude_ft:g} ft")
-    condition = _condition(fdm, data, trim, speed_kts, altitude_ft, float(mass[0]), ve_kts)
-    meta = _sidecar(manoeuvre, condition, data, trim, ve_kts, (rate_hz, rate_hz * sub))
+    condition = _condition(fdm, data, trim, speed_kts, altitude_ft, float(mass[0]), speeds[0])
+    meta = _sidecar(manoeuvre, condition, data, trim, speeds, (rate_hz, rate_hz * sub), model)
     if turb is not None:
         meta["source"] += f", {turb.describe()}"
         meta["truth_gusts"] = record_gust_truth(turb, data, wind)
@@ -182,7 +187,7 @@ def _checked_steps(speed_kts: float, altitude_ft: float, rate_hz: float, integra
 def _fly(fdm, manoeuvre: Manoeuvre, rate_hz: float, sub: int, n_out: int, turbulent: bool = False,
          gust_ned: np.ndarray | None = None):
     """Fly the manoeuvre's deflections at every integration step, sampling every ``sub``-th:
-    (channel table in SI, mass history, EAS history in knots, the wind channels of
+    (channel table in SI, mass history, (EAS history in knots, Mach history), the wind channels of
     WIND_PROPERTIES in SI or None in calm air). ``gust_ned`` (steps, 3): gust velocities (m/s,
     north, east, down) to set before each step."""
     pm = fdm.get_property_manager()
@@ -191,7 +196,7 @@ def _fly(fdm, manoeuvre: Manoeuvre, rate_hz: float, sub: int, n_out: int, turbul
     nodes = [pm.get_node(properties[c][0], False) for c in names]
     cmd_nodes = [pm.get_node(_COMMANDS[c], False) for c in ("da", "dr", "de")]
     if any(n is None for n in nodes + cmd_nodes):
-        raise FlightIDError(f"JSBSim model {MODEL} lacks a property the driver needs")
+        raise FlightIDError("the JSBSim model lacks a property the driver needs (fcs/*-cmd-rad, the contract channels)")
     dt = 1.0 / (rate_hz * sub)
     n_steps = (n_out - 1) * sub
     t_steps = np.arange(1, n_steps + 1) * dt
@@ -223,12 +228,12 @@ def _fly(fdm, manoeuvre: Manoeuvre, rate_hz: float, sub: int, n_out: int, turbul
             k += 1
     out *= np.array([properties[c][1] for c in names])
     cols = dict(zip(names, out.T))
-    mass, ve_kts = cols.pop("mass"), cols.pop("ve_kts")
+    mass, ve_kts, mach = cols.pop("mass"), cols.pop("ve_kts"), cols.pop("mach")
     wind = {c: cols.pop(c) for c in WIND_PROPERTIES} if turbulent else None
     for a in ("ax", "ay", "az"):
         cols[a] = cols[a] / mass  # specific force: non-gravitational force per unit mass, body axes
     cols["psi"] = np.unwrap(np.mod(cols["psi"] + np.pi, 2 * np.pi) - np.pi)
-    return pd.DataFrame({"t": np.arange(n_out) / rate_hz, **cols}), mass, ve_kts, wind
+    return pd.DataFrame({"t": np.arange(n_out) / rate_hz, **cols}), mass, (ve_kts, mach), wind
 
 
 def _condition(fdm, data: pd.DataFrame, trim: dict, speed_kts: float, altitude_ft: float, mass_kg: float,
@@ -247,19 +252,22 @@ def _condition(fdm, data: pd.DataFrame, trim: dict, speed_kts: float, altitude_f
     }
 
 
-def _sidecar(manoeuvre: Manoeuvre, condition: dict, data: pd.DataFrame, trim: dict, ve_kts: np.ndarray,
-             rates_hz: tuple[float, float]) -> dict:
-    """The record's sidecar: aircraft, condition, truth (or why there is none), excursion."""
+def _sidecar(manoeuvre: Manoeuvre, condition: dict, data: pd.DataFrame, trim: dict, speeds: tuple,
+             rates_hz: tuple[float, float], model=None) -> dict:
+    """The record's sidecar: aircraft, condition, truth (or why there is none), excursion;
+    ``speeds``: the (EAS in knots, Mach) histories."""
     import jsbsim  # deferred: JSBSim's C++ library is slow to load (the flight has loaded it)
 
     speed_kts, altitude_ft = condition["speed_kts"], condition["altitude_ft"]
-    mean, spread, relative = truth_along(ve_kts)
+    mean, spread, relative = truth_along(speeds[0], model, speeds[1])
+    name = MODEL if model is None else model_file(model).stem
+    folder = f"flightid aircraft/{MODEL}" if model is None else f"{model_file(model).parent}"
     withheld = [name for name, rel in relative.items() if rel > TRUTH_SPREAD_TOLERANCE]
     meta = {
-        "aircraft": aircraft_constants().to_dict(),
+        "aircraft": aircraft_constants(model).to_dict(),
         "sensors": {"accel_position": [0.0, 0.0, 0.0]},
-        "engines": engines(),
-        "source": (f"JSBSim {jsbsim.__version__} 6-DOF {MODEL} model (flightid aircraft/{MODEL}), "
+        "engines": engines(model),
+        "source": (f"JSBSim {jsbsim.__version__} 6-DOF {name} model ({folder}), "
                    f"{manoeuvre.describe()}, {speed_kts:g} kn EAS, {altitude_ft:g} ft"),
         "condition": condition,
         "manoeuvre": manoeuvre.name,
@@ -267,8 +275,8 @@ def _sidecar(manoeuvre: Manoeuvre, condition: dict, data: pd.DataFrame, trim: di
         "truth_spread": spread,
         "truth_withheld": withheld,
         "truth_tolerance": TRUTH_SPREAD_TOLERANCE,
-        "truth_at_trim": truth_derivatives(speed_kts, altitude_ft),
-        "excursion": _excursion(data, trim),
+        "truth_at_trim": truth_derivatives(speed_kts, altitude_ft, model, condition["mach"]),
+        "excursion": _excursion(data, trim, model),
         "simulation": {
             "model": "jsbsim", "jsbsim_version": jsbsim.__version__, "rate_hz": rates_hz[0],
             "integration_hz": rates_hz[1], "integrator": "Adams-Bashforth 3",

@@ -1,5 +1,5 @@
 """JSBSim itself: a quiet flight-dynamics model of the ATTAS loaded from the package's own
-aircraft folder, its integrators, and JSBSim's full trim at an equivalent airspeed and
+aircraft folder (or of another aircraft folder in its conventions: an exported model), its integrators, and JSBSim's full trim at an equivalent airspeed and
 altitude with a one-line reason where it fails."""
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ import threading
 
 from ..errors import FlightIDError
 from ..units import FT
-from .jsbsim_model import LBF, MODEL, aircraft_root
+from .jsbsim_model import LBF, model_file
 
 
 _QUIET_LOCK = threading.Lock()  # the redirection is process-wide: one at a time
@@ -57,17 +57,21 @@ def _quiet(box: list):
                 box.append(tmp.read().decode("utf-8", "replace") + py_out.getvalue())
 
 
-def new_fdm(dt: float, chatter: list):
+def new_fdm(dt: float, chatter: list, model=None):
+    """JSBSim with the package's ATTAS (``model`` None) or the aircraft ``model`` names
+    (:func:`~flightid.simulation.jsbsim_model.model_file`) loaded, its engines from NAME/Engines,
+    JSBSim's root the folder above NAME/; its console output goes into ``chatter``."""
     import jsbsim  # deferred: loading JSBSim's C++ library is slow, and only a flight needs it
 
-    root = aircraft_root()
+    xml = model_file(model)
+    root, name = xml.parent.parent, xml.stem
     old = os.environ.get("JSBSIM_DEBUG")
     os.environ["JSBSIM_DEBUG"] = "0"  # no banner from the constructor
     try:
         with _quiet(chatter):
             fdm = jsbsim.FGFDMExec(str(root), None)
             fdm.set_debug_level(0)
-            ok = fdm.load_model_with_paths(MODEL, ".", f"{MODEL}/Engines", MODEL, True)
+            ok = fdm.load_model_with_paths(name, ".", f"{name}/Engines", name, True)
     finally:
         if old is None:
             os.environ.pop("JSBSIM_DEBUG", None)
@@ -75,7 +79,7 @@ def new_fdm(dt: float, chatter: list):
             os.environ["JSBSIM_DEBUG"] = old
     if not ok:
         said = " ".join(chatter[-1].split())[:200] if chatter else ""
-        raise FlightIDError(f"JSBSim could not load {root / MODEL / (MODEL + '.xml')}: {said or 'no reason given'}")
+        raise FlightIDError(f"JSBSim could not load {xml}: {said or 'no reason given'}")
     fdm.set_dt(dt)
     return fdm
 

@@ -2,7 +2,11 @@
 the model lives (``flightid/_aircraft`` in a wheel, the checkout's ``aircraft/``), the mass,
 inertia and geometry (:func:`aircraft_constants`), the lateral and longitudinal derivative
 tables (:func:`truth_derivatives`, :func:`truth_along`), the thrust line (:func:`engines`) and
-the surfaces' deflection limits."""
+the surfaces' deflection limits.
+
+Every reader takes ``model``: None for the package's ATTAS, or another aircraft written in the
+same conventions (a model ``flightid export`` wrote: its folder DIR, DIR/aircraft/NAME or the
+XML file itself; :func:`model_file`)."""
 
 from __future__ import annotations
 
@@ -55,8 +59,23 @@ def aircraft_root() -> Path:
     )
 
 
-def model_file() -> Path:
-    return aircraft_root() / MODEL / f"{MODEL}.xml"
+def model_file(model=None) -> Path:
+    """The aircraft XML: the package's ATTAS (``model`` None), else ``model`` as an aircraft
+    file NAME.xml in its folder NAME/, that folder, or an exported model's folder (the one
+    folder under its ``aircraft/``). JSBSim's root is the folder above NAME/."""
+    if model is None:
+        return aircraft_root() / MODEL / f"{MODEL}.xml"
+    path = Path(model)
+    if path.is_dir() and (path / "aircraft").is_dir():
+        inside = sorted(d for d in (path / "aircraft").iterdir() if (d / f"{d.name}.xml").is_file())
+        if len(inside) != 1:
+            raise FlightIDError(f"{path}: expected one aircraft folder aircraft/NAME/NAME.xml, found {len(inside)}")
+        path = inside[0]
+    if path.is_dir():
+        path = path / f"{path.name}.xml"
+    if not path.is_file() or path.parent.name != path.stem:
+        raise FlightIDError(f"JSBSim model not found: {model} (an aircraft is NAME/NAME.xml)")
+    return path
 
 
 @lru_cache(maxsize=4)
@@ -67,17 +86,21 @@ def _parse(path: str, mtime: float) -> ET.Element:
         raise FlightIDError(f"malformed JSBSim model {path}: {exc}") from None
 
 
-def _xml_root() -> ET.Element:
-    path = model_file()
+def _xml_root(model=None) -> ET.Element:
+    path = model_file(model)
     return _parse(str(path), path.stat().st_mtime)
 
 
-def _number(el: ET.Element | None, what: str, default_unit: str) -> float:
+def _model_name(model=None) -> str:
+    return MODEL if model is None else model_file(model).stem
+
+
+def _number(el: ET.Element | None, what: str, default_unit: str, model=None) -> float:
     if el is None or el.text is None:
-        raise FlightIDError(f"JSBSim model {MODEL}: element '{what}' missing")
+        raise FlightIDError(f"JSBSim model {_model_name(model)}: element '{what}' missing")
     unit = el.get("unit", default_unit).upper()
     if unit not in _UNITS:
-        raise FlightIDError(f"JSBSim model {MODEL}: unit '{unit}' of '{what}' not understood")
+        raise FlightIDError(f"JSBSim model {_model_name(model)}: unit '{unit}' of '{what}' not understood")
     return float(el.text) * _UNITS[unit]
 
 
@@ -86,24 +109,24 @@ def _location(el: ET.Element) -> np.ndarray:
     return np.array([float(el.find(a).text) * k for a in ("x", "y", "z")])
 
 
-def aircraft_constants() -> AircraftConstants:
+def aircraft_constants(model=None) -> AircraftConstants:
     """Mass, inertia and reference geometry as the XML gives them (SI; s = span/2).
 
     The mass is the empty weight plus the fuel and point masses; the fuel sits at the CG
     (so the inertia is the XML's) and its burn is frozen in flight.
     """
-    root = _xml_root()
+    root = _xml_root(model)
     metrics, mb = root.find("metrics"), root.find("mass_balance")
     if metrics is None or mb is None:
-        raise FlightIDError(f"JSBSim model {MODEL}: <metrics> or <mass_balance> missing")
-    mass = _number(mb.find("emptywt"), "emptywt", "LBS")
+        raise FlightIDError(f"JSBSim model {_model_name(model)}: <metrics> or <mass_balance> missing")
+    mass = _number(mb.find("emptywt"), "emptywt", "LBS", model)
     for pm in mb.findall("pointmass"):
-        mass += _number(pm.find("weight"), "pointmass weight", "LBS")
+        mass += _number(pm.find("weight"), "pointmass weight", "LBS", model)
     for tank in root.findall("propulsion/tank"):
-        mass += _number(tank.find("contents"), "tank contents", "LBS")
-    inertia = {k: _number(mb.find(k), k, "SLUG*FT2") for k in ("ixx", "iyy", "izz")}
+        mass += _number(tank.find("contents"), "tank contents", "LBS", model)
+    inertia = {k: _number(mb.find(k), k, "SLUG*FT2", model) for k in ("ixx", "iyy", "izz")}
     ixz_el = mb.find("ixz")
-    ixz = _number(ixz_el, "ixz", "SLUG*FT2") if ixz_el is not None else 0.0
+    ixz = _number(ixz_el, "ixz", "SLUG*FT2", model) if ixz_el is not None else 0.0
     if mb.get("negated_crossproduct_inertia", "true").lower() != "false":
         ixz = -ixz  # the file gives -integral(x z dm)
     locs = {el.get("name"): el for el in metrics.findall("location")}
@@ -113,19 +136,19 @@ def aircraft_constants() -> AircraftConstants:
     moment_reference = (-d[0], d[1], -d[2])  # structural (x aft, z up) -> body axes
     return AircraftConstants(
         # rounded to 1e-3 kg m^2: the XML's SLUG*FT2 figures carry 1e-6 slug ft^2
-        name=MODEL, mass=round(mass, 6), Ix=round(inertia["ixx"], 3), Iy=round(inertia["iyy"], 3),
+        name=_model_name(model), mass=round(mass, 6), Ix=round(inertia["ixx"], 3), Iy=round(inertia["iyy"], 3),
         Iz=round(inertia["izz"], 3), Ixz=round(ixz, 3),
-        S=_number(metrics.find("wingarea"), "wingarea", "FT2"),
-        s=0.5 * _number(metrics.find("wingspan"), "wingspan", "FT"),
-        cbar=_number(metrics.find("chord"), "chord", "FT"),
+        S=_number(metrics.find("wingarea"), "wingarea", "FT2", model),
+        s=0.5 * _number(metrics.find("wingspan"), "wingspan", "FT", model),
+        cbar=_number(metrics.find("chord"), "chord", "FT", model),
         moment_reference=tuple(float(round(x, 9)) + 0.0 for x in moment_reference),
     )
 
 
-def _derivative_tables() -> dict[str, tuple[str, np.ndarray, np.ndarray]]:
+def _derivative_tables(model=None) -> dict[str, tuple[str, np.ndarray, np.ndarray]]:
     """name -> (independent variable, breakpoints, values) of each aero/derivatives/* function."""
     tables = {}
-    for fn in _xml_root().iter("function"):
+    for fn in _xml_root(model).iter("function"):
         name = fn.get("name", "")
         if not name.startswith("aero/derivatives/"):
             continue
@@ -140,40 +163,52 @@ def _derivative_tables() -> dict[str, tuple[str, np.ndarray, np.ndarray]]:
         tables[key] = (var, rows[:, 0], rows[:, 1])
     missing = [p for p in PARAMETERS + LONGITUDINAL_PARAMETERS if p not in tables]
     if missing:
-        raise FlightIDError(f"JSBSim model {MODEL}: derivative tables missing for {', '.join(missing)}")
+        raise FlightIDError(f"JSBSim model {_model_name(model)}: derivative tables missing for {', '.join(missing)}")
     return tables
 
 
-def truth_derivatives(speed_kts: float, altitude_ft: float = 16000.0) -> dict:
+def truth_derivatives(speed_kts: float, altitude_ft: float = 16000.0, model=None, mach: float | None = None) -> dict:
     """The derivatives the model flies at level trim at ``speed_kts`` equivalent airspeed:
     the 18 lateral ones (half-span normalisation) and the 16 longitudinal ones (stability-axis
     CL, CD, q cbar/(2V)), all about the CG, interpolated in the XML's tables as JSBSim does
-    (linear, held constant beyond the ends). The tables are against equivalent airspeed, so
-    the altitude does not enter."""
-    return {name: float(v) for name, v in _tables_at(np.asarray(float(speed_kts))).items()}
+    (linear, held constant beyond the ends). The ATTAS tables are against equivalent airspeed,
+    so the altitude does not enter; a model scheduled on Mach (an export) needs ``mach``.
+    A term a model does not have (Cm_alphadot) is left out."""
+    mach_arr = None if mach is None else np.asarray(float(mach))
+    return {name: float(v) for name, v in _tables_at(np.asarray(float(speed_kts)), model, mach_arr).items()}
 
 
-def _tables_at(ve_kts: np.ndarray) -> dict[str, np.ndarray]:
-    """Each derivative table (lateral, then longitudinal) at every equivalent airspeed (knots)
-    of ``ve_kts``."""
-    tables, out = _derivative_tables(), {}
-    for name in PARAMETERS + LONGITUDINAL_PARAMETERS:
+#: The schedules a derivative table may be against: property -> argument of :func:`_tables_at`.
+SCHEDULES = ("velocities/ve-kts", "velocities/mach")
+
+
+def _tables_at(ve_kts: np.ndarray, model=None, mach: np.ndarray | None = None) -> dict[str, np.ndarray]:
+    """Each derivative table (lateral, then longitudinal, then optional terms the model has)
+    at every equivalent airspeed (knots) of ``ve_kts`` (and Mach number of ``mach``)."""
+    tables, out = _derivative_tables(model), {}
+    names = PARAMETERS + LONGITUDINAL_PARAMETERS
+    for name in list(names) + [k for k in tables if k not in names]:
         var, x, y = tables[name]
         if var in ("", None):
             out[name] = np.full(np.shape(ve_kts), y[0])
-        elif var == "velocities/ve-kts":
+        elif var == SCHEDULES[0]:
             out[name] = np.interp(ve_kts, x, y)
+        elif var == SCHEDULES[1] and mach is not None:
+            out[name] = np.interp(mach, x, y)
         else:
-            raise FlightIDError(f"JSBSim model {MODEL}: table {name} is against '{var}', expected velocities/ve-kts")
+            raise FlightIDError(f"JSBSim model {_model_name(model)}: table {name} is against '{var}', "
+                                f"expected one of {', '.join(SCHEDULES)}" + (" (with a Mach number)" if var == SCHEDULES[1] else ""))
     return out
 
 
-def truth_along(ve_kts: np.ndarray) -> tuple[dict, dict, dict]:
-    """The tables along an equivalent-airspeed history (knots, one value per sample): (mean of
-    each derivative over the samples, {name: [min, max]}, {name: relative spread (max - min) /
+def truth_along(ve_kts: np.ndarray, model=None, mach: np.ndarray | None = None) -> tuple[dict, dict, dict]:
+    """The tables along an equivalent-airspeed history (knots, one value per sample; ``mach``
+    the Mach number's, for a model scheduled on it): (mean of each derivative over the
+    samples, {name: [min, max]}, {name: relative spread (max - min) /
     max(|mean|, TRUTH_MAGNITUDE_FLOOR)})."""
     mean, spread, relative = {}, {}, {}
-    for name, v in _tables_at(np.asarray(ve_kts, dtype=float)).items():
+    mach_arr = None if mach is None else np.asarray(mach, dtype=float)
+    for name, v in _tables_at(np.asarray(ve_kts, dtype=float), model, mach_arr).items():
         lo, hi = float(np.min(v)), float(np.max(v))
         spread[name] = [lo, hi]
         # a table constant over the record is its value exactly, not a mean with rounding
@@ -182,11 +217,11 @@ def truth_along(ve_kts: np.ndarray) -> tuple[dict, dict, dict]:
     return mean, spread, relative
 
 
-def engines() -> dict:
+def engines(model=None) -> dict:
     """The sidecar's ``engines``: the total thrust's point of action (the mean of the
     thrusters' locations, m from the CG, body axes: the engines are alike and fly at the same
     throttle) and its inclination above body x (rad), from the XML."""
-    root = _xml_root()
+    root = _xml_root(model)
     cg = _location(root.find("mass_balance/location[@name='CG']"))
     places, pitches = [], []
     for thruster in root.findall("propulsion/engine/thruster"):
@@ -198,15 +233,15 @@ def engines() -> dict:
         pitches.append(0.0 if pitch is None else float(pitch.text) * (math.pi / 180 if unit == "DEG" else 1.0))
     if not places or any(abs(i) > 1e-12 for i in pitches):
         # the thrust channel is the propulsive force along body x: the total thrust only so
-        raise FlightIDError(f"JSBSim model {MODEL}: the driver records thrust as the force along body x "
+        raise FlightIDError(f"JSBSim model {_model_name(model)}: the driver records thrust as the force along body x "
                             "and needs thrust lines along it (thruster pitch 0)")
     return {"thrust_position": [round(float(x), 9) + 0.0 for x in np.mean(places, axis=0)],
             "thrust_inclination": pitches[0]}
 
 
-def surface_limits() -> dict[str, tuple[float, float]]:
+def surface_limits(model=None) -> dict[str, tuple[float, float]]:
     out = {}
-    for act in _xml_root().iter("actuator"):
+    for act in _xml_root(model).iter("actuator"):
         o = act.find("output")
         clip = act.find("clipto")
         if o is not None and clip is not None:

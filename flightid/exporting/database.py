@@ -1,0 +1,271 @@
+"""The aerodynamic database of an export: estimates grouped by the flight condition their
+records flew, every derivative of both axes at each condition from the estimates or, where
+an estimate marks it not identifiable or does not estimate it, from a named base model, and
+the schedule (equivalent airspeed, else Mach number) the conditions differ in.
+
+Estimates at one condition (a lateral and a longitudinal one, say) combine into one set of
+derivatives; two estimates at one condition that both determine a derivative are refused (the
+export takes one value per derivative and condition, and does not average methods).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..aircraft import AircraftConstants
+from ..atmosphere import RHO0
+from ..errors import FlightIDError
+from ..records import LONGITUDINAL_PARAMETERS, PARAMETERS, Estimate, FlightRecord, record_list
+from ..report.condition import GAMMA_R, LAPSE, SAME_ALTITUDE_FT, SAME_SPEED_KTS, T0, record_condition
+from ..simulation.jsbsim_model import MODEL, truth_derivatives
+from ..units import FT, KT
+from .jsbsim_xml import EAS_SCHEDULE, MACH_SCHEDULE
+
+#: The optional term of the Cm model (CONVENTIONS.md): zero where an estimate does not have it.
+OPTIONAL = ("Cm_alphadot",)
+#: Mach numbers closer than this are one condition for a Mach schedule.
+SAME_MACH = 0.005
+#: Relative difference of two records' aircraft constants still taken as one aircraft.
+SAME_CONSTANT = 1e-6
+
+
+@dataclass
+class Point:
+    """One flight condition of the database: ``condition`` (eas_kts, tas_kts, mach,
+    altitude_ft; None where a record does not tell), the estimates flown there, and per
+    derivative its ``values``, ``stds`` and ``sources`` ({"source": "estimate" | "base",
+    "method", "record", "why"})."""
+
+    condition: dict
+    estimates: list = field(default_factory=list)
+    values: dict = field(default_factory=dict)
+    stds: dict = field(default_factory=dict)
+    sources: dict = field(default_factory=dict)
+
+    def label(self) -> str:
+        c = self.condition
+        parts = [f"{c['eas_kts']:.1f} kn EAS" if c.get("eas_kts") is not None else "EAS unknown"]
+        if c.get("altitude_ft") is not None:
+            parts.append(f"{c['altitude_ft']:.0f} ft")
+        if c.get("mach") is not None:
+            parts.append(f"Mach {c['mach']:.3f}")
+        return ", ".join(parts)
+
+
+@dataclass
+class Database:
+    """The points sorted along the schedule (None: one point, constant derivatives), the
+    derivatives in table order, the base model's name (or None), and the aircraft the records
+    carry (constants, engines, accelerometer position)."""
+
+    points: list
+    schedule: tuple | None
+    parameters: list
+    base: str | None
+    aircraft: AircraftConstants
+    engines: dict | None
+    accel_position: tuple
+
+    def breakpoints(self) -> list[float]:
+        if self.schedule is None:
+            return [0.0]
+        key = "eas_kts" if self.schedule == EAS_SCHEDULE else "mach"
+        return [float(p.condition[key]) for p in self.points]
+
+    def tables(self, names) -> dict:
+        """{breakpoint: {name: value}} of ``names``, as the XML writer takes them."""
+        return {x: {n: p.values[n] for n in names} for x, p in zip(self.breakpoints(), self.points)}
+
+
+def records_of(estimate: Estimate, source: str | None, given: dict) -> list[FlightRecord]:
+    """The records ``estimate`` was fitted to: those in ``given`` ({name: [records]}) by name
+    (records of one name in turn, the last one for every later estimate), else read from its
+    ``record_path`` (as written, else beside the estimate file ``source``)."""
+    names = estimate.record if isinstance(estimate.record, list) else [estimate.record]
+    paths = estimate.record_path if isinstance(estimate.record_path, list) else [estimate.record_path] * len(names)
+    out = []
+    for name, path in zip(names, paths):
+        queue = given.get(name)
+        if queue:
+            out.append(queue.pop(0) if len(queue) > 1 else queue[0])
+            continue
+        where = [Path(path)] if path else []
+        if path and source and not Path(path).is_absolute():
+            where += [Path(source).parent / path, Path(source).parent / Path(path).name]
+        found = next((p for p in where if p.is_file()), None)
+        if found is None:
+            raise FlightIDError(f"{source or 'estimate'}: its record '{name}' is not found"
+                                f"{f' at {path}' if path else ' (no record_path)'}; give the record "
+                                "(--record STEM.csv) for its aircraft and flight condition")
+        out.extend(record_list(os.fspath(found), "export"))
+    return out
+
+
+def flight_condition(records: list[FlightRecord]) -> dict:
+    """The condition the records flew, averaged over them: EAS and TAS (kn), Mach, altitude
+    (ft). A simulation's sidecar ``condition`` (its trim) is taken where it gives them, else
+    the records' own mean channels (:func:`flightid.report.condition.record_condition`)."""
+    rows = [_one_condition(r) for r in records]
+    out = {}
+    for key in ("eas_kts", "tas_kts", "mach", "altitude_ft"):
+        vals = [r[key] for r in rows if r[key] is not None]
+        out[key] = float(np.mean(vals)) if len(vals) == len(rows) else None
+    out["records"] = [r.name for r in records]
+    return out
+
+
+def _one_condition(record: FlightRecord) -> dict:
+    meta = record.meta.get("condition") if isinstance(record.meta.get("condition"), dict) else {}
+    c = record_condition(record)
+    eas = meta.get("speed_kts", c.eas_kts)
+    alt = meta.get("altitude_ft", c.altitude_ft)
+    tas_ms = meta.get("V", c.tas_ms)
+    if tas_ms is None and eas is not None and record.has("rho"):
+        tas_ms = eas * KT * math.sqrt(RHO0 / float(np.mean(record["rho"])))
+    mach = meta.get("mach", c.mach)
+    if mach is None and tas_ms is not None and alt is not None and alt * FT < 11000.0:
+        mach = tas_ms / math.sqrt(GAMMA_R * (T0 - LAPSE * alt * FT))
+    num = (lambda v: None if v is None else float(v))
+    return {"eas_kts": num(eas), "tas_kts": None if tas_ms is None else float(tas_ms) / KT, "mach": num(mach),
+            "altitude_ft": num(alt)}
+
+
+def _same(a: dict, b: dict) -> bool:
+    """Two conditions are one where their EAS and altitude agree (unknown agrees with unknown)."""
+    for key, tol in (("eas_kts", SAME_SPEED_KTS), ("altitude_ft", SAME_ALTITUDE_FT)):
+        x, y = a.get(key), b.get(key)
+        if (x is None) != (y is None) or (x is not None and abs(x - y) > tol):
+            return False
+    return True
+
+
+def group_points(items: list[tuple[Estimate, str, list]]) -> list[Point]:
+    """(estimate, its label, its records) grouped into points by condition."""
+    points: list[Point] = []
+    for est, label, recs in items:
+        cond = flight_condition(recs)
+        point = next((p for p in points if _same(p.condition, cond)), None)
+        if point is None:
+            point = Point({k: v for k, v in cond.items() if k != "records"})
+            points.append(point)
+        point.estimates.append({"method": est.method, "record": est.record, "file": label,
+                                "condition": cond, "estimate": est})
+    return points
+
+
+def choose_schedule(points: list[Point]) -> tuple | None:
+    """EAS where the points differ in it, else Mach; None for one point. The points are sorted
+    along it; conditions it cannot tell apart are a one-line error."""
+    if len(points) == 1:
+        return None
+    for schedule, key, tol in ((EAS_SCHEDULE, "eas_kts", SAME_SPEED_KTS), (MACH_SCHEDULE, "mach", SAME_MACH)):
+        vals = [p.condition.get(key) for p in points]
+        if None in vals:
+            continue
+        ordered = sorted(vals)
+        if all(b - a > tol for a, b in zip(ordered, ordered[1:])):
+            points.sort(key=lambda p: p.condition[key])
+            return schedule
+    raise FlightIDError("the estimates' flight conditions (" + "; ".join(p.label() for p in points) + ") differ "
+                        "but not in equivalent airspeed or Mach number alone: export one of them at a time")
+
+
+def base_derivatives(base: str | None, condition: dict) -> dict | None:
+    """The base model's derivatives at ``condition``: ``base`` "ATTAS" (the package's JSBSim
+    ATTAS tables) or the folder of a JSBSim model in flightid's conventions; None: no base."""
+    if base is None:
+        return None
+    model = None if str(base).upper() == MODEL else base
+    if model is not None and not Path(model).exists():
+        raise FlightIDError(f"unknown base model '{base}': {MODEL}, or the folder of a JSBSim model flightid wrote")
+    if condition.get("eas_kts") is None:
+        raise FlightIDError(f"the base model {base} is read at the estimates' equivalent airspeed, which their "
+                            "records do not give (no rho or qbar, no sidecar condition)")
+    alt = condition.get("altitude_ft")
+    return truth_derivatives(condition["eas_kts"], 16000.0 if alt is None else alt, model, condition.get("mach"))
+
+
+def _why_not(name: str, given: list) -> str:
+    """Why no estimate at a point determines ``name``."""
+    for entry, _ in given:
+        return f"marked not identifiable by {entry['method']} ({entry['file']})"
+    return "not estimated"
+
+
+def _finite(v) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+
+def fill(point: Point, names, base: str | None) -> list[str]:
+    """Each derivative of ``names`` at ``point`` from the one estimate that determines it, else
+    from the base model (the optional terms: zero without one); returns those neither gives."""
+    base_values, missing = None, []
+    for name in names:
+        given = [(e, e["estimate"].parameters[name]) for e in point.estimates if name in e["estimate"].parameters]
+        good = [(e, p) for e, p in given if p.get("identifiable", True) is not False and _finite(p.get("value"))]
+        if len(good) > 1:
+            raise FlightIDError(f"{' and '.join(e['file'] for e, _ in good)} both determine {name} at "
+                                f"{point.label()}: export one estimate per derivative and condition")
+        if good:
+            (entry, p), = good
+            std = p.get("std")
+            point.values[name], point.stds[name] = float(p["value"]), float(std) if _finite(std) else None
+            point.sources[name] = {"source": "estimate", "method": entry["method"], "record": entry["record"],
+                                   "file": entry["file"]}
+            continue
+        why = _why_not(name, given)
+        if base is not None and base_values is None:
+            base_values = base_derivatives(base, point.condition)
+        if base_values is not None and name in base_values:
+            point.values[name], point.stds[name] = base_values[name], None
+            point.sources[name] = {"source": "base", "base": base, "why": why}
+        elif name in OPTIONAL:
+            point.values[name], point.stds[name] = 0.0, None
+            point.sources[name] = {"source": "zero", "why": f"{why}; an optional term of the model"}
+        else:
+            missing.append(f"{name} ({why})")
+    return missing
+
+
+def same_aircraft(records: list[FlightRecord]) -> AircraftConstants:
+    """The aircraft all records carry; records of different aircraft are a one-line error."""
+    first = records[0].aircraft
+    ref = first.to_dict()
+    for r in records[1:]:
+        other = r.aircraft.to_dict()
+        for key in ("mass", "Ix", "Iy", "Iz", "Ixz", "S", "s", "cbar"):
+            a, b = ref.get(key), other.get(key)
+            if (a is None) != (b is None) or (a is not None and abs(a - b) > SAME_CONSTANT * max(abs(a), abs(b), 1.0)):
+                raise FlightIDError(f"records {records[0].name} and {r.name} carry different aircraft constants "
+                                    f"({key} {a} and {b}): one exported model is one aircraft")
+    if not math.isfinite(first.cbar):
+        raise FlightIDError(f"record {records[0].name}: the aircraft has no mean chord 'cbar', which the model needs")
+    return first
+
+
+def collect(estimates: list[tuple[Estimate, str]], given: dict, base: str | None) -> Database:
+    """The database of ``estimates`` ((estimate, its file or label) pairs), their records from
+    ``given`` ({name: [FlightRecord, ...]}, see :func:`records_of`) or their record paths, the
+    gaps from ``base``."""
+    items = [(est, label, records_of(est, label, given)) for est, label in estimates]
+    points = group_points(items)
+    schedule = choose_schedule(points)
+    names = list(PARAMETERS + LONGITUDINAL_PARAMETERS)
+    names += [n for n in OPTIONAL if any(n in est.parameters and est.identifiable(n) for est, _ in estimates)]
+    missing = []
+    for point in points:
+        gaps = fill(point, names, base)
+        if gaps:
+            missing.append(f"{', '.join(gaps)} at {point.label()}")
+    if missing:
+        raise FlightIDError("no value for " + "; ".join(missing) + f" (take them from a base model: --base {MODEL})")
+    records = [r for _, _, recs in items for r in recs]
+    engines = records[0].meta.get("engines")
+    return Database(points, schedule, names, base, same_aircraft(records),
+                    engines if isinstance(engines, dict) else None,
+                    tuple(float(x) for x in records[0].sensor_position("accel_position")))
