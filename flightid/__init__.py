@@ -18,7 +18,7 @@ from importlib import import_module
 
 from .aircraft import ATTAS, AircraftConstants, get_aircraft
 from .errors import FlightIDError
-from .records import PARAMETERS, Estimate, FlightRecord
+from .records import LATERAL_PARAMETERS, Estimate, FlightRecord
 
 __version__ = "0.1.0"
 #: class name -> module, for the lazy imports below
@@ -29,8 +29,8 @@ _LAZY = {"LeastSquares": ".estimators", "OutputError": ".estimators", "FilterErr
          "repeatability": ".report.repeatability", "export": ".exporting"}
 __all__ = ["ATTAS", "AircraftConstants", "Estimate", "FilterError", "FlightIDError",
            "FlightPathReconstruction", "FlightRecord", "FrequencyEquationError", "FrequencyOutputError",
-           "LeastSquares", "OutputError", "OutputErrorDelta", "PARAMETERS", "PaperDelta", "RefinedDelta", "export",
-           "get_aircraft", "repeatability", "validate", "__version__"]
+           "LATERAL_PARAMETERS", "LeastSquares", "OutputError", "OutputErrorDelta", "PaperDelta", "RefinedDelta",
+           "export", "get_aircraft", "repeatability", "validate", "__version__"]
 
 
 def __getattr__(name: str):

@@ -20,7 +20,7 @@ import flightid
 from flightid.cli import main
 from flightid.errors import FlightIDError
 from flightid.manoeuvres import preset, replay
-from flightid.records import LONGITUDINAL_PARAMETERS, PARAMETERS, Estimate
+from flightid.records import LATERAL_PARAMETERS, LONGITUDINAL_PARAMETERS, Estimate
 from flightid.simulation.jsbsim import simulate_jsbsim, truth_derivatives
 from flightid.simulation.jsbsim_fdm import new_fdm, trim_level_flight
 
@@ -28,7 +28,7 @@ from flightid.simulation.jsbsim_fdm import new_fdm, trim_level_flight
 CHANNELS = ("V", "alpha", "beta", "p", "q", "r", "phi", "theta", "psi", "ax", "ay", "az", "h")
 
 
-def truth_estimate(record, names=PARAMETERS + LONGITUDINAL_PARAMETERS, speed_kts=160.0, method="truth"):
+def truth_estimate(record, names=LATERAL_PARAMETERS + LONGITUDINAL_PARAMETERS, speed_kts=160.0, method="truth"):
     t = truth_derivatives(speed_kts)
     return Estimate(method, {k: {"value": t[k], "std": 0.001} for k in names}, record.name,
                     record_path=None if record.path is None else str(record.path))
@@ -52,7 +52,7 @@ def test_round_trip_of_the_true_derivatives_within_one_percent(records, tmp_path
     each record's surfaces it reproduces the JSBSim ATTAS record within 1 % of every channel's
     excursion (the export loses nothing; measured: about 0.05 %)."""
     lat, lon = records["lateral"], records["longitudinal"]
-    ests = [truth_estimate(lat, PARAMETERS), truth_estimate(lon, LONGITUDINAL_PARAMETERS)]
+    ests = [truth_estimate(lat, LATERAL_PARAMETERS), truth_estimate(lon, LONGITUDINAL_PARAMETERS)]
     model = flightid.export(ests, tmp_path / "m", records=[lat, lon])
     assert model.database.schedule is None and len(model.database.points) == 1
     for rec in (lat, lon):
@@ -83,7 +83,7 @@ def test_stock_jsbsim_loads_and_trims_it_in_another_process(records, tmp_path):
 
 def test_missing_derivatives_refused_without_a_base_and_taken_from_it(records, tmp_path):
     rec = records["lateral"]
-    est = truth_estimate(rec, PARAMETERS)
+    est = truth_estimate(rec, LATERAL_PARAMETERS)
     est.parameters["Cl_da"]["identifiable"] = False
     with pytest.raises(FlightIDError, match=r"no value for .*Cl_da \(marked not identifiable.*CL_0 \(not estimated\)"):
         flightid.export([est], tmp_path / "a", records=[rec])
@@ -116,7 +116,7 @@ def test_two_speeds_become_tables_jsbsim_interpolates(tmp_path):
     fdm = new_fdm(1.0 / 125.0, [], model.root)
     trim_level_flight(fdm, 180.0, 16000.0)
     truth = truth_derivatives(180.0)
-    for k in PARAMETERS + LONGITUDINAL_PARAMETERS:
+    for k in LATERAL_PARAMETERS + LONGITUDINAL_PARAMETERS:
         assert fdm[f"aero/derivatives/{k}"] == pytest.approx(truth[k], abs=1e-9), k
 
 
@@ -135,10 +135,10 @@ def test_refusals(records, tmp_path):
     heavy = lon.copy()
     heavy.meta["aircraft"]["mass"] *= 1.1
     with pytest.raises(FlightIDError, match="different aircraft constants \\(mass"):
-        flightid.export([truth_estimate(lat, PARAMETERS), truth_estimate(heavy, LONGITUDINAL_PARAMETERS)],
+        flightid.export([truth_estimate(lat, LATERAL_PARAMETERS), truth_estimate(heavy, LONGITUDINAL_PARAMETERS)],
                         tmp_path / "b", records=[lat, heavy])
     with pytest.raises(FlightIDError, match="unknown base model 'F28'"):
-        flightid.export([truth_estimate(lat, PARAMETERS)], tmp_path / "c", records=[lat], base="F28")
+        flightid.export([truth_estimate(lat, LATERAL_PARAMETERS)], tmp_path / "c", records=[lat], base="F28")
 
 
 def test_cli_writes_the_layout_and_its_error_paths(records, tmp_path, capsys):
@@ -146,7 +146,7 @@ def test_cli_writes_the_layout_and_its_error_paths(records, tmp_path, capsys):
     stem = tmp_path / "case5"
     rec.write(stem)
     est = tmp_path / "ls.json"
-    truth_estimate(flightid.FlightRecord.read(f"{stem}.csv"), PARAMETERS, method="ls").write(est)
+    truth_estimate(flightid.FlightRecord.read(f"{stem}.csv"), LATERAL_PARAMETERS, method="ls").write(est)
     out = tmp_path / "model"
     assert main(["export", str(est), "-o", str(out), "--base", "ATTAS"]) == 0
     assert (out / "aircraft" / "ATTAS_ls" / "ATTAS_ls.xml").is_file()
@@ -173,7 +173,7 @@ def test_cli_writes_the_layout_and_its_error_paths(records, tmp_path, capsys):
 
 def test_export_takes_under_a_second(records, tmp_path):
     lat, lon = records["lateral"], records["longitudinal"]
-    ests = [truth_estimate(lat, PARAMETERS), truth_estimate(lon, LONGITUDINAL_PARAMETERS)]
+    ests = [truth_estimate(lat, LATERAL_PARAMETERS), truth_estimate(lon, LONGITUDINAL_PARAMETERS)]
     flightid.export(ests, tmp_path / "warm", records=[lat, lon])
     model = flightid.export(ests, tmp_path / "m", records=[lat, lon])
     assert model.timing_s < 1.0

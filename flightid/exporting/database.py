@@ -20,7 +20,7 @@ import numpy as np
 from ..aircraft import AircraftConstants
 from ..atmosphere import RHO0
 from ..errors import FlightIDError
-from ..records import LONGITUDINAL_PARAMETERS, PARAMETERS, Estimate, FlightRecord, record_list
+from ..records import LATERAL_PARAMETERS, LONGITUDINAL_PARAMETERS, Estimate, FlightRecord, record_list
 from ..report.condition import GAMMA_R, LAPSE, SAME_ALTITUDE_FT, SAME_SPEED_KTS, T0, record_condition
 from ..simulation.jsbsim_model import MODEL, truth_derivatives
 from ..units import FT, KT
@@ -255,7 +255,7 @@ def collect(estimates: list[tuple[Estimate, str]], given: dict, base: str | None
     items = [(est, label, records_of(est, label, given)) for est, label in estimates]
     points = group_points(items)
     schedule = choose_schedule(points)
-    names = list(PARAMETERS + LONGITUDINAL_PARAMETERS)
+    names = list(LATERAL_PARAMETERS + LONGITUDINAL_PARAMETERS)
     names += [n for n in OPTIONAL if any(n in est.parameters and est.identifiable(n) for est, _ in estimates)]
     missing = []
     for point in points:

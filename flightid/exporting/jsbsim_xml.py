@@ -28,7 +28,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..aircraft import AircraftConstants
-from ..records import COEFFICIENTS, LONGITUDINAL_MODELS, REGRESSORS
+from ..records import LATERAL_COEFFICIENTS, LATERAL_REGRESSORS, LONGITUDINAL_MODELS
 
 #: Structural frame (JSBSim: x aft, y right, z up, metres from the nose datum) position of the CG.
 CG_STRUCTURAL = (10.0, 0.0, 0.0)
@@ -361,7 +361,7 @@ def _normalised_rates(a: AircraftXML) -> tuple[str, str]:
 
 def _aerodynamics(a: AircraftXML) -> str:
     lateral_rates, longitudinal_rates = _normalised_rates(a)
-    lateral_order = [f"{c}_{x}" for c in COEFFICIENTS for x in ("0",) + REGRESSORS]
+    lateral_order = [f"{c}_{x}" for c in LATERAL_COEFFICIENTS for x in ("0",) + LATERAL_REGRESSORS]
     longitudinal_order = [f"{c}_{x}" for c, xs in a.longitudinal_models.items() for x in ("0",) + tuple(xs)]
     stall = f"      <property>{a.prefix}/CL-stall</property>\n" if a.cl_stall_deg else ""
     functions = (lambda tables, order: derivative_functions(tables, order, "  ", a.schedule, a.about, a.notes,
@@ -371,7 +371,7 @@ def _aerodynamics(a: AircraftXML) -> str:
 
   <!-- ===== {a.titles[0]} ===== -->
 {functions(a.lateral, lateral_order)}
-""" + lateral_rates + "".join(coefficient_sum(a, c, REGRESSORS, "  ") for c in COEFFICIENTS)
+""" + lateral_rates + "".join(coefficient_sum(a, c, LATERAL_REGRESSORS, "  ") for c in LATERAL_COEFFICIENTS)
             + f"""
   <!-- ===== {a.titles[1]} ===== -->
 {functions(a.longitudinal, longitudinal_order)}

@@ -21,7 +21,7 @@ import flightid
 
 from ..aircraft import AircraftConstants
 from ..errors import FlightIDError
-from ..records import LONGITUDINAL_PARAMETERS, PARAMETERS
+from ..records import LATERAL_PARAMETERS, LONGITUDINAL_PARAMETERS
 from ..units import FT
 
 
@@ -161,7 +161,7 @@ def _derivative_tables(model=None) -> dict[str, tuple[str, np.ndarray, np.ndarra
         var = table.find("independentVar").text.strip()
         rows = np.array([[float(x) for x in line.split()] for line in table.find("tableData").text.strip().splitlines()])
         tables[key] = (var, rows[:, 0], rows[:, 1])
-    missing = [p for p in PARAMETERS + LONGITUDINAL_PARAMETERS if p not in tables]
+    missing = [p for p in LATERAL_PARAMETERS + LONGITUDINAL_PARAMETERS if p not in tables]
     if missing:
         raise FlightIDError(f"JSBSim model {_model_name(model)}: derivative tables missing for {', '.join(missing)}")
     return tables
@@ -186,7 +186,7 @@ def _tables_at(ve_kts: np.ndarray, model=None, mach: np.ndarray | None = None) -
     """Each derivative table (lateral, then longitudinal, then optional terms the model has)
     at every equivalent airspeed (knots) of ``ve_kts`` (and Mach number of ``mach``)."""
     tables, out = _derivative_tables(model), {}
-    names = PARAMETERS + LONGITUDINAL_PARAMETERS
+    names = LATERAL_PARAMETERS + LONGITUDINAL_PARAMETERS
     for name in list(names) + [k for k in tables if k not in names]:
         var, x, y = tables[name]
         if var in ("", None):
