@@ -5,8 +5,10 @@ The pipeline, one module each: ``records`` (the data contract) -> ``simulation``
 (data-compatibility check) -> ``coefficients`` -> ``models`` (the aircraft models) -> ``estimators``
 (ls, oem, fem, delta-paper, delta-refined, delta-oe, fdee, fdoe)
 -> ``validation`` (the models flown on records they were not fitted to) -> ``report``
-(``flightid.repeatability``: one method's estimates on different flights against their stds)
--> ``exporting`` (:func:`export`: estimates written back as a JSBSim aircraft).
+(``flightid.report.repeatability``: one method's estimates on different flights against their
+stds) -> ``exporting`` (:func:`export`: estimates written back as a JSBSim aircraft) -> ``runs``
+-> ``campaign`` -> ``cli``. No module imports one further along (the layer table:
+docs/CONVENTIONS.md, tests/test_layers.py).
 
 The estimator classes (:class:`LeastSquares`, :class:`OutputError`, :class:`FilterError`,
 :class:`PaperDelta`, :class:`RefinedDelta`, :class:`OutputErrorDelta`, :class:`FrequencyEquationError`,
@@ -26,11 +28,11 @@ _LAZY = {"LeastSquares": ".estimators", "OutputError": ".estimators", "FilterErr
          "PaperDelta": ".estimators", "RefinedDelta": ".estimators", "OutputErrorDelta": ".estimators",
          "FrequencyEquationError": ".estimators", "FrequencyOutputError": ".estimators",
          "FlightPathReconstruction": ".reconstruction", "validate": ".validation",
-         "repeatability": ".report.repeatability", "export": ".exporting"}
+         "repeatability": ".report.repeatability", "proof_of_match": ".report.proof", "export": ".exporting"}
 __all__ = ["ATTAS", "AircraftConstants", "Estimate", "FilterError", "FlightIDError",
            "FlightPathReconstruction", "FlightRecord", "FrequencyEquationError", "FrequencyOutputError",
            "LATERAL_PARAMETERS", "LeastSquares", "OutputError", "OutputErrorDelta", "PaperDelta", "RefinedDelta",
-           "export", "get_aircraft", "repeatability", "validate", "__version__"]
+           "export", "get_aircraft", "proof_of_match", "repeatability", "validate", "__version__"]
 
 
 def __getattr__(name: str):

@@ -7,12 +7,20 @@ import numpy as np
 from .units import FT, KT
 
 RHO0 = 1.225          # kg/m^3, sea level
+#: ISA troposphere: sea-level temperature (K), lapse rate (K/m), gamma * R for air (J/kg/K).
+T0, LAPSE, GAMMA_R = 288.15, 0.0065, 1.4 * 287.053
 
 
 def isa_density(h_m):
     """ISA air density (kg/m^3) at geopotential altitude h (m), valid below 11 km."""
     h = np.asarray(h_m, dtype=float)
     return RHO0 * (1.0 - 2.25577e-5 * h) ** 4.25588
+
+
+def speed_of_sound(h_m):
+    """ISA speed of sound (m/s) at altitude h (m), the troposphere's temperature held above 11 km."""
+    h = np.minimum(np.asarray(h_m, dtype=float), 11000.0)
+    return np.sqrt(GAMMA_R * (T0 - LAPSE * h))
 
 
 def true_airspeed(eas_kts: float, altitude_ft: float) -> float:

@@ -1,5 +1,5 @@
 """The ``flightid`` command line: simulate, design-inputs, import, reconstruct, estimate, compare,
-validate, repeatability, export, run, campaign, demo.
+validate, repeatability, proof-of-match, export, run, campaign, demo.
 
 Every command prints one line ``flightid: error: ...`` and exits 2 on bad input; no
 tracebacks (set FLIGHTID_DEBUG=1 to see one).
@@ -90,12 +90,12 @@ def _add_design_inputs(sub) -> None:
 
 def _add_import(sub) -> None:
     p = sub.add_parser("import", help="convert a flight record from another format into the contract",
-                       description="Import real flight data: an ATTAS .mat record, or a CSV, MATLAB .mat "
+                       description="Import real flight data: an ATTAS .mat or .asc record, or a CSV, MATLAB .mat "
                                    "(one vector per channel, or a struct of them; v7 or older) or Parquet file "
                                    "with a column map.")
     p.add_argument("file", help="input file")
     p.add_argument("--format", choices=("attas", "csv", "mat", "parquet"), default=None,
-                   help="input format (default: by content and extension; a .mat without --map is ATTAS)")
+                   help="input format (default: by content and extension; a .mat without --map and an .asc are ATTAS)")
     p.add_argument("--map", default=None, metavar="FILE.json",
                    help="csv, mat, parquet: column map (channels, units, aircraft, sensors, engines)")
     p.add_argument("--start", type=float, default=None, metavar="T0", help="window start, s")
@@ -163,6 +163,17 @@ def _add_reports(sub) -> None:
     p.add_argument("--biases", choices=("default", "all", "none"), default="default",
                    help="output biases refit by least squares: default (the accelerations), all, none")
     _add_output(p, "output folder")
+
+    p = sub.add_parser("proof-of-match", help="fly a JSBSim model through records' inputs: the Part 60 tests",
+                       description="Trim the JSBSim model at each record's initial condition, fly the record's "
+                                   "measured control inputs open loop and judge the match by the objective tests "
+                                   "of 14 CFR Part 60 Appendix A (Table A2A) the record supports: short period, "
+                                   "phugoid, roll response, Dutch roll, spiral stability; Theil's U per channel.")
+    p.add_argument("model", metavar="MODEL_DIR", help="JSBSim root with aircraft/NAME/NAME.xml, or the aircraft folder")
+    p.add_argument("records", nargs="+", metavar="RECORD", help="records STEM.csv to fly")
+    p.add_argument("--segments", type=float, default=None, metavar="SECONDS",
+                   help="re-trim at the start of every segment of this many seconds (default: one flight)")
+    _add_output(p, "output folder: proof.md, proof.html, proof.csv, figures")
 
     p = sub.add_parser("repeatability", help="judge the stds against the differences between flights",
                        description="Estimates of one method on different flights (a flight's from all its "
@@ -294,9 +305,12 @@ def _unrecognised(args, extra: list[str]) -> str:
 # ---- commands ---------------------------------------------------------------------------
 def cmd_simulate(a) -> None:
     from .manoeuvres import preset
+    from .sensors import apply_sensors, load_spec
     from .simulation import simulate
 
     manoeuvre = preset(a.case)
+    if a.sensors:
+        load_spec(a.sensors)  # a bad specification is refused before the flight
     opts = dict(speed_kts=a.speed_kts, altitude_ft=a.altitude_ft, rate_hz=a.rate_hz, duration=a.duration,
                 noise_pct=a.noise, seed=a.seed)
     if a.nonlinear:
@@ -309,7 +323,9 @@ def cmd_simulate(a) -> None:
         raise FlightIDError("--turbulence-scale and --turbulence-seed need --turbulence")
     if a.turbulence is not None:
         opts.update(turbulence=a.turbulence, turbulence_scale=a.turbulence_scale, turbulence_seed=a.turbulence_seed)
-    record = simulate(manoeuvre, a.model, sensors=a.sensors, **opts)
+    record = simulate(manoeuvre, a.model, **opts)
+    if a.sensors:
+        record = apply_sensors(record, a.sensors, seed=a.seed)
     csv_path, _ = record.write(a.output, force=a.force)
     print(f"wrote {csv_path} ({len(record)} samples, {record.t[-1]:g} s) and its sidecar")
     excursion, withheld = record.meta.get("excursion") or {}, record.meta.get("truth_withheld") or []
@@ -439,7 +455,7 @@ def cmd_compare(a) -> None:
 
 
 def cmd_validate(a) -> None:
-    from .validation import validate_cli
+    from .report.validation import validate_cli
 
     validate_cli(a)
 
@@ -456,6 +472,12 @@ def cmd_export(a) -> None:
     model = export(a.estimates, a.output, base=a.base, name=a.name, force=a.force, records=a.records,
                    format=a.format)
     print(f"wrote {model.xml} (JSBSim root {model.root}, model {model.name}) and {model.root / 'flightid_model.json'}")
+
+
+def cmd_proof_of_match(a) -> None:
+    from .report.proof import proof_of_match_cli
+
+    proof_of_match_cli(a)
 
 
 def cmd_run(a) -> None:
@@ -484,7 +506,8 @@ def cmd_demo(a) -> None:
 
 COMMANDS = {"simulate": cmd_simulate, "design-inputs": cmd_design_inputs, "import": cmd_import,
             "reconstruct": cmd_reconstruct, "estimate": cmd_estimate, "compare": cmd_compare, "validate": cmd_validate,
-            "repeatability": cmd_repeatability, "export": cmd_export, "run": cmd_run, "campaign": cmd_campaign,
+            "repeatability": cmd_repeatability, "export": cmd_export, "proof-of-match": cmd_proof_of_match,
+            "run": cmd_run, "campaign": cmd_campaign,
             "campaign-report": cmd_campaign_report, "demo": cmd_demo}
 
 

@@ -113,7 +113,7 @@ def test_two_speeds_become_tables_jsbsim_interpolates(tmp_path):
     assert meta["schedule"]["property"] == "velocities/ve-kts" and meta["schedule"]["breakpoints"] == [160.0, 200.0]
     fn = next(f for f in ET.parse(model.xml).getroot().iter("function") if f.get("name") == "aero/derivatives/Cy_r")
     assert fn.find("table/independentVar").text == "velocities/ve-kts"
-    fdm = new_fdm(1.0 / 125.0, [], model.root)
+    fdm = new_fdm(1.0 / 125.0, [], model.xml.parent)
     trim_level_flight(fdm, 180.0, 16000.0)
     truth = truth_derivatives(180.0)
     for k in LATERAL_PARAMETERS + LONGITUDINAL_PARAMETERS:

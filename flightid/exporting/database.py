@@ -18,10 +18,10 @@ from pathlib import Path
 import numpy as np
 
 from ..aircraft import AircraftConstants
-from ..atmosphere import RHO0
+from ..atmosphere import RHO0, speed_of_sound
 from ..errors import FlightIDError
 from ..records import LATERAL_PARAMETERS, LONGITUDINAL_PARAMETERS, Estimate, FlightRecord, record_list
-from ..report.condition import GAMMA_R, LAPSE, SAME_ALTITUDE_FT, SAME_SPEED_KTS, T0, record_condition
+from ..report.condition import SAME_ALTITUDE_FT, SAME_SPEED_KTS, record_condition
 from ..simulation.jsbsim_model import MODEL, truth_derivatives
 from ..units import FT, KT
 from .jsbsim_xml import EAS_SCHEDULE, MACH_SCHEDULE
@@ -128,8 +128,8 @@ def _one_condition(record: FlightRecord) -> dict:
     if tas_ms is None and eas is not None and record.has("rho"):
         tas_ms = eas * KT * math.sqrt(RHO0 / float(np.mean(record["rho"])))
     mach = meta.get("mach", c.mach)
-    if mach is None and tas_ms is not None and alt is not None and alt * FT < 11000.0:
-        mach = tas_ms / math.sqrt(GAMMA_R * (T0 - LAPSE * alt * FT))
+    if mach is None and tas_ms is not None and alt is not None:
+        mach = tas_ms / float(speed_of_sound(alt * FT))
     num = (lambda v: None if v is None else float(v))
     return {"eas_kts": num(eas), "tas_kts": None if tas_ms is None else float(tas_ms) / KT, "mach": num(mach),
             "altitude_ft": num(alt)}

@@ -377,11 +377,11 @@ def _aerodynamics(a: AircraftXML) -> str:
 {functions(a.longitudinal, longitudinal_order)}
 """ + longitudinal_rates
             + "".join(coefficient_sum(a, c, xs, "  ", stall if c == "CL" else "") for c, xs in a.longitudinal_models.items())
-            + _forces(a.prefix) + " </aerodynamics>\n")
+            + _forces(a.prefix) + _moments(a.prefix) + " </aerodynamics>\n")
 
 
 def _forces(p: str) -> str:
-    """Forces in body axes and moments about the aerodynamic reference point."""
+    """Forces in body axes: the side force, and lift and drag written as X and Z."""
     return f"""
   <!-- ===== forces (body axes) and moments (about the aerodynamic reference point = CG) ===== -->
   <axis name="X">
@@ -416,31 +416,24 @@ def _forces(p: str) -> str:
       </product>
     </function>
   </axis>
-  <axis name="ROLL">
-    <function name="aero/moment/L-lbsft">
-      <description>L = qbar S (b/2) Cl: the contract's half-span Cl</description>
-      <product>
-        <property>aero/qbar-psf</property> <property>metrics/Sw-sqft</property> <property>metrics/bw-ft</property>
-        <value> 0.5 </value> <property>{p}/Cl</property>
-      </product>
-    </function>
-  </axis>
-  <axis name="PITCH">
-    <function name="aero/moment/M-lbsft">
-      <description>M = qbar S cbar Cm</description>
-      <product>
-        <property>aero/qbar-psf</property> <property>metrics/Sw-sqft</property> <property>metrics/cbarw-ft</property>
-        <property>{p}/Cm</property>
-      </product>
-    </function>
-  </axis>
-  <axis name="YAW">
-    <function name="aero/moment/N-lbsft">
-      <description>N = qbar S (b/2) Cn: the contract's half-span Cn</description>
-      <product>
-        <property>aero/qbar-psf</property> <property>metrics/Sw-sqft</property> <property>metrics/bw-ft</property>
-        <value> 0.5 </value> <property>{p}/Cn</property>
-      </product>
-    </function>
-  </axis>
 """
+
+
+#: The moments: JSBSim axis, moment, description, reference length, factor, coefficient.
+MOMENTS = (("ROLL", "L", "L = qbar S (b/2) Cl: the contract's half-span Cl", "bw-ft", "<value> 0.5 </value> ", "Cl"),
+           ("PITCH", "M", "M = qbar S cbar Cm", "cbarw-ft", "", "Cm"),
+           ("YAW", "N", "N = qbar S (b/2) Cn: the contract's half-span Cn", "bw-ft", "<value> 0.5 </value> ", "Cn"))
+
+
+def _moments(p: str) -> str:
+    """Moments about the aerodynamic reference point, the lateral ones on the half span."""
+    return "".join(f"""  <axis name="{axis}">
+    <function name="aero/moment/{m}-lbsft">
+      <description>{desc}</description>
+      <product>
+        <property>aero/qbar-psf</property> <property>metrics/Sw-sqft</property> <property>metrics/{length}</property>
+        {factor}<property>{p}/{coef}</property>
+      </product>
+    </function>
+  </axis>
+""" for axis, m, desc, length, factor, coef in MOMENTS)

@@ -25,8 +25,10 @@ import math
 import numpy as np
 import pandas as pd
 
+from ..atmosphere import speed_of_sound
 from ..errors import FlightIDError
 from ..manoeuvres import Manoeuvre
+from ..noise import add_noise
 from ..records import FlightRecord
 from ..units import FT
 from .jsbsim_fdm import new_fdm, trim_level_flight, trim_state
@@ -70,7 +72,7 @@ _CHANNEL_PROPERTIES = {
     "rho": ("atmosphere/rho-slugs_ft3", SLUG_FT3), "qbar": ("aero/qbar-psf", PSF), "h": ("position/h-sl-ft", FT),
     # total thrust: the propulsive force along body x, which the thrust lines are (engines())
     "thrust": ("forces/fbx-prop-lbs", LBF),
-    "ve_kts": ("velocities/ve-kts", 1.0), "mach": ("velocities/mach", 1.0), "mass": ("inertia/mass-slugs", SLUG),
+    "ve_kts": ("velocities/ve-kts", 1.0), "mass": ("inertia/mass-slugs", SLUG),
 }
 _COMMANDS = {"da": "fcs/aileron-cmd-rad", "dr": "fcs/rudder-cmd-rad", "de": "fcs/elevator-cmd-rad"}
 
@@ -138,34 +140,32 @@ def simulate_jsbsim(manoeuvre: Manoeuvre, speed_kts: float = 160.0, altitude_ft:
     as JSBSim computes them, the rates, attitude and position inertial; the gust history is
     the sidecar's ``truth_gusts``.
 
-    ``model`` flies another aircraft folder in the ATTAS's conventions in its place (an
-    exported model: :func:`~flightid.simulation.jsbsim_model.model_file`); its XML is then the
-    sidecar's source of constants and truth.
+    ``model`` flies another aircraft in the ATTAS's conventions in its place (an exported
+    model: its folder, see :func:`~flightid.simulation.jsbsim_model.model_file`); its XML is
+    then the sidecar's source of constants and truth.
     """
     speed_kts, altitude_ft = float(speed_kts), float(altitude_ft)
     duration = float(manoeuvre.duration if duration is None else duration)
     sub, n_out = _checked_steps(speed_kts, altitude_ft, rate_hz, integration_hz, duration)
     turb = parse_turbulence(turbulence, altitude_ft, turbulence_scale,
                             seed if turbulence_seed is None else turbulence_seed)
-    fdm = new_fdm(1.0 / (rate_hz * sub), [], model)
+    fdm = new_fdm(1.0 / (rate_hz * sub), [], None if model is None else model_file(model).parent)
     trim_level_flight(fdm, speed_kts, altitude_ft)
     trim = trim_state(fdm)
     gust_ned = start_turbulence(fdm, turb, trim["V"], 1.0 / (rate_hz * sub), (n_out - 1) * sub)
-    data, mass, speeds, wind = _fly(fdm, manoeuvre, rate_hz, sub, n_out, turb is not None, gust_ned)
+    data, mass, ve_kts, wind = _fly(fdm, manoeuvre, rate_hz, sub, n_out, turb is not None, gust_ned)
     if not np.all(np.isfinite(data.to_numpy())):
         raise FlightIDError(f"JSBSim diverged flying {manoeuvre.name} at {speed_kts:g} kn")
     if float(np.min(data["h"])) <= 0.0:
         raise FlightIDError(f"the aircraft reached the ground flying {manoeuvre.name} from {altitude_ft:g} ft")
-    condition = _condition(fdm, data, trim, speed_kts, altitude_ft, float(mass[0]), speeds[0])
-    meta = _sidecar(manoeuvre, condition, data, trim, speeds, (rate_hz, rate_hz * sub), model)
+    condition = _condition(fdm, data, trim, speed_kts, altitude_ft, float(mass[0]), ve_kts)
+    meta = _sidecar(manoeuvre, condition, data, trim, ve_kts, (rate_hz, rate_hz * sub), model)
     if turb is not None:
         meta["source"] += f", {turb.describe()}"
         meta["truth_gusts"] = record_gust_truth(turb, data, wind)
     record = FlightRecord(data, meta, manoeuvre.name)
     pct = manoeuvre.noise_pct if noise_pct is None else noise_pct
     if pct:
-        from ..sensors import add_noise  # deferred: the sensor models load numba
-
         record = add_noise(record, pct, seed)
     return record
 
@@ -186,54 +186,62 @@ def _checked_steps(speed_kts: float, altitude_ft: float, rate_hz: float, integra
 
 def _fly(fdm, manoeuvre: Manoeuvre, rate_hz: float, sub: int, n_out: int, turbulent: bool = False,
          gust_ned: np.ndarray | None = None):
-    """Fly the manoeuvre's deflections at every integration step, sampling every ``sub``-th:
-    (channel table in SI, mass history, (EAS history in knots, Mach history), the wind channels of
-    WIND_PROPERTIES in SI or None in calm air). ``gust_ned`` (steps, 3): gust velocities (m/s,
-    north, east, down) to set before each step."""
+    """Fly the manoeuvre's deflections as the surface commands of every integration step (see
+    :func:`fly_commands`)."""
+    dt = 1.0 / (rate_hz * sub)
+    t_steps = np.arange(1, (n_out - 1) * sub + 1) * dt
+    u = manoeuvre.evaluate(t_steps)
+    commands = {_COMMANDS[c]: np.asarray(u[c], dtype=float) for c in ("da", "dr", "de")}
+    if not all(np.all(np.isfinite(v)) for v in commands.values()):
+        raise FlightIDError(f"manoeuvre {manoeuvre.name} gives non-finite deflections")
+    return fly_commands(fdm, commands, rate_hz, sub, n_out, manoeuvre.name, turbulent, gust_ned)
+
+
+def fly_commands(fdm, commands: dict, rate_hz: float, sub: int, n_out: int, name: str, turbulent: bool = False,
+                 gust_ned: np.ndarray | None = None):
+    """Set each JSBSim property of ``commands`` ({property: one value per integration step})
+    before every step, sampling every ``sub``-th: (channel table in SI, mass history, EAS
+    history in knots, the wind channels of WIND_PROPERTIES in SI or None in calm air).
+    ``gust_ned`` (steps, 3): gust velocities (m/s, north, east, down) to set before each step."""
     pm = fdm.get_property_manager()
     properties = {**_CHANNEL_PROPERTIES, **(WIND_PROPERTIES if turbulent else {})}
     names = list(properties)
     nodes = [pm.get_node(properties[c][0], False) for c in names]
-    cmd_nodes = [pm.get_node(_COMMANDS[c], False) for c in ("da", "dr", "de")]
+    cmd_nodes = [pm.get_node(prop, False) for prop in commands]
     if any(n is None for n in nodes + cmd_nodes):
-        raise FlightIDError("the JSBSim model lacks a property the driver needs (fcs/*-cmd-rad, the contract channels)")
-    dt = 1.0 / (rate_hz * sub)
+        lacking = [p for p, n in zip([properties[c][0] for c in names] + list(commands), nodes + cmd_nodes) if n is None]
+        raise FlightIDError(f"the JSBSim model lacks the propert{'y' if len(lacking) == 1 else 'ies'} "
+                            f"{', '.join(lacking)} the driver needs")
     n_steps = (n_out - 1) * sub
-    t_steps = np.arange(1, n_steps + 1) * dt
-    u = manoeuvre.evaluate(t_steps)
-    commands = np.column_stack([u["da"], u["dr"], u["de"]])
-    if not np.all(np.isfinite(commands)):
-        raise FlightIDError(f"manoeuvre {manoeuvre.name} gives non-finite deflections")
+    table = np.column_stack([np.asarray(v, dtype=float)[:n_steps] for v in commands.values()])
     getters = [n.get_double_value for n in nodes]
     out = np.empty((n_out, len(names)))
     out[0] = [g() for g in getters]
-    set_da, set_dr, set_de = (n.set_double_value for n in cmd_nodes)
+    setters = [n.set_double_value for n in cmd_nodes]
     if gust_ned is not None:
         gust_fps = gust_ned / FT
-        set_gust = [pm.get_node(f"atmosphere/gust-{a}-fps", False).set_double_value for a in ("north", "east", "down")]
+        setters += [pm.get_node(f"atmosphere/gust-{a}-fps", False).set_double_value for a in ("north", "east", "down")]
+        table = np.column_stack([table, gust_fps[:n_steps]])
+    pairs = list(enumerate(setters))
     run = fdm.run
     k = 1
     for j in range(n_steps):
-        c = commands[j]
-        set_da(c[0])
-        set_dr(c[1])
-        set_de(c[2])
-        if gust_ned is not None:
-            for setter, g in zip(set_gust, gust_fps[j]):
-                setter(g)
+        row = table[j]
+        for i, setter in pairs:
+            setter(row[i])
         if not run():
-            raise FlightIDError(f"JSBSim stopped at t = {t_steps[j]:.2f} s flying {manoeuvre.name}")
+            raise FlightIDError(f"JSBSim stopped at t = {(j + 1) / (rate_hz * sub):.2f} s flying {name}")
         if (j + 1) % sub == 0:
             out[k] = [g() for g in getters]
             k += 1
     out *= np.array([properties[c][1] for c in names])
     cols = dict(zip(names, out.T))
-    mass, ve_kts, mach = cols.pop("mass"), cols.pop("ve_kts"), cols.pop("mach")
+    mass, ve_kts = cols.pop("mass"), cols.pop("ve_kts")
     wind = {c: cols.pop(c) for c in WIND_PROPERTIES} if turbulent else None
     for a in ("ax", "ay", "az"):
         cols[a] = cols[a] / mass  # specific force: non-gravitational force per unit mass, body axes
     cols["psi"] = np.unwrap(np.mod(cols["psi"] + np.pi, 2 * np.pi) - np.pi)
-    return pd.DataFrame({"t": np.arange(n_out) / rate_hz, **cols}), mass, (ve_kts, mach), wind
+    return pd.DataFrame({"t": np.arange(n_out) / rate_hz, **cols}), mass, ve_kts, wind
 
 
 def _condition(fdm, data: pd.DataFrame, trim: dict, speed_kts: float, altitude_ft: float, mass_kg: float,
@@ -252,14 +260,19 @@ def _condition(fdm, data: pd.DataFrame, trim: dict, speed_kts: float, altitude_f
     }
 
 
-def _sidecar(manoeuvre: Manoeuvre, condition: dict, data: pd.DataFrame, trim: dict, speeds: tuple,
+def _mach_history(data: pd.DataFrame) -> np.ndarray:
+    """The Mach number along the record: true airspeed over the ISA speed of sound at its
+    altitude (JSBSim's standard atmosphere; only a model scheduled on Mach reads it)."""
+    return data["V"].to_numpy() / speed_of_sound(data["h"].to_numpy())
+
+
+def _sidecar(manoeuvre: Manoeuvre, condition: dict, data: pd.DataFrame, trim: dict, ve_kts: np.ndarray,
              rates_hz: tuple[float, float], model=None) -> dict:
-    """The record's sidecar: aircraft, condition, truth (or why there is none), excursion;
-    ``speeds``: the (EAS in knots, Mach) histories."""
+    """The record's sidecar: aircraft, condition, truth (or why there is none), excursion."""
     import jsbsim  # deferred: JSBSim's C++ library is slow to load (the flight has loaded it)
 
     speed_kts, altitude_ft = condition["speed_kts"], condition["altitude_ft"]
-    mean, spread, relative = truth_along(speeds[0], model, speeds[1])
+    mean, spread, relative = truth_along(ve_kts, model, _mach_history(data))
     name = MODEL if model is None else model_file(model).stem
     folder = f"flightid aircraft/{MODEL}" if model is None else f"{model_file(model).parent}"
     withheld = [name for name, rel in relative.items() if rel > TRUTH_SPREAD_TOLERANCE]
