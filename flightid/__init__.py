@@ -28,11 +28,13 @@ _LAZY = {"LeastSquares": ".estimators", "OutputError": ".estimators", "FilterErr
          "PaperDelta": ".estimators", "RefinedDelta": ".estimators", "OutputErrorDelta": ".estimators",
          "FrequencyEquationError": ".estimators", "FrequencyOutputError": ".estimators",
          "FlightPathReconstruction": ".reconstruction", "validate": ".validation",
-         "repeatability": ".report.repeatability", "proof_of_match": ".report.proof", "export": ".exporting"}
+         "repeatability": ".report.repeatability", "proof_of_match": ".report.proof",
+         "structure": ".estimators.stepwise", "StepwiseRegression": ".estimators.stepwise", "export": ".exporting"}
 __all__ = ["ATTAS", "AircraftConstants", "Estimate", "FilterError", "FlightIDError",
            "FlightPathReconstruction", "FlightRecord", "FrequencyEquationError", "FrequencyOutputError",
            "LATERAL_PARAMETERS", "LeastSquares", "OutputError", "OutputErrorDelta", "PaperDelta", "RefinedDelta",
-           "export", "get_aircraft", "proof_of_match", "repeatability", "validate", "__version__"]
+           "StepwiseRegression", "export", "get_aircraft", "proof_of_match", "repeatability", "structure", "validate",
+           "__version__"]
 
 
 def __getattr__(name: str):

@@ -205,6 +205,25 @@ def _add_export(sub) -> None:
     _add_output(p, "output folder DIR")
 
 
+def _add_structure(sub) -> None:
+    p = sub.add_parser("structure", help="stepwise regression: which terms each coefficient needs",
+                       description="Stepwise regression of the measured coefficients (forward selection and "
+                                   "backward elimination by partial F, the model of minimum predicted squared "
+                                   "error kept): structure.md (the steps, the kept model with stds, its "
+                                   "collinearity) and model.toml (the model file ls, oem, fem and validate take).")
+    p.add_argument("records", nargs="+", help="records (STEM.csv), stacked")
+    p.add_argument("--axis", choices=("lateral", "longitudinal"), default="lateral", help="axis (default lateral)")
+    p.add_argument("--f-in", type=float, default=4.0, help="partial F to enter (default 4)")
+    p.add_argument("--f-out", type=float, default=4.0, help="partial F to remove (default 4)")
+    p.add_argument("--term", action="append", default=[], metavar="EXPR",
+                   help="a term added to the pool, e.g. 'beta*abs(beta)' (repeatable)")
+    p.add_argument("--pool", choices=("default", "given"), default="default",
+                   help="default: the built-in pool and the --term ones; given: the --term ones only")
+    p.add_argument("--keep", default=None, metavar="TERMS",
+                   help="terms held in (comma-separated; 'none': a free search); default the linear terms")
+    _add_output(p, "output folder")
+
+
 def _add_runs(sub) -> None:
     p = sub.add_parser("run", help="one data reduction described in a TOML file",
                        description="Records, reconstruction, methods, reference values and output folder from "
@@ -250,6 +269,7 @@ def build_parser(command: str | None = None, methods: list[str] | None = None) -
     _add_reconstruct(sub, command in (None, "reconstruct"))
     _add_estimate(sub, (list(REGISTRY) if methods is None else methods) if command in (None, "estimate") else None)
     _add_reports(sub)
+    _add_structure(sub)
     _add_export(sub)
     _add_runs(sub)
     return parser
@@ -460,6 +480,12 @@ def cmd_validate(a) -> None:
     validate_cli(a)
 
 
+def cmd_structure(a) -> None:
+    from .report.structure import structure_cli
+
+    structure_cli(a)
+
+
 def cmd_repeatability(a) -> None:
     from .report.repeatability import repeatability_cli
 
@@ -506,8 +532,8 @@ def cmd_demo(a) -> None:
 
 COMMANDS = {"simulate": cmd_simulate, "design-inputs": cmd_design_inputs, "import": cmd_import,
             "reconstruct": cmd_reconstruct, "estimate": cmd_estimate, "compare": cmd_compare, "validate": cmd_validate,
-            "repeatability": cmd_repeatability, "export": cmd_export, "proof-of-match": cmd_proof_of_match,
-            "run": cmd_run, "campaign": cmd_campaign,
+            "structure": cmd_structure, "repeatability": cmd_repeatability, "export": cmd_export,
+            "proof-of-match": cmd_proof_of_match, "run": cmd_run, "campaign": cmd_campaign,
             "campaign-report": cmd_campaign_report, "demo": cmd_demo}
 
 
