@@ -248,6 +248,18 @@ def same_aircraft(records: list[FlightRecord]) -> AircraftConstants:
     return first
 
 
+def _check_terms(estimates, names) -> None:
+    """Refuse an estimate that determines a term the contract's models (the exported
+    aircraft's) do not have, e.g. one of a model file's nonlinear terms: leaving it out would
+    fly another model than the one identified."""
+    for est, label in estimates:
+        extra = [n for n, p in est.parameters.items() if n not in names and p.get("identifiable", True) is not False
+                 and _finite(p.get("value"))]
+        if extra:
+            raise FlightIDError(f"{label}: the JSBSim export writes the contract's linear models, which have no "
+                                f"term for {', '.join(extra)}")
+
+
 def collect(estimates: list[tuple[Estimate, str]], given: dict, base: str | None) -> Database:
     """The database of ``estimates`` ((estimate, its file or label) pairs), their records from
     ``given`` ({name: [FlightRecord, ...]}, see :func:`records_of`) or their record paths, the
@@ -257,6 +269,7 @@ def collect(estimates: list[tuple[Estimate, str]], given: dict, base: str | None
     schedule = choose_schedule(points)
     names = list(LATERAL_PARAMETERS + LONGITUDINAL_PARAMETERS)
     names += [n for n in OPTIONAL if any(n in est.parameters and est.identifiable(n) for est, _ in estimates)]
+    _check_terms(estimates, names)
     missing = []
     for point in points:
         gaps = fill(point, names, base)
