@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..aircraft import ATTAS_REFERENCE_DERIVATIVES, attas_derivatives
-from ..atmosphere import RHO0
+from ..atmosphere import GAMMA_R, LAPSE, RHO0, T0
 from ..records import FlightRecord
 from ..units import FT, KT
 
@@ -24,8 +24,6 @@ from ..units import FT, KT
 SAME_SPEED_KTS = 2.0
 #: A record whose mean altitude is further than this from its truth's trim altitude left it (ft).
 SAME_ALTITUDE_FT = 500.0
-#: ISA troposphere: sea-level temperature (K), lapse rate (K/m), gamma * R for air (J/kg/K).
-T0, LAPSE, GAMMA_R = 288.15, 0.0065, 1.4 * 287.053
 
 
 @dataclass
