@@ -200,3 +200,23 @@ def test_a_campaign_refuses_proof_of_match(tmp_path):
     with pytest.raises(FlightIDError, match=r"\[proof_of_match\] is for flightid run") as exc:
         Campaign.from_dict(_run_data(tmp_path, records=["case1"]), base_dir=tmp_path)
     assert "\n" not in str(exc.value)
+
+
+@pytest.mark.slow
+def test_run_exports_each_estimate_and_flies_it_on_the_held_back_record(tmp_path, capsys):
+    from flightid.runs import run_config
+
+    cfg = tmp_path / "run.toml"
+    cfg.write_text(f'output = "{tmp_path / "out"}"\n'
+                   '[[records]]\nname = "case5"\nmodel = "jsbsim"\ncase = 5\nnoise_pct = 0\n'
+                   '[[records]]\nname = "combined"\nmodel = "jsbsim"\ncase = "combined"\nduration = 40\nnoise_pct = 0\n'
+                   '[[methods]]\nmethod = "ls"\n[proof_of_match]\nrecords = ["combined"]\n')
+    res = run_config(cfg, progress=False)
+    assert [e.record for e in res.estimates] == ["case5"]        # the held-back record is not estimated from
+    out = tmp_path / "out"
+    assert (out / "models" / "ls" / "flightid_model.json").exists() and (out / "proof" / "ls" / "proof.html").exists()
+    table = res.proof_of_match.set_index("test")
+    # case5 excites no elevator: its longitudinal derivatives come from the base ATTAS, so every
+    # lateral test the 40 s record supports passes, estimated from a different manoeuvre
+    assert bool(table.loc["dutch_roll", "passed"]) and bool(table.loc["roll_response", "passed"])
+    assert "proof of match" in capsys.readouterr().out

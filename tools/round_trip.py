@@ -1,7 +1,7 @@
 """The round trip: identified models exported to JSBSim and flown on a different manoeuvre,
 judged by the Part 60 tests (flightid.proof_of_match). Writes docs/studies/round_trip.md.
 
-    python3 tools/round_trip.py [--methods ls,oem,fem,delta-refined] [--no-real] [-o FILE] [--smoke]
+    python3 tools/round_trip.py [--methods ls,oem,fem,delta-refined] [--no-real] [--no-mapped] [-o FILE] [--smoke]
 
 Simulated case: the JSBSim ATTAS at 160 kn EAS, 16,000 ft flies the estimation manoeuvres
 (``case5``: aileron then rudder 3-2-1-1; ``elv3211``: elevator 3-2-1-1) through the default
@@ -20,6 +20,10 @@ the aileron part and fAttasElv1 is flown on the rudder part and the model from t
 and fAttasElv1 on the aileron part. The JSBSim ATTAS flown on them is the baseline row. There is
 no second elevator record, so no longitudinal round trip on real data.
 
+Mapped case (an aircraft none of flightid's models is, through the import path an HFB-320
+data set would take): the independent 6-DOF transport's manoeuvres written as a CSV file in
+engineering units and imported through a column map (:func:`mapped_records`).
+
 ``--smoke``: ls only, the simulated case without sensor errors, one proof manoeuvre, no real
 data, nothing written unless ``-o`` names a file.
 
@@ -30,18 +34,23 @@ which a campaign's table (one data reduction per run against its truth) does not
 from __future__ import annotations
 
 import argparse
+import json
 import tempfile
 import time
 from pathlib import Path
 
+import pandas as pd
+
 from flightid import export, proof_of_match
 from flightid.estimators import make_estimator
 from flightid.importers import import_file
+from flightid.importers.column_map import UNITS
 from flightid.manoeuvres import preset
 from flightid.proof import TESTS
 from flightid.reconstruction import FlightPathReconstruction
 from flightid.sensors import apply_sensors
 from flightid.simulation import simulate
+from flightid.simulation.independent.transport import transport_record
 
 REPO = Path(__file__).resolve().parents[1]
 ATTAS_DIR = REPO.parent / "shared" / "reference" / "attas"
@@ -75,6 +84,38 @@ def real_records():
     return elv1, ail1, rud1
 
 
+#: The foreign file's columns: contract channel -> (column, unit) (a flight-test CSV in
+#: engineering units, as an HFB-320 data set comes).
+FOREIGN = {"t": ("TIME", "s"), "V": ("TAS_KT", "kt"), "alpha": ("AOA", "deg"), "beta": ("AOS", "deg"),
+           "p": ("P", "deg/s"), "q": ("Q", "deg/s"), "r": ("R", "deg/s"), "phi": ("PHI", "deg"),
+           "theta": ("THETA", "deg"), "psi": ("PSI", "deg"), "ax": ("AX", "g"), "ay": ("AY", "g"),
+           "az": ("AZ", "g"), "pdot": ("PDOT", "deg/s^2"), "qdot": ("QDOT", "deg/s^2"), "rdot": ("RDOT", "deg/s^2"),
+           "da": ("AIL", "deg"), "dr": ("RUD", "deg"), "de": ("ELV", "deg"), "h": ("ALT", "ft"),
+           "rho": ("RHO", "kg/m^3"), "thrust": ("FN", "lbf")}
+
+
+def mapped_records(folder: Path):
+    """The independent 6-DOF transport's lateral, longitudinal and combined manoeuvres (its own
+    equations and aircraft, 1 % noise) written as foreign CSV files in engineering units and
+    imported back through a column map: (records to estimate from, records to prove on, the
+    true derivatives). Not
+    reconstructed: the longitudinal manoeuvre's lateral channels are constant, which the
+    reconstruction refuses; the estimators and the playback take the sensor positions."""
+    out = {}
+    for k, manoeuvre in enumerate(("lateral", "longitudinal", "combined")):
+        rec = transport_record(manoeuvre, duration=60.0 if manoeuvre == "combined" else None, noise_pct=1.0, seed=k)
+        table = pd.DataFrame({col: rec[ch] / UNITS[unit][1] for ch, (col, unit) in FOREIGN.items()})
+        path = folder / f"transport_{manoeuvre}.csv"
+        table.to_csv(path, index=False)
+        cmap = {"columns": {ch: {"column": col, "unit": unit} for ch, (col, unit) in FOREIGN.items()},
+                "aircraft": rec.meta["aircraft"], "sensors": rec.meta["sensors"], "engines": rec.meta["engines"],
+                "source": f"independent transport, {manoeuvre}, as a foreign CSV", "name": f"transport_{manoeuvre}"}
+        (folder / "map.json").write_text(json.dumps(cmap))
+        out[manoeuvre] = import_file(path, column_map=folder / "map.json")[0]
+    truth = transport_record("combined", duration=1.0).meta["truth"]  # the import keeps no truth
+    return [out["lateral"], out["longitudinal"]], [out["combined"]], truth
+
+
 def round_trip(methods, fit_records, proof_records, work: Path, tag: str) -> list[dict]:
     """Per method a row: the estimate from ``fit_records`` exported and flown on ``proof_records``."""
     rows = []
@@ -85,7 +126,33 @@ def round_trip(methods, fit_records, proof_records, work: Path, tag: str) -> lis
         model = export(est, work / f"{tag}_{m}", base="ATTAS", records=fit_records, force=True)
         t2 = time.perf_counter()
         rows.append(_row(m, proof_of_match(model.root, proof_records), t1 - t0, t2 - t1))
+        rows[-1]["estimate"] = est
     return rows
+
+
+#: The derivatives that mainly set the tests (part60.TESTS' "derivatives"), shown per estimate.
+BEHIND = ("Cl_p", "Cl_da", "Cn_beta", "Cn_r", "Cl_beta", "Cm_alpha", "Cm_q")
+
+
+def derivative_lines(rows: list[dict], truth: dict | None) -> list[str]:
+    """Each estimate's value (std) of the derivatives behind the tests; the truth where known."""
+    out = ["| model | " + " | ".join(BEHIND) + " |", "|---|" + "---|" * len(BEHIND)]
+    if truth:
+        out.append("| truth | " + " | ".join(f"{truth[n]:+.3f}" if n in truth else "–" for n in BEHIND) + " |")
+    for r in rows:
+        est = r.get("estimate")
+        if est is None:
+            continue
+        cells = []
+        for n in BEHIND:
+            p = est.parameters.get(n)
+            if p is None:
+                cells.append("base")
+            else:
+                std = f" ({p['std']:.3f})" if p.get("std") is not None else ""
+                cells.append(f"{p['value']:+.3f}{std}" + ("" if p.get("identifiable", True) else " n/i"))
+        out.append(f"| {r['label']} | " + " | ".join(cells) + " |")
+    return out
 
 
 def _row(label: str, result, t_est: float, t_export: float) -> dict:
@@ -125,11 +192,13 @@ def dutch_roll_lines(rows: list[dict]) -> list[str]:
     return out
 
 
-def section(title: str, intro: str, rows: list[dict]) -> list[str]:
+def section(title: str, intro: str, rows: list[dict], truth: dict | None = None) -> list[str]:
     tests = "; ".join(f"{k}: {v['title']} ({v['entry']})" for k, v in TESTS.items())
     lines = [f"## {title}", "", intro, ""] + table(rows) + ["", f"Tests: {tests}.", "",
                                                             "Dutch roll of record and model:", ""]
-    lines += dutch_roll_lines(rows) + [""]
+    lines += dutch_roll_lines(rows) + ["", "The derivatives behind the tests, each estimate's value (its std; "
+                                            "base: taken from the base ATTAS; n/i: marked not identifiable):", ""]
+    lines += derivative_lines(rows, truth) + [""]
     fails = [f"- {r['label']}: {f}" for r in rows for f in r["fails"]]
     return lines + (["Failures explained:", ""] + fails + [""] if fails else [])
 
@@ -139,6 +208,7 @@ def main(argv=None):
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--methods", default=",".join(METHODS), help="methods, comma-separated")
     ap.add_argument("--no-real", action="store_true", help="leave out the real ATTAS flights")
+    ap.add_argument("--no-mapped", action="store_true", help="leave out the transport imported through a CSV map")
     ap.add_argument("-o", "--output", default=None, help=f"study file (default {DEFAULT_OUTPUT}; --smoke: none)")
     ap.add_argument("--smoke", action="store_true", help="smallest case: ls, no sensor errors, no real data")
     a = ap.parse_args(argv)
@@ -154,7 +224,8 @@ def main(argv=None):
         rows = [_row("JSBSim ATTAS (true model)", proof_of_match(TRUE_MODEL, proof), 0.0, 0.0)]
         rows += round_trip(methods, fit, proof, Path(tmp), "sim")
         lines += section("Simulated: JSBSim ATTAS, 160 kn, 16,000 ft", "Estimated from case5 and elv3211 "
-                         "(default sensor errors, reconstructed); flown on combined (60 s) and elvpulse.", rows)
+                         "(default sensor errors, reconstructed); flown on combined (60 s) and elvpulse.", rows,
+                         proof[0].meta.get("truth"))
         if not a.smoke and not a.no_real:
             if ATTAS_DIR.is_dir():
                 elv1, ail1, rud1 = real_records()
@@ -167,6 +238,16 @@ def main(argv=None):
                                  "for the longitudinal axis) flown on the other part, reconstructed records.", real)
             else:
                 lines += [f"(real ATTAS records not found at {ATTAS_DIR}: left out)", ""]
+        if not a.smoke and not a.no_mapped:
+            fit, proof, truth = mapped_records(Path(tmp))
+            rows = round_trip(methods, fit, proof, Path(tmp), "transport")
+            lines += section("An aircraft through a CSV map: the independent transport", "The 6-DOF twin-turboprop "
+                             "of flightid.simulation.independent.transport (its own equations, nose-boom vanes, "
+                             "actuators; not the ATTAS), written as a foreign CSV in knots, degrees, g, feet and "
+                             "lbf, imported through a column map (not reconstructed); estimated from its lateral and "
+                             "longitudinal manoeuvres, exported (the base ATTAS supplies only what an estimate "
+                             "does not determine; mass, inertia and geometry are the transport's) and flown on its "
+                             "combined manoeuvre (60 s).", rows, truth)
     lines.append(f"Total {time.perf_counter() - started:.0f} s.")
     text = "\n".join(lines) + "\n"
     print(text)
