@@ -30,7 +30,7 @@ LAYERS = (
     ("models",),                                # the aircraft models
     ("estimators", "structure"),                # the methods; model-structure search
     ("validation", "proof"),                    # models flown on other records; proof of match
-    ("report", "export", "exporting"),          # tables, figures and documents; models written out
+    ("report", "exporting"),                    # tables, figures and documents; models written out
                                                 # (for the flight condition of report.condition)
     ("runs",),                                  # run files, the demo
     ("campaign",),                              # Monte-Carlo campaigns of runs
