@@ -12,6 +12,7 @@ import json
 import subprocess
 import sys
 import xml.etree.ElementTree as ET
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -19,11 +20,14 @@ import pytest
 import flightid
 from flightid.cli import main
 from flightid.errors import FlightIDError
+from flightid.estimators import make_estimator
+from flightid.importers import import_file
 from flightid.manoeuvres import preset, replay
 from flightid.records import LATERAL_PARAMETERS, LONGITUDINAL_PARAMETERS, Estimate
 from flightid.simulation.jsbsim import simulate_jsbsim, truth_derivatives
 from flightid.simulation.jsbsim_fdm import new_fdm, trim_level_flight
 
+ATTAS_DIR = Path(__file__).resolve().parents[1].parent / "shared" / "reference" / "attas"
 #: Channels compared in the round trip (the surfaces are the record's by construction).
 CHANNELS = ("V", "alpha", "beta", "p", "q", "r", "phi", "theta", "psi", "ax", "ay", "az", "h")
 
@@ -62,23 +66,47 @@ def test_round_trip_of_the_true_derivatives_within_one_percent(records, tmp_path
         assert flown.meta["truth_at_trim"] == pytest.approx(truth_derivatives(160.0), abs=1e-9)
 
 
+#: Stock JSBSim, by itself: load the model from its root, trim level at an EAS and altitude.
+STOCK_TRIM = (
+    "import sys, jsbsim\n"
+    "fdm = jsbsim.FGFDMExec(sys.argv[1]); fdm.set_debug_level(0)\n"
+    "assert fdm.load_model(sys.argv[2])\n"
+    "for k in ('ic/h-sl-ft', 'ic/ve-kts'): fdm[k] = float(sys.argv[3 if k == 'ic/h-sl-ft' else 4])\n"
+    "fdm['ic/gamma-deg'] = 0.0; fdm['propulsion/set-running'] = -1\n"
+    "fdm.run_ic(); fdm['simulation/do_simple_trim'] = 1\n"
+    "print(fdm['aero/alpha-rad'], fdm['velocities/ve-kts'], fdm['accelerations/qdot-rad_sec2'])\n")
+
+
+def stock_trim(model, altitude_ft: float, eas_kts: float) -> tuple[float, float, float]:
+    """(alpha, EAS, qdot) of the model trimmed by stock JSBSim in a separate process."""
+    done = subprocess.run([sys.executable, "-c", STOCK_TRIM, str(model.root), model.name, str(altitude_ft),
+                           str(eas_kts)], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr[-500:]
+    return tuple(float(x) for x in done.stdout.split()[-3:])
+
+
 def test_stock_jsbsim_loads_and_trims_it_in_another_process(records, tmp_path):
     rec = records["lateral"]
     model = flightid.export([truth_estimate(rec)], tmp_path / "m", records=[rec], name="ATTAS_rt")
-    script = (
-        "import sys, jsbsim\n"
-        "fdm = jsbsim.FGFDMExec(sys.argv[1]); fdm.set_debug_level(0)\n"
-        "assert fdm.load_model(sys.argv[2])\n"
-        "for k, v in (('ic/h-sl-ft', 16000.0), ('ic/ve-kts', 160.0), ('ic/gamma-deg', 0.0)): fdm[k] = v\n"
-        "fdm['propulsion/set-running'] = -1\n"
-        "fdm.run_ic(); fdm['simulation/do_simple_trim'] = 1\n"
-        "print(fdm['aero/alpha-rad'], fdm['velocities/ve-kts'], fdm['accelerations/qdot-rad_sec2'])\n")
-    done = subprocess.run([sys.executable, "-c", script, str(model.root), model.name], capture_output=True,
-                          text=True, timeout=60)
-    assert done.returncode == 0, done.stderr[-500:]
-    alpha, ve, qdot = (float(x) for x in done.stdout.split()[-3:])
+    alpha, ve, qdot = stock_trim(model, 16000.0, 160.0)
     assert alpha == pytest.approx(rec.meta["condition"]["alpha"], abs=2e-4)
     assert ve == pytest.approx(160.0, abs=0.01) and abs(qdot) < 1e-3
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not ATTAS_DIR.exists(), reason=f"ATTAS reference data not found at {ATTAS_DIR}")
+def test_real_attas_lateral_and_longitudinal_estimates_make_one_model(tmp_path):
+    """ls on fAttasAilRud1's first manoeuvre (192 kn) and on fAttasElv1 (198 kn): one test
+    point at their mean condition, every derivative from the two estimates, and stock JSBSim
+    trims the model there at the elevator record's angle of attack (within 0.5 deg)."""
+    lateral = import_file(ATTAS_DIR / "fAttasAilRud1.mat")[0]
+    elevator = import_file(ATTAS_DIR / "fAttasElv1.mat")[0]
+    ests = [make_estimator("ls").fit(r) for r in (lateral, elevator)]
+    model = flightid.export(ests, tmp_path / "m", records=[lateral, elevator])
+    (cond,) = model.metadata["conditions"]
+    assert cond["from_base"] == {} and 194.0 < cond["condition"]["eas_kts"] < 197.0
+    alpha, ve, _ = stock_trim(model, cond["condition"]["altitude_ft"], cond["condition"]["eas_kts"])
+    assert alpha == pytest.approx(float(np.mean(elevator["alpha"][:25])), abs=np.radians(0.5))
 
 
 def test_missing_derivatives_refused_without_a_base_and_taken_from_it(records, tmp_path):
@@ -181,3 +209,15 @@ def test_export_takes_under_a_second(records, tmp_path):
     flightid.export(ests, tmp_path / "warm", records=[lat, lon])
     model = flightid.export(ests, tmp_path / "m", records=[lat, lon])
     assert model.timing_s < 1.0
+
+
+def test_records_of_one_test_point_combine_at_their_mean_condition(tmp_path):
+    """A lateral record at 160 kn and a longitudinal one at 166 kn (a real test point's spread,
+    fAttasAilRud1 and fAttasElv1: 192 and 198 kn) are one condition, at 163 kn."""
+    lat = simulate_jsbsim(preset("case1"), 160.0, duration=1.0)
+    lon = simulate_jsbsim(preset("elv3211"), 166.0, duration=1.0)
+    ests = [truth_estimate(lat, LATERAL_PARAMETERS), truth_estimate(lon, LONGITUDINAL_PARAMETERS, speed_kts=166.0)]
+    model = flightid.export(ests, tmp_path / "m", records=[lat, lon])
+    assert model.metadata["schedule"] is None
+    (cond,) = model.metadata["conditions"]
+    assert cond["condition"]["eas_kts"] == pytest.approx(163.0) and cond["from_base"] == {}

@@ -21,15 +21,21 @@ from ..aircraft import AircraftConstants
 from ..atmosphere import RHO0, speed_of_sound
 from ..errors import FlightIDError
 from ..records import LATERAL_PARAMETERS, LONGITUDINAL_PARAMETERS, Estimate, FlightRecord, record_list
-from ..report.condition import SAME_ALTITUDE_FT, SAME_SPEED_KTS, record_condition
+from ..report.condition import record_condition
 from ..simulation.jsbsim_model import MODEL, truth_derivatives
 from ..units import FT, KT
 from .jsbsim_xml import EAS_SCHEDULE, MACH_SCHEDULE
 
 #: The optional term of the Cm model (CONVENTIONS.md): zero where an estimate does not have it.
 OPTIONAL = ("Cm_alphadot",)
+#: Records closer than these in equivalent airspeed (kn) and altitude (ft) flew one test point:
+#: a sweep's test points lie tens of knots or thousands of feet apart, while the records of one
+#: point differ by a few knots and a hundred feet in real flight (the ATTAS's fAttasAilRud1 and
+#: fAttasElv1, both of the 200 kn, 16,000 ft point: 192.4 and 198.2 kn, 16,008 and 15,888 ft).
+SAME_EAS_KTS = 10.0
+SAME_ALTITUDE_FT = 2000.0
 #: Mach numbers closer than this are one condition for a Mach schedule.
-SAME_MACH = 0.005
+SAME_MACH = 0.01
 #: Relative difference of two records' aircraft constants still taken as one aircraft.
 SAME_CONSTANT = 1e-6
 
@@ -137,7 +143,7 @@ def _one_condition(record: FlightRecord) -> dict:
 
 def _same(a: dict, b: dict) -> bool:
     """Two conditions are one where their EAS and altitude agree (unknown agrees with unknown)."""
-    for key, tol in (("eas_kts", SAME_SPEED_KTS), ("altitude_ft", SAME_ALTITUDE_FT)):
+    for key, tol in (("eas_kts", SAME_EAS_KTS), ("altitude_ft", SAME_ALTITUDE_FT)):
         x, y = a.get(key), b.get(key)
         if (x is None) != (y is None) or (x is not None and abs(x - y) > tol):
             return False
@@ -145,7 +151,8 @@ def _same(a: dict, b: dict) -> bool:
 
 
 def group_points(items: list[tuple[Estimate, str, list]]) -> list[Point]:
-    """(estimate, its label, its records) grouped into points by condition."""
+    """(estimate, its label, its records) grouped into points by condition (within SAME_EAS_KTS
+    and SAME_ALTITUDE_FT of a point's first estimate), each point at the mean condition."""
     points: list[Point] = []
     for est, label, recs in items:
         cond = flight_condition(recs)
@@ -155,6 +162,10 @@ def group_points(items: list[tuple[Estimate, str, list]]) -> list[Point]:
             points.append(point)
         point.estimates.append({"method": est.method, "record": est.record, "file": label,
                                 "condition": cond, "estimate": est})
+    for point in points:  # a point's condition: the mean of its estimates'
+        conds = [e["condition"] for e in point.estimates]
+        point.condition = {k: (None if any(c[k] is None for c in conds) else float(np.mean([c[k] for c in conds])))
+                           for k in ("eas_kts", "tas_kts", "mach", "altitude_ft")}
     return points
 
 
@@ -163,7 +174,7 @@ def choose_schedule(points: list[Point]) -> tuple | None:
     along it; conditions it cannot tell apart are a one-line error."""
     if len(points) == 1:
         return None
-    for schedule, key, tol in ((EAS_SCHEDULE, "eas_kts", SAME_SPEED_KTS), (MACH_SCHEDULE, "mach", SAME_MACH)):
+    for schedule, key, tol in ((EAS_SCHEDULE, "eas_kts", SAME_EAS_KTS), (MACH_SCHEDULE, "mach", SAME_MACH)):
         vals = [p.condition.get(key) for p in points]
         if None in vals:
             continue

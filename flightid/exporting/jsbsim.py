@@ -207,8 +207,10 @@ def fileheader(db: Database, metadata: dict) -> str:
         ests = "; ".join(f"{e['method']} on {_names(e['record'])} ({e['file']})" for e in cond["estimates"])
         base = [n for n, d in cond["derivatives"].items() if d["source"] != "estimate"]
         c = cond["condition"]
+        origin = (f"From the base model {db.base}: {', '.join(base) if base else 'none'}" if db.base else
+                  "No base model" + (f"; zero: {', '.join(base)}" if base else ""))
         lines.append(f"  <note> Condition {k + 1}: {_condition_text(c)}. Estimates: {_xml_text(ests)}. "
-                     f"From the base model {db.base}: {', '.join(base) if base else 'none'}. </note>")
+                     f"{_xml_text(origin)}. </note>")
     return "\n".join(lines) + "\n"
 
 
