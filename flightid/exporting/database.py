@@ -201,10 +201,19 @@ def base_derivatives(base: str | None, condition: dict) -> dict | None:
     return truth_derivatives(condition["eas_kts"], 16000.0 if alt is None else alt, model, condition.get("mach"))
 
 
-def _why_not(name: str, given: list) -> str:
-    """Why no estimate at a point determines ``name``."""
-    for entry, _ in given:
-        return f"marked not identifiable by {entry['method']} ({entry['file']})"
+def _why_not(name: str, given: list, point: Point) -> str:
+    """Why no estimate at ``point`` determines ``name`` (``given``: the (entry, parameter)
+    pairs of the estimates that list it), with the estimate's own reason where it gives one."""
+    for entry, p in given:
+        reasons = entry["estimate"].diagnostics.get("unidentifiable")
+        why = reasons.get(name) if isinstance(reasons, dict) else None
+        what = "marked not identifiable" if p.get("identifiable", True) is False else "no finite value"
+        return f"{what} by {entry['method']} ({entry['file']})" + (f": {why}" if isinstance(why, str) else "")
+    for entry in point.estimates:
+        reasons = entry["estimate"].diagnostics.get("not_estimated")
+        why = reasons.get(name) if isinstance(reasons, dict) else None
+        if isinstance(why, str):
+            return f"not estimated by {entry['method']}: {why}"
     return "not estimated"
 
 
@@ -229,7 +238,7 @@ def fill(point: Point, names, base: str | None) -> list[str]:
             point.sources[name] = {"source": "estimate", "method": entry["method"], "record": entry["record"],
                                    "file": entry["file"]}
             continue
-        why = _why_not(name, given)
+        why = _why_not(name, given, point)
         if base is not None and base_values is None:
             base_values = base_derivatives(base, point.condition)
         if base_values is not None and name in base_values:
