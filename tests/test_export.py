@@ -221,3 +221,15 @@ def test_records_of_one_test_point_combine_at_their_mean_condition(tmp_path):
     assert model.metadata["schedule"] is None
     (cond,) = model.metadata["conditions"]
     assert cond["condition"]["eas_kts"] == pytest.approx(163.0) and cond["from_base"] == {}
+
+
+def test_an_exported_model_is_a_base(records, tmp_path):
+    """A model flightid wrote serves as the base of another export: its tables at the
+    condition fill what the new estimate does not give."""
+    lat, lon = records["lateral"], records["longitudinal"]
+    first = flightid.export([truth_estimate(lon)], tmp_path / "first", records=[lon])
+    est = truth_estimate(lat, LATERAL_PARAMETERS, method="ls")
+    model = flightid.export([est], tmp_path / "second", records=[lat], base=str(first.root))
+    (cond,) = model.metadata["conditions"]
+    assert set(cond["from_base"]) == set(LONGITUDINAL_PARAMETERS)
+    assert cond["derivatives"]["Cm_q"]["value"] == truth_derivatives(160.0)["Cm_q"]
