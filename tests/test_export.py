@@ -191,6 +191,8 @@ def test_cli_writes_the_layout_and_its_error_paths(records, tmp_path, capsys):
         (["export", str(tmp_path / "none.json"), "-o", str(tmp_path / "m4")], "estimate file not found"),
         (["export", str(est), "-o", str(est)], "an input of this command"),
         (["export", str(est), "-o", str(tmp_path / "m5"), "--format", "fmu"], "invalid choice: 'fmu'"),
+        (["export", str(est), "-o", str(out), "--base", "ATTAS", "--name", "other", "--force"],
+         "already holds the aircraft ATTAS_ls"),
     ]
     for argv, message in cases:
         assert main(argv) == 2, argv

@@ -79,6 +79,7 @@ def export(estimates, out_dir, base: str | None = None, name: str | None = None,
     db = collect(pairs, given, base)
     name = name or default_name(db, pairs)
     _check_name(name)
+    _check_one_model(root, name)
     engine_files = _engine_files()
     metadata = model_metadata(db, name, list(engine_files))
     texts = [aircraft_xml(aircraft_spec(db, name, metadata))] + list(engine_files.values()) + [to_json(metadata)]
@@ -118,6 +119,16 @@ def _records(records) -> list[FlightRecord]:
 def _check_name(name: str) -> None:
     if not _NAME.match(name):
         raise FlightIDError(f"model name '{name}' must be letters, digits, '_', '-', '.' (it names files)")
+
+
+def _check_one_model(root: Path, name: str) -> None:
+    """One aircraft per output folder (its readers take the folder's one aircraft): another
+    one already there is refused, --force or not."""
+    folder = root / "aircraft"
+    others = sorted(d.name for d in folder.iterdir() if d.is_dir() and d.name != name) if folder.is_dir() else []
+    if others:
+        raise FlightIDError(f"{folder} already holds the aircraft {', '.join(others)}: one model per output folder "
+                            "(choose another -o, or the same --name to replace it)")
 
 
 def _paths(root: Path, name: str, engine_names: list) -> list[Path]:
