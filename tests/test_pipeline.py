@@ -204,6 +204,11 @@ SHIPPED = {
         "methods": {"ls": ("ls", {}), "oem": ("oem", {"start": "ls"}),
                     "delta-paper": ("delta-paper", {}), "delta-refined": ("delta-refined", {})},
         "reconstruction": {"estimate_delays": True, "max_delay": 0.4}},
+    "jsbsim_proof.toml": {
+        "records": [("case5", "jsbsim", "case5", 0.0, "default", 1), ("elv3211", "jsbsim", "elv3211", 0.0, "default", 2),
+                    ("combined", "jsbsim", "combined", 0.0, "clean", 3)],
+        "methods": {"ls": ("ls", {}), "oem": ("oem", {"start": "ls"})}, "reconstruction": {},
+        "proof_of_match": {"records": ["combined"], "segments": None, "base": "ATTAS"}},
     "paper_case4.toml": {
         "records": [("case4", "lateral", "case4", 0.0, None, 0)],
         "methods": {"delta-paper": ("delta-paper", {}), "oem": ("oem", {"start": "ls"}), "ls": ("ls", {})}},
@@ -249,6 +254,7 @@ def test_shipped_configs_validate(name):
     assert cfg.reconstruction == want.get("reconstruction")
     assert (cfg.reference or {}).get("label") == want.get("reference")
     assert cfg.validation == want.get("validation")
+    assert cfg.proof_of_match == want.get("proof_of_match")
     assert cfg.output == Path(f"flightid-{path.stem.replace('_', '-')}")
 
 

@@ -25,6 +25,7 @@ sensor (``sensors.flow_position``), where the record measured them.
 from __future__ import annotations
 
 import math
+import time
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -104,8 +105,6 @@ def playback(model, record: FlightRecord, segments: float | None = None, integra
     """Fly ``record``'s controls open loop in the JSBSim model at ``model`` (a JSBSim root
     with ``aircraft/NAME/NAME.xml``, or the aircraft folder); ``segments``: seconds per
     re-trimmed segment (None: one flight). Returns a :class:`Playback`."""
-    import time
-
     t_start = time.perf_counter()
     aircraft = resolve_aircraft(model)
     _check_record(record)
