@@ -62,7 +62,7 @@ def _add_simulate(sub) -> None:
     p.add_argument("--sensors", default=None, metavar="PRESET|FILE.json",
                    help="sensor errors to apply (biases, scale factors, delays, positions)")
     p.add_argument("--nonlinear", type=_name_value, action="append", default=[], metavar="NAME=K",
-                   help="3-DOF only: cubic term, e.g. Cn_beta3=2.0 (C += K beta^3)")
+                   help="a cubic term of a lateral coefficient, e.g. Cn_beta3=2.0 (C += K beta^3)")
     p.add_argument("--turbulence", default=None, metavar="light|moderate|severe|SIGMA",
                    help="Dryden turbulence (MIL-F-8785C): a level, or the rms gust velocity in m/s (default: calm)")
     p.add_argument("--turbulence-scale", type=float, default=None, metavar="M",
@@ -162,6 +162,8 @@ def _add_reports(sub) -> None:
                    help="estimate files EST.json, then the records STEM.csv to validate on")
     p.add_argument("--biases", choices=("default", "all", "none"), default="default",
                    help="output biases refit by least squares: default (the accelerations), all, none")
+    p.add_argument("--model", default=None, metavar="FILE",
+                   help="model file whose terms the estimates are flown with (default: each estimate's own terms)")
     _add_output(p, "output folder")
 
     p = sub.add_parser("proof-of-match", help="fly a JSBSim model through records' inputs: the Part 60 tests",
@@ -315,8 +317,6 @@ def cmd_simulate(a) -> None:
     opts = dict(speed_kts=a.speed_kts, altitude_ft=a.altitude_ft, rate_hz=a.rate_hz, duration=a.duration,
                 noise_pct=a.noise, seed=a.seed)
     if a.nonlinear:
-        if a.model != "lateral":
-            raise FlightIDError("--nonlinear is for the 3-DOF model (--model lateral)")
         opts["nonlinear"] = dict(a.nonlinear)
     if a.model == "jsbsim" and a.noise is None:
         opts["noise_pct"] = manoeuvre.noise_pct

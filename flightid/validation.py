@@ -26,7 +26,7 @@ from .errors import FlightIDError
 from .estimators.coefficient_fit import model_coefficients
 from .estimators.output_error import simulate_outputs
 from .excitation import AXES, CONTROLS, excited_axes
-from .models.axis import AXIS_MODELS, BIAS_CHOICES
+from .models.axis import BIAS_CHOICES, estimate_axis_model
 from .records import Estimate, FlightRecord, as_records, load_estimates, read_records, unique_labels
 from .statistics import residual_statistics, theil_inequality
 
@@ -63,13 +63,16 @@ class ValidationResult:
                 if (self.table["method"] == lab).any()}
 
 
-def validate(estimates, records, labels=None, biases: str = "default", strict: bool = True) -> ValidationResult:
+def validate(estimates, records, labels=None, biases: str = "default", strict: bool = True,
+             model=None) -> ValidationResult:
     """Fly each estimate's model on each record (see the module docstring).
 
     ``estimates``: Estimates or EST.json paths (a list, one, or {label: estimate});
     ``records``: FlightRecords or record paths. One-line errors: an estimate with neither
     axis's derivatives (with ``strict`` False: left out, with a warning), a record without the
-    model's outputs, a record that excites no axis of the estimates."""
+    model's outputs, a record that excites no axis of the estimates. ``model``: a model file
+    whose axis's terms every estimate is flown with (by default each estimate's own terms,
+    which its parameter names spell)."""
     if biases not in BIAS_CHOICES:
         raise FlightIDError(f"biases must be one of {', '.join(BIAS_CHOICES)}, got {biases!r}")
     labs, ests, _ = load_estimates(estimates, labels)
@@ -78,7 +81,7 @@ def validate(estimates, records, labels=None, biases: str = "default", strict: b
     est_axes, warnings = [], []
     for lab, est in zip(labs, ests):
         try:
-            est_axes.append(_estimate_axes(lab, est))
+            est_axes.append(_estimate_axes(lab, est, model))
         except FlightIDError as exc:
             if strict:
                 raise
@@ -94,7 +97,7 @@ def validate(estimates, records, labels=None, biases: str = "default", strict: b
                     continue
                 if _fitted_on(est, rec):
                     warnings.append(f"{lab} was fitted on {rlab}: its validation there is not independent")
-                y, got = _validate_one(est, rec, AXIS_MODELS[axis], biases)
+                y, got = _validate_one(est, rec, estimate_axis_model(axis, est.parameters, model), biases, model)
                 models.setdefault((rlab, axis), {})[lab] = y
                 rows += [{"method": lab, "record": rlab, "axis": axis, **r} for r in got]
                 bad = [r["output"] for r in got if not math.isfinite(r["theil_u"])]
@@ -114,15 +117,16 @@ def _records(records) -> list[FlightRecord]:
     return as_records([r if isinstance(r, FlightRecord) else next(read) for r in records], "validation")
 
 
-def _estimate_axes(label: str, est) -> tuple:
+def _estimate_axes(label: str, est, model=None) -> tuple:
     """The axes whose every derivative ``est`` has; none is a one-line error naming what the
     lateral model (or the nearer-complete one) lacks."""
+    models = {a: estimate_axis_model(a, est.parameters, model) for a in AXES}
     have = tuple(a for a in AXES if all(p in est.parameters or p in _offsets_to_refit(est)
-                                        for p in AXIS_MODELS[a].parameters))
+                                        for p in models[a].parameters))
     if not have:
-        lacks = {a: [p for p in AXIS_MODELS[a].parameters if p not in est.parameters] for a in AXES}
+        lacks = {a: [p for p in models[a].parameters if p not in est.parameters] for a in AXES}
         # the axis the estimate has most derivatives of (the lateral one when it has none)
-        axis = max(AXES, key=lambda a: len(AXIS_MODELS[a].parameters) - len(lacks[a]))
+        axis = max(AXES, key=lambda a: len(models[a].parameters) - len(lacks[a]))
         raise FlightIDError(f"estimate {label} lacks the {axis} derivative(s) {', '.join(lacks[axis])} "
                             "its model needs to be flown")
     return have
@@ -166,12 +170,12 @@ def _fitted_on(est, rec: FlightRecord) -> bool:
     return rec.name in names
 
 
-def _validate_one(est, rec: FlightRecord, axis, biases: str) -> tuple[dict, list[dict]]:
+def _validate_one(est, rec: FlightRecord, axis, biases: str, model=None) -> tuple[dict, list[dict]]:
     """The model's outputs on ``rec`` (biases refit) and one statistics row per output."""
     missing = [o for o in axis.outputs if o != "h" and not rec.has(o)]
     if len(missing) == len([o for o in axis.outputs if o != "h"]):
         raise FlightIDError(f"record {rec.name} has none of the {axis.name} outputs ({', '.join(axis.outputs)})")
-    df = simulate_outputs(_with_offsets(est, rec, axis), rec, axis=axis.name, fitted_state=False)
+    df = simulate_outputs(_with_offsets(est, rec, axis), rec, axis=axis.name, fitted_state=False, model=model)
     refit = {"default": axis.default_biases, "all": axis.outputs, "none": ()}[biases]
     outputs = [o for o in axis.outputs if o in df and (o != "h" or np.ptp(rec[o]) > 0)]
     y, rows = {}, []

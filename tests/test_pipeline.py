@@ -85,7 +85,7 @@ def test_small_run_end_to_end(tmp_path):
     ({"model": "lateral", "case": 5, "path": "flight.mat"}, "give either model/case"),
     ({"model": "lateral"}, "needs case = 1..7"),
     ({"model": "lateral", "case": 5, "noise_pct": 120}, "noise_pct must be between 0 and 100"),
-    ({"model": "jsbsim", "case": 5, "nonlinear": {"Cn_beta3": 2.0}}, "nonlinear terms are for the 3-DOF"),
+    ({"model": "jsbsim", "case": 5, "nonlinear": {"Cn_beta3": "big"}}, "nonlinear must be a table of cubic terms"),
     ({"model": "lateral", "case": 5, "sensors": "perfect"}, "neither a preset"),
 ])
 def test_bad_records_fail_in_one_line(tmp_path, patch, message):

@@ -120,3 +120,68 @@ def test_cli_errors_are_one_line(tmp_path, capsys):
     assert main(["structure", f"{sim}.csv", "-o", str(tmp_path / "s")]) == 0
     assert read_model(tmp_path / "s" / "model.toml").axis == "lateral"
     assert main(["structure", f"{sim}.csv", "-o", str(tmp_path / "s")]) != 0  # exists: needs --force
+
+
+def test_an_extra_term_in_the_compiled_models_is_its_product_with_a_derivative():
+    """Lateral: the term r*beta with weight k is Cn_r larger by k*beta at that state;
+    longitudinal: alpha*de with weight k is CL_de larger by k*alpha."""
+    from flightid.models import lateral as lat
+    from flightid.models import longitudinal as lon
+    from flightid.models.terms import term_table
+
+    c = np.array([20000.0, 1e5, 3e5, 4e5, 1e4, 65.0, 14.0] + [0.0] * 9)
+    D = np.zeros((3, 7))
+    D[:, :6] = [[0, -1.1, 0.3, 0.7, 0.03, 0.19], [0, -0.12, -0.97, 0.42, -0.25, 0.05], [0, 0.28, -0.11, -0.5, 0, -0.17]]
+    D[2, 6] = 4.0
+    args = (3.0, 0.1, 0.05, 0.02, 0.01, 0.03, 100.0, 6.0, 0.01, 0.99, 0.05, 0.8, 0.0, -9.8)
+    v, u = args[0], args[6]
+    beta = np.arcsin(v / np.sqrt(u * u + v * v + args[7] ** 2))
+    with_term = lat.model_rates(*args, D, c, True, term_table([parse_term("r*beta", "lateral")], "lateral"))
+    shifted = D[:, :6].copy()
+    shifted[2, 3] += 4.0 * beta
+    assert np.allclose(with_term, lat.model_rates(*args, shifted, c, True), rtol=1e-12, atol=1e-14)
+    cl = np.array([20000.0, 1e5, 3e5, 4e5, 1e4, 65.0, 3.2] + [0.0] * 11 + [1.0, 0.0, 9.81])
+    DL = np.zeros((3, 7))
+    DL[:, :6] = [[0.25, 5.1, 0, 8.0, 0.4, 0], [0.03, 0.1, 0.5, 0, 0.01, 0], [0.0, -1.3, 0, -25.0, -1.5, -6.0]]
+    DL[0, 6] = 2.0
+    largs = (100.0, 6.0, 0.01, 0.05, -0.02, 5000.0, 0.0, 0.0, 0.0, 0.0, 0.8)
+    alpha = np.arctan2(6.0, 100.0)
+    with_term = lon.model_rates(*largs, DL, cl, lon.NO_HIDDEN, term_table([parse_term("de*alpha", "longitudinal")],
+                                                                        "longitudinal"))
+    shifted = DL[:, :6].copy()
+    shifted[0, 4] += 2.0 * alpha
+    assert np.allclose(with_term, lon.model_rates(*largs, shifted, cl), rtol=1e-12, atol=1e-12)
+
+
+def test_validate_flies_the_terms_the_estimate_names(cubic_record):
+    from flightid.validation import validate
+
+    other = simulate(preset("case5"), "lateral", noise_pct=1, seed=9, nonlinear={"Cn_beta3": -40.0})
+    model = {"axis": "lateral", "terms": {"Cn": ["beta", "p", "r", "da", "dr", "beta**3"]}}
+    cubic = make_estimator("ls", model=model).fit(cubic_record)
+    linear = make_estimator("ls").fit(cubic_record)
+    u = validate({"cubic": cubic, "linear": linear}, [other]).table
+    r = u[u["output"] == "rdot"].set_index("method")["theil_u"]
+    assert r["cubic"] < 0.8 * r["linear"]
+
+
+def test_jsbsim_cubic_term_is_found():
+    rec = simulate(preset("case5"), "jsbsim", noise_pct=1, seed=2, nonlinear={"Cn_beta3": -30.0})
+    assert rec.meta["truth_nonlinear"] == {"Cn_beta3": -30.0}
+    result = structure(rec, "lateral")
+    assert [t for t in result.coefficients["Cn"].terms if t not in ("beta", "p", "r", "da", "dr")] == ["beta**3"]
+    p = result.coefficients["Cn"].parameters["Cn_beta**3"]
+    assert abs(p["value"] + 30.0) < 3 * p["std"]
+
+
+def test_a_run_file_names_the_model_file_relative_to_itself(tmp_path):
+    from flightid.runs.config import Config
+
+    (tmp_path / "m.toml").write_text('axis = "lateral"\n[terms]\nCn = ["beta", "p", "r", "da", "dr", "beta**3"]\n')
+    data = {"output": str(tmp_path / "o"), "records": [{"model": "lateral", "case": 5}],
+            "methods": [{"method": "ls", "model": "m.toml"}, {"method": "oem", "model": "m.toml"}]}
+    config = Config.from_dict(data, base_dir=tmp_path)
+    assert all(m.options["model"] == str(tmp_path / "m.toml") for m in config.methods)
+    bad = dict(data, methods=[{"method": "ls", "model": "missing.toml"}])
+    with pytest.raises(FlightIDError, match="model file .*missing.toml not found"):
+        Config.from_dict(bad, base_dir=tmp_path)

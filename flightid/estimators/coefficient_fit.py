@@ -1,6 +1,7 @@
 """How well a linear derivative model explains the measured coefficients.
 
-The models are those of CONVENTIONS.md on both axes (:mod:`.axes`): lateral ``C = C_0 +
+The models are those of CONVENTIONS.md on both axes (:mod:`.axes`) and any model file's
+terms the parameters name (``Cn_beta**3``, :mod:`flightid.models.terms`): lateral ``C = C_0 +
 C_beta beta + C_p p s/V + C_r r s/V + C_da da + C_dr dr`` and longitudinal CL, CD, Cm on alpha,
 alpha^2, q cbar/(2V), de (and Cm_alphadot where an estimate has it), evaluated with an
 estimate's parameters on a record's measured regressors and compared with the record's
@@ -17,6 +18,7 @@ from ..coefficients import stacked_tables
 from ..records import FlightRecord
 from ..statistics import residual_statistics
 from ..models import axes as ax
+from ..models.terms import is_contract_column, model_from_parameters, term_columns
 
 #: Optional model terms: coefficient -> regressor, used where the parameters include them.
 OPTIONAL_TERMS = {"Cm": ("alphadot",)}
@@ -47,6 +49,7 @@ def model_coefficients(parameters: dict, regressors: pd.DataFrame) -> tuple[pd.D
     for axis in ax.AXES:
         for c in ax.coefficients(axis):
             terms = _terms(c, axis, values)
+            terms += tuple(x for x in regressors.columns if f"{c}_{x}" in values and x not in terms)
             if not any(f"{c}_{x}" in values for x in ("0",) + terms) or not all(x in regressors for x in terms):
                 continue
             y = np.full(len(regressors), values.get(f"{c}_0", 0.0))
@@ -72,6 +75,9 @@ def coefficient_fit(records: list[FlightRecord], parameters: dict, axis: str | N
         extra = tuple(dict.fromkeys(x for c in ax.coefficients(axis) for x in _terms(c, axis, values)
                                     if x in OPTIONAL_TERMS.get(c, ())))
         X, Y = stacked_tables(records, extra, axis)
+        terms = [t for ts in model_from_parameters(values, axis).values() for t in ts if not is_contract_column(t, axis)]
+        if terms:  # a model file's terms (an estimate names them in its parameters)
+            X = pd.concat([X, term_columns(records, axis, list(dict.fromkeys(terms)))], axis=1)
         model, _ = model_coefficients(parameters, X)
         for c in model.columns:
             measured = Y[c].to_numpy(dtype=float)

@@ -43,7 +43,7 @@ class LeastSquares(AxisEstimator):
     colored_residual_correction : widen the standard errors for coloured residuals (default;
         :func:`colored_covariance`, the time-domain correction of Morelli & Klein that SIDPAC
         applies by default); False: the plain s^2 (X'X)^-1, which assumes white residuals.
-    model : a model file (docs/guide.md "Model files"): its axis's coefficients are regressed
+    model : a model file (docs/guide.md "Model structure"): its axis's coefficients are regressed
         on the file's terms (in place of ``regressors``); an internal state it declares is not
         fitted here (output error fits it).
 

@@ -36,7 +36,7 @@ from ..records import LATERAL_PARAMETERS, LONGITUDINAL_PARAMETERS, Estimate, Fli
 from ..statistics import cross_sandwich, residual_statistics, theil_inequality
 from . import identifiability as ident
 from ..models.axes import AXES, AXIS_CHOICES
-from ..models.axis import AXIS_MODELS, BIAS_CHOICES, axis_model
+from ..models.axis import AXIS_MODELS, BIAS_CHOICES, axis_model, estimate_axis_model
 from ..models.model_file import as_model
 from ..base import axis_diagnostics, check_choice, check_integer, check_number
 from .axis_fit import AxisEstimator, AxisFit
@@ -119,9 +119,8 @@ class OutputError(AxisEstimator):
     sensitivities : "central" or "forward" differences.
     axis : "auto" (default: each record on the axes whose control inputs it moves, stated in
         ``diagnostics["axis_selection"]``), "lateral", "longitudinal" or "both".
-    model : a model file (docs/guide.md "Model files"; e.g. written by ``flightid structure``):
-        its axis's coefficients get the file's terms, each with its own parameter, and any
-        internal state it declares; the other axis keeps the contract's linear model.
+    model : a model file (docs/guide.md "Model structure", written by ``flightid structure``): its
+        axis gets the file's terms and any internal state; the other axis keeps the linear model.
 
     Std of an estimate: its Cramer-Rao bound (see ``colored_residual_correction``).
     ``fit`` of the result: the linear model with the estimates on the measured regressors
@@ -184,7 +183,7 @@ class OutputError(AxisEstimator):
     def _fit_model(self, axis, recs: list[FlightRecord]) -> tuple[dict, dict, list, dict]:
         """Parameters, coefficient fit, warnings and diagnostics of one axis's model, with the
         input hold of highest likelihood among those ``input_hold`` asks for."""
-        holds = self._input_holds(axis, recs)
+        holds = input_holds(self.input_hold, axis, recs)
         fits = {holds[0]: self._fit_held(axis, recs, holds[0])}
         warm = fits[holds[0]][3]["theta"]
         log_det = {holds[0]: fits[holds[0]][3]["log_det_R"]}
@@ -206,12 +205,6 @@ class OutputError(AxisEstimator):
                                          else "the control inputs are not piecewise constant")}
         kept[3]["model"]["input_hold"] = chosen
         return kept
-
-    def _input_holds(self, axis, recs: list[FlightRecord]) -> tuple:
-        if self.input_hold != "auto":
-            return (self.input_hold,)
-        stepped = all(piecewise_constant(r[c]) for r in recs for c in axis.controls if r.has(c))
-        return INPUT_HOLDS if stepped else ("linear",)
 
     def _fit_held(self, axis, recs: list[FlightRecord], hold: str, warm=None) -> tuple[dict, dict, list, dict]:
         """The fit with one input hold, started from ``warm`` (a parameter vector of the same
@@ -399,6 +392,15 @@ class OutputError(AxisEstimator):
 # ---------------------------------------------------------------------------------------------
 #: Iterations that screen an alternative input hold (``input_hold="auto"``).
 HOLD_SCREEN_ITERATIONS = 4
+
+
+def input_holds(choice: str, axis, recs: list[FlightRecord]) -> tuple:
+    """The input holds ``input_hold=choice`` tries on the records: all where "auto" finds the
+    control inputs piecewise constant, else linear."""
+    if choice != "auto":
+        return (choice,)
+    stepped = all(piecewise_constant(r[c]) for r in recs for c in axis.controls if r.has(c))
+    return INPUT_HOLDS if stepped else ("linear",)
 
 
 def _check_outputs(option: str, outputs) -> None:
@@ -900,19 +902,21 @@ def _finite(x) -> float | None:
 
 # ---------------------------------------------------------------------------------------------
 def simulate_outputs(estimate: Estimate, record: FlightRecord, axis: str | None = None,
-                     fitted_state: bool = True) -> pd.DataFrame:
+                     fitted_state: bool = True, model=None) -> pd.DataFrame:
     """Model outputs of ``estimate`` over ``record``'s inputs and time points: t and the
     record's outputs of ``axis`` (None: of each axis whose parameters the estimate has), with
     the output biases and initial state the estimate found for that record (by name; for an
     estimate of another method or record: the measured initial state and no biases). With
     ``fitted_state`` False (a record the model is validated on): always the record's measured
-    initial state and no biases."""
+    initial state and no biases. The model is that of the estimate's parameter names (extra
+    terms included: :func:`~flightid.models.axis.estimate_axis_model`) or of the model file ``model``."""
     if axis is not None:
         check_choice("axis", axis, AXES)
-    axes = [axis] if axis else [a for a, m in AXIS_MODELS.items() if all(p in estimate.parameters for p in m.parameters)]
+    models = {a: estimate_axis_model(a, estimate.parameters, model) for a in AXES}
+    axes = [axis] if axis else [a for a, m in models.items() if all(p in estimate.parameters for p in m.parameters)]
     out = {"t": record.t}
     for a in axes or ["lateral"]:  # neither axis complete: say what the lateral model lacks
-        out.update(_simulated_axis(estimate, record, AXIS_MODELS[a], fitted_state))
+        out.update(_simulated_axis(estimate, record, models[a], fitted_state))
     return pd.DataFrame(out)
 
 

@@ -246,11 +246,12 @@ def _best_entry(Z, yc, inside, n) -> tuple[int | None, float]:
     sse, r = _sse(Z, yc, inside)
     if inside:
         Q, _ = np.linalg.qr(Z[:, inside])
-        Xr = Z - Q @ (Q.T @ Z)
+        # einsum, not BLAS: its threads spin on a shared machine (as statistics.colored_sandwich)
+        Xr = Z - np.einsum("ik,kj->ij", Q, np.einsum("ik,ij->kj", Q, Z))
     else:
         Xr = Z
     den = np.einsum("ij,ij->j", Xr, Xr)
-    gain = (Xr.T @ r) ** 2 / np.where(den > 1e-10, den, np.inf)
+    gain = np.einsum("ij,i->j", Xr, r) ** 2 / np.where(den > 1e-10, den, np.inf)
     gain[inside] = -np.inf
     j = int(np.argmax(gain))
     dof = n - len(inside) - 2

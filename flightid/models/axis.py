@@ -16,8 +16,8 @@ from ..records import (LATERAL_COEFFICIENTS, LATERAL_PARAMETERS, LATERAL_REGRESS
                         LONGITUDINAL_PARAMETERS, FlightRecord)
 from . import lateral as lat
 from . import longitudinal as lon
-from .model_file import models_of
-from .terms import NO_TERMS, term_table
+from .model_file import ModelSpec, models_of
+from .terms import NO_TERMS, is_contract_column, model_from_parameters, term_table
 
 
 class AxisModel:
@@ -225,3 +225,15 @@ def axis_model(axis: str, model=None) -> type:
 #: Which output biases a fit of these models estimates, besides a list of outputs: "default" (each
 #: axis's ``default_biases``), "all", "none" (``OutputError(biases=)``, ``validate(biases=)``).
 BIAS_CHOICES = ("default", "all", "none")
+
+
+def estimate_axis_model(axis: str, parameters, model=None) -> type:
+    """The axis-model class an estimate's ``parameters`` (names) fly on: that of ``model``
+    where given, else the one their names spell (``Cn_beta**3`` is a term of Cn; an estimate
+    of the contract's linear model flies on the linear model)."""
+    if models_of(model, axis) is not None:
+        return axis_model(axis, model)
+    terms = model_from_parameters(parameters, axis)
+    if not any(not is_contract_column(t, axis) for ts in terms.values() for t in ts):
+        return AXIS_MODELS[axis]
+    return axis_model(axis, ModelSpec(axis, {c: ts for c, ts in terms.items() if ts}))

@@ -1,6 +1,8 @@
 """The contract's channel tables: the channels and their units, the lateral and longitudinal
 parameter names, the plausible magnitudes of angles and rates, and the channels each stage needs."""
 
+import re
+
 LATERAL_COEFFICIENTS = ("Cy", "Cl", "Cn")
 LATERAL_REGRESSORS = ("beta", "p", "r", "da", "dr")  # the derivative names, in table order
 LATERAL_PARAMETERS = tuple(f"{c}_{x}" for c in LATERAL_COEFFICIENTS for x in ("0",) + LATERAL_REGRESSORS)
@@ -16,6 +18,12 @@ LONGITUDINAL_OPTIONAL = {"Cm": ("alphadot",)}
 #: after their coefficient's model terms).
 KNOWN_PARAMETERS = LATERAL_PARAMETERS + tuple(
     f"{c}_{x}" for c, xs in LONGITUDINAL_MODELS.items() for x in ("0",) + xs + LONGITUDINAL_OPTIONAL.get(c, ()))
+#: The parameter of a model file's term (docs/guide.md "Model structure"): a coefficient and a
+#: product of integer powers of the term variables and their absolute values, e.g.
+#: ``Cn_beta**3``, ``Cy_beta*abs(beta)``. Only its spelling is checked here; the term itself
+#: when a model is built from it (:mod:`flightid.models.terms`).
+_FACTOR = r"(?:(?:beta|p|r|da|dr|alpha|q|de)|abs\((?:beta|p|r|da|dr|alpha|q|de)\))(?:\*\*[1-4])?"
+TERM_PARAMETER = re.compile(rf"^(?:Cy|Cl|Cn|CL|CD|Cm)_{_FACTOR}(?:\*{_FACTOR})*$")
 
 #: Every channel the contract knows, with its unit.
 CHANNELS = {

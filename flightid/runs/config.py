@@ -325,8 +325,6 @@ def _simulation(e: dict, where: str) -> dict:
         if not isinstance(nl, dict) or not all(isinstance(v, (int, float)) and not isinstance(v, bool)
                                                for v in nl.values()):
             raise FlightIDError(f"{where}: nonlinear must be a table of cubic terms, e.g. {{Cn_beta3 = 2.0}}")
-        if f["model"] != "lateral":
-            raise FlightIDError(f"{where}: nonlinear terms are for the 3-DOF model (model = \"lateral\")")
         f["nonlinear"] = {k: float(v) for k, v in sorted(nl.items())} or None
     return f
 
@@ -624,6 +622,8 @@ def read_method(e, base: Path = Path("."), where: str = "") -> MethodSpec:
             if not p.exists():
                 raise FlightIDError(f"start-value file not found: {p}")
             options["start"] = str(p)
+        if isinstance(options.get("model"), str):  # a model file, relative to the run file
+            options["model"] = str(_resolve(base, options["model"]))
         construct(cls, MethodSpec(method, "", options).options_for(0), method, check=True)  # the one check
     except FlightIDError as exc:
         raise FlightIDError(f"{prefix}{exc}") from None

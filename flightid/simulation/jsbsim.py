@@ -32,6 +32,7 @@ from ..records import FlightRecord
 from ..units import FT
 from .jsbsim_fdm import new_fdm, trim_level_flight, trim_state
 from .jsbsim_gusts import WIND_PROPERTIES, record_gust_truth, start_turbulence
+from .jsbsim_nonlinear import nonlinear_aircraft
 from .jsbsim_model import (LBF, MODEL, PSF, SLUG, SLUG_FT3, TRUTH_SPREAD_TOLERANCE, aircraft_constants, aircraft_root,
                            engines, model_file, surface_limits, truth_along, truth_derivatives)
 from .turbulence import parse_turbulence
@@ -116,7 +117,8 @@ def _excursion(data: pd.DataFrame, trim: dict) -> dict:
 def simulate_jsbsim(manoeuvre: Manoeuvre, speed_kts: float = 160.0, altitude_ft: float = 16000.0,
                     rate_hz: float = 25.0, integration_hz: float = 120.0, duration: float | None = None,
                     noise_pct: float | None = None, seed: int = 0, turbulence=None,
-                    turbulence_scale: float | None = None, turbulence_seed: int | None = None) -> FlightRecord:
+                    turbulence_scale: float | None = None, turbulence_seed: int | None = None,
+                    nonlinear: dict | None = None) -> FlightRecord:
     """Fly ``manoeuvre`` (deflections about trim) in the JSBSim ATTAS from level trim at
     ``speed_kts`` equivalent airspeed (EAS, knots) and ``altitude_ft``; return a record of
     every contract channel at ``rate_hz`` (accelerations at the CG).
@@ -137,13 +139,30 @@ def simulate_jsbsim(manoeuvre: Manoeuvre, speed_kts: float = 160.0, altitude_ft:
     through JSBSim's gust properties. The air data, forces and accelerations are air-relative
     as JSBSim computes them, the rates, attitude and position inertial; the gust history is
     the sidecar's ``truth_gusts``.
+
+    ``nonlinear`` ({"Cn_beta3": K}, as the 3-DOF model's option) adds known cubic terms to the
+    lateral coefficients (:mod:`.jsbsim_nonlinear`); they are the sidecar's ``truth_nonlinear``.
     """
+    if nonlinear:
+        with nonlinear_aircraft(nonlinear) as folder:
+            record = _simulate(manoeuvre, speed_kts, altitude_ft, rate_hz, integration_hz, duration, noise_pct, seed,
+                               turbulence, turbulence_scale, turbulence_seed, folder)
+        record.meta["truth_nonlinear"] = {k: float(v) for k, v in nonlinear.items()}
+        record.meta["source"] += ", with cubic terms " + ", ".join(f"{k} = {v:g}" for k, v in nonlinear.items())
+        return record
+    return _simulate(manoeuvre, speed_kts, altitude_ft, rate_hz, integration_hz, duration, noise_pct, seed,
+                     turbulence, turbulence_scale, turbulence_seed)
+
+
+def _simulate(manoeuvre, speed_kts, altitude_ft, rate_hz, integration_hz, duration, noise_pct, seed, turbulence,
+              turbulence_scale, turbulence_seed, aircraft=None) -> FlightRecord:
+    """:func:`simulate_jsbsim` in the aircraft folder ``aircraft`` (None: the package's ATTAS)."""
     speed_kts, altitude_ft = float(speed_kts), float(altitude_ft)
     duration = float(manoeuvre.duration if duration is None else duration)
     sub, n_out = _checked_steps(speed_kts, altitude_ft, rate_hz, integration_hz, duration)
     turb = parse_turbulence(turbulence, altitude_ft, turbulence_scale,
                             seed if turbulence_seed is None else turbulence_seed)
-    fdm = new_fdm(1.0 / (rate_hz * sub), [])
+    fdm = new_fdm(1.0 / (rate_hz * sub), [], aircraft)
     trim_level_flight(fdm, speed_kts, altitude_ft)
     trim = trim_state(fdm)
     gust_ned = start_turbulence(fdm, turb, trim["V"], 1.0 / (rate_hz * sub), (n_out - 1) * sub)

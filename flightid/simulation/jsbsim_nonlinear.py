@@ -1,0 +1,53 @@
+"""The JSBSim ATTAS with known cubic terms in its lateral coefficients: a truth for structure
+determination (``simulate_jsbsim(nonlinear={"Cn_beta3": K})``, as the 3-DOF model's option).
+
+Each term ``C_x3 = K`` adds ``K x^3`` to the coefficient's function ``aero/attas/C`` (x the
+sideslip ``aero/beta-rad``, the normalised rates ``aero/attas/p-norm``, ``aero/attas/r-norm``
+or the surfaces ``fcs/da-rad``, ``fcs/dr-rad``) in a copy of the aircraft folder that lives
+for one flight; the package's own ATTAS is never changed.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import shutil
+import tempfile
+from pathlib import Path
+
+from ..errors import FlightIDError
+from .jsbsim_model import MODEL, aircraft_root
+from .lateral import cubic_matrix
+
+#: The JSBSim property of each lateral regressor.
+PROPERTIES = {"beta": "aero/beta-rad", "p": "aero/attas/p-norm", "r": "aero/attas/r-norm", "da": "fcs/da-rad",
+              "dr": "fcs/dr-rad"}
+
+
+def nonlinear_xml(text: str, nonlinear: dict) -> str:
+    """The aircraft XML ``text`` with the cubic terms ``nonlinear`` ({"Cn_beta3": K}) added to
+    the sums of its lateral coefficient functions."""
+    cubic_matrix(nonlinear)  # the names checked: one-line errors as the 3-DOF model gives them
+    for name, k in nonlinear.items():
+        coef, x = name.split("_", 1)
+        prop = PROPERTIES[x[:-1]]
+        head = f'<function name="aero/attas/{coef}">'
+        start = text.find(head)
+        end = text.find("</sum>", start)
+        if start < 0 or end < 0:
+            raise FlightIDError(f"the JSBSim ATTAS has no sum for {coef} to add {name} to")
+        term = (f"  <product> <value> {float(k)!r} </value> <property>{prop}</property> "
+                f"<property>{prop}</property> <property>{prop}</property> </product>\n    ")
+        text = text[:end] + term + text[end:]
+    return text
+
+
+@contextlib.contextmanager
+def nonlinear_aircraft(nonlinear: dict):
+    """A temporary copy of the ATTAS aircraft folder with the cubic terms added (its path)."""
+    source = aircraft_root() / MODEL
+    with tempfile.TemporaryDirectory(prefix="flightid-attas-") as tmp:
+        folder = Path(tmp) / MODEL
+        shutil.copytree(source, folder)
+        xml = folder / f"{MODEL}.xml"
+        xml.write_text(nonlinear_xml(xml.read_text(), nonlinear))
+        yield folder

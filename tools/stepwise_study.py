@@ -1,0 +1,170 @@
+"""Stepwise regression on fAttasAilRud1 and on simulated records with a known cubic term.
+
+    python tools/stepwise_study.py -o OUT [--seeds 10] [--smoke]
+
+1. fAttasAilRud1 (aileron and rudder parts, reconstructed as tools/configs/attas_ailrud1.toml):
+   stepwise regression over the lateral pool (``flightid structure``: the steps per
+   coefficient, OUT/attas/structure.md, the model file OUT/attas/model.toml); then ls, oem and
+   fem with the contract's linear model and with the chosen model: Cn_r and Cy_dr with their
+   stds, and whether the three methods agree within them.
+2. Recovery over noise seeds: case 5 (aileron then rudder) with a known cubic term
+   (Cn += K beta^3) flown in the 3-DOF model and in the JSBSim ATTAS (``nonlinear``), 1 %
+   noise; per seed whether stepwise regression finds exactly the true extra terms, and the
+   largest |refit - truth| / std over the chosen model's parameters (z) of least squares
+   (coloured-residual stds) and of output error on the chosen model; the timing of the search.
+
+Writes OUT/summary.md (the tables of docs/studies/stepwise.md). Part 1 needs
+../shared/reference/attas/ (left out, with a line saying so, where it is absent).
+``--smoke``: part 2 with two seeds of the 3-DOF model alone (that the tool runs, not a study).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import sys
+import time
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+REPO = Path(__file__).resolve().parents[1]
+
+from flightid.errors import FlightIDError
+from flightid.estimators import make_estimator
+from flightid.estimators.stepwise import structure
+from flightid.manoeuvres import preset
+from flightid.report.markdown import Table, markdown_table
+from flightid.report.structure import steps_table, write_structure
+from flightid.runs import MethodSpec, read_config, run
+from flightid.simulation import simulate
+
+LINEAR = ("beta", "p", "r", "da", "dr")
+#: the simulated truths: label -> (simulator, {cubic term: K}); the JSBSim term at two sizes,
+#: about the PSE's detection limit (a term must explain 1/N of the coefficient's variance)
+GENERATORS = {"3-DOF": ("lateral", {"Cn_beta3": -40.0}), "JSBSim": ("jsbsim", {"Cn_beta3": -60.0}),
+              "JSBSim, smaller term": ("jsbsim", {"Cn_beta3": -30.0})}
+NAMED = ("Cn_r", "Cy_dr")
+
+
+def md(frame: pd.DataFrame) -> str:
+    return markdown_table(Table(list(frame.columns), [[str(v) for v in row] for row in frame.itertuples(index=False)]))
+
+
+def attas_records(out: Path) -> list:
+    """The reconstructed aileron and rudder parts of fAttasAilRud1 (a run of ls only)."""
+    config = read_config(REPO / "tools" / "configs" / "attas_ailrud1.toml")
+    config = dataclasses.replace(config, methods=[MethodSpec("ls", "ls", {})])
+    res = run(config, output=out / "attas_run", force=True, progress=False)
+    return [r for r in res.records if r.name.startswith("ailrud1_")]
+
+
+def attas_part(out: Path) -> str:
+    """Part 1: the stepwise steps on fAttasAilRud1 and the methods with and without the chosen model."""
+    try:
+        recs = attas_records(out)
+    except FlightIDError as exc:
+        return f"## fAttasAilRud1\n\nleft out: {exc}\n"
+    result = structure(recs, "lateral")
+    write_structure(result, out / "attas", force=True)
+    parts = ["## fAttasAilRud1: the steps", f"{result.samples} samples, {len(result.pool)} candidates, "
+             f"{result.seconds:.2f} s (2 cores, shared with other helpers)."]
+    for coef, s in result.coefficients.items():
+        extra = [t for t in s.terms if t not in LINEAR]
+        parts += [f"### {coef}: kept {', '.join(extra) or 'no extra term'}", markdown_table(steps_table(s))]
+    rows = []
+    for label, model in (("linear", None), ("stepwise", result.model)):
+        for method in ("ls", "oem", "fem"):
+            t0 = time.perf_counter()
+            est = make_estimator(method, model=model, axis="lateral").fit(recs)
+            rows.append({"model": label, "method": method, "seconds": f"{time.perf_counter() - t0:.1f}",
+                         **{p: f"{est.value(p):+.4f} ({est.std(p) or float('nan'):.4f})" for p in NAMED}})
+    table = pd.DataFrame(rows)
+    parts += ["## Cn_r and Cy_dr by ls, oem, fem: linear model and stepwise model", md(table),
+              agreement(rows)]
+    return "\n\n".join(parts) + "\n"
+
+
+def agreement(rows: list[dict]) -> str:
+    """Per model and parameter: the largest pairwise difference of the methods in units of the
+    combined std sqrt(s_a^2 + s_b^2)."""
+    lines = []
+    for model in dict.fromkeys(r["model"] for r in rows):
+        for p in NAMED:
+            vals = [tuple(float(x.strip("()")) for x in r[p].split()) for r in rows if r["model"] == model]
+            z = max(abs(a[0] - b[0]) / np.hypot(a[1], b[1]) for i, a in enumerate(vals) for b in vals[i + 1:])
+            lines.append(f"- {model} model, {p}: largest difference between two methods {z:.1f} combined stds")
+    return "\n".join(lines)
+
+
+def recovery(generator: str, seeds) -> tuple[pd.DataFrame, dict]:
+    """Part 2 for one generator: per seed the extra terms found, exact or not, the refit."""
+    model, nonlinear = GENERATORS[generator]
+    true_terms = {f"{k.split('_')[0]}": f"{k.split('_')[1][:-1]}**3" for k in nonlinear}
+    rows, times = [], []
+    for seed in seeds:
+        rec = simulate(preset("case5"), model, noise_pct=1.0, seed=seed, nonlinear=nonlinear)
+        result = structure(rec, "lateral")
+        times.append(result.seconds)
+        found = {c: [t for t in s.terms if t not in LINEAR] for c, s in result.coefficients.items()}
+        exact = all(found[c] == ([true_terms[c]] if c in true_terms else []) for c in found)
+        truth = {**rec.meta["truth"], **{f"{c}_{t}": nonlinear[f"{c}_{t.split('**')[0]}3"] for c, t in true_terms.items()}}
+        z = {name: abs(p["value"] - truth[name]) / p["std"] for s in result.coefficients.values()
+             for name, p in s.parameters.items() if name in truth and p["std"]}
+        oem = make_estimator("oem", model=result.model, axis="lateral").fit(rec)
+        zo = {n: abs(oem.value(n) - truth[n]) / oem.std(n) for n in oem.parameters if n in truth and oem.std(n)}
+        worst, worst_oem = max(z, key=z.get), max(zo, key=zo.get)
+        rows.append({"generator": generator, "seed": seed,
+                     "extra terms found": "; ".join(f"{c}: {', '.join(t)}" for c, t in found.items() if t) or "none",
+                     "exactly the true ones": exact, "ls: largest z": f"{z[worst]:.2f} ({worst})",
+                     "ls within 3 std": z[worst] <= 3.0, "oem: largest z": f"{zo[worst_oem]:.2f} ({worst_oem})",
+                     "oem within 3 std": zo[worst_oem] <= 3.0})
+    return pd.DataFrame(rows), {"mean_s": float(np.mean(times)), "max_s": float(np.max(times))}
+
+
+def speed_check() -> str:
+    """The search on a 50-term pool of 3000 samples (a synthetic regression), timed."""
+    from flightid.estimators.stepwise import search
+
+    rng = np.random.default_rng(0)
+    A = rng.standard_normal((3000, 50))
+    y = A[:, :6] @ np.linspace(1, 2, 6) + 0.5 * A[:, 6] * A[:, 7] + 0.1 * rng.standard_normal(3000)
+    t0 = time.perf_counter()
+    steps = search(A, y, [f"x{i}" for i in range(50)], 4.0, 4.0)
+    return (f"50-term pool, 3000 samples: {len(steps) - 1} steps in {time.perf_counter() - t0:.3f} s "
+            "(2 cores, shared with other helpers)")
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("-o", "--output", required=True, help="output folder")
+    ap.add_argument("--seeds", type=int, default=10, help="noise seeds per generator (default 10)")
+    ap.add_argument("--smoke", action="store_true", help="two seeds of the 3-DOF model alone: that it runs")
+    args = ap.parse_args(argv)
+    warnings.simplefilter("ignore")
+    out = Path(args.output)
+    out.mkdir(parents=True, exist_ok=True)
+    gens = ["3-DOF"] if args.smoke else list(GENERATORS)
+    seeds = range(1, 3) if args.smoke else range(1, args.seeds + 1)
+    parts = ["## Recovery of a known cubic term over noise seeds (case 5, 1 % noise)"]
+    for g in gens:
+        table, t = recovery(g, seeds)
+        rate = int(table["exactly the true ones"].sum())
+        within, within_oem = int(table["ls within 3 std"].sum()), int(table["oem within 3 std"].sum())
+        parts += [f"### {g}: {GENERATORS[g][1]}", md(table),
+                  f"{g}: exactly the true terms in {rate} of {len(table)} seeds; every refit derivative within "
+                  f"3 std in {within} of {len(table)} (ls on the chosen model), {within_oem} of {len(table)} (oem on "
+                  f"it); search {t['mean_s']:.2f} s mean, {t['max_s']:.2f} s max"]
+    parts.append(speed_check())
+    if not args.smoke:
+        parts.insert(0, attas_part(out))
+    text = "\n\n".join(parts) + "\n"
+    (out / "summary.md").write_text(text)
+    print(text)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
