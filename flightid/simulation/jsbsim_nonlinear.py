@@ -4,7 +4,7 @@ determination (``simulate_jsbsim(nonlinear={"Cn_beta3": K})``, as the 3-DOF mode
 Each term ``C_x3 = K`` adds ``K x^3`` to the coefficient's function ``aero/attas/C`` (x the
 sideslip ``aero/beta-rad``, the normalised rates ``aero/attas/p-norm``, ``aero/attas/r-norm``
 or the surfaces ``fcs/da-rad``, ``fcs/dr-rad``) in a copy of the aircraft folder that lives
-for one flight; the package's own ATTAS is never changed.
+for one flight; the package's own ATTAS (or the model flown) is never changed.
 """
 
 from __future__ import annotations
@@ -15,7 +15,7 @@ import tempfile
 from pathlib import Path
 
 from ..errors import FlightIDError
-from .jsbsim_model import MODEL, aircraft_root
+from .jsbsim_model import model_file
 from .lateral import cubic_matrix
 
 #: The JSBSim property of each lateral regressor.
@@ -42,12 +42,13 @@ def nonlinear_xml(text: str, nonlinear: dict) -> str:
 
 
 @contextlib.contextmanager
-def nonlinear_aircraft(nonlinear: dict):
-    """A temporary copy of the ATTAS aircraft folder with the cubic terms added (its path)."""
-    source = aircraft_root() / MODEL
+def nonlinear_aircraft(nonlinear: dict, model=None):
+    """A temporary copy of the aircraft folder (``model`` as :func:`.jsbsim_model.model_file`
+    takes it; None: the package's ATTAS) with the cubic terms added: its path."""
+    source = model_file(model).parent
     with tempfile.TemporaryDirectory(prefix="flightid-attas-") as tmp:
-        folder = Path(tmp) / MODEL
+        folder = Path(tmp) / source.name
         shutil.copytree(source, folder)
-        xml = folder / f"{MODEL}.xml"
+        xml = folder / f"{source.name}.xml"
         xml.write_text(nonlinear_xml(xml.read_text(), nonlinear))
         yield folder
