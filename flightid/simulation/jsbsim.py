@@ -154,7 +154,8 @@ def simulate_jsbsim(manoeuvre: Manoeuvre, speed_kts: float = 160.0, altitude_ft:
             record = simulate_jsbsim(manoeuvre, speed_kts, altitude_ft, rate_hz, integration_hz, duration, noise_pct,
                                      seed, turbulence, turbulence_scale, turbulence_seed, folder)
         record.meta["truth_nonlinear"] = {k: float(v) for k, v in nonlinear.items()}
-        record.meta["source"] += ", with cubic terms " + ", ".join(f"{k} = {v:g}" for k, v in nonlinear.items())
+        source = record.meta["source"].replace(f" ({folder})", "" if model is None else f" ({model})")
+        record.meta["source"] = source + ", with cubic terms " + ", ".join(f"{k} = {v:g}" for k, v in nonlinear.items())
         return record
     speed_kts, altitude_ft = float(speed_kts), float(altitude_ft)
     duration = float(manoeuvre.duration if duration is None else duration)
