@@ -199,82 +199,79 @@ def search(A: np.ndarray, y: np.ndarray, names: list[str], f_in: float, f_out: f
            max_steps: int = 100) -> list[Step]:
     """Forward selection and backward elimination by partial F on the candidate columns ``A``
     (an intercept always in the model; ``keep`` column indices held in): the steps, the first
-    being the start model."""
+    being the start model. All on the correlation matrix of the centred candidates and their
+    correlations with y, computed once: a step costs nothing that grows with the samples."""
     n = len(y)
     Z = A - A.mean(axis=0)
     Z = Z / np.sqrt(np.einsum("ij,ij->j", Z, Z))
     yc = y - y.mean()
-    sst = float(yc @ yc)
+    gram = _Gram(np.einsum("ij,ik->jk", Z, Z), np.einsum("ij,i->j", Z, yc), float(yc @ yc), n)
     inside = list(keep)
-    steps = [_step("start", ", ".join(names[j] for j in keep), np.nan, inside, Z, yc, sst, names)]
+    steps = [gram.step("start", ", ".join(names[j] for j in keep), np.nan, inside, names)]
     seen = {frozenset(inside)}
     for _ in range(max_steps):
-        j, F = _best_entry(Z, yc, inside, n)
+        j, F = gram.best_entry(inside)
         if j is None or F < f_in or frozenset(inside + [j]) in seen:
             break  # nothing enters, or the search would cycle back to a model it has had
         inside.append(j)
         seen.add(frozenset(inside))
-        steps.append(_step("enter", names[j], F, inside, Z, yc, sst, names))
-        k, F = _worst_member(Z, yc, inside, n, keep)
+        steps.append(gram.step("enter", names[j], F, inside, names))
+        k, F = gram.worst_member(inside, keep)
         if k is not None and F < f_out:
             inside.remove(k)
             seen.add(frozenset(inside))
-            steps.append(_step("leave", names[k], F, inside, Z, yc, sst, names))
+            steps.append(gram.step("leave", names[k], F, inside, names))
     return steps
 
 
-def _sse(Z, yc, inside) -> tuple[float, np.ndarray]:
-    """Residual sum of squares of the model ``inside`` and its residual."""
-    if not inside:
-        return float(yc @ yc), yc
-    b, *_ = np.linalg.lstsq(Z[:, inside], yc, rcond=None)
-    r = yc - Z[:, inside] @ b
-    return float(r @ r), r
+class _Gram:
+    """The least-squares fits of subsets of standardised candidates from their correlation
+    matrix ``G``, their correlations ``c`` with the centred y and its sum of squares ``sst``."""
 
+    def __init__(self, G, c, sst, n):
+        self.G, self.c, self.sst, self.n = G, c, sst, n
 
-def _step(action, term, F, inside, Z, yc, sst, names) -> Step:
-    n = len(yc)
-    sse, _ = _sse(Z, yc, inside)
-    p = len(inside) + 1
-    return Step(action, term, float(F), 1.0 - sse / sst if sst > 0 else float("nan"),
-                sse / n + (sst / n) * p / n, tuple(names[j] for j in inside))
+    def fit(self, inside) -> tuple[np.ndarray, np.ndarray, float]:
+        """(coefficients, inverse of the subset's G, SSE) of the model ``inside``."""
+        if not inside:
+            return np.zeros(0), np.zeros((0, 0)), self.sst
+        P = np.linalg.pinv(self.G[np.ix_(inside, inside)])
+        b = P @ self.c[inside]
+        return b, P, max(self.sst - float(self.c[inside] @ b), 1e-300 * self.sst)
 
+    def step(self, action, term, F, inside, names) -> Step:
+        sse = self.fit(inside)[2]
+        p, n = len(inside) + 1, self.n
+        return Step(action, term, float(F), 1.0 - sse / self.sst if self.sst > 0 else float("nan"),
+                    sse / n + (self.sst / n) * p / n, tuple(names[j] for j in inside))
 
-def _best_entry(Z, yc, inside, n) -> tuple[int | None, float]:
-    """The candidate of largest partial F to enter, and its F (all candidates at once: each
-    orthogonalised against the model, its reduction of the SSE is (r'x)^2 / x'x)."""
-    sse, r = _sse(Z, yc, inside)
-    if inside:
-        Q, _ = np.linalg.qr(Z[:, inside])
-        # einsum, not BLAS: its threads spin on a shared machine (as statistics.colored_sandwich)
-        Xr = Z - np.einsum("ik,kj->ij", Q, np.einsum("ik,ij->kj", Q, Z))
-    else:
-        Xr = Z
-    den = np.einsum("ij,ij->j", Xr, Xr)
-    gain = np.einsum("ij,i->j", Xr, r) ** 2 / np.where(den > 1e-10, den, np.inf)
-    gain[inside] = -np.inf
-    j = int(np.argmax(gain))
-    dof = n - len(inside) - 2
-    if not np.isfinite(gain[j]) or gain[j] <= 0 or dof <= 0:
-        return None, 0.0
-    return j, float(gain[j] / max(sse - gain[j], 1e-300) * dof)
+    def best_entry(self, inside) -> tuple[int | None, float]:
+        """The candidate of largest partial F to enter, and its F: each candidate's SSE
+        reduction (c_j - G_jS b)^2 / (G_jj - G_jS G_SS^-1 G_Sj), all candidates at once."""
+        b, P, sse = self.fit(inside)
+        GjS = self.G[:, inside]
+        num = self.c - GjS @ b
+        den = np.diag(self.G) - np.einsum("js,st,jt->j", GjS, P, GjS)
+        gain = np.where(den > 1e-10, num * num / np.where(den > 1e-10, den, 1.0), -np.inf)
+        gain[inside] = -np.inf
+        j = int(np.argmax(gain))
+        dof = self.n - len(inside) - 2
+        if not np.isfinite(gain[j]) or gain[j] <= 0 or dof <= 0:
+            return None, 0.0
+        return j, float(gain[j] / max(sse - gain[j], 1e-300 * self.sst) * dof)
 
-
-def _worst_member(Z, yc, inside, n, keep) -> tuple[int | None, float]:
-    """The model term (not held in) of smallest partial F to leave, and its F: the SSE
-    increase of dropping term i is b_i^2 / [(Z'Z)^-1]_ii."""
-    free = [j for j in inside if j not in keep]
-    if not free:
-        return None, np.inf
-    A = Z[:, inside]
-    P = np.linalg.pinv(A.T @ A)
-    b = P @ (A.T @ yc)
-    r = yc - A @ b
-    s2 = float(r @ r) / max(n - len(inside) - 1, 1)
-    F = b ** 2 / np.maximum(np.diag(P), 1e-300) / max(s2, 1e-300)
-    pos = [inside.index(j) for j in free]
-    k = pos[int(np.argmin(F[pos]))]
-    return inside[k], float(F[k])
+    def worst_member(self, inside, keep) -> tuple[int | None, float]:
+        """The model term (not held in) of smallest partial F to leave, and its F: the SSE
+        increase of dropping term i is b_i^2 / [G_SS^-1]_ii."""
+        free = [j for j in inside if j not in keep]
+        if not free:
+            return None, np.inf
+        b, P, sse = self.fit(inside)
+        s2 = sse / max(self.n - len(inside) - 1, 1)
+        F = b * b / np.maximum(np.diag(P), 1e-300) / s2
+        pos = [inside.index(j) for j in free]
+        k = pos[int(np.argmin(F[pos]))]
+        return inside[k], float(F[k])
 
 
 def refit(coef: str, A: np.ndarray, y: np.ndarray, terms, ends) -> tuple[dict, dict, float, dict]:
