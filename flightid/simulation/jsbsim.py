@@ -33,7 +33,7 @@ from ..records import FlightRecord
 from ..units import FT
 from .jsbsim_fdm import new_fdm, trim_level_flight, trim_state
 from .jsbsim_gusts import WIND_PROPERTIES, record_gust_truth, start_turbulence
-from .jsbsim_nonlinear import nonlinear_aircraft
+from .jsbsim_nonlinear import with_cubic_terms
 from .jsbsim_model import (LBF, MODEL, PSF, SLUG, SLUG_FT3, TRUTH_SPREAD_TOLERANCE, aircraft_constants, aircraft_root,
                            engines, model_file, surface_limits, truth_along, truth_derivatives)
 from .turbulence import parse_turbulence
@@ -143,20 +143,13 @@ def simulate_jsbsim(manoeuvre: Manoeuvre, speed_kts: float = 160.0, altitude_ft:
 
     ``model`` flies another aircraft in the ATTAS's conventions in its place (an exported
     model: its folder, see :func:`~flightid.simulation.jsbsim_model.model_file`); its XML is
-    then the sidecar's source of constants and truth.
-
-    ``nonlinear`` ({"Cn_beta3": K}, as the 3-DOF model's option) adds known cubic terms to the
-    lateral coefficients of a copy of the aircraft (:mod:`.jsbsim_nonlinear`); they are the
-    sidecar's ``truth_nonlinear``.
+    then the sidecar's source of constants and truth. ``nonlinear`` ({"Cn_beta3": K}, as the 3-DOF
+    model's) adds cubic terms to the lateral coefficients of a copy of it (:mod:`.jsbsim_nonlinear`).
     """
     if nonlinear:
-        with nonlinear_aircraft(nonlinear, model) as folder:
-            record = simulate_jsbsim(manoeuvre, speed_kts, altitude_ft, rate_hz, integration_hz, duration, noise_pct,
-                                     seed, turbulence, turbulence_scale, turbulence_seed, folder)
-        record.meta["truth_nonlinear"] = {k: float(v) for k, v in nonlinear.items()}
-        source = record.meta["source"].replace(f" ({folder})", "" if model is None else f" ({model})")
-        record.meta["source"] = source + ", with cubic terms " + ", ".join(f"{k} = {v:g}" for k, v in nonlinear.items())
-        return record
+        return with_cubic_terms(nonlinear, model, lambda folder: simulate_jsbsim(manoeuvre, speed_kts, altitude_ft,
+                                rate_hz, integration_hz, duration, noise_pct, seed, turbulence, turbulence_scale,
+                                turbulence_seed, folder))
     speed_kts, altitude_ft = float(speed_kts), float(altitude_ft)
     duration = float(manoeuvre.duration if duration is None else duration)
     sub, n_out = _checked_steps(speed_kts, altitude_ft, rate_hz, integration_hz, duration)

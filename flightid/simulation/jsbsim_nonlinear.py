@@ -52,3 +52,14 @@ def nonlinear_aircraft(nonlinear: dict, model=None):
         xml = folder / f"{source.name}.xml"
         xml.write_text(nonlinear_xml(xml.read_text(), nonlinear))
         yield folder
+
+
+def with_cubic_terms(nonlinear: dict, model, fly):
+    """The record ``fly(folder)`` flies in a copy of ``model`` with the cubic terms, its sidecar
+    naming them (``truth_nonlinear``) and the model flown, not the temporary copy."""
+    with nonlinear_aircraft(nonlinear, model) as folder:
+        record = fly(folder)
+    record.meta["truth_nonlinear"] = {k: float(v) for k, v in nonlinear.items()}
+    source = record.meta["source"].replace(f" ({folder})", "" if model is None else f" ({model})")
+    record.meta["source"] = source + ", with cubic terms " + ", ".join(f"{k} = {v:g}" for k, v in nonlinear.items())
+    return record
