@@ -120,6 +120,10 @@ def test_cli_errors_are_one_line(tmp_path, capsys):
     assert main(["structure", f"{sim}.csv", "-o", str(tmp_path / "s")]) == 0
     assert read_model(tmp_path / "s" / "model.toml").axis == "lateral"
     assert main(["structure", f"{sim}.csv", "-o", str(tmp_path / "s")]) != 0  # exists: needs --force
+    model = str(tmp_path / "s" / "model.toml")
+    assert main(["estimate", f"{sim}.csv", "--method", "ls", "--model", model, "-o", str(tmp_path / "e.json")]) == 0
+    assert main(["validate", str(tmp_path / "e.json"), f"{sim}.csv", "--model", str(bad), "-o", str(tmp_path / "w")]) != 0
+    assert "'tan(beta)'" in capsys.readouterr().err
 
 
 def test_an_extra_term_in_the_compiled_models_is_its_product_with_a_derivative():

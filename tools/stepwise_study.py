@@ -12,6 +12,8 @@
    noise; per seed whether stepwise regression finds exactly the true extra terms, and the
    largest |refit - truth| / std over the chosen model's parameters (z) of least squares
    (coloured-residual stds) and of output error on the chosen model; the timing of the search.
+3. No term to find: the JSBSim ATTAS as it is, case 5 (lateral) and elv3211 (longitudinal),
+   the same seeds: in how many stepwise regression keeps no extra term.
 
 Writes OUT/summary.md (the tables of docs/studies/stepwise.md). Part 1 needs
 ../shared/reference/attas/ (left out, with a line saying so, where it is absent).
@@ -35,6 +37,7 @@ REPO = Path(__file__).resolve().parents[1]
 from flightid.errors import FlightIDError
 from flightid.estimators import make_estimator
 from flightid.estimators.stepwise import structure
+from flightid.models.model_file import contract_terms
 from flightid.manoeuvres import preset
 from flightid.report.markdown import Table, markdown_table
 from flightid.report.structure import steps_table, write_structure
@@ -124,6 +127,22 @@ def recovery(generator: str, seeds) -> tuple[pd.DataFrame, dict]:
     return pd.DataFrame(rows), {"mean_s": float(np.mean(times)), "max_s": float(np.max(times))}
 
 
+def invention(seeds) -> pd.DataFrame:
+    """Records with no extra term (the JSBSim ATTAS as it is, 1 % noise): per axis the seeds in
+    which stepwise regression keeps no term beyond the linear ones."""
+    rows = []
+    for axis, case in (("lateral", "case5"), ("longitudinal", "elv3211")):
+        found = []
+        for seed in seeds:
+            result = structure(simulate(preset(case), "jsbsim", noise_pct=1.0, seed=seed), axis)
+            extra = {c: [t for t in s.terms if t not in contract_terms(axis)[c]] for c, s in result.coefficients.items()}
+            found.append("; ".join(f"{c}: {', '.join(t)}" for c, t in extra.items() if t))
+        rows.append({"axis": axis, "manoeuvre": case, "seeds": len(found),
+                     "seeds with no extra term": sum(not f for f in found),
+                     "terms invented": " / ".join(f for f in found if f) or "none"})
+    return pd.DataFrame(rows)
+
+
 def speed_check() -> str:
     """The search on a 50-term pool of 3000 samples (a synthetic regression), timed."""
     from flightid.estimators.stepwise import search
@@ -159,6 +178,7 @@ def main(argv=None) -> int:
                   f"it); search {t['mean_s']:.2f} s mean, {t['max_s']:.2f} s max"]
     parts.append(speed_check())
     if not args.smoke:
+        parts += ["## No extra term to find: the JSBSim ATTAS as it is (1 % noise)", md(invention(seeds))]
         parts.insert(0, attas_part(out))
     text = "\n\n".join(parts) + "\n"
     (out / "summary.md").write_text(text)

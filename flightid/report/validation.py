@@ -103,7 +103,7 @@ def validate_cli(args) -> None:
         for f in VALIDATION_FILES:
             if (out / f).exists():
                 raise FlightIDError(f"output {out / f} exists; use --force to replace it")
-    result = validate(ests, recs, biases=args.biases)
+    result = validate(ests, recs, biases=args.biases, model=args.model)
     paths = write_validation(result, out, args.force)
     print(result.summary.to_string(index=False, float_format=lambda x: f"{x:.4f}"))
     for w in result.warnings:
