@@ -166,8 +166,8 @@ def test_refusals(records, tmp_path):
         flightid.export([truth_estimate(lat, LATERAL_PARAMETERS), truth_estimate(heavy, LONGITUDINAL_PARAMETERS)],
                         tmp_path / "b", records=[lat, heavy])
     odd = truth_estimate(lat, LATERAL_PARAMETERS)
-    odd.parameters["Cl_beta*abs(beta)"] = {"value": 0.1, "std": 0.01}
-    with pytest.raises(FlightIDError, match=r"no term for Cl_beta\*abs\(beta\)"):
+    odd.parameters["Cl_a1"] = {"value": 0.1, "std": 0.01}
+    with pytest.raises(FlightIDError, match=r"no term for Cl_a1"):
         flightid.export([odd], tmp_path / "d", records=[lat], base="ATTAS")
     with pytest.raises(FlightIDError, match="unknown base model 'F28'"):
         flightid.export([truth_estimate(lat, LATERAL_PARAMETERS)], tmp_path / "c", records=[lat], base="F28")

@@ -20,6 +20,7 @@ import numpy as np
 from ..aircraft import AircraftConstants
 from ..atmosphere import RHO0, speed_of_sound
 from ..errors import FlightIDError
+from ..models.terms import is_contract_column, parse_term
 from ..records import LATERAL_PARAMETERS, LONGITUDINAL_PARAMETERS, Estimate, FlightRecord, record_list
 from ..report.condition import record_condition
 from ..simulation.jsbsim_model import MODEL, truth_derivatives
@@ -67,7 +68,8 @@ class Point:
 class Database:
     """The points sorted along the schedule (None: one point, constant derivatives), the
     derivatives in table order, the base model's name (or None), and the aircraft the records
-    carry (constants, engines, accelerometer position)."""
+    carry (constants, engines, accelerometer position), the model-file terms beyond the linear
+    models (:func:`model_terms`)."""
 
     points: list
     schedule: tuple | None
@@ -76,6 +78,7 @@ class Database:
     aircraft: AircraftConstants
     engines: dict | None
     accel_position: tuple
+    terms: dict = field(default_factory=dict)  # a model file's terms: {coefficient: ((parameter, factors), ...)}
 
     def breakpoints(self) -> list[float]:
         if self.schedule is None:
@@ -221,9 +224,9 @@ def _finite(v) -> bool:
     return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
 
 
-def fill(point: Point, names, base: str | None) -> list[str]:
+def fill(point: Point, names, base: str | None, optional=OPTIONAL) -> list[str]:
     """Each derivative of ``names`` at ``point`` from the one estimate that determines it, else
-    from the base model (the optional terms: zero without one); returns those neither gives."""
+    from the base model (the ``optional`` terms: zero without one); returns those neither gives."""
     base_values, missing = None, []
     for name in names:
         given = [(e, e["estimate"].parameters[name]) for e in point.estimates if name in e["estimate"].parameters]
@@ -244,9 +247,10 @@ def fill(point: Point, names, base: str | None) -> list[str]:
         if base_values is not None and name in base_values:
             point.values[name], point.stds[name] = base_values[name], None
             point.sources[name] = {"source": "base", "base": base, "why": why}
-        elif name in OPTIONAL:
+        elif name in optional:
             point.values[name], point.stds[name] = 0.0, None
-            point.sources[name] = {"source": "zero", "why": f"{why}; an optional term of the model"}
+            point.sources[name] = {"source": "zero", "why": f"{why}; " + ("an optional term of the model" if name in OPTIONAL
+                                                                        else "a model-file term of another condition")}
         else:
             missing.append(f"{name} ({why})")
     return missing
@@ -268,16 +272,32 @@ def same_aircraft(records: list[FlightRecord]) -> AircraftConstants:
     return first
 
 
-def _check_terms(estimates, names) -> None:
-    """Refuse an estimate that determines a term the contract's models (the exported
-    aircraft's) do not have, e.g. one of a model file's nonlinear terms: leaving it out would
-    fly another model than the one identified."""
+#: The axis of each coefficient (a term's variables are its axis's).
+COEFFICIENT_AXIS = {**{c: "lateral" for c in ("Cy", "Cl", "Cn")}, **{c: "longitudinal" for c in ("CL", "CD", "Cm")}}
+
+
+def model_terms(estimates, names) -> dict:
+    """{coefficient: ((parameter, factors), ...)} of the model-file terms (``Cn_beta*abs(beta)``,
+    ``CL_alpha*de``) the estimates determine beyond the contract's ``names``: each a product of
+    powers and absolute values of its axis's contract variables, which JSBSim functions say.
+    Any other parameter (an internal state's) is refused, naming it: leaving it out would fly
+    another model than the one identified."""
+    out: dict = {}
     for est, label in estimates:
-        extra = [n for n, p in est.parameters.items() if n not in names and p.get("identifiable", True) is not False
-                 and _finite(p.get("value"))]
-        if extra:
-            raise FlightIDError(f"{label}: the JSBSim export writes the contract's linear models, which have no "
-                                f"term for {', '.join(extra)}")
+        for n, p in est.parameters.items():
+            if n in names or p.get("identifiable", True) is False or not _finite(p.get("value")):
+                continue
+            coef, _, x = n.partition("_")
+            try:
+                term = parse_term(x, COEFFICIENT_AXIS[coef])
+            except (KeyError, FlightIDError):
+                raise FlightIDError(f"{label}: the JSBSim export writes the contract's models and a model file's "
+                                    f"product, power and abs terms of their variables, which have no term for {n}") from None
+            if is_contract_column(term.name, COEFFICIENT_AXIS[coef]) or f"{coef}_{term.name}" != n:
+                raise FlightIDError(f"{label}: the term {n} is spelled {coef}_{term.name} (its canonical form)")
+            known = out.setdefault(coef, {})
+            known.setdefault(n, term.factors)
+    return {c: tuple(ts.items()) for c, ts in out.items()}
 
 
 def collect(estimates: list[tuple[Estimate, str]], given: dict, base: str | None) -> Database:
@@ -289,10 +309,12 @@ def collect(estimates: list[tuple[Estimate, str]], given: dict, base: str | None
     schedule = choose_schedule(points)
     names = list(LATERAL_PARAMETERS + LONGITUDINAL_PARAMETERS)
     names += [n for n in OPTIONAL if any(n in est.parameters and est.identifiable(n) for est, _ in estimates)]
-    _check_terms(estimates, names)
+    terms = model_terms(estimates, names)
+    extra = [n for ts in terms.values() for n, _ in ts]
+    names += extra
     missing = []
-    for point in points:
-        gaps = fill(point, names, base)
+    for point in points:  # a term of the model at one point, not estimated at another: zero there
+        gaps = fill(point, names, base, OPTIONAL + tuple(extra))
         if gaps:
             missing.append(f"{', '.join(gaps)} at {point.label()}")
     if missing:
@@ -301,4 +323,4 @@ def collect(estimates: list[tuple[Estimate, str]], given: dict, base: str | None
     engines = records[0].meta.get("engines")
     return Database(points, schedule, names, base, same_aircraft(records),
                     engines if isinstance(engines, dict) else None,
-                    tuple(float(x) for x in records[0].sensor_position("accel_position")))
+                    tuple(float(x) for x in records[0].sensor_position("accel_position")), terms)

@@ -183,7 +183,7 @@ def aircraft_spec(db: Database, name: str, metadata: dict) -> AircraftXML:
         engine_positions=positions, engine_inclination_deg=inclination, accel_position=db.accel_position,
         schedule=db.schedule or EAS_SCHEDULE, prefix="aero/flightid", longitudinal_models=models,
         titles=("lateral-directional derivatives (identified)", "longitudinal derivatives (identified)"),
-        about=about, notes=derivative_notes(db), value_format="{:.12g}")
+        about=about, notes=derivative_notes(db), value_format="{:.12g}", terms=db.terms)
 
 
 def derivative_notes(db: Database) -> dict:

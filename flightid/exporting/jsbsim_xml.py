@@ -23,6 +23,7 @@ The conventions written into every file (CONVENTIONS.md):
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -53,7 +54,10 @@ class AircraftXML:
     surface follows its command); ``engine_positions`` body axes, m from the CG;
     ``beta_effective_deg`` / ``cl_stall_deg``: the ATTAS's nonlinear pieces (None: linear);
     ``notes``: text added to a derivative's description (its source, its std);
-    ``value_format``: how the derivatives' values are written."""
+    ``value_format``: how the derivatives' values are written; ``terms``: a model file's terms
+    beyond the linear ones, {coefficient: ((parameter, factors), ...)} with factors
+    ((variable, power, power of its absolute value), ...) as :class:`flightid.models.terms.Term`
+    has them, each parameter's values in ``lateral`` / ``longitudinal`` like a derivative's."""
 
     name: str
     constants: AircraftConstants
@@ -78,6 +82,7 @@ class AircraftXML:
     notes: dict = field(default_factory=dict)
     flap_deg: float = 1.0
     value_format: str = "{:.6g}"
+    terms: dict = field(default_factory=dict)
 
 
 def body_to_structural(pos, cg=CG_STRUCTURAL) -> tuple:
@@ -100,6 +105,13 @@ def table1(var: str, rows, indent: str, fmt: str = "{:.6g}") -> str:
             f"{indent}  <tableData>\n{lines}\n{indent}  </tableData>\n{indent}</table>\n")
 
 
+def term_property(name: str) -> str:
+    """A parameter's name as a JSBSim property name (letters, digits, '_'): the contract's names
+    as they are, a term's spelled out: ``Cn_beta*abs(beta)`` -> ``Cn_beta_x_abs_beta``,
+    ``Cn_beta**3`` -> ``Cn_beta_pow3``, ``Cy_abs(beta)**2`` -> ``Cy_abs_beta_pow2``."""
+    return re.sub(r"abs\((\w+)\)", r"abs_\1", name).replace("**", "_pow").replace("*", "_x_")
+
+
 def derivative_functions(tables: dict, order, indent: str, schedule=EAS_SCHEDULE, about: str = "about the CG",
                          notes: dict | None = None, fmt: str = "{:.6g}") -> str:
     """aero/derivatives/<name>: each derivative's table against the schedule (one breakpoint:
@@ -116,7 +128,7 @@ def derivative_functions(tables: dict, order, indent: str, schedule=EAS_SCHEDULE
             body = table1(var, [(x, tables[x][name]) for x in points], indent + "  ", fmt)
             desc = (f"{name} (contract normalisation, {about}) against {what}; constant outside "
                     f"{points[0]:g}-{points[-1]:g}{unit and ' ' + unit}")
-        out.append(f'{indent}<function name="aero/derivatives/{name}">\n'
+        out.append(f'{indent}<function name="aero/derivatives/{term_property(name)}">\n'
                    f"{indent}  <description>{desc}{note}</description>\n" + body + f"{indent}</function>\n")
     return "".join(out)
 
@@ -130,13 +142,26 @@ def regressor_properties(a: AircraftXML) -> dict:
             "alphadot": f"{p}/alphadot-norm"}
 
 
+def _factor(prop: str, power: int, abs_power: int) -> str:
+    """One factor of a term: ``prop`` to ``power`` times its absolute value to ``abs_power``."""
+    base, out = f"<property>{prop}</property>", []
+    for p, x in ((power, base), (abs_power, f"<abs> {base} </abs>")):
+        if p:
+            out.append(x if p == 1 else f"<pow> {x} <value> {p} </value> </pow>")
+    return " ".join(out)
+
+
 def coefficient_sum(a: AircraftXML, coef: str, regressors, indent: str, increment: str = "") -> str:
-    """<prefix>/<coef> = C_0 + sum of C_x times the property of x (+ a nonlinear increment)."""
+    """<prefix>/<coef> = C_0 + sum of C_x times the property of x, + each model-file term's
+    parameter times its product of powers and absolute values (+ a nonlinear increment)."""
     props = regressor_properties(a)
     parts = [f"{indent}    <property>aero/derivatives/{coef}_0</property>\n"]
     for x in regressors:
         parts.append(f"{indent}    <product> <property>aero/derivatives/{coef}_{x}</property> "
                      f"<property>{props[x]}</property> </product>\n")
+    for name, factors in a.terms.get(coef, ()):
+        parts.append(f"{indent}    <product> <property>aero/derivatives/{term_property(name)}</property> "
+                     + " ".join(_factor(props[v], e, k) for v, e, k in factors) + " </product>\n")
     return (f'{indent}<function name="{a.prefix}/{coef}">\n'
             f"{indent}  <description>{coef}, contract normalisation (CONVENTIONS.md)</description>\n"
             f"{indent}  <sum>\n" + "".join(parts) + increment + f"{indent}  </sum>\n{indent}</function>\n")
@@ -361,8 +386,11 @@ def _normalised_rates(a: AircraftXML) -> tuple[str, str]:
 
 def _aerodynamics(a: AircraftXML) -> str:
     lateral_rates, longitudinal_rates = _normalised_rates(a)
+    terms = (lambda coefs: [n for c in coefs for n, _ in a.terms.get(c, ())])
     lateral_order = [f"{c}_{x}" for c in LATERAL_COEFFICIENTS for x in ("0",) + LATERAL_REGRESSORS]
+    lateral_order += terms(LATERAL_COEFFICIENTS)
     longitudinal_order = [f"{c}_{x}" for c, xs in a.longitudinal_models.items() for x in ("0",) + tuple(xs)]
+    longitudinal_order += terms(a.longitudinal_models)
     stall = f"      <property>{a.prefix}/CL-stall</property>\n" if a.cl_stall_deg else ""
     functions = (lambda tables, order: derivative_functions(tables, order, "  ", a.schedule, a.about, a.notes,
                                                             a.value_format))

@@ -1,0 +1,94 @@
+"""flightid export of estimates beyond the contract's linear models: a model file's terms.
+
+Truth checked against: a JSBSim ATTAS record flown with a known ``K beta |beta|`` in its Cn,
+the term written into a copy of the package's ATTAS here (not by the exporter); ls with the
+model file estimates K, the export writes it as a JSBSim function, and the exported model
+flown on the record's surfaces gives the record back, where the linear model's export of the
+same record does not.
+"""
+
+from __future__ import annotations
+
+import shutil
+
+import numpy as np
+import pytest
+
+import flightid
+from flightid.errors import FlightIDError
+from flightid.estimators import make_estimator
+from flightid.manoeuvres import preset, replay
+from flightid.records import LATERAL_PARAMETERS, Estimate
+from flightid.simulation.jsbsim import simulate_jsbsim, truth_derivatives
+from flightid.simulation.jsbsim_model import model_file
+
+#: The known term: Cn gets K beta |beta| (K of the order of Cn_beta / |beta|max: a tenth of Cn).
+K = 3.0
+CHANNELS = ("V", "alpha", "beta", "p", "q", "r", "phi", "theta", "psi", "ax", "ay", "az", "h")
+#: The sampling of the round trip: the integration rate, so the replayed surfaces are the flown ones.
+RATES = dict(rate_hz=125.0, integration_hz=125.0)
+SPEC = {"axis": "lateral", "terms": {"Cn": ["beta", "p", "r", "da", "dr", "beta*abs(beta)"]}}
+
+
+def attas_with_term(folder, k: float = K):
+    """A copy of the package's ATTAS whose Cn function adds ``k beta |beta|``."""
+    dst = folder / "ATTAS"
+    shutil.copytree(model_file(None).parent, dst)
+    xml = dst / "ATTAS.xml"
+    text = xml.read_text()
+    start = text.index('<function name="aero/attas/Cn">')
+    end = text.index("</sum>", start)
+    term = (f"  <product> <value> {k!r} </value> <property>aero/beta-rad</property> "
+            "<abs> <property>aero/beta-rad</property> </abs> </product>\n    ")
+    xml.write_text(text[:end] + term + text[end:])
+    return dst
+
+
+def _worst(record, flown) -> tuple[float, str]:
+    return max((float(np.max(np.abs(record[c] - flown[c])) / np.ptp(record[c])), c) for c in CHANNELS)
+
+
+def test_a_model_file_term_estimated_by_ls_exports_and_flies(tmp_path):
+    """K beta|beta| in the true Cn: ls with the model file finds K; the export flies the record
+    within 1 % of every channel's excursion (measured: 0.03 %), the linear model's export of
+    the same record misses by over 1 % (measured: 7 %, theta)."""
+    rec = simulate_jsbsim(preset("case5"), 160.0, model=attas_with_term(tmp_path), **RATES)
+    with pytest.warns(Warning, match="highly correlated"):
+        est = make_estimator("ls", model=SPEC).fit(rec)
+    assert est.parameters["Cn_beta*abs(beta)"]["value"] == pytest.approx(K, rel=1e-3)
+    worst = {}
+    for label, e in (("terms", est), ("linear", make_estimator("ls").fit(rec))):
+        model = flightid.export([e], tmp_path / label, records=[rec], base="ATTAS")
+        flown = simulate_jsbsim(replay(rec), 160.0, model=model.root, **RATES)
+        worst[label] = _worst(rec, flown)[0]
+    assert worst["terms"] < 0.01 and worst["linear"] > 0.01 > 10 * worst["terms"], worst
+    text = (tmp_path / "terms" / "aircraft" / model.name / f"{model.name}.xml").read_text()
+    assert ('<property>aero/derivatives/Cn_beta_x_abs_beta</property> <property>aero/beta-rad</property> '
+            '<abs> <property>aero/beta-rad</property> </abs>') in text
+
+
+def test_powers_and_products_are_written_as_jsbsim_functions(tmp_path):
+    """Each factor as <pow>/<abs> of the contract's regressor properties; a term of one
+    condition is zero at another that does not have it; a state's parameter is refused."""
+    recs = [simulate_jsbsim(preset("case1"), kts, duration=1.0) for kts in (160.0, 200.0)]
+    ests = [Estimate("truth", {k: {"value": v, "std": 0.001} for k, v in truth_derivatives(kts).items()}, r.name)
+            for r, kts in zip(recs, (160.0, 200.0))]
+    ests[0].parameters["Cl_abs(beta)**2*p"] = {"value": 0.5, "std": 0.1}
+    ests[0].parameters["Cy_beta**3"] = {"value": -2.0, "std": 0.1}
+    model = flightid.export(ests, tmp_path / "m", records=recs, base="ATTAS")
+    text = model.xml.read_text()
+    assert ("<property>aero/derivatives/Cl_abs_beta_pow2_x_p</property> <pow> <abs> <property>aero/beta-rad"
+            "</property> </abs> <value> 2 </value> </pow> <property>aero/flightid/p-norm</property>") in text
+    assert "<pow> <property>aero/beta-rad</property> <value> 3 </value> </pow>" in text
+    (slow, fast) = model.metadata["conditions"]
+    assert slow["derivatives"]["Cy_beta**3"]["value"] == -2.0
+    assert fast["derivatives"]["Cy_beta**3"]["value"] == 0.0 and fast["derivatives"]["Cy_beta**3"]["source"] == "zero"
+    odd = ests[1]
+    odd.parameters["x_tau1"] = {"value": 0.1, "std": 0.01}
+    with pytest.raises(FlightIDError, match="no term for x_tau1"):
+        flightid.export([odd], tmp_path / "d", records=[recs[1]], base="ATTAS")
+    odd.parameters = {k: v for k, v in odd.parameters.items() if k != "x_tau1"}
+    odd.parameters["Cl_p*abs(beta)**2"] = {"value": 0.5, "std": 0.1}
+    with pytest.raises(FlightIDError, match=r"is spelled Cl_abs\(beta\)\*\*2\*p"):
+        flightid.export([odd], tmp_path / "e", records=[recs[1]], base="ATTAS")
+    assert set(LATERAL_PARAMETERS) <= set(slow["derivatives"])
