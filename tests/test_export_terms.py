@@ -20,6 +20,7 @@ from flightid.estimators import make_estimator
 from flightid.manoeuvres import preset, replay
 from flightid.records import LATERAL_PARAMETERS, Estimate
 from flightid.simulation.jsbsim import simulate_jsbsim, truth_derivatives
+from flightid.simulation.jsbsim_fdm import new_fdm, trim_level_flight
 from flightid.simulation.jsbsim_model import model_file
 
 #: The known term: Cn gets K beta |beta| (K of the order of Cn_beta / |beta|max: a tenth of Cn).
@@ -92,3 +93,34 @@ def test_powers_and_products_are_written_as_jsbsim_functions(tmp_path):
     with pytest.raises(FlightIDError, match=r"is spelled Cl_abs\(beta\)\*\*2\*p"):
         flightid.export([odd], tmp_path / "e", records=[recs[1]], base="ATTAS")
     assert set(LATERAL_PARAMETERS) <= set(slow["derivatives"])
+
+
+def _grid_estimate(record, kts: float, alt: float) -> Estimate:
+    """The ATTAS truth at ``kts``, scaled by an altitude factor: a truth that varies along
+    both EAS and altitude (the ATTAS's own tables are against EAS alone)."""
+    scale = 1.0 + alt / 100000.0
+    return Estimate("truth", {k: {"value": v * scale, "std": 0.001} for k, v in truth_derivatives(kts).items()},
+                    record.name)
+
+
+def test_conditions_on_an_eas_altitude_grid_become_2d_tables(tmp_path):
+    """160 and 200 kn at 10,000 and 20,000 ft: 2-D tables (rows EAS, columns altitude) that
+    JSBSim trimmed at 180 kn, 15,000 ft interpolates bilinearly; three of the four corners are
+    a one-line error naming the missing one."""
+    grid = [(kts, alt) for kts in (160.0, 200.0) for alt in (10000.0, 20000.0)]
+    recs = [simulate_jsbsim(preset("case1"), kts, altitude_ft=alt, duration=1.0) for kts, alt in grid]
+    ests = [_grid_estimate(r, kts, alt) for r, (kts, alt) in zip(recs, grid)]
+    model = flightid.export(ests, tmp_path / "m", records=recs)
+    sched = model.metadata["schedule"]
+    assert (sched["property"], sched["column_property"]) == ("velocities/ve-kts", "position/h-sl-ft")
+    assert sched["breakpoints"] == [160.0, 200.0] and sched["column_breakpoints"] == [10000.0, 20000.0]
+    fdm = new_fdm(1.0 / 125.0, [], model.xml.parent)
+    trim_level_flight(fdm, 180.0, 15000.0)
+    mid = {k: 0.5 * (truth_derivatives(160.0)[k] + truth_derivatives(200.0)[k]) * 1.15 for k in truth_derivatives(180.0)}
+    for k, v in mid.items():
+        assert fdm[f"aero/derivatives/{k}"] == pytest.approx(v, rel=1e-6, abs=1e-9), k
+    assert truth_derivatives(180.0, 15000.0, model.root) == pytest.approx(mid, rel=1e-9, abs=1e-12)
+    flown = simulate_jsbsim(preset("case1"), 180.0, altitude_ft=15000.0, duration=1.0, model=model.root)
+    assert flown.meta["truth_at_trim"] == pytest.approx(mid, rel=1e-9, abs=1e-12)
+    with pytest.raises(FlightIDError, match=r"no estimate at 200.0 kn EAS at 20000 ft \(add those points"):
+        flightid.export(ests[:3], tmp_path / "n", records=recs[:3])

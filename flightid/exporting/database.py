@@ -1,7 +1,8 @@
 """The aerodynamic database of an export: estimates grouped by the flight condition their
 records flew, every derivative of both axes at each condition from the estimates or, where
 an estimate marks it not identifiable or does not estimate it, from a named base model, and
-the schedule (equivalent airspeed, else Mach number) the conditions differ in.
+the schedule (equivalent airspeed, else Mach number; both equivalent airspeed and altitude
+where the conditions form a grid of them) the conditions differ in.
 
 Estimates at one condition (a lateral and a longitudinal one, say) combine into one set of
 derivatives; two estimates at one condition that both determine a derivative are refused (the
@@ -25,7 +26,7 @@ from ..records import LATERAL_PARAMETERS, LONGITUDINAL_PARAMETERS, Estimate, Fli
 from ..report.condition import record_condition
 from ..simulation.jsbsim_model import MODEL, truth_derivatives
 from ..units import FT, KT
-from .jsbsim_xml import EAS_SCHEDULE, MACH_SCHEDULE
+from .jsbsim_xml import ALTITUDE_SCHEDULE, EAS_SCHEDULE, MACH_SCHEDULE
 
 #: The optional term of the Cm model (CONVENTIONS.md): zero where an estimate does not have it.
 OPTIONAL = ("Cm_alphadot",)
@@ -53,6 +54,7 @@ class Point:
     values: dict = field(default_factory=dict)
     stds: dict = field(default_factory=dict)
     sources: dict = field(default_factory=dict)
+    cell: tuple | None = None  # (EAS, altitude) breakpoints of a 2-D schedule
 
     def label(self) -> str:
         c = self.condition
@@ -79,10 +81,14 @@ class Database:
     engines: dict | None
     accel_position: tuple
     terms: dict = field(default_factory=dict)  # a model file's terms: {coefficient: ((parameter, factors), ...)}
+    column: tuple | None = None  # the column schedule of 2-D tables (altitude)
 
-    def breakpoints(self) -> list[float]:
+    def breakpoints(self) -> list:
+        """Each point's breakpoint: its EAS or Mach (a 2-D schedule: its (EAS, altitude) cell)."""
         if self.schedule is None:
             return [0.0]
+        if self.column is not None:
+            return [p.cell for p in self.points]
         key = "eas_kts" if self.schedule == EAS_SCHEDULE else "mach"
         return [float(p.condition[key]) for p in self.points]
 
@@ -172,21 +178,73 @@ def group_points(items: list[tuple[Estimate, str, list]]) -> list[Point]:
     return points
 
 
-def choose_schedule(points: list[Point]) -> tuple | None:
-    """EAS where the points differ in it, else Mach; None for one point. The points are sorted
-    along it; conditions it cannot tell apart are a one-line error."""
+def choose_schedule(points: list[Point]) -> tuple:
+    """(row schedule, column schedule) of the points, sorted along it: one point, (None, None);
+    EAS where every point has its own (the altitudes then not tabulated: the ATTAS's tables are
+    against EAS alone); EAS rows and altitude columns where the points' EAS and altitudes form
+    a full grid, one point per cell (each point's ``cell``: its row and column level), and a
+    one-line error naming the missing cells where they differ in both but do not; else Mach
+    (one EAS, other altitudes). Conditions none of these tells apart are a one-line error."""
     if len(points) == 1:
-        return None
-    for schedule, key, tol in ((EAS_SCHEDULE, "eas_kts", SAME_EAS_KTS), (MACH_SCHEDULE, "mach", SAME_MACH)):
-        vals = [p.condition.get(key) for p in points]
-        if None in vals:
-            continue
-        ordered = sorted(vals)
-        if all(b - a > tol for a, b in zip(ordered, ordered[1:])):
-            points.sort(key=lambda p: p.condition[key])
-            return schedule
+        return None, None
+    if _distinct(points, "eas_kts", SAME_EAS_KTS):
+        points.sort(key=lambda p: p.condition["eas_kts"])
+        return EAS_SCHEDULE, None
+    if grid_cells(points):
+        points.sort(key=lambda p: p.cell)
+        return EAS_SCHEDULE, ALTITUDE_SCHEDULE
+    if _distinct(points, "mach", SAME_MACH):
+        points.sort(key=lambda p: p.condition["mach"])
+        return MACH_SCHEDULE, None
     raise FlightIDError("the estimates' flight conditions (" + "; ".join(p.label() for p in points) + ") differ "
                         "but not in equivalent airspeed or Mach number alone: export one of them at a time")
+
+
+def _distinct(points: list[Point], key: str, tol: float) -> bool:
+    vals = [p.condition.get(key) for p in points]
+    ordered = sorted(v for v in vals if v is not None)
+    return len(ordered) == len(vals) and all(b - a > tol for a, b in zip(ordered, ordered[1:]))
+
+
+def _levels(values: list[float], tol: float) -> tuple[list[float], list[int]]:
+    """Values within ``tol`` of their sorted neighbour as one level: the levels' means and
+    each value's level."""
+    order = sorted(range(len(values)), key=lambda k: values[k])
+    groups: list[list[float]] = []
+    index = [0] * len(values)
+    for k in order:
+        if not groups or values[k] - groups[-1][-1] > tol:
+            groups.append([])
+        groups[-1].append(values[k])
+        index[k] = len(groups) - 1
+    return [float(np.mean(g)) for g in groups], index
+
+
+def grid_cells(points: list[Point]) -> bool:
+    """Whether the points differ in both EAS and altitude and fill the grid of their levels
+    (each point's ``cell`` set to its (EAS, altitude) levels); differing in both without
+    filling it is a one-line error naming the missing cells."""
+    eas = [p.condition.get("eas_kts") for p in points]
+    alt = [p.condition.get("altitude_ft") for p in points]
+    if None in eas or None in alt:
+        return False
+    (rows, ri), (cols, ci) = _levels(eas, SAME_EAS_KTS), _levels(alt, SAME_ALTITUDE_FT)
+    if len(rows) < 2 or len(cols) < 2:
+        return False
+    cells = {}
+    for p, r, c in zip(points, ri, ci):
+        if (r, c) in cells:
+            raise FlightIDError(f"the flight conditions {cells[(r, c)].label()} and {p.label()} are one cell of the "
+                                f"EAS-altitude grid: export one of them at a time")
+        cells[(r, c)] = p
+        p.cell = (rows[r], cols[c])
+    missing = [f"{rows[r]:.1f} kn EAS at {cols[c]:.0f} ft" for r in range(len(rows)) for c in range(len(cols))
+               if (r, c) not in cells]
+    if missing:
+        raise FlightIDError(f"the estimates' flight conditions differ in EAS and altitude, and a 2-D table needs every "
+                            f"EAS at every altitude: no estimate at {', '.join(missing)} (add those points, or "
+                            "export one altitude or one EAS at a time)")
+    return True
 
 
 def base_derivatives(base: str | None, condition: dict) -> dict | None:
@@ -306,7 +364,7 @@ def collect(estimates: list[tuple[Estimate, str]], given: dict, base: str | None
     gaps from ``base``."""
     items = [(est, label, records_of(est, label, given)) for est, label in estimates]
     points = group_points(items)
-    schedule = choose_schedule(points)
+    schedule, column = choose_schedule(points)
     names = list(LATERAL_PARAMETERS + LONGITUDINAL_PARAMETERS)
     names += [n for n in OPTIONAL if any(n in est.parameters and est.identifiable(n) for est, _ in estimates)]
     terms = model_terms(estimates, names)
@@ -323,4 +381,4 @@ def collect(estimates: list[tuple[Estimate, str]], given: dict, base: str | None
     engines = records[0].meta.get("engines")
     return Database(points, schedule, names, base, same_aircraft(records),
                     engines if isinstance(engines, dict) else None,
-                    tuple(float(x) for x in records[0].sensor_position("accel_position")), terms)
+                    tuple(float(x) for x in records[0].sensor_position("accel_position")), terms, column)

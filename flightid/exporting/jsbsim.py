@@ -183,7 +183,7 @@ def aircraft_spec(db: Database, name: str, metadata: dict) -> AircraftXML:
         engine_positions=positions, engine_inclination_deg=inclination, accel_position=db.accel_position,
         schedule=db.schedule or EAS_SCHEDULE, prefix="aero/flightid", longitudinal_models=models,
         titles=("lateral-directional derivatives (identified)", "longitudinal derivatives (identified)"),
-        about=about, notes=derivative_notes(db), value_format="{:.12g}", terms=db.terms)
+        about=about, notes=derivative_notes(db), value_format="{:.12g}", terms=db.terms, column_schedule=db.column)
 
 
 def derivative_notes(db: Database) -> dict:
@@ -208,7 +208,8 @@ def fileheader(db: Database, metadata: dict) -> str:
     """The <fileheader>: who wrote it, the conventions, one note per flight condition."""
     lines = [f"  <author> flightid {version()} (flightid export) </author>",
              f"  <description> {db.aircraft.name} as identified by flightid: {len(db.points)} flight condition(s)"
-             + (f", scheduled on {db.schedule[1]} ({db.schedule[0]})" if db.schedule else "") + " </description>",
+             + (f", scheduled on {db.schedule[1]} ({db.schedule[0]})" if db.schedule else "")
+             + (f" and {db.column[1]} ({db.column[0]})" if db.column else "") + " </description>",
              "  <note> Conventions (flightid CONVENTIONS.md, flightid/exporting/jsbsim_xml.py): forces in body axes;",
              "   Cy, Cl, Cn with the HALF span s = b/2 (rolling moment = qbar S s Cl), rates p s/V, r s/V;",
              "   CL, CD in stability axes written as body X and Z; Cm with q cbar/(2V). The surfaces follow",
@@ -235,6 +236,14 @@ def _xml_text(text: str) -> str:
     return text.replace("&", "&amp;").replace("<", "&lt;").replace(">", "&gt;").replace("--", "- -")
 
 
+def _columns(db: Database) -> dict:
+    """A 2-D schedule's column: its property, quantity and breakpoints."""
+    if db.column is None:
+        return {}
+    return {"column_property": db.column[0], "column_quantity": db.column[1],
+            "column_breakpoints": sorted({b[1] for b in db.breakpoints()})}
+
+
 def model_metadata(db: Database, name: str, engine_names: list) -> dict:
     """flightid_model.json: what made the model and everything behind each derivative."""
     conditions = []
@@ -251,7 +260,9 @@ def model_metadata(db: Database, name: str, engine_names: list) -> dict:
         "load": f"jsbsim.FGFDMExec(<this folder>).load_model('{name}')",
         "base": db.base, "aircraft": db.aircraft.to_dict(), "engines": db.engines,
         "schedule": None if db.schedule is None else {"property": db.schedule[0], "quantity": db.schedule[1],
-                                                      "breakpoints": db.breakpoints(),
+                                                      "breakpoints": sorted({b[0] for b in db.breakpoints()})
+                                                      if db.column else db.breakpoints(),
+                                                      **_columns(db),
                                                       "outside": "held at the end values"},
         "controls": {**CONTROLS, "meaning": "surface deflection about the trim, rad, contract signs; the surfaces "
                                             "follow their commands without actuator dynamics"},

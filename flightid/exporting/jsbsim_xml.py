@@ -40,6 +40,8 @@ KG_M2_PER_SLUG_FT2 = 32.174049 * 0.45359237 * 0.3048 ** 2
 #: The schedule of the ATTAS tables: (JSBSim property, what it is, its unit).
 EAS_SCHEDULE = ("velocities/ve-kts", "equivalent airspeed", "kn")
 MACH_SCHEDULE = ("velocities/mach", "Mach number", "")
+#: The column of a 2-D schedule (rows: equivalent airspeed).
+ALTITUDE_SCHEDULE = ("position/h-sl-ft", "altitude", "ft")
 
 #: Gear: only for completeness (flights start airborne, gear up); about 0.1 m static compression.
 GEAR = (("NOSE", (2.5, 0.0, -2.4), 200000.0), ("LEFT_MAIN", (10.6, -2.3, -2.6), 800000.0),
@@ -57,7 +59,9 @@ class AircraftXML:
     ``value_format``: how the derivatives' values are written; ``terms``: a model file's terms
     beyond the linear ones, {coefficient: ((parameter, factors), ...)} with factors
     ((variable, power, power of its absolute value), ...) as :class:`flightid.models.terms.Term`
-    has them, each parameter's values in ``lateral`` / ``longitudinal`` like a derivative's."""
+    has them, each parameter's values in ``lateral`` / ``longitudinal`` like a derivative's;
+    ``column_schedule``: the second variable of 2-D tables (``lateral`` / ``longitudinal`` then
+    keyed by (row, column) breakpoints of a full grid)."""
 
     name: str
     constants: AircraftConstants
@@ -83,6 +87,7 @@ class AircraftXML:
     flap_deg: float = 1.0
     value_format: str = "{:.6g}"
     terms: dict = field(default_factory=dict)
+    column_schedule: tuple | None = None
 
 
 def body_to_structural(pos, cg=CG_STRUCTURAL) -> tuple:
@@ -105,6 +110,17 @@ def table1(var: str, rows, indent: str, fmt: str = "{:.6g}") -> str:
             f"{indent}  <tableData>\n{lines}\n{indent}  </tableData>\n{indent}</table>\n")
 
 
+def table2(row_var: str, column_var: str, values: dict, indent: str, fmt: str = "{:.6g}") -> str:
+    """A 2-D table of ``values`` {(row, column): value} over a full grid of breakpoints."""
+    rows, cols = sorted({r for r, _ in values}), sorted({c for _, c in values})
+    lines = [f"{indent}      {'':<10} " + " ".join(f"{c:<18.6g}" for c in cols)]
+    lines += [f"{indent}      {r:<10.6g} " + " ".join(f"{fmt.format(values[(r, c)]):<18}" for c in cols) for r in rows]
+    body = "\n".join(lines)
+    return (f"{indent}<table>\n{indent}  <independentVar lookup=\"row\">{row_var}</independentVar>\n"
+            f"{indent}  <independentVar lookup=\"column\">{column_var}</independentVar>\n"
+            f"{indent}  <tableData>\n{body}\n{indent}  </tableData>\n{indent}</table>\n")
+
+
 def term_property(name: str) -> str:
     """A parameter's name as a JSBSim property name (letters, digits, '_'): the contract's names
     as they are, a term's spelled out: ``Cn_beta*abs(beta)`` -> ``Cn_beta_x_abs_beta``,
@@ -113,15 +129,20 @@ def term_property(name: str) -> str:
 
 
 def derivative_functions(tables: dict, order, indent: str, schedule=EAS_SCHEDULE, about: str = "about the CG",
-                         notes: dict | None = None, fmt: str = "{:.6g}") -> str:
+                         notes: dict | None = None, fmt: str = "{:.6g}", column=None) -> str:
     """aero/derivatives/<name>: each derivative's table against the schedule (one breakpoint:
-    its value), values written with ``fmt``; ``notes`` adds text to a derivative's description."""
+    its value; ``column``: 2-D tables against the schedule and it), values written with
+    ``fmt``; ``notes`` adds text to a derivative's description."""
     out = []
     points = sorted(tables)
     var, what, unit = schedule
     for name in order:
         note = (notes or {}).get(name, "")
-        if len(points) == 1:
+        if column is not None:
+            body = table2(var, column[0], {x: tables[x][name] for x in points}, indent + "  ", fmt)
+            desc = (f"{name} (contract normalisation, {about}) against {what} (rows) and {column[1]} (columns); "
+                    "constant outside the grid")
+        elif len(points) == 1:
             body = f"{indent}  <value> {fmt.format(tables[points[0]][name])} </value>\n"
             desc = f"{name} (contract normalisation, {about}), one flight condition"
         else:
@@ -393,7 +414,7 @@ def _aerodynamics(a: AircraftXML) -> str:
     longitudinal_order += terms(a.longitudinal_models)
     stall = f"      <property>{a.prefix}/CL-stall</property>\n" if a.cl_stall_deg else ""
     functions = (lambda tables, order: derivative_functions(tables, order, "  ", a.schedule, a.about, a.notes,
-                                                            a.value_format))
+                                                            a.value_format, a.column_schedule))
     return (f""" <aerodynamics>
   <alphalimits unit="DEG"> <min> -10 </min> <max> 16 </max> </alphalimits>
 

@@ -272,7 +272,7 @@ def _sidecar(manoeuvre: Manoeuvre, condition: dict, data: pd.DataFrame, trim: di
     import jsbsim  # deferred: JSBSim's C++ library is slow to load (the flight has loaded it)
 
     speed_kts, altitude_ft = condition["speed_kts"], condition["altitude_ft"]
-    mean, spread, relative = truth_along(ve_kts, model, _mach_history(data))
+    mean, spread, relative = truth_along(ve_kts, model, _mach_history(data), data["h"].to_numpy() / FT)
     name = MODEL if model is None else model_file(model).stem
     folder = f"flightid aircraft/{MODEL}" if model is None else f"{model_file(model).parent}"
     withheld = [name for name, rel in relative.items() if rel > TRUTH_SPREAD_TOLERANCE]

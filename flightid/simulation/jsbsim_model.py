@@ -147,8 +147,10 @@ def aircraft_constants(model=None) -> AircraftConstants:
     )
 
 
-def _derivative_tables(model=None) -> dict[str, tuple[str, np.ndarray, np.ndarray]]:
-    """name -> (independent variable, breakpoints, values) of each aero/derivatives/* function."""
+def _derivative_tables(model=None) -> dict[str, tuple]:
+    """name -> (independent variable, breakpoints, values) of each aero/derivatives/* function;
+    a 2-D table (an export's EAS rows, altitude columns): (row variable, row breakpoints,
+    values (rows x columns), column variable, column breakpoints)."""
     tables = {}
     for fn in _xml_root(model).iter("function"):
         name = fn.get("name", "")
@@ -160,9 +162,14 @@ def _derivative_tables(model=None) -> dict[str, tuple[str, np.ndarray, np.ndarra
             value = fn.find("value")
             tables[key] = ("", np.zeros(1), np.array([float(value.text)]))
             continue
-        var = table.find("independentVar").text.strip()
-        rows = np.array([[float(x) for x in line.split()] for line in table.find("tableData").text.strip().splitlines()])
-        tables[key] = (var, rows[:, 0], rows[:, 1])
+        variables = [v.text.strip() for v in table.findall("independentVar")]
+        lines = table.find("tableData").text.strip().splitlines()
+        if len(variables) == 2:
+            rows = np.array([[float(x) for x in line.split()] for line in lines[1:]])
+            tables[key] = (variables[0], rows[:, 0], rows[:, 1:], variables[1], np.array([float(x) for x in lines[0].split()]))
+            continue
+        rows = np.array([[float(x) for x in line.split()] for line in lines])
+        tables[key] = (variables[0], rows[:, 0], rows[:, 1])
     missing = [p for p in LATERAL_PARAMETERS + LONGITUDINAL_PARAMETERS if p not in tables]
     if missing:
         raise FlightIDError(f"JSBSim model {_model_name(model)}: derivative tables missing for {', '.join(missing)}")
@@ -177,21 +184,47 @@ def truth_derivatives(speed_kts: float, altitude_ft: float = 16000.0, model=None
     so the altitude does not enter; a model scheduled on Mach (an export) needs ``mach``.
     A term a model does not have (Cm_alphadot) is left out."""
     mach_arr = None if mach is None else np.asarray(float(mach))
-    return {name: float(v) for name, v in _tables_at(np.asarray(float(speed_kts)), model, mach_arr).items()}
+    return {name: float(v) for name, v in
+            _tables_at(np.asarray(float(speed_kts)), model, mach_arr, np.asarray(float(altitude_ft))).items()}
 
 
 #: The schedules a derivative table may be against: property -> argument of :func:`_tables_at`.
 SCHEDULES = ("velocities/ve-kts", "velocities/mach")
 
 
-def _tables_at(ve_kts: np.ndarray, model=None, mach: np.ndarray | None = None) -> dict[str, np.ndarray]:
+#: The column of an export's 2-D tables (rows: equivalent airspeed).
+ALTITUDE_COLUMN = "position/h-sl-ft"
+
+
+def _interp2(x, y, xs: np.ndarray, ys: np.ndarray, Z: np.ndarray) -> np.ndarray:
+    """Bilinear interpolation in the grid (rows xs, columns ys, values Z), held at the edges
+    (JSBSim's table lookup)."""
+    x, y = np.broadcast_arrays(np.asarray(x, dtype=float), np.asarray(y, dtype=float))
+    along = np.stack([np.interp(x, xs, Z[:, j]) for j in range(len(ys))], axis=-1)  # (..., columns)
+    yc = np.clip(y, ys[0], ys[-1])
+    k = np.clip(np.searchsorted(ys, yc) - 1, 0, len(ys) - 2)
+    w = (yc - ys[k]) / (ys[k + 1] - ys[k])
+    lo = np.take_along_axis(along, k[..., None], -1)[..., 0]
+    hi = np.take_along_axis(along, k[..., None] + 1, -1)[..., 0]
+    return lo + w * (hi - lo)
+
+
+def _tables_at(ve_kts: np.ndarray, model=None, mach: np.ndarray | None = None,
+               altitude_ft: np.ndarray | None = None) -> dict[str, np.ndarray]:
     """Each derivative table (lateral, then longitudinal, then optional terms the model has)
-    at every equivalent airspeed (knots) of ``ve_kts`` (and Mach number of ``mach``)."""
+    at every equivalent airspeed (knots) of ``ve_kts`` (and Mach number of ``mach``, altitude
+    (ft) of ``altitude_ft`` for a model scheduled on them)."""
     tables, out = _derivative_tables(model), {}
     names = LATERAL_PARAMETERS + LONGITUDINAL_PARAMETERS
     for name in list(names) + [k for k in tables if k not in names]:
-        var, x, y = tables[name]
-        if var in ("", None):
+        var, x, y = tables[name][:3]
+        if len(tables[name]) == 5:
+            column, cols = tables[name][3:]
+            if var != SCHEDULES[0] or column != ALTITUDE_COLUMN or altitude_ft is None:
+                raise FlightIDError(f"JSBSim model {_model_name(model)}: table {name} is against '{var}' and "
+                                    f"'{column}', expected {SCHEDULES[0]} and {ALTITUDE_COLUMN} (with an altitude)")
+            out[name] = _interp2(ve_kts, altitude_ft, x, cols, y)
+        elif var in ("", None):
             out[name] = np.full(np.shape(ve_kts), y[0])
         elif var == SCHEDULES[0]:
             out[name] = np.interp(ve_kts, x, y)
@@ -203,14 +236,16 @@ def _tables_at(ve_kts: np.ndarray, model=None, mach: np.ndarray | None = None) -
     return out
 
 
-def truth_along(ve_kts: np.ndarray, model=None, mach: np.ndarray | None = None) -> tuple[dict, dict, dict]:
+def truth_along(ve_kts: np.ndarray, model=None, mach: np.ndarray | None = None,
+                altitude_ft: np.ndarray | None = None) -> tuple[dict, dict, dict]:
     """The tables along an equivalent-airspeed history (knots, one value per sample; ``mach``
-    the Mach number's, for a model scheduled on it): (mean of each derivative over the
+    the Mach number's, ``altitude_ft`` the altitude's, for a model scheduled on them): (mean of each derivative over the
     samples, {name: [min, max]}, {name: relative spread (max - min) /
     max(|mean|, TRUTH_MAGNITUDE_FLOOR)})."""
     mean, spread, relative = {}, {}, {}
     mach_arr = None if mach is None else np.asarray(mach, dtype=float)
-    for name, v in _tables_at(np.asarray(ve_kts, dtype=float), model, mach_arr).items():
+    alt = None if altitude_ft is None else np.asarray(altitude_ft, dtype=float)
+    for name, v in _tables_at(np.asarray(ve_kts, dtype=float), model, mach_arr, alt).items():
         lo, hi = float(np.min(v)), float(np.max(v))
         spread[name] = [lo, hi]
         # a table constant over the record is its value exactly, not a mean with rounding
