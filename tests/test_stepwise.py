@@ -169,13 +169,16 @@ def test_validate_flies_the_terms_the_estimate_names(cubic_record):
     assert r["cubic"] < 0.8 * r["linear"]
 
 
-def test_jsbsim_cubic_term_is_found():
-    rec = simulate(preset("case5"), "jsbsim", noise_pct=1, seed=2, nonlinear={"Cn_beta3": -30.0})
-    assert rec.meta["truth_nonlinear"] == {"Cn_beta3": -30.0}
+@pytest.mark.parametrize("seed", [1, 2, 3])
+def test_jsbsim_cubic_term_is_found_and_no_other(seed):
+    """The study's JSBSim generator (Cn += -60 beta^3, case 5, 1 % noise) on a few seeds."""
+    rec = simulate(preset("case5"), "jsbsim", noise_pct=1, seed=seed, nonlinear={"Cn_beta3": -60.0})
+    assert rec.meta["truth_nonlinear"] == {"Cn_beta3": -60.0}
     result = structure(rec, "lateral")
-    assert [t for t in result.coefficients["Cn"].terms if t not in ("beta", "p", "r", "da", "dr")] == ["beta**3"]
+    extra = {c: [t for t in s.terms if t not in ("beta", "p", "r", "da", "dr")] for c, s in result.coefficients.items()}
+    assert extra == {"Cy": [], "Cl": [], "Cn": ["beta**3"]}
     p = result.coefficients["Cn"].parameters["Cn_beta**3"]
-    assert abs(p["value"] + 30.0) < 3 * p["std"]
+    assert abs(p["value"] + 60.0) < 3 * p["std"]
 
 
 def test_a_run_file_names_the_model_file_relative_to_itself(tmp_path):
