@@ -76,6 +76,24 @@ def cli():
     return call_cli
 
 
+#: A valid 1 x 1 PNG: what ``no_pixels`` puts in a report in place of each figure's image.
+TINY_PNG = bytes.fromhex("89504e470d0a1a0a0000000d49484452000000010000000108060000001f15c489"
+                         "0000000b49444154789c6360000200000500017a5eab3f0000000049454e44ae426082")
+
+
+@pytest.fixture
+def no_pixels(monkeypatch):
+    """Every report figure is built (its data, axes and labels) but not rasterised: ``png_bytes``
+    returns :data:`TINY_PNG`. For end-to-end tests of what a run or a report writes and says;
+    rasterising is most of a report's time, and the figure tests (test_report.py,
+    test_report_longitudinal.py) draw theirs."""
+    from flightid.campaign import report as campaign_report
+    from flightid.report import figures
+
+    monkeypatch.setattr(figures, "png_bytes", lambda fig, dpi=110: TINY_PNG)
+    monkeypatch.setattr(campaign_report, "png_bytes", lambda fig, dpi=110: TINY_PNG)
+
+
 @pytest.fixture(scope="session")
 def case5_record():
     """flightid's 3-DOF ATTAS, case 5, noiseless."""

@@ -54,6 +54,7 @@ def write(tmp_path: Path, text: str, name="c.toml") -> Path:
 
 
 # ---- configuration ---------------------------------------------------------------------
+@pytest.mark.usefixtures("no_pixels")
 def test_grid_expands_in_order_with_seed_ranges(tmp_path):
     campaign = Campaign.from_toml(write(tmp_path, SMALL))
     runs = [r.records[0] for r in campaign.reductions]
@@ -86,12 +87,14 @@ def test_grid_expands_in_order_with_seed_ranges(tmp_path):
     (SMALL.replace("noise_pct = 1.0\n[[methods]]", "noise_pct = 1.0\nwindows = [[0, 5]]\n[[methods]]"),
      "unknown key 'windows'"),
 ])
+@pytest.mark.usefixtures("no_pixels")
 def test_bad_config_is_one_line_error(tmp_path, text, message):
     with pytest.raises(FlightIDError, match=re.escape(message)) as exc:
         Campaign.from_toml(write(tmp_path, text))
     assert "\n" not in str(exc.value)
 
 
+@pytest.mark.usefixtures("no_pixels")
 def test_cli_bad_config_exits_2_before_starting(tmp_path, capsys):
     cfg = write(tmp_path, SMALL.replace('method = "ls"', 'method = "ridge"'))
     assert main(["campaign", str(cfg), "-o", str(tmp_path / "out")]) == 2
@@ -101,6 +104,7 @@ def test_cli_bad_config_exits_2_before_starting(tmp_path, capsys):
 
 
 # ---- one run -------------------------------------------------------------------------------
+@pytest.mark.usefixtures("no_pixels")
 def test_run_is_pure_and_matches_a_direct_estimate(tmp_path):
     campaign = Campaign.from_dict({"runs": [{"case": "case5", "noise_pct": 1.0, "seed": 3}], "methods": ["ls"]})
     args = (campaign.ids[0], campaign.task(0))
@@ -120,6 +124,7 @@ def test_run_is_pure_and_matches_a_direct_estimate(tmp_path):
     assert rows["Cl_p"]["fit_R2"] > 0.99
 
 
+@pytest.mark.usefixtures("no_pixels")
 def test_failures_are_results_not_exceptions():
     campaign = Campaign.from_dict({"runs": [{"case": "case5", "speed_kts": 700.0}, {"case": "case5", "duration": 0.4}],
                                    "methods": ["ls"]})
@@ -144,6 +149,7 @@ def _fake_result(i, errors, stds, truth=-1.0, noise=1.0):
                            "rows": rows}], "timing": {}, "worker": "w"}
 
 
+@pytest.mark.usefixtures("no_pixels")
 def test_summary_statistics_against_hand_computation():
     errors, stds = [0.1, -0.1, 0.25, 0.0, 0.05], [0.1, 0.1, 0.1, 0.12, 0.08]
     results = [_fake_result(i, errors, stds) for i in range(5)]
@@ -165,6 +171,7 @@ def test_summary_statistics_against_hand_computation():
     assert s.iloc[1]["honesty_ratio"] == pytest.approx(1.0 / math.sqrt(0.5))
 
 
+@pytest.mark.usefixtures("no_pixels")
 def test_identical_estimates_have_no_honesty_ratio():
     results = [_fake_result(i, [0.01] * 3, [0.1] * 3) for i in range(3)]
     row = summarize(build_table(results)).iloc[0]
@@ -172,6 +179,8 @@ def test_identical_estimates_have_no_honesty_ratio():
 
 
 # ---- campaigns on Dask -------------------------------------------------------------------
+@pytest.mark.usefixtures("no_pixels")
+@pytest.mark.slow
 def test_campaign_on_a_scheduler_resume_and_force(tmp_path, scheduler):
     campaign = Campaign.from_toml(write(tmp_path, SMALL))
     out = tmp_path / "out"
@@ -219,6 +228,7 @@ def test_campaign_on_a_scheduler_resume_and_force(tmp_path, scheduler):
         campaign.run(out, scheduler=scheduler, force=True, resume=True, progress=False)
 
 
+@pytest.mark.usefixtures("no_pixels")
 def test_record_campaign_with_globs_and_windows(tmp_path, scheduler):
     rec = simulate(preset("case5"), "lateral", noise_pct=1.0, seed=7)
     rec.write(tmp_path / "flights" / "f1")
@@ -249,6 +259,7 @@ method = "ls"
     assert json.loads(short["diagnostics"].iloc[0])["samples"] == 12 * 25 + 1
 
 
+@pytest.mark.usefixtures("no_pixels")
 @pytest.mark.slow  # starts worker processes / reconstructs two flights
 def test_cli_local_cluster_two_workers_same_numbers_as_scheduler(tmp_path, scheduler, capsys):
     cfg = write(tmp_path, SMALL)
@@ -268,6 +279,7 @@ def test_cli_local_cluster_two_workers_same_numbers_as_scheduler(tmp_path, sched
     assert main(["campaign-report", str(tmp_path / "a"), "-o", str(tmp_path / "rep")]) == 2  # needs --force
 
 
+@pytest.mark.usefixtures("no_pixels")
 def test_workers_and_scheduler_are_exclusive(tmp_path):
     campaign = Campaign.from_dict({"runs": [{"case": "case5"}], "methods": ["ls"]})
     with pytest.raises(FlightIDError, match="--workers sizes the local cluster"):
@@ -291,6 +303,7 @@ method = "ls"
 """
 
 
+@pytest.mark.usefixtures("no_pixels")
 @pytest.mark.slow  # starts worker processes / reconstructs two flights
 def test_fleet_reduction_reconstructs_each_flight_first(tmp_path, scheduler):
     """Two JSBSim flights with the default sensor errors (biases, flow-vane scale factors, a 0.12 s
@@ -328,6 +341,7 @@ def test_fleet_reduction_reconstructs_each_flight_first(tmp_path, scheduler):
     assert "[reconstruction]" in rows.loc["Cl_p", "warnings"]  # the reconstruction's notes reach the table
 
 
+@pytest.mark.usefixtures("no_pixels")
 def test_oem_rows_carry_their_fit_statistics():
     campaign = Campaign.from_dict({"runs": [{"case": 5, "noise_pct": 1.0, "seed": 1}], "methods": ["oem", "ls"]})
     table = build_table([execute_run(campaign.ids[0], campaign.task(0))])
@@ -337,6 +351,7 @@ def test_oem_rows_carry_their_fit_statistics():
         assert rows["fit_residual_std"].notna().all() and rows["fit_time_s"].notna().all()
 
 
+@pytest.mark.usefixtures("no_pixels")
 def test_case_number_and_name_are_one_record(tmp_path):
     a = Campaign.from_dict({"runs": [{"case": 5, "noise_pct": 1.0}], "methods": ["ls"]})
     b = Campaign.from_dict({"runs": [{"case": "case5", "noise_pct": 1.0}], "methods": ["ls"]})
@@ -344,6 +359,7 @@ def test_case_number_and_name_are_one_record(tmp_path):
     assert a.ids[0].startswith("lateral_case5_160kt_n1_s0-")
 
 
+@pytest.mark.usefixtures("no_pixels")
 def test_elevator_cases_and_axes_in_a_campaign():
     """case = "elv3211" (any spelling) on the JSBSim model, methods on axis = "longitudinal": the
     rows are the longitudinal parameters, the same numbers as estimating by hand, against the
@@ -373,6 +389,7 @@ def test_elevator_cases_and_axes_in_a_campaign():
         Campaign.from_dict({"runs": [{"model": "jsbsim", "case": "elv9"}], "methods": ["ls"]})
 
 
+@pytest.mark.usefixtures("no_pixels")
 def test_seed_placeholder():
     new = {"runs": [{"case": 5, "seed": [3, 4]}], "methods": [{"method": "delta-paper", "seed": "$seed"}]}
     c_new = Campaign.from_dict(new)
@@ -381,6 +398,7 @@ def test_seed_placeholder():
     assert [c_new.methods[0].options_for(r.seed)["seed"] for r in c_new.reductions] == [3, 4]
 
 
+@pytest.mark.usefixtures("no_pixels")
 def test_results_message_names_the_file_written(tmp_path, scheduler, capsys, monkeypatch):
     """Without pyarrow the table is written as results.csv, and the message says so."""
     import flightid.campaign.runner as R
@@ -400,6 +418,7 @@ def test_results_message_names_the_file_written(tmp_path, scheduler, capsys, mon
 REPO = Path(__file__).resolve().parents[1]
 
 
+@pytest.mark.usefixtures("no_pixels")
 def test_shipped_campaigns_parse_to_what_they_say(tmp_path):
     small = Campaign.from_toml(REPO / "tools" / "campaign_small.toml")
     assert small.config.warnings == [] and len(small.ids) == 2 * 2 * 10 + 1

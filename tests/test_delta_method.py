@@ -346,6 +346,7 @@ def elv3211():
 REFINED_MARGIN = {"CL_q": 1e-2, "CL_de": 1e-2, "CD_alpha": 3e-3, "CD_alpha2": 2e-3, "CD_de": 1e-3}
 
 
+@pytest.mark.slow
 def test_refined_mode_longitudinal_jsbsim_within_one_percent(elv3211):
     from flightid.records import LONGITUDINAL_PARAMETERS
 

@@ -50,6 +50,7 @@ def test_without_neurons_it_is_output_error(jet):
         assert net.std(p) == pytest.approx(oem.std(p), rel=1e-6), p
 
 
+@pytest.mark.slow
 def test_cm_closer_than_equation_error(jet):
     """A small Monte Carlo at 2 % noise: the RMS error of each Cm derivative below the
     equation-error refined networks' (those train on qdot alone; measured on 30 seeds: RMS / CRB

@@ -95,7 +95,7 @@ def test_zero_process_noise_is_output_error():
     assert fem.diagnostics["process_noise"]["estimated"] == []
 
 
-@pytest.mark.parametrize("cl_beta", [-0.2, None])
+@pytest.mark.parametrize("cl_beta", [pytest.param(-0.2, marks=pytest.mark.slow), None])
 def test_calm_air_fem_with_estimated_noise_is_output_error(cl_beta):
     """On calm data the likelihood ratio of the estimated process noise is not significant and
     fem gives oem's numbers: for a jet with a stable spiral mode (Cl_beta -0.2: eigenvalues

@@ -237,6 +237,7 @@ def test_bad_grids_are_one_line_errors(multisine, cli, tmp_path):
     assert r.returncode == 2 and "--recursive does not apply to --method fdoe" in r.stderr
 
 
+@pytest.mark.usefixtures("no_pixels")
 def test_cli_recursive_writes_the_history_and_the_report_plots_it(multisine, cli, tmp_path):
     independent_sim.write_record(add_noise(multisine, 2.0, 3), tmp_path / "ms")
     out = tmp_path / "fdee.json"

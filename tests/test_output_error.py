@@ -203,6 +203,7 @@ def test_simulate_outputs_reproduces_the_fit(jet_noisy):
         assert np.sqrt(np.mean(res ** 2)) == pytest.approx(est.diagnostics["outputs_fit"][ch]["residual_std"], rel=1e-6)
 
 
+@pytest.mark.slow
 def test_monte_carlo_spread_matches_cramer_rao():
     """A few runs; the full study is tools/montecarlo_oem.py."""
     clean = jet_record(jet_manoeuvre())

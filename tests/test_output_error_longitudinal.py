@@ -51,6 +51,7 @@ def test_oem_recovers_the_longitudinal_truth_noiseless(elv3211, kts):
     assert np.sqrt(np.mean((sim["alpha"] - rec["alpha"]) ** 2)) < 1e-3 * np.ptp(rec["alpha"])
 
 
+@pytest.mark.slow
 def test_oem_error_vanishes_with_the_input_sampling():
     """At 125 Hz (every JSBSim step recorded) the elevator between samples is no longer
     guessed: every derivative within 0.3 % (measured 0.13 % at most, CL_q)."""

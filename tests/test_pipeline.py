@@ -55,6 +55,7 @@ def csv_record(tmp_path_factory):
     return d
 
 
+@pytest.mark.usefixtures("no_pixels")
 def test_small_run_end_to_end(tmp_path):
     out = tmp_path / "out"
     cfg = read_config(_write(tmp_path, SMALL.format(out=out.as_posix())))

@@ -491,6 +491,7 @@ def pullup_misaligned():
     return true, apply_sensors(true, MISALIGNED, seed=5)
 
 
+@pytest.mark.slow
 def test_misalignment_estimated_where_identifiable(pullup_misaligned):
     """Half a degree on every axis of both triads. The rate gyros' three angles are estimated
     (each rate couples into the others, and all three move); so is the accelerometer's roll
@@ -542,6 +543,7 @@ def test_no_misalignment_estimated_as_zero(true_record):
         assert v == 0.0 if sd is None else abs(v) < 3 * sd, (name, v, sd)
 
 
+@pytest.mark.slow
 def test_a_leading_channel_is_found_with_min_delay(true_record):
     """beta that leads the inertial channels by 0.06 s (their filters' lag, as on the ATTAS):
     a negative delay, found where the search may go below zero and not otherwise."""

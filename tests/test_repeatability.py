@@ -37,6 +37,7 @@ def two_flights():
             (("ls", lambda r: LeastSquares().fit(r)), ("oem", lambda r: OutputError().fit(r)))}
 
 
+@pytest.mark.usefixtures("no_pixels")
 @pytest.mark.parametrize("method", ["ls", "oem"])
 def test_two_flights_agree_within_their_stds(two_flights, method):
     """Measured at these seeds: RMS(z) ls 1.17, oem 1.52 over the 9 derivatives (the offsets kept
@@ -65,6 +66,7 @@ def understated(est: Estimate, factor: float) -> Estimate:
     return out
 
 
+@pytest.mark.usefixtures("no_pixels")
 @pytest.mark.parametrize("method", ["ls", "oem"])
 def test_understated_stds_are_caught(two_flights, method):
     ests = {k: understated(e, 10.0) for k, e in two_flights[method].items()}
@@ -80,6 +82,7 @@ def _estimate(record: str, values: dict, **flags) -> Estimate:
     return Estimate(method="ls", parameters=params, record=record)
 
 
+@pytest.mark.usefixtures("no_pixels")
 def test_three_flights_scatter_and_chi_square():
     """Equal stds: Cochran's Q is (K - 1) * sample variance / std², and the scatter ratio
     the sample std over the std; a parameter one flight does not determine is listed only."""
@@ -112,6 +115,7 @@ def _flight_estimate(records: dict, cl_p: float, std: float = 0.02) -> Estimate:
     return est
 
 
+@pytest.mark.usefixtures("no_pixels")
 def test_flights_are_paired_with_flights_and_manoeuvres_by_kind():
     """Flights A and B, an aileron and a rudder manoeuvre each, estimated whole and by
     manoeuvre; flight C, an aileron manoeuvre only: A with B as flights, each manoeuvre with
@@ -144,12 +148,14 @@ def test_flights_are_paired_with_flights_and_manoeuvres_by_kind():
     ({"a": _estimate("a", {"Cl_p": (-0.9, 0.02)}), "b": _estimate("b", {"Cm_q": (-19.0, 1.0)})},
      "no pair of flights to judge with a parameter in common"),
 ])
+@pytest.mark.usefixtures("no_pixels")
 def test_repeatability_input_errors(estimates, message):
     with pytest.raises(FlightIDError, match=message) as exc:
         repeatability(estimates)
     assert "\n" not in str(exc.value)
 
 
+@pytest.mark.usefixtures("no_pixels")
 def test_different_methods_are_refused():
     a = _estimate("a", {"Cl_p": (-0.9, 0.02)})
     b = _estimate("b", {"Cl_p": (-0.9, 0.02)})
@@ -166,6 +172,8 @@ def _run_data(tmp_path, **repeat):
             "methods": [{"method": "ls"}, {"method": "oem"}], "repeatability": repeat}
 
 
+@pytest.mark.usefixtures("no_pixels")
+@pytest.mark.slow
 def test_run_estimates_each_flight_and_reports(tmp_path):
     cfg = Config.from_dict(_run_data(tmp_path, records="all"), base_dir=tmp_path)
     res = run(cfg, progress=False)
@@ -195,12 +203,14 @@ def test_run_estimates_each_flight_and_reports(tmp_path):
     ({"records": "f1"}, "must be \"all\" or a list of record names"),
     ({"records": ["f1", "f2"], "axis": "lateral"}, "unknown key 'axis'"),
 ])
+@pytest.mark.usefixtures("no_pixels")
 def test_repeatability_config_errors(tmp_path, repeat, message):
     with pytest.raises(FlightIDError, match=message) as exc:
         Config.from_dict(_run_data(tmp_path, **repeat), base_dir=tmp_path)
     assert "\n" not in str(exc.value)
 
 
+@pytest.mark.usefixtures("no_pixels")
 def test_repeatability_config_error_exits_2(tmp_path, capsys):
     cfg = tmp_path / "r.toml"
     cfg.write_text('[[records]]\nmodel = "lateral"\ncase = 5\nname = "f1"\n'
@@ -211,6 +221,7 @@ def test_repeatability_config_error_exits_2(tmp_path, capsys):
     assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
 
 
+@pytest.mark.usefixtures("no_pixels")
 def test_records_without_a_common_axis_are_refused(case5_record):
     lon = lon_sim.independent_longitudinal_record(duration=5.0)
     with pytest.raises(FlightIDError, match="excite no axis in common .*case5: lateral; .*: longitudinal"):
@@ -223,6 +234,7 @@ def test_records_without_a_common_axis_are_refused(case5_record):
     assert repeatability_axes([lon, lon]) == []
 
 
+@pytest.mark.usefixtures("no_pixels")
 def test_cli_writes_the_table_and_refuses_bad_input(two_flights, tmp_path, capsys):
     paths = []
     for method, flights in two_flights.items():
@@ -242,6 +254,7 @@ def test_cli_writes_the_table_and_refuses_bad_input(two_flights, tmp_path, capsy
     assert "at least two flights" in err and len(err.strip().splitlines()) == 1
 
 
+@pytest.mark.usefixtures("no_pixels")
 def test_a_campaign_refuses_repeatability(tmp_path):
     from flightid.campaign import Campaign
 
@@ -250,6 +263,7 @@ def test_a_campaign_refuses_repeatability(tmp_path):
     assert "\n" not in str(exc.value)
 
 
+@pytest.mark.usefixtures("no_pixels")
 def test_run_pairs_flights_and_their_manoeuvres(tmp_path):
     """A run of two flights (flight = "A", "B") of an aileron manoeuvre and a combined one each:
     each flight estimated from both together and compared with the other; each manoeuvre alone
@@ -278,6 +292,7 @@ def test_run_pairs_flights_and_their_manoeuvres(tmp_path):
     assert "A/a_ail - B/b_both: different manoeuvres (da; da+dr), not compared" in md
 
 
+@pytest.mark.usefixtures("no_pixels")
 def test_one_flight_is_not_enough(tmp_path):
     data = _run_data(tmp_path, records="all")
     for r in data["records"]:
@@ -286,6 +301,7 @@ def test_one_flight_is_not_enough(tmp_path):
         Config.from_dict(data, base_dir=tmp_path)
 
 
+@pytest.mark.usefixtures("no_pixels")
 def test_all_leaves_out_the_validation_records(tmp_path):
     data = _run_data(tmp_path, records="all")
     data["records"].append({"model": "lateral", "case": 4, "noise_pct": 2.0, "seed": 3, "name": "held"})

@@ -40,6 +40,7 @@ def _png_ok(path):
     return data[:8] == PNG_MAGIC and len(data) > 5000
 
 
+@pytest.mark.usefixtures("no_pixels")
 def test_parameter_table_errors_match_independent_arithmetic(case5_files):
     _, rec, est = case5_files
     truth = rec.meta["truth"]
@@ -55,6 +56,7 @@ def test_parameter_table_errors_match_independent_arithmetic(case5_files):
             assert pd.isna(df.loc[p, "ls error %"])
 
 
+@pytest.mark.usefixtures("no_pixels")
 def test_labels_are_unique_and_format_table_lists_every_parameter():
     a = Estimate("delta", {"Cl_p": {"value": -0.9, "std": 0.01}}, diagnostics={"mode": "paper"})
     b = Estimate("delta", {"Cl_p": {"value": -0.95, "std": None}}, diagnostics={"mode": "paper"})
@@ -66,6 +68,7 @@ def test_labels_are_unique_and_format_table_lists_every_parameter():
     assert "-0.9000 (0.0100)" in text
 
 
+@pytest.mark.usefixtures("no_pixels")
 def test_model_coefficients_with_true_parameters_reproduce_the_simulation():
     """On a noiseless 3-DOF record, the linear model with the true derivatives must equal the
     coefficients computed from the accelerations (eq. 3): two independent routes."""
@@ -78,6 +81,7 @@ def test_model_coefficients_with_true_parameters_reproduce_the_simulation():
         assert np.max(np.abs(model[c] - measured[c])) < 2e-3 * scale, c
 
 
+@pytest.mark.usefixtures("no_pixels")
 def test_model_coefficients_of_a_partial_estimate():
     X = pd.DataFrame({"beta": [0.1, 0.0], "p": [0.0, 0.2], "r": [0.0, 0.0], "da": [0.0, 0.0], "dr": [0.0, 0.01]})
     model, missing = model_coefficients({"Cl_p": -1.0, "Cl_0": 0.5, "Cl_dr": {"value": 2.0}}, X)
@@ -115,6 +119,7 @@ def test_report_files_and_self_contained_html(case5_files, tmp_path):
     assert r2 > 0.99
 
 
+@pytest.mark.usefixtures("no_pixels")
 def test_refuses_to_overwrite_without_force(case5_files, tmp_path):
     d, _, _ = case5_files
     compare([d / "ls.json"], output_dir=tmp_path / "rep", figures=False)
@@ -126,6 +131,7 @@ def test_refuses_to_overwrite_without_force(case5_files, tmp_path):
     assert res.figures == [] and "R² Cl" in res.markdown.read_text()
 
 
+@pytest.mark.usefixtures("no_pixels")
 def test_hand_written_estimates_through_the_cli(case5_files, tmp_path, capsys):
     """Estimates written by hand in the contract (method, parameters, values; no diagnostics)."""
     d, rec, _ = case5_files
@@ -155,6 +161,7 @@ def test_hand_written_estimates_through_the_cli(case5_files, tmp_path, capsys):
     assert csv.loc["Cn_r", "oem"] == pytest.approx(-0.5)
 
 
+@pytest.mark.usefixtures("no_pixels")
 def test_warnings_and_unidentifiable_parameters_reach_the_report(tmp_path):
     rec = simulate_lateral(preset("case4"), noise_pct=1.0, seed=1)  # identical aileron and rudder
     rec.meta["warnings"] = ["test warning from the record"]
@@ -188,6 +195,7 @@ def test_delta_histograms_from_per_point_diagnostics(tmp_path):
     assert not any("Cy" in str(p.name) for p in res.figures if "delta" in p.name)
 
 
+@pytest.mark.usefixtures("no_pixels")
 def test_truth_and_reference_loading(case5_files, tmp_path):
     d, rec, est = case5_files
     assert load_truth(d / "case5.json") == pytest.approx(rec.meta["truth"])
@@ -201,6 +209,7 @@ def test_truth_and_reference_loading(case5_files, tmp_path):
         load_reference(tmp_path / "bad.json")
 
 
+@pytest.mark.usefixtures("no_pixels")
 def test_missing_record_is_a_note_not_a_failure(tmp_path):
     est = Estimate("ls", {"Cl_p": {"value": -0.9, "std": 0.01}}, record="nowhere/gone.csv")
     res = compare([est], output_dir=tmp_path / "rep")
@@ -208,6 +217,7 @@ def test_missing_record_is_a_note_not_a_failure(tmp_path):
     assert (tmp_path / "rep" / "report.html").exists()
 
 
+@pytest.mark.usefixtures("no_pixels")
 def test_output_error_fit_with_true_parameters(tmp_path):
     """The output-error model with the true derivatives must reproduce the 3-DOF simulation's
     outputs (a different implementation of the same equations)."""
@@ -236,6 +246,7 @@ from flightid.report.formatting import fmt_std  # noqa: E402
 from flightid.report.sections import record_description  # noqa: E402
 
 
+@pytest.mark.usefixtures("no_pixels")
 def test_tiny_stds_print_in_scientific_notation_everywhere(tmp_path):
     assert fmt_std(3.93e-05) == "3.9e-05" and fmt_std(0.0037) == "0.0037" and fmt_std(0.0) == "0"
     est = Estimate("ls", {"Cy_0": {"value": -0.0023, "std": 3.93e-05}, "Cl_p": {"value": -0.97, "std": 0.0035}})
@@ -246,10 +257,12 @@ def test_tiny_stds_print_in_scientific_notation_everywhere(tmp_path):
     assert "± 3.9e-05" in md and "± 0.0000" not in md
 
 
+@pytest.mark.usefixtures("no_pixels")
 def test_one_label_deduplication():
     assert unique_labels(["a", "b", "a", "a"]) == ["a", "b", "a#2", "a#3"]
 
 
+@pytest.mark.usefixtures("no_pixels")
 def test_method_colours_do_not_depend_on_the_column_order():
     one = F.colours(["ls", "oem", "delta-paper", "delta-refined"])
     two = F.colours(["delta-refined", "oem", "ls", "delta-paper"])
@@ -270,6 +283,7 @@ def test_method_colours_do_not_depend_on_the_column_order():
                                           ({"Cl_p": {"value": "-0.9"}}, "'Cl_p'"),
                                           ({"Cl_p": "abc"}, "'Cl_p'"),
                                           ({"Cl_p": {"value": -0.9, "std": "small"}}, "'Cl_p'")])
+@pytest.mark.usefixtures("no_pixels")
 def test_bad_hand_written_estimate_is_refused_in_one_line(tmp_path, capsys, entry, named):
     (tmp_path / "bad.json").write_text(json.dumps({"method": "mine", "parameters": entry}))
     assert main(["compare", str(tmp_path / "bad.json"), "-o", str(tmp_path / "rep")]) == 2
@@ -280,6 +294,7 @@ def test_bad_hand_written_estimate_is_refused_in_one_line(tmp_path, capsys, entr
         assert "did you mean 'Cl_p'" in err[0]
 
 
+@pytest.mark.usefixtures("no_pixels")
 def test_misspelt_reference_name_is_refused(tmp_path):
     with pytest.raises(FlightIDError, match="unknown parameter 'Cn_rr'"):
         load_reference({"Cn_rr": -0.5})
@@ -291,6 +306,7 @@ def _linear_attas(kts):
     return {k: lo[k] + w * (hi[k] - lo[k]) for k in lo}
 
 
+@pytest.mark.usefixtures("no_pixels")
 def test_builtin_reference_is_interpolated_to_the_records_speed(tmp_path):
     rec = simulate_lateral(preset("case5"), speed_kts=200.0)
     est = make_estimator("ls").fit(rec)
@@ -310,6 +326,7 @@ def test_builtin_reference_is_interpolated_to_the_records_speed(tmp_path):
     assert abs(res.table.loc["Cl_r", "ls error"]) < 0.01
 
 
+@pytest.mark.usefixtures("no_pixels")
 def test_reference_outside_the_tables_says_the_conditions_differ(tmp_path):
     rec = simulate_lateral(preset("case5"), speed_kts=130.0)
     est = make_estimator("ls").fit(rec)
@@ -320,6 +337,7 @@ def test_reference_outside_the_tables_says_the_conditions_differ(tmp_path):
     assert res.table.loc["Cl_p", "reference"] == ATTAS_REFERENCE_DERIVATIVES[160.0]["Cl_p"]
 
 
+@pytest.mark.usefixtures("no_pixels")
 def test_flight_condition_of_record_and_truth_in_the_markdown(tmp_path):
     rec = simulate_lateral(preset("case5"), speed_kts=200.0, altitude_ft=10000.0)
     est = make_estimator("ls").fit(rec)
@@ -337,6 +355,7 @@ def test_flight_condition_of_record_and_truth_in_the_markdown(tmp_path):
     assert "| truth (case5: trim condition) |" in sec
 
 
+@pytest.mark.usefixtures("no_pixels")
 def test_offsets_are_judged_apart_in_summary_and_table(case5_files, tmp_path):
     d, rec, est = case5_files
     truth = rec.meta["truth"]
@@ -359,6 +378,7 @@ def test_offsets_are_judged_apart_in_summary_and_table(case5_files, tmp_path):
     assert "ls identifiable" in csv and not any(c.endswith(" ok") for c in csv.columns)
 
 
+@pytest.mark.usefixtures("no_pixels")
 def test_std_is_named_by_method_in_the_table(tmp_path):
     ests = {"ls": Estimate("ls", {"Cl_p": {"value": -0.9, "std": 0.01}}),
             "oem": Estimate("oem", {"Cl_p": {"value": -0.9, "std": 0.01}}),
@@ -405,6 +425,7 @@ def test_refined_delta_draws_no_histogram_of_rounding_noise():
     assert F.panel_kind(paper) == "points"
 
 
+@pytest.mark.usefixtures("no_pixels")
 def test_refined_delta_report_draws_the_bootstrap_members(tmp_path):
     res = compare({"delta-refined": _refined_delta(members=True)}, truth={"Cl_p": -0.978}, output_dir=tmp_path / "rep")
     assert (tmp_path / "rep" / "delta_delta-refined_Cl.png") in res.figures
@@ -414,6 +435,7 @@ def test_refined_delta_report_draws_the_bootstrap_members(tmp_path):
     assert "does not store the bootstrap networks' values" in res.markdown.read_text()
 
 
+@pytest.mark.usefixtures("no_pixels")
 def test_no_self_contradiction_in_the_warnings(tmp_path):
     a = simulate_lateral(preset("case5"), noise_pct=1.0, seed=1)
     b = simulate_lateral(preset("case6"), noise_pct=1.0, seed=2)
@@ -440,6 +462,7 @@ def test_no_self_contradiction_in_the_warnings(tmp_path):
     assert "reconstruct the flight path first" in md
 
 
+@pytest.mark.usefixtures("no_pixels")
 def test_one_end_time_per_window():
     rec = simulate_lateral(preset("case5")).window(1.0, 9.0)
     rec.meta["source"] = "ATTAS flight record; part 1 of 2 (t = 0-19.84 s)"
@@ -465,6 +488,7 @@ def test_legends_sit_outside_the_curves(case5_files):
         assert lb.x0 >= ab.x1 - 1, "legend overlaps the axes"
 
 
+@pytest.mark.usefixtures("no_pixels")
 def test_compare_takes_label_result_dict_and_the_list_form(case5_files, tmp_path):
     d, _, est = case5_files
     res = compare({"least squares": est, "from file": d / "ls.json"}, output_dir=tmp_path / "rep", figures=False)
@@ -473,6 +497,7 @@ def test_compare_takes_label_result_dict_and_the_list_form(case5_files, tmp_path
     assert compare([est, est], output_dir=tmp_path / "rep2", figures=False).labels == ["ls", "ls#2"]
 
 
+@pytest.mark.usefixtures("no_pixels")
 def test_a_record_that_left_its_trim_condition_says_so(tmp_path):
     rec = simulate_lateral(preset("case5"))
     rec.meta["condition"] = dict(rec.meta["condition"], speed_kts=150.0)  # the truth's trim: 150 kn
@@ -490,6 +515,7 @@ def test_a_record_that_left_its_trim_condition_says_so(tmp_path):
     assert "flew away" not in md and "no single true value for Cn_p" in md
 
 
+@pytest.mark.usefixtures("no_pixels")
 def test_reconstruction_section_lists_misalignment_against_the_simulated_truth():
     from types import SimpleNamespace
 
@@ -508,6 +534,7 @@ def test_reconstruction_section_lists_misalignment_against_the_simulated_truth()
     assert float(rows["bias p"][5]) == pytest.approx(1e-4, abs=1e-9)
 
 
+@pytest.mark.usefixtures("no_pixels")
 def test_the_report_knows_the_contract_names_in_table_order():
     """The report's axis tables give exactly the contract's parameter names (records.KNOWN_PARAMETERS)."""
     from flightid.records import KNOWN_PARAMETERS

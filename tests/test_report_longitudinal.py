@@ -51,6 +51,7 @@ def hand_estimate(method: str, record: FlightRecord, names, perturbed: bool = Tr
     return Estimate(method, params, record=record.name, **kw)
 
 
+@pytest.mark.usefixtures("no_pixels")
 def test_longitudinal_table_errors_are_the_known_perturbations(elv3211, tmp_path):
     rec, truth = elv3211, elv3211.meta["truth"]
     est = hand_estimate("ls", rec, LONGITUDINAL_PARAMETERS)
@@ -75,6 +76,7 @@ def test_longitudinal_table_errors_are_the_known_perturbations(elv3211, tmp_path
         np.median([abs(100 * perturbation(n, truth) / truth[n]) for n in derivs_n]))
 
 
+@pytest.mark.usefixtures("no_pixels")
 def test_true_model_fits_the_noiseless_coefficients(combined, tmp_path):
     """The truth's own derivatives on the JSBSim record: R² of CL, CD, Cm and of Cy, Cl, Cn
     near 1 (the tables are the model), and the summary's R² the one recomputed here."""
@@ -145,6 +147,7 @@ def test_an_estimate_without_offsets_is_drawn_through_its_points(elv3211):
     assert np.mean(cv.partial["d"] - np.interp(cv.alpha, cv.grid, cv.lines["d"])) == pytest.approx(0.0, abs=1e-12)
 
 
+@pytest.mark.usefixtures("no_pixels")
 def test_both_axes_in_one_report(combined, tmp_path):
     """An estimate of both axes and a longitudinal-only one on the combined record: both
     tables, every figure of each axis, file names that differ in more than case."""
@@ -174,6 +177,7 @@ def test_both_axes_in_one_report(combined, tmp_path):
     assert "internal error" not in md
 
 
+@pytest.mark.usefixtures("no_pixels")
 def test_a_longitudinal_only_record(combined, tmp_path):
     """No beta, p, r, ay, da, dr: the report comes, with the longitudinal sections, the lateral
     ones omitted with a note naming what is missing."""
@@ -193,6 +197,7 @@ def test_a_longitudinal_only_record(combined, tmp_path):
     assert not any("internal error" in n for n in res.skipped)
 
 
+@pytest.mark.usefixtures("no_pixels")
 def test_longitudinal_output_fit_table_from_the_simulation(elv3211, tmp_path, monkeypatch):
     """The section's numbers from a longitudinal simulation: a stand-in simulator that returns the
     measured outputs with known offsets gives those offsets as the rms residuals."""
@@ -212,6 +217,7 @@ def test_longitudinal_output_fit_table_from_the_simulation(elv3211, tmp_path, mo
     assert rms == pytest.approx(shown, rel=1e-3)
 
 
+@pytest.mark.usefixtures("no_pixels")
 def test_delta_histograms_of_longitudinal_parameters(tmp_path):
     rng = np.random.default_rng(1)
     means = {"CL_alpha": 5.1, "CL_q": 6.0, "Cm_alpha": -1.1, "Cm_de": -1.5}
@@ -233,6 +239,7 @@ def test_longitudinal_names_are_known_and_misspellings_refused(tmp_path):
         load_reference({"CL_alfa": 5.0})
 
 
+@pytest.mark.usefixtures("no_pixels")
 def test_optional_cm_alphadot_in_table_and_model(elv3211, tmp_path):
     rec, truth = elv3211, elv3211.meta["truth"]
     est = hand_estimate("ls", rec, LONGITUDINAL_PARAMETERS, perturbed=False)
@@ -275,6 +282,7 @@ def test_campaign_figures_have_a_row_per_coefficient_of_both_axes():
     assert box.y0 == pytest.approx(np.percentile(err, 25)) and box.y1 == pytest.approx(np.percentile(err, 75))
 
 
+@pytest.mark.usefixtures("no_pixels")
 def test_an_estimate_of_both_axes_keeps_each_axis_diagnostics_apart(tmp_path):
     """Diagnostics of an estimate of both axes hold one section per axis (``axes`` names them):
     the per-point estimates and the identifiability warnings of each reach the report."""
@@ -302,6 +310,7 @@ def test_inputs_figures_draw_every_control_once():
     assert S.figure_controls(LONGITUDINAL, [LONGITUDINAL]) == ("de", "da", "dr")
 
 
+@pytest.mark.usefixtures("no_pixels")
 def test_each_axis_is_drawn_on_the_records_it_was_fitted_on(elv3211, tmp_path):
     """ls with axis auto over an elevator and an aileron-rudder record fits the longitudinal
     axis on the first, the lateral on the second (diagnostics["axis_records"]): the report draws

@@ -18,13 +18,16 @@ def _is_table(file: str, name: str) -> bool:
     return file == "cli.py" and (name == "build_parser" or name.startswith("_add_"))
 
 
+#: (file, kind of definition, name, lines) of every function and class, read once.
+DEFINITIONS = [(path.relative_to(PACKAGE).as_posix(), type(node), node.name,
+                node.end_lineno - min([node.lineno] + [d.lineno for d in node.decorator_list]) + 1)
+               for path in sorted(PACKAGE.rglob("*.py"))
+               for node in ast.walk(ast.parse(path.read_text(), str(path)))
+               if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef, ast.ClassDef))]
+
+
 def _sizes(kind):
-    for path in sorted(PACKAGE.rglob("*.py")):
-        rel = path.relative_to(PACKAGE).as_posix()
-        for node in ast.walk(ast.parse(path.read_text(), str(path))):
-            if isinstance(node, kind):
-                start = min([node.lineno] + [d.lineno for d in node.decorator_list])
-                yield rel, node.name, node.end_lineno - start + 1
+    return [(f, name, n) for f, k, name, n in DEFINITIONS if issubclass(k, kind)]
 
 
 def test_no_function_over_the_limit():

@@ -43,6 +43,7 @@ def fitted():
     return fit, held, OutputError().fit(fit), LeastSquares().fit(fit)
 
 
+@pytest.mark.usefixtures("no_pixels")
 def test_theil_inequality_is_its_definition():
     z = np.array([1.0, -2.0, 3.0])
     y = np.array([1.5, -1.0, 2.0])
@@ -51,6 +52,7 @@ def test_theil_inequality_is_its_definition():
     assert theil_inequality(z, z) == 0.0 and theil_inequality(z, -z) == pytest.approx(1.0)
 
 
+@pytest.mark.usefixtures("no_pixels")
 def test_models_of_the_same_aircraft_predict_a_new_manoeuvre(fitted):
     _, held, oem, ls = fitted
     res = validate({"oem": oem, "ls": ls}, [held])
@@ -64,6 +66,7 @@ def test_models_of_the_same_aircraft_predict_a_new_manoeuvre(fitted):
     assert (res.table.loc[res.table["output"].isin(["beta", "p", "r", "phi"]), "bias"] == 0).all()
 
 
+@pytest.mark.usefixtures("no_pixels")
 def test_a_wrong_model_validates_worse(fitted):
     _, held, oem, _ = fitted
     wrong = Estimate.from_dict(oem.to_dict())
@@ -74,6 +77,7 @@ def test_a_wrong_model_validates_worse(fitted):
     assert score["wrong"] > 0.1
 
 
+@pytest.mark.usefixtures("no_pixels")
 def test_validation_on_the_fitted_record_is_flagged(fitted):
     fit, _, oem, _ = fitted
     res = validate([oem], [fit])
@@ -82,6 +86,7 @@ def test_validation_on_the_fitted_record_is_flagged(fitted):
     assert res.table["theil_u"].max() < 0.06
 
 
+@pytest.mark.usefixtures("no_pixels")
 def test_one_line_errors(fitted):
     _, held, oem, _ = fitted
     partial = Estimate("ls", {"Cl_p": {"value": -0.5, "std": None}})
@@ -100,6 +105,7 @@ def test_one_line_errors(fitted):
         validate([oem], [held], biases="some")
 
 
+@pytest.mark.usefixtures("no_pixels")
 def test_cli_validate_writes_the_table_and_figures(fitted, tmp_path, cli):
     _, held, oem, ls = fitted
     oem.write(tmp_path / "oem.json")
@@ -117,6 +123,7 @@ def test_cli_validate_writes_the_table_and_figures(fitted, tmp_path, cli):
     assert again.returncode == 2 and "exists; use --force" in again.stderr
 
 
+@pytest.mark.usefixtures("no_pixels")
 @pytest.mark.parametrize("case", ["partial", "no_record", "no_estimate"])
 def test_cli_validate_errors_are_one_line(fitted, tmp_path, cli, case):
     _, held, oem, _ = fitted
@@ -138,6 +145,8 @@ def _run_data(tmp_path, **validation):
             "methods": [{"method": "ls"}, {"method": "oem"}], "validation": validation}
 
 
+@pytest.mark.usefixtures("no_pixels")
+@pytest.mark.slow
 def test_run_holds_back_the_validation_records_and_reports(tmp_path):
     cfg = Config.from_dict(_run_data(tmp_path, records=["case4"]), base_dir=tmp_path)
     res = run(cfg, progress=False)
@@ -158,12 +167,14 @@ def test_run_holds_back_the_validation_records_and_reports(tmp_path):
     ({"records": ["case4"], "biases": "some"}, "biases must be one of"),
     ({"records": ["case4"], "seed": 1}, "unknown key 'seed'"),
 ])
+@pytest.mark.usefixtures("no_pixels")
 def test_validation_config_errors(tmp_path, validation, message):
     with pytest.raises(FlightIDError, match=message) as exc:
         Config.from_dict(_run_data(tmp_path, **validation), base_dir=tmp_path)
     assert "\n" not in str(exc.value)
 
 
+@pytest.mark.usefixtures("no_pixels")
 def test_a_campaign_refuses_validation(tmp_path):
     from flightid.campaign import Campaign
 
@@ -172,6 +183,7 @@ def test_a_campaign_refuses_validation(tmp_path):
     assert "\n" not in str(exc.value)
 
 
+@pytest.mark.usefixtures("no_pixels")
 def test_disagreement_section_names_pairs_and_causes(fitted, tmp_path):
     from flightid.report import compare
 
@@ -191,6 +203,7 @@ def test_disagreement_section_names_pairs_and_causes(fitted, tmp_path):
     assert (tmp_path / "r" / "validation.csv").exists()
 
 
+@pytest.mark.usefixtures("no_pixels")
 @needs_attas
 def test_attas_aileron_model_validated_on_the_rudder_part(tmp_path):
     """tools/configs/attas_disagreement.toml: every method fitted on the aileron part, flown on
@@ -210,6 +223,7 @@ def test_attas_aileron_model_validated_on_the_rudder_part(tmp_path):
     assert "## Validation" in md and "## Method disagreement" in md and "Cy_dr" in md
 
 
+@pytest.mark.usefixtures("no_pixels")
 def test_an_estimate_without_offsets_is_validated_with_them_refit():
     """fdee does not estimate C_0: validation refits them on the record (as it refits the
     output biases) and its model predicts a held-back manoeuvre as well as ls's."""
