@@ -6,7 +6,6 @@ the simulations use it."""
 from __future__ import annotations
 
 import numpy as np
-from scipy.ndimage import maximum_filter1d, minimum_filter1d
 
 from .records import FlightRecord
 from .units import DEG
@@ -37,8 +36,24 @@ def control_movement(record: FlightRecord) -> dict[str, float]:
     for axis in AXES:
         for c in CONTROLS[axis]:
             x = record[c] if record.has(c) else np.zeros(1)
-            out[c] = float(np.max(maximum_filter1d(x, n) - minimum_filter1d(x, n)))
+            out[c] = largest_range(x, n)
     return out
+
+
+def largest_range(x: np.ndarray, n: int) -> float:
+    """The largest peak-to-peak of ``x`` within any ``n`` consecutive samples, in O(len(x)) by
+    running maxima and minima over blocks of ``n`` (van Herk / Gil-Werman; numpy alone, so that
+    reading a record need not load scipy.ndimage)."""
+    x = np.asarray(x, dtype=float)
+    if len(x) <= n:
+        return float(np.ptp(x)) if len(x) else 0.0
+    blocks = np.concatenate([x, np.full(-len(x) % n, x[-1])]).reshape(-1, n)  # the end value repeated
+    ranges = []
+    for run in (np.maximum, np.minimum):
+        ahead = run.accumulate(blocks, axis=1).ravel()
+        behind = run.accumulate(blocks[:, ::-1], axis=1)[:, ::-1].ravel()
+        ranges.append(run(behind[:len(x) - n + 1], ahead[n - 1:len(x)]))
+    return float(np.max(ranges[0] - ranges[1]))
 
 
 def axis_excursion(moved: dict, axis: str) -> float:

@@ -136,3 +136,20 @@ def test_a_write_that_fails_later_names_the_output_not_its_temporary_file(monkey
     with pytest.raises(FlightIDError, match=rf"^cannot write {tmp_path / 'e.json'}: No space left on device$"):
         records.atomic_write({tmp_path / "e.json": "{}"})
     assert list(tmp_path.iterdir()) == []
+
+
+def test_campaign_into_a_read_only_folder_fails_before_its_banner(cli, read_only, tmp_path):
+    """One line, exit 2, nothing printed before it and no cluster started; and an output that
+    holds results is refused the same way without --resume or --force."""
+    from pathlib import Path
+
+    from flightid.campaign.runner import RESULTS_CSV
+
+    config = Path(__file__).resolve().parents[1] / "tools" / "campaign_small.toml"
+    res = cli("campaign", config, "-o", read_only / "camp")
+    assert res.returncode == 2 and res.stdout == "" and res.stderr.count("\n") == 1, (res.stdout, res.stderr)
+    assert res.stderr.startswith(f"flightid: error: cannot write into {read_only / 'camp'}")
+    (tmp_path / "done").mkdir()
+    (tmp_path / "done" / RESULTS_CSV).write_text("run_id\n")
+    res = cli("campaign", config, "-o", tmp_path / "done")
+    assert res.returncode == 2 and res.stdout == "" and "use --resume to continue it or --force" in res.stderr

@@ -34,7 +34,7 @@ import pandas as pd
 from ..errors import FlightIDError
 from ..estimators import make_estimator
 from ..manoeuvres import preset
-from ..records import atomic_write, to_json
+from ..records import atomic_write, check_folder_writable, to_json
 from ..runs.config import Config, MethodSpec, read_config
 from ..simulation import simulate
 from .execute import execute_run, run_id, task
@@ -165,15 +165,23 @@ class Campaign:
                 "runs": [{"run_id": i, **r.to_dict()} for i, r in zip(self.ids, self.reductions)]}
 
     # ---- output folder ------------------------------------------------------------
-    def _prepare(self, out: Path, resume: bool, force: bool) -> RunStore:
+    @staticmethod
+    def check_output(out: Path, resume: bool, force: bool) -> bool:
+        """Refuse, before any work, an output folder that cannot be written or that holds
+        results neither ``resume`` nor ``force`` allows; whether it holds results."""
         if resume and force:
             raise FlightIDError("--resume keeps the finished runs and --force discards them; give one of them")
+        check_folder_writable(out)
+        existing = bool(RunStore(out).done()) or (out / RESULTS_FILE).exists() or (out / RESULTS_CSV).exists()
+        if existing and not resume and not force:
+            raise FlightIDError(f"output {out} already holds campaign results; use --resume to continue "
+                                "it or --force to start again")
+        return existing
+
+    def _prepare(self, out: Path, resume: bool, force: bool) -> RunStore:
+        existing = self.check_output(out, resume, force)
         store = RunStore(out)
-        existing = store.done() or (out / RESULTS_FILE).exists() or (out / RESULTS_CSV).exists()
         if existing and not resume:
-            if not force:
-                raise FlightIDError(f"output {out} already holds campaign results; use --resume to continue "
-                                    "it or --force to start again")
             if store.dir.exists():
                 shutil.rmtree(store.dir)
             for f in (RESULTS_FILE, RESULTS_CSV, SUMMARY_FILE):
@@ -445,6 +453,7 @@ def campaign_cli(args) -> CampaignResult:
     if args.output is None and campaign.config.output is None:
         raise FlightIDError(f"{args.config}: no output folder: give -o DIR or output = \"DIR\" in the file")
     out = Path(args.output if args.output is not None else campaign.config.output)
+    campaign.check_output(out, args.resume, args.force)  # before the banner and any work
     print(f"campaign '{campaign.name}': {len(campaign.reductions)} runs x {len(campaign.methods)} methods "
           f"({', '.join(m.label for m in campaign.methods)})", flush=True)
     result = campaign.run(out, scheduler=args.scheduler, workers=args.workers, resume=args.resume,

@@ -34,7 +34,6 @@ from typing import Callable
 
 import numpy as np
 import pandas as pd
-from scipy.ndimage import uniform_filter1d
 
 from ..errors import FlightIDError
 from ..units import DEG, G0
@@ -59,6 +58,16 @@ MIN_EXPLAINED = 0.8
 #: How many times larger than the noise level (the best hypothesis's residual RMS) the radian
 #: hypothesis's residual must be for a record to be refused.
 MIN_MARGIN = 3.0
+
+
+def moving_mean(y: np.ndarray, width: int) -> np.ndarray:
+    """The mean of ``width`` samples about each sample, the ends padded with the end values
+    (scipy.ndimage.uniform_filter1d's "nearest", by cumulative sums: reading a record need not
+    load scipy.ndimage)."""
+    lo = width // 2
+    padded = np.pad(np.asarray(y, dtype=float), (lo, width - 1 - lo), mode="edge")
+    sums = np.concatenate(([0.0], np.cumsum(padded)))
+    return (sums[width:] - sums[:-width]) / width
 
 
 @dataclass(frozen=True)
@@ -175,7 +184,7 @@ class _Lines:
         return np.add.reduceat(y, self.starts) / self.counts
 
     def residual(self, y: np.ndarray) -> np.ndarray:
-        y = uniform_filter1d(y, self.width, mode="nearest")
+        y = moving_mean(y, self.width)
         mean = self._mean(y)[self.label]
         slope = np.divide(np.add.reduceat(self.x * y, self.starts), self.xx,
                           out=np.zeros(len(self.starts)), where=self.xx > 0)
