@@ -6,8 +6,9 @@ The pipeline, one module each: ``records`` (the data contract) -> ``simulation``
 (ls, oem, fem, delta-paper, delta-refined, delta-oe, fdee, fdoe)
 -> ``validation`` (the models flown on records they were not fitted to) -> ``report``
 (``flightid.report.repeatability``: one method's estimates on different flights against their
-stds) -> ``runs`` -> ``campaign`` -> ``cli``. No module imports one further along (the layer
-table: docs/CONVENTIONS.md, tests/test_layers.py).
+stds) -> ``exporting`` (:func:`export`: estimates written back as a JSBSim aircraft) -> ``runs``
+-> ``campaign`` -> ``cli``. No module imports one further along (the layer table:
+docs/CONVENTIONS.md, tests/test_layers.py).
 
 The estimator classes (:class:`LeastSquares`, :class:`OutputError`, :class:`FilterError`,
 :class:`PaperDelta`, :class:`RefinedDelta`, :class:`OutputErrorDelta`, :class:`FrequencyEquationError`,
@@ -27,11 +28,13 @@ _LAZY = {"LeastSquares": ".estimators", "OutputError": ".estimators", "FilterErr
          "PaperDelta": ".estimators", "RefinedDelta": ".estimators", "OutputErrorDelta": ".estimators",
          "FrequencyEquationError": ".estimators", "FrequencyOutputError": ".estimators",
          "FlightPathReconstruction": ".reconstruction", "validate": ".validation",
-         "repeatability": ".report.repeatability", "proof_of_match": ".report.proof"}
+         "repeatability": ".report.repeatability", "proof_of_match": ".report.proof",
+         "structure": ".estimators.stepwise", "StepwiseRegression": ".estimators.stepwise", "export": ".exporting"}
 __all__ = ["ATTAS", "AircraftConstants", "Estimate", "FilterError", "FlightIDError",
            "FlightPathReconstruction", "FlightRecord", "FrequencyEquationError", "FrequencyOutputError",
-           "LeastSquares", "OutputError", "OutputErrorDelta", "LATERAL_PARAMETERS", "PaperDelta", "RefinedDelta",
-           "get_aircraft", "proof_of_match", "repeatability", "validate", "__version__"]
+           "LATERAL_PARAMETERS", "LeastSquares", "OutputError", "OutputErrorDelta", "PaperDelta", "RefinedDelta",
+           "StepwiseRegression", "export", "get_aircraft", "proof_of_match", "repeatability", "structure", "validate",
+           "__version__"]
 
 
 def __getattr__(name: str):
