@@ -302,47 +302,13 @@ class OutputError(AxisEstimator):
             warnings.append(f"{self.title} did not converge: {run['divergence']['reason']}")
         if unident:
             warnings.append("not identifiable from these data: " + ", ".join(sorted(unident, key=parameters.index)))
-        diagnostics = self._diagnostics(setup, run, acc, pairs, timings)
+        diagnostics = _fit_diagnostics(self, setup, run, acc, pairs, timings)
         diagnostics["outputs_fit"] = _output_fit(setup.problem, E, Y)
         for key, value in (("fixed", setup.fix), ("combinations", combos),
                            ("unidentifiable", {k: unident[k] for k in parameters if k in unident})):
             if value:
                 diagnostics[key] = value
         return params, coefficient_fit(setup.recs, params, setup.axis.name), warnings, diagnostics
-
-    def _diagnostics(self, setup: "_Setup", run: dict, acc: dict, pairs: list, timings: dict) -> dict:
-        names, free, theta, parameters = setup.names, setup.free, run["theta"], setup.axis.parameters
-        aero_free = [n for n in acc["fnames"] if n in parameters]
-        fnames, corr = acc["fnames"], acc["corr"]
-        free_aero = [n for n in parameters if free[names.index(n)]]
-        return {
-            "iterations": run["iterations"],
-            "converged": run["converged"],
-            "cost_history": run["cost_history"],
-            "weighted_cost_history": run["weighted_history"],
-            "cost": "det(R), the determinant of the estimated noise covariance (maximum likelihood)",
-            "divergence": run["divergence"],
-            "noise_covariance": _noise_dict(acc["R"], setup.out_names),
-            "std_source": "max(cramer_rao, colored_residual)" if acc["colored"] else "cramer_rao",
-            "cramer_rao_std": {n: _finite(acc["std_plain"][names.index(n)]) for n in free_aero},
-            "colored_residual_std": ({n: _finite(acc["std_colored"][names.index(n)]) for n in free_aero}
-                                     if acc["colored"] else None),
-            "correlation": {"parameters": aero_free,
-                            "matrix": [[float(corr[fnames.index(a), fnames.index(b)]) for b in aero_free]
-                                       for a in aero_free]},
-            "high_correlations": pairs,
-            "fisher_condition_number": run.get("fisher_condition"),
-            "identifiability": setup.diagnosis.to_dict(),
-            "start": setup.start_info,
-            "model": {"axis": setup.axis.name, "outputs": setup.out_names, "substeps": self.substeps,
-                      "records": _records_info(setup, theta, acc["std_used"]),
-                      "biases_estimated": sorted(setup.bias_outputs, key=setup.axis.outputs.index),
-                      "initial_state_estimated": bool(self.estimate_initial_state),
-                      "noise_covariance": self.noise_covariance, "sensitivities": self.sensitivities},
-            "free_parameters": len(fnames),
-            "samples": int(sum(d.n for d in setup.data)),
-            "timings": timings,
-        }
 
     def _problem(self, setup: "_Setup") -> "_Problem":
         """The stacked residuals and sensitivities of the setup's parameter vector."""
@@ -392,6 +358,43 @@ class OutputError(AxisEstimator):
         divergence = {"diverged": (not converged) and counts["cost_increases"] > 0, "reason": reason, **counts}
         return {"theta": theta, "iterations": it, "converged": converged, "cost_history": history, "log_det_R": cost,
                 "weighted_history": whistory, "divergence": divergence, "fisher_condition": cond}
+
+
+def _fit_diagnostics(est: OutputError, setup: "_Setup", run: dict, acc: dict, pairs: list, timings: dict) -> dict:
+    """The diagnostics of one axis's fit: convergence, noise, the stds and their source, correlations,
+    identifiability, the model as fitted (``est``'s options) and the timings."""
+    names, free, theta, parameters = setup.names, setup.free, run["theta"], setup.axis.parameters
+    aero_free = [n for n in acc["fnames"] if n in parameters]
+    fnames, corr = acc["fnames"], acc["corr"]
+    free_aero = [n for n in parameters if free[names.index(n)]]
+    return {
+        "iterations": run["iterations"],
+        "converged": run["converged"],
+        "cost_history": run["cost_history"],
+        "weighted_cost_history": run["weighted_history"],
+        "cost": "det(R), the determinant of the estimated noise covariance (maximum likelihood)",
+        "divergence": run["divergence"],
+        "noise_covariance": _noise_dict(acc["R"], setup.out_names),
+        "std_source": "max(cramer_rao, colored_residual)" if acc["colored"] else "cramer_rao",
+        "cramer_rao_std": {n: _finite(acc["std_plain"][names.index(n)]) for n in free_aero},
+        "colored_residual_std": ({n: _finite(acc["std_colored"][names.index(n)]) for n in free_aero}
+                                 if acc["colored"] else None),
+        "correlation": {"parameters": aero_free,
+                        "matrix": [[float(corr[fnames.index(a), fnames.index(b)]) for b in aero_free]
+                                   for a in aero_free]},
+        "high_correlations": pairs,
+        "fisher_condition_number": run.get("fisher_condition"),
+        "identifiability": setup.diagnosis.to_dict(),
+        "start": setup.start_info,
+        "model": {"axis": setup.axis.name, "outputs": setup.out_names, "substeps": est.substeps,
+                  "records": _records_info(setup, theta, acc["std_used"]),
+                  "biases_estimated": sorted(setup.bias_outputs, key=setup.axis.outputs.index),
+                  "initial_state_estimated": bool(est.estimate_initial_state),
+                  "noise_covariance": est.noise_covariance, "sensitivities": est.sensitivities},
+        "free_parameters": len(fnames),
+        "samples": int(sum(d.n for d in setup.data)),
+        "timings": timings,
+    }
 
 
 # ---------------------------------------------------------------------------------------------
