@@ -302,13 +302,16 @@ class OutputError(AxisEstimator):
             warnings.append(f"{self.title} did not converge: {run['divergence']['reason']}")
         if unident:
             warnings.append("not identifiable from these data: " + ", ".join(sorted(unident, key=parameters.index)))
-        diagnostics = _fit_diagnostics(self, setup, run, acc, pairs, timings)
+        diagnostics = self._diagnostics(setup, run, acc, pairs, timings)
         diagnostics["outputs_fit"] = _output_fit(setup.problem, E, Y)
         for key, value in (("fixed", setup.fix), ("combinations", combos),
                            ("unidentifiable", {k: unident[k] for k in parameters if k in unident})):
             if value:
                 diagnostics[key] = value
         return params, coefficient_fit(setup.recs, params, setup.axis.name), warnings, diagnostics
+
+    def _diagnostics(self, setup: "_Setup", run: dict, acc: dict, pairs: list, timings: dict) -> dict:
+        return _fit_diagnostics(self, setup, run, acc, pairs, timings)  # a method: FilterError adds to it
 
     def _problem(self, setup: "_Setup") -> "_Problem":
         """The stacked residuals and sensitivities of the setup's parameter vector."""
