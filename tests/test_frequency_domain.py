@@ -172,19 +172,23 @@ def test_recursive_final_estimate_is_the_batch_one(multisine):
 
 
 def test_speed_batch_and_per_sample_update():
-    """fdee on 1,500 samples under 0.1 s (best of 3), a sample's transform update under 1 ms."""
+    """fdee on 1,500 samples under 0.1 s (best of 3), a sample's transform update under 1 ms: CPU
+    seconds of this process, which a machine shared with other work does not inflate as it does
+    the wall clock."""
     rec = independent_sim.independent_record(independent_sim.default_aircraft(), independent_sim.default_derivatives(),
                                              multisine_inputs(60.0), duration=59.96, dt=0.04)
     assert len(rec) == 1500
-    best = min(FrequencyEquationError().fit(rec).timing_s for _ in range(3))
-    assert best < 0.1
+
+    def cpu_seconds(work):
+        t0 = time.process_time()
+        work()
+        return time.process_time() - t0
+
+    assert min(cpu_seconds(lambda: FrequencyEquationError().fit(rec)) for _ in range(3)) < 0.1
     grid = frequency_grid()
     acc = FourierAccumulator(grid, 8, 0.04)
     x = np.ones(8)
-    t0 = time.perf_counter()
-    for k in range(1500):
-        acc.update(k * 0.04, x)
-    assert (time.perf_counter() - t0) / 1500 < 1e-3
+    assert cpu_seconds(lambda: [acc.update(k * 0.04, x) for k in range(1500)]) / 1500 < 1e-3
 
 
 def test_fdoe_recovers_the_lateral_derivatives(multisine):
