@@ -33,6 +33,7 @@ from ..records import FlightRecord
 from ..units import FT
 from .jsbsim_fdm import new_fdm, trim_level_flight, trim_state
 from .jsbsim_gusts import WIND_PROPERTIES, record_gust_truth, start_turbulence
+from .jsbsim_nonlinear import with_cubic_terms
 from .jsbsim_model import (LBF, MODEL, PSF, SLUG, SLUG_FT3, TRUTH_SPREAD_TOLERANCE, aircraft_constants, aircraft_root,
                            engines, model_file, surface_limits, truth_along, truth_derivatives)
 from .turbulence import parse_turbulence
@@ -118,7 +119,7 @@ def simulate_jsbsim(manoeuvre: Manoeuvre, speed_kts: float = 160.0, altitude_ft:
                     rate_hz: float = 25.0, integration_hz: float = 120.0, duration: float | None = None,
                     noise_pct: float | None = None, seed: int = 0, turbulence=None,
                     turbulence_scale: float | None = None, turbulence_seed: int | None = None,
-                    model=None) -> FlightRecord:
+                    model=None, nonlinear: dict | None = None) -> FlightRecord:
     """Fly ``manoeuvre`` (deflections about trim) in the JSBSim ATTAS from level trim at
     ``speed_kts`` equivalent airspeed (EAS, knots) and ``altitude_ft``; return a record of
     every contract channel at ``rate_hz`` (accelerations at the CG).
@@ -142,8 +143,13 @@ def simulate_jsbsim(manoeuvre: Manoeuvre, speed_kts: float = 160.0, altitude_ft:
 
     ``model`` flies another aircraft in the ATTAS's conventions in its place (an exported
     model: its folder, see :func:`~flightid.simulation.jsbsim_model.model_file`); its XML is
-    then the sidecar's source of constants and truth.
+    then the sidecar's source of constants and truth. ``nonlinear`` ({"Cn_beta3": K}, as the 3-DOF
+    model's) adds cubic terms to the lateral coefficients of a copy of it (:mod:`.jsbsim_nonlinear`).
     """
+    if nonlinear:
+        return with_cubic_terms(nonlinear, model, lambda folder: simulate_jsbsim(manoeuvre, speed_kts, altitude_ft,
+                                rate_hz, integration_hz, duration, noise_pct, seed, turbulence, turbulence_scale,
+                                turbulence_seed, folder))
     speed_kts, altitude_ft = float(speed_kts), float(altitude_ft)
     duration = float(manoeuvre.duration if duration is None else duration)
     sub, n_out = _checked_steps(speed_kts, altitude_ft, rate_hz, integration_hz, duration)
@@ -272,7 +278,7 @@ def _sidecar(manoeuvre: Manoeuvre, condition: dict, data: pd.DataFrame, trim: di
     import jsbsim  # deferred: JSBSim's C++ library is slow to load (the flight has loaded it)
 
     speed_kts, altitude_ft = condition["speed_kts"], condition["altitude_ft"]
-    mean, spread, relative = truth_along(ve_kts, model, _mach_history(data))
+    mean, spread, relative = truth_along(ve_kts, model, _mach_history(data), data["h"].to_numpy() / FT)
     name = MODEL if model is None else model_file(model).stem
     folder = f"flightid aircraft/{MODEL}" if model is None else f"{model_file(model).parent}"
     withheld = [name for name, rel in relative.items() if rel > TRUTH_SPREAD_TOLERANCE]
