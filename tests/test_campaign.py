@@ -40,8 +40,13 @@ method = "ls"
 
 @pytest.fixture(scope="module")
 def scheduler():
-    """A 2-worker cluster started here; campaigns are submitted to it by address."""
-    cluster = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+    """A 2-worker cluster started here; campaigns are submitted to it by its TCP address, so
+    the tasks and results go over the wire as to a remote cluster. Its workers are threads of
+    this process: worker processes would each import flightid and load its compiled code
+    again, most of these tests' time. The local cluster of worker processes is tested by
+    ``test_cli_local_cluster_two_workers_same_numbers_as_scheduler``, which compares its
+    numbers with this cluster's."""
+    cluster = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=False, protocol="tcp://",
                                        dashboard_address=None, silence_logs=logging.CRITICAL)
     yield cluster.scheduler_address
     cluster.close()
