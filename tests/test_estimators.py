@@ -17,12 +17,14 @@ from flightid.manoeuvres import preset
 from flightid.records import LATERAL_COEFFICIENTS, LATERAL_PARAMETERS, FlightRecord
 from flightid.simulation.lateral import simulate_lateral
 
-#: method -> (class, options given); each is given a tuple, which must stay a tuple
+#: method -> (class, options given); each is given a tuple, which must stay a tuple. fem stops
+#: after 3 iterations: these tests check the result's form and the options' round trip (a capped
+#: fit still fits the noiseless record to R2 > 0.9999); test_filter_error.py checks its numbers.
 OPTIONS = {
     "ls": (LeastSquares, {"regressors": ("beta", "p", "r", "da", "dr")}),
     "oem": (OutputError, {"biases": ("ay", "pdot", "rdot"), "max_iterations": 30}),
     "delta-refined": (RefinedDelta, {"ensemble": 1, "extra_inputs": ()}),
-    "fem": (FilterError, {"process_noise": ("v", "p"), "max_iterations": 30}),
+    "fem": (FilterError, {"process_noise": ("v", "p"), "max_iterations": 3}),
 }
 ESTIMATORS = {m: (lambda cls=cls, kw=kw: cls(**kw)) for m, (cls, kw) in OPTIONS.items()}
 
@@ -139,6 +141,7 @@ def test_one_fit_and_every_option_documented():
             assert len(params) <= 12, (method, len(params))
 
 
+@pytest.mark.usefixtures("no_pixels")
 def test_cli_estimate_names_the_record_and_compare_finds_it_by_path(stored_record, tmp_path, monkeypatch):
     """`flightid estimate` writes record = the name and record_path = the path given; `compare`
     run from elsewhere finds the record through that path (relative to the estimate's folder)."""

@@ -136,6 +136,7 @@ def test_segments_retrim_at_each_start(case5):
     assert np.max(np.abs(pb.record["p"] - case5["p"])) < 0.08 * np.ptp(case5["p"])
 
 
+@pytest.mark.usefixtures("no_pixels")
 def test_cli_writes_the_report_and_refuses_bad_input(tmp_path, case5, capsys):
     stem = tmp_path / "c5"
     case5.write(stem)

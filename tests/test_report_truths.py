@@ -68,6 +68,7 @@ def test_disagreement_causes_use_the_parameters_own_model(elevator, tmp_path):
     assert "Cm_alpha" in causes and "alpha2" not in causes and "Cm_alpha 1." in causes
 
 
+@pytest.mark.usefixtures("no_pixels")
 def test_compare_of_estimates_alone_leaves_out_the_record_evidence(cli, tmp_path):
     """Two hand-written estimates that disagree beyond their stds, no record: the report is
     written and says that the collinearity evidence needs the records."""
