@@ -142,12 +142,14 @@ def test_a_bad_option_is_one_line(value, message):
 def test_cli_estimate_fem(cli, tmp_path):
     rec = jet_record(None, duration=10.0)
     csv, _ = rec.write(tmp_path / "jet")
-    r = cli("estimate", csv, "--method", "fem", "--process-noise", "v", "-o", tmp_path / "fem.json")
+    # two iterations: this checks the command line's options reach the estimator; the fits above check fem's numbers
+    r = cli("estimate", csv, "--method", "fem", "--process-noise", "v", "--max-iterations", "2",
+            "-o", tmp_path / "fem.json")
     assert r.returncode == 0, r.stderr
     from flightid.records import Estimate
 
     est = Estimate.read(tmp_path / "fem.json")
-    assert est.method == "fem" and est.options["process_noise"] == "v"
+    assert est.method == "fem" and est.options["process_noise"] == "v" and est.options["max_iterations"] == 2
     assert set(est.diagnostics["process_noise"]["estimated"]) <= {"v"}  # one state by its name: that state alone
     bad = cli("estimate", csv, "--method", "fem", "--process-noise", "v,beta", "-o", tmp_path / "bad.json")
     assert bad.returncode == 2 and bad.stderr.count("\n") == 1 and "unknown state 'beta'" in bad.stderr
