@@ -3,8 +3,8 @@
 A :class:`Signal` is a function of time (seconds) returning a deflection in radians;
 a :class:`Manoeuvre` bundles the aileron, rudder and elevator signals of one test point
 (deflections about the trim setting). ``preset("case5")`` gives the Delta-method paper's
-simulated cases 1-7; ``preset("elv3211")``, ``"elvdoublet"``, ``"elvpulse"`` and ``"combined"``
-the elevator manoeuvres of the longitudinal axis; ``"msine_ar"`` and ``"msine_aer"`` orthogonal
+simulated cases 1-7; ``preset("elv3211")``, ``"elvdoublet"``, ``"elvpulse"``, ``"combined"`` and
+``"qstall"`` (the quasi-steady stall) the elevator manoeuvres of the longitudinal axis; ``"msine_ar"`` and ``"msine_aer"`` orthogonal
 multisines on all surfaces at once (designed by :mod:`flightid.input_design`).
 """
 
@@ -214,8 +214,9 @@ ELEVATOR_TIME_UNIT = 0.7
 
 def _elevator_preset(key: str) -> Manoeuvre | None:
     """The longitudinal presets: 'elv3211' (short period), 'elvdoublet', 'elvpulse' (a 2 s
-    pulse and a minute of free response: the phugoid) and 'combined' (elevator, aileron and
-    rudder 3-2-1-1s one after the other, as one flight-test run)."""
+    pulse and a minute of free response: the phugoid), 'combined' (elevator, aileron and
+    rudder 3-2-1-1s one after the other, as one flight-test run) and 'qstall' (the
+    quasi-steady stall, :func:`_quasi_steady_stall`)."""
     e, tu = ELEVATOR_AMPLITUDE, ELEVATOR_TIME_UNIT
     if key == "elv3211":
         return combination(de=multistep("3-2-1-1", tu, e, 1.0), duration=15.0)
@@ -223,11 +224,31 @@ def _elevator_preset(key: str) -> Manoeuvre | None:
         return combination(de=doublet(1.2, e, 1.0), duration=12.0)
     if key == "elvpulse":
         return combination(de=pulse(2.0, e, 1.0), duration=60.0)
+    if key == "qstall":
+        return _quasi_steady_stall()
     if key == "combined":
         a = 2.0 * DEG
         return combination(de=multistep("3-2-1-1", tu, e, 1.0), da=multistep("3-2-1-1", 0.7, a, 8.0),
                            dr=multistep("3-2-1-1", 0.7, a, 15.0), duration=28.0)
     return None
+
+
+#: The quasi-steady stall: the elevator's slow pull (deg, over s), the recovery's push, and
+#: the 1 deg 3-2-1-1s at the start and near the top that excite the short period.
+QSTALL_PULL_DEG, QSTALL_PULL_S, QSTALL_SECONDS = -8.0, 22.0, 45.0
+
+
+def _quasi_steady_stall() -> Manoeuvre:
+    """A 3-2-1-1, then the elevator pulled slowly (QSTALL_PULL_DEG over QSTALL_PULL_S from 3 s):
+    the speed decays and alpha rises through the stall at constant thrust, with a second 3-2-1-1
+    near the top; the recovery pushes to 30 % beyond the trim setting in 3 s, then back to
+    the trim's in 3 s, and the free response to QSTALL_SECONDS."""
+    pull = QSTALL_PULL_DEG * DEG
+    end = 3.0 + QSTALL_PULL_S
+    de = (step(pull, 3.0, QSTALL_PULL_S) + step(-1.3 * pull, end + 2.0, 3.0) + step(0.3 * pull, end + 8.0, 3.0)
+          + multistep("3-2-1-1", ELEVATOR_TIME_UNIT, 1.0 * DEG, 0.5)
+          + multistep("3-2-1-1", ELEVATOR_TIME_UNIT, 1.0 * DEG, end - 7.0))
+    return combination(de=Signal(de, end + 11.0, "quasi-steady stall"), duration=QSTALL_SECONDS)
 
 
 def multisine_manoeuvre(design: MultisineDesign, start: float = 1.0, duration: float | None = None,
@@ -283,7 +304,7 @@ def _multisine_preset(key: str) -> Manoeuvre | None:
 
 def preset(name: str) -> Manoeuvre:
     """The Delta-method paper's simulated cases ('case1' .. 'case7'), the elevator
-    manoeuvres ('elv3211', 'elvdoublet', 'elvpulse', 'combined') and the multisines
+    manoeuvres ('elv3211', 'elvdoublet', 'elvpulse', 'combined', 'qstall') and the multisines
     ('msine_ar', 'msine_aer')."""
     key = str(name).lower().replace(" ", "")
     if key.isdigit():
@@ -322,4 +343,4 @@ def preset(name: str) -> Manoeuvre:
 
 #: The paper's cases, and the elevator manoeuvres beside them.
 PRESETS = tuple(f"case{i}" for i in range(1, 8))
-ELEVATOR_PRESETS = ("elv3211", "elvdoublet", "elvpulse", "combined")
+ELEVATOR_PRESETS = ("elv3211", "elvdoublet", "elvpulse", "combined", "qstall")

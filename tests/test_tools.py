@@ -41,6 +41,7 @@ SMALLEST = {
     "repeatability.py": (["--smoke"], False),
     "unit_check_margins.py": (["--smoke"], False),
     "reproduce_paper.py": (["--smoke"], True),
+    "stall_study.py": (["--smoke"], True),
 }
 NEEDS_ATTAS = ("attas_disagreement.py", "reconstruct_attas.py")
 

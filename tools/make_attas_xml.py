@@ -71,6 +71,20 @@ LONGITUDINAL_DERIVATIVES = {kts: LONGITUDINAL_VALUES for kts in (160.0, 250.0)}
 CL_STALL_DEG = [(-30.0, 1.40), (-20.0, 0.53), (-10.0, 0.0), (12.0, 0.0), (14.0, -0.126),
                 (16.0, -0.274), (18.0, -0.532), (22.0, -1.11), (30.0, -1.97)]
 
+#: Kirchhoff's flow separation (Fischenberg's stall model, as flightid.models.kirchhoff fits it),
+#: off unless the property aero/attas/kirchhoff-on is set to 1 (flightid's
+#: ``simulate_jsbsim(..., stall=True)``): then it replaces the CL-stall table. Separation point
+#: x: tau1 xdot + x = x0 = 1/2 (1 - tanh(a1 (alpha - tau2 alphadot - alpha*))), integrated as
+#: the separated share 1 - x: a <lag_filter> of 1/tau1 on 1 - x0 = 1 / (1 + exp(-2 a1 (alpha -
+#: tau2 alphadot - alpha*))) (JSBSim has no tanh), which starts from 0, the attached flow of the
+#: trim (JSBSim's filters start from zero, not from their input; the trim, whose trial states
+#: have large alpha-dots, flies with the switch off and the filter's input held at 0);
+#: CL_alpha alpha times ((1 + sqrt(x))/2)^2 - 1 added to CL, CD_sep
+#: (1 - x) to CD, Cm_sep (1 - x) to Cm. With the switch off every term is multiplied by zero:
+#: the flight is the one without it, to the bit. alpha* 13.75 deg: the flow is attached
+#: (x > 0.9999) below 10 deg, where the existing records fly.
+KIRCHHOFF = {"a1": 28.0, "alpha_star": 0.24, "tau1": 0.2, "tau2": 0.3, "CD_sep": 0.06, "Cm_sep": -0.08}
+
 #: Sideslip seen by the beta terms of Cy, Cl, Cn: exactly beta within +/-5 deg (the tables'
 #: linear range), falling off beyond it (fin and dihedral effect losing effectiveness).
 BETA_EFFECTIVE_DEG = [(-30.0, -20.5), (-20.0, -16.0), (-10.0, -9.2), (-5.0, -5.0),
@@ -175,6 +189,38 @@ def fcs_channel(name: str, norm_prop: list[str], norm_sign: float, rad_cmd: str,
 """
 
 
+#: The separated flow's CD and Cm terms (zero unless aero/attas/kirchhoff-on is 1).
+SEPARATED = {c: f"      <product> <property>aero/attas/kirchhoff-on</property> <value> {KIRCHHOFF[c + '_sep']:.6g} </value> "
+                f"<property>aero/attas/separated</property> </product>\n" for c in ("CD", "Cm")}
+
+
+def kirchhoff_functions(indent: str) -> str:
+    """The stall's constants (aero/stall/*, read back as the truth), x, and the lift
+    increment: the CL-stall table with the switch off, Kirchhoff's with it on."""
+    consts = "".join(f'{indent}<function name="aero/stall/{k if k.startswith("C") else "x_" + k}">\n'
+                     f"{indent}  <description>Kirchhoff stall parameter (flightid.models.kirchhoff)</description>\n"
+                     f"{indent}  <value> {v:.6g} </value>\n{indent}</function>\n" for k, v in KIRCHHOFF.items())
+    return consts + f"""{indent}<function name="aero/attas/x">
+{indent}  <description>the separation point x = 1 - the separated share</description>
+{indent}  <difference> <value> 1 </value> <property>aero/attas/separated</property> </difference>
+{indent}</function>
+{indent}<function name="aero/attas/CL-stall-increment">
+{indent}  <description>(1 - on) CL-stall + on CL_alpha alpha (((1 + sqrt(x))/2)^2 - 1)</description>
+{indent}  <sum>
+{indent}    <product> <difference> <value> 1 </value> <property>aero/attas/kirchhoff-on</property> </difference>
+{indent}      <property>aero/attas/CL-stall</property> </product>
+{indent}    <product> <property>aero/attas/kirchhoff-on</property> <property>aero/derivatives/CL_alpha</property>
+{indent}      <property>aero/alpha-rad</property>
+{indent}      <difference>
+{indent}        <pow> <product> <value> 0.5 </value> <sum> <value> 1 </value> <sqrt> <property>aero/attas/x</property> </sqrt> </sum> </product> <value> 2 </value> </pow>
+{indent}        <value> 1 </value>
+{indent}      </difference>
+{indent}    </product>
+{indent}  </sum>
+{indent}</function>
+"""
+
+
 def aircraft_xml() -> str:
     ac, geo = ATTAS, ATTAS_GEOMETRY
     cg = CG_STRUCTURAL
@@ -184,7 +230,7 @@ def aircraft_xml() -> str:
                body_to_structural((geo["engine_position"][0], -geo["engine_position"][1], geo["engine_position"][2]))]
     engines.sort(key=lambda p: p[1])  # left engine first
     empty_kg = ac.mass - sum(FUEL_KG)
-    stall = "      <property>aero/attas/CL-stall</property>\n"
+    stall = "      <property>aero/attas/CL-stall-increment</property>\n"
     stall_rows = [(np.radians(a), c) for a, c in CL_STALL_DEG]
     beta_rows = [(np.radians(a), np.radians(b)) for a, b in BETA_EFFECTIVE_DEG]
 
@@ -287,6 +333,32 @@ def aircraft_xml() -> str:
  <propulsion>
 {prop} </propulsion>
 
+ <system name="stall">
+  <property value="0">aero/attas/kirchhoff-on</property>
+  <channel name="flow separation">
+    <fcs_function name="aero/attas/separated-static">
+      <description>static separated share 1 - x0 = 1 / (1 + exp(-2 a1 (alpha - tau2 alphadot - alpha*))),
+       times the switch: zero while it is off (JSBSim's trim flies with it off, the filter then stays at 0)</description>
+      <function>
+        <quotient>
+          <property>aero/attas/kirchhoff-on</property>
+          <sum>
+            <value> 1 </value>
+            <exp> <product> <value> {-2 * KIRCHHOFF['a1']:.6g} </value> <difference>
+              <property>aero/alpha-rad</property>
+              <product> <value> {KIRCHHOFF['tau2']:.6g} </value> <property>aero/alphadot-rad_sec</property> </product>
+              <value> {KIRCHHOFF['alpha_star']:.6g} </value>
+            </difference> </product> </exp>
+          </sum>
+        </quotient>
+      </function>
+    </fcs_function>
+    <lag_filter name="aero/attas/separated">
+      <input>aero/attas/separated-static</input>
+      <c1> {1.0 / KIRCHHOFF['tau1']:.6g} </c1>
+    </lag_filter>
+  </channel>
+ </system>
  <system name="sensors">
   <channel name="accelerometers">
 {accel_sensors}  </channel>
@@ -352,7 +424,7 @@ def aircraft_xml() -> str:
   <function name="aero/attas/CL-stall">
     <description>lift lost in the stall: 0 from -10 to 12 deg angle of attack</description>
 {table1('aero/alpha-rad', stall_rows, '    ')}  </function>
-{''.join(coefficient_sum(c, xs, '  ', stall if c == 'CL' else '') for c, xs in LONGITUDINAL_MODELS.items())}
+{kirchhoff_functions('  ')}{''.join(coefficient_sum(c, xs, '  ', stall if c == 'CL' else SEPARATED.get(c, '')) for c, xs in LONGITUDINAL_MODELS.items())}
   <!-- ===== forces (body axes) and moments (about the aerodynamic reference point = CG) ===== -->
   <axis name="X">
     <function name="aero/force/X-lbs">

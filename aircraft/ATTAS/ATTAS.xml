@@ -142,6 +142,32 @@
   </tank>
  </propulsion>
 
+ <system name="stall">
+  <property value="0">aero/attas/kirchhoff-on</property>
+  <channel name="flow separation">
+    <fcs_function name="aero/attas/separated-static">
+      <description>static separated share 1 - x0 = 1 / (1 + exp(-2 a1 (alpha - tau2 alphadot - alpha*))),
+       times the switch: zero while it is off (JSBSim's trim flies with it off, the filter then stays at 0)</description>
+      <function>
+        <quotient>
+          <property>aero/attas/kirchhoff-on</property>
+          <sum>
+            <value> 1 </value>
+            <exp> <product> <value> -56 </value> <difference>
+              <property>aero/alpha-rad</property>
+              <product> <value> 0.3 </value> <property>aero/alphadot-rad_sec</property> </product>
+              <value> 0.24 </value>
+            </difference> </product> </exp>
+          </sum>
+        </quotient>
+      </function>
+    </fcs_function>
+    <lag_filter name="aero/attas/separated">
+      <input>aero/attas/separated-static</input>
+      <c1> 5 </c1>
+    </lag_filter>
+  </channel>
+ </system>
  <system name="sensors">
   <channel name="accelerometers">
     <accelerometer name="sensors/accel-x">
@@ -657,6 +683,48 @@
       </tableData>
     </table>
   </function>
+  <function name="aero/stall/x_a1">
+    <description>Kirchhoff stall parameter (flightid.models.kirchhoff)</description>
+    <value> 28 </value>
+  </function>
+  <function name="aero/stall/x_alpha_star">
+    <description>Kirchhoff stall parameter (flightid.models.kirchhoff)</description>
+    <value> 0.24 </value>
+  </function>
+  <function name="aero/stall/x_tau1">
+    <description>Kirchhoff stall parameter (flightid.models.kirchhoff)</description>
+    <value> 0.2 </value>
+  </function>
+  <function name="aero/stall/x_tau2">
+    <description>Kirchhoff stall parameter (flightid.models.kirchhoff)</description>
+    <value> 0.3 </value>
+  </function>
+  <function name="aero/stall/CD_sep">
+    <description>Kirchhoff stall parameter (flightid.models.kirchhoff)</description>
+    <value> 0.06 </value>
+  </function>
+  <function name="aero/stall/Cm_sep">
+    <description>Kirchhoff stall parameter (flightid.models.kirchhoff)</description>
+    <value> -0.08 </value>
+  </function>
+  <function name="aero/attas/x">
+    <description>the separation point x = 1 - the separated share</description>
+    <difference> <value> 1 </value> <property>aero/attas/separated</property> </difference>
+  </function>
+  <function name="aero/attas/CL-stall-increment">
+    <description>(1 - on) CL-stall + on CL_alpha alpha (((1 + sqrt(x))/2)^2 - 1)</description>
+    <sum>
+      <product> <difference> <value> 1 </value> <property>aero/attas/kirchhoff-on</property> </difference>
+        <property>aero/attas/CL-stall</property> </product>
+      <product> <property>aero/attas/kirchhoff-on</property> <property>aero/derivatives/CL_alpha</property>
+        <property>aero/alpha-rad</property>
+        <difference>
+          <pow> <product> <value> 0.5 </value> <sum> <value> 1 </value> <sqrt> <property>aero/attas/x</property> </sqrt> </sum> </product> <value> 2 </value> </pow>
+          <value> 1 </value>
+        </difference>
+      </product>
+    </sum>
+  </function>
   <function name="aero/attas/CL">
     <description>CL, contract normalisation (CONVENTIONS.md)</description>
     <sum>
@@ -664,7 +732,7 @@
       <product> <property>aero/derivatives/CL_alpha</property> <property>aero/alpha-rad</property> </product>
       <product> <property>aero/derivatives/CL_q</property> <property>aero/attas/q-norm</property> </product>
       <product> <property>aero/derivatives/CL_de</property> <property>fcs/de-rad</property> </product>
-      <property>aero/attas/CL-stall</property>
+      <property>aero/attas/CL-stall-increment</property>
     </sum>
   </function>
   <function name="aero/attas/CD">
@@ -674,6 +742,7 @@
       <product> <property>aero/derivatives/CD_alpha</property> <property>aero/alpha-rad</property> </product>
       <product> <property>aero/derivatives/CD_alpha2</property> <property>aero/attas/alpha-squared</property> </product>
       <product> <property>aero/derivatives/CD_de</property> <property>fcs/de-rad</property> </product>
+      <product> <property>aero/attas/kirchhoff-on</property> <value> 0.06 </value> <property>aero/attas/separated</property> </product>
     </sum>
   </function>
   <function name="aero/attas/Cm">
@@ -683,6 +752,7 @@
       <product> <property>aero/derivatives/Cm_alpha</property> <property>aero/alpha-rad</property> </product>
       <product> <property>aero/derivatives/Cm_q</property> <property>aero/attas/q-norm</property> </product>
       <product> <property>aero/derivatives/Cm_de</property> <property>fcs/de-rad</property> </product>
+      <product> <property>aero/attas/kirchhoff-on</property> <value> -0.08 </value> <property>aero/attas/separated</property> </product>
     </sum>
   </function>
 

@@ -164,6 +164,8 @@ class FilterError(OutputError):
     process_noise : "estimate" (default: F on every integrated state of the axis), "zero"
         (no process noise: output error), or a list of the states whose F is estimated (one state:
         its name), the others zero (lateral v, p, r, phi; longitudinal u, w, q, theta).
+    model : None (default, the contract's linear models); the named models of output error
+        (``"kirchhoff"``) are refused by the filter, which has no correction of their own states.
 
     The estimated F (diagonal, per sqrt(s) in the states' SI units), with Cramer-Rao bounds,
     the measurement-noise variances ``R - C P C'`` and the gain are in the diagnostics
@@ -176,7 +178,7 @@ class FilterError(OutputError):
     def __init__(self, start="ls", fix=None, outputs=None, biases="default", estimate_initial_state=True,
                  max_iterations=50, tolerance=1e-4, colored_residual_correction=True, noise_covariance="diagonal",
                  kinematics="auto", substeps=1, sensitivities="central", axis="auto", input_hold="auto",
-                 process_noise="estimate"):
+                 process_noise="estimate", model=None):
         given = locals()
         super().__init__(**{n: given[n] for n in OutputError._param_names()})
         self.process_noise = process_noise

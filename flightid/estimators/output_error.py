@@ -41,11 +41,15 @@ from ..base import axis_diagnostics, check_choice, check_integer, check_number
 from .axis_fit import AxisEstimator, AxisFit
 from .coefficient_fit import coefficient_fit
 from .least_squares import LeastSquares
+from ..models.kirchhoff import NAMED_MODELS, axis_model
 from ..models.lateral import INPUT_HOLDS, KINEMATICS
 
 #: Every output and every derivative of both axes (option checks).
 ALL_OUTPUTS = tuple(o for m in AXIS_MODELS.values() for o in m.outputs)
 ALL_PARAMETERS = LATERAL_PARAMETERS + LONGITUDINAL_PARAMETERS
+#: ... and those of the named models (``model``), which ``fix`` and ``start`` may name too.
+MODEL_PARAMETERS = ALL_PARAMETERS + tuple(p for m in NAMED_MODELS.values() for p in m.parameters
+                                          if p not in ALL_PARAMETERS)
 #: |correlation| of two estimates above which the pair is flagged.
 FLAG_CORRELATION = 0.9
 #: Eigenvalue of the correlation-scaled Fisher information below which a direction of the
@@ -118,6 +122,10 @@ class OutputError(AxisEstimator):
     sensitivities : "central" or "forward" differences.
     axis : "auto" (default: each record on the axes whose control inputs it moves, stated in
         ``diagnostics["axis_selection"]``), "lateral", "longitudinal" or "both".
+    model : None (default: the contract's linear models) or "kirchhoff": the longitudinal axis
+        with Kirchhoff's flow separation for the stall (:mod:`~flightid.models.kirchhoff`:
+        CD_sep, Cm_sep and the separation's x_a1, x_alpha_star, x_tau1, x_tau2 estimated
+        besides the 12 derivatives); the lateral axis keeps its linear model.
 
     Std of an estimate: its Cramer-Rao bound (see ``colored_residual_correction``).
     ``fit`` of the result: the linear model with the estimates on the measured regressors
@@ -131,7 +139,8 @@ class OutputError(AxisEstimator):
 
     def __init__(self, start="ls", fix=None, outputs=None, biases="default", estimate_initial_state=True,
                  max_iterations=50, tolerance=1e-6, colored_residual_correction=True, noise_covariance="diagonal",
-                 kinematics="auto", substeps=1, sensitivities="central", axis="auto", input_hold="auto"):
+                 kinematics="auto", substeps=1, sensitivities="central", axis="auto", input_hold="auto",
+                 model=None):
         self.start = start
         self.fix = fix
         self.outputs = outputs
@@ -146,9 +155,12 @@ class OutputError(AxisEstimator):
         self.sensitivities = sensitivities
         self.axis = axis
         self.input_hold = input_hold
+        self.model = model
 
     def _checked_options(self) -> None:
         check_choice("axis", self.axis, AXIS_CHOICES)
+        if self.model is not None:
+            check_choice("model", self.model, tuple(NAMED_MODELS))
         check_choice("input_hold", self.input_hold, ("auto",) + INPUT_HOLDS)
         check_choice("noise_covariance", self.noise_covariance, ("diagonal", "full"))
         check_choice("sensitivities", self.sensitivities, ("central", "forward"))
@@ -162,7 +174,7 @@ class OutputError(AxisEstimator):
             check_choice("biases (or a list of outputs)", self.biases, BIAS_CHOICES)
         else:
             _check_outputs("biases", self.biases)
-        _checked_fix(self.fix, ALL_PARAMETERS, ALL_OUTPUTS)
+        _checked_fix(self.fix, MODEL_PARAMETERS, ALL_OUTPUTS)
         start = self.start
         if isinstance(start, dict):
             _start_dict(start)
@@ -172,7 +184,7 @@ class OutputError(AxisEstimator):
 
     # ------------------------------------------------------------------------------------
     def _fit_axis(self, recs: list[FlightRecord], axis: str) -> AxisFit:
-        return AxisFit(*self._fit_model(AXIS_MODELS[axis], recs))
+        return AxisFit(*self._fit_model(axis_model(axis, self.model), recs))
 
     def _fit_model(self, axis, recs: list[FlightRecord]) -> tuple[dict, dict, list, dict]:
         """Parameters, coefficient fit, warnings and diagnostics of one axis's model, with the
@@ -239,7 +251,7 @@ class OutputError(AxisEstimator):
         # identifiability of the measured inputs and motion, before anything is estimated
         diagnosis = ident.diagnose(axis.regressors(recs), derived=axis.derived)
         warnings += diagnosis.warnings
-        fix = {k: v for k, v in _checked_fix(self.fix, ALL_PARAMETERS, ALL_OUTPUTS).items()
+        fix = {k: v for k, v in _checked_fix(self.fix, MODEL_PARAMETERS, ALL_OUTPUTS).items()
                if k in axis.parameters or (k.startswith("bias_") and k[5:] in out_names)}
         t0 = time.perf_counter()
         starts, start_info = start_values(self.start, axis, recs)
@@ -424,8 +436,8 @@ def _start_dict(start: dict) -> dict:
     """User start values {name: value or {"value": ...}} as numbers."""
     given = {}
     for k, v in start.items():
-        if k not in ALL_PARAMETERS:
-            raise FlightIDError(f"start value for unknown parameter '{k}' (known: {', '.join(ALL_PARAMETERS)})")
+        if k not in MODEL_PARAMETERS:
+            raise FlightIDError(f"start value for unknown parameter '{k}' (known: {', '.join(MODEL_PARAMETERS)})")
         try:
             given[k] = float(v["value"] if isinstance(v, dict) else v)
         except (TypeError, ValueError, KeyError):
@@ -454,7 +466,8 @@ def start_values(start, axis, recs) -> tuple[dict, dict]:
 
             values = RefinedDelta(axis="lateral").fit(recs).values()
             return values, {"source": start, "values": values}
-        values = LeastSquares(axis=axis.name).fit(recs).values()
+        own = axis.start_values(recs)  # a model's own start values (a stall model's) win over least squares
+        values = {**LeastSquares(axis=axis.name).fit(recs).values(), **own}
         source = "ls" if start == "ls" else "ls (delta-refined starts the lateral axis only)"
         return values, {"source": source, "values": values}
     if isinstance(start, dict):
@@ -464,6 +477,7 @@ def start_values(start, axis, recs) -> tuple[dict, dict]:
         source += f" ({given.method})"
         given = given.values()
     values = {k: v for k, v in given.items() if k in axis.parameters}
+    values.update({k: v for k, v in axis.start_values(recs).items() if k not in values})
     missing = [p for p in axis.parameters if p not in values]
     if missing:
         ls = LeastSquares(axis=axis.name).fit(recs).values()

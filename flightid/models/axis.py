@@ -42,6 +42,11 @@ class AxisModel:
     #: the integrated states the filter-error method corrects and drives by process noise
     noise_states: tuple = ()
 
+    @classmethod
+    def start_values(cls, records) -> dict:
+        """Start values of the parameters least squares does not give (none: it gives them all)."""
+        return {}
+
     def linearised(self, D: np.ndarray, state: np.ndarray, cols) -> tuple[np.ndarray, np.ndarray]:
         """A = df/dx and C = dy/dx (outputs ``cols``) over :attr:`noise_states`, by central
         differences about the model state of the estimator's ``state`` at the first sample."""

@@ -32,7 +32,7 @@ from ..units import FT
 from .jsbsim_fdm import new_fdm, trim_level_flight, trim_state
 from .jsbsim_gusts import WIND_PROPERTIES, record_gust_truth, start_turbulence
 from .jsbsim_model import (LBF, MODEL, PSF, SLUG, SLUG_FT3, TRUTH_SPREAD_TOLERANCE, aircraft_constants, aircraft_root,
-                           engines, model_file, surface_limits, truth_along, truth_derivatives)
+                           engines, model_file, stall_truth, surface_limits, truth_along, truth_derivatives)
 from .turbulence import parse_turbulence
 
 #: Where the linear range of the derivative tables ends (the record's excursion flag).
@@ -115,7 +115,8 @@ def _excursion(data: pd.DataFrame, trim: dict) -> dict:
 def simulate_jsbsim(manoeuvre: Manoeuvre, speed_kts: float = 160.0, altitude_ft: float = 16000.0,
                     rate_hz: float = 25.0, integration_hz: float = 120.0, duration: float | None = None,
                     noise_pct: float | None = None, seed: int = 0, turbulence=None,
-                    turbulence_scale: float | None = None, turbulence_seed: int | None = None) -> FlightRecord:
+                    turbulence_scale: float | None = None, turbulence_seed: int | None = None,
+                    stall: bool = False) -> FlightRecord:
     """Fly ``manoeuvre`` (deflections about trim) in the JSBSim ATTAS from level trim at
     ``speed_kts`` equivalent airspeed (EAS, knots) and ``altitude_ft``; return a record of
     every contract channel at ``rate_hz`` (accelerations at the CG).
@@ -136,6 +137,11 @@ def simulate_jsbsim(manoeuvre: Manoeuvre, speed_kts: float = 160.0, altitude_ft:
     through JSBSim's gust properties. The air data, forces and accelerations are air-relative
     as JSBSim computes them, the rates, attitude and position inertial; the gust history is
     the sidecar's ``truth_gusts``.
+
+    ``stall``: fly with Kirchhoff's flow separation (the XML's aero/attas/kirchhoff-on; the
+    model of :mod:`flightid.models.kirchhoff`) in place of the static stall table; its
+    parameters join the truth (:func:`~.jsbsim_model.stall_truth`). Below about 10 deg angle of
+    attack the flow stays attached and the flight is the one without it.
     """
     speed_kts, altitude_ft = float(speed_kts), float(altitude_ft)
     duration = float(manoeuvre.duration if duration is None else duration)
@@ -144,6 +150,8 @@ def simulate_jsbsim(manoeuvre: Manoeuvre, speed_kts: float = 160.0, altitude_ft:
                             seed if turbulence_seed is None else turbulence_seed)
     fdm = new_fdm(1.0 / (rate_hz * sub), [])
     trim_level_flight(fdm, speed_kts, altitude_ft)
+    if stall:  # after the trim (the flow attached there): the trim's trial states have large alpha-dots
+        fdm["aero/attas/kirchhoff-on"] = 1.0
     trim = trim_state(fdm)
     gust_ned = start_turbulence(fdm, turb, trim["V"], 1.0 / (rate_hz * sub), (n_out - 1) * sub)
     data, mass, ve_kts, wind = _fly(fdm, manoeuvre, rate_hz, sub, n_out, turb is not None, gust_ned)
@@ -153,6 +161,9 @@ def simulate_jsbsim(manoeuvre: Manoeuvre, speed_kts: float = 160.0, altitude_ft:
         raise FlightIDError(f"the aircraft reached the ground flying {manoeuvre.name} from {altitude_ft:g} ft")
     condition = _condition(fdm, data, trim, speed_kts, altitude_ft, float(mass[0]), ve_kts)
     meta = _sidecar(manoeuvre, condition, data, trim, ve_kts, (rate_hz, rate_hz * sub))
+    if stall:
+        meta["truth"].update(stall_truth())
+        meta["source"] += ", Kirchhoff's flow separation (stall model) on"
     if turb is not None:
         meta["source"] += f", {turb.describe()}"
         meta["truth_gusts"] = record_gust_truth(turb, data, wind)

@@ -144,6 +144,19 @@ def _derivative_tables() -> dict[str, tuple[str, np.ndarray, np.ndarray]]:
     return tables
 
 
+def stall_truth() -> dict:
+    """The Kirchhoff stall's parameters the model flies with ``aero/attas/kirchhoff-on`` set
+    (the XML's aero/stall/* constants: CD_sep, Cm_sep, x_a1, x_alpha_star, x_tau1, x_tau2)."""
+    out = {}
+    for fn in _xml_root().iter("function"):
+        name = fn.get("name", "")
+        if name.startswith("aero/stall/"):
+            out[name.rsplit("/", 1)[1]] = float(fn.find("value").text)
+    if not out:
+        raise FlightIDError(f"JSBSim model {MODEL}: no stall model (aero/stall/*) in the XML")
+    return out
+
+
 def truth_derivatives(speed_kts: float, altitude_ft: float = 16000.0) -> dict:
     """The derivatives the model flies at level trim at ``speed_kts`` equivalent airspeed:
     the 18 lateral ones (half-span normalisation) and the 16 longitudinal ones (stability-axis

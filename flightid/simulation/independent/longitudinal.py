@@ -76,24 +76,36 @@ def elevator_3211(unit=0.6, amplitude=-0.025, start=1.0, rise=0.12):
     return f
 
 
+#: The stall's parameters (``stall=``): Kirchhoff's separation point x with
+#: tau1 xdot + x = (1 - tanh(a1 (alpha - tau2 alphadot - alpha_star)))/2, the lift slope times
+#: ((1 + sqrt(x))/2)^2, CD and Cm plus CD_sep, Cm_sep times (1 - x).
+STALL_NAMES = ("a1", "alpha_star", "tau1", "tau2", "CD_sep", "Cm_sep")
+
+
 class _Model:
-    def __init__(self, ac, der, rho, r_ref, r_thrust, inclination):
+    def __init__(self, ac, der, rho, r_ref, r_thrust, inclination, stall=None):
         self.ac, self.rho = ac, rho
         self.d = {k: float(der.get(k, 0.0)) for k in NAMES}
+        self.stall = None if stall is None else {k: float(stall[k]) for k in STALL_NAMES}
         self.r_ref = np.zeros(3) if r_ref is None else np.asarray(r_ref, float)
         self.r_thrust = np.asarray(r_thrust, float)
         self.ci, self.si = math.cos(inclination), math.sin(inclination)
 
-    def forces(self, u, w, q, de, T):
-        """(X, Z, M_cg, qbar, V, alpha): aerodynamic forces and the total moment about the CG."""
+    def forces(self, u, w, q, de, T, sep=1.0):
+        """(X, Z, M_cg, qbar, V, alpha): aerodynamic forces and the total moment about the CG
+        (``sep``: the stall's separation point x, 1 without a stall)."""
         ac, d = self.ac, self.d
         V = math.hypot(u, w)
         alpha = math.atan2(w, u)
         qbar = 0.5 * self.rho * V * V
         qhat = q * ac["cbar"] / (2.0 * V)
-        CL = d["CL_0"] + d["CL_alpha"] * alpha + d["CL_q"] * qhat + d["CL_de"] * de
+        lift = (0.5 * (1.0 + math.sqrt(min(max(sep, 0.0), 1.0)))) ** 2
+        CL = d["CL_0"] + d["CL_alpha"] * lift * alpha + d["CL_q"] * qhat + d["CL_de"] * de
         CD = d["CD_0"] + d["CD_alpha"] * alpha + d["CD_alpha2"] * alpha ** 2 + d["CD_de"] * de
         Cm = d["Cm_0"] + d["Cm_alpha"] * alpha + d["Cm_q"] * qhat + d["Cm_de"] * de
+        if self.stall is not None:
+            CD += self.stall["CD_sep"] * (1.0 - sep)
+            Cm += self.stall["Cm_sep"] * (1.0 - sep)
         X = qbar * ac["S"] * (CL * math.sin(alpha) - CD * math.cos(alpha))
         Z = -qbar * ac["S"] * (CL * math.cos(alpha) + CD * math.sin(alpha))
         Tx, Tz = T * self.ci, -T * self.si
@@ -103,11 +115,22 @@ class _Model:
         return X + Tx, Z + Tz, M, qbar, V, alpha
 
     def rates(self, x, de, T):
-        u, w, q, theta, _ = x
-        Fx, Fz, M, *_ = self.forces(u, w, q, de, T)
+        u, w, q, theta = x[0], x[1], x[2], x[3]
+        sep = x[5] if len(x) > 5 else 1.0
+        Fx, Fz, M, *_ = self.forces(u, w, q, de, T, sep)
         m = self.ac["mass"]
-        return np.array([-q * w - G * math.sin(theta) + Fx / m, q * u + G * math.cos(theta) + Fz / m,
-                         M / self.ac["Iy"], q, u * math.sin(theta) - w * math.cos(theta)])
+        udot, wdot = -q * w - G * math.sin(theta) + Fx / m, q * u + G * math.cos(theta) + Fz / m
+        out = [udot, wdot, M / self.ac["Iy"], q, u * math.sin(theta) - w * math.cos(theta)]
+        if len(x) > 5:
+            st = self.stall
+            alphadot = (u * wdot - w * udot) / (u * u + w * w)
+            x0 = 0.5 * (1.0 - math.tanh(st["a1"] * (math.atan2(w, u) - st["tau2"] * alphadot - st["alpha_star"])))
+            out.append((x0 - sep) / st["tau1"])
+        return np.array(out)
+
+    def static_separation(self, alpha):
+        st = self.stall
+        return 0.5 * (1.0 - math.tanh(st["a1"] * (alpha - st["alpha_star"])))
 
     def trim(self, V):
         """(alpha, de, T) of level flight at V."""
@@ -124,8 +147,8 @@ class _Model:
 
 def _sensed(model, x, de, T, flow_position, accel_position):
     """The row of the record at state x."""
-    u, w, q, theta, h = x
-    Fx, Fz, M, qbar, V, alpha = model.forces(u, w, q, de, T)
+    u, w, q, theta, h = x[:5]
+    Fx, Fz, M, qbar, V, alpha = model.forces(u, w, q, de, T, x[5] if len(x) > 5 else 1.0)
     qdot = M / model.ac["Iy"]
     xf, _, zf = (0.0, 0.0, 0.0) if flow_position is None else flow_position
     uf, wf = u + q * zf, w - q * xf
@@ -141,29 +164,40 @@ def independent_longitudinal_record(derivatives=None, inputs=None, duration: flo
                                     accel_position=None,
                                     flow_position=None, moment_reference=None, thrust_position=(0.0, 0.0, 0.4),
                                     thrust_inclination: float = 0.035, V: float = 120.0, rho: float = 0.8,
-                                    h: float = 6000.0, aircraft=None, name: str = "independent_longitudinal"):
-    """Simulate and return a ``flightid.records.FlightRecord`` (see the module docstring)."""
+                                    h: float = 6000.0, aircraft=None, name: str = "independent_longitudinal",
+                                    stall=None):
+    """Simulate and return a ``flightid.records.FlightRecord`` (see the module docstring);
+    ``stall``: {:data:`STALL_NAMES`} adds Kirchhoff's flow separation (trim with the flow
+    attached: alpha* well above the trim alpha), its truth under ``truth`` as ``CD_sep``,
+    ``Cm_sep``, ``x_a1``, ... and the separation point as the record's column ``x``."""
     ac = dict(aircraft or default_aircraft())
     der = default_derivatives() if derivatives is None else derivatives
     inputs = inputs or elevator_3211()
-    model = _Model(ac, der, rho, moment_reference, thrust_position, thrust_inclination)
+    model = _Model(ac, der, rho, moment_reference, thrust_position, thrust_inclination, stall)
     alpha0, de0, T0 = model.trim(V)
     n = int(round(duration / dt)) + 1
     t = np.arange(n) * dt
-    sol = solve_ivp(lambda tt, x: model.rates(x, de0 + inputs(tt), T0), (0.0, t[-1]),
-                    [V * math.cos(alpha0), V * math.sin(alpha0), 0.0, alpha0, h], method="DOP853", t_eval=t,
-                    rtol=1e-10, atol=1e-12, max_step=dt / 4)
+    x0 = [V * math.cos(alpha0), V * math.sin(alpha0), 0.0, alpha0, h]
+    if stall is not None:
+        x0.append(model.static_separation(alpha0))
+    sol = solve_ivp(lambda tt, x: model.rates(x, de0 + inputs(tt), T0), (0.0, t[-1]), x0, method="DOP853",
+                    t_eval=t, rtol=1e-10, atol=1e-12, max_step=dt / 4)
     if not sol.success:
         raise RuntimeError(f"independent longitudinal simulator: integration failed ({sol.message})")
     rows = [dict(t=t[k], **_sensed(model, sol.y[:, k], de0 + inputs(t[k]), T0, flow_position, accel_position))
             for k in range(n)]
+    if stall is not None:
+        for k, row in enumerate(rows):
+            row["x"] = float(sol.y[5, k])
     if moment_reference is not None:
         ac["moment_reference"] = [float(c) for c in moment_reference]
     meta = {"aircraft": ac,
             "source": f"flightid.simulation.independent.longitudinal (scipy solve_ivp DOP853), V={V:g} m/s, rho={rho:g} kg/m^3",
             "engines": {"thrust_position": [float(c) for c in thrust_position],
                         "thrust_inclination": float(thrust_inclination)},
-            "truth": {k: float(der.get(k, 0.0)) for k in NAMES},
+            "truth": {**{k: float(der.get(k, 0.0)) for k in NAMES},
+                      **({} if stall is None else {(k if k.startswith("C") else f"x_{k}"): float(stall[k])
+                                                   for k in STALL_NAMES})},
             "trim": {"alpha": float(alpha0), "de": float(de0), "thrust": float(T0)}}
     sensors = {key: [float(c) for c in pos] for key, pos in
                (("accel_position", accel_position), ("flow_position", flow_position)) if pos is not None}

@@ -1,0 +1,110 @@
+"""The Kirchhoff stall model fitted to the measured coefficients by maximum likelihood.
+
+FVSysID's test case 27 identifies the ATTAS's quasi-steady stall this way: output error on
+the *regression* form of the model, the outputs being the measured CL, CD, Cm (from the
+accelerations and the pitch acceleration, the thrust removed) and the measured alpha history
+driving the separation point x (:func:`flightid.models.kirchhoff.coefficients_along`). Unlike
+the flown model of ``OutputError(model="kirchhoff")`` it needs no integration of the motion
+over a long, slowly decelerating record (whose airspeed and height drift with any error of
+the thrust and drag), and it reads what the accelerometers say about the coefficients at each
+sample.
+
+:func:`fit_stall_coefficients` starts from :func:`~flightid.models.kirchhoff.fit_coefficients`
+(equation error), then Gauss-Newton on det(R), R the coefficients' residual covariance
+(diagonal) re-estimated each iteration; stds are the Cramér-Rao bounds, widened by the
+coloured-residual correction as output error's are (the wider of the two).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..models import kirchhoff as K
+from ..records import FlightRecord
+from ..statistics import cross_sandwich, residual_statistics, theil_inequality
+
+COEFFICIENTS = ("CL", "CD", "Cm")
+#: Gauss-Newton iterations at most; the relative change of det(R) that ends them.
+MAX_ITERATIONS, TOLERANCE = 50, 1e-7
+
+
+def _model(theta: np.ndarray, along: list[dict]) -> np.ndarray:
+    """Stacked model coefficients (N, 3) of the parameter vector (:data:`~.kirchhoff.PARAMETERS` order)."""
+    values = dict(zip(K.PARAMETERS, theta))
+    return np.concatenate([np.column_stack([K.coefficients_along(values, m)[c] for c in COEFFICIENTS])
+                           for m in along])
+
+
+def _sensitivities(theta: np.ndarray, along: list[dict]) -> np.ndarray:
+    """dY/dtheta (N, 3, p) by central differences."""
+    cols = []
+    for j in range(len(theta)):
+        h = 1e-6 * max(abs(theta[j]), 0.05)
+        tp, tm = theta.copy(), theta.copy()
+        tp[j] += h
+        tm[j] -= h
+        cols.append((_model(tp, along) - _model(tm, along)) / (2 * h))
+    return np.stack(cols, axis=2)
+
+
+def _gauss_newton(theta: np.ndarray, along: list[dict], Z: np.ndarray) -> tuple[np.ndarray, int]:
+    """theta at the minimum of det(R) (step halving), and the iterations taken."""
+    E = Z - _model(theta, along)
+    cost = np.sum(np.log(np.mean(E ** 2, axis=0)))
+    for it in range(1, MAX_ITERATIONS + 1):
+        Ri = 1.0 / np.mean(E ** 2, axis=0)
+        S = _sensitivities(theta, along)
+        F = np.einsum("nkp,k,nkq->pq", S, Ri, S)
+        g = np.einsum("nkp,k,nk->p", S, Ri, E)
+        step = np.linalg.lstsq(F, g, rcond=None)[0]
+        for _ in range(10):
+            cand = theta + step
+            En = Z - _model(cand, along)
+            new = np.sum(np.log(np.mean(En ** 2, axis=0)))
+            if np.isfinite(new) and new <= cost:
+                break
+            step *= 0.5
+        else:
+            return theta, it
+        change = abs(np.expm1(new - cost))
+        theta, E, cost = cand, En, new
+        if change < TOLERANCE:
+            return theta, it
+    return theta, MAX_ITERATIONS
+
+
+def _stds(theta, along, Z, offsets) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(Cramér-Rao std, coloured-residual std, correlation matrix) at ``theta``."""
+    E = Z - _model(theta, along)
+    Ri = 1.0 / np.mean(E ** 2, axis=0)
+    S = _sensitivities(theta, along)
+    cov = np.linalg.pinv(np.einsum("nkp,k,nkq->pq", S, Ri, S))
+    M = sum(cross_sandwich(S[a:b] * Ri[None, :, None], E[a:b]) for a, b in zip(offsets[:-1], offsets[1:]))
+    cov_c = cov @ M @ cov
+    plain, colored = np.sqrt(np.clip(np.diag(cov), 0, None)), np.sqrt(np.clip(np.diag(cov_c), 0, None))
+    d = np.fmax(plain, colored)
+    corr = cov_c / np.outer(np.where(colored > 0, colored, 1.0), np.where(colored > 0, colored, 1.0))
+    return plain, colored, corr * (d > 0)[:, None]
+
+
+def fit_stall_coefficients(records: list[FlightRecord] | FlightRecord) -> dict:
+    """The stall model's maximum-likelihood fit to the records' measured coefficients:
+    ``parameters`` {name: {value, std, cramer_rao_std, colored_residual_std}}, ``fit`` per
+    coefficient (residual statistics, Theil's U), ``iterations``, ``correlation``
+    {"parameters", "matrix"}, and ``x`` (the separation point along each record)."""
+    records = [records] if isinstance(records, FlightRecord) else list(records)
+    along = K.measured_along(records)
+    Z = np.concatenate([np.column_stack([m[c] for c in COEFFICIENTS]) for m in along])
+    offsets = np.cumsum([0] + [len(m["alpha"]) for m in along])
+    start = K.fit_coefficients(records)
+    theta, iterations = _gauss_newton(np.array([start[p] for p in K.PARAMETERS]), along, Z)
+    plain, colored, corr = _stds(theta, along, Z, offsets)
+    Y = _model(theta, along)
+    fit = {c: {**residual_statistics(Z[:, k] - Y[:, k], Z[:, k]), "theil_u": theil_inequality(Z[:, k], Y[:, k])}
+           for k, c in enumerate(COEFFICIENTS)}
+    values = dict(zip(K.PARAMETERS, map(float, theta)))
+    params = {p: {"value": values[p], "std": float(max(plain[i], colored[i])), "cramer_rao_std": float(plain[i]),
+                  "colored_residual_std": float(colored[i])} for i, p in enumerate(K.PARAMETERS)}
+    return {"parameters": params, "fit": fit, "iterations": iterations, "start": start,
+            "correlation": {"parameters": list(K.PARAMETERS), "matrix": corr.tolist()},
+            "x": [K.coefficients_along(values, m)["x"] for m in along]}

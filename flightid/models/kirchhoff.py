@@ -1,0 +1,311 @@
+"""Kirchhoff's flow-separation model of the stall as an output-error model of the longitudinal axis.
+
+The longitudinal equations of motion of :mod:`.longitudinal` with one more state, the
+separation point x of the wing's flow (1: attached, 0: fully separated; Fischenberg's model as
+in Jategaonkar, *Flight Vehicle System Identification*, ch. 12, FVSysID test case 27):
+
+* ``tau1 dx/dt + x = x0(alpha - tau2 alphadot)``, ``x0(a) = 1/2 (1 - tanh(a1 (a - alpha*)))``:
+  a first-order lag behind the static separation point, whose argument is delayed through
+  alpha-dot (hysteresis: the flow separates later while alpha rises and reattaches later
+  while it falls);
+* ``CL = CL_0 + CL_alpha ((1 + sqrt(x))/2)^2 alpha + CL_q qhat + CL_de de``;
+* ``CD = CD_0 + CD_alpha alpha + CD_alpha2 alpha^2 + CD_de de + CD_sep (1 - x)``;
+* ``Cm = Cm_0 + Cm_alpha alpha + Cm_q qhat + Cm_de de + Cm_sep (1 - x)``.
+
+With alpha well below alpha* the flow is attached (x = 1) and the model is the contract's
+linear one. Parameters: the 12 longitudinal derivatives of the attached flow, ``CD_sep``,
+``Cm_sep`` and the separation's own ``x_a1`` (1/rad), ``x_alpha_star`` (rad), ``x_tau1``,
+``x_tau2`` (s). alphadot is the model's own (from its udot, wdot), alpha the CG's. The
+separation starts at its static value for the first sample's alpha.
+
+:class:`KirchhoffAxis` is the axis model the output-error method fits (``OutputError(model=
+"kirchhoff")``); the parameters of the separation sit in spare columns of the CL row of the
+derivative matrix, so the estimator's parameter vector, sensitivities and Cramer-Rao bounds
+handle them as any derivative. :func:`separation_along` and :func:`kirchhoff_coefficients`
+evaluate the model along a given alpha history (the coefficients' fit, the derivative
+dCL/dalpha along a record).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+from scipy.optimize import least_squares
+
+from ..coefficients import coefficient_table, regressor_table
+from ..errors import FlightIDError
+from ..kinematics import smooth_derivative
+from ..records import LONGITUDINAL_PARAMETERS, FlightRecord
+from . import longitudinal as lon
+from .axis import AXIS_MODELS, LongitudinalAxis
+from .lateral import exogenous_between
+
+#: The separation's own parameters (named ``x_<name>`` in an estimate).
+SEPARATION_PARAMETERS = ("a1", "alpha_star", "tau1", "tau2")
+#: Columns of the derivative matrix: the longitudinal model's, the separated share 1 - x, and
+#: the separation's parameters (held in the CL row).
+COLUMNS = lon.DERIVATIVE_COLUMNS + ("sep",) + SEPARATION_PARAMETERS
+SEP, A1, ASTAR, TAU1, TAU2 = (COLUMNS.index(c) for c in ("sep",) + SEPARATION_PARAMETERS)
+PARAMETERS = LONGITUDINAL_PARAMETERS + ("CD_sep", "Cm_sep") + tuple(f"x_{p}" for p in SEPARATION_PARAMETERS)
+#: Start values of the parameters least squares does not give: a steep separation near the
+#: record's largest alpha (``x_alpha_star`` is set from the record), a short lag.
+DEFAULTS = {"CD_sep": 0.0, "Cm_sep": 0.0, "x_a1": 30.0, "x_alpha_star": 0.3, "x_tau1": 0.2, "x_tau2": 0.1}
+#: The shortest lag the model integrates (s): below it x follows its static value within a sample.
+MIN_TAU1 = 1e-3
+
+
+@njit(cache=True)
+def static_separation(alpha, a1, alpha_star):
+    """x0 = 1/2 (1 - tanh(a1 (alpha - alpha*)))."""
+    return 0.5 * (1.0 - math.tanh(a1 * (alpha - alpha_star)))
+
+
+@njit(cache=True)
+def lift_factor(x):
+    """((1 + sqrt(x))/2)^2: the lift of the attached flow left at separation point x."""
+    s = 0.5 * (1.0 + math.sqrt(min(max(x, 0.0), 1.0)))
+    return s * s
+
+
+@njit(cache=True)
+def _effective(D, xs, De):
+    """The longitudinal model's (3, 6) derivative matrix of separation point ``xs`` into ``De``."""
+    for i in range(3):
+        for j in range(De.shape[1]):
+            De[i, j] = D[i, j]
+    De[0, 1] = D[0, 1] * lift_factor(xs)
+    De[1, 0] = D[1, 0] + D[1, SEP] * (1.0 - xs)
+    De[2, 0] = D[2, 0] + D[2, SEP] * (1.0 - xs)
+
+
+@njit(cache=True)
+def _rates(x, e, D, c, De, dx):
+    """Rates of (u, w, q, theta, h, xs) at exogenous row ``e``."""
+    _effective(D, x[5], De)
+    udot, wdot, qdot, thetadot, hdot, _, _ = lon.model_rates(x[0], x[1], x[2], x[3], e[0], e[1], e[2], e[3],
+                                                             e[4], e[5], e[8], De, c)
+    alpha = math.atan2(x[1], x[0])
+    alphadot = (x[0] * wdot - x[1] * udot) / (x[0] * x[0] + x[1] * x[1])
+    x0 = static_separation(alpha - D[0, TAU2] * alphadot, D[0, A1], D[0, ASTAR])
+    dx[0], dx[1], dx[2], dx[3], dx[4] = udot, wdot, qdot, thetadot, hdot
+    dx[5] = (x0 - x[5]) / max(D[0, TAU1], MIN_TAU1)
+
+
+@njit(cache=True)
+def _advance(x, ex_from, ex_to, i, substeps, hs, D, c, De, e0, em, e1, k1, k2, k3, k4, xt):
+    """The state carried by RK4 from sample i to i + 1, in place."""
+    for j in range(substeps):
+        exogenous_between(ex_from, ex_to, i, j, substeps, e0, em, e1)
+        _rates(x, e0, D, c, De, k1)
+        for m in range(6):
+            xt[m] = x[m] + 0.5 * hs * k1[m]
+        _rates(xt, em, D, c, De, k2)
+        for m in range(6):
+            xt[m] = x[m] + 0.5 * hs * k2[m]
+        _rates(xt, em, D, c, De, k3)
+        for m in range(6):
+            xt[m] = x[m] + hs * k3[m]
+        _rates(xt, e1, D, c, De, k4)
+        for m in range(6):
+            x[m] += hs / 6.0 * (k1[m] + 2.0 * k2[m] + 2.0 * k3[m] + k4[m])
+        x[5] = min(max(x[5], 0.0), 1.0)
+
+
+@njit(cache=True)
+def simulate_record(D, x0, ex, ex_from, ex_to, c, h, substeps):
+    """Outputs (n, 9) of the stall model from the state ``x0`` = (u, w, q, theta, h): the eight
+    of :data:`.longitudinal.OUTPUTS`, then the separation point x. A diverging simulation
+    yields inf."""
+    n = ex.shape[0]
+    out = np.empty((n, 9))
+    x = np.empty(6)
+    x[:5] = x0
+    x[5] = static_separation(math.atan2(x0[1], x0[0]), D[0, A1], D[0, ASTAR])
+    De = np.empty((3, len(lon.DERIVATIVE_COLUMNS)))
+    hs = h / substeps
+    e0, em, e1 = np.empty(lon.NEX), np.empty(lon.NEX), np.empty(lon.NEX)
+    k1, k2, k3, k4, xt = np.empty(6), np.empty(6), np.empty(6), np.empty(6), np.empty(6)
+    for i in range(n):
+        if i > 0:
+            _advance(x, ex_from, ex_to, i - 1, substeps, hs, D, c, De, e0, em, e1, k1, k2, k3, k4, xt)
+            if lon._diverged(x) or not np.isfinite(x[5]):
+                out[i:, :] = np.inf
+                return out
+        _effective(D, x[5], De)
+        lon._outputs_at(x, ex, i, De, c, out)
+        out[i, 8] = x[5]
+    return out
+
+
+@njit(cache=True)
+def separation_along(alpha, alphadot, h, a1, alpha_star, tau1, tau2):
+    """The separation point along an alpha history (every ``h`` s, with its rate ``alphadot``):
+    the lag integrated exactly for inputs linear between samples' static values, started at
+    the static value of the first sample."""
+    n = alpha.shape[0]
+    x = np.empty(n)
+    xs = np.empty(n)
+    for i in range(n):
+        xs[i] = static_separation(alpha[i] - tau2 * alphadot[i], a1, alpha_star)
+    x[0] = xs[0]
+    tau = max(tau1, MIN_TAU1)
+    f = math.exp(-h / tau)
+    g = tau / h * (1.0 - f)  # exact discretisation of the lag for a ramp between samples
+    for i in range(1, n):
+        x[i] = f * x[i - 1] + (1.0 - g) * xs[i] + (g - f) * xs[i - 1]
+    return x
+
+
+def kirchhoff_coefficients(values: dict, alpha, qhat, de, x) -> dict:
+    """CL, CD, Cm of the stall model (``values`` {parameter: value}) at separation ``x``."""
+    v = {p: float(values.get(p, 0.0)) for p in PARAMETERS}
+    alpha, qhat, de, x = (np.asarray(a, dtype=float) for a in (alpha, qhat, de, x))
+    factor = (0.5 * (1.0 + np.sqrt(np.clip(x, 0.0, 1.0)))) ** 2
+    sep = 1.0 - x
+    return {"CL": v["CL_0"] + v["CL_alpha"] * factor * alpha + v["CL_q"] * qhat + v["CL_de"] * de,
+            "CD": v["CD_0"] + v["CD_alpha"] * alpha + v["CD_alpha2"] * alpha ** 2 + v["CD_de"] * de + v["CD_sep"] * sep,
+            "Cm": v["Cm_0"] + v["Cm_alpha"] * alpha + v["Cm_q"] * qhat + v["Cm_de"] * de + v["Cm_sep"] * sep}
+
+
+def steady_lift_slope(values: dict, alpha) -> np.ndarray:
+    """dCL/dalpha of the steady stall model (x at its static value, q = 0) at ``alpha``
+    (analytic: the lift factor's own derivative included)."""
+    alpha = np.asarray(alpha, dtype=float)
+    a1, astar, cla = values["x_a1"], values["x_alpha_star"], values["CL_alpha"]
+    x = 0.5 * (1.0 - np.tanh(a1 * (alpha - astar)))
+    dx = -0.5 * a1 / np.cosh(a1 * (alpha - astar)) ** 2
+    s = np.sqrt(np.clip(x, 1e-12, 1.0))
+    factor = (0.5 * (1.0 + s)) ** 2
+    return cla * (factor + alpha * (1.0 + s) / (4.0 * s) * dx)
+
+
+#: Bounds of the separation's parameters in the fit to the coefficients (outside them the
+#: tanh is a step or a line and the lag a wall or nothing).
+BOUNDS = {"x_a1": (2.0, 300.0), "x_alpha_star": (0.0, 0.8), "x_tau1": (MIN_TAU1, 10.0), "x_tau2": (-2.0, 5.0)}
+#: Offsets of alpha*'s start from the records' largest alpha (rad) tried by :func:`fit_coefficients`.
+ALPHA_STAR_STARTS = (-0.03, 0.0, 0.03)
+
+
+def measured_along(records: list[FlightRecord]) -> list[dict]:
+    """Per record the measured CL, CD, Cm (the thrust removed) and alpha, alphadot (rad/s),
+    qhat, de the stall model needs along it."""
+    out = []
+    for r in records:
+        X, Y = regressor_table(r, axis="longitudinal"), coefficient_table(r, "longitudinal")
+        alpha = X["alpha"].to_numpy(dtype=float)
+        out.append({"alpha": alpha, "alphadot": smooth_derivative(r.t, alpha), "q": X["q"].to_numpy(dtype=float),
+                    "de": X["de"].to_numpy(dtype=float), "h": r.dt,
+                    **{c: Y[c].to_numpy(dtype=float) for c in ("CL", "CD", "Cm")}})
+    return out
+
+
+def coefficients_along(values: dict, m: dict) -> dict:
+    """CL, CD, Cm and x of the stall model along one record's measured alpha history ``m``
+    (:func:`measured_along`), x integrated by :func:`separation_along`."""
+    x = separation_along(m["alpha"], m["alphadot"], m["h"], values["x_a1"], values["x_alpha_star"],
+                         values["x_tau1"], values["x_tau2"])
+    return {**kirchhoff_coefficients(values, m["alpha"], m["q"], m["de"], x), "x": x}
+
+
+#: The terms of each coefficient in which the stall model is linear, given the separation x
+#: (``design_columns``): the parameters solved by linear least squares inside :func:`fit_coefficients`.
+LINEAR_TERMS = {"CL": ("0", "alpha", "q", "de"), "CD": ("0", "alpha", "alpha2", "de", "sep"),
+                "Cm": ("0", "alpha", "q", "de", "sep")}
+
+
+def design_columns(m: dict, x: np.ndarray) -> dict:
+    """Per coefficient the columns multiplying its linear parameters (:data:`LINEAR_TERMS`) along
+    one record ``m`` with separation ``x`` (CL_alpha's: the lift factor times alpha)."""
+    factor = (0.5 * (1.0 + np.sqrt(np.clip(x, 0.0, 1.0)))) ** 2
+    col = {"0": np.ones_like(x), "alpha": m["alpha"], "alpha2": m["alpha"] ** 2, "q": m["q"], "de": m["de"],
+           "sep": 1.0 - x}
+    return {"CL": np.column_stack([col["0"], factor * m["alpha"], col["q"], col["de"]]),
+            **{c: np.column_stack([col[t] for t in LINEAR_TERMS[c]]) for c in ("CD", "Cm")}}
+
+
+def _linear_solution(along: list[dict], nonlinear: np.ndarray) -> tuple[dict, np.ndarray]:
+    """The linear parameters of the best fit for the separation's parameters ``nonlinear``
+    (a1, alpha*, tau1, tau2), and the stacked residuals scaled by each coefficient's spread."""
+    designs = [design_columns(m, separation_along(m["alpha"], m["alphadot"], m["h"], *nonlinear)) for m in along]
+    values, residuals = {}, []
+    for c, terms in LINEAR_TERMS.items():
+        X = np.concatenate([d[c] for d in designs])
+        y = np.concatenate([m[c] for m in along])
+        beta = np.linalg.lstsq(X, y, rcond=None)[0]
+        values.update({f"{c}_{t}": float(b) for t, b in zip(terms, beta)})
+        residuals.append((y - X @ beta) / max(float(np.std(y)), 1e-9))
+    return values, np.concatenate(residuals)
+
+
+def fit_coefficients(records: list[FlightRecord]) -> dict:
+    """The stall model's parameters fitted to the measured coefficients (equation error: the
+    measured alpha history drives x; each coefficient's residuals weighted by its spread; the
+    separation's four parameters by nonlinear least squares, the others, linear given x, by
+    linear least squares inside), from a few starts of alpha* near the records' largest alpha."""
+    along = measured_along(records)
+    top = max(float(np.max(m["alpha"])) for m in along)
+    names = [f"x_{p}" for p in SEPARATION_PARAMETERS]
+    lo, hi = np.array([BOUNDS[n][0] for n in names]), np.array([BOUNDS[n][1] for n in names])
+    best = None
+    for offset in ALPHA_STAR_STARTS:
+        theta0 = np.clip([DEFAULTS[n] if n != "x_alpha_star" else top + offset for n in names], lo, hi)
+        res = least_squares(lambda th: _linear_solution(along, th)[1], theta0, bounds=(lo, hi), x_scale="jac")
+        if best is None or res.cost < best.cost:
+            best = res
+    values = {p: 0.0 for p in PARAMETERS}
+    values.update(_linear_solution(along, best.x)[0])
+    values.update(dict(zip(names, map(float, best.x))))
+    return values
+
+
+class KirchhoffAxis(LongitudinalAxis):
+    """The longitudinal axis with Kirchhoff's flow separation (the module docstring): the 12
+    attached-flow derivatives, CD_sep, Cm_sep and x_a1, x_alpha_star, x_tau1, x_tau2."""
+
+    model_name = "kirchhoff"
+    parameters = PARAMETERS
+    columns = COLUMNS
+
+    @classmethod
+    def index(cls, name: str) -> tuple[int, int]:
+        """(row, column) of a parameter: the separation's own in spare columns of the CL row."""
+        if name.startswith("x_"):
+            return 0, cls.columns.index(name[2:])
+        return super().index(name)
+
+    @classmethod
+    def start_values(cls, records: list[FlightRecord]) -> dict:
+        """Start values of every parameter: the stall model fitted to the measured coefficients
+        (:func:`fit_coefficients`; the linear least squares of the attached flow would be
+        biased by the stall)."""
+        return fit_coefficients(records)
+
+    def simulate(self, D: np.ndarray, state: np.ndarray, substeps: int) -> np.ndarray:
+        """All outputs (n, 8), then the separation point x, from the estimator's initial ``state``."""
+        return simulate_record(D, self.model_state(state), self.ex, self.ex_from, self.ex_to, self.c, self.h, substeps)
+
+    def filter(self, *args, **kwargs):
+        raise FlightIDError("the kirchhoff stall model is fitted by output error (oem) only: filter error has "
+                            "no correction of the separation state")
+
+    def _point(self, D, x):
+        raise FlightIDError("the kirchhoff stall model is fitted by output error (oem) only")
+
+    def describe(self) -> dict:
+        return {"model": "kirchhoff", "separation": "tau1 dx/dt + x = 1/2 (1 - tanh(a1 (alpha - tau2 alphadot "
+                "- alpha*))); CL_alpha ((1 + sqrt(x))/2)^2; CD_sep, Cm_sep (1 - x)"}
+
+
+#: The named models ``OutputError(model=...)`` takes: name -> the axis model it replaces.
+NAMED_MODELS = {"kirchhoff": KirchhoffAxis}
+
+
+def axis_model(axis: str, model: str | None = None) -> type:
+    """The axis model of ``axis`` ("lateral", "longitudinal") under the named ``model`` (None:
+    the contract's linear one; a model of the other axis leaves this one linear)."""
+    named = NAMED_MODELS.get(model) if model is not None else None
+    if named is not None and named.name == axis:
+        return named
+    return AXIS_MODELS[axis]

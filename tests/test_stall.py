@@ -1,0 +1,103 @@
+"""Kirchhoff's flow-separation stall model (flightid.models.kirchhoff): its steady lift curve
+against the analytic formula, output error recovering the stall on a record of the independent
+longitudinal simulator (its own equations), and the option's error paths."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from flightid.estimators.output_error import OutputError
+from flightid.models import kirchhoff as K
+from flightid.sensors import add_noise
+from flightid.simulation.independent import longitudinal as L
+
+STALL = {"a1": 25.0, "alpha_star": 0.20, "tau1": 0.3, "tau2": 0.4, "CD_sep": 0.05, "Cm_sep": -0.06}
+VALUES = {**{p: 0.0 for p in K.PARAMETERS}, "CL_0": 0.2, "CL_alpha": 5.0, "x_a1": 25.0, "x_alpha_star": 0.2,
+          "x_tau1": 0.3, "x_tau2": 0.4}
+
+
+def test_steady_lift_curve_is_the_analytic_one():
+    """A slow alpha sweep (0.1 deg/s): the lift follows the static formula CL_0 + CL_alpha
+    ((1 + sqrt(x0))/2)^2 alpha, x0 = (1 - tanh(a1 (alpha - alpha*)))/2, with x0 taken
+    (tau1 + tau2) times the sweep rate earlier (a ramp through a first-order lag, and the
+    alpha-dot delay); its slope is the analytic one."""
+    h, rate = 0.04, np.radians(0.1)
+    alpha = np.radians(2.0) + rate * h * np.arange(int(np.radians(20.0) / rate / h))
+    x = K.separation_along(alpha, np.full_like(alpha, rate), h, 25.0, 0.2, 0.3, 0.4)
+    cl = K.kirchhoff_coefficients(VALUES, alpha, 0.0, 0.0, x)["CL"]
+    x0 = 0.5 * (1.0 - np.tanh(25.0 * (alpha - 0.2)))
+    analytic = 0.2 + 5.0 * ((1.0 + np.sqrt(x0)) / 2.0) ** 2 * alpha
+    lagged = 0.5 * (1.0 - np.tanh(25.0 * (alpha - (0.3 + 0.4) * rate - 0.2)))
+    assert np.max(np.abs(cl[100:] - (0.2 + 5.0 * ((1.0 + np.sqrt(lagged[100:])) / 2.0) ** 2 * alpha[100:]))) < 2e-4
+    assert 5e-3 < np.max(np.abs(cl - analytic)) < 2e-2  # without the lag's delay: visibly off
+    assert x[0] == pytest.approx(0.5 * (1.0 - np.tanh(25.0 * (alpha[0] - 0.4 * rate - 0.2)))) and x[-1] < 0.01 and x[np.argmin(np.abs(alpha - 0.1))] > 0.99
+    slope = np.gradient(analytic, alpha)
+    assert np.allclose(K.steady_lift_slope(VALUES, alpha)[1:-1], slope[1:-1], atol=2e-3 * 5.0 * 25)
+    # attached flow (x0 = 0.9994 at 2.9 deg): the contract's linear lift slope
+    assert K.steady_lift_slope(VALUES, 0.05) == pytest.approx(5.0, rel=2e-3)
+
+
+def _stall_record(seed=1):
+    a = L.elevator_3211(unit=0.6, amplitude=-0.03, start=0.5)
+    b = L.elevator_3211(unit=0.6, amplitude=-0.02, start=9.0)
+
+    def pull(t):  # a 3-2-1-1, a slow pull through the stall with another 3-2-1-1, the release
+        return -0.08 * min(max((t - 4) / 4, 0), 1) + 0.08 * min(max((t - 14) / 2, 0), 1) + a(t) + b(t)
+
+    rec = L.independent_longitudinal_record(inputs=pull, duration=20.0, V=90.0, stall=STALL, name="stall")
+    return rec, add_noise(rec, 1.0, seed=seed, channels=("V", "alpha", "q", "theta", "ax", "az", "qdot", "h"))
+
+
+@pytest.mark.slow
+def test_oem_recovers_the_stall_of_the_independent_simulator():
+    """1 % noise: every one of the 18 parameters within 3 std of the independent truth (measured:
+    1.04 std at most, seed 1); the flow separates to x = 0.13 in the record."""
+    rec, noisy = _stall_record()
+    assert rec["x"].min() < 0.2 and np.degrees(rec["alpha"].max()) > 13.0
+    est = OutputError(model="kirchhoff", axis="longitudinal").fit(noisy)
+    assert est.diagnostics["converged"]
+    truth = rec.meta["truth"]
+    assert set(est.parameters) == set(K.PARAMETERS)
+    for p in K.PARAMETERS:
+        v = est.parameters[p]
+        assert v["std"] is not None and abs(v["value"] - truth[p]) < 3.0 * v["std"], (p, v, truth[p])
+
+
+def test_model_option_errors(tmp_path, cli):
+    rec = L.independent_longitudinal_record(duration=4.0, name="short")
+    rec.write(tmp_path / "short.csv")
+    r = cli("estimate", tmp_path / "short.csv", "--method", "oem", "--model", "stall", "-o", tmp_path / "e.json")
+    assert r.returncode == 2 and "model" in r.stderr and "kirchhoff" in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1
+    r = cli("estimate", tmp_path / "short.csv", "--method", "fem", "--model", "kirchhoff", "-o", tmp_path / "f.json")
+    assert r.returncode == 2 and "output error (oem) only" in r.stderr and len(r.stderr.strip().splitlines()) == 1
+
+
+def test_jsbsim_stall_switch_leaves_the_attached_flight():
+    """The JSBSim ATTAS's Kirchhoff stall at 4-6 deg angle of attack: the flow stays attached
+    (1 - x about 1e-4 at 4.4 deg), the elevator 3-2-1-1 flies as without it (measured: alpha
+    within 4.5e-5 rad); the truth gains the stall's parameters."""
+    from flightid.manoeuvres import preset
+    from flightid.simulation.jsbsim import simulate_jsbsim
+
+    off, on = (simulate_jsbsim(preset("elv3211"), 160.0, stall=s) for s in (False, True))
+    assert np.max(np.abs(on["alpha"] - off["alpha"])) < 1e-4 and np.max(np.abs(on["q"] - off["q"])) < 1e-4
+    assert on.meta["truth"]["x_alpha_star"] == pytest.approx(0.24) and "x_a1" not in off.meta["truth"]
+
+
+@pytest.mark.slow
+def test_oem_recovers_the_jsbsim_stall():
+    """The qstall preset in the JSBSim ATTAS with its stall on (alpha to 15.4 deg), 1 % noise:
+    the 18 parameters within 3 std of the XML's (measured: 1.72 std at most, CL_q)."""
+    from flightid.manoeuvres import preset
+    from flightid.simulation.jsbsim import simulate_jsbsim
+
+    rec = simulate_jsbsim(preset("qstall"), 160.0, stall=True)
+    assert np.degrees(rec["alpha"].max()) > 15.0
+    noisy = add_noise(rec, 1.0, seed=1, channels=("V", "alpha", "q", "theta", "ax", "az", "qdot", "h"))
+    est = OutputError(model="kirchhoff", axis="longitudinal").fit(noisy)
+    truth = rec.meta["truth"]
+    for p in K.PARAMETERS:
+        v = est.parameters[p]
+        assert abs(v["value"] - truth[p]) < 3.0 * v["std"], (p, v, truth[p])

@@ -1,0 +1,223 @@
+"""The stall study (docs/studies/stall.md): Kirchhoff's flow-separation model identified by
+output error on a simulated stall with a known truth and on the ATTAS quasi-steady stall
+fAttas_qst01, and the refined Delta method's local lift slope beside the model's.
+
+    python3 tools/stall_study.py [--figure docs/figures/stall_lift_slope.png] [--smoke]
+
+Records:
+- simulated: the independent longitudinal simulator (flightid.simulation.independent, its own
+  equations) with the stall (a1 25/rad, alpha* 0.20 rad, tau1 0.3 s, tau2 0.4 s, CD_sep 0.05,
+  Cm_sep -0.06) flying a 3-2-1-1, a slow pull through the stall with another 3-2-1-1 and the
+  release, 20 s at 25 Hz, 1 % noise on every output (seed 1);
+- JSBSim: the ATTAS with its Kirchhoff stall switched on (``simulate_jsbsim(..., stall=True)``)
+  flying the ``qstall`` preset from 160 kn, 45 s at 25 Hz, 1 % noise on every output (seed 1);
+  for the speed, the same flight recorded for 120 s (3001 samples);
+- fAttas_qst01.asc from ../shared/reference/attas (when present): 120 s, 3001 samples.
+
+Printed: on the simulated records oem's 18 parameters (model "kirchhoff") against the truth
+(z = error / std) and the fit per output; on fAttas_qst01 the stall model fitted to the measured
+coefficients by maximum likelihood (FVSysID test case 27's form, flightid.estimators.stall_fit)
+with its fit per coefficient, and the flown model (``oem --model kirchhoff`` and the linear oem)
+with the fit per output (Theil's U, R^2); the seconds each fit took. The figure: the refined
+Delta's local CL_alpha (its per-sample readout binned by alpha, +/- the bins' std) against the
+stall model's lift slope, quasi-steady (x at its static value) and with x held (CL_alpha
+((1 + sqrt(x))/2)^2 along the record).
+
+``--smoke``: the simulated record at 10 s, oem only, no figure.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+from flightid.estimators.delta_refined import RefinedDelta
+from flightid.estimators.output_error import OutputError
+from flightid.estimators.stall_fit import fit_stall_coefficients
+from flightid.models import kirchhoff as K
+from flightid.sensors import add_noise
+from flightid.simulation.independent import longitudinal as L
+
+ATTAS = Path(__file__).resolve().parents[2] / "shared" / "reference" / "attas"
+STALL = {"a1": 25.0, "alpha_star": 0.20, "tau1": 0.3, "tau2": 0.4, "CD_sep": 0.05, "Cm_sep": -0.06}
+OUTPUTS = ("V", "alpha", "q", "theta", "ax", "az", "qdot", "h")
+#: The refined Delta's weight decay here: its default (0.3) keeps the networks linear on these
+#: records (the lift curve's bend is a small share of the coefficient's variance).
+DELTA_DECAY = 0.01
+
+
+def simulated_record(duration: float = 20.0):
+    a = L.elevator_3211(unit=0.6, amplitude=-0.03, start=0.5)
+    b = L.elevator_3211(unit=0.6, amplitude=-0.02, start=9.0)
+
+    def pull(t):
+        return -0.08 * min(max((t - 4) / 4, 0), 1) + 0.08 * min(max((t - 14) / 2, 0), 1) + a(t) + b(t)
+
+    rec = L.independent_longitudinal_record(inputs=pull, duration=duration, V=90.0, stall=STALL, name="stall")
+    return rec, add_noise(rec, 1.0, seed=1, channels=OUTPUTS)
+
+
+def timed(f, *args, **kwargs):
+    t0 = time.perf_counter()
+    out = f(*args, **kwargs)
+    return out, time.perf_counter() - t0
+
+
+def print_parameters(parameters: dict, truth: dict | None = None) -> None:
+    head = "| parameter | estimate | std |" + (" truth | z |" if truth else "")
+    print(head)
+    print("|" + " --- |" * (head.count("|") - 1))
+    for p in K.PARAMETERS:
+        v = parameters[p]
+        std = v.get("std")
+        row = f"| {p} | {v['value']:.4g} | {std:.3g} |" if std else f"| {p} | {v['value']:.4g} | - |"
+        if truth:
+            z = (v["value"] - truth[p]) / std if std else float("nan")
+            row += f" {truth[p]:.4g} | {z:+.2f} |"
+        print(row)
+
+
+def print_fit(fits: dict, label: str) -> None:
+    """Theil's U and R^2 per output of one or more fits ({name: outputs_fit})."""
+    names = list(fits)
+    print(f"\n{label}\n\n| output | " + " | ".join(f"{n} U | {n} R^2" for n in names) + " |")
+    print("| --- |" + " --- | --- |" * len(names))
+    for o in next(iter(fits.values())):
+        print(f"| {o} | " + " | ".join(f"{fits[n][o]['theil_u']:.3f} | {fits[n][o]['R2']:.3f}" for n in names) + " |")
+
+
+def simulated_part(smoke: bool):
+    rec, noisy = simulated_record(10.0 if smoke else 20.0)
+    est, seconds = timed(OutputError(model="kirchhoff", axis="longitudinal").fit, noisy)
+    print(f"## Simulated stall: oem --model kirchhoff ({len(noisy)} samples, {seconds:.1f} s, "
+          f"{est.diagnostics['iterations']} iterations, converged {est.diagnostics['converged']}; "
+          f"x down to {rec['x'].min():.2f})\n")
+    print_parameters(est.parameters, rec.meta["truth"])
+    print_fit({"oem kirchhoff": est.diagnostics["outputs_fit"]}, "Fit per output (simulated)")
+    return rec, noisy, est
+
+
+def jsbsim_part():
+    from flightid.manoeuvres import preset
+    from flightid.simulation.jsbsim import simulate_jsbsim
+
+    rec = simulate_jsbsim(preset("qstall"), 160.0, stall=True)
+    noisy = add_noise(rec, 1.0, seed=1, channels=OUTPUTS)
+    est, seconds = timed(OutputError(model="kirchhoff", axis="longitudinal").fit, noisy)
+    print(f"\n## JSBSim ATTAS qstall, stall on: oem --model kirchhoff ({len(noisy)} samples, {seconds:.1f} s, "
+          f"{est.diagnostics['iterations']} iterations; alpha up to {np.degrees(rec['alpha'].max()):.1f} deg)\n")
+    print_parameters(est.parameters, rec.meta["truth"])
+    print_fit({"oem kirchhoff": est.diagnostics["outputs_fit"]}, "Fit per output (JSBSim qstall)")
+    long = add_noise(simulate_jsbsim(preset("qstall"), 160.0, stall=True, duration=120.0), 1.0, seed=1, channels=OUTPUTS)
+    est_long, seconds = timed(OutputError(model="kirchhoff", axis="longitudinal").fit, long)
+    t = est_long.diagnostics["timings"]
+    print(f"\nspeed: {len(long)} samples, oem --model kirchhoff {seconds:.1f} s ({est_long.diagnostics['iterations']} "
+          f"iterations, {t['per_iteration_s']:.2f} s each, start values {t['start_values_s']:.1f} s)")
+    return noisy, est
+
+
+def attas_part():
+    from flightid.importers import import_file
+
+    (rec,) = import_file(ATTAS / "fAttas_qst01.asc")
+    reg, seconds = timed(fit_stall_coefficients, rec)
+    print(f"\n## fAttas_qst01: the stall model on the measured coefficients (maximum likelihood, "
+          f"{reg['iterations']} iterations, {seconds:.1f} s)\n")
+    print_parameters(reg["parameters"])
+    print("\n| coefficient | R^2 | Theil's U |\n| --- | --- | --- |")
+    for c, f in reg["fit"].items():
+        print(f"| {c} | {f['R2']:.3f} | {f['theil_u']:.3f} |")
+    print(f"\nseparation point along the record: {np.min(reg['x'][0]):.2f} to {np.max(reg['x'][0]):.2f}")
+    fits, flown = {}, {}
+    for name, options in (("linear oem", {}), ("oem kirchhoff", {"model": "kirchhoff"})):
+        est, seconds = timed(OutputError(axis="longitudinal", **options).fit, rec)
+        fits[name], flown[name] = est.diagnostics["outputs_fit"], est
+        print(f"\n{name}: {seconds:.1f} s, {est.diagnostics['iterations']} iterations, converged "
+              f"{est.diagnostics['converged']}")
+    print_fit(fits, "## fAttas_qst01: the flown models, fit per output")
+    print("\noem kirchhoff's parameters (flown model):\n")
+    print_parameters(flown["oem kirchhoff"].parameters)
+    return rec, reg
+
+
+def local_slopes(record, values: dict, x: np.ndarray) -> dict:
+    """The refined Delta's binned local CL_alpha and the stall model's slopes along the record."""
+    est = RefinedDelta(axis="longitudinal", local_by="alpha", decay=DELTA_DECAY, neurons=8).fit(record)
+    local = est.diagnostics["local"]["CL_alpha"]
+    alpha = K.measured_along([record])[0]["alpha"]
+    grid = np.linspace(alpha.min(), alpha.max(), 200)
+    held = values["CL_alpha"] * (0.5 * (1 + np.sqrt(np.clip(x, 0, 1)))) ** 2
+    return {"local": local, "grid": grid, "steady": K.steady_lift_slope(values, grid), "alpha": alpha, "held": held,
+            "delta_value": est.parameters["CL_alpha"]}
+
+
+def draw(panels: list[tuple[str, dict]], path: Path) -> None:
+    from matplotlib.backends.backend_agg import FigureCanvasAgg  # deferred: only the figure needs it
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(5.0 * len(panels), 3.8))
+    FigureCanvasAgg(fig)
+    for k, (title, s) in enumerate(panels):
+        ax = fig.add_subplot(1, len(panels), k + 1)
+        c, v, sd = (np.degrees(s["local"]["centres"]), np.asarray(s["local"]["values"]), np.asarray(s["local"]["std"]))
+        ax.fill_between(c, v - sd, v + sd, color="C0", alpha=0.25, label="refined Delta, bin std")
+        ax.plot(c, v, "o-", color="C0", label="refined Delta local CL_alpha")
+        ax.plot(np.degrees(s["grid"]), s["steady"], "-", color="C3", label="Kirchhoff, quasi-steady")
+        ax.plot(np.degrees(s["alpha"]), s["held"], ".", color="C2", ms=1.5, label="Kirchhoff, x held (along record)")
+        ax.set_xlabel("alpha (deg)")
+        ax.set_ylabel("dCL/dalpha (1/rad)")
+        ax.set_title(title)
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=7)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+
+
+def print_slopes(title: str, s: dict) -> None:
+    print(f"\n{title}: refined Delta CL_alpha {s['delta_value']['value']:.3f} +- {s['delta_value']['std']:.3f}\n")
+    print("| alpha (deg) | Delta local CL_alpha | bin std | Kirchhoff quasi-steady |\n| --- | --- | --- | --- |")
+    for a, v, sd in zip(s["local"]["centres"], s["local"]["values"], s["local"]["std"]):
+        print(f"| {np.degrees(a):.1f} | {v:.2f} | {sd:.2f} | {float(np.interp(a, s['grid'], s['steady'])):.2f} |")
+
+
+def main(argv=None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--figure", default=None, help="PNG of the local lift slopes (default: none)")
+    ap.add_argument("--smoke", action="store_true", help="the simulated record at 10 s, oem only")
+    a = ap.parse_args(argv)
+    warnings.simplefilter("ignore")  # the estimators' warnings: the tables say what matters here
+    rec, noisy, est = simulated_part(a.smoke)
+    if a.smoke:
+        return
+    panels = []
+    s = local_slopes(noisy, est.values(), K.separation_along(
+        K.measured_along([noisy])[0]["alpha"], K.measured_along([noisy])[0]["alphadot"], noisy.dt,
+        *(est.value(f"x_{p}") for p in K.SEPARATION_PARAMETERS)))
+    print_slopes("Simulated stall", s)
+    panels.append(("simulated stall (independent simulator)", s))
+    jrec, jest = jsbsim_part()
+    m = K.measured_along([jrec])[0]
+    s = local_slopes(jrec, jest.values(), K.separation_along(
+        m["alpha"], m["alphadot"], jrec.dt, *(jest.value(f"x_{p}") for p in K.SEPARATION_PARAMETERS)))
+    print_slopes("JSBSim qstall", s)
+    panels.append(("JSBSim ATTAS qstall, stall on", s))
+    if (ATTAS / "fAttas_qst01.asc").exists():
+        qst, reg = attas_part()
+        values = {p: v["value"] for p, v in reg["parameters"].items()}
+        s = local_slopes(qst, values, reg["x"][0])
+        print_slopes("fAttas_qst01", s)
+        panels.append(("ATTAS fAttas_qst01", s))
+    else:
+        print(f"\n{ATTAS} not found: the ATTAS part is left out")
+    if a.figure:
+        draw(panels, Path(a.figure))
+        print(f"\nwrote {a.figure}")
+
+
+if __name__ == "__main__":
+    main()
