@@ -1,5 +1,5 @@
 """The ``flightid`` command line: simulate, design-inputs, import, reconstruct, estimate, compare,
-validate, repeatability, run, campaign, demo.
+validate, repeatability, proof-of-match, export, run, campaign, demo.
 
 Every command prints one line ``flightid: error: ...`` and exits 2 on bad input; no
 tracebacks (set FLIGHTID_DEBUG=1 to see one).
@@ -164,6 +164,17 @@ def _add_reports(sub) -> None:
                    help="output biases refit by least squares: default (the accelerations), all, none")
     _add_output(p, "output folder")
 
+    p = sub.add_parser("proof-of-match", help="fly a JSBSim model through records' inputs: the Part 60 tests",
+                       description="Trim the JSBSim model at each record's initial condition, fly the record's "
+                                   "measured control inputs open loop and judge the match by the objective tests "
+                                   "of 14 CFR Part 60 Appendix A (Table A2A) the record supports: short period, "
+                                   "phugoid, roll response, Dutch roll, spiral stability; Theil's U per channel.")
+    p.add_argument("model", metavar="MODEL_DIR", help="JSBSim root with aircraft/NAME/NAME.xml, or the aircraft folder")
+    p.add_argument("records", nargs="+", metavar="RECORD", help="records STEM.csv to fly")
+    p.add_argument("--segments", type=float, default=None, metavar="SECONDS",
+                   help="re-trim at the start of every segment of this many seconds (default: one flight)")
+    _add_output(p, "output folder: proof.md, proof.html, proof.csv, figures")
+
     p = sub.add_parser("repeatability", help="judge the stds against the differences between flights",
                        description="Estimates of one method on different flights (a flight's from all its "
                                    "manoeuvres together, or one manoeuvre's; several methods are grouped by "
@@ -174,6 +185,43 @@ def _add_reports(sub) -> None:
                                    "a flight does not determine are listed, not judged.")
     p.add_argument("estimates", nargs="+", metavar="EST.json", help="estimate files of flights or manoeuvres")
     _add_output(p, "output folder: repeatability.md, repeatability.csv, repeatability_summary.csv")
+
+
+def _add_export(sub) -> None:
+    p = sub.add_parser("export", help="write estimates as a flight dynamics model (a JSBSim aircraft)",
+                       description="Write the estimates as one JSBSim aircraft: DIR/aircraft/NAME/NAME.xml, its "
+                                   "engines in DIR/aircraft/NAME/Engines, DIR/flightid_model.json (what made it). "
+                                   "Mass, inertia and geometry from the estimates' records; estimates at one flight "
+                                   "condition combine, several conditions become tables against equivalent airspeed "
+                                   "(or Mach). JSBSim loads it as FGFDMExec(DIR).load_model(NAME).")
+    p.add_argument("estimates", nargs="+", metavar="EST.json", help="estimate files")
+    p.add_argument("--format", choices=("jsbsim",), default="jsbsim", help="model format (jsbsim)")
+    p.add_argument("--base", default=None, metavar="MODEL",
+                   help="take derivatives no estimate determines from this model (ATTAS, or a model folder "
+                        "flightid wrote) at each estimate's condition; without it they are an error")
+    p.add_argument("--name", default=None, help="the aircraft's name (default: AIRCRAFT_METHOD)")
+    p.add_argument("--record", dest="records", action="append", default=None, metavar="STEM.csv",
+                   help="a record of the estimates, where their record_path does not lead to it (repeatable)")
+    _add_output(p, "output folder DIR")
+
+
+def _add_structure(sub) -> None:
+    p = sub.add_parser("structure", help="stepwise regression: which terms each coefficient needs",
+                       description="Stepwise regression of the measured coefficients (forward selection and "
+                                   "backward elimination by partial F, the model of minimum predicted squared "
+                                   "error kept): structure.md (the steps, the kept model with stds, its "
+                                   "collinearity) and model.toml (the model file ls, oem, fem and validate take).")
+    p.add_argument("records", nargs="+", help="records (STEM.csv), stacked")
+    p.add_argument("--axis", choices=("lateral", "longitudinal"), default="lateral", help="axis (default lateral)")
+    p.add_argument("--f-in", type=float, default=4.0, help="partial F to enter (default 4)")
+    p.add_argument("--f-out", type=float, default=4.0, help="partial F to remove (default 4)")
+    p.add_argument("--term", action="append", default=[], metavar="EXPR",
+                   help="a term added to the pool, e.g. 'beta*abs(beta)' (repeatable)")
+    p.add_argument("--pool", choices=("default", "given"), default="default",
+                   help="default: the built-in pool and the --term ones; given: the --term ones only")
+    p.add_argument("--keep", default=None, metavar="TERMS",
+                   help="terms held in (comma-separated; 'none': a free search); default the linear terms")
+    _add_output(p, "output folder")
 
 
 def _add_runs(sub) -> None:
@@ -221,6 +269,8 @@ def build_parser(command: str | None = None, methods: list[str] | None = None) -
     _add_reconstruct(sub, command in (None, "reconstruct"))
     _add_estimate(sub, (list(REGISTRY) if methods is None else methods) if command in (None, "estimate") else None)
     _add_reports(sub)
+    _add_structure(sub)
+    _add_export(sub)
     _add_runs(sub)
     return parser
 
@@ -275,9 +325,12 @@ def _unrecognised(args, extra: list[str]) -> str:
 # ---- commands ---------------------------------------------------------------------------
 def cmd_simulate(a) -> None:
     from .manoeuvres import preset
+    from .sensors import apply_sensors, load_spec
     from .simulation import simulate
 
     manoeuvre = preset(a.case)
+    if a.sensors:
+        load_spec(a.sensors)  # a bad specification is refused before the flight
     opts = dict(speed_kts=a.speed_kts, altitude_ft=a.altitude_ft, rate_hz=a.rate_hz, duration=a.duration,
                 noise_pct=a.noise, seed=a.seed)
     if a.nonlinear:
@@ -290,7 +343,9 @@ def cmd_simulate(a) -> None:
         raise FlightIDError("--turbulence-scale and --turbulence-seed need --turbulence")
     if a.turbulence is not None:
         opts.update(turbulence=a.turbulence, turbulence_scale=a.turbulence_scale, turbulence_seed=a.turbulence_seed)
-    record = simulate(manoeuvre, a.model, sensors=a.sensors, **opts)
+    record = simulate(manoeuvre, a.model, **opts)
+    if a.sensors:
+        record = apply_sensors(record, a.sensors, seed=a.seed)
     csv_path, _ = record.write(a.output, force=a.force)
     print(f"wrote {csv_path} ({len(record)} samples, {record.t[-1]:g} s) and its sidecar")
     excursion, withheld = record.meta.get("excursion") or {}, record.meta.get("truth_withheld") or []
@@ -420,15 +475,35 @@ def cmd_compare(a) -> None:
 
 
 def cmd_validate(a) -> None:
-    from .validation import validate_cli
+    from .report.validation import validate_cli
 
     validate_cli(a)
+
+
+def cmd_structure(a) -> None:
+    from .report.structure import structure_cli
+
+    structure_cli(a)
 
 
 def cmd_repeatability(a) -> None:
     from .report.repeatability import repeatability_cli
 
     repeatability_cli(a)
+
+
+def cmd_export(a) -> None:
+    from .exporting import export
+
+    model = export(a.estimates, a.output, base=a.base, name=a.name, force=a.force, records=a.records,
+                   format=a.format)
+    print(f"wrote {model.xml} (JSBSim root {model.root}, model {model.name}) and {model.root / 'flightid_model.json'}")
+
+
+def cmd_proof_of_match(a) -> None:
+    from .report.proof import proof_of_match_cli
+
+    proof_of_match_cli(a)
 
 
 def cmd_run(a) -> None:
@@ -457,7 +532,8 @@ def cmd_demo(a) -> None:
 
 COMMANDS = {"simulate": cmd_simulate, "design-inputs": cmd_design_inputs, "import": cmd_import,
             "reconstruct": cmd_reconstruct, "estimate": cmd_estimate, "compare": cmd_compare, "validate": cmd_validate,
-            "repeatability": cmd_repeatability, "run": cmd_run, "campaign": cmd_campaign,
+            "structure": cmd_structure, "repeatability": cmd_repeatability, "export": cmd_export,
+            "proof-of-match": cmd_proof_of_match, "run": cmd_run, "campaign": cmd_campaign,
             "campaign-report": cmd_campaign_report, "demo": cmd_demo}
 
 

@@ -147,7 +147,7 @@
   <channel name="flow separation">
     <fcs_function name="aero/attas/separated-static">
       <description>static separated share 1 - x0 = 1 / (1 + exp(-2 a1 (alpha - tau2 alphadot - alpha*))),
-       times the switch: zero while it is off (JSBSim's trim flies with it off, the filter then stays at 0)</description>
+       times the switch</description>
       <function>
         <quotient>
           <property>aero/attas/kirchhoff-on</property>
@@ -168,6 +168,7 @@
     </lag_filter>
   </channel>
  </system>
+
  <system name="sensors">
   <channel name="accelerometers">
     <accelerometer name="sensors/accel-x">

@@ -36,20 +36,20 @@ from ..records import LATERAL_PARAMETERS, LONGITUDINAL_PARAMETERS, Estimate, Fli
 from ..statistics import cross_sandwich, residual_statistics, theil_inequality
 from . import identifiability as ident
 from ..models.axes import AXES, AXIS_CHOICES
-from ..models.axis import AXIS_MODELS, BIAS_CHOICES
+from ..models.axis import AXIS_MODELS, BIAS_CHOICES, axis_model
+from ..models.model_file import as_model
 from ..base import axis_diagnostics, check_choice, check_integer, check_number
 from .axis_fit import AxisEstimator, AxisFit
 from .coefficient_fit import coefficient_fit
 from .least_squares import LeastSquares
-from ..models.kirchhoff import NAMED_MODELS, axis_model
+from ..models.kirchhoff import PARAMETERS as KIRCHHOFF_PARAMETERS
 from ..models.lateral import INPUT_HOLDS, KINEMATICS
 
 #: Every output and every derivative of both axes (option checks).
 ALL_OUTPUTS = tuple(o for m in AXIS_MODELS.values() for o in m.outputs)
 ALL_PARAMETERS = LATERAL_PARAMETERS + LONGITUDINAL_PARAMETERS
-#: ... and those of the named models (``model``), which ``fix`` and ``start`` may name too.
-MODEL_PARAMETERS = ALL_PARAMETERS + tuple(p for m in NAMED_MODELS.values() for p in m.parameters
-                                          if p not in ALL_PARAMETERS)
+#: ... and those of the built-in stall model (``model="kirchhoff"``), which ``fix`` and ``start`` may name too.
+MODEL_PARAMETERS = ALL_PARAMETERS + tuple(p for p in KIRCHHOFF_PARAMETERS if p not in ALL_PARAMETERS)
 #: |correlation| of two estimates above which the pair is flagged.
 FLAG_CORRELATION = 0.9
 #: Eigenvalue of the correlation-scaled Fisher information below which a direction of the
@@ -122,10 +122,12 @@ class OutputError(AxisEstimator):
     sensitivities : "central" or "forward" differences.
     axis : "auto" (default: each record on the axes whose control inputs it moves, stated in
         ``diagnostics["axis_selection"]``), "lateral", "longitudinal" or "both".
-    model : None (default: the contract's linear models) or "kirchhoff": the longitudinal axis
-        with Kirchhoff's flow separation for the stall (:mod:`~flightid.models.kirchhoff`:
-        CD_sep, Cm_sep and the separation's x_a1, x_alpha_star, x_tau1, x_tau2 estimated
-        besides the 12 derivatives); the lateral axis keeps its linear model.
+    model : a model file (docs/guide.md "Model files"; e.g. written by ``flightid structure``)
+        or a built-in model's name: its axis's coefficients get the file's terms, each with its
+        own parameter, and any internal state it declares; the other axis keeps the contract's
+        linear model. ``"kirchhoff"``: the longitudinal axis with Kirchhoff's flow separation
+        for the stall (:mod:`~flightid.models.kirchhoff`: CD_sep, Cm_sep and the separation's
+        x_a1, x_alpha_star, x_tau1, x_tau2 estimated besides the 12 derivatives).
 
     Std of an estimate: its Cramer-Rao bound (see ``colored_residual_correction``).
     ``fit`` of the result: the linear model with the estimates on the measured regressors
@@ -159,8 +161,7 @@ class OutputError(AxisEstimator):
 
     def _checked_options(self) -> None:
         check_choice("axis", self.axis, AXIS_CHOICES)
-        if self.model is not None:
-            check_choice("model", self.model, tuple(NAMED_MODELS))
+        as_model(self.model)
         check_choice("input_hold", self.input_hold, ("auto",) + INPUT_HOLDS)
         check_choice("noise_covariance", self.noise_covariance, ("diagonal", "full"))
         check_choice("sensitivities", self.sensitivities, ("central", "forward"))
@@ -466,8 +467,9 @@ def start_values(start, axis, recs) -> tuple[dict, dict]:
 
             values = RefinedDelta(axis="lateral").fit(recs).values()
             return values, {"source": start, "values": values}
-        own = axis.start_values(recs)  # a model's own start values (a stall model's) win over least squares
-        values = {**LeastSquares(axis=axis.name).fit(recs).values(), **own}
+        # a model's own start values (a stall model's fit to the coefficients) win over least squares
+        values = {**_state_starts(axis), **LeastSquares(axis=axis.name, model=axis.spec).fit(recs).values(),
+                  **axis.start_values(recs)}
         source = "ls" if start == "ls" else "ls (delta-refined starts the lateral axis only)"
         return values, {"source": source, "values": values}
     if isinstance(start, dict):
@@ -477,13 +479,20 @@ def start_values(start, axis, recs) -> tuple[dict, dict]:
         source += f" ({given.method})"
         given = given.values()
     values = {k: v for k, v in given.items() if k in axis.parameters}
-    values.update({k: v for k, v in axis.start_values(recs).items() if k not in values})
+    own = {**_state_starts(axis), **axis.start_values(recs)}
+    values.update({k: v for k, v in own.items() if k not in values})
     missing = [p for p in axis.parameters if p not in values]
     if missing:
-        ls = LeastSquares(axis=axis.name).fit(recs).values()
+        ls = LeastSquares(axis=axis.name, model=axis.spec).fit(recs).values()
         values.update({p: ls[p] for p in missing})
         source += f"; least squares for {', '.join(missing)}"
     return values, {"source": source, "values": values}
+
+
+def _state_starts(axis) -> dict:
+    """Start values of the internal states' parameters (the model file's, :mod:`~flightid.models.states`)."""
+    spec = axis.spec
+    return {k: v for m in (spec.state_models.values() if spec else ()) for k, v in m.start_values().items()}
 
 
 class _Setup:
@@ -682,7 +691,7 @@ class _Problem:
 
     def unpack(self, theta: np.ndarray):
         """(D, initial states, output biases) of the parameter vector."""
-        D = np.zeros((len(self.axis.coefficients), len(self.axis.columns)))
+        D = np.zeros((len(self.axis.rows), len(self.axis.columns)))
         for j, a, b in self.aero:
             D[a, b] = theta[j]
         states = [np.zeros(len(self.axis.states)) for _ in self.data]

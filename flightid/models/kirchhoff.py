@@ -19,7 +19,8 @@ linear one. Parameters: the 12 longitudinal derivatives of the attached flow, ``
 separation starts at its static value for the first sample's alpha.
 
 :class:`KirchhoffAxis` is the axis model the output-error method fits (``OutputError(model=
-"kirchhoff")``); the parameters of the separation sit in spare columns of the CL row of the
+"kirchhoff")``, or a model file declaring ``[state.x] kind = "kirchhoff"``: the state model
+:class:`KirchhoffState` builds it); the parameters of the separation sit in spare columns of the CL row of the
 derivative matrix, so the estimator's parameter vector, sensitivities and Cramer-Rao bounds
 handle them as any derivative. :func:`separation_along` and :func:`kirchhoff_coefficients`
 evaluate the model along a given alpha history (the coefficients' fit, the derivative
@@ -39,7 +40,8 @@ from ..errors import FlightIDError
 from ..kinematics import smooth_derivative
 from ..records import LONGITUDINAL_PARAMETERS, FlightRecord
 from . import longitudinal as lon
-from .axis import AXIS_MODELS, LongitudinalAxis
+from .axis import LongitudinalAxis
+from .states import StateModel, register_state_model
 from .lateral import exogenous_between
 
 #: The separation's own parameters (named ``x_<name>`` in an estimate).
@@ -267,6 +269,7 @@ class KirchhoffAxis(LongitudinalAxis):
     model_name = "kirchhoff"
     parameters = PARAMETERS
     columns = COLUMNS
+    rows = LongitudinalAxis.coefficients
 
     @classmethod
     def index(cls, name: str) -> tuple[int, int]:
@@ -298,14 +301,32 @@ class KirchhoffAxis(LongitudinalAxis):
                 "- alpha*))); CL_alpha ((1 + sqrt(x))/2)^2; CD_sep, Cm_sep (1 - x)"}
 
 
-#: The named models ``OutputError(model=...)`` takes: name -> the axis model it replaces.
-NAMED_MODELS = {"kirchhoff": KirchhoffAxis}
 
+@register_state_model
+class KirchhoffState(StateModel):
+    """``[state.x] kind = "kirchhoff"`` in a model file (or ``model = "kirchhoff"``): the
+    separation point x, its parameters a1, alpha_star, tau1, tau2 (start values from the
+    table, else the stall model fitted to the measured coefficients); the axis model it builds
+    also estimates CD_sep and Cm_sep. It takes the contract's terms only (a term left out is
+    zero): its simulation is its own."""
 
-def axis_model(axis: str, model: str | None = None) -> type:
-    """The axis model of ``axis`` ("lateral", "longitudinal") under the named ``model`` (None:
-    the contract's linear one; a model of the other axis leaves this one linear)."""
-    named = NAMED_MODELS.get(model) if model is not None else None
-    if named is not None and named.name == axis:
-        return named
-    return AXIS_MODELS[axis]
+    kind = "kirchhoff"
+    parameters = SEPARATION_PARAMETERS
+    defaults = {p: DEFAULTS[f"x_{p}"] for p in SEPARATION_PARAMETERS}
+
+    def __init__(self, name: str, table: dict):
+        super().__init__(name, table)
+        if name != "x":
+            raise FlightIDError(f"state '{name}' (kirchhoff): declare the separation point as [state.x]")
+        self.given = {f"x_{p}": float(table[p]) for p in SEPARATION_PARAMETERS if p in table}
+
+    def axis_model(self, base: type) -> type:
+        if base.name != "longitudinal":
+            raise FlightIDError("the kirchhoff state belongs to a longitudinal model (axis = \"longitudinal\")")
+        if len(base.T):
+            raise FlightIDError("the kirchhoff stall model takes the contract's terms only, not extra terms")
+        own = tuple(p for p in base.parameters if p in LONGITUDINAL_PARAMETERS)
+        given = self.given
+        return type("KirchhoffLongitudinalAxis", (KirchhoffAxis,), {
+            "spec": base.spec, "parameters": own + PARAMETERS[len(LONGITUDINAL_PARAMETERS):],
+            "start_values": classmethod(lambda cls, records: {**fit_coefficients(records), **given})})
