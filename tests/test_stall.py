@@ -9,7 +9,7 @@ import pytest
 
 from flightid.estimators.output_error import OutputError
 from flightid.models import kirchhoff as K
-from flightid.sensors import add_noise
+from flightid.noise import add_noise
 from flightid.simulation.independent import longitudinal as L
 
 STALL = {"a1": 25.0, "alpha_star": 0.20, "tau1": 0.3, "tau2": 0.4, "CD_sep": 0.05, "Cm_sep": -0.06}
@@ -101,3 +101,24 @@ def test_oem_recovers_the_jsbsim_stall():
     for p in K.PARAMETERS:
         v = est.parameters[p]
         assert abs(v["value"] - truth[p]) < 3.0 * v["std"], (p, v, truth[p])
+
+
+def test_model_file_declares_the_kirchhoff_state(tmp_path):
+    """``[state.x] kind = "kirchhoff"``: the longitudinal axis with the separation state, the
+    table's start values kept; the built-in name gives the same parameters; misuse is one line."""
+    from flightid.errors import FlightIDError
+    from flightid.models.axis import axis_model
+
+    path = tmp_path / "stall.toml"
+    path.write_text('axis = "longitudinal"\n\n[state.x]\nkind = "kirchhoff"\nalpha_star = 0.25\ntau1 = 0.1\n')
+    cls = axis_model("longitudinal", str(path))
+    assert issubclass(cls, K.KirchhoffAxis) and set(cls.parameters) == set(K.PARAMETERS)
+    assert cls.index("x_tau2") == (0, K.COLUMNS.index("tau2")) and cls.index("Cm_sep") == (2, K.SEP)
+    assert set(axis_model("longitudinal", "kirchhoff").parameters) == set(K.PARAMETERS)
+    assert axis_model("lateral", "kirchhoff").name == "lateral"
+    path.write_text('axis = "longitudinal"\n[state.sep]\nkind = "kirchhoff"\n')
+    with pytest.raises(FlightIDError, match=r"declare the separation point as \[state.x\]"):
+        axis_model("longitudinal", str(path))
+    path.write_text('axis = "longitudinal"\n[terms]\nCL = ["alpha", "alpha*de"]\n[state.x]\nkind = "kirchhoff"\n')
+    with pytest.raises(FlightIDError, match="contract's terms only"):
+        axis_model("longitudinal", str(path))

@@ -39,7 +39,7 @@ from flightid.estimators.delta_refined import RefinedDelta
 from flightid.estimators.output_error import OutputError
 from flightid.estimators.stall_fit import fit_stall_coefficients
 from flightid.models import kirchhoff as K
-from flightid.sensors import add_noise
+from flightid.noise import add_noise
 from flightid.simulation.independent import longitudinal as L
 
 ATTAS = Path(__file__).resolve().parents[2] / "shared" / "reference" / "attas"
