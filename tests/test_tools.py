@@ -43,6 +43,7 @@ SMALLEST = {
     "unit_check_margins.py": (["--smoke"], False),
     "reproduce_paper.py": (["--smoke"], True),
     "stall_study.py": (["--smoke"], True),
+    "stepwise_study.py": (["--smoke", "-o", "{tmp}"], True),
 }
 NEEDS_ATTAS = ("attas_disagreement.py", "reconstruct_attas.py")
 
