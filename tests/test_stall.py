@@ -50,12 +50,19 @@ def _stall_record(seed=1):
 
 
 @pytest.mark.slow
-def test_oem_recovers_the_stall_of_the_independent_simulator():
-    """1 % noise: every one of the 18 parameters within 3 std of the independent truth (measured:
-    1.04 std at most, seed 1); the flow separates to x = 0.13 in the record."""
+def test_oem_recovers_the_stall_of_the_independent_simulator(tmp_path, cli):
+    """1 % noise, ``flightid estimate --method oem --model kirchhoff``: every one of the 18
+    parameters within 3 std of the independent truth (measured: 1.04 std at most, seed 1); the
+    flow separates to x = 0.13 in the record."""
+    from flightid.records import Estimate
+
     rec, noisy = _stall_record()
     assert rec["x"].min() < 0.2 and np.degrees(rec["alpha"].max()) > 13.0
-    est = OutputError(model="kirchhoff", axis="longitudinal").fit(noisy)
+    noisy.write(tmp_path / "stall.csv")
+    r = cli("estimate", tmp_path / "stall.csv", "--method", "oem", "--model", "kirchhoff", "--axis", "longitudinal",
+            "-o", tmp_path / "est.json")
+    assert r.returncode == 0, r.stderr
+    est = Estimate.read(tmp_path / "est.json")
     assert est.diagnostics["converged"]
     truth = rec.meta["truth"]
     assert set(est.parameters) == set(K.PARAMETERS)

@@ -120,9 +120,10 @@ def as_model(model) -> ModelSpec | None:
     """The ``model`` option (None, a path, a built-in model's name, a table or a ModelSpec) as a ModelSpec."""
     if model is None or isinstance(model, ModelSpec):
         return model
-    if isinstance(model, str) and model in BUILT_IN_MODELS:
-        return from_dict(BUILT_IN_MODELS[model], f"built-in {model}")
-    if isinstance(model, str) and not Path(model).exists():
+    if isinstance(model, (str, Path)) and not Path(model).exists():
+        # a built-in model's name (a command line may have made it a path in the current folder)
+        if Path(model).name in BUILT_IN_MODELS:
+            return from_dict(BUILT_IN_MODELS[Path(model).name], f"built-in {Path(model).name}")
         raise FlightIDError(f"model file {model} not found (built-in models: {', '.join(BUILT_IN_MODELS)})")
     if isinstance(model, dict):
         return from_dict(model)

@@ -24,6 +24,9 @@ KNOWN_PARAMETERS = LATERAL_PARAMETERS + tuple(
 #: when a model is built from it (:mod:`flightid.models.terms`).
 _FACTOR = r"(?:(?:beta|p|r|da|dr|alpha|q|de)|abs\((?:beta|p|r|da|dr|alpha|q|de)\))(?:\*\*[1-4])?"
 TERM_PARAMETER = re.compile(rf"^(?:Cy|Cl|Cn|CL|CD|Cm)_{_FACTOR}(?:\*{_FACTOR})*$")
+#: The parameters Kirchhoff's stall model (flightid.models.kirchhoff) adds to the longitudinal
+#: ones: the separated share's drag and pitching moment, and the separation point x's own.
+STALL_PARAMETERS = ("CD_sep", "Cm_sep", "x_a1", "x_alpha_star", "x_tau1", "x_tau2")
 
 #: Every channel the contract knows, with its unit.
 CHANNELS = {
