@@ -23,6 +23,7 @@ The conventions written into every file (CONVENTIONS.md):
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -40,6 +41,8 @@ KG_M2_PER_SLUG_FT2 = 32.174049 * 0.45359237 * 0.3048 ** 2
 #: The schedule of the ATTAS tables: (JSBSim property, what it is, its unit).
 EAS_SCHEDULE = ("velocities/ve-kts", "equivalent airspeed", "kn")
 MACH_SCHEDULE = ("velocities/mach", "Mach number", "")
+#: The column of a 2-D schedule (rows: equivalent airspeed).
+ALTITUDE_SCHEDULE = ("position/h-sl-ft", "altitude", "ft")
 
 #: Gear: only for completeness (flights start airborne, gear up); about 0.1 m static compression.
 GEAR = (("NOSE", (2.5, 0.0, -2.4), 200000.0), ("LEFT_MAIN", (10.6, -2.3, -2.6), 800000.0),
@@ -56,7 +59,12 @@ class AircraftXML:
     ``kirchhoff``: the parameters of a switched Kirchhoff stall (:mod:`.jsbsim_stall`; with
     ``cl_stall_deg``), None: none;
     ``notes``: text added to a derivative's description (its source, its std);
-    ``value_format``: how the derivatives' values are written."""
+    ``value_format``: how the derivatives' values are written; ``terms``: a model file's terms
+    beyond the linear ones, {coefficient: ((parameter, factors), ...)} with factors
+    ((variable, power, power of its absolute value), ...) as :class:`flightid.models.terms.Term`
+    has them, each parameter's values in ``lateral`` / ``longitudinal`` like a derivative's;
+    ``column_schedule``: the second variable of 2-D tables (``lateral`` / ``longitudinal`` then
+    keyed by (row, column) breakpoints of a full grid)."""
 
     name: str
     constants: AircraftConstants
@@ -82,6 +90,8 @@ class AircraftXML:
     notes: dict = field(default_factory=dict)
     flap_deg: float = 1.0
     value_format: str = "{:.6g}"
+    terms: dict = field(default_factory=dict)
+    column_schedule: tuple | None = None
 
 
 def body_to_structural(pos, cg=CG_STRUCTURAL) -> tuple:
@@ -104,23 +114,46 @@ def table1(var: str, rows, indent: str, fmt: str = "{:.6g}") -> str:
             f"{indent}  <tableData>\n{lines}\n{indent}  </tableData>\n{indent}</table>\n")
 
 
+def table2(row_var: str, column_var: str, values: dict, indent: str, fmt: str = "{:.6g}") -> str:
+    """A 2-D table of ``values`` {(row, column): value} over a full grid of breakpoints."""
+    rows, cols = sorted({r for r, _ in values}), sorted({c for _, c in values})
+    lines = [f"{indent}      {'':<10} " + " ".join(f"{c:<18.6g}" for c in cols)]
+    lines += [f"{indent}      {r:<10.6g} " + " ".join(f"{fmt.format(values[(r, c)]):<18}" for c in cols) for r in rows]
+    body = "\n".join(lines)
+    return (f"{indent}<table>\n{indent}  <independentVar lookup=\"row\">{row_var}</independentVar>\n"
+            f"{indent}  <independentVar lookup=\"column\">{column_var}</independentVar>\n"
+            f"{indent}  <tableData>\n{body}\n{indent}  </tableData>\n{indent}</table>\n")
+
+
+def term_property(name: str) -> str:
+    """A parameter's name as a JSBSim property name (letters, digits, '_'): the contract's names
+    as they are, a term's spelled out: ``Cn_beta*abs(beta)`` -> ``Cn_beta_x_abs_beta``,
+    ``Cn_beta**3`` -> ``Cn_beta_pow3``, ``Cy_abs(beta)**2`` -> ``Cy_abs_beta_pow2``."""
+    return re.sub(r"abs\((\w+)\)", r"abs_\1", name).replace("**", "_pow").replace("*", "_x_")
+
+
 def derivative_functions(tables: dict, order, indent: str, schedule=EAS_SCHEDULE, about: str = "about the CG",
-                         notes: dict | None = None, fmt: str = "{:.6g}") -> str:
+                         notes: dict | None = None, fmt: str = "{:.6g}", column=None) -> str:
     """aero/derivatives/<name>: each derivative's table against the schedule (one breakpoint:
-    its value), values written with ``fmt``; ``notes`` adds text to a derivative's description."""
+    its value; ``column``: 2-D tables against the schedule and it), values written with
+    ``fmt``; ``notes`` adds text to a derivative's description."""
     out = []
     points = sorted(tables)
     var, what, unit = schedule
     for name in order:
         note = (notes or {}).get(name, "")
-        if len(points) == 1:
+        if column is not None:
+            body = table2(var, column[0], {x: tables[x][name] for x in points}, indent + "  ", fmt)
+            desc = (f"{name} (contract normalisation, {about}) against {what} (rows) and {column[1]} (columns); "
+                    "constant outside the grid")
+        elif len(points) == 1:
             body = f"{indent}  <value> {fmt.format(tables[points[0]][name])} </value>\n"
             desc = f"{name} (contract normalisation, {about}), one flight condition"
         else:
             body = table1(var, [(x, tables[x][name]) for x in points], indent + "  ", fmt)
             desc = (f"{name} (contract normalisation, {about}) against {what}; constant outside "
                     f"{points[0]:g}-{points[-1]:g}{unit and ' ' + unit}")
-        out.append(f'{indent}<function name="aero/derivatives/{name}">\n'
+        out.append(f'{indent}<function name="aero/derivatives/{term_property(name)}">\n'
                    f"{indent}  <description>{desc}{note}</description>\n" + body + f"{indent}</function>\n")
     return "".join(out)
 
@@ -134,13 +167,26 @@ def regressor_properties(a: AircraftXML) -> dict:
             "alphadot": f"{p}/alphadot-norm"}
 
 
+def _factor(prop: str, power: int, abs_power: int) -> str:
+    """One factor of a term: ``prop`` to ``power`` times its absolute value to ``abs_power``."""
+    base, out = f"<property>{prop}</property>", []
+    for p, x in ((power, base), (abs_power, f"<abs> {base} </abs>")):
+        if p:
+            out.append(x if p == 1 else f"<pow> {x} <value> {p} </value> </pow>")
+    return " ".join(out)
+
+
 def coefficient_sum(a: AircraftXML, coef: str, regressors, indent: str, increment: str = "") -> str:
-    """<prefix>/<coef> = C_0 + sum of C_x times the property of x (+ a nonlinear increment)."""
+    """<prefix>/<coef> = C_0 + sum of C_x times the property of x, + each model-file term's
+    parameter times its product of powers and absolute values (+ a nonlinear increment)."""
     props = regressor_properties(a)
     parts = [f"{indent}    <property>aero/derivatives/{coef}_0</property>\n"]
     for x in regressors:
         parts.append(f"{indent}    <product> <property>aero/derivatives/{coef}_{x}</property> "
                      f"<property>{props[x]}</property> </product>\n")
+    for name, factors in a.terms.get(coef, ()):
+        parts.append(f"{indent}    <product> <property>aero/derivatives/{term_property(name)}</property> "
+                     + " ".join(_factor(props[v], e, k) for v, e, k in factors) + " </product>\n")
     return (f'{indent}<function name="{a.prefix}/{coef}">\n'
             f"{indent}  <description>{coef}, contract normalisation (CONVENTIONS.md)</description>\n"
             f"{indent}  <sum>\n" + "".join(parts) + increment + f"{indent}  </sum>\n{indent}</function>\n")
@@ -368,13 +414,16 @@ def _normalised_rates(a: AircraftXML) -> tuple[str, str]:
 
 def _aerodynamics(a: AircraftXML) -> str:
     lateral_rates, longitudinal_rates = _normalised_rates(a)
+    terms = (lambda coefs: [n for c in coefs for n, _ in a.terms.get(c, ())])
     lateral_order = [f"{c}_{x}" for c in LATERAL_COEFFICIENTS for x in ("0",) + LATERAL_REGRESSORS]
+    lateral_order += terms(LATERAL_COEFFICIENTS)
     longitudinal_order = [f"{c}_{x}" for c, xs in a.longitudinal_models.items() for x in ("0",) + tuple(xs)]
+    longitudinal_order += terms(a.longitudinal_models)
     increments = {"CL": f"      <property>{a.prefix}/CL-stall</property>\n"} if a.cl_stall_deg else {}
     if a.kirchhoff:
         increments = separated_terms(a.prefix, a.kirchhoff)
     functions = (lambda tables, order: derivative_functions(tables, order, "  ", a.schedule, a.about, a.notes,
-                                                            a.value_format))
+                                                            a.value_format, a.column_schedule))
     return (f""" <aerodynamics>
   <alphalimits unit="DEG"> <min> -10 </min> <max> 16 </max> </alphalimits>
 
