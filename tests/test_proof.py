@@ -132,8 +132,10 @@ def test_segments_retrim_at_each_start(case5):
     assert pb.segments == [0.0, 5.0, 10.0, 15.0]
     assert "4 segment(s) of 5 s" in pb.mode
     assert len(pb.record) == len(case5)
-    # a segment starting mid-manoeuvre starts its actuators at the trim: a brief lag, nothing more
-    assert np.max(np.abs(pb.record["p"] - case5["p"])) < 0.08 * np.ptp(case5["p"])
+    # segments starting mid-manoeuvre (5 s, 10 s: in the aileron and the rudder 3-2-1-1) start
+    # from the record's state with the surfaces where the record has them: no jump at the seams
+    for ch in ("p", "r", "beta", "phi"):
+        assert np.max(np.abs(pb.record[ch] - case5[ch])) < 0.02 * np.ptp(case5[ch]), ch
 
 
 def test_cli_writes_the_report_and_refuses_bad_input(tmp_path, case5, capsys):

@@ -17,7 +17,8 @@ thrust the record asks of the model's trim thrust (no spool dynamics inverted).
 
 Segments (``segments`` seconds, opt-in): the record is cut into pieces and each is flown
 from a new trim at its own initial condition, so that a long record's drift does not carry
-from one piece into the next. The accelerations of the result are at the record's
+from one piece into the next; a piece starting mid-manoeuvre first runs its actuators to the
+record's surfaces (ACTUATOR_SETTLE_S), then starts from the record's state. The accelerations of the result are at the record's
 accelerometer position (``sensors.accel_position``), the airspeed and flow angles at its flow
 sensor (``sensors.flow_position``), where the record measured them.
 """
@@ -47,6 +48,9 @@ THRUST_INPUT = 0.05
 #: Seconds at a segment's start averaged for its initial condition and the record's trim
 #: controls (a few samples: less noise than one, still the start).
 INITIAL_SECONDS = 0.2
+#: Seconds a segment's actuators are run to its first surface commands before it starts (ten
+#: time constants of a 20 1/s actuator lag; 30 deg at 60 deg/s).
+ACTUATOR_SETTLE_S = 0.5
 #: Channels the playback needs in the record.
 REQUIRED = ("t", "V", "alpha", "beta", "theta", "phi", "p", "q", "r")
 CONTROL_COMMANDS = {"da": "fcs/aileron-cmd-rad", "dr": "fcs/rudder-cmd-rad", "de": "fcs/elevator-cmd-rad"}
@@ -193,21 +197,23 @@ def _fly_segment(aircraft: Path, record: FlightRecord, i0: int, i1: int, lags: d
             "gamma_deg": ic["gamma_deg"], "alpha": fdm["aero/alpha-rad"], "theta": fdm["attitude/theta-rad"],
             "de": fdm["fcs/de-rad"], "da": fdm["fcs/da-rad"], "dr": fdm["fcs/dr-rad"],
             "thrust": fdm["forces/fbx-prop-lbs"] * LBF}
-    _start_from_record(fdm, ic, ic["alpha"] - reference["alpha"])
+    state = _start_from_record(fdm, ic, ic["alpha"] - reference["alpha"])
     n_out = i1 - i0
     steps = np.arange(1, (n_out - 1) * sub + 1) / (rate_hz * sub)
     commands = _control_commands(record, i0, i1, steps, lags, reference)
     commands.update(_throttle_commands(fdm, record, i0, i1, steps, reference, trim["thrust"]))
+    if i0 > 0:
+        _settle_actuators(fdm, commands, state, int(round(ACTUATOR_SETTLE_S * rate_hz * sub)))
     data = fly_commands(fdm, commands, rate_hz, sub, n_out, record.name)[0]
     if not np.all(np.isfinite(data.to_numpy())):
         raise FlightIDError(f"JSBSim diverged flying {record.name}'s inputs from t = {record.t[i0]:.2f} s")
     return data, trim
 
 
-def _start_from_record(fdm, ic: dict, dalpha: float) -> None:
+def _start_from_record(fdm, ic: dict, dalpha: float) -> dict:
     """The trimmed state with the record's bank, sideslip and body rates, and its angle of
     attack's departure ``dalpha`` from the record's trim added to the model's trim alpha and
-    theta (the flight-path angle kept; the airspeed the model's trim)."""
+    theta (the flight-path angle kept; the airspeed the model's trim); returns the state set."""
     V = fdm["velocities/vt-fps"]
     a, b = fdm["aero/alpha-rad"] + dalpha, ic["beta"]
     values = {"ic/h-sl-ft": fdm["position/h-sl-ft"], "ic/psi-true-rad": 0.0,
@@ -215,9 +221,24 @@ def _start_from_record(fdm, ic: dict, dalpha: float) -> None:
               "ic/u-fps": V * math.cos(a) * math.cos(b), "ic/v-fps": V * math.sin(b),
               "ic/w-fps": V * math.sin(a) * math.cos(b),
               "ic/p-rad_sec": ic["p"], "ic/q-rad_sec": ic["q"], "ic/r-rad_sec": ic["r"]}
+    _apply_state(fdm, values)
+    return values
+
+
+def _apply_state(fdm, values: dict) -> None:
     for k, v in values.items():  # the attitude before the body velocities: those are set in it
         fdm[k] = v
     fdm.run_ic()
+
+
+def _settle_actuators(fdm, commands: dict, state: dict, steps: int) -> None:
+    """A segment starting mid-manoeuvre: the surfaces brought to their first commands (the
+    actuators' states survive ``run_ic``), then the state set back to the record's."""
+    for prop, values in commands.items():
+        fdm[prop] = float(values[0])
+    for _ in range(steps):
+        fdm.run()
+    _apply_state(fdm, state)
 
 
 def _control_commands(record: FlightRecord, i0: int, i1: int, steps: np.ndarray, lags: dict, ic: dict) -> dict:
