@@ -132,8 +132,10 @@ def test_segments_retrim_at_each_start(case5):
     assert pb.segments == [0.0, 5.0, 10.0, 15.0]
     assert "4 segment(s) of 5 s" in pb.mode
     assert len(pb.record) == len(case5)
-    # a segment starting mid-manoeuvre starts its actuators at the trim: a brief lag, nothing more
-    assert np.max(np.abs(pb.record["p"] - case5["p"])) < 0.08 * np.ptp(case5["p"])
+    # segments starting mid-manoeuvre (5 s, 10 s: in the aileron and the rudder 3-2-1-1) start
+    # from the record's state with the surfaces where the record has them: no jump at the seams
+    for ch in ("p", "r", "beta", "phi"):
+        assert np.max(np.abs(pb.record[ch] - case5[ch])) < 0.02 * np.ptp(case5[ch]), ch
 
 
 def test_cli_writes_the_report_and_refuses_bad_input(tmp_path, case5, capsys):
@@ -169,3 +171,54 @@ def test_record_without_controls_or_trim_is_a_one_line_error(tmp_path, case5, ca
     err = capsys.readouterr().err
     assert "trim failed" in err and len(err.strip().splitlines()) == 1, err
     assert not (tmp_path / "o" / "proof.md").exists()
+
+
+def _run_data(tmp_path, **proof):
+    return {"output": str(tmp_path / "out"),
+            "records": [{"model": "jsbsim", "case": 5, "noise_pct": 0, "name": "case5"},
+                        {"model": "jsbsim", "case": 1, "noise_pct": 0, "name": "case1"}],
+            "methods": [{"method": "ls"}], "proof_of_match": proof}
+
+
+@pytest.mark.parametrize("proof, message", [
+    ({"records": ["case9"]}, "no record named 'case9'"),
+    ({"records": ["case1", "case5"]}, "every record to estimate from is held back"),
+    ({"records": "case1"}, "must be a list of record names"),
+    ({"records": ["case1"], "segments": 0}, "segments must be a positive number of seconds"),
+    ({"records": ["case1"], "base": 3}, "base must be a model name"),
+    ({"records": ["case1"], "seed": 1}, "unknown key 'seed'"),
+])
+def test_proof_of_match_config_errors(tmp_path, proof, message):
+    from flightid.runs.config import Config
+
+    with pytest.raises(FlightIDError, match=message) as exc:
+        Config.from_dict(_run_data(tmp_path, **proof), base_dir=tmp_path)
+    assert "\n" not in str(exc.value)
+
+
+def test_a_campaign_refuses_proof_of_match(tmp_path):
+    from flightid.campaign import Campaign
+
+    with pytest.raises(FlightIDError, match=r"\[proof_of_match\] is for flightid run") as exc:
+        Campaign.from_dict(_run_data(tmp_path, records=["case1"]), base_dir=tmp_path)
+    assert "\n" not in str(exc.value)
+
+
+@pytest.mark.slow
+def test_run_exports_each_estimate_and_flies_it_on_the_held_back_record(tmp_path, capsys):
+    from flightid.runs import run_config
+
+    cfg = tmp_path / "run.toml"
+    cfg.write_text(f'output = "{tmp_path / "out"}"\n'
+                   '[[records]]\nname = "case5"\nmodel = "jsbsim"\ncase = 5\nnoise_pct = 0\n'
+                   '[[records]]\nname = "combined"\nmodel = "jsbsim"\ncase = "combined"\nduration = 40\nnoise_pct = 0\n'
+                   '[[methods]]\nmethod = "ls"\n[proof_of_match]\nrecords = ["combined"]\n')
+    res = run_config(cfg, progress=False)
+    assert [e.record for e in res.estimates] == ["case5"]        # the held-back record is not estimated from
+    out = tmp_path / "out"
+    assert (out / "models" / "ls" / "flightid_model.json").exists() and (out / "proof" / "ls" / "proof.html").exists()
+    table = res.proof_of_match.set_index("test")
+    # case5 excites no elevator: its longitudinal derivatives come from the base ATTAS, so every
+    # lateral test the 40 s record supports passes, estimated from a different manoeuvre
+    assert bool(table.loc["dutch_roll", "passed"]) and bool(table.loc["roll_response", "passed"])
+    assert "proof of match" in capsys.readouterr().out
