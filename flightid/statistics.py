@@ -136,3 +136,63 @@ def cross_sandwich(A: np.ndarray, E: np.ndarray) -> np.ndarray:
     if nfft % 2 == 0:
         w[-1] = 1.0
     return np.real(np.einsum("f,fp,fq->pq", w, h, np.conj(h))) / (n * nfft)
+
+
+#: Contiguous blocks per record of the delete-a-block jackknife (:func:`block_jackknife`).
+JACKKNIFE_BLOCKS = 16
+#: Upper-tail probability of the test that lets the jackknife replace the bound (:func:`with_structure_error`).
+JACKKNIFE_LEVEL = 0.05
+
+
+def block_starts(lengths, blocks: int = JACKKNIFE_BLOCKS) -> np.ndarray:
+    """First row of each block of a stacked table of records of ``lengths`` samples: each record
+    cut into ``blocks`` contiguous blocks of (nearly) equal length (fewer where it is short;
+    no block spans two records)."""
+    starts, offset = [], 0
+    for n in lengths:
+        k = max(1, min(int(blocks), int(n) // 4))
+        starts += [offset + int(round(i * n / k)) for i in range(k)]
+        offset += int(n)
+    return np.array(starts, dtype=int)
+
+
+def block_jackknife(F: np.ndarray, G: np.ndarray, Fb: np.ndarray, null: float = 1e-8) -> np.ndarray:
+    """Delete-a-block jackknife covariance of an estimate at the optimum of a (weighted) least-
+    squares or likelihood fit, each deletion by one Gauss-Newton step from the estimate.
+
+    ``F`` (p x p) the fit's information (Gauss-Newton Hessian, with any prior's precision),
+    ``G`` (B x p) each block's share of the gradient at the estimate (S_b' W e_b: they sum to the
+    prior's gradient, zero without one), ``Fb`` (B x p x p) each block's share of the information.
+    Deleting block b moves the estimate by d_b = -(F - F_b)^-1 G_b (exact for linear least
+    squares); the covariance is (B - 1)/B sum_b (d_b - mean d)(d_b - mean d)'. Where the model
+    is right and the residuals white, it estimates the Cramer-Rao covariance (with B - 1 degrees
+    of freedom); where the model is wrong in a way that changes over the record, the blocks
+    pull the estimate apart, and that scatter is what it adds (the model-structure error that
+    no residual-based bound sees). Directions ``F`` does not determine (eigenvalue below
+    ``null`` of its largest, scaled to unit diagonal) are left out, as the bound leaves them out."""
+    B, p = G.shape
+    d = np.sqrt(np.clip(np.diag(F), 0, None))
+    d[d == 0] = 1.0
+    w, U = np.linalg.eigh(F / np.outer(d, d))
+    keep = w > null * max(w[-1], 1e-300)
+    Uk = U[:, keep] / d[:, None]                       # scaled back: Uk' F Uk = diag(w[keep])
+    Fbk = np.einsum("ip,bij,jq->bpq", Uk, Fb, Uk)
+    Gk = G @ Uk
+    M = np.diag(w[keep])[None] - Fbk
+    y = np.linalg.solve(M, -Gk[..., None])[..., 0]
+    D = y @ Uk.T                                       # (B, p) the moves of the deletions
+    Dc = D - D.mean(axis=0)
+    return (B - 1) / B * (Dc.T @ Dc)
+
+
+def with_structure_error(bound: np.ndarray, jackknife: np.ndarray, blocks: int) -> np.ndarray:
+    """The std with the model-structure error: the jackknife's (of ``blocks`` blocks) where its
+    variance exceeds the bound's by more than chance allows (above the upper
+    :data:`JACKKNIFE_LEVEL` point of chi^2(blocks - 1) / (blocks - 1), the jackknife variance's
+    spread about a right bound; Wilson-Hilferty's approximation), the bound elsewhere: on a
+    record the model fits, the jackknife's own scatter does not widen the std."""
+    k = max(int(blocks) - 1, 1)
+    z = 1.6448536269514722   # the standard normal's upper 5 % point
+    q = (1 - 2 / (9 * k) + z * math.sqrt(2 / (9 * k))) ** 3
+    bound, jackknife = np.asarray(bound, float), np.asarray(jackknife, float)
+    return np.where(np.isfinite(jackknife) & (jackknife ** 2 > q * bound ** 2), jackknife, bound)

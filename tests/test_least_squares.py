@@ -63,8 +63,8 @@ def test_standard_errors_are_the_ols_ones():
     default (coloured-residual corrected) stds on these white residuals are the plain ones
     within a few per cent, never below them, and the plain ones are in the diagnostics."""
     rec = simulate_lateral(preset("case5"), noise_pct=3.0, seed=11)
-    est = make_estimator("ls", colored_residual_correction=False).fit(rec)
-    corrected = make_estimator("ls").fit(rec)
+    est = make_estimator("ls", colored_residual_correction=False, jackknife_blocks=0).fit(rec)
+    corrected = make_estimator("ls", jackknife_blocks=0).fit(rec)
     from flightid.coefficients import coefficient_table, regressor_table
 
     X, Y = regressor_table(rec), coefficient_table(rec)

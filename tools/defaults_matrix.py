@@ -305,10 +305,24 @@ def fit_one(task: tuple) -> dict:
             if k in est.parameters:
                 out[f"v_{k}"] = est.value(k)
                 out[f"s_{k}"] = est.std(k)
+                out[f"b_{k}"] = std_before(est, k)
         out["warnings"] = len(est.warnings)
     except (FlightIDError, ValueError, RuntimeError, np.linalg.LinAlgError, FloatingPointError) as exc:
         out["failed"] = f"{type(exc).__name__}: {' '.join(str(exc).split())[:200]}"
     return out
+
+
+def std_before(est, p: str) -> float | None:
+    """The std of ``p`` without the block jackknife (the widest of the plain and the coloured-
+    residual bound in the diagnostics); the reported std where the estimate has no jackknife."""
+    d = est.diagnostics or {}
+    se = d.get("standard_errors") or {}
+    if not (d.get("jackknife_std") or se.get("jackknife")):
+        return est.std(p)
+    kinds = [se.get("plain", {}).get(p), se.get("colored", {}).get(p),
+             (d.get("cramer_rao_std") or {}).get(p), (d.get("colored_residual_std") or {}).get(p)]
+    kinds = [k for k in kinds if k is not None and np.isfinite(k)]
+    return max(kinds) if kinds else est.std(p)
 
 
 def tasks(rows, variants, seeds: int) -> list[tuple]:
@@ -370,7 +384,7 @@ def _rms(x) -> float:
 
 def simulated_cell(fits: list[dict], crb: dict, truth: dict, axis: str) -> dict:
     """err/CRB and honesty over a variant's seeds on one row."""
-    ratio, z = [], []
+    ratio, z, zb = [], [], []
     for f in fits:
         for k in STRONG[axis]:
             if f"v_{k}" not in f or k not in truth[(f["row"], f["seed"])]:
@@ -379,7 +393,8 @@ def simulated_cell(fits: list[dict], crb: dict, truth: dict, axis: str) -> dict:
             bound = crb.get((f["row"], f["seed"], k)) or f.get(f"s_{k}")
             ratio.append(err / bound if bound else np.nan)
             z.append(err / f[f"s_{k}"] if f.get(f"s_{k}") else np.nan)
-    return {"err/CRB": _rms(ratio), "honesty": _rms(z)}
+            zb.append(err / f[f"b_{k}"] if f.get(f"b_{k}") else np.nan)
+    return {"err/CRB": _rms(ratio), "honesty": _rms(z), "honesty without jackknife": _rms(zb)}
 
 
 def real_cell(fits: list[dict], consensus: dict, scale: dict, pair: dict | None, axis: str) -> dict:

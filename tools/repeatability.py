@@ -22,6 +22,14 @@ kn EAS, the same manoeuvre with different noise seeds.
 
 ``-o DIR`` writes ``pairs.csv`` (every pair's repeatability table) and ``summary.csv``.
 
+``--real``: the real ATTAS records (reconstructed as tools/configs says, through the defaults
+matrix's cache in ``--records``), split where both parts are excited: fAttasElv1 in halves, the
+aileron and the rudder manoeuvre of fAttasAilRud1 each in halves, and the two manoeuvres against
+each other. Every method on each part alone; RMS(z) over the derivatives both parts determine
+(offsets left out), with each method's default std ("after") and, for the methods with a block
+jackknife (``jackknife_blocks``), the std without it ("before": the widest of the plain and the
+coloured-residual bound, read from the same fit's diagnostics).
+
 Not a :mod:`flightid.campaign`: a pair is two flights estimated apart and compared with each
 other, which a campaign (one data reduction per run, its estimates against the truth) does not
 do; it refuses [repeatability] for the same reason.
@@ -32,15 +40,17 @@ from __future__ import annotations
 import argparse
 import math
 import time
+import warnings
 from functools import partial
 
 import numpy as np
 import pandas as pd
 
+import defaults_matrix as dm
 from tables_out import write_tables
 from flightid import repeatability
 from flightid.estimators import REGISTRY, make_estimator
-from flightid.report.repeatability import SIGNIFICANCE, summary
+from flightid.report.repeatability import SIGNIFICANCE, exclusion, summary
 from flightid.sensors import add_noise
 
 SENSORS = dict(flow_position=(6.0, 0.0, 0.3), accel_position=(0.5, 0.0, 0.2), moment_reference=(0.15, 0.0, 0.0))
@@ -113,6 +123,54 @@ def print_table(table: pd.DataFrame) -> None:
         print(f"{r['method']}: RMS(z) per derivative: {per}")
 
 
+#: The real splits: (name, axis, row of the defaults matrix, how it is cut: "halves" or the other row).
+REAL_SPLITS = (("Elv1 halves", "longitudinal", "attas-elv1", "halves"),
+               ("aileron halves", "lateral", "attas-ailrud1-m1", "halves"),
+               ("rudder halves", "lateral", "attas-ailrud1-m2", "halves"),
+               ("aileron vs rudder", "lateral", "attas-ailrud1-m1", "attas-ailrud1-m2"))
+
+
+def real_parts(records_dir: str, row: str, cut: str) -> tuple:
+    """The two parts of a real split (reconstructed records, cached in ``records_dir``)."""
+    dm.RECORDS_DIR[0] = records_dir
+    rec = dm.ROWS[row][1](0)
+    if cut != "halves":
+        return rec, dm.ROWS[cut][1](0)
+    mid = 0.5 * (rec.t[0] + rec.t[-1])
+    return rec.window(None, mid), rec.window(mid, None)
+
+
+def split_z(a, b) -> dict:
+    """RMS(z) of two estimates over the derivatives both determine (offsets left out), with the
+    stds after and before the jackknife."""
+    names = [p for p in a.parameters if p in b.parameters and not p.endswith("_0")
+             and exclusion("a", a, p) is None and exclusion("b", b, p) is None]
+    out = {"derivatives": len(names)}
+    for when, std in (("after", lambda e, p: e.std(p)), ("before", dm.std_before)):
+        z = [(a.value(p) - b.value(p)) / math.hypot(std(a, p), std(b, p)) for p in names]
+        out[when] = math.sqrt(float(np.mean(np.square(z)))) if z else float("nan")
+    return out
+
+
+def real_table(records_dir: str, methods: list) -> pd.DataFrame:
+    """RMS(z) before and after, per method and real split; the seconds per fit."""
+    rows = []
+    for split, axis, row, cut in REAL_SPLITS:
+        parts = real_parts(records_dir, row, cut)
+        for m in methods:
+            method, options = registry_method(m)
+            t0 = time.perf_counter()
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                ests = [make_estimator(method, **({} if method == "fdoe" else {"axis": axis}), **options).fit(r)
+                        for r in parts]
+            rows.append({"split": split, "method": m, **split_z(*ests),
+                         "seconds_per_fit": (time.perf_counter() - t0) / 2})
+            print(f"{split:18s} {m:14s} before {rows[-1]['before']:.2f} after {rows[-1]['after']:.2f} "
+                  f"({rows[-1]['derivatives']} derivatives, {rows[-1]['seconds_per_fit']:.1f} s a fit)", flush=True)
+    return pd.DataFrame(rows)
+
+
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--pairs", type=int, default=20, help="number of flight pairs")
@@ -123,14 +181,22 @@ def main(argv=None) -> None:
     ap.add_argument("--speed", type=float, default=160.0, help="kn EAS (jsbsim)")
     ap.add_argument("--workers", type=int, default=1, help="processes (the pairs are independent)")
     ap.add_argument("-o", "--output", default=None, help="folder for pairs.csv and summary.csv")
+    ap.add_argument("--real", action="store_true", help="the real ATTAS splits (halves, manoeuvres) instead of pairs")
+    ap.add_argument("--records", default="defaults-matrix/records",
+                    help="folder of the reconstructed real records (--real; shared with tools/defaults_matrix.py)")
     ap.add_argument("--smoke", action="store_true", help="the smallest case (one pair, ls): that it runs, not a study")
     a = ap.parse_args(argv)
     if a.smoke:
-        a.pairs, a.methods, a.workers = 1, "ls", 1
+        a.pairs, a.methods, a.workers, a.real = 1, "ls", 1, False
     methods = [m for m in a.methods.split(",") if m]
     unknown = [m for m in methods if registry_method(m)[0] not in REGISTRY]
     if unknown or a.pairs < 1:
         ap.error(f"unknown method {unknown[0]}" if unknown else "--pairs must be at least 1")
+    if a.real:
+        table = real_table(a.records, methods)
+        print(table.pivot(index="method", columns="split", values=["before", "after"]).round(2).to_string())
+        write_tables(a.output, real=table)
+        return
     started = time.perf_counter()
     flights = clean_flights(a.generator, a.speed)
     work = partial(one_pair, flights=flights, noise=a.noise, methods=methods)

@@ -165,7 +165,8 @@ class FilterError(OutputError):
         (no process noise: output error), or a list of the states whose F is estimated (one state:
         its name), the others zero (lateral v, p, r, phi; longitudinal u, w, q, theta).
 
-    The estimated F (diagonal, per sqrt(s) in the states' SI units), with Cramer-Rao bounds,
+    The block jackknife (``jackknife_blocks``) widens the stds only where no process noise is
+    kept. The estimated F (diagonal, per sqrt(s) in the states' SI units), with Cramer-Rao bounds,
     the measurement-noise variances ``R - C P C'`` and the gain are in the diagnostics
     (``process_noise``, ``measurement_noise``, ``kalman_gain``).
     """
@@ -176,7 +177,7 @@ class FilterError(OutputError):
     def __init__(self, start="ls", fix=None, outputs=None, biases="default", estimate_initial_state=True,
                  max_iterations=50, tolerance=1e-4, colored_residual_correction=True, noise_covariance="diagonal",
                  kinematics="auto", substeps=1, sensitivities="central", axis="auto", input_hold="auto",
-                 process_noise="estimate"):
+                 jackknife_blocks=0, process_noise="estimate"):
         given = locals()
         super().__init__(**{n: given[n] for n in OutputError._param_names()})
         self.process_noise = process_noise
@@ -215,6 +216,11 @@ class FilterError(OutputError):
             kept[2].append(f"{axis.name}: {stalled}process noise is not supported by the data (likelihood ratio "
                            f"{test['likelihood_ratio']:.3g} below {test['critical']:.3g}): the output-error estimate")
         return kept
+
+    def _jackknife_applies(self, problem) -> bool:
+        """The block jackknife only where no process noise is kept (the output-error answer): with
+        a filter in the loop, one Gauss-Newton step per deleted block does not follow the gain."""
+        return not problem.free_noise
 
     def _problem(self, setup) -> _FilterProblem:
         """The output-error layout with F appended (zero, free where estimated)."""

@@ -17,7 +17,9 @@ import numpy as np
 from ..coefficients import stacked_tables
 from ..errors import FlightIDError
 from ..records import FlightRecord
-from ..statistics import colored_sandwich, residual_autocovariance, residual_statistics
+from ..base import check_integer
+from ..statistics import (JACKKNIFE_BLOCKS, block_jackknife, block_starts, colored_sandwich,
+                          residual_autocovariance, residual_statistics, with_structure_error)
 from ..models import axes as ax
 from . import identifiability as ident
 from .axis_fit import AxisEstimator, AxisFit
@@ -40,18 +42,25 @@ class LeastSquares(AxisEstimator):
     colored_residual_correction : widen the standard errors for coloured residuals (default;
         :func:`colored_covariance`, the time-domain correction of Morelli & Klein that SIDPAC
         applies by default); False: the plain s^2 (X'X)^-1, which assumes white residuals.
+    jackknife_blocks : contiguous blocks per record of the delete-a-block jackknife that
+        measures model-structure error (:func:`~flightid.statistics.block_jackknife`, exact for
+        least squares; default 16); 0: none.
 
     Std of an estimate: its least-squares standard error, the wider of the plain one and the
-    coloured-residual corrected one (both in ``diagnostics["standard_errors"]``).
+    coloured-residual corrected one, replaced by the block jackknife's where that is
+    significantly wider (:func:`~flightid.statistics.with_structure_error`; each kind in
+    ``diagnostics["standard_errors"]``).
     """
 
     method = "ls"
 
-    def __init__(self, regressors=None, axis="auto", alphadot=False, colored_residual_correction=True):
+    def __init__(self, regressors=None, axis="auto", alphadot=False, colored_residual_correction=True,
+                 jackknife_blocks=JACKKNIFE_BLOCKS):
         self.regressors = regressors
         self.axis = axis
         self.alphadot = alphadot
         self.colored_residual_correction = colored_residual_correction
+        self.jackknife_blocks = jackknife_blocks
 
     def _checked_options(self) -> None:
         ax.check_axis(self.axis)
@@ -60,6 +69,7 @@ class LeastSquares(AxisEstimator):
         if not isinstance(self.colored_residual_correction, bool):
             raise FlightIDError(f"colored_residual_correction must be true or false; got "
                                 f"{self.colored_residual_correction!r}")
+        check_integer("jackknife_blocks", self.jackknife_blocks, 0)
         for axis in ax.AXES:
             self._models(axis)
 
@@ -94,7 +104,9 @@ class LeastSquares(AxisEstimator):
         models = self._models(axis)
         extra = tuple(dict.fromkeys(x for names in models.values() for x in names if x == ALPHADOT))
         X, Y = stacked_tables(recs, extra, axis)
-        ends = np.cumsum([len(r) for r in recs])[:-1] if self.colored_residual_correction else None
+        lengths = [len(r) for r in recs]
+        ends = np.cumsum(lengths)[:-1] if self.colored_residual_correction else None
+        blocks = block_starts(lengths, self.jackknife_blocks) if self.jackknife_blocks else None
         diagnoses = ident.diagnose_models(X, models)
         params, fit, combos, unident, plain = {}, {}, {}, {}, {}
         for coef, names in models.items():
@@ -102,12 +114,12 @@ class LeastSquares(AxisEstimator):
             bad = diagnosis.unidentifiable()
             columns, groups, A = _design(X, names, diagnosis, f"of {coef}")
             entries, fit[coef], found, plain[coef] = _fit_coefficient(coef, A, Y[coef].to_numpy(), columns, groups,
-                                                                       names, diagnosis, ends)
+                                                                       names, diagnosis, ends, blocks)
             params.update(entries)
             combos.update(found)
             unident.update({f"{coef}_{x}": why for x, why in bad.items() if x in names})
         diagnostics = {"identifiability": ident.diagnoses_to_dict(diagnoses), "samples": int(len(X)),
-                       "standard_errors": _standard_errors(plain, ends is not None)}
+                       "standard_errors": _standard_errors(plain, ends is not None, blocks is not None)}
         if combos:
             diagnostics["combinations"] = combos
         if unident:
@@ -148,21 +160,36 @@ def _design_columns(regressors, bad, diagnosis) -> tuple[list[str], list]:
     return columns, groups
 
 
-def _fit_coefficient(coef, A, y, columns, groups, regressors, diagnosis, ends) -> tuple[dict, dict, dict, dict]:
-    """OLS of one coefficient: its parameter entries, fit statistics, group combinations and the
-    plain standard errors {column: se}. ``ends``: the first row of each record after the first
-    (the coloured-residual correction, per record), or None for the plain standard errors."""
+def _fit_coefficient(coef, A, y, columns, groups, regressors, diagnosis, ends, blocks=None) -> tuple:
+    """OLS of one coefficient: its parameter entries, fit statistics, group combinations and its
+    standard errors of each kind {kind: {column: se}}. ``ends``: the first row of each record
+    after the first (the coloured-residual correction, per record), or None for none;
+    ``blocks``: the first row of each jackknife block (:func:`jackknife_covariance`), or None."""
     n, k = A.shape
     theta, *_ = np.linalg.lstsq(A, y, rcond=None)
     res = y - A @ theta
     s2 = float(res @ res) / (n - k)
     P = np.linalg.pinv(A.T @ A)
-    se_plain = np.sqrt(np.clip(np.diag(s2 * P), 0, None))          # cov = s^2 (A'A)^-1
-    se = se_plain if ends is None else np.fmax(se_plain, np.sqrt(np.clip(np.diag(
-        colored_covariance(A, res, P, ends)), 0, None)))
+    kinds = {"plain": np.sqrt(np.clip(np.diag(s2 * P), 0, None))}          # cov = s^2 (A'A)^-1
+    if ends is not None:
+        kinds["colored"] = np.sqrt(np.clip(np.diag(colored_covariance(A, res, P, ends)), 0, None))
+    se = np.fmax.reduce(list(kinds.values()))
+    if blocks is not None:
+        kinds["jackknife"] = np.sqrt(np.clip(np.diag(jackknife_covariance(A, res, blocks)), 0, None))
+        se = with_structure_error(se, kinds["jackknife"], len(blocks))
     fit = {**residual_statistics(res, y), "n": n}
     entries, combos = coefficient_entries(coef, theta, se, columns, groups, ("0",) + tuple(regressors), diagnosis)
-    return entries, fit, combos, dict(zip(columns, se_plain.tolist()))
+    return entries, fit, combos, {kind: dict(zip(columns, v.tolist())) for kind, v in kinds.items()}
+
+
+def jackknife_covariance(A: np.ndarray, res: np.ndarray, blocks) -> np.ndarray:
+    """Delete-a-block jackknife covariance of least-squares estimates (design ``A``, residuals
+    ``res`` at the estimate, blocks starting at the rows ``blocks``): exact refits, in closed
+    form (:func:`~flightid.statistics.block_jackknife`)."""
+    starts = np.asarray(blocks, dtype=int)
+    G = np.add.reduceat(A * res[:, None], starts, axis=0)
+    Fb = np.add.reduceat(A[:, :, None] * A[:, None, :], starts, axis=0)
+    return block_jackknife(A.T @ A, G, Fb)
 
 
 def colored_covariance(A: np.ndarray, res: np.ndarray, P: np.ndarray, ends=()) -> np.ndarray:
@@ -179,11 +206,16 @@ def colored_covariance(A: np.ndarray, res: np.ndarray, P: np.ndarray, ends=()) -
     return P @ M @ P * (n / max(n - k, 1))
 
 
-def _standard_errors(plain: dict, corrected: bool) -> dict:
-    """What the stds are, with the plain standard error of each parameter beside them."""
-    return {"kind": "coloured-residual corrected (Morelli & Klein; the wider of it and the plain one)"
-            if corrected else "plain s^2 (X'X)^-1",
-            "plain": {f"{c}_{x}": v for c, cols in plain.items() for x, v in cols.items()}}
+def _standard_errors(kinds: dict, corrected: bool, jackknife: bool) -> dict:
+    """What the stds are, with the standard error of each kind of each parameter beside them."""
+    used = (["coloured-residual corrected (Morelli & Klein)"] if corrected else []) + \
+        []
+    out = {"kind": ("the wider of plain s^2 (X'X)^-1 and " + used[0] if used else "plain s^2 (X'X)^-1")
+           + ("; the block jackknife where significantly wider (model-structure error)" if jackknife else "")}
+    for kind in ("plain", "colored", "jackknife"):
+        if any(kind in k for k in kinds.values()):
+            out[kind] = {f"{c}_{x}": v for c, k in kinds.items() for x, v in k.get(kind, {}).items()}
+    return out
 
 
 def coefficient_entries(coef, theta, se, columns, groups, names, diagnosis) -> tuple[dict, dict]:

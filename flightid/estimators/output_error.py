@@ -33,7 +33,8 @@ import pandas as pd
 from ..errors import FlightIDError
 from ..kinematics import piecewise_constant
 from ..records import LONGITUDINAL_PARAMETERS, PARAMETERS, Estimate, FlightRecord, unique_labels
-from ..statistics import cross_sandwich, residual_statistics, theil_inequality
+from ..statistics import (block_jackknife, block_starts, cross_sandwich, residual_statistics,
+                          theil_inequality, with_structure_error)
 from . import identifiability as ident
 from ..models.axes import AXES, AXIS_CHOICES
 from ..models.axis import AXIS_MODELS, BIAS_CHOICES
@@ -106,6 +107,10 @@ class OutputError(AxisEstimator):
         cost (det R) is below ``tolerance``.
     colored_residual_correction : report Cramer-Rao bounds corrected for coloured residuals
         (SIDPAC's method, Morelli & Klein); the plain bounds stay in the diagnostics.
+    jackknife_blocks : contiguous blocks per record of the delete-a-block jackknife that
+        measures model-structure error (one Gauss-Newton step from the estimate per deleted
+        block, :func:`~flightid.statistics.block_jackknife`; 16 is least squares' default);
+        0 (default: opt-in, as the defaults matrix's rule decided): none.
     noise_covariance : "diagonal" (default) or "full".
     kinematics : "auto" (Euler kinematics, except for records of the project's decoupled 3-DOF
         model), "euler" or "decoupled" (phidot = p).
@@ -119,7 +124,9 @@ class OutputError(AxisEstimator):
     axis : "auto" (default: each record on the axes whose control inputs it moves, stated in
         ``diagnostics["axis_selection"]``), "lateral", "longitudinal" or "both".
 
-    Std of an estimate: its Cramer-Rao bound (see ``colored_residual_correction``).
+    Std of an estimate: the wider of its Cramer-Rao bound and the coloured-residual bound (see
+    ``colored_residual_correction``), replaced by the block jackknife's where that is
+    significantly wider (see ``jackknife_blocks``; :func:`~flightid.statistics.with_structure_error`).
     ``fit`` of the result: the linear model with the estimates on the measured regressors
     against the measured coefficients; the fit of the output channels is in
     ``diagnostics["outputs_fit"]`` (per axis under ``diagnostics[axis]`` when both were fitted).
@@ -131,7 +138,8 @@ class OutputError(AxisEstimator):
 
     def __init__(self, start="ls", fix=None, outputs=None, biases="default", estimate_initial_state=True,
                  max_iterations=50, tolerance=1e-6, colored_residual_correction=True, noise_covariance="diagonal",
-                 kinematics="auto", substeps=1, sensitivities="central", axis="auto", input_hold="auto"):
+                 kinematics="auto", substeps=1, sensitivities="central", axis="auto", input_hold="auto",
+                 jackknife_blocks=0):
         self.start = start
         self.fix = fix
         self.outputs = outputs
@@ -146,6 +154,7 @@ class OutputError(AxisEstimator):
         self.sensitivities = sensitivities
         self.axis = axis
         self.input_hold = input_hold
+        self.jackknife_blocks = jackknife_blocks
 
     def _checked_options(self) -> None:
         check_choice("axis", self.axis, AXIS_CHOICES)
@@ -155,6 +164,7 @@ class OutputError(AxisEstimator):
         check_choice("kinematics", self.kinematics, KINEMATICS)
         check_integer("max_iterations", self.max_iterations, 1)
         check_integer("substeps", self.substeps, 1)
+        check_integer("jackknife_blocks", self.jackknife_blocks, 0)
         check_number("tolerance", self.tolerance, 0.0, low_open=True)
         if self.outputs is not None and self.outputs != "auto":
             _check_outputs("outputs", self.outputs)
@@ -262,20 +272,31 @@ class OutputError(AxisEstimator):
         S = problem.jacobian(theta, free)
         fidx = np.where(free)[0]
         fnames = [names[i] for i in fidx]
-        cov, null_groups, no_info = _covariance(_fisher(S, R) + problem.prior_precision(free), fnames)
+        F = _fisher(S, R) + problem.prior_precision(free)
+        cov, null_groups, no_info = _covariance(F, fnames)
         cov_colored = _colored_covariance(S, E, R, cov, problem) if self.colored_residual_correction else None
         std_plain = np.full(len(names), np.nan)
         std_plain[fidx] = np.sqrt(np.clip(np.diag(cov), 0, None))
-        std_used, std_colored = std_plain.copy(), np.full(len(names), np.nan)
+        std_used, std_colored, std_jackknife = std_plain.copy(), np.full(len(names), np.nan), np.full(len(names), np.nan)
         if cov_colored is not None:
             # the correction only ever widens the bounds: below the plain bound it is the
             # scatter of the residual's autocovariance estimate, not information
             std_colored[fidx] = np.sqrt(np.clip(np.diag(cov_colored), 0, None))
             std_used = np.fmax(std_plain, std_colored)
+        jackknife = bool(self.jackknife_blocks) and self._jackknife_applies(problem)
+        if jackknife:
+            jk, blocks = _jackknife_covariance(S, E, R, F, problem, self.jackknife_blocks)
+            std_jackknife[fidx] = np.where(np.isfinite(std_plain[fidx]), np.sqrt(np.clip(np.diag(jk), 0, None)), np.nan)
+            std_used = with_structure_error(std_used, std_jackknife, blocks)
         corr = _correlation(cov_colored if cov_colored is not None else cov)
         return {"R": R, "fnames": fnames, "null_groups": null_groups, "no_info": no_info, "corr": corr,
                 "cov": cov, "cov_colored": cov_colored, "colored": cov_colored is not None, "std_plain": std_plain,
-                "std_colored": std_colored, "std_used": std_used}
+                "std_colored": std_colored, "std_jackknife": std_jackknife,
+                "jackknife": jackknife, "std_used": std_used}
+
+    def _jackknife_applies(self, problem: "_Problem") -> bool:
+        """Whether the block jackknife measures this fit's structure error (output error: always)."""
+        return True
 
     def _assemble(self, setup: "_Setup", run: dict, acc: dict, timings: dict) -> tuple[dict, dict, list, dict]:
         """The axis's part of the estimate: parameter table, coefficient fit, warnings and
@@ -316,10 +337,12 @@ class OutputError(AxisEstimator):
             "cost": "det(R), the determinant of the estimated noise covariance (maximum likelihood)",
             "divergence": run["divergence"],
             "noise_covariance": _noise_dict(acc["R"], setup.out_names),
-            "std_source": "max(cramer_rao, colored_residual)" if acc["colored"] else "cramer_rao",
+            "std_source": _std_source(acc),
             "cramer_rao_std": {n: _finite(acc["std_plain"][names.index(n)]) for n in free_aero},
             "colored_residual_std": ({n: _finite(acc["std_colored"][names.index(n)]) for n in free_aero}
                                      if acc["colored"] else None),
+            "jackknife_std": ({n: _finite(acc["std_jackknife"][names.index(n)]) for n in free_aero}
+                              if acc["jackknife"] else None),
             "correlation": {"parameters": aero_free,
                             "matrix": [[float(corr[fnames.index(a), fnames.index(b)]) for b in aero_free]
                                        for a in aero_free]},
@@ -848,6 +871,24 @@ def _colored_covariance(S, E, R, cov, problem: _Problem) -> np.ndarray:
     c = cov[np.ix_(finite, finite)]
     out[np.ix_(finite, finite)] = c @ M[np.ix_(finite, finite)] @ c
     return out
+
+
+def _jackknife_covariance(S, E, R, F, problem: _Problem, blocks: int) -> np.ndarray:
+    """Delete-a-block jackknife covariance of the free parameters (:func:`~flightid.statistics.block_jackknife`)
+    and the number of blocks:
+    each record in ``blocks`` blocks, each deletion one Gauss-Newton step from the estimate on
+    the information ``F`` (the prior's included) less the block's."""
+    A = np.einsum("tjp,jk->tkp", S, np.linalg.inv(R))
+    starts = block_starts(np.diff(problem.offsets), blocks)
+    G = np.add.reduceat(np.einsum("tkp,tk->tp", A, E), starts, axis=0)
+    Fb = np.stack([np.einsum("tkp,tkq->pq", A[a:b], S[a:b]) for a, b in zip(starts, np.r_[starts[1:], len(E)])])
+    return block_jackknife(F, G, Fb), len(starts)
+
+
+def _std_source(acc: dict) -> str:
+    """Which bounds the reported std is the widest of."""
+    kinds = ["cramer_rao"] + (["colored_residual"] if acc["colored"] else []) + (["block_jackknife"] if acc["jackknife"] else [])
+    return f"max({', '.join(kinds)})" if len(kinds) > 1 else kinds[0]
 
 
 def _correlation(cov: np.ndarray) -> np.ndarray:

@@ -33,6 +33,8 @@ STD_KINDS = {"oem": ("Cramér-Rao bound", "CR bound"), "fem": ("Cramér-Rao boun
 CORRECTIONS = {"ls": ", coloured-residual corrected (Morelli & Klein: the residuals' autoregressive autocovariance)",
                "oem": ", coloured-residual corrected (Morelli & Klein: the residuals' auto- and cross-covariances)",
                "fem": ", coloured-residual corrected (the innovations' auto- and cross-covariances)"}
+#: The model-structure error each time-domain method added, as its estimate states it.
+JACKKNIFE = ", widened to the delete-a-block jackknife where that is wider (model-structure error)"
 
 #: |truth| below which a relative error is not meaningful (zero-valued true parameters).
 RELATIVE_ERROR_FLOOR = 1e-3
@@ -55,16 +57,19 @@ def std_kind(est: Estimate) -> tuple[str, str]:
     """(what the estimate's std is, its short form): by method, ``as given`` for others."""
     key = method_key(est)
     kind = STD_KINDS.get(key) or STD_KINDS.get(str(est.method)) or ("std as given in the estimate", "std")
-    if key in CORRECTIONS and _corrected(est.diagnostics or {}):
+    if key in CORRECTIONS and _corrected(est.diagnostics or {}, "colo"):
         kind = (kind[0] + CORRECTIONS[key], kind[1])
+    if key in CORRECTIONS and _corrected(est.diagnostics or {}, "jackknife"):
+        kind = (kind[0] + JACKKNIFE, kind[1])
     return kind
 
 
-def _corrected(diagnostics: dict) -> bool:
-    """Whether an estimate's stds carry the coloured-residual correction (on every axis fitted)."""
+def _corrected(diagnostics: dict, word: str) -> bool:
+    """Whether an estimate's stds carry a correction (``word`` in what its diagnostics say the
+    std is, on every axis fitted): "colo" the coloured-residual one, "jackknife" the block jackknife."""
     parts = [diagnostics[a] for a in diagnostics.get("axes") or () if isinstance(diagnostics.get(a), dict)] or [diagnostics]
-    flags = [str(d.get("std_source", "")).startswith("max(") or
-             str((d.get("standard_errors") or {}).get("kind", "")).startswith("coloured") for d in parts]
+    flags = [word in str(d.get("std_source", "")) or word in str((d.get("standard_errors") or {}).get("kind", ""))
+             for d in parts]
     return bool(flags) and all(flags)
 
 
