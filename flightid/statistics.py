@@ -140,6 +140,8 @@ def cross_sandwich(A: np.ndarray, E: np.ndarray) -> np.ndarray:
 
 #: Contiguous blocks per record of the delete-a-block jackknife (:func:`block_jackknife`).
 JACKKNIFE_BLOCKS = 16
+#: Largest share of the information on any direction a deleted block takes away (:func:`block_jackknife`).
+MAX_LEVERAGE = 0.5
 #: Upper-tail probability of the test that lets the jackknife replace the bound (:func:`with_structure_error`).
 JACKKNIFE_LEVEL = 0.05
 
@@ -168,7 +170,11 @@ def block_jackknife(F: np.ndarray, G: np.ndarray, Fb: np.ndarray, null: float = 
     is right and the residuals white, it estimates the Cramer-Rao covariance (with B - 1 degrees
     of freedom); where the model is wrong in a way that changes over the record, the blocks
     pull the estimate apart, and that scatter is what it adds (the model-structure error that
-    no residual-based bound sees). Directions ``F`` does not determine (eigenvalue below
+    no residual-based bound sees). A block holding more than :data:`MAX_LEVERAGE` of the
+    information on some direction is deleted only that far (its information scaled down to it):
+    without it the estimate along that direction rests on the other blocks' few samples, and one
+    such deletion would carry the whole jackknife (a drag polar's alpha^2 term on a half record
+    whose alpha barely moves). Directions ``F`` does not determine (eigenvalue below
     ``null`` of its largest, scaled to unit diagonal) are left out, as the bound leaves them out."""
     B, p = G.shape
     d = np.sqrt(np.clip(np.diag(F), 0, None))
@@ -178,7 +184,10 @@ def block_jackknife(F: np.ndarray, G: np.ndarray, Fb: np.ndarray, null: float = 
     Uk = U[:, keep] / d[:, None]                       # scaled back: Uk' F Uk = diag(w[keep])
     Fbk = np.einsum("ip,bij,jq->bpq", Uk, Fb, Uk)
     Gk = G @ Uk
-    M = np.diag(w[keep])[None] - Fbk
+    wk = np.sqrt(w[keep])
+    leverage = np.linalg.eigvalsh(Fbk / np.outer(wk, wk)[None])[:, -1] if keep.any() else np.zeros(B)
+    scale = np.minimum(1.0, MAX_LEVERAGE / np.maximum(leverage, 1e-300))
+    M = np.diag(w[keep])[None] - scale[:, None, None] * Fbk
     y = np.linalg.solve(M, -Gk[..., None])[..., 0]
     D = y @ Uk.T                                       # (B, p) the moves of the deletions
     Dc = D - D.mean(axis=0)

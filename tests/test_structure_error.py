@@ -85,7 +85,7 @@ def test_estimators_state_the_jackknife():
     da, dr = g.multistep(unit=0.6, amplitude=0.035), g.multistep(unit=0.6, amplitude=0.035, start=7.0)
     rec = add_noise(g.independent_record(g.default_aircraft(), g.default_derivatives(), lambda t: (da(t), dr(t)),
                                          duration=14.0), 2.0, 3)
-    est = make_estimator("oem", axis="lateral", jackknife_blocks=16).fit(rec)
+    est = make_estimator("oem", axis="lateral").fit(rec)
     d = est.diagnostics
     assert "block_jackknife" in d["std_source"]
     for p, jk in d["jackknife_std"].items():
@@ -93,7 +93,7 @@ def test_estimators_state_the_jackknife():
         bound = max(d["cramer_rao_std"][p], d["colored_residual_std"][p])
         assert est.std(p) == pytest.approx(jk if jk > 1.3 * bound else bound)  # the jackknife's where significantly wider
     assert "jackknife" in std_kind(est)[0]
-    assert "jackknife" not in std_kind(make_estimator("oem", axis="lateral", max_iterations=2).fit(rec))[0]  # opt-in
+    assert "jackknife" not in std_kind(make_estimator("oem", axis="lateral", jackknife_blocks=0).fit(rec))[0]
     ls = make_estimator("ls", axis="lateral").fit(rec)
     assert "jackknife" in ls.diagnostics["standard_errors"]["kind"] and "jackknife" in std_kind(ls)[0]
     off = make_estimator("ls", axis="lateral", jackknife_blocks=0).fit(rec)

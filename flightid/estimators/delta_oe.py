@@ -51,8 +51,9 @@ class OutputErrorDelta(AxisEstimator):
         check_integer("max_iterations", self.max_iterations, 1)
 
     def _fit_axis(self, recs: list[FlightRecord], axis: str) -> AxisFit:
+        # its stds are the Laplace readouts (not the block jackknife of the network weights)
         oe = NetworkOutputError(self.neurons, self.decay, self.seed, TRIM_FRACTION, DEFAULT_DELTA_FRACTION,
-                                axis=axis, max_iterations=self.max_iterations)
+                                axis=axis, max_iterations=self.max_iterations, jackknife_blocks=0)
         parameters, fit, warnings, diagnostics = oe.fit_longitudinal(recs)
         settings = {"seed": self.seed, "neurons": self.neurons, "decay": self.decay, "trim": TRIM_FRACTION,
                     "max_iterations": self.max_iterations,

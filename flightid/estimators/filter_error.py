@@ -32,6 +32,7 @@ from numba import njit
 
 from ..errors import FlightIDError
 from ..models.axis import AXIS_MODELS
+from ..statistics import JACKKNIFE_BLOCKS
 from .output_error import OutputError, _finite, _log_det, _noise_covariance, _Problem
 
 #: Every state process noise can drive, over both axes.
@@ -177,7 +178,7 @@ class FilterError(OutputError):
     def __init__(self, start="ls", fix=None, outputs=None, biases="default", estimate_initial_state=True,
                  max_iterations=50, tolerance=1e-4, colored_residual_correction=True, noise_covariance="diagonal",
                  kinematics="auto", substeps=1, sensitivities="central", axis="auto", input_hold="auto",
-                 jackknife_blocks=0, process_noise="estimate"):
+                 jackknife_blocks=JACKKNIFE_BLOCKS, process_noise="estimate"):
         given = locals()
         super().__init__(**{n: given[n] for n in OutputError._param_names()})
         self.process_noise = process_noise

@@ -33,7 +33,7 @@ import pandas as pd
 from ..errors import FlightIDError
 from ..kinematics import piecewise_constant
 from ..records import LATERAL_PARAMETERS, LONGITUDINAL_PARAMETERS, Estimate, FlightRecord, unique_labels
-from ..statistics import (block_jackknife, block_starts, cross_sandwich, residual_statistics,
+from ..statistics import (JACKKNIFE_BLOCKS, block_jackknife, block_starts, cross_sandwich, residual_statistics,
                           theil_inequality, with_structure_error)
 from . import identifiability as ident
 from ..models.axes import AXES, AXIS_CHOICES
@@ -109,8 +109,7 @@ class OutputError(AxisEstimator):
         (SIDPAC's method, Morelli & Klein); the plain bounds stay in the diagnostics.
     jackknife_blocks : contiguous blocks per record of the delete-a-block jackknife that
         measures model-structure error (one Gauss-Newton step from the estimate per deleted
-        block, :func:`~flightid.statistics.block_jackknife`; 16 is least squares' default);
-        0 (default: opt-in, as the defaults matrix's rule decided): none.
+        block, :func:`~flightid.statistics.block_jackknife`; default 16); 0: none.
     noise_covariance : "diagonal" (default) or "full".
     kinematics : "auto" (Euler kinematics, except for records of the project's decoupled 3-DOF
         model), "euler" or "decoupled" (phidot = p).
@@ -139,7 +138,7 @@ class OutputError(AxisEstimator):
     def __init__(self, start="ls", fix=None, outputs=None, biases="default", estimate_initial_state=True,
                  max_iterations=50, tolerance=1e-6, colored_residual_correction=True, noise_covariance="diagonal",
                  kinematics="auto", substeps=1, sensitivities="central", axis="auto", input_hold="auto",
-                 jackknife_blocks=0):
+                 jackknife_blocks=JACKKNIFE_BLOCKS):
         self.start = start
         self.fix = fix
         self.outputs = outputs
