@@ -106,6 +106,12 @@ class _FilterProblem(_Problem):
             return 1e-3 * max(abs(theta[j]), self.noise_scale[k[1]]), range(len(self.data))
         return super()._step(theta, j)
 
+    @property
+    def jackknife_follows(self) -> bool:
+        """The block jackknife only where no process noise is kept (the output-error answer): with
+        a filter in the loop, one Gauss-Newton step per deleted block does not follow the gain."""
+        return not self.free_noise
+
     def riccati(self, i: int, parts):
         """(P, A, C, R) of record ``i``: the steady-state covariance of the predicted states,
         the linearised model, the innovation covariance of its outputs; P is None where the
@@ -217,11 +223,6 @@ class FilterError(OutputError):
             kept[2].append(f"{axis.name}: {stalled}process noise is not supported by the data (likelihood ratio "
                            f"{test['likelihood_ratio']:.3g} below {test['critical']:.3g}): the output-error estimate")
         return kept
-
-    def _jackknife_applies(self, problem) -> bool:
-        """The block jackknife only where no process noise is kept (the output-error answer): with
-        a filter in the loop, one Gauss-Newton step per deleted block does not follow the gain."""
-        return not problem.free_noise
 
     def _problem(self, setup) -> _FilterProblem:
         """The output-error layout with F appended (zero, free where estimated)."""

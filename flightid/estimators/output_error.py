@@ -107,9 +107,8 @@ class OutputError(AxisEstimator):
         cost (det R) is below ``tolerance``.
     colored_residual_correction : report Cramer-Rao bounds corrected for coloured residuals
         (SIDPAC's method, Morelli & Klein); the plain bounds stay in the diagnostics.
-    jackknife_blocks : contiguous blocks per record of the delete-a-block jackknife that
-        measures model-structure error (one Gauss-Newton step from the estimate per deleted
-        block, :func:`~flightid.statistics.block_jackknife`; default 16); 0: none.
+    jackknife_blocks : blocks per record of the delete-a-block jackknife of model-structure error
+        (one Gauss-Newton step per deleted block, :func:`~flightid.statistics.block_jackknife`); 0: none.
     noise_covariance : "diagonal" (default) or "full".
     kinematics : "auto" (Euler kinematics, except for records of the project's decoupled 3-DOF
         model), "euler" or "decoupled" (phidot = p).
@@ -123,9 +122,8 @@ class OutputError(AxisEstimator):
     axis : "auto" (default: each record on the axes whose control inputs it moves, stated in
         ``diagnostics["axis_selection"]``), "lateral", "longitudinal" or "both".
 
-    Std of an estimate: the wider of its Cramer-Rao bound and the coloured-residual bound (see
-    ``colored_residual_correction``), replaced by the block jackknife's where that is
-    significantly wider (see ``jackknife_blocks``; :func:`~flightid.statistics.with_structure_error`).
+    Std of an estimate: the wider of its Cramer-Rao and coloured-residual bounds, the block
+    jackknife's where significantly wider (:func:`~flightid.statistics.with_structure_error`).
     ``fit`` of the result: the linear model with the estimates on the measured regressors
     against the measured coefficients; the fit of the output channels is in
     ``diagnostics["outputs_fit"]`` (per axis under ``diagnostics[axis]`` when both were fitted).
@@ -263,8 +261,7 @@ class OutputError(AxisEstimator):
         return setup
 
     def _accuracy(self, setup: "_Setup", theta: np.ndarray) -> dict:
-        """Noise covariance, Fisher information and Cramer-Rao bounds at the optimum: plain,
-        corrected for coloured residuals, and the one reported (the wider of the two)."""
+        """Noise covariance, Fisher information and the bounds at the optimum (:func:`_stds`)."""
         problem, free, names = setup.problem, setup.free, setup.names
         E, _ = problem.residuals(theta)
         R = _noise_covariance(E, problem, self.noise_covariance)
@@ -273,29 +270,11 @@ class OutputError(AxisEstimator):
         fnames = [names[i] for i in fidx]
         F = _fisher(S, R) + problem.prior_precision(free)
         cov, null_groups, no_info = _covariance(F, fnames)
-        cov_colored = _colored_covariance(S, E, R, cov, problem) if self.colored_residual_correction else None
-        std_plain = np.full(len(names), np.nan)
-        std_plain[fidx] = np.sqrt(np.clip(np.diag(cov), 0, None))
-        std_used, std_colored, std_jackknife = std_plain.copy(), np.full(len(names), np.nan), np.full(len(names), np.nan)
-        if cov_colored is not None:
-            # the correction only ever widens the bounds: below the plain bound it is the
-            # scatter of the residual's autocovariance estimate, not information
-            std_colored[fidx] = np.sqrt(np.clip(np.diag(cov_colored), 0, None))
-            std_used = np.fmax(std_plain, std_colored)
-        jackknife = bool(self.jackknife_blocks) and self._jackknife_applies(problem)
-        if jackknife:
-            jk, blocks = _jackknife_covariance(S, E, R, F, problem, self.jackknife_blocks)
-            std_jackknife[fidx] = np.where(np.isfinite(std_plain[fidx]), np.sqrt(np.clip(np.diag(jk), 0, None)), np.nan)
-            std_used = with_structure_error(std_used, std_jackknife, blocks)
-        corr = _correlation(cov_colored if cov_colored is not None else cov)
+        blocks = self.jackknife_blocks if problem.jackknife_follows else 0
+        stds = _stds(S, E, R, F, cov, problem, fidx, len(names), self.colored_residual_correction, blocks)
+        corr = _correlation(stds["cov_colored"] if stds["colored"] else cov)
         return {"R": R, "fnames": fnames, "null_groups": null_groups, "no_info": no_info, "corr": corr,
-                "cov": cov, "cov_colored": cov_colored, "colored": cov_colored is not None, "std_plain": std_plain,
-                "std_colored": std_colored, "std_jackknife": std_jackknife,
-                "jackknife": jackknife, "std_used": std_used}
-
-    def _jackknife_applies(self, problem: "_Problem") -> bool:
-        """Whether the block jackknife measures this fit's structure error (output error: always)."""
-        return True
+                "cov": cov, **stds}
 
     def _assemble(self, setup: "_Setup", run: dict, acc: dict, timings: dict) -> tuple[dict, dict, list, dict]:
         """The axis's part of the estimate: parameter table, coefficient fit, warnings and
@@ -674,6 +653,8 @@ class _Problem:
 
     #: the model's outputs include the output biases (else they are added, their sensitivities exact)
     biases_inside = False
+    #: whether one Gauss-Newton step per deleted block follows the fit (the block jackknife applies)
+    jackknife_follows = True
 
     def prior_precision(self, free: np.ndarray):
         """Precision matrix of a Gaussian prior on the free parameters, added to the Fisher
@@ -870,6 +851,28 @@ def _colored_covariance(S, E, R, cov, problem: _Problem) -> np.ndarray:
     c = cov[np.ix_(finite, finite)]
     out[np.ix_(finite, finite)] = c @ M[np.ix_(finite, finite)] @ c
     return out
+
+
+def _stds(S, E, R, F, cov, problem: _Problem, fidx, n: int, colored: bool, blocks: int) -> dict:
+    """The stds of the ``n`` parameters (free at ``fidx``): the Cramer-Rao bound ``cov``, the
+    coloured-residual bound (where ``colored``), the block jackknife's (``blocks`` per record; 0:
+    none) and the one reported: the wider of the first two, the jackknife's where significantly
+    wider (:func:`~flightid.statistics.with_structure_error`)."""
+    std_plain, std_colored, std_jackknife = (np.full(n, np.nan) for _ in range(3))
+    std_plain[fidx] = np.sqrt(np.clip(np.diag(cov), 0, None))
+    std_used, cov_colored = std_plain.copy(), None
+    if colored:
+        # the correction only ever widens the bounds: below the plain bound it is the
+        # scatter of the residual's autocovariance estimate, not information
+        cov_colored = _colored_covariance(S, E, R, cov, problem)
+        std_colored[fidx] = np.sqrt(np.clip(np.diag(cov_colored), 0, None))
+        std_used = np.fmax(std_plain, std_colored)
+    if blocks:
+        jk, count = _jackknife_covariance(S, E, R, F, problem, blocks)
+        std_jackknife[fidx] = np.where(np.isfinite(std_plain[fidx]), np.sqrt(np.clip(np.diag(jk), 0, None)), np.nan)
+        std_used = with_structure_error(std_used, std_jackknife, count)
+    return {"cov_colored": cov_colored, "colored": bool(colored), "std_plain": std_plain, "std_colored": std_colored,
+            "std_jackknife": std_jackknife, "jackknife": bool(blocks), "std_used": std_used}
 
 
 def _jackknife_covariance(S, E, R, F, problem: _Problem, blocks: int) -> np.ndarray:
