@@ -1,4 +1,5 @@
-"""The model-structure-error part of the default std (the delete-a-block jackknife): it reduces
+"""The model-structure-error part of the default std (the delete-a-block jackknife), and fem's
+coherence gate on process noise. The jackknife reduces
 to the Cramer-Rao bound where the model is right and grows to the estimates' real spread where
 the record holds a term the model lacks (Monte-Carlo truth)."""
 
@@ -100,3 +101,25 @@ def test_estimators_state_the_jackknife():
     assert "jackknife" not in std_kind(off)[0]
     with pytest.raises(Exception, match="jackknife_blocks must be an integer"):
         make_estimator("oem", jackknife_blocks=-1).fit(rec)
+
+
+def test_process_noise_needs_residuals_that_move_together():
+    """fem keeps process noise only where the output-error residuals share a common component:
+    independent (coloured) sensor noise on m outputs puts about 1/m of their correlation in the
+    largest eigenvalue, a disturbance through the dynamics most of it."""
+    from flightid.estimators.filter_error import _coherent
+    from flightid.estimators.output_error import _coherence
+
+    class Problem:  # the two attributes _coherence reads
+        out_names = ["V", "alpha", "q", "theta", "ax", "az", "qdot", "h"]
+        mask = np.ones((3000, 8), dtype=bool)
+
+    rng = np.random.default_rng(2)
+    from scipy.signal import lfilter
+
+    own = lfilter([1.0], [1.0, -0.9], rng.standard_normal((3000, 8)), axis=0)       # each sensor's own colour
+    common = lfilter([1.0], [1.0, -0.98], rng.standard_normal(3000))[:, None] * rng.uniform(1, 2, 8)
+    independent, disturbed = _coherence(Problem, own), _coherence(Problem, own + 2 * common)
+    assert independent["outputs"] == 7                                              # h left out
+    assert independent["first_component_share"] < 0.25 and not _coherent({"residual_coherence": independent})["coherent"]
+    assert disturbed["first_component_share"] > 0.5 and _coherent({"residual_coherence": disturbed})["coherent"]

@@ -53,6 +53,10 @@ RUNAWAY = 100.0
 #: gain of an unstable mode, a slow spiral, stays finite however small F is, and would
 #: otherwise move the estimates on calm data).
 NOISE_TEST_LEVEL = 0.01
+#: Process noise needs the output-error residuals to share a common component: the largest
+#: eigenvalue of their correlation matrix above this many times the share 1/m of m independent
+#: ones (:func:`_coherent`; the likelihood ratio alone takes coloured sensor noise for process noise).
+COHERENCE_FACTOR = 2.0
 
 
 @njit(cache=True)
@@ -210,18 +214,24 @@ class FilterError(OutputError):
 
     def _fit_model(self, axis, recs) -> tuple[dict, dict, list, dict]:
         """The filter-error fit, kept where the likelihood ratio against the same model without
-        process noise is significant (NOISE_TEST_LEVEL); otherwise that output-error fit."""
+        process noise is significant (NOISE_TEST_LEVEL) and that model's residuals move together
+        as process noise makes them (:func:`_coherent`); otherwise that output-error fit."""
         noisy = super()._fit_model(axis, recs)
         if not any(self._noise_estimated(axis)):
             return noisy
         calm = type(self)(**{**self.get_params(), "process_noise": "zero"})._fit_model(axis, recs)
-        test = _noise_test(noisy[3], calm[3], sum(self._noise_estimated(axis)))
+        test = {**_noise_test(noisy[3], calm[3], sum(self._noise_estimated(axis))), **_coherent(calm[3])}
+        test["significant"] = test["significant"] and test["coherent"]
         kept = noisy if test["significant"] else calm
         kept[3]["process_noise"]["test"] = test
         if not test["significant"]:
             stalled = "" if test["converged_with_noise"] else "the filter-error fit did not converge and "
-            kept[2].append(f"{axis.name}: {stalled}process noise is not supported by the data (likelihood ratio "
-                           f"{test['likelihood_ratio']:.3g} below {test['critical']:.3g}): the output-error estimate")
+            why = (f"likelihood ratio {test['likelihood_ratio']:.3g} below {test['critical']:.3g}"
+                   if test["likelihood_ratio"] <= test["critical"] else
+                   f"the output-error residuals do not move together: {test['first_component_share']:.2f} of their "
+                   f"correlation in one component, at most {test['coherence_needed']:.2f}: coloured measurement noise")
+            kept[2].append(f"{axis.name}: {stalled}process noise is not supported by the data ({why}): "
+                           "the output-error estimate")
         return kept
 
     def _problem(self, setup) -> _FilterProblem:
@@ -318,6 +328,19 @@ def _noise_test(noisy: dict, calm: dict, dof: int) -> dict:
     critical = float(chi2.ppf(1.0 - NOISE_TEST_LEVEL, dof))
     return {"likelihood_ratio": float(ratio), "critical": critical, "dof": int(dof), "level": NOISE_TEST_LEVEL,
             "significant": bool(ratio > critical), "converged_with_noise": bool(noisy["converged"])}
+
+
+def _coherent(calm: dict) -> dict:
+    """Whether the output-error residuals move together as process noise would make them: noise on
+    the states reaches every output through the dynamics, so their residuals share one common
+    component, where measurement noise, coloured or not, is each sensor's own. Coherent: the
+    largest eigenvalue of the residuals' correlation matrix holds more than
+    :data:`COHERENCE_FACTOR` times the share 1/m of m independent residuals."""
+    coherence = calm.get("residual_coherence") or {}
+    share, m = coherence.get("first_component_share"), coherence.get("outputs") or 1
+    needed = min(COHERENCE_FACTOR / m, 1.0)
+    return {"first_component_share": share, "coherence_needed": needed,
+            "coherent": bool(share is not None and share > needed)}
 
 
 def _followed(problem: _FilterProblem, E: np.ndarray, R: np.ndarray, theta: np.ndarray) -> bool:

@@ -295,7 +295,7 @@ class OutputError(AxisEstimator):
         if unident:
             warnings.append("not identifiable from these data: " + ", ".join(sorted(unident, key=parameters.index)))
         diagnostics = self._diagnostics(setup, run, acc, pairs, timings)
-        diagnostics["outputs_fit"] = _output_fit(setup.problem, E, Y)
+        diagnostics["outputs_fit"], diagnostics["residual_coherence"] = _output_fit(setup.problem, E, Y), _coherence(setup.problem, E)
         for key, value in (("fixed", setup.fix), ("combinations", combos),
                            ("unidentifiable", {k: unident[k] for k in parameters if k in unident})):
             if value:
@@ -911,6 +911,20 @@ def _output_fit(problem: _Problem, E: np.ndarray, Y: np.ndarray) -> dict:
         z = y + e
         out[o] = {**residual_statistics(e, z), "theil_u": theil_inequality(z, y), "n": int(m.sum())}
     return out
+
+
+def _coherence(problem: _Problem, E: np.ndarray) -> dict:
+    """How much the outputs' residuals move together: the share of their correlation matrix's
+    trace in its largest eigenvalue (1/m for m independent residuals, 1 for one common cause),
+    over the samples where every output but h (the integral of the others' motion) is measured."""
+    cols = [j for j, o in enumerate(problem.out_names) if o != "h"]
+    rows = np.all(problem.mask[:, cols], axis=1)
+    X = E[rows][:, cols]
+    sd = X.std(axis=0)
+    if len(cols) < 2 or X.shape[0] < 3 or not np.all(sd > 0):
+        return {"first_component_share": None, "outputs": len(cols)}
+    w = np.linalg.eigvalsh(np.corrcoef(X.T))
+    return {"first_component_share": float(w[-1] / w.sum()), "outputs": len(cols)}
 
 
 def _noise_dict(R: np.ndarray, out_names) -> dict:
