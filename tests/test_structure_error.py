@@ -81,7 +81,7 @@ def test_block_starts_per_record():
 def test_estimators_state_the_jackknife():
     from flightid.report.tables import std_kind
     from flightid.simulation.independent import lateral as g
-    from flightid.sensors import add_noise
+    from flightid.noise import add_noise
 
     da, dr = g.multistep(unit=0.6, amplitude=0.035), g.multistep(unit=0.6, amplitude=0.035, start=7.0)
     rec = add_noise(g.independent_record(g.default_aircraft(), g.default_derivatives(), lambda t: (da(t), dr(t)),

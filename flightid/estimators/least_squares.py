@@ -13,6 +13,7 @@ diagnosis per set of regressors) are fitted through their identifiable combinati
 from __future__ import annotations
 
 import numpy as np
+import pandas as pd
 
 from ..coefficients import stacked_tables
 from ..errors import FlightIDError
@@ -21,6 +22,8 @@ from ..base import check_integer
 from ..statistics import (JACKKNIFE_BLOCKS, block_jackknife, block_starts, colored_sandwich,
                           residual_autocovariance, residual_statistics, with_structure_error)
 from ..models import axes as ax
+from ..models.model_file import as_model, models_of
+from ..models.terms import parse_term, term_columns
 from . import identifiability as ident
 from .axis_fit import AxisEstimator, AxisFit
 
@@ -45,6 +48,9 @@ class LeastSquares(AxisEstimator):
     jackknife_blocks : contiguous blocks per record of the delete-a-block jackknife that
         measures model-structure error (:func:`~flightid.statistics.block_jackknife`, exact for
         least squares; default 16); 0: none.
+    model : a model file (docs/guide.md "Model files"): its axis's coefficients are regressed
+        on the file's terms (in place of ``regressors``); an internal state it declares is not
+        fitted here (output error fits it).
 
     Std of an estimate: its least-squares standard error, the wider of the plain one and the
     coloured-residual corrected one, replaced by the block jackknife's where that is
@@ -55,12 +61,13 @@ class LeastSquares(AxisEstimator):
     method = "ls"
 
     def __init__(self, regressors=None, axis="auto", alphadot=False, colored_residual_correction=True,
-                 jackknife_blocks=JACKKNIFE_BLOCKS):
+                 jackknife_blocks=JACKKNIFE_BLOCKS, model=None):
         self.regressors = regressors
         self.axis = axis
         self.alphadot = alphadot
         self.colored_residual_correction = colored_residual_correction
         self.jackknife_blocks = jackknife_blocks
+        self.model = model
 
     def _checked_options(self) -> None:
         ax.check_axis(self.axis)
@@ -70,11 +77,18 @@ class LeastSquares(AxisEstimator):
             raise FlightIDError(f"colored_residual_correction must be true or false; got "
                                 f"{self.colored_residual_correction!r}")
         check_integer("jackknife_blocks", self.jackknife_blocks, 0)
+        as_model(self.model)
         for axis in ax.AXES:
             self._models(axis)
 
     def _models(self, axis: str) -> dict:
         """{coefficient: regressors} of one axis with the options applied (checked)."""
+        spec = models_of(self.model, axis)
+        if spec is not None:
+            models = dict(spec.terms)
+            if axis == "longitudinal" and self.alphadot:
+                models["Cm"] = models["Cm"] + (ALPHADOT,)
+            return models
         models = ax.models(axis)
         if axis == "longitudinal" and self.alphadot:
             models["Cm"] = models["Cm"] + (ALPHADOT,)
@@ -104,10 +118,11 @@ class LeastSquares(AxisEstimator):
         models = self._models(axis)
         extra = tuple(dict.fromkeys(x for names in models.values() for x in names if x == ALPHADOT))
         X, Y = stacked_tables(recs, extra, axis)
+        X, derived, notes = _with_terms(X, recs, axis, models, models_of(self.model, axis))
         lengths = [len(r) for r in recs]
         ends = np.cumsum(lengths)[:-1] if self.colored_residual_correction else None
         blocks = block_starts(lengths, self.jackknife_blocks) if self.jackknife_blocks else None
-        diagnoses = ident.diagnose_models(X, models)
+        diagnoses = ident.diagnose_models(X, models, derived)
         params, fit, combos, unident, plain = {}, {}, {}, {}, {}
         for coef, names in models.items():
             diagnosis = diagnoses[coef]
@@ -124,7 +139,23 @@ class LeastSquares(AxisEstimator):
             diagnostics["combinations"] = combos
         if unident:
             diagnostics["unidentifiable"] = unident
-        return AxisFit(params, fit, ident.diagnosis_warnings(diagnoses), diagnostics)
+        return AxisFit(params, fit, notes + ident.diagnosis_warnings(diagnoses), diagnostics)
+
+
+def _with_terms(X, recs, axis: str, models: dict, spec) -> tuple:
+    """The regressor table with a column for each model term it lacks, the terms' base
+    variables for the identifiability diagnosis (a term is never merged with its variable),
+    and notes (a declared internal state is not fitted by least squares)."""
+    names = list(dict.fromkeys(x for xs in models.values() for x in xs if x not in X.columns))
+    notes = [f"{axis}: the internal state '{n}' of the model is not fitted by least squares (output error fits it)"
+             for n in (spec.states if spec is not None else ())]
+    if not names:
+        return X, None, notes
+    variables = spec.state_variables() if spec is not None else ()
+    extra = term_columns(recs, axis, names, variables)
+    X = pd.concat([X, extra], axis=1)
+    base = {c: parse_term(c, axis, variables).variables[0] for c in extra.columns}
+    return X, {c: b for c, b in base.items() if b in X.columns and b != c}, notes
 
 
 def _check_names(names, known) -> None:

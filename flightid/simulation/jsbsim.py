@@ -25,8 +25,10 @@ import math
 import numpy as np
 import pandas as pd
 
+from ..atmosphere import speed_of_sound
 from ..errors import FlightIDError
 from ..manoeuvres import Manoeuvre
+from ..noise import add_noise
 from ..records import FlightRecord
 from ..units import FT
 from .jsbsim_fdm import new_fdm, trim_level_flight, trim_state
@@ -75,7 +77,7 @@ _CHANNEL_PROPERTIES = {
 _COMMANDS = {"da": "fcs/aileron-cmd-rad", "dr": "fcs/rudder-cmd-rad", "de": "fcs/elevator-cmd-rad"}
 
 
-def _excursion(data: pd.DataFrame, trim: dict) -> dict:
+def _excursion(data: pd.DataFrame, trim: dict, model=None) -> dict:
     """How far the flight went from the trim condition the derivative tables are linear about,
     judged on sideslip, angle of attack, surfaces, speed, altitude and bank."""
     deg = math.degrees
@@ -94,7 +96,7 @@ def _excursion(data: pd.DataFrame, trim: dict) -> dict:
         (phi > LINEAR_BANK_DEG, f"|phi| reaches {phi:.1f} deg > {LINEAR_BANK_DEG:g} deg"),
     ]
     reasons = [why for failed, why in checks if failed]
-    saturated = [ch for ch, (lo, hi) in surface_limits().items()
+    saturated = [ch for ch, (lo, hi) in surface_limits(model).items()
                  if ch in data and (np.min(data[ch]) <= lo + 1e-6 or np.max(data[ch]) >= hi - 1e-6)]
     if saturated:
         reasons.append(f"surface(s) {', '.join(saturated)} at their deflection limit")
@@ -115,7 +117,8 @@ def _excursion(data: pd.DataFrame, trim: dict) -> dict:
 def simulate_jsbsim(manoeuvre: Manoeuvre, speed_kts: float = 160.0, altitude_ft: float = 16000.0,
                     rate_hz: float = 25.0, integration_hz: float = 120.0, duration: float | None = None,
                     noise_pct: float | None = None, seed: int = 0, turbulence=None,
-                    turbulence_scale: float | None = None, turbulence_seed: int | None = None) -> FlightRecord:
+                    turbulence_scale: float | None = None, turbulence_seed: int | None = None,
+                    model=None) -> FlightRecord:
     """Fly ``manoeuvre`` (deflections about trim) in the JSBSim ATTAS from level trim at
     ``speed_kts`` equivalent airspeed (EAS, knots) and ``altitude_ft``; return a record of
     every contract channel at ``rate_hz`` (accelerations at the CG).
@@ -136,13 +139,17 @@ def simulate_jsbsim(manoeuvre: Manoeuvre, speed_kts: float = 160.0, altitude_ft:
     through JSBSim's gust properties. The air data, forces and accelerations are air-relative
     as JSBSim computes them, the rates, attitude and position inertial; the gust history is
     the sidecar's ``truth_gusts``.
+
+    ``model`` flies another aircraft in the ATTAS's conventions in its place (an exported
+    model: its folder, see :func:`~flightid.simulation.jsbsim_model.model_file`); its XML is
+    then the sidecar's source of constants and truth.
     """
     speed_kts, altitude_ft = float(speed_kts), float(altitude_ft)
     duration = float(manoeuvre.duration if duration is None else duration)
     sub, n_out = _checked_steps(speed_kts, altitude_ft, rate_hz, integration_hz, duration)
     turb = parse_turbulence(turbulence, altitude_ft, turbulence_scale,
                             seed if turbulence_seed is None else turbulence_seed)
-    fdm = new_fdm(1.0 / (rate_hz * sub), [])
+    fdm = new_fdm(1.0 / (rate_hz * sub), [], None if model is None else model_file(model).parent)
     trim_level_flight(fdm, speed_kts, altitude_ft)
     trim = trim_state(fdm)
     gust_ned = start_turbulence(fdm, turb, trim["V"], 1.0 / (rate_hz * sub), (n_out - 1) * sub)
@@ -152,15 +159,13 @@ def simulate_jsbsim(manoeuvre: Manoeuvre, speed_kts: float = 160.0, altitude_ft:
     if float(np.min(data["h"])) <= 0.0:
         raise FlightIDError(f"the aircraft reached the ground flying {manoeuvre.name} from {altitude_ft:g} ft")
     condition = _condition(fdm, data, trim, speed_kts, altitude_ft, float(mass[0]), ve_kts)
-    meta = _sidecar(manoeuvre, condition, data, trim, ve_kts, (rate_hz, rate_hz * sub))
+    meta = _sidecar(manoeuvre, condition, data, trim, ve_kts, (rate_hz, rate_hz * sub), model)
     if turb is not None:
         meta["source"] += f", {turb.describe()}"
         meta["truth_gusts"] = record_gust_truth(turb, data, wind)
     record = FlightRecord(data, meta, manoeuvre.name)
     pct = manoeuvre.noise_pct if noise_pct is None else noise_pct
     if pct:
-        from ..sensors import add_noise  # deferred: the sensor models load numba
-
         record = add_noise(record, pct, seed)
     return record
 
@@ -181,43 +186,51 @@ def _checked_steps(speed_kts: float, altitude_ft: float, rate_hz: float, integra
 
 def _fly(fdm, manoeuvre: Manoeuvre, rate_hz: float, sub: int, n_out: int, turbulent: bool = False,
          gust_ned: np.ndarray | None = None):
-    """Fly the manoeuvre's deflections at every integration step, sampling every ``sub``-th:
-    (channel table in SI, mass history, EAS history in knots, the wind channels of
-    WIND_PROPERTIES in SI or None in calm air). ``gust_ned`` (steps, 3): gust velocities (m/s,
-    north, east, down) to set before each step."""
+    """Fly the manoeuvre's deflections as the surface commands of every integration step (see
+    :func:`fly_commands`)."""
+    dt = 1.0 / (rate_hz * sub)
+    t_steps = np.arange(1, (n_out - 1) * sub + 1) * dt
+    u = manoeuvre.evaluate(t_steps)
+    commands = {_COMMANDS[c]: np.asarray(u[c], dtype=float) for c in ("da", "dr", "de")}
+    if not all(np.all(np.isfinite(v)) for v in commands.values()):
+        raise FlightIDError(f"manoeuvre {manoeuvre.name} gives non-finite deflections")
+    return fly_commands(fdm, commands, rate_hz, sub, n_out, manoeuvre.name, turbulent, gust_ned)
+
+
+def fly_commands(fdm, commands: dict, rate_hz: float, sub: int, n_out: int, name: str, turbulent: bool = False,
+                 gust_ned: np.ndarray | None = None):
+    """Set each JSBSim property of ``commands`` ({property: one value per integration step})
+    before every step, sampling every ``sub``-th: (channel table in SI, mass history, EAS
+    history in knots, the wind channels of WIND_PROPERTIES in SI or None in calm air).
+    ``gust_ned`` (steps, 3): gust velocities (m/s, north, east, down) to set before each step."""
     pm = fdm.get_property_manager()
     properties = {**_CHANNEL_PROPERTIES, **(WIND_PROPERTIES if turbulent else {})}
     names = list(properties)
     nodes = [pm.get_node(properties[c][0], False) for c in names]
-    cmd_nodes = [pm.get_node(_COMMANDS[c], False) for c in ("da", "dr", "de")]
+    cmd_nodes = [pm.get_node(prop, False) for prop in commands]
     if any(n is None for n in nodes + cmd_nodes):
-        raise FlightIDError(f"JSBSim model {MODEL} lacks a property the driver needs")
-    dt = 1.0 / (rate_hz * sub)
+        lacking = [p for p, n in zip([properties[c][0] for c in names] + list(commands), nodes + cmd_nodes) if n is None]
+        raise FlightIDError(f"the JSBSim model lacks the propert{'y' if len(lacking) == 1 else 'ies'} "
+                            f"{', '.join(lacking)} the driver needs")
     n_steps = (n_out - 1) * sub
-    t_steps = np.arange(1, n_steps + 1) * dt
-    u = manoeuvre.evaluate(t_steps)
-    commands = np.column_stack([u["da"], u["dr"], u["de"]])
-    if not np.all(np.isfinite(commands)):
-        raise FlightIDError(f"manoeuvre {manoeuvre.name} gives non-finite deflections")
+    table = np.column_stack([np.asarray(v, dtype=float)[:n_steps] for v in commands.values()])
     getters = [n.get_double_value for n in nodes]
     out = np.empty((n_out, len(names)))
     out[0] = [g() for g in getters]
-    set_da, set_dr, set_de = (n.set_double_value for n in cmd_nodes)
+    setters = [n.set_double_value for n in cmd_nodes]
     if gust_ned is not None:
         gust_fps = gust_ned / FT
-        set_gust = [pm.get_node(f"atmosphere/gust-{a}-fps", False).set_double_value for a in ("north", "east", "down")]
+        setters += [pm.get_node(f"atmosphere/gust-{a}-fps", False).set_double_value for a in ("north", "east", "down")]
+        table = np.column_stack([table, gust_fps[:n_steps]])
+    pairs = list(enumerate(setters))
     run = fdm.run
     k = 1
     for j in range(n_steps):
-        c = commands[j]
-        set_da(c[0])
-        set_dr(c[1])
-        set_de(c[2])
-        if gust_ned is not None:
-            for setter, g in zip(set_gust, gust_fps[j]):
-                setter(g)
+        row = table[j]
+        for i, setter in pairs:
+            setter(row[i])
         if not run():
-            raise FlightIDError(f"JSBSim stopped at t = {t_steps[j]:.2f} s flying {manoeuvre.name}")
+            raise FlightIDError(f"JSBSim stopped at t = {(j + 1) / (rate_hz * sub):.2f} s flying {name}")
         if (j + 1) % sub == 0:
             out[k] = [g() for g in getters]
             k += 1
@@ -247,19 +260,27 @@ def _condition(fdm, data: pd.DataFrame, trim: dict, speed_kts: float, altitude_f
     }
 
 
+def _mach_history(data: pd.DataFrame) -> np.ndarray:
+    """The Mach number along the record: true airspeed over the ISA speed of sound at its
+    altitude (JSBSim's standard atmosphere; only a model scheduled on Mach reads it)."""
+    return data["V"].to_numpy() / speed_of_sound(data["h"].to_numpy())
+
+
 def _sidecar(manoeuvre: Manoeuvre, condition: dict, data: pd.DataFrame, trim: dict, ve_kts: np.ndarray,
-             rates_hz: tuple[float, float]) -> dict:
+             rates_hz: tuple[float, float], model=None) -> dict:
     """The record's sidecar: aircraft, condition, truth (or why there is none), excursion."""
     import jsbsim  # deferred: JSBSim's C++ library is slow to load (the flight has loaded it)
 
     speed_kts, altitude_ft = condition["speed_kts"], condition["altitude_ft"]
-    mean, spread, relative = truth_along(ve_kts)
+    mean, spread, relative = truth_along(ve_kts, model, _mach_history(data))
+    name = MODEL if model is None else model_file(model).stem
+    folder = f"flightid aircraft/{MODEL}" if model is None else f"{model_file(model).parent}"
     withheld = [name for name, rel in relative.items() if rel > TRUTH_SPREAD_TOLERANCE]
     meta = {
-        "aircraft": aircraft_constants().to_dict(),
+        "aircraft": aircraft_constants(model).to_dict(),
         "sensors": {"accel_position": [0.0, 0.0, 0.0]},
-        "engines": engines(),
-        "source": (f"JSBSim {jsbsim.__version__} 6-DOF {MODEL} model (flightid aircraft/{MODEL}), "
+        "engines": engines(model),
+        "source": (f"JSBSim {jsbsim.__version__} 6-DOF {name} model ({folder}), "
                    f"{manoeuvre.describe()}, {speed_kts:g} kn EAS, {altitude_ft:g} ft"),
         "condition": condition,
         "manoeuvre": manoeuvre.name,
@@ -267,8 +288,8 @@ def _sidecar(manoeuvre: Manoeuvre, condition: dict, data: pd.DataFrame, trim: di
         "truth_spread": spread,
         "truth_withheld": withheld,
         "truth_tolerance": TRUTH_SPREAD_TOLERANCE,
-        "truth_at_trim": truth_derivatives(speed_kts, altitude_ft),
-        "excursion": _excursion(data, trim),
+        "truth_at_trim": truth_derivatives(speed_kts, altitude_ft, model, condition["mach"]),
+        "excursion": _excursion(data, trim, model),
         "simulation": {
             "model": "jsbsim", "jsbsim_version": jsbsim.__version__, "rate_hz": rates_hz[0],
             "integration_hz": rates_hz[1], "integrator": "Adams-Bashforth 3",
