@@ -5,6 +5,7 @@ and of a channel's white-noise level."""
 from __future__ import annotations
 
 import math
+from statistics import NormalDist
 
 import numpy as np
 
@@ -166,7 +167,7 @@ def block_jackknife(F: np.ndarray, G: np.ndarray, Fb: np.ndarray, null: float = 
     ``G`` (B x p) each block's share of the gradient at the estimate (S_b' W e_b: they sum to the
     prior's gradient, zero without one), ``Fb`` (B x p x p) each block's share of the information.
     Deleting block b moves the estimate by d_b = -(F - F_b)^-1 G_b (exact for linear least
-    squares); the covariance is (B - 1)/B sum_b (d_b - mean d)(d_b - mean d)'. Where the model
+    squares, within the leverage cap below); the covariance is (B - 1)/B sum_b (d_b - mean d)(d_b - mean d)'. Where the model
     is right and the residuals white, it estimates the Cramer-Rao covariance (with B - 1 degrees
     of freedom); where the model is wrong in a way that changes over the record, the blocks
     pull the estimate apart, and that scatter is what it adds (the model-structure error that
@@ -201,7 +202,7 @@ def with_structure_error(bound: np.ndarray, jackknife: np.ndarray, blocks: int) 
     spread about a right bound; Wilson-Hilferty's approximation), the bound elsewhere: on a
     record the model fits, the jackknife's own scatter does not widen the std."""
     k = max(int(blocks) - 1, 1)
-    z = 1.6448536269514722   # the standard normal's upper 5 % point
+    z = NormalDist().inv_cdf(1.0 - JACKKNIFE_LEVEL)
     q = (1 - 2 / (9 * k) + z * math.sqrt(2 / (9 * k))) ** 3
     bound, jackknife = np.asarray(bound, float), np.asarray(jackknife, float)
     return np.where(np.isfinite(jackknife) & (jackknife ** 2 > q * bound ** 2), jackknife, bound)
