@@ -34,14 +34,15 @@ SMALLEST = {
     "longitudinal_estimators.py": (["--smoke"], True),
     "make_attas_xml.py": (["--check"], False),
     "montecarlo_fem.py": (["--smoke"], True),
-    "montecarlo_longitudinal.py": (["--smoke"], False),
+    "montecarlo_longitudinal.py": (["--smoke"], True),
     "montecarlo_oem.py": (["--smoke"], True),
     "montecarlo_reconstruction.py": (["--smoke"], True),
     "multisine_table.py": (["--smoke"], True),
     "reconstruct_attas.py": (["--smoke"], True),
-    "repeatability.py": (["--smoke"], False),
+    "repeatability.py": (["--smoke"], True),
     "unit_check_margins.py": (["--smoke"], False),
     "reproduce_paper.py": (["--smoke"], True),
+    "stepwise_study.py": (["--smoke", "-o", "{tmp}"], True),
 }
 NEEDS_ATTAS = ("attas_disagreement.py", "reconstruct_attas.py")
 

@@ -48,7 +48,7 @@ class LeastSquares(AxisEstimator):
     jackknife_blocks : contiguous blocks per record of the delete-a-block jackknife that
         measures model-structure error (:func:`~flightid.statistics.block_jackknife`, exact for
         least squares; default 16); 0: none.
-    model : a model file (docs/guide.md "Model files"): its axis's coefficients are regressed
+    model : a model file (docs/guide.md "Model structure"): its axis's coefficients are regressed
         on the file's terms (in place of ``regressors``); an internal state it declares is not
         fitted here (output error fits it).
 
