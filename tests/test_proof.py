@@ -222,3 +222,31 @@ def test_run_exports_each_estimate_and_flies_it_on_the_held_back_record(tmp_path
     # lateral test the 40 s record supports passes, estimated from a different manoeuvre
     assert bool(table.loc["dutch_roll", "passed"]) and bool(table.loc["roll_response", "passed"])
     assert "proof of match" in capsys.readouterr().out
+
+
+ATTAS_RECORDS = ROOT.parent / "shared" / "reference" / "attas"
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not ATTAS_RECORDS.exists(), reason=f"ATTAS reference data not found at {ATTAS_RECORDS}")
+def test_real_attas_round_trip_aileron_part_model_on_the_rudder_part(tmp_path):
+    """fAttasAilRud1's aileron part (with fAttasElv1) estimated by oem, exported, flown on its
+    rudder part: the Dutch roll matches (measured margin +0.65); the simulator's ATTAS damps the
+    flight's Dutch roll too much (record 0.091, model 0.163) and fails it on the damping."""
+    from flightid import export, proof_of_match
+    from flightid.estimators import make_estimator
+    from flightid.importers import import_file
+    from flightid.reconstruction import FlightPathReconstruction
+
+    mat = ATTAS_RECORDS / "fAttasAilRud1.mat"
+    recs = [import_file(ATTAS_RECORDS / "fAttasElv1.mat")[0], import_file(mat, start=50.08, end=80.04)[0],
+            import_file(mat, start=110.16, end=140.16)[0]]
+    for r, name in zip(recs, ("elv1", "ailrud1_1", "ailrud1_2")):
+        r.name = name
+    elv1, ail1, rud1 = FlightPathReconstruction(estimate_delays=True, min_delay=-0.2).fit(recs).records
+    est = make_estimator("oem").fit([ail1, elv1])
+    model = export(est, tmp_path / "m", base="ATTAS", records=[ail1, elv1])
+    dr = _by_test(proof_of_match(model.root, [rud1]), "ailrud1_2")["dutch_roll"]
+    assert dr.supported and dr.passed and dr.margin > 0.3
+    sim = _by_test(proof_of_match(ATTAS, [rud1]), "ailrud1_2")["dutch_roll"]
+    assert sim.passed is False and "damping_ratio" in sim.explanation()
