@@ -17,13 +17,16 @@ thrust the record asks of the model's trim thrust (no spool dynamics inverted).
 
 Segments (``segments`` seconds, opt-in): the record is cut into pieces and each is flown
 from a new trim at its own initial condition, so that a long record's drift does not carry
-from one piece into the next. The accelerations of the result are at the record's
-accelerometer position (``sensors.accel_position``), the flow angles at the CG.
+from one piece into the next; a piece starting mid-manoeuvre first runs its actuators to the
+record's surfaces (ACTUATOR_SETTLE_S), then starts from the record's state. The accelerations of the result are at the record's
+accelerometer position (``sensors.accel_position``), the airspeed and flow angles at its flow
+sensor (``sensors.flow_position``), where the record measured them.
 """
 
 from __future__ import annotations
 
 import math
+import time
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -45,6 +48,9 @@ THRUST_INPUT = 0.05
 #: Seconds at a segment's start averaged for its initial condition and the record's trim
 #: controls (a few samples: less noise than one, still the start).
 INITIAL_SECONDS = 0.2
+#: Seconds a segment's actuators are run to its first surface commands before it starts (ten
+#: time constants of a 20 1/s actuator lag; 30 deg at 60 deg/s).
+ACTUATOR_SETTLE_S = 0.5
 #: Channels the playback needs in the record.
 REQUIRED = ("t", "V", "alpha", "beta", "theta", "phi", "p", "q", "r")
 CONTROL_COMMANDS = {"da": "fcs/aileron-cmd-rad", "dr": "fcs/rudder-cmd-rad", "de": "fcs/elevator-cmd-rad"}
@@ -103,8 +109,6 @@ def playback(model, record: FlightRecord, segments: float | None = None, integra
     """Fly ``record``'s controls open loop in the JSBSim model at ``model`` (a JSBSim root
     with ``aircraft/NAME/NAME.xml``, or the aircraft folder); ``segments``: seconds per
     re-trimmed segment (None: one flight). Returns a :class:`Playback`."""
-    import time
-
     t_start = time.perf_counter()
     aircraft = resolve_aircraft(model)
     _check_record(record)
@@ -118,7 +122,7 @@ def playback(model, record: FlightRecord, segments: float | None = None, integra
         trims.append(trim)
     data = pd.concat(pieces, ignore_index=True)
     data["t"] = record.t[: len(data)]
-    data = _at_accelerometer(data, record.sensor_position("accel_position"))
+    data = _at_sensors(data, record.sensor_position("accel_position"), record.sensor_position("flow_position"))
     meta = {"aircraft": record.meta["aircraft"], "sensors": dict(record.meta.get("sensors") or {}),
             "source": f"open-loop playback of {record.name} in the JSBSim model {aircraft}",
             "playback": {"model": str(aircraft), "segment_starts_s": [float(record.t[i]) for i, _ in bounds],
@@ -193,21 +197,23 @@ def _fly_segment(aircraft: Path, record: FlightRecord, i0: int, i1: int, lags: d
             "gamma_deg": ic["gamma_deg"], "alpha": fdm["aero/alpha-rad"], "theta": fdm["attitude/theta-rad"],
             "de": fdm["fcs/de-rad"], "da": fdm["fcs/da-rad"], "dr": fdm["fcs/dr-rad"],
             "thrust": fdm["forces/fbx-prop-lbs"] * LBF}
-    _start_from_record(fdm, ic, ic["alpha"] - reference["alpha"])
+    state = _start_from_record(fdm, ic, ic["alpha"] - reference["alpha"])
     n_out = i1 - i0
     steps = np.arange(1, (n_out - 1) * sub + 1) / (rate_hz * sub)
     commands = _control_commands(record, i0, i1, steps, lags, reference)
     commands.update(_throttle_commands(fdm, record, i0, i1, steps, reference, trim["thrust"]))
+    if i0 > 0:
+        _settle_actuators(fdm, commands, state, int(round(ACTUATOR_SETTLE_S * rate_hz * sub)))
     data = fly_commands(fdm, commands, rate_hz, sub, n_out, record.name)[0]
     if not np.all(np.isfinite(data.to_numpy())):
         raise FlightIDError(f"JSBSim diverged flying {record.name}'s inputs from t = {record.t[i0]:.2f} s")
     return data, trim
 
 
-def _start_from_record(fdm, ic: dict, dalpha: float) -> None:
+def _start_from_record(fdm, ic: dict, dalpha: float) -> dict:
     """The trimmed state with the record's bank, sideslip and body rates, and its angle of
     attack's departure ``dalpha`` from the record's trim added to the model's trim alpha and
-    theta (the flight-path angle kept; the airspeed the model's trim)."""
+    theta (the flight-path angle kept; the airspeed the model's trim); returns the state set."""
     V = fdm["velocities/vt-fps"]
     a, b = fdm["aero/alpha-rad"] + dalpha, ic["beta"]
     values = {"ic/h-sl-ft": fdm["position/h-sl-ft"], "ic/psi-true-rad": 0.0,
@@ -215,9 +221,24 @@ def _start_from_record(fdm, ic: dict, dalpha: float) -> None:
               "ic/u-fps": V * math.cos(a) * math.cos(b), "ic/v-fps": V * math.sin(b),
               "ic/w-fps": V * math.sin(a) * math.cos(b),
               "ic/p-rad_sec": ic["p"], "ic/q-rad_sec": ic["q"], "ic/r-rad_sec": ic["r"]}
+    _apply_state(fdm, values)
+    return values
+
+
+def _apply_state(fdm, values: dict) -> None:
     for k, v in values.items():  # the attitude before the body velocities: those are set in it
         fdm[k] = v
     fdm.run_ic()
+
+
+def _settle_actuators(fdm, commands: dict, state: dict, steps: int) -> None:
+    """A segment starting mid-manoeuvre: the surfaces brought to their first commands (the
+    actuators' states survive ``run_ic``), then the state set back to the record's."""
+    for prop, values in commands.items():
+        fdm[prop] = float(values[0])
+    for _ in range(steps):
+        fdm.run()
+    _apply_state(fdm, state)
 
 
 def _control_commands(record: FlightRecord, i0: int, i1: int, steps: np.ndarray, lags: dict, ic: dict) -> dict:
@@ -255,15 +276,22 @@ def _throttle_commands(fdm, record: FlightRecord, i0: int, i1: int, steps: np.nd
     return out
 
 
-def _at_accelerometer(data: pd.DataFrame, r: np.ndarray) -> pd.DataFrame:
-    """The CG accelerations moved to the accelerometer at ``r`` (m from the CG, body axes):
-    a_s = a + omega_dot x r + omega x (omega x r)."""
-    if not np.any(r):
-        return data
-    w = data[["p", "q", "r"]].to_numpy()
-    wdot = data[["pdot", "qdot", "rdot"]].to_numpy()
-    extra = np.cross(wdot, r) + np.cross(w, np.cross(w, r))
+def _at_sensors(data: pd.DataFrame, accel: np.ndarray, flow: np.ndarray) -> pd.DataFrame:
+    """The CG's accelerations and flow moved to the record's sensors (m from the CG, body axes):
+    a_s = a + omega_dot x r + omega x (omega x r) at ``accel``; the air velocity v + omega x r
+    at ``flow`` gives its V, alpha, beta (no upwash or sidewash: the model has none)."""
     out = data.copy()
-    for k, a in enumerate(("ax", "ay", "az")):
-        out[a] = data[a] + extra[:, k]
+    w = data[["p", "q", "r"]].to_numpy()
+    if np.any(accel):
+        wdot = data[["pdot", "qdot", "rdot"]].to_numpy()
+        extra = np.cross(wdot, accel) + np.cross(w, np.cross(w, accel))
+        for k, a in enumerate(("ax", "ay", "az")):
+            out[a] = data[a] + extra[:, k]
+    if np.any(flow):
+        V, a, b = (data[c].to_numpy() for c in ("V", "alpha", "beta"))
+        uvw = np.column_stack([V * np.cos(a) * np.cos(b), V * np.sin(b), V * np.sin(a) * np.cos(b)])
+        uvw = uvw + np.cross(w, flow)
+        out["V"] = np.linalg.norm(uvw, axis=1)
+        out["alpha"] = np.arctan2(uvw[:, 2], uvw[:, 0])
+        out["beta"] = np.arcsin(uvw[:, 1] / out["V"].to_numpy())
     return out
