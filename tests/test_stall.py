@@ -69,6 +69,15 @@ def test_oem_recovers_the_stall_of_the_independent_simulator(tmp_path, cli):
     for p in K.PARAMETERS:
         v = est.parameters[p]
         assert v["std"] is not None and abs(v["value"] - truth[p]) < 3.0 * v["std"], (p, v, truth[p])
+    # the estimate names its model: validate flies it on another flight (measured Theil's U 0.006)
+    _, other = _stall_record(seed=2)
+    other.write(tmp_path / "other.csv")
+    r = cli("validate", tmp_path / "est.json", tmp_path / "other.csv", "-o", tmp_path / "val")
+    assert r.returncode == 0, r.stderr
+    import pandas as pd
+
+    summary = pd.read_csv(tmp_path / "val" / "validation_summary.csv")
+    assert float(summary["theil_u"].iloc[0]) < 0.02
 
 
 def test_model_option_errors(tmp_path, cli):

@@ -14,6 +14,7 @@ import pandas as pd
 from ..coefficients import regressor_table
 from ..records import (LATERAL_COEFFICIENTS, LATERAL_PARAMETERS, LATERAL_REGRESSORS, LONGITUDINAL_COEFFICIENTS,
                         LONGITUDINAL_PARAMETERS, FlightRecord)
+from ..records.channels import STALL_PARAMETERS
 from . import lateral as lat
 from . import longitudinal as lon
 from .model_file import ModelSpec, models_of
@@ -234,10 +235,13 @@ BIAS_CHOICES = ("default", "all", "none")
 
 def estimate_axis_model(axis: str, parameters, model=None) -> type:
     """The axis-model class an estimate's ``parameters`` (names) fly on: that of ``model``
-    where given, else the one their names spell (``Cn_beta**3`` is a term of Cn; an estimate
-    of the contract's linear model flies on the linear model)."""
+    where given, else the one their names spell (``Cn_beta**3`` is a term of Cn; ``x_a1`` and
+    the stall model's other parameters: the built-in "kirchhoff"; an estimate of the contract's
+    linear model flies on the linear model)."""
     if models_of(model, axis) is not None:
         return axis_model(axis, model)
+    if axis == "longitudinal" and any(p in STALL_PARAMETERS for p in parameters):
+        return axis_model(axis, "kirchhoff")  # the stall model's own parameters name it
     terms = model_from_parameters(parameters, axis)
     if not any(not is_contract_column(t, axis) for ts in terms.values() for t in ts):
         return AXIS_MODELS[axis]

@@ -39,6 +39,7 @@ from ..coefficients import coefficient_table, regressor_table
 from ..errors import FlightIDError
 from ..kinematics import smooth_derivative
 from ..records import LONGITUDINAL_PARAMETERS, FlightRecord
+from ..records.channels import STALL_PARAMETERS
 from . import longitudinal as lon
 from .axis import LongitudinalAxis
 from .states import StateModel, register_state_model
@@ -50,7 +51,9 @@ SEPARATION_PARAMETERS = ("a1", "alpha_star", "tau1", "tau2")
 #: the separation's parameters (held in the CL row).
 COLUMNS = lon.DERIVATIVE_COLUMNS + ("sep",) + SEPARATION_PARAMETERS
 SEP, A1, ASTAR, TAU1, TAU2 = (COLUMNS.index(c) for c in ("sep",) + SEPARATION_PARAMETERS)
-PARAMETERS = LONGITUDINAL_PARAMETERS + ("CD_sep", "Cm_sep") + tuple(f"x_{p}" for p in SEPARATION_PARAMETERS)
+#: The 18 parameters: the longitudinal ones and the stall's (:data:`flightid.records.channels.STALL_PARAMETERS`:
+#: CD_sep, Cm_sep, then x_ and each of SEPARATION_PARAMETERS).
+PARAMETERS = LONGITUDINAL_PARAMETERS + STALL_PARAMETERS
 #: Start values of the parameters least squares does not give: a steep separation near the
 #: record's largest alpha (``x_alpha_star`` is set from the record), a short lag.
 DEFAULTS = {"CD_sep": 0.0, "Cm_sep": 0.0, "x_a1": 30.0, "x_alpha_star": 0.3, "x_tau1": 0.2, "x_tau2": 0.1}
