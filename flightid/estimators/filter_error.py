@@ -32,6 +32,7 @@ from numba import njit
 
 from ..errors import FlightIDError
 from ..models.axis import AXIS_MODELS
+from ..statistics import JACKKNIFE_BLOCKS
 from .output_error import OutputError, _finite, _log_det, _noise_covariance, _Problem
 
 #: Every state process noise can drive, over both axes.
@@ -52,6 +53,10 @@ RUNAWAY = 100.0
 #: gain of an unstable mode, a slow spiral, stays finite however small F is, and would
 #: otherwise move the estimates on calm data).
 NOISE_TEST_LEVEL = 0.01
+#: Process noise needs the output-error residuals to share a common component: the largest
+#: eigenvalue of their correlation matrix above this many times the share 1/m of m independent
+#: ones (:func:`_coherent`; the likelihood ratio alone takes coloured sensor noise for process noise).
+COHERENCE_FACTOR = 2.0
 
 
 @njit(cache=True)
@@ -104,6 +109,12 @@ class _FilterProblem(_Problem):
         if k[0] == "noise":
             return 1e-3 * max(abs(theta[j]), self.noise_scale[k[1]]), range(len(self.data))
         return super()._step(theta, j)
+
+    @property
+    def jackknife_follows(self) -> bool:
+        """The block jackknife only where no process noise is kept (the output-error answer): with
+        a filter in the loop, one Gauss-Newton step per deleted block does not follow the gain."""
+        return not self.free_noise
 
     def riccati(self, i: int, parts):
         """(P, A, C, R) of record ``i``: the steady-state covariance of the predicted states,
@@ -164,8 +175,11 @@ class FilterError(OutputError):
     process_noise : "estimate" (default: F on every integrated state of the axis), "zero"
         (no process noise: output error), or a list of the states whose F is estimated (one state:
         its name), the others zero (lateral v, p, r, phi; longitudinal u, w, q, theta).
+    model : a model file, as output error takes it; the built-in ``"kirchhoff"`` stall model is
+        refused: the filter has no correction of its separation state.
 
-    The estimated F (diagonal, per sqrt(s) in the states' SI units), with Cramer-Rao bounds,
+    The block jackknife (``jackknife_blocks``) widens the stds only where no process noise is
+    kept. The estimated F (diagonal, per sqrt(s) in the states' SI units), with Cramer-Rao bounds,
     the measurement-noise variances ``R - C P C'`` and the gain are in the diagnostics
     (``process_noise``, ``measurement_noise``, ``kalman_gain``).
     """
@@ -176,7 +190,7 @@ class FilterError(OutputError):
     def __init__(self, start="ls", fix=None, outputs=None, biases="default", estimate_initial_state=True,
                  max_iterations=50, tolerance=1e-4, colored_residual_correction=True, noise_covariance="diagonal",
                  kinematics="auto", substeps=1, sensitivities="central", axis="auto", input_hold="auto",
-                 model=None, process_noise="estimate"):
+                 jackknife_blocks=JACKKNIFE_BLOCKS, model=None, process_noise="estimate"):
         given = locals()
         super().__init__(**{n: given[n] for n in OutputError._param_names()})
         self.process_noise = process_noise
@@ -202,18 +216,24 @@ class FilterError(OutputError):
 
     def _fit_model(self, axis, recs) -> tuple[dict, dict, list, dict]:
         """The filter-error fit, kept where the likelihood ratio against the same model without
-        process noise is significant (NOISE_TEST_LEVEL); otherwise that output-error fit."""
+        process noise is significant (NOISE_TEST_LEVEL) and that model's residuals move together
+        as process noise makes them (:func:`_coherent`); otherwise that output-error fit."""
         noisy = super()._fit_model(axis, recs)
         if not any(self._noise_estimated(axis)):
             return noisy
         calm = type(self)(**{**self.get_params(), "process_noise": "zero"})._fit_model(axis, recs)
-        test = _noise_test(noisy[3], calm[3], sum(self._noise_estimated(axis)))
+        test = {**_noise_test(noisy[3], calm[3], sum(self._noise_estimated(axis))), **_coherent(calm[3])}
+        test["significant"] = test["significant"] and test["coherent"]
         kept = noisy if test["significant"] else calm
         kept[3]["process_noise"]["test"] = test
         if not test["significant"]:
             stalled = "" if test["converged_with_noise"] else "the filter-error fit did not converge and "
-            kept[2].append(f"{axis.name}: {stalled}process noise is not supported by the data (likelihood ratio "
-                           f"{test['likelihood_ratio']:.3g} below {test['critical']:.3g}): the output-error estimate")
+            why = (f"likelihood ratio {test['likelihood_ratio']:.3g} below {test['critical']:.3g}"
+                   if test["likelihood_ratio"] <= test["critical"] else
+                   f"the output-error residuals do not move together: {test['first_component_share']:.2f} of their "
+                   f"correlation in one component, at most {test['coherence_needed']:.2f}: coloured measurement noise")
+            kept[2].append(f"{axis.name}: {stalled}process noise is not supported by the data ({why}): "
+                           "the output-error estimate")
         return kept
 
     def _problem(self, setup) -> _FilterProblem:
@@ -310,6 +330,19 @@ def _noise_test(noisy: dict, calm: dict, dof: int) -> dict:
     critical = float(chi2.ppf(1.0 - NOISE_TEST_LEVEL, dof))
     return {"likelihood_ratio": float(ratio), "critical": critical, "dof": int(dof), "level": NOISE_TEST_LEVEL,
             "significant": bool(ratio > critical), "converged_with_noise": bool(noisy["converged"])}
+
+
+def _coherent(calm: dict) -> dict:
+    """Whether the output-error residuals move together as process noise would make them: noise on
+    the states reaches every output through the dynamics, so their residuals share one common
+    component, where measurement noise, coloured or not, is each sensor's own. Coherent: the
+    largest eigenvalue of the residuals' correlation matrix holds more than
+    :data:`COHERENCE_FACTOR` times the share 1/m of m independent residuals."""
+    coherence = calm.get("residual_coherence") or {}
+    share, m = coherence.get("first_component_share"), coherence.get("outputs") or 1
+    needed = min(COHERENCE_FACTOR / m, 1.0)
+    return {"first_component_share": share, "coherence_needed": needed,
+            "coherent": bool(share is not None and share > needed)}
 
 
 def _followed(problem: _FilterProblem, E: np.ndarray, R: np.ndarray, theta: np.ndarray) -> bool:

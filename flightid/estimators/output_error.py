@@ -33,7 +33,8 @@ import pandas as pd
 from ..errors import FlightIDError
 from ..kinematics import piecewise_constant
 from ..records import LATERAL_PARAMETERS, LONGITUDINAL_PARAMETERS, Estimate, FlightRecord, unique_labels
-from ..statistics import cross_sandwich, residual_statistics, theil_inequality
+from ..statistics import (JACKKNIFE_BLOCKS, block_jackknife, block_starts, cross_sandwich, residual_statistics,
+                          theil_inequality, with_structure_error)
 from . import identifiability as ident
 from ..models.axes import AXES, AXIS_CHOICES
 from ..models.axis import AXIS_MODELS, BIAS_CHOICES, axis_model, estimate_axis_model
@@ -42,11 +43,14 @@ from ..base import axis_diagnostics, check_choice, check_integer, check_number
 from .axis_fit import AxisEstimator, AxisFit
 from .coefficient_fit import coefficient_fit
 from .least_squares import LeastSquares
+from ..models.kirchhoff import PARAMETERS as KIRCHHOFF_PARAMETERS
 from ..models.lateral import INPUT_HOLDS, KINEMATICS
 
 #: Every output and every derivative of both axes (option checks).
 ALL_OUTPUTS = tuple(o for m in AXIS_MODELS.values() for o in m.outputs)
 ALL_PARAMETERS = LATERAL_PARAMETERS + LONGITUDINAL_PARAMETERS
+#: ... and those of the built-in stall model (``model="kirchhoff"``), which ``fix`` and ``start`` may name too.
+MODEL_PARAMETERS = ALL_PARAMETERS + tuple(p for p in KIRCHHOFF_PARAMETERS if p not in ALL_PARAMETERS)
 #: |correlation| of two estimates above which the pair is flagged.
 FLAG_CORRELATION = 0.9
 #: Eigenvalue of the correlation-scaled Fisher information below which a direction of the
@@ -107,6 +111,8 @@ class OutputError(AxisEstimator):
         cost (det R) is below ``tolerance``.
     colored_residual_correction : report Cramer-Rao bounds corrected for coloured residuals
         (SIDPAC's method, Morelli & Klein); the plain bounds stay in the diagnostics.
+    jackknife_blocks : blocks per record of the delete-a-block jackknife of model-structure error
+        (one Gauss-Newton step per deleted block, :func:`~flightid.statistics.block_jackknife`); 0: none.
     noise_covariance : "diagonal" (default) or "full".
     kinematics : "auto" (Euler kinematics, except for records of the project's decoupled 3-DOF
         model), "euler" or "decoupled" (phidot = p).
@@ -119,10 +125,12 @@ class OutputError(AxisEstimator):
     sensitivities : "central" or "forward" differences.
     axis : "auto" (default: each record on the axes whose control inputs it moves, stated in
         ``diagnostics["axis_selection"]``), "lateral", "longitudinal" or "both".
-    model : a model file (docs/guide.md "Model structure", written by ``flightid structure``): its
-        axis gets the file's terms and any internal state; the other axis keeps the linear model.
+    model : a model file (docs/guide.md "Model structure", written by ``flightid structure``) or
+        "kirchhoff" (the stall, :mod:`~flightid.models.kirchhoff`): its axis gets the file's terms
+        and any internal state; the other axis keeps the linear model.
 
-    Std of an estimate: its Cramer-Rao bound (see ``colored_residual_correction``).
+    Std of an estimate: the wider of its Cramer-Rao and coloured-residual bounds, the block
+    jackknife's where significantly wider (:func:`~flightid.statistics.with_structure_error`).
     ``fit`` of the result: the linear model with the estimates on the measured regressors
     against the measured coefficients; the fit of the output channels is in
     ``diagnostics["outputs_fit"]`` (per axis under ``diagnostics[axis]`` when both were fitted).
@@ -135,7 +143,7 @@ class OutputError(AxisEstimator):
     def __init__(self, start="ls", fix=None, outputs=None, biases="default", estimate_initial_state=True,
                  max_iterations=50, tolerance=1e-6, colored_residual_correction=True, noise_covariance="diagonal",
                  kinematics="auto", substeps=1, sensitivities="central", axis="auto", input_hold="auto",
-                 model=None):
+                 jackknife_blocks=JACKKNIFE_BLOCKS, model=None):
         self.start = start
         self.fix = fix
         self.outputs = outputs
@@ -150,6 +158,7 @@ class OutputError(AxisEstimator):
         self.sensitivities = sensitivities
         self.axis = axis
         self.input_hold = input_hold
+        self.jackknife_blocks = jackknife_blocks
         self.model = model
 
     def _checked_options(self) -> None:
@@ -161,6 +170,7 @@ class OutputError(AxisEstimator):
         check_choice("kinematics", self.kinematics, KINEMATICS)
         check_integer("max_iterations", self.max_iterations, 1)
         check_integer("substeps", self.substeps, 1)
+        check_integer("jackknife_blocks", self.jackknife_blocks, 0)
         check_number("tolerance", self.tolerance, 0.0, low_open=True)
         if self.outputs is not None and self.outputs != "auto":
             _check_outputs("outputs", self.outputs)
@@ -168,7 +178,7 @@ class OutputError(AxisEstimator):
             check_choice("biases (or a list of outputs)", self.biases, BIAS_CHOICES)
         else:
             _check_outputs("biases", self.biases)
-        _checked_fix(self.fix, ALL_PARAMETERS, ALL_OUTPUTS)
+        _checked_fix(self.fix, MODEL_PARAMETERS, ALL_OUTPUTS)
         start = self.start
         if isinstance(start, dict):
             _start_dict(start)
@@ -239,7 +249,7 @@ class OutputError(AxisEstimator):
         # identifiability of the measured inputs and motion, before anything is estimated
         diagnosis = ident.diagnose(axis.regressors(recs), derived=axis.derived)
         warnings += diagnosis.warnings
-        fix = {k: v for k, v in _checked_fix(self.fix, ALL_PARAMETERS, ALL_OUTPUTS).items()
+        fix = {k: v for k, v in _checked_fix(self.fix, MODEL_PARAMETERS, ALL_OUTPUTS).items()
                if k in axis.parameters or (k.startswith("bias_") and k[5:] in out_names)}
         t0 = time.perf_counter()
         starts, start_info = start_values(self.start, axis, recs)
@@ -254,28 +264,20 @@ class OutputError(AxisEstimator):
         return setup
 
     def _accuracy(self, setup: "_Setup", theta: np.ndarray) -> dict:
-        """Noise covariance, Fisher information and Cramer-Rao bounds at the optimum: plain,
-        corrected for coloured residuals, and the one reported (the wider of the two)."""
+        """Noise covariance, Fisher information and the bounds at the optimum (:func:`_stds`)."""
         problem, free, names = setup.problem, setup.free, setup.names
         E, _ = problem.residuals(theta)
         R = _noise_covariance(E, problem, self.noise_covariance)
         S = problem.jacobian(theta, free)
         fidx = np.where(free)[0]
         fnames = [names[i] for i in fidx]
-        cov, null_groups, no_info = _covariance(_fisher(S, R) + problem.prior_precision(free), fnames)
-        cov_colored = _colored_covariance(S, E, R, cov, problem) if self.colored_residual_correction else None
-        std_plain = np.full(len(names), np.nan)
-        std_plain[fidx] = np.sqrt(np.clip(np.diag(cov), 0, None))
-        std_used, std_colored = std_plain.copy(), np.full(len(names), np.nan)
-        if cov_colored is not None:
-            # the correction only ever widens the bounds: below the plain bound it is the
-            # scatter of the residual's autocovariance estimate, not information
-            std_colored[fidx] = np.sqrt(np.clip(np.diag(cov_colored), 0, None))
-            std_used = np.fmax(std_plain, std_colored)
-        corr = _correlation(cov_colored if cov_colored is not None else cov)
+        F = _fisher(S, R) + problem.prior_precision(free)
+        cov, null_groups, no_info = _covariance(F, fnames)
+        blocks = self.jackknife_blocks if problem.jackknife_follows else 0
+        stds = _stds(S, E, R, F, cov, problem, fidx, len(names), self.colored_residual_correction, blocks)
+        corr = _correlation(stds["cov_colored"] if stds["colored"] else cov)
         return {"R": R, "fnames": fnames, "null_groups": null_groups, "no_info": no_info, "corr": corr,
-                "cov": cov, "cov_colored": cov_colored, "colored": cov_colored is not None, "std_plain": std_plain,
-                "std_colored": std_colored, "std_used": std_used}
+                "cov": cov, **stds}
 
     def _assemble(self, setup: "_Setup", run: dict, acc: dict, timings: dict) -> tuple[dict, dict, list, dict]:
         """The axis's part of the estimate: parameter table, coefficient fit, warnings and
@@ -297,6 +299,7 @@ class OutputError(AxisEstimator):
             warnings.append("not identifiable from these data: " + ", ".join(sorted(unident, key=parameters.index)))
         diagnostics = self._diagnostics(setup, run, acc, pairs, timings)
         diagnostics["outputs_fit"] = _output_fit(setup.problem, E, Y)
+        diagnostics["residual_coherence"] = _coherence(setup.problem, E)
         for key, value in (("fixed", setup.fix), ("combinations", combos),
                            ("unidentifiable", {k: unident[k] for k in parameters if k in unident})):
             if value:
@@ -371,10 +374,12 @@ def _fit_diagnostics(est: OutputError, setup: "_Setup", run: dict, acc: dict, pa
         "cost": "det(R), the determinant of the estimated noise covariance (maximum likelihood)",
         "divergence": run["divergence"],
         "noise_covariance": _noise_dict(acc["R"], setup.out_names),
-        "std_source": "max(cramer_rao, colored_residual)" if acc["colored"] else "cramer_rao",
+        "std_source": _std_source(acc),
         "cramer_rao_std": {n: _finite(acc["std_plain"][names.index(n)]) for n in free_aero},
         "colored_residual_std": ({n: _finite(acc["std_colored"][names.index(n)]) for n in free_aero}
                                  if acc["colored"] else None),
+        "jackknife_std": ({n: _finite(acc["std_jackknife"][names.index(n)]) for n in free_aero}
+                          if acc["jackknife"] else None),
         "correlation": {"parameters": aero_free,
                         "matrix": [[float(corr[fnames.index(a), fnames.index(b)]) for b in aero_free]
                                    for a in aero_free]},
@@ -439,8 +444,8 @@ def _start_dict(start: dict) -> dict:
     """User start values {name: value or {"value": ...}} as numbers."""
     given = {}
     for k, v in start.items():
-        if k not in ALL_PARAMETERS:
-            raise FlightIDError(f"start value for unknown parameter '{k}' (known: {', '.join(ALL_PARAMETERS)})")
+        if k not in MODEL_PARAMETERS:
+            raise FlightIDError(f"start value for unknown parameter '{k}' (known: {', '.join(MODEL_PARAMETERS)})")
         try:
             given[k] = float(v["value"] if isinstance(v, dict) else v)
         except (TypeError, ValueError, KeyError):
@@ -469,7 +474,9 @@ def start_values(start, axis, recs) -> tuple[dict, dict]:
 
             values = RefinedDelta(axis="lateral").fit(recs).values()
             return values, {"source": start, "values": values}
-        values = {**_state_starts(axis), **LeastSquares(axis=axis.name, model=axis.spec).fit(recs).values()}
+        # a model's own start values (a stall model's fit to the coefficients) win over least squares
+        values = {**_state_starts(axis), **LeastSquares(axis=axis.name, model=axis.spec).fit(recs).values(),
+                  **axis.start_values(recs)}
         source = "ls" if start == "ls" else "ls (delta-refined starts the lateral axis only)"
         return values, {"source": source, "values": values}
     if isinstance(start, dict):
@@ -479,7 +486,8 @@ def start_values(start, axis, recs) -> tuple[dict, dict]:
         source += f" ({given.method})"
         given = given.values()
     values = {k: v for k, v in given.items() if k in axis.parameters}
-    values.update({k: v for k, v in _state_starts(axis).items() if k not in values})
+    own = {**_state_starts(axis), **axis.start_values(recs)}
+    values.update({k: v for k, v in own.items() if k not in values})
     missing = [p for p in axis.parameters if p not in values]
     if missing:
         ls = LeastSquares(axis=axis.name, model=axis.spec).fit(recs).values()
@@ -674,6 +682,8 @@ class _Problem:
 
     #: the model's outputs include the output biases (else they are added, their sensitivities exact)
     biases_inside = False
+    #: whether one Gauss-Newton step per deleted block follows the fit (the block jackknife applies)
+    jackknife_follows = True
 
     def prior_precision(self, free: np.ndarray):
         """Precision matrix of a Gaussian prior on the free parameters, added to the Fisher
@@ -872,6 +882,46 @@ def _colored_covariance(S, E, R, cov, problem: _Problem) -> np.ndarray:
     return out
 
 
+def _stds(S, E, R, F, cov, problem: _Problem, fidx, n: int, colored: bool, blocks: int) -> dict:
+    """The stds of the ``n`` parameters (free at ``fidx``): the Cramer-Rao bound ``cov``, the
+    coloured-residual bound (where ``colored``), the block jackknife's (``blocks`` per record; 0:
+    none) and the one reported: the wider of the first two, the jackknife's where significantly
+    wider (:func:`~flightid.statistics.with_structure_error`)."""
+    std_plain, std_colored, std_jackknife = (np.full(n, np.nan) for _ in range(3))
+    std_plain[fidx] = np.sqrt(np.clip(np.diag(cov), 0, None))
+    std_used, cov_colored = std_plain.copy(), None
+    if colored:
+        # the correction only ever widens the bounds: below the plain bound it is the
+        # scatter of the residual's autocovariance estimate, not information
+        cov_colored = _colored_covariance(S, E, R, cov, problem)
+        std_colored[fidx] = np.sqrt(np.clip(np.diag(cov_colored), 0, None))
+        std_used = np.fmax(std_plain, std_colored)
+    if blocks:
+        jk, count = _jackknife_covariance(S, E, R, F, problem, blocks)
+        std_jackknife[fidx] = np.where(np.isfinite(std_plain[fidx]), np.sqrt(np.clip(np.diag(jk), 0, None)), np.nan)
+        std_used = with_structure_error(std_used, std_jackknife, count)
+    return {"cov_colored": cov_colored, "colored": bool(colored), "std_plain": std_plain, "std_colored": std_colored,
+            "std_jackknife": std_jackknife, "jackknife": bool(blocks), "std_used": std_used}
+
+
+def _jackknife_covariance(S, E, R, F, problem: _Problem, blocks: int) -> np.ndarray:
+    """Delete-a-block jackknife covariance of the free parameters (:func:`~flightid.statistics.block_jackknife`)
+    and the number of blocks:
+    each record in ``blocks`` blocks, each deletion one Gauss-Newton step from the estimate on
+    the information ``F`` (the prior's included) less the block's."""
+    A = np.einsum("tjp,jk->tkp", S, np.linalg.inv(R))
+    starts = block_starts(np.diff(problem.offsets), blocks)
+    G = np.add.reduceat(np.einsum("tkp,tk->tp", A, E), starts, axis=0)
+    Fb = np.stack([np.einsum("tkp,tkq->pq", A[a:b], S[a:b]) for a, b in zip(starts, np.r_[starts[1:], len(E)])])
+    return block_jackknife(F, G, Fb), len(starts)
+
+
+def _std_source(acc: dict) -> str:
+    """Which bounds the reported std is the widest of."""
+    kinds = ["cramer_rao"] + (["colored_residual"] if acc["colored"] else []) + (["block_jackknife"] if acc["jackknife"] else [])
+    return f"max({', '.join(kinds)})" if len(kinds) > 1 else kinds[0]
+
+
 def _correlation(cov: np.ndarray) -> np.ndarray:
     sd = np.sqrt(np.clip(np.diag(cov), 0, None))
     ok = np.isfinite(sd) & (sd > 0)
@@ -890,6 +940,20 @@ def _output_fit(problem: _Problem, E: np.ndarray, Y: np.ndarray) -> dict:
         z = y + e
         out[o] = {**residual_statistics(e, z), "theil_u": theil_inequality(z, y), "n": int(m.sum())}
     return out
+
+
+def _coherence(problem: _Problem, E: np.ndarray) -> dict:
+    """How much the outputs' residuals move together: the share of their correlation matrix's
+    trace in its largest eigenvalue (1/m for m independent residuals, 1 for one common cause),
+    over the samples where every output but h (the integral of the others' motion) is measured."""
+    cols = [j for j, o in enumerate(problem.out_names) if o != "h"]
+    rows = np.all(problem.mask[:, cols], axis=1)
+    X = E[rows][:, cols]
+    sd = X.std(axis=0)
+    if len(cols) < 2 or X.shape[0] < 3 or not np.all(sd > 0):
+        return {"first_component_share": None, "outputs": len(cols)}
+    w = np.linalg.eigvalsh(np.corrcoef(X.T))
+    return {"first_component_share": float(w[-1] / w.sum()), "outputs": len(cols)}
 
 
 def _noise_dict(R: np.ndarray, out_names) -> dict:

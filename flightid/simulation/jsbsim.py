@@ -35,7 +35,7 @@ from .jsbsim_fdm import new_fdm, trim_level_flight, trim_state
 from .jsbsim_gusts import WIND_PROPERTIES, record_gust_truth, start_turbulence
 from .jsbsim_nonlinear import with_cubic_terms
 from .jsbsim_model import (LBF, MODEL, PSF, SLUG, SLUG_FT3, TRUTH_SPREAD_TOLERANCE, aircraft_constants, aircraft_root,
-                           engines, model_file, surface_limits, truth_along, truth_derivatives)
+                           engines, model_file, stall_truth, surface_limits, truth_along, truth_derivatives)
 from .turbulence import parse_turbulence
 
 #: Where the linear range of the derivative tables ends (the record's excursion flag).
@@ -119,7 +119,7 @@ def simulate_jsbsim(manoeuvre: Manoeuvre, speed_kts: float = 160.0, altitude_ft:
                     rate_hz: float = 25.0, integration_hz: float = 120.0, duration: float | None = None,
                     noise_pct: float | None = None, seed: int = 0, turbulence=None,
                     turbulence_scale: float | None = None, turbulence_seed: int | None = None,
-                    model=None, nonlinear: dict | None = None) -> FlightRecord:
+                    model=None, nonlinear: dict | None = None, stall: bool = False) -> FlightRecord:
     """Fly ``manoeuvre`` (deflections about trim) in the JSBSim ATTAS from level trim at
     ``speed_kts`` equivalent airspeed (EAS, knots) and ``altitude_ft``; return a record of
     every contract channel at ``rate_hz`` (accelerations at the CG).
@@ -145,19 +145,19 @@ def simulate_jsbsim(manoeuvre: Manoeuvre, speed_kts: float = 160.0, altitude_ft:
     model: its folder, see :func:`~flightid.simulation.jsbsim_model.model_file`); its XML is
     then the sidecar's source of constants and truth. ``nonlinear`` ({"Cn_beta3": K}, as the 3-DOF
     model's) adds cubic terms to the lateral coefficients of a copy of it (:mod:`.jsbsim_nonlinear`).
+    ``stall``: Kirchhoff's flow separation (:mod:`flightid.models.kirchhoff`) for the stall table.
     """
     if nonlinear:
         return with_cubic_terms(nonlinear, model, lambda folder: simulate_jsbsim(manoeuvre, speed_kts, altitude_ft,
                                 rate_hz, integration_hz, duration, noise_pct, seed, turbulence, turbulence_scale,
-                                turbulence_seed, folder))
+                                turbulence_seed, folder, stall=stall))
     speed_kts, altitude_ft = float(speed_kts), float(altitude_ft)
     duration = float(manoeuvre.duration if duration is None else duration)
     sub, n_out = _checked_steps(speed_kts, altitude_ft, rate_hz, integration_hz, duration)
     turb = parse_turbulence(turbulence, altitude_ft, turbulence_scale,
                             seed if turbulence_seed is None else turbulence_seed)
     fdm = new_fdm(1.0 / (rate_hz * sub), [], None if model is None else model_file(model).parent)
-    trim_level_flight(fdm, speed_kts, altitude_ft)
-    trim = trim_state(fdm)
+    trim = _trimmed(fdm, speed_kts, altitude_ft, stall)
     gust_ned = start_turbulence(fdm, turb, trim["V"], 1.0 / (rate_hz * sub), (n_out - 1) * sub)
     data, mass, ve_kts, wind = _fly(fdm, manoeuvre, rate_hz, sub, n_out, turb is not None, gust_ned)
     if not np.all(np.isfinite(data.to_numpy())):
@@ -165,7 +165,7 @@ def simulate_jsbsim(manoeuvre: Manoeuvre, speed_kts: float = 160.0, altitude_ft:
     if float(np.min(data["h"])) <= 0.0:
         raise FlightIDError(f"the aircraft reached the ground flying {manoeuvre.name} from {altitude_ft:g} ft")
     condition = _condition(fdm, data, trim, speed_kts, altitude_ft, float(mass[0]), ve_kts)
-    meta = _sidecar(manoeuvre, condition, data, trim, ve_kts, (rate_hz, rate_hz * sub), model)
+    meta = _sidecar(manoeuvre, condition, data, trim, ve_kts, (rate_hz, rate_hz * sub), model, stall)
     if turb is not None:
         meta["source"] += f", {turb.describe()}"
         meta["truth_gusts"] = record_gust_truth(turb, data, wind)
@@ -174,6 +174,15 @@ def simulate_jsbsim(manoeuvre: Manoeuvre, speed_kts: float = 160.0, altitude_ft:
     if pct:
         record = add_noise(record, pct, seed)
     return record
+
+
+def _trimmed(fdm, speed_kts: float, altitude_ft: float, stall: bool) -> dict:
+    """Trim in level flight, then switch the Kirchhoff stall on where asked (after the trim,
+    whose trial states have large alpha-dots; the flow is attached at the trim), the trim state."""
+    trim_level_flight(fdm, speed_kts, altitude_ft)
+    if stall:
+        fdm["aero/attas/kirchhoff-on"] = 1.0
+    return trim_state(fdm)
 
 
 def _checked_steps(speed_kts: float, altitude_ft: float, rate_hz: float, integration_hz: float,
@@ -273,8 +282,9 @@ def _mach_history(data: pd.DataFrame) -> np.ndarray:
 
 
 def _sidecar(manoeuvre: Manoeuvre, condition: dict, data: pd.DataFrame, trim: dict, ve_kts: np.ndarray,
-             rates_hz: tuple[float, float], model=None) -> dict:
-    """The record's sidecar: aircraft, condition, truth (or why there is none), excursion."""
+             rates_hz: tuple[float, float], model=None, stall: bool = False) -> dict:
+    """The record's sidecar: aircraft, condition, truth (or why there is none; with ``stall``
+    the stall's parameters too), excursion."""
     import jsbsim  # deferred: JSBSim's C++ library is slow to load (the flight has loaded it)
 
     speed_kts, altitude_ft = condition["speed_kts"], condition["altitude_ft"]
@@ -303,6 +313,9 @@ def _sidecar(manoeuvre: Manoeuvre, condition: dict, data: pd.DataFrame, trim: di
             "da, dr, de": "surface positions the aerodynamics saw (trim + manoeuvre through the actuators)",
         },
     }
+    if stall:
+        meta["truth"].update(stall_truth(model))
+        meta["source"] += ", Kirchhoff's flow separation (stall model) on"
     return meta
 
 
