@@ -175,7 +175,7 @@ class FilterError(OutputError):
 
     def __init__(self, start="ls", fix=None, outputs=None, biases="default", estimate_initial_state=True,
                  max_iterations=50, tolerance=1e-4, colored_residual_correction=True, noise_covariance="diagonal",
-                 kinematics="auto", substeps=1, sensitivities="central", axis="auto", input_hold="auto",
+                 kinematics="auto", substeps=1, sensitivities="auto", axis="auto", input_hold="auto",
                  model=None, process_noise="estimate"):
         given = locals()
         super().__init__(**{n: given[n] for n in OutputError._param_names()})

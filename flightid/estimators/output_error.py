@@ -53,6 +53,8 @@ FLAG_CORRELATION = 0.9
 #: parameter space counts as not determined by the data (a combination 10^4 times less
 #: accurate than its members alone).
 NULL_EIGENVALUE = 1e-8
+#: Values of the ``sensitivities`` option.
+SENSITIVITIES = ("auto", "central", "forward")
 #: Floor of the noise variance, relative to each output's variance (noiseless data).
 RELATIVE_VARIANCE_FLOOR = 1e-20
 
@@ -116,7 +118,9 @@ class OutputError(AxisEstimator):
         (default): linear, unless every record's control inputs are piecewise constant (a
         simulator's held inputs): then the one of the three of highest likelihood (where in a
         sample interval a step falls, the samples cannot say; ``diagnostics["input_hold"]``).
-    sensitivities : "central" or "forward" differences.
+    sensitivities : "auto" (default): analytic where the axis's model has them (the contract's
+        linear lateral model, :mod:`~flightid.models.lateral_sensitivities`), else central
+        differences; or always "central" or "forward" differences.
     axis : "auto" (default: each record on the axes whose control inputs it moves, stated in
         ``diagnostics["axis_selection"]``), "lateral", "longitudinal" or "both".
     model : a model file (docs/guide.md "Model structure", written by ``flightid structure``): its
@@ -134,7 +138,7 @@ class OutputError(AxisEstimator):
 
     def __init__(self, start="ls", fix=None, outputs=None, biases="default", estimate_initial_state=True,
                  max_iterations=50, tolerance=1e-6, colored_residual_correction=True, noise_covariance="diagonal",
-                 kinematics="auto", substeps=1, sensitivities="central", axis="auto", input_hold="auto",
+                 kinematics="auto", substeps=1, sensitivities="auto", axis="auto", input_hold="auto",
                  model=None):
         self.start = start
         self.fix = fix
@@ -157,7 +161,7 @@ class OutputError(AxisEstimator):
         as_model(self.model)
         check_choice("input_hold", self.input_hold, ("auto",) + INPUT_HOLDS)
         check_choice("noise_covariance", self.noise_covariance, ("diagonal", "full"))
-        check_choice("sensitivities", self.sensitivities, ("central", "forward"))
+        check_choice("sensitivities", self.sensitivities, SENSITIVITIES)
         check_choice("kinematics", self.kinematics, KINEMATICS)
         check_integer("max_iterations", self.max_iterations, 1)
         check_integer("substeps", self.substeps, 1)
@@ -386,7 +390,7 @@ def _fit_diagnostics(est: OutputError, setup: "_Setup", run: dict, acc: dict, pa
                   "records": _records_info(setup, theta, acc["std_used"]),
                   "biases_estimated": sorted(setup.bias_outputs, key=setup.axis.outputs.index),
                   "initial_state_estimated": bool(est.estimate_initial_state),
-                  "noise_covariance": est.noise_covariance, "sensitivities": est.sensitivities},
+                  "noise_covariance": est.noise_covariance, "sensitivities": setup.problem.sensitivities},
         "free_parameters": len(fnames),
         "samples": int(sum(d.n for d in setup.data)),
         "timings": timings,
@@ -661,7 +665,12 @@ class _Problem:
     def __init__(self, data: list[_Record], kinds: list[tuple], sensitivities: str):
         self.data = data
         self.kinds = kinds
-        self.central = sensitivities == "central"
+        # analytic where the axis's model has them and the problem's outputs are its plain
+        # simulation (a subclass whose _model differs falls back to differences)
+        self.analytic = (sensitivities == "auto" and type(self)._model is _Problem._model
+                         and all(d.model.has_sensitivities() for d in data))
+        self.central = sensitivities in ("central", "auto")
+        self.sensitivities = "analytic" if self.analytic else "central" if self.central else "forward"
         self.aero = [(j, k[1], k[2]) for j, k in enumerate(kinds) if k[0] == "aero"]
         self.axis = data[0].axis
         self.out_names = sorted({o for d in data for o in d.outputs}, key=self.axis.outputs.index)
@@ -730,8 +739,11 @@ class _Problem:
         return 1e-6 * max(abs(theta[j]), 0.05), range(len(self.data))
 
     def jacobian(self, theta: np.ndarray, free: np.ndarray) -> np.ndarray:
-        """Output sensitivities dy/dtheta (N, n_outputs, n_free) by finite differences of the
-        compiled model (exact for biases added to its outputs)."""
+        """Output sensitivities dy/dtheta (N, n_outputs, n_free): analytic where
+        :attr:`analytic` says, else by finite differences of the compiled model (exact for
+        biases added to its outputs)."""
+        if self.analytic:
+            return self._analytic_jacobian(theta, free)
         fidx = np.where(free)[0]
         S = np.zeros(self.mask.shape + (len(fidx),))
         parts = self.unpack(theta)
@@ -751,6 +763,27 @@ class _Problem:
                 yp = self._model(i, plus)
                 sens = (yp - self._model(i, minus)) / (2 * h) if self.central else (yp - base[i]) / h
                 S[self.offsets[i]:self.offsets[i + 1], self.gcols[i], col] = sens
+        S[~np.isfinite(S)] = 0.0
+        return S
+
+    def _analytic_jacobian(self, theta: np.ndarray, free: np.ndarray) -> np.ndarray:
+        """:meth:`jacobian` from the axis model's analytic sensitivities (columns: the
+        derivative matrix's entries row by row, then the initial state)."""
+        fidx = np.where(free)[0]
+        S = np.zeros(self.mask.shape + (len(fidx),))
+        D, states, _ = self.unpack(theta)
+        width = D.shape[1]
+        for i, d in enumerate(self.data):
+            Si = d.model.sensitivities(D, states[i], d.substeps)[:, d.cols, :]
+            rows = slice(self.offsets[i], self.offsets[i + 1])
+            for col, j in enumerate(fidx):
+                k = self.kinds[j]
+                if k[0] == "aero":
+                    S[rows, self.gcols[i], col] = Si[:, :, k[1] * width + k[2]]
+                elif k[1] == i and k[0] == "x0":
+                    S[rows, self.gcols[i], col] = Si[:, :, D.size + k[2]]
+                elif k[1] == i:  # an output bias, added to the outputs
+                    S[rows, self.gcols[i][k[2]], col] = 1.0
         S[~np.isfinite(S)] = 0.0
         return S
 

@@ -15,6 +15,7 @@ from ..coefficients import regressor_table
 from ..records import (LATERAL_COEFFICIENTS, LATERAL_PARAMETERS, LATERAL_REGRESSORS, LONGITUDINAL_COEFFICIENTS,
                         LONGITUDINAL_PARAMETERS, FlightRecord)
 from . import lateral as lat
+from . import lateral_sensitivities as lat_sens
 from . import longitudinal as lon
 from .model_file import ModelSpec, models_of
 from .terms import NO_TERMS, is_contract_column, model_from_parameters, term_table
@@ -49,6 +50,11 @@ class AxisModel:
 
     #: the integrated states the filter-error method corrects and drives by process noise
     noise_states: tuple = ()
+
+    @classmethod
+    def has_sensitivities(cls) -> bool:
+        """Whether :meth:`sensitivities` gives the outputs' analytic sensitivities (none here)."""
+        return False
 
     def linearised(self, D: np.ndarray, state: np.ndarray, cols) -> tuple[np.ndarray, np.ndarray]:
         """A = df/dx and C = dy/dx (outputs ``cols``) over :attr:`noise_states`, by central
@@ -104,6 +110,20 @@ class LateralAxis(AxisModel):
         """All outputs (n, 7) from the estimator's initial ``state``."""
         return lat.simulate_record(D, self.model_state(state), self.ex, self.ex_from, self.ex_to, self.c, self.h,
                                    self.euler, substeps, self.T)
+
+    @classmethod
+    def has_sensitivities(cls) -> bool:
+        """Analytic sensitivities for the contract's linear model: none with a model file's terms or states."""
+        return cls.spec is None and cls.T.shape[0] == 0
+
+    def sensitivities(self, D: np.ndarray, state: np.ndarray, substeps: int) -> np.ndarray:
+        """Sensitivities (n, 7, 22) of all outputs by ``D``'s entries, row by row, and by the
+        estimator's initial ``state`` (:func:`.lateral_sensitivities.simulate_sensitivities`)."""
+        X0 = np.eye(4)
+        # v0 = sqrt(u0^2 + w0^2) tan(beta0) (lateral.initial_state)
+        X0[0, 0] = np.hypot(self.ex[0, 2], self.ex[0, 3]) / np.cos(state[0]) ** 2
+        return lat_sens.simulate_sensitivities(D, self.model_state(state), X0, self.ex, self.ex_from, self.ex_to,
+                                               self.c, self.h, self.euler, substeps)[1]
 
     def filter(self, D, state, z, cols, bias, K, substeps: int) -> np.ndarray:
         """All outputs (n, 7) predicted by the state-corrected model (:func:`.lateral.filter_record`)."""

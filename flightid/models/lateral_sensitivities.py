@@ -1,0 +1,178 @@
+"""Analytic output sensitivities of the lateral model (:mod:`.lateral`): the derivative of the
+discrete simulation with respect to the 18 derivatives and the initial state.
+
+Forward sensitivities: beside the state x = (v, p, r, phi) the compiled loop carries its
+derivative X = dx/dtheta (4 x 22: the derivative matrix's 18 entries, row by row, then the
+initial v, p, r, phi) through every RK4 stage, X_stage = X + a hs dk_previous,
+dk = df/dx X + df/dD, with the same exogenous values, steps and substeps as
+:func:`.lateral.simulate_record`. The sensitivities are thus those of the discrete simulation
+itself (what finite differences of it converge to), not of the continuous equations. The
+partial derivatives are those of :func:`.lateral.model_rates` and of the sensor outputs of
+:func:`.lateral._outputs_at`, written out by hand, for the contract's linear derivative model
+(no extra terms).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from ..units import G0
+from .lateral import NEX, _diverged, _outputs_at, exogenous_between, model_rates
+
+#: Parameters of the sensitivities: the (3, 6) derivative matrix row by row, then the initial state.
+NPARAM = 18 + 4
+
+
+@njit(cache=True)
+def _partials(v, p, r, phi, e, D, c, euler, J, Cx, reg):
+    """Partial derivatives at one state and exogenous row ``e``: ``J`` (5, 7) of (vdot, pdot,
+    rdot, phidot, Y/m) by (v, p, r, phi at fixed coefficients, then Cy, Cl, Cn), ``Cx`` (3, 4)
+    of the coefficients by the state and ``reg`` (6) the regressors (dC_k/dD[k, m] = reg[m])."""
+    u, w, q, cth, tth, rho, fxm, fzm = e[2], e[3], e[4], e[5], e[6], e[7], e[8], e[9]
+    mass, Ix, Iy, Iz, Ixz, S, s = c[0], c[1], c[2], c[3], c[4], c[5], c[6]
+    V = math.sqrt(u * u + v * v + w * w)
+    qS = 0.5 * rho * V * V * S
+    qS_v = rho * S * v
+    x2, x3 = p * s / V, r * s / V
+    reg[0], reg[1], reg[2], reg[3], reg[4], reg[5] = 1.0, math.asin(v / V), x2, x3, e[0], e[1]
+    b_v = math.sqrt(u * u + w * w) / (V * V)
+    for k in range(3):
+        Cx[k, 0] = D[k, 1] * b_v - (D[k, 2] * x2 + D[k, 3] * x3) * v / (V * V)
+        Cx[k, 1] = D[k, 2] * s / V
+        Cx[k, 2] = D[k, 3] * s / V
+        Cx[k, 3] = 0.0
+    Cy = Cl = Cn = 0.0
+    for m in range(6):
+        Cy += D[0, m] * reg[m]
+        Cl += D[1, m] * reg[m]
+        Cn += D[2, m] * reg[m]
+    det = Ix * Iz - Ixz * Ixz
+    J[:, :] = 0.0
+    # Y = qS Cy; L = qS s Cl - zP Y + ...; N = qS s Cn + yP Y - ...: each by v (through qS),
+    # then by Cy, Cl, Cn; pdot, rdot are linear in L, N and in the gyroscopic terms
+    Y_v, L_v, N_v = qS_v * Cy, qS_v * s * Cl - c[9] * qS_v * Cy, qS_v * s * Cn + c[7] * qS_v * Cy
+    LC = (-c[9] * qS, qS * s, 0.0)
+    NC = (c[7] * qS, 0.0, qS * s)
+    dL = (L_v, Ixz * q, (Iy - Iz) * q, 0.0)
+    dN = (N_v, (Ix - Iy) * q, -Ixz * q, 0.0)
+    for j in range(4):
+        J[1, j] = (Iz * dL[j] + Ixz * dN[j]) / det
+        J[2, j] = (Ix * dN[j] + Ixz * dL[j]) / det
+    for k in range(3):
+        J[1, 4 + k] = (Iz * LC[k] + Ixz * NC[k]) / det
+        J[2, 4 + k] = (Ix * NC[k] + Ixz * LC[k]) / det
+    J[0, 0], J[0, 1], J[0, 2], J[0, 3] = Y_v / mass, w, -u, G0 * cth * math.cos(phi)
+    J[0, 4] = J[4, 4] = qS / mass
+    J[4, 0] = Y_v / mass
+    J[3, 1] = 1.0
+    if euler:
+        J[3, 2] = tth * math.cos(phi)
+        J[3, 3] = tth * (q * math.cos(phi) - r * math.sin(phi))
+
+
+@njit(cache=True)
+def _tangent(v, p, r, phi, e, D, c, euler, X, F, dF, J, Cx, reg):
+    """Rates ``F`` (5: vdot, pdot, rdot, phidot, Y/m) and their sensitivities ``dF`` (5, 22)
+    at the state (v, p, r, phi) of sensitivities ``X`` (4, 22)."""
+    F[0], F[1], F[2], F[3], F[4] = model_rates(v, p, r, phi, e[0], e[1], e[2], e[3], e[4], e[5], e[6], e[7],
+                                               e[8], e[9], D, c, euler)
+    _partials(v, p, r, phi, e, D, c, euler, J, Cx, reg)
+    for i in range(5):
+        # the state's total derivative: at fixed coefficients plus through them
+        t0 = J[i, 0] + J[i, 4] * Cx[0, 0] + J[i, 5] * Cx[1, 0] + J[i, 6] * Cx[2, 0]
+        t1 = J[i, 1] + J[i, 4] * Cx[0, 1] + J[i, 5] * Cx[1, 1] + J[i, 6] * Cx[2, 1]
+        t2 = J[i, 2] + J[i, 4] * Cx[0, 2] + J[i, 5] * Cx[1, 2] + J[i, 6] * Cx[2, 2]
+        t3 = J[i, 3]
+        for j in range(NPARAM):
+            dF[i, j] = t0 * X[0, j] + t1 * X[1, j] + t2 * X[2, j] + t3 * X[3, j]
+        for k in range(3):
+            for m in range(6):
+                dF[i, 6 * k + m] += J[i, 4 + k] * reg[m]
+
+
+@njit(cache=True)
+def _output_sensitivities(v, p, r, phi, ex, i, D, c, euler, X, S, work):
+    """Sensitivities ``S[i]`` (7, 22) of the seven outputs of :func:`.lateral._outputs_at` at sample ``i``."""
+    F, dF, J, Cx, reg = work
+    _tangent(v, p, r, phi, ex[i], D, c, euler, X, F, dF, J, Cx, reg)
+    u, w, q = ex[i, 2], ex[i, 3], ex[i, 4]
+    xa, ya, za, xf, yf, zf = c[10], c[11], c[12], c[13], c[14], c[15]
+    us, vs, ws = u + q * zf - r * yf, v + r * xf - p * zf, w + p * yf - q * xf
+    uw2 = us * us + ws * ws
+    den = (uw2 + vs * vs) * math.sqrt(uw2)
+    for j in range(NPARAM):
+        dv, dp, dr = X[0, j], X[1, j], X[2, j]
+        dvs, dus, dws = dv + xf * dr - zf * dp, -yf * dr, yf * dp
+        S[i, 0, j] = (dvs * uw2 - vs * (us * dus + ws * dws)) / den
+        S[i, 1, j] = dp
+        S[i, 2, j] = dr
+        S[i, 3, j] = X[3, j]
+        S[i, 4, j] = (dF[4, j] + xa * dF[2, j] - za * dF[1, j] + q * (xa * dp + za * dr)
+                      - 2.0 * ya * (p * dp + r * dr))
+        S[i, 5, j] = dF[1, j]
+        S[i, 6, j] = dF[2, j]
+
+
+@njit(cache=True)
+def _stage(x, X, a, k, dk, xs, Xs):
+    """The RK4 stage's state ``x + a k`` and its sensitivities ``X + a dk``, into ``xs``, ``Xs``."""
+    for m in range(4):
+        xs[m] = x[m] + a * k[m]
+        for j in range(NPARAM):
+            Xs[m, j] = X[m, j] + a * dk[m, j]
+
+
+@njit(cache=True)
+def _advance_tangent(x, X, ex_from, ex_to, i, substeps, hs, D, c, euler, work):
+    """:func:`.lateral._advance` of the state ``x`` (4) and its sensitivities ``X`` (4, 22), in place."""
+    F, dF, J, Cx, reg = work[0]
+    e0, em, e1, xs, Xs, K, dK = work[1]
+    weights = (1.0, 2.0, 2.0, 1.0)
+    for j in range(substeps):
+        exogenous_between(ex_from, ex_to, i, j, substeps, e0, em, e1)
+        for st in range(4):
+            if st == 0:
+                xs[:] = x
+                Xs[:, :] = X
+            else:
+                _stage(x, X, hs if st == 3 else 0.5 * hs, F, dF, xs, Xs)
+            e = e0 if st == 0 else e1 if st == 3 else em
+            _tangent(xs[0], xs[1], xs[2], xs[3], e, D, c, euler, Xs, F, dF, J, Cx, reg)
+            for m in range(4):
+                K[st, m] = F[m]
+                dK[st, m, :] = dF[m, :]
+        for m in range(4):
+            x[m] += hs / 6.0 * (K[0, m] + 2.0 * K[1, m] + 2.0 * K[2, m] + K[3, m])
+            for st in range(4):
+                X[m, :] += hs / 6.0 * weights[st] * dK[st, m, :]
+
+
+@njit(cache=True)
+def simulate_sensitivities(D, x0, X0, ex, ex_from, ex_to, c, h, euler, substeps):
+    """Outputs (n, 7) of :func:`.lateral.simulate_record` (no extra terms) and their
+    sensitivities (n, 7, 22) by the derivative matrix ``D`` (3, 6), row by row, and by the
+    estimator's initial state, ``X0`` (4, 4) being d(model state)/d(estimator's state). A
+    diverging simulation yields inf in both."""
+    n = ex.shape[0]
+    out = np.empty((n, 7))
+    S = np.empty((n, 7, NPARAM))
+    x = x0.copy()
+    X = np.zeros((4, NPARAM))
+    X[:, 18:] = X0
+    tangent = (np.empty(5), np.empty((5, NPARAM)), np.empty((5, 7)), np.empty((3, 4)), np.empty(6))
+    rk = (np.empty(NEX), np.empty(NEX), np.empty(NEX), np.empty(4), np.empty((4, NPARAM)), np.empty((4, 4)),
+          np.empty((4, 4, NPARAM)))
+    _outputs_at(x[0], x[1], x[2], x[3], ex, 0, D, c, euler, out)
+    _output_sensitivities(x[0], x[1], x[2], x[3], ex, 0, D, c, euler, X, S, tangent)
+    for i in range(n - 1):
+        _advance_tangent(x, X, ex_from, ex_to, i, substeps, h / substeps, D, c, euler, (tangent, rk))
+        if _diverged(x[0], x[1], x[2], x[3]):
+            out[i + 1:, :] = np.inf
+            S[i + 1:, :, :] = np.inf
+            return out, S
+        _outputs_at(x[0], x[1], x[2], x[3], ex, i + 1, D, c, euler, out)
+        _output_sensitivities(x[0], x[1], x[2], x[3], ex, i + 1, D, c, euler, X, S, tangent)
+    return out, S
