@@ -9,7 +9,9 @@ share no parameter, so with both each is fitted on its own. The derivatives, out
 and each record's initial state are adjusted in the maximum-likelihood sense, the
 measurement-noise covariance R being re-estimated at every iteration (diagonal by default). The optimiser is Gauss-Newton on the
 Fisher information, with step halving and a Levenberg-Marquardt fallback; sensitivities are
-central (or forward) differences of the compiled simulation, the bias sensitivities exact.
+analytic where the axis's model has them (the derivative of the discrete simulation,
+:mod:`~flightid.models.lateral_sensitivities`), else central (or forward) differences of the
+compiled simulation, the bias sensitivities exact.
 
 Results: the estimates with Cramer-Rao standard deviations (by default corrected for
 coloured residuals as in SIDPAC, the plain bounds kept in the diagnostics), the parameter
@@ -121,9 +123,10 @@ class OutputError(AxisEstimator):
         (default): linear, unless every record's control inputs are piecewise constant (a
         simulator's held inputs): then the one of the three of highest likelihood (where in a
         sample interval a step falls, the samples cannot say; ``diagnostics["input_hold"]``).
-    sensitivities : "auto" (default): analytic where the axis's model has them (the contract's
-        linear lateral model, :mod:`~flightid.models.lateral_sensitivities`), else central
-        differences; or always "central" or "forward" differences.
+    sensitivities : "auto" (default): analytic where the fitted outputs are the plain simulation of
+        a model that has them (the contract's linear lateral model,
+        :mod:`~flightid.models.lateral_sensitivities`), else central differences; or always
+        "central" or "forward" differences.
     axis : "auto" (default: each record on the axes whose control inputs it moves, stated in
         ``diagnostics["axis_selection"]``), "lateral", "longitudinal" or "both".
     model : a model file (docs/guide.md "Model structure", written by ``flightid structure``): its
