@@ -175,6 +175,8 @@ class FilterError(OutputError):
     process_noise : "estimate" (default: F on every integrated state of the axis), "zero"
         (no process noise: output error), or a list of the states whose F is estimated (one state:
         its name), the others zero (lateral v, p, r, phi; longitudinal u, w, q, theta).
+    model : a model file, as output error takes it; the built-in ``"kirchhoff"`` stall model is
+        refused: the filter has no correction of its separation state.
 
     The block jackknife (``jackknife_blocks``) widens the stds only where no process noise is
     kept. The estimated F (diagonal, per sqrt(s) in the states' SI units), with Cramer-Rao bounds,

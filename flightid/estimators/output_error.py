@@ -45,11 +45,14 @@ from ..base import axis_diagnostics, check_choice, check_integer, check_number
 from .axis_fit import AxisEstimator, AxisFit
 from .coefficient_fit import coefficient_fit
 from .least_squares import LeastSquares
+from ..models.kirchhoff import PARAMETERS as KIRCHHOFF_PARAMETERS
 from ..models.lateral import INPUT_HOLDS, KINEMATICS
 
 #: Every output and every derivative of both axes (option checks).
 ALL_OUTPUTS = tuple(o for m in AXIS_MODELS.values() for o in m.outputs)
 ALL_PARAMETERS = LATERAL_PARAMETERS + LONGITUDINAL_PARAMETERS
+#: ... and those of the built-in stall model (``model="kirchhoff"``), which ``fix`` and ``start`` may name too.
+MODEL_PARAMETERS = ALL_PARAMETERS + tuple(p for p in KIRCHHOFF_PARAMETERS if p not in ALL_PARAMETERS)
 #: |correlation| of two estimates above which the pair is flagged.
 FLAG_CORRELATION = 0.9
 #: Eigenvalue of the correlation-scaled Fisher information below which a direction of the
@@ -129,8 +132,9 @@ class OutputError(AxisEstimator):
         "central" or "forward" differences.
     axis : "auto" (default: each record on the axes whose control inputs it moves, stated in
         ``diagnostics["axis_selection"]``), "lateral", "longitudinal" or "both".
-    model : a model file (docs/guide.md "Model structure", written by ``flightid structure``): its
-        axis gets the file's terms and any internal state; the other axis keeps the linear model.
+    model : a model file (docs/guide.md "Model structure", written by ``flightid structure``) or
+        "kirchhoff" (the stall, :mod:`~flightid.models.kirchhoff`): its axis gets the file's terms
+        and any internal state; the other axis keeps the linear model.
 
     Std of an estimate: the wider of its Cramer-Rao and coloured-residual bounds, the block
     jackknife's where significantly wider (:func:`~flightid.statistics.with_structure_error`).
@@ -181,7 +185,7 @@ class OutputError(AxisEstimator):
             check_choice("biases (or a list of outputs)", self.biases, BIAS_CHOICES)
         else:
             _check_outputs("biases", self.biases)
-        _checked_fix(self.fix, ALL_PARAMETERS, ALL_OUTPUTS)
+        _checked_fix(self.fix, MODEL_PARAMETERS, ALL_OUTPUTS)
         start = self.start
         if isinstance(start, dict):
             _start_dict(start)
@@ -252,7 +256,7 @@ class OutputError(AxisEstimator):
         # identifiability of the measured inputs and motion, before anything is estimated
         diagnosis = ident.diagnose(axis.regressors(recs), derived=axis.derived)
         warnings += diagnosis.warnings
-        fix = {k: v for k, v in _checked_fix(self.fix, ALL_PARAMETERS, ALL_OUTPUTS).items()
+        fix = {k: v for k, v in _checked_fix(self.fix, MODEL_PARAMETERS, ALL_OUTPUTS).items()
                if k in axis.parameters or (k.startswith("bias_") and k[5:] in out_names)}
         t0 = time.perf_counter()
         starts, start_info = start_values(self.start, axis, recs)
@@ -447,8 +451,8 @@ def _start_dict(start: dict) -> dict:
     """User start values {name: value or {"value": ...}} as numbers."""
     given = {}
     for k, v in start.items():
-        if k not in ALL_PARAMETERS:
-            raise FlightIDError(f"start value for unknown parameter '{k}' (known: {', '.join(ALL_PARAMETERS)})")
+        if k not in MODEL_PARAMETERS:
+            raise FlightIDError(f"start value for unknown parameter '{k}' (known: {', '.join(MODEL_PARAMETERS)})")
         try:
             given[k] = float(v["value"] if isinstance(v, dict) else v)
         except (TypeError, ValueError, KeyError):
@@ -477,7 +481,9 @@ def start_values(start, axis, recs) -> tuple[dict, dict]:
 
             values = RefinedDelta(axis="lateral").fit(recs).values()
             return values, {"source": start, "values": values}
-        values = {**_state_starts(axis), **LeastSquares(axis=axis.name, model=axis.spec).fit(recs).values()}
+        # a model's own start values (a stall model's fit to the coefficients) win over least squares
+        values = {**_state_starts(axis), **LeastSquares(axis=axis.name, model=axis.spec).fit(recs).values(),
+                  **axis.start_values(recs)}
         source = "ls" if start == "ls" else "ls (delta-refined starts the lateral axis only)"
         return values, {"source": source, "values": values}
     if isinstance(start, dict):
@@ -487,7 +493,8 @@ def start_values(start, axis, recs) -> tuple[dict, dict]:
         source += f" ({given.method})"
         given = given.values()
     values = {k: v for k, v in given.items() if k in axis.parameters}
-    values.update({k: v for k, v in _state_starts(axis).items() if k not in values})
+    own = {**_state_starts(axis), **axis.start_values(recs)}
+    values.update({k: v for k, v in own.items() if k not in values})
     missing = [p for p in axis.parameters if p not in values]
     if missing:
         ls = LeastSquares(axis=axis.name, model=axis.spec).fit(recs).values()

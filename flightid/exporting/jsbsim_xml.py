@@ -30,6 +30,7 @@ import numpy as np
 
 from ..aircraft import AircraftConstants
 from ..records import LATERAL_COEFFICIENTS, LATERAL_REGRESSORS, LONGITUDINAL_MODELS
+from .jsbsim_stall import separated_terms, stall_functions, stall_system
 
 #: Structural frame (JSBSim: x aft, y right, z up, metres from the nose datum) position of the CG.
 CG_STRUCTURAL = (10.0, 0.0, 0.0)
@@ -55,6 +56,8 @@ class AircraftXML:
     "aileron", "rudder": {"min", "max" (deg)[, "lag" (1/s), "rate" (deg/s)]}} (no lag: the
     surface follows its command); ``engine_positions`` body axes, m from the CG;
     ``beta_effective_deg`` / ``cl_stall_deg``: the ATTAS's nonlinear pieces (None: linear);
+    ``kirchhoff``: the parameters of a switched Kirchhoff stall (:mod:`.jsbsim_stall`; with
+    ``cl_stall_deg``), None: none;
     ``notes``: text added to a derivative's description (its source, its std);
     ``value_format``: how the derivatives' values are written; ``terms``: a model file's terms
     beyond the linear ones, {coefficient: ((parameter, factors), ...)} with factors
@@ -80,6 +83,7 @@ class AircraftXML:
     longitudinal_models: dict = field(default_factory=lambda: dict(LONGITUDINAL_MODELS))
     beta_effective_deg: list | None = None
     cl_stall_deg: list | None = None
+    kirchhoff: dict | None = None
     tail_metrics: str = ""
     titles: tuple = ("lateral-directional: derivative tables", "longitudinal: derivative tables")
     about: str = "about the CG"
@@ -314,7 +318,8 @@ def _sensors(a: AircraftXML) -> str:
       <output>sensors/accelerometer-{ax.lower()}</output>
     </accelerometer>
 """ for ax in ("X", "Y", "Z"))
-    return f""" <system name="sensors">
+    stall = stall_system(a.prefix, a.kirchhoff) if a.kirchhoff else ""
+    return stall + f""" <system name="sensors">
   <channel name="accelerometers">
 {accel_sensors}  </channel>
  </system>
@@ -402,6 +407,8 @@ def _normalised_rates(a: AircraftXML) -> tuple[str, str]:
         longitudinal += (f'  <function name="{p}/CL-stall">\n'
                          "    <description>lift lost in the stall: 0 from -10 to 12 deg angle of attack</description>\n"
                          + table1("aero/alpha-rad", rows, "    ") + "  </function>\n")
+    if a.kirchhoff:
+        longitudinal += stall_functions(p, a.kirchhoff)
     return lateral, longitudinal
 
 
@@ -412,7 +419,9 @@ def _aerodynamics(a: AircraftXML) -> str:
     lateral_order += terms(LATERAL_COEFFICIENTS)
     longitudinal_order = [f"{c}_{x}" for c, xs in a.longitudinal_models.items() for x in ("0",) + tuple(xs)]
     longitudinal_order += terms(a.longitudinal_models)
-    stall = f"      <property>{a.prefix}/CL-stall</property>\n" if a.cl_stall_deg else ""
+    increments = {"CL": f"      <property>{a.prefix}/CL-stall</property>\n"} if a.cl_stall_deg else {}
+    if a.kirchhoff:
+        increments = separated_terms(a.prefix, a.kirchhoff)
     functions = (lambda tables, order: derivative_functions(tables, order, "  ", a.schedule, a.about, a.notes,
                                                             a.value_format, a.column_schedule))
     return (f""" <aerodynamics>
@@ -425,7 +434,7 @@ def _aerodynamics(a: AircraftXML) -> str:
   <!-- ===== {a.titles[1]} ===== -->
 {functions(a.longitudinal, longitudinal_order)}
 """ + longitudinal_rates
-            + "".join(coefficient_sum(a, c, xs, "  ", stall if c == "CL" else "") for c, xs in a.longitudinal_models.items())
+            + "".join(coefficient_sum(a, c, xs, "  ", increments.get(c, "")) for c, xs in a.longitudinal_models.items())
             + _forces(a.prefix) + _moments(a.prefix) + " </aerodynamics>\n")
 
 

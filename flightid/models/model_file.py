@@ -111,10 +111,20 @@ def read_model(path) -> ModelSpec:
     return from_dict(data, str(path))
 
 
+#: The built-in models the ``model`` option takes by name: "kirchhoff", the contract's
+#: longitudinal terms with Kirchhoff's flow separation (:mod:`.kirchhoff`).
+BUILT_IN_MODELS = {"kirchhoff": {"axis": "longitudinal", "state": {"x": {"kind": "kirchhoff"}}}}
+
+
 def as_model(model) -> ModelSpec | None:
-    """The ``model`` option (None, a path, a table or a ModelSpec) as a ModelSpec."""
+    """The ``model`` option (None, a path, a built-in model's name, a table or a ModelSpec) as a ModelSpec."""
     if model is None or isinstance(model, ModelSpec):
         return model
+    if isinstance(model, (str, Path)) and not Path(model).exists():
+        # a built-in model's name (a command line may have made it a path in the current folder)
+        if Path(model).name in BUILT_IN_MODELS:
+            return from_dict(BUILT_IN_MODELS[Path(model).name], f"built-in {Path(model).name}")
+        raise FlightIDError(f"model file {model} not found (built-in models: {', '.join(BUILT_IN_MODELS)})")
     if isinstance(model, dict):
         return from_dict(model)
     if isinstance(model, (str, Path)):
