@@ -1,5 +1,10 @@
 """Shared fixtures: flightid's own case-5 record and records from the independent simulator
-(``flightid.simulation.independent.lateral``), and ``cli``: the command line run in this interpreter."""
+(``flightid.simulation.independent.lateral``), and ``cli``: the command line run in this interpreter.
+
+A test that calls a compiled function (``models.lateral.model_rates``, ``models.longitudinal.model_rates``)
+from Python passes every argument, the array defaults too (``NO_HIDDEN``, ``NO_TERMS``): numba types an
+omitted array default by the array itself, a type it cannot find in its cache in the next process, so it
+would compile the function again in every test session."""
 
 from __future__ import annotations
 

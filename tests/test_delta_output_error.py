@@ -98,7 +98,7 @@ def test_hidden_layer_adds_each_neuron_to_its_coefficient(jet):
     for row, x in enumerate(inputs):
         shifted[row, 0] += NW[row, 0, 4] * math.tanh(NW[row, 0, :3] @ np.array(x) + NW[row, 0, 3])
     state = (u, w, q, theta, *e[:6], e[8])
-    with_neurons = lm.model_rates(*state, D, c, NW)
+    with_neurons = lm.model_rates(*state, D, c, NW, lm.NO_TERMS)
     # Cm's alphadot term depends on udot, wdot only, which the shifted CL, CD reproduce
-    assert np.allclose(with_neurons, lm.model_rates(*state, shifted, c), rtol=1e-12, atol=1e-12)
-    assert not np.allclose(with_neurons, lm.model_rates(*state, D, c), rtol=1e-6)
+    assert np.allclose(with_neurons, lm.model_rates(*state, shifted, c, lm.NO_HIDDEN, lm.NO_TERMS), rtol=1e-12, atol=1e-12)
+    assert not np.allclose(with_neurons, lm.model_rates(*state, D, c, lm.NO_HIDDEN, lm.NO_TERMS), rtol=1e-6)

@@ -36,7 +36,7 @@ def fly(record: FlightRecord, derivatives=None, constants=None) -> np.ndarray:
     c = lm.constants_vector(record) if constants is None else constants
     h0 = record["h"][0] if record.has("h") else 0.0
     x0 = lm.initial_state(record["V"][0], record["alpha"][0], record["q"][0], record["theta"][0], h0, ex[0], c)
-    return lm.simulate_record(D, x0, ex, ex, ex, c, record.dt, 1)
+    return lm.simulate_record(D, x0, ex, ex, ex, c, record.dt, 1, lm.NO_HIDDEN, lm.NO_TERMS)
 
 
 def relative_errors(record: FlightRecord, y: np.ndarray) -> dict:
@@ -69,7 +69,8 @@ def test_jsbsim_trim_is_the_models_equilibrium(elv3211, kts):
     c = lm.constants_vector(rec)
     x0 = lm.initial_state(rec["V"][0], rec["alpha"][0], 0.0, rec["theta"][0], rec["h"][0], ex[0], c)
     e = ex[0]
-    udot, wdot, qdot, thetadot, *_ = lm.model_rates(*x0[:4], *e[:6], e[8], lm.derivative_matrix(rec.meta["truth"]), c)
+    udot, wdot, qdot, thetadot, *_ = lm.model_rates(*x0[:4], *e[:6], e[8], lm.derivative_matrix(rec.meta["truth"]), c,
+                                                 lm.NO_HIDDEN, lm.NO_TERMS)
     # measured 4e-6 / 6e-5 m/s^2 and 1e-9 rad/s^2; standard gravity instead would leave wdot at 0.04
     assert abs(udot) < 5e-4 and abs(wdot) < 5e-4 and abs(qdot) < 1e-6 and thetadot == 0.0
     assert abs(c[-1] - 9.7653) < 1e-3  # WGS84 normal gravity at the equator, 4877 m
@@ -86,8 +87,8 @@ def linearised(record: FlightRecord) -> np.ndarray:
     for j in range(4):
         dx = np.zeros(4)
         dx[j] = 1e-6 * max(abs(x0[j]), 1.0)
-        fp = lm.model_rates(*(x0 + dx), *e[:6], e[8], D, c)[:4]
-        fm = lm.model_rates(*(x0 - dx), *e[:6], e[8], D, c)[:4]
+        fp = lm.model_rates(*(x0 + dx), *e[:6], e[8], D, c, lm.NO_HIDDEN, lm.NO_TERMS)[:4]
+        fm = lm.model_rates(*(x0 - dx), *e[:6], e[8], D, c, lm.NO_HIDDEN, lm.NO_TERMS)[:4]
         A[:, j] = (np.array(fp) - np.array(fm)) / (2 * dx[j])
     return A
 

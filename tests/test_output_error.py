@@ -137,7 +137,7 @@ def _rel_errors(est, truth):
 
 # ---------------------------------------------------------------------------------------------
 def test_model_rates_are_the_simulators_physics():
-    from flightid.models.lateral import model_rates
+    from flightid.models.lateral import NO_TERMS, model_rates
     from flightid.simulation.lateral import derivative_matrix, lateral_rates
 
     rng = np.random.default_rng(0)
@@ -149,7 +149,8 @@ def test_model_rates_are_the_simulators_physics():
         u, w, theta, rho = 110.0, 7.0, 0.07, 0.8
         ref = lateral_rates(v, p, r, phi, da, dr, 0.0, u, w, theta, rho, D, np.zeros((3, 5)), ac.mass, ac.Ix, ac.Iz,
                             ac.Ixz, ac.S, ac.s)
-        got = model_rates(v, p, r, phi, da, dr, u, w, 0.0, math.cos(theta), math.tan(theta), rho, 0.0, -9.8, D, c, False)
+        got = model_rates(v, p, r, phi, da, dr, u, w, 0.0, math.cos(theta), math.tan(theta), rho, 0.0, -9.8, D, c, False,
+                          NO_TERMS)
         np.testing.assert_allclose(got[:3], ref[:3], rtol=1e-12, atol=1e-14)
         assert got[3] == p
 

@@ -143,7 +143,7 @@ def test_an_extra_term_in_the_compiled_models_is_its_product_with_a_derivative()
     with_term = lat.model_rates(*args, D, c, True, term_table([parse_term("r*beta", "lateral")], "lateral"))
     shifted = D[:, :6].copy()
     shifted[2, 3] += 4.0 * beta
-    assert np.allclose(with_term, lat.model_rates(*args, shifted, c, True), rtol=1e-12, atol=1e-14)
+    assert np.allclose(with_term, lat.model_rates(*args, shifted, c, True, lat.NO_TERMS), rtol=1e-12, atol=1e-14)
     cl = np.array([20000.0, 1e5, 3e5, 4e5, 1e4, 65.0, 3.2] + [0.0] * 11 + [1.0, 0.0, 9.81])
     DL = np.zeros((3, 7))
     DL[:, :6] = [[0.25, 5.1, 0, 8.0, 0.4, 0], [0.03, 0.1, 0.5, 0, 0.01, 0], [0.0, -1.3, 0, -25.0, -1.5, -6.0]]
@@ -154,7 +154,7 @@ def test_an_extra_term_in_the_compiled_models_is_its_product_with_a_derivative()
                                                                         "longitudinal"))
     shifted = DL[:, :6].copy()
     shifted[0, 4] += 2.0 * alpha
-    assert np.allclose(with_term, lon.model_rates(*largs, shifted, cl), rtol=1e-12, atol=1e-12)
+    assert np.allclose(with_term, lon.model_rates(*largs, shifted, cl, lon.NO_HIDDEN, lon.NO_TERMS), rtol=1e-12, atol=1e-12)
 
 
 def test_validate_flies_the_terms_the_estimate_names(cubic_record):
