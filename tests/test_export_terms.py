@@ -85,10 +85,10 @@ def test_powers_and_products_are_written_as_jsbsim_functions(tmp_path):
     assert slow["derivatives"]["Cy_beta**3"]["value"] == -2.0
     assert fast["derivatives"]["Cy_beta**3"]["value"] == 0.0 and fast["derivatives"]["Cy_beta**3"]["source"] == "zero"
     odd = ests[1]
-    odd.parameters["x_tau1"] = {"value": 0.1, "std": 0.01}
-    with pytest.raises(FlightIDError, match="no term for x_tau1"):
+    odd.parameters["Cm_x"] = {"value": 0.1, "std": 0.01}  # a term of a state's variable
+    with pytest.raises(FlightIDError, match="no term for Cm_x"):
         flightid.export([odd], tmp_path / "d", records=[recs[1]], base="ATTAS")
-    odd.parameters = {k: v for k, v in odd.parameters.items() if k != "x_tau1"}
+    odd.parameters = {k: v for k, v in odd.parameters.items() if k != "Cm_x"}
     odd.parameters["Cl_p*abs(beta)**2"] = {"value": 0.5, "std": 0.1}
     with pytest.raises(FlightIDError, match=r"is spelled Cl_abs\(beta\)\*\*2\*p"):
         flightid.export([odd], tmp_path / "e", records=[recs[1]], base="ATTAS")
@@ -124,3 +124,28 @@ def test_conditions_on_an_eas_altitude_grid_become_2d_tables(tmp_path):
     assert flown.meta["truth_at_trim"] == pytest.approx(mid, rel=1e-9, abs=1e-12)
     with pytest.raises(FlightIDError, match=r"no estimate at 200.0 kn EAS at 20000 ft \(add those points"):
         flightid.export(ests[:3], tmp_path / "n", records=recs[:3])
+
+
+def test_a_stall_model_exports_as_a_jsbsim_system_and_flies_the_stall(tmp_path):
+    """The JSBSim ATTAS's qstall with Kirchhoff's separation on (alpha to 15 deg): an estimate
+    with the stall's parameters (here the truth) exports the separation as a lag on the static
+    separated share; flown with the switch on it gives the record back (measured: 0.000 % at
+    125 Hz; oem's stall estimate: 0.27 % at 25 Hz), the attached-flow export misses it."""
+    rec = simulate_jsbsim(preset("qstall"), 160.0, stall=True, **RATES)
+    truth = rec.meta["truth"]
+    stall = {k: truth[k] for k in ("CD_sep", "Cm_sep", "x_a1", "x_alpha_star", "x_tau1", "x_tau2")}
+    linear = {k: {"value": v, "std": 0.001} for k, v in truth_derivatives(160.0).items() if k[:2] in ("CL", "CD", "Cm")}
+    worst = {}
+    for label, params in (("stall", {**linear, **{k: {"value": v, "std": 0.01} for k, v in stall.items()}}),
+                          ("attached", linear)):
+        model = flightid.export([Estimate("truth", params, rec.name)], tmp_path / label, records=[rec], base="ATTAS")
+        flown = simulate_jsbsim(replay(rec), 160.0, model=model.root, stall=label == "stall", **RATES)
+        worst[label] = max(float(np.max(np.abs(rec[c] - flown[c])) / np.ptp(rec[c])) for c in ("V", "alpha", "q", "theta", "az"))
+        if label == "stall":
+            assert flown.meta["truth"]["x_tau1"] == stall["x_tau1"]
+            assert model.metadata["stall"]["parameters"]["x_a1"]["value"] == stall["x_a1"]
+            assert "<lag_filter" in model.xml.read_text()
+    assert worst["stall"] < 0.01 < worst["attached"], worst
+    with pytest.raises(FlightIDError, match="its stall model lacks a value for x_alpha_star, x_tau1, x_tau2, CD_sep, Cm_sep"):
+        flightid.export([Estimate("truth", {**linear, "x_a1": {"value": 28.0}}, rec.name)], tmp_path / "bad",
+                        records=[rec], base="ATTAS")

@@ -82,6 +82,8 @@ class Database:
     accel_position: tuple
     terms: dict = field(default_factory=dict)  # a model file's terms: {coefficient: ((parameter, factors), ...)}
     column: tuple | None = None  # the column schedule of 2-D tables (altitude)
+    stall: dict | None = None  # Kirchhoff's separation: {writer's name: value} (:func:`stall_model`)
+    stall_sources: dict = field(default_factory=dict)
 
     def breakpoints(self) -> list:
         """Each point's breakpoint: its EAS or Mach (a 2-D schedule: its (EAS, altitude) cell)."""
@@ -334,6 +336,32 @@ def same_aircraft(records: list[FlightRecord]) -> AircraftConstants:
 COEFFICIENT_AXIS = {**{c: "lateral" for c in ("Cy", "Cl", "Cn")}, **{c: "longitudinal" for c in ("CL", "CD", "Cm")}}
 
 
+#: Kirchhoff's flow separation in an estimate (flightid.models.kirchhoff) -> the XML writer's names.
+STALL = {"x_a1": "a1", "x_alpha_star": "alpha_star", "x_tau1": "tau1", "x_tau2": "tau2", "CD_sep": "CD_sep",
+         "Cm_sep": "Cm_sep"}
+
+
+def stall_model(estimates) -> tuple[dict | None, dict]:
+    """Kirchhoff's separation from the one estimate that determines all its parameters, a
+    constant of the model at every condition: ({writer's name: value}, {parameter: value, std,
+    method, file}); (None, {}) where no estimate has them. Some of them only, or two estimates
+    with them, are a one-line error (the stall is exported as identified, or not at all)."""
+    found = [(est, label) for est, label in estimates if any(n in est.parameters for n in STALL)]
+    if len(found) > 1:
+        raise FlightIDError(f"{' and '.join(lab for _, lab in found)} both have a stall model: export one of them")
+    if not found:
+        return None, {}
+    (est, label), = found
+    bad = [n for n in STALL if n not in est.parameters or est.parameters[n].get("identifiable", True) is False
+           or not _finite(est.parameters[n].get("value"))]
+    if bad:
+        raise FlightIDError(f"{label}: its stall model lacks a value for {', '.join(bad)}: the JSBSim export flies "
+                            "Kirchhoff's separation with all its parameters or not at all")
+    sources = {n: {"value": float(est.parameters[n]["value"]), "std": est.parameters[n].get("std"),
+                   "method": est.method, "file": label} for n in STALL}
+    return {w: sources[n]["value"] for n, w in STALL.items()}, sources
+
+
 def model_terms(estimates, names) -> dict:
     """{coefficient: ((parameter, factors), ...)} of the model-file terms (``Cn_beta*abs(beta)``,
     ``CL_alpha*de``) the estimates determine beyond the contract's ``names``: each a product of
@@ -343,7 +371,7 @@ def model_terms(estimates, names) -> dict:
     out: dict = {}
     for est, label in estimates:
         for n, p in est.parameters.items():
-            if n in names or p.get("identifiable", True) is False or not _finite(p.get("value")):
+            if n in names or n in STALL or p.get("identifiable", True) is False or not _finite(p.get("value")):
                 continue
             coef, _, x = n.partition("_")
             try:
@@ -381,4 +409,5 @@ def collect(estimates: list[tuple[Estimate, str]], given: dict, base: str | None
     engines = records[0].meta.get("engines")
     return Database(points, schedule, names, base, same_aircraft(records),
                     engines if isinstance(engines, dict) else None,
-                    tuple(float(x) for x in records[0].sensor_position("accel_position")), terms, column)
+                    tuple(float(x) for x in records[0].sensor_position("accel_position")), terms, column,
+                    *stall_model(estimates))

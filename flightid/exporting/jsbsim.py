@@ -183,7 +183,8 @@ def aircraft_spec(db: Database, name: str, metadata: dict) -> AircraftXML:
         engine_positions=positions, engine_inclination_deg=inclination, accel_position=db.accel_position,
         schedule=db.schedule or EAS_SCHEDULE, prefix="aero/flightid", longitudinal_models=models,
         titles=("lateral-directional derivatives (identified)", "longitudinal derivatives (identified)"),
-        about=about, notes=derivative_notes(db), value_format="{:.12g}", terms=db.terms, column_schedule=db.column)
+        about=about, notes=derivative_notes(db), value_format="{:.12g}", terms=db.terms, column_schedule=db.column,
+        kirchhoff=db.stall)
 
 
 def derivative_notes(db: Database) -> dict:
@@ -267,4 +268,8 @@ def model_metadata(db: Database, name: str, engine_names: list) -> dict:
         "controls": {**CONTROLS, "meaning": "surface deflection about the trim, rad, contract signs; the surfaces "
                                             "follow their commands without actuator dynamics"},
         "conditions": conditions,
+        "stall": None if db.stall is None else {
+            "model": "Kirchhoff's flow separation (flightid.models.kirchhoff), the same at every condition",
+            "switch": "aero/flightid/kirchhoff-on (0 as loaded: set it to 1 after the trim, as simulate_jsbsim(stall=True) does)",
+            "parameters": db.stall_sources},
     }

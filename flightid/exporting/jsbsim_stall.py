@@ -49,12 +49,14 @@ def stall_system(p: str, k: dict) -> str:
 """
 
 
-def stall_functions(p: str, k: dict, indent: str = "  ") -> str:
+def stall_functions(p: str, k: dict, indent: str = "  ", table: bool = True) -> str:
     """The constants (aero/stall/*), x, and the lift increment: the CL-stall table with the
-    switch off, Kirchhoff's with it on."""
+    switch off (``table`` False: an aircraft without one, an export: nothing), Kirchhoff's with it on."""
     consts = "".join(f'{indent}<function name="aero/stall/{n if n.startswith("C") else "x_" + n}">\n'
                      f"{indent}  <description>Kirchhoff stall parameter (flightid.models.kirchhoff)</description>\n"
                      f"{indent}  <value> {v:.6g} </value>\n{indent}</function>\n" for n, v in k.items())
+    off = (f"{indent}    <product> <difference> <value> 1 </value> <property>{p}/kirchhoff-on</property> </difference>\n"
+           f"{indent}      <property>{p}/CL-stall</property> </product>\n")
     return consts + f"""{indent}<function name="{p}/x">
 {indent}  <description>the separation point x = 1 - the separated share</description>
 {indent}  <difference> <value> 1 </value> <property>{p}/separated</property> </difference>
@@ -62,9 +64,7 @@ def stall_functions(p: str, k: dict, indent: str = "  ") -> str:
 {indent}<function name="{p}/CL-stall-increment">
 {indent}  <description>(1 - on) CL-stall + on CL_alpha alpha (((1 + sqrt(x))/2)^2 - 1)</description>
 {indent}  <sum>
-{indent}    <product> <difference> <value> 1 </value> <property>{p}/kirchhoff-on</property> </difference>
-{indent}      <property>{p}/CL-stall</property> </product>
-{indent}    <product> <property>{p}/kirchhoff-on</property> <property>aero/derivatives/CL_alpha</property>
+{off if table else ""}{indent}    <product> <property>{p}/kirchhoff-on</property> <property>aero/derivatives/CL_alpha</property>
 {indent}      <property>aero/alpha-rad</property>
 {indent}      <difference>
 {indent}        <pow> <product> <value> 0.5 </value> <sum> <value> 1 </value> <sqrt> <property>{p}/x</property> </sqrt> </sum> </product> <value> 2 </value> </pow>

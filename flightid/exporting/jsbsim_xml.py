@@ -408,7 +408,7 @@ def _normalised_rates(a: AircraftXML) -> tuple[str, str]:
                          "    <description>lift lost in the stall: 0 from -10 to 12 deg angle of attack</description>\n"
                          + table1("aero/alpha-rad", rows, "    ") + "  </function>\n")
     if a.kirchhoff:
-        longitudinal += stall_functions(p, a.kirchhoff)
+        longitudinal += stall_functions(p, a.kirchhoff, table=bool(a.cl_stall_deg))
     return lateral, longitudinal
 
 

@@ -180,8 +180,12 @@ def _trimmed(fdm, speed_kts: float, altitude_ft: float, stall: bool) -> dict:
     """Trim in level flight, then switch the Kirchhoff stall on where asked (after the trim,
     whose trial states have large alpha-dots; the flow is attached at the trim), the trim state."""
     trim_level_flight(fdm, speed_kts, altitude_ft)
-    if stall:
-        fdm["aero/attas/kirchhoff-on"] = 1.0
+    if stall:  # the package's ATTAS's switch, or an exported model's (flightid.exporting)
+        switch = next((f"aero/{p}/kirchhoff-on" for p in ("attas", "flightid")
+                       if fdm.get_property_manager().hasNode(f"aero/{p}/kirchhoff-on")), None)
+        if switch is None:
+            raise FlightIDError("stall: the JSBSim model flown has no Kirchhoff stall (no kirchhoff-on switch)")
+        fdm[switch] = 1.0
     return trim_state(fdm)
 
 
