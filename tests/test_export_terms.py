@@ -22,6 +22,7 @@ from flightid.records import LATERAL_PARAMETERS, Estimate
 from flightid.simulation.jsbsim import simulate_jsbsim, truth_derivatives
 from flightid.simulation.jsbsim_fdm import new_fdm, trim_level_flight
 from flightid.simulation.jsbsim_model import model_file
+from flightid.simulation.jsbsim_playback import playback
 
 #: The known term: Cn gets K beta |beta| (K of the order of Cn_beta / |beta|max: a tenth of Cn).
 K = 3.0
@@ -145,6 +146,8 @@ def test_a_stall_model_exports_as_a_jsbsim_system_and_flies_the_stall(tmp_path):
             assert flown.meta["truth"]["x_tau1"] == stall["x_tau1"]
             assert model.metadata["stall"]["parameters"]["x_a1"]["value"] == stall["x_a1"]
             assert "<lag_filter" in model.xml.read_text()
+            played = playback(model.root, rec).record  # proof of match's flight: the stall switched on
+            assert np.max(np.abs(played["alpha"] - rec["alpha"])) < 0.02 * np.ptp(rec["alpha"])
     assert worst["stall"] < 0.01 < worst["attached"], worst
     with pytest.raises(FlightIDError, match="its stall model lacks a value for x_alpha_star, x_tau1, x_tau2, CD_sep, Cm_sep"):
         flightid.export([Estimate("truth", {**linear, "x_a1": {"value": 28.0}}, rec.name)], tmp_path / "bad",

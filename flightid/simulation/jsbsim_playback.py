@@ -45,6 +45,10 @@ from .jsbsim_model import LBF
 #: Relative movement of the record's thrust ((max - min) / initial) above which the throttle
 #: follows it; below it, the thrust changes only with speed and altitude at a fixed throttle.
 THRUST_INPUT = 0.05
+#: The switch of an exported model's Kirchhoff stall (flightid.exporting; off as loaded, for the
+#: trim): an identified stall is part of the model flown. The package's ATTAS's own stall
+#: (aero/attas/kirchhoff-on) is a simulation option and stays off.
+EXPORTED_STALL = "aero/flightid/kirchhoff-on"
 #: Seconds at a segment's start averaged for its initial condition and the record's trim
 #: controls (a few samples: less noise than one, still the start).
 INITIAL_SECONDS = 0.2
@@ -193,6 +197,8 @@ def _fly_segment(aircraft: Path, record: FlightRecord, i0: int, i1: int, lags: d
     ic = initial_condition(record, i0, mean=i0 == 0)  # a later segment starts mid-manoeuvre: its sample
     fdm = new_fdm(1.0 / (rate_hz * sub), [], aircraft)
     trim_level_flight(fdm, ic["speed_kts"], ic["altitude_ft"], ic["gamma_deg"])
+    if fdm.get_property_manager().hasNode(EXPORTED_STALL):  # an identified stall flies, after the trim
+        fdm[EXPORTED_STALL] = 1.0
     trim = {"t_s": float(record.t[i0]), "speed_kts": ic["speed_kts"], "altitude_ft": ic["altitude_ft"],
             "gamma_deg": ic["gamma_deg"], "alpha": fdm["aero/alpha-rad"], "theta": fdm["attitude/theta-rad"],
             "de": fdm["fcs/de-rad"], "da": fdm["fcs/da-rad"], "dr": fdm["fcs/dr-rad"],
