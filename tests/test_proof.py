@@ -138,6 +138,7 @@ def test_segments_retrim_at_each_start(case5):
         assert np.max(np.abs(pb.record[ch] - case5[ch])) < 0.02 * np.ptp(case5[ch]), ch
 
 
+@pytest.mark.usefixtures("no_pixels")
 def test_cli_writes_the_report_and_refuses_bad_input(tmp_path, case5, capsys):
     stem = tmp_path / "c5"
     case5.write(stem)
