@@ -223,6 +223,13 @@ def _add_structure(sub) -> None:
                    help="default: the built-in pool and the --term ones; given: the --term ones only")
     p.add_argument("--keep", default=None, metavar="TERMS",
                    help="terms held in (comma-separated; 'none': a free search); default the linear terms")
+    p.add_argument("--pse-variance", choices=("total", "linear", "pool"), default="total",
+                   help="the PSE's sigma_max^2: the coefficient's variance (default), the residual variance of "
+                        "the start (linear) model or of the fit on the whole pool")
+    p.add_argument("--criterion", choices=("pse", "f_test"), default="pse",
+                   help="pse: the model of minimum PSE (default); f_test: partial F against the F distribution "
+                        "on the coloured residuals' effective sample size, at --level")
+    p.add_argument("--level", type=float, default=0.99, help="the F test's level (default 0.99)")
     _add_output(p, "output folder")
 
 

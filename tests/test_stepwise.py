@@ -6,7 +6,7 @@ import pytest
 from flightid.cli import main
 from flightid.errors import FlightIDError
 from flightid.estimators import make_estimator
-from flightid.estimators.stepwise import candidate_pool, search, structure
+from flightid.estimators.stepwise import StepwiseRegression, candidate_pool, f_threshold, search, structure
 from flightid.manoeuvres import preset
 from flightid.models.model_file import from_dict, read_model
 from flightid.models.terms import parse_term
@@ -39,6 +39,32 @@ def test_pse_keeps_out_a_term_of_partial_f_above_the_threshold():
     steps = search(X, y, ["a", "b"], 4.0, 4.0)
     assert [s.term for s in steps] == ["", "a", "b"] and steps[2].F > 4.0
     assert min(steps, key=lambda s: s.PSE).terms == ("a",)
+
+
+def test_pse_with_the_residual_variance_keeps_the_tiny_term():
+    """With sigma_max^2 the noise variance (0.05^2) instead of y's (about 9), the term b
+    (it lowers the mean squared residual by 0.02^2 = 4e-4 >> 0.0025/400) is kept."""
+    rng = np.random.default_rng(1)
+    n = 400
+    X = rng.standard_normal((n, 2))
+    y = 3.0 * X[:, 0] + 0.02 * X[:, 1] + 0.05 * rng.standard_normal(n)
+    steps = search(X, y, ["a", "b"], 4.0, 4.0, sigma2=0.05 ** 2)
+    assert min(steps, key=lambda s: s.PSE).terms == ("a", "b")
+
+
+def test_f_threshold_scales_with_the_effective_sample_size():
+    """White residuals: the F quantile itself; AR(1) of rho 0.8: N/N_eff = (1+rho)/(1-rho) = 9 times it."""
+    from scipy import stats
+
+    rng = np.random.default_rng(5)
+    n = 20000
+    white = rng.standard_normal(n)
+    assert f_threshold(white, 6, 0.99) == pytest.approx(stats.f.ppf(0.99, 1, n - 6), rel=0.05)
+    ar = np.zeros(n)
+    for i in range(1, n):
+        ar[i] = 0.8 * ar[i - 1] + white[i]
+    n_eff = n * 0.2 / 1.8
+    assert f_threshold(ar, 6, 0.99) == pytest.approx(stats.f.ppf(0.99, 1, n_eff - 6) * 9.0, rel=0.05)
 
 
 def test_f_to_remove_takes_out_a_term_the_later_ones_explain():
@@ -95,6 +121,16 @@ def test_stepwise_finds_the_cubic_term_and_ls_refits_it(cubic_record):
     truth = cubic_record.meta["truth"]
     assert abs(est.value("Cn_beta**3") + 40.0) < 3 * est.std("Cn_beta**3")
     assert abs(est.value("Cn_beta") - truth["Cn_beta"]) < 3 * est.std("Cn_beta")
+
+
+@pytest.mark.parametrize("options", [{"pse_variance": "pool"}, {"criterion": "f_test"}])
+def test_the_other_rules_find_the_cubic_term(cubic_record, options):
+    result = structure(cubic_record, "lateral", **options)
+    assert "beta**3" in result.coefficients["Cn"].terms and result.options[next(iter(options))] == next(iter(options.values()))
+    if "criterion" in options:
+        assert all(s.chosen_step == len(s.steps) - 1 for s in result.coefficients.values())
+    with pytest.raises(FlightIDError, match="pse_variance"):
+        StepwiseRegression(pse_variance="mean").fit(cubic_record)
 
 
 def test_oem_fits_an_extra_term(cubic_record):

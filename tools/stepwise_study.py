@@ -1,4 +1,4 @@
-"""Stepwise regression on fAttasAilRud1 and on simulated records with a known cubic term.
+"""Stepwise regression on fAttasAilRud1 and on simulated records with a known cubic term, by rule.
 
     python tools/stepwise_study.py -o OUT [--seeds 10] [--smoke]
 
@@ -15,9 +15,16 @@
 3. No term to find: the JSBSim ATTAS as it is, case 5 (lateral) and elv3211 (longitudinal),
    the same seeds: in how many stepwise regression keeps no extra term.
 
+4. The rules compared (:data:`RULES`: the default PSE, the PSE with the residual variance of
+   the linear or the full-pool fit as sigma_max^2, the F test on the coloured residuals'
+   effective sample size): per generator the seeds with exactly the true terms, per no-term
+   record the seeds with no extra term (plus the 3-DOF model and the independent transport
+   generator, both axes), and the extra terms each rule keeps on fAttasAilRud1 and fAttasElv1.
+
 Writes OUT/summary.md (the tables of docs/studies/stepwise.md). Part 1 needs
 ../shared/reference/attas/ (left out, with a line saying so, where it is absent).
-``--smoke``: part 2 with two seeds of the 3-DOF model alone (that the tool runs, not a study).
+``--smoke``: parts 2 and 4 with two seeds of the 3-DOF model alone and two rules (that the tool
+runs, not a study).
 """
 
 from __future__ import annotations
@@ -43,12 +50,26 @@ from flightid.report.markdown import Table, markdown_table
 from flightid.report.structure import steps_table, write_structure
 from flightid.runs import MethodSpec, read_config, run
 from flightid.simulation import simulate
+from flightid.simulation.independent.transport import transport_record
 
 LINEAR = ("beta", "p", "r", "da", "dr")
 #: the simulated truths: label -> (simulator, {cubic term: K}); the JSBSim term at two sizes,
 #: about the PSE's detection limit (a term must explain 1/N of the coefficient's variance)
 GENERATORS = {"3-DOF": ("lateral", {"Cn_beta3": -40.0}), "JSBSim": ("jsbsim", {"Cn_beta3": -60.0}),
-              "JSBSim, smaller term": ("jsbsim", {"Cn_beta3": -30.0})}
+              "JSBSim, smaller term": ("jsbsim", {"Cn_beta3": -30.0}),
+              "3-DOF, roll-rate cube": ("lateral", {"Cl_p3": -1.0e4})}
+#: the selection rules compared: label -> StepwiseRegression options
+RULES = {"PSE, total variance (default)": {}, "PSE, linear-model residual variance": {"pse_variance": "linear"},
+         "PSE, full-pool residual variance": {"pse_variance": "pool"},
+         "F test 0.99, coloured N_eff": {"criterion": "f_test"}}
+#: records without an extra term: label -> (axis, function of the seed giving the record)
+NO_TERM = {"JSBSim lateral (case5)": ("lateral", lambda s: simulate(preset("case5"), "jsbsim", noise_pct=1.0, seed=s)),
+           "JSBSim longitudinal (elv3211)": ("longitudinal",
+                                             lambda s: simulate(preset("elv3211"), "jsbsim", noise_pct=1.0, seed=s)),
+           "3-DOF lateral (case5)": ("lateral", lambda s: simulate(preset("case5"), "lateral", noise_pct=1.0, seed=s)),
+           "transport lateral": ("lateral", lambda s: transport_record("lateral", noise_pct=1.0, seed=s, nonlinear={})),
+           "transport longitudinal": ("longitudinal",
+                                      lambda s: transport_record("longitudinal", noise_pct=1.0, seed=s, nonlinear={}))}
 NAMED = ("Cn_r", "Cy_dr")
 
 
@@ -56,12 +77,13 @@ def md(frame: pd.DataFrame) -> str:
     return markdown_table(Table(list(frame.columns), [[str(v) for v in row] for row in frame.itertuples(index=False)]))
 
 
-def attas_records(out: Path) -> list:
-    """The reconstructed aileron and rudder parts of fAttasAilRud1 (a run of ls only)."""
-    config = read_config(REPO / "tools" / "configs" / "attas_ailrud1.toml")
-    config = dataclasses.replace(config, methods=[MethodSpec("ls", "ls", {})])
-    res = run(config, output=out / "attas_run", force=True, progress=False)
-    return [r for r in res.records if r.name.startswith("ailrud1_")]
+def attas_records(out: Path, name: str = "ailrud1", axis: str = "lateral") -> list:
+    """The reconstructed records of tools/configs/attas_NAME.toml (a run of ls only): for
+    fAttasAilRud1 its aileron and rudder parts."""
+    config = read_config(REPO / "tools" / "configs" / f"attas_{name}.toml")
+    config = dataclasses.replace(config, methods=[MethodSpec("ls", "ls", {"axis": axis})])
+    res = run(config, output=out / f"attas_{name}_run", force=True, progress=False)
+    return [r for r in res.records if r.name.startswith(f"{name}_") or name == "elv1"]
 
 
 def attas_part(out: Path) -> str:
@@ -143,6 +165,56 @@ def invention(seeds) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
+def extra_terms(result) -> dict:
+    """{coefficient: the kept terms beyond the contract's linear ones} of a structure result."""
+    lin = contract_terms(result.axis)
+    return {c: [t for t in s.terms if t not in lin[c]] for c, s in result.coefficients.items()}
+
+
+def rules_part(out: Path, seeds, gens, no_term=tuple(NO_TERM), real=True) -> str:
+    """Part 4: per rule the recovery rate of each generator, the no-term rate of each record
+    without an extra term and the extra terms on the real records."""
+    rows = {rule: {} for rule in RULES}
+    for g in gens:
+        model, nonlinear = GENERATORS[g]
+        want = {k.split("_")[0]: [f"{k.split('_')[1][:-1]}**3"] for k in nonlinear}
+        for seed in seeds:
+            rec = simulate(preset("case5"), model, noise_pct=1.0, seed=seed, nonlinear=nonlinear)
+            for rule, opts in RULES.items():
+                found = extra_terms(structure(rec, "lateral", **opts))
+                ok = all(found[c] == want.get(c, []) for c in found)
+                rows[rule][f"{g}: {nonlinear}, exactly the true term"] = rows[rule].get(
+                    f"{g}: {nonlinear}, exactly the true term", 0) + ok
+    for label in no_term:
+        axis, fly = NO_TERM[label]
+        for seed in seeds:
+            rec = fly(seed)
+            for rule, opts in RULES.items():
+                key = f"no term, {label}: no extra term"
+                rows[rule][key] = rows[rule].get(key, 0) + (not any(extra_terms(structure(rec, axis, **opts)).values()))
+    table = pd.DataFrame(rows)
+    table.index.name = f"row (of {len(seeds)} seeds)"
+    return "## The rules compared\n\n" + md(table.reset_index()) + "\n\n" + (attas_rules(out) if real else "")
+
+
+def attas_rules(out: Path) -> str:
+    """Per rule the extra terms kept on fAttasAilRud1 (lateral) and fAttasElv1 (longitudinal)."""
+    rows = []
+    for name, axis in (("ailrud1", "lateral"), ("elv1", "longitudinal")):
+        try:
+            recs = attas_records(out, name, axis)
+        except FlightIDError as exc:
+            return f"real records left out: {exc}\n"
+        for rule, opts in RULES.items():
+            found = extra_terms(structure(recs, axis, **opts))
+            rows.append({"record": f"fAttas{name.capitalize()}", "rule": rule,
+                         "extra terms (total)": sum(len(t) for t in found.values()),
+                         **{c: ", ".join(t) or "–" for c, t in found.items()}})
+    return "### Extra terms kept on the real records\n\n" + "\n\n".join(
+        md(pd.DataFrame([r for r in rows if r["record"] == rec]).drop(columns="record")) + f"\n\n({rec})"
+        for rec in dict.fromkeys(r["record"] for r in rows)) + "\n"
+
+
 def speed_check() -> str:
     """The search on a 50-term pool of 3000 samples (a synthetic regression), timed."""
     from flightid.estimators.stepwise import search
@@ -160,12 +232,15 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("-o", "--output", required=True, help="output folder")
     ap.add_argument("--seeds", type=int, default=10, help="noise seeds per generator (default 10)")
-    ap.add_argument("--smoke", action="store_true", help="two seeds of the 3-DOF model alone: that it runs")
+    ap.add_argument("--smoke", action="store_true", help="two seeds of the 3-DOF model alone, two rules: that it runs")
     args = ap.parse_args(argv)
     warnings.simplefilter("ignore")
     out = Path(args.output)
     out.mkdir(parents=True, exist_ok=True)
     gens = ["3-DOF"] if args.smoke else list(GENERATORS)
+    if args.smoke:
+        RULES.pop("PSE, linear-model residual variance")
+        RULES.pop("PSE, full-pool residual variance")
     seeds = range(1, 3) if args.smoke else range(1, args.seeds + 1)
     parts = ["## Recovery of a known cubic term over noise seeds (case 5, 1 % noise)"]
     for g in gens:
@@ -180,6 +255,9 @@ def main(argv=None) -> int:
     if not args.smoke:
         parts += ["## No extra term to find: the JSBSim ATTAS as it is (1 % noise)", md(invention(seeds))]
         parts.insert(0, attas_part(out))
+        parts.append(rules_part(out, seeds, gens))
+    else:
+        parts.append(rules_part(out, seeds, gens, ("3-DOF lateral (case5)",), real=False))
     text = "\n\n".join(parts) + "\n"
     (out / "summary.md").write_text(text)
     print(text)

@@ -13,6 +13,18 @@ recorded, and the model kept is the one of minimum PSE: a term must lower the me
 residual by more than ``sigma_max^2 / N`` to be kept, which is what stops the partial F,
 inflated by the coloured equation-error residuals, from admitting terms that are noise.
 
+Two other rules are options. ``pse_variance`` sets the ``sigma_max^2`` of the PSE: "total"
+(the default, as above), "linear" (the residual variance of the start model: with ``keep``
+"linear" the contract's linear model) or "pool" (the residual variance of the fit on every
+usable candidate); both are upper bounds on the variance of the model-fit error smaller than
+the total variance, so the penalty per term is smaller and smaller terms are kept.
+``criterion="f_test"`` keeps the search's last model instead of the PSE's minimum, the search
+run with both thresholds set by the F distribution at ``level`` on the effective sample size
+``N_eff = N (1 - rho) / (1 + rho)`` (rho the lag-1 autocorrelation of the residual of the fit
+on every usable candidate, its AR(1) estimate): a partial F computed on N coloured samples is
+about N / N_eff times one on N_eff independent ones, so the threshold is
+``F_level(1, N_eff - p) N / N_eff`` (``f_in`` and ``f_out`` are then not used).
+
 The kept model is refitted by least squares with the standard errors of
 :mod:`.least_squares` (the wider of the plain and the coloured-residual corrected one) and
 the collinearity of its regressors (variance inflation factors, the condition number of their
@@ -27,6 +39,7 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
+from scipy import stats
 
 from ..coefficients import AXIS_COEFFICIENTS, stacked_tables
 from ..errors import FlightIDError
@@ -122,18 +135,29 @@ class StepwiseRegression:
         SIDPAC's free search).
     max_steps : cap on the steps per coefficient.
     colored_residual_correction : the kept model's stds corrected for coloured residuals.
+    pse_variance : the PSE's sigma_max^2: "total" (the variance of the coefficient about its
+        mean), "linear" (the residual variance of the start model) or "pool" (of the fit on
+        every usable candidate); see the module docstring.
+    criterion : "pse" (the model of minimum PSE kept) or "f_test" (the search with thresholds
+        from the F distribution at ``level`` on the coloured residuals' effective sample size;
+        its last model kept).
+    level : the F test's level for ``criterion="f_test"`` (0.99).
     """
 
     def __init__(self, axis="lateral", f_in=F_IN, f_out=F_OUT, terms=(), pool="default", keep="linear", max_steps=100,
-                 colored_residual_correction=True):
+                 colored_residual_correction=True, pse_variance="total", criterion="pse", level=0.99):
         self.axis, self.f_in, self.f_out, self.terms, self.pool = axis, f_in, f_out, terms, pool
         self.keep, self.max_steps, self.colored_residual_correction = keep, max_steps, colored_residual_correction
+        self.pse_variance, self.criterion, self.level = pse_variance, criterion, level
 
     def _checked(self) -> list[str]:
         check_choice("axis", self.axis, tuple(VARIABLES))
         check_choice("pool", self.pool, ("default", "given"))
         check_number("f_in", self.f_in, 0.0, low_open=True)
         check_number("f_out", self.f_out, 0.0, self.f_in)
+        check_choice("pse_variance", self.pse_variance, ("total", "linear", "pool"))
+        check_choice("criterion", self.criterion, ("pse", "f_test"))
+        check_number("level", self.level, 0.0, 1.0, low_open=True, high_open=True)
         if isinstance(self.terms, str) or (isinstance(self.keep, str) and self.keep != "linear"):
             raise FlightIDError("terms must be a list of expressions, keep 'linear' or a list of expressions")
         pool = candidate_pool(self.axis, self.terms) if self.pool == "default" else \
@@ -157,7 +181,8 @@ class StepwiseRegression:
             out[coef] = self._coefficient(coef, X, Y[coef].to_numpy(dtype=float), kept[coef], ends)
         options = {"f_in": float(self.f_in), "f_out": float(self.f_out), "pool": self.pool,
                    "terms": list(self.terms), "keep": self.keep if self.keep == "linear" else list(self.keep),
-                   "max_steps": int(self.max_steps)}
+                   "max_steps": int(self.max_steps), "pse_variance": self.pse_variance,
+                   "criterion": self.criterion, "level": float(self.level)}
         return StructureResult(self.axis, out, options, [r.name for r in recs], int(len(X)),
                                time.perf_counter() - started, pool)
 
@@ -167,11 +192,39 @@ class StepwiseRegression:
         usable, excluded = screen_candidates(A, names)
         cols = [j for j in range(len(names)) if usable[j]]
         kept = [cols.index(names.index(k)) for k in keep if usable[names.index(k)]]
-        steps = search(A[:, cols], y, [names[j] for j in cols], self.f_in, self.f_out, kept, int(self.max_steps))
-        best = int(np.argmin([s.PSE for s in steps]))
+        Au, used = A[:, cols], [names[j] for j in cols]
+        f_in, f_out, s2 = self.f_in, self.f_out, None
+        if self.criterion == "f_test" or self.pse_variance == "pool":
+            pool_res = _residual(Au, y)
+            s2 = float(pool_res @ pool_res) / max(len(y) - Au.shape[1] - 1, 1)
+            if self.criterion == "f_test":
+                f_in = f_out = f_threshold(pool_res, Au.shape[1] + 1, self.level)
+        if self.pse_variance == "linear":
+            start = _residual(Au[:, kept], y)
+            s2 = float(start @ start) / max(len(y) - len(kept) - 1, 1)
+        steps = search(Au, y, used, f_in, f_out, kept, int(self.max_steps),
+                       s2 if self.pse_variance != "total" else None)
+        best = len(steps) - 1 if self.criterion == "f_test" else int(np.argmin([s.PSE for s in steps]))
         terms = steps[best].terms
         params, vif, cond, fit = refit(coef, A[:, [names.index(t) for t in terms]], y, terms, ends)
         return CoefficientStructure(coef, steps, best, terms, params, vif, cond, excluded, fit)
+
+
+def _residual(A: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """The residual of the least-squares fit of y on an intercept and the columns of ``A``."""
+    D = np.column_stack([np.ones(len(y)), A])
+    return y - D @ np.linalg.lstsq(D, y, rcond=None)[0]
+
+
+def f_threshold(res: np.ndarray, p: int, level: float) -> float:
+    """The partial-F threshold at ``level`` for coloured residuals ``res`` of a p-parameter fit:
+    ``F_level(1, N_eff - p) N / N_eff``, N_eff = N (1 - rho) / (1 + rho) from the lag-1
+    autocorrelation rho of ``res`` (clipped to [0, 1): white or coloured, never more than N)."""
+    n = len(res)
+    r = res - res.mean()
+    rho = min(max(float(r[1:] @ r[:-1]) / max(float(r @ r), 1e-300), 0.0), 0.999)
+    n_eff = max(n * (1.0 - rho) / (1.0 + rho), p + 2.0)
+    return float(stats.f.ppf(level, 1, n_eff - p) * n / n_eff)
 
 
 def screen_candidates(A: np.ndarray, names: list[str]) -> tuple[np.ndarray, dict]:
@@ -196,16 +249,18 @@ def screen_candidates(A: np.ndarray, names: list[str]) -> tuple[np.ndarray, dict
 
 
 def search(A: np.ndarray, y: np.ndarray, names: list[str], f_in: float, f_out: float, keep=(),
-           max_steps: int = 100) -> list[Step]:
+           max_steps: int = 100, sigma2: float | None = None) -> list[Step]:
     """Forward selection and backward elimination by partial F on the candidate columns ``A``
     (an intercept always in the model; ``keep`` column indices held in): the steps, the first
     being the start model. All on the correlation matrix of the centred candidates and their
-    correlations with y, computed once: a step costs nothing that grows with the samples."""
+    correlations with y, computed once: a step costs nothing that grows with the samples.
+    ``sigma2``: the PSE's sigma_max^2 (None: the variance of y about its mean)."""
     n = len(y)
     Z = A - A.mean(axis=0)
     Z = Z / np.sqrt(np.einsum("ij,ij->j", Z, Z))
     yc = y - y.mean()
     gram = _Gram(np.einsum("ij,ik->jk", Z, Z), np.einsum("ij,i->j", Z, yc), float(yc @ yc), n)
+    gram.sigma2 = float(yc @ yc) / n if sigma2 is None else float(sigma2)
     inside = list(keep)
     steps = [gram.step("start", ", ".join(names[j] for j in keep), np.nan, inside, names)]
     seen = {frozenset(inside)}
@@ -230,6 +285,7 @@ class _Gram:
 
     def __init__(self, G, c, sst, n):
         self.G, self.c, self.sst, self.n = G, c, sst, n
+        self.sigma2 = sst / n
 
     def fit(self, inside) -> tuple[np.ndarray, np.ndarray, float]:
         """(coefficients, inverse of the subset's G, SSE) of the model ``inside``."""
@@ -243,7 +299,7 @@ class _Gram:
         sse = self.fit(inside)[2]
         p, n = len(inside) + 1, self.n
         return Step(action, term, float(F), 1.0 - sse / self.sst if self.sst > 0 else float("nan"),
-                    sse / n + (self.sst / n) * p / n, tuple(names[j] for j in inside))
+                    sse / n + self.sigma2 * p / n, tuple(names[j] for j in inside))
 
     def best_entry(self, inside) -> tuple[int | None, float]:
         """The candidate of largest partial F to enter, and its F: each candidate's SSE

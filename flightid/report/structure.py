@@ -76,7 +76,8 @@ def structure_cli(a) -> None:
     if a.pool == "given" and not a.term:
         raise FlightIDError("--pool given needs at least one --term")
     est = StepwiseRegression(axis=a.axis, f_in=a.f_in, f_out=a.f_out, terms=a.term, pool=a.pool,
-                             keep="linear" if a.keep is None else [x for x in a.keep.split(",") if x and x != "none"])
+                             keep="linear" if a.keep is None else [x for x in a.keep.split(",") if x and x != "none"],
+                             pse_variance=a.pse_variance, criterion=a.criterion, level=a.level)
     result = est.fit(read_records(a.records))
     write_structure(result, out, a.force)
     for coef, s in result.coefficients.items():
