@@ -133,6 +133,19 @@ def test_the_other_rules_find_the_cubic_term(cubic_record, options):
         StepwiseRegression(pse_variance="mean").fit(cubic_record)
 
 
+def test_the_refit_std_of_a_term_of_tiny_values_is_not_cut_off():
+    """A term of values ~1e-6 (a cube of a normalised rate) gets the std of its scaled column."""
+    from flightid.estimators.stepwise import refit
+
+    rng = np.random.default_rng(6)
+    x = rng.standard_normal((500, 2)) * [1.0, 1e-6]
+    y = x @ [2.0, -1e4] + 0.01 * rng.standard_normal(500)
+    params = refit("C", x, y, ("a", "b"), None)[0]
+    expected = 0.01 / np.sqrt(((x[:, 1] - x[:, 1].mean()) ** 2).sum())
+    assert params["C_b"]["std"] == pytest.approx(expected, rel=0.1)
+    assert abs(params["C_b"]["value"] + 1e4) < 4 * expected
+
+
 def test_oem_fits_an_extra_term(cubic_record):
     model = {"axis": "lateral", "terms": {"Cn": ["beta", "p", "r", "da", "dr", "beta**3"]}}
     est = make_estimator("oem", model=model, axis="lateral").fit(cubic_record)

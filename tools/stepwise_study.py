@@ -207,7 +207,7 @@ def attas_rules(out: Path) -> str:
             return f"real records left out: {exc}\n"
         for rule, opts in RULES.items():
             found = extra_terms(structure(recs, axis, **opts))
-            rows.append({"record": f"fAttas{name.capitalize()}", "rule": rule,
+            rows.append({"record": {"ailrud1": "fAttasAilRud1", "elv1": "fAttasElv1"}[name], "rule": rule,
                          "extra terms (total)": sum(len(t) for t in found.values()),
                          **{c: ", ".join(t) or "–" for c, t in found.items()}})
     return "### Extra terms kept on the real records\n\n" + "\n\n".join(

@@ -340,7 +340,8 @@ def refit(coef: str, A: np.ndarray, y: np.ndarray, terms, ends) -> tuple[dict, d
     theta, *_ = np.linalg.lstsq(D, y, rcond=None)
     res = y - D @ theta
     s2 = float(res @ res) / max(n - D.shape[1], 1)
-    P = np.linalg.pinv(D.T @ D)
+    scale = np.sqrt(np.einsum("ij,ij->j", D, D)) + 1e-300  # columns scaled: a term of tiny values
+    P = np.linalg.pinv((D / scale).T @ (D / scale)) / np.outer(scale, scale)  # (p**3) is not cut off
     plain = np.sqrt(np.clip(np.diag(s2 * P), 0, None))
     se = plain if ends is None else np.fmax(plain, np.sqrt(np.clip(np.diag(colored_covariance(D, res, P, ends)), 0, None)))
     names = ("0",) + tuple(terms)
