@@ -16,6 +16,7 @@ import sys
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from flightid.simulation.independent import lateral as independent_sim
@@ -27,6 +28,25 @@ AILERON = independent_sim.multistep((3, -2, 1, -1), 0.6, 0.03, 1.0, 0.1)
 RUDDER = independent_sim.multistep((2, -1, -1, 2), 0.7, 0.03, 5.5, 0.1)
 ACCEL_POSITION = [3.0, 0.4, -0.8]
 MOMENT_REFERENCE = [0.6, 0.0, -0.3]
+
+
+def central_differences(model, D, state, substeps: int, step: float) -> np.ndarray:
+    """Central differences (n, outputs, D.size + states) of ``model.simulate`` by the derivative
+    matrix ``D`` row by row, then by the initial ``state``, of relative ``step``."""
+    cols = []
+    for a, b in np.ndindex(D.shape):
+        h = step * max(abs(D[a, b]), 0.05)
+        Dp, Dm = D.copy(), D.copy()
+        Dp[a, b] += h
+        Dm[a, b] -= h
+        cols.append((model.simulate(Dp, state, substeps) - model.simulate(Dm, state, substeps)) / (2 * h))
+    for k in range(len(state)):
+        h = step * max(abs(state[k]), 0.01)
+        sp, sm = state.copy(), state.copy()
+        sp[k] += h
+        sm[k] -= h
+        cols.append((model.simulate(D, sp, substeps) - model.simulate(D, sm, substeps)) / (2 * h))
+    return np.stack(cols, axis=2)
 
 
 def independent_inputs(t):

@@ -7,36 +7,19 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import central_differences
 
 from flightid.aircraft import attas_derivatives
 from flightid.estimators.output_error import OutputError, _Problem
-from flightid.models.axis import LateralAxis, LongitudinalAxis, estimate_axis_model
-from flightid.records import LATERAL_PARAMETERS
+from flightid.models.axis import LateralAxis, estimate_axis_model
+from flightid.records import LATERAL_PARAMETERS, LONGITUDINAL_PARAMETERS
 
 ATTAS_MAT = Path(__file__).resolve().parents[1].parent / "shared" / "reference" / "attas" / "fAttasAilRud1.mat"
 
 
-def differences(model: LateralAxis, D: np.ndarray, state: np.ndarray, substeps: int) -> np.ndarray:
-    """Central differences (n, 7, 22) of the simulated outputs by D row by row, then by the state."""
-    cols = []
-    for a, b in np.ndindex(D.shape):
-        h = 1e-6 * max(abs(D[a, b]), 0.05)
-        Dp, Dm = D.copy(), D.copy()
-        Dp[a, b] += h
-        Dm[a, b] -= h
-        cols.append((model.simulate(Dp, state, substeps) - model.simulate(Dm, state, substeps)) / (2 * h))
-    for k in range(4):
-        h = 1e-6 * max(abs(state[k]), 0.01)
-        sp, sm = state.copy(), state.copy()
-        sp[k] += h
-        sm[k] -= h
-        cols.append((model.simulate(D, sp, substeps) - model.simulate(D, sm, substeps)) / (2 * h))
-    return np.stack(cols, axis=2)
-
-
 def assert_matches_differences(model: LateralAxis, D, state, substeps):
     S = model.sensitivities(D, state, substeps)
-    F = differences(model, D, state, substeps)
+    F = central_differences(model, D, state, substeps, 1e-6)
     assert S.shape == F.shape == (len(model.ex), 7, 22)
     scale = np.max(np.abs(F), axis=(0, 1))
     worst = np.max(np.abs(S - F), axis=(0, 1)) / np.where(scale > 0, scale, 1.0)
@@ -66,9 +49,9 @@ def test_sensitivities_match_differences_on_real_attas_data():
     assert_matches_differences(model, D, LateralAxis.measured_initial_state(rec), substeps=1)
 
 
-def test_analytic_only_for_the_contract_lateral_model_of_output_error(case5_record):
+def test_analytic_only_for_the_contract_models_of_output_error(case5_record):
     assert LateralAxis.has_sensitivities()
-    assert not LongitudinalAxis.has_sensitivities()
+    assert not estimate_axis_model("longitudinal", list(LONGITUDINAL_PARAMETERS) + ["Cm_alpha**3"]).has_sensitivities()
     assert not estimate_axis_model("lateral", list(LATERAL_PARAMETERS) + ["Cn_beta**3"]).has_sensitivities()
     setup = OutputError()._prepare(LateralAxis, [case5_record])
     for choice, used in (("auto", "analytic"), ("central", "central"), ("forward", "forward")):

@@ -18,6 +18,7 @@ from ..records.channels import STALL_PARAMETERS
 from . import lateral as lat
 from . import lateral_sensitivities as lat_sens
 from . import longitudinal as lon
+from . import longitudinal_sensitivities as lon_sens
 from .model_file import ModelSpec, models_of
 from .terms import NO_TERMS, is_contract_column, model_from_parameters, term_table
 
@@ -197,6 +198,27 @@ class LongitudinalAxis(AxisModel):
         of :func:`.longitudinal.model_rates`, none by default)."""
         return lon.simulate_record(D, self.model_state(state), self.ex, self.ex_from, self.ex_to, self.c, self.h,
                                    substeps, NW, self.T)
+
+    @classmethod
+    def has_sensitivities(cls) -> bool:
+        """Analytic sensitivities for the contract's model: none with a model file's terms or states,
+        nor for a subclass with a simulation of its own (the Kirchhoff stall model)."""
+        return cls.spec is None and cls.T.shape[0] == 0 and cls.simulate is LongitudinalAxis.simulate
+
+    def sensitivities(self, D: np.ndarray, state: np.ndarray, substeps: int) -> np.ndarray:
+        """Sensitivities (n, 8, 23) of all outputs by ``D``'s entries, row by row, and by the
+        estimator's initial ``state`` (:func:`.longitudinal_sensitivities.simulate_sensitivities`)."""
+        V0, alpha0 = state[0], state[1]
+        v, p, r = self.ex[0, 2], self.ex[0, 3], self.ex[0, 4]
+        xf, zf = self.c[13], self.c[15]
+        cos_beta = np.sqrt(max(1.0 - ((v + r * xf - p * zf) / V0) ** 2, 0.0))
+        # u0 = V0 cos(alpha0) cos(beta) - q0 zf + ..., w0 = V0 sin(alpha0) cos(beta) + q0 xf - ...
+        # (longitudinal.initial_state), cos(beta) = sqrt(1 - (vs / V0)^2): d(V0 cos(beta))/dV0 = 1/cos(beta)
+        X0 = np.eye(5)
+        X0[0, :3] = np.cos(alpha0) / cos_beta, -V0 * np.sin(alpha0) * cos_beta, -zf
+        X0[1, :3] = np.sin(alpha0) / cos_beta, V0 * np.cos(alpha0) * cos_beta, xf
+        return lon_sens.simulate_sensitivities(D, self.model_state(state), X0, self.ex, self.ex_from, self.ex_to,
+                                               self.c, self.h, substeps)[1]
 
     def filter(self, D, state, z, cols, bias, K, substeps: int, NW: np.ndarray = lon.NO_HIDDEN) -> np.ndarray:
         """All outputs (n, 8) predicted by the state-corrected model (:func:`.longitudinal.filter_record`);

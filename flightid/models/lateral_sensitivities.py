@@ -119,10 +119,21 @@ def _output_sensitivities(v, p, r, phi, ex, i, D, c, euler, X, S, work):
 @njit(cache=True)
 def _stage(x, X, a, k, dk, xs, Xs):
     """The RK4 stage's state ``x + a k`` and its sensitivities ``X + a dk``, into ``xs``, ``Xs``."""
-    for m in range(4):
+    for m in range(x.shape[0]):
         xs[m] = x[m] + a * k[m]
-        for j in range(NPARAM):
+        for j in range(X.shape[1]):
             Xs[m, j] = X[m, j] + a * dk[m, j]
+
+
+@njit(cache=True)
+def _rk4_step(x, X, K, dK, hs):
+    """The RK4 step of the state ``x`` and its sensitivities ``X``, in place, from the four
+    stages' rates ``K`` (4, states) and their sensitivities ``dK`` (4, states, parameters)."""
+    weights = (1.0, 2.0, 2.0, 1.0)
+    for m in range(x.shape[0]):
+        x[m] += hs / 6.0 * (K[0, m] + 2.0 * K[1, m] + 2.0 * K[2, m] + K[3, m])
+        for st in range(4):
+            X[m, :] += hs / 6.0 * weights[st] * dK[st, m, :]
 
 
 @njit(cache=True)
@@ -130,7 +141,6 @@ def _advance_tangent(x, X, ex_from, ex_to, i, substeps, hs, D, c, euler, work):
     """:func:`.lateral._advance` of the state ``x`` (4) and its sensitivities ``X`` (4, 22), in place."""
     F, dF, J, Cx, reg = work[0]
     e0, em, e1, xs, Xs, K, dK = work[1]
-    weights = (1.0, 2.0, 2.0, 1.0)
     for j in range(substeps):
         exogenous_between(ex_from, ex_to, i, j, substeps, e0, em, e1)
         for st in range(4):
@@ -144,10 +154,7 @@ def _advance_tangent(x, X, ex_from, ex_to, i, substeps, hs, D, c, euler, work):
             for m in range(4):
                 K[st, m] = F[m]
                 dK[st, m, :] = dF[m, :]
-        for m in range(4):
-            x[m] += hs / 6.0 * (K[0, m] + 2.0 * K[1, m] + 2.0 * K[2, m] + K[3, m])
-            for st in range(4):
-                X[m, :] += hs / 6.0 * weights[st] * dK[st, m, :]
+        _rk4_step(x, X, K, dK, hs)
 
 
 @njit(cache=True)

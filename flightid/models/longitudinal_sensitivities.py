@@ -1,0 +1,178 @@
+"""Analytic output sensitivities of the longitudinal model (:mod:`.longitudinal`): the derivative
+of the discrete simulation with respect to the 18 derivatives and the initial state.
+
+Forward sensitivities, as :mod:`.lateral_sensitivities` does for the lateral model: beside the
+state x = (u, w, q, theta, h) the compiled loop carries X = dx/dtheta (5 x 23: the derivative
+matrix's 18 entries, row by row, then the initial u, w, q, theta, h) through every RK4 stage
+with the same exogenous values, steps and substeps as :func:`.longitudinal.simulate_record`, so
+they are those of the discrete simulation. Each parameter's column is pushed through
+:func:`.longitudinal.model_rates` and the sensor outputs of :func:`.longitudinal._outputs_at` by
+a forward-mode pass written out line by line beside the values (:func:`_tangent_rates`),
+including Cm's alphadot term, which couples the pitching moment to udot and wdot and through
+them to every entry of the CL and CD rows. The contract's model only (no hidden layer, no
+extra terms).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from .lateral import exogenous_between
+from .lateral_sensitivities import _rk4_step, _stage
+from .longitudinal import NEX, _diverged, _outputs_at
+
+#: Parameters of the sensitivities: the (3, 6) derivative matrix row by row, then the initial state.
+NPARAM = 18 + 5
+
+
+@njit(cache=True)
+def _rates(x, e, D, c, F, reg):
+    """Rates ``F`` (7: udot, wdot, qdot, thetadot, hdot, fx, fz, as :func:`.longitudinal.model_rates`)
+    and the regressors ``reg`` (6) at the state ``x``; the intermediate values the sensitivities use."""
+    u, w, q, theta = x[0], x[1], x[2], x[3]
+    de, T, v, p, r, phi, rho = e[0], e[1], e[2], e[3], e[4], e[5], e[8]
+    mass, Ix, Iy, Iz, Ixz, S, cbar, g = c[0], c[1], c[2], c[3], c[4], c[5], c[6], c[20]
+    V = math.sqrt(u * u + v * v + w * w)
+    Q = u * u + w * w
+    alpha = math.atan2(w, u)
+    qS = 0.5 * rho * V * V * S
+    K = cbar / (2.0 * V)
+    qh = q * K
+    reg[0], reg[1], reg[2], reg[3], reg[4] = 1.0, alpha, alpha * alpha, qh, de
+    CL = CD = 0.0
+    for m in range(5):
+        CL += D[0, m] * reg[m]
+        CD += D[1, m] * reg[m]
+    ca, sa = math.cos(alpha), math.sin(alpha)
+    Xa = qS * (CL * sa - CD * ca)
+    Za = -qS * (CL * ca + CD * sa)
+    Tx, Tz = T * c[18], -T * c[19]
+    fx, fz = (Xa + Tx) / mass, (Za + Tz) / mass
+    cth, sth, cph, sph = math.cos(theta), math.sin(theta), math.cos(phi), math.sin(phi)
+    udot = r * v - q * w - g * sth + fx
+    wdot = q * u - p * v + g * cth * cph + fz
+    N = u * wdot - w * udot
+    adh = N / Q * K
+    reg[5] = adh
+    Cm = 0.0
+    for m in range(6):
+        Cm += D[2, m] * reg[m]
+    M = qS * cbar * Cm + c[9] * Xa - c[7] * Za + c[17] * Tx - c[16] * Tz
+    F[0], F[1], F[2] = udot, wdot, (M + (Iz - Ix) * p * r + Ixz * (r * r - p * p)) / Iy
+    F[3], F[4], F[5], F[6] = q * cph - r * sph, u * sth - v * sph * cth - w * cph * cth, fx, fz
+    return V, Q, alpha, qS, K, CL, CD, Cm, udot, wdot, N
+
+
+@njit(cache=True)
+def _tangent_rates(x, e, D, c, X, F, dF, reg):
+    """Rates ``F`` (7, as :func:`_rates`) and their sensitivities ``dF`` (7, 23) at the state
+    ``x`` of sensitivities ``X`` (5, 23): each column pushed through the rates line by line;
+    ``reg`` (6) is work space for the regressors."""
+    V, Q, alpha, qS, K, CL, CD, Cm, udot, wdot, N = _rates(x, e, D, c, F, reg)
+    u, w, q, theta = x[0], x[1], x[2], x[3]
+    v, phi, rho = e[2], e[5], e[8]
+    mass, Iy, S, cbar, g = c[0], c[2], c[5], c[6], c[20]
+    ca, sa = math.cos(alpha), math.sin(alpha)
+    cth, sth, cph, sph = math.cos(theta), math.sin(theta), math.cos(phi), math.sin(phi)
+    for j in range(NPARAM):
+        du, dw, dq, dth = X[0, j], X[1, j], X[2, j], X[3, j]
+        k, m = j // 6, j % 6  # the derivative-matrix entry of column j (k >= 3: an initial state)
+        dV = (u * du + w * dw) / V
+        dQ = 2.0 * (u * du + w * dw)
+        dal = (u * dw - w * du) / Q
+        dqS = rho * S * V * dV
+        dK = -K * dV / V
+        dreg1, dreg2, dreg3 = dal, 2.0 * alpha * dal, dq * K + q * dK
+        dCL = D[0, 1] * dreg1 + D[0, 2] * dreg2 + D[0, 3] * dreg3
+        dCD = D[1, 1] * dreg1 + D[1, 2] * dreg2 + D[1, 3] * dreg3
+        if k == 0 and m < 5:
+            dCL += reg[m]
+        elif k == 1 and m < 5:
+            dCD += reg[m]
+        dXa = dqS * (CL * sa - CD * ca) + qS * (dCL * sa - dCD * ca + (CL * ca + CD * sa) * dal)
+        dZa = -dqS * (CL * ca + CD * sa) - qS * (dCL * ca + dCD * sa + (CD * ca - CL * sa) * dal)
+        dfx, dfz = dXa / mass, dZa / mass
+        dudot = -dq * w - q * dw - g * cth * dth + dfx
+        dwdot = dq * u + q * du - g * sth * cph * dth + dfz
+        dN = du * wdot + u * dwdot - dw * udot - w * dudot
+        dadh = (dN * Q - N * dQ) / (Q * Q) * K + N / Q * dK
+        dCm = D[2, 1] * dreg1 + D[2, 2] * dreg2 + D[2, 3] * dreg3 + D[2, 5] * dadh
+        if k == 2:
+            dCm += reg[m]
+        dF[0, j], dF[1, j] = dudot, dwdot
+        dF[2, j] = (dqS * cbar * Cm + qS * cbar * dCm + c[9] * dXa - c[7] * dZa) / Iy
+        dF[3, j] = dq * cph
+        dF[4, j] = du * sth - dw * cph * cth + (u * cth + v * sph * sth + w * cph * sth) * dth
+        dF[5, j], dF[6, j] = dfx, dfz
+
+
+@njit(cache=True)
+def _output_sensitivities(x, ex, i, D, c, X, S, F, dF, reg):
+    """Sensitivities ``S[i]`` (8, 23) of the eight outputs of :func:`.longitudinal._outputs_at` at sample ``i``."""
+    _tangent_rates(x, ex[i], D, c, X, F, dF, reg)
+    u, w, q = x[0], x[1], x[2]
+    v, p, r = ex[i, 2], ex[i, 3], ex[i, 4]
+    xa, ya, za, xf, yf, zf = c[10], c[11], c[12], c[13], c[14], c[15]
+    us, vs, ws = u + q * zf - r * yf, v + r * xf - p * zf, w + p * yf - q * xf
+    Vs = math.sqrt(us * us + vs * vs + ws * ws)
+    uw2 = us * us + ws * ws
+    for j in range(NPARAM):
+        dus, dws, dq = X[0, j] + zf * X[2, j], X[1, j] - xf * X[2, j], X[2, j]
+        S[i, 0, j] = (us * dus + ws * dws) / Vs
+        S[i, 1, j] = (us * dws - ws * dus) / uw2
+        S[i, 2, j] = dq
+        S[i, 3, j] = X[3, j]
+        S[i, 4, j] = dF[5, j] + za * dF[2, j] + p * ya * dq - 2.0 * xa * q * dq
+        S[i, 5, j] = dF[6, j] - xa * dF[2, j] + r * ya * dq - 2.0 * za * q * dq
+        S[i, 6, j] = dF[2, j]
+        S[i, 7, j] = X[4, j]
+
+
+@njit(cache=True)
+def _advance_tangent(x, X, ex_from, ex_to, i, substeps, hs, D, c, work):
+    """:func:`.longitudinal._advance` of the state ``x`` (5) and its sensitivities ``X`` (5, 23), in place."""
+    F, dF, reg, e0, em, e1, xs, Xs, K, dK = work
+    for j in range(substeps):
+        exogenous_between(ex_from, ex_to, i, j, substeps, e0, em, e1)
+        for st in range(4):
+            if st == 0:
+                xs[:] = x
+                Xs[:, :] = X
+            else:
+                _stage(x, X, hs if st == 3 else 0.5 * hs, F, dF, xs, Xs)
+            _tangent_rates(xs, e0 if st == 0 else e1 if st == 3 else em, D, c, Xs, F, dF, reg)
+            for m in range(5):
+                K[st, m] = F[m]
+                dK[st, m, :] = dF[m, :]
+        _rk4_step(x, X, K, dK, hs)
+
+
+@njit(cache=True)
+def simulate_sensitivities(D, x0, X0, ex, ex_from, ex_to, c, h, substeps):
+    """Outputs (n, 8) of :func:`.longitudinal.simulate_record` (the contract's model) and their
+    sensitivities (n, 8, 23) by the derivative matrix ``D`` (3, 6), row by row, and by the
+    estimator's initial state, ``X0`` (5, 5) being d(model state)/d(estimator's state). A
+    diverging simulation yields inf in both."""
+    n = ex.shape[0]
+    out = np.empty((n, 8))
+    S = np.empty((n, 8, NPARAM))
+    x = x0.copy()
+    X = np.zeros((5, NPARAM))
+    X[:, 18:] = X0
+    F, dF, reg = np.zeros(7), np.zeros((7, NPARAM)), np.empty(6)
+    work = (F, dF, reg, np.empty(NEX), np.empty(NEX), np.empty(NEX), np.empty(5), np.empty((5, NPARAM)),
+            np.empty((4, 5)), np.empty((4, 5, NPARAM)))
+    _outputs_at(x, ex, 0, D, c, out)
+    _output_sensitivities(x, ex, 0, D, c, X, S, F, dF, reg)
+    for i in range(n - 1):
+        _advance_tangent(x, X, ex_from, ex_to, i, substeps, h / substeps, D, c, work)
+        if _diverged(x):
+            out[i + 1:, :] = np.inf
+            S[i + 1:, :, :] = np.inf
+            return out, S
+        _outputs_at(x, ex, i + 1, D, c, out)
+        _output_sensitivities(x, ex, i + 1, D, c, X, S, F, dF, reg)
+    return out, S
