@@ -14,7 +14,13 @@ parts stacked). The standard errors are the wider of the plain ones, s^2 (A'A)^-
 ones corrected for the residual spectrum (Morelli & Klein): frequencies closer than 1/T (T
 the record length) have correlated residuals, and the covariance becomes
 M^-1 [sum_j sum_k A_j' R(j-k) A_k] M^-1 with R estimated from the residuals at each frequency
-lag (``diagnostics["std_source"]`` says which is reported).
+lag (``diagnostics["std_source"]`` says which is reported). Neither sees a model that is wrong
+in a way that changes over the record (model-structure error): the delete-a-block jackknife
+does (``jackknife_blocks``, :func:`~flightid.statistics.with_structure_error`'s rule). The
+transform is linear in the samples, so the record with block b deleted (its samples set to the
+record's mean) has the transform X - X_b, X_b the transform of block b alone at the same
+frequencies: each deletion's refit is a closed-form complex least squares, all blocks at once
+(:func:`deleted_block_covariance`).
 
 The transforms are sums over samples, so they can be updated one sample at a time
 (:class:`FourierAccumulator`, O(n_freq) per sample per channel): ``recursive=True`` gives
@@ -34,10 +40,10 @@ import numpy as np
 from ..coefficients import stacked_tables
 from ..errors import FlightIDError
 from ..records import Estimate, FlightRecord
-from ..statistics import residual_statistics
+from ..statistics import JACKKNIFE_BLOCKS, block_starts, residual_statistics, with_structure_error
 from ..models import axes as ax
 from . import identifiability as ident
-from ..base import axis_diagnostics, check_number
+from ..base import axis_diagnostics, check_integer, check_number
 from .axis_fit import AxisEstimator, AxisFit
 from .coefficient_fit import model_coefficients
 from .least_squares import _design_columns, coefficient_entries
@@ -95,6 +101,33 @@ def fourier_transform(t: np.ndarray, x: np.ndarray, grid: np.ndarray) -> np.ndar
     return dt * (kernel @ (x - x.mean(axis=0)))
 
 
+def block_transforms(t: np.ndarray, x: np.ndarray, grid: np.ndarray, starts) -> np.ndarray:
+    """The transforms (B, n_freq, n_columns) of each block of the record alone (block b the rows
+    ``starts[b]`` to ``starts[b + 1]``), the whole record's means removed, at the same
+    frequencies and time origin as :func:`fourier_transform`: they sum to it, and the record
+    with block b deleted (its samples set to the means) has the transform X - X_b."""
+    dt = float((t[-1] - t[0]) / (len(t) - 1))
+    kernel = np.exp(np.outer(-2j * np.pi * grid, t - t[0]))
+    xc = x - x.mean(axis=0)
+    ends = list(starts[1:]) + [len(t)]
+    return np.stack([dt * (kernel[:, a:b] @ xc[a:b]) for a, b in zip(starts, ends)])
+
+
+def deleted_block_covariance(A: np.ndarray, b: np.ndarray, Ab: np.ndarray, bb: np.ndarray) -> np.ndarray:
+    """Delete-a-block jackknife covariance of the real theta of ``b = A theta`` (A (n, 2, k)
+    and b (n, 2) the real and imaginary parts of the stacked transforms), ``Ab`` (B, n, 2, k)
+    and ``bb`` (B, n, 2) each block's own transforms (zero on the other records' rows): each
+    deletion refitted exactly on A - A_b, b - b_b, all at once; (B - 1)/B sum_b (d_b - mean d)^2.
+    Directions a deletion leaves undetermined are left out of its refit (pseudo-inverse)."""
+    Ad, bd = A[None] - Ab, b[None] - bb
+    M = np.einsum("bjak,bjal->bkl", Ad, Ad)
+    r = np.einsum("bjak,bja->bk", Ad, bd)
+    theta = np.einsum("bkl,bl->bk", np.linalg.pinv(M, rcond=1e-10, hermitian=True), r)
+    D = theta - theta.mean(axis=0)
+    B = len(D)
+    return (B - 1) / B * (D.T @ D)
+
+
 class FourierAccumulator:
     """Finite Fourier transforms of m channels at fixed frequencies, one sample at a time:
     each :meth:`update` adds ``x_k exp(-i w t_k)`` (O(n_freq m)); :meth:`transforms` removes
@@ -148,10 +181,11 @@ def colored_covariance(blocks: list[tuple[np.ndarray, np.ndarray, int]], M_inv: 
     return M_inv @ G @ M_inv
 
 
-def complex_least_squares(parts: list[tuple[np.ndarray, np.ndarray, int]]) -> dict:
+def complex_least_squares(parts: list[tuple[np.ndarray, np.ndarray, int]], deleted=None) -> dict:
     """Real theta of ``Y(f) = X(f) theta`` over every record's ``(X (n_freq, k), Y (n_freq,),
     lags)``, real and imaginary parts stacked: theta, the plain and the residual-spectrum
-    corrected std, the frequency-domain R^2."""
+    corrected std, the frequency-domain R^2; with ``deleted`` (each record's ``(X_b (B, n_freq, k),
+    Y_b (B, n_freq))``, :func:`block_transforms`) also the delete-a-block jackknife's std."""
     A = np.concatenate([np.stack([X.real, X.imag], axis=1) for X, _, _ in parts])   # (n_f, 2, k)
     b = np.concatenate([np.stack([Y.real, Y.imag], axis=1) for _, Y, _ in parts])   # (n_f, 2)
     n_rows, k = 2 * len(b), A.shape[2]
@@ -167,9 +201,27 @@ def complex_least_squares(parts: list[tuple[np.ndarray, np.ndarray, int]]) -> di
         start = stop
     colored = colored_covariance(blocks, M_inv)
     total = float(np.sum(b * b))
-    return {"theta": theta, "std_plain": np.sqrt(np.clip(np.diag(plain), 0, None)),
-            "std_colored": np.sqrt(np.clip(np.diag(colored), 0, None)),
-            "R2": 1.0 - float(np.sum(E * E)) / total if total > 0 else float("nan")}
+    out = {"theta": theta, "std_plain": np.sqrt(np.clip(np.diag(plain), 0, None)),
+           "std_colored": np.sqrt(np.clip(np.diag(colored), 0, None)),
+           "R2": 1.0 - float(np.sum(E * E)) / total if total > 0 else float("nan")}
+    if deleted:
+        Ab, bb = _stacked_blocks(deleted, [len(X) for X, _, _ in parts])
+        out["std_jackknife"] = np.sqrt(np.clip(np.diag(deleted_block_covariance(A, b, Ab, bb)), 0, None))
+    return out
+
+
+def _stacked_blocks(blocks, lengths) -> tuple[np.ndarray, np.ndarray]:
+    """Every record's block transforms on the stacked rows, real and imaginary parts stacked:
+    (B, n, 2, k) and (B, n, 2), each block zero outside its own record's rows."""
+    n, k, B = sum(lengths), blocks[0][0].shape[2], sum(len(Xb) for Xb, _ in blocks)
+    Ab, bb = np.zeros((B, n, 2, k)), np.zeros((B, n, 2))
+    i, row = 0, 0
+    for (Xb, Yb), m in zip(blocks, lengths):
+        j = i + len(Xb)
+        Ab[i:j, row:row + m] = np.stack([Xb.real, Xb.imag], axis=2)
+        bb[i:j, row:row + m] = np.stack([Yb.real, Yb.imag], axis=2)
+        i, row = j, row + m
+    return Ab, bb
 
 
 class FrequencyDomain(AxisEstimator):
@@ -203,19 +255,24 @@ class FrequencyEquationError(FrequencyDomain):
     recursive : also the estimate every ``every`` seconds of data, from transforms updated
         sample by sample (``diagnostics["recursive"]``).
     every : seconds of data between recursive estimates.
+    jackknife_blocks : contiguous blocks per record of the delete-a-block jackknife that
+        measures model-structure error (exact refits on the transforms with each block's taken
+        out); 0 leaves it out. The recursive estimates before the last keep the bound.
 
     Std of an estimate: the wider of the plain complex least-squares standard error and the
-    one corrected for the residual spectrum.
+    one corrected for the residual spectrum, replaced by the block jackknife's where that is
+    significantly wider (:func:`~flightid.statistics.with_structure_error`).
     """
 
     method = "fdee"
 
     def __init__(self, frequencies=None, band=FREQUENCY_BAND, step=FREQUENCY_STEP, axis="auto", recursive=False,
-                 every=1.0):
+                 every=1.0, jackknife_blocks=JACKKNIFE_BLOCKS):
         super().__init__(frequencies, band, step)
         self.axis = axis
         self.recursive = recursive
         self.every = every
+        self.jackknife_blocks = jackknife_blocks
 
     def _checked_options(self) -> None:
         super()._checked_options()
@@ -223,6 +280,7 @@ class FrequencyEquationError(FrequencyDomain):
         if not isinstance(self.recursive, bool):
             raise FlightIDError(f"recursive must be true or false; got {self.recursive!r}")
         check_number("every (s)", self.every, 0.0, low_open=True)
+        check_integer("jackknife_blocks", self.jackknife_blocks, 0)
 
     def _fit_axis(self, recs: list[FlightRecord], axis: str) -> AxisFit:
         grid = self._grid()
@@ -234,7 +292,7 @@ class FrequencyEquationError(FrequencyDomain):
         design = {c: _design_columns(names, diagnoses[c].unidentifiable(), diagnoses[c]) for c, names in models.items()}
         design = {c: (cols[1:], groups[1:]) for c, (cols, groups) in design.items()}  # no intercept
         _check_count(grid, design)
-        transforms = [_record_transforms(rec, X, Y, grid) for rec, (X, Y) in zip(recs, tables)]
+        transforms = [_record_transforms(rec, X, Y, grid, self.jackknife_blocks) for rec, (X, Y) in zip(recs, tables)]
         solved = solve_design(transforms, design, grid)
         params, combos = {}, {}
         for coef, (cols, groups) in design.items():
@@ -247,6 +305,7 @@ class FrequencyEquationError(FrequencyDomain):
                        "frequencies_hz": [float(f) for f in grid],
                        "frequency_fit": {c: {"R2": s["R2"]} for c, s in solved.items()},
                        "std_source": {c: s["std_source"] for c, s in solved.items()},
+                       "standard_errors": standard_errors(solved, design),
                        "not_estimated": {f"{c}_0": NOT_ESTIMATED for c in models}}
         if combos:
             diagnostics["combinations"] = combos
@@ -255,7 +314,7 @@ class FrequencyEquationError(FrequencyDomain):
         if unident:
             diagnostics["unidentifiable"] = unident
         if self.recursive:
-            diagnostics["recursive"] = recursive_history(recs, tables, design, grid, self.every)
+            diagnostics["recursive"] = recursive_history(recs, tables, design, grid, self.every, solved)
         return AxisFit(params, fit, ident.diagnosis_warnings(diagnoses), diagnostics)
 
 
@@ -266,11 +325,17 @@ def _check_count(grid: np.ndarray, design: dict) -> None:
                                 f"give at least {len(cols)}")
 
 
-def _record_transforms(rec: FlightRecord, X, Y, grid) -> dict:
-    """{column: transform} of a record's regressor and coefficient tables, and the lags."""
+def _record_transforms(rec: FlightRecord, X, Y, grid, blocks: int = 0) -> dict:
+    """{column: transform} of a record's regressor and coefficient tables, and the lags; with
+    ``blocks``, {column: (B, n_freq) each block's own transform} too (:func:`block_transforms`)."""
     names = list(X.columns) + list(Y.columns)
-    F = fourier_transform(rec.t, np.column_stack([X.to_numpy(float), Y.to_numpy(float)]), grid)
-    return {"columns": dict(zip(names, F.T)), "lags": correlated_lags(len(rec) * rec.dt, grid)}
+    data = np.column_stack([X.to_numpy(float), Y.to_numpy(float)])
+    Fb = block_transforms(rec.t, data, grid, block_starts([len(rec)], blocks)) if blocks else None
+    F = Fb.sum(axis=0) if blocks else fourier_transform(rec.t, data, grid)   # the blocks' sum: one kernel
+    out = {"columns": dict(zip(names, F.T)), "lags": correlated_lags(len(rec) * rec.dt, grid)}
+    if blocks:
+        out["blocks"] = {c: Fb[:, :, j] for j, c in enumerate(names)}
+    return out
 
 
 def solve_design(transforms: list[dict], design: dict, grid) -> dict:
@@ -280,11 +345,30 @@ def solve_design(transforms: list[dict], design: dict, grid) -> dict:
     for coef, (cols, _) in design.items():
         parts = [(np.column_stack([tr["columns"][c] for c in cols]), tr["columns"][coef], tr["lags"])
                  for tr in transforms]
-        s = complex_least_squares(parts)
+        blocks = [(np.stack([tr["blocks"][c] for c in cols], axis=2), tr["blocks"][coef])
+                  for tr in transforms] if all("blocks" in tr for tr in transforms) else None
+        s = complex_least_squares(parts, blocks)
         wider = s["std_colored"] > s["std_plain"]
         s["std"] = np.where(wider, s["std_colored"], s["std_plain"])
         s["std_source"] = "residual-spectrum corrected" if wider.any() else "plain"
+        if blocks:
+            std = with_structure_error(s["std"], s["std_jackknife"], sum(len(Xb) for Xb, _ in blocks))
+            s["std_source"] += ", block jackknife" if (std > s["std"]).any() else ""
+            s["std"] = std
         out[coef] = s
+    return out
+
+
+def standard_errors(solved: dict, design: dict) -> dict:
+    """What the stds are, with each kind's std of each separable parameter beside them:
+    {"kind", "plain", "colored", "jackknife" (with the jackknife)}."""
+    jackknife = any("std_jackknife" in s for s in solved.values())
+    out = {"kind": "the wider of the plain complex least-squares standard error and the residual-spectrum corrected "
+                   "one" + ("; the block jackknife where significantly wider (model-structure error)" if jackknife else "")}
+    for kind, key in (("plain", "std_plain"), ("colored", "std_colored"), ("jackknife", "std_jackknife")):
+        if jackknife or kind != "jackknife":
+            out[kind] = {f"{c}_{x}": float(solved[c][key][j]) for c, (cols, groups) in design.items()
+                         for j, (x, g) in enumerate(zip(cols, groups)) if g is None}
     return out
 
 
@@ -304,9 +388,10 @@ def centred_fit(tables: list, parameters: dict) -> dict:
                 "n": int(sum(len(r) for r in res[c]))} for c in res}
 
 
-def recursive_history(recs, tables, design: dict, grid, every: float) -> dict:
+def recursive_history(recs, tables, design: dict, grid, every: float, final=None) -> dict:
     """Estimates and stds every ``every`` seconds of data, the records' transforms updated
-    sample by sample (records one after another; the last row is the batch estimate)."""
+    sample by sample (records one after another; the last row is the batch estimate, ``final``
+    where given: the batch's :func:`solve_design`, its std with the block jackknife)."""
     columns = list(tables[0][0].columns) + list(tables[0][1].columns)
     done, rows, elapsed, next_at = [], [], 0.0, every
     for rec, (X, Y) in zip(recs, tables):
@@ -318,7 +403,8 @@ def recursive_history(recs, tables, design: dict, grid, every: float) -> dict:
             if elapsed + acc.length >= next_at - 1e-9 or last:
                 current = {"columns": dict(zip(columns, acc.transforms().T)),
                            "lags": correlated_lags(acc.length, grid)}
-                rows.append((elapsed + acc.length, solve_design(done + [current], design, grid)))
+                solved = final if last and final is not None else solve_design(done + [current], design, grid)
+                rows.append((elapsed + acc.length, solved))
                 next_at += every
         done.append({"columns": dict(zip(columns, acc.transforms().T)), "lags": correlated_lags(acc.length, grid)})
         elapsed += acc.length

@@ -36,6 +36,8 @@ CORRECTIONS = {"ls": ", coloured-residual corrected (Morelli & Klein: the residu
                "fem": ", coloured-residual corrected (the innovations' auto- and cross-covariances)"}
 #: The model-structure error each time-domain method added, as its estimate states it.
 JACKKNIFE = ", widened to the delete-a-block jackknife where that is wider (model-structure error)"
+#: The methods whose estimates can carry the block jackknife.
+JACKKNIFE_METHODS = ("ls", "oem", "fem", "fdee")
 
 #: |truth| below which a relative error is not meaningful (zero-valued true parameters).
 RELATIVE_ERROR_FLOOR = 1e-3
@@ -47,7 +49,7 @@ def std_kind(est: Estimate) -> tuple[str, str]:
     kind = STD_KINDS.get(key) or STD_KINDS.get(str(est.method)) or ("std as given in the estimate", "std")
     if key in CORRECTIONS and _corrected(est.diagnostics or {}, "colo"):
         kind = (kind[0] + CORRECTIONS[key], kind[1])
-    if key in CORRECTIONS and _corrected(est.diagnostics or {}, "jackknife"):
+    if key in JACKKNIFE_METHODS and _corrected(est.diagnostics or {}, "jackknife"):
         kind = (kind[0] + JACKKNIFE, kind[1])
     return kind
 
