@@ -80,6 +80,54 @@ def test_oem_recovers_the_stall_of_the_independent_simulator(tmp_path, cli):
     assert float(summary["theil_u"].iloc[0]) < 0.02
 
 
+def test_ls_fits_the_stall_to_the_coefficients_through_the_cli(tmp_path, cli, no_pixels):
+    """``flightid estimate --method ls --model kirchhoff``: the stall model fitted to the
+    measured coefficients (FVSysID TC27's form) on the independent simulator's stall, 1 % noise
+    on the accelerations and the pitch acceleration (the coefficients' measurements; equation
+    error takes alpha, q, de as exact): the 18 parameters within 3 std of the truth (measured:
+    2.44 std at most, CD_de; 1 % noise on alpha as well biases a1, tau1, tau2 by 3.5-3.7 std,
+    docs/guide.md), on one record and on two; validate flies the estimate on another flight and
+    compare reads it."""
+    from flightid.records import Estimate
+
+    rec, _ = _stall_record()
+    truth = rec.meta["truth"]
+    for seed in (1, 2):
+        add_noise(rec, 1.0, seed=seed, channels=("ax", "az", "qdot")).write(tmp_path / f"s{seed}.csv")
+    add_noise(rec, 1.0, seed=3, channels=("V", "alpha", "q", "theta", "ax", "az", "qdot", "h")).write(
+        tmp_path / "other.csv")
+    for files, out in (([tmp_path / "s1.csv"], "one.json"), ([tmp_path / "s1.csv", tmp_path / "s2.csv"], "two.json")):
+        r = cli("estimate", *files, "--method", "ls", "--model", "kirchhoff", "-o", tmp_path / out)
+        assert r.returncode == 0, r.stderr
+        est = Estimate.read(tmp_path / out)
+        assert est.diagnostics["converged"] and set(est.parameters) == set(K.PARAMETERS)
+        assert est.diagnostics["samples"] == 501 * len(files) and est.fit["CL"]["theil_u"] < 0.01
+        for p in K.PARAMETERS:
+            v = est.parameters[p]
+            assert v["colored_residual_std"] > 0 and abs(v["value"] - truth[p]) < 3.0 * v["std"], (out, p, v, truth[p])
+    r = cli("validate", tmp_path / "one.json", tmp_path / "other.csv", "-o", tmp_path / "val")
+    assert r.returncode == 0, r.stderr
+    import pandas as pd
+
+    assert float(pd.read_csv(tmp_path / "val" / "validation_summary.csv")["theil_u"].iloc[0]) < 0.02
+    r = cli("compare", tmp_path / "one.json", tmp_path / "two.json", "--truth", tmp_path / "s1.json",
+            "-o", tmp_path / "cmp")
+    assert r.returncode == 0 and "x_alpha_star" in r.stdout, r.stderr
+
+
+def test_ls_stall_option_errors(tmp_path, cli):
+    rec = L.independent_longitudinal_record(duration=4.0, name="short")
+    rec.write(tmp_path / "short.csv")
+    r = cli("estimate", tmp_path / "short.csv", "--method", "ls", "--model", "kirchhoff", "--alphadot",
+            "-o", tmp_path / "e.json")
+    assert r.returncode == 2 and "alphadot" in r.stderr and len(r.stderr.strip().splitlines()) == 1
+    path = tmp_path / "stall.toml"
+    path.write_text('axis = "longitudinal"\n[terms]\nCL = ["alpha", "q"]\n[state.x]\nkind = "kirchhoff"\n')
+    r = cli("estimate", tmp_path / "short.csv", "--method", "ls", "--model", path, "-o", tmp_path / "e.json")
+    assert r.returncode == 2 and "contract's terms only" in r.stderr and len(r.stderr.strip().splitlines()) == 1
+    assert not (tmp_path / "e.json").exists()
+
+
 def test_model_option_errors(tmp_path, cli):
     rec = L.independent_longitudinal_record(duration=4.0, name="short")
     rec.write(tmp_path / "short.csv")

@@ -8,6 +8,8 @@ residuals, :func:`colored_covariance`) and, per coefficient, R^2 and the residua
 of :func:`flightid.statistics.residual_statistics`. The axes come from
 :func:`.axes.select_axes`. Inputs the data cannot separate (:mod:`.identifiability`, one
 diagnosis per set of regressors) are fitted through their identifiable combination and flagged.
+A model declaring Kirchhoff's separation state (``model="kirchhoff"``) is fitted to the
+measured coefficients by :func:`.stall_fit.stall_axis_fit` (its parameters are not linear).
 """
 
 from __future__ import annotations
@@ -22,10 +24,11 @@ from ..base import check_integer
 from ..statistics import (JACKKNIFE_BLOCKS, block_jackknife, block_starts, colored_sandwich,
                           residual_autocovariance, residual_statistics, with_structure_error)
 from ..models import axes as ax
-from ..models.model_file import as_model, models_of
+from ..models.model_file import contract_terms, models_of
 from ..models.terms import parse_term, term_columns
 from . import identifiability as ident
 from .axis_fit import AxisEstimator, AxisFit
+from .stall_fit import stall_axis_fit
 
 #: The optional longitudinal extra: Cm_alphadot on alphadot cbar/(2V).
 ALPHADOT = "alphadot"
@@ -50,7 +53,10 @@ class LeastSquares(AxisEstimator):
         least squares; default 16); 0: none.
     model : a model file (docs/guide.md "Model structure"): its axis's coefficients are regressed
         on the file's terms (in place of ``regressors``); an internal state it declares is not
-        fitted here (output error fits it).
+        fitted here (output error fits it), except Kirchhoff's separation point (``"kirchhoff"``,
+        the built-in stall model, or ``[state.x] kind = "kirchhoff"``): its longitudinal axis is
+        the stall model fitted to the measured coefficients by maximum likelihood, the state
+        integrated along the measured alpha (:mod:`.stall_fit`; no jackknife).
 
     Std of an estimate: its least-squares standard error, the wider of the plain one and the
     coloured-residual corrected one, replaced by the block jackknife's where that is
@@ -77,7 +83,14 @@ class LeastSquares(AxisEstimator):
             raise FlightIDError(f"colored_residual_correction must be true or false; got "
                                 f"{self.colored_residual_correction!r}")
         check_integer("jackknife_blocks", self.jackknife_blocks, 0)
-        as_model(self.model)
+        stall = models_of(self.model, "longitudinal")
+        if _stall_state(stall) is not None:
+            if self.alphadot:
+                raise FlightIDError("alphadot: the kirchhoff stall model has no Cm_alphadot (its alphadot acts "
+                                    "through the separation's tau2)")
+            if stall.terms != contract_terms("longitudinal"):
+                raise FlightIDError("the kirchhoff stall model takes the contract's terms only (least squares "
+                                    "fits all 18 of its parameters)")
         for axis in ax.AXES:
             self._models(axis)
 
@@ -115,6 +128,9 @@ class LeastSquares(AxisEstimator):
         """Parameters, fit, warnings and diagnostics of one axis's coefficients, each on its own
         regressors (diagnosed per set of regressors: CD has no q, so a q moving with de does
         not spoil CD_de)."""
+        state = _stall_state(models_of(self.model, axis))
+        if state is not None:
+            return stall_axis_fit(recs, state.given, self.colored_residual_correction)
         models = self._models(axis)
         extra = tuple(dict.fromkeys(x for names in models.values() for x in names if x == ALPHADOT))
         X, Y = stacked_tables(recs, extra, axis)
@@ -140,6 +156,12 @@ class LeastSquares(AxisEstimator):
         if unident:
             diagnostics["unidentifiable"] = unident
         return AxisFit(params, fit, notes + ident.diagnosis_warnings(diagnoses), diagnostics)
+
+
+def _stall_state(spec):
+    """The Kirchhoff separation state a model declares (:class:`~flightid.models.kirchhoff.KirchhoffState`), or None."""
+    states = spec.state_models.values() if spec is not None else ()
+    return next((m for m in states if getattr(m, "kind", None) == "kirchhoff"), None)
 
 
 def _with_terms(X, recs, axis: str, models: dict, spec) -> tuple:

@@ -13,6 +13,14 @@ sample.
 (equation error), then Gauss-Newton on det(R), R the coefficients' residual covariance
 (diagonal) re-estimated each iteration; stds are the Cramér-Rao bounds, widened by the
 coloured-residual correction as output error's are (the wider of the two).
+:func:`stall_axis_fit` gives the same fit as the longitudinal axis of an estimate: least squares
+(``flightid estimate --method ls --model kirchhoff``) fits a model declaring the Kirchhoff state
+this way.
+
+It is equation error: the measured alpha, q and de drive the model as if exact. Noise on them
+(alpha above all, which also gives alphadot and the separation's argument) biases the
+separation's parameters as noisy regressors bias any equation-error estimate; the stds do not
+include that bias.
 """
 
 from __future__ import annotations
@@ -22,6 +30,7 @@ import numpy as np
 from ..models import kirchhoff as K
 from ..records import FlightRecord
 from ..statistics import cross_sandwich, residual_statistics, theil_inequality
+from .axis_fit import AxisFit
 
 COEFFICIENTS = ("CL", "CD", "Cm")
 #: Gauss-Newton iterations at most; the relative change of det(R) that ends them.
@@ -87,24 +96,48 @@ def _stds(theta, along, Z, offsets) -> tuple[np.ndarray, np.ndarray, np.ndarray]
     return plain, colored, corr * (d > 0)[:, None]
 
 
-def fit_stall_coefficients(records: list[FlightRecord] | FlightRecord) -> dict:
+def fit_stall_coefficients(records: list[FlightRecord] | FlightRecord, start: dict | None = None,
+                           colored_residual_correction: bool = True) -> dict:
     """The stall model's maximum-likelihood fit to the records' measured coefficients:
     ``parameters`` {name: {value, std, cramer_rao_std, colored_residual_std}}, ``fit`` per
-    coefficient (residual statistics, Theil's U), ``iterations``, ``correlation``
-    {"parameters", "matrix"}, and ``x`` (the separation point along each record)."""
+    coefficient (residual statistics, Theil's U, n), ``iterations``, ``correlation``
+    {"parameters", "matrix"}, and ``x`` (the separation point along each record). ``start``:
+    start values replacing those of the equation-error fit (:func:`~.kirchhoff.fit_coefficients`);
+    ``colored_residual_correction`` False: the stds are the plain Cramér-Rao bounds."""
     records = [records] if isinstance(records, FlightRecord) else list(records)
     along = K.measured_along(records)
     Z = np.concatenate([np.column_stack([m[c] for c in COEFFICIENTS]) for m in along])
     offsets = np.cumsum([0] + [len(m["alpha"]) for m in along])
-    start = K.fit_coefficients(records)
+    start = {**K.fit_coefficients(records), **(start or {})}
     theta, iterations = _gauss_newton(np.array([start[p] for p in K.PARAMETERS]), along, Z)
     plain, colored, corr = _stds(theta, along, Z, offsets)
+    std = np.fmax(plain, colored) if colored_residual_correction else plain
     Y = _model(theta, along)
-    fit = {c: {**residual_statistics(Z[:, k] - Y[:, k], Z[:, k]), "theil_u": theil_inequality(Z[:, k], Y[:, k])}
-           for k, c in enumerate(COEFFICIENTS)}
+    fit = {c: {**residual_statistics(Z[:, k] - Y[:, k], Z[:, k]), "theil_u": theil_inequality(Z[:, k], Y[:, k]),
+               "n": int(len(Z))} for k, c in enumerate(COEFFICIENTS)}
     values = dict(zip(K.PARAMETERS, map(float, theta)))
-    params = {p: {"value": values[p], "std": float(max(plain[i], colored[i])), "cramer_rao_std": float(plain[i]),
+    params = {p: {"value": values[p], "std": float(std[i]), "cramer_rao_std": float(plain[i]),
                   "colored_residual_std": float(colored[i])} for i, p in enumerate(K.PARAMETERS)}
     return {"parameters": params, "fit": fit, "iterations": iterations, "start": start,
             "correlation": {"parameters": list(K.PARAMETERS), "matrix": corr.tolist()},
             "x": [K.coefficients_along(values, m)["x"] for m in along]}
+
+
+def stall_axis_fit(records: list[FlightRecord], start: dict | None = None,
+                   colored_residual_correction: bool = True) -> AxisFit:
+    """:func:`fit_stall_coefficients` as the longitudinal axis of an estimate: its parameters and
+    fit, and diagnostics saying how it was fitted (iterations, start values, the stds' kind, the
+    parameters' correlation, the smallest separation point reached in each record)."""
+    r = fit_stall_coefficients(records, start, colored_residual_correction)
+    kind = ("the wider of the Cramér-Rao bound and the coloured-residual corrected one"
+            if colored_residual_correction else "the Cramér-Rao bound (residuals taken as white)")
+    diagnostics = {
+        "stall_fit": {"model": "kirchhoff", "form": "the stall model fitted to the measured CL, CD, Cm by maximum "
+                      "likelihood, the separation point integrated along the measured alpha (FVSysID test case 27)",
+                      "start": r["start"], "separation_min": [float(np.min(x)) for x in r["x"]]},
+        "iterations": r["iterations"], "converged": r["iterations"] < MAX_ITERATIONS,
+        "samples": int(sum(len(x) for x in r["x"])), "standard_errors": {"kind": kind},
+        "correlation": r["correlation"]}
+    warnings = [] if diagnostics["converged"] else [
+        f"longitudinal: the stall fit to the coefficients did not converge in {MAX_ITERATIONS} iterations"]
+    return AxisFit(r["parameters"], r["fit"], warnings, diagnostics)
