@@ -85,7 +85,7 @@ def test_ls_fits_the_stall_to_the_coefficients_through_the_cli(tmp_path, cli, no
     measured coefficients (FVSysID TC27's form) on the independent simulator's stall, 1 % noise
     on the accelerations and the pitch acceleration (the coefficients' measurements; equation
     error takes alpha, q, de as exact): the 18 parameters within 3 std of the truth (measured:
-    2.44 std at most, CD_de; 1 % noise on alpha as well biases a1, tau1, tau2 by 3.5-3.7 std,
+    2.44 std at most, CD_de; 1 % noise on every channel biases a1, tau1, tau2 by 3.4-5.1 std,
     docs/guide.md), on one record and on two; validate flies the estimate on another flight and
     compare reads it."""
     from flightid.records import Estimate
