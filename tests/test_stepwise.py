@@ -8,7 +8,7 @@ from flightid.errors import FlightIDError
 from flightid.estimators import make_estimator
 from flightid.estimators.stepwise import StepwiseRegression, candidate_pool, f_threshold, search, structure
 from flightid.manoeuvres import preset
-from flightid.models.model_file import from_dict, read_model
+from flightid.models.model_file import ModelSpec, from_dict, read_model
 from flightid.models.terms import parse_term
 from flightid.simulation import simulate
 
@@ -241,3 +241,13 @@ def test_a_run_file_names_the_model_file_relative_to_itself(tmp_path):
     bad = dict(data, methods=[{"method": "ls", "model": "missing.toml"}])
     with pytest.raises(FlightIDError, match="model file .*missing.toml not found"):
         Config.from_dict(bad, base_dir=tmp_path)
+
+
+def test_ls_estimates_a_term_of_tiny_values_within_3_std():
+    """A model-file term on its own scale (p**3 of the normalised roll rate, values ~1e-6) is
+    excited where p is: least squares estimates it (the 3-DOF truth Cl += -1e4 p^3), not marks it."""
+    rec = simulate(preset("case5"), "lateral", noise_pct=1.0, seed=1, nonlinear={"Cl_p3": -1.0e4})
+    spec = ModelSpec("lateral", {"Cl": ["beta", "p", "r", "da", "dr", "p**3"]})
+    entry = make_estimator("ls", model=spec).fit(rec).parameters["Cl_p**3"]
+    assert entry["std"] is not None and 0 < entry["std"] < 2e3
+    assert abs(entry["value"] + 1.0e4) < 3 * entry["std"]

@@ -114,7 +114,11 @@ def diagnose(regressors: pd.DataFrame, derived: dict | None = None) -> Identifia
     X = regressors.to_numpy(dtype=float)
     names = list(regressors.columns)
     std = X.std(axis=0)
-    unexcited = [n for n, s in zip(names, std) if s < MIN_EXCITATION]
+    # A derived column (a model term such as p**3 of a normalised rate) has values on its own
+    # scale: it is excited where its base variable is and it varies at all.
+    level = dict(zip(names, std))
+    unexcited = [n for n, s in zip(names, std)
+                 if (s == 0 or level[derived[n]] < MIN_EXCITATION if n in derived else s < MIN_EXCITATION)]
     live = [i for i, n in enumerate(names) if n not in unexcited]
     corr = pd.DataFrame(np.eye(len(names)), index=names, columns=names)
     if len(live) > 1:

@@ -219,10 +219,14 @@ def _fit_coefficient(coef, A, y, columns, groups, regressors, diagnosis, ends, b
     after the first (the coloured-residual correction, per record), or None for none;
     ``blocks``: the first row of each jackknife block (:func:`jackknife_covariance`), or None."""
     n, k = A.shape
-    theta, *_ = np.linalg.lstsq(A, y, rcond=None)
+    scale = np.linalg.norm(A, axis=0)                  # columns of any scale (a term's p**3) alike
+    scale[scale == 0] = 1.0
+    theta, *_ = np.linalg.lstsq(A / scale, y, rcond=None)
+    theta = theta / scale
     res = y - A @ theta
     s2 = float(res @ res) / (n - k)
-    P = np.linalg.pinv(A.T @ A)
+    As = A / scale
+    P = np.linalg.pinv(As.T @ As) / np.outer(scale, scale)
     kinds = {"plain": np.sqrt(np.clip(np.diag(s2 * P), 0, None))}          # cov = s^2 (A'A)^-1
     if ends is not None:
         kinds["colored"] = np.sqrt(np.clip(np.diag(colored_covariance(A, res, P, ends)), 0, None))
