@@ -31,7 +31,6 @@ LAYERS = (
     ("estimators", "structure"),                # the methods; model-structure search
     ("validation", "proof"),                    # models flown on other records; proof of match
     ("report", "exporting"),                    # tables, figures and documents; models written out
-                                                # (for the flight condition of report.condition)
     ("runs",),                                  # run files, the demo
     ("campaign",),                              # Monte-Carlo campaigns of runs
     ("cli", ""),                                # the command line; the package's public face

@@ -23,7 +23,7 @@ from ..atmosphere import RHO0, speed_of_sound
 from ..errors import FlightIDError
 from ..models.terms import is_contract_column, parse_term
 from ..records import LATERAL_PARAMETERS, LONGITUDINAL_PARAMETERS, Estimate, FlightRecord, record_list
-from ..report.condition import record_condition
+from ..records.condition import record_condition
 from ..simulation.jsbsim_model import MODEL, truth_derivatives
 from ..units import FT, KT
 from .jsbsim_xml import ALTITUDE_SCHEDULE, EAS_SCHEDULE, MACH_SCHEDULE
@@ -126,7 +126,7 @@ def records_of(estimate: Estimate, source: str | None, given: dict) -> list[Flig
 def flight_condition(records: list[FlightRecord]) -> dict:
     """The condition the records flew, averaged over them: EAS and TAS (kn), Mach, altitude
     (ft). A simulation's sidecar ``condition`` (its trim) is taken where it gives them, else
-    the records' own mean channels (:func:`flightid.report.condition.record_condition`)."""
+    the records' own mean channels (:func:`flightid.records.condition.record_condition`)."""
     rows = [_one_condition(r) for r in records]
     out = {}
     for key in ("eas_kts", "tas_kts", "mach", "altitude_ft"):

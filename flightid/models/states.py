@@ -11,10 +11,15 @@ fitted as ``{NAME}_{parameter}`` (``x_tau1``): one row of the derivative matrix 
 
 from __future__ import annotations
 
+from importlib import import_module
+
 from ..errors import FlightIDError
 
 #: kind -> state-model class
 STATE_MODELS: dict = {}
+#: The state kinds flightid ships, kind -> the module that registers it, imported on first use:
+#: their modules compile numba kernels, which reading or exporting a model should not pay for.
+BUILT_IN_STATES = {"kirchhoff": "flightid.models.kirchhoff"}
 
 
 def register_state_model(cls):
@@ -58,8 +63,14 @@ class StateModel:
 def state_model(name: str, table: dict) -> StateModel:
     """The registered state model of a ``[state.NAME]`` table; an unknown kind is a one-line error."""
     if not isinstance(table, dict) or "kind" not in table:
-        raise FlightIDError(f"state '{name}' needs a kind (known: {', '.join(STATE_MODELS) or 'none registered'})")
+        raise FlightIDError(f"state '{name}' needs a kind (known: {', '.join(_known()) or 'none registered'})")
     kind = table["kind"]
+    if kind not in STATE_MODELS and kind in BUILT_IN_STATES:
+        import_module(BUILT_IN_STATES[kind])
     if kind not in STATE_MODELS:
-        raise FlightIDError(f"state '{name}': unknown kind '{kind}' (known: {', '.join(STATE_MODELS) or 'none registered'})")
+        raise FlightIDError(f"state '{name}': unknown kind '{kind}' (known: {', '.join(_known()) or 'none registered'})")
     return STATE_MODELS[kind](name, table)
+
+
+def _known() -> list[str]:
+    return list(dict.fromkeys([*BUILT_IN_STATES, *STATE_MODELS]))

@@ -20,7 +20,7 @@ out with a note. Figure names: ``KIND_RECORD.png`` for the lateral axis, ``KIND_
 for the longitudinal one.
 
 The report states the records' flight condition beside the truth's and the reference's, and
-brings a built-in ATTAS reference to the records' speed (:mod:`flightid.report.condition`).
+brings a built-in ATTAS reference to the records' speed (:mod:`flightid.records.condition`).
 What cannot be drawn (no record, no per-point estimates) is skipped with a note; every warning
 of every stage is listed in the report.
 

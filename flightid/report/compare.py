@@ -16,7 +16,7 @@ from . import figures as F
 from . import sections as S
 from .axes import Axis, axis_tables, optional_regressors, report_axes
 from .compute import unique, warning_lines
-from .condition import Condition, record_condition, reference_at_condition, truth_condition, truth_notes
+from ..records.condition import Condition, record_condition, reference_at_condition, truth_condition, truth_notes
 from .html import to_html
 from .inputs import RecordFinder, load_reference, load_truth
 from .markdown import Document, Section, to_markdown

@@ -17,7 +17,7 @@ import numpy as np
 
 from ..aircraft import ATTAS_REFERENCE_DERIVATIVES, attas_derivatives
 from ..atmosphere import GAMMA_R, LAPSE, RHO0, T0
-from ..records import FlightRecord
+from .types import FlightRecord
 from ..units import FT, KT
 
 #: Speeds closer than this to a table's speed are that table's condition (kn EAS).
