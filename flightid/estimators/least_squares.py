@@ -218,15 +218,8 @@ def _fit_coefficient(coef, A, y, columns, groups, regressors, diagnosis, ends, b
     standard errors of each kind {kind: {column: se}}. ``ends``: the first row of each record
     after the first (the coloured-residual correction, per record), or None for none;
     ``blocks``: the first row of each jackknife block (:func:`jackknife_covariance`), or None."""
-    n, k = A.shape
-    scale = np.linalg.norm(A, axis=0)                  # columns of any scale (a term's p**3) alike
-    scale[scale == 0] = 1.0
-    theta, *_ = np.linalg.lstsq(A / scale, y, rcond=None)
-    theta = theta / scale
-    res = y - A @ theta
-    s2 = float(res @ res) / (n - k)
-    As = A / scale
-    P = np.linalg.pinv(As.T @ As) / np.outer(scale, scale)
+    n = len(y)
+    theta, res, s2, P = ordinary_least_squares(A, y)
     kinds = {"plain": np.sqrt(np.clip(np.diag(s2 * P), 0, None))}          # cov = s^2 (A'A)^-1
     if ends is not None:
         kinds["colored"] = np.sqrt(np.clip(np.diag(colored_covariance(A, res, P, ends)), 0, None))
@@ -237,6 +230,22 @@ def _fit_coefficient(coef, A, y, columns, groups, regressors, diagnosis, ends, b
     fit = {**residual_statistics(res, y), "n": n}
     entries, combos = coefficient_entries(coef, theta, se, columns, groups, ("0",) + tuple(regressors), diagnosis)
     return entries, fit, combos, {kind: dict(zip(columns, v.tolist())) for kind, v in kinds.items()}
+
+
+def ordinary_least_squares(A: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray, float, np.ndarray]:
+    """OLS of ``y`` on the design ``A``: the estimate, the residuals, the residual variance
+    s^2 and P = (A'A)^-1 (pseudo-inverse). Solved on columns scaled to unit norm, so that a
+    column of tiny values (a model term's p**3 of a normalised rate) is not cut off as a null
+    direction beside the intercept."""
+    n, k = A.shape
+    scale = np.linalg.norm(A, axis=0)
+    scale[scale == 0] = 1.0
+    As = A / scale
+    theta = np.linalg.lstsq(As, y, rcond=None)[0] / scale
+    res = y - A @ theta
+    s2 = float(res @ res) / max(n - k, 1)
+    P = np.linalg.pinv(As.T @ As) / np.outer(scale, scale)
+    return theta, res, s2, P
 
 
 def jackknife_covariance(A: np.ndarray, res: np.ndarray, blocks) -> np.ndarray:

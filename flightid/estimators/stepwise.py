@@ -47,7 +47,7 @@ from ..models.model_file import ModelSpec, contract_terms
 from ..models.terms import VARIABLES, parse_term, term_columns
 from ..records import record_list
 from ..base import check_choice, check_number
-from .least_squares import colored_covariance
+from .least_squares import colored_covariance, ordinary_least_squares
 
 #: Default partial-F thresholds to enter and to leave the model (Morelli & Klein's F = 4:
 #: about the 95 % point of F(1, N) for any N above 20).
@@ -337,11 +337,7 @@ def refit(coef: str, A: np.ndarray, y: np.ndarray, terms, ends) -> tuple[dict, d
     the fit (R^2, residual std)."""
     n = len(y)
     D = np.column_stack([np.ones(n), A])
-    theta, *_ = np.linalg.lstsq(D, y, rcond=None)
-    res = y - D @ theta
-    s2 = float(res @ res) / max(n - D.shape[1], 1)
-    scale = np.sqrt(np.einsum("ij,ij->j", D, D)) + 1e-300  # columns scaled: a term of tiny values
-    P = np.linalg.pinv((D / scale).T @ (D / scale)) / np.outer(scale, scale)  # (p**3) is not cut off
+    theta, res, s2, P = ordinary_least_squares(D, y)
     plain = np.sqrt(np.clip(np.diag(s2 * P), 0, None))
     se = plain if ends is None else np.fmax(plain, np.sqrt(np.clip(np.diag(colored_covariance(D, res, P, ends)), 0, None)))
     names = ("0",) + tuple(terms)
