@@ -5,7 +5,9 @@ output-error model of its axis (:func:`flightid.estimators.output_error.simulate
 one simulation path) through each validation record's inputs, from the record's measured
 initial state. Only the output biases are refit, by linear least squares on the residuals (a
 constant per output: the mean residual): by default those of the accelerations, whose
-offsets no derivative can absorb (the axis's ``default_biases``, as in the output-error fit).
+offsets no derivative can absorb (the axis's ``default_biases``, as in the output-error fit),
+and those the estimate's own fit estimated (its ``biases`` option, e.g. a pitch gyro's). A stall
+model is flown only where the record's stabiliser is steady, as its fit was (an input it lacks).
 An estimate that says it did not estimate the offsets C_0 (fdee) has them refit on the record
 as well, from its coefficients (the mean of each less the estimate's derivative terms). Per output: Theil's inequality coefficient, R^2 and the residual statistics of
 :func:`flightid.statistics.residual_statistics`. :func:`validate` returns a
@@ -29,6 +31,7 @@ from .estimators.output_error import simulate_outputs
 from .excitation import AXES, CONTROLS, excited_axes
 from .models.axis import BIAS_CHOICES, estimate_axis_model
 from .records import Estimate, FlightRecord, as_records, load_estimates, read_records, unique_labels
+from .records.steady import STABILISER_BAND, steady_stabiliser
 from .statistics import residual_statistics, theil_inequality
 
 #: Columns of the validation table, one row per method, record, axis and output.
@@ -99,7 +102,9 @@ def validate(estimates, records, labels=None, biases: str = "default", strict: b
                 if _fitted_on(est, rec):
                     warnings.append(f"{lab} was fitted on {rlab}: its validation there is not independent")
                 flown = estimate_axis_model(axis, est.parameters, model, stall_hysteresis(est))
-                y, got = _validate_one(est, rec, flown, biases, model)
+                y, got, note = _validate_one(est, rec, flown, biases, model)
+                if note:
+                    warnings.append(f"{lab} on {rlab}: {note}")
                 models.setdefault((rlab, axis), {})[lab] = y
                 rows += [{"method": lab, "record": rlab, "axis": axis, **r} for r in got]
                 bad = [r["output"] for r in got if not math.isfinite(r["theil_u"])]
@@ -172,22 +177,36 @@ def _fitted_on(est, rec: FlightRecord) -> bool:
     return rec.name in names
 
 
-def _validate_one(est, rec: FlightRecord, axis, biases: str, model=None) -> tuple[dict, list[dict]]:
-    """The model's outputs on ``rec`` (biases refit) and one statistics row per output."""
+def _validate_one(est, rec: FlightRecord, axis, biases: str, model=None) -> tuple[dict, list[dict], str | None]:
+    """The model's outputs on ``rec`` (biases refit; NaN outside the stretch flown), one
+    statistics row per output, and a note where only a stretch of ``rec`` was flown (a stall
+    model's steady stabiliser, as its fit flew: :func:`~flightid.records.steady.steady_stabiliser`)."""
     missing = [o for o in axis.outputs if o != "h" and not rec.has(o)]
     if len(missing) == len([o for o in axis.outputs if o != "h"]):
         raise FlightIDError(f"record {rec.name} has none of the {axis.name} outputs ({', '.join(axis.outputs)})")
-    df = simulate_outputs(_with_offsets(est, rec, axis), rec, axis=axis.name, fitted_state=False, model=model)
-    refit = {"default": axis.default_biases, "all": axis.outputs, "none": ()}[biases]
-    outputs = [o for o in axis.outputs if o in df and (o != "h" or np.ptp(rec[o]) > 0)]
+    flown, note = rec, None
+    if getattr(axis, "hysteresis", None):
+        flown, note = steady_stabiliser(rec, (est.options or {}).get("stabiliser_band", STABILISER_BAND))
+    keep = np.isin(rec.t, flown.t)
+    df = simulate_outputs(_with_offsets(est, flown, axis), flown, axis=axis.name, fitted_state=False, model=model)
+    refit = {"default": tuple(axis.default_biases) + _own_biases(est, axis), "all": axis.outputs, "none": ()}[biases]
+    outputs = [o for o in axis.outputs if o in df and (o != "h" or np.ptp(flown[o]) > 0)]
     y, rows = {}, []
     for o in outputs:
-        z, m = rec[o], df[o].to_numpy(dtype=float)
+        z, m = flown[o], df[o].to_numpy(dtype=float)
         b = float(np.mean(z - m)) if o in refit and np.all(np.isfinite(m)) else 0.0
-        y[o] = m + b
-        if np.all(np.isfinite(y[o])):
-            stats, theil = residual_statistics(z - y[o], z), theil_inequality(z, y[o])
+        y[o] = np.full(len(rec), np.nan)
+        y[o][keep] = m + b
+        if np.all(np.isfinite(m)):
+            stats, theil = residual_statistics(z - (m + b), z), theil_inequality(z, m + b)
         else:
             stats, theil = {k: float("nan") for k in COLUMNS[6:11]}, float("nan")
         rows.append({"output": o, "n": len(z), "theil_u": theil, **stats, "bias": b})
-    return y, rows
+    return y, rows, (note or {}).get("why")
+
+
+def _own_biases(est, axis) -> tuple:
+    """The outputs of ``axis`` whose biases the estimate's own fit estimated beyond the axis's
+    default ones (its ``biases`` option, a list): validation refits them too."""
+    own = (est.options or {}).get("biases")
+    return tuple(o for o in own if o in axis.outputs) if isinstance(own, (list, tuple)) else ()

@@ -44,6 +44,7 @@ SMALLEST = {
     "repeatability.py": (["--smoke"], True),
     "unit_check_margins.py": (["--smoke"], False),
     "reproduce_paper.py": (["--smoke"], True),
+    "stall_second_flight.py": (["--smoke"], True),
     "stall_study.py": (["--smoke"], True),
     "round_trip.py": (["--smoke"], False),
     "stepwise_study.py": (["--smoke", "-o", "{tmp}"], True),

@@ -178,16 +178,17 @@ def attas_flown(rec, coef) -> None:
     held = {p: coef.value(p) for p in ("x_a1", "x_alpha_star", "x_tau1", "x_tau2")}
     flown = dict(axis="longitudinal", input_hold="linear", segments=QST_SEGMENTS, biases=QST_BIASES,
                  jackknife_blocks=0)
-    cases = (("whole, linear", rec, {}), ("whole, kirchhoff", rec, {"model": "kirchhoff"}),
+    one = {"model": "kirchhoff", "separation": "free"}  # one stage, as given (the default is two stages)
+    cases = (("whole, linear", rec, {}), ("whole, kirchhoff", rec, one),
              ("window, linear", window, flown),
-             ("window, kirchhoff held", window, {**flown, "model": "kirchhoff", "fix": held}))
+             ("window, kirchhoff held", window, {**flown, **one, "fix": held}))
     for name, r, options in cases:
         est, seconds = timed(OutputError(**{"axis": "longitudinal", **options}).fit, r)
         fits[name], runs[name] = est.diagnostics["outputs_fit"], est
         print(f"\n{name}: {len(r)} samples, {seconds:.1f} s, {est.diagnostics['iterations']} iterations, "
               f"converged {est.diagnostics['converged']}, CL_alpha {est.value('CL_alpha'):.3f}")
     start = runs["window, kirchhoff held"].values()
-    free, seconds = timed(OutputError(model="kirchhoff", start=start, **flown).fit, window)
+    free, seconds = timed(OutputError(model="kirchhoff", start=start, separation="free", **flown).fit, window)
     print(f"\nwindow, kirchhoff free from the held fit: {seconds:.1f} s, {free.diagnostics['iterations']} iterations, "
           f"converged {free.diagnostics['converged']}: " + ", ".join(
               f"{p} {free.value(p):.4g}" for p in ("x_a1", "x_alpha_star", "x_tau2", "CD_sep", "Cm_sep", "CL_alpha")))

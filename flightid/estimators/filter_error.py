@@ -35,6 +35,7 @@ from numba import njit
 
 from ..errors import FlightIDError
 from ..models.axis import AXIS_MODELS
+from ..records.steady import STABILISER_BAND
 from ..statistics import JACKKNIFE_BLOCKS
 from .output_error import OutputError, _finite, _log_det, _noise_covariance, _Problem
 
@@ -278,8 +279,9 @@ class FilterError(OutputError):
     def __init__(self, start="ls", fix=None, outputs: list[str] | None = None, biases="default", estimate_initial_state=True,
                  max_iterations=50, tolerance=1e-4, colored_residual_correction=True, noise_covariance="diagonal",
                  kinematics="auto", substeps=1, sensitivities="auto", axis="auto", input_hold="auto",
-                 jackknife_blocks=JACKKNIFE_BLOCKS, model=None, process_noise="estimate", segments=None):
-        given = locals()
+                 jackknife_blocks=JACKKNIFE_BLOCKS, model=None, process_noise="estimate", segments=None,
+                 separation="auto", stabiliser_band=STABILISER_BAND):
+        given = locals()  # separation, stabiliser_band: output error's stall options (the stall is oem's only)
         super().__init__(**{n: given[n] for n in OutputError._param_names()})
         self.process_noise = process_noise
 

@@ -47,8 +47,10 @@ from .axis_fit import AxisEstimator, AxisFit
 from .coefficient_fit import coefficient_fit
 from .least_squares import LeastSquares
 from .stall_fit import stall_axis_fit
+from .stall_stages import SEPARATION_CHOICES, fit_two_stage
 from ..models.kirchhoff import PARAMETERS as KIRCHHOFF_PARAMETERS
 from ..models.lateral import INPUT_HOLDS, KINEMATICS
+from ..records.steady import STABILISER_BAND
 
 #: Every output and every derivative of both axes (option checks).
 ALL_OUTPUTS = tuple(o for m in AXIS_MODELS.values() for o in m.outputs)
@@ -148,6 +150,16 @@ class OutputError(AxisEstimator):
         in pieces of about that length, each piece with its own initial state and biases and all
         sharing the derivatives (multiple shooting): a long, slow record (a quasi-steady
         deceleration) flown whole accumulates every small model error into V, alpha, theta.
+    separation : with a stall model (kirchhoff), how the flown fit gets the separation's shape
+        (:mod:`.stall_stages`): "auto" (default): two stages, the coefficient form on the whole
+        records first, then the flown model from its values, each of x_a1, x_alpha_star, x_tau1,
+        x_tau2 freed only where its flown bound is narrower than the coefficient form's std, else
+        held at that value with that std (``"held": "stage 1"``); "held": the four always held;
+        "free": one stage, all 18 free from the equation-error start.
+    stabiliser_band : with a stall model, the flown stage flies each record carrying the
+        stabiliser ``ih`` only where it stays within this band (rad; the longest such stretch:
+        :func:`~flightid.records.steady.steady_stabiliser`), the model having no stabiliser
+        input; None: the whole records.
 
     Std of an estimate: the wider of its Cramer-Rao and coloured-residual bounds, the block
     jackknife's where significantly wider (:func:`~flightid.statistics.with_structure_error`).
@@ -163,7 +175,8 @@ class OutputError(AxisEstimator):
     def __init__(self, start="ls", fix=None, outputs: list[str] | None = None, biases="default", estimate_initial_state=True,
                  max_iterations=50, tolerance=1e-6, colored_residual_correction=True, noise_covariance="diagonal",
                  kinematics="auto", substeps=1, sensitivities="auto", axis="auto", input_hold="auto",
-                 jackknife_blocks=JACKKNIFE_BLOCKS, model=None, segments=None):
+                 jackknife_blocks=JACKKNIFE_BLOCKS, model=None, segments=None, separation="auto",
+                 stabiliser_band=STABILISER_BAND):
         self.start = start
         self.fix = fix
         self.outputs = outputs
@@ -181,12 +194,17 @@ class OutputError(AxisEstimator):
         self.jackknife_blocks = jackknife_blocks
         self.model = model
         self.segments = segments
+        self.separation = separation
+        self.stabiliser_band = stabiliser_band
 
     def _checked_options(self) -> None:
         check_choice("axis", self.axis, AXIS_CHOICES)
         if self.segments is not None:
             check_number("segments", self.segments, 0.0, low_open=True)
         as_model(self.model)
+        check_choice("separation", self.separation, SEPARATION_CHOICES)
+        if self.stabiliser_band is not None:
+            check_number("stabiliser_band", self.stabiliser_band, 0.0, low_open=True)
         check_choice("input_hold", self.input_hold, ("auto",) + INPUT_HOLDS)
         check_choice("noise_covariance", self.noise_covariance, ("diagonal", "full"))
         check_choice("sensitivities", self.sensitivities, SENSITIVITIES)
@@ -215,7 +233,26 @@ class OutputError(AxisEstimator):
         if self._coefficient_outputs(model):
             return stall_axis_fit(recs, _coefficient_start(self.start, model), self.colored_residual_correction,
                                   fix=_checked_fix(self.fix, MODEL_PARAMETERS, ALL_OUTPUTS), hysteresis=model.hysteresis)
+        if getattr(model, "hysteresis", None) and self.method == "oem" and self.separation != "free":
+            return fit_two_stage(self, model, recs, lambda est, m, r: est._fit_model(m, r))
         return AxisFit(*self._fit_model(model, segmented(recs, self.segments)))
+
+    # the two stages' access to the options (:mod:`.stall_stages`)
+    def checked_fix(self) -> dict:
+        """The fixed values, checked (:func:`_checked_fix`)."""
+        return _checked_fix(self.fix, MODEL_PARAMETERS, ALL_OUTPUTS)
+
+    def coefficient_start(self, model) -> dict | None:
+        """Start values of the coefficient form (:func:`_coefficient_start`)."""
+        return _coefficient_start(self.start, model)
+
+    def segmented(self, recs: list[FlightRecord]) -> list[FlightRecord]:
+        """The records in the estimator's segments (:func:`segmented`)."""
+        return segmented(recs, self.segments)
+
+    def with_options(self, **options) -> "OutputError":
+        """A copy with ``options`` replaced, the stall fit in one stage (it is a stage of one)."""
+        return type(self)(**{**self.get_params(), **options, "separation": "free"})
 
     def _coefficient_outputs(self, model) -> bool:
         """Whether the outputs asked are the coefficients (test case 27's form), for a stall model only."""
@@ -561,8 +598,9 @@ def start_values(start, axis, recs) -> tuple[dict, dict]:
         source += f" ({given.method})"
         given = given.values()
     values = {k: v for k, v in given.items() if k in axis.parameters}
-    own = {**_state_starts(axis), **axis.start_values(recs)}
-    values.update({k: v for k, v in own.items() if k not in values})
+    if any(p not in values for p in axis.parameters):  # the model's own start values only where needed
+        own = {**_state_starts(axis), **axis.start_values(recs)}
+        values.update({k: v for k, v in own.items() if k not in values})
     missing = [p for p in axis.parameters if p not in values]
     if missing:
         ls = LeastSquares(axis=axis.name, model=axis.spec).fit(recs).values()

@@ -56,6 +56,8 @@ CHANNEL_MAP = {
     # Extras beyond the contract, kept for the engineer (SI): Mach number and total thrust.
     "mach": lambda c: c["MACH"],
     "thrust": lambda c: c["FN_L"] + c["FN_R"],
+    # The horizontal stabiliser's trim angle: the stall fit flies only where it is steady.
+    "ih": lambda c: c["IHTRM"] * DEG,
 }
 
 #: The total thrust's line: the source gives one engine at (-1.343, 2.990, -0.652) m from the
@@ -116,7 +118,7 @@ def attas_record(mat: np.ndarray, path: Path, note: str) -> FlightRecord:
         "condition": {"latitude_deg": float(np.mean(cols["PHLAT"])), "longitude_deg": float(np.mean(cols["LALON"]))},
         "import": {"file": str(path), "format": "attas",
                    "conversions": "deg -> rad, deg/s -> rad/s, deg/s^2 -> rad/s^2, HQNH ft -> h m; "
-                                  "da = (DAIL_R - DAIL_L)/2, dr = DRUD, de = DELV; mach = MACH; "
+                                  "da = (DAIL_R - DAIL_L)/2, dr = DRUD, de = DELV; ih = IHTRM; mach = MACH; "
                                   "thrust = FN_L + FN_R (N)" + (f"; {note}" if note else ""),
                    "sensor_assumption": CG_ASSUMPTION},
     }

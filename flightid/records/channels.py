@@ -34,7 +34,7 @@ CHANNELS = {
     "r": "rad/s", "pdot": "rad/s^2", "qdot": "rad/s^2", "rdot": "rad/s^2", "phi": "rad",
     "theta": "rad", "psi": "rad", "ax": "m/s^2", "ay": "m/s^2", "az": "m/s^2", "da": "rad",
     "dr": "rad", "de": "rad", "rho": "kg/m^3", "qbar": "Pa", "h": "m", "Cy": "-", "Cl": "-",
-    "Cn": "-", "thrust": "N", "CL": "-", "CD": "-", "Cm": "-",
+    "Cn": "-", "thrust": "N", "CL": "-", "CD": "-", "Cm": "-", "ih": "rad",
 }
 
 #: Columns flightid's importers (mach), the reconstruction (its smoothed CG states, ``*_s``) or a

@@ -113,6 +113,8 @@ def parameter_table(estimates: list[Estimate], truth: dict | None = None, refere
             row[lab] = value
             row[f"{lab} std"] = None if entry is None else _num_or_none(entry.get("std"))
             row[f"{lab} identifiable"] = None if entry is None else bool(entry.get("identifiable", True))
+            if entry is not None and entry.get("held"):  # a stall fit's stage-1 value (only then a column)
+                row[f"{lab} held"] = entry["held"]
             if truth_v is not None or ref_v is not None:
                 err = None if (base is None or value is None) else value - base
                 row[f"{lab} error"] = err
@@ -155,11 +157,14 @@ def format_table(estimates: list[Estimate], truth: dict | None = None, reference
         for m in methods:
             v, s, ok = row.get(m), row.get(f"{m} std"), row.get(f"{m} identifiable")
             cell = _num(v) + (f" ({fmt_std(s)})" if not missing(s) else " (  -   )")
-            cell += "*" if _flagged(ok) else " "
+            cell += "*" if _flagged(ok) else "^" if isinstance(row.get(f"{m} held"), str) else " "
             line += cell.rjust(22)
         lines.append(line)
     if any(e.parameters.get(p, {}).get("identifiable", True) is False for e in estimates for p in names):
         lines.append("* not identifiable from these data: the value is not an estimate")
+    if any(e.parameters.get(p, {}).get("held") for e in estimates for p in names):
+        lines.append("^ held at the coefficient form's value, with its std (stage 1 of the stall fit): "
+                     "the flown record does not determine it")
     lines.append("(std) " + "; ".join(f"{m}: {std_kind(e)[0]}" for m, e in zip(methods, estimates)))
     return "\n".join(lines)
 
@@ -188,7 +193,7 @@ def report_rows(estimates: list[Estimate], truth: dict | None = None, reference:
         header.append(f"{m} value ± {kinds.get(m, 'std')}")
         if compare_to:
             header.append(f"{m} error")
-    rows, starred = [], False
+    rows, starred, held = [], False, False
     for p, row in df.loc[[n for n in (names or df.index) if n in df.index]].iterrows():
         cells = [p] + [fmt_value(row.get(c)) for c in ("truth", "reference") if c in header]
         for m in methods:
@@ -197,6 +202,9 @@ def report_rows(estimates: list[Estimate], truth: dict | None = None, reference:
             if not missing(v) and _flagged(ok):
                 cell += " *"
                 starred = True
+            elif isinstance(row.get(f"{m} held"), str):
+                cell += " ^"
+                held = True
             cells.append(cell)
             if compare_to:
                 cells.append(_error_cell(row.get(f"{m} error"), row.get(f"{m} error %")))
@@ -204,6 +212,9 @@ def report_rows(estimates: list[Estimate], truth: dict | None = None, reference:
     notes = []
     if starred:
         notes.append("* not identifiable from these data: the value is not an estimate (see the warnings).")
+    if held:
+        notes.append("^ held at the coefficient form's value, with its std (stage 1 of the stall fit): the flown "
+                     "record does not determine it.")
     if compare_to:
         notes.append(f"error = value − {compare_to}; the percentage is relative to |{compare_to}| "
                      f"(not given where |{compare_to}| < {RELATIVE_ERROR_FLOOR:g}).")

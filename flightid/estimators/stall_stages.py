@@ -1,0 +1,123 @@
+"""Output error's flown stall model in two stages: the coefficient form gives the separation's
+shape, the flown model refines the rest.
+
+Stage 1 is the stall model fitted to the measured coefficients (:mod:`.stall_fit`, FVSysID test
+case 27's form) on the whole records: it reads the separation's shape (a1, alpha*, tau1, tau2)
+from the lift curve's bend at the top of the flown alpha range, at every sample, without
+integrating the motion. Stage 2 is the flown model (output error on V, alpha, q, theta, ...)
+started there, on each record's stretch of steady stabiliser (:func:`~flightid.records.steady.
+steady_stabiliser`: the model has no stabiliser input; the coefficient form, which reads the
+separation from CL's bend, keeps the whole record).
+
+The rule that chooses what stage 2 estimates: a separation parameter is freed only where the
+flown record determines it, i.e. where its flown bound (the std output error would report, at
+stage 1's values) is at most :data:`DETERMINED` of its stage-1 value (a relative bound of 10 %,
+the usual mark of a well-determined parameter); otherwise it is held at stage 1's value and
+reported with stage 1's std (``"held": "stage 1"``): it is an estimate, of the coefficient form.
+(Stage 1's own std is no yardstick for the flown one: as equation error it leaves out the bias
+that noise on the measured alpha gives the separation's parameters.) A flight that only reaches
+the stall's onset (the separation point stays near 1) leaves the flown likelihood nearly flat in
+these four: freed, they run away to serve the few samples at the top. ``OutputError(separation=
+"free")`` fits all 18 in one stage, from the equation-error start; ``"held"`` holds the four
+whatever the bounds.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..errors import FlightIDError
+from ..models import kirchhoff as K
+from ..records.steady import steady_stabiliser
+from .axis_fit import AxisFit
+from .stall_fit import fit_stall_coefficients
+
+#: The separation's parameters stage 2 frees or holds by the rule.
+SHAPE = tuple(f"x_{p}" for p in K.SEPARATION_PARAMETERS)
+#: The largest flown bound, as a share of the stage-1 value, of a parameter stage 2 frees.
+DETERMINED = 0.1
+#: How the estimator chooses between the stages (``OutputError(separation=)``).
+SEPARATION_CHOICES = ("auto", "held", "free")
+
+
+def stage_one(estimator, model, recs, fix: dict, start: dict | None) -> dict:
+    """The coefficient form on the whole records (:func:`~.stall_fit.fit_stall_coefficients`)."""
+    return fit_stall_coefficients(recs, start, estimator.colored_residual_correction,
+                                  fix={k: v for k, v in fix.items() if k in K.PARAMETERS}, hysteresis=model.hysteresis)
+
+
+def flown_records(recs, band) -> tuple[list, list]:
+    """Each record cut to its steady stabiliser, and the notes of those cut."""
+    cut = [steady_stabiliser(r, band) for r in recs]
+    return [r for r, _ in cut], [{"record": r.name, **note} for r, (_, note) in zip(recs, cut) if note]
+
+
+def flown_start(estimator, model, recs, start: dict, fix: dict) -> tuple[dict, dict, str | None]:
+    """Stage 2's start values, {parameter: std} output error would report there (its setup at
+    those values, no iteration), and a note where they are not stage 1's: where the flown model
+    diverges at stage 1's values, the separated share's CD_sep and Cm_sep start from zero (in a
+    flight reaching only the stall's onset they trade with the separation's shape and may be large)."""
+    note = None
+    for values in (start, {**start, "CD_sep": 0.0, "Cm_sep": 0.0}):
+        probe = estimator.with_options(start=values, fix=fix, jackknife_blocks=0)
+        try:
+            setup = probe._prepare(model, recs, "linear")
+        except FlightIDError:
+            if values is not start:
+                raise
+            note = (f"the flown model diverges at stage 1's values (CD_sep {start['CD_sep']:.3g}, Cm_sep "
+                    f"{start['Cm_sep']:.3g}): stage 2 starts CD_sep and Cm_sep from zero")
+            continue
+        acc = probe._accuracy(setup, setup.theta)
+        bounds = {n: float(acc["std_used"][i]) for i, n in enumerate(setup.names) if n in SHAPE and setup.free[i]}
+        return values, bounds, note
+
+
+def held_by_rule(choice: str, first: dict, bounds: dict) -> dict:
+    """{parameter: why} of the separation's parameters stage 2 holds (the module docstring)."""
+    held = {}
+    for p in SHAPE:
+        s1, s2, value = first[p].get("std"), bounds.get(p), abs(first[p]["value"])
+        if first[p].get("fixed") or s1 is None:
+            continue
+        if choice == "held":
+            held[p] = "held as asked (separation='held')"
+        elif s2 is None or not np.isfinite(s2):
+            held[p] = "the flown record gives it no finite bound"
+        elif s2 > DETERMINED * value:
+            held[p] = (f"the flown record does not determine it: flown bound {s2:.3g} is {s2 / max(value, 1e-300):.0%} "
+                       f"of its value {first[p]['value']:.4g} (freed at {DETERMINED:.0%} or less)")
+    return held
+
+
+def fit_two_stage(estimator, model, recs, fit_flown) -> AxisFit:
+    """The stall axis by the two stages (the module docstring). ``estimator``: the OutputError
+    (its options); ``fit_flown(estimator, records)``: its flown fit of those records ->
+    (parameters, fit, warnings, diagnostics)."""
+    fix = estimator.checked_fix()
+    first = stage_one(estimator, model, recs, fix, estimator.coefficient_start(model))
+    start = {p: v["value"] for p, v in first["parameters"].items()}
+    flown, windows = flown_records(recs, estimator.stabiliser_band)
+    flown = estimator.segmented(flown)
+    start, bounds, note = flown_start(estimator, model, flown, start, fix)
+    held = held_by_rule(estimator.separation, first["parameters"], bounds)
+    second = estimator.with_options(start=start, fix={**fix, **{p: start[p] for p in held}})
+    params, fit, warnings, diagnostics = fit_flown(second, model, flown)
+    for p, why in held.items():
+        s1 = first["parameters"][p]
+        params[p] = {"value": s1["value"], "std": s1["std"], "held": "stage 1", "why": why}
+    for p in held:
+        diagnostics.get("fixed", {}).pop(p, None)
+    if "fixed" in diagnostics and not diagnostics["fixed"]:
+        del diagnostics["fixed"]
+    if held:
+        warnings.append(f"longitudinal: {', '.join(held)} held at the coefficient form's values (stage 1), with its "
+                        "stds: the flown record does not determine them")
+    warnings += [f"{w['record']}: {w['why']}" for w in windows] + ([f"longitudinal: {note}"] if note else [])
+    diagnostics["stall_stages"] = {
+        "rule": "stage 1 the coefficient form (whole records), stage 2 the flown model from its values; a separation "
+                f"parameter freed only where its flown bound at stage 1's values is at most {DETERMINED:.0%} of its value",
+        "choice": estimator.separation, "held": held, "flown_bounds": bounds, "windows": windows, "start_note": note,
+        "stage1": {"parameters": first["parameters"], "fit": first["fit"], "iterations": first["iterations"],
+                   "separation_min": [float(np.min(x)) for x in first["x"]]}}
+    return AxisFit(params, fit, warnings, diagnostics)
