@@ -47,15 +47,13 @@ from .axis_fit import AxisEstimator, AxisFit
 from .coefficient_fit import coefficient_fit
 from .least_squares import LeastSquares
 from .stall_fit import stall_axis_fit
-from .stall_stages import SEPARATION_CHOICES, fit_two_stage
+from .stall_stages import COEFFICIENT_OUTPUTS, TwoStageStall, fit_two_stage
 from ..models.kirchhoff import PARAMETERS as KIRCHHOFF_PARAMETERS
 from ..models.lateral import INPUT_HOLDS, KINEMATICS
 from ..records.steady import STABILISER_BAND
 
 #: Every output and every derivative of both axes (option checks).
 ALL_OUTPUTS = tuple(o for m in AXIS_MODELS.values() for o in m.outputs)
-#: The coefficients as outputs (``outputs``): the stall model's test-case-27 form (:mod:`.stall_fit`).
-COEFFICIENT_OUTPUTS = ("CL", "CD", "Cm")
 ALL_PARAMETERS = LATERAL_PARAMETERS + LONGITUDINAL_PARAMETERS
 #: ... and those of the built-in stall model (``model="kirchhoff"``), which ``fix`` and ``start`` may name too.
 MODEL_PARAMETERS = ALL_PARAMETERS + tuple(p for p in KIRCHHOFF_PARAMETERS if p not in ALL_PARAMETERS)
@@ -100,7 +98,7 @@ class _Record:
         return self.axis.measured_initial_state(self.record)
 
 
-class OutputError(AxisEstimator):
+class OutputError(AxisEstimator, TwoStageStall):
     """Output-error maximum-likelihood estimator (Gauss-Newton / Levenberg-Marquardt).
 
     Parameters
@@ -150,16 +148,7 @@ class OutputError(AxisEstimator):
         in pieces of about that length, each piece with its own initial state and biases and all
         sharing the derivatives (multiple shooting): a long, slow record (a quasi-steady
         deceleration) flown whole accumulates every small model error into V, alpha, theta.
-    separation : with a stall model (kirchhoff), how the flown fit gets the separation's shape
-        (:mod:`.stall_stages`): "auto" (default): two stages, the coefficient form on the whole
-        records first, then the flown model from its values, each of x_a1, x_alpha_star, x_tau1,
-        x_tau2 freed only where its flown bound is narrower than the coefficient form's std, else
-        held at that value with that std (``"held": "stage 1"``); "held": the four always held;
-        "free": one stage, all 18 free from the equation-error start.
-    stabiliser_band : with a stall model, the flown stage flies each record carrying the
-        stabiliser ``ih`` only where it stays within this band (rad; the longest such stretch:
-        :func:`~flightid.records.steady.steady_stabiliser`), the model having no stabiliser
-        input; None: the whole records.
+    separation, stabiliser_band : the stall model's two stages (:class:`.stall_stages.TwoStageStall`).
 
     Std of an estimate: the wider of its Cramer-Rao and coloured-residual bounds, the block
     jackknife's where significantly wider (:func:`~flightid.statistics.with_structure_error`).
@@ -202,9 +191,7 @@ class OutputError(AxisEstimator):
         if self.segments is not None:
             check_number("segments", self.segments, 0.0, low_open=True)
         as_model(self.model)
-        check_choice("separation", self.separation, SEPARATION_CHOICES)
-        if self.stabiliser_band is not None:
-            check_number("stabiliser_band", self.stabiliser_band, 0.0, low_open=True)
+        self._check_stall_options()
         check_choice("input_hold", self.input_hold, ("auto",) + INPUT_HOLDS)
         check_choice("noise_covariance", self.noise_covariance, ("diagonal", "full"))
         check_choice("sensitivities", self.sensitivities, SENSITIVITIES)
@@ -233,37 +220,10 @@ class OutputError(AxisEstimator):
         if self._coefficient_outputs(model):
             return stall_axis_fit(recs, _coefficient_start(self.start, model), self.colored_residual_correction,
                                   fix=_checked_fix(self.fix, MODEL_PARAMETERS, ALL_OUTPUTS), hysteresis=model.hysteresis)
-        if getattr(model, "hysteresis", None) and self.method == "oem" and self.separation != "free":
-            return fit_two_stage(self, model, recs, lambda est, m, r: est._fit_model(m, r))
+        if self._two_stages(model):
+            return fit_two_stage(self, model, recs, _checked_fix(self.fix, MODEL_PARAMETERS, ALL_OUTPUTS),
+                                 _coefficient_start(self.start, model), lambda rs: segmented(rs, self.segments))
         return AxisFit(*self._fit_model(model, segmented(recs, self.segments)))
-
-    # the two stages' access to the options (:mod:`.stall_stages`)
-    def checked_fix(self) -> dict:
-        """The fixed values, checked (:func:`_checked_fix`)."""
-        return _checked_fix(self.fix, MODEL_PARAMETERS, ALL_OUTPUTS)
-
-    def coefficient_start(self, model) -> dict | None:
-        """Start values of the coefficient form (:func:`_coefficient_start`)."""
-        return _coefficient_start(self.start, model)
-
-    def segmented(self, recs: list[FlightRecord]) -> list[FlightRecord]:
-        """The records in the estimator's segments (:func:`segmented`)."""
-        return segmented(recs, self.segments)
-
-    def with_options(self, **options) -> "OutputError":
-        """A copy with ``options`` replaced, the stall fit in one stage (it is a stage of one)."""
-        return type(self)(**{**self.get_params(), **options, "separation": "free"})
-
-    def _coefficient_outputs(self, model) -> bool:
-        """Whether the outputs asked are the coefficients (test case 27's form), for a stall model only."""
-        asked = [] if self.outputs is None or self.outputs == "auto" else list(self.outputs)
-        coefficients = [o for o in asked if o in COEFFICIENT_OUTPUTS]
-        if not coefficients or model.name != "longitudinal":  # the lateral axis matches its own outputs
-            return False
-        if len(coefficients) != len(asked) or not getattr(model, "hysteresis", None) or self.method != "oem":
-            raise FlightIDError("outputs CL, CD, Cm (the coefficients as outputs, FVSysID test case 27's form) go "
-                                "alone and with a model declaring the Kirchhoff state (--model kirchhoff)")
-        return True
 
     def _fit_model(self, axis, recs: list[FlightRecord]) -> tuple[dict, dict, list, dict]:
         """Parameters, coefficient fit, warnings and diagnostics of one axis's model, with the

@@ -1,5 +1,6 @@
 """Output error's flown stall model in two stages: the coefficient form gives the separation's
-shape, the flown model refines the rest.
+shape, the flown model refines the rest (and :class:`TwoStageStall`, the stall forms' part of
+the estimator: its options and the choice of form).
 
 Stage 1 is the stall model fitted to the measured coefficients (:mod:`.stall_fit`, FVSysID test
 case 27's form) on the whole records: it reads the separation's shape (a1, alpha*, tau1, tau2)
@@ -26,6 +27,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..base import check_choice, check_number
 from ..errors import FlightIDError
 from ..models import kirchhoff as K
 from ..records.steady import steady_stabiliser
@@ -36,8 +38,54 @@ from .stall_fit import fit_stall_coefficients
 SHAPE = tuple(f"x_{p}" for p in K.SEPARATION_PARAMETERS)
 #: The largest flown bound, as a share of the stage-1 value, of a parameter stage 2 frees.
 DETERMINED = 0.1
+#: The coefficients as outputs (``OutputError(outputs=)``): the stall model's test-case-27 form (:mod:`.stall_fit`).
+COEFFICIENT_OUTPUTS = ("CL", "CD", "Cm")
 #: How the estimator chooses between the stages (``OutputError(separation=)``).
 SEPARATION_CHOICES = ("auto", "held", "free")
+
+
+class TwoStageStall:
+    """Output error's stall forms (a base of :class:`~flightid.estimators.output_error.OutputError`):
+    the coefficients as outputs (test case 27's form), and the options of the flown fit's two stages.
+
+    Parameters
+    ----------
+    separation : with a stall model (kirchhoff), how the flown fit gets the separation's shape:
+        "auto" (default): two stages, the coefficient form on the whole records first, then the
+        flown model from its values, each of x_a1, x_alpha_star, x_tau1, x_tau2 freed only where
+        its flown bound is at most 10 % of its value, else held at the coefficient form's value
+        with its std (``"held": "stage 1"``); "held": the four always held; "free": one stage,
+        all 18 free from the equation-error start.
+    stabiliser_band : with a stall model, the flown stage flies each record carrying the
+        stabiliser ``ih`` only where it stays within this band (rad; the longest such stretch:
+        :func:`~flightid.records.steady.steady_stabiliser`), the model having no stabiliser
+        input; None (on the command line a band the stabiliser never leaves, e.g. 1): the
+        whole records.
+    """
+
+    def _check_stall_options(self) -> None:
+        check_choice("separation", self.separation, SEPARATION_CHOICES)
+        if self.stabiliser_band is not None:
+            check_number("stabiliser_band", self.stabiliser_band, 0.0, low_open=True)
+
+    def _two_stages(self, model) -> bool:
+        """Whether the axis ``model`` is fitted in two stages: a stall model, by oem, not "free"."""
+        return bool(getattr(model, "hysteresis", None)) and self.method == "oem" and self.separation != "free"
+
+    def _coefficient_outputs(self, model) -> bool:
+        """Whether the outputs asked are the coefficients (test case 27's form), for a stall model only."""
+        asked = [] if self.outputs is None or self.outputs == "auto" else list(self.outputs)
+        coefficients = [o for o in asked if o in COEFFICIENT_OUTPUTS]
+        if not coefficients or model.name != "longitudinal":  # the lateral axis matches its own outputs
+            return False
+        if len(coefficients) != len(asked) or not getattr(model, "hysteresis", None) or self.method != "oem":
+            raise FlightIDError("outputs CL, CD, Cm (the coefficients as outputs, FVSysID test case 27's form) go "
+                                "alone and with a model declaring the Kirchhoff state (--model kirchhoff)")
+        return True
+
+    def _fit_flown(self, model, recs) -> tuple:
+        """The flown fit of ``recs`` (parameters, fit, warnings, diagnostics): the estimator's own."""
+        return self._fit_model(model, recs)
 
 
 def stage_one(estimator, model, recs, fix: dict, start: dict | None) -> dict:
@@ -59,7 +107,7 @@ def flown_start(estimator, model, recs, start: dict, fix: dict) -> tuple[dict, d
     flight reaching only the stall's onset they trade with the separation's shape and may be large)."""
     note = None
     for values in (start, {**start, "CD_sep": 0.0, "Cm_sep": 0.0}):
-        probe = estimator.with_options(start=values, fix=fix, jackknife_blocks=0)
+        probe = one_stage(estimator, start=values, fix=fix, jackknife_blocks=0)
         try:
             setup = probe._prepare(model, recs, "linear")
         except FlightIDError:
@@ -90,19 +138,23 @@ def held_by_rule(choice: str, first: dict, bounds: dict) -> dict:
     return held
 
 
-def fit_two_stage(estimator, model, recs, fit_flown) -> AxisFit:
+def one_stage(estimator, **options):
+    """A copy of the OutputError ``estimator`` with ``options`` replaced, fitting in one stage."""
+    return type(estimator)(**{**estimator.get_params(), **options, "separation": "free"})
+
+
+def fit_two_stage(estimator, model, recs, fix: dict, coefficient_start: dict | None, segment) -> AxisFit:
     """The stall axis by the two stages (the module docstring). ``estimator``: the OutputError
-    (its options); ``fit_flown(estimator, records)``: its flown fit of those records ->
-    (parameters, fit, warnings, diagnostics)."""
-    fix = estimator.checked_fix()
-    first = stage_one(estimator, model, recs, fix, estimator.coefficient_start(model))
+    (its options), ``fix`` its checked fixed values, ``coefficient_start`` stage 1's given start
+    values; ``segment(records)``: the records in its segments."""
+    first = stage_one(estimator, model, recs, fix, coefficient_start)
     start = {p: v["value"] for p, v in first["parameters"].items()}
     flown, windows = flown_records(recs, estimator.stabiliser_band)
-    flown = estimator.segmented(flown)
+    flown = segment(flown)
     start, bounds, note = flown_start(estimator, model, flown, start, fix)
     held = held_by_rule(estimator.separation, first["parameters"], bounds)
-    second = estimator.with_options(start=start, fix={**fix, **{p: start[p] for p in held}})
-    params, fit, warnings, diagnostics = fit_flown(second, model, flown)
+    second = one_stage(estimator, start=start, fix={**fix, **{p: start[p] for p in held}})
+    params, fit, warnings, diagnostics = second._fit_flown(model, flown)
     for p, why in held.items():
         s1 = first["parameters"][p]
         params[p] = {"value": s1["value"], "std": s1["std"], "held": "stage 1", "why": why}
