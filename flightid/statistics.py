@@ -213,3 +213,50 @@ def with_structure_error(bound: np.ndarray, jackknife: np.ndarray, blocks: int) 
     q = (1 - 2 / (9 * k) + z * math.sqrt(2 / (9 * k))) ** 3
     bound, jackknife = np.asarray(bound, float), np.asarray(jackknife, float)
     return np.where(np.isfinite(jackknife) & (jackknife ** 2 > q * bound ** 2), jackknife, bound)
+
+
+def error_split(error, std) -> dict:
+    """One derivative's errors over repeated runs (estimate - the simulator's truth) against the
+    stds reported with them: ``honesty`` RMS(error/std), its ``bias_part`` mean(error) /
+    median(std) and ``scatter_part`` sd(error) / median(std) (sample std), ``bias_floor`` =
+    scatter_part / sqrt(runs) (the std of the bias part that the scatter alone gives: a mean of
+    few runs is not 0), and ``runs``.
+
+    A std describes how far an estimate scatters from run to run; the mean error is the part of
+    the error every run repeats (a bias: of the model structure or the data), which no std can
+    cover honestly. With a constant std, honesty² = bias_part² + (runs - 1)/runs scatter_part².
+    Runs without a finite error or a positive std are left out; NaN parts where none (the
+    scatter part and floor, where one) is left."""
+    e, s = np.asarray(error, float).ravel(), np.asarray(std, float).ravel()
+    ok = np.isfinite(e) & np.isfinite(s) & (s > 0)
+    e, s = e[ok], s[ok]
+    n = len(e)
+    if not n:
+        return {"runs": 0, "honesty": math.nan, "bias_part": math.nan, "scatter_part": math.nan,
+                "bias_floor": math.nan}
+    med = float(np.median(s))
+    scatter = float(e.std(ddof=1) / med) if n > 1 else math.nan
+    return {"runs": n, "honesty": float(np.sqrt(np.mean((e / s) ** 2))), "bias_part": float(e.mean() / med),
+            "scatter_part": scatter, "bias_floor": scatter / math.sqrt(n)}
+
+
+def honesty_split(errors: dict, stds: dict) -> dict:
+    """:func:`error_split` of each derivative (``errors``, ``stds``: {name: the runs' values})
+    and over them all: ``honesty`` RMS(error/std) of every run and derivative, ``bias_part`` and
+    ``scatter_part`` and ``bias_floor`` the RMS over the derivatives of theirs, ``largest_bias`` the three derivatives of the largest |bias part|, and ``derivatives``."""
+    per = {k: error_split(errors[k], stds[k]) for k in errors if k in stds}
+    per = {k: v for k, v in per.items() if v["runs"]}
+    z = [np.asarray(errors[k], float).ravel() / np.asarray(stds[k], float).ravel() for k in per]
+    z = np.concatenate(z) if z else np.array([])
+    z = z[np.isfinite(z)]
+
+    def rms(values):
+        v = np.asarray([x for x in values if np.isfinite(x)], float)
+        return float(np.sqrt(np.mean(v ** 2))) if len(v) else math.nan
+
+    worst = sorted(per, key=lambda k: -abs(per[k]["bias_part"]))[:3]
+    return {"derivatives": per, "runs": max((v["runs"] for v in per.values()), default=0),
+            "honesty": rms(z), "bias_part": rms(v["bias_part"] for v in per.values()),
+            "scatter_part": rms(v["scatter_part"] for v in per.values()),
+            "bias_floor": rms(v["bias_floor"] for v in per.values()),
+            "largest_bias": [(k, per[k]["bias_part"]) for k in worst]}

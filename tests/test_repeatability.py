@@ -18,7 +18,8 @@ import flightid
 from flightid import FlightIDError, LeastSquares, OutputError
 from flightid.cli import main
 from flightid.records import Estimate, to_json
-from flightid.report.repeatability import repeatability, scatter, summary
+from flightid.report.markdown import Document, to_markdown
+from flightid.report.repeatability import difference_split, repeatability, repeatability_section, scatter, summary
 from flightid.runs import Config, run
 from flightid.runs.run import repeatability_axes
 from flightid.noise import add_noise
@@ -104,6 +105,47 @@ def test_three_flights_scatter_and_chi_square():
     spread = scatter(table)
     assert list(spread["parameter"]) == ["Cl_p"]  # Cl_r: two flights only
     assert spread["ratio"].iloc[0] == pytest.approx(np.std(p, ddof=1) / 0.02)
+
+
+LATERAL = {"Cl_beta": -0.1, "Cl_p": -0.9, "Cl_r": 0.2, "Cl_da": -0.25, "Cn_beta": 0.1, "Cn_r": -0.3, "Cl_0": 0.001}
+
+
+def _two_flights(factor: float, kicks: dict) -> dict:
+    """Two hand-written ls estimates: B's derivatives ``factor`` times A's, then ``kicks``
+    {parameter: difference in combined stds} on A; every std 1 % of |value| (at least 5e-4)."""
+    std = {p: 0.01 * max(abs(v), 0.05) for p, v in LATERAL.items()}
+    a = {p: (v + kicks.get(p, 0.0) * math.sqrt(2) * std[p], std[p]) for p, v in LATERAL.items()}
+    b = {p: (v * factor, std[p]) for p, v in LATERAL.items()}
+    return {"A": _estimate("A", a), "B": _estimate("B", b)}
+
+
+def test_repeatability_splits_the_differences_without_calling_them_bias():
+    """B 10 % larger in magnitude than A on every derivative: the common relative difference is
+    (1 - 1.1) / 1.05 exactly and takes all of sum z² (the spread about it is 0); with no factor
+    and Cl_p 3 combined stds off alone, no common difference and the rest is the spread. The
+    plain mean of z would miss the factor: the signs of the derivatives differ."""
+    table = repeatability(_two_flights(1.10, {}))
+    split = difference_split(table).iloc[0]
+    assert split["derivatives"] == 6 and split["common"] == pytest.approx(-0.1 / 1.05, rel=1e-9)
+    assert split["common_chi2"] == pytest.approx(6 * split["rms_z"] ** 2, rel=1e-9)
+    assert split["spread_rms_z"] == pytest.approx(0.0, abs=1e-6)
+    assert split["covered"] == pytest.approx(1 / split["rms_z"] ** 2)
+    z = table.loc[table["used"], "z"]
+    assert abs(z.mean()) < 0.5 * split["rms_z"]  # the plain mean of z: signs differ
+    assert "A's derivatives 9.5 % (± 0.5 %) smaller in magnitude than B's" in split["sentence"]
+    assert "describe the rest" in split["sentence"]
+
+    table = repeatability(_two_flights(1.0, {"Cl_p": 3.0}))
+    split = difference_split(table).iloc[0]
+    assert split["rms_z"] == pytest.approx(3 / math.sqrt(6))
+    assert "No common relative difference beyond its std" in split["sentence"]
+    assert split["spread_rms_z"] ** 2 * 5 + split["common_chi2"] == pytest.approx(9.0)
+    doc = Document("repeatability")
+    doc.sections.append(repeatability_section(table))
+    md = to_markdown(doc)
+    assert "What the differences are" in md and "| ls | A - B | 6 | 1.22 | 67 % |" in md
+    assert "cancels in a - b" in md and split["sentence"] in md
+    assert "bias" not in split["sentence"].lower()
 
 
 def _flight_estimate(records: dict, cl_p: float, std: float = 0.02) -> Estimate:

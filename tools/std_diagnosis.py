@@ -5,7 +5,8 @@ Three parts (each optional; docs/studies/real_stds.md is their output):
 ``--mc``: per simulated row of the defaults matrix and method, over ``--seeds`` seeds: honesty
 RMS(error/std) with the reported std and without the block jackknife (``defaults_matrix.std_before``),
 and its split into a bias part RMS over derivatives of mean(error)/median(std) and a scatter
-part RMS of sd(error)/median(std). A std can fix the scatter part, never the bias part.
+part RMS of sd(error)/median(std) (the library's ``flightid.statistics.honesty_split``, which
+campaign reports print too). A std can fix the scatter part, never the bias part.
 
 ``--real``: per real split of ``repeatability.REAL_SPLITS`` and method: RMS(z) with the
 reported std, without the jackknife, and with the plain bound (Cramér-Rao for output error,
@@ -43,6 +44,7 @@ import repeatability as rp
 from tables_out import write_tables
 from flightid.estimators.filter_error import COHERENCE_FACTOR
 from flightid.report.repeatability import exclusion
+from flightid.statistics import honesty_split
 
 #: Two parts "both determine" a derivative where their stds are within this factor.
 RATIO = 3.0
@@ -82,14 +84,13 @@ def mc_table(rows, methods, seeds: int) -> pd.DataFrame:
 
 
 def _bias_scatter(per: dict) -> dict:
-    err = {k: np.array([e for e, _, _ in v]) for k, v in per.items()}
-    med = {k: float(np.median([s for _, s, _ in v])) for k, v in per.items()}
-    worst = sorted(err, key=lambda k: -abs(err[k].mean()) / med[k])[:3]
-    return {"honesty": _rms([e / s for v in per.values() for e, s, _ in v]),
-            "honesty_before": _rms([e / b for v in per.values() for e, _, b in v if b]),
-            "bias_part": _rms([err[k].mean() / med[k] for k in err]),
-            "scatter_part": _rms([err[k].std(ddof=1) / med[k] for k in err if len(err[k]) > 1]),
-            "largest_bias": ", ".join(f"{k} {err[k].mean() / med[k]:+.1f}" for k in worst)}
+    """The library's split (:func:`flightid.statistics.honesty_split`) with the reported std and without the jackknife."""
+    split = honesty_split({k: [e for e, _, _ in v] for k, v in per.items()}, {k: [s for _, s, _ in v] for k, v in per.items()})
+    before = honesty_split({k: [e for e, _, b in v if b] for k, v in per.items()},
+                           {k: [b for _, _, b in v if b] for k, v in per.items()})
+    return {"honesty": split["honesty"], "honesty_before": before["honesty"], "bias_part": split["bias_part"],
+            "scatter_part": split["scatter_part"],
+            "largest_bias": ", ".join(f"{k} {v:+.1f}" for k, v in split["largest_bias"])}
 
 
 def _mc_line(r: dict) -> str:

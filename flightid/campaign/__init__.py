@@ -8,14 +8,17 @@ runs them on a local or remote Dask cluster, writes each as soon as it finishes,
 is missing (:mod:`.runner`), and reduces everything to one table and a per-method,
 per-parameter summary (:mod:`.table`).
 
-    from flightid.campaign import Campaign
+    from flightid.campaign import Campaign, honesty_parts
     result = Campaign.from_toml("tools/campaign_small.toml").run("out", workers=2)
     result.summary[["method", "parameter", "rms_error", "honesty_ratio"]]
+    honesty_parts(result.table)        # RMS(error/std): its bias and scatter parts, a verdict per method
 """
 
 from .execute import condition, execute_run, run_id, task
 from .runner import Campaign, CampaignResult, campaign_cli, read_results
-from .table import TIMING_COLUMNS, build_table, honesty_overview, reproducible_part, summarize
+from .table import (TIMING_COLUMNS, build_table, honesty_overview, honesty_parts, reproducible_part, split_verdict,
+                    summarize)
 
 __all__ = ["Campaign", "CampaignResult", "TIMING_COLUMNS", "build_table", "campaign_cli", "condition",
-           "execute_run", "honesty_overview", "read_results", "reproducible_part", "run_id", "summarize", "task"]
+           "execute_run", "honesty_overview", "honesty_parts", "read_results", "reproducible_part", "run_id",
+           "split_verdict", "summarize", "task"]

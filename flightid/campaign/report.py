@@ -8,7 +8,10 @@ Monte-Carlo campaign.
 - ``accuracy_vs_turbulence.png``: the same against the rms gust velocity, and
   ``turbulence.png``: per method, the median over the parameters of |bias|, RMS error (both
   relative to max(|truth|, 0.05)), the honesty ratio and RMS error / mean reported std against it;
-- ``summary.md`` and ``summary.csv``: the numbers behind them.
+- ``summary.md`` and ``summary.csv``: the numbers behind them; in ``summary.md`` per condition
+  also each method's honesty RMS(error/std) split into its bias and scatter parts, per parameter
+  and over them all, with a sentence per method on which the remaining error is
+  (:func:`~flightid.campaign.table.honesty_parts`; its numbers in ``honesty_parts.csv``).
 """
 
 from __future__ import annotations
@@ -29,7 +32,7 @@ from ..records import KNOWN_PARAMETERS, atomic_write, check_writable
 from ..report.axes import LATERAL, parameter_groups
 from ..report.figures import RC, colours, png_bytes
 from .runner import read_results
-from .table import GROUP_COLUMNS, honesty_overview, summarize
+from .table import ALL_PARAMETERS, GROUP_COLUMNS, honesty_overview, honesty_parts, summarize
 
 COLUMN_TITLES = {"0": "0", "beta": "β", "p": "p", "r": "r", "da": "δa", "dr": "δr", "alpha": "α", "alpha2": "α²",
                  "q": "q", "de": "δe", "alphadot": "α̇"}
@@ -312,6 +315,30 @@ def _md_table(frame: pd.DataFrame) -> str:
     return head + body
 
 
+#: What the bias and scatter parts are, under each condition's table of them.
+PARTS_NOTE = ("RMS(error/std) over the runs (about 1 for an honest std), split: bias part = mean error / median "
+              "std (the error every run repeats: of the model structure or the data; no std covers it), scatter "
+              "part = sd of the errors / median std (above 1: the std is too small). With a constant std, "
+              "RMS² = bias part² + (runs - 1)/runs × scatter part². bias floor = scatter part / √runs: the bias "
+              "part the scatter alone leaves in a mean of so few runs; a bias part within twice it is not "
+              "counted as bias. The row 'all parameters': RMS over the parameters.")
+
+
+def parts_lines(parts: pd.DataFrame, row, cond_cols: list[str]) -> list[str]:
+    """The markdown of one condition's :func:`honesty_parts`: a verdict per method, then the table."""
+    mine = parts
+    for c in cond_cols:
+        mine = mine[(mine[c] == row[c]) | (mine[c].isna() & pd.isna(row[c]))] if c in mine else mine
+    if not len(mine):
+        return []
+    rows = mine[["method", "parameter", "runs", "rms_z", "bias_part", "scatter_part", "bias_floor"]]
+    rows = rows.rename(columns={"rms_z": "RMS(error/std)", "bias_part": "bias part", "scatter_part": "scatter part",
+                                "bias_floor": "bias floor"})
+    verdicts = [f"- {v}" for v in mine.loc[mine["parameter"] == ALL_PARAMETERS, "verdict"]]
+    return ["### Bias or scatter: what the remaining error is", ""] + verdicts + ["", _md_table(rows), "",
+                                                                                  PARTS_NOTE, ""]
+
+
 def summary_markdown(table: pd.DataFrame, summary: pd.DataFrame, name: str, figures: list[str]) -> str:
     runs = table["run_id"].nunique()
     failed = table[table["status"] == "failed"]
@@ -330,6 +357,7 @@ def summary_markdown(table: pd.DataFrame, summary: pd.DataFrame, name: str, figu
                   "reported std (1 for an honest, unbiased method).", "",
                   _md_table(turbulence_table(summary)), ""]
     cond_cols = _conditions(summary)
+    parts = honesty_parts(table, cond_cols)
     groups = list(summary.groupby(cond_cols, dropna=False, sort=False)) if cond_cols else [(None, summary)]
     for _, g in groups:
         label = condition_label(g.iloc[0], cond_cols) if cond_cols else "all runs"
@@ -337,6 +365,7 @@ def summary_markdown(table: pd.DataFrame, summary: pd.DataFrame, name: str, figu
         cols = ["method", "parameter", "runs", "truth", "mean_estimate", "bias", "rms_error", "median_abs_error",
                 "mean_std", "spread", "honesty_ratio", "within_2std"]
         lines += [_md_table(g[cols]), ""]
+        lines += parts_lines(parts, g.iloc[0], cond_cols)
     if len(failed):
         lines += ["## Failures", ""]
         f = failed.drop_duplicates(["run_id", "method"])[["run_id", "method", "stage", "message"]]
@@ -394,6 +423,8 @@ def campaign_report(results, output_dir: str | Path, force: bool = False, name: 
         name = _campaign_name(src)
     files[out / "summary.md"] = summary_markdown(table, summary, name, figures)
     files[out / "summary.csv"] = summary.to_csv(index=False, float_format="%.10g", lineterminator="\n")
+    files[out / "honesty_parts.csv"] = honesty_parts(table, cond_cols).to_csv(index=False, float_format="%.10g",
+                                                                              lineterminator="\n")
     check_writable(list(files), force)
     atomic_write(files, force=force)
     return list(files)

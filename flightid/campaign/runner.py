@@ -38,7 +38,7 @@ from ..records import atomic_write, check_folder_writable, to_json
 from ..runs.config import Config, MethodSpec, read_config
 from ..simulation import simulate
 from .execute import execute_run, run_id, task
-from .table import FLOAT_COLUMNS, build_table, honesty_overview, summarize
+from .table import ALL_PARAMETERS, FLOAT_COLUMNS, PARTS_COLUMNS, build_table, honesty_overview, honesty_parts, summarize
 
 #: Environment of local worker processes: one thread each, so that results do not depend on
 #: how many threads a BLAS reduction was split over, and workers do not fight for the cores.
@@ -468,6 +468,19 @@ def campaign_cli(args) -> CampaignResult:
     return result
 
 
+def _print_verdicts(table: pd.DataFrame) -> None:
+    """Per condition and method, the sentence on what its remaining error is (bias or scatter)."""
+    parts = honesty_parts(table)
+    rows = parts[parts["parameter"] == ALL_PARAMETERS]
+    if not len(rows):
+        return
+    print("what the remaining error is (RMS(error/std) split into bias and scatter parts):")
+    conds = [c for c in parts.columns if c not in ("method", *PARTS_COLUMNS)]
+    for r in rows.to_dict("records"):
+        where = ", ".join(f"{c} {r[c]}" for c in conds)
+        print(f"  {'[' + where + '] ' if where else ''}{r['verdict']}")
+
+
 def _print_outcome(result: CampaignResult, out: Path) -> None:
     failed = result.failed_runs
     if result.stale:
@@ -486,4 +499,5 @@ def _print_outcome(result: CampaignResult, out: Path) -> None:
         with pd.option_context("display.width", 160, "display.max_columns", 20):
             print("honesty ratio (mean reported std / actual spread) over the parameters:")
             print(overview.to_string(index=False, float_format=lambda x: f"{x:.3g}"))
+    _print_verdicts(result.table)
     print(f"wrote {result.results_file} ({len(result.table)} rows) and {out / SUMMARY_FILE}")

@@ -9,6 +9,12 @@ The summary, per condition (the run fields except the seed), method and paramete
 RMS error, median absolute error, mean reported std, the actual spread of the estimates
 (sample std over the seeds), the honesty ratio = mean reported std / actual spread, and the
 fraction of runs whose error is inside 2 reported std.
+
+:func:`honesty_parts`, per condition, method and parameter and per condition and method over
+its parameters: honesty RMS(error/std) split into its bias part (the mean error over the runs
+against the std: no std covers it) and its scatter part (the errors' spread against the std:
+too small a std shows here), by :func:`flightid.statistics.honesty_split`, with a verdict a
+sentence long per method (:func:`split_verdict`).
 """
 
 from __future__ import annotations
@@ -19,6 +25,7 @@ import numpy as np
 import pandas as pd
 
 from ..simulation.turbulence import parse_turbulence
+from ..statistics import honesty_split
 
 CONDITION_COLUMNS = ["run_id", "kind", "model", "case", "speed_kts", "altitude_ft", "noise_pct", "turbulence",
                      "turbulence_sigma", "sensors",
@@ -191,3 +198,62 @@ def honesty_overview(summary: pd.DataFrame) -> pd.DataFrame:
         "within_2std": g["within_2std"].mean(),
         "failed_runs": g["failed_runs"].max(),
     }).reset_index()
+
+
+#: RMS(error/std) of an honest std over a campaign's runs (below: the std is larger than the errors;
+#: above: it does not describe them).
+HONEST_BAND = (0.8, 1.5)
+#: The parameter column of a method's row over all its parameters in :func:`honesty_parts`.
+ALL_PARAMETERS = "all parameters"
+PARTS_COLUMNS = ["parameter", "runs", "rms_z", "bias_part", "scatter_part", "bias_floor", "verdict"]
+
+
+def honesty_parts(table: pd.DataFrame, by: list[str] | None = None) -> pd.DataFrame:
+    """Per condition (``by``: default the run fields that vary), method and parameter: the runs
+    used (identifiable, with an error and a positive std), ``rms_z`` = RMS(error/std), its
+    ``bias_part``, ``scatter_part`` and ``bias_floor`` (:func:`~flightid.statistics.error_split`);
+    then per condition and method a row of parameter :data:`ALL_PARAMETERS` over them all
+    (:func:`~flightid.statistics.honesty_split`) and its ``verdict``."""
+    by = _group_columns(table) if by is None else list(by)
+    keys = by + ["method"]
+    ok = table[(table["status"] == "ok") & (table["parameter"] != "")]
+    ok = ok[ok["identifiable"].fillna(False).astype(bool) & np.isfinite(ok["error"]) & (ok["std"] > 0)]
+    out = []
+    for key, g in ok.groupby(keys, dropna=False, sort=False):
+        head = dict(zip(keys, key if isinstance(key, tuple) else (key,)))
+        names = list(dict.fromkeys(g["parameter"]))
+        cols = {p: rows for p, rows in g.groupby("parameter", sort=False)}
+        split = honesty_split({p: cols[p]["error"].to_numpy(float) for p in names},
+                              {p: cols[p]["std"].to_numpy(float) for p in names})
+        for p, d in split["derivatives"].items():
+            out.append({**head, "parameter": p, "runs": d["runs"], "rms_z": d["honesty"], "bias_part": d["bias_part"],
+                        "scatter_part": d["scatter_part"], "bias_floor": d["bias_floor"], "verdict": ""})
+        out.append({**head, "parameter": ALL_PARAMETERS, "runs": split["runs"], "rms_z": split["honesty"],
+                    "bias_part": split["bias_part"], "scatter_part": split["scatter_part"],
+                    "bias_floor": split["bias_floor"], "verdict": split_verdict(head["method"], split)})
+    return pd.DataFrame(out, columns=keys + PARTS_COLUMNS)
+
+
+def split_verdict(method: str, split: dict) -> str:
+    """One sentence on what ``method``'s remaining error is, from its :func:`honesty_split`:
+    the bias part counts as bias where it is above the scatter part and twice the bias floor
+    (what the runs' scatter alone would leave in a mean of so few runs)."""
+    h, b, s, floor = (split[k] for k in ("honesty", "bias_part", "scatter_part", "bias_floor"))
+    if not np.isfinite(h):
+        return f"{method}: no run gives an error with a positive std; nothing to judge."
+    s = s if np.isfinite(s) else 0.0
+    floor = floor if np.isfinite(floor) else 0.0
+    parts = f"RMS(error/std) {h:.2f}: bias part {b:.2f}, scatter part {s:.2f}"
+    biased = b > s and b > 2 * floor
+    worst = ", ".join(f"{k} {v:+.1f}" for k, v in split["largest_bias"] if abs(v) > 2 * floor)
+    where = f"; largest mean error / std: {worst}" if biased and worst else ""
+    if h < HONEST_BAND[0]:
+        return f"{method}: the std is larger than the errors ({parts})."
+    if h <= HONEST_BAND[1]:
+        return (f"{method}: the std covers the errors ({parts})" + (
+            "; most of the error is bias, which more data would not shrink" + where if biased else "") + ".")
+    if biased:
+        return (f"{method}: the error is mostly bias, which every run repeats: a larger std would not cover it; "
+                f"the model structure or the data is the cause ({parts}{where}).")
+    return (f"{method}: the std is too small (scatter {s:.1f}x the std; {parts}"
+            + ("; a bias besides, above what the scatter alone gives" if b > 2 * floor and b > 0.5 else "") + ").")

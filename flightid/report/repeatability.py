@@ -21,13 +21,27 @@ more often than its level: RMS(z) is the figure to read, the test a guide. With 
 flights also the scatter of the per-flight values (sample std) against their mean reported std,
 per parameter.
 
+What the differences are (:func:`difference_split`, per method and pair of flights, the derivatives
+judged): the stds cover a share min(1, 1 / RMS(z)²) of sum z², the rest they do not describe.
+Sum z² splits into a common relative difference, the inverse-variance weighted mean c of the
+relative differences d / v (v the two flights' mean value; weights v² / s²: d = c v fitted by
+weighted least squares), and the spread about it. One c on every derivative is what one factor
+on all of them gives (a different flight condition, mass, inertia or dynamic pressure on one
+flight, or a model-structure error that changes with the condition); the spread is derivative
+by derivative (stds too small, or manoeuvres that excite what the model misses differently).
+The plain mean of z is not used: the derivatives' signs differ, so one factor on all of them
+moves their z both ways. Two flights without truth see only what differs between them: an
+error both share (the same model-structure error at the same condition, a sensor's systematic
+error on both) cancels in a - b, and no part of a difference is a bias in the sense of an error
+against the truth; a simulation's truth (``flightid campaign``) or an independent method shows that.
+
 Listed in the table but kept out of the summary, with the reason: parameters a flight marks
 not identifiable (``identifiable: false``; the identifiable combination named where the
 estimate holds one), fixed or not estimated, without a finite value or positive std, and the
 offsets C_0, which hold each flight's trim and sensor biases and are not expected to repeat.
 
-:func:`repeatability` is the computation (``flightid.repeatability``); :func:`summary` and
-:func:`scatter` summarise its table; :func:`repeatability_section` is the report's section;
+:func:`repeatability` is the computation (``flightid.repeatability``); :func:`summary`,
+:func:`difference_split` and :func:`scatter` summarise its table; :func:`repeatability_section` is the report's section;
 ``flightid repeatability EST.json ... -o DIR`` (:func:`repeatability_cli`) writes the same as
 repeatability.md, repeatability.csv and repeatability_summary.csv.
 """
@@ -289,6 +303,63 @@ def verdict(row: dict) -> str:
     return f"{lab}: the stds are consistent with the flight-to-flight differences ({test}, p = {p:.2f})."
 
 
+#: Derivatives a pair needs before its common relative difference is told apart from the spread.
+SPLIT_MIN = 3
+#: |c| / std(c) beyond which the common relative difference is stated as one.
+COMMON_Z = 2.0
+#: RMS(z) of the spread up to which the stds describe it.
+SPREAD_OK = 1.5
+
+
+def difference_split(table: pd.DataFrame) -> pd.DataFrame:
+    """Per method and pair of flights, over the derivatives judged: RMS(z), the share of sum z²
+    the stds cover, the common relative difference ``common`` (a over b, a fraction) and its std,
+    the part of sum z² it takes (``common_chi2``, 1 degree of freedom), the RMS(z) of the spread
+    about it (K - 1 degrees of freedom) and a sentence (module docstring)."""
+    out = []
+    for (label, fa, fb), rows in table[table["used"]].groupby(["method", "flight_a", "flight_b"], sort=False):
+        d, s = rows["difference"].to_numpy(float), rows["combined_std"].to_numpy(float)
+        v = 0.5 * (rows["value_a"].to_numpy(float) + rows["value_b"].to_numpy(float))
+        z2, k = float(np.sum((d / s) ** 2)), len(d)
+        row = {"method": label, "flight_a": fa, "flight_b": fb, "derivatives": k, "rms_z": math.sqrt(z2 / k),
+               "covered": min(1.0, k / z2) if z2 > 0 else 1.0}
+        info = float(np.sum(v * v / s ** 2))
+        if k >= SPLIT_MIN and info > 0:
+            c = float(np.sum(d * v / s ** 2)) / info
+            common = c * c * info
+            row.update(common=c, common_std=1.0 / math.sqrt(info), common_chi2=common,
+                       spread_rms_z=math.sqrt(max(z2 - common, 0.0) / (k - 1)))
+        out.append(row)
+    cols = ["method", "flight_a", "flight_b", "derivatives", "rms_z", "covered", "common", "common_std",
+            "common_chi2", "spread_rms_z"]
+    frame = pd.DataFrame(out).reindex(columns=cols)
+    frame["sentence"] = [split_sentence(r) for r in frame.to_dict("records")]
+    return frame
+
+
+def split_sentence(row: dict) -> str:
+    """What one pair's differences are, in words true without truth (:func:`difference_split`)."""
+    head = (f"{row['method']}, {row['flight_a']} - {row['flight_b']}: RMS(z) {row['rms_z']:.2f} over "
+            f"{row['derivatives']} derivatives; the stds cover {100 * row['covered']:.0f} % of sum z²")
+    if row["covered"] >= 1.0:
+        head += ", all of the differences"
+    if not np.isfinite(row.get("common", math.nan)):
+        return head + f" (fewer than {SPLIT_MIN} derivatives: no common part told apart)."
+    c, sc, share = row["common"], row["common_std"], row["common_chi2"] / (row["rms_z"] ** 2 * row["derivatives"])
+    spread = row["spread_rms_z"]
+    if abs(c) > COMMON_Z * sc:
+        head += (f". A common relative difference, {100 * share:.0f} % of sum z²: {row['flight_a']}'s derivatives "
+                 f"{100 * abs(c):.1f} % (± {100 * sc:.1f} %) {'larger' if c > 0 else 'smaller'} in magnitude than "
+                 f"{row['flight_b']}'s: one factor on all of them, as a different flight condition, mass, inertia "
+                 "or dynamic pressure gives, or a model-structure error that changes with the condition")
+    else:
+        head += f". No common relative difference beyond its std ({100 * c:+.1f} % ± {100 * sc:.1f} %)"
+    if spread <= SPREAD_OK:
+        return head + f"; derivative by derivative the stds describe the rest (RMS(z) {spread:.2f} about it)."
+    return (head + f"; derivative by derivative the rest is {spread:.1f}x the stds: they are too small, or the "
+            "flights' manoeuvres differ in what the model misses.")
+
+
 def scatter(table: pd.DataFrame) -> pd.DataFrame:
     """Per method and parameter given by more than two flights: the sample std of the
     per-flight values against their mean reported std."""
@@ -346,6 +417,23 @@ def _value_std(v, s) -> str:
     return f"{fmt_value(v)} ± {fmt_std(s)}" if math.isfinite(s) else fmt_value(v)
 
 
+def split_table(frame: pd.DataFrame) -> Table:
+    """The numbers of :func:`difference_split`, a row per method and pair of flights."""
+    rows = []
+    for r in frame.to_dict("records"):
+        has = np.isfinite(r.get("common", math.nan))
+        rows.append([r["method"], f"{r['flight_a']} - {r['flight_b']}", str(r["derivatives"]), _cell(r["rms_z"]),
+                     f"{100 * r['covered']:.0f} %",
+                     f"{100 * r['common']:+.1f} % ± {100 * r['common_std']:.1f} %" if has else "–",
+                     f"{100 * r['common_chi2'] / (r['rms_z'] ** 2 * r['derivatives']):.0f} %" if has else "–",
+                     _cell(r["spread_rms_z"]) if has else "–"])
+    return Table(["method", "flights (a - b)", "derivatives", "RMS(z)", "the stds cover", "common relative difference",
+                  "its share of sum z²", "RMS(z) about it"], rows,
+                 ["the stds cover min(1, 1/RMS(z)²) of sum z²; common relative difference: the weighted mean of "
+                  "(a - b) / mean(a, b) over the derivatives (weights mean(a, b)² / s²); RMS(z) about it: the rest, "
+                  f"on K - 1 degrees of freedom (from {SPLIT_MIN} derivatives)."])
+
+
 def scatter_table(frame: pd.DataFrame) -> Table:
     rows = [[r["parameter"], str(r["flights"]), fmt_value(r["mean"]), fmt_std(r["scatter_std"]),
              fmt_std(r["mean_reported_std"]), f"{r['ratio']:.2f}"] for r in frame.to_dict("records")]
@@ -367,6 +455,15 @@ def repeatability_section(table: pd.DataFrame, title: str = "Flight-to-flight re
             "manoeuvres of different kinds (the controls they move) are never paired.")
     sec.add(list(notes or []) + list(frame["verdict"]) + pairing_lines(table))
     sec.add(summary_table(frame))
+    split = difference_split(table)
+    if len(split):
+        sec.add("What the differences are: the share the stds cover, a common relative difference (one factor "
+                "on every derivative) and the spread about it. Only what differs between the flights shows: an "
+                "error both flights share (the same model-structure error at the same condition, a sensor's "
+                "systematic error on both) cancels in a - b, and without the truth no part of a difference is "
+                "called a bias.")
+        sec.add(list(split["sentence"]))
+        sec.add(split_table(split))
     spread = scatter(table)
     for label, rows in table.groupby("method", sort=False):
         sec.add(f"{label}:")
@@ -414,7 +511,7 @@ def repeatability_cli(args) -> pd.DataFrame:
     texts = {files[0]: to_markdown(doc), **repeatability_files(table, out)}
     check_writable(list(texts), args.force)
     atomic_write(texts, force=args.force)
-    for line in list(summary(table)["verdict"]) + pairing_lines(table):
+    for line in list(summary(table)["verdict"]) + list(difference_split(table)["sentence"]) + pairing_lines(table):
         print(line)
     print(f"wrote {', '.join(str(f) for f in files)}")
     return table
