@@ -18,6 +18,7 @@ from flightid.estimators import make_estimator
 from flightid.estimators.output_error import OutputError
 from flightid.records import LATERAL_PARAMETERS, LONGITUDINAL_PARAMETERS
 from flightid.noise import add_noise
+from flightid.report.tables import std_kind
 from flightid.simulation.independent.lateral import default_aircraft, default_derivatives, dryden_gust, independent_record, multistep
 
 AILERON = multistep((3, -2, 1, -1), 0.6, 0.035, 1.0)
@@ -83,6 +84,11 @@ def test_fem_recovers_the_derivatives_where_oem_is_biased(gusty):
     # R - C P C' is the measurement noise left: positive, and smaller than the innovations'
     meas = d["measurement_noise"]["variance"]
     assert all(0 < meas[o] < d["noise_covariance"]["diagonal"][o] for o in meas)
+    # with the process noise kept, no block jackknife (it does not follow the gain): the report's
+    # std-kinds line says the correction fem applied, and no other
+    assert d["std_source"] == "max(cramer_rao, colored_residual)" and d["jackknife_std"] is None
+    kind = std_kind(fem)[0]
+    assert "of the innovations, coloured-residual corrected" in kind and "jackknife" not in kind
 
 
 def test_fem_estimates_an_output_bias_with_the_filter_in_the_loop():
@@ -126,6 +132,7 @@ def test_calm_air_fem_with_estimated_noise_is_output_error(cl_beta):
     test = fem.diagnostics["process_noise"]["test"]
     assert not test["significant"] and test["likelihood_ratio"] < test["critical"] and test["dof"] == 4
     assert any("process noise is not supported by the data" in w for w in fem.warnings)
+    assert "jackknife" in fem.diagnostics["std_source"] and "jackknife" in std_kind(fem)[0]  # no process noise: oem's
 
 
 def test_fem_on_the_longitudinal_axis_reduces_to_oem():

@@ -170,6 +170,8 @@ def test_both_axes_in_one_report(combined, tmp_path):
         assert head in md, head
     # 15 lateral + 9 longitudinal have a truth; Cn_da's is 0, below the relative-error floor
     assert "over the 23 derivatives whose |truth| ≥ 0.001 (of the 24 truth gives)" in md
+    # ls estimates the 9 longitudinal ones only: its median is over those, and the footnote says so
+    assert "a method's over those of them it estimates and determines: ls 9" in md and res.summary.loc["ls", "median over"] == 9
     assert "correlation of α and q c̄/(2V)" in md and "correlation of aileron and rudder" in md
     # oem's outputs of both axes simulated by the output-error module, each drawn
     assert {"output_fit_combined.png", "output_fit_combined_longitudinal.png"} <= names

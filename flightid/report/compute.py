@@ -141,6 +141,14 @@ def _within_two_std(table: pd.DataFrame, lab: str, names) -> str | None:
     return f"{int((err[ok].abs() <= 2 * std[ok]).sum())}/{int(ok.sum())}" if ok.any() else None
 
 
+def _determined(table: pd.DataFrame, lab: str, names) -> pd.Series:
+    """The relative errors of ``lab`` on ``names`` that are estimates: a value the method gives and
+    determines (a parameter it marks not identifiable holds no estimate)."""
+    rel = table[f"{lab} error %"].reindex(list(names))
+    ident = table[f"{lab} identifiable"].reindex(list(names))
+    return rel[rel.notna() & (ident.astype(object) != False)]  # noqa: E712 (None: not given)
+
+
 def summary_frame(cmp) -> pd.DataFrame:
     """One row per method: fit, what was estimated, accuracy against the base, time, warnings."""
     rows = []
@@ -153,8 +161,9 @@ def summary_frame(cmp) -> pd.DataFrame:
                                  if p not in est.parameters))
         if cmp.base is not None:
             derivs, offsets = judged_rows(cmp, DERIVATIVES), judged_rows(cmp, OFFSETS)
-            rel = cmp.table[f"{lab} error %"].reindex(relative_rows(cmp)).dropna().abs()
+            rel = _determined(cmp.table, lab, relative_rows(cmp)).abs()
             row["median |error| %"] = float(rel.median()) if len(rel) else None
+            row["median over"] = len(rel)
             row["within 2 std"] = _within_two_std(cmp.table, lab, derivs)
             row["offsets within 2 std"] = _within_two_std(cmp.table, lab, offsets)
         row["time s"] = estimate_timing(est)

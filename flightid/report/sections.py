@@ -119,9 +119,13 @@ def summary_section(cmp, summary: pd.DataFrame) -> Section:
     if with_base:
         derivs, offsets, rel = judged_rows(cmp, DERIVATIVES), judged_rows(cmp, OFFSETS), relative_rows(cmp)
         unjudged = len(table_rows(cmp, DERIVATIVES)) - len(derivs)
+        fewer = [f"{lab} {int(r['median over'])}" for lab, r in summary.iterrows()
+                 if pd.notna(r.get("median over")) and int(r["median over"]) != len(rel)]
         notes.append(f"median |error| % over the {len(rel)} derivative{'s' if len(rel) != 1 else ''} whose "
                      f"|{b}| ≥ {RELATIVE_ERROR_FLOOR:g} (of the {len(derivs)} {b} gives"
                      + (f"; {unjudged} without a {b} value are not judged" if unjudged else "") + ")"
+                     + (f"; a method's over those of them it estimates and determines: {', '.join(fewer)}"
+                        if fewer else "")
                      + (f"; the offsets {', '.join(offsets)} (of the trim, often 0 in a table) are judged apart, "
                         "by their absolute error against 2 std, as in the offsets tables." if offsets else "."))
         notes.append("std: each method's own accuracy figure, " + _std_kinds(cmp) + ".")

@@ -44,23 +44,26 @@ RELATIVE_ERROR_FLOOR = 1e-3
 
 
 def std_kind(est: Estimate) -> tuple[str, str]:
-    """(what the estimate's std is, its short form): by method, ``as given`` for others."""
+    """(what the estimate's std is, its short form): by method, ``as given`` for others. A
+    correction applied on some of the axes fitted only is said with the axes it holds on."""
     key = method_key(est)
     kind = STD_KINDS.get(key) or STD_KINDS.get(str(est.method)) or ("std as given in the estimate", "std")
-    if key in CORRECTIONS and _corrected(est.diagnostics or {}, "colo"):
-        kind = (kind[0] + CORRECTIONS[key], kind[1])
-    if key in JACKKNIFE_METHODS and _corrected(est.diagnostics or {}, "jackknife"):
-        kind = (kind[0] + JACKKNIFE, kind[1])
+    for methods, word, text in ((CORRECTIONS, "colo", CORRECTIONS.get(key)), (JACKKNIFE_METHODS, "jackknife", JACKKNIFE)):
+        axes, on = _corrected(est.diagnostics or {}, word) if key in methods else ([], [])
+        if on:
+            kind = (kind[0] + text + ("" if len(on) == len(axes) else f", on the {', '.join(on)} axis only"), kind[1])
     return kind
 
 
-def _corrected(diagnostics: dict, word: str) -> bool:
-    """Whether an estimate's stds carry a correction (``word`` in what its diagnostics say the
-    std is, on every axis fitted): "colo" the coloured-residual one, "jackknife" the block jackknife."""
-    parts = [diagnostics[a] for a in diagnostics.get("axes") or () if isinstance(diagnostics.get(a), dict)] or [diagnostics]
-    flags = [word in str(d.get("std_source", "")) or word in str((d.get("standard_errors") or {}).get("kind", ""))
-             for d in parts]
-    return bool(flags) and all(flags)
+def _corrected(diagnostics: dict, word: str) -> tuple[list, list]:
+    """(the axes fitted, those whose stds carry a correction): ``word`` in what the diagnostics say
+    the std is, "colo" the coloured-residual one, "jackknife" the block jackknife (one unnamed
+    axis where the diagnostics are not by axis)."""
+    named = [a for a in diagnostics.get("axes") or () if isinstance(diagnostics.get(a), dict)]
+    parts = {a: diagnostics[a] for a in named} or {"": diagnostics}
+    on = [a for a, d in parts.items()
+          if word in str(d.get("std_source", "")) or word in str((d.get("standard_errors") or {}).get("kind", ""))]
+    return list(parts), on
 
 
 def reference_values(reference) -> dict[str, float]:
