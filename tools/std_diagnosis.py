@@ -12,8 +12,9 @@ campaign reports print too). A std can fix the scatter part, never the bias part
 reported std, without the jackknife, and with the plain bound (Cramér-Rao for output error,
 s^2 (X'X)^-1 for least squares: what FVSysID's and SIDPAC's defaults without their coloured-
 residual options would report), then over the derivatives both parts determine (their stds
-within a factor ``RATIO`` of each other) against the rest, and the share of sum z^2 in the
-largest three.
+within a factor ``RATIO`` of each other) against the rest, the share of sum z^2 in the
+largest three, and the report's split of the differences (a common relative difference and the
+RMS(z) about it: ``flightid.report.repeatability.difference_split``).
 
 ``--causes``: the bias's cause, by taking it out of the data (reading the simulation's truth,
 as an estimator never does): ls on the JSBSim light-turbulence rows with the measured rates
@@ -43,7 +44,7 @@ import defaults_matrix as dm
 import repeatability as rp
 from tables_out import write_tables
 from flightid.estimators.filter_error import COHERENCE_FACTOR
-from flightid.report.repeatability import exclusion
+from flightid.report.repeatability import difference_split, exclusion, repeatability
 from flightid.statistics import honesty_split
 
 #: Two parts "both determine" a derivative where their stds are within this factor.
@@ -155,12 +156,23 @@ def real_table(records: str, methods) -> pd.DataFrame:
             a, b = (_fit(m, axis, r) for r in parts)
             names = [p for p in a.parameters if p in b.parameters and not p.endswith("_0")
                      and exclusion("a", a, p) is None and exclusion("b", b, p) is None]
-            lines.append({"split": split, "method": m, "derivatives": len(names), **_split_z(a, b, names)})
+            lines.append({"split": split, "method": m, "derivatives": len(names), **_split_z(a, b, names),
+                          **_common(a, b)})
             r = lines[-1]
             print(f"{split:18s} {m:14s} RMS(z) {r['reported']:.2f}, without jackknife {r['without_jackknife']:.2f}, "
                   f"plain bound {r['plain_bound']:.2f}; both determine {r['both_n']} ({r['both_rms']:.2f}), "
-                  f"one barely {r['one_n']} ({r['one_rms']:.2f}); largest: {r['largest']}", flush=True)
+                  f"one barely {r['one_n']} ({r['one_rms']:.2f}); largest: {r['largest']}; common relative "
+                  f"difference {100 * r['common']:+.1f} % ± {100 * r['common_std']:.1f} % ({100 * r['common_share']:.0f} % "
+                  f"of sum z²), RMS(z) about it {r['spread_rms_z']:.2f}", flush=True)
     return pd.DataFrame(lines)
+
+
+def _common(a, b) -> dict:
+    """The report's split of the two parts' differences (``flightid.report.repeatability.difference_split``)."""
+    r = difference_split(repeatability({"part 1": a, "part 2": b})).iloc[0]
+    share = r["common_chi2"] / (r["rms_z"] ** 2 * r["derivatives"]) if r["rms_z"] > 0 else float("nan")
+    return {"common": r["common"], "common_std": r["common_std"], "common_share": share,
+            "spread_rms_z": r["spread_rms_z"]}
 
 
 def _split_z(a, b, names) -> dict:
