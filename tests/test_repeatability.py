@@ -127,7 +127,7 @@ def test_repeatability_splits_the_differences_without_calling_them_bias():
     table = repeatability(_two_flights(1.10, {}))
     split = difference_split(table).iloc[0]
     assert split["derivatives"] == 6 and split["common"] == pytest.approx(-0.1 / 1.05, rel=1e-9)
-    assert split["common_chi2"] == pytest.approx(6 * split["rms_z"] ** 2, rel=1e-9)
+    assert split["common_chi2"] == pytest.approx(6 * split["rms_z"] ** 2, rel=1e-9) and split["common_share"] == pytest.approx(1.0)
     assert split["spread_rms_z"] == pytest.approx(0.0, abs=1e-6)
     assert split["covered"] == pytest.approx(1 / split["rms_z"] ** 2)
     z = table.loc[table["used"], "z"]

@@ -170,9 +170,7 @@ def real_table(records: str, methods) -> pd.DataFrame:
 def _common(a, b) -> dict:
     """The report's split of the two parts' differences (``flightid.report.repeatability.difference_split``)."""
     r = difference_split(repeatability({"part 1": a, "part 2": b})).iloc[0]
-    share = r["common_chi2"] / (r["rms_z"] ** 2 * r["derivatives"]) if r["rms_z"] > 0 else float("nan")
-    return {"common": r["common"], "common_std": r["common_std"], "common_share": share,
-            "spread_rms_z": r["spread_rms_z"]}
+    return {k: r[k] for k in ("common", "common_std", "common_share", "spread_rms_z")}
 
 
 def _split_z(a, b, names) -> dict:

@@ -477,7 +477,7 @@ def _print_verdicts(table: pd.DataFrame) -> None:
     print("what the remaining error is (RMS(error/std) split into bias and scatter parts):")
     conds = [c for c in parts.columns if c not in ("method", *PARTS_COLUMNS)]
     for r in rows.to_dict("records"):
-        where = ", ".join(f"{c} {r[c]}" for c in conds)
+        where = ", ".join(f"{c} {r[c]:.3g}" if isinstance(r[c], float) else f"{c} {r[c]}" for c in conds)
         print(f"  {'[' + where + '] ' if where else ''}{r['verdict']}")
 
 

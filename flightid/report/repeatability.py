@@ -314,7 +314,7 @@ SPREAD_OK = 1.5
 def difference_split(table: pd.DataFrame) -> pd.DataFrame:
     """Per method and pair of flights, over the derivatives judged: RMS(z), the share of sum z²
     the stds cover, the common relative difference ``common`` (a over b, a fraction) and its std,
-    the part of sum z² it takes (``common_chi2``, 1 degree of freedom), the RMS(z) of the spread
+    the part of sum z² it takes (``common_chi2``, 1 degree of freedom; ``common_share`` of sum z²), the RMS(z) of the spread
     about it (K - 1 degrees of freedom) and a sentence (module docstring)."""
     out = []
     for (label, fa, fb), rows in table[table["used"]].groupby(["method", "flight_a", "flight_b"], sort=False):
@@ -328,10 +328,11 @@ def difference_split(table: pd.DataFrame) -> pd.DataFrame:
             c = float(np.sum(d * v / s ** 2)) / info
             common = c * c * info
             row.update(common=c, common_std=1.0 / math.sqrt(info), common_chi2=common,
+                       common_share=common / z2 if z2 > 0 else 0.0,
                        spread_rms_z=math.sqrt(max(z2 - common, 0.0) / (k - 1)))
         out.append(row)
     cols = ["method", "flight_a", "flight_b", "derivatives", "rms_z", "covered", "common", "common_std",
-            "common_chi2", "spread_rms_z"]
+            "common_chi2", "common_share", "spread_rms_z"]
     frame = pd.DataFrame(out).reindex(columns=cols)
     frame["sentence"] = [split_sentence(r) for r in frame.to_dict("records")]
     return frame
@@ -345,7 +346,7 @@ def split_sentence(row: dict) -> str:
         head += ", all of the differences"
     if not np.isfinite(row.get("common", math.nan)):
         return head + f" (fewer than {SPLIT_MIN} derivatives: no common part told apart)."
-    c, sc, share = row["common"], row["common_std"], row["common_chi2"] / (row["rms_z"] ** 2 * row["derivatives"])
+    c, sc, share = row["common"], row["common_std"], row["common_share"]
     spread = row["spread_rms_z"]
     if abs(c) > COMMON_Z * sc:
         head += (f". A common relative difference, {100 * share:.0f} % of sum z²: {row['flight_a']}'s derivatives "
@@ -425,7 +426,7 @@ def split_table(frame: pd.DataFrame) -> Table:
         rows.append([r["method"], f"{r['flight_a']} - {r['flight_b']}", str(r["derivatives"]), _cell(r["rms_z"]),
                      f"{100 * r['covered']:.0f} %",
                      f"{100 * r['common']:+.1f} % ± {100 * r['common_std']:.1f} %" if has else "–",
-                     f"{100 * r['common_chi2'] / (r['rms_z'] ** 2 * r['derivatives']):.0f} %" if has else "–",
+                     f"{100 * r['common_share']:.0f} %" if has else "–",
                      _cell(r["spread_rms_z"]) if has else "–"])
     return Table(["method", "flights (a - b)", "derivatives", "RMS(z)", "the stds cover", "common relative difference",
                   "its share of sum z²", "RMS(z) about it"], rows,
