@@ -5,14 +5,16 @@ Three parts (each optional; docs/studies/real_stds.md is their output):
 ``--mc``: per simulated row of the defaults matrix and method, over ``--seeds`` seeds: honesty
 RMS(error/std) with the reported std and without the block jackknife (``defaults_matrix.std_before``),
 and its split into a bias part RMS over derivatives of mean(error)/median(std) and a scatter
-part RMS of sd(error)/median(std). A std can fix the scatter part, never the bias part.
+part RMS of sd(error)/median(std) (the library's ``flightid.statistics.honesty_split``, which
+campaign reports print too). A std can fix the scatter part, never the bias part.
 
 ``--real``: per real split of ``repeatability.REAL_SPLITS`` and method: RMS(z) with the
 reported std, without the jackknife, and with the plain bound (Cramér-Rao for output error,
 s^2 (X'X)^-1 for least squares: what FVSysID's and SIDPAC's defaults without their coloured-
 residual options would report), then over the derivatives both parts determine (their stds
-within a factor ``RATIO`` of each other) against the rest, and the share of sum z^2 in the
-largest three.
+within a factor ``RATIO`` of each other) against the rest, the share of sum z^2 in the
+largest three, and the report's split of the differences (a common relative difference and the
+RMS(z) about it: ``flightid.report.repeatability.difference_split``).
 
 ``--causes``: the bias's cause, by taking it out of the data (reading the simulation's truth,
 as an estimator never does): ls on the JSBSim light-turbulence rows with the measured rates
@@ -42,7 +44,8 @@ import defaults_matrix as dm
 import repeatability as rp
 from tables_out import write_tables
 from flightid.estimators.filter_error import COHERENCE_FACTOR
-from flightid.report.repeatability import exclusion
+from flightid.report.repeatability import difference_split, exclusion, repeatability
+from flightid.statistics import honesty_split
 
 #: Two parts "both determine" a derivative where their stds are within this factor.
 RATIO = 3.0
@@ -82,14 +85,13 @@ def mc_table(rows, methods, seeds: int) -> pd.DataFrame:
 
 
 def _bias_scatter(per: dict) -> dict:
-    err = {k: np.array([e for e, _, _ in v]) for k, v in per.items()}
-    med = {k: float(np.median([s for _, s, _ in v])) for k, v in per.items()}
-    worst = sorted(err, key=lambda k: -abs(err[k].mean()) / med[k])[:3]
-    return {"honesty": _rms([e / s for v in per.values() for e, s, _ in v]),
-            "honesty_before": _rms([e / b for v in per.values() for e, _, b in v if b]),
-            "bias_part": _rms([err[k].mean() / med[k] for k in err]),
-            "scatter_part": _rms([err[k].std(ddof=1) / med[k] for k in err if len(err[k]) > 1]),
-            "largest_bias": ", ".join(f"{k} {err[k].mean() / med[k]:+.1f}" for k in worst)}
+    """The library's split (:func:`flightid.statistics.honesty_split`) with the reported std and without the jackknife."""
+    split = honesty_split({k: [e for e, _, _ in v] for k, v in per.items()}, {k: [s for _, s, _ in v] for k, v in per.items()})
+    before = honesty_split({k: [e for e, _, b in v if b] for k, v in per.items()},
+                           {k: [b for _, _, b in v if b] for k, v in per.items()})
+    return {"honesty": split["honesty"], "honesty_before": before["honesty"], "bias_part": split["bias_part"],
+            "scatter_part": split["scatter_part"],
+            "largest_bias": ", ".join(f"{k} {v:+.1f}" for k, v in split["largest_bias"])}
 
 
 def _mc_line(r: dict) -> str:
@@ -154,12 +156,21 @@ def real_table(records: str, methods) -> pd.DataFrame:
             a, b = (_fit(m, axis, r) for r in parts)
             names = [p for p in a.parameters if p in b.parameters and not p.endswith("_0")
                      and exclusion("a", a, p) is None and exclusion("b", b, p) is None]
-            lines.append({"split": split, "method": m, "derivatives": len(names), **_split_z(a, b, names)})
+            lines.append({"split": split, "method": m, "derivatives": len(names), **_split_z(a, b, names),
+                          **_common(a, b)})
             r = lines[-1]
             print(f"{split:18s} {m:14s} RMS(z) {r['reported']:.2f}, without jackknife {r['without_jackknife']:.2f}, "
                   f"plain bound {r['plain_bound']:.2f}; both determine {r['both_n']} ({r['both_rms']:.2f}), "
-                  f"one barely {r['one_n']} ({r['one_rms']:.2f}); largest: {r['largest']}", flush=True)
+                  f"one barely {r['one_n']} ({r['one_rms']:.2f}); largest: {r['largest']}; common relative "
+                  f"difference {100 * r['common']:+.1f} % ± {100 * r['common_std']:.1f} % ({100 * r['common_share']:.0f} % "
+                  f"of sum z²), RMS(z) about it {r['spread_rms_z']:.2f}", flush=True)
     return pd.DataFrame(lines)
+
+
+def _common(a, b) -> dict:
+    """The report's split of the two parts' differences (``flightid.report.repeatability.difference_split``)."""
+    r = difference_split(repeatability({"part 1": a, "part 2": b})).iloc[0]
+    return {k: r[k] for k in ("common", "common_std", "common_share", "spread_rms_z")}
 
 
 def _split_z(a, b, names) -> dict:
