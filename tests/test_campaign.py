@@ -439,6 +439,9 @@ def test_shipped_campaigns_parse_to_what_they_say(tmp_path):
     recs = [r.records[0] for r in long.reductions]
     assert {(r.source["model"], r.source["case"], r.source["noise_pct"]) for r in recs} == {("jsbsim", "elv3211", 2.0)}
     assert sorted({r.source["speed_kts"] for r in recs}) == [160.0, 220.0] and sorted({r.seed for r in recs}) == list(range(10))
+    bias = Campaign.from_toml(REPO / "tools" / "campaign_bias_scatter.toml")
+    assert bias.config.warnings == [] and len(bias.ids) == 2 * 8 and [m.label for m in bias.methods] == ["ls", "fdee"]
+    assert {r.records[0].source["model"] for r in bias.reductions} == {"jsbsim"}
     paper = Campaign.from_toml(REPO / "tools" / "campaign_paper.toml")
     assert len(paper.ids) == 300 and [m.label for m in paper.methods] == ["ls", "oem", "delta-paper", "delta-refined"]
     assert {r.records[0].source["noise_pct"] for r in paper.reductions} == {0.0, 1.0, 5.0}
