@@ -40,3 +40,20 @@ def test_std_kinds_name_what_was_applied(method, diagnostics, named, not_named):
         assert words in kind, (words, kind)
     for words in not_named:
         assert words not in kind, (words, kind)
+
+
+def test_the_report_says_what_corrected_means(tmp_path):
+    """Hand-written estimates against a reference: the summary's std line names each method's
+    kind and says once that a correction is the wider of the two figures; none where none is named."""
+    from flightid.report import compare
+
+    colored = {"standard_errors": {"kind": "the wider of plain s^2 (X'X)^-1 and coloured-residual corrected"}}
+    ls = Estimate(method="ls", parameters={"Cl_p": {"value": -0.9, "std": 0.01}}, record="r", diagnostics=colored)
+    paper = Estimate(method="delta-paper", parameters={"Cl_p": {"value": -0.85, "std": 0.05}}, record="r")
+    md = compare({"ls": ls, "paper": paper}, reference={"Cl_p": -0.8}, output_dir=tmp_path / "a",
+                 figures=False).markdown.read_text()
+    line = next(x for x in md.splitlines() if x.startswith("std: each method's own accuracy figure"))
+    assert "ls: standard error, coloured-residual corrected" in line and "paper: trimmed per-point" in line
+    assert line.count("(corrected: the wider of the plain figure and the corrected one)") == 1
+    md = compare({"paper": paper}, reference={"Cl_p": -0.8}, output_dir=tmp_path / "b", figures=False).markdown.read_text()
+    assert "corrected" not in next(x for x in md.splitlines() if x.startswith("std: each method"))

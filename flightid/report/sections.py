@@ -135,7 +135,9 @@ def summary_section(cmp, summary: pd.DataFrame) -> Section:
 
 
 def _std_kinds(cmp) -> str:
-    return "; ".join(f"{lab}: {std_kind(est)[0]}" for lab, est in zip(cmp.labels, cmp.estimates))
+    kinds = [f"{lab}: {std_kind(est)[0]}" for lab, est in zip(cmp.labels, cmp.estimates)]
+    said = " (corrected: the wider of the plain figure and the corrected one)" if any("corrected" in k for k in kinds) else ""
+    return "; ".join(kinds) + said
 
 
 # ---- flight condition ---------------------------------------------------------------------------
