@@ -40,6 +40,7 @@ SMALLEST = {
     "montecarlo_oem.py": (["--smoke"], True),
     "montecarlo_reconstruction.py": (["--smoke"], True),
     "multisine_table.py": (["--smoke"], True),
+    "output_information.py": (["--smoke", "-o", "{tmp}"], True),
     "reconstruct_attas.py": (["--smoke"], True),
     "repeatability.py": (["--smoke"], True),
     "unit_check_margins.py": (["--smoke"], False),

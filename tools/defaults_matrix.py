@@ -13,7 +13,9 @@ Rows (generators and records):
   vane with its own dynamics, 2 % coloured noise, unmodelled Cm alpha^2 and Cl beta alpha), the
   lateral one with interpolated inputs, the longitudinal one with held inputs;
   ``transport-lat-held``, ``transport-lon-interp``: the other input mode of each;
-  ``transport-lon-clean-h``: transport-lon with a noiseless height;
+  ``transport-lon-clean-h``: transport-lon with a noiseless height; ``transport-plain-lon``,
+  ``transport-plain-lon-clean-h``: the same two without the vane dynamics, upwash and
+  unmodelled terms (a nearly right model);
 - ``attas-ailrud1`` (both manoeuvres together), ``attas-ailrud1-m1``, ``attas-ailrud1-m2`` (each
   alone), ``attas-elv1``: the real ATTAS records, windows and reconstruction of
   tools/configs/attas_ailrud1.toml and attas_elv1.toml; ``...-misalign``: the same with the
@@ -118,6 +120,31 @@ def _transport_clean_h(seed: int):
     return FlightRecord(data, noisy.meta, f"transport_longitudinal_clean_h_s{seed}")
 
 
+#: The transport without its vane dynamics, upwash, boom bending and unmodelled terms: the
+#: model output error fits is then very nearly the one flown.
+PLAIN_TRANSPORT = dict(upwash=0.0, sidewash=0.0, boom_bending=0.0, vane_hz=25.0, vane_damping=0.7, nonlinear={})
+
+
+def _transport_plain(seed: int):
+    """The plain transport (:data:`PLAIN_TRANSPORT`), longitudinal, held inputs, 2 % noise."""
+    from flightid.simulation.independent.transport import transport_record
+
+    return transport_record("longitudinal", noise_pct=2.0, seed=seed, inputs="held", name=f"transport_plain_s{seed}",
+                            **PLAIN_TRANSPORT)
+
+
+def _transport_plain_clean_h(seed: int):
+    """The plain transport (:data:`PLAIN_TRANSPORT`), longitudinal, held inputs, 2 % noise, its
+    height left noiseless: a good altimeter beside a nearly right model."""
+    from flightid.records import FlightRecord
+    from flightid.simulation.independent.transport import transport_record
+
+    noisy = _transport_plain(seed)
+    data = noisy.data.copy()
+    data["h"] = transport_record("longitudinal", inputs="held", **PLAIN_TRANSPORT)["h"]
+    return FlightRecord(data, noisy.meta, f"transport_plain_clean_h_s{seed}")
+
+
 #: Where the reconstructed real records are kept between processes (set by main).
 RECORDS_DIR = [None]
 
@@ -182,6 +209,8 @@ ROWS = {
     "transport-lat-held": ("lateral", _transport("lateral", "held"), True),
     "transport-lon-interp": ("longitudinal", _transport("longitudinal", "interpolated"), True),
     "transport-lon-clean-h": ("longitudinal", _transport_clean_h, True),
+    "transport-plain-lon": ("longitudinal", _transport_plain, True),
+    "transport-plain-lon-clean-h": ("longitudinal", _transport_plain_clean_h, True),
     "attas-ailrud1": ("lateral", _real("attas_ailrud1.toml", slice(None), False), False),
     "attas-ailrud1-m1": ("lateral", _real("attas_ailrud1.toml", 0, False), False),
     "attas-ailrud1-m2": ("lateral", _real("attas_ailrud1.toml", 1, False), False),

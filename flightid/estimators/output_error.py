@@ -18,8 +18,9 @@ Results: the estimates with Cramer-Rao standard deviations (by default corrected
 coloured residuals as in SIDPAC, the plain bounds kept in the diagnostics), the parameter
 correlation matrix with pairs above 0.9 flagged, the fit per coefficient (the linear model with
 the estimates against the measured coefficients, the result's ``fit``) and per output channel
-(residual statistics and Theil's U, ``diagnostics["outputs_fit"]``), the cost history and a
-convergence / divergence report. Parameters the data cannot
+(residual statistics, Theil's U and its share of the Fisher information, ``diagnostics["outputs_fit"]``;
+an output that outweighs the others with coloured residuals is warned about:
+:mod:`.output_information`), the cost history and a convergence / divergence report. Parameters the data cannot
 determine (inputs not excited, inputs moved together, a singular Fisher information) are
 marked ``"identifiable": false`` and their identifiable combinations reported.
 """
@@ -46,6 +47,7 @@ from ..base import axis_diagnostics, check_choice, check_integer, check_number, 
 from .axis_fit import AxisEstimator, AxisFit
 from .coefficient_fit import coefficient_fit
 from .least_squares import LeastSquares
+from .output_information import dominant_output_warnings, information_share
 from .stall_fit import stall_axis_fit
 from ..models.kirchhoff import PARAMETERS as KIRCHHOFF_PARAMETERS
 from ..models.lateral import INPUT_HOLDS, KINEMATICS
@@ -314,8 +316,8 @@ class OutputError(AxisEstimator):
         blocks = self.jackknife_blocks if problem.jackknife_follows else 0
         stds = _stds(S, E, R, F, cov, problem, fidx, len(names), self.colored_residual_correction, blocks)
         corr = _correlation(stds["cov_colored"] if stds["colored"] else cov)
-        return {"R": R, "fnames": fnames, "null_groups": null_groups, "no_info": no_info, "corr": corr,
-                "cov": cov, **stds}
+        return {"R": R, "fnames": fnames, "null_groups": null_groups, "no_info": no_info, "corr": corr, "cov": cov,
+                "share": information_share(S, R, fnames, setup.axis.parameters, problem.out_names), **stds}
 
     def _assemble(self, setup: "_Setup", run: dict, acc: dict, timings: dict) -> tuple[dict, dict, list, dict]:
         """The axis's part of the estimate: parameter table, coefficient fit, warnings and
@@ -337,6 +339,7 @@ class OutputError(AxisEstimator):
             warnings.append("not identifiable from these data: " + ", ".join(sorted(unident, key=parameters.index)))
         diagnostics = self._diagnostics(setup, run, acc, pairs, timings)
         diagnostics["outputs_fit"] = _output_fit(setup.problem, E, Y)
+        warnings += dominant_output_warnings(diagnostics, acc["share"])
         diagnostics["residual_coherence"] = _coherence(setup.problem, E)
         for key, value in (("fixed", setup.fix), ("combinations", combos),
                            ("unidentifiable", {k: unident[k] for k in parameters if k in unident})):

@@ -24,6 +24,7 @@ import numpy as np
 
 from ..errors import FlightIDError
 from ..base import axis_diagnostics
+from ..estimators.output_information import dominant_warning
 from .axes import report_axis_of
 from .formatting import fmt_std, fmt_value
 from .markdown import Section, Table
@@ -94,6 +95,18 @@ def residual_colour(label: str, est) -> list[str]:
     return [f"{label}: coloured residuals (lag-1 autocorrelation {rho:.3f}{dw_text}, {where}): model-structure "
             f"error or process noise the model does not hold; a std that assumes white residuals is too small "
             f"by about {factor:.0f}x there."]
+
+
+def dominant_output_lines(label: str, est) -> list[str]:
+    """A line per output the estimate's rule marked as outweighing the others
+    (:mod:`flightid.estimators.output_information`), with the refit without it."""
+    lines = []
+    for part in _axis_parts(est):
+        fit = part.get("outputs_fit") or {}
+        for o in part.get("dominant_outputs") or []:
+            if isinstance(fit.get(o), dict) and isinstance(fit[o].get("information_share"), (int, float)):
+                lines.append(f"{label}: {dominant_warning(o, fit)}.")
+    return lines
 
 
 def _axis_parts(est) -> list[dict]:
@@ -188,8 +201,13 @@ def collinearity_lines(cmp, parameters) -> list[str]:
 def disagreement_section(cmp) -> Section:
     sec = Section("Method disagreement")
     rows = disagreements(cmp.labels, cmp.estimates)
+    dominant = [x for lab, est in zip(cmp.labels, cmp.estimates) for x in dominant_output_lines(lab, est)]
     if not rows:
-        return sec.add("No two methods differ by more than their combined std on any derivative.")
+        sec.add("No two methods differ by more than their combined std on any derivative.")
+        if dominant:
+            sec.add("Yet a method's stds may rest on one output:")
+            sec.add(dominant)
+        return sec
     score = cmp.validation.method_score() if cmp.validation is not None else {}
     sec.add(f"{len(rows)} derivative estimate(s) where two methods differ by more than their combined std "
             "(sqrt(std_a² + std_b²)), the largest first" + (", with each method's mean Theil U on the "
@@ -207,7 +225,7 @@ def disagreement_section(cmp) -> Section:
         table.append(row)
     more = [f"{len(table) - MAX_ROWS} more with smaller ratios not shown."] if len(table) > MAX_ROWS else []
     sec.add(Table(head, table[:MAX_ROWS], more))
-    causes = [x for lab, est in zip(cmp.labels, cmp.estimates) for x in residual_colour(lab, est)]
+    causes = dominant + [x for lab, est in zip(cmp.labels, cmp.estimates) for x in residual_colour(lab, est)]
     causes += innovation_lines(cmp.reconstruction)
     causes += collinearity_lines(cmp, list(dict.fromkeys(r["parameter"] for r in rows)))
     if causes:
