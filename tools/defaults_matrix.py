@@ -109,15 +109,20 @@ def _transport(manoeuvre: str, inputs: str):
     return build
 
 
-def _transport_clean_h(seed: int):
-    """transport-lon with its height left noiseless (a good altimeter beside a model a little off)."""
+def _clean_h(noisy, options: dict, name: str):
+    """``noisy`` (a longitudinal transport record with held inputs) with its height left
+    noiseless: a good altimeter beside a model a little off."""
     from flightid.records import FlightRecord
     from flightid.simulation.independent.transport import transport_record
 
-    noisy = _transport("longitudinal", "held")(seed)
     data = noisy.data.copy()
-    data["h"] = transport_record("longitudinal", inputs="held")["h"]
-    return FlightRecord(data, noisy.meta, f"transport_longitudinal_clean_h_s{seed}")
+    data["h"] = transport_record("longitudinal", inputs="held", **options)["h"]
+    return FlightRecord(data, noisy.meta, name)
+
+
+def _transport_clean_h(seed: int):
+    """transport-lon with its height left noiseless."""
+    return _clean_h(_transport("longitudinal", "held")(seed), {}, f"transport_longitudinal_clean_h_s{seed}")
 
 
 #: The transport without its vane dynamics, upwash, boom bending and unmodelled terms: the
@@ -134,15 +139,8 @@ def _transport_plain(seed: int):
 
 
 def _transport_plain_clean_h(seed: int):
-    """The plain transport (:data:`PLAIN_TRANSPORT`), longitudinal, held inputs, 2 % noise, its
-    height left noiseless: a good altimeter beside a nearly right model."""
-    from flightid.records import FlightRecord
-    from flightid.simulation.independent.transport import transport_record
-
-    noisy = _transport_plain(seed)
-    data = noisy.data.copy()
-    data["h"] = transport_record("longitudinal", inputs="held", **PLAIN_TRANSPORT)["h"]
-    return FlightRecord(data, noisy.meta, f"transport_plain_clean_h_s{seed}")
+    """The plain transport with its height left noiseless (a nearly right model)."""
+    return _clean_h(_transport_plain(seed), PLAIN_TRANSPORT, f"transport_plain_clean_h_s{seed}")
 
 
 #: Where the reconstructed real records are kept between processes (set by main).
