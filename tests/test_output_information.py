@@ -74,3 +74,5 @@ def test_the_report_names_the_output_in_its_disagreement_section(fits, tmp_path)
     section = md[md.index("## Method disagreement"):md.index("## Warnings")]
     assert "oem: output h carries 100% of the derivatives' Fisher information" in section
     assert "--outputs " + ",".join(NO_H) in section and "oem without h: output" not in section
+    params = md[md.index("## Parameter estimates"):md.index("## Method disagreement")]
+    assert params.count("resting on output h alone") == 1  # oem's std, not the refit's

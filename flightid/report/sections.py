@@ -187,7 +187,7 @@ def parameter_section(cmp) -> Section:
             header, rows, notes = report_rows(cmp.estimates, cmp.truth, cmp.reference, cmp.labels,
                                               names=table_rows(cmp, names), std_labels=kinds)
             sec.add(what)
-            sec.add(Table(header, rows, notes + (["std: " + _std_kinds(cmp) + "."] if names is axis.offsets else [])))
+            sec.add(Table(header, rows, notes + (["std: " + _std_kinds(cmp) + "."] if names == axis.offsets else [])))
     sec.add("parameters.csv holds these numbers unrounded, per method the columns LABEL (value), LABEL std, "
             "LABEL identifiable (False: the data cannot determine it; the value is not an estimate)"
             + (", LABEL error and LABEL error %." if cmp.base is not None else "."))

@@ -52,7 +52,18 @@ def std_kind(est: Estimate) -> tuple[str, str]:
         axes, on = _corrected(est.diagnostics or {}, word) if key in methods else ([], [])
         if on:
             kind = (kind[0] + text + ("" if len(on) == len(axes) else f", on the {', '.join(on)} axis only"), kind[1])
+    resting = _dominant_outputs(est.diagnostics or {})
+    if resting:
+        kind = (kind[0] + f", resting on output {', '.join(resting)} alone (its warning names the refit without it)",
+                kind[1])
     return kind
+
+
+def _dominant_outputs(diagnostics: dict) -> list[str]:
+    """The outputs output error marked as outweighing the others, on any axis fitted
+    (:mod:`flightid.estimators.output_information`)."""
+    named = [diagnostics[a] for a in diagnostics.get("axes") or () if isinstance(diagnostics.get(a), dict)]
+    return list(dict.fromkeys(o for d in named or [diagnostics] for o in d.get("dominant_outputs") or ()))
 
 
 def _corrected(diagnostics: dict, word: str) -> tuple[list, list]:
