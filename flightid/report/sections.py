@@ -135,7 +135,9 @@ def summary_section(cmp, summary: pd.DataFrame) -> Section:
 
 
 def _std_kinds(cmp) -> str:
-    return "; ".join(f"{lab}: {std_kind(est)[0]}" for lab, est in zip(cmp.labels, cmp.estimates))
+    kinds = [f"{lab}: {std_kind(est)[0]}" for lab, est in zip(cmp.labels, cmp.estimates)]
+    said = " (corrected: the wider of the plain figure and the corrected one)" if any("corrected" in k for k in kinds) else ""
+    return "; ".join(kinds) + said
 
 
 # ---- flight condition ---------------------------------------------------------------------------
@@ -185,7 +187,7 @@ def parameter_section(cmp) -> Section:
             header, rows, notes = report_rows(cmp.estimates, cmp.truth, cmp.reference, cmp.labels,
                                               names=table_rows(cmp, names), std_labels=kinds)
             sec.add(what)
-            sec.add(Table(header, rows, notes + (["std: " + _std_kinds(cmp) + "."] if names is axis.offsets else [])))
+            sec.add(Table(header, rows, notes + (["std: " + _std_kinds(cmp) + "."] if names == axis.offsets else [])))
     sec.add("parameters.csv holds these numbers unrounded, per method the columns LABEL (value), LABEL std, "
             "LABEL identifiable (False: the data cannot determine it; the value is not an estimate)"
             + (", LABEL error and LABEL error %." if cmp.base is not None else "."))
