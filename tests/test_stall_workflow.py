@@ -151,3 +151,17 @@ def test_the_command_line_workflow_on_fattas_qst01_and_a_second_flight(tmp_path,
     assert u["V"] < 0.03 and u["alpha"] < 0.06 and u["az"] < 0.05
     r = cli("compare", tmp_path / "qst01_est.json", tmp_path / "qst02_est.json", "-o", tmp_path / "cmp")
     assert r.returncode == 0, r.stderr
+
+
+def test_a_flown_model_diverging_at_both_starts_is_one_line(monkeypatch):
+    """Stage 2 diverging at stage 1's values and again with CD_sep, Cm_sep at zero: one error
+    naming the stall fit's stage and what to suspect (the simulation's divergence is simulated)."""
+    from flightid.estimators import output_error
+
+    def diverges(self, axis, recs, hold="linear"):
+        raise FlightIDError("output error: the model diverges at the start values (simulation overflows)")
+
+    _, noisy = _flight(90.0, 0.08, 10.0, 1, "short")
+    monkeypatch.setattr(output_error.OutputError, "_prepare", diverges)
+    with pytest.raises(FlightIDError, match=r"^stall fit: .*again with CD_sep and Cm_sep at zero.*does not reach"):
+        OutputError(model="kirchhoff", axis="longitudinal").fit(noisy)

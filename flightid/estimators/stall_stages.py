@@ -110,9 +110,11 @@ def flown_start(estimator, model, recs, start: dict, fix: dict) -> tuple[dict, d
         probe = one_stage(estimator, start=values, fix=fix, jackknife_blocks=0)
         try:
             setup = probe._prepare(model, recs, "linear")
-        except FlightIDError:
+        except FlightIDError as exc:
             if values is not start:
-                raise
+                raise FlightIDError(f"stall fit: {exc} (stage 2, at the coefficient form's values and again with "
+                                    "CD_sep and Cm_sep at zero); a record that does not reach the stall, or too "
+                                    "short a stretch of steady stabiliser, may not hold the stall model") from None
             note = (f"the flown model diverges at stage 1's values (CD_sep {start['CD_sep']:.3g}, Cm_sep "
                     f"{start['Cm_sep']:.3g}): stage 2 starts CD_sep and Cm_sep from zero")
             continue
