@@ -21,7 +21,8 @@ Every flight is estimated by ``OutputError(model="kirchhoff", axis="longitudinal
 shipped options (the ATTAS: ``segments=23.5, biases=[ax, az, qdot, q]``; the simulated: the
 defaults). Printed per pair: the seconds, which separation parameters stage 2 held, the four
 parameters the check compares (x_alpha_star, x_a1, x_tau2, CL_alpha; and stage 1's CL_alpha, the
-coefficient form's) with stds and their difference in combined stds, and Theil's U per output of each estimate flown on the other flight.
+coefficient form's) with stds and their difference in combined stds, and Theil's U per output of
+each estimate flown on the other flight.
 
 ``--smoke``: the independent pair only.
 """
@@ -95,7 +96,8 @@ def print_pair(title: str, recs: dict, options: dict, truth: dict | None = None)
         if truth:
             cells.append(f"{truth[p]:.4g}")
         a = entries[labs[0]]
-        cells += [f"{(a['value'] - entries[b]['value']) / np.hypot(a['std'], entries[b]['std']):+.2f}" for b in labs[1:]]
+        cells += [f"{(a['value'] - entries[b]['value']) / np.hypot(a['std'], entries[b]['std']):+.2f}"
+                  for b in labs[1:]]
         print(f"| {p}{' (stage 1)' if stage else ''} | " + " | ".join(cells) + " |")
     print_validation(ests, recs, truth)
     return ests

@@ -165,12 +165,14 @@ def fit_two_stage(estimator, model, recs, fix: dict, coefficient_start: dict | N
     if "fixed" in diagnostics and not diagnostics["fixed"]:
         del diagnostics["fixed"]
     if held:
-        warnings.append(f"longitudinal: {', '.join(held)} held at the coefficient form's values (stage 1), with its "
-                        "stds: the flown record does not determine them")
+        warnings.append(f"longitudinal: {', '.join(held)} held at the coefficient form's values (stage 1), with "
+                        "its stds (equation error's: they leave out the bias noise on alpha gives them): the flown "
+                        "record does not determine them")
     warnings += [f"{w['record']}: {w['why']}" for w in windows] + ([f"longitudinal: {note}"] if note else [])
     diagnostics["stall_stages"] = {
-        "rule": "stage 1 the coefficient form (whole records), stage 2 the flown model from its values; a separation "
-                f"parameter freed only where its flown bound at stage 1's values is at most {DETERMINED:.0%} of its value",
+        "rule": "stage 1 the coefficient form (whole records), stage 2 the flown model from its values; a "
+                f"separation parameter freed only where its flown bound at stage 1's values is at most "
+                f"{DETERMINED:.0%} of its value",
         "choice": estimator.separation, "held": held, "flown_bounds": bounds, "windows": windows, "start_note": note,
         "stage1": {"parameters": first["parameters"], "fit": first["fit"], "iterations": first["iterations"],
                    "separation_min": [float(np.min(x)) for x in first["x"]]}}
