@@ -20,6 +20,7 @@ from flightid.models import kirchhoff as K
 from flightid.noise import add_noise
 from flightid.records import Estimate
 from flightid.records.steady import STABILISER_BAND, steady_span, steady_stabiliser
+from flightid.report import compare, format_table
 from flightid.simulation.independent import longitudinal as L
 from flightid.validation import validate
 
@@ -99,7 +100,7 @@ def test_a_simulated_stall_pair_identified_on_one_predicts_the_other():
         assert got["oem", o] <= 1.2 * got["truth", o] + 0.003, (o, got["oem", o], got["truth", o])
 
 
-def test_a_stall_the_flight_does_not_reach_is_held_from_stage_one():
+def test_a_stall_the_flight_does_not_reach_is_held_from_stage_one(tmp_path):
     """A flight to the stall's onset only (105 m/s, x stays above 0.95): the flown record does not
     determine the separation's shape; the four are held at the coefficient form's values and
     reported with its stds, marked held, named in a warning and in the diagnostics."""
@@ -115,6 +116,11 @@ def test_a_stall_the_flight_does_not_reach_is_held_from_stage_one():
         assert stages["flown_bounds"][p] > DETERMINED * abs(v["value"])
     assert any("held at the coefficient form's values" in w for w in est.warnings)
     assert "fixed" not in est.diagnostics or not set(stages["held"]) & set(est.diagnostics["fixed"])
+    # the tables mark them, and the comparison report shows the stall's parameters with them
+    assert "^ held at the coefficient form's value" in format_table([est])
+    report = compare({"onset": est}, truth=rec, output_dir=tmp_path / "rep", figures=False)
+    text = Path(report.markdown).read_text(encoding="utf-8")
+    assert "The models' other parameters" in text and "| x_tau2 |" in text and " ^ |" in text
 
 
 def _asc(rows: np.ndarray, path: Path, t0: float) -> Path:
@@ -151,6 +157,7 @@ def test_the_command_line_workflow_on_fattas_qst01_and_a_second_flight(tmp_path,
     assert u["V"] < 0.03 and u["alpha"] < 0.06 and u["az"] < 0.05
     r = cli("compare", tmp_path / "qst01_est.json", tmp_path / "qst02_est.json", "-o", tmp_path / "cmp")
     assert r.returncode == 0, r.stderr
+    assert "| x_alpha_star |" in (tmp_path / "cmp" / "report.md").read_text(encoding="utf-8")
 
 
 def test_a_flown_model_diverging_at_both_starts_is_one_line(monkeypatch):

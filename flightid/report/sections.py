@@ -188,6 +188,14 @@ def parameter_section(cmp) -> Section:
                                               names=table_rows(cmp, names), std_labels=kinds)
             sec.add(what)
             sec.add(Table(header, rows, notes + (["std: " + _std_kinds(cmp) + "."] if names == axis.offsets else [])))
+    shown = {n for axis in cmp.axes for n in axis.derivatives + axis.offsets}
+    others = [n for n in cmp.table.index if n not in shown]
+    if others:  # a model's parameters beyond the linear ones: a stall's separation, a model file's terms
+        header, rows, notes = report_rows(cmp.estimates, cmp.truth, cmp.reference, cmp.labels, names=others,
+                                          std_labels=kinds)
+        sec.add("The models' other parameters (a model file's terms; the stall's separated share CD_sep, Cm_sep "
+                "and its separation point's x_a1, x_alpha_star, x_tau1, x_tau2).")
+        sec.add(Table(header, rows, notes))
     sec.add("parameters.csv holds these numbers unrounded, per method the columns LABEL (value), LABEL std, "
             "LABEL identifiable (False: the data cannot determine it; the value is not an estimate)"
             + (", LABEL error and LABEL error %." if cmp.base is not None else "."))
