@@ -63,7 +63,8 @@ def _add_simulate(sub) -> None:
                    help="sensor errors to apply (biases, scale factors, delays, positions)")
     p.add_argument("--nonlinear", type=_name_value, action="append", default=[], metavar="NAME=K",
                    help="a known extra term, e.g. Cn_beta3=2.0 (C += K beta^3); jsbsim also squares and the "
-                        "longitudinal coefficients, e.g. Cm_alpha2=-20 (Cm += K alpha^2)")
+                        "longitudinal coefficients, e.g. Cm_alpha2=-20 (Cm += K alpha^2), and products, "
+                        "e.g. Cl_da*dr=-1 (Cl += K da dr)")
     p.add_argument("--turbulence", default=None, metavar="light|moderate|severe|SIGMA",
                    help="Dryden turbulence (MIL-F-8785C): a level, or the rms gust velocity in m/s (default: calm)")
     p.add_argument("--turbulence-scale", type=float, default=None, metavar="M",

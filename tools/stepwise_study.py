@@ -8,8 +8,8 @@
    fem with the contract's linear model and with the chosen model: Cn_r and Cy_dr with their
    stds, and whether the three methods agree within them.
 2. Recovery over noise seeds: case 5 (aileron then rudder) with a known cubic term
-   (Cn += K beta^3) flown in the 3-DOF model and in the JSBSim ATTAS (``nonlinear``), 1 %
-   noise; per seed whether stepwise regression finds exactly the true extra terms, and the
+   (Cn += K beta^3) flown in the 3-DOF model and in the JSBSim ATTAS (``nonlinear``), and the
+   aileron-rudder multisine with a control product in Cl (Cl += K da dr, JSBSim), 1 % noise; per seed whether stepwise regression finds exactly the true extra terms, and the
    largest |refit - truth| / std over the chosen model's parameters (z) of least squares
    (coloured-residual stds) and of output error on the chosen model; the timing of the search.
    2b. The longitudinal axis (:data:`LONGITUDINAL_GENERATORS`): Cm or CL += K alpha^2 in the
@@ -17,11 +17,15 @@
    (elv3211, and qstall with the stall model off), the same per-seed table.
    2c. JSBSim Cm += -20 alpha^2 on longer records (:data:`LONGITUDINAL_LENGTHS`): the seeds
    with exactly the true term, and with alpha**3 in its place.
-3. No term to find: the JSBSim ATTAS as it is, case 5 (lateral) and elv3211 (longitudinal),
-   the same seeds: in how many stepwise regression keeps no extra term.
-4. The rules compared (:data:`RULES`: the default PSE, the PSE with the residual variance of
-   the linear or the full-pool fit as sigma_max^2, the F test on the coloured residuals'
-   effective sample size): per generator the seeds with exactly the true terms, per no-term
+   2d. The same term on elv3211 by the channel the noise is on (:data:`NOISE_ON`, one flight and
+   four stacked, three times the seeds) and by its size (:data:`ALPHA2_SIZES`: the share of Cm's
+   sum of squares the term adds beyond the linear model, with and without alpha**3, against 1/N).
+3. No term to find: the JSBSim ATTAS as it is, case 5 (lateral), elv3211 and the 60 s phugoid
+   elvpulse (longitudinal), the same seeds: in how many stepwise regression keeps no extra term.
+4. The rules compared (:data:`RULES`: the default PSE on the flow angles smoothed, the same
+   without smoothing (the default before) and with every noisy motion channel smoothed, the PSE
+   with the residual variance of the linear or the full-pool fit as sigma_max^2, the F test on
+   the coloured residuals' effective sample size): per generator the seeds with exactly the true terms, per no-term
    record the seeds with no extra term (plus the 3-DOF model and the independent transport
    generator, both axes), and the extra terms each rule keeps on fAttasAilRud1 and fAttasElv1.
 5. The detection limit: JSBSim Cn += K beta^3 for the sizes :data:`DETECTION_SIZES` on the
@@ -50,7 +54,9 @@ REPO = Path(__file__).resolve().parents[1]
 
 from flightid.errors import FlightIDError
 from flightid.estimators import make_estimator
+from flightid.coefficients import coefficient_table
 from flightid.estimators.structure import structure
+from flightid.models.terms import term_columns
 from flightid.models.model_file import contract_terms
 from flightid.manoeuvres import preset
 from flightid.report.markdown import Table, markdown_table
@@ -63,11 +69,14 @@ from flightid.simulation.independent.longitudinal import independent_longitudina
 from flightid.simulation.independent.transport import transport_record
 
 LINEAR = ("beta", "p", "r", "da", "dr")
-#: the simulated truths: label -> (simulator, {power term: K}); the JSBSim term at two sizes,
-#: about the PSE's detection limit (a term must explain 1/N of the coefficient's variance)
-GENERATORS = {"3-DOF": ("lateral", {"Cn_beta3": -40.0}), "JSBSim": ("jsbsim", {"Cn_beta3": -60.0}),
-              "JSBSim, smaller term": ("jsbsim", {"Cn_beta3": -30.0}),
-              "3-DOF, roll-rate cube": ("lateral", {"Cl_p3": -1.0e4})}
+#: the simulated truths: label -> (simulator, {power or product term: K}, manoeuvre); the JSBSim
+#: term at two sizes, about the PSE's detection limit (a term must explain 1/N of the
+#: coefficient's variance); a control product in Cl flown on the aileron-rudder multisine
+#: (both surfaces at once, so that their product moves)
+GENERATORS = {"3-DOF": ("lateral", {"Cn_beta3": -40.0}, "case5"), "JSBSim": ("jsbsim", {"Cn_beta3": -60.0}, "case5"),
+              "JSBSim, smaller term": ("jsbsim", {"Cn_beta3": -30.0}, "case5"),
+              "3-DOF, roll-rate cube": ("lateral", {"Cl_p3": -1.0e4}, "case5"),
+              "JSBSim, aileron-rudder product (msine_ar)": ("jsbsim", {"Cl_da*dr": -1.0}, "msine_ar")}
 #: the longitudinal truths: label -> (simulator, {power term: K}, manoeuvre); alpha absolute,
 #: so alpha^2 is mostly alpha and the constant, and only the excursion's square tells it apart
 LONGITUDINAL_GENERATORS = {
@@ -75,7 +84,8 @@ LONGITUDINAL_GENERATORS = {
     "independent, CL alpha^2": ("independent", {"CL_alpha2": -20.0}, "elv3211"),
     "JSBSim, Cm alpha^2 (elv3211)": ("jsbsim", {"Cm_alpha2": -20.0}, "elv3211"),
     "JSBSim, Cm alpha^2 (qstall, stall off)": ("jsbsim", {"Cm_alpha2": -5.0}, "qstall"),
-    "JSBSim, CD de^2 (qstall, stall off)": ("jsbsim", {"CD_de2": 2.0}, "qstall")}
+    "JSBSim, CD de^2 (qstall, stall off)": ("jsbsim", {"CD_de2": 2.0}, "qstall"),
+    "JSBSim, CD de^2 and Cm alpha^2 (qstall, stall off)": ("jsbsim", {"CD_de2": 2.0, "Cm_alpha2": -5.0}, "qstall")}
 #: the detection limit: JSBSim Cn += K beta^3 on these records (label -> (preset, duration,
 #: flights stacked)), K in DETECTION_SIZES
 DETECTION_RECORDS = {"case5, 20 s": ("case5", None, 1), "case5, 40 s": ("case5", 40.0, 1),
@@ -83,13 +93,17 @@ DETECTION_RECORDS = {"case5, 20 s": ("case5", None, 1), "case5, 40 s": ("case5",
                      "msine_ar, 18 s": ("msine_ar", None, 1)}
 DETECTION_SIZES = (-15.0, -30.0, -45.0, -60.0, -120.0, -200.0)
 #: the selection rules compared: label -> StepwiseRegression options
-RULES = {"PSE, total variance (default)": {}, "PSE, linear-model residual variance": {"pse_variance": "linear"},
+RULES = {"PSE, total variance (default)": {}, "PSE, no smoothing (the default before)": {"smoothing": "none"},
+         "PSE, every noisy motion channel smoothed": {"smoothing": "auto"},
+         "PSE, linear-model residual variance": {"pse_variance": "linear"},
          "PSE, full-pool residual variance": {"pse_variance": "pool"},
          "F test 0.99, coloured N_eff": {"criterion": "f_test"}}
 #: records without an extra term: label -> (axis, function of the seed giving the record)
 NO_TERM = {"JSBSim lateral (case5)": ("lateral", lambda s: simulate(preset("case5"), "jsbsim", noise_pct=1.0, seed=s)),
            "JSBSim longitudinal (elv3211)": ("longitudinal",
                                              lambda s: simulate(preset("elv3211"), "jsbsim", noise_pct=1.0, seed=s)),
+           "JSBSim longitudinal phugoid (elvpulse, 60 s)": (
+               "longitudinal", lambda s: simulate(preset("elvpulse"), "jsbsim", noise_pct=1.0, seed=s)),
            "3-DOF lateral (case5)": ("lateral", lambda s: simulate(preset("case5"), "lateral", noise_pct=1.0, seed=s)),
            "transport lateral": ("lateral", lambda s: transport_record("lateral", noise_pct=1.0, seed=s, nonlinear={})),
            "transport longitudinal": ("longitudinal",
@@ -150,16 +164,16 @@ def agreement(rows: list[dict]) -> str:
 
 def recovery(generator: str, seeds) -> tuple[pd.DataFrame, dict]:
     """Part 2 for one generator: per seed the extra terms found, exact or not, the refit."""
-    model, nonlinear = GENERATORS[generator]
-    true_terms = {f"{k.split('_')[0]}": f"{k.split('_')[1][:-1]}**3" for k in nonlinear}
+    model, nonlinear, case = GENERATORS[generator]
+    want, values = true_terms(nonlinear, "lateral")
     rows, times = [], []
     for seed in seeds:
-        rec = simulate(preset("case5"), model, noise_pct=1.0, seed=seed, nonlinear=nonlinear)
+        rec = simulate(preset(case), model, noise_pct=1.0, seed=seed, nonlinear=nonlinear)
         result = structure(rec, "lateral")
         times.append(result.seconds)
         found = {c: [t for t in s.terms if t not in LINEAR] for c, s in result.coefficients.items()}
-        exact = all(found[c] == ([true_terms[c]] if c in true_terms else []) for c in found)
-        truth = {**rec.meta["truth"], **{f"{c}_{t}": nonlinear[f"{c}_{t.split('**')[0]}3"] for c, t in true_terms.items()}}
+        exact = all(found[c] == want.get(c, []) for c in found)
+        truth = {**rec.meta["truth"], **values}
         z = {name: abs(p["value"] - truth[name]) / p["std"] for s in result.coefficients.values()
              for name, p in s.parameters.items() if name in truth and p["std"]}
         oem = make_estimator("oem", model=result.model, axis="lateral").fit(rec)
@@ -185,11 +199,12 @@ def longitudinal_record(simulator: str, nonlinear: dict, case: str, seed: int):
 
 
 def true_terms(nonlinear: dict, axis: str) -> dict:
-    """{coefficient: [canonical term]} and {parameter: K} of power terms {"Cm_alpha2": K}."""
+    """{coefficient: [canonical term]} and {parameter: K} of power terms {"Cm_alpha2": K} and
+    product terms {"Cl_da*dr": K}."""
     terms, values = {}, {}
     for name, k in nonlinear.items():
         coef, x = name.split("_", 1)
-        term = parse_term(f"{x[:-1]}**{x[-1]}", axis).name
+        term = parse_term(x if "*" in x else f"{x[:-1]}**{x[-1]}", axis).name
         terms.setdefault(coef, []).append(term)
         values[f"{coef}_{term}"] = float(k)
     return terms, values
@@ -262,6 +277,69 @@ def longitudinal_length_part(seeds, records=tuple(LONGITUDINAL_LENGTHS), k: floa
             + md(pd.DataFrame(rows)))
 
 
+#: Part 2d: the JSBSim Cm += K alpha^2 on elv3211, by the channels the 1 % noise is on (one
+#: clean flight, the noise added: label -> channels, None the study's records' channels)
+NOISE_ON = {"the coefficient only (qdot)": ("qdot",), "alpha only": ("alpha",), "q only": ("q",),
+            "every channel (the study's records)": None}
+#: and by the term's size K
+ALPHA2_SIZES = (-5.0, -10.0, -20.0, -30.0)
+
+
+def alpha2_noise_part(seeds, k: float = -20.0, flights=(1, 4)) -> str:
+    """Part 2d, first table: in how many seeds the default finds exactly Cm += k alpha^2 (and
+    alpha**3 in its place) when the noise is on one channel only, on one flight and on the same
+    flight stacked with other noise draws: noise on the coefficient alone (white, no error in
+    the regressors) is what stacking averages out; errors in the regressors bias the choice."""
+    clean = simulate(preset("elv3211"), "jsbsim", noise_pct=0.0, seed=0, nonlinear={"Cm_alpha2": k})
+    rows = []
+    for label, channels in NOISE_ON.items():
+        row = {"noise on": label}
+        for n in flights:
+            hits = cube = 0
+            for seed in seeds:
+                found = extra_terms(structure([add_noise(clean, 1.0, 100 * f + seed, channels) for f in range(n)],
+                                              "longitudinal"))
+                hits += found == {"CL": [], "CD": [], "Cm": ["alpha2"]}
+                cube += found["Cm"] == ["alpha**3"]
+            row[f"{n} flight{'s' if n > 1 else ''} ({n * len(clean)} samples)"] = f"{hits} ({cube})"
+        rows.append(row)
+    return (f"## JSBSim Cm += {k:g} alpha^2 on elv3211: by the channel the noise is on (of {len(seeds)} seeds; "
+            "in brackets alpha**3 in its place)\n\n" + md(pd.DataFrame(rows)))
+
+
+def unexplained(A: np.ndarray, y: np.ndarray) -> float:
+    """The residual sum of squares of y fitted on an intercept and the columns of ``A``."""
+    D = np.column_stack([np.ones(len(y)), A])
+    r = y - D @ np.linalg.lstsq(D, y, rcond=None)[0]
+    return float(r @ r)
+
+
+def alpha2_size_part(seeds, sizes=ALPHA2_SIZES) -> str:
+    """Part 2d, second table: per size K of Cm += K alpha^2 on elv3211 the alpha excursion, the
+    share of Cm's sum of squares about its mean that the term adds beyond the linear model and
+    beyond the linear model with alpha**3 (on the clean flight), against 1/N (what the PSE asks
+    of a term), and the seeds (1 % noise) with exactly the term and with alpha**3 in its place."""
+    rows = []
+    for k in sizes:
+        clean = simulate(preset("elv3211"), "jsbsim", noise_pct=0.0, seed=0, nonlinear={"Cm_alpha2": k})
+        cols = term_columns(clean, "longitudinal", ["alpha", "q", "de", "alpha**2", "alpha**3"]).to_numpy()
+        cm = coefficient_table(clean, "longitudinal")["Cm"].to_numpy()
+        sst = float(((cm - cm.mean()) ** 2).sum())
+        share = [unexplained(cols[:, keep], k * cols[:, 3]) / sst for keep in ([0, 1, 2], [0, 1, 2, 4])]
+        hits = cube = 0
+        for seed in seeds:
+            found = extra_terms(structure(simulate(preset("elv3211"), "jsbsim", noise_pct=1.0, seed=seed,
+                                                   nonlinear={"Cm_alpha2": k}), "longitudinal"))
+            hits += found == {"CL": [], "CD": [], "Cm": ["alpha2"]}
+            cube += found["Cm"] == ["alpha**3"]
+        alpha = np.degrees(clean["alpha"])
+        rows.append({"K": f"{k:g}", "alpha (deg)": f"{alpha.min():.2f} to {alpha.max():.2f}",
+                     "share beyond the linear model": f"{share[0]:.2e}", "share beyond it and alpha**3": f"{share[1]:.2e}",
+                     "1/N": f"{1 / len(clean):.2e}", "exactly Cm alpha2": hits, "alpha**3 instead": cube})
+    return (f"## JSBSim Cm += K alpha^2 on elv3211: by the term's size (of {len(seeds)} seeds, 1 % noise; the shares "
+            "of Cm's sum of squares on the clean flight)\n\n" + md(pd.DataFrame(rows)))
+
+
 def detection_part(seeds, records=tuple(DETECTION_RECORDS), sizes=DETECTION_SIZES) -> str:
     """Part 5: the seeds (of ``seeds``) in which the default finds exactly Cn += K beta^3 and no
     other term, per term size K and record (several flights: their samples stacked, each flight
@@ -291,7 +369,7 @@ def invention(seeds) -> pd.DataFrame:
     """Records with no extra term (the JSBSim ATTAS as it is, 1 % noise): per axis the seeds in
     which stepwise regression keeps no term beyond the linear ones."""
     rows = []
-    for axis, case in (("lateral", "case5"), ("longitudinal", "elv3211")):
+    for axis, case in (("lateral", "case5"), ("longitudinal", "elv3211"), ("longitudinal", "elvpulse")):
         found = []
         for seed in seeds:
             result = structure(simulate(preset(case), "jsbsim", noise_pct=1.0, seed=seed), axis)
@@ -314,10 +392,10 @@ def rules_part(out: Path, seeds, gens, no_term=tuple(NO_TERM), real=True) -> str
     without an extra term and the extra terms on the real records."""
     rows = {rule: {} for rule in RULES}
     for g in gens:
-        model, nonlinear = GENERATORS[g]
-        want = {k.split("_")[0]: [f"{k.split('_')[1][:-1]}**3"] for k in nonlinear}
+        model, nonlinear, case = GENERATORS[g]
+        want = true_terms(nonlinear, "lateral")[0]
         for seed in seeds:
-            rec = simulate(preset("case5"), model, noise_pct=1.0, seed=seed, nonlinear=nonlinear)
+            rec = simulate(preset(case), model, noise_pct=1.0, seed=seed, nonlinear=nonlinear)
             for rule, opts in RULES.items():
                 found = extra_terms(structure(rec, "lateral", **opts))
                 ok = all(found[c] == want.get(c, []) for c in found)
@@ -389,8 +467,10 @@ def main(argv=None) -> int:
     if args.smoke:
         RULES.pop("PSE, linear-model residual variance")
         RULES.pop("PSE, full-pool residual variance")
+        RULES.pop("PSE, no smoothing (the default before)")
+        RULES.pop("PSE, every noisy motion channel smoothed")
     seeds = range(1, 3) if args.smoke else range(1, args.seeds + 1)
-    parts = ["## Recovery of a known cubic term over noise seeds (case 5, 1 % noise)"]
+    parts = ["## Recovery of a known lateral term over noise seeds (1 % noise; case 5, the product on msine_ar)"]
     for g in gens:
         table, t = recovery(g, seeds)
         rate = int(table["exactly the true ones"].sum())
@@ -403,12 +483,16 @@ def main(argv=None) -> int:
     if not args.smoke:
         parts.append(longitudinal_part(seeds))
         parts.append(longitudinal_length_part(seeds))
+        parts.append(alpha2_noise_part(range(1, 3 * len(seeds) + 1)))
+        parts.append(alpha2_size_part(seeds))
         parts.append(detection_part(seeds))
         parts += ["## No extra term to find: the JSBSim ATTAS as it is (1 % noise)", md(invention(seeds))]
         parts.insert(0, attas_part(out))
         parts.append(rules_part(out, seeds, gens))
     else:
         parts.append(longitudinal_part(seeds, ("independent, Cm alpha^2",)))
+        parts.append(alpha2_noise_part(seeds, flights=(1,)))
+        parts.append(alpha2_size_part(seeds, (-20.0,)))
         parts.append(detection_part(seeds, ("case5, 20 s",), (-60.0,)))
         parts.append(rules_part(out, seeds, gens, ("3-DOF lateral (case5)",), real=False))
     text = "\n\n".join(parts) + "\n"

@@ -82,8 +82,8 @@ class OrthogonalFunctions(TermSelection):
     method = "mof"
 
     def __init__(self, axis="lateral", terms=(), pool="default", keep="linear", colored_residual_correction=True,
-                 order="greedy", drop=DROP, tolerance=TOLERANCE, penalty="terms"):
-        super().__init__(axis, terms, pool, keep, colored_residual_correction)
+                 order="greedy", drop=DROP, tolerance=TOLERANCE, penalty="terms", smoothing="none"):
+        super().__init__(axis, terms, pool, keep, colored_residual_correction, smoothing)
         self.order, self.drop, self.tolerance, self.penalty = order, drop, tolerance, penalty
 
     def _checked_options(self) -> None:

@@ -51,6 +51,7 @@ from ..models.terms import VARIABLES, parse_term, term_columns
 from ..records import record_list
 from ..base import Estimator, _plain, check_choice, check_number
 from .least_squares import colored_covariance, ordinary_least_squares
+from .smoothers import channel_noise, smooth_savgol
 
 #: Default partial-F thresholds to enter and to leave the model (Morelli & Klein's F = 4:
 #: about the 95 % point of F(1, N) for any N above 20).
@@ -59,6 +60,18 @@ F_IN, F_OUT = 4.0, 4.0
 SAME_CORRELATION = 0.9999
 #: Relative variance below which a candidate counts as not varying.
 MIN_RELATIVE_STD = 1e-9
+#: The measured motion channels the candidate terms are built from, which ``smoothing`` may
+#: smooth (the controls are commanded, the Mach number's airspeed barely noisy).
+MOTION_CHANNELS = ("alpha", "beta", "p", "q", "r")
+#: The flow angles among them (vane measurements, where noise is largest beside the motion).
+FLOW_ANGLES = ("alpha", "beta")
+#: A channel is smoothed ("angles", "auto") only where what the smoothing takes out of it has an
+#: rms of at most this many times its white noise's std: a 0.4 s Savitzky-Golay takes out about
+#: 0.9 of white noise and nothing of a slow signal, so more than this is signal cut (a departure's
+#: fast sideslip), and the channel is left as measured.
+SMOOTHING_REMOVES_AT_MOST = 1.5
+#: The choices of ``smoothing``.
+SMOOTHING = ("angles", "auto", "savgol", "none")
 #: The linear regressors the pools are built from.
 _LINEAR = {"lateral": ("beta", "p", "r", "da", "dr"), "longitudinal": ("alpha", "q", "de")}
 
@@ -123,6 +136,7 @@ class StructureResult:
     seconds: float
     pool: list = field(default_factory=list)
     method: str = "stepwise"
+    smoothed: dict = field(default_factory=dict)  # {record: the channels smoothed for the terms}
 
     @property
     def model(self) -> ModelSpec:
@@ -144,16 +158,24 @@ class TermSelection(Estimator):
         what the data support beyond them), a list of expressions, or none (an empty list:
         SIDPAC's free search).
     colored_residual_correction : the kept model's stds corrected for coloured residuals.
+    smoothing : the measured motion channels (alpha, beta, p, q, r) the candidate terms are
+        built from, smoothed before the search (zero-phase Savitzky-Golay, 0.4 s): "angles"
+        the flow angles alpha and beta where their white noise is measurable
+        (:func:`smoothed_motion`), "auto" every motion channel where its white noise is
+        measurable, "savgol" all of them, "none" none (the coefficients are always the
+        measured ones).
     """
 
-    def __init__(self, axis="lateral", terms=(), pool="default", keep="linear", colored_residual_correction=True):
+    def __init__(self, axis="lateral", terms=(), pool="default", keep="linear", colored_residual_correction=True,
+                 smoothing="none"):
         self.axis, self.terms, self.pool, self.keep = axis, terms, pool, keep
-        self.colored_residual_correction = colored_residual_correction
+        self.colored_residual_correction, self.smoothing = colored_residual_correction, smoothing
 
     def _checked_options(self) -> None:
         """The options every selection method takes; a method's own extend it."""
         check_choice("axis", self.axis, tuple(VARIABLES))
         check_choice("pool", self.pool, ("default", "given"))
+        check_choice("smoothing", self.smoothing, SMOOTHING)
         if isinstance(self.terms, str):
             raise FlightIDError("terms must be a list of expressions")
         if self.pool == "given" and not self.terms:
@@ -178,7 +200,8 @@ class TermSelection(Estimator):
         _, Y = stacked_tables(recs, (), self.axis)
         absent = absent_terms(recs, self.axis, pool, self.terms if self.pool == "default" else pool)
         pool = [t for t in pool if t not in absent]
-        X = term_columns(recs, self.axis, pool)
+        smoothed = [smoothed_motion(r, self.smoothing) for r in recs]
+        X = term_columns([r for r, _ in smoothed], self.axis, pool)
         ends = np.cumsum([len(r) for r in recs])[:-1] if self.colored_residual_correction else None
         unexcited = unexcited_mach_terms(recs, self.axis, pool)
         out = {}
@@ -186,7 +209,8 @@ class TermSelection(Estimator):
             out[coef] = self._coefficient(coef, X, Y[coef].to_numpy(dtype=float), kept[coef], ends, unexcited)
             out[coef].excluded.update(absent)
         return StructureResult(self.axis, out, _plain(self.get_params()), [r.name for r in recs], int(len(X)),
-                               time.perf_counter() - started, pool, self.method)
+                               time.perf_counter() - started, pool, self.method,
+                               {rec.name: chans for rec, (_, chans) in zip(recs, smoothed) if chans})
 
     def _coefficient(self, coef, X, y, keep, ends, unexcited) -> CoefficientStructure:
         """The selection for one coefficient: ``X`` the pool's columns, ``keep`` its held-in terms,
@@ -223,8 +247,8 @@ class StepwiseRegression(TermSelection):
     method = "stepwise"
 
     def __init__(self, axis="lateral", f_in=F_IN, f_out=F_OUT, terms=(), pool="default", keep="linear", max_steps=100,
-                 colored_residual_correction=True, pse_variance="total", criterion="pse", level=0.99):
-        super().__init__(axis, terms, pool, keep, colored_residual_correction)
+                 colored_residual_correction=True, pse_variance="total", criterion="pse", level=0.99, smoothing="angles"):
+        super().__init__(axis, terms, pool, keep, colored_residual_correction, smoothing)
         self.f_in, self.f_out, self.max_steps = f_in, f_out, max_steps
         self.pse_variance, self.criterion, self.level = pse_variance, criterion, level
 
@@ -254,6 +278,32 @@ class StepwiseRegression(TermSelection):
         terms = steps[best].terms
         params, vif, cond, fit = refit(coef, A[:, [names.index(t) for t in terms]], y, terms, ends)
         return CoefficientStructure(coef, steps, best, terms, params, vif, cond, excluded, fit)
+
+
+def smoothed_motion(record, smoothing: str):
+    """The record with its measured motion channels (:data:`MOTION_CHANNELS`) smoothed for the
+    candidate terms, and the channels smoothed. Equation error on noisy regressors is biased
+    (the noise in alpha attenuates Cm_alpha), and the bias is a systematic residual shaped like
+    the true signal: any candidate that carries the true alpha better than the noisy alpha does
+    (the airspeed of a phugoid, a sideslip moving with the pitch) explains part of it, more so
+    the more samples there are, so a noisy record would have terms kept that are not there.
+    ``smoothing`` "angles": the flow angles (:data:`FLOW_ANGLES`) whose white noise is
+    measurable (:func:`~flightid.estimators.smoothers.channel_noise`), so a clean record is
+    left as it is, and from which the smoothing takes out no more than the noise
+    (:data:`SMOOTHING_REMOVES_AT_MOST`); "auto": every motion channel so; "savgol": all;
+    "none": none."""
+    if smoothing == "none":
+        return record, []
+    smoothed = {}
+    for c in FLOW_ANGLES if smoothing == "angles" else MOTION_CHANNELS:
+        if not record.has(c):
+            continue
+        x = record[c]
+        sigma, _, noisy = channel_noise(x)
+        s = smooth_savgol(record.t, x)
+        if smoothing == "savgol" or (noisy and np.std(x - s) <= SMOOTHING_REMOVES_AT_MOST * sigma):
+            smoothed[c] = s
+    return (record.with_channels(**smoothed) if smoothed else record), list(smoothed)
 
 
 def _residual(A: np.ndarray, y: np.ndarray) -> np.ndarray:

@@ -67,6 +67,14 @@ def _method_text(result: StructureResult) -> tuple[str, str]:
             "squared error PSE = SSE/N + sigma_max² p/N (sigma_max² the coefficient's variance about its mean).")
 
 
+def _smoothing_text(result: StructureResult) -> str:
+    """The sentence saying which measured channels were smoothed for the candidate terms."""
+    if not result.smoothed:
+        return "No channel smoothed for the candidate terms. "
+    return ("Smoothed for the candidate terms (Savitzky-Golay, the coefficients as measured): "
+            + "; ".join(f"{rec}: {', '.join(chans)}" for rec, chans in result.smoothed.items()) + ". ")
+
+
 def structure_document(result: StructureResult) -> Document:
     o = result.options
     title, how = _method_text(result)
@@ -75,7 +83,7 @@ def structure_document(result: StructureResult) -> Document:
                     f"candidate terms; held in: "
                     f"{'the linear terms' if o['keep'] == 'linear' else ', '.join(o['keep']) or 'none'}. {how} "
                     "Stds: the wider of the plain and the coloured-residual corrected standard error. "
-                    f"{result.seconds:.2f} s."])
+                    f"{_smoothing_text(result)}{result.seconds:.2f} s."])
     table = ranking_table if result.method == "mof" else steps_table
     for coef, s in result.coefficients.items():
         sec = doc.section(coef)
