@@ -72,3 +72,9 @@ def test_an_unknown_smoothing_is_a_one_line_error(tmp_path, capsys):
                  "-o", str(tmp_path / "out")]) != 0
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "smoothing" in err
+
+
+def test_a_mach_product_goes_into_the_coefficient_sum():
+    text = '<function name="aero/attas/Cm">\n    <sum>\n      <property>aero/derivatives/Cm_0</property>\n    </sum>\n</function>'
+    out = nonlinear_xml(text, {"Cm_alpha*mach": -3.0})
+    assert "<product> <value> -3.0 </value> <property>aero/alpha-rad</property> <property>velocities/mach</property> </product>" in out

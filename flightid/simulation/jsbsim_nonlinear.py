@@ -7,7 +7,8 @@ Each term ``C_xN = K`` (N = 2 or 3) adds ``K x^N`` to the coefficient's function
 ``Cl_da*dr``) adds ``K x y``: on the lateral axis (Cy, Cl, Cn) x the sideslip ``aero/beta-rad``, the
 normalised rates ``aero/attas/p-norm``, ``aero/attas/r-norm`` or the surfaces ``fcs/da-rad``,
 ``fcs/dr-rad``; on the longitudinal axis (CL, CD, Cm) the angle of attack ``aero/alpha-rad``
-(absolute, as the contract's alpha), ``aero/attas/q-norm`` or ``fcs/de-rad``. ``CD_alpha2`` is
+(absolute, as the contract's alpha), ``aero/attas/q-norm``, ``fcs/de-rad`` or the Mach number
+``velocities/mach`` (a speed-dependent term: ``Cm_alpha*mach``). ``CD_alpha2`` is
 a derivative of the contract's model, not an extra term, and is refused. The terms go into a
 copy of the aircraft folder that lives for one flight; the package's own ATTAS (or the model
 flown) is never changed.
@@ -27,7 +28,8 @@ from .jsbsim_model import model_file
 #: The JSBSim property of each regressor a term may be a power of, per axis's coefficients.
 PROPERTIES = {"beta": "aero/beta-rad", "p": "aero/attas/p-norm", "r": "aero/attas/r-norm", "da": "fcs/da-rad",
               "dr": "fcs/dr-rad"}
-LONGITUDINAL_PROPERTIES = {"alpha": "aero/alpha-rad", "q": "aero/attas/q-norm", "de": "fcs/de-rad"}
+LONGITUDINAL_PROPERTIES = {"alpha": "aero/alpha-rad", "q": "aero/attas/q-norm", "de": "fcs/de-rad",
+                           "mach": "velocities/mach"}
 #: The powers a term may have.
 POWERS = (2, 3)
 
