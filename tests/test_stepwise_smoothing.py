@@ -49,6 +49,11 @@ def test_a_jsbsim_control_product_in_cl_is_found_and_no_other():
     assert _extra(result) == {"Cy": [], "Cl": ["da*dr"], "Cn": []}
     p = result.coefficients["Cl"].parameters["Cl_da*dr"]
     assert abs(p["value"] + 1.0) < 3 * p["std"] and p["std"] < 0.05
+    # the smoothing chose the terms; the kept model is refitted on the measured channels
+    assert result.smoothed == {rec.name: ["beta"]}
+    plain = structure(rec, "lateral", smoothing="none")
+    assert plain.coefficients["Cl"].terms == result.coefficients["Cl"].terms
+    assert plain.coefficients["Cl"].parameters == result.coefficients["Cl"].parameters
 
 
 def test_a_product_term_goes_into_the_coefficient_sum():

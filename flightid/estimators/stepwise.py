@@ -159,7 +159,8 @@ class TermSelection(Estimator):
         SIDPAC's free search).
     colored_residual_correction : the kept model's stds corrected for coloured residuals.
     smoothing : the measured motion channels (alpha, beta, p, q, r) the candidate terms are
-        built from, smoothed before the search (zero-phase Savitzky-Golay, 0.4 s): "angles"
+        built from, smoothed for the search (zero-phase Savitzky-Golay, 0.4 s; the kept model
+        is refitted on the measured ones): "angles"
         the flow angles alpha and beta where their white noise is measurable
         (:func:`smoothed_motion`), "auto" every motion channel where its white noise is
         measurable, "savgol" all of them, "none" none (the coefficients are always the
@@ -204,10 +205,15 @@ class TermSelection(Estimator):
         X = term_columns([r for r, _ in smoothed], self.axis, pool)
         ends = np.cumsum([len(r) for r in recs])[:-1] if self.colored_residual_correction else None
         unexcited = unexcited_mach_terms(recs, self.axis, pool)
+        measured = term_columns(recs, self.axis, pool) if any(chans for _, chans in smoothed) else None
         out = {}
         for coef in AXIS_COEFFICIENTS[self.axis]:
-            out[coef] = self._coefficient(coef, X, Y[coef].to_numpy(dtype=float), kept[coef], ends, unexcited)
-            out[coef].excluded.update(absent)
+            y = Y[coef].to_numpy(dtype=float)
+            out[coef] = cs = self._coefficient(coef, X, y, kept[coef], ends, unexcited)
+            cs.excluded.update(absent)
+            if measured is not None:  # the smoothing chooses the terms; the refit is on the measured columns
+                A = measured[list(cs.terms)].to_numpy(dtype=float)
+                cs.parameters, cs.vif, cs.condition_number, cs.fit = refit(coef, A, y, cs.terms, ends)
         return StructureResult(self.axis, out, _plain(self.get_params()), [r.name for r in recs], int(len(X)),
                                time.perf_counter() - started, pool, self.method,
                                {rec.name: chans for rec, (_, chans) in zip(recs, smoothed) if chans})
