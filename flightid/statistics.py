@@ -213,3 +213,18 @@ def with_structure_error(bound: np.ndarray, jackknife: np.ndarray, blocks: int) 
     q = (1 - 2 / (9 * k) + z * math.sqrt(2 / (9 * k))) ** 3
     bound, jackknife = np.asarray(bound, float), np.asarray(jackknife, float)
     return np.where(np.isfinite(jackknife) & (jackknife ** 2 > q * bound ** 2), jackknife, bound)
+
+
+def with_disagreement(std, other_std, difference) -> np.ndarray:
+    """The std with the disagreement of two estimators of the same parameters on the same data
+    (output error and least squares): where the difference d of their values exceeds the upper
+    :data:`JACKKNIFE_LEVEL` point of chi^2(1) times std^2 + other_std^2 (Hausman's specification
+    test, with the conservative variance of a difference: where the model is right both estimate
+    the same parameter and differ by their noise), the excess d^2 - std^2 - other_std^2 is added
+    to the variance; ``std`` elsewhere (and where either std is missing). The difference cannot
+    tell which estimator is off: the other's own bias widens the std too."""
+    std, other, d = (np.asarray(x, float) for x in (std, other_std, difference))
+    v = std ** 2 + other ** 2
+    q = NormalDist().inv_cdf(1.0 - JACKKNIFE_LEVEL / 2) ** 2
+    wider = np.isfinite(v) & np.isfinite(d) & (d ** 2 > q * v)
+    return np.where(wider, np.sqrt(np.where(wider, std ** 2 + d ** 2 - v, 0.0)), std)

@@ -278,7 +278,8 @@ class FilterError(OutputError):
     def __init__(self, start="ls", fix=None, outputs: list[str] | None = None, biases="default", estimate_initial_state=True,
                  max_iterations=50, tolerance=1e-4, colored_residual_correction=True, noise_covariance="diagonal",
                  kinematics="auto", substeps=1, sensitivities="auto", axis="auto", input_hold="auto",
-                 jackknife_blocks=JACKKNIFE_BLOCKS, model=None, process_noise="estimate", segments=None):
+                 jackknife_blocks=JACKKNIFE_BLOCKS, model=None, process_noise="estimate", segments=None,
+                 ls_disagreement=False):
         given = locals()
         super().__init__(**{n: given[n] for n in OutputError._param_names()})
         self.process_noise = process_noise

@@ -37,7 +37,7 @@ from ..errors import FlightIDError
 from ..kinematics import piecewise_constant
 from ..records import LATERAL_PARAMETERS, LONGITUDINAL_PARAMETERS, Estimate, FlightRecord, unique_labels
 from ..statistics import (JACKKNIFE_BLOCKS, block_jackknife, block_starts, cross_sandwich, residual_statistics,
-                          theil_inequality, with_structure_error)
+                          theil_inequality, with_disagreement, with_structure_error)
 from . import identifiability as ident
 from ..models.axes import AXES, AXIS_CHOICES
 from ..models.axis import AXIS_MODELS, BIAS_CHOICES, axis_model, estimate_axis_model
@@ -124,6 +124,12 @@ class OutputError(AxisEstimator):
         (SIDPAC's method, Morelli & Klein); the plain bounds stay in the diagnostics.
     jackknife_blocks : blocks per record of the delete-a-block jackknife of model-structure error
         (one Gauss-Newton step per deleted block, :func:`~flightid.statistics.block_jackknife`); 0: none.
+    ls_disagreement : also widen each derivative's std by its method disagreement with least
+        squares on the same records (:func:`~flightid.statistics.with_disagreement`: the excess
+        over their combined std where it is significant), the model-structure error that moves
+        output error's values with the manoeuvre and that no within-record resampling sees.
+        Off by default: the disagreement cannot say which method is off, so where least squares
+        is biased (noise or gusts in its regressors) it widens a right std too.
     noise_covariance : "diagonal" (default) or "full".
     kinematics : "auto" (Euler kinematics, except for records of the project's decoupled 3-DOF
         model), "euler" or "decoupled" (phidot = p).
@@ -163,7 +169,7 @@ class OutputError(AxisEstimator):
     def __init__(self, start="ls", fix=None, outputs: list[str] | None = None, biases="default", estimate_initial_state=True,
                  max_iterations=50, tolerance=1e-6, colored_residual_correction=True, noise_covariance="diagonal",
                  kinematics="auto", substeps=1, sensitivities="auto", axis="auto", input_hold="auto",
-                 jackknife_blocks=JACKKNIFE_BLOCKS, model=None, segments=None):
+                 jackknife_blocks=JACKKNIFE_BLOCKS, model=None, segments=None, ls_disagreement=False):
         self.start = start
         self.fix = fix
         self.outputs = outputs
@@ -181,6 +187,7 @@ class OutputError(AxisEstimator):
         self.jackknife_blocks = jackknife_blocks
         self.model = model
         self.segments = segments
+        self.ls_disagreement = ls_disagreement
 
     def _checked_options(self) -> None:
         check_choice("axis", self.axis, AXIS_CHOICES)
@@ -215,7 +222,8 @@ class OutputError(AxisEstimator):
         if self._coefficient_outputs(model):
             return stall_axis_fit(recs, _coefficient_start(self.start, model), self.colored_residual_correction,
                                   fix=_checked_fix(self.fix, MODEL_PARAMETERS, ALL_OUTPUTS), hysteresis=model.hysteresis)
-        return AxisFit(*self._fit_model(model, segmented(recs, self.segments)))
+        fit = AxisFit(*self._fit_model(model, segmented(recs, self.segments)))
+        return with_ls_disagreement(fit, recs, model) if self.ls_disagreement else fit
 
     def _coefficient_outputs(self, model) -> bool:
         """Whether the outputs asked are the coefficients (test case 27's form), for a stall model only."""
@@ -441,6 +449,26 @@ def _fit_diagnostics(est: OutputError, setup: "_Setup", run: dict, acc: dict, pa
 # ---------------------------------------------------------------------------------------------
 #: Iterations that screen an alternative input hold (``input_hold="auto"``).
 HOLD_SCREEN_ITERATIONS = 4
+
+
+def with_ls_disagreement(fit: AxisFit, recs: list[FlightRecord], axis) -> AxisFit:
+    """``fit`` with each derivative's std widened by its disagreement with least squares on the
+    same records (:func:`~flightid.statistics.with_disagreement`); what changed in
+    ``diagnostics["ls_disagreement"]`` and the std's source. The offsets (``*_0``) are left as
+    they are: output error shares their information with its output biases and initial state,
+    least squares does not, so the two need not agree on them where the model is right."""
+    ls = LeastSquares(axis=axis.name, model=axis.spec).fit(recs)
+    widened = {}
+    for p, entry in fit.parameters.items():
+        if (p in ls.parameters and not p.endswith("_0") and entry.get("std") and ls.std(p)
+                and entry.get("value") is not None):
+            std = float(with_disagreement(entry["std"], ls.std(p), entry["value"] - ls.value(p)))
+            if std > entry["std"]:
+                widened[p] = {"std_before": entry["std"], "ls_value": ls.value(p), "ls_std": ls.std(p)}
+                entry["std"] = std
+    fit.diagnostics["ls_disagreement"] = widened
+    fit.diagnostics["std_source"] = f"{fit.diagnostics.get('std_source', '')}, ls disagreement".lstrip(", ")
+    return fit
 
 
 def input_holds(choice: str, axis, recs: list[FlightRecord]) -> tuple:

@@ -36,6 +36,8 @@ CORRECTIONS = {"ls": ", coloured-residual corrected (Morelli & Klein: the residu
                "fem": ", coloured-residual corrected (the innovations' auto- and cross-covariances)"}
 #: The model-structure error each time-domain method added, as its estimate states it.
 JACKKNIFE = ", widened to the delete-a-block jackknife where that is wider (model-structure error)"
+#: The method disagreement with least squares output error can add (``ls_disagreement``).
+LS_DISAGREEMENT = ", widened by its significant disagreement with least squares (model-structure error)"
 #: The methods whose estimates can carry the block jackknife.
 JACKKNIFE_METHODS = ("ls", "oem", "fem", "fdee", "delta-refined", "delta-oe")
 
@@ -51,12 +53,15 @@ def std_kind(est: Estimate) -> tuple[str, str]:
         kind = (kind[0] + CORRECTIONS[key], kind[1])
     if key in JACKKNIFE_METHODS and _corrected(est.diagnostics or {}, "jackknife"):
         kind = (kind[0] + JACKKNIFE, kind[1])
+    if key in ("oem", "fem") and _corrected(est.diagnostics or {}, "ls disagreement"):
+        kind = (kind[0] + LS_DISAGREEMENT, kind[1])
     return kind
 
 
 def _corrected(diagnostics: dict, word: str) -> bool:
     """Whether an estimate's stds carry a correction (``word`` in what its diagnostics say the
-    std is, on every axis fitted): "colo" the coloured-residual one, "jackknife" the block jackknife."""
+    std is, on every axis fitted): "colo" the coloured-residual one, "jackknife" the block jackknife,
+    "ls disagreement" output error's disagreement with least squares."""
     parts = [diagnostics[a] for a in diagnostics.get("axes") or () if isinstance(diagnostics.get(a), dict)] or [diagnostics]
     flags = [word in str(d.get("std_source", "")) or word in str((d.get("standard_errors") or {}).get("kind", ""))
              for d in parts]
