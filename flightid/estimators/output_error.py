@@ -18,8 +18,9 @@ Results: the estimates with Cramer-Rao standard deviations (by default corrected
 coloured residuals as in SIDPAC, the plain bounds kept in the diagnostics), the parameter
 correlation matrix with pairs above 0.9 flagged, the fit per coefficient (the linear model with
 the estimates against the measured coefficients, the result's ``fit``) and per output channel
-(residual statistics and Theil's U, ``diagnostics["outputs_fit"]``), the cost history and a
-convergence / divergence report. Parameters the data cannot
+(residual statistics, Theil's U and its share of the Fisher information, ``diagnostics["outputs_fit"]``;
+an output that outweighs the others with coloured residuals is warned about:
+:mod:`.output_information`), the cost history and a convergence / divergence report. Parameters the data cannot
 determine (inputs not excited, inputs moved together, a singular Fisher information) are
 marked ``"identifiable": false`` and their identifiable combinations reported.
 """
@@ -46,6 +47,7 @@ from ..base import axis_diagnostics, check_choice, check_integer, check_number, 
 from .axis_fit import AxisEstimator, AxisFit
 from .coefficient_fit import coefficient_fit
 from .least_squares import LeastSquares
+from .output_information import dominant_output_warnings, information_share
 from .stall_fit import stall_axis_fit
 from ..models.kirchhoff import PARAMETERS as KIRCHHOFF_PARAMETERS
 from ..models.lateral import INPUT_HOLDS, KINEMATICS
@@ -124,12 +126,7 @@ class OutputError(AxisEstimator):
         (SIDPAC's method, Morelli & Klein); the plain bounds stay in the diagnostics.
     jackknife_blocks : blocks per record of the delete-a-block jackknife of model-structure error
         (one Gauss-Newton step per deleted block, :func:`~flightid.statistics.block_jackknife`); 0: none.
-    ls_disagreement : also widen each derivative's std by its method disagreement with least
-        squares on the same records (:func:`~flightid.statistics.with_disagreement`: the excess
-        over their combined std where it is significant), the model-structure error that moves
-        output error's values with the manoeuvre and that no within-record resampling sees.
-        Off by default: the disagreement cannot say which method is off, so where least squares
-        is biased (noise or gusts in its regressors) it widens a right std too.
+    ls_disagreement : widen each std by its significant disagreement with least squares (:func:`with_ls_disagreement`).
     noise_covariance : "diagonal" (default) or "full".
     kinematics : "auto" (Euler kinematics, except for records of the project's decoupled 3-DOF
         model), "euler" or "decoupled" (phidot = p).
@@ -184,10 +181,9 @@ class OutputError(AxisEstimator):
         self.sensitivities = sensitivities
         self.axis = axis
         self.input_hold = input_hold
-        self.jackknife_blocks = jackknife_blocks
+        self.jackknife_blocks, self.ls_disagreement = jackknife_blocks, ls_disagreement
         self.model = model
         self.segments = segments
-        self.ls_disagreement = ls_disagreement
 
     def _checked_options(self) -> None:
         check_choice("axis", self.axis, AXIS_CHOICES)
@@ -222,8 +218,7 @@ class OutputError(AxisEstimator):
         if self._coefficient_outputs(model):
             return stall_axis_fit(recs, _coefficient_start(self.start, model), self.colored_residual_correction,
                                   fix=_checked_fix(self.fix, MODEL_PARAMETERS, ALL_OUTPUTS), hysteresis=model.hysteresis)
-        fit = AxisFit(*self._fit_model(model, segmented(recs, self.segments)))
-        return with_ls_disagreement(fit, recs, model) if self.ls_disagreement else fit
+        return with_ls_disagreement(self, AxisFit(*self._fit_model(model, segmented(recs, self.segments))), recs, model)
 
     def _coefficient_outputs(self, model) -> bool:
         """Whether the outputs asked are the coefficients (test case 27's form), for a stall model only."""
@@ -322,8 +317,8 @@ class OutputError(AxisEstimator):
         blocks = self.jackknife_blocks if problem.jackknife_follows else 0
         stds = _stds(S, E, R, F, cov, problem, fidx, len(names), self.colored_residual_correction, blocks)
         corr = _correlation(stds["cov_colored"] if stds["colored"] else cov)
-        return {"R": R, "fnames": fnames, "null_groups": null_groups, "no_info": no_info, "corr": corr,
-                "cov": cov, **stds}
+        return {"R": R, "fnames": fnames, "null_groups": null_groups, "no_info": no_info, "corr": corr, "cov": cov,
+                "share": information_share(S, R, fnames, setup.axis.parameters, problem.out_names), **stds}
 
     def _assemble(self, setup: "_Setup", run: dict, acc: dict, timings: dict) -> tuple[dict, dict, list, dict]:
         """The axis's part of the estimate: parameter table, coefficient fit, warnings and
@@ -345,6 +340,7 @@ class OutputError(AxisEstimator):
             warnings.append("not identifiable from these data: " + ", ".join(sorted(unident, key=parameters.index)))
         diagnostics = self._diagnostics(setup, run, acc, pairs, timings)
         diagnostics["outputs_fit"] = _output_fit(setup.problem, E, Y)
+        warnings += dominant_output_warnings(diagnostics, acc["share"])
         diagnostics["residual_coherence"] = _coherence(setup.problem, E)
         for key, value in (("fixed", setup.fix), ("combinations", combos),
                            ("unidentifiable", {k: unident[k] for k in parameters if k in unident})):
@@ -451,12 +447,18 @@ def _fit_diagnostics(est: OutputError, setup: "_Setup", run: dict, acc: dict, pa
 HOLD_SCREEN_ITERATIONS = 4
 
 
-def with_ls_disagreement(fit: AxisFit, recs: list[FlightRecord], axis) -> AxisFit:
-    """``fit`` with each derivative's std widened by its disagreement with least squares on the
-    same records (:func:`~flightid.statistics.with_disagreement`); what changed in
+def with_ls_disagreement(est: OutputError, fit: AxisFit, recs: list[FlightRecord], axis) -> AxisFit:
+    """``fit`` of ``est``, where its ``ls_disagreement`` asks, with each derivative's std widened
+    by its method disagreement with least squares on the same records
+    (:func:`~flightid.statistics.with_disagreement`: the model-structure error that moves output
+    error's values with the manoeuvre, which no within-record resampling sees); what changed in
     ``diagnostics["ls_disagreement"]`` and the std's source. The offsets (``*_0``) are left as
     they are: output error shares their information with its output biases and initial state,
-    least squares does not, so the two need not agree on them where the model is right."""
+    least squares does not, so the two need not agree on them where the model is right. Off by
+    default (``ls_disagreement``): the disagreement cannot say which method is off, so where least
+    squares is biased (noise or gusts in its regressors) it widens a right std too."""
+    if not est.ls_disagreement:
+        return fit
     ls = LeastSquares(axis=axis.name, model=axis.spec).fit(recs)
     widened = {}
     for p, entry in fit.parameters.items():
