@@ -36,6 +36,8 @@ CORRECTIONS = {"ls": ", coloured-residual corrected (Morelli & Klein: the residu
                "fem": ", coloured-residual corrected (the innovations' auto- and cross-covariances)"}
 #: The model-structure error each time-domain method added, as its estimate states it.
 JACKKNIFE = ", widened to the delete-a-block jackknife where that is wider (model-structure error)"
+#: The method disagreement with least squares output error can add (``ls_disagreement``).
+LS_DISAGREEMENT = ", widened by its significant disagreement with least squares (model-structure error)"
 #: The methods whose estimates can carry the block jackknife.
 JACKKNIFE_METHODS = ("ls", "oem", "fem", "fdee", "delta-refined", "delta-oe")
 
@@ -48,7 +50,8 @@ def std_kind(est: Estimate) -> tuple[str, str]:
     correction applied on some of the axes fitted only is said with the axes it holds on."""
     key = method_key(est)
     kind = STD_KINDS.get(key) or STD_KINDS.get(str(est.method)) or ("std as given in the estimate", "std")
-    for methods, word, text in ((CORRECTIONS, "colo", CORRECTIONS.get(key)), (JACKKNIFE_METHODS, "jackknife", JACKKNIFE)):
+    for methods, word, text in ((CORRECTIONS, "colo", CORRECTIONS.get(key)), (JACKKNIFE_METHODS, "jackknife", JACKKNIFE),
+                                (("oem", "fem"), "ls disagreement", LS_DISAGREEMENT)):
         axes, on = _corrected(est.diagnostics or {}, word) if key in methods else ([], [])
         if on:
             kind = (kind[0] + text + ("" if len(on) == len(axes) else f", on the {', '.join(on)} axis only"), kind[1])
@@ -68,8 +71,8 @@ def _dominant_outputs(diagnostics: dict) -> list[str]:
 
 def _corrected(diagnostics: dict, word: str) -> tuple[list, list]:
     """(the axes fitted, those whose stds carry a correction): ``word`` in what the diagnostics say
-    the std is, "colo" the coloured-residual one, "jackknife" the block jackknife (one unnamed
-    axis where the diagnostics are not by axis)."""
+    the std is, "colo" the coloured-residual one, "jackknife" the block jackknife, "ls disagreement"
+    output error's disagreement with least squares (one unnamed axis where the diagnostics are not by axis)."""
     named = [a for a in diagnostics.get("axes") or () if isinstance(diagnostics.get(a), dict)]
     parts = {a: diagnostics[a] for a in named} or {"": diagnostics}
     on = [a for a, d in parts.items()
