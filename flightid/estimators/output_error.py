@@ -38,7 +38,7 @@ from ..errors import FlightIDError
 from ..kinematics import piecewise_constant
 from ..records import LATERAL_PARAMETERS, LONGITUDINAL_PARAMETERS, Estimate, FlightRecord, unique_labels
 from ..statistics import (JACKKNIFE_BLOCKS, block_jackknife, block_starts, cross_sandwich, residual_statistics,
-                          theil_inequality, with_structure_error)
+                          theil_inequality, with_disagreement, with_structure_error)
 from . import identifiability as ident
 from ..models.axes import AXES, AXIS_CHOICES
 from ..models.axis import AXIS_MODELS, BIAS_CHOICES, axis_model, estimate_axis_model
@@ -126,6 +126,7 @@ class OutputError(AxisEstimator, TwoStageStall):
         (SIDPAC's method, Morelli & Klein); the plain bounds stay in the diagnostics.
     jackknife_blocks : blocks per record of the delete-a-block jackknife of model-structure error
         (one Gauss-Newton step per deleted block, :func:`~flightid.statistics.block_jackknife`); 0: none.
+    ls_disagreement : widen each std by its significant disagreement with least squares (:func:`with_ls_disagreement`).
     noise_covariance : "diagonal" (default) or "full".
     kinematics : "auto" (Euler kinematics, except for records of the project's decoupled 3-DOF
         model), "euler" or "decoupled" (phidot = p).
@@ -167,7 +168,7 @@ class OutputError(AxisEstimator, TwoStageStall):
                  max_iterations=50, tolerance=1e-6, colored_residual_correction=True, noise_covariance="diagonal",
                  kinematics="auto", substeps=1, sensitivities="auto", axis="auto", input_hold="auto",
                  jackknife_blocks=JACKKNIFE_BLOCKS, model=None, segments=None, separation="auto",
-                 stabiliser_band=STABILISER_BAND):
+                 stabiliser_band=STABILISER_BAND, ls_disagreement=False):
         self.start = start
         self.fix = fix
         self.outputs = outputs
@@ -182,7 +183,7 @@ class OutputError(AxisEstimator, TwoStageStall):
         self.sensitivities = sensitivities
         self.axis = axis
         self.input_hold = input_hold
-        self.jackknife_blocks = jackknife_blocks
+        self.jackknife_blocks, self.ls_disagreement = jackknife_blocks, ls_disagreement
         self.model = model
         self.segments = segments
         self.separation = separation
@@ -225,7 +226,7 @@ class OutputError(AxisEstimator, TwoStageStall):
         if self._two_stages(model):
             return fit_two_stage(self, model, recs, _checked_fix(self.fix, MODEL_PARAMETERS, ALL_OUTPUTS),
                                  _coefficient_start(self.start, model), lambda rs: segmented(rs, self.segments))
-        return AxisFit(*self._fit_model(model, segmented(recs, self.segments)))
+        return with_ls_disagreement(self, AxisFit(*self._fit_model(model, segmented(recs, self.segments))), recs, model)
 
     def _fit_model(self, axis, recs: list[FlightRecord]) -> tuple[dict, dict, list, dict]:
         """Parameters, coefficient fit, warnings and diagnostics of one axis's model, with the
@@ -441,6 +442,32 @@ def _fit_diagnostics(est: OutputError, setup: "_Setup", run: dict, acc: dict, pa
 # ---------------------------------------------------------------------------------------------
 #: Iterations that screen an alternative input hold (``input_hold="auto"``).
 HOLD_SCREEN_ITERATIONS = 4
+
+
+def with_ls_disagreement(est: OutputError, fit: AxisFit, recs: list[FlightRecord], axis) -> AxisFit:
+    """``fit`` of ``est``, where its ``ls_disagreement`` asks, with each derivative's std widened
+    by its method disagreement with least squares on the same records
+    (:func:`~flightid.statistics.with_disagreement`: the model-structure error that moves output
+    error's values with the manoeuvre, which no within-record resampling sees); what changed in
+    ``diagnostics["ls_disagreement"]`` and the std's source. The offsets (``*_0``) are left as
+    they are: output error shares their information with its output biases and initial state,
+    least squares does not, so the two need not agree on them where the model is right. Off by
+    default (``ls_disagreement``): the disagreement cannot say which method is off, so where least
+    squares is biased (noise or gusts in its regressors) it widens a right std too."""
+    if not est.ls_disagreement:
+        return fit
+    ls = LeastSquares(axis=axis.name, model=axis.spec).fit(recs)
+    widened = {}
+    for p, entry in fit.parameters.items():
+        if (p in ls.parameters and not p.endswith("_0") and entry.get("std") and ls.std(p)
+                and entry.get("value") is not None):
+            std = float(with_disagreement(entry["std"], ls.std(p), entry["value"] - ls.value(p)))
+            if std > entry["std"]:
+                widened[p] = {"std_before": entry["std"], "ls_value": ls.value(p), "ls_std": ls.std(p)}
+                entry["std"] = std
+    fit.diagnostics["ls_disagreement"] = widened
+    fit.diagnostics["std_source"] = f"{fit.diagnostics.get('std_source', '')}, ls disagreement".lstrip(", ")
+    return fit
 
 
 def input_holds(choice: str, axis, recs: list[FlightRecord]) -> tuple:
