@@ -187,3 +187,20 @@ def test_fem_in_a_run_config(tmp_path):
         parse_methods([{"method": "fem", "process_noise": ["x"]}], tmp_path)
     with pytest.raises(FlightIDError, match="start-value file not found"):
         parse_methods([{"method": "fem", "start": "missing.json"}], tmp_path)
+
+
+def test_fem_outputs_default_keeps_the_height_and_the_command_line_drops_it(tmp_path):
+    """fem's default outputs on the longitudinal axis are every output the record has, the height
+    included (the defaults matrix kept it: without it fem is further from the truth where the
+    altimeter is clean); ``--outputs`` reaches fem and leaves it out."""
+    from flightid.cli import main
+    from flightid.records import Estimate
+    from flightid.simulation.independent.longitudinal import independent_longitudinal_record
+
+    csv, _ = add_noise(independent_longitudinal_record(duration=8.0), 2.0, 0).write(tmp_path / "lon")
+    no_h = ["V", "alpha", "q", "theta", "ax", "az", "qdot"]
+    for name, extra, expected in (("all", [], no_h + ["h"]), ("no_h", ["--outputs", ",".join(no_h)], no_h)):
+        out = tmp_path / f"{name}.json"
+        # one iteration: the output set is fixed before the fit; the matrix checks fem's numbers
+        assert main(["estimate", str(csv), "--method", "fem", "--max-iterations", "1", *extra, "-o", str(out)]) == 0
+        assert list(Estimate.read(out).diagnostics["outputs_fit"]) == expected, name

@@ -24,8 +24,10 @@ Rows (generators and records):
 Columns, per method variant x row (over the row's strong derivatives :data:`STRONG`, a control's
 derivatives only where that control moves, :func:`judged`): ``err/CRB`` RMS over the derivatives (and seeds)
 of the error divided by the output-error Cramer-Rao bound of the same record (oem's default std;
-where oem fails, the variant's own std); ``honesty`` RMS(error / the variant's own std);
-``conv`` the fraction of fits that converged (or did not fail); ``time`` s per fit. Real records
+where oem fails, the variant's own std); ``rel err`` RMS(error / |truth|), which does not rest
+on oem's bound (a clean height can make that bound meaningless); ``honesty`` RMS(error / the variant's own std);
+``conv`` the fraction of fits that converged (or did not fail); ``time_s`` wall and ``cpu_s``
+CPU seconds (this process and its threads) per fit. Real records
 (no truth): ``dev`` RMS over the strong derivatives of the relative deviation from the median of
 the default methods (relative to that median on the whole flight: a derivative near zero on one
 manoeuvre alone does not blow it up), and for the two manoeuvres of fAttasAilRud1 ``d12``
@@ -337,11 +339,11 @@ def fit_one(task: tuple) -> dict:
     out = {"row": row, "seed": seed, "variant": label}
     try:
         rec = record(row, seed)
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             est = estimator(method, options if method in AXISLESS else {"axis": axis, **options}).fit(rec)
-        out["time_s"] = time.perf_counter() - t0
+        out["time_s"], out["cpu_s"] = time.perf_counter() - t0, time.process_time() - c0
         out["converged"] = _converged(est.diagnostics)
         for k in judged(rec, axis):
             if k in est.parameters:
@@ -371,13 +373,16 @@ def std_before(est, p: str) -> float | None:
 
 
 def tasks(rows, variants, seeds: int) -> list[tuple]:
-    """(row, seed, variant) to run, seed by seed (an interrupted run has every row at fewer seeds)."""
+    """(row, seed, variant) to run, seed by seed (an interrupted run has every row at fewer seeds),
+    with the fits the metrics need whatever ``variants`` says: oem on a simulated row (its std is
+    the Cramer-Rao bound), the default methods on a real one (their median is the consensus)."""
     out = []
     for row in rows:
         axis, _, simulated = ROWS[row]
         plain = not row.endswith("-misalign")
+        wanted = set(variants) | ({"oem"} if simulated else set(DEFAULT_LABELS))
         for s in range(seeds if simulated else 1):
-            out += [(row, s, v[0]) for v in VARIANTS if v[0] in variants and axis in v[4]
+            out += [(row, s, v[0]) for v in VARIANTS if v[0] in wanted and axis in v[4]
                     and (plain or v[0] in DEFAULT_LABELS)]
     # the first seed of every simulated row, then the real records, then the other seeds
     return sorted(out, key=lambda t: (t[0].endswith("-misalign"), t[1] + (0.5 if not ROWS[t[0]][2] else 0)))
@@ -428,8 +433,8 @@ def _rms(x) -> float:
 
 
 def simulated_cell(fits: list[dict], crb: dict, truth: dict, axis: str) -> dict:
-    """err/CRB and honesty over a variant's seeds on one row."""
-    ratio, z, zb = [], [], []
+    """err/CRB, the relative error and honesty over a variant's seeds on one row."""
+    ratio, rel, z, zb = [], [], [], []
     for f in fits:
         for k in STRONG[axis]:
             if f"v_{k}" not in f or k not in truth[(f["row"], f["seed"])]:
@@ -437,9 +442,10 @@ def simulated_cell(fits: list[dict], crb: dict, truth: dict, axis: str) -> dict:
             err = f[f"v_{k}"] - truth[(f["row"], f["seed"])][k]
             bound = crb.get((f["row"], f["seed"], k)) or f.get(f"s_{k}")
             ratio.append(err / bound if bound else np.nan)
+            rel.append(err / abs(truth[(f["row"], f["seed"])][k]) if truth[(f["row"], f["seed"])][k] else np.nan)
             z.append(err / f[f"s_{k}"] if f.get(f"s_{k}") else np.nan)
             zb.append(err / f[f"b_{k}"] if f.get(f"b_{k}") else np.nan)
-    return {"err/CRB": _rms(ratio), "honesty": _rms(z), "honesty without jackknife": _rms(zb)}
+    return {"err/CRB": _rms(ratio), "rel err": _rms(rel), "honesty": _rms(z), "honesty without jackknife": _rms(zb)}
 
 
 def real_cell(fits: list[dict], consensus: dict, scale: dict, pair: dict | None, axis: str) -> dict:
@@ -472,7 +478,8 @@ def summarise(fits: list[dict], rows, seeds: int) -> pd.DataFrame:
         ok = [f for f in group if "failed" not in f]
         line = {"row": row, "variant": label, "fits": len(group), "failed": len(group) - len(ok),
                 "conv": float(np.mean([f.get("converged") is not False for f in ok])) if ok else 0.0,
-                "time_s": float(np.mean([f["time_s"] for f in ok])) if ok else float("nan")}
+                "time_s": float(np.mean([f["time_s"] for f in ok])) if ok else float("nan"),
+                "cpu_s": float(np.mean([f.get("cpu_s", np.nan) for f in ok])) if ok else float("nan")}
         if ok and simulated:
             line.update(simulated_cell(ok, crb, truth, axis))
         elif ok:
