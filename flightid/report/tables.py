@@ -36,6 +36,8 @@ CORRECTIONS = {"ls": ", coloured-residual corrected (Morelli & Klein: the residu
                "fem": ", coloured-residual corrected (the innovations' auto- and cross-covariances)"}
 #: The model-structure error each time-domain method added, as its estimate states it.
 JACKKNIFE = ", widened to the delete-a-block jackknife where that is wider (model-structure error)"
+#: The method disagreement with least squares output error can add (``ls_disagreement``).
+LS_DISAGREEMENT = ", widened by its significant disagreement with least squares (model-structure error)"
 #: The methods whose estimates can carry the block jackknife.
 JACKKNIFE_METHODS = ("ls", "oem", "fem", "fdee", "delta-refined", "delta-oe")
 
@@ -48,7 +50,8 @@ def std_kind(est: Estimate) -> tuple[str, str]:
     correction applied on some of the axes fitted only is said with the axes it holds on."""
     key = method_key(est)
     kind = STD_KINDS.get(key) or STD_KINDS.get(str(est.method)) or ("std as given in the estimate", "std")
-    for methods, word, text in ((CORRECTIONS, "colo", CORRECTIONS.get(key)), (JACKKNIFE_METHODS, "jackknife", JACKKNIFE)):
+    for methods, word, text in ((CORRECTIONS, "colo", CORRECTIONS.get(key)), (JACKKNIFE_METHODS, "jackknife", JACKKNIFE),
+                                (("oem", "fem"), "ls disagreement", LS_DISAGREEMENT)):
         axes, on = _corrected(est.diagnostics or {}, word) if key in methods else ([], [])
         if on:
             kind = (kind[0] + text + ("" if len(on) == len(axes) else f", on the {', '.join(on)} axis only"), kind[1])
@@ -68,8 +71,8 @@ def _dominant_outputs(diagnostics: dict) -> list[str]:
 
 def _corrected(diagnostics: dict, word: str) -> tuple[list, list]:
     """(the axes fitted, those whose stds carry a correction): ``word`` in what the diagnostics say
-    the std is, "colo" the coloured-residual one, "jackknife" the block jackknife (one unnamed
-    axis where the diagnostics are not by axis)."""
+    the std is, "colo" the coloured-residual one, "jackknife" the block jackknife, "ls disagreement"
+    output error's disagreement with least squares (one unnamed axis where the diagnostics are not by axis)."""
     named = [a for a in diagnostics.get("axes") or () if isinstance(diagnostics.get(a), dict)]
     parts = {a: diagnostics[a] for a in named} or {"": diagnostics}
     on = [a for a, d in parts.items()
@@ -127,6 +130,8 @@ def parameter_table(estimates: list[Estimate], truth: dict | None = None, refere
             row[lab] = value
             row[f"{lab} std"] = None if entry is None else _num_or_none(entry.get("std"))
             row[f"{lab} identifiable"] = None if entry is None else bool(entry.get("identifiable", True))
+            if entry is not None and entry.get("held"):  # a stall fit's stage-1 value (only then a column)
+                row[f"{lab} held"] = entry["held"]
             if truth_v is not None or ref_v is not None:
                 err = None if (base is None or value is None) else value - base
                 row[f"{lab} error"] = err
@@ -169,11 +174,14 @@ def format_table(estimates: list[Estimate], truth: dict | None = None, reference
         for m in methods:
             v, s, ok = row.get(m), row.get(f"{m} std"), row.get(f"{m} identifiable")
             cell = _num(v) + (f" ({fmt_std(s)})" if not missing(s) else " (  -   )")
-            cell += "*" if _flagged(ok) else " "
+            cell += "*" if _flagged(ok) else "^" if isinstance(row.get(f"{m} held"), str) else " "
             line += cell.rjust(22)
         lines.append(line)
     if any(e.parameters.get(p, {}).get("identifiable", True) is False for e in estimates for p in names):
         lines.append("* not identifiable from these data: the value is not an estimate")
+    if any(e.parameters.get(p, {}).get("held") for e in estimates for p in names):
+        lines.append("^ held at the coefficient form's value, with its std (stage 1 of the stall fit): "
+                     "the flown record does not determine it")
     lines.append("(std) " + "; ".join(f"{m}: {std_kind(e)[0]}" for m, e in zip(methods, estimates)))
     return "\n".join(lines)
 
@@ -202,7 +210,7 @@ def report_rows(estimates: list[Estimate], truth: dict | None = None, reference:
         header.append(f"{m} value ± {kinds.get(m, 'std')}")
         if compare_to:
             header.append(f"{m} error")
-    rows, starred = [], False
+    rows, starred, held = [], False, False
     for p, row in df.loc[[n for n in (names or df.index) if n in df.index]].iterrows():
         cells = [p] + [fmt_value(row.get(c)) for c in ("truth", "reference") if c in header]
         for m in methods:
@@ -211,6 +219,9 @@ def report_rows(estimates: list[Estimate], truth: dict | None = None, reference:
             if not missing(v) and _flagged(ok):
                 cell += " *"
                 starred = True
+            elif isinstance(row.get(f"{m} held"), str):
+                cell += " ^"
+                held = True
             cells.append(cell)
             if compare_to:
                 cells.append(_error_cell(row.get(f"{m} error"), row.get(f"{m} error %")))
@@ -218,6 +229,9 @@ def report_rows(estimates: list[Estimate], truth: dict | None = None, reference:
     notes = []
     if starred:
         notes.append("* not identifiable from these data: the value is not an estimate (see the warnings).")
+    if held:
+        notes.append("^ held at the coefficient form's value, with its std (stage 1 of the stall fit): the flown "
+                     "record does not determine it.")
     if compare_to:
         notes.append(f"error = value − {compare_to}; the percentage is relative to |{compare_to}| "
                      f"(not given where |{compare_to}| < {RELATIVE_ERROR_FLOOR:g}).")
