@@ -275,6 +275,9 @@ class FilterError(OutputError):
 
     method = "fem"
     title = "filter error"
+    #: R is revised with relaxation and the gain follows it, so the Gauss-Newton step's promise
+    #: on the weighted cost need not vanish at the minimum: no stall check
+    checks_stall = False
 
     def __init__(self, start="ls", fix=None, outputs: list[str] | None = None, biases="default", estimate_initial_state=True,
                  max_iterations=50, tolerance=1e-4, colored_residual_correction=True, noise_covariance="diagonal",

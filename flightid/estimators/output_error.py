@@ -65,6 +65,10 @@ FLAG_CORRELATION = 0.9
 #: parameter space counts as not determined by the data (a combination 10^4 times less
 #: accurate than its members alone).
 NULL_EIGENVALUE = 1e-8
+#: A stop by a small change of the cost is a stall, not convergence, where the Gauss-Newton
+#: step promised a fall above ``STALL_PROMISE`` of the cost and more than ``STALL_RATIO`` times
+#: the fall achieved (near a minimum the quadratic model's promise and the fall agree).
+STALL_PROMISE, STALL_RATIO = 1e-4, 100.0
 #: Values of the ``sensitivities`` option.
 SENSITIVITIES = ("auto", "central", "forward")
 #: Floor of the noise variance, relative to each output's variance (noiseless data).
@@ -121,7 +125,8 @@ class OutputError(AxisEstimator, TwoStageStall):
     estimate_initial_state : estimate the state at each record's first sample (beta, p, r, phi,
         resp. V, alpha, q, theta and h where it is an output), else the measured values are used.
     max_iterations, tolerance : iteration cap; convergence when the relative change of the
-        cost (det R) is below ``tolerance``.
+        cost (det R) is below ``tolerance`` (unless the step had promised a far larger fall:
+        then the fit stalled and is reported as not converged).
     colored_residual_correction : report Cramer-Rao bounds corrected for coloured residuals
         (SIDPAC's method, Morelli & Klein); the plain bounds stay in the diagnostics.
     jackknife_blocks : blocks per record of the delete-a-block jackknife of model-structure error
@@ -163,6 +168,10 @@ class OutputError(AxisEstimator, TwoStageStall):
     method = "oem"
     #: the method's name in messages
     title = "output error"
+    #: whether a stop by a small change of the cost is checked against the Gauss-Newton step's
+    #: promise (:func:`_stall_ratio`); it holds where R is re-estimated exactly at each step, so
+    #: that the weighted cost's gradient vanishes at the minimum of det(R)
+    checks_stall = True
 
     def __init__(self, start="ls", fix=None, outputs: list[str] | None = None, biases="default", estimate_initial_state=True,
                  max_iterations=50, tolerance=1e-6, colored_residual_correction=True, noise_covariance="diagonal",
@@ -374,7 +383,7 @@ class OutputError(AxisEstimator, TwoStageStall):
         cap = self.max_iterations if max_iterations is None else min(max_iterations, self.max_iterations)
         for it in range(1, cap + 1):
             S = problem.jacobian(theta, free)
-            cand, En, cond, at_minimum = _lower_cost(problem, theta, free, E, R, S, counts)
+            cand, En, cond, at_minimum, promised = _lower_cost(problem, theta, free, E, R, S, counts)
             if cand is None:  # no direction lowers the cost: at the minimum to numerical precision, or stuck
                 converged = at_minimum
                 reason = None if at_minimum else "no step reduces the cost (stuck); try other start values"
@@ -389,7 +398,11 @@ class OutputError(AxisEstimator, TwoStageStall):
             history.append(math.exp(cost) if cost > -700 else 0.0)
             whistory.append(_weighted(E, R))
             if change < self.tolerance or self._small_step(problem, step, theta, free):
-                converged = True
+                converged = not self.checks_stall or promised is None or promised < STALL_RATIO
+                reason = None if converged else (
+                    f"the cost stopped falling, but the Gauss-Newton step promised a fall {promised:.3g} times the one "
+                    "achieved: the sensitivities do not describe the cost here (a diverging simulation?); "
+                    "try other start values, shorter segments (--segments) or filter error")
                 break
         if not converged and reason is None:
             reason = f"iteration cap ({cap}) reached, last relative cost change {change:.3g}"
@@ -679,20 +692,31 @@ def _lower_cost(problem: "_Problem", theta, free, E, R, S, counts: dict) -> tupl
         return cand, En, Jn
 
     step = (U[:, keep] @ ((U[:, keep].T @ gs) / w[keep])) / d
+    predicted = float(np.sum((U[:, keep].T @ gs) ** 2 / w[keep]))  # the quadratic model's fall, full step
     alpha = 1.0
     for _ in range(10):
         cand, En, Jn = trial(alpha * step)
         if Jn < J0:
-            return cand, En, cond, False
+            return cand, En, cond, False, _stall_ratio(predicted, J0 - Jn, J0)
         alpha *= 0.5
         counts["step_halvings"] += 1
     for lam in (1e-3, 1e-2, 1e-1, 1.0, 10.0, 100.0, 1e3):
         counts["levenberg_marquardt_steps"] += 1
         cand, En, Jn = trial((U @ ((U.T @ gs) / (w + lam))) / d)
         if Jn < J0:
-            return cand, En, cond, False
+            return cand, En, cond, False, None
     rel_grad = float(np.max(np.abs(gs))) / max(J0, 1e-300) ** 0.5
-    return None, None, cond, bool(J0 < 1e-20 * len(E) or rel_grad < 1e-6)
+    return None, None, cond, bool(J0 < 1e-20 * len(E) or rel_grad < 1e-6), None
+
+
+def _stall_ratio(predicted: float, achieved: float, J0: float) -> float | None:
+    """How many times the cost's fall the Gauss-Newton model promised (``predicted``, for the
+    full step) exceeds the fall a step achieved, where the promise is not negligible (above
+    :data:`STALL_PROMISE` of the cost ``J0``), else None. A large ratio with a small change of
+    the cost is a stall, not a minimum: the sensitivities do not describe the cost near theta."""
+    if predicted <= STALL_PROMISE * J0:
+        return None
+    return predicted / max(achieved, 1e-300)
 
 
 def _fisher_combinations(null_groups, no_info, theta, names, unident: dict, parameters) -> dict:
