@@ -69,6 +69,11 @@ NULL_EIGENVALUE = 1e-8
 #: step promised a fall above ``STALL_PROMISE`` of the cost and more than ``STALL_RATIO`` times
 #: the fall achieved (near a minimum the quadratic model's promise and the fall agree).
 STALL_PROMISE, STALL_RATIO = 1e-4, 100.0
+#: The reason of a stall (the promised fall's ratio to the achieved one). The check holds where R
+#: is re-estimated exactly at each step: the weighted cost's gradient vanishes at det(R)'s minimum.
+STALLED = ("the cost stopped falling, but the Gauss-Newton step promised a fall {:.3g} times the one achieved: "
+           "the sensitivities do not describe the cost here (a diverging simulation?); "
+           "try other start values, shorter segments (--segments) or filter error")
 #: Values of the ``sensitivities`` option.
 SENSITIVITIES = ("auto", "central", "forward")
 #: Floor of the noise variance, relative to each output's variance (noiseless data).
@@ -125,8 +130,7 @@ class OutputError(AxisEstimator, TwoStageStall):
     estimate_initial_state : estimate the state at each record's first sample (beta, p, r, phi,
         resp. V, alpha, q, theta and h where it is an output), else the measured values are used.
     max_iterations, tolerance : iteration cap; convergence when the relative change of the
-        cost (det R) is below ``tolerance`` (unless the step had promised a far larger fall:
-        then the fit stalled and is reported as not converged).
+        cost (det R) is below ``tolerance``, unless the step promised a far larger fall (a stall).
     colored_residual_correction : report Cramer-Rao bounds corrected for coloured residuals
         (SIDPAC's method, Morelli & Klein); the plain bounds stay in the diagnostics.
     jackknife_blocks : blocks per record of the delete-a-block jackknife of model-structure error
@@ -168,9 +172,7 @@ class OutputError(AxisEstimator, TwoStageStall):
     method = "oem"
     #: the method's name in messages
     title = "output error"
-    #: whether a stop by a small change of the cost is checked against the Gauss-Newton step's
-    #: promise (:func:`_stall_ratio`); it holds where R is re-estimated exactly at each step, so
-    #: that the weighted cost's gradient vanishes at the minimum of det(R)
+    #: whether a stop by a small cost change is checked for a stall (:func:`_stall_ratio`)
     checks_stall = True
 
     def __init__(self, start="ls", fix=None, outputs: list[str] | None = None, biases="default", estimate_initial_state=True,
@@ -399,10 +401,7 @@ class OutputError(AxisEstimator, TwoStageStall):
             whistory.append(_weighted(E, R))
             if change < self.tolerance or self._small_step(problem, step, theta, free):
                 converged = not self.checks_stall or promised is None or promised < STALL_RATIO
-                reason = None if converged else (
-                    f"the cost stopped falling, but the Gauss-Newton step promised a fall {promised:.3g} times the one "
-                    "achieved: the sensitivities do not describe the cost here (a diverging simulation?); "
-                    "try other start values, shorter segments (--segments) or filter error")
+                reason = None if converged else STALLED.format(promised)
                 break
         if not converged and reason is None:
             reason = f"iteration cap ({cap}) reached, last relative cost change {change:.3g}"
