@@ -24,7 +24,7 @@ def test_steady_lift_curve_is_the_analytic_one():
     alpha-dot delay); its slope is the analytic one."""
     h, rate = 0.04, np.radians(0.1)
     alpha = np.radians(2.0) + rate * h * np.arange(int(np.radians(20.0) / rate / h))
-    x = K.separation_along(alpha, np.full_like(alpha, rate), h, 25.0, 0.2, 0.3, 0.4)
+    x = K.separation_along(alpha, np.full_like(alpha, rate), h, 25.0, 0.2, 0.3, 0.4, False)
     cl = K.kirchhoff_coefficients(VALUES, alpha, 0.0, 0.0, x)["CL"]
     x0 = 0.5 * (1.0 - np.tanh(25.0 * (alpha - 0.2)))
     analytic = 0.2 + 5.0 * ((1.0 + np.sqrt(x0)) / 2.0) ** 2 * alpha

@@ -46,7 +46,7 @@ def test_one_sided_hysteresis_against_a_hand_computed_separation():
     n = 300
     alphadot = np.where(np.arange(n) < n // 2, rate, -rate)
     alpha = math.radians(5.0) + np.concatenate([[0.0], np.cumsum(alphadot[:-1]) * h])
-    both = K.separation_along(alpha, alphadot, h, 25.0, 0.2, 0.3, 0.4)
+    both = K.separation_along(alpha, alphadot, h, 25.0, 0.2, 0.3, 0.4, False)
     falling = K.separation_along(alpha, alphadot, h, 25.0, 0.2, 0.3, 0.4, True)
     assert np.max(np.abs(falling - _hand_separation(alpha, alphadot, h, 25.0, 0.2, 0.3, 0.4, True))) < 1e-12
     assert np.max(np.abs(both - _hand_separation(alpha, alphadot, h, 25.0, 0.2, 0.3, 0.4, False))) < 1e-12

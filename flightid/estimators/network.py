@@ -416,8 +416,8 @@ def minimize_lbfgs(theta0, Xs, ys, w, H, decay, max_iterations, ftol, gtol, memo
     Yd = np.zeros((memory, P))
     rho = np.zeros(memory)
     alpha = np.zeros(memory)
-    stored = 0
-    newest = -1
+    stored = np.int64(0)  # not the literals 0 and -1: numba would compile _lbfgs_direction for them too
+    newest = np.int64(-1)
     converged = False
     it = 0
     while it < max_iterations:

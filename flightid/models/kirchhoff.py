@@ -50,6 +50,7 @@ from . import kirchhoff_sensitivities as kirchhoff_sens
 from . import longitudinal as lon
 from .axis import LongitudinalAxis
 from .states import StateModel, register_state_model
+from .terms import SLOTS
 from .lateral import exogenous_between
 
 #: The separation's own parameters (named ``x_<name>`` in an estimate).
@@ -105,11 +106,12 @@ def _effective(D, xs, De):
 
 
 @njit(cache=True)
-def _rates(x, e, D, c, De, dx, falling):
-    """Rates of (u, w, q, theta, h, xs) at exogenous row ``e`` (``falling``: :func:`delayed_alpha`)."""
+def _rates(x, e, D, c, De, dx, falling, linear):
+    """Rates of (u, w, q, theta, h, xs) at exogenous row ``e`` (``falling``: :func:`delayed_alpha`;
+    ``linear``: the longitudinal model's empty hidden layer and term table)."""
     _effective(D, x[5], De)
     udot, wdot, qdot, thetadot, hdot, _, _ = lon.model_rates(x[0], x[1], x[2], x[3], e[0], e[1], e[2], e[3],
-                                                             e[4], e[5], e[8], De, c)
+                                                             e[4], e[5], e[8], De, c, linear[0], linear[1])
     alpha = math.atan2(x[1], x[0])
     alphadot = (x[0] * wdot - x[1] * udot) / (x[0] * x[0] + x[1] * x[1])
     x0 = static_separation(delayed_alpha(alpha, alphadot, D[0, TAU2], falling), D[0, A1], D[0, ASTAR])
@@ -118,20 +120,20 @@ def _rates(x, e, D, c, De, dx, falling):
 
 
 @njit(cache=True)
-def _advance(x, ex_from, ex_to, i, substeps, hs, D, c, De, e0, em, e1, k1, k2, k3, k4, xt, falling):
+def _advance(x, ex_from, ex_to, i, substeps, hs, D, c, De, e0, em, e1, k1, k2, k3, k4, xt, falling, linear):
     """The state carried by RK4 from sample i to i + 1, in place."""
     for j in range(substeps):
         exogenous_between(ex_from, ex_to, i, j, substeps, e0, em, e1)
-        _rates(x, e0, D, c, De, k1, falling)
+        _rates(x, e0, D, c, De, k1, falling, linear)
         for m in range(6):
             xt[m] = x[m] + 0.5 * hs * k1[m]
-        _rates(xt, em, D, c, De, k2, falling)
+        _rates(xt, em, D, c, De, k2, falling, linear)
         for m in range(6):
             xt[m] = x[m] + 0.5 * hs * k2[m]
-        _rates(xt, em, D, c, De, k3, falling)
+        _rates(xt, em, D, c, De, k3, falling, linear)
         for m in range(6):
             xt[m] = x[m] + hs * k3[m]
-        _rates(xt, e1, D, c, De, k4, falling)
+        _rates(xt, e1, D, c, De, k4, falling, linear)
         for m in range(6):
             x[m] += hs / 6.0 * (k1[m] + 2.0 * k2[m] + 2.0 * k3[m] + k4[m])
         x[5] = min(max(x[5], 0.0), 1.0)
@@ -151,14 +153,18 @@ def simulate_record(D, x0, ex, ex_from, ex_to, c, h, substeps, falling=False):
     hs = h / substeps
     e0, em, e1 = np.empty(lon.NEX), np.empty(lon.NEX), np.empty(lon.NEX)
     k1, k2, k3, k4, xt = np.empty(6), np.empty(6), np.empty(6), np.empty(6), np.empty(6)
+    # no hidden layer, no terms: made here, as numba types the global NO_HIDDEN, NO_TERMS read-only
+    # and an omitted one by its default, each another compilation of the longitudinal model
+    linear = (np.zeros((3, 0, 5)), np.zeros((0, 2 * SLOTS)))
     for i in range(n):
         if i > 0:
-            _advance(x, ex_from, ex_to, i - 1, substeps, hs, D, c, De, e0, em, e1, k1, k2, k3, k4, xt, falling)
+            _advance(x, ex_from, ex_to, i - 1, substeps, hs, D, c, De, e0, em, e1, k1, k2, k3, k4, xt, falling,
+                     linear)
             if lon._diverged(x) or not np.isfinite(x[5]):
                 out[i:, :] = np.inf
                 return out
         _effective(D, x[5], De)
-        lon._outputs_at(x, ex, i, De, c, out)
+        lon._outputs_at(x, ex, i, De, c, out, linear[0], linear[1])
         out[i, 8] = x[5]
     return out
 
@@ -218,7 +224,7 @@ def measured_along(records: list[FlightRecord]) -> list[dict]:
     out = []
     for r in records:
         X, Y = regressor_table(r, axis="longitudinal"), coefficient_table(r, "longitudinal")
-        alpha = X["alpha"].to_numpy(dtype=float)
+        alpha = np.array(X["alpha"], dtype=float)  # writable: numba compiles again for pandas' read-only view
         out.append({"alpha": alpha, "alphadot": smooth_derivative(r.t, alpha), "q": X["q"].to_numpy(dtype=float),
                     "de": X["de"].to_numpy(dtype=float), "h": r.dt,
                     **{c: Y[c].to_numpy(dtype=float) for c in ("CL", "CD", "Cm")}})

@@ -25,7 +25,7 @@ from .lateral import exogenous_between
 from .lateral_sensitivities import _rk4_step, _stage
 from .longitudinal import NEX, _diverged, _outputs_at
 from .longitudinal_sensitivities import direct_sensitivities, rates, sensor_sensitivities, tangent_rates
-from .terms import NO_TERMS, SLOTS
+from .terms import SLOTS
 
 
 @njit(cache=True)
@@ -100,9 +100,9 @@ def _separation_rate(x, D, kc, min_tau1, falling, X, values, dF, Fk, dFk):
 def _tangent(x, e, D, c, X, kc, min_tau1, falling, work):
     """Rates (6, state order, into ``work``'s Fk) and their sensitivities (dFk) at ``x``, ``X``;
     ``work``'s F, dF keep the longitudinal rates' seven (the sensors use them)."""
-    F, dF, reg, G, P, De, Fk, dFk, hidden = work
+    F, dF, reg, G, P, De, Fk, dFk, hidden, terms = work
     lf, dlf = _effective(D, x[5], De, kc[0])
-    values = rates(x, e, De, c, NO_TERMS, F, reg, G, hidden)
+    values = rates(x, e, De, c, terms, F, reg, G, hidden)
     _separation_directs(D, x[5], X, reg, P, lf, dlf, kc[0])
     tangent_rates(x, e, De, c, X, dF, G, P, values, hidden[4])
     for m in range(5):
@@ -163,7 +163,8 @@ def simulate_sensitivities(D, x0, X0, ex, ex_from, ex_to, c, h, substeps, kc, mi
     _initial_separation(x, X, D, kc)
     work = (np.zeros(7), np.zeros((7, npar)), np.empty(6), np.zeros((3, SLOTS)), np.zeros((3, npar)),
             np.empty((3, 6)), np.zeros(6), np.zeros((6, npar)),
-            (np.zeros((3, 0, 5)), np.zeros((3, 3)), np.zeros((3, 0)), np.zeros((3, 0)), np.zeros((3, 3))))
+            (np.zeros((3, 0, 5)), np.zeros((3, 3)), np.zeros((3, 0)), np.zeros((3, 0)), np.zeros((3, 3))),
+            np.zeros((0, 2 * SLOTS)))  # no terms, made here: numba types a global array read-only (another compilation)
     rk = (np.empty(NEX), np.empty(NEX), np.empty(NEX), np.empty(6), np.empty((6, npar)), np.empty((4, 6)),
           np.empty((4, 6, npar)))
     for i in range(n):
@@ -175,7 +176,7 @@ def simulate_sensitivities(D, x0, X0, ex, ex_from, ex_to, c, h, substeps, kc, mi
                 S[i:, :, :] = np.inf
                 return out, S
         _tangent(x, ex[i], D, c, X, kc, min_tau1, falling, work)
-        _outputs_at(x, ex, i, work[5], c, out, work[8][0], NO_TERMS)
+        _outputs_at(x, ex, i, work[5], c, out, work[8][0], work[9])
         out[i, 8] = x[5]
         sensor_sensitivities(x, ex, i, c, X, work[1], S)
         S[i, 8, :] = X[5, :]

@@ -31,7 +31,7 @@ from ..units import G0
 from ..errors import FlightIDError
 from ..kinematics import angular_accelerations, rates, transfer_to_cg
 from ..records import FlightRecord
-from .terms import NO_TERMS, mach_at_density, term_sum
+from .terms import NO_TERMS, ROWS, mach_at_density, term_sum
 
 #: Model output channels, in the column order of :func:`simulate_record`.
 OUTPUTS = ("beta", "p", "r", "phi", "ay", "pdot", "rdot")
@@ -46,6 +46,8 @@ NEX = len(EXOGENOUS)
 KINEMATICS = ("auto", "euler", "decoupled")
 #: Layout of the constants vector.
 CONSTANTS = ("mass", "Ix", "Iy", "Iz", "Ixz", "S", "s", "xP", "yP", "zP", "xa", "ya", "za", "xf", "yf", "zf")
+#: The column of D's first extra term and the first sample, as numpy integers (see :data:`.terms.ROWS`).
+_FIRST_TERM, _FIRST_SAMPLE = np.int64(6), np.int64(0)
 
 
 @njit(cache=True)
@@ -68,9 +70,9 @@ def model_rates(v, p, r, phi, da, dr, u, w, q, cth, tth, rho, fxm, fzm, D, c, eu
     Cn = D[2, 0] + D[2, 1] * beta + D[2, 2] * x2 + D[2, 3] * x3 + D[2, 4] * da + D[2, 5] * dr
     if T.shape[0] > 0:
         z = (beta, x2, x3, da, dr, math.atan2(w, u), mach_at_density(V, rho), 0.0)
-        Cy += term_sum(D, 0, 6, T, z)
-        Cl += term_sum(D, 1, 6, T, z)
-        Cn += term_sum(D, 2, 6, T, z)
+        Cy += term_sum(D, ROWS[0], _FIRST_TERM, T, z)
+        Cl += term_sum(D, ROWS[1], _FIRST_TERM, T, z)
+        Cn += term_sum(D, ROWS[2], _FIRST_TERM, T, z)
     Y = qS * Cy
     # moments about the CG from those about the reference point: M_cg = M_P + r_P x F
     L = qS * s * Cl + c[8] * mass * fzm - c[9] * Y
@@ -187,7 +189,7 @@ def simulate_record(D, x0, ex, ex_from, ex_to, c, h, euler, substeps, T=NO_TERMS
     n = ex.shape[0]
     out = np.empty((n, 7))
     v, p, r, phi = x0[0], x0[1], x0[2], x0[3]
-    _outputs_at(v, p, r, phi, ex, 0, D, c, euler, out, T)
+    _outputs_at(v, p, r, phi, ex, _FIRST_SAMPLE, D, c, euler, out, T)
     hs = h / substeps
     e0 = np.empty(NEX)
     em = np.empty(NEX)

@@ -35,7 +35,7 @@ from ..kinematics import angular_accelerations, rates, thrust_line
 from ..records import FlightRecord
 from ..reconstruction.data import gravity_of
 from .lateral import exogenous_between
-from .terms import NO_TERMS, mach_at_density, term_sum
+from .terms import NO_TERMS, ROWS, mach_at_density, term_sum
 
 #: Model output channels, in the column order of :func:`simulate_record`.
 OUTPUTS = ("V", "alpha", "q", "theta", "ax", "az", "qdot", "h")
@@ -50,6 +50,8 @@ DERIVATIVE_COLUMNS = ("0", "alpha", "alpha2", "q", "de", "alphadot")
 #: Layout of the constants vector.
 #: No hidden layer: ``NW`` of shape (3, 0, 5), the linear model (see :func:`model_rates`).
 NO_HIDDEN = np.zeros((3, 0, 5))
+#: The first sample as a numpy integer (see :data:`.terms.ROWS`).
+_FIRST_SAMPLE = np.int64(0)
 CONSTANTS = ("mass", "Ix", "Iy", "Iz", "Ixz", "S", "cbar", "xP", "yP", "zP", "xa", "ya", "za", "xf", "yf", "zf",
              "xT", "zT", "cos_i", "sin_i", "g")
 
@@ -87,13 +89,13 @@ def model_rates(u, w, q, theta, de, T, v, p, r, phi, rho, D, c, NW=NO_HIDDEN, te
     CL = D[0, 0] + D[0, 1] * alpha + D[0, 2] * a2 + D[0, 3] * qh + D[0, 4] * de
     CD = D[1, 0] + D[1, 1] * alpha + D[1, 2] * a2 + D[1, 3] * qh + D[1, 4] * de
     if NW.shape[1] > 0:
-        CL += hidden_term(NW, 0, alpha, qh, de)
-        CD += hidden_term(NW, 1, alpha, a2, de)
+        CL += hidden_term(NW, ROWS[0], alpha, qh, de)
+        CD += hidden_term(NW, ROWS[1], alpha, a2, de)
     nd = len(DERIVATIVE_COLUMNS)
     if terms.shape[0] > 0:
         z = (alpha, qh, de, math.asin(min(max(v / V, -1.0), 1.0)), mach_at_density(V, rho), 0.0, 0.0, 0.0)
-        CL += term_sum(D, 0, nd, terms, z)
-        CD += term_sum(D, 1, nd, terms, z)
+        CL += term_sum(D, ROWS[0], nd, terms, z)
+        CD += term_sum(D, ROWS[1], nd, terms, z)
     ca, sa = math.cos(alpha), math.sin(alpha)
     X = qS * (CL * sa - CD * ca)
     Z = -qS * (CL * ca + CD * sa)
@@ -107,9 +109,9 @@ def model_rates(u, w, q, theta, de, T, v, p, r, phi, rho, D, c, NW=NO_HIDDEN, te
     adh = (u * wdot - w * udot) / (u * u + w * w) * cbar / (2.0 * V)
     Cm = D[2, 0] + D[2, 1] * alpha + D[2, 2] * a2 + D[2, 3] * qh + D[2, 4] * de + D[2, 5] * adh
     if NW.shape[1] > 0:
-        Cm += hidden_term(NW, 2, alpha, qh, de)
+        Cm += hidden_term(NW, ROWS[2], alpha, qh, de)
     if terms.shape[0] > 0:
-        Cm += term_sum(D, 2, nd, terms, (alpha, qh, de, math.asin(min(max(v / V, -1.0), 1.0)), mach_at_density(V, rho),
+        Cm += term_sum(D, ROWS[2], nd, terms, (alpha, qh, de, math.asin(min(max(v / V, -1.0), 1.0)), mach_at_density(V, rho),
                                          0.0, 0.0, 0.0))
     # about the CG: M_cg = M_P + (r_P x F)_y, and the thrust's moment z_T Tx - x_T Tz
     M = qS * cbar * Cm + c[9] * X - c[7] * Z + c[17] * Tx - c[16] * Tz
@@ -186,7 +188,7 @@ def simulate_record(D, x0, ex, ex_from, ex_to, c, h, substeps, NW=NO_HIDDEN, ter
     n = ex.shape[0]
     out = np.empty((n, 8))
     x = x0.copy()
-    _outputs_at(x, ex, 0, D, c, out, NW, terms)
+    _outputs_at(x, ex, _FIRST_SAMPLE, D, c, out, NW, terms)
     hs = h / substeps
     e0 = np.empty(NEX)
     em = np.empty(NEX)

@@ -34,7 +34,7 @@ from numba import njit
 from .lateral import exogenous_between
 from .lateral_sensitivities import _rk4_step, _stage, correct_tangent
 from .longitudinal import NEX, _diverged, _outputs_at
-from .terms import NO_TERMS, SLOTS, mach_at_density, term_tangent
+from .terms import NO_TERMS, ROWS, SLOTS, mach_at_density, term_tangent
 
 #: Parameters of the sensitivities of the contract's model: the (3, 6) derivative matrix row by
 #: row, then the initial state (a model file's terms add their columns to each row; a hidden
@@ -107,8 +107,8 @@ def rates(x, e, D, c, T, F, reg, G, hidden):
             CL += D[0, m] * reg[m]
             CD += D[1, m] * reg[m]
     if NW.shape[1] > 0:
-        CL += _hidden(NW, 0, alpha, qh, de, TH, GH)
-        CD += _hidden(NW, 1, alpha, reg[2], de, TH, GH)
+        CL += _hidden(NW, ROWS[0], alpha, qh, de, TH, GH)
+        CD += _hidden(NW, ROWS[1], alpha, reg[2], de, TH, GH)
     ca, sa = math.cos(alpha), math.sin(alpha)
     Xa = qS * (CL * sa - CD * ca)
     Za = -qS * (CL * ca + CD * sa)
@@ -123,7 +123,7 @@ def rates(x, e, D, c, T, F, reg, G, hidden):
     for m in range(reg.shape[0]):
         Cm += D[2, m] * reg[m]
     if NW.shape[1] > 0:
-        Cm += _hidden(NW, 2, alpha, qh, de, TH, GH)
+        Cm += _hidden(NW, ROWS[2], alpha, qh, de, TH, GH)
     M = qS * cbar * Cm + c[9] * Xa - c[7] * Za + c[17] * Tx - c[16] * Tz
     F[0], F[1], F[2] = udot, wdot, (M + (Iz - Ix) * p * r + Ixz * (r * r - p * p)) / Iy
     F[3], F[4], F[5], F[6] = q * cph - r * sph, u * sth - v * sph * cth - w * cph * cth, fx, fz

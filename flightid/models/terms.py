@@ -43,6 +43,10 @@ CONTRACT_COLUMNS = {"lateral": {"beta": "beta", "p": "p", "r": "r", "da": "da", 
                     "longitudinal": {"alpha": "alpha", "alpha2": "alpha**2", "q": "q", "de": "de"}}
 #: An empty term table: the linear model.
 NO_TERMS = np.zeros((0, 2 * SLOTS))
+#: The rows 0, 1, 2 of a derivative matrix as numpy integers, for compiled code to pass to compiled
+#: functions: numba types a Python int literal passed there as Literal[int] and compiles the callee
+#: once per value; it types an np.int64 as int64, so one compilation serves every row.
+ROWS = (np.int64(0), np.int64(1), np.int64(2))
 
 
 @dataclass(frozen=True)

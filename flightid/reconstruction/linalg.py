@@ -64,6 +64,11 @@ def cholesky(A):
     return L
 
 
+#: ``transposed`` of :func:`_triangular` as numpy booleans: numba compiles a function once per
+#: value of a literal True or False passed from compiled code, once for every np.bool_.
+_FORWARD, _BACKWARD = np.bool_(False), np.bool_(True)
+
+
 @njit(cache=True)
 def _triangular(L, B, transposed):
     """L^-1 B, or L^-T B with ``transposed``, for a lower-triangular L (columns of B solved
@@ -84,10 +89,10 @@ def _triangular(L, B, transposed):
 @njit(cache=True)
 def forward(L, B):
     """L^-1 B for a lower-triangular L."""
-    return _triangular(L, B, False)
+    return _triangular(L, B, _FORWARD)
 
 
 @njit(cache=True)
 def backward(L, B):
     """L^-T B for a lower-triangular L."""
-    return _triangular(L, B, True)
+    return _triangular(L, B, _BACKWARD)
