@@ -140,6 +140,18 @@ def independent_record():
 
 
 @pytest.fixture(scope="session")
+def independent_longitudinal():
+    """The independent longitudinal simulator's jet, its elevator 3-2-1-1, noiseless, the flow
+    sensor 6 m ahead of and 0.3 m below the CG, the accelerometer 0.5 m ahead and 0.2 m below, the
+    moment reference 0.15 m ahead: simulated once for the tests of several files (scipy's
+    integrator is most of its time), which copy it (``add_noise``, ``copy``) before changing it."""
+    from flightid.simulation.independent import longitudinal
+
+    return longitudinal.independent_longitudinal_record(flow_position=(6.0, 0.0, 0.3), accel_position=(0.5, 0.0, 0.2),
+                                                        moment_reference=(0.15, 0.0, 0.0))
+
+
+@pytest.fixture(scope="session")
 def independent_files(independent_record, tmp_path_factory):
     """The independent record written as a contract record (plain pandas/json): its stem."""
     stem = tmp_path_factory.mktemp("independent") / "testjet"

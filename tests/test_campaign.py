@@ -20,8 +20,6 @@ from flightid.manoeuvres import preset
 from flightid.records import LATERAL_PARAMETERS
 from flightid.simulation import simulate
 
-distributed = pytest.importorskip("distributed")
-
 SMALL = """
 title = "test"
 [grid]
@@ -45,7 +43,9 @@ def scheduler():
     this process: worker processes would each import flightid and load its compiled code
     again, most of these tests' time. The local cluster of worker processes is tested by
     ``test_cli_local_cluster_two_workers_same_numbers_as_scheduler``, which compares its
-    numbers with this cluster's."""
+    numbers with this cluster's. dask.distributed is imported here, not at collection: the
+    tests without a cluster need not load it in every test worker."""
+    distributed = pytest.importorskip("distributed")
     cluster = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=False, protocol="tcp://",
                                        dashboard_address=None, silence_logs=logging.CRITICAL)
     yield cluster.scheduler_address

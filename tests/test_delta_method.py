@@ -500,7 +500,7 @@ def test_auto_bootstrap_blocks_keep_the_value_and_give_a_std(case5_record):
         RefinedDelta(block_seconds="long").fit(short)
 
 
-def test_rate_integral_brings_cm_closer_to_the_truth_than_equation_error():
+def test_rate_integral_brings_cm_closer_to_the_truth_than_equation_error(independent_longitudinal):
     """Refined mode with rate_integral="auto" trains the Cm network on the measured pitch rate's
     integral beside the equation error on the measured qdot: on the independent light jet at 2 %
     noise its Cm derivatives are closer to the simulator's truth than equation error's.
@@ -511,12 +511,9 @@ def test_rate_integral_brings_cm_closer_to_the_truth_than_equation_error():
     4 %), so a fixed set of seeds passed or failed with the floating-point rounding of the
     library build. Measured here (10 seeds): RMS error ratios rate integral / equation error
     0.61 (Cm_alpha), 0.82 (Cm_q), 0.79 (Cm_de), unchanged by that perturbation."""
-    from flightid.simulation.independent.longitudinal import independent_longitudinal_record
-
     from flightid.noise import add_noise
 
-    clean = independent_longitudinal_record(flow_position=(6.0, 0.0, 0.3), accel_position=(0.5, 0.0, 0.2),
-                                            moment_reference=(0.15, 0.0, 0.0))
+    clean = independent_longitudinal
     truth = clean.meta["truth"]
     names = ("Cm_alpha", "Cm_q", "Cm_de")
     errors = {"off": [], "auto": []}

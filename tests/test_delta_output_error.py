@@ -8,7 +8,6 @@ import math
 import numpy as np
 import pytest
 
-from flightid.simulation.independent import longitudinal as lon_sim
 from flightid import OutputError, OutputErrorDelta, RefinedDelta
 from flightid.errors import FlightIDError
 from flightid.records import LONGITUDINAL_PARAMETERS
@@ -16,12 +15,11 @@ from flightid.report.tables import std_kind
 from flightid.noise import add_noise
 
 NO_HEIGHT = ("V", "alpha", "q", "theta", "ax", "az", "qdot")
-SENSORS = dict(flow_position=(6.0, 0.0, 0.3), accel_position=(0.5, 0.0, 0.2), moment_reference=(0.15, 0.0, 0.0))
 
 
 @pytest.fixture(scope="module")
-def jet():
-    return lon_sim.independent_longitudinal_record(**SENSORS)
+def jet(independent_longitudinal):
+    return independent_longitudinal
 
 
 def network_oe(neurons: int, **options) -> OutputErrorDelta:

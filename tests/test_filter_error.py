@@ -34,21 +34,35 @@ def error_in_std(est, truth) -> dict:
 
 
 @pytest.fixture(scope="module")
-def gusty():
+def gusty_clean():
     """20 s through a lateral gust of 1.5 m/s std (scale 300 m: beta_air = beta + v_g/V, about
-    0.8 deg), with the two estimates."""
-    rec = jet_record(dryden_gust(1.5, 300.0, 110.0, seed=0))
+    0.8 deg), noiseless: simulated once for the tests below (the generator's time is theirs)."""
+    return independent_record(default_aircraft(), default_derivatives(), lambda t: (AILERON(t), RUDDER(t)),
+                              duration=20.0, gust=dryden_gust(1.5, 300.0, 110.0, seed=0))
+
+
+@pytest.fixture(scope="module")
+def gusty(gusty_clean):
+    """The gusty record with 2 % noise (:func:`jet_record`'s), with the two estimates."""
+    rec = add_noise(gusty_clean, 2.0, 1)
     return rec, OutputError().fit(rec), FilterError().fit(rec)
 
 
-def test_the_gust_is_in_the_record_and_the_vane_sees_the_air(gusty):
+@pytest.fixture(scope="module")
+def calm():
+    """15 s of calm air with 2 % noise (seed 2) and output error's estimate, which the two tests
+    of fem's reduction to oem compare with."""
+    rec = jet_record(None, duration=15.0, seed=2)
+    return rec, OutputError().fit(rec)
+
+
+def test_the_gust_is_in_the_record_and_the_vane_sees_the_air(gusty, gusty_clean):
     rec, _, _ = gusty
     vg = np.array(rec.meta["truth_gusts"]["v_g"])
     assert len(vg) == len(rec) and vg[0] == 0.0 and 1.0 < np.std(vg[50:]) < 2.2
     # noiseless: the side force is the truth's Cy of the recorded (air-relative) sideslip,
     # not of the inertial one beta - v_g/V
-    clean = independent_record(default_aircraft(), default_derivatives(), lambda t: (AILERON(t), RUDDER(t)),
-                               duration=20.0, gust=dryden_gust(1.5, 300.0, 110.0, seed=0))
+    clean = gusty_clean
     ac, tr, V = default_aircraft(), clean.meta["truth"], clean["V"]
     cy = clean["ay"] * ac["mass"] / (clean["qbar"] * ac["S"])
 
@@ -85,11 +99,11 @@ def test_fem_recovers_the_derivatives_where_oem_is_biased(gusty):
     assert all(0 < meas[o] < d["noise_covariance"]["diagonal"][o] for o in meas)
 
 
-def test_fem_estimates_an_output_bias_with_the_filter_in_the_loop():
+def test_fem_estimates_an_output_bias_with_the_filter_in_the_loop(gusty):
     """A constant pdot bias (0.01 rad/s^2) on the gusty record: with the gain on, the bias is in
     the model of the measured output (y + bias), not only in the state correction; the
     derivatives stay within 3 std and the bias is found within 3 std of 0.01."""
-    rec = jet_record(dryden_gust(1.5, 300.0, 110.0, seed=0))
+    rec = gusty[0].copy()
     rec.data["pdot"] = rec.data["pdot"] + 0.01
     fem = FilterError().fit(rec)
     assert fem.diagnostics["process_noise"]["test"]["significant"]
@@ -99,9 +113,9 @@ def test_fem_estimates_an_output_bias_with_the_filter_in_the_loop():
     assert max(abs(v) for v in err.values()) < 3.0, err
 
 
-def test_zero_process_noise_is_output_error():
-    rec = jet_record(None, duration=15.0, seed=2)
-    oem, fem = OutputError().fit(rec), FilterError(process_noise="zero").fit(rec)
+def test_zero_process_noise_is_output_error(calm):
+    rec, oem = calm
+    fem = FilterError(process_noise="zero").fit(rec)
     for p in LATERAL_PARAMETERS:
         assert fem.value(p) == pytest.approx(oem.value(p), rel=1e-3, abs=1e-9), p
         assert fem.std(p) == pytest.approx(oem.std(p), rel=1e-3), p
@@ -110,16 +124,20 @@ def test_zero_process_noise_is_output_error():
 
 
 @pytest.mark.parametrize("cl_beta", [pytest.param(-0.2, marks=pytest.mark.slow), None])
-def test_calm_air_fem_with_estimated_noise_is_output_error(cl_beta):
+def test_calm_air_fem_with_estimated_noise_is_output_error(cl_beta, request):
     """On calm data the likelihood ratio of the estimated process noise is not significant and
     fem gives oem's numbers: for a jet with a stable spiral mode (Cl_beta -0.2: eigenvalues
     -2.2, -0.21 +/- 1.63j, -0.004 1/s), where every F falls to zero anyway, and for the default
     jet, whose unstable spiral (+0.013 1/s) keeps a steady-state gain however small F is (the
     offsets C_0 of that filter differed from oem's by up to 0.55 std)."""
-    der = default_derivatives() if cl_beta is None else dict(default_derivatives(), Cl_beta=cl_beta)
-    rec = add_noise(independent_record(default_aircraft(), der, lambda t: (AILERON(t), RUDDER(t)), duration=15.0),
-                    2.0, 2)
-    oem, fem = OutputError().fit(rec), FilterError().fit(rec)
+    if cl_beta is None:  # the default jet: the calm record (2 % noise, seed 2) and its oem estimate
+        rec, oem = request.getfixturevalue("calm")
+    else:
+        der = dict(default_derivatives(), Cl_beta=cl_beta)
+        rec = add_noise(independent_record(default_aircraft(), der, lambda t: (AILERON(t), RUDDER(t)), duration=15.0),
+                        2.0, 2)
+        oem = OutputError().fit(rec)
+    fem = FilterError().fit(rec)
     for p in LATERAL_PARAMETERS:
         assert fem.value(p) == pytest.approx(oem.value(p), rel=1e-3), p
         assert fem.std(p) == pytest.approx(oem.std(p), rel=1e-3), p

@@ -12,7 +12,6 @@ import time
 import numpy as np
 import pytest
 
-from flightid.simulation.independent import longitudinal as independent_longitudinal
 from flightid.simulation.independent import lateral as independent_sim
 from flightid.errors import FlightIDError
 from flightid.estimators import make_estimator
@@ -134,14 +133,13 @@ def test_fdee_longitudinal_jsbsim_elevator(elv3211):
     assert np.max(np.abs(z)) < 3.0
 
 
-def test_fdee_longitudinal_independent_generator():
+def test_fdee_longitudinal_independent_generator(independent_longitudinal):
     """Another aircraft from the independent longitudinal simulator (offset flow and
     acceleration sensors, a moment reference, a thrust line), its elevator 3-2-1-1: noiseless
     within 0.5 % (measured: CL_q 0.27 %, the rest below 0.1 %, as ls); at 2 % noise, seeds 0-4,
     within 3 reported std (measured over 20 seeds: largest |error|/std 3.12, one of 180 above
     3, RMS 1.09)."""
-    sensors = dict(flow_position=(6.0, 0.0, 0.3), accel_position=(0.5, 0.0, 0.2), moment_reference=(0.15, 0.0, 0.0))
-    rec = independent_longitudinal.independent_longitudinal_record(**sensors)
+    rec = independent_longitudinal  # its sensors and moment reference offset: conftest
     truth = rec.meta["truth"]
     est = FrequencyEquationError().fit(rec)
     assert len(est.parameters) == 9

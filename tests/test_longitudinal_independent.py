@@ -18,9 +18,9 @@ SENSORS = dict(flow_position=(6.0, 0.0, 0.3), accel_position=(0.5, 0.0, 0.2), mo
 
 
 @pytest.fixture(scope="module")
-def jet_record(tmp_path_factory):
+def jet_record(tmp_path_factory, independent_longitudinal):
     """The record as another tool writes it: plain pandas CSV and json sidecar, read back by flightid."""
-    rec = lon_sim.independent_longitudinal_record(**SENSORS)
+    rec = independent_longitudinal
     stem = tmp_path_factory.mktemp("jet") / "jet_elv"
     rec.data.to_csv(f"{stem}.csv", index=False, float_format="%.15g")
     with open(f"{stem}.json", "w") as f:

@@ -27,9 +27,9 @@ SENSORS = dict(flow_position=(6.0, 0.0, 0.3), accel_position=(0.5, 0.0, 0.2), mo
 
 
 @pytest.fixture(scope="module")
-def two_flights():
+def two_flights(independent_longitudinal):
     """Flight A: the default 3-2-1-1; flight B: a shorter, larger one later; 2 % noise, own seeds."""
-    a = add_noise(lon_sim.independent_longitudinal_record(**SENSORS), 2.0, seed=1)
+    a = add_noise(independent_longitudinal, 2.0, seed=1)
     b = add_noise(lon_sim.independent_longitudinal_record(
         inputs=lon_sim.elevator_3211(unit=0.5, amplitude=-0.03, start=1.5), **SENSORS), 2.0, seed=2)
     a.name, b.name = "A", "B"

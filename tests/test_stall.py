@@ -4,6 +4,8 @@ longitudinal simulator (its own equations), and the option's error paths."""
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 import pytest
 
@@ -38,7 +40,10 @@ def test_steady_lift_curve_is_the_analytic_one():
     assert K.steady_lift_slope(VALUES, 0.05) == pytest.approx(5.0, rel=2e-3)
 
 
+@functools.lru_cache
 def _stall_record(seed=1):
+    """The independent simulator's stall (20 s) and its copy with 1 % noise, simulated once per
+    seed for the tests here and in test_model_sensitivities.py, which only read, window or copy them."""
     a = L.elevator_3211(unit=0.6, amplitude=-0.03, start=0.5)
     b = L.elevator_3211(unit=0.6, amplitude=-0.02, start=9.0)
 
