@@ -18,6 +18,7 @@ from flightid.estimators import make_estimator
 from flightid.estimators.output_error import OutputError
 from flightid.records import LATERAL_PARAMETERS, LONGITUDINAL_PARAMETERS
 from flightid.noise import add_noise
+from flightid.report.tables import std_kind
 from flightid.simulation.independent.lateral import default_aircraft, default_derivatives, dryden_gust, independent_record, multistep
 
 AILERON = multistep((3, -2, 1, -1), 0.6, 0.035, 1.0)
@@ -97,6 +98,11 @@ def test_fem_recovers_the_derivatives_where_oem_is_biased(gusty):
     # R - C P C' is the measurement noise left: positive, and smaller than the innovations'
     meas = d["measurement_noise"]["variance"]
     assert all(0 < meas[o] < d["noise_covariance"]["diagonal"][o] for o in meas)
+    # with the process noise kept, no block jackknife (it does not follow the gain): the report's
+    # std-kinds line says the correction fem applied, and no other
+    assert d["std_source"] == "max(cramer_rao, colored_residual)" and d["jackknife_std"] is None
+    kind = std_kind(fem)[0]
+    assert "of the innovations, coloured-residual corrected" in kind and "jackknife" not in kind
 
 
 def test_fem_estimates_an_output_bias_with_the_filter_in_the_loop(gusty):
@@ -144,6 +150,7 @@ def test_calm_air_fem_with_estimated_noise_is_output_error(cl_beta, request):
     test = fem.diagnostics["process_noise"]["test"]
     assert not test["significant"] and test["likelihood_ratio"] < test["critical"] and test["dof"] == 4
     assert any("process noise is not supported by the data" in w for w in fem.warnings)
+    assert "jackknife" in fem.diagnostics["std_source"] and "jackknife" in std_kind(fem)[0]  # no process noise: oem's
 
 
 def test_fem_on_the_longitudinal_axis_reduces_to_oem():
@@ -198,3 +205,20 @@ def test_fem_in_a_run_config(tmp_path):
         parse_methods([{"method": "fem", "process_noise": ["x"]}], tmp_path)
     with pytest.raises(FlightIDError, match="start-value file not found"):
         parse_methods([{"method": "fem", "start": "missing.json"}], tmp_path)
+
+
+def test_fem_outputs_default_keeps_the_height_and_the_command_line_drops_it(tmp_path):
+    """fem's default outputs on the longitudinal axis are every output the record has, the height
+    included (the defaults matrix kept it: without it fem is further from the truth where the
+    altimeter is clean); ``--outputs`` reaches fem and leaves it out."""
+    from flightid.cli import main
+    from flightid.records import Estimate
+    from flightid.simulation.independent.longitudinal import independent_longitudinal_record
+
+    csv, _ = add_noise(independent_longitudinal_record(duration=8.0), 2.0, 0).write(tmp_path / "lon")
+    no_h = ["V", "alpha", "q", "theta", "ax", "az", "qdot"]
+    for name, extra, expected in (("all", [], no_h + ["h"]), ("no_h", ["--outputs", ",".join(no_h)], no_h)):
+        out = tmp_path / f"{name}.json"
+        # one iteration: the output set is fixed before the fit; the matrix checks fem's numbers
+        assert main(["estimate", str(csv), "--method", "fem", "--max-iterations", "1", *extra, "-o", str(out)]) == 0
+        assert list(Estimate.read(out).diagnostics["outputs_fit"]) == expected, name

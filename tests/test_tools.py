@@ -40,15 +40,18 @@ SMALLEST = {
     "montecarlo_oem.py": (["--smoke"], True),
     "montecarlo_reconstruction.py": (["--smoke"], True),
     "multisine_table.py": (["--smoke"], True),
+    "output_information.py": (["--smoke", "-o", "{tmp}"], True),
     "reconstruct_attas.py": (["--smoke"], True),
     "repeatability.py": (["--smoke"], True),
     "unit_check_margins.py": (["--smoke"], False),
     "reproduce_paper.py": (["--smoke"], True),
+    "stall_second_flight.py": (["--smoke"], True),
     "stall_study.py": (["--smoke"], True),
     "round_trip.py": (["--smoke"], False),
     "stepwise_study.py": (["--smoke", "-o", "{tmp}"], True),
     "mof_study.py": (["--smoke", "-o", "{tmp}"], True),
     "std_diagnosis.py": (["--smoke", "-o", "{tmp}"], False),
+    "oem_real_stds.py": (["--smoke", "-o", "{tmp}"], True),
 }
 NEEDS_ATTAS = ("attas_disagreement.py", "reconstruct_attas.py")
 

@@ -13,7 +13,9 @@ Rows (generators and records):
   vane with its own dynamics, 2 % coloured noise, unmodelled Cm alpha^2 and Cl beta alpha), the
   lateral one with interpolated inputs, the longitudinal one with held inputs;
   ``transport-lat-held``, ``transport-lon-interp``: the other input mode of each;
-  ``transport-lon-clean-h``: transport-lon with a noiseless height;
+  ``transport-lon-clean-h``: transport-lon with a noiseless height; ``transport-plain-lon``,
+  ``transport-plain-lon-clean-h``: the same two without the vane dynamics, upwash and
+  unmodelled terms (a nearly right model);
 - ``attas-ailrud1`` (both manoeuvres together), ``attas-ailrud1-m1``, ``attas-ailrud1-m2`` (each
   alone), ``attas-elv1``: the real ATTAS records, windows and reconstruction of
   tools/configs/attas_ailrud1.toml and attas_elv1.toml; ``...-misalign``: the same with the
@@ -22,8 +24,10 @@ Rows (generators and records):
 Columns, per method variant x row (over the row's strong derivatives :data:`STRONG`, a control's
 derivatives only where that control moves, :func:`judged`): ``err/CRB`` RMS over the derivatives (and seeds)
 of the error divided by the output-error Cramer-Rao bound of the same record (oem's default std;
-where oem fails, the variant's own std); ``honesty`` RMS(error / the variant's own std);
-``conv`` the fraction of fits that converged (or did not fail); ``time`` s per fit. Real records
+where oem fails, the variant's own std); ``rel err`` RMS(error / |truth|), which does not rest
+on oem's bound (a clean height can make that bound meaningless); ``honesty`` RMS(error / the variant's own std);
+``conv`` the fraction of fits that converged (or did not fail); ``time_s`` wall and ``cpu_s``
+CPU seconds (this process and its threads) per fit. Real records
 (no truth): ``dev`` RMS over the strong derivatives of the relative deviation from the median of
 the default methods (relative to that median on the whole flight: a derivative near zero on one
 manoeuvre alone does not blow it up), and for the two manoeuvres of fAttasAilRud1 ``d12``
@@ -107,15 +111,38 @@ def _transport(manoeuvre: str, inputs: str):
     return build
 
 
-def _transport_clean_h(seed: int):
-    """transport-lon with its height left noiseless (a good altimeter beside a model a little off)."""
+def _clean_h(noisy, options: dict, name: str):
+    """``noisy`` (a longitudinal transport record with held inputs) with its height left
+    noiseless: a good altimeter beside a model a little off."""
     from flightid.records import FlightRecord
     from flightid.simulation.independent.transport import transport_record
 
-    noisy = _transport("longitudinal", "held")(seed)
     data = noisy.data.copy()
-    data["h"] = transport_record("longitudinal", inputs="held")["h"]
-    return FlightRecord(data, noisy.meta, f"transport_longitudinal_clean_h_s{seed}")
+    data["h"] = transport_record("longitudinal", inputs="held", **options)["h"]
+    return FlightRecord(data, noisy.meta, name)
+
+
+def _transport_clean_h(seed: int):
+    """transport-lon with its height left noiseless."""
+    return _clean_h(_transport("longitudinal", "held")(seed), {}, f"transport_longitudinal_clean_h_s{seed}")
+
+
+#: The transport without its vane dynamics, upwash, boom bending and unmodelled terms: the
+#: model output error fits is then very nearly the one flown.
+PLAIN_TRANSPORT = dict(upwash=0.0, sidewash=0.0, boom_bending=0.0, vane_hz=25.0, vane_damping=0.7, nonlinear={})
+
+
+def _transport_plain(seed: int):
+    """The plain transport (:data:`PLAIN_TRANSPORT`), longitudinal, held inputs, 2 % noise."""
+    from flightid.simulation.independent.transport import transport_record
+
+    return transport_record("longitudinal", noise_pct=2.0, seed=seed, inputs="held", name=f"transport_plain_s{seed}",
+                            **PLAIN_TRANSPORT)
+
+
+def _transport_plain_clean_h(seed: int):
+    """The plain transport with its height left noiseless (a nearly right model)."""
+    return _clean_h(_transport_plain(seed), PLAIN_TRANSPORT, f"transport_plain_clean_h_s{seed}")
 
 
 #: Where the reconstructed real records are kept between processes (set by main).
@@ -182,6 +209,8 @@ ROWS = {
     "transport-lat-held": ("lateral", _transport("lateral", "held"), True),
     "transport-lon-interp": ("longitudinal", _transport("longitudinal", "interpolated"), True),
     "transport-lon-clean-h": ("longitudinal", _transport_clean_h, True),
+    "transport-plain-lon": ("longitudinal", _transport_plain, True),
+    "transport-plain-lon-clean-h": ("longitudinal", _transport_plain_clean_h, True),
     "attas-ailrud1": ("lateral", _real("attas_ailrud1.toml", slice(None), False), False),
     "attas-ailrud1-m1": ("lateral", _real("attas_ailrud1.toml", 0, False), False),
     "attas-ailrud1-m2": ("lateral", _real("attas_ailrud1.toml", 1, False), False),
@@ -310,11 +339,11 @@ def fit_one(task: tuple) -> dict:
     out = {"row": row, "seed": seed, "variant": label}
     try:
         rec = record(row, seed)
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             est = estimator(method, options if method in AXISLESS else {"axis": axis, **options}).fit(rec)
-        out["time_s"] = time.perf_counter() - t0
+        out["time_s"], out["cpu_s"] = time.perf_counter() - t0, time.process_time() - c0
         out["converged"] = _converged(est.diagnostics)
         for k in judged(rec, axis):
             if k in est.parameters:
@@ -344,13 +373,16 @@ def std_before(est, p: str) -> float | None:
 
 
 def tasks(rows, variants, seeds: int) -> list[tuple]:
-    """(row, seed, variant) to run, seed by seed (an interrupted run has every row at fewer seeds)."""
+    """(row, seed, variant) to run, seed by seed (an interrupted run has every row at fewer seeds),
+    with the fits the metrics need whatever ``variants`` says: oem on a simulated row (its std is
+    the Cramer-Rao bound), the default methods on a real one (their median is the consensus)."""
     out = []
     for row in rows:
         axis, _, simulated = ROWS[row]
         plain = not row.endswith("-misalign")
+        wanted = set(variants) | ({"oem"} if simulated else set(DEFAULT_LABELS))
         for s in range(seeds if simulated else 1):
-            out += [(row, s, v[0]) for v in VARIANTS if v[0] in variants and axis in v[4]
+            out += [(row, s, v[0]) for v in VARIANTS if v[0] in wanted and axis in v[4]
                     and (plain or v[0] in DEFAULT_LABELS)]
     # the first seed of every simulated row, then the real records, then the other seeds
     return sorted(out, key=lambda t: (t[0].endswith("-misalign"), t[1] + (0.5 if not ROWS[t[0]][2] else 0)))
@@ -401,8 +433,8 @@ def _rms(x) -> float:
 
 
 def simulated_cell(fits: list[dict], crb: dict, truth: dict, axis: str) -> dict:
-    """err/CRB and honesty over a variant's seeds on one row."""
-    ratio, z, zb = [], [], []
+    """err/CRB, the relative error and honesty over a variant's seeds on one row."""
+    ratio, rel, z, zb = [], [], [], []
     for f in fits:
         for k in STRONG[axis]:
             if f"v_{k}" not in f or k not in truth[(f["row"], f["seed"])]:
@@ -410,9 +442,10 @@ def simulated_cell(fits: list[dict], crb: dict, truth: dict, axis: str) -> dict:
             err = f[f"v_{k}"] - truth[(f["row"], f["seed"])][k]
             bound = crb.get((f["row"], f["seed"], k)) or f.get(f"s_{k}")
             ratio.append(err / bound if bound else np.nan)
+            rel.append(err / abs(truth[(f["row"], f["seed"])][k]) if truth[(f["row"], f["seed"])][k] else np.nan)
             z.append(err / f[f"s_{k}"] if f.get(f"s_{k}") else np.nan)
             zb.append(err / f[f"b_{k}"] if f.get(f"b_{k}") else np.nan)
-    return {"err/CRB": _rms(ratio), "honesty": _rms(z), "honesty without jackknife": _rms(zb)}
+    return {"err/CRB": _rms(ratio), "rel err": _rms(rel), "honesty": _rms(z), "honesty without jackknife": _rms(zb)}
 
 
 def real_cell(fits: list[dict], consensus: dict, scale: dict, pair: dict | None, axis: str) -> dict:
@@ -445,7 +478,8 @@ def summarise(fits: list[dict], rows, seeds: int) -> pd.DataFrame:
         ok = [f for f in group if "failed" not in f]
         line = {"row": row, "variant": label, "fits": len(group), "failed": len(group) - len(ok),
                 "conv": float(np.mean([f.get("converged") is not False for f in ok])) if ok else 0.0,
-                "time_s": float(np.mean([f["time_s"] for f in ok])) if ok else float("nan")}
+                "time_s": float(np.mean([f["time_s"] for f in ok])) if ok else float("nan"),
+                "cpu_s": float(np.mean([f.get("cpu_s", np.nan) for f in ok])) if ok else float("nan")}
         if ok and simulated:
             line.update(simulated_cell(ok, crb, truth, axis))
         elif ok:

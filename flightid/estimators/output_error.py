@@ -18,8 +18,9 @@ Results: the estimates with Cramer-Rao standard deviations (by default corrected
 coloured residuals as in SIDPAC, the plain bounds kept in the diagnostics), the parameter
 correlation matrix with pairs above 0.9 flagged, the fit per coefficient (the linear model with
 the estimates against the measured coefficients, the result's ``fit``) and per output channel
-(residual statistics and Theil's U, ``diagnostics["outputs_fit"]``), the cost history and a
-convergence / divergence report. Parameters the data cannot
+(residual statistics, Theil's U and its share of the Fisher information, ``diagnostics["outputs_fit"]``;
+an output that outweighs the others with coloured residuals is warned about:
+:mod:`.output_information`), the cost history and a convergence / divergence report. Parameters the data cannot
 determine (inputs not excited, inputs moved together, a singular Fisher information) are
 marked ``"identifiable": false`` and their identifiable combinations reported.
 """
@@ -37,7 +38,7 @@ from ..errors import FlightIDError
 from ..kinematics import piecewise_constant
 from ..records import LATERAL_PARAMETERS, LONGITUDINAL_PARAMETERS, Estimate, FlightRecord, unique_labels
 from ..statistics import (JACKKNIFE_BLOCKS, block_jackknife, block_starts, cross_sandwich, residual_statistics,
-                          theil_inequality, with_structure_error)
+                          theil_inequality, with_disagreement, with_structure_error)
 from . import identifiability as ident
 from ..models.axes import AXES, AXIS_CHOICES
 from ..models.axis import AXIS_MODELS, BIAS_CHOICES, axis_model, estimate_axis_model
@@ -46,14 +47,15 @@ from ..base import axis_diagnostics, check_choice, check_integer, check_number, 
 from .axis_fit import AxisEstimator, AxisFit
 from .coefficient_fit import coefficient_fit
 from .least_squares import LeastSquares
+from .output_information import dominant_output_warnings, information_share
 from .stall_fit import stall_axis_fit
+from .stall_stages import COEFFICIENT_OUTPUTS, TwoStageStall, fit_two_stage
 from ..models.kirchhoff import PARAMETERS as KIRCHHOFF_PARAMETERS
 from ..models.lateral import INPUT_HOLDS, KINEMATICS
+from ..records.steady import STABILISER_BAND
 
 #: Every output and every derivative of both axes (option checks).
 ALL_OUTPUTS = tuple(o for m in AXIS_MODELS.values() for o in m.outputs)
-#: The coefficients as outputs (``outputs``): the stall model's test-case-27 form (:mod:`.stall_fit`).
-COEFFICIENT_OUTPUTS = ("CL", "CD", "Cm")
 ALL_PARAMETERS = LATERAL_PARAMETERS + LONGITUDINAL_PARAMETERS
 #: ... and those of the built-in stall model (``model="kirchhoff"``), which ``fix`` and ``start`` may name too.
 MODEL_PARAMETERS = ALL_PARAMETERS + tuple(p for p in KIRCHHOFF_PARAMETERS if p not in ALL_PARAMETERS)
@@ -98,7 +100,7 @@ class _Record:
         return self.axis.measured_initial_state(self.record)
 
 
-class OutputError(AxisEstimator):
+class OutputError(AxisEstimator, TwoStageStall):
     """Output-error maximum-likelihood estimator (Gauss-Newton / Levenberg-Marquardt).
 
     Parameters
@@ -124,6 +126,7 @@ class OutputError(AxisEstimator):
         (SIDPAC's method, Morelli & Klein); the plain bounds stay in the diagnostics.
     jackknife_blocks : blocks per record of the delete-a-block jackknife of model-structure error
         (one Gauss-Newton step per deleted block, :func:`~flightid.statistics.block_jackknife`); 0: none.
+    ls_disagreement : widen each std by its significant disagreement with least squares (:func:`with_ls_disagreement`).
     noise_covariance : "diagonal" (default) or "full".
     kinematics : "auto" (Euler kinematics, except for records of the project's decoupled 3-DOF
         model), "euler" or "decoupled" (phidot = p).
@@ -148,6 +151,7 @@ class OutputError(AxisEstimator):
         in pieces of about that length, each piece with its own initial state and biases and all
         sharing the derivatives (multiple shooting): a long, slow record (a quasi-steady
         deceleration) flown whole accumulates every small model error into V, alpha, theta.
+    separation, stabiliser_band : the stall model's two stages (:class:`.stall_stages.TwoStageStall`).
 
     Std of an estimate: the wider of its Cramer-Rao and coloured-residual bounds, the block
     jackknife's where significantly wider (:func:`~flightid.statistics.with_structure_error`).
@@ -163,7 +167,8 @@ class OutputError(AxisEstimator):
     def __init__(self, start="ls", fix=None, outputs: list[str] | None = None, biases="default", estimate_initial_state=True,
                  max_iterations=50, tolerance=1e-6, colored_residual_correction=True, noise_covariance="diagonal",
                  kinematics="auto", substeps=1, sensitivities="auto", axis="auto", input_hold="auto",
-                 jackknife_blocks=JACKKNIFE_BLOCKS, model=None, segments=None):
+                 jackknife_blocks=JACKKNIFE_BLOCKS, model=None, segments=None, separation="auto",
+                 stabiliser_band=STABILISER_BAND, ls_disagreement=False):
         self.start = start
         self.fix = fix
         self.outputs = outputs
@@ -178,15 +183,18 @@ class OutputError(AxisEstimator):
         self.sensitivities = sensitivities
         self.axis = axis
         self.input_hold = input_hold
-        self.jackknife_blocks = jackknife_blocks
+        self.jackknife_blocks, self.ls_disagreement = jackknife_blocks, ls_disagreement
         self.model = model
         self.segments = segments
+        self.separation = separation
+        self.stabiliser_band = stabiliser_band
 
     def _checked_options(self) -> None:
         check_choice("axis", self.axis, AXIS_CHOICES)
         if self.segments is not None:
             check_number("segments", self.segments, 0.0, low_open=True)
         as_model(self.model)
+        self._check_stall_options()
         check_choice("input_hold", self.input_hold, ("auto",) + INPUT_HOLDS)
         check_choice("noise_covariance", self.noise_covariance, ("diagonal", "full"))
         check_choice("sensitivities", self.sensitivities, SENSITIVITIES)
@@ -215,18 +223,10 @@ class OutputError(AxisEstimator):
         if self._coefficient_outputs(model):
             return stall_axis_fit(recs, _coefficient_start(self.start, model), self.colored_residual_correction,
                                   fix=_checked_fix(self.fix, MODEL_PARAMETERS, ALL_OUTPUTS), hysteresis=model.hysteresis)
-        return AxisFit(*self._fit_model(model, segmented(recs, self.segments)))
-
-    def _coefficient_outputs(self, model) -> bool:
-        """Whether the outputs asked are the coefficients (test case 27's form), for a stall model only."""
-        asked = [] if self.outputs is None or self.outputs == "auto" else list(self.outputs)
-        coefficients = [o for o in asked if o in COEFFICIENT_OUTPUTS]
-        if not coefficients or model.name != "longitudinal":  # the lateral axis matches its own outputs
-            return False
-        if len(coefficients) != len(asked) or not getattr(model, "hysteresis", None) or self.method != "oem":
-            raise FlightIDError("outputs CL, CD, Cm (the coefficients as outputs, FVSysID test case 27's form) go "
-                                "alone and with a model declaring the Kirchhoff state (--model kirchhoff)")
-        return True
+        if self._two_stages(model):
+            return fit_two_stage(self, model, recs, _checked_fix(self.fix, MODEL_PARAMETERS, ALL_OUTPUTS),
+                                 _coefficient_start(self.start, model), lambda rs: segmented(rs, self.segments))
+        return with_ls_disagreement(self, AxisFit(*self._fit_model(model, segmented(recs, self.segments))), recs, model)
 
     def _fit_model(self, axis, recs: list[FlightRecord]) -> tuple[dict, dict, list, dict]:
         """Parameters, coefficient fit, warnings and diagnostics of one axis's model, with the
@@ -314,8 +314,8 @@ class OutputError(AxisEstimator):
         blocks = self.jackknife_blocks if problem.jackknife_follows else 0
         stds = _stds(S, E, R, F, cov, problem, fidx, len(names), self.colored_residual_correction, blocks)
         corr = _correlation(stds["cov_colored"] if stds["colored"] else cov)
-        return {"R": R, "fnames": fnames, "null_groups": null_groups, "no_info": no_info, "corr": corr,
-                "cov": cov, **stds}
+        return {"R": R, "fnames": fnames, "null_groups": null_groups, "no_info": no_info, "corr": corr, "cov": cov,
+                "share": information_share(S, R, fnames, setup.axis.parameters, problem.out_names), **stds}
 
     def _assemble(self, setup: "_Setup", run: dict, acc: dict, timings: dict) -> tuple[dict, dict, list, dict]:
         """The axis's part of the estimate: parameter table, coefficient fit, warnings and
@@ -337,6 +337,7 @@ class OutputError(AxisEstimator):
             warnings.append("not identifiable from these data: " + ", ".join(sorted(unident, key=parameters.index)))
         diagnostics = self._diagnostics(setup, run, acc, pairs, timings)
         diagnostics["outputs_fit"] = _output_fit(setup.problem, E, Y)
+        warnings += dominant_output_warnings(diagnostics, acc["share"])
         diagnostics["residual_coherence"] = _coherence(setup.problem, E)
         for key, value in (("fixed", setup.fix), ("combinations", combos),
                            ("unidentifiable", {k: unident[k] for k in parameters if k in unident})):
@@ -441,6 +442,32 @@ def _fit_diagnostics(est: OutputError, setup: "_Setup", run: dict, acc: dict, pa
 # ---------------------------------------------------------------------------------------------
 #: Iterations that screen an alternative input hold (``input_hold="auto"``).
 HOLD_SCREEN_ITERATIONS = 4
+
+
+def with_ls_disagreement(est: OutputError, fit: AxisFit, recs: list[FlightRecord], axis) -> AxisFit:
+    """``fit`` of ``est``, where its ``ls_disagreement`` asks, with each derivative's std widened
+    by its method disagreement with least squares on the same records
+    (:func:`~flightid.statistics.with_disagreement`: the model-structure error that moves output
+    error's values with the manoeuvre, which no within-record resampling sees); what changed in
+    ``diagnostics["ls_disagreement"]`` and the std's source. The offsets (``*_0``) are left as
+    they are: output error shares their information with its output biases and initial state,
+    least squares does not, so the two need not agree on them where the model is right. Off by
+    default (``ls_disagreement``): the disagreement cannot say which method is off, so where least
+    squares is biased (noise or gusts in its regressors) it widens a right std too."""
+    if not est.ls_disagreement:
+        return fit
+    ls = LeastSquares(axis=axis.name, model=axis.spec).fit(recs)
+    widened = {}
+    for p, entry in fit.parameters.items():
+        if (p in ls.parameters and not p.endswith("_0") and entry.get("std") and ls.std(p)
+                and entry.get("value") is not None):
+            std = float(with_disagreement(entry["std"], ls.std(p), entry["value"] - ls.value(p)))
+            if std > entry["std"]:
+                widened[p] = {"std_before": entry["std"], "ls_value": ls.value(p), "ls_std": ls.std(p)}
+                entry["std"] = std
+    fit.diagnostics["ls_disagreement"] = widened
+    fit.diagnostics["std_source"] = f"{fit.diagnostics.get('std_source', '')}, ls disagreement".lstrip(", ")
+    return fit
 
 
 def input_holds(choice: str, axis, recs: list[FlightRecord]) -> tuple:
@@ -561,8 +588,9 @@ def start_values(start, axis, recs) -> tuple[dict, dict]:
         source += f" ({given.method})"
         given = given.values()
     values = {k: v for k, v in given.items() if k in axis.parameters}
-    own = {**_state_starts(axis), **axis.start_values(recs)}
-    values.update({k: v for k, v in own.items() if k not in values})
+    if any(p not in values for p in axis.parameters):  # the model's own start values only where needed
+        own = {**_state_starts(axis), **axis.start_values(recs)}
+        values.update({k: v for k, v in own.items() if k not in values})
     missing = [p for p in axis.parameters if p not in values]
     if missing:
         ls = LeastSquares(axis=axis.name, model=axis.spec).fit(recs).values()

@@ -1,0 +1,179 @@
+"""Output error's flown stall model in two stages: the coefficient form gives the separation's
+shape, the flown model refines the rest (and :class:`TwoStageStall`, the stall forms' part of
+the estimator: its options and the choice of form).
+
+Stage 1 is the stall model fitted to the measured coefficients (:mod:`.stall_fit`, FVSysID test
+case 27's form) on the whole records: it reads the separation's shape (a1, alpha*, tau1, tau2)
+from the lift curve's bend at the top of the flown alpha range, at every sample, without
+integrating the motion. Stage 2 is the flown model (output error on V, alpha, q, theta, ...)
+started there, on each record's stretch of steady stabiliser (:func:`~flightid.records.steady.
+steady_stabiliser`: the model has no stabiliser input; the coefficient form, which reads the
+separation from CL's bend, keeps the whole record).
+
+The rule that chooses what stage 2 estimates: a separation parameter is freed only where the
+flown record determines it, i.e. where its flown bound (the std output error would report, at
+stage 1's values) is at most :data:`DETERMINED` of its stage-1 value (a relative bound of 10 %,
+the usual mark of a well-determined parameter); otherwise it is held at stage 1's value and
+reported with stage 1's std (``"held": "stage 1"``): it is an estimate, of the coefficient form.
+(Stage 1's own std is no yardstick for the flown one: as equation error it leaves out the bias
+that noise on the measured alpha gives the separation's parameters.) A flight that only reaches
+the stall's onset (the separation point stays near 1) leaves the flown likelihood nearly flat in
+these four: freed, they run away to serve the few samples at the top. ``OutputError(separation=
+"free")`` fits all 18 in one stage, from the equation-error start; ``"held"`` holds the four
+whatever the bounds.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..base import check_choice, check_number
+from ..errors import FlightIDError
+from ..models import kirchhoff as K
+from ..records.steady import steady_stabiliser
+from .axis_fit import AxisFit
+from .stall_fit import fit_stall_coefficients
+
+#: The separation's parameters stage 2 frees or holds by the rule.
+SHAPE = tuple(f"x_{p}" for p in K.SEPARATION_PARAMETERS)
+#: The largest flown bound, as a share of the stage-1 value, of a parameter stage 2 frees.
+DETERMINED = 0.1
+#: The coefficients as outputs (``OutputError(outputs=)``): the stall model's test-case-27 form (:mod:`.stall_fit`).
+COEFFICIENT_OUTPUTS = ("CL", "CD", "Cm")
+#: How the estimator chooses between the stages (``OutputError(separation=)``).
+SEPARATION_CHOICES = ("auto", "held", "free")
+
+
+class TwoStageStall:
+    """Output error's stall forms (a base of :class:`~flightid.estimators.output_error.OutputError`):
+    the coefficients as outputs (test case 27's form), and the options of the flown fit's two stages.
+
+    Parameters
+    ----------
+    separation : with a stall model (kirchhoff), how the flown fit gets the separation's shape:
+        "auto" (default): two stages, the coefficient form on the whole records first, then the
+        flown model from its values, each of x_a1, x_alpha_star, x_tau1, x_tau2 freed only where
+        its flown bound is at most 10 % of its value, else held at the coefficient form's value
+        with its std (``"held": "stage 1"``); "held": the four always held; "free": one stage,
+        all 18 free from the equation-error start.
+    stabiliser_band : with a stall model, the flown stage flies each record carrying the
+        stabiliser ``ih`` only where it stays within this band (rad; the longest such stretch:
+        :func:`~flightid.records.steady.steady_stabiliser`), the model having no stabiliser
+        input; None (on the command line a band the stabiliser never leaves, e.g. 1): the
+        whole records.
+    """
+
+    def _check_stall_options(self) -> None:
+        check_choice("separation", self.separation, SEPARATION_CHOICES)
+        if self.stabiliser_band is not None:
+            check_number("stabiliser_band", self.stabiliser_band, 0.0, low_open=True)
+
+    def _two_stages(self, model) -> bool:
+        """Whether the axis ``model`` is fitted in two stages: a stall model, by oem, not "free"."""
+        return bool(getattr(model, "hysteresis", None)) and self.method == "oem" and self.separation != "free"
+
+    def _coefficient_outputs(self, model) -> bool:
+        """Whether the outputs asked are the coefficients (test case 27's form), for a stall model only."""
+        asked = [] if self.outputs is None or self.outputs == "auto" else list(self.outputs)
+        coefficients = [o for o in asked if o in COEFFICIENT_OUTPUTS]
+        if not coefficients or model.name != "longitudinal":  # the lateral axis matches its own outputs
+            return False
+        if len(coefficients) != len(asked) or not getattr(model, "hysteresis", None) or self.method != "oem":
+            raise FlightIDError("outputs CL, CD, Cm (the coefficients as outputs, FVSysID test case 27's form) go "
+                                "alone and with a model declaring the Kirchhoff state (--model kirchhoff)")
+        return True
+
+    def _fit_flown(self, model, recs) -> tuple:
+        """The flown fit of ``recs`` (parameters, fit, warnings, diagnostics): the estimator's own."""
+        return self._fit_model(model, recs)
+
+
+def stage_one(estimator, model, recs, fix: dict, start: dict | None) -> dict:
+    """The coefficient form on the whole records (:func:`~.stall_fit.fit_stall_coefficients`)."""
+    return fit_stall_coefficients(recs, start, estimator.colored_residual_correction,
+                                  fix={k: v for k, v in fix.items() if k in K.PARAMETERS}, hysteresis=model.hysteresis)
+
+
+def flown_records(recs, band) -> tuple[list, list]:
+    """Each record cut to its steady stabiliser, and the notes of those cut."""
+    cut = [steady_stabiliser(r, band) for r in recs]
+    return [r for r, _ in cut], [{"record": r.name, **note} for r, (_, note) in zip(recs, cut) if note]
+
+
+def flown_start(estimator, model, recs, start: dict, fix: dict) -> tuple[dict, dict, str | None]:
+    """Stage 2's start values, {parameter: std} output error would report there (its setup at
+    those values, no iteration), and a note where they are not stage 1's: where the flown model
+    diverges at stage 1's values, the separated share's CD_sep and Cm_sep start from zero (in a
+    flight reaching only the stall's onset they trade with the separation's shape and may be large)."""
+    note = None
+    for values in (start, {**start, "CD_sep": 0.0, "Cm_sep": 0.0}):
+        probe = one_stage(estimator, start=values, fix=fix, jackknife_blocks=0)
+        try:
+            setup = probe._prepare(model, recs, "linear")
+        except FlightIDError as exc:
+            if values is not start:
+                raise FlightIDError(f"stall fit: {exc} (stage 2, at the coefficient form's values and again with "
+                                    "CD_sep and Cm_sep at zero); a record that does not reach the stall, or too "
+                                    "short a stretch of steady stabiliser, may not hold the stall model") from None
+            note = (f"the flown model diverges at stage 1's values (CD_sep {start['CD_sep']:.3g}, Cm_sep "
+                    f"{start['Cm_sep']:.3g}): stage 2 starts CD_sep and Cm_sep from zero")
+            continue
+        acc = probe._accuracy(setup, setup.theta)
+        bounds = {n: float(acc["std_used"][i]) for i, n in enumerate(setup.names) if n in SHAPE and setup.free[i]}
+        return values, bounds, note
+
+
+def held_by_rule(choice: str, first: dict, bounds: dict) -> dict:
+    """{parameter: why} of the separation's parameters stage 2 holds (the module docstring)."""
+    held = {}
+    for p in SHAPE:
+        s1, s2, value = first[p].get("std"), bounds.get(p), abs(first[p]["value"])
+        if first[p].get("fixed") or s1 is None:
+            continue
+        if choice == "held":
+            held[p] = "held as asked (separation='held')"
+        elif s2 is None or not np.isfinite(s2):
+            held[p] = "the flown record gives it no finite bound"
+        elif s2 > DETERMINED * value:
+            held[p] = (f"the flown record does not determine it: flown bound {s2:.3g} is {s2 / max(value, 1e-300):.0%} "
+                       f"of its value {first[p]['value']:.4g} (freed at {DETERMINED:.0%} or less)")
+    return held
+
+
+def one_stage(estimator, **options):
+    """A copy of the OutputError ``estimator`` with ``options`` replaced, fitting in one stage."""
+    return type(estimator)(**{**estimator.get_params(), **options, "separation": "free"})
+
+
+def fit_two_stage(estimator, model, recs, fix: dict, coefficient_start: dict | None, segment) -> AxisFit:
+    """The stall axis by the two stages (the module docstring). ``estimator``: the OutputError
+    (its options), ``fix`` its checked fixed values, ``coefficient_start`` stage 1's given start
+    values; ``segment(records)``: the records in its segments."""
+    first = stage_one(estimator, model, recs, fix, coefficient_start)
+    start = {p: v["value"] for p, v in first["parameters"].items()}
+    flown, windows = flown_records(recs, estimator.stabiliser_band)
+    flown = segment(flown)
+    start, bounds, note = flown_start(estimator, model, flown, start, fix)
+    held = held_by_rule(estimator.separation, first["parameters"], bounds)
+    second = one_stage(estimator, start=start, fix={**fix, **{p: start[p] for p in held}})
+    params, fit, warnings, diagnostics = second._fit_flown(model, flown)
+    for p, why in held.items():
+        s1 = first["parameters"][p]
+        params[p] = {"value": s1["value"], "std": s1["std"], "held": "stage 1", "why": why}
+    for p in held:
+        diagnostics.get("fixed", {}).pop(p, None)
+    if "fixed" in diagnostics and not diagnostics["fixed"]:
+        del diagnostics["fixed"]
+    if held:
+        warnings.append(f"longitudinal: {', '.join(held)} held at the coefficient form's values (stage 1), with "
+                        "its stds (equation error's: they leave out the bias noise on alpha gives them): the flown "
+                        "record does not determine them")
+    warnings += [f"{w['record']}: {w['why']}" for w in windows] + ([f"longitudinal: {note}"] if note else [])
+    diagnostics["stall_stages"] = {
+        "rule": "stage 1 the coefficient form (whole records), stage 2 the flown model from its values; a "
+                f"separation parameter freed only where its flown bound at stage 1's values is at most "
+                f"{DETERMINED:.0%} of its value",
+        "choice": estimator.separation, "held": held, "flown_bounds": bounds, "windows": windows, "start_note": note,
+        "stage1": {"parameters": first["parameters"], "fit": first["fit"], "iterations": first["iterations"],
+                   "separation_min": [float(np.min(x)) for x in first["x"]]}}
+    return AxisFit(params, fit, warnings, diagnostics)
