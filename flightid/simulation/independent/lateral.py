@@ -154,9 +154,10 @@ class _Model:
     def pitch(self, t):
         return self.q_amp * math.sin(self.q_w * t), self.q_amp * self.q_w * math.cos(self.q_w * t)
 
-    def evaluate(self, t, x, da, dr, vg=0.0):
+    def evaluate(self, t, x, da, dr, vg=0.0, rates_only=False):
         """All derived quantities at one instant: state rates, coefficients, specific force
-        (aerodynamics on the air-relative side velocity v + vg)."""
+        (aerodynamics on the air-relative side velocity v + vg); ``rates_only``: the state rates
+        alone, what the integrator calls for (most of the simulation's time)."""
         v, p, r, phi, theta = x
         q, qdot = self.pitch(t)
         u, w = self.u, self.w
@@ -179,9 +180,12 @@ class _Model:
         pdot, rdot = self.inv @ np.array([rhs_l, rhs_n])
         phidot = p + math.tan(theta) * (q * math.sin(phi) + r * math.cos(phi))
         thetadot = q * math.cos(phi) - r * math.sin(phi)
+        rates = np.array([vdot, pdot, rdot, phidot, thetadot])
+        if rates_only:
+            return rates
         omega, omega_dot = np.array([p, q, r]), np.array([pdot, qdot, rdot])
         a_s = a_cg + _cross(omega_dot, self.r_acc) + _cross(omega, _cross(omega, self.r_acc))
-        return {"rates": np.array([vdot, pdot, rdot, phidot, thetadot]), "V": V, "beta": beta, "q": q,
+        return {"rates": rates, "V": V, "beta": beta, "q": q,
                 "qdot": qdot, "qbar": qbar, "pdot": pdot, "rdot": rdot, "a": a_s, "C": (Cy, Cl, Cn)}
 
     def trim(self, theta):
@@ -217,7 +221,7 @@ def independent_record(aircraft: dict, derivatives: dict, inputs, duration: floa
         return 0.0 if gust is None else float(gust(t))
 
     def rhs(t, x):
-        return model.evaluate(t, x, *controls(t), gust_at(t))["rates"]
+        return model.evaluate(t, x, *controls(t), gust_at(t), rates_only=True)
 
     n = int(round(duration / dt)) + 1
     t = np.arange(n) * dt
