@@ -63,7 +63,8 @@ def default_derivatives() -> dict:
 
 def elevator_3211(unit=0.6, amplitude=-0.025, start=1.0, rise=0.12):
     """A 3-2-1-1 of the elevator with linear edges of ``rise`` s (trailing edge up first)."""
-    edges = np.cumsum([start, 3 * unit, 2 * unit, unit, unit])
+    # Python floats: the integrator calls f thousands of times, numpy scalars' arithmetic is slower
+    edges = [float(e) for e in np.cumsum([start, 3 * unit, 2 * unit, unit, unit])]
     levels = [amplitude, -amplitude, amplitude, -amplitude, 0.0]
 
     def f(t):
