@@ -265,7 +265,7 @@ def slopes_panel(title: str, label: str, rec, est) -> tuple:
     separation point from the measured alpha and alpha-dot), printed; (label, slopes) for the figure."""
     m = K.measured_along([rec])[0]
     s = local_slopes(rec, est.values(), K.separation_along(
-        m["alpha"], m["alphadot"], rec.dt, *(est.value(f"x_{p}") for p in K.SEPARATION_PARAMETERS)))
+        m["alpha"], m["alphadot"], rec.dt, *(est.value(f"x_{p}") for p in K.SEPARATION_PARAMETERS), False))
     print_slopes(title, s)
     return label, s
 
