@@ -4,6 +4,8 @@ longitudinal simulator (its own equations), and the option's error paths."""
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 import pytest
 
@@ -24,7 +26,7 @@ def test_steady_lift_curve_is_the_analytic_one():
     alpha-dot delay); its slope is the analytic one."""
     h, rate = 0.04, np.radians(0.1)
     alpha = np.radians(2.0) + rate * h * np.arange(int(np.radians(20.0) / rate / h))
-    x = K.separation_along(alpha, np.full_like(alpha, rate), h, 25.0, 0.2, 0.3, 0.4)
+    x = K.separation_along(alpha, np.full_like(alpha, rate), h, 25.0, 0.2, 0.3, 0.4, False)
     cl = K.kirchhoff_coefficients(VALUES, alpha, 0.0, 0.0, x)["CL"]
     x0 = 0.5 * (1.0 - np.tanh(25.0 * (alpha - 0.2)))
     analytic = 0.2 + 5.0 * ((1.0 + np.sqrt(x0)) / 2.0) ** 2 * alpha
@@ -38,7 +40,10 @@ def test_steady_lift_curve_is_the_analytic_one():
     assert K.steady_lift_slope(VALUES, 0.05) == pytest.approx(5.0, rel=2e-3)
 
 
+@functools.lru_cache
 def _stall_record(seed=1):
+    """The independent simulator's stall (20 s) and its copy with 1 % noise, simulated once per
+    seed for the tests here and in test_model_sensitivities.py, which only read, window or copy them."""
     a = L.elevator_3211(unit=0.6, amplitude=-0.03, start=0.5)
     b = L.elevator_3211(unit=0.6, amplitude=-0.02, start=9.0)
 
