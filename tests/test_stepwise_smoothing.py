@@ -23,7 +23,7 @@ def phugoid():
 
 
 def test_the_phugoid_has_no_extra_term_with_the_angles_smoothed(phugoid):
-    result = structure(phugoid, "longitudinal")
+    result = structure(phugoid, "longitudinal", smoothing="angles")
     assert result.smoothed == {phugoid.name: ["alpha", "beta"]}
     assert _extra(result) == {"CL": [], "CD": [], "Cm": []}
 
@@ -31,13 +31,14 @@ def test_the_phugoid_has_no_extra_term_with_the_angles_smoothed(phugoid):
 def test_the_noisy_alpha_unsmoothed_lets_proxies_into_cm(phugoid):
     """The equation-error bias the smoothing removes: the airspeed and sideslip carry the true
     alpha better than the noisy alpha does, so terms in them explain the bias."""
-    found = _extra(structure(phugoid, "longitudinal", smoothing="none"))
-    assert found["CL"] == [] and found["CD"] == [] and len(found["Cm"]) >= 3
+    result = structure(phugoid, "longitudinal")  # the default: the channels as measured
+    found = _extra(result)
+    assert result.smoothed == {} and found["CL"] == [] and found["CD"] == [] and len(found["Cm"]) >= 3
 
 
 def test_a_clean_record_is_not_smoothed():
     clean = simulate(preset("elv3211"), "jsbsim", noise_pct=0.0, nonlinear={"Cm_alpha2": -20.0})
-    result = structure(clean, "longitudinal")
+    result = structure(clean, "longitudinal", smoothing="angles")
     assert result.smoothed == {}
     assert _extra(result) == {"CL": [], "CD": [], "Cm": ["alpha2"]}
 
@@ -45,13 +46,13 @@ def test_a_clean_record_is_not_smoothed():
 def test_a_jsbsim_control_product_in_cl_is_found_and_no_other():
     """Cl += -1 da dr flown on the aileron-rudder multisine (both surfaces at once)."""
     rec = simulate(preset("msine_ar"), "jsbsim", noise_pct=1.0, seed=2, nonlinear={"Cl_da*dr": -1.0})
-    result = structure(rec, "lateral")
+    result = structure(rec, "lateral", smoothing="angles")
     assert _extra(result) == {"Cy": [], "Cl": ["da*dr"], "Cn": []}
     p = result.coefficients["Cl"].parameters["Cl_da*dr"]
     assert abs(p["value"] + 1.0) < 3 * p["std"] and p["std"] < 0.05
     # the smoothing chose the terms; the kept model is refitted on the measured channels
     assert result.smoothed == {rec.name: ["beta"]}
-    plain = structure(rec, "lateral", smoothing="none")
+    plain = structure(rec, "lateral")
     assert plain.coefficients["Cl"].terms == result.coefficients["Cl"].terms
     assert plain.coefficients["Cl"].parameters == result.coefficients["Cl"].parameters
 
@@ -83,3 +84,13 @@ def test_a_mach_product_goes_into_the_coefficient_sum():
     text = '<function name="aero/attas/Cm">\n    <sum>\n      <property>aero/derivatives/Cm_0</property>\n    </sum>\n</function>'
     out = nonlinear_xml(text, {"Cm_alpha*mach": -3.0})
     assert "<product> <value> -3.0 </value> <property>aero/alpha-rad</property> <property>velocities/mach</property> </product>" in out
+
+
+@pytest.mark.slow
+def test_the_reconstructed_phugoid_has_no_extra_term(phugoid):
+    """The data-compatibility check's corrected record: the noise in alpha taken out at its
+    source, so the default search (the channels as given) keeps no proxy term."""
+    from flightid import FlightPathReconstruction
+
+    corrected = FlightPathReconstruction().fit(phugoid).records[0]
+    assert _extra(structure(corrected, "longitudinal")) == {"CL": [], "CD": [], "Cm": []}

@@ -22,12 +22,15 @@
    sum of squares the term adds beyond the linear model, with and without alpha**3, against 1/N).
 3. No term to find: the JSBSim ATTAS as it is, case 5 (lateral), elv3211 and the 60 s phugoid
    elvpulse (longitudinal), the same seeds: in how many stepwise regression keeps no extra term.
-4. The rules compared (:data:`RULES`: the default PSE on the flow angles smoothed, the same
-   without smoothing (the default before) and with every noisy motion channel smoothed, the PSE
+4. The rules compared (:data:`RULES`: the default PSE on the measured channels, the same on the
+   flow angles smoothed and with every noisy motion channel smoothed, the PSE
    with the residual variance of the linear or the full-pool fit as sigma_max^2, the F test on
    the coloured residuals' effective sample size): per generator the seeds with exactly the true terms, per no-term
    record the seeds with no extra term (plus the 3-DOF model and the independent transport
    generator, both axes), and the extra terms each rule keeps on fAttasAilRud1 and fAttasElv1.
+5. The smoothing choice (:data:`SMOOTHING_ROWS`, three times the seeds): a power of alpha on the
+   phugoid and on elv3211, the channels as measured against the flow angles smoothed, and the
+   no-term phugoid on the reconstructed record (the seeds).
 5. The detection limit: JSBSim Cn += K beta^3 for the sizes :data:`DETECTION_SIZES` on the
    records :data:`DETECTION_RECORDS` (case 5 of 20 and 40 s, case 5 flown two and four times
    and stacked, the 18 s aileron-rudder multisine): the seeds with exactly the true term.
@@ -93,7 +96,7 @@ DETECTION_RECORDS = {"case5, 20 s": ("case5", None, 1), "case5, 40 s": ("case5",
                      "msine_ar, 18 s": ("msine_ar", None, 1)}
 DETECTION_SIZES = (-15.0, -30.0, -45.0, -60.0, -120.0, -200.0)
 #: the selection rules compared: label -> StepwiseRegression options
-RULES = {"PSE, total variance (default)": {}, "PSE, no smoothing (the default before)": {"smoothing": "none"},
+RULES = {"PSE, total variance (default)": {}, "PSE, flow angles smoothed": {"smoothing": "angles"},
          "PSE, every noisy motion channel smoothed": {"smoothing": "auto"},
          "PSE, linear-model residual variance": {"pse_variance": "linear"},
          "PSE, full-pool residual variance": {"pse_variance": "pool"},
@@ -431,6 +434,36 @@ def attas_rules(out: Path) -> str:
         for rec in dict.fromkeys(r["record"] for r in rows)) + "\n"
 
 
+#: Part 5, the smoothing choice: (preset, the true term or None) -> in how many seeds the
+#: search keeps exactly it, on the measured channels, the flow angles smoothed and (the no-term
+#: phugoid) the reconstructed record
+SMOOTHING_ROWS = (("elvpulse", None), ("elvpulse", ("Cm_alpha2", -20.0)), ("elvpulse", ("Cm_alpha3", -200.0)),
+                  ("elv3211", ("Cm_alpha2", -20.0)), ("elv3211", ("Cm_alpha3", -200.0)))
+POWER_NAMES = {"Cm_alpha2": "alpha2", "Cm_alpha3": "alpha**3"}
+
+
+def smoothing_part(seeds, reconstructed_seeds, rows_=SMOOTHING_ROWS) -> str:
+    """Part 5: the default (channels as measured) against ``smoothing="angles"`` where a term
+    is a power of alpha, and the phugoid's invented terms on the reconstructed record."""
+    from flightid import FlightPathReconstruction
+
+    rows = []
+    for case, term in rows_:
+        want = {"CL": [], "CD": [], "Cm": [POWER_NAMES[term[0]]] if term else []}
+        counts = {"measured (default)": 0, "angles smoothed": 0, "reconstructed record": 0}
+        for seed in seeds:
+            rec = simulate(preset(case), "jsbsim", noise_pct=1.0, seed=seed, nonlinear=dict([term]) if term else {})
+            counts["measured (default)"] += extra_terms(structure([rec], "longitudinal")) == want
+            counts["angles smoothed"] += extra_terms(structure([rec], "longitudinal", smoothing="angles")) == want
+            if term is None and seed in reconstructed_seeds:
+                corrected = FlightPathReconstruction().fit(rec).records[0]
+                counts["reconstructed record"] += extra_terms(structure([corrected], "longitudinal")) == want
+        rows.append({"record": case, "true term": f"{term[0]} = {term[1]:g}" if term else "none", "seeds": len(seeds),
+                     **{k: (f"{v} of {len(reconstructed_seeds)}" if k == "reconstructed record" else v)
+                        for k, v in counts.items() if term is None or k != "reconstructed record"}})
+    return ("## The smoothing choice: exactly the true term (1 % noise, JSBSim)\n\n" + md(pd.DataFrame(rows).fillna("")))
+
+
 def speed_check() -> str:
     """The search on a 50-term pool of 3000 samples (a synthetic regression), timed."""
     from flightid.estimators.stepwise import search
@@ -467,7 +500,7 @@ def main(argv=None) -> int:
     if args.smoke:
         RULES.pop("PSE, linear-model residual variance")
         RULES.pop("PSE, full-pool residual variance")
-        RULES.pop("PSE, no smoothing (the default before)")
+        RULES.pop("PSE, flow angles smoothed")
         RULES.pop("PSE, every noisy motion channel smoothed")
     seeds = range(1, 3) if args.smoke else range(1, args.seeds + 1)
     parts = ["## Recovery of a known lateral term over noise seeds (1 % noise; case 5, the product on msine_ar)"]
@@ -489,12 +522,14 @@ def main(argv=None) -> int:
         parts += ["## No extra term to find: the JSBSim ATTAS as it is (1 % noise)", md(invention(seeds))]
         parts.insert(0, attas_part(out))
         parts.append(rules_part(out, seeds, gens))
+        parts.append(smoothing_part(range(1, 3 * len(seeds) + 1), range(1, len(seeds) + 1)))
     else:
         parts.append(longitudinal_part(seeds, ("independent, Cm alpha^2",)))
         parts.append(alpha2_noise_part(seeds, flights=(1,)))
         parts.append(alpha2_size_part(seeds, (-20.0,)))
         parts.append(detection_part(seeds, ("case5, 20 s",), (-60.0,)))
         parts.append(rules_part(out, seeds, gens, ("3-DOF lateral (case5)",), real=False))
+        parts.append(smoothing_part(range(1, 2), range(0), SMOOTHING_ROWS[1:2]))
     text = "\n\n".join(parts) + "\n"
     (out / "summary.md").write_text(text)
     print(text)

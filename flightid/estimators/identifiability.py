@@ -167,7 +167,7 @@ def _inseparable_groups(regressors: pd.DataFrame, live: list[str], corr: pd.Data
             if derived.get(a) == b or derived.get(b) == a:
                 if abs(rho) > HIGH_CORRELATION:
                     warnings.append(f"{a} and {b} are highly correlated ({rho:+.3f}) over the range flown: "
-                                    f"the derivatives of {a} and {b} (CD_alpha, CD_alpha2) trade off")
+                                    f"the derivatives of {a} and {b} trade off")
             elif abs(rho) > INSEPARABLE_CORRELATION:
                 parent[find(b)] = find(a)
             elif abs(rho) > HIGH_CORRELATION:

@@ -160,11 +160,13 @@ class TermSelection(Estimator):
     colored_residual_correction : the kept model's stds corrected for coloured residuals.
     smoothing : the measured motion channels (alpha, beta, p, q, r) the candidate terms are
         built from, smoothed for the search (zero-phase Savitzky-Golay, 0.4 s; the kept model
-        is refitted on the measured ones): "angles"
-        the flow angles alpha and beta where their white noise is measurable
-        (:func:`smoothed_motion`), "auto" every motion channel where its white noise is
-        measurable, "savgol" all of them, "none" none (the coefficients are always the
-        measured ones).
+        is refitted on the measured ones): "none" (default) none, "angles" the flow angles
+        alpha and beta where their white noise is measurable (:func:`smoothed_motion`), "auto"
+        every motion channel where its white noise is measurable, "savgol" all of them (the
+        coefficients are always the measured ones). "none" is the default because "angles",
+        which keeps a long record's noisy alpha from entering as proxy terms, chooses less
+        often the right one of two nearly collinear powers (alpha^2 against alpha^3); the
+        reconstructed record (``flightid reconstruct``) takes that noise out at its source.
     """
 
     def __init__(self, axis="lateral", terms=(), pool="default", keep="linear", colored_residual_correction=True,
@@ -253,7 +255,7 @@ class StepwiseRegression(TermSelection):
     method = "stepwise"
 
     def __init__(self, axis="lateral", f_in=F_IN, f_out=F_OUT, terms=(), pool="default", keep="linear", max_steps=100,
-                 colored_residual_correction=True, pse_variance="total", criterion="pse", level=0.99, smoothing="angles"):
+                 colored_residual_correction=True, pse_variance="total", criterion="pse", level=0.99, smoothing="none"):
         super().__init__(axis, terms, pool, keep, colored_residual_correction, smoothing)
         self.f_in, self.f_out, self.max_steps = f_in, f_out, max_steps
         self.pse_variance, self.criterion, self.level = pse_variance, criterion, level
