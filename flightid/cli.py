@@ -169,6 +169,10 @@ def _add_reports(sub) -> None:
                    help="output biases refit by least squares: default (the accelerations), all, none")
     p.add_argument("--model", default=None, metavar="FILE",
                    help="model file whose terms the estimates are flown with (default: each estimate's own terms)")
+    p.add_argument("--segments", default=None, metavar="SECONDS|T0,T1,...",
+                   help="re-initialise the model from the measured state at each segment's start: seconds per "
+                        "segment (as oem's --segments cuts), or the starts in record seconds, e.g. 0,40,80 "
+                        "(default: each record flown whole); Theil's U per segment in validation_segments.csv")
     _add_output(p, "output folder")
 
     p = sub.add_parser("proof-of-match", help="fly a JSBSim model through records' inputs: the Part 60 tests",

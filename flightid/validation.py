@@ -8,6 +8,10 @@ constant per output: the mean residual): by default those of the accelerations, 
 offsets no derivative can absorb (the axis's ``default_biases``, as in the output-error fit),
 and those the estimate's own fit estimated (its ``biases`` option, e.g. a pitch gyro's). A stall
 model is flown only where the record's stabiliser is steady, as its fit was (an input it lacks).
+With ``segments`` the model is re-initialised from the measured state at each segment's start
+(as a proof of match re-trims): on a long, slow record flown whole the attitude drifts open loop
+and Theil's U then measures the integration's drift more than the model's error. The biases stay
+one constant per output over the record; ``segment_table`` has Theil's U per segment.
 An estimate that says it did not estimate the offsets C_0 (fdee) has them refit on the record
 as well, from its coefficients (the mean of each less the estimate's derivative terms). Per output: Theil's inequality coefficient, R^2 and the residual statistics of
 :func:`flightid.statistics.residual_statistics`. :func:`validate` returns a
@@ -37,6 +41,9 @@ from .statistics import residual_statistics, theil_inequality
 #: Columns of the validation table, one row per method, record, axis and output.
 COLUMNS = ("method", "record", "axis", "output", "n", "theil_u", "R2", "residual_std", "lag1_autocorrelation",
            "durbin_watson", "max_abs_residual", "bias")
+#: Columns of the per-segment table (``segments`` given): one row per method, record, axis,
+#: output and segment (numbered from 1; its start and end in record seconds).
+SEGMENT_COLUMNS = ("method", "record", "axis", "output", "segment", "start", "end", "n", "theil_u")
 
 
 @dataclass
@@ -53,6 +60,7 @@ class ValidationResult:
     table: pd.DataFrame
     models: dict = field(default_factory=dict)
     warnings: list = field(default_factory=list)
+    segment_table: pd.DataFrame = field(default_factory=lambda: pd.DataFrame(columns=list(SEGMENT_COLUMNS)))
 
     @property
     def summary(self) -> pd.DataFrame:
@@ -68,7 +76,7 @@ class ValidationResult:
 
 
 def validate(estimates, records, labels=None, biases: str = "default", strict: bool = True,
-             model=None) -> ValidationResult:
+             model=None, segments=None) -> ValidationResult:
     """Fly each estimate's model on each record (see the module docstring).
 
     ``estimates``: Estimates or EST.json paths (a list, one, or {label: estimate});
@@ -76,9 +84,15 @@ def validate(estimates, records, labels=None, biases: str = "default", strict: b
     axis's derivatives (with ``strict`` False: left out, with a warning), a record without the
     model's outputs, a record that excites no axis of the estimates. ``model``: a model file
     whose axis's terms every estimate is flown with (by default each estimate's own terms,
-    which its parameter names spell)."""
+    which its parameter names spell). ``segments``: None (each record flown whole from its
+    start, the default), seconds per segment (a number: each record cut as the output-error
+    fit's ``segments`` cuts it, :func:`~flightid.estimators.output_error.segmented`), or a list of
+    segment starts in record seconds (the record's start always begins one); a start outside a
+    record or starts not increasing are one-line errors. Not taken from the estimate's fit: the
+    estimates of one call are flown alike, so their U compare."""
     if biases not in BIAS_CHOICES:
         raise FlightIDError(f"biases must be one of {', '.join(BIAS_CHOICES)}, got {biases!r}")
+    segments = check_segments(segments)
     labs, ests, _ = load_estimates(estimates, labels)
     recs = _records(records)
     rlabs = unique_labels(r.name for r in recs)
@@ -91,7 +105,7 @@ def validate(estimates, records, labels=None, biases: str = "default", strict: b
                 raise
             est_axes.append(())
             warnings.append(f"{exc}: not validated")
-    rows, models = [], {}
+    rows, models, pieces = [], {}, []
     for rec, rlab in zip(recs, rlabs):
         for axis in _record_axes(rec, rlab, est_axes):
             for lab, est, axes in zip(labs, ests, est_axes):
@@ -102,7 +116,8 @@ def validate(estimates, records, labels=None, biases: str = "default", strict: b
                 if _fitted_on(est, rec):
                     warnings.append(f"{lab} was fitted on {rlab}: its validation there is not independent")
                 flown = estimate_axis_model(axis, est.parameters, model, stall_hysteresis(est))
-                y, got, note = _validate_one(est, rec, flown, biases, model)
+                y, got, note, per = _validate_one(est, rec, flown, biases, model, segments)
+                pieces += [{"method": lab, "record": rlab, "axis": axis, **r} for r in per]
                 if note:
                     warnings.append(f"{lab} on {rlab}: {note}")
                 models.setdefault((rlab, axis), {})[lab] = y
@@ -110,7 +125,46 @@ def validate(estimates, records, labels=None, biases: str = "default", strict: b
                 bad = [r["output"] for r in got if not math.isfinite(r["theil_u"])]
                 if bad:
                     warnings.append(f"{lab} on {rlab}: the model diverges ({', '.join(bad)} not finite)")
-    return ValidationResult(labs, ests, recs, rlabs, pd.DataFrame(rows, columns=list(COLUMNS)), models, warnings)
+    return ValidationResult(labs, ests, recs, rlabs, pd.DataFrame(rows, columns=list(COLUMNS)), models, warnings,
+                            pd.DataFrame(pieces, columns=list(SEGMENT_COLUMNS)))
+
+
+def check_segments(segments):
+    """None, a positive number of seconds, or a list of increasing segment starts (seconds);
+    else a one-line error. Returns a float, a tuple of floats or None."""
+    if segments is None:
+        return None
+    if isinstance(segments, (int, float)) and not isinstance(segments, bool):
+        if not (math.isfinite(segments) and segments > 0):
+            raise FlightIDError(f"segments must be a positive number of seconds or a list of starts, got {segments!r}")
+        return float(segments)
+    try:
+        starts = tuple(float(x) for x in segments)
+    except (TypeError, ValueError):
+        raise FlightIDError(f"segments must be a number of seconds or a list of starts in seconds, got {segments!r}") from None
+    if not starts or not all(math.isfinite(x) for x in starts):
+        raise FlightIDError(f"segments: the starts must be finite seconds, got {segments!r}")
+    if any(b <= a for a, b in zip(starts[:-1], starts[1:])):
+        raise FlightIDError(f"segments: the starts must increase, got {', '.join(f'{x:g}' for x in starts)}")
+    return starts
+
+
+def segment_edges(rec: FlightRecord, flown: FlightRecord, segments) -> list[int]:
+    """Sample indices into ``flown`` (``rec`` or a stretch of it) where segments begin, and its
+    length last. A start outside ``rec`` is a one-line error; one outside the stretch flown
+    is dropped (the stretch's start always begins a segment)."""
+    n = len(flown)
+    if segments is None:
+        return [0, n]
+    if isinstance(segments, float):
+        k = max(1, int(round((flown.t[-1] - flown.t[0]) / segments)))
+        return [int(e) for e in np.linspace(0, n, k + 1).astype(int)] if k > 1 else [0, n]
+    t0, t1 = rec.t[0], rec.t[-1]
+    bad = [s for s in segments if s < t0 - 1e-9 or s >= t1]
+    if bad:
+        raise FlightIDError(f"segment start {bad[0]:g} s is outside record {rec.name} ({t0:g}-{t1:g} s)")
+    idx = np.searchsorted(flown.t, np.asarray(segments) - 1e-9)
+    return sorted({0, n} | {int(i) for i in idx if 1 < i < n - 1})
 
 
 def _records(records) -> list[FlightRecord]:
@@ -177,10 +231,11 @@ def _fitted_on(est, rec: FlightRecord) -> bool:
     return rec.name in names
 
 
-def _validate_one(est, rec: FlightRecord, axis, biases: str, model=None) -> tuple[dict, list[dict], str | None]:
+def _validate_one(est, rec: FlightRecord, axis, biases: str, model=None, segments=None) -> tuple:
     """The model's outputs on ``rec`` (biases refit; NaN outside the stretch flown), one
-    statistics row per output, and a note where only a stretch of ``rec`` was flown (a stall
-    model's steady stabiliser, as its fit flew: :func:`~flightid.records.steady.steady_stabiliser`)."""
+    statistics row per output, a note where only a stretch of ``rec`` was flown (a stall
+    model's steady stabiliser, as its fit flew: :func:`~flightid.records.steady.steady_stabiliser`),
+    and with ``segments`` one row per output and segment (Theil's U)."""
     missing = [o for o in axis.outputs if o != "h" and not rec.has(o)]
     if len(missing) == len([o for o in axis.outputs if o != "h"]):
         raise FlightIDError(f"record {rec.name} has none of the {axis.name} outputs ({', '.join(axis.outputs)})")
@@ -188,7 +243,8 @@ def _validate_one(est, rec: FlightRecord, axis, biases: str, model=None) -> tupl
     if getattr(axis, "hysteresis", None):
         flown, note = steady_stabiliser(rec, (est.options or {}).get("stabiliser_band", STABILISER_BAND))
     keep = np.isin(rec.t, flown.t)
-    df = simulate_outputs(_with_offsets(est, flown, axis), flown, axis=axis.name, fitted_state=False, model=model)
+    edges = segment_edges(rec, flown, segments)
+    df = _flown_pieces(_with_offsets(est, flown, axis), flown, axis.name, model, edges)
     refit = {"default": tuple(axis.default_biases) + _own_biases(est, axis), "all": axis.outputs, "none": ()}[biases]
     outputs = [o for o in axis.outputs if o in df and (o != "h" or np.ptp(flown[o]) > 0)]
     y, rows = {}, []
@@ -202,7 +258,29 @@ def _validate_one(est, rec: FlightRecord, axis, biases: str, model=None) -> tupl
         else:
             stats, theil = {k: float("nan") for k in COLUMNS[6:11]}, float("nan")
         rows.append({"output": o, "n": len(z), "theil_u": theil, **stats, "bias": b})
-    return y, rows, (note or {}).get("why")
+    per = [] if segments is None else _segment_rows(flown, y, keep, outputs, edges)
+    return y, rows, (note or {}).get("why"), per
+
+
+def _flown_pieces(est, flown: FlightRecord, axis: str, model, edges: list[int]) -> pd.DataFrame:
+    """The model flown over each piece ``edges`` cut ``flown`` into, each from the measured state
+    at its start, end to end."""
+    t = flown.t
+    parts = [simulate_outputs(est, flown.window(t[a], t[b - 1]) if (a, b) != (0, len(flown)) else flown,
+                              axis=axis, fitted_state=False, model=model) for a, b in zip(edges[:-1], edges[1:])]
+    return pd.concat(parts, ignore_index=True)
+
+
+def _segment_rows(flown: FlightRecord, y: dict, keep, outputs, edges: list[int]) -> list[dict]:
+    """Theil's U of each output on each segment (the biases those of the whole record)."""
+    rows, t = [], flown.t
+    for o in outputs:
+        z, m = flown[o], y[o][keep]
+        for k, (a, b) in enumerate(zip(edges[:-1], edges[1:]), 1):
+            u = theil_inequality(z[a:b], m[a:b]) if np.all(np.isfinite(m[a:b])) else float("nan")
+            rows.append({"output": o, "segment": k, "start": float(t[a]), "end": float(t[b - 1]), "n": b - a,
+                         "theil_u": u})
+    return rows
 
 
 def _own_biases(est, axis) -> tuple:

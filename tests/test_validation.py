@@ -237,3 +237,72 @@ def test_an_estimate_without_offsets_is_validated_with_them_refit():
     assert "Cy_0" not in fdee.parameters
     u = validate({"fdee": fdee, "ls": ls}, [held]).table.groupby("method")["theil_u"].mean()
     assert u["fdee"] < 0.06 and u["fdee"] < 1.2 * u["ls"]  # measured 0.035 and 0.035
+
+
+def _truth_estimate() -> Estimate:
+    return Estimate("truth", {k: {"value": v, "std": None} for k, v in sim.default_derivatives().items()})
+
+
+@pytest.mark.usefixtures("no_pixels")
+def test_segments_fly_the_truth_at_the_noise_level_in_every_segment():
+    """The simulator's own derivatives flown in segments, each from the measured state at its
+    start: each segment's Theil U is that of the noise alone (the clean record against the noisy),
+    up to twice it: a segment starts from a measured, noisy state, whose error it carries."""
+    inputs = lambda t: (HELD_AILERON(t), HELD_RUDDER(t))  # noqa: E731
+    clean = sim.independent_record(sim.default_aircraft(), sim.default_derivatives(), inputs, duration=15.0,
+                                   accel_position=ACCEL_POSITION, moment_reference=MOMENT_REFERENCE,
+                                   pitch_rate_amplitude=0.01, name="held")
+    held = add_noise(clean, 2.0, 2)
+    res = validate([_truth_estimate()], [held], segments=[0, 5, 10])
+    seg = res.segment_table
+    assert sorted(set(seg["segment"])) == [1, 2, 3] and list(seg["start"].unique()) == pytest.approx([0, 5, 10], abs=0.03)
+    assert seg.groupby("output")["n"].sum().eq(len(held)).all()
+    for r in seg.itertuples():
+        part = (held.t >= r.start - 1e-9) & (held.t <= r.end + 1e-9)
+        noise_u = theil_inequality(held[r.output][part], clean[r.output][part])
+        assert r.theil_u < 2 * noise_u + 0.005, (r.output, r.segment, r.theil_u, noise_u)
+    # seconds per segment, as oem cuts: three pieces of 5 s
+    assert validate([_truth_estimate()], [held], segments=5.0).segment_table["segment"].max() == 3
+
+
+@pytest.mark.usefixtures("no_pixels")
+def test_one_segment_is_the_flight_flown_whole(fitted):
+    _, held, oem, _ = fitted
+    whole = validate([oem], [held])
+    assert whole.segment_table.empty
+    for segments in (100.0, [0.0]):
+        one = validate([oem], [held], segments=segments)
+        pd.testing.assert_frame_equal(one.table, whole.table)
+        assert (one.segment_table["segment"] == 1).all()
+        merged = one.segment_table.set_index("output")["theil_u"]
+        assert merged.to_numpy() == pytest.approx(whole.table.set_index("output").loc[merged.index, "theil_u"])
+
+
+@pytest.mark.usefixtures("no_pixels")
+@pytest.mark.parametrize("segments, message", [
+    ("0,20", "segment start 20 s is outside record held"), ("-1,5", "segment start -1 s is outside"),
+    ("0,8,4", "the starts must increase"), ("0,a", "--segments must be seconds or comma-separated"),
+    ("0", "segments must be a positive number")])
+def test_cli_validate_segment_errors_are_one_line(fitted, tmp_path, capsys, segments, message):
+    from flightid.cli import main
+    _, held, oem, _ = fitted
+    sim.write_record(held, tmp_path / "held")
+    oem.write(tmp_path / "oem.json")
+    code = main(["validate", tmp_path / "oem.json", tmp_path / "held.csv", f"--segments={segments}", "-o", tmp_path / "v"])
+    err = capsys.readouterr().err
+    assert code == 2 and message in err, err
+    assert len(err.strip().splitlines()) == 1 and not (tmp_path / "v").exists()
+
+
+@pytest.mark.usefixtures("no_pixels")
+def test_cli_validate_writes_the_segment_table(fitted, tmp_path, capsys):
+    from flightid.cli import main
+    _, held, oem, _ = fitted
+    sim.write_record(held, tmp_path / "held")
+    oem.write(tmp_path / "oem.json")
+    assert main(["validate", tmp_path / "oem.json", tmp_path / "held.csv", "--segments", "0,7.5",
+                 "-o", tmp_path / "v"]) == 0
+    seg = pd.read_csv(tmp_path / "v" / "validation_segments.csv")
+    assert len(seg) == 14 and set(seg["segment"]) == {1, 2} and seg["theil_u"].max() < 0.06
+    assert "segment (s)" in (tmp_path / "v" / "validation.md").read_text()
+    assert "validation_segments.csv" in capsys.readouterr().out

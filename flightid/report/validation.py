@@ -17,6 +17,8 @@ from .markdown import Document, Figure, Section, Table, to_markdown
 
 #: The files of ``flightid validate`` beside its figures.
 VALIDATION_FILES = ("validation.md", "validation.csv", "validation_summary.csv")
+#: The per-segment table, written when ``--segments`` is given.
+SEGMENT_FILE = "validation_segments.csv"
 
 
 def _cell(x, fmt: str) -> str:
@@ -44,6 +46,23 @@ def validation_table(result) -> Table:
     return Table(header, rows, notes)
 
 
+def segment_pivot(result):
+    """Theil's U per method, record, axis and segment (rows) and output (columns)."""
+    t = result.segment_table
+    return t.pivot_table(index=["method", "record", "axis", "segment", "start", "end"], columns="output",
+                         values="theil_u", sort=False)
+
+
+def segment_table(result) -> Table:
+    """Theil's U per segment (rows) and output (columns), each method and record."""
+    p = segment_pivot(result)
+    header = ["method", "record", "segment (s)"] + list(p.columns)
+    rows = [[m, r, f"{a:g}-{b:g}"] + [_cell(x, ".3f") for x in vals]
+            for (m, r, _, _, a, b), vals in zip(p.index, p.to_numpy())]
+    return Table(header, rows, ["Each segment flown from the measured state at its start; the output biases "
+                                "those of the whole record."])
+
+
 def validation_section(result, colour: dict | None = None, figures: bool = True, title: str = "Validation") -> Section:
     """The validation table, its warnings, and per record and axis the outputs against every
     method's model with the residuals."""
@@ -52,6 +71,8 @@ def validation_section(result, colour: dict | None = None, figures: bool = True,
     sec.add(f"Each identified model flown through the inputs of {recs}, records it was not fitted to "
             "(the output-error model of each axis with the method's derivatives).")
     sec.add(validation_table(result))
+    if not result.segment_table.empty:
+        sec.add(segment_table(result))
     score = result.method_score()
     if len(score) > 1:
         best = min(score, key=score.get)
@@ -84,9 +105,22 @@ def write_validation(result, output_dir, force: bool = False, figures: bool = Tr
     files[out / "validation.csv"] = result.table.to_csv(index=False, float_format="%.6g", lineterminator="\n")
     files[out / "validation_summary.csv"] = result.summary.to_csv(index=False, float_format="%.6g",
                                                                   lineterminator="\n")
+    if not result.segment_table.empty:
+        files[out / SEGMENT_FILE] = result.segment_table.to_csv(index=False, float_format="%.6g", lineterminator="\n")
     check_writable(list(files), force)
     atomic_write(files, force=force)
     return list(files)
+
+
+def segments_arg(text: str | None):
+    """``--segments``: None, seconds per segment ("40"), or segment starts ("0,40,80")."""
+    if text is None:
+        return None
+    try:
+        values = [float(x) for x in str(text).split(",")]
+    except ValueError:
+        raise FlightIDError(f"--segments must be seconds or comma-separated starts in seconds, got {text!r}") from None
+    return values if "," in str(text) else values[0]
 
 
 def validate_cli(args) -> None:
@@ -100,13 +134,16 @@ def validate_cli(args) -> None:
         raise FlightIDError("no record given to validate on (STEM.csv files after the estimates)")
     out = Path(args.output)
     if not args.force:  # before any work
-        for f in VALIDATION_FILES:
+        for f in VALIDATION_FILES + ((SEGMENT_FILE,) if args.segments is not None else ()):
             if (out / f).exists():
                 raise FlightIDError(f"output {out / f} exists; use --force to replace it")
-    result = validate(ests, recs, biases=args.biases, model=args.model)
+    result = validate(ests, recs, biases=args.biases, model=args.model, segments=segments_arg(args.segments))
     paths = write_validation(result, out, args.force)
     print(result.summary.to_string(index=False, float_format=lambda x: f"{x:.4f}"))
+    if not result.segment_table.empty:
+        print(segment_pivot(result).to_string(float_format=lambda x: f"{x:.4f}"))
     for w in result.warnings:
         print(f"flightid: warning: {w}", file=sys.stderr)
-    print(f"wrote {out / 'validation.md'}, validation.csv, validation_summary.csv and "
-          f"{len(paths) - len(VALIDATION_FILES)} figures")
+    extra = 0 if result.segment_table.empty else 1
+    print(f"wrote {out / 'validation.md'}, validation.csv, validation_summary.csv"
+          f"{', ' + SEGMENT_FILE if extra else ''} and {len(paths) - len(VALIDATION_FILES) - extra} figures")
