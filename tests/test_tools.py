@@ -47,6 +47,7 @@ SMALLEST = {
     "reproduce_paper.py": (["--smoke"], True),
     "stall_second_flight.py": (["--smoke"], True),
     "stall_study.py": (["--smoke"], True),
+    "validation_segments.py": (["--smoke"], False),
     "round_trip.py": (["--smoke"], False),
     "stepwise_study.py": (["--smoke", "-o", "{tmp}"], True),
     "mof_study.py": (["--smoke", "-o", "{tmp}"], True),
