@@ -191,7 +191,8 @@ def _add_reports(sub) -> None:
                                    "RMS(z), the fraction within 2 and a chi-square test. Offsets and parameters "
                                    "a flight does not determine are listed, not judged.")
     p.add_argument("estimates", nargs="+", metavar="EST.json", help="estimate files of flights or manoeuvres")
-    _add_output(p, "output folder: repeatability.md, repeatability.csv, repeatability_summary.csv")
+    _add_output(p, "output folder: repeatability.md, repeatability.csv, repeatability_summary.csv, "
+                   "repeatability_split.csv")
 
 
 def _add_export(sub) -> None:

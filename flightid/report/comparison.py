@@ -184,8 +184,8 @@ def compare(results, truth=None, reference=None, *, reconstruction=None, measure
         its section, beside the method-disagreement diagnosis, and ``validation.csv``.
     repeatability : the pair table of estimates on single flights
         (:func:`flightid.report.repeatability.repeatability`, one method's, or ``method_tables``):
-        the "Flight-to-flight repeatability" section, ``repeatability.csv`` and
-        ``repeatability_summary.csv``.
+        the "Flight-to-flight repeatability" section, ``repeatability.csv``,
+        ``repeatability_summary.csv`` and ``repeatability_split.csv``.
     """
     out = Path(output_dir)
     if out.exists() and not out.is_dir():

@@ -29,6 +29,9 @@ weighted least squares), and the spread about it. One c on every derivative is w
 on all of them gives (a different flight condition, mass, inertia or dynamic pressure on one
 flight, or a model-structure error that changes with the condition); the spread is derivative
 by derivative (stds too small, or manoeuvres that excite what the model misses differently).
+The verdict (:func:`verdict`) names the common factor instead of the stds where, on every pair of
+the method's flights, it is beyond twice its std, takes most (over half) of sum z² and RMS(z)
+about it is within 0.8-1.5 (:func:`common_factor`); otherwise it is the chi-square test's.
 The plain mean of z is not used: the derivatives' signs differ, so one factor on all of them
 moves their z both ways. Two flights without truth see only what differs between them: an
 error both share (the same model-structure error at the same condition, a sensor's systematic
@@ -43,7 +46,7 @@ offsets C_0, which hold each flight's trim and sensor biases and are not expecte
 :func:`repeatability` is the computation (``flightid.repeatability``); :func:`summary`,
 :func:`difference_split` and :func:`scatter` summarise its table; :func:`repeatability_section` is the report's section;
 ``flightid repeatability EST.json ... -o DIR`` (:func:`repeatability_cli`) writes the same as
-repeatability.md, repeatability.csv and repeatability_summary.csv.
+repeatability.md, repeatability.csv, repeatability_summary.csv and repeatability_split.csv.
 """
 
 from __future__ import annotations
@@ -68,7 +71,8 @@ SIGNIFICANCE = 0.01
 #: |z| counted as within the stds.
 WITHIN = 2.0
 #: The files of ``flightid repeatability``.
-REPEATABILITY_FILES = ("repeatability.md", "repeatability.csv", "repeatability_summary.csv")
+REPEATABILITY_FILES = ("repeatability.md", "repeatability.csv", "repeatability_summary.csv",
+                       "repeatability_split.csv")
 OFFSET_REASON = "an offset (C_0): holds each flight's trim and sensor biases, not expected to repeat"
 COLUMNS = ["method", "parameter", "flight_a", "value_a", "std_a", "flight_b", "value_b", "std_b",
            "difference", "combined_std", "z", "used", "reason"]
@@ -283,17 +287,21 @@ def summary(table: pd.DataFrame) -> pd.DataFrame:
                        chi2=q, dof=dof, p_value=float(stats.chi2.sf(q, dof)), p_lower=float(stats.chi2.cdf(q, dof)))
         out.append(row)
     frame = pd.DataFrame(out)
-    frame["verdict"] = [verdict(r) for r in frame.to_dict("records")]
+    split = difference_split(table)
+    frame["verdict"] = [verdict(r, split[split["method"] == r["method"]]) for r in frame.to_dict("records")]
     return frame
 
 
-def verdict(row: dict) -> str:
-    """One sentence on a method's stds from its summary row (the chi-square test, two-sided)."""
+def verdict(row: dict, split: pd.DataFrame | None = None) -> str:
+    """One sentence on a method's stds from its summary row and its pairs' :func:`difference_split`:
+    the common factor where :func:`common_factor` holds, else the chi-square test (two-sided)."""
     lab = row["method"]
     if not row.get("pairs"):
         return f"{lab}: no derivative both flights determine with a std; nothing to judge."
     rms, p, lower = row["rms_z"], row["p_value"], row["p_lower"]
     test = f"RMS(z) {rms:.2f}, chi-square {row['chi2']:.1f} on {row['dof']} degrees of freedom"
+    if split is not None and common_factor(split):
+        return _factor_verdict(lab, split, rms)
     if p < SIGNIFICANCE / 2:
         return (f"{lab}: the stds are too small by about {rms:.1f}x: the flights differ by more than they "
                 f"allow ({test}, p = {p:.2g}).")
@@ -309,6 +317,34 @@ SPLIT_MIN = 3
 COMMON_Z = 2.0
 #: RMS(z) of the spread up to which the stds describe it.
 SPREAD_OK = 1.5
+#: RMS(z) of the spread from which the stds describe it (below: they are larger than it).
+SPREAD_LOW = 0.8
+#: Share of sum z² beyond which the common relative difference, not the stds, is the verdict's.
+COMMON_MOST = 0.5
+
+
+def common_factor(split: pd.DataFrame) -> bool:
+    """Whether one factor explains a method's differences: on every pair (:func:`difference_split`
+    rows) the common relative difference is beyond :data:`COMMON_Z` stds, takes over
+    :data:`COMMON_MOST` of sum z², and RMS(z) about it is within SPREAD_LOW-SPREAD_OK."""
+    if not len(split):
+        return False
+    c, sc = split["common"].to_numpy(float), split["common_std"].to_numpy(float)
+    share, spread = split["common_share"].to_numpy(float), split["spread_rms_z"].to_numpy(float)
+    with np.errstate(invalid="ignore"):
+        return bool(np.all((np.abs(c) > COMMON_Z * sc) & (share > COMMON_MOST)
+                           & (spread >= SPREAD_LOW) & (spread <= SPREAD_OK)))
+
+
+def _factor_verdict(lab: str, split: pd.DataFrame, rms: float) -> str:
+    """The verdict where :func:`common_factor` holds: the factor of each pair, then the stds about it."""
+    parts = [f"{r['flight_a']}'s derivatives {100 * abs(r['common']):.1f} % (± {100 * r['common_std']:.1f} %) "
+             f"{'larger' if r['common'] > 0 else 'smaller'} in magnitude than {r['flight_b']}'s "
+             f"({100 * r['common_share']:.0f} % of sum z²)" for r in split.to_dict("records")]
+    spread = ", ".join(f"{r:.2f}" for r in split["spread_rms_z"])
+    return (f"{lab}: the flights differ by a common factor, {'; '.join(parts)}: a difference of condition or "
+            "scale between the flights (airspeed, mass, CG position, or a calibration that differs between "
+            f"them); about it the stds hold (RMS(z) {spread} about it, {rms:.2f} without it).")
 
 
 def difference_split(table: pd.DataFrame) -> pd.DataFrame:
@@ -486,10 +522,11 @@ def pairing_lines(table: pd.DataFrame) -> list[str]:
 
 # ---- flightid repeatability ---------------------------------------------------------------------
 def repeatability_files(table: pd.DataFrame, out: Path) -> dict:
-    """{path: text} of repeatability.csv and repeatability_summary.csv (the report writes them too)."""
-    return {out / "repeatability.csv": table.to_csv(index=False, float_format="%.6g", lineterminator="\n"),
-            out / "repeatability_summary.csv": summary(table).to_csv(index=False, float_format="%.6g",
-                                                                     lineterminator="\n")}
+    """{path: text} of repeatability.csv, repeatability_summary.csv and repeatability_split.csv
+    (:func:`difference_split`; the report writes them too)."""
+    frames = {"repeatability.csv": table, "repeatability_summary.csv": summary(table),
+              "repeatability_split.csv": difference_split(table)}
+    return {out / name: f.to_csv(index=False, float_format="%.6g", lineterminator="\n") for name, f in frames.items()}
 
 
 def repeatability_cli(args) -> pd.DataFrame:

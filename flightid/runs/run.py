@@ -11,8 +11,9 @@ Outputs go into one folder::
     OUT/models/LABEL/                   with [proof_of_match]: each estimate exported as a JSBSim model
     OUT/proof/LABEL/proof.md, ...       its proof of match on the held-back records (flightid.report.proof)
     OUT/proof_of_match.csv              every method, record and Part 60 test: pass/fail, margin
-    OUT/repeatability.csv, repeatability_summary.csv   with [repeatability]: the flights' differences
-                                        against their stds (flightid.report.repeatability)
+    OUT/repeatability.csv, repeatability_summary.csv, repeatability_split.csv
+                                        with [repeatability]: the flights' differences against
+                                        their stds and what they are (flightid.report.repeatability)
     OUT/run.json                        the resolved configuration and the stage timings
 
 Everything that can be judged before the work is judged first: the whole configuration
@@ -33,6 +34,7 @@ from ..estimators.frequency_domain import recursive_csv, recursive_path
 from ..excitation import excited_axes
 from ..records import (Estimate, FlightRecord, atomic_write, check_folder_writable, check_not_input, check_writable,
                        record_paths, to_json)
+from ..report.repeatability import REPEATABILITY_FILES
 from ..report.tables import format_table
 from .config import Config, Reduction, read_config
 from .reduce import estimate_each, manoeuvre_kind, reconstruct, reduction_records
@@ -102,7 +104,7 @@ def output_files(config: Config, out: Path) -> list[Path]:
     files = [out / n for n in ("report.md", "report.html", "parameters.csv", "summary.csv", "run.json")]
     files += [out / "validation.csv"] if config.validation else []
     files += [out / "proof_of_match.csv"] if config.proof_of_match else []
-    files += [out / "repeatability.csv", out / "repeatability_summary.csv"] if config.repeatability else []
+    files += [out / f for f in REPEATABILITY_FILES[1:]] if config.repeatability else []
     for name in config.single().record_names():
         files += list(record_paths(out / "records" / name))
         if config.reconstruction is not None:
