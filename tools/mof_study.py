@@ -38,7 +38,7 @@ from flightid.estimators.stepwise import candidate_pool, search
 from flightid.estimators.structure import structure
 from flightid.manoeuvres import preset
 from flightid.simulation import simulate
-from stepwise_study import GENERATORS, NO_TERM, attas_records, extra_terms, md
+from stepwise_study import GENERATORS, NO_TERM, attas_records, extra_terms, md, true_terms
 
 #: the methods compared: label -> (method, options)
 METHODS = {"stepwise": ("stepwise", {}), "mof (greedy order, p = ordinary terms: default)": ("mof", {}),
@@ -50,12 +50,6 @@ EXTRA = [f"{x}**4" for x in ("beta", "p", "r", "da", "dr")] + ["beta*p*r", "beta
                                                                  "beta*abs(r)", "p*abs(r)", "r*abs(p)",
                                                                  "beta**2*da", "beta**2*dr"]
 POOL_50 = (candidate_pool("lateral") + EXTRA)[:50]
-
-
-def _truth(rec, nonlinear) -> dict:
-    """The record's true parameters with the known extra terms named as the selection names them."""
-    extra = {f"{k.split('_')[0]}_{k.split('_')[1][:-1]}**3": v for k, v in nonlinear.items()}
-    return {**rec.meta["truth"], **extra}
 
 
 def _within(result, truth) -> bool:
@@ -70,10 +64,10 @@ def known_terms(seeds, gens) -> tuple[pd.DataFrame, pd.DataFrame]:
     derivative within 3 std; and the extra terms kept, with the number of seeds of each."""
     rows, kept = {}, {}
     for g in gens:
-        model, nonlinear = GENERATORS[g]
-        want = {k.split("_")[0]: [f"{k.split('_')[1][:-1]}**3"] for k in nonlinear}
+        model, nonlinear, case = GENERATORS[g]
+        want, values = true_terms(nonlinear, "lateral")
         for seed in seeds:
-            rec = simulate(preset("case5"), model, noise_pct=1.0, seed=seed, nonlinear=nonlinear)
+            rec = simulate(preset(case), model, noise_pct=1.0, seed=seed, nonlinear=nonlinear)
             for label, (method, opts) in METHODS.items():
                 result = structure(rec, "lateral", method=method, **opts)
                 found = extra_terms(result)
@@ -86,7 +80,7 @@ def known_terms(seeds, gens) -> tuple[pd.DataFrame, pd.DataFrame]:
                 row[f"{key}: exactly the true term"] = row.get(f"{key}: exactly the true term", 0) + \
                     all(found[c] == want.get(c, []) for c in found)
                 row[f"{key}: refit within 3 std"] = row.get(f"{key}: refit within 3 std", 0) + \
-                    _within(result, _truth(rec, nonlinear))
+                    _within(result, {**rec.meta["truth"], **values})
     terms = {m: {k: ", ".join(f"{t} ({n})" for t, n in sorted(v.items(), key=lambda x: -x[1])) or "none"
                  for k, v in by.items()} for m, by in kept.items()}
     return pd.DataFrame(rows), pd.DataFrame(terms)
