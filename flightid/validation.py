@@ -9,9 +9,9 @@ offsets no derivative can absorb (the axis's ``default_biases``, as in the outpu
 and those the estimate's own fit estimated (its ``biases`` option, e.g. a pitch gyro's). A stall
 model is flown only where the record's stabiliser is steady, as its fit was (an input it lacks).
 With ``segments`` the model is re-initialised from the measured state at each segment's start
-(as a proof of match re-trims): on a long, slow record flown whole the attitude drifts open loop
-and Theil's U then measures the integration's drift more than the model's error. The biases stay
-one constant per output over the record; ``segment_table`` has Theil's U per segment.
+(as a proof of match re-trims), so that Theil's U per segment shows where along a long record
+the model departs from the flight instead of one figure for the whole. The biases stay one
+constant per output over the record; ``segment_table`` has Theil's U per segment.
 An estimate that says it did not estimate the offsets C_0 (fdee) has them refit on the record
 as well, from its coefficients (the mean of each less the estimate's derivative terms). Per output: Theil's inequality coefficient, R^2 and the residual statistics of
 :func:`flightid.statistics.residual_statistics`. :func:`validate` returns a
