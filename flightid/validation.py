@@ -31,7 +31,7 @@ from .coefficients import stacked_tables
 from .base import stall_hysteresis
 from .errors import FlightIDError
 from .estimators.coefficient_fit import model_coefficients
-from .estimators.output_error import simulate_outputs
+from .estimators.output_error import piece_edges, simulate_outputs
 from .excitation import AXES, CONTROLS, excited_axes
 from .models.axis import BIAS_CHOICES, estimate_axis_model
 from .records import Estimate, FlightRecord, as_records, load_estimates, read_records, unique_labels
@@ -157,8 +157,7 @@ def segment_edges(rec: FlightRecord, flown: FlightRecord, segments) -> list[int]
     if segments is None:
         return [0, n]
     if isinstance(segments, float):
-        k = max(1, int(round((flown.t[-1] - flown.t[0]) / segments)))
-        return [int(e) for e in np.linspace(0, n, k + 1).astype(int)] if k > 1 else [0, n]
+        return piece_edges(flown.t, segments)
     t0, t1 = rec.t[0], rec.t[-1]
     bad = [s for s in segments if s < t0 - 1e-9 or s >= t1]
     if bad:

@@ -491,19 +491,25 @@ def input_holds(choice: str, axis, recs: list[FlightRecord]) -> tuple:
     return INPUT_HOLDS if stepped else ("linear",)
 
 
+def piece_edges(t: np.ndarray, seconds: float) -> list[int]:
+    """Sample indices where the equal pieces of about ``seconds`` that ``t`` is cut into begin, and
+    its length last ([0, len(t)]: one piece, for a record shorter than 1.5 ``seconds``)."""
+    n = max(1, int(round((t[-1] - t[0]) / float(seconds))))
+    return [int(e) for e in np.linspace(0, len(t), n + 1).astype(int)] if n > 1 else [0, len(t)]
+
+
 def segmented(recs: list[FlightRecord], seconds) -> list[FlightRecord]:
-    """The records cut into pieces of about ``seconds`` each (equal pieces, a record shorter than
-    1.5 ``seconds`` whole), each named ``NAME@T0s``; None: the records as they are."""
+    """The records cut into pieces of about ``seconds`` each (:func:`piece_edges`), each named
+    ``NAME@T0s``; None: the records as they are."""
     if seconds is None:
         return list(recs)
     out = []
     for r in recs:
         t = r.t
-        n = max(1, int(round((t[-1] - t[0]) / float(seconds))))
-        if n == 1:
+        edges = piece_edges(t, seconds)
+        if len(edges) == 2:
             out.append(r)
             continue
-        edges = np.linspace(0, len(r), n + 1).astype(int)
         for a, b in zip(edges[:-1], edges[1:]):
             piece = r.window(t[a], t[b - 1])
             piece.name = f"{r.name}@{t[a]:g}s"
