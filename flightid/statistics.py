@@ -215,6 +215,11 @@ def with_structure_error(bound: np.ndarray, jackknife: np.ndarray, blocks: int) 
     return np.where(np.isfinite(jackknife) & (jackknife ** 2 > q * bound ** 2), jackknife, bound)
 
 
+#: RMS(z) of an honest std (z an error, or a difference of two estimates, over its std): below the
+#: band the std is larger than what it describes, above it too small.
+HONEST_BAND = (0.8, 1.5)
+
+
 def with_disagreement(std, other_std, difference) -> np.ndarray:
     """The std with the disagreement of two estimators of the same parameters on the same data
     (output error and least squares): where the difference d of their values exceeds the upper

@@ -25,7 +25,7 @@ import numpy as np
 import pandas as pd
 
 from ..simulation.turbulence import parse_turbulence
-from ..statistics import honesty_split
+from ..statistics import HONEST_BAND, honesty_split
 
 CONDITION_COLUMNS = ["run_id", "kind", "model", "case", "speed_kts", "altitude_ft", "noise_pct", "turbulence",
                      "turbulence_sigma", "sensors",
@@ -200,9 +200,6 @@ def honesty_overview(summary: pd.DataFrame) -> pd.DataFrame:
     }).reset_index()
 
 
-#: RMS(error/std) of an honest std over a campaign's runs (below: the std is larger than the errors;
-#: above: it does not describe them).
-HONEST_BAND = (0.8, 1.5)
 #: The parameter column of a method's row over all its parameters in :func:`honesty_parts`.
 ALL_PARAMETERS = "all parameters"
 PARTS_COLUMNS = ["parameter", "runs", "rms_z", "bias_part", "scatter_part", "bias_floor", "verdict"]

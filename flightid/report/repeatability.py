@@ -62,6 +62,7 @@ import pandas as pd
 
 from ..errors import FlightIDError
 from ..records import Estimate, atomic_write, check_estimate, check_writable, method_key, read_estimate
+from ..statistics import HONEST_BAND
 from .disagreement import usable_std, usable_value
 from .formatting import fmt_std, fmt_value
 from .markdown import Document, Section, Table, to_markdown
@@ -315,10 +316,8 @@ def verdict(row: dict, split: pd.DataFrame | None = None) -> str:
 SPLIT_MIN = 3
 #: |c| / std(c) beyond which the common relative difference is stated as one.
 COMMON_Z = 2.0
-#: RMS(z) of the spread up to which the stds describe it.
-SPREAD_OK = 1.5
-#: RMS(z) of the spread from which the stds describe it (below: they are larger than it).
-SPREAD_LOW = 0.8
+#: RMS(z) of the spread from and up to which the stds describe it (:data:`~flightid.statistics.HONEST_BAND`).
+SPREAD_LOW, SPREAD_OK = HONEST_BAND
 #: Share of sum z² beyond which the common relative difference, not the stds, is the verdict's.
 COMMON_MOST = 0.5
 
