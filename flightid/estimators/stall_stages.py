@@ -83,10 +83,6 @@ class TwoStageStall:
                                 "alone and with a model declaring the Kirchhoff state (--model kirchhoff)")
         return True
 
-    def _fit_flown(self, model, recs) -> tuple:
-        """The flown fit of ``recs`` (parameters, fit, warnings, diagnostics): the estimator's own."""
-        return self._fit_model(model, recs)
-
 
 def stage_one(estimator, model, recs, fix: dict, start: dict | None) -> dict:
     """The coefficient form on the whole records (:func:`~.stall_fit.fit_stall_coefficients`)."""
@@ -156,7 +152,7 @@ def fit_two_stage(estimator, model, recs, fix: dict, coefficient_start: dict | N
     start, bounds, note = flown_start(estimator, model, flown, start, fix)
     held = held_by_rule(estimator.separation, first["parameters"], bounds)
     second = one_stage(estimator, start=start, fix={**fix, **{p: start[p] for p in held}})
-    params, fit, warnings, diagnostics = second._fit_flown(model, flown)
+    params, fit, warnings, diagnostics = second._fit_model(model, flown)
     for p, why in held.items():
         s1 = first["parameters"][p]
         params[p] = {"value": s1["value"], "std": s1["std"], "held": "stage 1", "why": why}
