@@ -12,7 +12,7 @@ from flightid.errors import FlightIDError
 from flightid.estimators import REGISTRY, estimator_class
 from flightid.reconstruction import FlightPathReconstruction
 from flightid.runs.config import Config, read_method, read_reconstruction
-from flightid.runs.options import descriptions, given_options, options_of, parse_value, to_text
+from flightid.runs.options import _entries, descriptions, given_options, options_of, parse_value, to_text
 
 CLASSES = {m: estimator_class(m) for m in REGISTRY} | {"reconstruction": FlightPathReconstruction}
 RECORD = {"model": "lateral", "case": 5}
@@ -30,9 +30,20 @@ def test_every_option_documented_and_nothing_else(name):
     options = {o.name: o for o in options_of(cls)}
     undocumented = sorted(n for n, o in options.items() if not o.description)
     assert not undocumented, f"{cls.__name__}: options without a docstring entry: {undocumented}"
-    renamed = set(getattr(cls, "renamed", {}))
-    stray = sorted(set(descriptions(cls)) - set(options) - renamed)
+    # the docstrings of the classes whose constructors declare options; a mixin's (the stall's
+    # TwoStageStall) describes options of the estimators built on it that take them (oem, not fem)
+    declaring = [k for k in cls.__mro__ if "__init__" in k.__dict__ and k.__module__.startswith("flightid")]
+    stray = sorted({n for k in declaring for n in _entries(k.__dict__.get("__doc__") or "")} - set(options))
     assert not stray, f"{cls.__name__}: docstring entries that are no option: {stray}"
+
+
+def test_every_entry_of_a_mixin_is_an_option_of_an_estimator_built_on_it():
+    mixins = {k for cls in CLASSES.values() for k in cls.__mro__[1:]
+              if "__init__" not in k.__dict__ and k.__module__.startswith("flightid") and k.__doc__}
+    for mixin in mixins:
+        taken = {o.name for cls in CLASSES.values() if issubclass(cls, mixin) for o in options_of(cls)}
+        stray = sorted(set(descriptions(mixin)) - taken)
+        assert not stray, f"{mixin.__name__}: docstring entries no estimator built on it takes: {stray}"
 
 
 def test_every_option_is_a_flag_and_every_flag_an_option():

@@ -35,7 +35,6 @@ from numba import njit
 
 from ..errors import FlightIDError
 from ..models.axis import AXIS_MODELS
-from ..records.steady import STABILISER_BAND
 from ..statistics import JACKKNIFE_BLOCKS
 from .output_error import OutputError, _finite, _log_det, _noise_covariance, _Problem
 
@@ -283,9 +282,10 @@ class FilterError(OutputError):
                  max_iterations=50, tolerance=1e-4, colored_residual_correction=True, noise_covariance="diagonal",
                  kinematics="auto", substeps=1, sensitivities="auto", axis="auto", input_hold="auto",
                  jackknife_blocks=JACKKNIFE_BLOCKS, model=None, process_noise="estimate", segments=None,
-                 separation="auto", stabiliser_band=STABILISER_BAND, ls_disagreement=False):
-        given = locals()  # separation, stabiliser_band: output error's stall options (the stall is oem's only)
-        super().__init__(**{n: given[n] for n in OutputError._param_names()})
+                 ls_disagreement=False):
+        given = locals()  # output error's options; its stall options (separation, stabiliser_band) are not
+        # filter error's: the filter refuses the stall model, so they would change nothing here
+        super().__init__(**{n: given[n] for n in OutputError._param_names() if n in given})
         self.process_noise = process_noise
 
     def _checked_options(self) -> None:

@@ -251,7 +251,9 @@ class FrequencyEquationError(FrequencyDomain):
     ----------
     frequencies : None (the ``band`` in ``step``) or a list of frequencies in Hz (any grid).
     band, step : the default grid, Hz.
-    axis : as ls ("auto", "lateral", "longitudinal", "both"; :mod:`.axes`).
+    axis : "auto" (each record on the axes whose control inputs it moves, stated in
+        ``diagnostics["axis_selection"]``), "lateral", "longitudinal" or "both":
+        :mod:`flightid.models.axes`.
     recursive : also the estimate every ``every`` seconds of data, from transforms updated
         sample by sample (``diagnostics["recursive"]``).
     every : seconds of data between recursive estimates.

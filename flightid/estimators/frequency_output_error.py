@@ -110,7 +110,8 @@ class FrequencyOutputError(FrequencyDomain):
     ----------
     frequencies, band, step : the frequency grid, as fdee.
     outputs : the outputs fitted (default beta, p, r, phi, ay).
-    kinematics : "auto", "euler" or "decoupled" (:data:`~flightid.models.lateral.KINEMATICS`).
+    kinematics : "auto" (Euler kinematics, except for records of the project's decoupled 3-DOF
+        model), "euler" or "decoupled" (phidot = p): :data:`~flightid.models.lateral.KINEMATICS`.
 
     Std of an estimate: the wider of the frequency-domain Cramer-Rao bound and the one
     corrected for residuals correlated across frequency.

@@ -160,7 +160,7 @@ class OutputError(AxisEstimator, TwoStageStall):
         in pieces of about that length, each piece with its own initial state and biases and all
         sharing the derivatives (multiple shooting): a long, slow record (a quasi-steady
         deceleration) flown whole accumulates every small model error into V, alpha, theta.
-    separation, stabiliser_band : the stall model's two stages (:class:`.stall_stages.TwoStageStall`).
+    The stall model's two stages take ``separation`` and ``stabiliser_band`` (:class:`.stall_stages.TwoStageStall`).
 
     Std of an estimate: the wider of its Cramer-Rao and coloured-residual bounds, the block
     jackknife's where significantly wider (:func:`~flightid.statistics.with_structure_error`).
