@@ -586,9 +586,8 @@ def main(argv=None) -> int:
     """Run one command; returns the exit code (0, 2 for bad input, 1 for an internal error)."""
     argv = sys.argv[1:] if argv is None else [str(x) for x in argv]
     with warnings.catch_warnings():
-        # a library warning (an unknown column, a deprecated option) is shown once, in one line
+        # a library warning (an unknown column, a held delay) is shown once, in one line
         warnings.simplefilter("once", UserWarning)
-        warnings.filterwarnings("once", category=DeprecationWarning, module="flightid")
         warnings.showwarning = _show_warning
         return _run(argv)
 

@@ -398,7 +398,7 @@ def test_elevator_cases_and_axes_in_a_campaign():
 def test_seed_placeholder():
     new = {"runs": [{"case": 5, "seed": [3, 4]}], "methods": [{"method": "delta-paper", "seed": "$seed"}]}
     c_new = Campaign.from_dict(new)
-    assert len(c_new.ids) == 2 and not c_new.config.warnings
+    assert len(c_new.ids) == 2
     assert [c_new.task(k)["reduction"]["records"][0]["seed"] for k in (0, 1)] == [3, 4]
     assert [c_new.methods[0].options_for(r.seed)["seed"] for r in c_new.reductions] == [3, 4]
 
@@ -426,21 +426,21 @@ REPO = Path(__file__).resolve().parents[1]
 @pytest.mark.usefixtures("no_pixels")
 def test_shipped_campaigns_parse_to_what_they_say(tmp_path):
     small = Campaign.from_toml(REPO / "tools" / "campaign_small.toml")
-    assert small.config.warnings == [] and len(small.ids) == 2 * 2 * 10 + 1
+    assert len(small.ids) == 2 * 2 * 10 + 1
     assert [(m.label, m.method, m.options) for m in small.methods] == [
         ("ls", "ls", {}), ("delta-paper", "delta-paper", {"seed": "$seed"})]
     first, last = small.reductions[0].records[0], small.reductions[-1].records[0]
     assert (first.source["case"], first.source["noise_pct"], first.seed) == ("case5", 1.0, 0)
     assert (last.source["case"], last.source["speed_kts"]) == ("case5", 700.0)
     long = Campaign.from_toml(REPO / "tools" / "campaign_longitudinal.toml")
-    assert long.config.warnings == [] and len(long.ids) == 2 * 10
+    assert len(long.ids) == 2 * 10
     assert [(m.label, m.method, m.options.get("axis")) for m in long.methods] == [
         ("ls", "ls", "longitudinal"), ("oem", "oem", "longitudinal"), ("delta-refined", "delta-refined", "longitudinal")]
     recs = [r.records[0] for r in long.reductions]
     assert {(r.source["model"], r.source["case"], r.source["noise_pct"]) for r in recs} == {("jsbsim", "elv3211", 2.0)}
     assert sorted({r.source["speed_kts"] for r in recs}) == [160.0, 220.0] and sorted({r.seed for r in recs}) == list(range(10))
     bias = Campaign.from_toml(REPO / "tools" / "campaign_bias_scatter.toml")
-    assert bias.config.warnings == [] and len(bias.ids) == 2 * 8 and [m.label for m in bias.methods] == ["ls", "fdee"]
+    assert len(bias.ids) == 2 * 8 and [m.label for m in bias.methods] == ["ls", "fdee"]
     assert {r.records[0].source["model"] for r in bias.reductions} == {"jsbsim"}
     paper = Campaign.from_toml(REPO / "tools" / "campaign_paper.toml")
     assert len(paper.ids) == 300 and [m.label for m in paper.methods] == ["ls", "oem", "delta-paper", "delta-refined"]

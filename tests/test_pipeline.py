@@ -236,7 +236,6 @@ def test_shipped_configs_validate(name):
     if "shared/reference/attas" in path.read_text() and not ATTAS_DIR.exists():
         pytest.skip("ATTAS reference records not present beside the repository")
     cfg = read_config(path)
-    assert cfg.warnings == []  # converted: nothing deprecated left
     red = cfg.single()
     assert len(red.records) == len(want["records"])
     for spec, exp in zip(red.records, want["records"]):
@@ -392,12 +391,14 @@ def test_a_run_is_one_reduction_a_grid_is_a_campaign(tmp_path):
     assert len(one.ids) == 1 and [m.label for m in one.methods] == ["delta-paper", "delta-refined", "oem", "ls"]
 
 
-def test_start_end_are_read_with_a_deprecation_warning(tmp_path, csv_record):
+def test_a_window_is_window_not_start_end(tmp_path, csv_record):
+    """No old spellings (docs/CONVENTIONS.md, glossary): start/end of a record is an unknown key."""
     data = {"output": str(tmp_path / "o"), "methods": ["ls"],
             "records": [{"path": "flight.csv", "column_map": "map.json", "start": 1.0, "end": 6.0}]}
-    with pytest.warns(DeprecationWarning, match="write window = \\[t0, t1\\]"):
-        cfg = Config.from_dict(data, base_dir=csv_record)
-    assert cfg.single().records[0].windows == [(1.0, 6.0)] and len(cfg.warnings) == 1
+    with pytest.raises(FlightIDError, match="unknown key 'start'"):
+        Config.from_dict(data, base_dir=csv_record)
+    data["records"][0] = {"path": "flight.csv", "column_map": "map.json", "window": [1.0, 6.0]}
+    assert Config.from_dict(data, base_dir=csv_record).single().records[0].windows == [(1.0, 6.0)]
 
 
 def _run_shipped(name: str, out: Path):

@@ -452,7 +452,7 @@ def _progress_bar(todo: int, already: int, enabled: bool):
 
 def campaign_cli(args) -> CampaignResult:
     """``flightid campaign CONFIG.toml [-o DIR] [--scheduler ADDRESS] [--workers N] [--resume] [--force]``."""
-    campaign = Campaign.from_toml(args.config)  # deprecated forms warn (the CLI shows them)
+    campaign = Campaign.from_toml(args.config)
     if args.output is None and campaign.config.output is None:
         raise FlightIDError(f"{args.config}: no output folder: give -o DIR or output = \"DIR\" in the file")
     out = Path(args.output if args.output is not None else campaign.config.output)

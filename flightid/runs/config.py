@@ -14,7 +14,6 @@ import glob
 import itertools
 import math
 import tomllib
-import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -32,10 +31,10 @@ TURBULENCE_KEYS = ("turbulence", "turbulence_scale", "turbulence_seed")
 FILE_KEYS = ("path", "format", "column_map")
 COMMON_KEYS = ("name", "sensors", "seed")
 RECORD_KEYS = (tuple(SIMULATION_DEFAULTS) + TURBULENCE_KEYS + FILE_KEYS + COMMON_KEYS
-               + ("window", "windows", "estimate", "start", "end", "flight"))
+               + ("window", "windows", "estimate", "flight"))
 POINT_KEYS = tuple(SIMULATION_DEFAULTS) + TURBULENCE_KEYS + FILE_KEYS + COMMON_KEYS + ("window", "group")
 DEFAULT_KEYS = tuple(k for k in RECORD_KEYS
-                     if k not in ("name", "window", "windows", "start", "end", "estimate", "path", "flight"))
+                     if k not in ("name", "window", "windows", "estimate", "path", "flight"))
 NUMBER_KEYS = ("speed_kts", "altitude_ft", "rate_hz", "duration", "noise_pct")
 REFERENCE_KEYS = ("file", "builtin", "values", "label")
 VALIDATION_KEYS = ("records", "biases")
@@ -171,7 +170,6 @@ class Config:
     title: str | None = None
     description: list[str] = field(default_factory=list)
     source: str = "configuration"
-    warnings: list[str] = field(default_factory=list)   # deprecated forms that were read
     #: {"records": [names], "biases": ...}: records held back from the estimation, each model
     #: flown on them (flightid.validation); None: no validation
     validation: dict | None = None
@@ -296,11 +294,6 @@ def _window(value, where: str) -> tuple:
             or not value[1] > value[0]):
         raise FlightIDError(f"{where}: a window is [t0, t1] in seconds with t1 > t0, got {value!r}")
     return float(value[0]), float(value[1])
-
-
-def _deprecated(config_warnings: list, message: str) -> None:
-    warnings.warn(message, DeprecationWarning, stacklevel=4)
-    config_warnings.append(message)
 
 
 # ---- records ----------------------------------------------------------------------------------
@@ -440,26 +433,19 @@ def _sensors(spec, base: Path, where: str) -> str | None:
     return spec
 
 
-def _windows(e: dict, where: str, notes: list) -> list:
-    given = [k for k in ("window", "windows") if k in e] + (["start/end"] if "start" in e or "end" in e else [])
-    if len(given) > 1:
-        raise FlightIDError(f"{where}: give one of window = [t0, t1], windows = [[t0, t1], ...] or start/end")
+def _windows(e: dict, where: str) -> list:
+    if "window" in e and "windows" in e:
+        raise FlightIDError(f"{where}: give one of window = [t0, t1] or windows = [[t0, t1], ...]")
     if "windows" in e:
         if not isinstance(e["windows"], list) or not e["windows"]:
             raise FlightIDError(f"{where}: windows must be a list of [t0, t1] pairs in seconds")
         return [_window(w, where) for w in e["windows"]]
     if "window" in e:
         return [_window(e["window"], where)]
-    if "start" in e or "end" in e:
-        _deprecated(notes, f"{where}: start/end are read for one more release; write window = [t0, t1]")
-        a, b = _number(e.get("start"), "start", where), _number(e.get("end"), "end", where)
-        if a is not None and b is not None and b <= a:
-            raise FlightIDError(f"{where}: window {a:g}-{b:g} s ends before it starts")
-        return [(a, b)]
     return []
 
 
-def _record(e: dict, base: Path, where: str, notes: list) -> RecordSpec:
+def _record(e: dict, base: Path, where: str) -> RecordSpec:
     """One record entry (defaults already merged in)."""
     if "path" in e and ("case" in e or "model" in e):
         raise FlightIDError(f"{where}: give either model/case (a simulated record) or path (a record from a file)")
@@ -483,7 +469,7 @@ def _record(e: dict, base: Path, where: str, notes: list) -> RecordSpec:
         source = _simulation(e, where)
         source.update(_turbulence(e, source, seed, where))
         name = name or source["case"]
-    return RecordSpec(name, source, _windows(e, where, notes), _sensors(e.get("sensors"), base, where), seed, estimate,
+    return RecordSpec(name, source, _windows(e, where), _sensors(e.get("sensors"), base, where), seed, estimate,
                       flight)
 
 
@@ -503,7 +489,7 @@ TOGETHER_HINT = ("[[records]] are reduced together; for one reduction per file, 
                  "[[runs]] (path, window = [[t0, t1], ...], seed = {start, stop}, group) instead")
 
 
-def _records_reduction(entries, defaults: dict, base: Path, notes: list) -> Reduction:
+def _records_reduction(entries, defaults: dict, base: Path) -> Reduction:
     if not isinstance(entries, list) or not entries:
         raise FlightIDError("[[records]] must be an array of tables, each one record")
     records = []
@@ -513,7 +499,7 @@ def _records_reduction(entries, defaults: dict, base: Path, notes: list) -> Redu
                                     or any(c in str(e.get("path", "")) for c in GLOB_CHARS)):
             raise FlightIDError(f"{where}: {TOGETHER_HINT}")
         known_keys(e, RECORD_KEYS, where)
-        records.append(_record(_with_defaults(e, defaults), base, where, notes))
+        records.append(_record(_with_defaults(e, defaults), base, where))
     names = [n for r in records for n in r.names()]
     dup = sorted({n for n in names if names.count(n) > 1})
     if dup:
@@ -549,7 +535,7 @@ def _axis(key: str, value, base: Path, where: str) -> list:
     return vals
 
 
-def _points(entry, defaults: dict, base: Path, where: str, notes: list) -> list[Reduction]:
+def _points(entry, defaults: dict, base: Path, where: str) -> list[Reduction]:
     """The separate reductions of a [grid] or [[runs]] entry: one per point of its axes."""
     known_keys(entry, POINT_KEYS, where)
     merged = _with_defaults(entry, defaults)
@@ -562,7 +548,7 @@ def _points(entry, defaults: dict, base: Path, where: str, notes: list) -> list[
         if group is not None and not isinstance(group, str):
             raise FlightIDError(f"{where}: group must be a string")
         window = point.pop("window", None)
-        rec = _record(point, base, where, notes)
+        rec = _record(point, base, where)
         rec.windows = [window] if window is not None else []
         out.append(Reduction([rec], group))
     return out
@@ -580,7 +566,7 @@ def check_unique(reductions: list[Reduction]) -> None:
         seen[key] = i
 
 
-def _reductions(data: dict, base: Path, notes: list) -> list[Reduction]:
+def _reductions(data: dict, base: Path) -> list[Reduction]:
     defaults = data.get("defaults", {})
     known_keys(defaults, DEFAULT_KEYS, "[defaults]")
     has_points = "grid" in data or "runs" in data
@@ -588,15 +574,15 @@ def _reductions(data: dict, base: Path, notes: list) -> list[Reduction]:
         raise FlightIDError("give [[records]] (one reduction of those records together) or [grid]/[[runs]] "
                             "(one reduction per point), not both")
     if "records" in data:
-        return [_records_reduction(data["records"], defaults, base, notes)]
+        return [_records_reduction(data["records"], defaults, base)]
     out = []
     if "grid" in data:
-        out += _points(data["grid"], defaults, base, "[grid]", notes)
+        out += _points(data["grid"], defaults, base, "[grid]")
     entries = data.get("runs", [])
     if not isinstance(entries, list):
         raise FlightIDError("'runs' must be an array of tables ([[runs]])")
     for i, e in enumerate(entries):
-        out += _points(e, defaults, base, f"[[runs]] #{i + 1}", notes)
+        out += _points(e, defaults, base, f"[[runs]] #{i + 1}")
     if not out:
         raise FlightIDError("no records: give [[records]] (reduced together) or [grid]/[[runs]] (separate reductions)")
     check_unique(out)
@@ -640,8 +626,8 @@ def read_method(e, base: Path = Path("."), where: str = "") -> MethodSpec:
     return MethodSpec(method, label, options)
 
 
-def parse_methods(entries, base: Path = Path("."), notes: list | None = None) -> list[MethodSpec]:
-    """The checked [[methods]] (``notes``: kept for the callers that collect deprecated forms)."""
+def parse_methods(entries, base: Path = Path(".")) -> list[MethodSpec]:
+    """The checked [[methods]]."""
     if not entries:
         raise FlightIDError("no [[methods]]: give at least one, e.g. [[methods]] method = \"ls\" "
                             "(or methods = [\"ls\"])")
@@ -813,9 +799,8 @@ def _parse(data: dict, base: Path, source: str) -> Config:
     where = source
     try:
         known_keys(data, TOP_KEYS, where, OLD_KEYS)
-        notes: list[str] = []
-        reductions = _reductions(data, base, notes)
-        methods = parse_methods(data.get("methods"), base, notes)
+        reductions = _reductions(data, base)
+        methods = parse_methods(data.get("methods"), base)
         recon = _reconstruction(data.get("reconstruction"))
         reference = _reference(data.get("reference"), base)
         validation = _validation(data.get("validation"), reductions)
@@ -836,4 +821,4 @@ def _parse(data: dict, base: Path, source: str) -> Config:
     desc = data.get("description", [])
     desc = [desc] if isinstance(desc, str) else [str(d) for d in desc]
     return Config(reductions, methods, recon, reference, truth, None if out is None else Path(out), title, desc,
-                  source, notes, validation, repeatability, proof)
+                  source, validation, repeatability, proof)

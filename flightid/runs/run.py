@@ -362,7 +362,7 @@ def print_result(result: RunResult) -> None:
 def run_config(path: str | Path, force: bool = False, progress: bool = True,
                output: str | Path | None = None) -> RunResult:
     """``flightid run CONFIG.toml``: check the whole file, run it and print the summary."""
-    config = read_config(path)  # deprecated forms warn (DeprecationWarning; the CLI shows them)
+    config = read_config(path)
     config.single()
     result = run(config, output=output, force=force, progress=progress)
     print_result(result)
