@@ -162,7 +162,7 @@ def test_engines_agree_with_augmented_parameters_and_misalignment(measured_recor
 
 
 def test_one_estimator_two_fits(measured_record):
-    """The per-fit state (held scales, state-noise levels, noise) lives in the fit: a second fit
+    """The per-fit state (held scales, process-noise levels, noise) lives in the fit: a second fit
     with the same estimator gives what a fresh estimator gives."""
     from flightid.reconstruction import FlightPathReconstruction
 
@@ -329,7 +329,7 @@ PUBLISHED = {"ax": 6.76e-3, "ay": -1.51e-3, "az": 8.40e-2, "p": 1.03e-3, "q": 3.
 def test_attas_biases_match_published():
     """fAttasElv1 with the aileron and rudder parts of fAttasAilRud1, analysed together.
 
-    The default filter (input and state noise, the state-noise level chosen by the likelihood:
+    The default filter (input and additive process noise, the process-noise level chosen by the likelihood:
     these real data want much more than a simulation) finds ax, az, p, q, r in sign and within
     a factor 1.5 of the published values; ay it cannot determine to that level (its std is
     about 0.02 m/s^2): it is only required to agree within 2.5 std. The output-error variant,

@@ -15,7 +15,7 @@ from flightid.noise import add_noise
 from flightid.simulation.independent import longitudinal as L
 
 STALL = {"a1": 25.0, "alpha_star": 0.20, "tau1": 0.3, "tau2": 0.4, "CD_sep": 0.05, "Cm_sep": -0.06}
-VALUES = {**{p: 0.0 for p in K.PARAMETERS}, "CL_0": 0.2, "CL_alpha": 5.0, "x_a1": 25.0, "x_alpha_star": 0.2,
+VALUES = {**{p: 0.0 for p in K.KIRCHHOFF_PARAMETERS}, "CL_0": 0.2, "CL_alpha": 5.0, "x_a1": 25.0, "x_alpha_star": 0.2,
           "x_tau1": 0.3, "x_tau2": 0.4}
 
 
@@ -70,8 +70,8 @@ def test_oem_recovers_the_stall_of_the_independent_simulator(tmp_path, cli):
     est = Estimate.read(tmp_path / "est.json")
     assert est.diagnostics["converged"]
     truth = rec.meta["truth"]
-    assert set(est.parameters) == set(K.PARAMETERS)
-    for p in K.PARAMETERS:
+    assert set(est.parameters) == set(K.KIRCHHOFF_PARAMETERS)
+    for p in K.KIRCHHOFF_PARAMETERS:
         v = est.parameters[p]
         assert v["std"] is not None and abs(v["value"] - truth[p]) < 3.0 * v["std"], (p, v, truth[p])
     # the estimate names its model: validate flies it on another flight (measured Theil's U 0.006)
@@ -105,9 +105,9 @@ def test_ls_fits_the_stall_to_the_coefficients_through_the_cli(tmp_path, cli, no
         r = cli("estimate", *files, "--method", "ls", "--model", "kirchhoff", "-o", tmp_path / out)
         assert r.returncode == 0, r.stderr
         est = Estimate.read(tmp_path / out)
-        assert est.diagnostics["converged"] and set(est.parameters) == set(K.PARAMETERS)
+        assert est.diagnostics["converged"] and set(est.parameters) == set(K.KIRCHHOFF_PARAMETERS)
         assert est.diagnostics["samples"] == 501 * len(files) and est.fit["CL"]["theil_u"] < 0.01
-        for p in K.PARAMETERS:
+        for p in K.KIRCHHOFF_PARAMETERS:
             v = est.parameters[p]
             assert v["colored_residual_std"] > 0 and abs(v["value"] - truth[p]) < 3.0 * v["std"], (out, p, v, truth[p])
     r = cli("validate", tmp_path / "one.json", tmp_path / "other.csv", "-o", tmp_path / "val")
@@ -167,7 +167,7 @@ def test_oem_recovers_the_jsbsim_stall():
     noisy = add_noise(rec, 1.0, seed=1, channels=("V", "alpha", "q", "theta", "ax", "az", "qdot", "h"))
     est = OutputError(model="kirchhoff", axis="longitudinal").fit(noisy)
     truth = rec.meta["truth"]
-    for p in K.PARAMETERS:
+    for p in K.KIRCHHOFF_PARAMETERS:
         v = est.parameters[p]
         assert abs(v["value"] - truth[p]) < 3.0 * v["std"], (p, v, truth[p])
 
@@ -181,9 +181,9 @@ def test_model_file_declares_the_kirchhoff_state(tmp_path):
     path = tmp_path / "stall.toml"
     path.write_text('axis = "longitudinal"\n\n[state.x]\nkind = "kirchhoff"\nalpha_star = 0.25\ntau1 = 0.1\n')
     cls = axis_model("longitudinal", str(path))
-    assert issubclass(cls, K.KirchhoffAxis) and set(cls.parameters) == set(K.PARAMETERS)
+    assert issubclass(cls, K.KirchhoffAxis) and set(cls.parameters) == set(K.KIRCHHOFF_PARAMETERS)
     assert cls.index("x_tau2") == (0, K.COLUMNS.index("tau2")) and cls.index("Cm_sep") == (2, K.SEP)
-    assert set(axis_model("longitudinal", "kirchhoff").parameters) == set(K.PARAMETERS)
+    assert set(axis_model("longitudinal", "kirchhoff").parameters) == set(K.KIRCHHOFF_PARAMETERS)
     assert axis_model("lateral", "kirchhoff").name == "lateral"
     path.write_text('axis = "longitudinal"\n[state.sep]\nkind = "kirchhoff"\n')
     with pytest.raises(FlightIDError, match=r"declare the separation point as \[state.x\]"):

@@ -87,7 +87,7 @@ def test_oem_with_the_coefficients_as_outputs_is_test_case_27s_form():
     est = OutputError(model="kirchhoff", outputs=["CL", "CD", "Cm"], axis="longitudinal").fit(noisy)
     ls = LeastSquares(model="kirchhoff", axis="longitudinal").fit(noisy)
     truth = rec.meta["truth"]
-    for p in K.PARAMETERS:
+    for p in K.KIRCHHOFF_PARAMETERS:
         v = est.parameters[p]
         assert v["value"] == pytest.approx(ls.parameters[p]["value"], rel=1e-9, abs=1e-12)
         assert abs(v["value"] - truth[p]) < 3.0 * v["std"], (p, v, truth[p])
@@ -110,7 +110,7 @@ def test_one_sided_stall_recovered_by_the_coefficient_form():
     rec, noisy = _stall_record({**STALL, "hysteresis": "falling"})
     truth = rec.meta["truth"]
     est = OutputError(model="kirchhoff-falling", outputs=["CL", "CD", "Cm"], axis="longitudinal").fit(noisy)
-    z = {p: abs(est.parameters[p]["value"] - truth[p]) / est.parameters[p]["std"] for p in K.PARAMETERS}
+    z = {p: abs(est.parameters[p]["value"] - truth[p]) / est.parameters[p]["std"] for p in K.KIRCHHOFF_PARAMETERS}
     assert max(z.values()) < 3.0, z
     both = OutputError(model="kirchhoff", outputs=["CL", "CD", "Cm"], axis="longitudinal").fit(noisy)
     tau2 = both.parameters["x_tau2"]
@@ -161,7 +161,7 @@ def test_simulate_stall_writes_the_separation_point(tmp_path, cli):
     assert rec["x"][0] > 0.999 and rec["x"].min() < 0.5 and rec.meta["truth"]["x_tau2"] == pytest.approx(0.3)
     noisy = add_noise(rec, 1.0, seed=1, channels=("V", "alpha", "q", "theta", "ax", "az", "qdot", "h"))
     est = OutputError(model="kirchhoff", axis="longitudinal").fit(noisy)
-    for p in K.PARAMETERS:
+    for p in K.KIRCHHOFF_PARAMETERS:
         v, truth = est.parameters[p], rec.meta["truth"][p]
         assert abs(v["value"] - truth) < 3.0 * v["std"], (p, v, truth)
 

@@ -91,10 +91,10 @@ def test_a_simulated_stall_pair_identified_on_one_predicts_the_other():
     stages = est.diagnostics["stall_stages"]
     assert stages["held"] == {} and stages["windows"][0]["window"][0] == pytest.approx(1.52)
     truth = rec.meta["truth"]
-    for p in K.PARAMETERS:
+    for p in K.KIRCHHOFF_PARAMETERS:
         v = est.parameters[p]
         assert "held" not in v and abs(v["value"] - truth[p]) < 3.0 * v["std"], (p, v, truth[p])
-    ideal = Estimate(method="truth", parameters={p: {"value": truth[p], "std": None} for p in K.PARAMETERS})
+    ideal = Estimate(method="truth", parameters={p: {"value": truth[p], "std": None} for p in K.KIRCHHOFF_PARAMETERS})
     got = validate({"oem": est, "truth": ideal}, [two]).table.set_index(["method", "output"])["theil_u"]
     for o in OUTPUTS:
         assert got["oem", o] <= 1.2 * got["truth", o] + 0.003, (o, got["oem", o], got["truth", o])

@@ -3,8 +3,8 @@
 fAttasElv1 and the aileron and rudder parts of fAttasAilRud1 are analysed together (common
 biases, each manoeuvre its own initial state) in four ways:
 
-* ``filter``: flightid's default (filter-error maximum likelihood, input and state noise, the
-  state-noise level chosen by the likelihood, WGS84 gravity at the record's latitude), with the
+* ``filter``: flightid's default (filter-error maximum likelihood, input and additive process noise, the
+  process-noise level chosen by the likelihood, WGS84 gravity at the record's latitude), with the
   sidecar's sensor positions (accelerometer offset, nose boom) and a delay search;
 * ``filter-cg``: the same taking every channel as measured at the CG (the innovation cost says
   which assumption the data support);
@@ -80,7 +80,7 @@ def main(argv=None) -> None:
         print(f"\n=== {name} ({times[name]:.1f} s) ===")
         print(res.summary())
         states = res.noise.get("states", {})
-        print("state noise (per sqrt(s)):", ", ".join(f"{k} {v:.3g}" for k, v in states.items()))
+        print("additive process noise (per sqrt(s)):", ", ".join(f"{k} {v:.3g}" for k, v in states.items()))
         print("gravity:", "; ".join(f"{k} {v['g']:.5f} ({v['source']})" for k, v in res.gravity.items()))
         for w in res.warnings:
             print("warning:", w)

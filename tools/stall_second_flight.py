@@ -113,7 +113,7 @@ def print_validation(ests: dict, recs: dict, truth: dict | None) -> None:
             models = {lab: est}
             if truth:
                 models["truth"] = Estimate(method="truth", parameters={p: {"value": truth[p], "std": None}
-                                                                        for p in K.PARAMETERS})
+                                                                        for p in K.KIRCHHOFF_PARAMETERS})
             table = validate(models, [rec]).table.set_index(["method", "output"])["theil_u"]
             rows += [(f"{m} on {other}", [table.get((m, o), np.nan) for o in OUTPUTS]) for m in models]
     print("\n| flown | " + " | ".join(OUTPUTS) + " |\n|" + " --- |" * (len(OUTPUTS) + 1))

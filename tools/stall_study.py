@@ -72,7 +72,7 @@ def print_parameters(parameters: dict, truth: dict | None = None) -> None:
     head = "| parameter | estimate | std |" + (" truth | z |" if truth else "")
     print(head)
     print("|" + " --- |" * (head.count("|") - 1))
-    for p in K.PARAMETERS:
+    for p in K.KIRCHHOFF_PARAMETERS:
         v = parameters[p]
         std = v.get("std")
         row = f"| {p} | {v['value']:.4g} | {std:.3g} |" if std else f"| {p} | {v['value']:.4g} | - |"

@@ -50,7 +50,7 @@ from .least_squares import LeastSquares
 from .output_information import dominant_output_warnings, information_share
 from .stall_fit import stall_axis_fit
 from .stall_stages import COEFFICIENT_OUTPUTS, TwoStageStall, fit_two_stage
-from ..models.kirchhoff import PARAMETERS as KIRCHHOFF_PARAMETERS
+from ..models.kirchhoff import KIRCHHOFF_PARAMETERS
 from ..models.lateral import INPUT_HOLDS, KINEMATICS
 from ..records.steady import STABILISER_BAND
 

@@ -38,8 +38,8 @@ MAX_ITERATIONS, TOLERANCE = 50, 1e-7
 
 
 def _model(theta: np.ndarray, along: list[dict], falling: bool = False) -> np.ndarray:
-    """Stacked model coefficients (N, 3) of the parameter vector (:data:`~.kirchhoff.PARAMETERS` order)."""
-    values = dict(zip(K.PARAMETERS, theta))
+    """Stacked model coefficients (N, 3) of the parameter vector (:data:`~.kirchhoff.KIRCHHOFF_PARAMETERS` order)."""
+    values = dict(zip(K.KIRCHHOFF_PARAMETERS, theta))
     return np.concatenate([np.column_stack([K.coefficients_along(values, m, falling)[c] for c in COEFFICIENTS])
                            for m in along])
 
@@ -48,7 +48,7 @@ def _sensitivities(theta: np.ndarray, along: list[dict], falling: bool, free: np
     """dY/dtheta (N, 3, p), zero for a fixed parameter: exact for the parameters the model is
     linear in (their design columns, :func:`~.kirchhoff.design_columns`), central differences
     for the separation's four."""
-    values = dict(zip(K.PARAMETERS, theta))
+    values = dict(zip(K.KIRCHHOFF_PARAMETERS, theta))
     names = [f"x_{p}" for p in K.SEPARATION_PARAMETERS]
     S = np.zeros((sum(len(m["alpha"]) for m in along), len(COEFFICIENTS), len(theta)))
     row = 0
@@ -57,9 +57,9 @@ def _sensitivities(theta: np.ndarray, along: list[dict], falling: bool, free: np
         design = K.design_columns(m, x)
         for k, c in enumerate(COEFFICIENTS):
             for t, col in zip(K.LINEAR_TERMS[c], design[c].T):
-                S[row:row + len(x), k, K.PARAMETERS.index(f"{c}_{t}")] = col
+                S[row:row + len(x), k, K.KIRCHHOFF_PARAMETERS.index(f"{c}_{t}")] = col
         row += len(x)
-    for j in (K.PARAMETERS.index(n) for n in names):
+    for j in (K.KIRCHHOFF_PARAMETERS.index(n) for n in names):
         h = 1e-6 * max(abs(theta[j]), 0.05)
         tp, tm = theta.copy(), theta.copy()
         tp[j] += h
@@ -125,19 +125,19 @@ def fit_stall_coefficients(records: list[FlightRecord] | FlightRecord, start: di
     Z = np.concatenate([np.column_stack([m[c] for c in COEFFICIENTS]) for m in along])
     offsets = np.cumsum([0] + [len(m["alpha"]) for m in along])
     start = {**K.fit_coefficients(records, falling), **(start or {}), **fix}
-    free = np.array([p not in fix for p in K.PARAMETERS])
-    theta, iterations = _gauss_newton(np.array([start[p] for p in K.PARAMETERS]), along, Z, falling, free)
+    free = np.array([p not in fix for p in K.KIRCHHOFF_PARAMETERS])
+    theta, iterations = _gauss_newton(np.array([start[p] for p in K.KIRCHHOFF_PARAMETERS]), along, Z, falling, free)
     plain, colored, corr = _stds(theta, along, Z, offsets, falling, free)
     std = np.fmax(plain, colored) if colored_residual_correction else plain
     Y = _model(theta, along, falling)
     fit = {c: {**residual_statistics(Z[:, k] - Y[:, k], Z[:, k]), "theil_u": theil_inequality(Z[:, k], Y[:, k]),
                "n": int(len(Z))} for k, c in enumerate(COEFFICIENTS)}
-    values = dict(zip(K.PARAMETERS, map(float, theta)))
+    values = dict(zip(K.KIRCHHOFF_PARAMETERS, map(float, theta)))
     params = {p: ({"value": values[p], "std": float(std[i]), "cramer_rao_std": float(plain[i]),
                    "colored_residual_std": float(colored[i])} if free[i] else
-                  {"value": values[p], "std": None, "fixed": True}) for i, p in enumerate(K.PARAMETERS)}
+                  {"value": values[p], "std": None, "fixed": True}) for i, p in enumerate(K.KIRCHHOFF_PARAMETERS)}
     return {"parameters": params, "fit": fit, "iterations": iterations, "start": start,
-            "correlation": {"parameters": list(K.PARAMETERS), "matrix": corr.tolist()},
+            "correlation": {"parameters": list(K.KIRCHHOFF_PARAMETERS), "matrix": corr.tolist()},
             "x": [K.coefficients_along(values, m, falling)["x"] for m in along]}
 
 

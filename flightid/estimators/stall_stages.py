@@ -87,7 +87,7 @@ class TwoStageStall:
 def stage_one(estimator, model, recs, fix: dict, start: dict | None) -> dict:
     """The coefficient form on the whole records (:func:`~.stall_fit.fit_stall_coefficients`)."""
     return fit_stall_coefficients(recs, start, estimator.colored_residual_correction,
-                                  fix={k: v for k, v in fix.items() if k in K.PARAMETERS}, hysteresis=model.hysteresis)
+                                  fix={k: v for k, v in fix.items() if k in K.KIRCHHOFF_PARAMETERS}, hysteresis=model.hysteresis)
 
 
 def flown_records(recs, band) -> tuple[list, list]:

@@ -61,7 +61,7 @@ COLUMNS = lon.DERIVATIVE_COLUMNS + ("sep",) + SEPARATION_PARAMETERS
 SEP, A1, ASTAR, TAU1, TAU2 = (COLUMNS.index(c) for c in ("sep",) + SEPARATION_PARAMETERS)
 #: The 18 parameters: the longitudinal ones and the stall's (:data:`flightid.records.channels.STALL_PARAMETERS`:
 #: CD_sep, Cm_sep, then x_ and each of SEPARATION_PARAMETERS).
-PARAMETERS = LONGITUDINAL_PARAMETERS + STALL_PARAMETERS
+KIRCHHOFF_PARAMETERS = LONGITUDINAL_PARAMETERS + STALL_PARAMETERS
 #: Start values of the parameters least squares does not give: a steep separation near the
 #: record's largest alpha (``x_alpha_star`` is set from the record), a short lag.
 DEFAULTS = {"CD_sep": 0.0, "Cm_sep": 0.0, "x_a1": 30.0, "x_alpha_star": 0.3, "x_tau1": 0.2, "x_tau2": 0.1}
@@ -190,7 +190,7 @@ def separation_along(alpha, alphadot, h, a1, alpha_star, tau1, tau2, falling=Fal
 
 def kirchhoff_coefficients(values: dict, alpha, qhat, de, x) -> dict:
     """CL, CD, Cm of the stall model (``values`` {parameter: value}) at separation ``x``."""
-    v = {p: float(values.get(p, 0.0)) for p in PARAMETERS}
+    v = {p: float(values.get(p, 0.0)) for p in KIRCHHOFF_PARAMETERS}
     alpha, qhat, de, x = (np.asarray(a, dtype=float) for a in (alpha, qhat, de, x))
     factor = (0.5 * (1.0 + np.sqrt(np.clip(x, 0.0, 1.0)))) ** 2
     sep = 1.0 - x
@@ -286,7 +286,7 @@ def fit_coefficients(records: list[FlightRecord], falling: bool = False) -> dict
                             x_scale="jac")
         if best is None or res.cost < best.cost:
             best = res
-    values = {p: 0.0 for p in PARAMETERS}
+    values = {p: 0.0 for p in KIRCHHOFF_PARAMETERS}
     values.update(_linear_solution(along, best.x, falling)[0])
     values.update(dict(zip(names, map(float, best.x))))
     return values
@@ -299,7 +299,7 @@ class KirchhoffAxis(LongitudinalAxis):
     model_name = "kirchhoff"
     #: where tau2 acts (:data:`HYSTERESIS`)
     hysteresis = "both"
-    parameters = PARAMETERS
+    parameters = KIRCHHOFF_PARAMETERS
     columns = COLUMNS
     rows = LongitudinalAxis.coefficients
 
@@ -379,6 +379,6 @@ class KirchhoffState(StateModel):
         own = tuple(p for p in base.parameters if p in LONGITUDINAL_PARAMETERS)
         given, falling = self.given, self.hysteresis == "falling"
         return type("KirchhoffLongitudinalAxis", (KirchhoffAxis,), {
-            "spec": base.spec, "parameters": own + PARAMETERS[len(LONGITUDINAL_PARAMETERS):],
+            "spec": base.spec, "parameters": own + KIRCHHOFF_PARAMETERS[len(LONGITUDINAL_PARAMETERS):],
             "hysteresis": self.hysteresis,
             "start_values": classmethod(lambda cls, records: {**fit_coefficients(records, falling), **given})})

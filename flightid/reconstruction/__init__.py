@@ -11,8 +11,8 @@ channel is left out with a warning, a dead input refused. The sensor-error param
 of ax, ay, az, p, q, r; bias and scale of alpha and beta; optionally the misalignment angles
 of the accelerometer and rate-gyro triads; any of them may be fixed at given values) are
 common to all records analysed together; each record (manoeuvre) has its own initial state.
-Input noise enters as process noise, with additive state noise whose level per group
-(velocities, height, attitude) is chosen by the likelihood; measurement noise levels are
+Input noise enters as process noise, beside an additive process noise of the kinematic states
+whose level per group (velocities, height, attitude) is chosen by the likelihood; measurement noise levels are
 estimated from the data and refined from the smoothed residuals.
 
 Estimation (``estimation="ml"``, the filter-error method, :mod:`.likelihood`): the filter runs
@@ -37,7 +37,7 @@ reconstruction, as the ATTAS source did it).
 Modules: :mod:`.model` (the kinematics, compiled), :mod:`.linalg` (small matrix kernels),
 :mod:`.filter` (the compiled EKF and RTS smoother, and filterpy's ExtendedKalmanFilter over the
 same model, the engine of the final pass), :mod:`.data` (the records prepared: inputs,
-observations, gravity, noise), :mod:`.likelihood` (one fit: maximum likelihood, state noise,
+observations, gravity, noise), :mod:`.likelihood` (one fit: maximum likelihood, process-noise level,
 delay search), :mod:`.result` (the result type and the corrected records), :mod:`.estimator`
 (:class:`FlightPathReconstruction`).
 
@@ -51,11 +51,11 @@ states: their corrected values are the channels p, q, r.
 
 from .data import MIN_RECONSTRUCTION_SAMPLES, NOISE_FLOOR, normal_gravity, record_latitude, shift
 from .estimator import FlightPathReconstruction
-from .likelihood import MAX_MISALIGNMENT_STD, MAX_SCALE_STD, MIN_SCALE_EXCITATION, PARAMETER_PRIOR, STATE_NOISE
+from .likelihood import MAX_MISALIGNMENT_STD, MAX_SCALE_STD, MIN_SCALE_EXCITATION, PARAMETER_PRIOR, PROCESS_NOISE
 from .model import INPUTS, OBSERVATIONS, SENSOR_PARAMETERS, SENSOR_PARAMETER_NAMES, STATES
 from .result import SMOOTHED_CHANNELS, ReconstructionResult
 
 __all__ = ["FlightPathReconstruction", "ReconstructionResult", "normal_gravity", "record_latitude",
            "shift", "STATES", "INPUTS", "OBSERVATIONS", "SENSOR_PARAMETERS", "SENSOR_PARAMETER_NAMES", "SMOOTHED_CHANNELS",
-           "NOISE_FLOOR", "PARAMETER_PRIOR", "STATE_NOISE", "MIN_SCALE_EXCITATION", "MAX_SCALE_STD",
+           "NOISE_FLOOR", "PARAMETER_PRIOR", "PROCESS_NOISE", "MIN_SCALE_EXCITATION", "MAX_SCALE_STD",
            "MAX_MISALIGNMENT_STD", "MIN_RECONSTRUCTION_SAMPLES"]

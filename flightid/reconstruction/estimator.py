@@ -59,11 +59,11 @@ class FlightPathReconstruction(Estimator):
         state name (u, v, w, phi, theta, psi, h), for unmodelled motion such as turbulence.
         A group (height; velocities; attitude angles) given here keeps its level; the others
         are scaled by the likelihood (``estimate_process_noise``).
-    estimate_process_noise : choose the state-noise level of each group by maximum likelihood
+    estimate_process_noise : choose the process-noise level of each group by maximum likelihood
         (a grid of multipliers of the default levels) after the first maximum-likelihood pass
         (default True; ``estimation="ml"`` only).
     output_error : take the measured accelerations and rates as exact and the kinematics as
-        perfect (no input or state noise): the classic output-error flight-path reconstruction,
+        perfect (no input or additive process noise): the classic output-error flight-path reconstruction,
         as the ATTAS source did it. Each record's initial state is still estimated (the filter's
         initial covariance). Its stds are valid only where turbulence and input noise are
         negligible; the default filter's likelihood tells whether they are.
@@ -180,7 +180,7 @@ class FlightPathReconstruction(Estimator):
             "gravity": {sg.record.name: {"g": sg.gravity, "source": sg.gravity_source} for sg in segs},
             "noise": {"inputs": dict(zip(INPUTS, fit.sig_in.tolist())),
                       "observations": dict(zip(OBSERVATIONS, fit.sig_z.tolist())),
-                      "states": dict(zip(STATES, np.sqrt(fit.state_var()).tolist())), "state_noise_search": state_curves},
+                      "states": dict(zip(STATES, np.sqrt(fit.process_var()).tolist())), "process_noise_search": state_curves},
             "estimation": {"method": opts.estimation, **ml_info},
             "dead_channels": {s.record.name: list(s.dead) for s in segs if s.dead}}
         result = self._result(recs, parameters, started, fit=innovation["channels"], warnings=warnings,
@@ -201,7 +201,7 @@ class FlightPathReconstruction(Estimator):
 # ---- the steps of a fit ------------------------------------------------------------------------
 def _sensor_errors(fit: Fit, warnings: list, timing: dict):
     """The sequence of one fit: a first augmented pass (start values, noise levels), the delay
-    search, the estimation passes (maximum likelihood or augmented states, with the state-noise
+    search, the estimation passes (maximum likelihood or augmented states, with the process-noise
     scan after the first), and the final smoothed pass for the corrected records."""
     opts = fit.opts
     # First pass: the parameters as augmented states of the filter, for start values and the
@@ -226,11 +226,11 @@ def _sensor_errors(fit: Fit, warnings: list, timing: dict):
                 params = fit.with_held(params)
                 params, cov, ml_info = fit.maximum_likelihood(delays, params)
             if it == 0 and opts.estimate_process_noise:
-                # The state-noise level, once the parameters are near their maximum-likelihood
+                # The process-noise level, once the parameters are near their maximum-likelihood
                 # values (with the first pass's, the noise would have to cover their errors).
                 t1 = time.perf_counter()
-                state_curves = fit.state_noise_scan(delays, params)
-                timing["state_noise_s"] = time.perf_counter() - t1
+                state_curves = fit.process_noise_scan(delays, params)
+                timing["process_noise_s"] = time.perf_counter() - t1
                 if last:
                     params, cov, ml_info = fit.maximum_likelihood(delays, params)
             if not last:

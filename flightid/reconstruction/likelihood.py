@@ -1,8 +1,8 @@
 """The maximum-likelihood estimator of the sensor errors (the filter-error method) and the
-state-noise level, on one fit's data (the delay search over it: :mod:`.delays`).
+process-noise level, on one fit's data (the delay search over it: :mod:`.delays`).
 
 A :class:`Fit` holds everything one ``FlightPathReconstruction.fit`` call works on (the
-prepared records, noise levels, which parameters are free, fixed or held, the state-noise
+prepared records, noise levels, which parameters are free, fixed or held, the process-noise
 multipliers), so that one estimator object can run any number of fits.
 """
 
@@ -22,13 +22,13 @@ from .model import NEUTRAL, NK, NP, OBSERVATIONS, PSI, SENSOR_PARAMETERS, SENSOR
 #: misalignment angles rad).
 PARAMETER_PRIOR = {"ax": 0.5, "ay": 0.5, "az": 0.5, "p": 0.02, "q": 0.02, "r": 0.02,
                    "alpha": 0.05, "beta": 0.05, "alpha_scale": 0.2, "beta_scale": 0.2, "misalignment": 0.02}
-#: Default kinematic-state noise, std per sqrt(s) (m/s, rad, m), and the groups whose level is
-#: chosen by the likelihood as a multiple of it from :data:`STATE_NOISE_GRID`.
-STATE_NOISE = {"u": 0.05, "v": 0.05, "w": 0.05, "phi": 2e-4, "theta": 2e-4, "psi": 2e-4, "h": 0.05}
+#: Default additive process noise of the kinematic states, std per sqrt(s) (m/s, rad, m), and the groups whose level is
+#: chosen by the likelihood as a multiple of it from :data:`PROCESS_NOISE_GRID`.
+PROCESS_NOISE = {"u": 0.05, "v": 0.05, "w": 0.05, "phi": 2e-4, "theta": 2e-4, "psi": 2e-4, "h": 0.05}
 STATE_GROUP = {"u": "velocity", "v": "velocity", "w": "velocity", "h": "height",
                "phi": "attitude", "theta": "attitude", "psi": "attitude"}
-STATE_NOISE_GRID = 10.0 ** np.arange(-3.0, 2.01, 0.5)
-#: With ``output_error``: input noise (std per sample) and state noise (per sqrt(s)) small enough
+PROCESS_NOISE_GRID = 10.0 ** np.arange(-3.0, 2.01, 0.5)
+#: With ``output_error``: input noise (std per sample) and additive process noise (per sqrt(s)) small enough
 #: to make the filter an output-error method, large enough to keep its covariances regular.
 OUTPUT_ERROR_NOISE = {"ax": 1e-4, "ay": 1e-4, "az": 1e-4, "p": 1e-6, "q": 1e-6, "r": 1e-6,
                       "u": 1e-4, "v": 1e-4, "w": 1e-4, "h": 1e-4, "phi": 1e-7, "theta": 1e-7, "psi": 1e-7}
@@ -57,7 +57,7 @@ class Fit:
     requested: set                      # parameter names the options ask to estimate
     fixed: dict                         # parameter name -> value held by the user
     held: dict = field(default_factory=dict)          # name -> why the data cannot determine it
-    state_scale: dict = field(default_factory=dict)   # state-noise multiplier by group
+    process_scale: dict = field(default_factory=dict)   # process-noise multiplier by group
 
     @property
     def dt(self) -> float:
@@ -143,15 +143,15 @@ class Fit:
         return added
 
     # -- noise --
-    def state_var(self) -> np.ndarray:
-        """Variances (per second) of the additive kinematic-state noise: the defaults (or the
+    def process_var(self) -> np.ndarray:
+        """Variances (per second) of the additive process noise of the kinematic states: the defaults (or the
         ``process_noise`` given), times the multipliers the likelihood chose for each group."""
         if self.opts.output_error:
             default = {k: OUTPUT_ERROR_NOISE[k] for k in STATES}
         else:
-            default = dict(STATE_NOISE)
+            default = dict(PROCESS_NOISE)
             default.update({k: float(v) for k, v in self.opts.process_noise.items()})
-        std = np.array([default[s] * self.state_scale.get(STATE_GROUP[s], 1.0) for s in STATES])
+        std = np.array([default[s] * self.process_scale.get(STATE_GROUP[s], 1.0) for s in STATES])
         return std ** 2
 
     def residual_noise(self, res) -> None:
@@ -202,7 +202,7 @@ class Fit:
         act = np.concatenate([np.arange(NK), NK + free]).astype(np.int64)
         P0par = np.diag(self.prior_std()[free] ** 2)
         x0 = np.concatenate([np.zeros(NK), params])
-        args = (U, Z, RF, starts, X0, P0, x0, P0par, act, self.dt, self.sig_in ** 2, self.state_var(), self.sig_z ** 2)
+        args = (U, Z, RF, starts, X0, P0, x0, P0par, act, self.dt, self.sig_in ** 2, self.process_var(), self.sig_z ** 2)
         res = dict(zip(OUTPUTS, (ekf if engine == "numba" else ekf_filterpy)(*args)))
         if not np.isfinite(res["cost"]) or not np.all(np.isfinite(res["xf"])):
             raise FlightIDError("flight-path reconstruction diverged (non-finite states): check the units and "
@@ -282,8 +282,8 @@ class Fit:
         full[np.ix_(free, free)] = cov
         return out, full, {"ml_iterations": it, "ml_converged": converged, "ml_cost": c0}
 
-    def state_noise_scan(self, delays, params) -> dict:
-        """Maximum-likelihood level of the kinematic-state noise, by group (height; velocities;
+    def process_noise_scan(self, delays, params) -> dict:
+        """Maximum-likelihood level of the additive process noise, by group (height; velocities;
         attitude angles): a grid of multipliers of the default levels, one group after
         the other, with the parameters fixed. The noise stands for what the kinematics miss
         (turbulence, unmodelled sensor dynamics); more of it than the data show makes every
@@ -293,13 +293,13 @@ class Fit:
             if any(STATE_GROUP[st] == group for st in self.opts.process_noise):
                 continue  # the user's level is kept
             costs = []
-            for m in STATE_NOISE_GRID:
-                self.state_scale[group] = float(m)
+            for m in PROCESS_NOISE_GRID:
+                self.process_scale[group] = float(m)
                 costs.append(float(self.run(delays, params, augmented=False)["cost"]))
             j = int(np.argmin(costs))
-            self.state_scale[group] = float(STATE_NOISE_GRID[j])
-            curves[group] = {"multiplier": STATE_NOISE_GRID.tolist(), "cost": [c - costs[j] for c in costs],
-                             "chosen": float(STATE_NOISE_GRID[j])}
+            self.process_scale[group] = float(PROCESS_NOISE_GRID[j])
+            curves[group] = {"multiplier": PROCESS_NOISE_GRID.tolist(), "cost": [c - costs[j] for c in costs],
+                             "chosen": float(PROCESS_NOISE_GRID[j])}
         return curves
 
     def fixed_delays(self) -> dict:

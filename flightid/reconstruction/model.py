@@ -137,7 +137,7 @@ def transition(x, u0, u1, dt, in_var, state_var, act):
     the mid-step inputs; the flow-sensor parameters do not enter the dynamics). Input noise
     acts through the same columns as the input biases: Q = F_b diag(in_var) F_b^T (F_b: the
     columns of the six input biases, whether they are estimated or not), plus additive
-    kinematic-state noise ``state_var * dt``."""
+    process noise of the kinematic states ``state_var * dt``."""
     x1 = step(x, u0, u1, dt)
     um = np.empty(u0.shape[0])
     for i in range(u0.shape[0]):
