@@ -21,8 +21,8 @@ from importlib import import_module
 from .aircraft import ATTAS, AircraftConstants, get_aircraft
 from .errors import FlightIDError
 from .records import LATERAL_PARAMETERS, Estimate, FlightRecord
+from .version import __version__
 
-__version__ = "0.1.0"
 #: class name -> module, for the lazy imports below
 _LAZY = {"LeastSquares": ".estimators", "OutputError": ".estimators", "FilterError": ".estimators",
          "PaperDelta": ".estimators", "RefinedDelta": ".estimators", "OutputErrorDelta": ".estimators",

@@ -14,6 +14,11 @@ import warnings
 from pathlib import Path
 
 from .errors import FlightIDError, construct
+from .version import __version__
+
+# Each command imports the modules it runs inside its own function (deferred: `flightid --help`
+# and one command load only their own layers, not every command's numba kernels, matplotlib,
+# JSBSim and scipy modules).
 
 
 def _name_value(text: str) -> tuple[str, float]:
@@ -277,7 +282,7 @@ def build_parser(command: str | None = None, methods: list[str] | None = None) -
     parser = _Parser(prog="flightid",
                      description="Flight-test data reduction: aerodynamic derivatives by the Delta method, "
                                  "output error and least squares.")
-    parser.add_argument("--version", action="version", version=f"flightid {__import__('flightid').__version__}")
+    parser.add_argument("--version", action="version", version=f"flightid {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
     _add_simulate(sub)

@@ -90,7 +90,7 @@ def residual_autocovariance(e: np.ndarray, kind: str = "ar") -> np.ndarray:
     r = sample_autocovariance(e)
     if kind == "sample" or len(r) < 8 or r[0] <= 0:
         return r
-    from scipy.linalg import solve_toeplitz
+    from scipy.linalg import solve_toeplitz  # deferred: scipy.linalg is slow to import
 
     n = len(r)
     best, coef, aic = 0, np.zeros(0), n * math.log(r[0])

@@ -18,7 +18,7 @@ PACKAGE = Path(__file__).resolve().parent.parent / "flightid"
 #: The layers, lowest first: each entry a top-level module or package of flightid/ ("" is the
 #: package's own __init__.py, the public API).
 LAYERS = (
-    ("errors", "units"),                        # what everything raises; unit conversions
+    ("errors", "units", "version"),             # what everything raises; unit conversions; the version
     ("aircraft", "atmosphere", "statistics"),   # constants and plain formulas
     ("records",),                               # the data contract
     ("base", "kinematics", "excitation", "input_design", "manoeuvres", "noise"),  # the estimator contract;
@@ -149,3 +149,10 @@ def test_the_reader_sees_deferred_and_relative_imports():
               "from .. import sensors\nfrom ..records import FlightRecord\n")
     assert _imports("flightid.simulation.lateral", source) == {
         "flightid.reconstruction.data", "flightid.report.axes", "flightid.sensors", "flightid.records"}
+
+
+def test_no_import_the_reader_cannot_see():
+    """``__import__`` and ``sys.modules`` lookups would be arrows this test does not draw."""
+    hidden = [f"{m}: {word}" for m, path in MODULES.items() for word in ("__import__(", "sys.modules[")
+              if word in path.read_text()]
+    assert not hidden, "imports hidden from the layer check: " + "; ".join(hidden)

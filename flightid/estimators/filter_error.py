@@ -413,7 +413,7 @@ def _noise_test(noisy: dict, calm: dict, dof: int) -> dict:
     """Likelihood ratio 2 (log L_fem - log L_oem) = sum over outputs of n (ln R_oem - ln R_fem)
     from the two fits' noise covariances, against the chi-square quantile of ``dof`` at
     1 - NOISE_TEST_LEVEL (conservative at the boundary F = 0)."""
-    from scipy.stats import chi2
+    from scipy.stats import chi2  # deferred: scipy.stats is slow to import; only the noise test needs it
 
     def log_det(d: dict) -> float:
         nc = d["noise_covariance"]

@@ -34,6 +34,7 @@ angular accelerations, where the record lacks them, come from a smoothing differ
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 
@@ -432,10 +433,8 @@ def recursive_histories(estimate: Estimate) -> dict:
     return {a: h for a, h in out.items() if isinstance(h, dict)}
 
 
-def recursive_path(json_path) -> "Path":
+def recursive_path(json_path) -> Path:
     """The recursive history's CSV beside an estimate file: EST.json -> EST.recursive.csv."""
-    from pathlib import Path
-
     p = Path(json_path)
     return p.with_name((p.stem if p.suffix.lower() == ".json" else p.name) + ".recursive.csv")
 

@@ -136,7 +136,7 @@ class FrequencyOutputError(FrequencyDomain):
             check_choice("each output", o, OUTPUTS)
 
     def _fit_axis(self, recs: list[FlightRecord], axis: str) -> AxisFit:
-        from scipy.optimize import least_squares
+        from scipy.optimize import least_squares  # deferred: scipy.optimize is slow to import; only a fit needs it
 
         grid = self._grid()
         self._checked_records(recs, grid)

@@ -480,7 +480,7 @@ class RateIntegral:
     def linear_start(self, Xs: np.ndarray, ys: np.ndarray, w: np.ndarray, columns: np.ndarray):
         """(c, a) of the weighted least-squares straight line ``u = c + a.x`` under the same
         two residuals, and its weighted residual sum of squares."""
-        from scipy.integrate import cumulative_trapezoid
+        from scipy.integrate import cumulative_trapezoid  # deferred: scipy.integrate loads on use, the rate integral's only
 
         n = len(ys)
         g1, h0, h1, rate = columns[:, 0], columns[:, 1], columns[:, 2], columns[:, 3]

@@ -588,7 +588,7 @@ def start_values(start, axis, recs) -> tuple[dict, dict]:
     start = "ls" if start is None else start
     if isinstance(start, (str, Path)) and str(start) in ("ls", "delta-refined"):
         if start == "delta-refined" and axis.name == "lateral":
-            from .delta_refined import RefinedDelta
+            from .delta_refined import RefinedDelta  # deferred: its networks compile numba kernels an ls start needs not
 
             delta = RefinedDelta(axis="lateral")
             delta.jackknife_blocks = 0  # the values only
@@ -994,7 +994,7 @@ def _eigh(M: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     try:
         return np.linalg.eigh(M)
     except np.linalg.LinAlgError:
-        import scipy.linalg
+        import scipy.linalg  # deferred: only where numpy's eigh fails; scipy.linalg is slow to import
 
         return scipy.linalg.eigh(M, driver="evr")
 

@@ -79,7 +79,7 @@ def constrained_smoother(measured: dict, noise: dict, relations: list, dt: float
     relations leave it out. One sparse normal-equation solve. Returns the
     smoothed channels and the weighted residual sum of squares (a chi-square: twice the
     negative log-likelihood up to a constant, for comparing relations on the same data)."""
-    import scipy.sparse as sparse
+    import scipy.sparse as sparse  # deferred: scipy.sparse is slow to import; only the kinematic smoother needs it
     from scipy.sparse.linalg import spsolve
 
     used = sorted(measured)
@@ -325,7 +325,7 @@ def longitudinal_smoother(record: FlightRecord, alpha: np.ndarray, accel_cg: np.
 # ---------------------------------------------------------------------------------------------
 def smooth_savgol(t: np.ndarray, x: np.ndarray, window_s: float = SMOOTHING_WINDOW_S, order: int = 3) -> np.ndarray:
     """Zero-phase Savitzky-Golay smoothing (cubic, about ``window_s`` seconds)."""
-    from scipy.signal import savgol_filter
+    from scipy.signal import savgol_filter  # deferred: scipy.signal is slow to import
 
     dt = float((t[-1] - t[0]) / (len(t) - 1))
     win = max(order + 2, int(round(window_s / dt)) | 1)
@@ -336,7 +336,7 @@ def smooth_savgol(t: np.ndarray, x: np.ndarray, window_s: float = SMOOTHING_WIND
 
 def smooth_spline(t: np.ndarray, x: np.ndarray) -> np.ndarray:
     """Zero-phase cubic smoothing spline with the smoothing chosen by generalised cross-validation."""
-    from scipy.interpolate import make_smoothing_spline
+    from scipy.interpolate import make_smoothing_spline  # deferred: scipy.interpolate is slow to import
 
     scale = float(np.std(x)) or 1.0
     return make_smoothing_spline(t, x / scale)(t) * scale

@@ -23,7 +23,6 @@ from __future__ import annotations
 import math
 import os
 import re
-import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -32,6 +31,7 @@ from ..aircraft import ATTAS_GEOMETRY
 from ..errors import FlightIDError
 from ..records import LONGITUDINAL_MODELS, Estimate, FlightRecord, atomic_write, check_writable, to_json
 from ..simulation.jsbsim_model import MODEL, aircraft_root, engines as attas_engines, surface_limits
+from ..version import __version__
 from .database import Database, collect
 from .jsbsim_xml import AircraftXML, EAS_SCHEDULE, aircraft_xml
 
@@ -88,12 +88,6 @@ def export(estimates, out_dir, base: str | None = None, name: str | None = None,
     atomic_write(files, force=force)
     return ExportedModel(root, name, root / "aircraft" / name / f"{name}.xml", metadata, db,
                          time.perf_counter() - started)
-
-
-def version() -> str:
-    """flightid's version: from the package's own __init__, always loaded before its
-    subpackages (importing it here would be an import from a lower layer to the top one)."""
-    return sys.modules[__name__.split(".")[0]].__version__
 
 
 def _estimates(estimates) -> list[tuple[Estimate, str]]:
@@ -178,7 +172,7 @@ def aircraft_spec(db: Database, name: str, metadata: dict) -> AircraftXML:
     return AircraftXML(
         name=name, constants=db.aircraft, lateral=db.tables(lateral), longitudinal=db.tables(longitudinal),
         fileheader=fileheader(db, metadata), surfaces=_surfaces(db.base),
-        generated_by=f"Written by flightid {version()} (flightid export) from identified derivatives; "
+        generated_by=f"Written by flightid {__version__} (flightid export) from identified derivatives; "
                      "flightid_model.json beside the aircraft folder holds the estimates behind it.",
         engine_positions=positions, engine_inclination_deg=inclination, accel_position=db.accel_position,
         schedule=db.schedule or EAS_SCHEDULE, prefix="aero/flightid", longitudinal_models=models,
@@ -207,7 +201,7 @@ def _names(record) -> str:
 
 def fileheader(db: Database, metadata: dict) -> str:
     """The <fileheader>: who wrote it, the conventions, one note per flight condition."""
-    lines = [f"  <author> flightid {version()} (flightid export) </author>",
+    lines = [f"  <author> flightid {__version__} (flightid export) </author>",
              f"  <description> {db.aircraft.name} as identified by flightid: {len(db.points)} flight condition(s)"
              + (f", scheduled on {db.schedule[1]} ({db.schedule[0]})" if db.schedule else "")
              + (f" and {db.column[1]} ({db.column[0]})" if db.column else "") + " </description>",
@@ -255,7 +249,7 @@ def model_metadata(db: Database, name: str, engine_names: list) -> dict:
                                           "condition": e["condition"]} for e in p.estimates],
                            "from_base": {n: d["why"] for n, d in derivs.items() if d["source"] != "estimate"}})
     return {
-        "flightid_version": version(), "format": "jsbsim", "name": name,
+        "flightid_version": __version__, "format": "jsbsim", "name": name,
         "aircraft_file": f"aircraft/{name}/{name}.xml",
         "engine_files": [f"aircraft/{name}/Engines/{n}" for n in engine_names],
         "load": f"jsbsim.FGFDMExec(<this folder>).load_model('{name}')",

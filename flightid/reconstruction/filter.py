@@ -157,7 +157,7 @@ def rts(xf, Pf, xp, Pp, Fs, act):
 def ekf_filterpy(U, Z, RF, starts, X0, P0, p0, P0par, act, dt, in_var, state_var, R):
     """The same filter as :func:`ekf`, step by step with filterpy's ExtendedKalmanFilter (over the
     ``act`` states; the rest of the state vector is carried beside it)."""
-    from filterpy.kalman import ExtendedKalmanFilter
+    from filterpy.kalman import ExtendedKalmanFilter  # deferred: filterpy is only the final pass's engine
 
     class KinematicEKF(ExtendedKalmanFilter):
         def predict_x(self, u=0):

@@ -156,6 +156,7 @@ def collinearity_lines(cmp, parameters) -> list[str]:
     correlation among the regressors of its own coefficient's model (Cm has no alpha², CD has
     no q), in the records the estimates were fitted to; without those records, a line saying
     that this evidence is left out."""
+    # deferred: the axis models load numba kernels, which a report without its records does not need
     from ..estimators import identifiability as ident
     from ..models.axis import AXIS_MODELS
 

@@ -99,6 +99,7 @@ def new_figure(width: float, height: float, layout: str | None = "constrained") 
     """A bare Agg figure. Grids of many panels pass ``layout=None`` and set their margins with
     :func:`margins`: the constrained layout costs as much as drawing them."""
     # The Agg canvas on a bare Figure: headless, and no pyplot state shared with the caller.
+    # deferred: matplotlib loads at the first figure (see _style)
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
@@ -112,7 +113,7 @@ def _style():
     """The report's matplotlib style (RC) as a context. matplotlib is imported here, at the
     first figure, not with the module: commands that only format the report's tables
     (estimate, reconstruct) draw nothing and need not load it."""
-    import matplotlib
+    import matplotlib  # deferred: see the docstring
 
     return matplotlib.rc_context(RC)
 
@@ -143,7 +144,7 @@ def parameter_figure(groups: dict[str, list[str]], estimates: dict[str, dict], b
     parameter names, offset first), each on its own scale: every method a dot with ± 2 std bars
     (a cross where not identifiable), the truth/reference a dashed line.
     ``estimates``: label -> {name: (value, std, ok)}."""
-    from matplotlib.lines import Line2D
+    from matplotlib.lines import Line2D  # deferred: matplotlib (see _style)
     from matplotlib.ticker import MaxNLocator
 
     coefs = list(groups)
@@ -293,7 +294,7 @@ def _delta_panel(ax, n: str, p: DeltaPanel, truth, base_label: str) -> None:
 
 
 def _delta_legend(panels: dict[str, DeltaPanel], base, base_label: str) -> list:
-    from matplotlib.lines import Line2D
+    from matplotlib.lines import Line2D  # deferred: matplotlib (see _style)
     from matplotlib.patches import Patch
 
     kinds = {panel_kind(p) for p in panels.values()}
@@ -319,7 +320,7 @@ def delta_histograms(panels: dict[str, DeltaPanel], base: dict | None, base_labe
     """One coefficient's Delta-method parameters, a panel each: the distribution behind the
     reported std (bootstrap networks, or the per-point estimates with the trimmed band), or,
     where the per-point values agree to rounding, the value with its std and no histogram."""
-    from matplotlib.ticker import MaxNLocator
+    from matplotlib.ticker import MaxNLocator  # deferred: matplotlib (see _style)
 
     names = list(panels)
     fig, axes = panel_grid(len(names), 2.5, 0.95, (0.65, 0.2, 0.55, 0.85, 0.3, 0.6))
@@ -546,7 +547,7 @@ def recursive_figure(t: np.ndarray, series: dict[str, dict], final: dict, base: 
                      colour: str, title: str) -> Figure:
     """One coefficient's recursive estimates against time, a panel per parameter: the value
     with its ±1 std band, the final value and the truth (or reference)."""
-    from matplotlib.lines import Line2D
+    from matplotlib.lines import Line2D  # deferred: matplotlib (see _style)
 
     names = list(series)
     fig, axes = panel_grid(len(names), 2.3, 0.9, (0.7, 0.2, 0.55, 1.0, 0.35, 0.65))

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import glob
 import itertools
+import json
 import math
 import tomllib
 from dataclasses import dataclass, field
@@ -19,6 +20,11 @@ from pathlib import Path
 
 from ..errors import FlightIDError, construct
 from .options import normalise
+
+# The layers a run file names (records, simulation, importers, sensors, estimators, reconstruction,
+# report) are imported inside the functions that read their entries (deferred: reading a file, as
+# `flightid estimate` does for its one method, loads only what it names, not every layer's numba
+# kernels and scipy modules).
 
 TOP_KEYS = ("title", "description", "output", "truth", "defaults", "grid", "runs", "records", "methods",
             "reconstruction", "reference", "validation", "repeatability", "proof_of_match")
@@ -556,8 +562,6 @@ def _points(entry, defaults: dict, base: Path, where: str) -> list[Reduction]:
 
 def check_unique(reductions: list[Reduction]) -> None:
     """The same reduction twice would be computed twice and counted twice in a summary."""
-    import json
-
     seen = {}
     for i, r in enumerate(reductions):
         key = json.dumps(r.to_dict(), sort_keys=True)

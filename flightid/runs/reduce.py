@@ -19,6 +19,10 @@ from ..errors import FlightIDError, FlightIDWarning, construct
 from ..records import Estimate, FlightRecord
 from .config import MethodSpec, RecordSpec, Reduction
 
+# The simulators, importers, sensors, the reconstruction and the estimators are imported inside
+# the steps that use them (deferred: a reduction loads only the layers its records and methods
+# need; each brings numba kernels or JSBSim).
+
 
 def record_from_spec(spec: RecordSpec) -> FlightRecord:
     """Fly a simulated record's preset in its model (noise: the case's own unless given)."""

@@ -29,6 +29,8 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import pandas as pd
+
 from ..errors import FlightIDError
 from ..estimators.frequency_domain import recursive_csv, recursive_path
 from ..excitation import excited_axes
@@ -295,8 +297,6 @@ def _proof_of_match(config: Config, estimates: dict, corrected: list[FlightRecor
                     out: Path, force: bool):
     """Each estimate exported as a JSBSim model (OUT/models/LABEL) and flown on the held-back
     records (OUT/proof/LABEL); their tests (a DataFrame) also in OUT/proof_of_match.csv."""
-    import pandas as pd
-
     from ..exporting import export  # deferred: the exporter and the report's figures load on use
     from ..report.proof import proof_of_match
 

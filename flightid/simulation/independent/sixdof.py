@@ -100,7 +100,7 @@ class SixDof:
         return np.array([udot, vdot, wdot, pdot, qdot, rdot, phidot, thdot, psidot, hdot]), a
 
     def trim(self, V, h):
-        from scipy.optimize import fsolve
+        from scipy.optimize import fsolve  # deferred: scipy.optimize is slow to import; only a trim needs it
 
         def res(z):
             alpha, de, T = z
