@@ -195,9 +195,9 @@ def replay(record, name: str = "recorded surfaces") -> Manoeuvre:
 def _case6_inputs() -> tuple[Signal, Signal]:
     """Near-3-2-1-1 aileron and rudder applied almost together, as a pilot flies them:
     rounded edges, the rudder 0.04 s late with slower edges and a smaller amplitude, a little
-    unsteadiness of its own on each. They correlate like the paper's real inputs, strongly
-    (about 0.95) but not perfectly: a lag of a tenth of the 0.7 s time unit would already
-    drop the correlation to about 0.87, a different time unit to below 0.5."""
+    unsteadiness of its own on each. They correlate like the paper's real inputs, strongly but
+    not perfectly: the small lag and the common time unit keep them together (a lag of a tenth
+    of the 0.7 s time unit, or a different time unit, would decorrelate them far more)."""
     da = multistep("3-2-1-1", 0.70, 2.0 * DEG, start=1.0, rise_time=0.15) + random_input(
         0.15 * DEG, 1.5, 6.0, 1.0, seed=61)
     dr = multistep("3-2-1-1", 0.70, 1.8 * DEG, start=1.04, rise_time=0.2) + random_input(

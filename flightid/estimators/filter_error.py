@@ -255,8 +255,8 @@ class FilterError(OutputError):
     """Filter-error maximum-likelihood estimator (process noise, steady-state Kalman filter).
 
     The options are output error's (:class:`~.output_error.OutputError`), the noise covariance
-    being that of the innovations and ``tolerance`` 1e-4 by default (each compensation of F
-    moves det R by about that much), and:
+    being that of the innovations and ``tolerance`` 1e-4 by default (R is revised with relaxation
+    between the Gauss-Newton steps, and the gain with it: a looser test than output error's), and:
 
     process_noise : "estimate" (default: F on every integrated state of the axis), "zero"
         (no process noise: output error), or a list of the states whose F is estimated (one state:

@@ -66,8 +66,8 @@ MOTION_CHANNELS = ("alpha", "beta", "p", "q", "r")
 #: The flow angles among them (vane measurements, where noise is largest beside the motion).
 FLOW_ANGLES = ("alpha", "beta")
 #: A channel is smoothed ("angles", "auto") only where what the smoothing takes out of it has an
-#: rms of at most this many times its white noise's std: a 0.4 s Savitzky-Golay takes out about
-#: 0.9 of white noise and nothing of a slow signal, so more than this is signal cut (a departure's
+#: rms of at most this many times its white noise's std: a 0.4 s Savitzky-Golay takes out most
+#: of white noise and nothing of a slow signal, so more than this is signal cut (a departure's
 #: fast sideslip), and the channel is left as measured.
 SMOOTHING_REMOVES_AT_MOST = 1.5
 #: The choices of ``smoothing``.

@@ -33,8 +33,8 @@ from .jsbsim_xml import ALTITUDE_SCHEDULE, EAS_SCHEDULE, MACH_SCHEDULE
 OPTIONAL = ("Cm_alphadot",)
 #: Records closer than these in equivalent airspeed (kn) and altitude (ft) flew one test point:
 #: a sweep's test points lie tens of knots or thousands of feet apart, while the records of one
-#: point differ by a few knots and a hundred feet in real flight (the ATTAS's fAttasAilRud1 and
-#: fAttasElv1, both of the 200 kn, 16,000 ft point: 192.4 and 198.2 kn, 16,008 and 15,888 ft).
+#: point differ by a few knots and a hundred feet in real flight (as the ATTAS's fAttasAilRud1 and
+#: fAttasElv1, both flown at its 200 kn, 16,000 ft point).
 SAME_EAS_KTS = 10.0
 SAME_ALTITUDE_FT = 2000.0
 #: Mach numbers closer than this are one condition for a Mach schedule.
