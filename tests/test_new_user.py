@@ -80,6 +80,19 @@ def test_fit_takes_a_path_or_says_what_it_takes(short_case5, tmp_path):
         FlightPathReconstruction().fit({"t": [0, 1]})
 
 
+def test_simulate_says_where_sensor_errors_are():
+    """simulate() flies the true motion; an option it does not take is one line, and sensor
+    errors point to the layer above (flightid.sensors.apply_sensors), as `flightid simulate
+    --sensors` applies them."""
+    from flightid.errors import FlightIDError
+
+    with pytest.raises(FlightIDError, match=r"^simulate \(lateral\): unknown option 'sensors': sensor errors "
+                                            r"are flightid\.sensors\.apply_sensors\(record"):
+        simulate(preset("case5"), "lateral", sensors="default")
+    with pytest.raises(FlightIDError, match=r"unknown option 'noise' \(known: .*noise_pct"):
+        simulate(preset("case5"), "jsbsim", noise=2.0)
+
+
 @pytest.fixture
 def read_only(tmp_path):
     """A folder this process cannot write into (root ignores permission bits: then /sys)."""

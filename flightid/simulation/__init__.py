@@ -5,6 +5,8 @@ the simulated record."""
 
 from __future__ import annotations
 
+import inspect
+
 from ..errors import FlightIDError
 from ..manoeuvres import Manoeuvre
 
@@ -18,13 +20,15 @@ def simulate(manoeuvre: Manoeuvre, model: str = "jsbsim", **options):
     the CG): ``flightid.sensors.apply_sensors(record, preset_or_spec, seed=...)`` on the result, as
     ``flightid simulate --sensors`` does."""
     if model == "lateral":
-        from .lateral import simulate_lateral  # deferred: a model loads when flown (numba, JSBSim)
-
-        record = simulate_lateral(manoeuvre, **options)
+        from .lateral import simulate_lateral as fly  # deferred: a model loads when flown (numba, JSBSim)
     elif model == "jsbsim":
-        from .jsbsim import simulate_jsbsim  # deferred: a model loads when flown (numba, JSBSim)
-
-        record = simulate_jsbsim(manoeuvre, **options)
+        from .jsbsim import simulate_jsbsim as fly  # deferred: a model loads when flown (numba, JSBSim)
     else:
         raise FlightIDError(f"unknown model '{model}' (known: {', '.join(MODELS)})")
-    return record
+    known = list(inspect.signature(fly).parameters)[1:]
+    unknown = [k for k in options if k not in known]
+    if unknown:
+        hint = (": sensor errors are flightid.sensors.apply_sensors(record, preset_or_spec, seed=...) on the "
+                "simulated record" if unknown[0].startswith("sensor") else f" (known: {', '.join(known)})")
+        raise FlightIDError(f"simulate ({model}): unknown option '{unknown[0]}'{hint}")
+    return fly(manoeuvre, **options)
