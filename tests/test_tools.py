@@ -34,7 +34,7 @@ SMALLEST = {
     "delay_rule_study.py": (["--smoke", "-o", "{tmp}"], True),
     "export_sweep.py": (["--smoke", "-o", "{tmp}"], True),
     "longitudinal_estimators.py": (["--smoke"], True),
-    "make_attas_xml.py": (["--check"], False),
+    "make_attas_xml.py": (["--smoke"], False),
     "montecarlo_fem.py": (["--smoke"], True),
     "montecarlo_longitudinal.py": (["--smoke"], True),
     "montecarlo_oem.py": (["--smoke"], True),
@@ -64,6 +64,15 @@ def script_main(name: str, monkeypatch):
 
 def test_every_script_has_a_smallest_case():
     assert not set(SCRIPTS) - set(SMALLEST), "a script in tools/ without its smallest case in SMALLEST"
+    assert all("--smoke" in args for args, _ in SMALLEST.values()), "every script's smallest case is its --smoke"
+
+
+@pytest.mark.parametrize("name", SCRIPTS)
+def test_a_monte_carlo_loop_runs_through_campaign_or_says_why_not(name):
+    """README, "Tools": a study over seeds runs through flightid.campaign, or its docstring says why not."""
+    source = (TOOLS / name).read_text()
+    if re.search(r"--seeds|--runs|--pairs", source):
+        assert "flightid.campaign" in source or "flightid import campaign" in source, name
 
 
 @pytest.mark.parametrize("name", SCRIPTS + list(HELPERS))

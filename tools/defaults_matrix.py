@@ -39,6 +39,12 @@ where its err/CRB (real rows: dev + d12) exceeds the alternative's by more than 
 (relative), where more of its fits failed, or, within the tolerance, fewer converged. Options
 that move only the std (the bootstrap's blocks) are judged by |ln honesty| (real rows: |ln z12|).
 
+Not a :mod:`flightid.campaign`: most of its rows are the independent generators of
+:mod:`flightid.simulation.independent`, not one of a campaign's record sources (flightid's own
+simulators, ``lateral`` and ``jsbsim``, and record files), and a fit's score needs oem's
+Cramer-Rao bound on the same record, which a campaign's table (each method's derivatives
+against the truth) does not carry.
+
     python3 tools/defaults_matrix.py [-o DIR] [--rows a,b] [--variants x,y] [--seeds 3]
                                      [--jobs 1] [--cache FILE] [--smoke]
 

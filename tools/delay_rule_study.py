@@ -18,6 +18,10 @@ JSBSim calm (both axes) as tools/defaults_matrix.py builds them; fAttasElv1 and 
 reconstructed as tools/configs says. Dead lateral channels of a longitudinal record get a
 1e-6 dither so that the reconstruction runs.
 
+Not a :mod:`flightid.campaign`: the study compares two rules on the reconstruction's delay
+cost curves, which a campaign's table (each method's derivatives against the truth) does not
+carry, and its rows include the independent transport, not one of a campaign's record sources.
+
     python3 tools/delay_rule_study.py [-o DIR] [--seeds 2] [--jobs 2] [--rows a,b] [--smoke]
 
 Writes DIR/delay_rule.md and DIR/delay_rule.json. The 2-std rule's delays are listed beside them (computed from the same curves,

@@ -8,7 +8,7 @@ derivative tables come from one place (``flightid.aircraft``) and the longitudin
 tables below are written down with their reasons.
 
     python3 tools/make_attas_xml.py           # rewrite aircraft/ATTAS/
-    python3 tools/make_attas_xml.py --check   # exit 1 if the committed files differ
+    python3 tools/make_attas_xml.py --check   # exit 1 if the committed files differ (also --smoke)
 
 The file itself is written by ``flightid.exporting.jsbsim_xml`` (the writer ``flightid export``
 uses for identified models too), whose docstring lists the conventions written into it (body-axis
@@ -199,7 +199,8 @@ def files() -> dict[Path, str]:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--check", action="store_true", help="only compare with the committed files")
+    ap.add_argument("--check", "--smoke", action="store_true", dest="check",
+                    help="only compare with the committed files (the smallest case: writes nothing)")
     args = ap.parse_args(argv)
     stale = []
     for path, text in files().items():

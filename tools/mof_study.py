@@ -1,5 +1,9 @@
 """Multivariate orthogonal functions against stepwise regression: recovery, invention, refit, time, ATTAS.
 
+Not a :mod:`flightid.campaign`: the study is of the model-structure selection (the terms
+``flightid structure`` keeps), not of an estimator's derivatives, which is what a campaign's
+table holds.
+
     python tools/mof_study.py -o OUT [--seeds 10] [--smoke]
 
 The selection methods of ``flightid structure`` (:data:`METHODS`: stepwise regression, and

@@ -29,6 +29,11 @@ beyond their noise is model-structure error (Hausman's specification test, with 
 variance of the difference; :func:`flightid.statistics.with_disagreement`). ``joint``: the same, only on records whose mean d^2 / (s_oem^2 + s_ls^2) over the
 derivatives exceeds the upper 1 % point of chi^2(m) / m.
 
+Not a :mod:`flightid.campaign`: its simulated rows are the defaults matrix's independent
+generators, not one of a campaign's record sources, and its real part compares the halves and
+manoeuvres of a record with each other, which a campaign (one reduction per run, against the
+truth) does not.
+
     python3 tools/oem_real_stds.py [--real] [--mc] [--rows a,b] [--seeds 8] [--first-seed 0] [--method oem|fem] [--records DIR] [-o DIR] [--smoke]
 """
 

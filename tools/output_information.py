@@ -14,6 +14,11 @@ are "not identifiable"; real rows ``dev`` RMS relative deviation from the median
 refined Delta and the oem fit in question, and for fAttasAilRud1 ``d12`` RMS of the two
 manoeuvres' relative difference.
 
+Not a :mod:`flightid.campaign`: per fit it keeps each output's share of the Fisher
+information and oem refitted without an output, which a campaign's table (each method's
+derivatives against the truth) does not carry; its rows are the defaults matrix's independent
+generators, not one of a campaign's record sources.
+
     python3 tools/output_information.py [-o DIR] [--rows a,b] [--seeds 3] [--jobs 1]
                                         [--cache FILE] [--records DIR] [--smoke]
 

@@ -27,6 +27,10 @@ flies), and ls and oem on the transport with its flow-angle effects and unmodell
 the simulated rows (the factor was set on seeds 0-2), JSBSim variants never used for it (200 kn,
 moderate turbulence, Dryden gusts of 1 m/s) and the halves of the real manoeuvres.
 
+Not a :mod:`flightid.campaign`: its rows are the defaults matrix's independent generators,
+not one of a campaign's record sources, and it scores the std without its jackknife and the
+residuals' coherence, which a campaign's table does not carry.
+
     python3 tools/std_diagnosis.py [--mc] [--real] [--causes] [--gate] [--methods ls,oem] [--seeds 8]
                                    [--rows a,b] [--records DIR] [-o DIR] [--smoke]
 """

@@ -1,5 +1,9 @@
 """Stepwise regression on fAttasAilRud1 and on simulated records with a known extra term, by rule.
 
+Not a :mod:`flightid.campaign`: the study is of the model-structure selection (the terms
+``flightid structure`` keeps), not of an estimator's derivatives, which is what a campaign's
+table holds.
+
     python tools/stepwise_study.py -o OUT [--seeds 10] [--smoke]
 
 1. fAttasAilRud1 (aileron and rudder parts, reconstructed as tools/configs/attas_ailrud1.toml):
