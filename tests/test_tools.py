@@ -53,6 +53,7 @@ SMALLEST = {
     "mof_study.py": (["--smoke", "-o", "{tmp}"], True),
     "std_diagnosis.py": (["--smoke", "-o", "{tmp}"], False),
     "oem_real_stds.py": (["--smoke", "-o", "{tmp}"], True),
+    "std_candidates.py": (["--smoke", "-o", "{tmp}"], True),
 }
 NEEDS_ATTAS = ("attas_disagreement.py", "reconstruct_attas.py")
 
