@@ -31,6 +31,10 @@ computed here, around the library's own fits (none is a library option):
 ``--mc``: the simulated rows (``--rows``, ``--seeds``): honesty RMS(error/std) over the strong
 derivatives (``defaults_matrix.judged``; the simulator's truth, read here, never by an estimator).
 
+Not a :mod:`flightid.campaign`: the candidates are computed around the library's fits (none is
+an option a campaign's method could name), and the simulated rows are the defaults matrix's
+independent generators, not one of a campaign's record sources.
+
     python3 tools/std_candidates.py [--real] [--mc] [--rows a,b] [--seeds 4] [--first-seed 0] [--methods ls,oem] [--records DIR] [-o DIR] [--smoke]
 """
 
