@@ -58,8 +58,8 @@ def test_parameter_table_errors_match_independent_arithmetic(case5_files):
 
 @pytest.mark.usefixtures("no_pixels")
 def test_labels_are_unique_and_format_table_lists_every_parameter():
-    a = Estimate("delta", {"Cl_p": {"value": -0.9, "std": 0.01}}, diagnostics={"mode": "paper"})
-    b = Estimate("delta", {"Cl_p": {"value": -0.95, "std": None}}, diagnostics={"mode": "paper"})
+    a = Estimate("delta-paper", {"Cl_p": {"value": -0.9, "std": 0.01}}, diagnostics={"mode": "paper"})
+    b = Estimate("delta-paper", {"Cl_p": {"value": -0.95, "std": None}}, diagnostics={"mode": "paper"})
     c = Estimate("ls", {"Cl_p": {"value": -0.97, "std": 0.002}})
     assert method_labels([a, b, c]) == ["delta-paper", "delta-paper#2", "ls"]
     text = format_table([a, b, c], truth={"Cl_p": -0.978})
@@ -138,7 +138,7 @@ def test_hand_written_estimates_through_the_cli(case5_files, tmp_path, capsys):
     hand = {"method": "oem", "parameters": {"Cl_p": {"value": -0.95, "std": 0.01}, "Cn_r": -0.5,
                                             "Cn_beta": {"value": 0.28, "std": None}}}
     (tmp_path / "hand.json").write_text(json.dumps(hand))
-    linked = {"method": "delta", "record": str(d / "case5.csv"),
+    linked = {"method": "delta-paper", "record": str(d / "case5.csv"),
               "parameters": {p: {"value": v} for p, v in rec.meta["truth"].items()}}
     (tmp_path / "linked.json").write_text(json.dumps(linked))
     (tmp_path / "ref.json").write_text(json.dumps({"Cl_p": -0.978, "Cn_r": -0.495}))
@@ -187,7 +187,7 @@ def test_delta_histograms_from_per_point_diagnostics(tmp_path):
     per_point = {p: (-0.98 + 0.02 * rng.standard_normal(300)).tolist() for p in ("Cl_p", "Cl_r", "Cl_beta")}
     per_point["Cl_r"] = (0.41 + 0.01 * rng.standard_normal(300)).tolist()
     band = {p: [float(np.percentile(v, 25)), float(np.percentile(v, 75))] for p, v in per_point.items()}
-    est = Estimate("delta", {p: {"value": float(np.mean(v)), "std": 0.01} for p, v in per_point.items()},
+    est = Estimate("delta-paper", {p: {"value": float(np.mean(v)), "std": 0.01} for p, v in per_point.items()},
                    diagnostics={"mode": "paper", "per_point": per_point, "trimmed_band": band})
     res = compare([est], truth={"Cl_p": -0.978, "Cl_r": 0.418}, output_dir=tmp_path / "rep")
     f = tmp_path / "rep" / "delta_delta-paper_Cl.png"
@@ -270,7 +270,7 @@ def test_method_colours_do_not_depend_on_the_column_order():
     assert len(set(one.values())) == 4
     # a method shown under the user's label keeps its method's colour
     a = Estimate("ls", {"Cl_p": {"value": -0.9, "std": 0.01}})
-    b = Estimate("delta", {"Cl_p": {"value": -0.9, "std": 0.01}}, diagnostics={"mode": "refined"})
+    b = Estimate("delta-refined", {"Cl_p": {"value": -0.9, "std": 0.01}}, diagnostics={"mode": "refined"})
     c1 = collect({"least squares": a, "Delta": b}).colour
     c2 = collect({"Delta": b, "least squares": a}).colour
     assert c1 == c2 and c1["least squares"] == one["ls"] and c1["Delta"] == one["delta-refined"]
@@ -382,8 +382,8 @@ def test_offsets_are_judged_apart_in_summary_and_table(case5_files, tmp_path):
 def test_std_is_named_by_method_in_the_table(tmp_path):
     ests = {"ls": Estimate("ls", {"Cl_p": {"value": -0.9, "std": 0.01}}),
             "oem": Estimate("oem", {"Cl_p": {"value": -0.9, "std": 0.01}}),
-            "dp": Estimate("delta", {"Cl_p": {"value": -0.9, "std": 0.01}}, diagnostics={"mode": "paper"}),
-            "dr": Estimate("delta", {"Cl_p": {"value": -0.9, "std": 0.01}}, diagnostics={"mode": "refined"})}
+            "dp": Estimate("delta-paper", {"Cl_p": {"value": -0.9, "std": 0.01}}, diagnostics={"mode": "paper"}),
+            "dr": Estimate("delta-refined", {"Cl_p": {"value": -0.9, "std": 0.01}}, diagnostics={"mode": "refined"})}
     md = compare(ests, output_dir=tmp_path / "rep", figures=False).markdown.read_text()
     for head in ("ls value ± std error", "oem value ± CR bound", "dp value ± trimmed std", "dr value ± bootstrap std"):
         assert head in md, head
@@ -401,7 +401,7 @@ def _refined_delta(members: bool):
     if members:
         diag["bootstrap"] = boot
     params = {p: {"value": float(np.mean(v)), "std": float(np.std(boot[p], ddof=1))} for p, v in per_point.items()}
-    return Estimate("delta", params, diagnostics=diag)
+    return Estimate("delta-refined", params, diagnostics=diag)
 
 
 def test_refined_delta_draws_no_histogram_of_rounding_noise():

@@ -224,7 +224,7 @@ def test_delta_histograms_of_longitudinal_parameters(tmp_path):
     rng = np.random.default_rng(1)
     means = {"CL_alpha": 5.1, "CL_q": 6.0, "Cm_alpha": -1.1, "Cm_de": -1.5}
     per_point = {n: (m * (1 + 0.05 * rng.standard_normal(300))).tolist() for n, m in means.items()}
-    est = Estimate("delta", {n: {"value": float(np.mean(v)), "std": float(np.std(v))} for n, v in per_point.items()},
+    est = Estimate("delta-paper", {n: {"value": float(np.mean(v)), "std": float(np.std(v))} for n, v in per_point.items()},
                    diagnostics={"mode": "paper", "per_point": per_point})
     res = compare([est], truth=means, output_dir=tmp_path / "rep")
     names = sorted(f.name for f in res.figures if f.name.startswith("delta"))
@@ -295,7 +295,7 @@ def test_an_estimate_of_both_axes_keeps_each_axis_diagnostics_apart(tmp_path):
     diag = {"axes": ["lateral", "longitudinal"], "mode": "paper",
             "lateral": {"per_point": lat, "identifiability": {"warnings": ["lateral: a warning"]}},
             "longitudinal": {"per_point": lon, "identifiability": {"warnings": ["longitudinal: a warning"]}}}
-    res = compare([Estimate("delta", params, diagnostics=diag)], truth={"Cl_p": -0.978, "Cm_q": -26.0},
+    res = compare([Estimate("delta-paper", params, diagnostics=diag)], truth={"Cl_p": -0.978, "Cm_q": -26.0},
                   output_dir=tmp_path / "rep")
     names = sorted(f.name for f in res.figures if f.name.startswith("delta"))
     assert names == ["delta_delta-paper_Cl.png", "delta_delta-paper_Cm_longitudinal.png"]

@@ -13,13 +13,11 @@ def unique_labels(names) -> list[str]:
 
 
 def method_key(est) -> str:
-    """The method of an estimate (``delta-refined``), whatever label it is shown under; for an
-    estimate of the former ``delta`` method, ``delta-MODE``."""
-    mode = (est.diagnostics or {}).get("mode") or (est.options or {}).get("mode")
-    return f"delta-{mode}" if est.method == "delta" and mode else str(est.method)
+    """The method of an estimate (``delta-refined``), whatever label it is shown under."""
+    return str(est.method)
 
 
 def method_labels(estimates, labels: list[str] | None = None) -> list[str]:
-    """Column label of each estimate: the given label, else method[-mode]; repeats get #2, #3."""
+    """Column label of each estimate: the given label, else its method; repeats get #2, #3."""
     return unique_labels(labels[i] if labels and i < len(labels) and labels[i] else method_key(e)
                          for i, e in enumerate(estimates))

@@ -624,7 +624,7 @@ def read_method(e, base: Path = Path("."), where: str = "") -> MethodSpec:
         raise FlightIDError(f"{prefix}{exc}") from None
     label = e.get("label")
     if label is None:
-        label = f"{method}-{options['mode']}" if options.get("mode") else method
+        label = method
     if not isinstance(label, str) or not label.strip() or "/" in label:
         raise FlightIDError(f"{prefix}label must be a plain string (used as the file name)")
     return MethodSpec(method, label, options)
