@@ -1,7 +1,7 @@
 """The estimator contract every method and the reconstruction share.
 
 As in scikit-learn: the constructor stores its arguments as given, one attribute per
-argument, and checks nothing; ``fit(records)`` validates options and data and returns an
+argument, and checks nothing; ``fit(records)`` checks options and data and returns an
 :class:`~flightid.records.Estimate`. ``get_params`` and ``repr`` come from the constructor's
 signature, so a configured estimator can be printed, copied and written to a run file.
 """

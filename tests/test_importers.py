@@ -51,7 +51,7 @@ def test_attas_split_units_and_sidecar():
     assert a.meta["condition"]["longitude_deg"] == pytest.approx(np.mean(raw[:, 35]))
     assert 53.0 < a.meta["condition"]["latitude_deg"] < 53.2
     for r in recs:
-        r.validate("reconstruct")
+        r.check("reconstruct")
 
 
 @needs_attas
@@ -113,7 +113,7 @@ def test_csv_with_map(tmp_path):
     assert np.allclose(rec["da"], 3 * d2r) and np.allclose(rec["dr"], -1 * d2r)
     assert np.allclose(rec["h"], 3048.0) and np.allclose(rec["ay"], 0.980665)
     assert rec.meta["aircraft"]["name"] == "ATTAS" and rec.meta["sensors"]["accel_position"] == [1.0, 0.0, 0.0]
-    rec.validate("regressors")
+    rec.check("regressors")
 
 
 def test_csv_time_jump_splits(tmp_path):
@@ -314,29 +314,29 @@ def test_longitudinal_only_record_stages(tmp_path, elevator_flight):
     original, stored, cmap = elevator_flight
     stored.to_csv(tmp_path / "elv.csv", index=False)
     (rec,) = import_file(tmp_path / "elv.csv", column_map=cmap)
-    rec.validate("longitudinal coefficients")
-    rec.validate("longitudinal regressors")
+    rec.check("longitudinal coefficients")
+    rec.check("longitudinal regressors")
     assert list(regressor_table(rec, axis="longitudinal").columns) == ["alpha", "alpha2", "q", "de"]
     for stage in ("ls", "delta", "regressors"):
         with pytest.raises(FlightIDError) as e:
-            rec.validate(stage)
+            rec.check(stage)
         assert str(e.value) == f"elv: channels 'beta', 'p', 'r', 'da', 'dr' missing, needed for {stage}"
     with pytest.raises(FlightIDError) as e:
-        rec.validate("reconstruct")
+        rec.check("reconstruct")
     assert str(e.value) == "elv: channels 'beta', 'p', 'r', 'phi', 'ay' missing, needed for reconstruct"
     with pytest.raises(FlightIDError) as e:
-        rec.validate("coefficients")
+        rec.check("coefficients")
     assert str(e.value) == "elv: channels 'p', 'r', 'ay' missing, needed for coefficients"
     no_rho = FlightRecord(rec.data.drop(columns="rho"), rec.meta, "elv")
     with pytest.raises(FlightIDError) as e:
-        no_rho.validate("longitudinal coefficients")
+        no_rho.check("longitudinal coefficients")
     assert str(e.value) == "elv: channel 'rho' missing, needed for longitudinal coefficients"
     chordless = {k: v for k, v in OTHER_AIRCRAFT.items() if k != "cbar"}
     (rec,) = import_file(tmp_path / "elv.csv", column_map=dict(cmap, aircraft=chordless))
-    rec.validate()  # any stage that needs no chord
+    rec.check()  # any stage that needs no chord
     for stage in ("longitudinal coefficients", "longitudinal regressors"):
         with pytest.raises(FlightIDError) as e:
-            rec.validate(stage)
+            rec.check(stage)
         assert str(e.value) == f"elv: the sidecar's aircraft has no mean chord 'cbar', needed for {stage}"
 
 
@@ -437,7 +437,7 @@ def test_attas_elevator_longitudinal(tmp_path, cli):
     assert np.allclose(rec["h"], raw[:, 15] * 0.3048)
     assert rec.meta["engines"] == {"thrust_position": [-1.343, 0.0, -0.652], "thrust_inclination": 0.0}
     for stage in ("longitudinal coefficients", "longitudinal regressors", "reconstruct"):
-        rec.validate(stage)
+        rec.check(stage)
     r = cli("import", path, "-o", tmp_path / "elv")
     assert r.returncode == 0, r.stderr
     assert json.loads((tmp_path / "elv.json").read_text())["engines"] == rec.meta["engines"]

@@ -191,8 +191,8 @@ def test_trim_over_the_speed_range_and_the_thrust_balances_the_drag(altitude_ft)
 def test_record_channels_and_sidecar(case5):
     rec = case5[160.0]
     assert tuple(rec.data.columns) == RECORD_CHANNELS and set(RECORD_CHANNELS) <= set(CHANNELS)
-    rec.validate("ls")
-    rec.validate("reconstruct")
+    rec.check("ls")
+    rec.check("reconstruct")
     assert rec.dt == pytest.approx(0.04) and rec.t[-1] == pytest.approx(20.0)
     m = rec.meta
     assert lateral(m["truth_at_trim"]) == ATTAS_REFERENCE_DERIVATIVES[160.0]
@@ -376,7 +376,7 @@ def test_large_inputs_fly_and_say_they_left_the_linear_range():
     m = preset("case5")
     m.da, m.dr = m.da * 5.0, m.dr * 5.0  # 10 deg 3-2-1-1s
     rec = J.simulate_jsbsim(m, 160.0)
-    rec.validate("ls")
+    rec.check("ls")
     ex = rec.meta["excursion"]
     assert ex["left_linear_range"] is True
     assert ex["peak_abs_beta_deg"] > 10.0 and any("beta" in r for r in ex["reasons"])

@@ -58,7 +58,7 @@ def test_the_issue_q_in_deg_per_s_below_four_is_refused(gentle_elevator):
     data["q"] = np.degrees(data["q"])
     assert np.max(np.abs(data["q"])) < PLAUSIBLE_RADIANS["q"]
     with pytest.raises(FlightIDError) as e:
-        FlightRecord(data, gentle_elevator.meta, "gentle").validate("ls longitudinal")
+        FlightRecord(data, gentle_elevator.meta, "gentle").check("ls longitudinal")
     assert str(e.value).startswith("gentle: channel 'q' is in deg/s, not rad/s: the Euler kinematics of theta")
 
 
@@ -66,7 +66,7 @@ def test_good_records_pass_with_room(fast_records):
     """No generator's record is refused, and no wrong hypothesis comes within half the margin
     that refuses a record in a relation it explains."""
     for name, rec in fast_records.items():
-        rec.validate()
+        rec.check()
         assert diagnose(rec.data).largest_alternative_margin() < MIN_MARGIN / 2, name
 
 
@@ -82,7 +82,7 @@ def test_each_channel_in_another_unit_is_named(fast_records, factor, words):
             data = rec.data.copy()
             data[ch] = data[ch] * factor
             with pytest.raises(FlightIDError) as e:
-                FlightRecord(data, rec.meta, "x").validate()
+                FlightRecord(data, rec.meta, "x").check()
             msg = str(e.value)
             if factor == 1 / DEG and np.max(np.abs(data[ch])) > PLAUSIBLE_RADIANS.get(ch, np.inf):
                 assert f"'{ch}' reaches" in msg and "degrees where radians" in msg, (name, ch, msg)
@@ -151,7 +151,7 @@ def test_jsbsim_records_pass_with_room():
 
     for rec in (simulate_jsbsim(preset("elv3211"), 160.0), simulate_jsbsim(preset("combined"), 180.0, noise_pct=5.0),
                 simulate_jsbsim(preset("case5"), 160.0, turbulence="moderate")):
-        rec.validate()
+        rec.check()
         assert diagnose(rec.data).largest_alternative_margin() < MIN_MARGIN / 2
 
 
@@ -188,7 +188,7 @@ def test_a_yaw_rate_in_deg_per_s_without_a_heading(fast_records):
     data["r"] = np.degrees(data["r"])
     assert np.max(np.abs(data["r"])) < PLAUSIBLE_RADIANS["r"]
     with pytest.raises(FlightIDError, match="channel 'r' is in deg/s, not rad/s: the side-force kinematics of beta"):
-        FlightRecord(data, rec.meta, "x").validate("ls")
+        FlightRecord(data, rec.meta, "x").check("ls")
 
 
 def _stall(path):

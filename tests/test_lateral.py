@@ -206,7 +206,7 @@ def test_record_has_every_lateral_channel_and_truth(case5_record):
     assert rec.dt == pytest.approx(0.04)
     assert rec.t[-1] == pytest.approx(20.0)
     np.testing.assert_allclose(rec["qbar"], 0.5 * rec["rho"] * rec["V"] ** 2, rtol=1e-12)
-    rec.validate("ls")
+    rec.check("ls")
     assert rec.aircraft == ATTAS
 
 

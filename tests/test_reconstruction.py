@@ -87,7 +87,7 @@ def test_corrected_record_contract(reconstruction, measured_record):
     for ch in ("beta_s", "alpha_s", "V_s", "phi_s"):
         assert rec.has(ch)
     assert len(rec) == len(measured_record) - meta["trimmed_samples"] - meta["trimmed_leading_samples"]
-    rec.validate("ls")
+    rec.check("ls")
 
 
 def test_corrected_channels_match_truth(reconstruction, true_record, measured_record):

@@ -76,22 +76,22 @@ def test_sidecar_aircraft_constants_of_another_aircraft(good, tmp_path):
 def test_missing_channel_is_named(good):
     rec = FlightRecord(good.data.drop(columns=["ay"]), good.meta, "noay")
     with pytest.raises(FlightIDError) as e:
-        rec.validate("ls")
+        rec.check("ls")
     assert "'ay'" in message(e) and "missing" in message(e) and "noay" in message(e)
     rec = FlightRecord(good.data.drop(columns=["beta", "dr"]), good.meta, "two")
     with pytest.raises(FlightIDError, match="channels 'beta', 'dr' missing, needed for ls"):
-        rec.validate("ls")
+        rec.check("ls")
     with pytest.raises(FlightIDError, match="'phi'"):
-        FlightRecord(good.data.drop(columns=["phi"]), good.meta, "x").validate("oem")
+        FlightRecord(good.data.drop(columns=["phi"]), good.meta, "x").check("oem")
 
 
 def test_qbar_from_rho_and_v_or_missing(good):
     no_qbar = FlightRecord(good.data.drop(columns=["qbar"]), good.meta, "x")
     np.testing.assert_allclose(no_qbar["qbar"], good["qbar"], rtol=1e-12)
-    no_qbar.validate("ls")
+    no_qbar.check("ls")
     neither = FlightRecord(good.data.drop(columns=["qbar", "rho"]), good.meta, "x")
     with pytest.raises(FlightIDError, match="'rho'"):
-        neither.validate("ls")
+        neither.check("ls")
 
 
 def test_nan_and_inf_rows_are_listed(good):
@@ -99,7 +99,7 @@ def test_nan_and_inf_rows_are_listed(good):
     data.loc[10:12, "beta"] = np.nan
     data.loc[40, "p"] = np.inf
     with pytest.raises(FlightIDError) as e:
-        FlightRecord(data, good.meta, "holes").validate("ls")
+        FlightRecord(data, good.meta, "holes").check("ls")
     msg = message(e)
     assert "4 row(s)" in msg and "rows 11-13, 41" in msg and "beta" in msg and "p" in msg
 
@@ -109,35 +109,35 @@ def test_nan_rows_in_a_csv_file(good, tmp_path):
     data.loc[[5, 6, 200], "r"] = np.nan
     rec = FlightRecord.read(write_raw(tmp_path, "nan", data, good.meta))
     with pytest.raises(FlightIDError, match=r"rows 6-7, 201"):
-        rec.validate("ls")
+        rec.check("ls")
 
 
 def test_time_not_increasing(good):
     data = good.data.copy()
     data.loc[100, "t"] = data.loc[99, "t"]
     with pytest.raises(FlightIDError) as e:
-        FlightRecord(data, good.meta, "x").validate()
+        FlightRecord(data, good.meta, "x").check()
     assert "time not increasing at row 100" in message(e)
     data = good.data.iloc[::-1].reset_index(drop=True)
     with pytest.raises(FlightIDError, match="time not increasing"):
-        FlightRecord(data, good.meta, "x").validate()
+        FlightRecord(data, good.meta, "x").check()
 
 
 def test_time_not_uniform(good):
     data = good.data.drop(index=[50, 51]).reset_index(drop=True)  # a gap of 3 samples
     with pytest.raises(FlightIDError) as e:
-        FlightRecord(data, good.meta, "gap").validate("ls")
+        FlightRecord(data, good.meta, "gap").check("ls")
     assert "not uniformly sampled" in message(e) and "row 50" in message(e)
     jitter = good.data.copy()
     jitter["t"] = jitter["t"] + np.random.default_rng(0).uniform(-1e-5, 1e-5, len(jitter))
-    FlightRecord(jitter, good.meta, "jitter").validate("ls")  # 0.03 % jitter is fine
+    FlightRecord(jitter, good.meta, "jitter").check("ls")  # 0.03 % jitter is fine
 
 
 def test_too_few_samples(good):
     short = FlightRecord(good.data.iloc[:MIN_SAMPLES - 1], good.meta, "short")
     with pytest.raises(FlightIDError, match=f"too few samples \\({MIN_SAMPLES - 1}\\)"):
-        short.validate("ls")
-    FlightRecord(good.data.iloc[:MIN_SAMPLES], good.meta, "ok").validate("ls")
+        short.check("ls")
+    FlightRecord(good.data.iloc[:MIN_SAMPLES], good.meta, "ok").check("ls")
 
 
 @pytest.mark.parametrize("channel, unit", [("beta", "rad"), ("p", "rad/s"), ("phi", "rad"), ("da", "rad"),
@@ -148,7 +148,7 @@ def test_degrees_are_refused(good, channel, unit):
     if channel == "r":  # case 5's r peaks at 3 deg/s: make it a stronger manoeuvre
         data[channel] *= 2
     with pytest.raises(FlightIDError) as e:
-        FlightRecord(data, good.meta, "deg").validate("ls")
+        FlightRecord(data, good.meta, "deg").check("ls")
     msg = message(e)
     assert f"'{channel}'" in msg and "degrees" in msg and unit in msg
 
@@ -160,7 +160,7 @@ def test_implausible_values_are_not_called_degrees(good, channel, value, unit):
     data = good.data.copy()
     data.loc[57, channel] = value
     with pytest.raises(FlightIDError) as e:
-        FlightRecord(data, good.meta, "odd").validate("ls")
+        FlightRecord(data, good.meta, "odd").check("ls")
     msg = message(e)
     assert f"'{channel}' reaches {abs(value):.3g} at row 58, an implausible value in {unit}" in msg, msg
     assert "radians are expected" not in msg
@@ -170,14 +170,14 @@ def test_a_value_in_the_degree_range_is_still_called_degrees(good):
     data = good.data.copy()
     data.loc[57, "r"] = 350.0  # deg/s: a plausible rate in degrees, not in radians
     with pytest.raises(FlightIDError, match="'r' reaches 350, implausible in rad/s: degrees where radians"):
-        FlightRecord(data, good.meta, "deg").validate("ls")
+        FlightRecord(data, good.meta, "deg").check("ls")
 
 
 def test_non_positive_airspeed(good):
     data = good.data.copy()
     data.loc[3, "V"] = 0.0
     with pytest.raises(FlightIDError, match="'V'"):
-        FlightRecord(data, good.meta, "x").validate("ls")
+        FlightRecord(data, good.meta, "x").check("ls")
 
 
 def test_missing_sidecar(good, tmp_path):
@@ -381,22 +381,22 @@ def test_window(good):
 
 
 def test_a_table_that_passed_is_remembered_by_its_content(case5_record, monkeypatch):
-    """validate_frame checks a table once: the same content again passes from memory (here the
+    """check_frame checks a table once: the same content again passes from memory (here the
     kinematic check is made to refuse everything and is not reached), a changed value is checked."""
     from flightid.records import checks
 
     rec = case5_record.copy()
-    rec.validate("ls")
+    rec.check("ls")
 
     def refuse(data, name):
         raise FlightIDError(f"{name}: checked again")
 
     monkeypatch.setattr(checks, "check_units_by_kinematics", refuse)
-    rec.copy().validate("ls")  # equal content: remembered
+    rec.copy().check("ls")  # equal content: remembered
     changed = rec.copy()
     changed.data.loc[5, "beta"] += 1e-6
     with pytest.raises(FlightIDError, match="checked again"):
-        changed.validate("ls")
+        changed.check("ls")
     changed.data.loc[5, "beta"] = np.nan
     with pytest.raises(FlightIDError, match="NaN"):
-        changed.validate("ls")
+        changed.check("ls")

@@ -1175,7 +1175,7 @@ def _simulated_axis(estimate: Estimate, record: FlightRecord, axis, fitted_state
     if missing or unusable:
         raise FlightIDError(f"estimate lacks {'' if missing else 'a value of '}parameter(s) "
                             f"{', '.join(missing or unusable)} needed to simulate the model")
-    record.validate(axis.stage)
+    record.check(axis.stage)
     model = axis_diagnostics(estimate.diagnostics or {}, axis.name).get("model") or {}
     infos = model.get("records") or {} if model.get("axis", "lateral") == axis.name else {}
     info = None

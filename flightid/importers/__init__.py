@@ -94,5 +94,5 @@ def import_file(path, format: str | None = None, column_map=None, start: float |
         record.meta.setdefault("import", {})["window"] = [start, end]
     parts = split_at_time_jumps(record)
     for rec in parts:
-        rec.validate()
+        rec.check()
     return parts

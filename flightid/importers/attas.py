@@ -91,12 +91,12 @@ def _load_matrix(path: Path) -> np.ndarray:
 
 def read_attas(path: str | Path) -> FlightRecord:
     """The whole file (``.mat``, or ``.asc`` text) as one record (not yet split at time jumps,
-    not validated)."""
+    not checked)."""
     path = Path(path)
     if not is_attas_text(path):
         return attas_record(_load_matrix(path), path, "")
     records = [attas_record(mat, path, note) for mat, note in read_attas_text(path)]
-    # the first reading the kinematics accept; none: the first, which validation then refuses by name
+    # the first reading the kinematics accept; none: the first, which the record's check then refuses by name
     return next((r for r in records if not diagnose(r.data).refuses), records[0])
 
 

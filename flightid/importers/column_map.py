@@ -119,7 +119,7 @@ def _channel_spec(ch: str, spec, where: str) -> dict:
 
 def read_mapped(path: str | Path, column_map, kind: str = "csv") -> FlightRecord:
     """The file (``kind``: "csv", "mat" or "parquet") as one record in the contract, through
-    the column map (not yet split at time jumps, not validated for a stage)."""
+    the column map (not yet split at time jumps, not checked for a stage)."""
     path = Path(path)
     m = load_map(column_map)
     if not path.exists():

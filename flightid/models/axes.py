@@ -43,7 +43,7 @@ REGRESSOR_CHANNELS = {"lateral": ("V", "beta", "p", "r", "da", "dr"), "longitudi
 COEFFICIENT_METHODS = ("ls", "delta")
 #: Methods whose records are checked as another's: the frequency-domain equation error needs
 #: what ls needs, the frequency-domain output error what oem needs.
-VALIDATED_AS = {"fdee": "ls", "fdoe": "oem", "delta-paper": "delta", "delta-refined": "delta", "delta-oe": "delta"}
+CHECKED_AS = {"fdee": "ls", "fdoe": "oem", "delta-paper": "delta", "delta-refined": "delta", "delta-oe": "delta"}
 
 
 def coefficients(axis: str) -> tuple[str, ...]:
@@ -76,7 +76,7 @@ def axis_of(parameter: str) -> str | None:
 
 def missing_channels(record: FlightRecord, axis: str, method: str = "ls") -> list[str]:
     """The channels ``record`` lacks for ``method`` on ``axis`` (empty: it has them all): those
-    of its validation stage (:func:`axis_stage`), the axis's regressors and, for the methods
+    of its check stage (:func:`axis_stage`), the axis's regressors and, for the methods
     that fit measured coefficients (ls, delta), the coefficients' channels."""
     need = list(dict.fromkeys(STAGE_CHANNELS.get(axis_stage(method, axis), ()) + REGRESSOR_CHANNELS[axis]))
     if method in COEFFICIENT_METHODS and not all(record.has(c) for c in coefficients(axis)):
@@ -90,7 +90,7 @@ def missing_channels(record: FlightRecord, axis: str, method: str = "ls") -> lis
 
 
 def axis_stage(method: str, axis: str) -> str:
-    """The record-validation stage of ``method`` on ``axis`` ("oem", "oem longitudinal", ...)."""
+    """The record-check stage of ``method`` on ``axis`` ("oem", "oem longitudinal", ...)."""
     return method if axis == "lateral" else f"{method} {axis}"
 
 
@@ -114,7 +114,7 @@ def check_axis(axis) -> None:
 
 def select_axes(records, axis: str = "auto", method: str = "ls") -> AxisChoice:
     """The records each axis is fitted on, for the option ``axis`` (see the module docstring),
-    each validated for its axis's stage of ``method`` (:func:`axis_stage`).
+    each checked for its axis's stage of ``method`` (:func:`axis_stage`).
 
     ``lateral``, ``longitudinal``, ``both``: every record on the axes asked; one lacking an
     axis's channels is a one-line FlightIDError naming them. ``auto``: each record on the axes
@@ -123,7 +123,7 @@ def select_axes(records, axis: str = "auto", method: str = "ls") -> AxisChoice:
     axis whose channels it has, with a warning."""
     check_axis(axis)
     recs = record_list(records, method)
-    method = VALIDATED_AS.get(method, method)
+    method = CHECKED_AS.get(method, method)
     if axis != "auto":
         axes = AXES if axis == "both" else (axis,)
         for a in axes:

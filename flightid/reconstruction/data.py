@@ -131,7 +131,7 @@ def _observations(rec: FlightRecord, observe) -> tuple[np.ndarray, tuple]:
 
 def segment(rec: FlightRecord, observe, sensor_positions: str, gravity) -> Segment:
     """``rec`` checked and prepared: accelerations transferred to the CG, observations chosen."""
-    rec.validate("reconstruct")
+    rec.check("reconstruct")
     if len(rec) < MIN_RECONSTRUCTION_SAMPLES:
         raise FlightIDError(f"{rec.name}: too few samples ({len(rec)}) for a flight-path reconstruction; "
                             f"at least {MIN_RECONSTRUCTION_SAMPLES} are needed")

@@ -14,7 +14,7 @@ from .channels import (CHANNELS, KNOWN_PARAMETERS, LATERAL_COEFFICIENTS, LATERAL
                        LONGITUDINAL_COEFFICIENTS, LONGITUDINAL_MODELS, LONGITUDINAL_OPTIONAL, LONGITUDINAL_PARAMETERS,
                        LONGITUDINAL_STAGES, MIN_SAMPLES, OTHER_KNOWN_COLUMNS, PLAUSIBLE_DEGREES, PLAUSIBLE_RADIANS,
                        STAGE_CHANNELS)
-from .checks import check_magnitudes, check_units_by_kinematics, validate_frame
+from .checks import check_magnitudes, check_units_by_kinematics, check_frame
 from .estimates import check_estimate, check_parameters, load_estimates, read_estimate
 from .files import atomic_write, check_folder_writable, check_not_input, check_writable, command_inputs, note_input
 from .io import OTHER_SEPARATORS, other_separator, read_channels, read_json, record_paths, to_json
@@ -26,7 +26,7 @@ __all__ = [
     "LONGITUDINAL_COEFFICIENTS", "LONGITUDINAL_MODELS", "LONGITUDINAL_OPTIONAL", "LONGITUDINAL_PARAMETERS",
     "LONGITUDINAL_STAGES", "MIN_SAMPLES", "OTHER_KNOWN_COLUMNS", "PLAUSIBLE_DEGREES", "PLAUSIBLE_RADIANS",
     "STAGE_CHANNELS",
-    "check_magnitudes", "check_units_by_kinematics", "validate_frame",
+    "check_magnitudes", "check_units_by_kinematics", "check_frame",
     "check_estimate", "check_parameters", "load_estimates", "read_estimate",
     "atomic_write", "check_folder_writable", "check_writable", "check_not_input", "command_inputs", "note_input",
     "OTHER_SEPARATORS", "other_separator", "read_channels", "read_json", "record_paths", "to_json",

@@ -2,7 +2,7 @@
 magnitudes of angles and rates, and units by kinematic consistency (:mod:`.kinematic_units`).
 
 A table that passed is remembered by its content (the channel names and a hash of the values):
-the estimators, their axis selection and their coefficient fits each validate the record they
+the estimators, their axis selection and their coefficient fits each check the record they
 are given, and the kinematic check of the units costs as much as a small fit.
 """
 
@@ -19,10 +19,10 @@ from ..errors import FlightIDError
 from .channels import MIN_SAMPLES, PLAUSIBLE_DEGREES, PLAUSIBLE_RADIANS
 from .kinematic_units import check_units_by_kinematics
 
-#: How many tables that passed :func:`validate_frame` are remembered (the oldest forgotten first).
+#: How many tables that passed :func:`check_frame` are remembered (the oldest forgotten first).
 PASSED_TABLES = 64
 _passed: OrderedDict = OrderedDict()
-_passed_lock = threading.Lock()  # a campaign's thread workers validate at once
+_passed_lock = threading.Lock()  # a campaign's thread workers check at once
 
 
 def _content_key(data: pd.DataFrame, values: np.ndarray) -> tuple:
@@ -31,7 +31,7 @@ def _content_key(data: pd.DataFrame, values: np.ndarray) -> tuple:
     return tuple(map(str, data.columns)), values.shape, digest
 
 
-def validate_frame(data: pd.DataFrame, name: str = "record") -> None:
+def check_frame(data: pd.DataFrame, name: str = "record") -> None:
     """Sample count, finiteness, uniform time and radian plausibility of a channel table; a
     table of the same content as one that passed is not checked again (the name only words
     the errors)."""
@@ -52,7 +52,7 @@ def validate_frame(data: pd.DataFrame, name: str = "record") -> None:
 
 
 def _check_frame(data: pd.DataFrame, values: np.ndarray, name: str) -> None:
-    """The checks of :func:`validate_frame` (``values``: the table as floats); raises on the first problem."""
+    """The checks of :func:`check_frame` (``values``: the table as floats); raises on the first problem."""
     n = len(data)
     bad_rows = np.where(~np.all(np.isfinite(values), axis=1))[0]
     if bad_rows.size:

@@ -22,7 +22,7 @@ import pandas as pd
 from ..aircraft import AircraftConstants
 from ..errors import FlightIDError
 from .channels import LATERAL_COEFFICIENTS, LONGITUDINAL_COEFFICIENTS, LONGITUDINAL_STAGES, STAGE_CHANNELS
-from .checks import validate_frame
+from .checks import check_frame
 from .files import atomic_write, check_writable, note_input
 from .io import read_channels, read_json, record_paths, to_json
 
@@ -108,14 +108,14 @@ class FlightRecord:
         out.meta.setdefault("window", [float(lo), float(hi)])
         return out
 
-    # ---- validation -------------------------------------------------------------
+    # ---- checks -----------------------------------------------------------------
     def require(self, channels: Iterable[str], stage: str) -> None:
         missing = [c for c in channels if not self.has(c)]
         if missing:
             s = "s" if len(missing) > 1 else ""
             raise FlightIDError(f"{self.name}: channel{s} {', '.join(repr(m) for m in missing)} missing, needed for {stage}")
 
-    def validate(self, stage: str | None = None, extra: Iterable[str] = ()) -> "FlightRecord":
+    def check(self, stage: str | None = None, extra: Iterable[str] = ()) -> "FlightRecord":
         """Check the record for ``stage`` and raise a one-line FlightIDError on the first problem."""
         need = list(STAGE_CHANNELS.get(stage, ("t",))) + list(extra)
         method, _, axis = (stage or "").partition(" ")
@@ -129,7 +129,7 @@ class FlightRecord:
         if method in ("ls", "delta") and not all(c in self.data for c in coefficients):
             which = "longitudinal coefficients" if longitudinal else "coefficients"
             self.require(STAGE_CHANNELS[which], f"{stage} (aerodynamic coefficients)")
-        validate_frame(self.data, self.name)
+        check_frame(self.data, self.name)
         aircraft = self.aircraft  # raises on missing or malformed constants
         if stage in LONGITUDINAL_STAGES and not math.isfinite(aircraft.cbar):
             raise FlightIDError(f"{self.name}: the sidecar's aircraft has no mean chord 'cbar', needed for {stage}")
@@ -282,10 +282,10 @@ def record_list(data, what: str) -> list[FlightRecord]:
 
 
 def as_records(records, stage: str) -> list[FlightRecord]:
-    """:func:`record_list`, each record validated for ``stage`` (an estimator's input check)."""
+    """:func:`record_list`, each record checked for ``stage`` (an estimator's input check)."""
     recs = record_list(records, stage)
     for r in recs:
-        r.validate(stage)
+        r.check(stage)
     return recs
 
 
