@@ -57,7 +57,7 @@ def _add_simulate(sub) -> None:
                    help="manoeuvre preset: 1-7 (the paper's cases); elevator (jsbsim model): elv3211, elvdoublet, "
                         "elvpulse (phugoid), combined (elevator, aileron and rudder); orthogonal multisines "
                         "on all surfaces at once: msine_ar (aileron, rudder), msine_aer (and elevator)")
-    p.add_argument("--noise", type=float, default=None, metavar="PCT",
+    p.add_argument("--noise-pct", type=float, default=None, metavar="PCT",
                    help="measurement noise, %% of each signal's maximum amplitude (default: the case's own)")
     p.add_argument("--seed", type=int, default=0, help="noise seed")
     p.add_argument("--speed-kts", type=float, default=160.0, help="equivalent airspeed (EAS) of the trim, knots (default 160)")
@@ -354,14 +354,14 @@ def cmd_simulate(a) -> None:
     if a.sensors:
         load_spec(a.sensors)  # a bad specification is refused before the flight
     opts = dict(speed_kts=a.speed_kts, altitude_ft=a.altitude_ft, rate_hz=a.rate_hz, duration=a.duration,
-                noise_pct=a.noise, seed=a.seed)
+                noise_pct=a.noise_pct, seed=a.seed)
     if a.nonlinear:
         opts["nonlinear"] = dict(a.nonlinear)
     if a.stall:
         if a.model != "jsbsim":
             raise FlightIDError(f"--stall needs --model jsbsim (the {a.model} model has no stall)")
         opts["stall"] = True
-    if a.model == "jsbsim" and a.noise is None:
+    if a.model == "jsbsim" and a.noise_pct is None:
         opts["noise_pct"] = manoeuvre.noise_pct
     if a.turbulence is None and (a.turbulence_scale is not None or a.turbulence_seed is not None):
         raise FlightIDError("--turbulence-scale and --turbulence-seed need --turbulence")

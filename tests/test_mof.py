@@ -121,7 +121,7 @@ def test_every_selection_option_is_documented_and_a_flag(name):
 
 def test_cli_method_mof_and_its_errors(tmp_path, capsys):
     sim = tmp_path / "c5"
-    assert main(["simulate", "--model", "lateral", "--case", "5", "--nonlinear", "Cn_beta3=-40", "--noise", "1",
+    assert main(["simulate", "--model", "lateral", "--case", "5", "--nonlinear", "Cn_beta3=-40", "--noise-pct", "1",
                  "-o", str(sim)]) == 0
     out = tmp_path / "s"
     assert main(["structure", f"{sim}.csv", "--method", "mof", "--order", "correlation", "-o", str(out)]) == 0

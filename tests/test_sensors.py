@@ -132,7 +132,7 @@ def test_spec_file_and_errors(tmp_path):
 
 
 def test_cli_simulate_with_sensors(tmp_path, cli):
-    r = cli("simulate", "--model", "lateral", "--case", "5", "--noise", "0", "--sensors", "default", "-o", tmp_path / "c5")
+    r = cli("simulate", "--model", "lateral", "--case", "5", "--noise-pct", "0", "--sensors", "default", "-o", tmp_path / "c5")
     assert r.returncode == 0, r.stderr
     rec = FlightRecord.read(tmp_path / "c5.csv")
     assert rec.meta["sensor_truth"]["delay"]["beta"] == 0.12
@@ -146,7 +146,7 @@ def test_simulate_measures_with_the_sensor_errors(tmp_path, capsys):
     from flightid.manoeuvres import preset
     from flightid.simulation import simulate
 
-    args = ["simulate", "--model", "lateral", "--case", "5", "--noise", "1", "--seed", "4", "--duration", "6"]
+    args = ["simulate", "--model", "lateral", "--case", "5", "--noise-pct", "1", "--seed", "4", "--duration", "6"]
     assert main(args + ["--sensors", "default", "-o", str(tmp_path / "m")]) == 0
     measured = FlightRecord.read(tmp_path / "m.csv")
     true = simulate(preset("case5"), "lateral", noise_pct=1.0, seed=4, duration=6.0)

@@ -155,7 +155,7 @@ def test_simulate_stall_writes_the_separation_point(tmp_path, cli):
     res = cli("simulate", "--model", "lateral", "--case", "5", "--stall", "-o", tmp_path / "lat")
     assert res.returncode == 2 and "--stall needs --model jsbsim" in res.stderr
     assert not (tmp_path / "lat.csv").exists()
-    res = cli("simulate", "--case", "qstall", "--stall", "--noise", "0", "-o", tmp_path / "qs")
+    res = cli("simulate", "--case", "qstall", "--stall", "--noise-pct", "0", "-o", tmp_path / "qs")
     assert res.returncode == 0, res.stderr
     rec = FlightRecord.read(tmp_path / "qs.csv")
     assert rec["x"][0] > 0.999 and rec["x"].min() < 0.5 and rec.meta["truth"]["x_tau2"] == pytest.approx(0.3)

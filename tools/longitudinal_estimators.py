@@ -3,11 +3,11 @@
 JSBSim ATTAS, elevator 3-2-1-1 (``preset("elv3211")``) at each ``--speeds`` (kn EAS):
 noiseless, a table per speed of truth (the sidecar's, the JSBSim tables'), each method's
 estimate, std and error in %, with each method's fit time; then ``--seeds`` noise seeds at
-``--noise`` % (``flightid.noise.add_noise``: each longitudinal channel's largest excursion
+``--noise-pct`` % (``flightid.noise.add_noise``: each longitudinal channel's largest excursion
 from trim): per method and parameter, bias and RMS error in %, and the RMS and
 largest |error| / reported std.
 
-    python3 tools/longitudinal_estimators.py [--speeds 160,220] [--seeds 10] [--noise 2]
+    python3 tools/longitudinal_estimators.py [--speeds 160,220] [--seeds 10] [--noise-pct 2]
                                              [--methods ls,refined,paper] [--workers 1] [--smoke]
 
 The noise seeds run as a campaign (:mod:`flightid.campaign`: one run per seed).
@@ -74,7 +74,7 @@ def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--speeds", default="160,220")
     ap.add_argument("--seeds", type=int, default=10)
-    ap.add_argument("--noise", type=float, default=2.0)
+    ap.add_argument("--noise-pct", type=float, default=2.0)
     ap.add_argument("--methods", default="ls,refined,paper", help=f"of {','.join(METHODS)}")
     ap.add_argument("--workers", type=int, default=1, help="Dask workers of the noise seeds' campaign")
     ap.add_argument("--smoke", action="store_true",
@@ -88,8 +88,8 @@ def main(argv=None) -> None:
         print(f"\n== elv3211 at {kn:g} kn, noiseless")
         noiseless_table(record, methods)
         if a.seeds:
-            print(f"\n== elv3211 at {kn:g} kn, {a.noise:g} % noise, {a.seeds} seeds")
-            noise_study(kn, [m for m in methods if m != "paper"], a.seeds, a.noise, a.workers)
+            print(f"\n== elv3211 at {kn:g} kn, {a.noise_pct:g} % noise, {a.seeds} seeds")
+            noise_study(kn, [m for m in methods if m != "paper"], a.seeds, a.noise_pct, a.workers)
 
 
 if __name__ == "__main__":

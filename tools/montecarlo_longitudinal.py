@@ -1,7 +1,7 @@
 """Monte-Carlo check of the longitudinal estimates and their reported stds.
 
 One clean JSBSim ATTAS elevator 3-2-1-1 (``preset("elv3211")``) at ``--speed`` kn EAS, fresh
-``--noise`` % measurement noise per seed (:func:`flightid.noise.add_noise`); per seed ``ls``,
+``--noise-pct`` % measurement noise per seed (:func:`flightid.noise.add_noise`); per seed ``ls``,
 ``oem`` and refined ``delta`` on the longitudinal axis. Per method and parameter: the bias and
 RMS of the error against the sidecar's truth, the mean reported std, the honesty RMS(error /
 std) (about 1 for an honest std; the std of that figure from N seeds is about 1/sqrt(2N)), the
@@ -11,7 +11,7 @@ seed's oem fit; the issue asks for oem and refined delta within 1.5).
 ``--generator independent`` flies instead the light jet of ``flightid.simulation.independent.longitudinal``
 (a simulator sharing no code with flightid; offset flow and acceleration sensors, thrust line).
 
-    python3 tools/montecarlo_longitudinal.py [--seeds 30] [--speed 160] [--noise 2] [--generator jsbsim|independent]
+    python3 tools/montecarlo_longitudinal.py [--seeds 30] [--speed 160] [--noise-pct 2] [--generator jsbsim|independent]
                                              [--methods ls,oem,delta,delta-oe] [--workers 1] [-o DIR] [--smoke]
 
 ``-o DIR`` writes ``runs.csv`` (one row per seed, method and parameter) and ``summary.csv``
@@ -133,7 +133,7 @@ def main(argv=None) -> None:
     ap.add_argument("--speed", type=float, default=160.0, help="kn EAS (JSBSim)")
     ap.add_argument("--generator", choices=("jsbsim", "independent"), default="jsbsim",
                     help="JSBSim ATTAS elv3211, or the independent light-jet simulator")
-    ap.add_argument("--noise", type=float, default=2.0, help="%% of each channel's amplitude")
+    ap.add_argument("--noise-pct", type=float, default=2.0, help="%% of each channel's amplitude")
     ap.add_argument("--methods", default="ls,oem,delta", help=f"of {','.join(METHODS)}")
     ap.add_argument("--workers", type=int, default=1, help="processes (the seeds are independent)")
     ap.add_argument("--ensemble", type=int, default=None, help="refined Delta: bootstrap members")
@@ -159,8 +159,8 @@ def main(argv=None) -> None:
                      if v is not None}
     clean = clean_record(a.generator, a.speed)
     started = time.perf_counter()
-    runs = run(clean, range(a.first_seed, a.first_seed + a.seeds), a.noise, methods, delta_options, a.workers)
-    print(f"{clean.meta['source'][:60]}, {len(clean)} samples, {a.noise:g} % noise, {a.seeds} seeds, "
+    runs = run(clean, range(a.first_seed, a.first_seed + a.seeds), a.noise_pct, methods, delta_options, a.workers)
+    print(f"{clean.meta['source'][:60]}, {len(clean)} samples, {a.noise_pct:g} % noise, {a.seeds} seeds, "
           f"{time.perf_counter() - started:.0f} s with {a.workers} worker(s); "
           f"delta options {delta_options or 'default'}")
     table = summary(runs, clean.meta["truth"])

@@ -14,7 +14,7 @@ project's models have never seen, 30 s: aileron 3-2-1-1, rudder 3-2-1-1, aileron
 Not a :mod:`flightid.campaign`: the study compares the spread with each fit's plain Cramer-Rao
 bound (a diagnostic the campaign's table, which keeps the reported std, does not carry).
 
-    python3 tools/montecarlo_oem.py [--model independent|lateral] [--runs 100] [--noise 2] [--csv OUT.csv] [--smoke]
+    python3 tools/montecarlo_oem.py [--model independent|lateral] [--runs 100] [--noise-pct 2] [--csv OUT.csv] [--smoke]
 """
 
 from __future__ import annotations
@@ -51,7 +51,7 @@ def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--model", choices=("independent", "lateral"), default="independent")
     ap.add_argument("--runs", type=int, default=100)
-    ap.add_argument("--noise", type=float, default=2.0, help="noise, %% of each channel's maximum amplitude")
+    ap.add_argument("--noise-pct", type=float, default=2.0, help="noise, %% of each channel's maximum amplitude")
     ap.add_argument("--seed", type=int, default=1000, help="first noise seed")
     ap.add_argument("--csv", default=None, help="write the per-run estimates here")
     ap.add_argument("--smoke", action="store_true", help="the smallest case (2 runs of 16 s): that it runs, not a study")
@@ -62,7 +62,7 @@ def main(argv=None) -> None:
     truth = clean.meta["truth"]
     rows, t0, not_conv = [], time.perf_counter(), 0
     for k in range(a.runs):
-        est = OutputError().fit(add_noise(clean, a.noise, a.seed + k))
+        est = OutputError().fit(add_noise(clean, a.noise_pct, a.seed + k))
         not_conv += not est.diagnostics["converged"]
         row = {"seed": a.seed + k, "iterations": est.diagnostics["iterations"]}
         for p in LATERAL_PARAMETERS:
@@ -74,7 +74,7 @@ def main(argv=None) -> None:
     df = pd.DataFrame(rows)
     if a.csv:
         df.to_csv(a.csv, index=False)
-    print(f"{a.model}: {a.runs} runs, {len(clean)} samples, {a.noise:g} % noise, {dt:.1f} s "
+    print(f"{a.model}: {a.runs} runs, {len(clean)} samples, {a.noise_pct:g} % noise, {dt:.1f} s "
           f"({dt / a.runs:.2f} s per fit, mean {df['iterations'].mean():.1f} iterations), not converged: {not_conv}")
     print(f"{'param':8s} {'truth':>8s} {'mean':>9s} {'bias/sd':>8s} {'spread':>8s} {'CRB':>8s} {'ratio':>6s} "
           f"{'reported':>8s} {'ratio':>6s} {'in 2sd':>6s}")

@@ -1,6 +1,6 @@
 """Monte-Carlo of flight pairs: are the reported stds honest against the difference between two flights?
 
-Per pair, two elevator flights of the same aircraft with fresh ``--noise`` % measurement noise
+Per pair, two elevator flights of the same aircraft with fresh ``--noise-pct`` % measurement noise
 each (:func:`flightid.noise.add_noise`), every method estimated on each flight alone, then
 :func:`flightid.repeatability` (z = (a - b) / sqrt(std_a² + std_b²) per derivative; offsets
 kept out). Printed per method, over all pairs and derivatives: RMS(z) (about 1 for honest
@@ -16,7 +16,7 @@ flight A the default 3-2-1-1, flight B a shorter, larger one starting later.
 ``--generator jsbsim``: the JSBSim ATTAS elevator 3-2-1-1 (``preset("elv3211")``) at ``--speed``
 kn EAS, the same manoeuvre with different noise seeds.
 
-    python3 tools/repeatability.py [--pairs 20] [--generator independent|jsbsim] [--noise 2]
+    python3 tools/repeatability.py [--pairs 20] [--generator independent|jsbsim] [--noise-pct 2]
                                    [--methods ls,oem,delta-refined] [--speed 160] [--workers 1] [-o DIR]
                                    [--smoke]
 
@@ -185,7 +185,7 @@ def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--pairs", type=int, default=20, help="number of flight pairs")
     ap.add_argument("--generator", choices=("independent", "jsbsim"), default="independent")
-    ap.add_argument("--noise", type=float, default=2.0, help="%% of each channel's amplitude")
+    ap.add_argument("--noise-pct", type=float, default=2.0, help="%% of each channel's amplitude")
     ap.add_argument("--methods", default="ls,oem",
                     help=f"any of {', '.join(REGISTRY)}; METHOD-MODE sets a mode (delta-refined, delta-paper)")
     ap.add_argument("--speed", type=float, default=160.0, help="kn EAS (jsbsim)")
@@ -209,7 +209,7 @@ def main(argv=None) -> None:
         return
     started = time.perf_counter()
     flights = clean_flights(a.generator, a.speed)
-    work = partial(one_pair, flights=flights, noise=a.noise, methods=methods)
+    work = partial(one_pair, flights=flights, noise=a.noise_pct, methods=methods)
     if a.workers > 1:
         from multiprocessing import get_context
 
@@ -219,7 +219,7 @@ def main(argv=None) -> None:
         parts = [work(k) for k in range(a.pairs)]
     pairs = pd.concat(parts, ignore_index=True)
     table = measure(pairs)
-    print(f"{a.generator}: {len(flights[0])} samples per flight, {a.noise:g} % noise, {a.pairs} pairs, "
+    print(f"{a.generator}: {len(flights[0])} samples per flight, {a.noise_pct:g} % noise, {a.pairs} pairs, "
           f"{time.perf_counter() - started:.0f} s with {a.workers} worker(s)")
     print_table(table)
     print("(honest stds: RMS(z) 1 within its standard error (from the spread between pairs), |z| <= 2 about "
