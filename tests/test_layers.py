@@ -28,7 +28,7 @@ LAYERS = (
     ("reconstruction",),                        # the data-compatibility check
     ("coefficients",),                          # coefficients and regressors of a record
     ("models",),                                # the aircraft models
-    ("estimators", "structure"),                # the methods; model-structure search
+    ("estimators",),                            # the methods (and the model-structure search)
     ("validation", "proof"),                    # models flown on other records; proof of match
     ("report", "exporting"),                    # tables, figures and documents; models written out
     ("runs",),                                  # run files, the demo
@@ -118,6 +118,8 @@ def test_every_module_has_a_layer():
     unknown = sorted({unit(m) for m in MODULES} - set(LAYER))
     assert not unknown, (f"flightid/{unknown[0]} is in no layer: add it to LAYERS in tests/test_layers.py and to "
                          "the layer table of docs/CONVENTIONS.md")
+    stale = sorted(set(LAYER) - {unit(m) for m in MODULES})
+    assert not stale, f"LAYERS names {stale}, which flightid/ no longer has: take it out here and in docs/CONVENTIONS.md"
 
 
 def test_no_circle_between_files():
