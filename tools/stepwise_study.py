@@ -1,6 +1,6 @@
 """Stepwise regression on fAttasAilRud1 and on simulated records with a known extra term, by rule.
 
-    python tools/stepwise_study.py -o OUT [--seeds 10] [--smoke]
+    python tools/stepwise_study.py -o OUT [--seeds 10] [--smoke] [--part all|fourier] [--jobs N]
 
 1. fAttasAilRud1 (aileron and rudder parts, reconstructed as tools/configs/attas_ailrud1.toml):
    stepwise regression over the lateral pool (``flightid structure``: the steps per
@@ -31,13 +31,19 @@
 5. The smoothing choice (:data:`SMOOTHING_ROWS`, three times the seeds): a power of alpha on the
    phugoid and on elv3211, the channels as measured against the flow angles smoothed, and the
    no-term phugoid on the reconstructed record (the seeds).
+6. The Fourier smoothing (``--part fourier`` runs only this part; ``--jobs`` processes): every
+   row of parts 2 to 5 (part 5's smoothing rows and 2d's noise-channel rows over three times
+   the seeds), the seeds with exactly the true terms for each setting of ``smoothing``
+   (:data:`FOURIER_SETTINGS`: the channels as measured, the flow angles by Savitzky-Golay, the
+   flow angles or every noisy motion channel by the global Fourier smoother), and the extra
+   terms each keeps on fAttasAilRud1 and fAttasElv1.
 5. The detection limit: JSBSim Cn += K beta^3 for the sizes :data:`DETECTION_SIZES` on the
    records :data:`DETECTION_RECORDS` (case 5 of 20 and 40 s, case 5 flown two and four times
    and stacked, the 18 s aileron-rudder multisine): the seeds with exactly the true term.
 
 Writes OUT/summary.md (the tables of docs/studies/stepwise.md). Part 1 needs
 ../shared/reference/attas/ (left out, with a line saying so, where it is absent).
-``--smoke``: parts 2, 2b, 4 and 5 with two seeds of one generator each, two rules and one term
+``--smoke``: parts 2, 2b, 4, 5 and 6 with two seeds of one generator each, two rules and one term
 size (that the tool runs, not a study).
 """
 
@@ -416,17 +422,20 @@ def rules_part(out: Path, seeds, gens, no_term=tuple(NO_TERM), real=True) -> str
     return "## The rules compared\n\n" + md(table.reset_index()) + "\n\n" + (attas_rules(out) if real else "")
 
 
-def attas_rules(out: Path) -> str:
-    """Per rule the extra terms kept on fAttasAilRud1 (lateral) and fAttasElv1 (longitudinal)."""
+def attas_rules(out: Path, rules=None, key: str = "rule") -> str:
+    """Per rule (label -> structure options; None: :data:`RULES`) the extra terms kept on
+    fAttasAilRud1 (lateral) and fAttasElv1 (longitudinal), and the channels smoothed."""
     rows = []
     for name, axis in (("ailrud1", "lateral"), ("elv1", "longitudinal")):
         try:
             recs = attas_records(out, name, axis)
         except FlightIDError as exc:
             return f"real records left out: {exc}\n"
-        for rule, opts in RULES.items():
-            found = extra_terms(structure(recs, axis, **opts))
-            rows.append({"record": {"ailrud1": "fAttasAilRud1", "elv1": "fAttasElv1"}[name], "rule": rule,
+        for rule, opts in (RULES if rules is None else rules).items():
+            result = structure(recs, axis, **opts)
+            found = extra_terms(result)
+            rows.append({"record": {"ailrud1": "fAttasAilRud1", "elv1": "fAttasElv1"}[name], key: rule,
+                         "channels smoothed": "; ".join(f"{r}: {', '.join(c)}" for r, c in result.smoothed.items()) or "–",
                          "extra terms (total)": sum(len(t) for t in found.values()),
                          **{c: ", ".join(t) or "–" for c, t in found.items()}})
     return "### Extra terms kept on the real records\n\n" + "\n\n".join(
@@ -464,6 +473,136 @@ def smoothing_part(seeds, reconstructed_seeds, rows_=SMOOTHING_ROWS) -> str:
     return ("## The smoothing choice: exactly the true term (1 % noise, JSBSim)\n\n" + md(pd.DataFrame(rows).fillna("")))
 
 
+#: Part 6, the Fourier smoothing: the settings of ``smoothing`` compared on every row above
+FOURIER_SETTINGS = {"none (default)": "none", "angles (Savitzky-Golay)": "angles", "fourier": "fourier",
+                    "fourier-motion": "fourier-motion"}
+_FOURIER_ROWS: list = []  # (part, row, axis, records of a seed, wanted extra terms, seeds): set before the workers fork
+
+
+def _jsbsim(case, seed, nonlinear=None, flights=1, **extra):
+    return [simulate(preset(case), "jsbsim", noise_pct=1.0, seed=100 * f + seed, nonlinear=nonlinear or {}, **extra)
+            for f in range(flights)]
+
+
+def _lateral_want(nonlinear):
+    want = true_terms(nonlinear, "lateral")[0]
+    return {c: want.get(c, []) for c in ("Cy", "Cl", "Cn")}
+
+
+def _longitudinal_want(nonlinear):
+    want = true_terms(nonlinear, "longitudinal")[0]
+    return {c: want.get(c, []) for c in ("CL", "CD", "Cm")}
+
+
+def fourier_rows(long_seeds, seeds, smoke=False) -> list:
+    """Every row of parts 2 to 5 as (part, row, axis, function of the seed giving the records,
+    the extra terms wanted per coefficient, seeds); ``smoke``: one row."""
+    from functools import partial as p_
+
+    rows = [("5", f"{case}, {f'{t[0]} = {t[1]:g}' if t else 'no term'}", "longitudinal",
+             p_(_jsbsim, case, nonlinear=dict([t]) if t else {}),
+             {"CL": [], "CD": [], "Cm": [POWER_NAMES[t[0]]] if t else []}, long_seeds) for case, t in SMOOTHING_ROWS]
+    if smoke:
+        return rows[1:2]
+    for g, (model, nonlinear, case) in GENERATORS.items():
+        fly = p_(lambda m, n, c, seed: [simulate(preset(c), m, noise_pct=1.0, seed=seed, nonlinear=n)], model, nonlinear, case)
+        rows.append(("2", g, "lateral", fly, _lateral_want(nonlinear), seeds))
+    for g, (simulator, nonlinear, case) in LONGITUDINAL_GENERATORS.items():
+        fly = p_(lambda sim, n, c, seed: [longitudinal_record(sim, n, c, seed)], simulator, nonlinear, case)
+        rows.append(("2b", g, "longitudinal", fly, _longitudinal_want(nonlinear), seeds))
+    alpha2 = {"CL": [], "CD": [], "Cm": ["alpha2"]}
+    for label, (case, flights) in LONGITUDINAL_LENGTHS.items():
+        rows.append(("2c", f"Cm alpha^2 = -20, {label}", "longitudinal",
+                     p_(_jsbsim, case, nonlinear={"Cm_alpha2": -20.0}, flights=flights), alpha2, seeds))
+    for label, channels in NOISE_ON.items():
+        for n in (1, 4):
+            rows.append(("2d", f"Cm alpha^2 = -20, elv3211 x{n}, noise on {label}", "longitudinal",
+                         p_(_noise_on, channels, n), alpha2, long_seeds))
+    for k in ALPHA2_SIZES:
+        rows.append(("2d", f"Cm alpha^2 = {k:g}, elv3211", "longitudinal", p_(_jsbsim, "elv3211", nonlinear={"Cm_alpha2": k}),
+                     alpha2, seeds))
+    beta3 = {"Cy": [], "Cl": [], "Cn": ["beta**3"]}
+    for label, (case, duration, flights) in DETECTION_RECORDS.items():
+        extra = {} if duration is None else {"duration": duration}
+        for k in DETECTION_SIZES:
+            rows.append(("5 (detection)", f"Cn beta^3 = {k:g}, {label}", "lateral",
+                         p_(_jsbsim, case, nonlinear={"Cn_beta3": k}, flights=flights, **extra), beta3, seeds))
+    for label, (axis, fly) in NO_TERM.items():
+        rows.append(("3/4", f"no term, {label}", axis, p_(lambda f, seed: [f(seed)], fly),
+                     {c: [] for c in contract_terms(axis)}, seeds))
+    return rows
+
+
+def _noise_on(channels, flights, seed):
+    clean = _noise_on_clean()
+    return [add_noise(clean, 1.0, 100 * f + seed, channels) for f in range(flights)]
+
+
+_CLEAN: list = []
+
+
+def _noise_on_clean():
+    if not _CLEAN:
+        _CLEAN.append(simulate(preset("elv3211"), "jsbsim", noise_pct=0.0, seed=0, nonlinear={"Cm_alpha2": -20.0}))
+    return _CLEAN[0]
+
+
+def _fourier_task(task) -> tuple:
+    """One (row, seed): per setting whether the search keeps exactly the wanted terms, and its seconds."""
+    i, seed = task
+    _, _, axis, fly, want, _ = _FOURIER_ROWS[i]
+    warnings.simplefilter("ignore")
+    recs = fly(seed=seed)
+    hits, secs = {}, {}
+    for label, smoothing in FOURIER_SETTINGS.items():
+        result = structure(recs, axis, smoothing=smoothing)
+        hits[label], secs[label] = extra_terms(result) == want, result.seconds
+    return i, hits, secs
+
+
+def fourier_part(out: Path, long_seeds, seeds, jobs: int = 1, smoke=False, real=True) -> str:
+    """Part 6: per row of parts 2 to 5 the seeds with exactly the true terms (no term: none) for
+    each setting of ``smoothing`` (:data:`FOURIER_SETTINGS`), and the extra terms each keeps on
+    the real records; the tasks (row, seed) on ``jobs`` processes."""
+    import multiprocessing
+
+    _FOURIER_ROWS[:] = fourier_rows(long_seeds, seeds, smoke)
+    tasks = [(i, s) for i, row in enumerate(_FOURIER_ROWS) for s in row[5]]
+    counts = [dict.fromkeys(FOURIER_SETTINGS, 0) for _ in _FOURIER_ROWS]
+    secs = {k: [] for k in FOURIER_SETTINGS}
+    t0 = time.perf_counter()
+    with multiprocessing.get_context("fork").Pool(jobs) if jobs > 1 else _Serial() as pool:
+        for i, hits, sec in pool.imap_unordered(_fourier_task, tasks):
+            for k in FOURIER_SETTINGS:
+                counts[i][k] += hits[k]
+                secs[k].append(sec[k])
+    wall = time.perf_counter() - t0
+    table = [{"part": part, "row": row, "seeds": len(ss), **counts[i],
+              "fourier >= none": "yes" if counts[i]["fourier"] >= counts[i]["none (default)"] else "NO",
+              "fourier-motion >= none": "yes" if counts[i]["fourier-motion"] >= counts[i]["none (default)"] else "NO"}
+             for i, (part, row, _, _, _, ss) in enumerate(_FOURIER_ROWS)]
+    timing = "; ".join(f"{k} {np.mean(v):.3f} s" for k, v in secs.items())
+    text = ("## The Fourier smoothing: exactly the true terms, by the setting of `smoothing` (1 % noise)\n\n"
+            + md(pd.DataFrame(table)) + f"\n\n{len(tasks)} records, {wall:.0f} s wall on {jobs} process(es) "
+            f"(2 cores, shared with other helpers); the search's mean seconds per record: {timing}\n")
+    settings = {label: {"smoothing": smoothing} for label, smoothing in FOURIER_SETTINGS.items()}
+    return text + ("\n" + attas_rules(out, settings, "smoothing") if real else "")
+
+
+class _Serial:
+    """A stand-in for a one-process pool (imap_unordered in this process)."""
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        return False
+
+    @staticmethod
+    def imap_unordered(fn, tasks):
+        return map(fn, tasks)
+
+
 def speed_check() -> str:
     """The search on a 50-term pool of 3000 samples (a synthetic regression), timed."""
     from flightid.estimators.stepwise import search
@@ -492,6 +631,9 @@ def main(argv=None) -> int:
     ap.add_argument("-o", "--output", required=True, help="output folder")
     ap.add_argument("--seeds", type=int, default=10, help="noise seeds per generator (default 10)")
     ap.add_argument("--smoke", action="store_true", help="two seeds of one generator per part, two rules, one term size: that it runs")
+    ap.add_argument("--part", choices=("all", "fourier"), default="all",
+                    help="all parts (default) or only part 6, the Fourier smoothing against the other settings")
+    ap.add_argument("--jobs", type=int, default=1, help="processes for part 6 (default 1)")
     args = ap.parse_args(argv)
     warnings.simplefilter("ignore")
     out = Path(args.output)
@@ -503,6 +645,12 @@ def main(argv=None) -> int:
         RULES.pop("PSE, flow angles smoothed")
         RULES.pop("PSE, every noisy motion channel smoothed")
     seeds = range(1, 3) if args.smoke else range(1, args.seeds + 1)
+    if args.part == "fourier":
+        long_seeds = range(1, 2) if args.smoke else range(1, 3 * len(seeds) + 1)
+        text = fourier_part(out, long_seeds, seeds, args.jobs, args.smoke, real=not args.smoke)
+        (out / "summary.md").write_text(text)
+        print(text)
+        return 0
     parts = ["## Recovery of a known lateral term over noise seeds (1 % noise; case 5, the product on msine_ar)"]
     for g in gens:
         table, t = recovery(g, seeds)
@@ -523,6 +671,7 @@ def main(argv=None) -> int:
         parts.insert(0, attas_part(out))
         parts.append(rules_part(out, seeds, gens))
         parts.append(smoothing_part(range(1, 3 * len(seeds) + 1), range(1, len(seeds) + 1)))
+        parts.append(fourier_part(out, range(1, 3 * len(seeds) + 1), seeds, args.jobs))
     else:
         parts.append(longitudinal_part(seeds, ("independent, Cm alpha^2",)))
         parts.append(alpha2_noise_part(seeds, flights=(1,)))
@@ -530,6 +679,7 @@ def main(argv=None) -> int:
         parts.append(detection_part(seeds, ("case5, 20 s",), (-60.0,)))
         parts.append(rules_part(out, seeds, gens, ("3-DOF lateral (case5)",), real=False))
         parts.append(smoothing_part(range(1, 2), range(0), SMOOTHING_ROWS[1:2]))
+        parts.append(fourier_part(out, range(1, 2), seeds, args.jobs, smoke=True, real=False))
     text = "\n\n".join(parts) + "\n"
     (out / "summary.md").write_text(text)
     print(text)

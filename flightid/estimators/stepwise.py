@@ -51,6 +51,7 @@ from ..models.terms import VARIABLES, parse_term, term_columns
 from ..records import record_list
 from ..base import Estimator, _plain, check_choice, check_number
 from .least_squares import colored_covariance, ordinary_least_squares
+from .fourier_smoother import smooth_fourier
 from .smoothers import channel_noise, smooth_savgol
 
 #: Default partial-F thresholds to enter and to leave the model (Morelli & Klein's F = 4:
@@ -71,7 +72,10 @@ FLOW_ANGLES = ("alpha", "beta")
 #: fast sideslip), and the channel is left as measured.
 SMOOTHING_REMOVES_AT_MOST = 1.5
 #: The choices of ``smoothing``.
-SMOOTHING = ("angles", "auto", "savgol", "none")
+SMOOTHING = ("angles", "auto", "savgol", "fourier", "fourier-motion", "none")
+#: The channels each choice may smooth, and whether by the global Fourier smoother.
+_SMOOTHED = {"angles": (FLOW_ANGLES, False), "auto": (MOTION_CHANNELS, False), "savgol": (MOTION_CHANNELS, False),
+             "fourier": (FLOW_ANGLES, True), "fourier-motion": (MOTION_CHANNELS, True)}
 #: The linear regressors the pools are built from.
 _LINEAR = {"lateral": ("beta", "p", "r", "da", "dr"), "longitudinal": ("alpha", "q", "de")}
 
@@ -163,9 +167,13 @@ class TermSelection(Estimator):
         is refitted on the measured ones): "none" (default) none, "angles" the flow angles
         alpha and beta where their white noise is measurable (:func:`smoothed_motion`), "auto"
         every motion channel where its white noise is measurable, "savgol" all of them (the
-        coefficients are always the measured ones). "none" is the default because "angles",
-        which keeps a long record's noisy alpha from entering as proxy terms, chooses less
-        often the right one of two nearly collinear powers (alpha^2 against alpha^3); the
+        coefficients are always the measured ones); "fourier" the flow angles and
+        "fourier-motion" every motion channel, where noisy, by the global Fourier smoother
+        (:mod:`.fourier_smoother`, SIDPAC's ``smoo``: a Wiener filter whose cutoff follows
+        each channel's spectrum) instead of the Savitzky-Golay. "none" is the default because
+        every smoothing, which keeps a long record's noisy alpha from entering as proxy terms,
+        chooses less often the right one of two nearly collinear powers (alpha^2 against
+        alpha^3: the noise left in the smoothed alpha's band is no longer white); the
         reconstructed record (``flightid reconstruct``) takes that noise out at its source.
     """
 
@@ -299,16 +307,18 @@ def smoothed_motion(record, smoothing: str):
     measurable (:func:`~flightid.estimators.smoothers.channel_noise`), so a clean record is
     left as it is, and from which the smoothing takes out no more than the noise
     (:data:`SMOOTHING_REMOVES_AT_MOST`); "auto": every motion channel so; "savgol": all;
+    "fourier", "fourier-motion": as "angles" and "auto" by the global Fourier smoother;
     "none": none."""
     if smoothing == "none":
         return record, []
+    channels, fourier = _SMOOTHED[smoothing]
     smoothed = {}
-    for c in FLOW_ANGLES if smoothing == "angles" else MOTION_CHANNELS:
+    for c in channels:
         if not record.has(c):
             continue
         x = record[c]
         sigma, _, noisy = channel_noise(x)
-        s = smooth_savgol(record.t, x)
+        s = smooth_fourier(record.t, x) if fourier else smooth_savgol(record.t, x)
         if smoothing == "savgol" or (noisy and np.std(x - s) <= SMOOTHING_REMOVES_AT_MOST * sigma):
             smoothed[c] = s
     return (record.with_channels(**smoothed) if smoothed else record), list(smoothed)

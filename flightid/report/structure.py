@@ -71,7 +71,8 @@ def _smoothing_text(result: StructureResult) -> str:
     """The sentence saying which measured channels were smoothed for the candidate terms."""
     if not result.smoothed:
         return "No channel smoothed for the candidate terms. "
-    return ("Smoothed for the candidate terms (Savitzky-Golay, the coefficients as measured): "
+    how = "global Fourier smoother" if str(result.options.get("smoothing", "")).startswith("fourier") else "Savitzky-Golay"
+    return (f"Smoothed for the candidate terms ({how}, the coefficients as measured): "
             + "; ".join(f"{rec}: {', '.join(chans)}" for rec, chans in result.smoothed.items()) + ". ")
 
 

@@ -1,0 +1,72 @@
+"""The global Fourier smoother (SIDPAC's smoo) and stepwise regression's ``smoothing="fourier"`` (issue 22)."""
+
+import numpy as np
+import pytest
+
+from flightid.cli import main
+from flightid.estimators.fourier_smoother import smooth_fourier
+from flightid.estimators.smoothers import smooth_savgol
+from flightid.estimators.structure import structure
+from flightid.manoeuvres import preset
+from flightid.models.model_file import contract_terms
+from flightid.simulation import simulate
+
+T = np.arange(0.0, 60.0, 0.04)  # a minute at 25 Hz
+SIGMA = 4e-4
+
+
+def _alpha_like(t):
+    """A trim of 0.05 rad, two pulses of 0.6 s and 0.35 s and a slow oscillation (no noise)."""
+    return (0.05 + 0.02 * np.exp(-((t - 8) / 0.6) ** 2) - 0.015 * np.exp(-((t - 12) / 0.35) ** 2)
+            + 0.01 * np.exp(-((t - 30) / 3) ** 2) * np.sin(2 * np.pi * 0.05 * t))
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_a_noisy_smooth_signal_is_recovered_and_its_square_kept(seed):
+    true = _alpha_like(T)
+    x = true + SIGMA * np.random.default_rng(seed).standard_normal(len(T))
+    s, d = smooth_fourier(T, x, details=True)
+    rms = np.sqrt(np.mean((s - true) ** 2))
+    rms_savgol = np.sqrt(np.mean((smooth_savgol(T, x) - true) ** 2))
+    assert rms < 0.40 * SIGMA and rms < rms_savgol  # about 0.33 sigma, the 0.4 s Savitzky-Golay 0.45
+    assert abs(d["noise_std"] / SIGMA - 1.0) < 0.1 and 1.0 < d["cutoff_hz"] < 2.5
+    excursion = lambda y: np.sum((y - 0.05) ** 2)  # what an alpha^2 regressor carries beyond the trim
+    assert abs(excursion(s) / excursion(true) - 1.0) < 0.01  # the measured one is about 2 % high
+    assert abs(np.max(np.abs(s - 0.05)) / np.max(np.abs(true - 0.05)) - 1.0) < 0.03
+
+
+def test_the_trend_is_restored_and_pure_noise_is_cut_to_it():
+    rng = np.random.default_rng(3)
+    ramp = 1.0 + 0.5 * T / T[-1]
+    s = smooth_fourier(T, ramp + 0.01 * rng.standard_normal(len(T)))
+    assert np.max(np.abs(s - ramp)) < 0.01  # the line through the estimated end values, no noise passed
+    assert abs(s[0] - 1.0) < 0.005 and abs(s[-1] - 1.5) < 0.005
+    short = np.arange(10.0)
+    assert np.array_equal(smooth_fourier(short, short), short)  # too short: as it is
+
+
+def _extra(result) -> dict:
+    lin = contract_terms(result.axis)
+    return {c: [t for t in s.terms if t not in lin[c]] for c, s in result.coefficients.items()}
+
+
+def test_the_phugoid_has_no_extra_term_with_the_angles_fourier_smoothed(tmp_path):
+    """The 60 s phugoid (JSBSim ATTAS as it is, 1 % noise): the noisy alpha's equation-error
+    bias, which the channels as measured let into Cm as proxy terms, is gone; through the CLI."""
+    rec = simulate(preset("elvpulse"), "jsbsim", noise_pct=1.0, seed=1)
+    result = structure(rec, "longitudinal", smoothing="fourier")
+    assert result.smoothed == {rec.name: ["alpha", "beta"]}
+    assert _extra(result) == {"CL": [], "CD": [], "Cm": []}
+    stem = tmp_path / "r"
+    rec.write(stem)
+    assert main(["structure", str(stem) + ".csv", "--axis", "longitudinal", "--smoothing", "fourier-motion",
+                 "-o", str(tmp_path / "out")]) == 0
+    text = (tmp_path / "out" / "structure.md").read_text()
+    assert "global Fourier smoother" in text and "alpha, beta, p, q, r" in text
+
+
+def test_a_clean_record_is_not_fourier_smoothed():
+    clean = simulate(preset("elv3211"), "jsbsim", noise_pct=0.0, nonlinear={"Cm_alpha2": -20.0})
+    result = structure(clean, "longitudinal", smoothing="fourier")
+    assert result.smoothed == {}
+    assert _extra(result) == {"CL": [], "CD": [], "Cm": ["alpha2"]}
