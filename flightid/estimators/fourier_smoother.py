@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import numpy as np
 from scipy.fft import dst, idst
-from scipy.ndimage import uniform_filter1d
 
 #: Seconds at each end whose samples set the end values of the trend line.
 END_WINDOW_S = 0.5
@@ -47,6 +46,14 @@ def end_values(x: np.ndarray, dt: float, window_s: float = END_WINDOW_S) -> tupl
     return float(first[1]), float(np.polyval(last, m - 1))
 
 
+def moving_mean(x: np.ndarray, width: int) -> np.ndarray:
+    """The mean of ``x`` over ``width`` (odd) neighbours centred on each sample, the end samples
+    repeated beyond the ends."""
+    padded = np.pad(x, width // 2, mode="edge")
+    total = np.concatenate([[0.0], np.cumsum(padded)])
+    return (total[width:] - total[:-width]) / width
+
+
 def wiener_weights(b: np.ndarray) -> tuple[np.ndarray, float, float]:
     """The Wiener filter's weights for the sine coefficients ``b`` (index k = 1, 2, ...), the
     cutoff index k_c and the noise floor (the rms of a noise coefficient)."""
@@ -55,7 +62,7 @@ def wiener_weights(b: np.ndarray) -> tuple[np.ndarray, float, float]:
     noise = float(np.median(power[m // 2:])) / _MEDIAN_CHI2_1
     if noise <= 0.0:
         return np.ones(m), float(m), 0.0
-    local = uniform_filter1d(power, max(POWER_WINDOW, (m // 100) | 1), mode="nearest")
+    local = moving_mean(power, max(POWER_WINDOW, (m // 100) | 1))
     above = np.flatnonzero(local > SIGNAL_RATIO * noise)
     if not above.size:
         return np.zeros(m), 0.0, float(np.sqrt(noise))
