@@ -61,6 +61,7 @@ MC_ROWS = ("indep-lat", "jsbsim-lat-calm", "jsbsim-lat-light", "transport-lat", 
 #: The std variants of each method (besides "now" and the pieces variants).
 FIT_VARIANTS = {"ls": ("hac", "max"), "oem": ("hac", "max", "discount", "discount dominant")}
 PIECE_VARIANTS = ("pieces", "pieces sig", "pieces joint", "pieces joint, or jackknife")
+BALANCED_VARIANTS = ("pieces", "pieces joint")
 #: Largest ratio of two pieces' stds for both to count as determining a derivative.
 DETERMINE_RATIO = 3.0
 PIECE_LEVEL, JOINT_LEVEL = 0.05, 0.01
@@ -244,6 +245,21 @@ def halves(rec) -> tuple:
     return rec.window(None, mid), rec.window(mid, None)
 
 
+#: The controls of each axis, whose excursions the balanced halves share equally.
+CONTROLS = {"lateral": ("da", "dr"), "longitudinal": ("de",)}
+
+
+def balanced_halves(rec, axis: str) -> tuple:
+    """The record cut where the cumulative squared control excursion (about each control's median,
+    over the largest control's variance) reaches half its total: two pieces of equal excitation."""
+    u = [np.asarray(rec[c], float) for c in CONTROLS[axis] if rec.has(c)]
+    dev = [(x - np.median(x)) ** 2 for x in u]
+    scale = max(float(np.mean(d)) for d in dev) or 1.0
+    cum = np.cumsum(sum(dev) / scale)
+    i = int(np.clip(np.searchsorted(cum, 0.5 * cum[-1]), len(cum) // 10, len(cum) - len(cum) // 10))
+    return rec.window(None, float(rec.t[i])), rec.window(float(rec.t[i]), None)
+
+
 def all_stds(method: str, axis: str, rec, cache: dict, key: str) -> tuple:
     """(estimate, {variant: stds}) of ``rec`` with every variant; fits cached by ``key``."""
     def one(k, r, variant="now"):
@@ -268,13 +284,15 @@ def all_stds(method: str, axis: str, rec, cache: dict, key: str) -> tuple:
     dt = float(np.median(np.diff(rec.t)))
     stds["_kinds"] = {**stds["_kinds"], "lag_s": stds["_kinds"]["lag"] * dt}
     a, b = halves(rec)
-    pieces = (one(key + "/a", a)[0], one(key + "/b", b)[0])
-    stds.update(piece_stds(est, pieces))
+    stds.update(piece_stds(est, (one(key + "/a", a)[0], one(key + "/b", b)[0])))
+    a, b = balanced_halves(rec, axis)
+    balanced = piece_stds(est, (one(key + "/ea", a)[0], one(key + "/eb", b)[0]))
+    stds.update({f"balanced {v}": balanced[v] for v in BALANCED_VARIANTS})
     return est, stds
 
 
 def variants(method: str) -> list[str]:
-    return ["now", *FIT_VARIANTS[method], *PIECE_VARIANTS]
+    return ["now", *FIT_VARIANTS[method], *PIECE_VARIANTS, *(f"balanced {v}" for v in BALANCED_VARIANTS)]
 
 
 def rms(x) -> float:
