@@ -50,7 +50,7 @@ from .least_squares import LeastSquares
 from .output_information import dominant_output_warnings, information_share
 from .stall_fit import stall_axis_fit
 from .stall_stages import COEFFICIENT_OUTPUTS, TwoStageStall, fit_two_stage
-from ..models.kirchhoff import PARAMETERS as KIRCHHOFF_PARAMETERS
+from ..models.kirchhoff import KIRCHHOFF_PARAMETERS
 from ..models.lateral import INPUT_HOLDS, KINEMATICS
 from ..records.steady import STABILISER_BAND
 
@@ -160,7 +160,7 @@ class OutputError(AxisEstimator, TwoStageStall):
         in pieces of about that length, each piece with its own initial state and biases and all
         sharing the derivatives (multiple shooting): a long, slow record (a quasi-steady
         deceleration) flown whole accumulates every small model error into V, alpha, theta.
-    separation, stabiliser_band : the stall model's two stages (:class:`.stall_stages.TwoStageStall`).
+    The stall model's two stages take ``separation`` and ``stabiliser_band`` (:class:`.stall_stages.TwoStageStall`).
 
     Std of an estimate: the wider of its Cramer-Rao and coloured-residual bounds, the block
     jackknife's where significantly wider (:func:`~flightid.statistics.with_structure_error`).
@@ -588,7 +588,7 @@ def start_values(start, axis, recs) -> tuple[dict, dict]:
     start = "ls" if start is None else start
     if isinstance(start, (str, Path)) and str(start) in ("ls", "delta-refined"):
         if start == "delta-refined" and axis.name == "lateral":
-            from .delta_refined import RefinedDelta
+            from .delta_refined import RefinedDelta  # deferred: its networks compile numba kernels an ls start needs not
 
             delta = RefinedDelta(axis="lateral")
             delta.jackknife_blocks = 0  # the values only
@@ -994,7 +994,7 @@ def _eigh(M: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     try:
         return np.linalg.eigh(M)
     except np.linalg.LinAlgError:
-        import scipy.linalg
+        import scipy.linalg  # deferred: only where numpy's eigh fails; scipy.linalg is slow to import
 
         return scipy.linalg.eigh(M, driver="evr")
 
