@@ -24,6 +24,7 @@ from ..base import check_integer
 from ..statistics import (JACKKNIFE_BLOCKS, block_jackknife, block_starts, colored_sandwich,
                           residual_autocovariance, residual_statistics, with_structure_error)
 from ..models import axes as ax
+from ..models.axis import axis_model
 from ..models.model_file import contract_terms, models_of
 from ..models.terms import parse_term, term_columns
 from . import identifiability as ident
@@ -130,8 +131,7 @@ class LeastSquares(AxisEstimator):
         not spoil CD_de)."""
         state = _stall_state(models_of(self.model, axis))
         if state is not None:
-            return stall_axis_fit(recs, state.given, self.colored_residual_correction,
-                                  hysteresis=state.hysteresis)
+            return stall_axis_fit(recs, axis_model(axis, self.model), state.given, self.colored_residual_correction)
         models = self._models(axis)
         extra = tuple(dict.fromkeys(x for names in models.values() for x in names if x == ALPHADOT))
         X, Y = stacked_tables(recs, extra, axis)

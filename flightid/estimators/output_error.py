@@ -50,15 +50,15 @@ from .least_squares import LeastSquares
 from .output_information import dominant_output_warnings, information_share
 from .stall_fit import stall_axis_fit
 from .stall_stages import COEFFICIENT_OUTPUTS, TwoStageStall, fit_two_stage
-from ..models.kirchhoff import PARAMETERS as KIRCHHOFF_PARAMETERS
 from ..models.lateral import INPUT_HOLDS, KINEMATICS
+from ..records.channels import STALL_PARAMETERS
 from ..records.steady import STABILISER_BAND
 
 #: Every output and every derivative of both axes (option checks).
 ALL_OUTPUTS = tuple(o for m in AXIS_MODELS.values() for o in m.outputs)
 ALL_PARAMETERS = LATERAL_PARAMETERS + LONGITUDINAL_PARAMETERS
 #: ... and those of the built-in stall model (``model="kirchhoff"``), which ``fix`` and ``start`` may name too.
-MODEL_PARAMETERS = ALL_PARAMETERS + tuple(p for p in KIRCHHOFF_PARAMETERS if p not in ALL_PARAMETERS)
+MODEL_PARAMETERS = ALL_PARAMETERS + STALL_PARAMETERS
 #: |correlation| of two estimates above which the pair is flagged.
 FLAG_CORRELATION = 0.9
 #: Eigenvalue of the correlation-scaled Fisher information below which a direction of the
@@ -232,8 +232,8 @@ class OutputError(AxisEstimator, TwoStageStall):
     def _fit_axis(self, recs: list[FlightRecord], axis: str) -> AxisFit:
         model = axis_model(axis, self.model)
         if self._coefficient_outputs(model):
-            return stall_axis_fit(recs, _coefficient_start(self.start, model), self.colored_residual_correction,
-                                  fix=_checked_fix(self.fix, MODEL_PARAMETERS, ALL_OUTPUTS), hysteresis=model.hysteresis)
+            return stall_axis_fit(recs, model, _coefficient_start(self.start, model), self.colored_residual_correction,
+                                  fix=_checked_fix(self.fix, MODEL_PARAMETERS, ALL_OUTPUTS))
         if self._two_stages(model):
             return fit_two_stage(self, model, recs, _checked_fix(self.fix, MODEL_PARAMETERS, ALL_OUTPUTS),
                                  _coefficient_start(self.start, model), lambda rs: segmented(rs, self.segments))

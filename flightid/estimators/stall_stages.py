@@ -29,13 +29,13 @@ import numpy as np
 
 from ..base import check_choice, check_number
 from ..errors import FlightIDError
-from ..models import kirchhoff as K
+from ..records.channels import STALL_PARAMETERS
 from ..records.steady import steady_stabiliser
 from .axis_fit import AxisFit
 from .stall_fit import fit_stall_coefficients
 
-#: The separation's parameters stage 2 frees or holds by the rule.
-SHAPE = tuple(f"x_{p}" for p in K.SEPARATION_PARAMETERS)
+#: The separation's parameters stage 2 frees or holds by the rule (x_a1, x_alpha_star, x_tau1, x_tau2).
+SHAPE = tuple(p for p in STALL_PARAMETERS if p.startswith("x_"))
 #: The largest flown bound, as a share of the stage-1 value, of a parameter stage 2 frees.
 DETERMINED = 0.1
 #: The coefficients as outputs (``OutputError(outputs=)``): the stall model's test-case-27 form (:mod:`.stall_fit`).
@@ -86,8 +86,8 @@ class TwoStageStall:
 
 def stage_one(estimator, model, recs, fix: dict, start: dict | None) -> dict:
     """The coefficient form on the whole records (:func:`~.stall_fit.fit_stall_coefficients`)."""
-    return fit_stall_coefficients(recs, start, estimator.colored_residual_correction,
-                                  fix={k: v for k, v in fix.items() if k in K.PARAMETERS}, hysteresis=model.hysteresis)
+    return fit_stall_coefficients(recs, model, start, estimator.colored_residual_correction,
+                                  fix={k: v for k, v in fix.items() if k in model.form_parameters})
 
 
 def flown_records(recs, band) -> tuple[list, list]:

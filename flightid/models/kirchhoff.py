@@ -302,6 +302,17 @@ class KirchhoffAxis(LongitudinalAxis):
     parameters = PARAMETERS
     columns = COLUMNS
     rows = LongitudinalAxis.coefficients
+    # The coefficient form (the model along a measured alpha history), which the fits to the
+    # measured coefficients (flightid.estimators.stall_fit) reach through the model they are
+    # given: the estimators import no stall model, whose module loads only where one is declared.
+    #: the coefficient form's parameters, all of :data:`PARAMETERS` whatever the model file leaves out
+    form_parameters = PARAMETERS
+    separation_parameters = SEPARATION_PARAMETERS
+    linear_terms = LINEAR_TERMS
+    measured_along = staticmethod(measured_along)
+    coefficients_along = staticmethod(coefficients_along)
+    separation_along = staticmethod(separation_along)
+    design_columns = staticmethod(design_columns)
 
     @classmethod
     def index(cls, name: str) -> tuple[int, int]:
