@@ -33,7 +33,7 @@ from numba import njit
 from ..errors import FlightIDError
 from ..kinematics import angular_accelerations, rates, thrust_line
 from ..records import FlightRecord
-from ..reconstruction.data import gravity_of
+from ..records.gravity import gravity_of
 from .lateral import exogenous_between
 from .terms import NO_TERMS, ROWS, mach_at_density, term_sum
 
@@ -246,7 +246,7 @@ def linearisation_point(D, x, ex_row, c, NW=NO_HIDDEN, terms=NO_TERMS) -> tuple[
 # ---------------------------------------------------------------------------------------------
 def constants_vector(record: FlightRecord) -> np.ndarray:
     """:data:`CONSTANTS` of the record (the mean chord is required); g is the flight-path
-    reconstruction's WGS84 normal gravity of the record (:func:`~flightid.reconstruction.data.gravity_of`)."""
+    reconstruction's WGS84 normal gravity of the record (:func:`~flightid.records.gravity.gravity_of`)."""
     ac = record.aircraft
     if not np.isfinite(ac.cbar):
         raise FlightIDError(f"{record.name}: the longitudinal model needs the mean chord 'cbar' in the sidecar")

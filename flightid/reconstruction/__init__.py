@@ -49,7 +49,8 @@ innovations, held, gravity, estimation, ...}; the smoothed CG states are extra c
 states: their corrected values are the channels p, q, r.
 """
 
-from .data import MIN_RECONSTRUCTION_SAMPLES, NOISE_FLOOR, normal_gravity, record_latitude, shift
+from ..records.gravity import normal_gravity, record_latitude
+from .data import MIN_RECONSTRUCTION_SAMPLES, NOISE_FLOOR, shift
 from .estimator import FlightPathReconstruction
 from .likelihood import MAX_MISALIGNMENT_STD, MAX_SCALE_STD, MIN_SCALE_EXCITATION, PARAMETER_PRIOR, STATE_NOISE
 from .model import INPUTS, OBSERVATIONS, SENSOR_PARAMETERS, SENSOR_PARAMETER_NAMES, STATES

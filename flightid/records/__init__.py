@@ -5,7 +5,8 @@ One module per job: :mod:`.channels` (the channel tables and parameter names), :
 :mod:`.checks` (plausibility checks of a record), :mod:`.kinematic_units` (units by kinematic
 consistency), :mod:`.plausibility` (of estimated derivatives), :mod:`.files` (writable outputs
 that are not inputs, atomic writes), :mod:`.estimates` (estimates read as inputs, checked entry by
-entry) and :mod:`.labels` (unique labels, the label of an estimate). The names are
+entry), :mod:`.labels` (unique labels, the label of an estimate) and :mod:`.gravity` (the
+acceleration of gravity a record was flown in). The names are
 re-exported here, so ``from flightid.records import FlightRecord`` is the import every stage
 uses.
 """
