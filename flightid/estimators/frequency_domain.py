@@ -34,6 +34,7 @@ angular accelerations, where the record lacks them, come from a smoothing differ
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 
@@ -251,7 +252,9 @@ class FrequencyEquationError(FrequencyDomain):
     ----------
     frequencies : None (the ``band`` in ``step``) or a list of frequencies in Hz (any grid).
     band, step : the default grid, Hz.
-    axis : as ls ("auto", "lateral", "longitudinal", "both"; :mod:`.axes`).
+    axis : "auto" (each record on the axes whose control inputs it moves, stated in
+        ``diagnostics["axis_selection"]``), "lateral", "longitudinal" or "both":
+        :mod:`flightid.models.axes`.
     recursive : also the estimate every ``every`` seconds of data, from transforms updated
         sample by sample (``diagnostics["recursive"]``).
     every : seconds of data between recursive estimates.
@@ -430,10 +433,8 @@ def recursive_histories(estimate: Estimate) -> dict:
     return {a: h for a, h in out.items() if isinstance(h, dict)}
 
 
-def recursive_path(json_path) -> "Path":
+def recursive_path(json_path) -> Path:
     """The recursive history's CSV beside an estimate file: EST.json -> EST.recursive.csv."""
-    from pathlib import Path
-
     p = Path(json_path)
     return p.with_name((p.stem if p.suffix.lower() == ".json" else p.name) + ".recursive.csv")
 
