@@ -172,7 +172,7 @@ class FlightPathReconstruction(Estimator):
         fit.hold_unexcited_scales()
         timing: dict = {}
         params, delays, curves, res = _sensor_errors(fit, warnings, timing)
-        est, cov, state_curves, ml_info = params
+        est, cov, process_curves, ml_info = params
         innovation = innovation_stats(res, warnings)
         parameters = _parameters(fit, est, cov, delays, curves, warnings)
         diagnostics = {
@@ -180,7 +180,7 @@ class FlightPathReconstruction(Estimator):
             "gravity": {sg.record.name: {"g": sg.gravity, "source": sg.gravity_source} for sg in segs},
             "noise": {"inputs": dict(zip(INPUTS, fit.sig_in.tolist())),
                       "observations": dict(zip(OBSERVATIONS, fit.sig_z.tolist())),
-                      "states": dict(zip(STATES, np.sqrt(fit.process_var()).tolist())), "process_noise_search": state_curves},
+                      "states": dict(zip(STATES, np.sqrt(fit.process_var()).tolist())), "process_noise_search": process_curves},
             "estimation": {"method": opts.estimation, **ml_info},
             "dead_channels": {s.record.name: list(s.dead) for s in segs if s.dead}}
         result = self._result(recs, parameters, started, fit=innovation["channels"], warnings=warnings,
@@ -216,7 +216,7 @@ def _sensor_errors(fit: Fit, warnings: list, timing: dict):
         t0 = time.perf_counter()
         delays, curves = delay_search(fit, params)
         timing["delay_search_s"] = time.perf_counter() - t0
-    state_curves, ml_info = {}, {}
+    process_curves, ml_info = {}, {}
     t0 = time.perf_counter()
     for it in range(opts.passes):
         last = it == opts.passes - 1
@@ -229,7 +229,7 @@ def _sensor_errors(fit: Fit, warnings: list, timing: dict):
                 # The process-noise level, once the parameters are near their maximum-likelihood
                 # values (with the first pass's, the noise would have to cover their errors).
                 t1 = time.perf_counter()
-                state_curves = fit.process_noise_scan(delays, params)
+                process_curves = fit.process_noise_scan(delays, params)
                 timing["process_noise_s"] = time.perf_counter() - t1
                 if last:
                     params, cov, ml_info = fit.maximum_likelihood(delays, params)
@@ -245,7 +245,7 @@ def _sensor_errors(fit: Fit, warnings: list, timing: dict):
         t0 = time.perf_counter()
         res = fit.run(delays, params, engine=opts.engine, smooth=True, augmented=False)
         timing["final_pass_s"] = time.perf_counter() - t0
-    return (params, cov, state_curves, ml_info), delays, curves, res
+    return (params, cov, process_curves, ml_info), delays, curves, res
 
 
 def _parameters(fit: Fit, est, cov, delays: dict, curves: dict, warnings: list) -> dict:
