@@ -233,13 +233,14 @@ def _fitted_on(est, rec: FlightRecord) -> bool:
 def _validate_one(est, rec: FlightRecord, axis, biases: str, model=None, segments=None) -> tuple:
     """The model's outputs on ``rec`` (biases refit; NaN outside the stretch flown), one
     statistics row per output, a note where only a stretch of ``rec`` was flown (a stall
-    model's steady stabiliser, as its fit flew: :func:`~flightid.records.steady.steady_stabiliser`),
+    model without the stabiliser input flies its steady stabiliser, as its fit flew:
+    :func:`~flightid.records.steady.steady_stabiliser`),
     and with ``segments`` one row per output and segment (Theil's U)."""
     missing = [o for o in axis.outputs if o != "h" and not rec.has(o)]
     if len(missing) == len([o for o in axis.outputs if o != "h"]):
         raise FlightIDError(f"record {rec.name} has none of the {axis.name} outputs ({', '.join(axis.outputs)})")
     flown, note = rec, None
-    if getattr(axis, "hysteresis", None):
+    if getattr(axis, "hysteresis", None) and not getattr(axis, "stabiliser", False):  # no ih input: its steady part
         flown, note = steady_stabiliser(rec, (est.options or {}).get("stabiliser_band", STABILISER_BAND))
     keep = np.isin(rec.t, flown.t)
     edges = segment_edges(rec, flown, segments)

@@ -78,7 +78,7 @@ def test_the_rule_holds_what_the_flown_record_does_not_determine():
 
 def test_a_simulated_stall_pair_identified_on_one_predicts_the_other():
     """Identified on one flight (90 m/s, seed 1; the stabiliser trimmed in its first 1.5 s, so
-    flown from there), the two-stage fit frees all four separation parameters (the flow
+    flown from there with ``stabiliser="cut"``), the two-stage fit frees all four separation parameters (the flow
     separates to x = 0.13) and every parameter is within 3 std of the truth; flown through a
     second flight (86 m/s, a smaller pull held 1 s longer, seed 2), each output's Theil's U is at
     most 1.2 times that of the truth's own model plus 0.003 (the truth's U: the noise's share;
@@ -87,7 +87,7 @@ def test_a_simulated_stall_pair_identified_on_one_predicts_the_other():
     rec, one = _flight(90.0, 0.08, 14.0, 1, "one", ih=trim)
     truth_rec, two = _flight(86.0, 0.075, 15.0, 2, "two")
     assert rec["x"].min() < 0.2 and truth_rec["x"].min() < 0.3
-    est = OutputError(model="kirchhoff", axis="longitudinal").fit(one)
+    est = OutputError(model="kirchhoff", axis="longitudinal", stabiliser="cut").fit(one)
     stages = est.diagnostics["stall_stages"]
     assert stages["held"] == {} and stages["windows"][0]["window"][0] == pytest.approx(1.52)
     truth = rec.meta["truth"]

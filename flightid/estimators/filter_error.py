@@ -283,8 +283,8 @@ class FilterError(OutputError):
                  max_iterations=50, tolerance=1e-4, colored_residual_correction=True, noise_covariance="diagonal",
                  kinematics="auto", substeps=1, sensitivities="auto", axis="auto", input_hold="auto",
                  jackknife_blocks=JACKKNIFE_BLOCKS, model=None, process_noise="estimate", segments=None,
-                 separation="auto", stabiliser_band=STABILISER_BAND, ls_disagreement=False):
-        given = locals()  # separation, stabiliser_band: output error's stall options (the stall is oem's only)
+                 separation="auto", stabiliser_band=STABILISER_BAND, stabiliser="input", ls_disagreement=False):
+        given = locals()  # separation, stabiliser_band, stabiliser: output error's stall options (oem's only)
         super().__init__(**{n: given[n] for n in OutputError._param_names()})
         self.process_noise = process_noise
 

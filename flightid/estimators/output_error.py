@@ -49,16 +49,18 @@ from .coefficient_fit import coefficient_fit
 from .least_squares import LeastSquares
 from .output_information import dominant_output_warnings, information_share
 from .stall_fit import stall_axis_fit
-from .stall_stages import COEFFICIENT_OUTPUTS, TwoStageStall, fit_two_stage
-from ..models.kirchhoff import PARAMETERS as KIRCHHOFF_PARAMETERS
+from .stall_stages import COEFFICIENT_OUTPUTS, TwoStageStall, fit_two_stage, with_stabiliser_sense
+from ..models.kirchhoff import PARAMETERS as KIRCHHOFF_PARAMETERS, STABILISER_PARAMETERS
 from ..models.lateral import INPUT_HOLDS, KINEMATICS
 from ..records.steady import STABILISER_BAND
 
 #: Every output and every derivative of both axes (option checks).
 ALL_OUTPUTS = tuple(o for m in AXIS_MODELS.values() for o in m.outputs)
 ALL_PARAMETERS = LATERAL_PARAMETERS + LONGITUDINAL_PARAMETERS
-#: ... and those of the built-in stall model (``model="kirchhoff"``), which ``fix`` and ``start`` may name too.
-MODEL_PARAMETERS = ALL_PARAMETERS + tuple(p for p in KIRCHHOFF_PARAMETERS if p not in ALL_PARAMETERS)
+#: ... and those of the built-in stall model (``model="kirchhoff"``, its stabiliser's too), which ``fix`` and
+#: ``start`` may name too.
+MODEL_PARAMETERS = ALL_PARAMETERS + tuple(p for p in KIRCHHOFF_PARAMETERS + STABILISER_PARAMETERS
+                                          if p not in ALL_PARAMETERS)
 #: |correlation| of two estimates above which the pair is flagged.
 FLAG_CORRELATION = 0.9
 #: Eigenvalue of the correlation-scaled Fisher information below which a direction of the
@@ -160,7 +162,8 @@ class OutputError(AxisEstimator, TwoStageStall):
         in pieces of about that length, each piece with its own initial state and biases and all
         sharing the derivatives (multiple shooting): a long, slow record (a quasi-steady
         deceleration) flown whole accumulates every small model error into V, alpha, theta.
-    separation, stabiliser_band : the stall model's two stages (:class:`.stall_stages.TwoStageStall`).
+    separation, stabiliser_band, stabiliser : the stall model's two stages and its stabiliser
+        (:class:`.stall_stages.TwoStageStall`).
 
     Std of an estimate: the wider of its Cramer-Rao and coloured-residual bounds, the block
     jackknife's where significantly wider (:func:`~flightid.statistics.with_structure_error`).
@@ -179,7 +182,7 @@ class OutputError(AxisEstimator, TwoStageStall):
                  max_iterations=50, tolerance=1e-6, colored_residual_correction=True, noise_covariance="diagonal",
                  kinematics="auto", substeps=1, sensitivities="auto", axis="auto", input_hold="auto",
                  jackknife_blocks=JACKKNIFE_BLOCKS, model=None, segments=None, separation="auto",
-                 stabiliser_band=STABILISER_BAND, ls_disagreement=False):
+                 stabiliser_band=STABILISER_BAND, stabiliser="input", ls_disagreement=False):
         self.start = start
         self.fix = fix
         self.outputs = outputs
@@ -199,6 +202,7 @@ class OutputError(AxisEstimator, TwoStageStall):
         self.segments = segments
         self.separation = separation
         self.stabiliser_band = stabiliser_band
+        self.stabiliser = stabiliser
 
     def _checked_options(self) -> None:
         check_choice("axis", self.axis, AXIS_CHOICES)
@@ -237,7 +241,9 @@ class OutputError(AxisEstimator, TwoStageStall):
         if self._two_stages(model):
             return fit_two_stage(self, model, recs, _checked_fix(self.fix, MODEL_PARAMETERS, ALL_OUTPUTS),
                                  _coefficient_start(self.start, model), lambda rs: segmented(rs, self.segments))
-        return with_ls_disagreement(self, AxisFit(*self._fit_model(model, segmented(recs, self.segments))), recs, model)
+        model = self._flown_model(model, recs)
+        fit = with_ls_disagreement(self, AxisFit(*self._fit_model(model, segmented(recs, self.segments))), recs, model)
+        return with_stabiliser_sense(fit, model)
 
     def _fit_model(self, axis, recs: list[FlightRecord]) -> tuple[dict, dict, list, dict]:
         """Parameters, coefficient fit, warnings and diagnostics of one axis's model, with the

@@ -37,9 +37,14 @@ COEFFICIENTS = ("CL", "CD", "Cm")
 MAX_ITERATIONS, TOLERANCE = 50, 1e-7
 
 
+def _names(along: list[dict]) -> tuple:
+    """The parameters of the fit: :data:`~.kirchhoff.PARAMETERS`, and CL_ih, Cm_ih where the records carry ih."""
+    return K.PARAMETERS + (K.STABILISER_PARAMETERS if "ih" in along[0] else ())
+
+
 def _model(theta: np.ndarray, along: list[dict], falling: bool = False) -> np.ndarray:
-    """Stacked model coefficients (N, 3) of the parameter vector (:data:`~.kirchhoff.PARAMETERS` order)."""
-    values = dict(zip(K.PARAMETERS, theta))
+    """Stacked model coefficients (N, 3) of the parameter vector (:func:`_names` order)."""
+    values = dict(zip(_names(along), theta))
     return np.concatenate([np.column_stack([K.coefficients_along(values, m, falling)[c] for c in COEFFICIENTS])
                            for m in along])
 
@@ -48,7 +53,8 @@ def _sensitivities(theta: np.ndarray, along: list[dict], falling: bool, free: np
     """dY/dtheta (N, 3, p), zero for a fixed parameter: exact for the parameters the model is
     linear in (their design columns, :func:`~.kirchhoff.design_columns`), central differences
     for the separation's four."""
-    values = dict(zip(K.PARAMETERS, theta))
+    params = _names(along)
+    values = dict(zip(params, theta))
     names = [f"x_{p}" for p in K.SEPARATION_PARAMETERS]
     S = np.zeros((sum(len(m["alpha"]) for m in along), len(COEFFICIENTS), len(theta)))
     row = 0
@@ -56,10 +62,10 @@ def _sensitivities(theta: np.ndarray, along: list[dict], falling: bool, free: np
         x = K.separation_along(m["alpha"], m["alphadot"], m["h"], *(values[n] for n in names), falling)
         design = K.design_columns(m, x)
         for k, c in enumerate(COEFFICIENTS):
-            for t, col in zip(K.LINEAR_TERMS[c], design[c].T):
-                S[row:row + len(x), k, K.PARAMETERS.index(f"{c}_{t}")] = col
+            for t, col in zip(K.linear_terms(m)[c], design[c].T):
+                S[row:row + len(x), k, params.index(f"{c}_{t}")] = col
         row += len(x)
-    for j in (K.PARAMETERS.index(n) for n in names):
+    for j in (params.index(n) for n in names):
         h = 1e-6 * max(abs(theta[j]), 0.05)
         tp, tm = theta.copy(), theta.copy()
         tp[j] += h
@@ -111,33 +117,36 @@ def _stds(theta, along, Z, offsets, falling, free) -> tuple[np.ndarray, np.ndarr
 
 def fit_stall_coefficients(records: list[FlightRecord] | FlightRecord, start: dict | None = None,
                            colored_residual_correction: bool = True, fix: dict | None = None,
-                           hysteresis: str = "both") -> dict:
+                           hysteresis: str = "both", stabiliser: bool = False) -> dict:
     """The stall model's maximum-likelihood fit to the records' measured coefficients:
     ``parameters`` {name: {value, std, cramer_rao_std, colored_residual_std}}, ``fit`` per
     coefficient (residual statistics, Theil's U, n), ``iterations``, ``correlation``
     {"parameters", "matrix"}, and ``x`` (the separation point along each record). ``start``:
     start values replacing those of the equation-error fit (:func:`~.kirchhoff.fit_coefficients`);
     ``colored_residual_correction`` False: the stds are the plain Cramér-Rao bounds; ``fix``
-    {parameter: value} held; ``hysteresis`` where tau2 acts (:data:`~.kirchhoff.HYSTERESIS`)."""
+    {parameter: value} held; ``hysteresis`` where tau2 acts (:data:`~.kirchhoff.HYSTERESIS`);
+    ``stabiliser``: the records' ih an input, CL_ih and Cm_ih estimated too."""
     records = [records] if isinstance(records, FlightRecord) else list(records)
     falling, fix = hysteresis == "falling", dict(fix or {})
-    along = K.measured_along(records)
+    along = K.measured_along(records, stabiliser)
+    names = _names(along)
     Z = np.concatenate([np.column_stack([m[c] for c in COEFFICIENTS]) for m in along])
     offsets = np.cumsum([0] + [len(m["alpha"]) for m in along])
-    start = {**K.fit_coefficients(records, falling), **(start or {}), **fix}
-    free = np.array([p not in fix for p in K.PARAMETERS])
-    theta, iterations = _gauss_newton(np.array([start[p] for p in K.PARAMETERS]), along, Z, falling, free)
+    given = {**(start or {}), **fix}
+    start = {**(K.fit_coefficients(records, falling, stabiliser) if set(names) - set(given) else {}), **given}
+    free = np.array([p not in fix for p in names])
+    theta, iterations = _gauss_newton(np.array([start[p] for p in names]), along, Z, falling, free)
     plain, colored, corr = _stds(theta, along, Z, offsets, falling, free)
     std = np.fmax(plain, colored) if colored_residual_correction else plain
     Y = _model(theta, along, falling)
     fit = {c: {**residual_statistics(Z[:, k] - Y[:, k], Z[:, k]), "theil_u": theil_inequality(Z[:, k], Y[:, k]),
                "n": int(len(Z))} for k, c in enumerate(COEFFICIENTS)}
-    values = dict(zip(K.PARAMETERS, map(float, theta)))
+    values = dict(zip(names, map(float, theta)))
     params = {p: ({"value": values[p], "std": float(std[i]), "cramer_rao_std": float(plain[i]),
                    "colored_residual_std": float(colored[i])} if free[i] else
-                  {"value": values[p], "std": None, "fixed": True}) for i, p in enumerate(K.PARAMETERS)}
+                  {"value": values[p], "std": None, "fixed": True}) for i, p in enumerate(names)}
     return {"parameters": params, "fit": fit, "iterations": iterations, "start": start,
-            "correlation": {"parameters": list(K.PARAMETERS), "matrix": corr.tolist()},
+            "correlation": {"parameters": list(names), "matrix": corr.tolist()},
             "x": [K.coefficients_along(values, m, falling)["x"] for m in along]}
 
 

@@ -6,21 +6,26 @@ Stage 1 is the stall model fitted to the measured coefficients (:mod:`.stall_fit
 case 27's form) on the whole records: it reads the separation's shape (a1, alpha*, tau1, tau2)
 from the lift curve's bend at the top of the flown alpha range, at every sample, without
 integrating the motion. Stage 2 is the flown model (output error on V, alpha, q, theta, ...)
-started there, on each record's stretch of steady stabiliser (:func:`~flightid.records.steady.
-steady_stabiliser`: the model has no stabiliser input; the coefficient form, which reads the
-separation from CL's bend, keeps the whole record).
+started there. Where a record's stabiliser ``ih`` moves (a pilot's trim during a slow
+deceleration), by default both stages take it as an input (CL_ih ih and Cm_ih ih; test case 27
+has no stabiliser term) and stage 2 flies the whole records; with ``stabiliser="cut"`` stage 2
+flies each record's stretch of steady stabiliser (:func:`~flightid.records.steady.
+steady_stabiliser`), the model without ih, and the coefficient form keeps the whole records.
 
 The rule that chooses what stage 2 estimates: a separation parameter is freed only where the
 flown record determines it, i.e. where its flown bound (the std output error would report, at
 stage 1's values) is at most :data:`DETERMINED` of its stage-1 value (a relative bound of 10 %,
 the usual mark of a well-determined parameter); otherwise it is held at stage 1's value and
 reported with stage 1's std (``"held": "stage 1"``): it is an estimate, of the coefficient form.
-(Stage 1's own std is no yardstick for the flown one: as equation error it leaves out the bias
-that noise on the measured alpha gives the separation's parameters.) A flight that only reaches
-the stall's onset (the separation point stays near 1) leaves the flown likelihood nearly flat in
-these four: freed, they run away to serve the few samples at the top. ``OutputError(separation=
-"free")`` fits all 18 in one stage, from the equation-error start; ``"held"`` holds the four
-whatever the bounds.
+The stabiliser's lift CL_ih goes by the same rule (:data:`RULED`). (Stage 1's own std is no
+yardstick for the flown one: as equation error it leaves out the bias that noise on the measured
+alpha gives the separation's parameters.) A flight that only reaches the stall's onset (the
+separation point stays near 1) leaves the flown likelihood nearly flat in these four, with the
+stabiliser an input or without: freed, they become a crutch for the few samples at the top (a
+step-like separation with a lag of seconds, trading with the lift derivatives), which lowers the
+cost without determining them, whether or not the iteration converges; that is why "auto" holds
+what the flown bound does not determine. ``OutputError(separation="free")`` fits all of them in
+one stage, from the equation-error start; ``"held"`` holds the four whatever the bounds.
 """
 
 from __future__ import annotations
@@ -36,12 +41,17 @@ from .stall_fit import fit_stall_coefficients
 
 #: The separation's parameters stage 2 frees or holds by the rule.
 SHAPE = tuple(f"x_{p}" for p in K.SEPARATION_PARAMETERS)
+#: ... and the stabiliser's lift, where ih is an input (CL_ih: a small share of CL, one trim step
+#: against de and alpha; Cm_ih, the moment the elevator's counter-move shows, is always free).
+RULED = SHAPE + ("CL_ih",)
 #: The largest flown bound, as a share of the stage-1 value, of a parameter stage 2 frees.
 DETERMINED = 0.1
 #: The coefficients as outputs (``OutputError(outputs=)``): the stall model's test-case-27 form (:mod:`.stall_fit`).
 COEFFICIENT_OUTPUTS = ("CL", "CD", "Cm")
 #: How the estimator chooses between the stages (``OutputError(separation=)``).
 SEPARATION_CHOICES = ("auto", "held", "free")
+#: What the flown stage does with a moving stabiliser (``OutputError(stabiliser=)``).
+STABILISER_CHOICES = ("input", "cut")
 
 
 class TwoStageStall:
@@ -56,17 +66,32 @@ class TwoStageStall:
         its flown bound is at most 10 % of its value, else held at the coefficient form's value
         with its std (``"held": "stage 1"``); "held": the four always held; "free": one stage,
         all 18 free from the equation-error start.
-    stabiliser_band : with a stall model, the flown stage flies each record carrying the
-        stabiliser ``ih`` only where it stays within this band (rad; the longest such stretch:
-        :func:`~flightid.records.steady.steady_stabiliser`), the model having no stabiliser
-        input; None (on the command line a band the stabiliser never leaves, e.g. 1): the
-        whole records.
+    stabiliser_band : with a stall model, the band (rad) a record's stabiliser ``ih`` moves
+        beyond where the flown stage treats it (``stabiliser``); None (on the command line a
+        band the stabiliser never leaves, e.g. 1): never, the whole records flown without it.
+    stabiliser : with a stall model and a record whose ``ih`` leaves ``stabiliser_band``:
+        "input" (default): ih is an input of the flown model (CL_ih ih and Cm_ih ih added to CL
+        and Cm, ih in rad, trailing edge down positive) and the records are flown whole; "cut":
+        each record is flown only over its longest stretch with ih within the band
+        (:func:`~flightid.records.steady.steady_stabiliser`), the model without ih.
     """
 
     def _check_stall_options(self) -> None:
         check_choice("separation", self.separation, SEPARATION_CHOICES)
+        check_choice("stabiliser", self.stabiliser, STABILISER_CHOICES)
         if self.stabiliser_band is not None:
             check_number("stabiliser_band", self.stabiliser_band, 0.0, low_open=True)
+
+    def _flown_model(self, model, recs):
+        """The stall ``model`` with the stabiliser an input where asked and some record's ih moves
+        (an ih beyond any trim travel refused: :func:`~flightid.models.kirchhoff.check_stabiliser`)."""
+        if not getattr(model, "hysteresis", None) or self.stabiliser != "input":
+            return model
+        if not any(steady_stabiliser(r, self.stabiliser_band)[1] for r in recs):
+            return model
+        for r in recs:
+            K.check_stabiliser(r)
+        return model.with_stabiliser()
 
     def _two_stages(self, model) -> bool:
         """Whether the axis ``model`` is fitted in two stages: a stall model, by oem, not "free"."""
@@ -85,9 +110,25 @@ class TwoStageStall:
 
 
 def stage_one(estimator, model, recs, fix: dict, start: dict | None) -> dict:
-    """The coefficient form on the whole records (:func:`~.stall_fit.fit_stall_coefficients`)."""
-    return fit_stall_coefficients(recs, start, estimator.colored_residual_correction,
-                                  fix={k: v for k, v in fix.items() if k in K.PARAMETERS}, hysteresis=model.hysteresis)
+    """The coefficient form on the whole records (:func:`~.stall_fit.fit_stall_coefficients`).
+    Where the flown ``model`` takes the stabiliser, the same form with ih follows, the separation's
+    shape held at the first's (test case 27's form reads it from CL's bend; with ih's one trim
+    step beside it, a step-like separation with a lag of seconds may serve Cm instead): it gives
+    CL_ih, Cm_ih and the other linear parameters, the shape keeping the first's values and stds."""
+    cr, hysteresis = estimator.colored_residual_correction, model.hysteresis
+    first = fit_stall_coefficients(recs, start, cr, fix={k: v for k, v in fix.items() if k in K.PARAMETERS},
+                                   hysteresis=hysteresis)
+    if not model.stabiliser:
+        return first
+    names = K.PARAMETERS + K.STABILISER_PARAMETERS
+    shape = {p: first["parameters"][p] for p in SHAPE}
+    values = {**{p: v["value"] for p, v in first["parameters"].items()}, "CL_ih": 0.0, "Cm_ih": 0.0}
+    second = fit_stall_coefficients(recs, values, cr, fix={**{k: v for k, v in fix.items() if k in names},
+                                                           **{p: v["value"] for p, v in shape.items()}},
+                                    hysteresis=hysteresis, stabiliser=True)
+    second["parameters"].update(shape)
+    second["iterations"] += first["iterations"]
+    return second
 
 
 def flown_records(recs, band) -> tuple[list, list]:
@@ -115,18 +156,18 @@ def flown_start(estimator, model, recs, start: dict, fix: dict) -> tuple[dict, d
                     f"{start['Cm_sep']:.3g}): stage 2 starts CD_sep and Cm_sep from zero")
             continue
         acc = probe._accuracy(setup, setup.theta)
-        bounds = {n: float(acc["std_used"][i]) for i, n in enumerate(setup.names) if n in SHAPE and setup.free[i]}
+        bounds = {n: float(acc["std_used"][i]) for i, n in enumerate(setup.names) if n in RULED and setup.free[i]}
         return values, bounds, note
 
 
 def held_by_rule(choice: str, first: dict, bounds: dict) -> dict:
     """{parameter: why} of the separation's parameters stage 2 holds (the module docstring)."""
     held = {}
-    for p in SHAPE:
+    for p in (p for p in RULED if p in first):
         s1, s2, value = first[p].get("std"), bounds.get(p), abs(first[p]["value"])
         if first[p].get("fixed") or s1 is None:
             continue
-        if choice == "held":
+        if choice == "held" and p in SHAPE:
             held[p] = "held as asked (separation='held')"
         elif s2 is None or not np.isfinite(s2):
             held[p] = "the flown record gives it no finite bound"
@@ -134,6 +175,18 @@ def held_by_rule(choice: str, first: dict, bounds: dict) -> dict:
             held[p] = (f"the flown record does not determine it: flown bound {s2:.3g} is {s2 / max(value, 1e-300):.0%} "
                        f"of its value {first[p]['value']:.4g} (freed at {DETERMINED:.0%} or less)")
     return held
+
+
+def with_stabiliser_sense(fit: AxisFit, model) -> AxisFit:
+    """``fit`` with a warning where its Cm_ih is positive beyond 2 std: a stabiliser whose
+    trailing edge goes down (positive ih, as de) pitches the nose down, so Cm_ih < 0 (an ih of the
+    wrong sign, most likely)."""
+    v = fit.parameters.get("Cm_ih") if getattr(model, "stabiliser", False) else None
+    if v and v.get("std") and v["value"] > 2.0 * v["std"]:
+        fit.warnings.append(f"longitudinal: Cm_ih = {v['value']:+.3g} +- {v['std']:.2g} is positive: a stabiliser's "
+                            "trailing edge down (positive ih, as de) pitches the nose down (Cm_ih < 0); check the "
+                            "sign of the record's ih (docs/CONVENTIONS.md)")
+    return fit
 
 
 def one_stage(estimator, **options):
@@ -145,9 +198,10 @@ def fit_two_stage(estimator, model, recs, fix: dict, coefficient_start: dict | N
     """The stall axis by the two stages (the module docstring). ``estimator``: the OutputError
     (its options), ``fix`` its checked fixed values, ``coefficient_start`` stage 1's given start
     values; ``segment(records)``: the records in its segments."""
+    model = estimator._flown_model(model, recs)
     first = stage_one(estimator, model, recs, fix, coefficient_start)
     start = {p: v["value"] for p, v in first["parameters"].items()}
-    flown, windows = flown_records(recs, estimator.stabiliser_band)
+    flown, windows = (recs, []) if model.stabiliser else flown_records(recs, estimator.stabiliser_band)
     flown = segment(flown)
     start, bounds, note = flown_start(estimator, model, flown, start, fix)
     held = held_by_rule(estimator.separation, first["parameters"], bounds)
@@ -170,6 +224,8 @@ def fit_two_stage(estimator, model, recs, fix: dict, coefficient_start: dict | N
                 f"separation parameter freed only where its flown bound at stage 1's values is at most "
                 f"{DETERMINED:.0%} of its value",
         "choice": estimator.separation, "held": held, "flown_bounds": bounds, "windows": windows, "start_note": note,
+        "stabiliser": "an input (CL_ih, Cm_ih), the records flown whole" if model.stabiliser else
+                      "no input" + (", each record flown over its steady stabiliser" if windows else ""),
         "stage1": {"parameters": first["parameters"], "fit": first["fit"], "iterations": first["iterations"],
                    "separation_min": [float(np.min(x)) for x in first["x"]]}}
-    return AxisFit(params, fit, warnings, diagnostics)
+    return with_stabiliser_sense(AxisFit(params, fit, warnings, diagnostics), model)

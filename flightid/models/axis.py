@@ -14,7 +14,7 @@ import pandas as pd
 from ..coefficients import regressor_table
 from ..records import (LATERAL_COEFFICIENTS, LATERAL_PARAMETERS, LATERAL_REGRESSORS, LONGITUDINAL_COEFFICIENTS,
                         LONGITUDINAL_PARAMETERS, FlightRecord)
-from ..records.channels import STALL_PARAMETERS
+from ..records.channels import STABILISER_DERIVATIVES, STALL_PARAMETERS
 from . import lateral as lat
 from . import lateral_sensitivities as lat_sens
 from . import longitudinal as lon
@@ -324,13 +324,22 @@ def estimate_axis_model(axis: str, parameters, model=None, hysteresis: str = "bo
     where given, else the one their names spell (``Cn_beta**3`` is a term of Cn; ``x_a1`` and
     the stall model's other parameters: the built-in "kirchhoff", or "kirchhoff-falling" with
     ``hysteresis`` "falling" (:func:`flightid.base.stall_hysteresis`); an estimate of the
-    contract's linear model flies on the linear model)."""
+    contract's linear model flies on the linear model; a stall estimate with CL_ih, Cm_ih flies
+    with the stabiliser as an input)."""
     if models_of(model, axis) is not None:
-        return axis_model(axis, model)
+        return _with_stabiliser(axis_model(axis, model), parameters)
     if axis == "longitudinal" and any(p in STALL_PARAMETERS for p in parameters):
         # the stall model's own parameters name it
-        return axis_model(axis, "kirchhoff-falling" if hysteresis == "falling" else "kirchhoff")
+        return _with_stabiliser(axis_model(axis, "kirchhoff-falling" if hysteresis == "falling" else "kirchhoff"),
+                                parameters)
     terms = model_from_parameters(parameters, axis)
     if not any(not is_contract_column(t, axis) for ts in terms.values() for t in ts):
         return AXIS_MODELS[axis]
     return axis_model(axis, ModelSpec(axis, {c: ts for c, ts in terms.items() if ts}))
+
+
+def _with_stabiliser(cls: type, parameters) -> type:
+    """``cls`` with the stabiliser an input where ``parameters`` name its derivatives (a stall model's)."""
+    if any(p in STABILISER_DERIVATIVES for p in parameters) and hasattr(cls, "with_stabiliser"):
+        return cls.with_stabiliser()
+    return cls

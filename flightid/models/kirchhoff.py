@@ -45,20 +45,20 @@ from ..coefficients import coefficient_table, regressor_table
 from ..errors import FlightIDError
 from ..kinematics import smooth_derivative
 from ..records import LONGITUDINAL_PARAMETERS, FlightRecord
-from ..records.channels import STALL_PARAMETERS
+from ..records.channels import STABILISER_DERIVATIVES, STALL_PARAMETERS
 from . import kirchhoff_sensitivities as kirchhoff_sens
 from . import longitudinal as lon
 from .axis import LongitudinalAxis
 from .states import StateModel, register_state_model
 from .terms import SLOTS
-from .lateral import exogenous_between
+from .lateral import exogenous_between, held_tables
 
 #: The separation's own parameters (named ``x_<name>`` in an estimate).
 SEPARATION_PARAMETERS = ("a1", "alpha_star", "tau1", "tau2")
 #: Columns of the derivative matrix: the longitudinal model's, the separated share 1 - x, and
 #: the separation's parameters (held in the CL row).
-COLUMNS = lon.DERIVATIVE_COLUMNS + ("sep",) + SEPARATION_PARAMETERS
-SEP, A1, ASTAR, TAU1, TAU2 = (COLUMNS.index(c) for c in ("sep",) + SEPARATION_PARAMETERS)
+COLUMNS = lon.DERIVATIVE_COLUMNS + ("sep",) + SEPARATION_PARAMETERS + ("ih",)
+SEP, A1, ASTAR, TAU1, TAU2, IH = (COLUMNS.index(c) for c in ("sep",) + SEPARATION_PARAMETERS + ("ih",))
 #: The 18 parameters: the longitudinal ones and the stall's (:data:`flightid.records.channels.STALL_PARAMETERS`:
 #: CD_sep, Cm_sep, then x_ and each of SEPARATION_PARAMETERS).
 PARAMETERS = LONGITUDINAL_PARAMETERS + STALL_PARAMETERS
@@ -67,8 +67,16 @@ PARAMETERS = LONGITUDINAL_PARAMETERS + STALL_PARAMETERS
 DEFAULTS = {"CD_sep": 0.0, "Cm_sep": 0.0, "x_a1": 30.0, "x_alpha_star": 0.3, "x_tau1": 0.2, "x_tau2": 0.1}
 #: The shortest lag the model integrates (s): below it x follows its static value within a sample.
 MIN_TAU1 = 1e-3
-#: The columns of sep, a1, alpha*, tau1, tau2, as :func:`.kirchhoff_sensitivities.simulate_sensitivities` takes them.
-SENSITIVITY_COLUMNS = np.array([SEP, A1, ASTAR, TAU1, TAU2], dtype=np.int64)
+#: The columns of sep, a1, alpha*, tau1, tau2, ih, as :func:`.kirchhoff_sensitivities.simulate_sensitivities`
+#: takes them.
+SENSITIVITY_COLUMNS = np.array([SEP, A1, ASTAR, TAU1, TAU2, IH], dtype=np.int64)
+#: The stabiliser's parameters of :meth:`KirchhoffAxis.with_stabiliser` (its ``ih`` an input of CL and Cm).
+STABILISER_PARAMETERS = STABILISER_DERIVATIVES
+#: The column of the stabiliser ``ih`` in the exogenous table, after the longitudinal model's.
+IH_INPUT = lon.NEX
+#: The largest stabiliser angle taken as one (rad, about 20 deg: beyond any trim travel; an ih in
+#: degrees reaches it at 0.35 deg).
+STABILISER_LIMIT = 0.35
 #: Where tau2 delays the separation's argument: "both" (alpha rising and falling), "falling" (alphadot < 0 only).
 HYSTERESIS = ("both", "falling")
 
@@ -95,21 +103,23 @@ def lift_factor(x):
 
 
 @njit(cache=True)
-def _effective(D, xs, De):
-    """The longitudinal model's (3, 6) derivative matrix of separation point ``xs`` into ``De``."""
+def _effective(D, xs, ih, De):
+    """The longitudinal model's (3, 6) derivative matrix of separation point ``xs`` and stabiliser
+    ``ih`` into ``De`` (CL_ih ih and Cm_ih ih join CL_0 and Cm_0)."""
     for i in range(3):
         for j in range(De.shape[1]):
             De[i, j] = D[i, j]
     De[0, 1] = D[0, 1] * lift_factor(xs)
+    De[0, 0] = D[0, 0] + D[0, IH] * ih
     De[1, 0] = D[1, 0] + D[1, SEP] * (1.0 - xs)
-    De[2, 0] = D[2, 0] + D[2, SEP] * (1.0 - xs)
+    De[2, 0] = D[2, 0] + D[2, SEP] * (1.0 - xs) + D[2, IH] * ih
 
 
 @njit(cache=True)
 def _rates(x, e, D, c, De, dx, falling, linear):
     """Rates of (u, w, q, theta, h, xs) at exogenous row ``e`` (``falling``: :func:`delayed_alpha`;
     ``linear``: the longitudinal model's empty hidden layer and term table)."""
-    _effective(D, x[5], De)
+    _effective(D, x[5], e[IH_INPUT], De)
     udot, wdot, qdot, thetadot, hdot, _, _ = lon.model_rates(x[0], x[1], x[2], x[3], e[0], e[1], e[2], e[3],
                                                              e[4], e[5], e[8], De, c, linear[0], linear[1])
     alpha = math.atan2(x[1], x[0])
@@ -151,7 +161,7 @@ def simulate_record(D, x0, ex, ex_from, ex_to, c, h, substeps, falling=False):
     x[5] = static_separation(math.atan2(x0[1], x0[0]), D[0, A1], D[0, ASTAR])
     De = np.empty((3, len(lon.DERIVATIVE_COLUMNS)))
     hs = h / substeps
-    e0, em, e1 = np.empty(lon.NEX), np.empty(lon.NEX), np.empty(lon.NEX)
+    e0, em, e1 = np.empty(ex.shape[1]), np.empty(ex.shape[1]), np.empty(ex.shape[1])
     k1, k2, k3, k4, xt = np.empty(6), np.empty(6), np.empty(6), np.empty(6), np.empty(6)
     # no hidden layer, no terms: made here, as numba types the global NO_HIDDEN, NO_TERMS read-only
     # and an omitted one by its default, each another compilation of the longitudinal model
@@ -163,7 +173,7 @@ def simulate_record(D, x0, ex, ex_from, ex_to, c, h, substeps, falling=False):
             if lon._diverged(x) or not np.isfinite(x[5]):
                 out[i:, :] = np.inf
                 return out
-        _effective(D, x[5], De)
+        _effective(D, x[5], ex[i, IH_INPUT], De)
         lon._outputs_at(x, ex, i, De, c, out, linear[0], linear[1])
         out[i, 8] = x[5]
     return out
@@ -188,15 +198,17 @@ def separation_along(alpha, alphadot, h, a1, alpha_star, tau1, tau2, falling=Fal
     return x
 
 
-def kirchhoff_coefficients(values: dict, alpha, qhat, de, x) -> dict:
-    """CL, CD, Cm of the stall model (``values`` {parameter: value}) at separation ``x``."""
-    v = {p: float(values.get(p, 0.0)) for p in PARAMETERS}
-    alpha, qhat, de, x = (np.asarray(a, dtype=float) for a in (alpha, qhat, de, x))
+def kirchhoff_coefficients(values: dict, alpha, qhat, de, x, ih=0.0) -> dict:
+    """CL, CD, Cm of the stall model (``values`` {parameter: value}) at separation ``x`` and
+    stabiliser ``ih`` (CL_ih, Cm_ih: zero where ``values`` has none)."""
+    v = {p: float(values.get(p, 0.0)) for p in PARAMETERS + STABILISER_PARAMETERS}
+    alpha, qhat, de, x, ih = (np.asarray(a, dtype=float) for a in (alpha, qhat, de, x, ih))
     factor = (0.5 * (1.0 + np.sqrt(np.clip(x, 0.0, 1.0)))) ** 2
     sep = 1.0 - x
-    return {"CL": v["CL_0"] + v["CL_alpha"] * factor * alpha + v["CL_q"] * qhat + v["CL_de"] * de,
+    return {"CL": v["CL_0"] + v["CL_alpha"] * factor * alpha + v["CL_q"] * qhat + v["CL_de"] * de + v["CL_ih"] * ih,
             "CD": v["CD_0"] + v["CD_alpha"] * alpha + v["CD_alpha2"] * alpha ** 2 + v["CD_de"] * de + v["CD_sep"] * sep,
-            "Cm": v["Cm_0"] + v["Cm_alpha"] * alpha + v["Cm_q"] * qhat + v["Cm_de"] * de + v["Cm_sep"] * sep}
+            "Cm": v["Cm_0"] + v["Cm_alpha"] * alpha + v["Cm_q"] * qhat + v["Cm_de"] * de + v["Cm_sep"] * sep
+            + v["Cm_ih"] * ih}
 
 
 def steady_lift_slope(values: dict, alpha) -> np.ndarray:
@@ -218,9 +230,9 @@ BOUNDS = {"x_a1": (2.0, 300.0), "x_alpha_star": (0.0, 0.8), "x_tau1": (MIN_TAU1,
 ALPHA_STAR_STARTS = (-0.03, 0.0, 0.03)
 
 
-def measured_along(records: list[FlightRecord]) -> list[dict]:
+def measured_along(records: list[FlightRecord], stabiliser: bool = False) -> list[dict]:
     """Per record the measured CL, CD, Cm (the thrust removed) and alpha, alphadot (rad/s),
-    qhat, de the stall model needs along it."""
+    qhat, de the stall model needs along it (``stabiliser``: and ih, zero where the record has none)."""
     out = []
     for r in records:
         X, Y = regressor_table(r, axis="longitudinal"), coefficient_table(r, "longitudinal")
@@ -228,6 +240,8 @@ def measured_along(records: list[FlightRecord]) -> list[dict]:
         out.append({"alpha": alpha, "alphadot": smooth_derivative(r.t, alpha), "q": X["q"].to_numpy(dtype=float),
                     "de": X["de"].to_numpy(dtype=float), "h": r.dt,
                     **{c: Y[c].to_numpy(dtype=float) for c in ("CL", "CD", "Cm")}})
+        if stabiliser:
+            out[-1]["ih"] = np.asarray(r["ih"], dtype=float) if r.has("ih") else np.zeros(len(r))
     return out
 
 
@@ -236,7 +250,7 @@ def coefficients_along(values: dict, m: dict, falling: bool = False) -> dict:
     (:func:`measured_along`), x integrated by :func:`separation_along`."""
     x = separation_along(m["alpha"], m["alphadot"], m["h"], values["x_a1"], values["x_alpha_star"],
                          values["x_tau1"], values["x_tau2"], falling)
-    return {**kirchhoff_coefficients(values, m["alpha"], m["q"], m["de"], x), "x": x}
+    return {**kirchhoff_coefficients(values, m["alpha"], m["q"], m["de"], x, m.get("ih", 0.0)), "x": x}
 
 
 #: The terms of each coefficient in which the stall model is linear, given the separation x
@@ -245,14 +259,20 @@ LINEAR_TERMS = {"CL": ("0", "alpha", "q", "de"), "CD": ("0", "alpha", "alpha2", 
                 "Cm": ("0", "alpha", "q", "de", "sep")}
 
 
+def linear_terms(m: dict) -> dict:
+    """:data:`LINEAR_TERMS` of one record ``m`` (:func:`measured_along`): CL's and Cm's with ih where ``m`` has it."""
+    return {c: ts + (("ih",) if "ih" in m and c != "CD" else ()) for c, ts in LINEAR_TERMS.items()}
+
+
 def design_columns(m: dict, x: np.ndarray) -> dict:
-    """Per coefficient the columns multiplying its linear parameters (:data:`LINEAR_TERMS`) along
+    """Per coefficient the columns multiplying its linear parameters (:func:`linear_terms`) along
     one record ``m`` with separation ``x`` (CL_alpha's: the lift factor times alpha)."""
     factor = (0.5 * (1.0 + np.sqrt(np.clip(x, 0.0, 1.0)))) ** 2
     col = {"0": np.ones_like(x), "alpha": m["alpha"], "alpha2": m["alpha"] ** 2, "q": m["q"], "de": m["de"],
-           "sep": 1.0 - x}
-    return {"CL": np.column_stack([col["0"], factor * m["alpha"], col["q"], col["de"]]),
-            **{c: np.column_stack([col[t] for t in LINEAR_TERMS[c]]) for c in ("CD", "Cm")}}
+           "sep": 1.0 - x, "ih": m.get("ih")}
+    out = {c: np.column_stack([col[t] for t in ts]) for c, ts in linear_terms(m).items()}
+    out["CL"][:, 1] *= factor
+    return out
 
 
 def _linear_solution(along: list[dict], nonlinear: np.ndarray, falling: bool = False) -> tuple[dict, np.ndarray]:
@@ -261,7 +281,7 @@ def _linear_solution(along: list[dict], nonlinear: np.ndarray, falling: bool = F
     designs = [design_columns(m, separation_along(m["alpha"], m["alphadot"], m["h"], *nonlinear, falling))
                for m in along]
     values, residuals = {}, []
-    for c, terms in LINEAR_TERMS.items():
+    for c, terms in linear_terms(along[0]).items():
         X = np.concatenate([d[c] for d in designs])
         y = np.concatenate([m[c] for m in along])
         beta = np.linalg.lstsq(X, y, rcond=None)[0]
@@ -270,12 +290,13 @@ def _linear_solution(along: list[dict], nonlinear: np.ndarray, falling: bool = F
     return values, np.concatenate(residuals)
 
 
-def fit_coefficients(records: list[FlightRecord], falling: bool = False) -> dict:
+def fit_coefficients(records: list[FlightRecord], falling: bool = False, stabiliser: bool = False) -> dict:
     """The stall model's parameters fitted to the measured coefficients (equation error: the
     measured alpha history drives x; each coefficient's residuals weighted by its spread; the
     separation's four parameters by nonlinear least squares, the others, linear given x, by
-    linear least squares inside), from a few starts of alpha* near the records' largest alpha."""
-    along = measured_along(records)
+    linear least squares inside), from a few starts of alpha* near the records' largest alpha
+    (``stabiliser``: CL_ih and Cm_ih too, the records' ih an input)."""
+    along = measured_along(records, stabiliser)
     top = max(float(np.max(m["alpha"])) for m in along)
     names = [f"x_{p}" for p in SEPARATION_PARAMETERS]
     lo, hi = np.array([BOUNDS[n][0] for n in names]), np.array([BOUNDS[n][1] for n in names])
@@ -292,6 +313,16 @@ def fit_coefficients(records: list[FlightRecord], falling: bool = False) -> dict
     return values
 
 
+def check_stabiliser(record: FlightRecord) -> None:
+    """Refuse a stabiliser channel beyond :data:`STABILISER_LIMIT` (rad): ih in degrees, most likely."""
+    ih = record["ih"] if record.has("ih") else np.zeros(1)
+    top = float(np.max(np.abs(ih)))
+    if not np.isfinite(top) or top > STABILISER_LIMIT:
+        raise FlightIDError(f"{record.name}: the stabiliser ih reaches {top:.3g} rad ({np.degrees(top):.3g} deg), "
+                            f"beyond any trim travel ({STABILISER_LIMIT} rad): the contract's ih is in rad "
+                            "(degrees imported as rad?)")
+
+
 class KirchhoffAxis(LongitudinalAxis):
     """The longitudinal axis with Kirchhoff's flow separation (the module docstring): the 12
     attached-flow derivatives, CD_sep, Cm_sep and x_a1, x_alpha_star, x_tau1, x_tau2."""
@@ -299,9 +330,34 @@ class KirchhoffAxis(LongitudinalAxis):
     model_name = "kirchhoff"
     #: where tau2 acts (:data:`HYSTERESIS`)
     hysteresis = "both"
+    #: whether the stabiliser ih is an input (:meth:`with_stabiliser`)
+    stabiliser = False
     parameters = PARAMETERS
     columns = COLUMNS
     rows = LongitudinalAxis.coefficients
+    controls = ("de", "ih")
+    control_columns = (lon.EXOGENOUS.index("de"), IH_INPUT)
+
+    def __init__(self, record: FlightRecord, kinematics: str, input_hold: str = "linear"):
+        """The longitudinal model's exogenous table with the stabiliser ``ih`` as its last column
+        (zero where the record has none; only :meth:`with_stabiliser`'s CL_ih, Cm_ih read it)."""
+        ex, self.notes = lon.exogenous_table(record)
+        ih = record["ih"] if record.has("ih") else np.zeros(len(record))
+        if self.stabiliser:
+            check_stabiliser(record)
+        self.ex = np.ascontiguousarray(np.column_stack([ex, ih]), dtype=float)
+        self.ex_from, self.ex_to = held_tables(self.ex, self.control_columns, input_hold)
+        self.c = lon.constants_vector(record)
+        self.h = record.dt
+
+    @classmethod
+    def with_stabiliser(cls) -> type:
+        """This model with the stabiliser ih an input: CL_ih ih and Cm_ih ih added to CL and Cm
+        (start values: :func:`stabiliser_start`), for records whose ih moves."""
+        if cls.stabiliser:
+            return cls
+        return type(cls.__name__ + "Stabiliser", (cls,), {
+            "parameters": cls.parameters + STABILISER_PARAMETERS, "stabiliser": True})
 
     @classmethod
     def index(cls, name: str) -> tuple[int, int]:
@@ -315,7 +371,7 @@ class KirchhoffAxis(LongitudinalAxis):
         """Start values of every parameter: the stall model fitted to the measured coefficients
         (:func:`fit_coefficients`; the linear least squares of the attached flow would be
         biased by the stall)."""
-        return fit_coefficients(records, cls.hysteresis == "falling")
+        return fit_coefficients(records, cls.hysteresis == "falling", cls.stabiliser)
 
     def simulate(self, D: np.ndarray, state: np.ndarray, substeps: int) -> np.ndarray:
         """All outputs (n, 8), then the separation point x, from the estimator's initial ``state``."""
@@ -343,7 +399,8 @@ class KirchhoffAxis(LongitudinalAxis):
 
     def describe(self) -> dict:
         return {"model": "kirchhoff", "separation": "tau1 dx/dt + x = 1/2 (1 - tanh(a1 (alpha - tau2 alphadot "
-                "- alpha*))); CL_alpha ((1 + sqrt(x))/2)^2; CD_sep, Cm_sep (1 - x)", "hysteresis": self.hysteresis}
+                "- alpha*))); CL_alpha ((1 + sqrt(x))/2)^2; CD_sep, Cm_sep (1 - x)", "hysteresis": self.hysteresis,
+                **({"stabiliser": "CL_ih ih, Cm_ih ih (ih an input)"} if self.stabiliser else {})}
 
 
 
@@ -381,4 +438,5 @@ class KirchhoffState(StateModel):
         return type("KirchhoffLongitudinalAxis", (KirchhoffAxis,), {
             "spec": base.spec, "parameters": own + PARAMETERS[len(LONGITUDINAL_PARAMETERS):],
             "hysteresis": self.hysteresis,
-            "start_values": classmethod(lambda cls, records: {**fit_coefficients(records, falling), **given})})
+            "start_values": classmethod(lambda cls, records: {**fit_coefficients(records, falling, cls.stabiliser),
+                                                                     **given})})

@@ -23,15 +23,16 @@ from numba import njit
 
 from .lateral import exogenous_between
 from .lateral_sensitivities import _rk4_step, _stage
-from .longitudinal import NEX, _diverged, _outputs_at
+from .longitudinal import _diverged, _outputs_at
 from .longitudinal_sensitivities import direct_sensitivities, rates, sensor_sensitivities, tangent_rates
 from .terms import SLOTS
 
 
 @njit(cache=True)
-def _effective(D, xs, De, sep):
-    """The longitudinal (3, 6) derivative matrix at separation ``xs``, into ``De``; the lift
-    factor ((1 + sqrt(x))/2)^2 (x clipped to [0, 1]) and its derivative by x (``sep``: the column of CD_sep, Cm_sep)."""
+def _effective(D, xs, ih, De, sep, col_ih):
+    """The longitudinal (3, 6) derivative matrix at separation ``xs`` and stabiliser ``ih``, into
+    ``De``; the lift factor ((1 + sqrt(x))/2)^2 (x clipped to [0, 1]) and its derivative by x
+    (``sep``, ``col_ih``: the columns of CD_sep, Cm_sep and of CL_ih, Cm_ih)."""
     for i in range(3):
         for j in range(6):
             De[i, j] = D[i, j]
@@ -39,21 +40,25 @@ def _effective(D, xs, De, sep):
     s = 0.5 * (1.0 + math.sqrt(xc))
     dlf = s / (2.0 * math.sqrt(xc)) if 0.0 < xs <= 1.0 else 0.0
     De[0, 1] = D[0, 1] * s * s
+    De[0, 0] = D[0, 0] + D[0, col_ih] * ih
     De[1, 0] = D[1, 0] + D[1, sep] * (1.0 - xs)
-    De[2, 0] = D[2, 0] + D[2, sep] * (1.0 - xs)
+    De[2, 0] = D[2, 0] + D[2, sep] * (1.0 - xs) + D[2, col_ih] * ih
     return s * s, dlf
 
 
 @njit(cache=True)
-def _separation_directs(D, xs, X, reg, P, lf, dlf, sep):
+def _separation_directs(D, xs, ih, X, reg, P, lf, dlf, sep, col_ih):
     """``P`` (3, parameters), the coefficients' direct sensitivities: the regressors of their own
-    entries (CL_alpha's times the lift factor, CD_sep's and Cm_sep's 1 - x) and, through the
-    separation point's sensitivities X[5], the lift factor's and 1 - x's."""
+    entries (CL_alpha's times the lift factor, CD_sep's and Cm_sep's 1 - x, CL_ih's and Cm_ih's
+    the stabiliser ih) and, through the separation point's sensitivities X[5], the lift factor's
+    and 1 - x's."""
     width = D.shape[1]
     direct_sensitivities(reg, P, width)
     P[0, 1] = reg[1] * lf
     P[1, width + sep] = 1.0 - xs
     P[2, 2 * width + sep] = 1.0 - xs
+    P[0, col_ih] = ih
+    P[2, 2 * width + col_ih] = ih
     a, b, c = D[0, 1] * dlf * reg[1], -D[1, sep], -D[2, sep]
     for j in range(X.shape[1]):
         P[0, j] += a * X[5, j]
@@ -101,9 +106,10 @@ def _tangent(x, e, D, c, X, kc, min_tau1, falling, work):
     """Rates (6, state order, into ``work``'s Fk) and their sensitivities (dFk) at ``x``, ``X``;
     ``work``'s F, dF keep the longitudinal rates' seven (the sensors use them)."""
     F, dF, reg, G, P, De, Fk, dFk, hidden, terms = work
-    lf, dlf = _effective(D, x[5], De, kc[0])
+    ih = e[e.shape[0] - 1]
+    lf, dlf = _effective(D, x[5], ih, De, kc[0], kc[5])
     values = rates(x, e, De, c, terms, F, reg, G, hidden)
-    _separation_directs(D, x[5], X, reg, P, lf, dlf, kc[0])
+    _separation_directs(D, x[5], ih, X, reg, P, lf, dlf, kc[0], kc[5])
     tangent_rates(x, e, De, c, X, dF, G, P, values, hidden[4])
     for m in range(5):
         Fk[m] = F[m]
@@ -151,9 +157,10 @@ def _initial_separation(x, X, D, kc):
 @njit(cache=True)
 def simulate_sensitivities(D, x0, X0, ex, ex_from, ex_to, c, h, substeps, kc, min_tau1, falling):
     """Outputs (n, 9) of :func:`.kirchhoff.simulate_record` and their sensitivities (n, 9, D.size + 5)
-    by the derivative matrix ``D`` (3, 11), row by row, and by the estimator's initial state,
-    ``X0`` (5, 5) being d(u, w, q, theta, h)/d(estimator's state); ``kc`` the columns of sep, a1,
-    alpha*, tau1, tau2, ``min_tau1`` the shortest lag and ``falling`` the hysteresis, as
+    by the derivative matrix ``D`` (3, 12), row by row, and by the estimator's initial state,
+    ``X0`` (5, 5) being d(u, w, q, theta, h)/d(estimator's state); ``ex`` the exogenous table, the
+    stabiliser ih its last column; ``kc`` the columns of sep, a1, alpha*, tau1, tau2, ih, ``min_tau1``
+    the shortest lag and ``falling`` the hysteresis, as
     :mod:`.kirchhoff` has them. A diverging simulation yields inf in both."""
     n, npar = ex.shape[0], D.size + 5
     out, S = np.empty((n, 9)), np.empty((n, 9, npar))
@@ -165,7 +172,8 @@ def simulate_sensitivities(D, x0, X0, ex, ex_from, ex_to, c, h, substeps, kc, mi
             np.empty((3, 6)), np.zeros(6), np.zeros((6, npar)),
             (np.zeros((3, 0, 5)), np.zeros((3, 3)), np.zeros((3, 0)), np.zeros((3, 0)), np.zeros((3, 3))),
             np.zeros((0, 2 * SLOTS)))  # no terms, made here: numba types a global array read-only (another compilation)
-    rk = (np.empty(NEX), np.empty(NEX), np.empty(NEX), np.empty(6), np.empty((6, npar)), np.empty((4, 6)),
+    nex = ex.shape[1]
+    rk = (np.empty(nex), np.empty(nex), np.empty(nex), np.empty(6), np.empty((6, npar)), np.empty((4, 6)),
           np.empty((4, 6, npar)))
     for i in range(n):
         if i > 0:

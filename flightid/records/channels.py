@@ -27,6 +27,9 @@ TERM_PARAMETER = re.compile(rf"^(?:Cy|Cl|Cn|CL|CD|Cm)_{_FACTOR}(?:\*{_FACTOR})*$
 #: The parameters Kirchhoff's stall model (flightid.models.kirchhoff) adds to the longitudinal
 #: ones: the separated share's drag and pitching moment, and the separation point x's own.
 STALL_PARAMETERS = ("CD_sep", "Cm_sep", "x_a1", "x_alpha_star", "x_tau1", "x_tau2")
+#: The stabiliser's derivatives the stall model's flown fit adds where a record's ``ih`` moves
+#: (CL and Cm per rad of ih; flightid.models.kirchhoff.KirchhoffAxis.with_stabiliser).
+STABILISER_DERIVATIVES = ("CL_ih", "Cm_ih")
 
 #: Every channel the contract knows, with its unit.
 CHANNELS = {

@@ -10,7 +10,8 @@ import os
 from pathlib import Path
 
 from ..errors import FlightIDError
-from .channels import KNOWN_PARAMETERS, LATERAL_PARAMETERS, LONGITUDINAL_PARAMETERS, STALL_PARAMETERS, TERM_PARAMETER
+from .channels import (KNOWN_PARAMETERS, LATERAL_PARAMETERS, LONGITUDINAL_PARAMETERS, STABILISER_DERIVATIVES,
+                       STALL_PARAMETERS, TERM_PARAMETER)
 from .io import read_json
 from .labels import method_labels
 from .types import Estimate
@@ -29,7 +30,8 @@ def _unknown_name(source: str, name: str) -> FlightIDError:
     close = difflib.get_close_matches(str(name), KNOWN_PARAMETERS, n=1)
     hint = f"; did you mean '{close[0]}'?" if close else ""
     return FlightIDError(f"{source}: unknown parameter '{name}' (known: the contract's {_KNOWN}, and model "
-                         f"terms such as Cn_beta**3, the stall model's {', '.join(STALL_PARAMETERS)}){hint}")
+                         f"terms such as Cn_beta**3, the stall model's "
+                         f"{', '.join(STALL_PARAMETERS + STABILISER_DERIVATIVES)}){hint}")
 
 
 def check_parameters(parameters: dict, source: str) -> None:
@@ -37,7 +39,8 @@ def check_parameters(parameters: dict, source: str) -> None:
     std or identifiable flag of the wrong type (hand-written estimates). ``parameters``: an
     estimate's, as objects {"value", "std", "identifiable"} or bare numbers."""
     for name, entry in parameters.items():
-        if name not in KNOWN_PARAMETERS and name not in STALL_PARAMETERS and not TERM_PARAMETER.match(name):
+        if name not in KNOWN_PARAMETERS and name not in STALL_PARAMETERS + STABILISER_DERIVATIVES \
+                and not TERM_PARAMETER.match(name):
             raise _unknown_name(source, name)
         if not isinstance(entry, dict):
             entry = {"value": entry}

@@ -24,11 +24,14 @@ API
 ``independent_longitudinal_record(derivatives=None, inputs=None, duration=15.0, dt=0.04,
 accel_position=None, flow_position=None, moment_reference=None,
 thrust_position=(0.0, 0.0, 0.4), thrust_inclination=0.035, V=120.0, rho=0.8, h=6000.0,
-name="independent_longitudinal", stall=None, nonlinear=None) -> flightid.records.FlightRecord``
+name="independent_longitudinal", stall=None, nonlinear=None, stabiliser=None) -> flightid.records.FlightRecord``
 
 - ``derivatives``: the 12 names ``CL_{0,alpha,q,de}``, ``CD_{0,alpha,alpha2,de}``,
   ``Cm_{0,alpha,q,de}`` (:func:`default_derivatives` when None; missing ones are 0).
 - ``inputs``: callable ``t -> de`` in radians about trim (scalar t); :func:`elevator_3211` by default.
+- ``stabiliser``: {"CL_ih": ..., "Cm_ih": ..., "ih": callable ``t -> ih`` (rad, trailing edge
+  down positive)} adds ``CL_ih ih`` and ``Cm_ih ih`` to CL and Cm (the trim at ih(0)) and the
+  record's ``ih`` channel; their truth under ``truth``.
 - The record is noiseless; a caller adds noise (``flightid.noise.add_noise``).
 The record carries only longitudinal channels (no beta, p, r, phi, ay, da, dr).
 """
@@ -98,8 +101,11 @@ def power_terms(nonlinear) -> list:
 
 
 class _Model:
-    def __init__(self, ac, der, rho, r_ref, r_thrust, inclination, stall=None, nonlinear=None):
+    def __init__(self, ac, der, rho, r_ref, r_thrust, inclination, stall=None, nonlinear=None, stabiliser=None):
         self.ac, self.rho = ac, rho
+        st = stabiliser or {}
+        self.ih_gain = (float(st.get("CL_ih", 0.0)), float(st.get("Cm_ih", 0.0)))
+        self.ih = st.get("ih", lambda t: 0.0)
         self.d = {k: float(der.get(k, 0.0)) for k in NAMES}
         self.terms = power_terms(nonlinear)
         self.stall = None if stall is None else {k: float(stall[k]) for k in STALL_NAMES}
@@ -108,9 +114,9 @@ class _Model:
         self.r_thrust = np.asarray(r_thrust, float)
         self.ci, self.si = math.cos(inclination), math.sin(inclination)
 
-    def forces(self, u, w, q, de, T, sep=1.0):
+    def forces(self, u, w, q, de, T, sep=1.0, ih=0.0):
         """(X, Z, M_cg, qbar, V, alpha): aerodynamic forces and the total moment about the CG
-        (``sep``: the stall's separation point x, 1 without a stall)."""
+        (``sep``: the stall's separation point x, 1 without a stall; ``ih``: the stabiliser)."""
         ac, d = self.ac, self.d
         V = math.hypot(u, w)
         alpha = math.atan2(w, u)
@@ -120,6 +126,7 @@ class _Model:
         CL = d["CL_0"] + d["CL_alpha"] * lift * alpha + d["CL_q"] * qhat + d["CL_de"] * de
         CD = d["CD_0"] + d["CD_alpha"] * alpha + d["CD_alpha2"] * alpha ** 2 + d["CD_de"] * de
         Cm = d["Cm_0"] + d["Cm_alpha"] * alpha + d["Cm_q"] * qhat + d["Cm_de"] * de
+        CL, Cm = CL + self.ih_gain[0] * ih, Cm + self.ih_gain[1] * ih
         if self.terms:
             extra = {"CL": 0.0, "CD": 0.0, "Cm": 0.0}
             for coef, x, power, k in self.terms:
@@ -136,10 +143,10 @@ class _Model:
         M = qbar * ac["S"] * ac["cbar"] * Cm + (zP * X - xP * Z) + (zT * Tx - xT * Tz)
         return X + Tx, Z + Tz, M, qbar, V, alpha
 
-    def rates(self, x, de, T):
+    def rates(self, x, de, T, ih=0.0):
         u, w, q, theta = x[0], x[1], x[2], x[3]
         sep = x[5] if len(x) > 5 else 1.0
-        Fx, Fz, M, *_ = self.forces(u, w, q, de, T, sep)
+        Fx, Fz, M, *_ = self.forces(u, w, q, de, T, sep, ih)
         m = self.ac["mass"]
         udot, wdot = -q * w - G * math.sin(theta) + Fx / m, q * u + G * math.cos(theta) + Fz / m
         out = [udot, wdot, M / self.ac["Iy"], q, u * math.sin(theta) - w * math.cos(theta)]
@@ -159,7 +166,7 @@ class _Model:
         """(alpha, de, T) of level flight at V."""
         def residual(z):
             alpha, de, T = z
-            r = self.rates([V * math.cos(alpha), V * math.sin(alpha), 0.0, alpha, 0.0], de, T)
+            r = self.rates([V * math.cos(alpha), V * math.sin(alpha), 0.0, alpha, 0.0], de, T, self.ih(0.0))
             return [r[0], r[1], r[2]]
 
         sol, _, ok, msg = fsolve(residual, [0.05, 0.0, 5000.0], full_output=True, xtol=1e-13)
@@ -168,10 +175,10 @@ class _Model:
         return sol
 
 
-def _sensed(model, x, de, T, flow_position, accel_position):
+def _sensed(model, x, de, T, flow_position, accel_position, ih=0.0):
     """The row of the record at state x."""
     u, w, q, theta, h = x[:5]
-    Fx, Fz, M, qbar, V, alpha = model.forces(u, w, q, de, T, x[5] if len(x) > 5 else 1.0)
+    Fx, Fz, M, qbar, V, alpha = model.forces(u, w, q, de, T, x[5] if len(x) > 5 else 1.0, ih)
     qdot = M / model.ac["Iy"]
     xf, _, zf = (0.0, 0.0, 0.0) if flow_position is None else flow_position
     uf, wf = u + q * zf, w - q * xf
@@ -188,7 +195,7 @@ def independent_longitudinal_record(derivatives=None, inputs=None, duration: flo
                                     flow_position=None, moment_reference=None, thrust_position=(0.0, 0.0, 0.4),
                                     thrust_inclination: float = 0.035, V: float = 120.0, rho: float = 0.8,
                                     h: float = 6000.0, aircraft=None, name: str = "independent_longitudinal",
-                                    stall=None, nonlinear=None):
+                                    stall=None, nonlinear=None, stabiliser=None):
     """Simulate and return a ``flightid.records.FlightRecord`` (see the module docstring);
     ``stall``: {:data:`STALL_NAMES`} adds Kirchhoff's flow separation (trim with the flow
     attached: alpha* well above the trim alpha), its truth under ``truth`` as ``CD_sep``,
@@ -199,19 +206,22 @@ def independent_longitudinal_record(derivatives=None, inputs=None, duration: flo
     ac = dict(aircraft or default_aircraft())
     der = default_derivatives() if derivatives is None else derivatives
     inputs = inputs or elevator_3211()
-    model = _Model(ac, der, rho, moment_reference, thrust_position, thrust_inclination, stall, nonlinear)
+    model = _Model(ac, der, rho, moment_reference, thrust_position, thrust_inclination, stall, nonlinear, stabiliser)
     alpha0, de0, T0 = model.trim(V)
     n = int(round(duration / dt)) + 1
     t = np.arange(n) * dt
     x0 = [V * math.cos(alpha0), V * math.sin(alpha0), 0.0, alpha0, h]
     if stall is not None:
         x0.append(model.static_separation(alpha0))
-    sol = solve_ivp(lambda tt, x: model.rates(x, de0 + inputs(tt), T0), (0.0, t[-1]), x0, method="DOP853",
-                    t_eval=t, rtol=1e-10, atol=1e-12, max_step=dt / 4)
+    sol = solve_ivp(lambda tt, x: model.rates(x, de0 + inputs(tt), T0, model.ih(tt)), (0.0, t[-1]), x0,
+                    method="DOP853", t_eval=t, rtol=1e-10, atol=1e-12, max_step=dt / 4)
     if not sol.success:
         raise RuntimeError(f"independent longitudinal simulator: integration failed ({sol.message})")
-    rows = [dict(t=t[k], **_sensed(model, sol.y[:, k], de0 + inputs(t[k]), T0, flow_position, accel_position))
-            for k in range(n)]
+    rows = [dict(t=t[k], **_sensed(model, sol.y[:, k], de0 + inputs(t[k]), T0, flow_position, accel_position,
+                                   model.ih(t[k]))) for k in range(n)]
+    if stabiliser is not None:
+        for k, row in enumerate(rows):
+            row["ih"] = float(model.ih(t[k]))
     if stall is not None:
         for k, row in enumerate(rows):
             row["x"] = float(sol.y[5, k])
@@ -223,7 +233,8 @@ def independent_longitudinal_record(derivatives=None, inputs=None, duration: flo
                         "thrust_inclination": float(thrust_inclination)},
             "truth": {**{k: float(der.get(k, 0.0)) for k in NAMES},
                       **({} if stall is None else {(k if k.startswith("C") else f"x_{k}"): float(stall[k])
-                                                   for k in STALL_NAMES})},
+                                                   for k in STALL_NAMES}),
+                      **({} if stabiliser is None else {"CL_ih": model.ih_gain[0], "Cm_ih": model.ih_gain[1]})},
             "trim": {"alpha": float(alpha0), "de": float(de0), "thrust": float(T0)}}
     if nonlinear:
         meta["truth_nonlinear"] = {k: float(v) for k, v in nonlinear.items()}
