@@ -82,16 +82,21 @@ def test_longitudinal_terms_match_differences():
         assert np.all(scale[[k * w + 6 + t for k in range(3) for t in range(len(terms))]] > 0)
 
 
-@pytest.mark.parametrize("model", ["kirchhoff", "kirchhoff-falling"])
-def test_kirchhoff_matches_differences(model):
+@pytest.mark.parametrize("model,stabiliser", [("kirchhoff", False), ("kirchhoff-falling", False),
+                                              ("kirchhoff", True)])
+def test_kirchhoff_matches_differences(model, stabiliser):
     """Through the stall (x down to 0.13): the separation's parameters, CD_sep, Cm_sep, Cm's
     alphadot and the initial state, x's initial value following alpha0, a1 and alpha*; with
-    tau2 acting both ways and only while alpha falls."""
+    tau2 acting both ways and only while alpha falls; with the stabiliser an input, CL_ih and Cm_ih."""
     rec = _stall_record()[0].window(0.0, 12.0)
     assert rec["x"].min() < 0.2
     cls = axis_model("longitudinal", model)
+    if stabiliser:
+        rec.data["ih"] = -0.01 * np.clip((rec.t - 3.0) / 2.0, 0.0, 1.0)  # a trim step
+        cls = cls.with_stabiliser()
     model_name, model = model, cls(rec, "auto", "linear")
-    D = cls.derivative_matrix({p: rec.meta["truth"].get(p, 0.0) for p in cls.parameters})
+    D = cls.derivative_matrix({p: rec.meta["truth"].get(p, {"CL_ih": 0.3, "Cm_ih": -2.0}.get(p, 0.0))
+                               for p in cls.parameters})
     D[2, 5] = -4.0  # Cm_alphadot
     state = cls.measured_initial_state(rec) + np.array([0.5, 0.01, 0.02, -0.01, 3.0])
     falling = model_name == "kirchhoff-falling"

@@ -78,8 +78,8 @@ def test_the_rule_holds_what_the_flown_record_does_not_determine():
 
 def test_a_simulated_stall_pair_identified_on_one_predicts_the_other():
     """Identified on one flight (90 m/s, seed 1; the stabiliser trimmed in its first 1.5 s, so
-    flown from there with ``stabiliser="cut"``), the two-stage fit frees all four separation parameters (the flow
-    separates to x = 0.13) and every parameter is within 3 std of the truth; flown through a
+    flown from there with ``stabiliser="cut"``), the two-stage fit frees all four separation
+    parameters (the flow separates to x = 0.13) and every parameter is within 3 std of the truth; flown through a
     second flight (86 m/s, a smaller pull held 1 s longer, seed 2), each output's Theil's U is at
     most 1.2 times that of the truth's own model plus 0.003 (the truth's U: the noise's share;
     measured: the estimate's U within 1.12 times the truth's, the parameters within 1.98 std)."""
@@ -136,8 +136,9 @@ def _asc(rows: np.ndarray, path: Path, t0: float) -> Path:
 def test_the_command_line_workflow_on_fattas_qst01_and_a_second_flight(tmp_path, cli):
     """import, estimate (the shipped options), validate on a second flight (qst01's 30-120 s,
     its clock restarted at 0: a different length, start and trim), estimate it and compare:
-    nothing given by hand but the options every stall flight takes. The stabiliser window is
-    found on qst01 (its trim at 16-20 s), none on the second flight (trimmed before it)."""
+    nothing given by hand but the options every stall flight takes. qst01's stabiliser trim (at
+    16-20 s) makes ih an input and qst01 is flown whole (Cm_ih negative, the contract's sense);
+    the second flight (trimmed before it) has no ih input."""
     rows = np.loadtxt(QST01)
     _asc(rows[rows[:, 0] >= 30.0], tmp_path / "qst02.asc", 0.0)
     options = ["--method", "oem", "--model", "kirchhoff", "--axis", "longitudinal", "--segments", "23.5",
@@ -148,8 +149,8 @@ def test_the_command_line_workflow_on_fattas_qst01_and_a_second_flight(tmp_path,
         assert r.returncode == 0, r.stderr
         assert "^ held at the coefficient form's value" in r.stdout
     one, two = (Estimate.read(tmp_path / f"{s}_est.json") for s in ("qst01", "qst02"))
-    assert one.diagnostics["stall_stages"]["windows"][0]["window"][0] == pytest.approx(20.52)
-    assert two.diagnostics["stall_stages"]["windows"] == []
+    assert one.diagnostics["stall_stages"]["windows"] == [] == two.diagnostics["stall_stages"]["windows"]
+    assert one.value("Cm_ih") < -2.0 * one.std("Cm_ih") and "Cm_ih" not in two.parameters
     assert 4.0 < one.value("CL_alpha") < 5.5 and 4.0 < two.value("CL_alpha") < 5.5
     r = cli("validate", tmp_path / "qst01_est.json", tmp_path / "qst02.csv", "-o", tmp_path / "val")
     assert r.returncode == 0, r.stderr

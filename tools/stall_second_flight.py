@@ -19,7 +19,9 @@ Pairs:
 
 Every flight is estimated by ``OutputError(model="kirchhoff", axis="longitudinal")`` with the
 shipped options (the ATTAS: ``segments=23.5, biases=[ax, az, qdot, q]``; the simulated: the
-defaults). Printed per pair: the seconds, which separation parameters stage 2 held, the four
+defaults), and ``stabiliser="cut"`` where a stabiliser moves (flight one, the ATTAS flights): each
+flown over its steady stabiliser, the model without ih, as before ih became an input (the
+stabiliser as an input: tools/stall_stabiliser.py). Printed per pair: the seconds, which separation parameters stage 2 held, the four
 parameters the check compares (x_alpha_star, x_a1, x_tau2, CL_alpha; and stage 1's CL_alpha, the
 coefficient form's) with stds and their difference in combined stds, and Theil's U per output of
 each estimate flown on the other flight.
@@ -52,6 +54,9 @@ COMPARED = ("x_alpha_star", "x_a1", "x_tau2", "CL_alpha")
 ATTAS_OPTIONS = {"segments": 23.5, "biases": ["ax", "az", "qdot", "q"]}
 #: The cuts of fAttas_qst01 (s), and where each one's clock starts.
 CUTS = {"second part": (30.0, 120.0, 0.0), "first part": (0.0, 100.0, 0.0), "shifted": (10.0, 110.0, 5.0)}
+#: Each flight flown over its steady stabiliser, the model without ih (the default before ih became
+#: an input; tools/stall_stabiliser.py flies the records whole with ih).
+CUT = {"stabiliser": "cut"}
 
 
 def independent_flight(V: float, pull: float, top: float, seed: int, name: str, trimmed: bool = False):
@@ -142,7 +147,7 @@ def main(argv=None) -> None:
     one = independent_flight(90.0, 0.08, 14.0, 1, "one", trimmed=True)
     two = independent_flight(86.0, 0.075, 15.0, 2, "two")
     print_pair("Independent simulator: 90 m/s (trimmed in its first 1.5 s) and 86 m/s", {"one": one, "two": two},
-               {}, one.meta["truth"])
+               CUT, one.meta["truth"])
     if a.smoke:
         return
     from flightid.manoeuvres import preset
@@ -156,7 +161,8 @@ def main(argv=None) -> None:
         return
     with tempfile.TemporaryDirectory() as tmp:
         recs = attas_flights(Path(tmp))
-    print_pair("fAttas_qst01 and second flights cut from it (shipped options)", recs, ATTAS_OPTIONS)
+    print_pair("fAttas_qst01 and second flights cut from it (shipped options, stabiliser cut)", recs,
+               {**ATTAS_OPTIONS, **CUT})
 
 
 if __name__ == "__main__":

@@ -179,7 +179,8 @@ def attas_flown(rec, coef) -> None:
     flown = dict(axis="longitudinal", input_hold="linear", segments=QST_SEGMENTS, biases=QST_BIASES,
                  jackknife_blocks=0)
     one = {"model": "kirchhoff", "separation": "free"}  # one stage, as given (the default is two stages)
-    cases = (("whole, linear", rec, {}), ("whole, kirchhoff", rec, one),
+    # the whole record without the stabiliser input, as this study measured it (tools/stall_stabiliser.py flies ih)
+    cases = (("whole, linear", rec, {}), ("whole, kirchhoff", rec, {**one, "stabiliser_band": None}),
              ("window, linear", window, flown),
              ("window, kirchhoff held", window, {**flown, **one, "fix": held}))
     for name, r, options in cases:
