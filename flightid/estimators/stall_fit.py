@@ -38,8 +38,8 @@ MAX_ITERATIONS, TOLERANCE = 50, 1e-7
 
 
 def _names(along: list[dict]) -> tuple:
-    """The parameters of the fit: :data:`~.kirchhoff.PARAMETERS`, and CL_ih, Cm_ih where the records carry ih."""
-    return K.PARAMETERS + (K.STABILISER_PARAMETERS if "ih" in along[0] else ())
+    """The parameters of the fit: :data:`~.kirchhoff.KIRCHHOFF_PARAMETERS`, and CL_ih, Cm_ih where the records carry ih."""
+    return K.KIRCHHOFF_PARAMETERS + (K.STABILISER_PARAMETERS if "ih" in along[0] else ())
 
 
 def _model(theta: np.ndarray, along: list[dict], falling: bool = False) -> np.ndarray:

@@ -64,8 +64,9 @@ class TwoStageStall:
         "auto" (default): two stages, the coefficient form on the whole records first, then the
         flown model from its values, each of x_a1, x_alpha_star, x_tau1, x_tau2 freed only where
         its flown bound is at most 10 % of its value, else held at the coefficient form's value
-        with its std (``"held": "stage 1"``); "held": the four always held; "free": one stage,
-        all 18 free from the equation-error start.
+        with its std (``"held": "stage 1"``; CL_ih, where the stabiliser is an input, by the same
+        rule); "held": the four always held; "free": one stage, all free from the equation-error
+        start.
     stabiliser_band : with a stall model, the band (rad) a record's stabiliser ``ih`` moves
         beyond where the flown stage treats it (``stabiliser``); None (on the command line a
         band the stabiliser never leaves, e.g. 1): never, the whole records flown without it.
@@ -116,11 +117,11 @@ def stage_one(estimator, model, recs, fix: dict, start: dict | None) -> dict:
     step beside it, a step-like separation with a lag of seconds may serve Cm instead): it gives
     CL_ih, Cm_ih and the other linear parameters, the shape keeping the first's values and stds."""
     cr, hysteresis = estimator.colored_residual_correction, model.hysteresis
-    first = fit_stall_coefficients(recs, start, cr, fix={k: v for k, v in fix.items() if k in K.PARAMETERS},
+    first = fit_stall_coefficients(recs, start, cr, fix={k: v for k, v in fix.items() if k in K.KIRCHHOFF_PARAMETERS},
                                    hysteresis=hysteresis)
     if not model.stabiliser:
         return first
-    names = K.PARAMETERS + K.STABILISER_PARAMETERS
+    names = K.KIRCHHOFF_PARAMETERS + K.STABILISER_PARAMETERS
     shape = {p: first["parameters"][p] for p in SHAPE}
     values = {**{p: v["value"] for p, v in first["parameters"].items()}, "CL_ih": 0.0, "Cm_ih": 0.0}
     second = fit_stall_coefficients(recs, values, cr, fix={**{k: v for k, v in fix.items() if k in names},
