@@ -162,8 +162,7 @@ class OutputError(AxisEstimator, TwoStageStall):
         in pieces of about that length, each piece with its own initial state and biases and all
         sharing the derivatives (multiple shooting): a long, slow record (a quasi-steady
         deceleration) flown whole accumulates every small model error into V, alpha, theta.
-    The stall model's two stages and its stabiliser take ``separation``, ``stabiliser_band`` and
-    ``stabiliser`` (:class:`.stall_stages.TwoStageStall`).
+    The stall's options (:class:`.stall_stages.TwoStageStall`): ``separation``, ``stabiliser_band``, ``stabiliser``.
 
     Std of an estimate: the wider of its Cramer-Rao and coloured-residual bounds, the block
     jackknife's where significantly wider (:func:`~flightid.statistics.with_structure_error`).
@@ -200,9 +199,7 @@ class OutputError(AxisEstimator, TwoStageStall):
         self.jackknife_blocks, self.ls_disagreement = jackknife_blocks, ls_disagreement
         self.model = model
         self.segments = segments
-        self.separation = separation
-        self.stabiliser_band = stabiliser_band
-        self.stabiliser = stabiliser
+        self.separation, self.stabiliser_band, self.stabiliser = separation, stabiliser_band, stabiliser
 
     def _checked_options(self) -> None:
         check_choice("axis", self.axis, AXIS_CHOICES)
@@ -241,9 +238,8 @@ class OutputError(AxisEstimator, TwoStageStall):
         if self._two_stages(model):
             return fit_two_stage(self, model, recs, _checked_fix(self.fix, MODEL_PARAMETERS, ALL_OUTPUTS),
                                  _coefficient_start(self.start, model), lambda rs: segmented(rs, self.segments))
-        model = self._flown_model(model, recs)
-        fit = with_ls_disagreement(self, AxisFit(*self._fit_model(model, segmented(recs, self.segments))), recs, model)
-        return with_stabiliser_sense(fit, model)
+        fit = AxisFit(*self._fit_model(model := self._flown_model(model, recs), segmented(recs, self.segments)))
+        return with_stabiliser_sense(with_ls_disagreement(self, fit, recs, model), model)
 
     def _fit_model(self, axis, recs: list[FlightRecord]) -> tuple[dict, dict, list, dict]:
         """Parameters, coefficient fit, warnings and diagnostics of one axis's model, with the
