@@ -34,13 +34,13 @@ import numpy as np
 
 from ..base import check_choice, check_number
 from ..errors import FlightIDError
-from ..models import kirchhoff as K
-from ..records.steady import steady_stabiliser
+from ..records.channels import STABILISER_DERIVATIVES, STALL_PARAMETERS
+from ..records.steady import check_stabiliser, steady_stabiliser
 from .axis_fit import AxisFit
 from .stall_fit import fit_stall_coefficients
 
-#: The separation's parameters stage 2 frees or holds by the rule.
-SHAPE = tuple(f"x_{p}" for p in K.SEPARATION_PARAMETERS)
+#: The separation's parameters stage 2 frees or holds by the rule (x_a1, x_alpha_star, x_tau1, x_tau2).
+SHAPE = tuple(p for p in STALL_PARAMETERS if p.startswith("x_"))
 #: ... and the stabiliser's lift, where ih is an input (CL_ih: a small share of CL, one trim step
 #: against de and alpha; Cm_ih, the moment the elevator's counter-move shows, is always free).
 RULED = SHAPE + ("CL_ih",)
@@ -85,13 +85,13 @@ class TwoStageStall:
 
     def _flown_model(self, model, recs):
         """The stall ``model`` with the stabiliser an input where asked and some record's ih moves
-        (an ih beyond any trim travel refused: :func:`~flightid.models.kirchhoff.check_stabiliser`)."""
+        (an ih beyond any trim travel refused: :func:`~flightid.records.steady.check_stabiliser`)."""
         if not getattr(model, "hysteresis", None) or self.stabiliser != "input":
             return model
         if not any(steady_stabiliser(r, self.stabiliser_band)[1] for r in recs):
             return model
         for r in recs:
-            K.check_stabiliser(r)
+            check_stabiliser(r)
         return model.with_stabiliser()
 
     def _two_stages(self, model) -> bool:
@@ -116,17 +116,15 @@ def stage_one(estimator, model, recs, fix: dict, start: dict | None) -> dict:
     shape held at the first's (test case 27's form reads it from CL's bend; with ih's one trim
     step beside it, a step-like separation with a lag of seconds may serve Cm instead): it gives
     CL_ih, Cm_ih and the other linear parameters, the shape keeping the first's values and stds."""
-    cr, hysteresis = estimator.colored_residual_correction, model.hysteresis
-    first = fit_stall_coefficients(recs, start, cr, fix={k: v for k, v in fix.items() if k in K.KIRCHHOFF_PARAMETERS},
-                                   hysteresis=hysteresis)
+    cr, plain = estimator.colored_residual_correction, model.without_stabiliser()
+    first = fit_stall_coefficients(recs, plain, start, cr,
+                                   fix={k: v for k, v in fix.items() if k in plain.form_parameters})
     if not model.stabiliser:
         return first
-    names = K.KIRCHHOFF_PARAMETERS + K.STABILISER_PARAMETERS
     shape = {p: first["parameters"][p] for p in SHAPE}
-    values = {**{p: v["value"] for p, v in first["parameters"].items()}, "CL_ih": 0.0, "Cm_ih": 0.0}
-    second = fit_stall_coefficients(recs, values, cr, fix={**{k: v for k, v in fix.items() if k in names},
-                                                           **{p: v["value"] for p, v in shape.items()}},
-                                    hysteresis=hysteresis, stabiliser=True)
+    values = {**{p: v["value"] for p, v in first["parameters"].items()}, **dict.fromkeys(STABILISER_DERIVATIVES, 0.0)}
+    second = fit_stall_coefficients(recs, model, values, cr, fix={
+        **{k: v for k, v in fix.items() if k in model.form_parameters}, **{p: v["value"] for p, v in shape.items()}})
     second["parameters"].update(shape)
     second["iterations"] += first["iterations"]
     return second

@@ -46,6 +46,7 @@ from ..errors import FlightIDError
 from ..kinematics import smooth_derivative
 from ..records import LONGITUDINAL_PARAMETERS, FlightRecord
 from ..records.channels import STABILISER_DERIVATIVES, STALL_PARAMETERS
+from ..records.steady import check_stabiliser
 from . import kirchhoff_sensitivities as kirchhoff_sens
 from . import longitudinal as lon
 from .axis import LongitudinalAxis
@@ -74,9 +75,7 @@ SENSITIVITY_COLUMNS = np.array([SEP, A1, ASTAR, TAU1, TAU2, IH], dtype=np.int64)
 STABILISER_PARAMETERS = STABILISER_DERIVATIVES
 #: The column of the stabiliser ``ih`` in the exogenous table, after the longitudinal model's.
 IH_INPUT = lon.NEX
-#: The largest stabiliser angle taken as one (rad, about 20 deg: beyond any trim travel; an ih in
-#: degrees reaches it at 0.35 deg).
-STABILISER_LIMIT = 0.35
+
 #: Where tau2 delays the separation's argument: "both" (alpha rising and falling), "falling" (alphadot < 0 only).
 HYSTERESIS = ("both", "falling")
 
@@ -259,18 +258,22 @@ LINEAR_TERMS = {"CL": ("0", "alpha", "q", "de"), "CD": ("0", "alpha", "alpha2", 
                 "Cm": ("0", "alpha", "q", "de", "sep")}
 
 
-def linear_terms(m: dict) -> dict:
-    """:data:`LINEAR_TERMS` of one record ``m`` (:func:`measured_along`): CL's and Cm's with ih where ``m`` has it."""
-    return {c: ts + (("ih",) if "ih" in m and c != "CD" else ()) for c, ts in LINEAR_TERMS.items()}
+#: ... with the stabiliser an input: CL's and Cm's with ih.
+STABILISER_TERMS = {c: ts + (("ih",) if c != "CD" else ()) for c, ts in LINEAR_TERMS.items()}
+
+
+def terms_of(m: dict) -> dict:
+    """The linear terms of one record ``m`` (:func:`measured_along`): :data:`STABILISER_TERMS` where it has ih."""
+    return STABILISER_TERMS if "ih" in m else LINEAR_TERMS
 
 
 def design_columns(m: dict, x: np.ndarray) -> dict:
-    """Per coefficient the columns multiplying its linear parameters (:func:`linear_terms`) along
+    """Per coefficient the columns multiplying its linear parameters (:func:`terms_of`) along
     one record ``m`` with separation ``x`` (CL_alpha's: the lift factor times alpha)."""
     factor = (0.5 * (1.0 + np.sqrt(np.clip(x, 0.0, 1.0)))) ** 2
     col = {"0": np.ones_like(x), "alpha": m["alpha"], "alpha2": m["alpha"] ** 2, "q": m["q"], "de": m["de"],
            "sep": 1.0 - x, "ih": m.get("ih")}
-    out = {c: np.column_stack([col[t] for t in ts]) for c, ts in linear_terms(m).items()}
+    out = {c: np.column_stack([col[t] for t in ts]) for c, ts in terms_of(m).items()}
     out["CL"][:, 1] *= factor
     return out
 
@@ -281,7 +284,7 @@ def _linear_solution(along: list[dict], nonlinear: np.ndarray, falling: bool = F
     designs = [design_columns(m, separation_along(m["alpha"], m["alphadot"], m["h"], *nonlinear, falling))
                for m in along]
     values, residuals = {}, []
-    for c, terms in linear_terms(along[0]).items():
+    for c, terms in terms_of(along[0]).items():
         X = np.concatenate([d[c] for d in designs])
         y = np.concatenate([m[c] for m in along])
         beta = np.linalg.lstsq(X, y, rcond=None)[0]
@@ -313,16 +316,6 @@ def fit_coefficients(records: list[FlightRecord], falling: bool = False, stabili
     return values
 
 
-def check_stabiliser(record: FlightRecord) -> None:
-    """Refuse a stabiliser channel beyond :data:`STABILISER_LIMIT` (rad): ih in degrees, most likely."""
-    ih = record["ih"] if record.has("ih") else np.zeros(1)
-    top = float(np.max(np.abs(ih)))
-    if not np.isfinite(top) or top > STABILISER_LIMIT:
-        raise FlightIDError(f"{record.name}: the stabiliser ih reaches {top:.3g} rad ({np.degrees(top):.3g} deg), "
-                            f"beyond any trim travel ({STABILISER_LIMIT} rad): the contract's ih is in rad "
-                            "(degrees imported as rad?)")
-
-
 class KirchhoffAxis(LongitudinalAxis):
     """The longitudinal axis with Kirchhoff's flow separation (the module docstring): the 12
     attached-flow derivatives, CD_sep, Cm_sep and x_a1, x_alpha_star, x_tau1, x_tau2."""
@@ -335,6 +328,17 @@ class KirchhoffAxis(LongitudinalAxis):
     parameters = KIRCHHOFF_PARAMETERS
     columns = COLUMNS
     rows = LongitudinalAxis.coefficients
+    # The coefficient form (the model along a measured alpha history), which the fits to the
+    # measured coefficients (flightid.estimators.stall_fit) reach through the model they are
+    # given: the estimators import no stall model, whose module loads only where one is declared.
+    #: the coefficient form's parameters, all of :data:`KIRCHHOFF_PARAMETERS` whatever the model file leaves out
+    form_parameters = KIRCHHOFF_PARAMETERS
+    separation_parameters = SEPARATION_PARAMETERS
+    linear_terms = LINEAR_TERMS
+    measured_along = staticmethod(measured_along)
+    coefficients_along = staticmethod(coefficients_along)
+    separation_along = staticmethod(separation_along)
+    design_columns = staticmethod(design_columns)
     controls = ("de", "ih")
     control_columns = (lon.EXOGENOUS.index("de"), IH_INPUT)
 
@@ -344,7 +348,7 @@ class KirchhoffAxis(LongitudinalAxis):
         ex, self.notes = lon.exogenous_table(record)
         ih = record["ih"] if record.has("ih") else np.zeros(len(record))
         if self.stabiliser:
-            check_stabiliser(record)
+            check_stabiliser(record)  # in rad: degrees read as rad are refused
         self.ex = np.ascontiguousarray(np.column_stack([ex, ih]), dtype=float)
         self.ex_from, self.ex_to = held_tables(self.ex, self.control_columns, input_hold)
         self.c = lon.constants_vector(record)
@@ -353,11 +357,18 @@ class KirchhoffAxis(LongitudinalAxis):
     @classmethod
     def with_stabiliser(cls) -> type:
         """This model with the stabiliser ih an input: CL_ih ih and Cm_ih ih added to CL and Cm
-        (start values: :func:`stabiliser_start`), for records whose ih moves."""
+        and to their coefficient form (start values: :func:`fit_coefficients` with ih), for records whose ih moves."""
         if cls.stabiliser:
             return cls
         return type(cls.__name__ + "Stabiliser", (cls,), {
-            "parameters": cls.parameters + STABILISER_PARAMETERS, "stabiliser": True})
+            "parameters": cls.parameters + STABILISER_PARAMETERS, "stabiliser": True,
+            "form_parameters": cls.form_parameters + STABILISER_PARAMETERS, "linear_terms": STABILISER_TERMS,
+            "measured_along": staticmethod(lambda records: measured_along(records, True))})
+
+    @classmethod
+    def without_stabiliser(cls) -> type:
+        """The model :meth:`with_stabiliser` was made from (this one where ih is no input)."""
+        return cls.__bases__[0] if cls.stabiliser else cls
 
     @classmethod
     def index(cls, name: str) -> tuple[int, int]:
