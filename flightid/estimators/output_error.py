@@ -49,16 +49,17 @@ from .coefficient_fit import coefficient_fit
 from .least_squares import LeastSquares
 from .output_information import dominant_output_warnings, information_share
 from .stall_fit import stall_axis_fit
-from .stall_stages import COEFFICIENT_OUTPUTS, TwoStageStall, fit_two_stage
+from .stall_stages import COEFFICIENT_OUTPUTS, TwoStageStall, fit_two_stage, with_stabiliser_sense
 from ..models.lateral import INPUT_HOLDS, KINEMATICS
-from ..records.channels import STALL_PARAMETERS
+from ..records.channels import STABILISER_DERIVATIVES, STALL_PARAMETERS
 from ..records.steady import STABILISER_BAND
 
 #: Every output and every derivative of both axes (option checks).
 ALL_OUTPUTS = tuple(o for m in AXIS_MODELS.values() for o in m.outputs)
 ALL_PARAMETERS = LATERAL_PARAMETERS + LONGITUDINAL_PARAMETERS
-#: ... and those of the built-in stall model (``model="kirchhoff"``), which ``fix`` and ``start`` may name too.
-MODEL_PARAMETERS = ALL_PARAMETERS + STALL_PARAMETERS
+#: ... and those of the built-in stall model (``model="kirchhoff"``, its stabiliser's too), which ``fix`` and
+#: ``start`` may name too.
+MODEL_PARAMETERS = ALL_PARAMETERS + STALL_PARAMETERS + STABILISER_DERIVATIVES
 #: |correlation| of two estimates above which the pair is flagged.
 FLAG_CORRELATION = 0.9
 #: Eigenvalue of the correlation-scaled Fisher information below which a direction of the
@@ -160,7 +161,7 @@ class OutputError(AxisEstimator, TwoStageStall):
         in pieces of about that length, each piece with its own initial state and biases and all
         sharing the derivatives (multiple shooting): a long, slow record (a quasi-steady
         deceleration) flown whole accumulates every small model error into V, alpha, theta.
-    The stall model's two stages take ``separation`` and ``stabiliser_band`` (:class:`.stall_stages.TwoStageStall`).
+    The stall's options (:class:`.stall_stages.TwoStageStall`): ``separation``, ``stabiliser_band``, ``stabiliser``.
 
     Std of an estimate: the wider of its Cramer-Rao and coloured-residual bounds, the block
     jackknife's where significantly wider (:func:`~flightid.statistics.with_structure_error`).
@@ -179,7 +180,7 @@ class OutputError(AxisEstimator, TwoStageStall):
                  max_iterations=50, tolerance=1e-6, colored_residual_correction=True, noise_covariance="diagonal",
                  kinematics="auto", substeps=1, sensitivities="auto", axis="auto", input_hold="auto",
                  jackknife_blocks=JACKKNIFE_BLOCKS, model=None, segments=None, separation="auto",
-                 stabiliser_band=STABILISER_BAND, ls_disagreement=False):
+                 stabiliser_band=STABILISER_BAND, stabiliser="input", ls_disagreement=False):
         self.start = start
         self.fix = fix
         self.outputs = outputs
@@ -197,8 +198,7 @@ class OutputError(AxisEstimator, TwoStageStall):
         self.jackknife_blocks, self.ls_disagreement = jackknife_blocks, ls_disagreement
         self.model = model
         self.segments = segments
-        self.separation = separation
-        self.stabiliser_band = stabiliser_band
+        self.separation, self.stabiliser_band, self.stabiliser = separation, stabiliser_band, stabiliser
 
     def _checked_options(self) -> None:
         check_choice("axis", self.axis, AXIS_CHOICES)
@@ -237,7 +237,8 @@ class OutputError(AxisEstimator, TwoStageStall):
         if self._two_stages(model):
             return fit_two_stage(self, model, recs, _checked_fix(self.fix, MODEL_PARAMETERS, ALL_OUTPUTS),
                                  _coefficient_start(self.start, model), lambda rs: segmented(rs, self.segments))
-        return with_ls_disagreement(self, AxisFit(*self._fit_model(model, segmented(recs, self.segments))), recs, model)
+        fit = AxisFit(*self._fit_model(model := self._flown_model(model, recs), segmented(recs, self.segments)))
+        return with_stabiliser_sense(with_ls_disagreement(self, fit, recs, model), model)
 
     def _fit_model(self, axis, recs: list[FlightRecord]) -> tuple[dict, dict, list, dict]:
         """Parameters, coefficient fit, warnings and diagnostics of one axis's model, with the

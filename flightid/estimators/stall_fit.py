@@ -129,7 +129,8 @@ def fit_stall_coefficients(records: list[FlightRecord] | FlightRecord, model, st
     along = model.measured_along(records)
     Z = np.concatenate([np.column_stack([m[c] for c in COEFFICIENTS]) for m in along])
     offsets = np.cumsum([0] + [len(m["alpha"]) for m in along])
-    start = {**model.start_values(records), **(start or {}), **fix}
+    given = {**(start or {}), **fix}  # the model's own start values (an equation-error fit) only where needed
+    start = {**(model.start_values(records) if set(parameters) - set(given) else {}), **given}
     free = np.array([p not in fix for p in parameters])
     theta, iterations = _gauss_newton(np.array([start[p] for p in parameters]), along, Z, model, free)
     plain, colored, corr = _stds(theta, along, Z, offsets, model, free)

@@ -1,9 +1,11 @@
 """The stretch of a record where a channel is steady: the longest run of samples over which it
-stays within a band (its largest less its smallest value at most the band).
+stays within a band (its largest less its smallest value at most the band), and the stabiliser's
+unit check.
 
 The stall model's flown fit uses it on the horizontal stabiliser ``ih`` (the pilot trims it
-during a slow deceleration; the model has no stabiliser input, so the fit flies only where it
-is held): :func:`steady_stabiliser` cuts a record to that stretch and says why.
+during a slow deceleration): where ih leaves the band the fit takes it as an input, or, asked to,
+flies only where it is held (:func:`steady_stabiliser` cuts a record to that stretch and says
+why); :func:`check_stabiliser` refuses an ih beyond any trim travel (degrees read as rad).
 """
 
 from __future__ import annotations
@@ -12,11 +14,15 @@ from collections import deque
 
 import numpy as np
 
+from ..errors import FlightIDError
 from .types import FlightRecord
 
 #: The stabiliser band (rad, about 0.3 deg): wider than a held trim's quantisation and
 #: jitter, narrower than one trim step (the ATTAS's are about 1 deg).
 STABILISER_BAND = 0.005
+#: The largest stabiliser angle taken as one (rad, about 20 deg: beyond any trim travel; an ih in
+#: degrees reaches it at 0.35 deg).
+STABILISER_LIMIT = 0.35
 
 
 def steady_span(values: np.ndarray, band: float) -> tuple[int, int]:
@@ -56,3 +62,13 @@ def steady_stabiliser(record: FlightRecord, band: float | None = STABILISER_BAND
     why = (f"the stabiliser ih moves by {np.degrees(np.ptp(ih)):.2f} deg over the record (an input the model "
            f"lacks): flown where it stays within {np.degrees(band):.2f} deg, {t[a]:g}-{t[b]:g} s")
     return record.window(float(t[a]), float(t[b])), {"window": [float(t[a]), float(t[b])], "why": why}
+
+
+def check_stabiliser(record: FlightRecord) -> None:
+    """Refuse a stabiliser channel beyond :data:`STABILISER_LIMIT` (rad): ih in degrees, most likely."""
+    ih = record["ih"] if record.has("ih") else np.zeros(1)
+    top = float(np.max(np.abs(ih)))
+    if not np.isfinite(top) or top > STABILISER_LIMIT:
+        raise FlightIDError(f"{record.name}: the stabiliser ih reaches {top:.3g} rad ({np.degrees(top):.3g} deg), "
+                            f"beyond any trim travel ({STABILISER_LIMIT} rad): the contract's ih is in rad "
+                            "(degrees imported as rad?)")
