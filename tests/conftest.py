@@ -8,6 +8,7 @@ would compile the function again in every test session."""
 
 from __future__ import annotations
 
+import ast
 import contextlib
 import io
 import os
@@ -16,10 +17,18 @@ import sys
 from dataclasses import dataclass
 from pathlib import Path
 
-import numpy as np
-import pytest
+#: One BLAS thread in every test process, set before numpy is first imported (OpenBLAS reads it once,
+#: when it loads): the tests' matrices are small, on which the extra threads of a threaded BLAS spin
+#: for work and take CPU from the tests beside them, two pytest-xdist workers each starting one per
+#: core; the campaign's local workers run with the same setting (``campaign.runner.WORKER_ENV``).
+#: A value the caller set stays.
+for _variable in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_variable, "1")
 
-from flightid.simulation.independent import lateral as independent_sim
+import numpy as np  # noqa: E402 (after the thread setting above)
+import pytest  # noqa: E402
+
+from flightid.simulation.independent import lateral as independent_sim  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -157,3 +166,22 @@ def independent_files(independent_record, tmp_path_factory):
     stem = tmp_path_factory.mktemp("independent") / "testjet"
     independent_sim.write_record(independent_record, stem)
     return stem
+
+
+PACKAGE = REPO / "flightid"
+
+
+def statements(tree):
+    """Every statement of a parsed module at any depth (a definition or an import is a
+    statement, so this finds every one that ``ast.walk`` finds, without visiting expressions)."""
+    for field in ("body", "orelse", "finalbody", "handlers", "cases"):
+        for child in getattr(tree, field, None) or ():
+            yield child
+            yield from statements(child)
+
+
+@pytest.fixture(scope="session")
+def package_trees():
+    """{path: parsed module} of every file of flightid/, parsed once for the structure tests
+    (test_layers.py, test_sizes.py) when one of them runs, not at collection."""
+    return {path: ast.parse(path.read_text(), str(path)) for path in sorted(PACKAGE.rglob("*.py"))}

@@ -236,6 +236,10 @@ def test_unknown_column_is_mentioned_once(cli, case5_files, tmp_path):
     assert len(lines) == 1 and "'oat', 'Nz'" in lines[0] and "not in the contract" in lines[0], res.stderr
 
 
+# slow: a 480 s JSBSim flight; test_jsbsim.py's test_a_drifting_flight_says_it_left_its_trim_and_
+# withholds_the_truth_that_drifted checks the same flight's excursion and withheld truth, and
+# test_unknown_column_is_mentioned_once a warning reaching the command line's stderr as one line
+@pytest.mark.slow
 def test_simulate_says_when_the_flight_drifted_from_its_trim(cli, tmp_path):
     """`simulate --model jsbsim --case 5 --duration 480`: the spiral and the withheld truth are
     two warning lines; the sidecar's truth holds only what stayed within the tolerance."""

@@ -13,7 +13,9 @@ import ast
 from collections import defaultdict
 from pathlib import Path
 
-PACKAGE = Path(__file__).resolve().parent.parent / "flightid"
+import pytest
+
+from conftest import PACKAGE, statements
 
 #: The layers, lowest first: each entry a top-level module or package of flightid/ ("" is the
 #: package's own __init__.py, the public API).
@@ -56,12 +58,12 @@ def _resolve(name: str) -> str | None:
     return name or None
 
 
-def _imports(module: str, source: str | None = None) -> set[str]:
-    """Every flightid module that ``module`` imports (its file, or ``source``), at any depth of its code."""
+def _imports(module: str, tree: ast.Module) -> set[str]:
+    """Every flightid module that ``module`` (parsed: ``tree``) imports, at any depth of its code."""
     path = MODULES[module]
     package = module if path.name == "__init__.py" else module.rpartition(".")[0]
     found = set()
-    for node in ast.walk(ast.parse(path.read_text() if source is None else source, str(path))):
+    for node in statements(tree):
         if isinstance(node, ast.Import):
             found |= {_resolve(a.name) for a in node.names}
         elif isinstance(node, ast.ImportFrom):
@@ -74,7 +76,10 @@ def _imports(module: str, source: str | None = None) -> set[str]:
     return {m for m in found if m and m != module}
 
 
-GRAPH = {m: _imports(m) for m in MODULES}
+@pytest.fixture(scope="module")
+def graph(package_trees):
+    """{module: the flightid modules it imports} of every module of flightid/."""
+    return {m: _imports(m, package_trees[path]) for m, path in MODULES.items()}
 
 
 def unit(module: str) -> str:
@@ -120,23 +125,23 @@ def test_every_module_has_a_layer():
                          "the layer table of docs/CONVENTIONS.md")
 
 
-def test_no_circle_between_files():
-    circles = _circles(GRAPH)
+def test_no_circle_between_files(graph):
+    circles = _circles(graph)
     assert not circles, "import circle between files: " + "; ".join(" <-> ".join(c) for c in circles)
 
 
-def test_no_circle_between_packages():
+def test_no_circle_between_packages(graph):
     units = defaultdict(set)
-    for m, targets in GRAPH.items():
+    for m, targets in graph.items():
         units[unit(m)] |= {unit(t) for t in targets} - {unit(m)}
     circles = _circles(units)
     assert not circles, "import circle between packages: " + "; ".join(" <-> ".join(c) for c in circles)
 
 
-def test_no_import_from_a_lower_layer_to_a_higher_one():
+def test_no_import_from_a_lower_layer_to_a_higher_one(graph):
     upward = [f"{m} ({unit(m) or 'flightid'}, layer {LAYER[unit(m)]}) imports {t} "
               f"({unit(t) or 'flightid'}, layer {LAYER[unit(t)]})"
-              for m, targets in sorted(GRAPH.items()) for t in sorted(targets)
+              for m, targets in sorted(graph.items()) for t in sorted(targets)
               if unit(m) in LAYER and unit(t) in LAYER and LAYER[unit(t)] > LAYER[unit(m)]]
     assert not upward, "import to a higher layer: " + "; ".join(upward)
 
@@ -147,5 +152,5 @@ def test_the_reader_sees_deferred_and_relative_imports():
     source = ("def f():\n    from ..reconstruction import data\n"
               "class C:\n    def g(self):\n        import flightid.report.axes\n"
               "from .. import sensors\nfrom ..records import FlightRecord\n")
-    assert _imports("flightid.simulation.lateral", source) == {
+    assert _imports("flightid.simulation.lateral", ast.parse(source)) == {
         "flightid.reconstruction.data", "flightid.report.axes", "flightid.sensors", "flightid.records"}

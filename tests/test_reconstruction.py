@@ -388,6 +388,12 @@ def demo_flight():
     return true, measured, FlightPathReconstruction().fit(measured)
 
 
+# slow (both demo_flight tests): the demo's reconstruction with every default, the whole delay
+# search of every channel; its parts are fast above and below: test_biases_and_delay_recovered
+# (biases, beta's delay), test_one_estimator_two_fits (alpha's scale held on a lateral
+# manoeuvre), test_lag_and_lead_found_and_v_held (the delays of the other channels),
+# test_normal_gravity_is_wgs84, test_corrected_channels_match_truth (no offset left)
+@pytest.mark.slow
 def test_demo_sensor_errors_recovered(demo_flight):
     """Every bias within 10 % or 2 std of the truth; alpha's scale (not identifiable from a
     lateral manoeuvre) held at 1 and said so; beta's scale and delay right. With alpha's scale
@@ -418,6 +424,7 @@ def test_demo_sensor_errors_recovered(demo_flight):
     assert meta["estimation"]["method"] == "ml" and meta["estimation"]["ml_converged"]
 
 
+@pytest.mark.slow
 def test_demo_corrected_record_has_no_offsets(demo_flight):
     """Least squares on the corrected record: the zero-offset coefficients (0 in the model) are
     zero within 3 std or 0.002, where the std includes what the reconstruction's beta-bias

@@ -85,6 +85,10 @@ def test_oem_recovers_the_stall_of_the_independent_simulator(tmp_path, cli):
     assert float(summary["theil_u"].iloc[0]) < 0.02
 
 
+# slow: the CLI end to end on one and two records; the fit itself is test_stall_real.py's
+# test_oem_with_the_coefficients_as_outputs_is_test_case_27s_form, the command line's --model
+# kirchhoff test_ls_stall_option_errors
+@pytest.mark.slow
 def test_ls_fits_the_stall_to_the_coefficients_through_the_cli(tmp_path, cli, no_pixels):
     """``flightid estimate --method ls --model kirchhoff``: the stall model fitted to the
     measured coefficients (FVSysID TC27's form) on the independent simulator's stall, 1 % noise

@@ -6,6 +6,7 @@ truth column x, and fAttas_qst01 (skipped without ../shared)."""
 
 from __future__ import annotations
 
+import functools
 import math
 from pathlib import Path
 
@@ -69,7 +70,12 @@ def test_hysteresis_keyword_of_the_model_file(tmp_path):
         axis_model("longitudinal", str(path))
 
 
-def _stall_record(stall=STALL, seed=1):
+@functools.lru_cache
+def _stall_record(hysteresis=None, seed=1):
+    """The independent simulator's stall (``STALL``, its ``hysteresis`` if given) and its copy
+    with 1 % noise on ax, az and qdot, simulated once for the tests here, which only read or
+    window them."""
+    stall = STALL if hysteresis is None else {**STALL, "hysteresis": hysteresis}
     a = L.elevator_3211(unit=0.6, amplitude=-0.03, start=0.5)
 
     def pull(t):
@@ -107,7 +113,7 @@ def test_one_sided_stall_recovered_by_the_coefficient_form():
     """The independent simulator with tau2 only while alpha falls (its own equations): the
     coefficient form with ``kirchhoff-falling`` recovers all 18 parameters within 3 std, the
     two-sided model misses tau2 by more."""
-    rec, noisy = _stall_record({**STALL, "hysteresis": "falling"})
+    rec, noisy = _stall_record("falling")
     truth = rec.meta["truth"]
     est = OutputError(model="kirchhoff-falling", outputs=["CL", "CD", "Cm"], axis="longitudinal").fit(noisy)
     z = {p: abs(est.parameters[p]["value"] - truth[p]) / est.parameters[p]["std"] for p in K.PARAMETERS}
