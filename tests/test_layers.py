@@ -20,7 +20,7 @@ from conftest import PACKAGE, statements
 #: The layers, lowest first: each entry a top-level module or package of flightid/ ("" is the
 #: package's own __init__.py, the public API).
 LAYERS = (
-    ("errors", "units"),                        # what everything raises; unit conversions
+    ("errors", "units", "version"),             # what everything raises; unit conversions; the version
     ("aircraft", "atmosphere", "statistics"),   # constants and plain formulas
     ("records",),                               # the data contract
     ("base", "kinematics", "excitation", "input_design", "manoeuvres", "noise"),  # the estimator contract;
@@ -30,7 +30,7 @@ LAYERS = (
     ("reconstruction",),                        # the data-compatibility check
     ("coefficients",),                          # coefficients and regressors of a record
     ("models",),                                # the aircraft models
-    ("estimators", "structure"),                # the methods; model-structure search
+    ("estimators",),                            # the methods (and the model-structure search)
     ("validation", "proof"),                    # models flown on other records; proof of match
     ("report", "exporting"),                    # tables, figures and documents; models written out
     ("runs",),                                  # run files, the demo
@@ -123,6 +123,8 @@ def test_every_module_has_a_layer():
     unknown = sorted({unit(m) for m in MODULES} - set(LAYER))
     assert not unknown, (f"flightid/{unknown[0]} is in no layer: add it to LAYERS in tests/test_layers.py and to "
                          "the layer table of docs/CONVENTIONS.md")
+    stale = sorted(set(LAYER) - {unit(m) for m in MODULES})
+    assert not stale, f"LAYERS names {stale}, which flightid/ no longer has: take it out here and in docs/CONVENTIONS.md"
 
 
 def test_no_circle_between_files(graph):
@@ -154,3 +156,10 @@ def test_the_reader_sees_deferred_and_relative_imports():
               "from .. import sensors\nfrom ..records import FlightRecord\n")
     assert _imports("flightid.simulation.lateral", ast.parse(source)) == {
         "flightid.reconstruction.data", "flightid.report.axes", "flightid.sensors", "flightid.records"}
+
+
+def test_no_import_the_reader_cannot_see():
+    """``__import__`` and ``sys.modules`` lookups would be arrows this test does not draw."""
+    hidden = [f"{m}: {word}" for m, path in MODULES.items() for word in ("__import__(", "sys.modules[")
+              if word in path.read_text()]
+    assert not hidden, "imports hidden from the layer check: " + "; ".join(hidden)

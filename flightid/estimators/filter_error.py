@@ -35,7 +35,6 @@ from numba import njit
 
 from ..errors import FlightIDError
 from ..models.axis import AXIS_MODELS
-from ..records.steady import STABILISER_BAND
 from ..statistics import JACKKNIFE_BLOCKS
 from .output_error import OutputError, _finite, _log_det, _noise_covariance, _Problem
 
@@ -256,8 +255,8 @@ class FilterError(OutputError):
     """Filter-error maximum-likelihood estimator (process noise, steady-state Kalman filter).
 
     The options are output error's (:class:`~.output_error.OutputError`), the noise covariance
-    being that of the innovations and ``tolerance`` 1e-4 by default (each compensation of F
-    moves det R by about that much), and:
+    being that of the innovations and ``tolerance`` 1e-4 by default (R is revised with relaxation
+    between the Gauss-Newton steps, and the gain with it: a looser test than output error's), and:
 
     process_noise : "estimate" (default: F on every integrated state of the axis), "zero"
         (no process noise: output error), or a list of the states whose F is estimated (one state:
@@ -283,9 +282,10 @@ class FilterError(OutputError):
                  max_iterations=50, tolerance=1e-4, colored_residual_correction=True, noise_covariance="diagonal",
                  kinematics="auto", substeps=1, sensitivities="auto", axis="auto", input_hold="auto",
                  jackknife_blocks=JACKKNIFE_BLOCKS, model=None, process_noise="estimate", segments=None,
-                 separation="auto", stabiliser_band=STABILISER_BAND, ls_disagreement=False):
-        given = locals()  # separation, stabiliser_band: output error's stall options (the stall is oem's only)
-        super().__init__(**{n: given[n] for n in OutputError._param_names()})
+                 ls_disagreement=False):
+        given = locals()  # output error's options; its stall options (separation, stabiliser_band) are not
+        # filter error's: the filter refuses the stall model, so they would change nothing here
+        super().__init__(**{n: given[n] for n in OutputError._param_names() if n in given})
         self.process_noise = process_noise
 
     def _checked_options(self) -> None:
@@ -413,7 +413,7 @@ def _noise_test(noisy: dict, calm: dict, dof: int) -> dict:
     """Likelihood ratio 2 (log L_fem - log L_oem) = sum over outputs of n (ln R_oem - ln R_fem)
     from the two fits' noise covariances, against the chi-square quantile of ``dof`` at
     1 - NOISE_TEST_LEVEL (conservative at the boundary F = 0)."""
-    from scipy.stats import chi2
+    from scipy.stats import chi2  # deferred: scipy.stats is slow to import; only the noise test needs it
 
     def log_det(d: dict) -> float:
         nc = d["noise_covariance"]
