@@ -24,6 +24,7 @@ from ..atmosphere import RHO0, speed_of_sound
 from ..errors import FlightIDError
 from ..models.terms import is_contract_column, parse_term
 from ..records import LATERAL_PARAMETERS, LONGITUDINAL_PARAMETERS, Estimate, FlightRecord, record_list
+from ..records.channels import STABILISER_DERIVATIVES
 from ..records.condition import record_condition
 from ..simulation.jsbsim_model import MODEL, truth_derivatives
 from ..units import FT, KT
@@ -369,8 +370,8 @@ def stall_model(estimates) -> tuple[dict | None, dict]:
 def model_terms(estimates, names) -> dict:
     """{coefficient: ((parameter, factors), ...)} of the model-file terms (``Cn_beta*abs(beta)``,
     ``CL_alpha*de``) the estimates determine beyond the contract's ``names``: each a product of
-    powers and absolute values of its axis's contract variables, which JSBSim functions say.
-    Any other parameter (an internal state's) is refused, naming it: leaving it out would fly
+    powers and absolute values of its axis's contract variables, which JSBSim functions say,
+    and the stabiliser's CL_ih, Cm_ih (a term of the record channel ih). Any other parameter (an internal state's) is refused, naming it: leaving it out would fly
     another model than the one identified."""
     out: dict = {}
     for est, label in estimates:
@@ -379,7 +380,7 @@ def model_terms(estimates, names) -> dict:
                 continue
             coef, _, x = n.partition("_")
             try:
-                term = parse_term(x, COEFFICIENT_AXIS[coef])
+                term = parse_term(x, COEFFICIENT_AXIS[coef], ("ih",) if n in STABILISER_DERIVATIVES else ())
             except (KeyError, FlightIDError):
                 raise FlightIDError(f"{label}: the JSBSim export writes the contract's models and a model file's "
                                     f"product, power and abs terms of their variables, which have no term for {n}") from None

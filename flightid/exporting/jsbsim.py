@@ -14,6 +14,8 @@ at the records' thrust point (``engines.thrust_position``, else the ATTAS's), th
 engines' lateral spacing apart. The surfaces follow the commands ``fcs/*-cmd-rad`` (radians
 about trim) with no actuator dynamics, within the base model's deflection limits: a record's
 da, dr, de are surface positions already, so a model flown on them sees what the aircraft saw.
+An estimate with the stabiliser's CL_ih, Cm_ih (ih an input of the stall model) adds CL_ih ih
+and Cm_ih ih to CL and Cm, ih read from :data:`STABILISER_PROPERTY` (0 as loaded).
 The derivatives are constants at one condition, else tables against the schedule with a
 breakpoint at each estimate's condition, held constant outside (JSBSim's table lookup).
 """
@@ -30,10 +32,17 @@ from pathlib import Path
 from ..aircraft import ATTAS_GEOMETRY
 from ..errors import FlightIDError
 from ..records import LONGITUDINAL_MODELS, Estimate, FlightRecord, atomic_write, check_writable, to_json
-from ..simulation.jsbsim_model import MODEL, aircraft_root, engines as attas_engines, surface_limits
+from ..records.channels import STABILISER_DERIVATIVES
+from ..simulation.jsbsim_model import (MODEL, STABILISER_PROPERTY, aircraft_root, engines as attas_engines,
+                                       surface_limits)
 from ..version import __version__
 from .database import Database, collect
 from .jsbsim_xml import AircraftXML, EAS_SCHEDULE, aircraft_xml
+
+#: What the metadata and the file header say of the stabiliser where the model has CL_ih, Cm_ih.
+STABILISER_NOTE = (f"{STABILISER_PROPERTY}: the stabiliser angle ih (rad, trailing edge down positive as de; "
+                   "the record's whole value, not about its trim), which CL_ih ih and Cm_ih ih read; 0 as "
+                   "loaded: set it before the trim (the proof of match's playback sets it from the record's ih)")
 
 #: Deflection limits (deg) of a model with no base: wide, the record's surfaces are positions.
 OPEN_LIMITS = (-30.0, 30.0)
@@ -210,6 +219,8 @@ def fileheader(db: Database, metadata: dict) -> str:
              "   CL, CD in stability axes written as body X and Z; Cm with q cbar/(2V). The surfaces follow",
              "   fcs/aileron-cmd-rad, fcs/rudder-cmd-rad, fcs/elevator-cmd-rad (rad about trim, contract signs)",
              "   without actuator dynamics. </note>"]
+    if any(n in db.parameters for n in STABILISER_DERIVATIVES):
+        lines.append(f"  <note> Stabiliser: {_xml_text(STABILISER_NOTE)}. </note>")
     for k, cond in enumerate(metadata["conditions"]):
         ests = "; ".join(f"{e['method']} on {_names(e['record'])} ({e['file']})" for e in cond["estimates"])
         base = [n for n, d in cond["derivatives"].items() if d["source"] != "estimate"]
@@ -266,4 +277,6 @@ def model_metadata(db: Database, name: str, engine_names: list) -> dict:
             "model": "Kirchhoff's flow separation (flightid.models.kirchhoff), the same at every condition",
             "switch": "aero/flightid/kirchhoff-on (0 as loaded: set it to 1 after the trim, as simulate_jsbsim(stall=True) does)",
             "parameters": db.stall_sources},
+        **({"stabiliser": {"property": STABILISER_PROPERTY, "meaning": STABILISER_NOTE}}
+           if any(n in db.parameters for n in STABILISER_DERIVATIVES) else {}),
     }

@@ -30,6 +30,7 @@ import numpy as np
 
 from ..aircraft import AircraftConstants
 from ..records import LATERAL_COEFFICIENTS, LATERAL_REGRESSORS, LONGITUDINAL_MODELS
+from ..simulation.jsbsim_model import STABILISER_PROPERTY
 from .jsbsim_stall import separated_terms, stall_functions, stall_system
 
 #: Structural frame (JSBSim: x aft, y right, z up, metres from the nose datum) position of the CG.
@@ -165,7 +166,12 @@ def regressor_properties(a: AircraftXML) -> dict:
     return {"beta": f"{p}/beta-effective-rad" if a.beta_effective_deg else "aero/beta-rad",
             "p": f"{p}/p-norm", "r": f"{p}/r-norm", "da": "fcs/da-rad", "dr": "fcs/dr-rad",
             "alpha": "aero/alpha-rad", "alpha2": f"{p}/alpha-squared", "q": f"{p}/q-norm", "de": "fcs/de-rad",
-            "alphadot": f"{p}/alphadot-norm", "mach": "velocities/mach"}
+            "alphadot": f"{p}/alphadot-norm", "mach": "velocities/mach", "ih": STABILISER_PROPERTY}
+
+
+def uses_stabiliser(a: AircraftXML) -> bool:
+    """Whether a term of the aircraft reads the stabiliser ih (CL_ih, Cm_ih)."""
+    return any(v == "ih" for ts in a.terms.values() for _, factors in ts for v, *_ in factors)
 
 
 def _factor(prop: str, power: int, abs_power: int) -> str:
@@ -341,7 +347,7 @@ def _flight_control(a: AircraftXML) -> str:
   <property value="0.0">fcs/elevator-cmd-rad</property>
   <property value="0.0">fcs/aileron-cmd-rad</property>
   <property value="0.0">fcs/rudder-cmd-rad</property>
-  <!-- fcs/*-cmd-rad: the manoeuvre's deflections in radians about the trim setting (flightid
+{_stabiliser_property(a)}  <!-- fcs/*-cmd-rad: the manoeuvre's deflections in radians about the trim setting (flightid
        conventions); fcs/*-cmd-norm and fcs/pitch-trim-cmd-norm: JSBSim's normalised pilot and
        trim commands (JSBSim's conventions: positive aileron rolls right, positive rudder yaws right). -->
 {channels}  <channel name="surfaces">
@@ -367,6 +373,15 @@ def _flight_control(a: AircraftXML) -> str:
  </flight_control>
 
 """
+
+
+def _stabiliser_property(a: AircraftXML) -> str:
+    """The stabiliser's property where a term reads it (0 as loaded: the driver sets it), else nothing."""
+    if not uses_stabiliser(a):
+        return ""
+    return (f'  <property value="0.0">{STABILISER_PROPERTY}</property>\n'
+            "  <!-- the stabiliser angle ih (rad, trailing edge down positive as de, the record's whole value,\n"
+            "       not about its trim): CL_ih ih and Cm_ih ih read it; 0 as loaded -->\n")
 
 
 def _normalised_rates(a: AircraftXML) -> tuple[str, str]:

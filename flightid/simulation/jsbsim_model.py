@@ -24,6 +24,10 @@ from ..units import FT
 
 
 MODEL = "ATTAS"
+#: The JSBSim property of the stabiliser angle ih (rad, trailing edge down positive as de,
+#: CONVENTIONS.md) in a model flightid exports with CL_ih, Cm_ih: 0 as loaded; the playback sets
+#: it from a record's ih, which the identified model read whole (not about its trim).
+STABILISER_PROPERTY = "fcs/ih-rad"
 
 
 LBF = 4.4482216152605

@@ -11,6 +11,9 @@ trim) are added to the model's own trim as the surface commands ``fcs/aileron-cm
 ``fcs/rudder-cmd-rad``, ``fcs/elevator-cmd-rad``: the record's ``da``, ``dr``, ``de`` are
 surface positions, so where the model's actuator is a first-order lag (read from its XML)
 the command is led by the lag (u + u'/lag) for the surface to follow the record. The
+stabiliser ih of a record that has it is set whole (not about its trim) before the trim and
+then follows the record, where the model reads it (an exported model with CL_ih, Cm_ih:
+``fcs/ih-rad``; the identified model read the record's ih whole). The
 throttle is held at the model's trim unless the record's ``thrust`` moves by more than
 :data:`THRUST_INPUT` of its initial value: then each engine's throttle is scaled by the
 thrust the record asks of the model's trim thrust (no spool dynamics inverted).
@@ -40,7 +43,7 @@ from ..records import FlightRecord
 from ..units import FT, KT
 from .jsbsim import fly_commands
 from .jsbsim_fdm import new_fdm, trim_level_flight
-from .jsbsim_model import LBF
+from .jsbsim_model import LBF, STABILISER_PROPERTY
 
 #: Relative movement of the record's thrust ((max - min) / initial) above which the throttle
 #: follows it; below it, the thrust changes only with speed and altitude at a fixed throttle.
@@ -171,7 +174,7 @@ def initial_condition(record: FlightRecord, i0: int, mean: bool = True) -> dict:
     EAS (kn), altitude (ft), flight-path angle (deg), and the channels (SI)."""
     n = max(1, int(round(INITIAL_SECONDS / record.dt))) if mean else 1
     sl = slice(i0, min(i0 + n, len(record)))
-    m = {c: float(np.mean(record[c][sl])) for c in REQUIRED[1:] + ("rho", "psi", "h", "da", "dr", "de", "thrust")
+    m = {c: float(np.mean(record[c][sl])) for c in REQUIRED[1:] + ("rho", "psi", "h", "da", "dr", "de", "ih", "thrust")
          if record.has(c)}
     cond = record.meta.get("condition") or {}
     if "h" in m:
@@ -196,6 +199,9 @@ def _fly_segment(aircraft: Path, record: FlightRecord, i0: int, i1: int, lags: d
     sub = max(1, math.ceil(integration_hz / rate_hz - 1e-9))
     ic = initial_condition(record, i0, mean=i0 == 0)  # a later segment starts mid-manoeuvre: its sample
     fdm = new_fdm(1.0 / (rate_hz * sub), [], aircraft)
+    stabiliser = "ih" in ic and fdm.get_property_manager().hasNode(STABILISER_PROPERTY)
+    if stabiliser:  # the model trims at the record's stabiliser
+        fdm[STABILISER_PROPERTY] = ic["ih"]
     trim_level_flight(fdm, ic["speed_kts"], ic["altitude_ft"], ic["gamma_deg"])
     if fdm.get_property_manager().hasNode(EXPORTED_STALL):  # an identified stall flies, after the trim
         fdm[EXPORTED_STALL] = 1.0
@@ -208,6 +214,8 @@ def _fly_segment(aircraft: Path, record: FlightRecord, i0: int, i1: int, lags: d
     steps = np.arange(1, (n_out - 1) * sub + 1) / (rate_hz * sub)
     commands = _control_commands(record, i0, i1, steps, lags, reference)
     commands.update(_throttle_commands(fdm, record, i0, i1, steps, reference, trim["thrust"]))
+    if stabiliser:
+        commands[STABILISER_PROPERTY] = np.interp(steps, record.t[i0:i1] - record.t[i0], record["ih"][i0:i1])
     if i0 > 0:
         _settle_actuators(fdm, commands, state, int(round(ACTUATOR_SETTLE_S * rate_hz * sub)))
     data = fly_commands(fdm, commands, rate_hz, sub, n_out, record.name)[0]
