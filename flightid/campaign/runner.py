@@ -143,6 +143,9 @@ class Campaign:
         if config.proof_of_match is not None:  # the same: its exported models have no place in the table
             raise FlightIDError(f"{config.source}: [proof_of_match] is for flightid run (one data reduction and its "
                                 "report); a campaign does not export its estimates")
+        if config.structure is not None:  # the same: its structure.md and model.toml have no place in the table
+            raise FlightIDError(f"{config.source}: [structure] is for flightid run (one data reduction and its "
+                                "report); in a campaign name the model file in each method (model = \"FILE\")")
         self.config = config
         self.reductions = config.reductions
         self.methods = config.methods

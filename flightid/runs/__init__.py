@@ -68,6 +68,14 @@ and writes one table. A run is a campaign with a single grid point. The file::
                                       # repeatability.csv, estimates/LABEL@FLIGHT.json, LABEL@RECORD.json);
                                       # records that excite no axis in common are refused before any work
 
+    [structure]                       # the model structure selected on the estimation records (after
+    method = "stepwise"               # the reconstruction): "stepwise" (default) or "mof", then the
+    axis = "lateral"                  # selection method's options (flightid structure's flags), e.g.
+    terms = ["beta*abs(beta)"]        # expressions added to the pool; writes OUT/structure.md and
+    use = true                        # OUT/model.toml; use (default true): the methods that take a
+                                      # model file (ls, oem, fem) estimate it (one naming its own
+                                      # model too is an error: two models); false: select only
+
 ``path`` means one thing everywhere: a ``.mat`` file is imported (ATTAS format); a CSV with
 ``column_map`` is imported through the map; ``STEM.csv`` whose sidecar ``STEM.json`` exists and
 whose columns are contract channels is read as a contract record; ``format = "attas" | "csv" |

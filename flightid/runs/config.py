@@ -27,7 +27,7 @@ from .options import normalise
 # kernels and scipy modules).
 
 TOP_KEYS = ("title", "description", "output", "truth", "defaults", "grid", "runs", "records", "methods",
-            "reconstruction", "reference", "validation", "repeatability", "proof_of_match")
+            "reconstruction", "reference", "validation", "repeatability", "proof_of_match", "structure")
 #: Simulation fields with their defaults (the simulators' own defaults).
 SIMULATION_DEFAULTS = {"model": "lateral", "case": None, "speed_kts": 160.0, "altitude_ft": 16000.0,
                        "rate_hz": 25.0, "duration": None, "noise_pct": None, "nonlinear": None}
@@ -45,6 +45,8 @@ NUMBER_KEYS = ("speed_kts", "altitude_ft", "rate_hz", "duration", "noise_pct")
 REFERENCE_KEYS = ("file", "builtin", "values", "label")
 VALIDATION_KEYS = ("records", "biases")
 PROOF_KEYS = ("records", "segments", "base")
+#: [structure]'s own keys; the others are the selection method's constructor options
+STRUCTURE_KEYS = ("method", "use")
 REPEATABILITY_KEYS = ("records",)
 SEED_PLACEHOLDER = "$seed"
 
@@ -185,6 +187,10 @@ class Config:
     #: {"records": [names], "segments", "base"}: records held back from the estimation, each
     #: method's estimate exported and flown on them (flightid.proof_of_match); None: none
     proof_of_match: dict | None = None
+    #: {"method", "options", "use"}: the model structure selected on the estimation records
+    #: (structure.md, model.toml), estimated by the methods that take a model file where
+    #: ``use``; None: no selection
+    structure: dict | None = None
 
     @classmethod
     def from_dict(cls, data: dict, base_dir: str | Path = ".", source: str = "configuration") -> "Config":
@@ -205,7 +211,7 @@ class Config:
                 "truth": self.truth, "reductions": [r.to_dict() for r in self.reductions],
                 "methods": [m.to_dict() for m in self.methods], "reconstruction": self.reconstruction,
                 "reference": self.reference, "validation": self.validation, "repeatability": self.repeatability,
-                "proof_of_match": self.proof_of_match}
+                "proof_of_match": self.proof_of_match, "structure": self.structure}
 
 
 def read_config(path: str | Path) -> Config:
@@ -798,6 +804,49 @@ def _repeatability(v, reductions: list, validation: dict | None) -> dict | None:
     return {"records": list(dict.fromkeys(names))}
 
 
+def takes_model(method: str) -> bool:
+    """Whether estimator ``method`` takes a model file (its ``model`` option)."""
+    from ..estimators import estimator_class
+
+    return "model" in estimator_class(method)._param_names()
+
+
+def _structure(s, methods: list[MethodSpec]) -> dict | None:
+    """[structure]: ``method`` ("stepwise", default, or "mof"), ``use`` (default true: the
+    methods that take a model file estimate the chosen structure) and the selection method's
+    constructor options (:mod:`.options`, as ``flightid structure`` reads them). With ``use``,
+    a method that names its own ``model`` is an error (two models)."""
+    if s is None:
+        return None
+    from ..estimators.structure import selection_class
+
+    where = "[structure]"
+    if not isinstance(s, dict):
+        raise FlightIDError(f"{where}: expected a table of settings")
+    try:
+        cls = selection_class(s.get("method", "stepwise"))
+    except FlightIDError as exc:
+        raise FlightIDError(f"{where}: {exc}") from None
+    known_keys(s, STRUCTURE_KEYS + tuple(cls._param_names()), where)
+    use = s.get("use", True)
+    if not isinstance(use, bool):
+        raise FlightIDError(f"{where}: use must be true or false")
+    options = normalise(cls, {k: v for k, v in s.items() if k not in STRUCTURE_KEYS})
+    try:
+        construct(cls, options, where, check=True)
+    except FlightIDError as exc:
+        raise FlightIDError(f"{where}: {exc}") from None
+    takers = [m for m in methods if takes_model(m.method)]
+    both = [m.label for m in takers if use and m.options.get("model") is not None]
+    if both:
+        raise FlightIDError(f"{where}: method '{both[0]}' names its own model and [structure] use = true gives it "
+                            "the chosen one: two models (drop its model, or set use = false)")
+    if use and not takers:
+        raise FlightIDError(f"{where}: use = true, but no method takes a model file (a model option); "
+                            "set use = false to select the structure only")
+    return {"method": cls.method, "options": options, "use": use}
+
+
 # ---- the whole file ---------------------------------------------------------------------------
 def _parse(data: dict, base: Path, source: str) -> Config:
     where = source
@@ -810,6 +859,7 @@ def _parse(data: dict, base: Path, source: str) -> Config:
         validation = _validation(data.get("validation"), reductions)
         repeatability = _repeatability(data.get("repeatability"), reductions, validation)
         proof = _proof_of_match(data.get("proof_of_match"), reductions)
+        structure = _structure(data.get("structure"), methods)
     except FlightIDError as exc:
         msg = str(exc)
         raise FlightIDError(msg if msg.startswith(where) else f"{where}: {msg}") from None
@@ -825,4 +875,4 @@ def _parse(data: dict, base: Path, source: str) -> Config:
     desc = data.get("description", [])
     desc = [desc] if isinstance(desc, str) else [str(d) for d in desc]
     return Config(reductions, methods, recon, reference, truth, None if out is None else Path(out), title, desc,
-                  source, validation, repeatability, proof)
+                  source, validation, repeatability, proof, structure)

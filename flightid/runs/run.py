@@ -14,6 +14,10 @@ Outputs go into one folder::
     OUT/repeatability.csv, repeatability_summary.csv, repeatability_split.csv
                                         with [repeatability]: the flights' differences against
                                         their stds and what they are (flightid.report.repeatability)
+    OUT/structure.md, model.toml        with [structure]: the model structure selected on the
+                                        estimation records (flightid.report.structure); with its
+                                        use = true (default) the methods that take a model file
+                                        estimate that model.toml
     OUT/run.json                        the resolved configuration and the stage timings
 
 Everything that can be judged before the work is judged first: the whole configuration
@@ -26,20 +30,22 @@ from __future__ import annotations
 
 import sys
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import pandas as pd
 
-from ..errors import FlightIDError
+from ..errors import FlightIDError, construct
 from ..estimators.frequency_domain import recursive_csv, recursive_path
+from ..estimators.structure import selection_class
 from ..excitation import excited_axes
 from ..records import (Estimate, FlightRecord, atomic_write, check_folder_writable, check_not_input, check_writable,
                        record_paths, to_json)
 from ..report.repeatability import REPEATABILITY_FILES
+from ..report.structure import STRUCTURE_FILES, write_structure
 from ..report.tables import format_table
-from .config import Config, Reduction, read_config
-from .reduce import estimate_each, manoeuvre_kind, reconstruct, reduction_records
+from .config import Config, Reduction, read_config, takes_model
+from .reduce import collected_warnings, estimate_each, manoeuvre_kind, reconstruct, reduction_records
 
 DEFAULT_OUTPUT = "flightid-run"
 
@@ -64,6 +70,8 @@ class RunResult:
     repeatability: object | None = None          # pandas.DataFrame (flightid.report.repeatability)
     #: with [proof_of_match]: one row per method, record and Part 60 test (proof_of_match.csv)
     proof_of_match: object | None = None
+    #: with [structure]: the selection's result (flightid.estimators.stepwise.StructureResult)
+    structure: object | None = None
 
 
 class _Stages:
@@ -106,6 +114,7 @@ def output_files(config: Config, out: Path) -> list[Path]:
     files = [out / n for n in ("report.md", "report.html", "parameters.csv", "summary.csv", "run.json")]
     files += [out / "validation.csv"] if config.validation else []
     files += [out / "proof_of_match.csv"] if config.proof_of_match else []
+    files += [out / f for f in STRUCTURE_FILES] if config.structure else []
     files += [out / f for f in REPEATABILITY_FILES[1:]] if config.repeatability else []
     for name in config.single().record_names():
         files += list(record_paths(out / "records" / name))
@@ -199,6 +208,7 @@ def run(config: Config, output: str | Path | None = None, force: bool = False, p
     warnings += repeatability_axes([r for r in measured if r.name in repeat]) if repeat else []
     plan = repeatability_plan(config, measured) if repeat else {}
     stages = (["reconstruction"] if config.reconstruction is not None else [])
+    stages += ["structure"] if config.structure else []
     stages += [f"estimate: {m.label}" for m in config.methods] + (["validation"] if config.validation else [])
     stages += ["proof of match"] if config.proof_of_match else []
     stages += [f"estimate: {per_flight_label(m.label, u)}" for u in plan for m in config.methods]
@@ -213,6 +223,9 @@ def run(config: Config, output: str | Path | None = None, force: bool = False, p
         held = set((config.validation or {}).get("records", ()))
         proof_held = set((config.proof_of_match or {}).get("records", ()))
         est_records = [r for r, u in zip(corrected, use) if u and r.name not in held | proof_held]
+        structure = None
+        if config.structure:
+            config, structure = bar("structure", lambda: select_structure(config, est_records, out, force))
         estimates = estimate_each(est_records, config.methods, reduction.seed, stage=bar)
         per_flight = per_flight_estimates(config, corrected, plan, reduction.seed, bar) if repeat else None
         truth = common_truth(est_records, warnings) if config.truth else None
@@ -228,7 +241,22 @@ def run(config: Config, output: str | Path | None = None, force: bool = False, p
         bar.close(ok)
     _write_run_info(config, out, bar.timings, warnings, force)
     return RunResult(config, out, est_records, measured, list(estimates.values()), list(estimates), report,
-                     recon, truth, warnings, dict(bar.timings), per_flight, table, proof)
+                     recon, truth, warnings, dict(bar.timings), per_flight, table, proof, structure)
+
+
+def select_structure(config: Config, records: list[FlightRecord], out: Path, force: bool):
+    """[structure]: the structure selected on the estimation ``records``, structure.md and
+    model.toml written into ``out``; (the config, the selection's result). With ``use`` the
+    config's methods that take a model file estimate that model.toml."""
+    spec = config.structure
+    with collected_warnings():
+        result = construct(selection_class(spec["method"]), spec["options"], "[structure]").fit(records)
+    model = write_structure(result, out, force)["model.toml"].resolve()
+    if not spec["use"]:
+        return config, result
+    methods = [replace(m, options={**m.options, "model": str(model)}) if takes_model(m.method) else m
+               for m in config.methods]
+    return replace(config, methods=methods), result
 
 
 def _pair_table(per_flight: dict):
@@ -355,6 +383,11 @@ def print_result(result: RunResult) -> None:
             print(f"  {label} on {rec}: " + ", ".join(
                 f"{r.test} {'PASS' if r.passed else 'FAIL'} {r.margin:+.2f}" if r.supported else f"{r.test} n/s"
                 for r in grp.itertuples()))
+    if result.structure is not None:
+        s = result.structure
+        print(f"\nstructure ({s.method}, {s.axis}): " + "; ".join(
+            f"{c}: {', '.join(cs.terms) or 'intercept only'}" for c, cs in s.coefficients.items())
+              + f" — {result.output / 'structure.md'}")
     total = sum(result.timings.values())
     print(f"\nreport: {result.report.html} (and report.md, {len(result.report.figures)} figures) — {total:.0f} s")
 
