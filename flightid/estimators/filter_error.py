@@ -283,7 +283,7 @@ class FilterError(OutputError):
                  kinematics="auto", substeps=1, sensitivities="auto", axis="auto", input_hold="auto",
                  jackknife_blocks=JACKKNIFE_BLOCKS, model=None, process_noise="estimate", segments=None,
                  ls_disagreement=False):
-        given = locals()  # output error's options; its stall options (separation, stabiliser_band) are not
+        given = locals()  # output error's options; its stall options (separation, stabiliser...) are not
         # filter error's: the filter refuses the stall model, so they would change nothing here
         super().__init__(**{n: given[n] for n in OutputError._param_names() if n in given})
         self.process_noise = process_noise
