@@ -1,11 +1,13 @@
 """The global Fourier smoother (SIDPAC's smoo) and stepwise regression's ``smoothing="fourier"`` (issue 22)."""
 
 import numpy as np
+import pandas as pd
 import pytest
 
 from flightid.cli import main
 from flightid.estimators.fourier_smoother import smooth_fourier
 from flightid.estimators.smoothers import smooth_savgol
+from flightid.estimators.stepwise import _rss, exchange_terms
 from flightid.estimators.structure import structure
 from flightid.manoeuvres import preset
 from flightid.models.model_file import contract_terms
@@ -70,3 +72,35 @@ def test_a_clean_record_is_not_fourier_smoothed():
     result = structure(clean, "longitudinal", smoothing="fourier")
     assert result.smoothed == {}
     assert _extra(result) == {"CL": [], "CD": [], "Cm": ["alpha2"]}
+
+
+def test_the_exchange_replaces_a_collinear_square_by_the_true_cube():
+    """A constructed regression: x over 0.075-0.09 (alpha on a phugoid), y = -200 x^3 + 0.3 x +
+    noise; the model (x, x^2) is replaced by (x, x^3), whose residual sum of squares is the
+    lower; a linear term and a held-in one are never replaced."""
+    rng = np.random.default_rng(3)
+    x = 0.0825 + 0.0075 * np.sin(2 * np.pi * 0.05 * T) + 0.002 * rng.standard_normal(len(T))
+    y = -200.0 * x ** 3 + 0.3 * x + 1e-4 * rng.standard_normal(len(T))
+    X = pd.DataFrame({"alpha": x, "alpha2": x ** 2, "alpha**3": x ** 3, "q": rng.standard_normal(len(T))})
+    terms, swaps = exchange_terms(X, y, ("alpha", "alpha2"), (), {}, "longitudinal")
+    assert terms == ("alpha", "alpha**3") and swaps == {"alpha2": "alpha**3"}
+    assert _rss(X[["alpha", "alpha**3"]].to_numpy(), y) < 0.9 * _rss(X[["alpha", "alpha2"]].to_numpy(), y)
+    assert exchange_terms(X, y, ("alpha", "alpha2"), ("alpha2",), {}, "longitudinal")[0] == ("alpha", "alpha2")
+    assert exchange_terms(X, y, ("alpha", "alpha2"), (), {"alpha**3": "left out"}, "longitudinal")[1] == {}
+
+
+def test_fourier_exchange_finds_the_cube_the_smoothed_search_takes_for_the_square(tmp_path):
+    """The 60 s phugoid with Cm += -200 alpha^3 (JSBSim, 1 % noise, seed 2): the search on the
+    Fourier-smoothed alpha keeps alpha^2; the exchange on the measured alpha puts alpha^3 back;
+    the report says so. (Its refitted value is not asserted: over alpha 4.5-5.3 deg alpha^3 is
+    nearly collinear with alpha and the equation error on the measured alpha is biased.)"""
+    rec = simulate(preset("elvpulse"), "jsbsim", noise_pct=1.0, seed=2, nonlinear={"Cm_alpha3": -200.0})
+    assert _extra(structure(rec, "longitudinal", smoothing="fourier"))["Cm"] == ["alpha2"]
+    result = structure(rec, "longitudinal", smoothing="fourier-exchange")
+    assert _extra(result) == {"CL": [], "CD": [], "Cm": ["alpha**3"]}
+    assert result.coefficients["Cm"].details["exchanged"] == {"alpha2": "alpha**3"}
+    stem = tmp_path / "r"
+    rec.write(stem)
+    assert main(["structure", str(stem) + ".csv", "--axis", "longitudinal", "--smoothing", "fourier-exchange",
+                 "-o", str(tmp_path / "out")]) == 0
+    assert "Cm alpha2 by alpha**3" in (tmp_path / "out" / "structure.md").read_text()

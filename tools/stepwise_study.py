@@ -39,7 +39,8 @@ table holds.
    row of parts 2 to 5 (part 5's smoothing rows and 2d's noise-channel rows over three times
    the seeds), the seeds with exactly the true terms for each setting of ``smoothing``
    (:data:`FOURIER_SETTINGS`: the channels as measured, the flow angles by Savitzky-Golay, the
-   flow angles or every noisy motion channel by the global Fourier smoother), and the extra
+   flow angles or every noisy motion channel by the global Fourier smoother, the flow angles so
+   followed by the exchange of near-collinear powers on the measured channels), and the extra
    terms each keeps on fAttasAilRud1 and fAttasElv1.
 5. The detection limit: JSBSim Cn += K beta^3 for the sizes :data:`DETECTION_SIZES` on the
    records :data:`DETECTION_RECORDS` (case 5 of 20 and 40 s, case 5 flown two and four times
@@ -479,7 +480,10 @@ def smoothing_part(seeds, reconstructed_seeds, rows_=SMOOTHING_ROWS) -> str:
 
 #: Part 6, the Fourier smoothing: the settings of ``smoothing`` compared on every row above
 FOURIER_SETTINGS = {"none (default)": "none", "angles (Savitzky-Golay)": "angles", "fourier": "fourier",
-                    "fourier-motion": "fourier-motion"}
+                    "fourier-exchange": "fourier-exchange", "fourier-motion": "fourier-motion"}
+#: Row labels of longer records (several flights stacked, 40-60 s) and their rough cost, so the
+#: pool starts them first and the short rows fill in at the end.
+_LONG_ROWS = (("four times", 4), ("x4", 4), ("elvpulse", 3), ("60 s", 3), ("twice", 2), ("40 s", 2), ("45 s", 2))
 _FOURIER_ROWS: list = []  # (part, row, axis, records of a seed, wanted extra terms, seeds): set before the workers fork
 
 
@@ -571,7 +575,8 @@ def fourier_part(out: Path, long_seeds, seeds, jobs: int = 1, smoke=False, real=
     import multiprocessing
 
     _FOURIER_ROWS[:] = fourier_rows(long_seeds, seeds, smoke)
-    tasks = [(i, s) for i, row in enumerate(_FOURIER_ROWS) for s in row[5]]
+    cost = [max([c for word, c in _LONG_ROWS if word in row[1]] + [1]) for row in _FOURIER_ROWS]
+    tasks = sorted(((i, s) for i, row in enumerate(_FOURIER_ROWS) for s in row[5]), key=lambda task: -cost[task[0]])
     counts = [dict.fromkeys(FOURIER_SETTINGS, 0) for _ in _FOURIER_ROWS]
     secs = {k: [] for k in FOURIER_SETTINGS}
     t0 = time.perf_counter()
@@ -582,8 +587,8 @@ def fourier_part(out: Path, long_seeds, seeds, jobs: int = 1, smoke=False, real=
                 secs[k].append(sec[k])
     wall = time.perf_counter() - t0
     table = [{"part": part, "row": row, "seeds": len(ss), **counts[i],
-              "fourier >= none": "yes" if counts[i]["fourier"] >= counts[i]["none (default)"] else "NO",
-              "fourier-motion >= none": "yes" if counts[i]["fourier-motion"] >= counts[i]["none (default)"] else "NO"}
+              **{f"{k} >= none": "yes" if counts[i][k] >= counts[i]["none (default)"] else "NO"
+                 for k in FOURIER_SETTINGS if k.startswith("fourier")}}
              for i, (part, row, _, _, _, ss) in enumerate(_FOURIER_ROWS)]
     timing = "; ".join(f"{k} {np.mean(v):.3f} s" for k, v in secs.items())
     text = ("## The Fourier smoothing: exactly the true terms, by the setting of `smoothing` (1 % noise)\n\n"

@@ -32,7 +32,9 @@ the collinearity of its regressors (variance inflation factors, the condition nu
 correlation matrix). Candidates that do not vary, or are the same as a simpler candidate up
 to a factor, or the same as the constant (a candidate whose |correlation| with the intercept's
 column of ones is above ``SAME_CORRELATION``: a Mach number that varies by less than about
-1.4 % of its mean, not excited by the record), are left out of the search and listed with the reason. The chosen structure is
+1.4 % of its mean, not excited by the record), are left out of the search and listed with the reason. With
+``smoothing="fourier-exchange"`` the search's terms then go through Miller's replacement step
+on the measured channels (:func:`exchange_terms`). The chosen structure is
 a model file (:mod:`flightid.models.model_file`) that ls, oem, fem and validate take.
 """
 
@@ -72,10 +74,13 @@ FLOW_ANGLES = ("alpha", "beta")
 #: fast sideslip), and the channel is left as measured.
 SMOOTHING_REMOVES_AT_MOST = 1.5
 #: The choices of ``smoothing``.
-SMOOTHING = ("angles", "auto", "savgol", "fourier", "fourier-motion", "none")
+SMOOTHING = ("angles", "auto", "savgol", "fourier", "fourier-exchange", "fourier-motion", "none")
 #: The channels each choice may smooth, and whether by the global Fourier smoother.
 _SMOOTHED = {"angles": (FLOW_ANGLES, False), "auto": (MOTION_CHANNELS, False), "savgol": (MOTION_CHANNELS, False),
-             "fourier": (FLOW_ANGLES, True), "fourier-motion": (MOTION_CHANNELS, True)}
+             "fourier": (FLOW_ANGLES, True), "fourier-exchange": (FLOW_ANGLES, True),
+             "fourier-motion": (MOTION_CHANNELS, True)}
+#: The choices of ``smoothing`` whose kept terms then go through :func:`exchange_terms`.
+EXCHANGE = ("fourier-exchange",)
 #: The linear regressors the pools are built from.
 _LINEAR = {"lateral": ("beta", "p", "r", "da", "dr"), "longitudinal": ("alpha", "q", "de")}
 
@@ -170,7 +175,10 @@ class TermSelection(Estimator):
         coefficients are always the measured ones); "fourier" the flow angles and
         "fourier-motion" every motion channel, where noisy, by the global Fourier smoother
         (:mod:`.fourier_smoother`, SIDPAC's ``smoo``: a Wiener filter whose cutoff follows
-        each channel's spectrum) instead of the Savitzky-Golay. "none" is the default because
+        each channel's spectrum) instead of the Savitzky-Golay; "fourier-exchange" as "fourier",
+        then each kept non-linear term replaced by the pool candidate of the same variables
+        whose measured-channel fit has the lowest residual sum of squares, if lower than its own
+        (:func:`exchange_terms`). "none" is the default because
         every smoothing, which keeps a long record's noisy alpha from entering as proxy terms,
         chooses less often the right one of two nearly collinear powers (alpha^2 against
         alpha^3: the noise left in the smoothed alpha's band is no longer white); the
@@ -215,12 +223,16 @@ class TermSelection(Estimator):
         X = term_columns([r for r, _ in smoothed], self.axis, pool)
         ends = np.cumsum([len(r) for r in recs])[:-1] if self.colored_residual_correction else None
         unexcited = unexcited_mach_terms(recs, self.axis, pool)
-        measured = term_columns(recs, self.axis, pool) if any(chans for _, chans in smoothed) else None
+        exchange = self.smoothing in EXCHANGE
+        measured = term_columns(recs, self.axis, pool) if exchange or any(chans for _, chans in smoothed) else None
         out = {}
         for coef in AXIS_COEFFICIENTS[self.axis]:
             y = Y[coef].to_numpy(dtype=float)
             out[coef] = cs = self._coefficient(coef, X, y, kept[coef], ends, unexcited)
             cs.excluded.update(absent)
+            if exchange:
+                cs.terms, cs.details["exchanged"] = exchange_terms(measured, y, cs.terms, kept[coef], cs.excluded,
+                                                                   self.axis)
             if measured is not None:  # the smoothing chooses the terms; the refit is on the measured columns
                 A = measured[list(cs.terms)].to_numpy(dtype=float)
                 cs.parameters, cs.vif, cs.condition_number, cs.fit = refit(coef, A, y, cs.terms, ends)
@@ -322,6 +334,45 @@ def smoothed_motion(record, smoothing: str):
         if smoothing == "savgol" or (noisy and np.std(x - s) <= SMOOTHING_REMOVES_AT_MOST * sigma):
             smoothed[c] = s
     return (record.with_channels(**smoothed) if smoothed else record), list(smoothed)
+
+
+def exchange_terms(X, y: np.ndarray, terms, keep, excluded, axis: str) -> tuple[tuple, dict]:
+    """Miller's replacement step ("Subset Selection in Regression", ch. 3) on the measured
+    columns ``X`` (a DataFrame of the pool): each kept term that is not held in (``keep``) and
+    not linear (of degree 2 or more) is replaced by the pool candidate of the same variables (alpha**2,
+    alpha*abs(alpha), alpha**3; not in ``excluded``, not in the model) whose fit of ``y`` with
+    the other terms has the lowest residual sum of squares, if lower than the term's own; passes
+    repeat until none is replaced. The search on smoothed channels decides how many terms and
+    in which variables, the channels as measured which of two nearly collinear powers: the
+    noise left in a smoothed channel's band is coloured and tips that choice. The terms and
+    {replaced: replacement}."""
+    terms = list(terms)
+    origin = {t: t for t in terms}
+    parsed = {t: parse_term(t, axis) for t in X.columns}
+    variables = {t: set(p.variables) for t, p in parsed.items()}
+    degree = {t: sum(e + a for _, e, a in p.factors) for t, p in parsed.items()}
+    for _ in range(len(terms) + 1):
+        changed = False
+        for i, t in enumerate(terms):
+            if t in keep or degree[t] < 2:
+                continue
+            others = [X[u].to_numpy(dtype=float) for u in terms if u != t]
+            rss = {c: _rss(np.column_stack(others + [X[c].to_numpy(dtype=float)]), y)
+                   for c in X.columns if c == t or (variables[c] == variables[t] and c not in terms
+                                                    and c not in excluded)}
+            best = min(rss, key=rss.get)
+            if best != t and rss[best] < rss[t]:
+                origin[best] = origin.pop(t)
+                terms[i], changed = best, True
+        if not changed:
+            break
+    return tuple(terms), {was: now for now, was in origin.items() if was != now}
+
+
+def _rss(A: np.ndarray, y: np.ndarray) -> float:
+    """The residual sum of squares of the fit of y on an intercept and the columns of ``A``."""
+    r = _residual(A, y)
+    return float(r @ r)
 
 
 def _residual(A: np.ndarray, y: np.ndarray) -> np.ndarray:

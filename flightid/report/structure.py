@@ -68,12 +68,16 @@ def _method_text(result: StructureResult) -> tuple[str, str]:
 
 
 def _smoothing_text(result: StructureResult) -> str:
-    """The sentence saying which measured channels were smoothed for the candidate terms."""
+    """The sentence saying which measured channels were smoothed for the candidate terms, and
+    the terms the exchange on the measured channels replaced."""
+    swaps = [f"{c} {was} by {now}" for c, s in result.coefficients.items()
+             for was, now in s.details.get("exchanged", {}).items()]
+    exchanged = f"Replaced by the exchange on the measured channels: {'; '.join(swaps)}. " if swaps else ""
     if not result.smoothed:
-        return "No channel smoothed for the candidate terms. "
+        return "No channel smoothed for the candidate terms. " + exchanged
     how = "global Fourier smoother" if str(result.options.get("smoothing", "")).startswith("fourier") else "Savitzky-Golay"
     return (f"Smoothed for the candidate terms ({how}, the coefficients as measured): "
-            + "; ".join(f"{rec}: {', '.join(chans)}" for rec, chans in result.smoothed.items()) + ". ")
+            + "; ".join(f"{rec}: {', '.join(chans)}" for rec, chans in result.smoothed.items()) + ". " + exchanged)
 
 
 def structure_document(result: StructureResult) -> Document:
