@@ -7,7 +7,7 @@ import pytest
 from flightid.cli import main
 from flightid.estimators.fourier_smoother import smooth_fourier
 from flightid.estimators.smoothers import smooth_savgol
-from flightid.estimators.stepwise import _rss, exchange_terms
+from flightid.estimators.stepwise import _rss, eliminate_terms, exchange_terms
 from flightid.estimators.structure import structure
 from flightid.manoeuvres import preset
 from flightid.models.model_file import contract_terms
@@ -103,4 +103,19 @@ def test_fourier_exchange_finds_the_cube_the_smoothed_search_takes_for_the_squar
     rec.write(stem)
     assert main(["structure", str(stem) + ".csv", "--axis", "longitudinal", "--smoothing", "fourier-exchange",
                  "-o", str(tmp_path / "out")]) == 0
-    assert "Cm alpha2 by alpha**3" in (tmp_path / "out" / "structure.md").read_text()
+    text = (tmp_path / "out" / "structure.md").read_text()
+    assert "Cm alpha2 by alpha**3" in text and "global Fourier smoother" in text
+
+
+def test_the_elimination_drops_a_term_that_does_not_lower_the_measured_pse():
+    """y = 0.3 x + noise with a kept x^3 of no effect and an unrelated q: both dropped (each
+    lowers the SSE by about one noise variance, far less than the PSE's sigma_max^2 penalty);
+    a held-in term stays; the true term of a y = -200 x^3 record stays."""
+    rng = np.random.default_rng(4)
+    x = 0.0825 + 0.0075 * np.sin(2 * np.pi * 0.05 * T)
+    X = pd.DataFrame({"alpha": x, "alpha**3": x ** 3, "q": rng.standard_normal(len(T))})
+    y = 0.3 * x + 1e-4 * rng.standard_normal(len(T))
+    assert eliminate_terms(X, y, ("alpha", "alpha**3", "q"), ("alpha",)) == (("alpha",), ["q", "alpha**3"])
+    assert eliminate_terms(X, y, ("alpha", "q"), ("alpha", "q")) == (("alpha", "q"), [])
+    y3 = -200.0 * x ** 3 + 0.3 * x + 1e-4 * rng.standard_normal(len(T))
+    assert eliminate_terms(X, y3, ("alpha", "alpha**3", "q"), ("alpha",)) == (("alpha", "alpha**3"), ["q"])

@@ -33,8 +33,10 @@ correlation matrix). Candidates that do not vary, or are the same as a simpler c
 to a factor, or the same as the constant (a candidate whose |correlation| with the intercept's
 column of ones is above ``SAME_CORRELATION``: a Mach number that varies by less than about
 1.4 % of its mean, not excited by the record), are left out of the search and listed with the reason. With
-``smoothing="fourier-exchange"`` the search's terms then go through Miller's replacement step
-on the measured channels (:func:`exchange_terms`). The chosen structure is
+``smoothing="fourier-exchange"`` the search (on the Fourier-smoothed flow angles) chooses the
+terms, then the measured channels correct them: Miller's replacement step swaps each non-linear
+term for the same variables' power that fits them better (:func:`exchange_terms`), and backward
+elimination drops what does not lower their PSE (:func:`eliminate_terms`). The chosen structure is
 a model file (:mod:`flightid.models.model_file`) that ls, oem, fem and validate take.
 """
 
@@ -178,7 +180,8 @@ class TermSelection(Estimator):
         each channel's spectrum) instead of the Savitzky-Golay; "fourier-exchange" as "fourier",
         then each kept non-linear term replaced by the pool candidate of the same variables
         whose measured-channel fit has the lowest residual sum of squares, if lower than its own
-        (:func:`exchange_terms`). "none" is the default because
+        (:func:`exchange_terms`), and terms dropped while that lowers the measured-channel PSE
+        (:func:`eliminate_terms`). "none" is the default because
         every smoothing, which keeps a long record's noisy alpha from entering as proxy terms,
         chooses less often the right one of two nearly collinear powers (alpha^2 against
         alpha^3: the noise left in the smoothed alpha's band is no longer white); the
@@ -233,6 +236,7 @@ class TermSelection(Estimator):
             if exchange:
                 cs.terms, cs.details["exchanged"] = exchange_terms(measured, y, cs.terms, kept[coef], cs.excluded,
                                                                    self.axis)
+                cs.terms, cs.details["eliminated"] = eliminate_terms(measured, y, cs.terms, kept[coef])
             if measured is not None:  # the smoothing chooses the terms; the refit is on the measured columns
                 A = measured[list(cs.terms)].to_numpy(dtype=float)
                 cs.parameters, cs.vif, cs.condition_number, cs.fit = refit(coef, A, y, cs.terms, ends)
@@ -367,6 +371,29 @@ def exchange_terms(X, y: np.ndarray, terms, keep, excluded, axis: str) -> tuple[
         if not changed:
             break
     return tuple(terms), {was: now for now, was in origin.items() if was != now}
+
+
+def eliminate_terms(X, y: np.ndarray, terms, keep) -> tuple[tuple, list]:
+    """Backward elimination on the measured columns ``X``: while dropping a term not held in
+    (``keep``) lowers the PSE of the fit of ``y`` (``SSE/N + sigma_max^2 p/N``, sigma_max^2 the
+    variance of y about its mean, as the search's default), the one whose dropping lowers it most
+    is dropped. Terms a smoothed search kept for what the smoothing took out of a fast channel
+    (a tumbling flight's sideslip) do not lower the measured channels' PSE. The terms and the
+    ones dropped, in order."""
+    terms, dropped, n, s2 = list(terms), [], len(y), float(np.var(y))
+
+    def pse(ts):
+        return _rss(X[list(ts)].to_numpy(dtype=float), y) / n + s2 * (len(ts) + 1) / n
+
+    while any(t not in keep for t in terms):
+        now = pse(terms)
+        after = {t: pse([u for u in terms if u != t]) for t in terms if t not in keep}
+        t = min(after, key=after.get)
+        if after[t] >= now:
+            break
+        terms.remove(t)
+        dropped.append(t)
+    return tuple(terms), dropped
 
 
 def _rss(A: np.ndarray, y: np.ndarray) -> float:

@@ -69,10 +69,12 @@ def _method_text(result: StructureResult) -> tuple[str, str]:
 
 def _smoothing_text(result: StructureResult) -> str:
     """The sentence saying which measured channels were smoothed for the candidate terms, and
-    the terms the exchange on the measured channels replaced."""
+    the terms the exchange and the elimination on the measured channels replaced and dropped."""
     swaps = [f"{c} {was} by {now}" for c, s in result.coefficients.items()
              for was, now in s.details.get("exchanged", {}).items()]
-    exchanged = f"Replaced by the exchange on the measured channels: {'; '.join(swaps)}. " if swaps else ""
+    dropped = [f"{c} {t}" for c, s in result.coefficients.items() for t in s.details.get("eliminated", [])]
+    exchanged = (f"Replaced by the exchange on the measured channels: {'; '.join(swaps)}. " if swaps else "") + \
+        (f"Dropped by the elimination on the measured channels: {', '.join(dropped)}. " if dropped else "")
     if not result.smoothed:
         return "No channel smoothed for the candidate terms. " + exchanged
     how = "global Fourier smoother" if str(result.options.get("smoothing", "")).startswith("fourier") else "Savitzky-Golay"
