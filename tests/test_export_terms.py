@@ -19,6 +19,7 @@ from flightid.errors import FlightIDError
 from flightid.estimators import make_estimator
 from flightid.manoeuvres import preset, replay
 from flightid.records import LATERAL_PARAMETERS, Estimate
+from flightid.report.proof import proof_of_match
 from flightid.simulation.jsbsim import simulate_jsbsim, truth_derivatives
 from flightid.simulation.jsbsim_fdm import new_fdm, trim_level_flight
 from flightid.simulation.jsbsim_model import model_file
@@ -53,17 +54,23 @@ def _worst(record, flown) -> tuple[float, str]:
 def test_a_model_file_term_estimated_by_ls_exports_and_flies(tmp_path):
     """K beta|beta| in the true Cn: ls with the model file finds K; the export flies the record
     within 1 % of every channel's excursion (measured: 0.03 %), the linear model's export of
-    the same record misses by over 1 % (measured: 7 %, theta)."""
+    the same record misses by over 1 % (measured: 7 %, theta); proof of match flies the term too."""
     rec = simulate_jsbsim(preset("case5"), 160.0, model=attas_with_term(tmp_path), **RATES)
     with pytest.warns(Warning, match="highly correlated"):
         est = make_estimator("ls", model=SPEC).fit(rec)
     assert est.parameters["Cn_beta*abs(beta)"]["value"] == pytest.approx(K, rel=1e-3)
-    worst = {}
+    worst, proof = {}, {}
     for label, e in (("terms", est), ("linear", make_estimator("ls").fit(rec))):
         model = flightid.export([e], tmp_path / label, records=[rec], base="ATTAS")
         flown = simulate_jsbsim(replay(rec), 160.0, model=model.root, **RATES)
         worst[label] = _worst(rec, flown)[0]
+        proof[label] = proof_of_match(model.root, [rec], figures=False)
     assert worst["terms"] < 0.01 and worst["linear"] > 0.01 > 10 * worst["terms"], worst
+    # proof of match flies the exported term too: the Dutch roll's margin 0.998 and beta's Theil's U
+    # 4e-5 with it (measured), 0.44 and 0.051 for the linear model's export
+    margin = {k: p.table.set_index("test").loc["dutch_roll", "margin"] for k, p in proof.items()}
+    beta_u = {k: p.theil[rec.name]["beta"] for k, p in proof.items()}
+    assert margin["terms"] > 0.95 > 0.6 > margin["linear"] and beta_u["terms"] < 1e-3 < 0.01 < beta_u["linear"]
     text = (tmp_path / "terms" / "aircraft" / model.name / f"{model.name}.xml").read_text()
     assert ('<property>aero/derivatives/Cn_beta_x_abs_beta</property> <property>aero/beta-rad</property> '
             '<abs> <property>aero/beta-rad</property> </abs>') in text

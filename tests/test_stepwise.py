@@ -147,9 +147,10 @@ def test_the_refit_std_of_a_term_of_tiny_values_is_not_cut_off():
     assert abs(params["C_b"]["value"] + 1e4) < 4 * expected
 
 
-def test_oem_fits_an_extra_term(cubic_record):
+@pytest.mark.parametrize("method", ["oem", "fem"])
+def test_output_and_filter_error_fit_an_extra_term(cubic_record, method):
     model = {"axis": "lateral", "terms": {"Cn": ["beta", "p", "r", "da", "dr", "beta**3"]}}
-    est = make_estimator("oem", model=model, axis="lateral").fit(cubic_record)
+    est = make_estimator(method, model=model, axis="lateral").fit(cubic_record)
     truth = cubic_record.meta["truth"]
     assert abs(est.value("Cn_beta**3") + 40.0) < 3 * est.std("Cn_beta**3")
     for name in ("Cn_beta", "Cn_r"):

@@ -15,6 +15,13 @@ from flightid.simulation.independent.longitudinal import default_aircraft, indep
 from flightid.simulation.jsbsim_nonlinear import nonlinear_xml
 
 
+#: user terms that, with the 25 default lateral candidates a 3-DOF record excites, make 50 searched
+FIFTY_SEARCHED = ["beta*abs(p)", "beta*abs(r)", "p*abs(beta)", "r*abs(beta)", "da*abs(beta)", "beta**2*p", "beta**2*r",
+                  "beta**2*da", "beta**2*dr", "p**2*beta", "r**2*beta", "p**2*r", "r**2*p", "beta*p*r", "beta*p*da",
+                  "beta*r*dr", "p**2*da", "r**2*dr", "beta**4", "p**4", "r**4", "p*r*da", "beta*abs(da)", "p*abs(r)",
+                  "r*abs(p)"]
+
+
 def _coefficient_record(v_amplitude: float, seed: int = 0) -> FlightRecord:
     """Measured CL, CD, Cm given as columns (taken as they are), Cm with a Mach term +0.4 mach;
     the airspeed swings by ``v_amplitude`` m/s about 100 m/s at 3000 m."""
@@ -125,16 +132,20 @@ def test_a_mach_term_in_the_compiled_lateral_model_is_its_product_with_a_derivat
 
 def test_the_whole_search_over_fifty_terms_on_3000_samples_is_under_two_seconds():
     """structure() itself (term columns, screening, the search and the refits of the three
-    coefficients), not only the search: the 43 default lateral candidates and 7 user terms."""
+    coefficients), not only the search, over at least 50 candidates that are searched: the 3-DOF
+    record's constant alpha and Mach leave 18 of the 43 default lateral candidates out (not
+    excited), so 25 user terms bring each coefficient's searched pool to 50."""
     import time
 
     from flightid.manoeuvres import preset
     from flightid.simulation import simulate
 
     rec = simulate(preset("case5"), "lateral", noise_pct=1.0, seed=1, duration=120.0, nonlinear={"Cn_beta3": -40.0})
-    extra = ["beta*abs(p)", "beta*abs(r)", "p*abs(beta)", "r*abs(beta)", "da*abs(beta)", "beta**2*p", "beta**2*r"]
-    t0 = time.perf_counter()
-    result = structure(rec, "lateral", terms=extra)
-    assert time.perf_counter() - t0 < 2.0
-    assert len(result.pool) == 50 and result.samples == 3001
+    t0 = time.process_time()
+    result = structure(rec, "lateral", terms=FIFTY_SEARCHED)
+    assert time.process_time() - t0 < 2.0
+    assert result.samples == 3001 and len(result.pool) == 68
+    for s in result.coefficients.values():
+        assert len(result.pool) - len(s.excluded) == 50, s.excluded
     assert result.coefficients["Cn"].terms[5:] == ("beta**3",)
+    assert result.coefficients["Cy"].terms == result.coefficients["Cl"].terms == ("beta", "p", "r", "da", "dr")

@@ -608,7 +608,8 @@ class _Serial:
 
 
 def speed_check() -> str:
-    """The search on a 50-term pool of 3000 samples (a synthetic regression), timed."""
+    """The search on a 50-term pool of 3000 samples (a synthetic regression), and the whole
+    ``structure`` with 50 candidates searched per coefficient, timed."""
     from flightid.estimators.stepwise import search
 
     rng = np.random.default_rng(0)
@@ -618,14 +619,20 @@ def speed_check() -> str:
     steps = search(A, y, [f"x{i}" for i in range(50)], 4.0, 4.0)
     line = f"50-term pool, 3000 samples: the search alone {len(steps) - 1} steps in {time.perf_counter() - t0:.3f} s"
     rec = simulate(preset("case5"), "lateral", noise_pct=1.0, seed=1, duration=120.0, nonlinear={"Cn_beta3": -40.0})
-    extra = ["beta*abs(p)", "beta*abs(r)", "p*abs(beta)", "r*abs(beta)", "da*abs(beta)", "beta**2*p", "beta**2*r"]
+    # the 3-DOF record's constant alpha and Mach leave 18 default candidates out: 25 user terms make 50 searched
+    extra = ["beta*abs(p)", "beta*abs(r)", "p*abs(beta)", "r*abs(beta)", "da*abs(beta)", "beta**2*p", "beta**2*r",
+             "beta**2*da", "beta**2*dr", "p**2*beta", "r**2*beta", "p**2*r", "r**2*p", "beta*p*r", "beta*p*da",
+             "beta*r*dr", "p**2*da", "r**2*dr", "beta**4", "p**4", "r**4", "p*r*da", "beta*abs(da)", "p*abs(r)",
+             "r*abs(p)"]
     times = []
     for _ in range(3):
         wall, cpu = time.perf_counter(), time.process_time()
         result = structure(rec, "lateral", terms=extra)
         times.append((time.perf_counter() - wall, time.process_time() - cpu))
+    searched = sorted({len(result.pool) - len(s.excluded) for s in result.coefficients.values()})
     return (f"{line}; the whole `structure` (term columns, screening, three searches and refits) on the 43 default "
-            f"lateral candidates and 7 user terms ({len(result.pool)}), {result.samples} samples of a 3-DOF case 5 "
+            f"lateral candidates and {len(extra)} user terms ({len(result.pool)}, of which "
+            f"{'/'.join(map(str, searched))} searched per coefficient: the others not excited), {result.samples} samples of a 3-DOF case 5 "
             f"of 120 s: wall {', '.join(f'{w:.2f}' for w, _ in times)} s, CPU {', '.join(f'{c:.2f}' for _, c in times)} s "
             "(three runs; 2 cores, shared with other helpers)")
 
