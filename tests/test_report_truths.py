@@ -149,3 +149,21 @@ def test_an_implausible_hand_written_estimate_is_warned_in_the_report(tmp_path):
     md = compare({"hfb": est}, output_dir=tmp_path / "r", figures=False).markdown.read_text()
     warnings = md[md.index("## Warnings"):]
     assert "CL_q = 97 is implausible" in warnings and "CL_de = 1.1 is implausible" in warnings
+
+
+def test_no_claim_of_every_regressor_where_alpha_squared_moves_with_alpha(tmp_path):
+    """A short elevator record of the independent jet: q and de correlate -0.73 at most, alpha²
+    and alpha +0.96. The closing identifiability line does not say that no two regressors
+    correlate beyond 0.9 above the line that gives alpha² against alpha at 0.96."""
+    from flightid.simulation.independent.longitudinal import independent_longitudinal_record
+
+    rec = independent_longitudinal_record(duration=6.0, name="jet")
+    with pytest.warns(Warning):
+        est = make_estimator("ls").fit(rec)
+    md = compare({"ls": est}, records=[rec], output_dir=tmp_path / "r", figures=False).markdown.read_text()
+    lines = md.splitlines()
+    rho = next(line for line in lines if line.startswith("- correlation of α² and α over the record: "))
+    assert float(rho.split(": ")[1].split()[0]) == pytest.approx(0.957, abs=0.002)
+    assert not any("no two regressors correlate" in line for line in lines)
+    assert ("- no identifiability warning: every input is excited and no two independent regressors correlate "
+            "beyond ±0.9; α², a function of α, does (below)") in lines

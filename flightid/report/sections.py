@@ -251,7 +251,10 @@ def fill_warnings(sec: Section, cmp) -> None:
 
 
 # ---- inputs and identifiability -------------------------------------------------------------
-def diagnosis_lines(diag, axis) -> list[str]:
+def diagnosis_lines(diag, axis, alpha_near: bool = False) -> list[str]:
+    """The identifiability lines of one axis; ``alpha_near``: alpha² (not among the independent
+    regressors of ``diag``) correlates with alpha beyond the threshold, so the closing line claims
+    nothing of every regressor."""
     C = diag.correlation
     lines = [f"{axis.name} regressors: condition number of the scaled regressors {diag.condition_number:.1f}"]
     a, b, what = axis.pair
@@ -270,6 +273,9 @@ def diagnosis_lines(diag, axis) -> list[str]:
     if top > HIGH_CORRELATION:
         return lines + [f"no identifiability warning, yet the most correlated regressors move together (|correlation| "
                         f"above {HIGH_CORRELATION:g}): their derivatives are poorly separated"]
+    if alpha_near:
+        return lines + [f"no identifiability warning: every input is excited and no two independent regressors "
+                        f"correlate beyond ±{HIGH_CORRELATION:g}; α², a function of α, does (below)"]
     return lines + [f"no identifiability warning: every input is excited and no two regressors correlate beyond "
                     f"±{HIGH_CORRELATION:g}"]
 
@@ -302,7 +308,9 @@ def inputs_section(cmp) -> Section:
                                lambda rec=rec, axis=axis: diagnose(independent_regressors(cmp.tables(rec, axis)[0])))
             if diag is None:
                 continue
-            sec.add(diagnosis_lines(diag, axis) + alpha_term_lines(cmp.tables(rec, axis)[0], axis))
+            X = cmp.tables(rec, axis)[0]
+            near = any(abs(rho) > HIGH_CORRELATION for _, rho in alpha_correlations(X))
+            sec.add(diagnosis_lines(diag, axis, near) + alpha_term_lines(X, axis))
             controls = figure_controls(axis, axes)
             ch = {c: rec[c] for c in controls + axis.responses if rec.has(c)}
             fig = cmp.figures and cmp.attempt(
@@ -324,12 +332,17 @@ def figure_controls(axis, shown) -> tuple:
     return tuple(axis.controls) + tuple(others if axis is shown[0] else ())
 
 
+def alpha_correlations(X: pd.DataFrame) -> list[tuple[str, float]]:
+    """(term, its correlation with alpha over the record) for each alpha term beyond alpha in ``X``."""
+    return [(x, float(np.corrcoef(X["alpha"], X[x])[0, 1]) if np.ptp(X["alpha"]) > 0 else float("nan"))
+            for x in ALPHA_TERMS[1:] if x in X and "alpha" in X]
+
+
 def alpha_term_lines(X: pd.DataFrame, axis) -> list[str]:
     """How far alpha² moves apart from alpha over the record: the models' terms in it are told
     from their alpha terms only where it does."""
     out = []
-    for x in (x for x in ALPHA_TERMS[1:] if x in X and "alpha" in X):
-        rho = float(np.corrcoef(X["alpha"], X[x])[0, 1]) if np.ptp(X["alpha"]) > 0 else float("nan")
+    for x, rho in alpha_correlations(X):
         users = [f"{c}_{x}" for c, xs in axis.models.items() if x in xs]
         near = abs(rho) > HIGH_CORRELATION
         out.append(f"correlation of {F.REGRESSOR_DISPLAY.get(x, x)} and α over the record: {rho:+.3f}"
