@@ -66,3 +66,27 @@ def test_a_written_record_reads_back_with_its_truth(tmp_path):
     back = read_records([tmp_path / "transport.csv"])[0]
     assert back.meta["truth"] == rec.meta["truth"] and back.meta["sensors"]["flow_position"] == [9.5, 0.0, 0.4]
     assert np.allclose(back["alpha"], rec["alpha"]) and back.has("thrust")
+
+
+STRONG_LONGITUDINAL = ("CL_0", "CL_alpha", "CL_de", "CD_0", "Cm_0", "Cm_alpha", "Cm_q", "Cm_de")
+
+
+def test_refined_delta_default_on_the_transport_longitudinal():
+    """Refined Delta's default (equation-error training) on the foreign transport, linear model,
+    held inputs. At 2 % coloured noise every strong derivative within 3 std (measured: 2.4 at
+    most). Noiseless, every one within 1 % but Cm_q and CL_de: equation error takes the vane's
+    alpha, which lags the flow by 2 zeta / omega (9 ms at 25 Hz), so Cm_q takes up
+    Cm_alpha tau 2V/cbar (-0.87, 4 %); output error models the vane and has no such bias."""
+    for noise in (0.0, 2.0):
+        rec = transport_record("longitudinal", noise_pct=noise, seed=0, inputs="held", **CLEAN)
+        truth = rec.meta["truth"]
+        est = make_estimator("delta-refined", axis="longitudinal").fit(rec)
+        if noise:
+            z = {k: (est.value(k) - truth[k]) / est.std(k) for k in STRONG_LONGITUDINAL}
+            assert max(abs(v) for v in z.values()) < 3.0, z
+            continue
+        rel = {k: est.value(k) / truth[k] - 1.0 for k in STRONG_LONGITUDINAL}
+        assert all(abs(rel[k]) < 0.01 for k in rel if k not in ("Cm_q", "CL_de")), rel
+        tau = 2 * CLEAN["vane_damping"] / (2 * np.pi * CLEAN["vane_hz"])
+        lag = truth["Cm_alpha"] * tau * 2 * OPTIONS["V"] / rec.meta["aircraft"]["cbar"]
+        assert est.value("Cm_q") - truth["Cm_q"] == pytest.approx(lag, rel=0.1)
