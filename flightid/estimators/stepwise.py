@@ -184,7 +184,9 @@ class TermSelection(Estimator):
         (:func:`eliminate_terms`). "none" is the default because
         every smoothing, which keeps a long record's noisy alpha from entering as proxy terms,
         chooses less often the right one of two nearly collinear powers (alpha^2 against
-        alpha^3: the noise left in the smoothed alpha's band is no longer white); the
+        alpha^3: the noise left in the smoothed alpha's band is no longer white), and
+        "fourier-exchange", whose measured channels choose the power, can still keep a smoothed
+        search's extra terms on a tumbling flight (what the smoothing cut from a fast sideslip); the
         reconstructed record (``flightid reconstruct``) takes that noise out at its source.
     """
 
