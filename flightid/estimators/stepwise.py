@@ -4,7 +4,9 @@ Per coefficient of an axis a pool of candidate terms (:func:`candidate_pool`: th
 linear regressors, their squares, pairwise products, ``x*abs(x)`` and cubes, the angle-of-attack
 products ``alpha*x`` on the lateral axis, ``beta**2`` on the longitudinal one, the Mach number
 and its products ``x*mach`` (Mach a derived variable: :func:`flightid.coefficients.mach_of`),
-and any expressions the user adds) is searched by forward selection and backward elimination with
+on the longitudinal axis the stabiliser ``ih`` where the records' ih moves (it passes the rule
+every candidate passes, :func:`stabiliser_candidates`: a trim during the record), and any
+expressions the user adds) is searched by forward selection and backward elimination with
 partial F statistics (Morelli & Klein, ch. 5): at each step the candidate of largest partial
 F enters if its F is at least ``f_in``, then the model term of smallest partial F leaves if
 its F is below ``f_out``; the search ends when neither happens. Along the way the predicted
@@ -210,7 +212,8 @@ class TermSelection(Estimator):
         recs = record_list(records, "ls")
         _, Y = stacked_tables(recs, (), self.axis)
         absent = absent_terms(recs, self.axis, pool, self.terms if self.pool == "default" else pool)
-        pool = [t for t in pool if t not in absent]
+        pool = [t for t in pool if t not in absent] + (stabiliser_candidates(recs, self.axis, pool)
+                                                        if self.pool == "default" else [])
         smoothed = [smoothed_motion(r, self.smoothing) for r in recs]
         X = term_columns([r for r, _ in smoothed], self.axis, pool)
         ends = np.cumsum([len(r) for r in recs])[:-1] if self.colored_residual_correction else None
@@ -353,6 +356,17 @@ def absent_terms(records, axis: str, pool, given) -> dict:
                     and not rec.has("beta"):
                 out[t] = f"channel 'beta' missing in {rec.name}"
     return out
+
+
+def stabiliser_candidates(records, axis: str, pool) -> list[str]:
+    """["ih"] where the longitudinal default pool should carry the stabiliser: every record has
+    the channel ih, and the stacked ih passes the rule every candidate passes
+    (:func:`screen_candidates`: it varies and is not the same as the constant), so a trim moved
+    during the records is a term the search can take; else none."""
+    if axis != "longitudinal" or "ih" in pool or not records or not all(r.has("ih") for r in records):
+        return []
+    usable, _ = screen_candidates(term_columns(records, axis, ["ih"]).to_numpy(dtype=float), ["ih"])
+    return ["ih"] if usable[0] else []
 
 
 def constant_correlation(x: np.ndarray) -> float:

@@ -12,6 +12,7 @@ import numpy as np
 import pandas as pd
 
 from ..coefficients import regressor_table
+from ..errors import FlightIDError
 from ..records import (LATERAL_COEFFICIENTS, LATERAL_PARAMETERS, LATERAL_REGRESSORS, LONGITUDINAL_COEFFICIENTS,
                         LONGITUDINAL_PARAMETERS, FlightRecord)
 from ..records.channels import STABILISER_DERIVATIVES, STALL_PARAMETERS
@@ -20,7 +21,7 @@ from . import lateral_sensitivities as lat_sens
 from . import longitudinal as lon
 from . import longitudinal_sensitivities as lon_sens
 from .model_file import ModelSpec, models_of
-from .terms import NO_TERMS, is_contract_column, model_from_parameters, term_table
+from .terms import NO_TERMS, RECORD_ONLY, is_contract_column, model_from_parameters, term_table
 
 
 class AxisModel:
@@ -300,12 +301,18 @@ def axis_model(axis: str, model=None) -> type:
     a table or a :class:`~.model_file.ModelSpec`; None, or a model of the other axis: the
     contract's linear model). The terms' parameters are the model's (a contract term the model
     leaves out is zero); each declared state's model then builds the class that integrates it
-    (:meth:`.states.StateModel.axis_model`)."""
+    (:meth:`.states.StateModel.axis_model`). A term in a variable the compiled model has no
+    input for (:data:`~.terms.RECORD_ONLY`: the stabiliser ih) is a one-line error."""
     base = AXIS_MODELS[axis]
     spec = models_of(model, axis)
     if spec is None:
         return base
     terms = spec.extra_terms()
+    unflown = next((t.name for t in terms if set(t.variables) & set(RECORD_ONLY[axis])), None)
+    if unflown is not None:
+        raise FlightIDError(f"the term '{unflown}' needs the stabiliser ih as an input, which the flown linear model "
+                            f"does not have: fit it by least squares (--method ls), or fly ih with --model kirchhoff "
+                            f"(its CL_ih, Cm_ih)")
     states = tuple(spec.state_models)
     own = tuple(p for p in spec.parameters() if p.partition("_")[0] not in states)
     cls = type(f"{base.__name__}Model", (base,), {

@@ -28,12 +28,17 @@ from ..errors import FlightIDError
 
 #: The term variables of each axis, in canonical order (the slots of :func:`term_sum`):
 #: lateral beta, p s/V, r s/V, da, dr and the angle of attack; longitudinal alpha,
-#: q cbar/(2V), de and the sideslip; on both the Mach number (a derived variable, not a
+#: q cbar/(2V), de, the sideslip and the stabiliser ih (the record's channel, rad: an
+#: equation-error variable only, which the compiled linear model does not fly:
+#: :data:`RECORD_ONLY`); on both the Mach number (a derived variable, not a
 #: contract channel: :func:`flightid.coefficients.mach_of`, in the compiled models the
 #: airspeed over the ISA speed of sound at the density). Slots beyond them carry a declared
 #: internal state's variables (:mod:`.states`).
 VARIABLES = {"lateral": ("beta", "p", "r", "da", "dr", "alpha", "mach"),
-             "longitudinal": ("alpha", "q", "de", "beta", "mach")}
+             "longitudinal": ("alpha", "q", "de", "beta", "mach", "ih")}
+#: Term variables the compiled models have no input for (their slot is zero there): a term in
+#: one is fitted by equation error (ls, stepwise) and refused by the flown models.
+RECORD_ONLY = {"lateral": (), "longitudinal": ("ih",)}
 #: Variable slots of the compiled term table.
 SLOTS = 8
 #: Highest power of one factor.
@@ -105,7 +110,7 @@ def parse_term(expression: str, axis: str, extra_variables=()) -> Term:
     is a one-line FlightIDError naming the expression."""
     if axis not in VARIABLES:
         raise FlightIDError(f"axis must be lateral or longitudinal, got {axis!r}")
-    names = VARIABLES[axis] + tuple(extra_variables)
+    names = tuple(dict.fromkeys(VARIABLES[axis] + tuple(extra_variables)))
     text = str(expression).strip()
     if axis == "longitudinal" and text == "alpha2":
         text = "alpha**2"
@@ -141,7 +146,7 @@ def is_contract_column(name: str, axis: str) -> bool:
 def term_table(terms, axis: str, extra_variables=()) -> np.ndarray:
     """(k, 2 SLOTS) table of :func:`term_sum`: per term the power of each variable slot, then
     the power of its absolute value (slots in the order of :data:`VARIABLES`, then ``extra_variables``)."""
-    names = VARIABLES[axis] + tuple(extra_variables)
+    names = tuple(dict.fromkeys(VARIABLES[axis] + tuple(extra_variables)))
     if len(names) > SLOTS:
         raise FlightIDError(f"at most {SLOTS} term variables, got {len(names)}")
     T = np.zeros((len(terms), 2 * SLOTS))
@@ -241,8 +246,9 @@ def model_from_parameters(names, axis: str, extra_variables=()) -> dict[str, tup
 
 
 #: The term variables that are not regressor-table columns of their axis, and how each is had
-#: from a record (the other axis's flow angle at the CG, the Mach number).
-_DERIVED = {"lateral": {"alpha": alpha_at_cg, "mach": mach_of}, "longitudinal": {"beta": sideslip_at_cg, "mach": mach_of}}
+#: from a record (the other axis's flow angle at the CG, the Mach number, the stabiliser's channel).
+_DERIVED = {"lateral": {"alpha": alpha_at_cg, "mach": mach_of},
+            "longitudinal": {"beta": sideslip_at_cg, "mach": mach_of, "ih": lambda rec: rec["ih"]}}
 
 
 def term_columns(records, axis: str, names, extra_variables=()) -> pd.DataFrame:
