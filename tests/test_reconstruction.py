@@ -689,3 +689,44 @@ def test_negative_fixed_delay_is_accepted():
     assert FlightPathReconstruction()._checked_options().min_delay == pytest.approx(-0.2)  # auto: -max_delay / 2
     with pytest.raises(FlightIDError, match="beyond -2..2 s"):
         FlightPathReconstruction(fix={"delay_beta": -3.0})._checked_options()
+
+
+def test_noiseless_longitudinal_record_with_held_lateral_channels(tmp_path, capsys):
+    """A noiseless longitudinal record (the transport's) has ay, p, r, beta and phi exactly at
+    trim: the lateral axis was not excited, no sensor died. The reconstruction runs, says so
+    in one line, keeps the lateral channels as recorded (their states stay at trim) and
+    reports the alpha delay; nothing lateral is estimated."""
+    from flightid.cli import main
+    from flightid.records import read_records
+    from flightid.simulation.independent.transport import transport_record
+
+    rec = transport_record("longitudinal", noise_pct=0.0, inputs="held")
+    rec.write(tmp_path / "lon")
+    assert main(["reconstruct", tmp_path / "lon.csv", "-o", tmp_path / "rec"]) == 0
+    out, err = capsys.readouterr()
+    said = [line for line in err.splitlines() if "lateral axis is not excited" in line]
+    assert len(said) == 1 and "(ay, p, r, beta, phi)" in said[0]
+    assert "dead sensor" not in err and "delay alpha" in out
+    back = read_records([tmp_path / "rec.csv"])[0]
+    recon = back.meta["reconstruction"]
+    assert "alpha" in recon["delay"] and not any(k in recon["bias"] for k in ("ay", "p", "r", "beta"))
+    for ch in ("ay", "p", "r", "beta", "phi"):
+        assert np.all(back[ch] == 0.0), ch
+    assert np.max(np.abs(back["beta_s"])) < 1e-5 and np.max(np.abs(back["phi_s"])) < 1e-5  # rad: at trim
+    n = len(back)
+    assert np.max(np.abs(back["theta_s"] - rec["theta"][:n])) < 1e-3  # pitch attitude moves 0.1 rad
+
+
+def test_dead_rate_on_an_excited_lateral_axis_is_refused(tmp_path, capsys):
+    """A dead p on a lateral record (beta, r, ay, phi move) is a dead sensor, not an unexcited
+    axis: refused in one line, non-zero exit, no output written."""
+    from flightid.cli import main
+    from flightid.simulation.independent.transport import transport_record
+
+    rec = transport_record("lateral", noise_pct=1.0, duration=8.0)
+    rec.data["p"] = 0.0
+    rec.write(tmp_path / "lat")
+    assert main(["reconstruct", tmp_path / "lat.csv", "-o", tmp_path / "rec"]) != 0
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "channel 'p' is constant" in err and "dead sensor" in err
+    assert not (tmp_path / "rec.csv").exists()

@@ -7,7 +7,12 @@ equations (:mod:`.model`; g the WGS84 normal gravity at the record's latitude an
 sidecar ``condition.latitude_deg``, standard gravity where it is not given). Observations are
 V, alpha, beta (at the flow sensors' position, alpha and beta with a scale factor and a bias
 each), phi, theta, psi and h, or the subset chosen by ``observe``; a constant (dead) observed
-channel is left out with a warning, a dead input refused. The sensor-error parameters (biases
+channel is left out with a warning, a dead input refused. The rule that tells a dead sensor
+from an unexcited axis: a constant channel is a dead sensor only where another channel of its
+axis (longitudinal ax az q V alpha theta, lateral ay p r beta phi) moves; where every one is
+constant (a longitudinal simulation with the lateral channels at trim) the axis is said to be
+not excited, its channels are kept as recorded, unobserved, and their sensor errors are not
+estimated (:func:`.data.unexcited_axes`). The sensor-error parameters (biases
 of ax, ay, az, p, q, r; bias and scale of alpha and beta; optionally the misalignment angles
 of the accelerometer and rate-gyro triads; any of them may be fixed at given values) are
 common to all records analysed together; each record (manoeuvre) has its own initial state.

@@ -19,6 +19,8 @@ NOISE_FLOOR = {"ax": 2e-3, "ay": 2e-3, "az": 2e-3, "p": 2e-5, "q": 2e-5, "r": 2e
                "V": 0.02, "alpha": 5e-5, "beta": 5e-5, "phi": 5e-5, "theta": 5e-5, "psi": 5e-5, "h": 0.1}
 #: Observations a record may lack (or carry as a constant placeholder) without a warning.
 OPTIONAL_OBSERVATIONS = ("psi", "h")
+#: The channels of each axis (psi and h, optional, are on neither).
+AXIS_CHANNELS = {"longitudinal": ("ax", "az", "q", "V", "alpha", "theta"), "lateral": ("ay", "p", "r", "beta", "phi")}
 
 
 def shift(t: np.ndarray, x: np.ndarray, delay: float) -> np.ndarray:
@@ -58,6 +60,16 @@ class Segment:
     gravity: float            # m/s^2, the kinematics' g for this record
     gravity_source: str
     dead: tuple = ()          # observed channels left out because they are constant
+    unexcited: tuple = ()     # axes whose every channel is constant (:func:`unexcited_axes`)
+
+
+def unexcited_axes(rec: FlightRecord) -> tuple:
+    """The axes the record does not excite. The rule: a constant channel is a dead sensor only
+    where another channel of its axis moves; where every channel of an axis is constant (a
+    longitudinal record with ay, p, r, beta and phi held at trim) the axis was not excited, and
+    its channels are taken as recorded."""
+    return tuple(axis for axis, chans in AXIS_CHANNELS.items()
+                 if all(np.ptp(rec[ch]) == 0 for ch in chans if rec.has(ch)))
 
 
 def _check_input(rec: FlightRecord, ch: str) -> None:
@@ -72,13 +84,16 @@ def _check_input(rec: FlightRecord, ch: str) -> None:
                             "reconstruction cannot run without it: repair the channel or leave the record out")
 
 
-def _observations(rec: FlightRecord, observe) -> tuple[np.ndarray, tuple]:
+def _observations(rec: FlightRecord, observe, held=()) -> tuple[np.ndarray, tuple]:
     """The observation matrix (NaN columns for the channels not observed) and the observed
-    channels left out because they are constant (a dead sensor)."""
+    channels left out because they are constant (a dead sensor). A channel of ``held`` (of an
+    unexcited axis) is not observed either, but it is no dead sensor: its constant values
+    tell the filter nothing the exact, constant inputs of that axis do not, and as observations
+    their zero innovations would dilute the consistency test."""
     obs = np.full((len(rec), NZ), np.nan)
     dead = []
     for i, ch in enumerate(OBSERVATIONS):
-        if ch not in observe or not rec.has(ch):
+        if ch not in observe or not rec.has(ch) or ch in held:
             continue
         if np.ptp(rec[ch]) == 0:
             if ch not in OPTIONAL_OBSERVATIONS:
@@ -94,8 +109,11 @@ def segment(rec: FlightRecord, observe, sensor_positions: str, gravity) -> Segme
     if len(rec) < MIN_RECONSTRUCTION_SAMPLES:
         raise FlightIDError(f"{rec.name}: too few samples ({len(rec)}) for a flight-path reconstruction; "
                             f"at least {MIN_RECONSTRUCTION_SAMPLES} are needed")
+    unexcited = unexcited_axes(rec)
+    held = [ch for axis in unexcited for ch in AXIS_CHANNELS[axis]]
     for ch in INPUTS:
-        _check_input(rec, ch)
+        if ch not in held:
+            _check_input(rec, ch)
     omega = np.column_stack([rec["p"], rec["q"], rec["r"]])
     omega_dot = np.column_stack(angular_accelerations(rec))
     if sensor_positions == "cg":
@@ -105,18 +123,23 @@ def segment(rec: FlightRecord, observe, sensor_positions: str, gravity) -> Segme
     a_cg = transfer_to_cg(np.column_stack([rec["ax"], rec["ay"], rec["az"]]), omega, omega_dot, pa)
     g, g_source = gravity_of(rec, gravity)
     inputs = np.column_stack([a_cg, omega, np.full(len(rec), g)])
-    obs, dead = _observations(rec, observe)
-    return Segment(rec, rec.t, inputs, obs, omega_dot, pa, pf, g, g_source, dead)
+    obs, dead = _observations(rec, observe, held)
+    return Segment(rec, rec.t, inputs, obs, omega_dot, pa, pf, g, g_source, dead, unexcited)
 
 
 def segments(records, observe, sensor_positions: str, gravity, warnings: list) -> list[Segment]:
-    """Every record prepared (one sample interval for all); a warning for each dead channel."""
+    """Every record prepared (one sample interval for all); a warning for each dead channel and
+    each unexcited axis."""
     segs = []
     for rec in records:
         if segs and abs(rec.dt - segs[0].record.dt) > 1e-3 * segs[0].record.dt:
             raise FlightIDError(f"{rec.name}: sample interval {rec.dt:g} s differs from "
                                 f"{segs[0].record.name}'s {segs[0].record.dt:g} s; resample first")
         s = segment(rec, observe, sensor_positions, gravity)
+        for axis in s.unexcited:
+            warnings.append(f"{rec.name}: every {axis} channel ({', '.join(AXIS_CHANNELS[axis])}) is constant: the "
+                            f"{axis} axis is not excited; its channels are kept as recorded, not observed, and their "
+                            "sensor errors and delays are not estimated")
         for ch in s.dead:
             warnings.append(f"{rec.name}: channel '{ch}' is constant ({rec[ch][0]:g} in every sample), a dead "
                             f"sensor: left out of the observations; its corrected values are the reconstructed "

@@ -11,7 +11,7 @@ import numpy as np
 from ..errors import FlightIDError
 from ..base import Estimator, check_choice
 from ..records import FlightRecord, record_list
-from .data import noise_levels, segments
+from .data import AXIS_CHANNELS, noise_levels, segments
 from .delays import delay_search
 from .likelihood import OUTPUT_ERROR_NOISE, Fit
 from .model import INPUTS, NK, OBSERVATIONS, SENSOR_PARAMETERS, SENSOR_PARAMETER_NAMES, STATES
@@ -30,7 +30,8 @@ class FlightPathReconstruction(Estimator):
     ----------
     observe : channels observed by the filter (default V, alpha, beta, phi, theta, psi, h; psi
         and h where the record has them). A channel that is constant in a record (a dead sensor)
-        is left out of that record's observations with a warning.
+        is left out of that record's observations with a warning; where every channel of its
+        axis is constant, the axis is not excited and its channels are kept as recorded.
     biases : input/flow channels whose bias is estimated (default ax ay az p q r alpha beta).
     scales : flow angles whose scale factor is estimated (default alpha, beta).
     misalignment : instrument triads whose misalignment angles (roll, pitch, yaw; measured =
@@ -168,6 +169,7 @@ class FlightPathReconstruction(Estimator):
         segs = segments(recs, opts.observe, opts.sensor_positions, opts.gravity, warnings)
         sig_in, sig_z = noise_levels(segs, opts.noise, OUTPUT_ERROR_NOISE if opts.output_error else None)
         fit = Fit(opts, segs, sig_in, sig_z, _requested(opts), opts.fix)
+        _unexcited_axis_parameters(fit)
         _unobserved_flow_parameters(fit, warnings)
         fit.hold_unexcited_scales()
         timing: dict = {}
@@ -182,7 +184,8 @@ class FlightPathReconstruction(Estimator):
                       "observations": dict(zip(OBSERVATIONS, fit.sig_z.tolist())),
                       "states": dict(zip(STATES, np.sqrt(fit.process_var()).tolist())), "process_noise_search": process_curves},
             "estimation": {"method": opts.estimation, **ml_info},
-            "dead_channels": {s.record.name: list(s.dead) for s in segs if s.dead}}
+            "dead_channels": {s.record.name: list(s.dead) for s in segs if s.dead},
+            "unexcited_axes": {s.record.name: list(s.unexcited) for s in segs if s.unexcited}}
         result = self._result(recs, parameters, started, fit=innovation["channels"], warnings=warnings,
                               diagnostics=diagnostics, result_type=ReconstructionResult)
         result.records = corrected_records(segs, res["xs"], result, self._sidecar(opts))
@@ -296,6 +299,16 @@ def _unobserved_flow_parameters(fit: Fit, warnings: list) -> None:
         if asked:
             warnings.append(f"{ch} is not observed: {' and '.join(a.replace('_', ' of ') for a in asked)} "
                             "not estimated")
+
+
+def _unexcited_axis_parameters(fit: Fit) -> None:
+    """An axis no record excites (every channel constant) determines none of its channels'
+    biases, scale factors and delays (a constant bias trades against the initial state): they
+    are not estimated (its channels, unobserved, have no delay searched), and its channels
+    stay as recorded."""
+    for axis, chans in AXIS_CHANNELS.items():
+        if all(axis in s.unexcited for s in fit.segs):
+            fit.requested -= {f"{kind}_{ch}" for kind in ("bias", "scale") for ch in chans}
 
 
 # ---- option checks -------------------------------------------------------------------------------
