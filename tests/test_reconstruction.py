@@ -730,3 +730,22 @@ def test_dead_rate_on_an_excited_lateral_axis_is_refused(tmp_path, capsys):
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "channel 'p' is constant" in err and "dead sensor" in err
     assert not (tmp_path / "rec.csv").exists()
+
+
+def test_alpha_cost_curve_of_the_noiseless_transport_points_at_the_vane_lag():
+    """The transport's linear model with its 25 Hz, zeta 0.7 alpha vane (a lag of 2 zeta / omega,
+    8.9 ms, under a quarter of the 40 ms sample), noiseless, lateral channels at trim: the
+    reconstruction runs, and the parabola through the alpha cost curve's least three points lies
+    at the vane's lag. The delay itself is reported (its value is the delay rule's verdict)."""
+    from flightid.reconstruction import FlightPathReconstruction
+    from flightid.simulation.independent.transport import transport_record
+
+    clean = dict(upwash=0.0, sidewash=0.0, boom_bending=0.0, vane_hz=25.0, vane_damping=0.7, nonlinear={})
+    rec = transport_record("longitudinal", noise_pct=0.0, inputs="held", **clean)
+    res = FlightPathReconstruction().fit(rec)
+    assert res.diagnostics["unexcited_axes"] == {rec.name: ["lateral"]} and "delay_alpha" in res.parameters
+    c = res.diagnostics["delay_cost"]["alpha"]
+    d, k = np.array(c["delay"]), np.array(c["cost"])
+    j = int(np.argmin(k))
+    vertex = d[j] + 0.5 * (d[1] - d[0]) * (k[j - 1] - k[j + 1]) / (k[j - 1] - 2 * k[j] + k[j + 1])
+    assert vertex == pytest.approx(2 * 0.7 / (2 * np.pi * 25.0), rel=0.05)
