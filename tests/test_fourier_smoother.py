@@ -52,6 +52,15 @@ def _extra(result) -> dict:
     return {c: [t for t in s.terms if t not in lin[c]] for c, s in result.coefficients.items()}
 
 
+def _cli_report(rec, tmp_path, smoothing):
+    """`flightid structure` on ``rec`` written to ``tmp_path`` with ``smoothing``: its report's text."""
+    stem = tmp_path / "r"
+    rec.write(stem)
+    assert main(["structure", str(stem) + ".csv", "--axis", "longitudinal", "--smoothing", smoothing,
+                 "-o", str(tmp_path / "out")]) == 0
+    return (tmp_path / "out" / "structure.md").read_text()
+
+
 def test_the_phugoid_has_no_extra_term_with_the_angles_fourier_smoothed(tmp_path):
     """The 60 s phugoid (JSBSim ATTAS as it is, 1 % noise): the noisy alpha's equation-error
     bias, which the channels as measured let into Cm as proxy terms, is gone; through the CLI."""
@@ -59,11 +68,7 @@ def test_the_phugoid_has_no_extra_term_with_the_angles_fourier_smoothed(tmp_path
     result = structure(rec, "longitudinal", smoothing="fourier")
     assert result.smoothed == {rec.name: ["alpha", "beta"]}
     assert _extra(result) == {"CL": [], "CD": [], "Cm": []}
-    stem = tmp_path / "r"
-    rec.write(stem)
-    assert main(["structure", str(stem) + ".csv", "--axis", "longitudinal", "--smoothing", "fourier-motion",
-                 "-o", str(tmp_path / "out")]) == 0
-    text = (tmp_path / "out" / "structure.md").read_text()
+    text = _cli_report(rec, tmp_path, "fourier-motion")
     assert "global Fourier smoother" in text and "alpha, beta, p, q, r" in text
 
 
@@ -99,11 +104,7 @@ def test_fourier_exchange_finds_the_cube_the_smoothed_search_takes_for_the_squar
     result = structure(rec, "longitudinal", smoothing="fourier-exchange")
     assert _extra(result) == {"CL": [], "CD": [], "Cm": ["alpha**3"]}
     assert result.coefficients["Cm"].details["exchanged"] == {"alpha2": "alpha**3"}
-    stem = tmp_path / "r"
-    rec.write(stem)
-    assert main(["structure", str(stem) + ".csv", "--axis", "longitudinal", "--smoothing", "fourier-exchange",
-                 "-o", str(tmp_path / "out")]) == 0
-    text = (tmp_path / "out" / "structure.md").read_text()
+    text = _cli_report(rec, tmp_path, "fourier-exchange")
     assert "Cm alpha2 by alpha**3" in text and "global Fourier smoother" in text
 
 
