@@ -166,3 +166,16 @@ def test_campaign_into_a_read_only_folder_fails_before_its_banner(cli, read_only
     (tmp_path / "done" / RESULTS_CSV).write_text("run_id\n")
     res = cli("campaign", config, "-o", tmp_path / "done")
     assert res.returncode == 2 and res.stdout == "" and "use --resume to continue it or --force" in res.stderr
+
+
+def test_a_foreign_file_given_as_a_record_names_the_import(cli, tmp_path):
+    """A .mat or .asc given where a record is expected: one line naming `flightid import`, not
+    a missing NAME.mat.csv."""
+    for name in ("flight.mat", "flight.asc"):
+        (tmp_path / name).write_bytes(b"not read")
+        res = cli("estimate", tmp_path / name, "--method", "ls", "-o", tmp_path / "e.json")
+        assert res.returncode == 2 and res.stdout == "", res
+        lines = res.stderr.strip().splitlines()
+        assert len(lines) == 1 and "is not a contract record" in lines[0], lines
+        assert f"flightid import {tmp_path / name} -o STEM" in lines[0] and ".csv.csv" not in lines[0]
+    assert not (tmp_path / "e.json").exists()

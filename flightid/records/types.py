@@ -26,6 +26,9 @@ from .checks import check_frame
 from .files import atomic_write, check_writable, note_input
 from .io import read_channels, read_json, record_paths, to_json
 
+#: the suffixes of flight data in other formats, read by :mod:`flightid.importers`, not as records
+FOREIGN_SUFFIXES = (".mat", ".asc", ".parquet", ".pq")
+
 
 @dataclass
 class FlightRecord:
@@ -138,6 +141,9 @@ class FlightRecord:
     # ---- files --------------------------------------------------------------------
     @classmethod
     def read(cls, path: str | os.PathLike) -> "FlightRecord":
+        if Path(path).suffix.lower() in FOREIGN_SUFFIXES and Path(path).is_file():
+            raise FlightIDError(f"{path} is not a contract record (STEM.csv with STEM.json): "
+                                f"convert it with 'flightid import {path} -o STEM' first")
         csv_path, json_path = record_paths(path)
         note_input(csv_path, f"record {csv_path}")
         note_input(json_path, f"the sidecar {json_path} of record {csv_path}")
