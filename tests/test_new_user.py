@@ -179,3 +179,19 @@ def test_a_foreign_file_given_as_a_record_names_the_import(cli, tmp_path):
         assert len(lines) == 1 and "is not a contract record" in lines[0], lines
         assert f"flightid import {tmp_path / name} -o STEM" in lines[0] and ".csv.csv" not in lines[0]
     assert not (tmp_path / "e.json").exists()
+
+
+def test_an_oem_estimate_imports_no_heavy_module_it_does_not_use(short_case5, tmp_path):
+    """The process of `flightid estimate --method oem` (a fresh interpreter): scipy.stats,
+    scipy.optimize, matplotlib, the networks and the stall model stay unimported: each costs
+    import time on every command that does not need it."""
+    import subprocess
+    import sys
+
+    csv, _ = short_case5.write(tmp_path / "c5")
+    heavy = ("scipy.stats", "scipy.optimize", "matplotlib", "flightid.estimators.network", "flightid.models.kirchhoff")
+    code = ("import sys; from flightid.cli import main; "
+            f"rc = main(['estimate', {str(csv)!r}, '--method', 'oem', '--max-iterations', '2', '-o', "
+            f"{str(tmp_path / 'e.json')!r}]); print(rc, [m for m in {heavy!r} if m in sys.modules])")
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert res.stdout.strip().splitlines()[-1] == "0 []", (res.stdout, res.stderr)

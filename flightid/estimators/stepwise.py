@@ -48,7 +48,6 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy import stats
 
 from ..coefficients import AXIS_COEFFICIENTS, stacked_tables
 from ..errors import FlightIDError
@@ -421,6 +420,8 @@ def f_threshold(res: np.ndarray, p: int, level: float) -> float:
     r = res - res.mean()
     rho = min(max(float(r[1:] @ r[:-1]) / max(float(r @ r), 1e-300), 0.0), 0.999)
     n_eff = max(n * (1.0 - rho) / (1.0 + rho), p + 2.0)
+    from scipy import stats  # deferred: scipy.stats is slow to import, and only the F-test rule needs it
+
     return float(stats.f.ppf(level, 1, n_eff - p) * n / n_eff)
 
 
