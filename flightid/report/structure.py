@@ -10,12 +10,15 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from ..errors import FlightIDError
-from ..estimators.stepwise import StructureResult
 from ..records import atomic_write, check_writable
 from .formatting import fmt_std, fmt_value
 from .markdown import Document, Table, to_markdown
+
+if TYPE_CHECKING:  # the result's module imports scipy's statistics: a run without [structure] need not
+    from ..estimators.stepwise import StructureResult
 
 #: The files of a structure report.
 STRUCTURE_FILES = ("structure.md", "model.toml")

@@ -37,7 +37,6 @@ import pandas as pd
 
 from ..errors import FlightIDError, construct
 from ..estimators.frequency_domain import recursive_csv, recursive_path
-from ..estimators.structure import selection_class
 from ..excitation import excited_axes
 from ..records import (Estimate, FlightRecord, atomic_write, check_folder_writable, check_not_input, check_writable,
                        record_paths, to_json)
@@ -248,6 +247,8 @@ def select_structure(config: Config, records: list[FlightRecord], out: Path, for
     """[structure]: the structure selected on the estimation ``records``, structure.md and
     model.toml written into ``out``; (the config, the selection's result). With ``use`` the
     config's methods that take a model file estimate that model.toml."""
+    from ..estimators.structure import selection_class  # deferred: the selection imports scipy's statistics
+
     spec = config.structure
     with collected_warnings():
         result = construct(selection_class(spec["method"]), spec["options"], "[structure]").fit(records)
