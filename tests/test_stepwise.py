@@ -259,3 +259,52 @@ def test_ls_estimates_a_term_of_tiny_values_within_3_std():
     entry = make_estimator("ls", model=spec).fit(rec).parameters["Cl_p**3"]
     assert entry["std"] is not None and 0 < entry["std"] < 2e3
     assert abs(entry["value"] + 1.0e4) < 3 * entry["std"]
+
+
+def test_the_derivative_along_alpha_is_the_refit_models_slope_and_follows_the_truth():
+    """derivative_along against a finite difference of the refit model (alpha moved by +-h on
+    the record) with square, cubic and product terms held in (alpha*abs(alpha) is screened out
+    as alpha**2: alpha stays positive; the abs terms' slopes are the next test's); and on the
+    independent generator's
+    Cm += -10 alpha^2 (1 % noise) the chosen model's dCm/dalpha, averaged over the lower and
+    the upper quarter of alpha, within 3 of its stds of the truth Cm_alpha - 20 alpha."""
+    from flightid.estimators.stepwise import derivative_along
+    from flightid.models.terms import term_columns
+    from flightid.noise import add_noise
+    from flightid.simulation.independent.longitudinal import independent_longitudinal_record
+
+    rec = add_noise(independent_longitudinal_record(nonlinear={"Cm_alpha2": -10.0}), 1.0, 1)
+    keep = ["alpha", "q", "de", "alpha**2", "alpha**3", "alpha*de", "alpha*abs(alpha)"]
+    held = structure(rec, "longitudinal", keep=keep)
+    cs = held.coefficients["Cm"]
+    theta = np.array([p["value"] for p in cs.parameters.values()])
+    h = 1e-6
+
+    def model(r):
+        return term_columns(r, "longitudinal", list(cs.terms)).to_numpy() @ theta[1:]
+
+    fd = (model(rec.with_channels(alpha=rec["alpha"] + h)) - model(rec.with_channels(alpha=rec["alpha"] - h))) / (2 * h)
+    slope, G, C = derivative_along(held, rec, "Cm", "alpha")
+    assert np.allclose(slope, fd, rtol=1e-5, atol=1e-6 * np.abs(fd).max())
+    assert G.shape == (len(rec), len(cs.parameters)) and C.shape == (len(cs.parameters),) * 2
+    chosen = structure(rec, "longitudinal")
+    slope, G, C = derivative_along(chosen, rec, "Cm", "alpha")
+    alpha = rec["alpha"]
+    truth = rec.meta["truth"]["Cm_alpha"] - 20.0 * alpha
+    for rows in (alpha <= np.quantile(alpha, 0.25), alpha >= np.quantile(alpha, 0.75)):
+        g = G[rows].mean(axis=0)
+        assert abs(slope[rows].mean() - truth[rows].mean()) < 3.0 * np.sqrt(g @ C @ g)
+
+
+def test_a_terms_slope_is_its_finite_difference_across_zero():
+    """Term.slope against a central difference of Term.values on beta and p crossing zero
+    (abs powers, products, powers, a term without beta), and 0 at abs's kink."""
+    rng = np.random.default_rng(3)
+    table = {"beta": rng.uniform(-0.2, 0.2, 200), "p": rng.uniform(-0.5, 0.5, 200)}
+    h = 1e-7
+    for name in ("beta*abs(beta)", "abs(beta)", "beta**3", "beta*p", "beta**2*abs(p)", "abs(beta)*p**2", "p"):
+        term = parse_term(name, "lateral")
+        up, down = (term.values({**table, "beta": table["beta"] + s}) for s in (h, -h))
+        assert np.allclose(term.slope(table, "beta"), (up - down) / (2 * h), rtol=1e-6, atol=1e-9), name
+    zero = {"beta": np.zeros(3), "p": np.ones(3)}
+    assert np.array_equal(parse_term("abs(beta)", "lateral").slope(zero, "beta"), np.zeros(3))

@@ -17,7 +17,7 @@ import pytest
 TOOLS = Path(__file__).resolve().parents[1] / "tools"
 ATTAS = TOOLS.parents[1] / "shared" / "reference" / "attas"
 #: Modules the scripts import, not scripts.
-HELPERS = ("campaign_runs.py", "tables_out.py")
+HELPERS = ("campaign_runs.py", "local_slopes.py", "tables_out.py")
 SCRIPTS = sorted(p.name for p in TOOLS.glob("*.py") if p.name not in HELPERS)
 
 #: script -> the arguments of its smallest case ({tmp}: a fresh folder), and whether it is slow.
@@ -34,6 +34,7 @@ SMALLEST = {
     "delay_rule_study.py": (["--smoke", "-o", "{tmp}"], True),
     "export_sweep.py": (["--smoke", "-o", "{tmp}"], True),
     "longitudinal_estimators.py": (["--smoke"], True),
+    "local_derivatives.py": (["--smoke"], True),
     "make_attas_xml.py": (["--smoke"], False),
     "montecarlo_fem.py": (["--smoke"], True),
     "montecarlo_longitudinal.py": (["--smoke"], True),

@@ -37,18 +37,15 @@ from pathlib import Path
 
 import numpy as np
 
-from flightid.estimators.delta_refined import RefinedDelta
 from flightid.estimators.output_error import OutputError
 from flightid.models import kirchhoff as K
 from flightid.noise import add_noise
 from flightid.simulation.independent import longitudinal as L
+from local_slopes import band_figure, refined_local
 
 ATTAS = Path(__file__).resolve().parents[2] / "shared" / "reference" / "attas"
 STALL = {"a1": 25.0, "alpha_star": 0.20, "tau1": 0.3, "tau2": 0.4, "CD_sep": 0.05, "Cm_sep": -0.06}
 OUTPUTS = ("V", "alpha", "q", "theta", "ax", "az", "qdot", "h")
-#: The refined Delta's weight decay here: its default (0.3) keeps the networks linear on these
-#: records (the lift curve's bend is a small share of the coefficient's variance).
-DELTA_DECAY = 0.01
 
 
 def simulated_record(duration: float = 20.0):
@@ -222,7 +219,7 @@ def attas_part():
 
 def local_slopes(record, values: dict, x: np.ndarray) -> dict:
     """The refined Delta's binned local CL_alpha and the stall model's slopes along the record."""
-    est = RefinedDelta(axis="longitudinal", local_by="alpha", decay=DELTA_DECAY, neurons=8).fit(record)
+    est = refined_local(record, "longitudinal", "alpha")
     local = est.diagnostics["local"]["CL_alpha"]
     alpha = K.measured_along([record])[0]["alpha"]
     grid = np.linspace(alpha.min(), alpha.max(), 200)
@@ -232,26 +229,12 @@ def local_slopes(record, values: dict, x: np.ndarray) -> dict:
 
 
 def draw(panels: list[tuple[str, dict]], path: Path) -> None:
-    from matplotlib.backends.backend_agg import FigureCanvasAgg  # deferred: only the figure needs it
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=(5.0 * len(panels), 3.8))
-    FigureCanvasAgg(fig)
-    for k, (title, s) in enumerate(panels):
-        ax = fig.add_subplot(1, len(panels), k + 1)
-        c, v, sd = (np.degrees(s["local"]["centres"]), np.asarray(s["local"]["values"]), np.asarray(s["local"]["std"]))
-        ax.fill_between(c, v - sd, v + sd, color="C0", alpha=0.25, label="refined Delta, bin std")
-        ax.plot(c, v, "o-", color="C0", label="refined Delta local CL_alpha")
-        ax.plot(np.degrees(s["grid"]), s["steady"], "-", color="C3", label="Kirchhoff, quasi-steady")
-        ax.plot(np.degrees(s["alpha"]), s["held"], ".", color="C2", ms=1.5, label="Kirchhoff, x held (along record)")
-        ax.set_xlabel("alpha (deg)")
-        ax.set_ylabel("dCL/dalpha (1/rad)")
-        ax.set_title(title)
-        ax.grid(True, alpha=0.3)
-        ax.legend(fontsize=7)
-    fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
+    band_figure([{"title": title, "xlabel": "alpha (deg)", "ylabel": "dCL/dalpha (1/rad)", "series": [
+        {"x": np.degrees(s["local"]["centres"]), "y": s["local"]["values"], "std": s["local"]["std"], "fmt": "o-",
+         "color": "C0", "label": "refined Delta local CL_alpha", "band_label": "refined Delta, bin std"},
+        {"x": np.degrees(s["grid"]), "y": s["steady"], "fmt": "-", "color": "C3", "label": "Kirchhoff, quasi-steady"},
+        {"x": np.degrees(s["alpha"]), "y": s["held"], "fmt": ".", "color": "C2", "ms": 1.5,
+         "label": "Kirchhoff, x held (along record)"}]} for title, s in panels], path)
 
 
 def print_slopes(title: str, s: dict) -> None:

@@ -53,7 +53,7 @@ from scipy import stats
 from ..coefficients import AXIS_COEFFICIENTS, stacked_tables
 from ..errors import FlightIDError
 from ..models.model_file import ModelSpec, contract_terms
-from ..models.terms import VARIABLES, parse_term, term_columns
+from ..models.terms import VARIABLES, parse_term, term_columns, term_slopes
 from ..records import record_list
 from ..base import Estimator, _plain, check_choice, check_number
 from .least_squares import colored_covariance, ordinary_least_squares
@@ -590,20 +590,38 @@ def refit(coef: str, A: np.ndarray, y: np.ndarray, terms, ends) -> tuple[dict, d
     """Least squares of the kept model (intercept first): parameters with stds (the wider of
     the plain and the coloured-residual corrected standard error, ``ends`` None: plain), the
     variance inflation factors, the condition number of the regressors' correlation matrix and
-    the fit (R^2, residual std)."""
+    the fit (R^2, residual std, and ``covariance``: the parameters' covariance in their order,
+    the correlations of the plain or the coloured-residual one, scaled to those stds)."""
     n = len(y)
     D = np.column_stack([np.ones(n), A])
     theta, res, s2, P = ordinary_least_squares(D, y)
+    cov = s2 * P if ends is None else colored_covariance(D, res, P, ends)
     plain = np.sqrt(np.clip(np.diag(s2 * P), 0, None))
-    se = plain if ends is None else np.fmax(plain, np.sqrt(np.clip(np.diag(colored_covariance(D, res, P, ends)), 0, None)))
+    se = plain if ends is None else np.fmax(plain, np.sqrt(np.clip(np.diag(cov), 0, None)))
+    scale = se / np.sqrt(np.clip(np.diag(cov), 1e-300, None))
     names = ("0",) + tuple(terms)
     params = {f"{coef}_{x}": {"value": float(t), "std": float(s), "plain_std": float(p)}
               for x, t, s, p in zip(names, theta, se, plain)}
     vif, cond = collinearity(A, terms)
     yc = y - y.mean()
     fit = {"R2": 1.0 - float(res @ res) / float(yc @ yc) if yc @ yc > 0 else float("nan"),
-           "residual_std": float(np.sqrt(res @ res / n)), "n": n}
+           "residual_std": float(np.sqrt(res @ res / n)), "n": n,
+           "covariance": (cov * np.outer(scale, scale)).tolist()}
     return params, vif, cond, fit
+
+
+def derivative_along(result: StructureResult, records, coefficient: str, variable: str) -> tuple:
+    """The chosen model's derivative of ``coefficient`` by the term variable ``variable`` at
+    every sample of ``records`` (stacked): the sum over its terms of each parameter times the
+    term's slope (:func:`~flightid.models.terms.term_slopes`), and the rows G (samples, 1 + terms;
+    the intercept's column 0) whose G C G' with the refit's covariance C is the variance of any
+    mean of those derivatives (g the mean of G's rows: g C g'). Returns (derivative, G, C)."""
+    cs = result.coefficients[coefficient]
+    G = term_slopes(records, result.axis, cs.terms, variable).to_numpy(dtype=float) if cs.terms else \
+        np.zeros((sum(len(r) for r in record_list(records, "ls")), 0))
+    G = np.column_stack([np.zeros(len(G)), G])
+    theta = np.array([p["value"] for p in cs.parameters.values()])
+    return G @ theta, G, np.asarray(cs.fit["covariance"], dtype=float)
 
 
 def collinearity(A: np.ndarray, terms) -> tuple[dict, float]:

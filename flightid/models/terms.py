@@ -74,6 +74,22 @@ class Term:
             out = f if out is None else out * f
         return out
 
+    def slope(self, table, variable: str) -> np.ndarray:
+        """The term's derivative by ``variable`` on a table of the variables: d(x^e |x|^a)/dx
+        = e x^(e-1) |x|^a + a x^e |x|^(a-1) sign(x) times the other factors (0 where the term
+        does not hold ``variable``; at x = 0 abs's kink counts as 0, as in :func:`term_tangent`)."""
+        if variable not in self.variables:
+            return np.zeros(len(np.asarray(table[self.variables[0]])))
+        out = 1.0
+        for v, e, a in self.factors:
+            x = np.asarray(table[v], dtype=float)
+            if v != variable:
+                out = out * (x ** e * np.abs(x) ** a)
+                continue
+            d = e * x ** (e - 1) * np.abs(x) ** a if e else 0.0
+            out = out * (d + (a * x ** e * np.abs(x) ** (a - 1) * np.sign(x) if a else 0.0))
+        return np.asarray(out, dtype=float)
+
 
 def _factors(node, names, what) -> dict:
     """{variable: [power, abs power]} of an expression node (products, powers, abs)."""
@@ -251,19 +267,39 @@ _DERIVED = {"lateral": {"alpha": alpha_at_cg, "mach": mach_of},
             "longitudinal": {"beta": sideslip_at_cg, "mach": mach_of, "ih": lambda rec: rec["ih"]}}
 
 
+def variable_table(rec, axis: str, terms) -> dict:
+    """The term variables of one record that the :class:`Term` s ``terms`` need: the regressor
+    table's columns and the derived ones (:data:`_DERIVED`); a missing channel is a one-line error."""
+    table = regressor_table(rec, axis=axis)
+    for other, of in _DERIVED[axis].items():
+        user = next((t.name for t in terms if other in t.variables), None)
+        if user is None:
+            continue
+        if other != "mach" and not rec.has(other):
+            raise FlightIDError(f"{rec.name}: channel '{other}' missing, needed for the term '{user}'")
+        table[other] = of(rec)
+    return table
+
+
+def _records(records) -> list:
+    return list(records) if isinstance(records, (list, tuple)) else [records]
+
+
 def term_columns(records, axis: str, names, extra_variables=()) -> pd.DataFrame:
     """The values of the terms ``names`` (expressions) on the records, stacked, one column per
     term (named canonically); a record lacking a channel a term needs is a one-line error."""
     terms = [parse_term(x, axis, extra_variables) for x in names]
-    parts = []
-    for rec in records if isinstance(records, (list, tuple)) else [records]:
-        table = regressor_table(rec, axis=axis)
-        for other, of in _DERIVED[axis].items():
-            user = next((t.name for t in terms if other in t.variables), None)
-            if user is None:
-                continue
-            if other != "mach" and not rec.has(other):
-                raise FlightIDError(f"{rec.name}: channel '{other}' missing, needed for the term '{user}'")
-            table[other] = of(rec)
-        parts.append(pd.DataFrame({t.name: t.values(table) for t in terms}))
+    parts = [pd.DataFrame({t.name: t.values(table) for t in terms})
+             for table in (variable_table(rec, axis, terms) for rec in _records(records))]
+    return pd.concat(parts, ignore_index=True)
+
+
+def term_slopes(records, axis: str, names, variable: str) -> pd.DataFrame:
+    """The derivatives by the term variable ``variable`` of the terms ``names`` on the records,
+    stacked, one column per term (:meth:`Term.slope`)."""
+    terms = [parse_term(x, axis) for x in names]
+    if variable not in VARIABLES[axis]:
+        raise FlightIDError(f"{variable!r} is not a term variable of the {axis} axis ({', '.join(VARIABLES[axis])})")
+    parts = [pd.DataFrame({t.name: t.slope(table, variable) for t in terms})
+             for table in (variable_table(rec, axis, terms) for rec in _records(records))]
     return pd.concat(parts, ignore_index=True)
