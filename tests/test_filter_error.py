@@ -201,8 +201,10 @@ def test_fem_in_a_run_config(tmp_path):
 
     spec = parse_methods([{"method": "fem", "process_noise": ["v"], "start": "ls"}], tmp_path)[0]
     assert spec.method == "fem" and spec.label == "fem" and spec.options["process_noise"] == ["v"]
-    with pytest.raises(FlightIDError, match=r"\[\[methods\]\] #1: process_noise: unknown state 'x'"):
-        parse_methods([{"method": "fem", "process_noise": ["x"]}], tmp_path)
+    with pytest.raises(FlightIDError, match=r"\[\[methods\]\] #1: process_noise: unknown state 'y'"):
+        parse_methods([{"method": "fem", "process_noise": ["y"]}], tmp_path)
+    # x, the stall model's separation point, is a state process noise may drive
+    assert parse_methods([{"method": "fem", "process_noise": ["x"]}], tmp_path)[0].options["process_noise"] == ["x"]
     with pytest.raises(FlightIDError, match="start-value file not found"):
         parse_methods([{"method": "fem", "start": "missing.json"}], tmp_path)
 

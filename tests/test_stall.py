@@ -143,8 +143,10 @@ def test_model_option_errors(tmp_path, cli):
     r = cli("estimate", tmp_path / "short.csv", "--method", "oem", "--model", "stall", "-o", tmp_path / "e.json")
     assert r.returncode == 2 and "model" in r.stderr and "kirchhoff" in r.stderr
     assert len(r.stderr.strip().splitlines()) == 1
-    r = cli("estimate", tmp_path / "short.csv", "--method", "fem", "--model", "kirchhoff", "-o", tmp_path / "f.json")
-    assert r.returncode == 2 and "output error (oem) only" in r.stderr and len(r.stderr.strip().splitlines()) == 1
+    r = cli("estimate", tmp_path / "short.csv", "--method", "fem", "--model", "kirchhoff", "--process-noise", "y",
+            "-o", tmp_path / "f.json")
+    assert r.returncode == 2 and "unknown state 'y'" in r.stderr and "x" in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1 and not (tmp_path / "f.json").exists()
 
 
 def test_jsbsim_stall_switch_leaves_the_attached_flight():

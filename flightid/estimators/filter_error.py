@@ -2,13 +2,16 @@
 
 Jategaonkar's formulation (Flight Vehicle System Identification, ch. 5): the output-error
 model of each axis (:mod:`~flightid.models.axis`) with process noise ``F w`` on its integrated states
-(lateral v, p, r, phi; longitudinal u, w, q, theta), ``F`` diagonal and estimated, and a
+(lateral v, p, r, phi; longitudinal u, w, q, theta; the stall model's separation point x where
+``process_noise`` names it), ``F`` diagonal and estimated, and a
 steady-state Kalman filter in the loop. The state predicted for each sample is corrected by
 the innovations, ``x_hat = x_pred + K (z - y_pred)`` (:func:`~flightid.models.lateral.filter_record`,
 :func:`~flightid.models.longitudinal.filter_record`, sharing the model functions and the RK4 step of the
 simulation). The gain ``K = P C' R^-1`` comes from the steady-state Riccati equation
 ``A P + P A' - P C' R^-1 C P / dt + F F' = 0``, A and C the model linearised numerically about
-the record's first sample, R the covariance of the innovations.
+the record's first sample (the stall model: its sample of largest measured alpha, where the
+separation moves; :func:`~flightid.models.kirchhoff.filter_record` corrects x with the rest), R the
+covariance of the innovations.
 
 The likelihood is output error's with the innovations for the residuals: the derivatives,
 output biases, initial states and F are adjusted by the same Gauss-Newton / Levenberg-Marquardt
@@ -35,11 +38,14 @@ from numba import njit
 
 from ..errors import FlightIDError
 from ..models.axis import AXIS_MODELS
+from ..records.steady import STABILISER_BAND
 from ..statistics import JACKKNIFE_BLOCKS
 from .output_error import OutputError, _finite, _log_det, _noise_covariance, _Problem
+from .stall_stages import filter_kept
 
-#: Every state process noise can drive, over both axes.
-NOISE_STATES = tuple(dict.fromkeys(s for m in AXIS_MODELS.values() for s in m.noise_states))
+#: Every state process noise can drive, over both axes, and the stall model's separation point x
+#: (named here: the estimators import no stall model, :mod:`~flightid.models.kirchhoff`).
+NOISE_STATES = tuple(dict.fromkeys(s for m in AXIS_MODELS.values() for s in m.noise_states)) + ("x",)
 #: Process-noise increment per sample of each state at the start, relative to the smallest
 #: change of that state the measurements resolve (their noise std over the output's sensitivity).
 NOISE_START = 0.3
@@ -143,14 +149,12 @@ class _FilterProblem(_Problem):
         process noise, None for an infeasible filter."""
         d = self.data[i]
         F = parts[3]
-        K = np.zeros((len(d.model.model_state(parts[1][i])), len(d.cols)))
         if self.R is None or not np.any(F):
-            return K
+            return d.model.full_gain(np.zeros((len(F), len(d.cols))))
         P, _, C, R = self.riccati(i, parts)
         if P is None:
             return None
-        K[:len(F)] = P @ C.T @ np.linalg.inv(R)
-        return K
+        return d.model.full_gain(P @ C.T @ np.linalg.inv(R))
 
     def _model(self, i: int, parts) -> np.ndarray:
         d = self.data[i]
@@ -258,11 +262,19 @@ class FilterError(OutputError):
     being that of the innovations and ``tolerance`` 1e-4 by default (R is revised with relaxation
     between the Gauss-Newton steps, and the gain with it: a looser test than output error's), and:
 
-    process_noise : "estimate" (default: F on every integrated state of the axis), "zero"
+    process_noise : "estimate" (default: F on every integrated rigid-body state of the axis), "zero"
         (no process noise: output error), or a list of the states whose F is estimated (one state:
-        its name), the others zero (lateral v, p, r, phi; longitudinal u, w, q, theta).
-    model : a model file, as output error takes it; the built-in ``"kirchhoff"`` stall model is
-        refused: the filter has no correction of its separation state.
+        its name), the others zero (lateral v, p, r, phi; longitudinal u, w, q, theta; with the
+        stall model also x, its separation point).
+    model : a model file or the built-in ``"kirchhoff"`` stall model, as output error takes them.
+        With the stall model the separation point x is a state of the filter: propagated by the
+        model's lag, linearised with the rigid-body states (at the record's largest measured
+        alpha, :meth:`~flightid.models.kirchhoff.KirchhoffAxis.linearisation_state`) so that the
+        steady-state gain has a row for x and the innovations correct it; the sensitivities are
+        central differences of the whole filter. The stall options (``separation``, ``stabiliser``,
+        ``stabiliser_band``) act as in output error: stage 2 of the two stages is the filter, and
+        where it keeps process noise the rule of what stage 2 holds is applied again with its own
+        bounds (:func:`~.stall_stages.held_by_the_filter`).
     segments : seconds, as output error takes it: each record filtered in pieces of about that
         length, each with its own initial state and biases (None: whole).
 
@@ -282,9 +294,8 @@ class FilterError(OutputError):
                  max_iterations=50, tolerance=1e-4, colored_residual_correction=True, noise_covariance="diagonal",
                  kinematics="auto", substeps=1, sensitivities="auto", axis="auto", input_hold="auto",
                  jackknife_blocks=JACKKNIFE_BLOCKS, model=None, process_noise="estimate", segments=None,
-                 ls_disagreement=False):
-        given = locals()  # output error's options; its stall options (separation, stabiliser...) are not
-        # filter error's: the filter refuses the stall model, so they would change nothing here
+                 separation="auto", stabiliser_band=STABILISER_BAND, stabiliser="input", ls_disagreement=False):
+        given = locals()  # output error's options
         super().__init__(**{n: given[n] for n in OutputError._param_names() if n in given})
         self.process_noise = process_noise
 
@@ -302,7 +313,7 @@ class FilterError(OutputError):
     def _noise_estimated(self, axis) -> list[bool]:
         pn = _one_or_more(self.process_noise)
         if pn == "estimate":
-            return [True] * len(axis.noise_states)
+            return [s not in axis.noise_by_name for s in axis.noise_states]
         if pn == "zero":
             return [False] * len(axis.noise_states)
         return [s in pn for s in axis.noise_states]
@@ -328,6 +339,11 @@ class FilterError(OutputError):
             kept[2].append(f"{axis.name}: {stalled}process noise is not supported by the data ({why}): "
                            "the output-error estimate")
         return kept
+
+    def _fit_filter(self, axis, recs) -> tuple[dict, dict, list, dict]:
+        """The filter-error fit alone, without the test against output error (the stall's two
+        stages: a fit again of a model whose process noise a test has kept)."""
+        return super()._fit_model(axis, recs)
 
     def _problem(self, setup) -> _FilterProblem:
         """The output-error layout with F appended (zero, free where estimated)."""
@@ -383,6 +399,23 @@ class FilterError(OutputError):
                                            "follows the data (C P C' above R, or innovations far beyond R)")
         return run
 
+    def _stall_bounds(self, model, recs, values: dict, fix: dict, diagnostics: dict) -> dict | None:
+        """{parameter: std} of the free parameters filter error reports at ``values`` (the held ones
+        free, ``fix`` fixed) with the process noise and the innovations' covariance of the fit
+        whose ``diagnostics`` are given, its input hold, without iterating (the stall's two stages:
+        :func:`~.stall_stages.held_by_the_filter`); None where that fit kept no process noise."""
+        if not filter_kept(diagnostics):
+            return None
+        probe = type(self)(**{**self.get_params(), "start": values, "fix": fix, "jackknife_blocks": 0,
+                              "separation": "free"})
+        setup = probe._prepare(model, recs, diagnostics["model"]["input_hold"])
+        theta = setup.theta.copy()
+        for s, f in diagnostics["process_noise"]["F"].items():
+            theta[setup.names.index(f"F_{s}")] = f
+        setup.problem.R = _covariance_of(diagnostics["noise_covariance"], setup.problem.out_names)
+        acc = probe._accuracy(setup, theta)
+        return {n: float(acc["std_used"][i]) for i, n in enumerate(setup.names) if setup.free[i]}
+
     def _diagnostics(self, setup, run, acc, pairs, timings) -> dict:
         d = super()._diagnostics(setup, run, acc, pairs, timings)
         names, theta, problem = setup.names, run["theta"], setup.problem
@@ -394,7 +427,8 @@ class FilterError(OutputError):
                                       for s, j in zip(states, idx)},
                               "estimated": [s for s, j in zip(states, idx) if setup.free[j]],
                               "dropped": list(problem.dropped),
-                              "gain": "steady state, the model linearised about each record's first sample"}
+                              "gain": "steady state, the model linearised about each record's "
+                                      + setup.data[0].model.linearised_at}
         parts = problem.unpack(theta)
         if np.any(parts[3]) and problem.R is not None:
             P, _, C, R = problem.riccati(0, parts)
@@ -405,8 +439,16 @@ class FilterError(OutputError):
                                           "record": d0.label}
                 K = problem.gain(0, parts)
                 d["kalman_gain"] = {"states": list(states), "outputs": list(d0.outputs),
-                                    "matrix": K[:len(states)].tolist()}
+                                    "matrix": K[d0.model.noise_rows()].tolist()}
         return d
+
+
+def _covariance_of(noise: dict, out_names) -> np.ndarray:
+    """The noise covariance of an estimate's ``noise_covariance`` diagnostics over ``out_names``."""
+    if "matrix" in noise:
+        order = [noise["order"].index(o) for o in out_names]
+        return np.array(noise["matrix"])[np.ix_(order, order)]
+    return np.diag([noise["diagonal"][o] for o in out_names])
 
 
 def _noise_test(noisy: dict, calm: dict, dof: int) -> dict:

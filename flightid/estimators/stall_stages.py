@@ -1,6 +1,6 @@
-"""Output error's flown stall model in two stages: the coefficient form gives the separation's
-shape, the flown model refines the rest (and :class:`TwoStageStall`, the stall forms' part of
-the estimator: its options and the choice of form).
+"""Output error's (and filter error's) flown stall model in two stages: the coefficient form gives
+the separation's shape, the flown model refines the rest (and :class:`TwoStageStall`, the stall
+forms' part of the estimator: its options and the choice of form).
 
 Stage 1 is the stall model fitted to the measured coefficients (:mod:`.stall_fit`, FVSysID test
 case 27's form) on the whole records: it reads the separation's shape (a1, alpha*, tau1, tau2)
@@ -26,6 +26,11 @@ step-like separation with a lag of seconds, trading with the lift derivatives), 
 cost without determining them, whether or not the iteration converges; that is why "auto" holds
 what the flown bound does not determine. ``OutputError(separation="free")`` fits all of them in
 one stage, from the equation-error start; ``"held"`` holds the four whatever the bounds.
+
+Filter error's stage 2 is its own fit (the filter, and its test against output error). Where
+that fit keeps process noise, the rule is applied once more with the bounds filter error gives
+there (:func:`held_by_the_filter`): output error's flown bound is the bound without a filter, and
+process noise the model does not have widens it, so it would hold what the filter determines.
 """
 
 from __future__ import annotations
@@ -55,7 +60,8 @@ STABILISER_CHOICES = ("input", "cut")
 
 
 class TwoStageStall:
-    """Output error's stall forms (a base of :class:`~flightid.estimators.output_error.OutputError`):
+    """Output error's stall forms (a base of :class:`~flightid.estimators.output_error.OutputError`,
+    and so of filter error):
     the coefficients as outputs (test case 27's form), and the options of the flown fit's two stages.
 
     Parameters
@@ -94,9 +100,14 @@ class TwoStageStall:
             check_stabiliser(r)
         return model.with_stabiliser()
 
+    def _stall_bounds(self, model, recs, values: dict, fix: dict, diagnostics: dict) -> dict | None:
+        """The bounds stage 2's rule is applied with again after a fit (:func:`held_by_the_filter`);
+        None: output error's rule stands (its flown bound at stage 1's values is its own)."""
+        return None
+
     def _two_stages(self, model) -> bool:
-        """Whether the axis ``model`` is fitted in two stages: a stall model, by oem, not "free"."""
-        return bool(getattr(model, "hysteresis", None)) and self.method == "oem" and self.separation != "free"
+        """Whether the axis ``model`` is fitted in two stages: a stall model, by oem or fem, not "free"."""
+        return bool(getattr(model, "hysteresis", None)) and self.method in ("oem", "fem") and self.separation != "free"
 
     def _coefficient_outputs(self, model) -> bool:
         """Whether the outputs asked are the coefficients (test case 27's form), for a stall model only."""
@@ -104,7 +115,10 @@ class TwoStageStall:
         coefficients = [o for o in asked if o in COEFFICIENT_OUTPUTS]
         if not coefficients or model.name != "longitudinal":  # the lateral axis matches its own outputs
             return False
-        if len(coefficients) != len(asked) or not getattr(model, "hysteresis", None) or self.method != "oem":
+        if self.method != "oem":
+            raise FlightIDError("outputs CL, CD, Cm (the coefficients as outputs, FVSysID test case 27's form) are "
+                                "output error's (--method oem): filter error flies the motion")
+        if len(coefficients) != len(asked) or not getattr(model, "hysteresis", None):
             raise FlightIDError("outputs CL, CD, Cm (the coefficients as outputs, FVSysID test case 27's form) go "
                                 "alone and with a model declaring the Kirchhoff state (--model kirchhoff)")
         return True
@@ -176,6 +190,42 @@ def held_by_rule(choice: str, first: dict, bounds: dict) -> dict:
     return held
 
 
+def held_by_the_filter(estimator, model, recs, first: dict, fix: dict, held: dict, fitted: tuple) -> tuple:
+    """(held, fit, the filter's rule) after stage 2's ``fitted`` (parameters, fit, warnings,
+    diagnostics) with ``held`` held. Where that fit is a filter's (filter error kept process
+    noise), the rule is applied again with the bounds filter error gives there, its process noise
+    and innovations' covariance kept and the held parameters free
+    (:meth:`~flightid.estimators.filter_error.FilterError._stall_bounds`): the flown bound of
+    output error at stage 1's values is the bound without the filter, which process noise widens,
+    and so it would hold what the filter determines. Stage 2 is fitted again with those the filter
+    determines freed, started from the first fit, by filter error alone (the first fit's test
+    kept process noise), and kept where it converges. The rule: {"bounds", "freed", "kept"}; None
+    for output error's fit, or a fit without process noise."""
+    values = {p: v["value"] for p, v in fitted[0].items()}
+    bounds = estimator._stall_bounds(model, recs, values, fix, fitted[3]) if held else None
+    if bounds is None:
+        return held, fitted, None
+    still = held_by_rule(estimator.separation, first, bounds)
+    rule = {"bounds": bounds, "freed": [p for p in held if p not in still], "kept": "stage 2 as fitted"}
+    if not rule["freed"]:
+        return held, fitted, rule
+    again = one_stage(estimator, start=values, fix={**fix, **{p: values[p] for p in still}})._fit_filter(model, recs)
+    if not again[3]["converged"]:
+        rule["kept"] = "stage 2 as fitted: the fit with the freed ones did not converge"
+        fitted[2].append(f"longitudinal: filter error's bounds determine {', '.join(rule['freed'])}, but the fit "
+                         "with them freed did not converge: held as output error's rule holds them")
+        return held, fitted, rule
+    again[3]["process_noise"]["test"] = {**fitted[3]["process_noise"]["test"],
+                                         "of": f"stage 2 with {', '.join(held)} held (the fit before the filter's rule)"}
+    rule["kept"] = "the fit with the freed ones"
+    return still, again, rule
+
+
+def filter_kept(diagnostics: dict) -> bool:
+    """Whether a fit's ``diagnostics`` are of a filter: filter error's process noise kept by its test."""
+    return bool(((diagnostics.get("process_noise") or {}).get("test") or {}).get("significant"))
+
+
 def with_stabiliser_sense(fit: AxisFit, model) -> AxisFit:
     """``fit`` with a warning where its Cm_ih is positive beyond 2 std: a stabiliser whose
     trailing edge goes down (positive ih, as de) pitches the nose down, so Cm_ih < 0 (an ih of the
@@ -205,7 +255,8 @@ def fit_two_stage(estimator, model, recs, fix: dict, coefficient_start: dict | N
     start, bounds, note = flown_start(estimator, model, flown, start, fix)
     held = held_by_rule(estimator.separation, first["parameters"], bounds)
     second = one_stage(estimator, start=start, fix={**fix, **{p: start[p] for p in held}})
-    params, fit, warnings, diagnostics = second._fit_model(model, flown)
+    held, (params, fit, warnings, diagnostics), filtered = held_by_the_filter(
+        estimator, model, flown, first["parameters"], fix, held, second._fit_model(model, flown))
     for p, why in held.items():
         s1 = first["parameters"][p]
         params[p] = {"value": s1["value"], "std": s1["std"], "held": "stage 1", "why": why}
@@ -221,8 +272,9 @@ def fit_two_stage(estimator, model, recs, fix: dict, coefficient_start: dict | N
     diagnostics["stall_stages"] = {
         "rule": "stage 1 the coefficient form (whole records), stage 2 the flown model from its values; a "
                 f"separation parameter freed only where its flown bound at stage 1's values is at most "
-                f"{DETERMINED:.0%} of its value",
+                f"{DETERMINED:.0%} of its value (filter error keeping process noise: again with its own bounds)",
         "choice": estimator.separation, "held": held, "flown_bounds": bounds, "windows": windows, "start_note": note,
+        **({"filter_rule": filtered} if filtered is not None else {}),
         "stabiliser": "an input (CL_ih, Cm_ih), the records flown whole" if model.stabiliser else
                       "no input" + (", each record flown over its steady stabiliser" if windows else ""),
         "stage1": {"parameters": first["parameters"], "fit": first["fit"], "iterations": first["iterations"],

@@ -53,6 +53,31 @@ class AxisModel:
 
     #: the integrated states the filter-error method corrects and drives by process noise
     noise_states: tuple = ()
+    #: those of :attr:`noise_states` whose process noise ``process_noise="estimate"`` leaves at
+    #: zero (estimated where the list of ``process_noise`` names them)
+    noise_by_name: tuple = ()
+
+    #: the filter's state vector, in the order the model's ``filter`` corrects it (:attr:`noise_states` among them)
+    filter_states: tuple = ()
+
+    @classmethod
+    def noise_rows(cls) -> list[int]:
+        """Where each of :attr:`noise_states` sits in :attr:`filter_states`."""
+        return [cls.filter_states.index(s) for s in cls.noise_states]
+
+    def full_gain(self, KP: np.ndarray) -> np.ndarray:
+        """The gain over :attr:`filter_states` from ``KP``'s rows of :attr:`noise_states`; the
+        other states' rows zero."""
+        K = np.zeros((len(self.filter_states), KP.shape[1]))
+        K[self.noise_rows()] = KP
+        return K
+
+    #: where :meth:`linearisation_state` is, in words
+    linearised_at = "first sample"
+
+    def linearisation_state(self, D: np.ndarray, state: np.ndarray) -> np.ndarray:
+        """The filter's state about which :meth:`linearised` linearises: the first sample's."""
+        return self.model_state(state)
 
     @classmethod
     def has_sensitivities(cls) -> bool:
@@ -71,17 +96,18 @@ class AxisModel:
 
     def linearised(self, D: np.ndarray, state: np.ndarray, cols) -> tuple[np.ndarray, np.ndarray]:
         """A = df/dx and C = dy/dx (outputs ``cols``) over :attr:`noise_states`, by central
-        differences about the model state of the estimator's ``state`` at the first sample."""
-        x = self.model_state(state)
-        n = len(self.noise_states)
-        A, C = np.zeros((n, n)), np.zeros((len(cols), n))
-        for k in range(n):
-            h = 1e-4 * max(abs(x[k]), 1.0)  # a smooth truncation error: finite differences of K stay clean
+        differences about :meth:`linearisation_state` (the model state of the estimator's ``state``
+        at the first sample, unless a model says otherwise)."""
+        x = self.linearisation_state(D, state)
+        rows = self.noise_rows()
+        A, C = np.zeros((len(rows), len(rows))), np.zeros((len(cols), len(rows)))
+        for k, s in enumerate(rows):
+            h = 1e-4 * max(abs(x[s]), 1.0)  # a smooth truncation error: finite differences of K stay clean
             xp, xm = x.copy(), x.copy()
-            xp[k] += h
-            xm[k] -= h
+            xp[s] += h
+            xm[s] -= h
             (fp, yp), (fm, ym) = self._point(D, xp), self._point(D, xm)
-            A[:, k] = (fp[:n] - fm[:n]) / (2 * h)
+            A[:, k] = (fp[rows] - fm[rows]) / (2 * h)
             C[:, k] = (yp[cols] - ym[cols]) / (2 * h)
         return A, C
 
@@ -103,7 +129,7 @@ class LateralAxis(AxisModel):
     default_biases = ("ay", "pdot", "rdot")
     #: regressors that are functions of another (none on this axis)
     derived: dict = {}
-    noise_states = lat.STATES
+    noise_states = filter_states = lat.STATES
     #: the control inputs and their exogenous columns (held between samples as ``input_hold`` says)
     controls = ("da", "dr")
     control_columns = tuple(lat.EXOGENOUS.index(c) for c in controls)
@@ -204,6 +230,7 @@ class LongitudinalAxis(AxisModel):
     derived = {"alpha2": "alpha"}
     #: the height enters no other equation: it is neither corrected nor driven by process noise
     noise_states = lon.STATES[:4]
+    filter_states = lon.STATES
     controls = ("de",)
     control_columns = tuple(lon.EXOGENOUS.index(c) for c in controls)
 

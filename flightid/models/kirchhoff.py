@@ -24,9 +24,10 @@ linear one. Parameters: the 12 longitudinal derivatives of the attached flow, ``
 ``x_tau2`` (s). alphadot is the model's own (from its udot, wdot), alpha the CG's. The
 separation starts at its static value for the first sample's alpha.
 
-:class:`KirchhoffAxis` is the axis model the output-error method fits (``OutputError(model=
-"kirchhoff")``, or a model file declaring ``[state.x] kind = "kirchhoff"``: the state model
-:class:`KirchhoffState` builds it); the parameters of the separation sit in spare columns of the CL row of the
+:class:`KirchhoffAxis` is the axis model the output-error and filter-error methods fit (``OutputError(model=
+"kirchhoff")``, ``FilterError(model="kirchhoff")``, or a model file declaring ``[state.x] kind =
+"kirchhoff"``: the state model :class:`KirchhoffState` builds it; in filter error x is a state of
+the filter, :func:`filter_record`); the parameters of the separation sit in spare columns of the CL row of the
 derivative matrix, so the estimator's parameter vector, sensitivities and Cramer-Rao bounds
 handle them as any derivative. :func:`separation_along` and :func:`kirchhoff_coefficients`
 evaluate the model along a given alpha history (the coefficients' fit, the derivative
@@ -152,7 +153,19 @@ def _advance(x, ex_from, ex_to, i, substeps, hs, D, c, De, e0, em, e1, k1, k2, k
 def simulate_record(D, x0, ex, ex_from, ex_to, c, h, substeps, falling=False):
     """Outputs (n, 9) of the stall model from the state ``x0`` = (u, w, q, theta, h): the eight
     of :data:`.longitudinal.OUTPUTS`, then the separation point x (``falling``: tau2 only while
-    alpha falls). A diverging simulation yields inf."""
+    alpha falls). A diverging simulation yields inf. It is :func:`filter_record` with no output
+    measured: no correction."""
+    return filter_record(D, x0, ex, ex_from, ex_to, c, h, substeps, np.zeros((ex.shape[0], 0)),
+                         np.zeros(0, dtype=np.int64), np.zeros(0), np.zeros((6, 0)), falling)
+
+
+@njit(cache=True)
+def filter_record(D, x0, ex, ex_from, ex_to, c, h, substeps, z, cols, bias, K, falling=False):
+    """Predicted outputs (n, 9) of the stall model with a constant-gain state correction at every
+    sample (the filter-error method): the state (u, w, q, theta, h, x), x starting at its static
+    value for the first sample's alpha, predicted for sample i is corrected by ``K`` (6, m) times
+    the innovations ``z[i] - y[i, cols] - bias`` of the m measured outputs (x then kept in
+    [0, 1]) and carried by RK4 to sample i + 1. A diverging filter yields inf."""
     n = ex.shape[0]
     out = np.empty((n, 9))
     x = np.empty(6)
@@ -166,16 +179,38 @@ def simulate_record(D, x0, ex, ex_from, ex_to, c, h, substeps, falling=False):
     # and an omitted one by its default, each another compilation of the longitudinal model
     linear = (np.zeros((3, 0, 5)), np.zeros((0, 2 * SLOTS)))
     for i in range(n):
-        if i > 0:
-            _advance(x, ex_from, ex_to, i - 1, substeps, hs, D, c, De, e0, em, e1, k1, k2, k3, k4, xt, falling,
-                     linear)
-            if lon._diverged(x) or not np.isfinite(x[5]):
-                out[i:, :] = np.inf
-                return out
         _effective(D, x[5], ex[i, IH_INPUT], De)
         lon._outputs_at(x, ex, i, De, c, out, linear[0], linear[1])
         out[i, 8] = x[5]
+        if i == n - 1:
+            break
+        lon.correct_state(x, K, z[i], out[i], cols, bias)
+        x[5] = min(max(x[5], 0.0), 1.0)
+        _advance(x, ex_from, ex_to, i, substeps, hs, D, c, De, e0, em, e1, k1, k2, k3, k4, xt, falling, linear)
+        if lon._diverged(x) or not np.isfinite(x[5]):
+            out[i + 1:, :] = np.inf
+            return out
     return out
+
+
+@njit(cache=True)
+def linearisation_point(D, x, ex_row, c, falling):
+    """State rates (6) and outputs (9) of the state ``x`` = (u, w, q, theta, h, x) at one exogenous row."""
+    De = np.empty((3, len(lon.DERIVATIVE_COLUMNS)))
+    dx = np.empty(6)
+    out = np.empty((1, 9))
+    linear = (np.zeros((3, 0, 5)), np.zeros((0, 2 * SLOTS)))
+    _rates(x, ex_row, D, c, De, dx, falling, linear)
+    _effective(D, x[5], ex_row[IH_INPUT], De)
+    lon._outputs_at(x, ex_row.reshape(1, -1), 0, De, c, out, linear[0], linear[1])
+    out[0, 8] = x[5]
+    return dx, out[0]
+
+
+#: How far inside [0, 1] the separation point the filter is linearised at is kept: the lift factor
+#: and the lag clip x at 0 and 1, and the central differences of :meth:`AxisModel.linearised` step
+#: 1e-4 either side.
+LINEARISED_X_MARGIN = 1e-3
 
 
 @njit(cache=True)
@@ -353,6 +388,10 @@ class KirchhoffAxis(LongitudinalAxis):
         self.ex_from, self.ex_to = held_tables(self.ex, self.control_columns, input_hold)
         self.c = lon.constants_vector(record)
         self.h = record.dt
+        # the filter's linearisation point: the measured state at the largest measured alpha
+        self.stall_sample = int(np.argmax(record["alpha"])) if record.has("alpha") else 0
+        self.stall_state = np.array([record[c][self.stall_sample] if record.has(c) else 0.0
+                                     for c in ("V", "alpha", "q", "theta", "h")], dtype=float)
 
     @classmethod
     def with_stabiliser(cls) -> type:
@@ -401,12 +440,36 @@ class KirchhoffAxis(LongitudinalAxis):
                                                      self.ex_from, self.ex_to, self.c, self.h, substeps,
                                                      SENSITIVITY_COLUMNS, MIN_TAU1, self.hysteresis == "falling")[1]
 
-    def filter(self, *args, **kwargs):
-        raise FlightIDError("the kirchhoff stall model is fitted by output error (oem) only: filter error has "
-                            "no correction of the separation state")
+    # The filter-error method (fem): the separation point x a state of the filter, beside the
+    # rigid-body ones, linearised with them at the largest measured alpha (where the separation
+    # moves: at the first sample of a stall record the flow is attached, x's row of the model
+    # is empty and the gain would leave x uncorrected). Its process noise is estimated only where
+    # ``process_noise`` names it; the filter's sensitivities are differences of the whole filter.
+    noise_states = lon.STATES[:4] + ("x",)
+    noise_by_name = ("x",)
+    filter_states = lon.STATES + ("x",)
+    linearised_at = "sample of the largest measured alpha (the separation point at its static value there)"
+
+    def linearisation_state(self, D: np.ndarray, state: np.ndarray) -> np.ndarray:
+        """(u, w, q, theta, h, x) at the largest measured alpha: the measured V, alpha, q, theta, h
+        there (at the CG) and x at its static value for that alpha (where alpha-dot is zero), kept
+        :data:`LINEARISED_X_MARGIN` inside [0, 1]."""
+        x = np.empty(6)
+        x[:5] = lon.initial_state(*self.stall_state, self.ex[self.stall_sample], self.c)
+        x0 = static_separation(math.atan2(x[1], x[0]), D[0, A1], D[0, ASTAR])
+        x[5] = min(max(x0, LINEARISED_X_MARGIN), 1.0 - LINEARISED_X_MARGIN)
+        return x
+
+    def filter(self, D, state, z, cols, bias, K, substeps: int) -> np.ndarray:
+        """All outputs (n, 8), then x, predicted by the state-corrected model (:func:`filter_record`)."""
+        return filter_record(D, self.model_state(state), self.ex, self.ex_from, self.ex_to, self.c, self.h, substeps,
+                             np.ascontiguousarray(z, dtype=float), np.asarray(cols, dtype=np.int64),
+                             np.asarray(bias, dtype=float), np.ascontiguousarray(K, dtype=float),
+                             self.hysteresis == "falling")
 
     def _point(self, D, x):
-        raise FlightIDError("the kirchhoff stall model is fitted by output error (oem) only")
+        return linearisation_point(D, np.asarray(x, dtype=float), self.ex[self.stall_sample], self.c,
+                                   self.hysteresis == "falling")
 
     def describe(self) -> dict:
         return {"model": "kirchhoff", "separation": "tau1 dx/dt + x = 1/2 (1 - tanh(a1 (alpha - tau2 alphadot "

@@ -204,6 +204,16 @@ def simulate_record(D, x0, ex, ex_from, ex_to, c, h, substeps, NW=NO_HIDDEN, ter
 
 
 @njit(cache=True)
+def correct_state(x, K, z, y, cols, bias):
+    """The state ``x`` corrected in place by the gain ``K`` (states, m) times one sample's
+    innovations ``z - y[cols] - bias`` (``z``, ``bias``: the m measured outputs; ``y``: all outputs)."""
+    for j in range(cols.shape[0]):
+        e = z[j] - y[cols[j]] - bias[j]
+        for m in range(K.shape[0]):
+            x[m] += K[m, j] * e
+
+
+@njit(cache=True)
 def filter_record(D, x0, ex, ex_from, ex_to, c, h, substeps, z, cols, bias, K, NW=NO_HIDDEN, terms=NO_TERMS):
     """Predicted outputs (n, 8) of the model with a constant-gain state correction at every
     sample (the filter-error method): the state predicted for sample i is corrected by
@@ -221,10 +231,7 @@ def filter_record(D, x0, ex, ex_from, ex_to, c, h, substeps, z, cols, bias, K, N
         _outputs_at(x, ex, i, D, c, out, NW, terms)
         if i == n - 1:
             break
-        for j in range(cols.shape[0]):
-            e = z[i, j] - out[i, cols[j]] - bias[j]
-            for m in range(5):
-                x[m] += K[m, j] * e
+        correct_state(x, K, z[i], out[i], cols, bias)
         _advance(x, ex_from, ex_to, i, substeps, hs, D, c, e0, em, e1, k1, k2, k3, k4, xt, NW, terms)
         if _diverged(x):
             out[i + 1:, :] = np.inf
