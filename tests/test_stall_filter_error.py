@@ -7,6 +7,7 @@ rule holds the separation at the coefficient form's values; the command line run
 from __future__ import annotations
 
 import functools
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -21,6 +22,7 @@ from flightid.simulation.independent.lateral import dryden_gust
 
 STALL = {"a1": 25.0, "alpha_star": 0.20, "tau1": 0.3, "tau2": 0.4, "CD_sep": 0.05, "Cm_sep": -0.06}
 CHANNELS = ("V", "alpha", "q", "theta", "ax", "az", "qdot", "h")
+QST01 = Path(__file__).resolve().parents[1].parent / "shared" / "reference" / "attas" / "fAttas_qst01.asc"
 
 
 def _pull(t):
@@ -97,3 +99,23 @@ def test_fem_stall_on_the_command_line(tmp_path, cli):
     assert est.method == "fem" and set(K.KIRCHHOFF_PARAMETERS) <= set(est.parameters)
     assert est.diagnostics["process_noise"]["estimated"] == ["q", "x"]
     assert est.diagnostics["process_noise"]["F"]["q"] > 0
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not QST01.exists(), reason=f"ATTAS record not found at {QST01}")
+def test_fem_flies_the_stall_of_fattas_qst01(tmp_path):
+    """fAttas_qst01 (through its CSV, as the command line reads it) in 23.5-s segments with the
+    pitch-rate bias: filter error runs to an estimate (its values flown without the filter may
+    diverge: the filter's rule probes with the filter), keeps process noise, and holds the
+    separation's shape and CL_ih as output error does on this flight, which reaches the stall's
+    onset only."""
+    from flightid.importers import import_file
+    from flightid.records import FlightRecord
+
+    import_file(QST01)[0].write(tmp_path / "qst01")
+    rec = FlightRecord.read(tmp_path / "qst01.csv")
+    fem = FilterError(model="kirchhoff", axis="longitudinal", segments=23.5, biases=["ax", "az", "qdot", "q"]).fit(rec)
+    d = fem.diagnostics
+    assert d["process_noise"]["test"]["significant"] and "filter_rule" in d["stall_stages"]
+    assert set(d["stall_stages"]["held"]) == {"x_a1", "x_alpha_star", "x_tau1", "x_tau2", "CL_ih"}
+    assert all(np.isfinite(fem.parameters[p]["value"]) for p in K.KIRCHHOFF_PARAMETERS)

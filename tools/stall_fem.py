@@ -115,8 +115,9 @@ def print_filter(fits: dict) -> None:
           f"{pn['test']['likelihood_ratio']:.4g} (critical {pn['test']['critical']:.3g}), kept "
           f"{pn['test']['significant']}")
     if rule:
-        bounds = ", ".join(f"{p} {rule['bounds'][p]:.3g}" for p in rule["bounds"] if p.startswith("x_") or p == "CL_ih")
-        print(f"- fem's rule: its bounds {bounds}; freed {', '.join(rule['freed']) or 'none'}; kept: {rule['kept']}")
+        bounds = ", ".join(f"{p} {b:.3g}" for p, b in (rule["bounds"] or {}).items() if p.startswith("x_") or p == "CL_ih")
+        print(f"- fem's rule: its bounds {bounds or 'none'}; freed {', '.join(rule['freed']) or 'none'}; "
+              f"kept: {rule['kept']}")
 
 
 def report(title: str, rec, truth: dict | None) -> None:

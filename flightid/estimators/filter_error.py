@@ -403,16 +403,20 @@ class FilterError(OutputError):
         """{parameter: std} of the free parameters filter error reports at ``values`` (the held ones
         free, ``fix`` fixed) with the process noise and the innovations' covariance of the fit
         whose ``diagnostics`` are given, its input hold, without iterating (the stall's two stages:
-        :func:`~.stall_stages.held_by_the_filter`); None where that fit kept no process noise."""
+        :func:`~.stall_stages.held_by_the_filter`); None where that fit kept no process noise or
+        its filter is infeasible or diverges there on a record (the model without the filter may
+        diverge at a filter's values: the start is not checked without it)."""
         if not filter_kept(diagnostics):
             return None
         probe = type(self)(**{**self.get_params(), "start": values, "fix": fix, "jackknife_blocks": 0,
                               "separation": "free"})
-        setup = probe._prepare(model, recs, diagnostics["model"]["input_hold"])
+        setup = probe._prepare(model, recs, diagnostics["model"]["input_hold"], checked=False)
         theta = setup.theta.copy()
         for s, f in diagnostics["process_noise"]["F"].items():
             theta[setup.names.index(f"F_{s}")] = f
         setup.problem.R = _covariance_of(diagnostics["noise_covariance"], setup.problem.out_names)
+        if not np.all(np.isfinite(setup.problem.residuals(theta)[0])):
+            return None
         acc = probe._accuracy(setup, theta)
         return {n: float(acc["std_used"][i]) for i, n in enumerate(setup.names) if setup.free[i]}
 

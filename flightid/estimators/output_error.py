@@ -288,9 +288,10 @@ class OutputError(AxisEstimator, TwoStageStall):
         run = self._iterate(setup.problem, setup.theta, setup.free, max_iterations)
         return setup, run, time.perf_counter() - t0
 
-    def _prepare(self, axis, recs: list[FlightRecord], hold: str = "linear") -> "_Setup":
+    def _prepare(self, axis, recs: list[FlightRecord], hold: str = "linear", checked: bool = True) -> "_Setup":
         """The records prepared for the axis's model, their identifiability, the start values
-        and the parameter layout; a model diverging at the start values is refused here."""
+        and the parameter layout; a model diverging at the start values is refused here
+        (``checked``; not checked: the caller's, who changes the problem before it is run)."""
         labels = unique_labels(r.name for r in recs)
         data = [_Record(r, lab, axis, self.outputs, self.kinematics, self.substeps, hold)
                 for r, lab in zip(recs, labels)]
@@ -308,7 +309,7 @@ class OutputError(AxisEstimator, TwoStageStall):
                        warnings, start_info, start_seconds)
         setup.lay_out(starts, bool(self.estimate_initial_state))
         setup.problem = self._problem(setup)
-        if not np.all(np.isfinite(setup.problem.residuals(setup.theta)[0])):
+        if checked and not np.all(np.isfinite(setup.problem.residuals(setup.theta)[0])):
             raise FlightIDError(f"{self.title}: the model diverges at the start values (simulation overflows); "
                                 "give other start values (--start) or fix the unstable derivatives")
         return setup

@@ -190,26 +190,31 @@ def held_by_rule(choice: str, first: dict, bounds: dict) -> dict:
     return held
 
 
-def held_by_the_filter(estimator, model, recs, first: dict, fix: dict, held: dict, fitted: tuple) -> tuple:
+def held_by_the_filter(estimator, model, recs, first: dict, start: dict, fix: dict, held: dict,
+                       fitted: tuple) -> tuple:
     """(held, fit, the filter's rule) after stage 2's ``fitted`` (parameters, fit, warnings,
-    diagnostics) with ``held`` held. Where that fit is a filter's (filter error kept process
+    diagnostics) from ``start`` with ``held`` held. Where that fit is a filter's (filter error kept process
     noise), the rule is applied again with the bounds filter error gives there, its process noise
     and innovations' covariance kept and the held parameters free
     (:meth:`~flightid.estimators.filter_error.FilterError._stall_bounds`): the flown bound of
     output error at stage 1's values is the bound without the filter, which process noise widens,
     and so it would hold what the filter determines. Stage 2 is fitted again with those the filter
-    determines freed, started from the first fit, by filter error alone (the first fit's test
-    kept process noise), and kept where it converges. The rule: {"bounds", "freed", "kept"}; None
-    for output error's fit, or a fit without process noise."""
-    values = {p: v["value"] for p, v in fitted[0].items()}
-    bounds = estimator._stall_bounds(model, recs, values, fix, fitted[3]) if held else None
-    if bounds is None:
+    determines freed, from the same ``start`` (the model without the filter may diverge at a
+    filter's values), by filter error alone (the first fit's test kept process noise), and kept
+    where it converges. The rule: {"bounds", "freed", "kept"} (bounds None: the filter infeasible
+    or diverging on a record at stage 2's values, the first rule standing); None for output
+    error's fit or a fit without process noise."""
+    if not held or not filter_kept(fitted[3]):
         return held, fitted, None
+    bounds = estimator._stall_bounds(model, recs, {p: v["value"] for p, v in fitted[0].items()}, fix, fitted[3])
+    if bounds is None:
+        return held, fitted, {"bounds": None, "freed": [], "kept": "stage 2 as fitted: no filter at its values "
+                                                                   "(infeasible or diverging on a record)"}
     still = held_by_rule(estimator.separation, first, bounds)
     rule = {"bounds": bounds, "freed": [p for p in held if p not in still], "kept": "stage 2 as fitted"}
     if not rule["freed"]:
         return held, fitted, rule
-    again = one_stage(estimator, start=values, fix={**fix, **{p: values[p] for p in still}})._fit_filter(model, recs)
+    again = one_stage(estimator, start=start, fix={**fix, **{p: start[p] for p in still}})._fit_filter(model, recs)
     if not again[3]["converged"]:
         rule["kept"] = "stage 2 as fitted: the fit with the freed ones did not converge"
         fitted[2].append(f"longitudinal: filter error's bounds determine {', '.join(rule['freed'])}, but the fit "
@@ -256,7 +261,7 @@ def fit_two_stage(estimator, model, recs, fix: dict, coefficient_start: dict | N
     held = held_by_rule(estimator.separation, first["parameters"], bounds)
     second = one_stage(estimator, start=start, fix={**fix, **{p: start[p] for p in held}})
     held, (params, fit, warnings, diagnostics), filtered = held_by_the_filter(
-        estimator, model, flown, first["parameters"], fix, held, second._fit_model(model, flown))
+        estimator, model, flown, first["parameters"], start, fix, held, second._fit_model(model, flown))
     for p, why in held.items():
         s1 = first["parameters"][p]
         params[p] = {"value": s1["value"], "std": s1["std"], "held": "stage 1", "why": why}
