@@ -11,8 +11,9 @@ Records:
   elevator disturbance of 0.003 rad std that the record's de leaves out, 1 % noise on every
   output (seed 1);
 - fAttas_qst01.asc from ../shared/reference/attas (when present), imported and read back as
-  ``flightid import`` and ``flightid estimate`` do: 120 s, 3001 samples, the default options (the
-  stabiliser an input where it moves).
+  ``flightid import`` and ``flightid estimate`` do: 120 s, 3001 samples, with the default options
+  (the stabiliser an input where it moves) and with the README's (23.5-s segments, the pitch
+  gyro's bias).
 
 Printed per record: the parameters (value +- std, "held" where stage 2 holds them at the
 coefficient form's values; on the simulated record z = error / std against the truth), what
@@ -46,6 +47,8 @@ from flightid.validation import validate
 ATTAS = Path(__file__).resolve().parents[2] / "shared" / "reference" / "attas"
 STALL = {"a1": 25.0, "alpha_star": 0.20, "tau1": 0.3, "tau2": 0.4, "CD_sep": 0.05, "Cm_sep": -0.06}
 OUTPUTS = ("V", "alpha", "q", "theta", "ax", "az", "qdot", "h")
+#: The README's options for fAttas_qst01: 23.5-s segments, the pitch gyro's bias.
+SHIPPED = {"segments": 23.5, "biases": ["ax", "az", "qdot", "q"]}
 
 
 def disturbed_record():
@@ -63,11 +66,11 @@ def disturbed_record():
     return add_noise(rec, 1.0, seed=1, channels=OUTPUTS), rec.meta["truth"]
 
 
-def fitted(rec) -> dict:
-    """{method: (estimate, CPU seconds)} of the two methods' default stall fits."""
+def fitted(rec, options: dict) -> dict:
+    """{method: (estimate, CPU seconds)} of the two methods' stall fits with ``options``."""
     out = {}
-    for name, est in (("oem", OutputError(model="kirchhoff", axis="longitudinal")),
-                      ("fem", FilterError(model="kirchhoff", axis="longitudinal"))):
+    for name, est in (("oem", OutputError(model="kirchhoff", axis="longitudinal", **options)),
+                      ("fem", FilterError(model="kirchhoff", axis="longitudinal", **options))):
         t0 = time.process_time()
         out[name] = (est.fit(rec), time.process_time() - t0)
     return out
@@ -120,9 +123,9 @@ def print_filter(fits: dict) -> None:
               f"kept: {rule['kept']}")
 
 
-def report(title: str, rec, truth: dict | None) -> None:
+def report(title: str, rec, truth: dict | None, options: dict | None = None) -> None:
     print(f"\n### {title}\n")
-    fits = fitted(rec)
+    fits = fitted(rec, options or {})
     print_filter(fits)
     print()
     print_parameters(fits, truth)
@@ -150,7 +153,9 @@ def main(argv=None) -> None:
     report("Simulated stall through an unmeasured elevator disturbance", *disturbed_record())
     if a.smoke or not (ATTAS / "fAttas_qst01.asc").exists():
         return
-    report("fAttas_qst01", imported(ATTAS / "fAttas_qst01.asc"), None)
+    rec = imported(ATTAS / "fAttas_qst01.asc")
+    report("fAttas_qst01, the defaults", rec, None)
+    report("fAttas_qst01, --segments 23.5 --biases ax,az,qdot,q (the README's options)", rec, None, SHIPPED)
 
 
 if __name__ == "__main__":
