@@ -3,7 +3,7 @@ stall"): both methods' default flown stall fit (``--model kirchhoff``, the two s
 simulated stall with a known truth flown through an unmeasured elevator disturbance (process
 noise), and on the ATTAS quasi-steady stall fAttas_qst01.
 
-    python3 tools/stall_fem.py [--smoke]
+    python3 tools/stall_fem.py [--smoke | --jsbsim]
 
 Records:
 - disturbed: the independent longitudinal simulator's stall (tests/test_stall_filter_error.py's
@@ -13,7 +13,10 @@ Records:
 - fAttas_qst01.asc from ../shared/reference/attas (when present), imported and read back as
   ``flightid import`` and ``flightid estimate`` do: 120 s, 3001 samples, with the default options
   (the stabiliser an input where it moves) and with the README's (23.5-s segments, the pitch
-  gyro's bias).
+  gyro's bias);
+- ``--jsbsim`` (instead of the two): the JSBSim ATTAS with its stall on flying the ``qstall``
+  preset from 160 kn through MIL-F-8785C light turbulence (seed 1), 1 % noise on every output
+  (seed 1), with the defaults and in one stage (``separation="free"``).
 
 Printed per record: the parameters (value +- std, "held" where stage 2 holds them at the
 coefficient form's values; on the simulated record z = error / std against the truth), what
@@ -111,9 +114,9 @@ def print_filter(fits: dict) -> None:
     for name, (est, cpu) in fits.items():
         d = est.diagnostics
         print(f"- {name}: {cpu:.1f} s CPU, {d.get('iterations')} iterations, converged {d['converged']}, "
-              f"held: {', '.join(d['stall_stages']['held']) or 'none'}")
+              f"held: {', '.join(d.get('stall_stages', {}).get('held', {})) or 'none'}")
     d = fits["fem"][0].diagnostics
-    pn, rule = d["process_noise"], d["stall_stages"].get("filter_rule")
+    pn, rule = d["process_noise"], d.get("stall_stages", {}).get("filter_rule")
     print(f"- fem process noise F: {', '.join(f'{s} {f:.3g}' for s, f in pn['F'].items())}; likelihood ratio "
           f"{pn['test']['likelihood_ratio']:.4g} (critical {pn['test']['critical']:.3g}), kept "
           f"{pn['test']['significant']}")
@@ -145,11 +148,26 @@ def imported(path: Path):
         return FlightRecord.read(Path(tmp) / "qst01.csv")
 
 
+def jsbsim_record():
+    """The JSBSim ATTAS's qstall with its stall on, through light turbulence, noisy (the module docstring)."""
+    from flightid.manoeuvres import preset
+    from flightid.simulation.jsbsim import simulate_jsbsim
+
+    rec = simulate_jsbsim(preset("qstall"), 160.0, stall=True, turbulence="light", seed=1)
+    return add_noise(rec, 1.0, seed=1, channels=OUTPUTS), rec.meta["truth"]
+
+
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--smoke", action="store_true", help="the simulated record only")
+    ap.add_argument("--jsbsim", action="store_true", help="the JSBSim ATTAS's stall in light turbulence only")
     a = ap.parse_args(argv)
     warnings.simplefilter("ignore")  # the estimators' warnings: the tables say what matters here
+    if a.jsbsim:
+        report("JSBSim ATTAS qstall in light turbulence", *jsbsim_record())
+        report("JSBSim ATTAS qstall in light turbulence, one stage (separation free)", *jsbsim_record(),
+               {"separation": "free"})
+        return
     report("Simulated stall through an unmeasured elevator disturbance", *disturbed_record())
     if a.smoke or not (ATTAS / "fAttas_qst01.asc").exists():
         return
