@@ -277,6 +277,9 @@ class FilterError(OutputError):
         bounds (:func:`~.stall_stages.held_by_the_filter`).
     segments : seconds, as output error takes it: each record filtered in pieces of about that
         length, each with its own initial state and biases (None: whole).
+    outputs : output channels to match, as output error takes them (default: all of the axis's
+        the record has); the stall model's coefficient form (["CL", "CD", "Cm"]) is refused: the
+        filter corrects the flown states, and that form flies none.
 
     The block jackknife (``jackknife_blocks``) widens the stds only where no process noise is
     kept. The estimated F (diagonal, per sqrt(s) in the states' SI units), with Cramer-Rao bounds,
