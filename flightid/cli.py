@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import os
 import sys
+import threading
 import warnings
 from pathlib import Path
 
@@ -585,6 +586,21 @@ def _print_warning(message) -> None:
 
 def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
     _print_warning(message)
+
+
+def command() -> None:
+    """The ``flightid`` program: :func:`main`, then the process ends without the interpreter's
+    teardown, which for a short command costs a large share of its CPU (freeing numba's compiled
+    libraries and type registries, object by object). Everything a command writes is closed
+    when it returns; the streams are flushed here. With a child process or a thread still alive
+    (a campaign's cluster not yet gone) the interpreter ends as usual, waiting for them."""
+    code = main()
+    sys.stdout.flush()
+    sys.stderr.flush()
+    children = "multiprocessing" in sys.modules and sys.modules["multiprocessing"].active_children()
+    if children or threading.active_count() > 1:
+        sys.exit(code)
+    os._exit(code)
 
 
 def main(argv=None) -> int:

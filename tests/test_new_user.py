@@ -195,3 +195,24 @@ def test_an_oem_estimate_imports_no_heavy_module_it_does_not_use(short_case5, tm
             f"{str(tmp_path / 'e.json')!r}]); print(rc, [m for m in {heavy!r} if m in sys.modules])")
     res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert res.stdout.strip().splitlines()[-1] == "0 []", (res.stdout, res.stderr)
+
+
+def test_the_program_ends_with_mains_code_and_its_whole_output(short_case5, tmp_path):
+    """`flightid` (cli.command, the console script) ends the process without the interpreter's
+    teardown: its exit code is main's, and what it printed reaches a pipe whole (flushed first)."""
+    import subprocess
+    import sys
+
+    import os
+
+    csv, _ = short_case5.write(tmp_path / "c5")
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONUNBUFFERED"}  # a pipe buffers, as a user's does
+    run = lambda *args: subprocess.run([sys.executable, "-c", "import sys; sys.argv[0] = 'flightid'; "
+                                        "from flightid.cli import command; command()", *args],
+                                       capture_output=True, text=True, timeout=120, env=env)
+    ok = run("estimate", str(csv), "--method", "ls", "-o", str(tmp_path / "e.json"))
+    assert ok.returncode == 0 and ok.stdout.rstrip().splitlines()[-1] == f"wrote {tmp_path / 'e.json'}", ok
+    assert (tmp_path / "e.json").exists()
+    bad = run("estimate", str(tmp_path / "none.csv"), "--method", "ls", "-o", str(tmp_path / "f.json"))
+    assert bad.returncode == 2 and bad.stderr.strip().splitlines() == [
+        f"flightid: error: record file not found: {tmp_path / 'none.csv'}"], bad
