@@ -216,7 +216,7 @@ def _elevator_preset(key: str) -> Manoeuvre | None:
     """The longitudinal presets: 'elv3211' (short period), 'elvdoublet', 'elvpulse' (a 2 s
     pulse and a minute of free response: the phugoid), 'combined' (elevator, aileron and
     rudder 3-2-1-1s one after the other, as one flight-test run) and 'qstall' (the
-    quasi-steady stall, :func:`_quasi_steady_stall`)."""
+    quasi-steady stall, :func:`quasi_steady_stall`)."""
     e, tu = ELEVATOR_AMPLITUDE, ELEVATOR_TIME_UNIT
     if key == "elv3211":
         return combination(de=multistep("3-2-1-1", tu, e, 1.0), duration=15.0)
@@ -225,7 +225,7 @@ def _elevator_preset(key: str) -> Manoeuvre | None:
     if key == "elvpulse":
         return combination(de=pulse(2.0, e, 1.0), duration=60.0)
     if key == "qstall":
-        return _quasi_steady_stall()
+        return quasi_steady_stall()
     if key == "combined":
         a = 2.0 * DEG
         return combination(de=multistep("3-2-1-1", tu, e, 1.0), da=multistep("3-2-1-1", 0.7, a, 8.0),
@@ -238,12 +238,16 @@ def _elevator_preset(key: str) -> Manoeuvre | None:
 QSTALL_PULL_DEG, QSTALL_PULL_S, QSTALL_SECONDS = -8.0, 22.0, 45.0
 
 
-def _quasi_steady_stall() -> Manoeuvre:
-    """A 3-2-1-1, then the elevator pulled slowly (QSTALL_PULL_DEG over QSTALL_PULL_S from 3 s):
-    the speed decays and alpha rises through the stall at constant thrust, with a second 3-2-1-1
-    near the top; the recovery pushes to 30 % beyond the trim setting in 3 s, then back to
-    the trim's in 3 s, and the free response to QSTALL_SECONDS."""
-    pull = QSTALL_PULL_DEG * DEG
+def quasi_steady_stall(pull_deg: float = QSTALL_PULL_DEG) -> Manoeuvre:
+    """A 3-2-1-1, then the elevator pulled slowly (``pull_deg``, default QSTALL_PULL_DEG, over
+    QSTALL_PULL_S from 3 s): the speed decays and alpha rises through the stall at constant
+    thrust, with a second 3-2-1-1 near the top; the recovery pushes to 30 % beyond the trim
+    setting in 3 s, then back to the trim's in 3 s, and the free response to QSTALL_SECONDS.
+    A smaller pull decelerates less and ends at a lower angle of attack (the 'qstall' preset
+    is the default pull)."""
+    if not np.isfinite(pull_deg) or pull_deg >= 0:
+        raise FlightIDError(f"quasi_steady_stall: pull_deg must be negative (trailing edge up), got {pull_deg}")
+    pull = pull_deg * DEG
     end = 3.0 + QSTALL_PULL_S
     de = (step(pull, 3.0, QSTALL_PULL_S) + step(-1.3 * pull, end + 2.0, 3.0) + step(0.3 * pull, end + 8.0, 3.0)
           + multistep("3-2-1-1", ELEVATOR_TIME_UNIT, 1.0 * DEG, 0.5)

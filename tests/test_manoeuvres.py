@@ -7,7 +7,7 @@ import pytest
 
 from flightid.errors import FlightIDError
 from flightid.manoeuvres import (DEG, ELEVATOR_PRESETS, PRESETS, Manoeuvre, combination, doublet, multistep, parse_pattern,
-                                 preset, pulse, random_input, sinusoid, step)
+                                 preset, pulse, quasi_steady_stall, random_input, sinusoid, step)
 
 A = 2.0 * DEG
 FS = 1000.0
@@ -183,3 +183,21 @@ def test_elevator_presets():
     assert preset("combined").duration >= busy[2][1] + 5.0
     with pytest.raises(FlightIDError, match="elvpulse"):
         preset("elv2")
+
+
+def test_quasi_steady_stall_pull():
+    """quasi_steady_stall(pull_deg): the default is the 'qstall' preset's input; another pull
+    holds pull_deg at the top (after the 22 s ramp from 3 s), pushes to -0.3 pull_deg and comes
+    back to trim; a pull that is not negative is a one-line FlightIDError."""
+    t = np.arange(0.0, 45.0, 0.01)
+    np.testing.assert_array_equal(quasi_steady_stall().evaluate(t)["de"], preset("qstall").evaluate(t)["de"])
+    m = quasi_steady_stall(pull_deg=-5.0)
+    assert m.duration == 45.0
+    assert level_at(m.de, 26.0) == pytest.approx(-5.0 * DEG)  # the top: the ramp done, the recovery not begun
+    assert level_at(m.de, 14.0) == pytest.approx(-2.5 * DEG)  # half-way up the ramp, between the 3-2-1-1s
+    assert level_at(m.de, 32.0) == pytest.approx(1.5 * DEG)  # the push, 30 % beyond trim
+    assert level_at(m.de, 40.0) == pytest.approx(0.0, abs=1e-12)
+    for bad in (0.0, 3.0, float("nan")):
+        with pytest.raises(FlightIDError, match="pull_deg must be negative") as err:
+            quasi_steady_stall(pull_deg=bad)
+        assert "\n" not in str(err.value)

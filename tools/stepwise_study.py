@@ -4,7 +4,7 @@ Not a :mod:`flightid.campaign`: the study is of the model-structure selection (t
 ``flightid structure`` keeps), not of an estimator's derivatives, which is what a campaign's
 table holds.
 
-    python tools/stepwise_study.py -o OUT [--seeds 10] [--smoke] [--part all|fourier] [--jobs N]
+    python tools/stepwise_study.py -o OUT [--seeds 10] [--smoke] [--part all|fourier|stall-rows|reconstructed] [--jobs N]
 
 1. fAttasAilRud1 (aileron and rudder parts, reconstructed as tools/configs/attas_ailrud1.toml):
    stepwise regression over the lateral pool (``flightid structure``: the steps per
@@ -18,14 +18,17 @@ table holds.
    (coloured-residual stds) and of output error on the chosen model; the timing of the search.
    2b. The longitudinal axis (:data:`LONGITUDINAL_GENERATORS`): Cm or CL += K alpha^2 in the
    independent longitudinal generator, Cm += K alpha^2 and CD += K de^2 in the JSBSim ATTAS
-   (elv3211, and qstall with the stall model off), the same per-seed table.
+   (elv3211, and qstall with the stall model off; CD de^2 alone on the 5 deg pull, qstall5,
+   which stays under the 12 deg where the ATTAS's lift-loss table starts), the same per-seed
+   table (``--part stall-rows``: the qstall rows of parts 2b, 3, 4 and 6 alone).
    2c. JSBSim Cm += -20 alpha^2 on longer records (:data:`LONGITUDINAL_LENGTHS`): the seeds
    with exactly the true term, and with alpha**3 in its place.
    2d. The same term on elv3211 by the channel the noise is on (:data:`NOISE_ON`, one flight and
    four stacked, three times the seeds) and by its size (:data:`ALPHA2_SIZES`: the share of Cm's
    sum of squares the term adds beyond the linear model, with and without alpha**3, against 1/N).
-3. No term to find: the JSBSim ATTAS as it is, case 5 (lateral), elv3211 and the 60 s phugoid
-   elvpulse (longitudinal), the same seeds: in how many stepwise regression keeps no extra term.
+3. No term to find: the JSBSim ATTAS as it is, case 5 (lateral), elv3211, the 60 s phugoid
+   elvpulse and the quasi-steady stall's two pulls (longitudinal), the same seeds: in how many
+   stepwise regression keeps no extra term.
 4. The rules compared (:data:`RULES`: the default PSE on the measured channels, the same on the
    flow angles smoothed and with every noisy motion channel smoothed, the PSE
    with the residual variance of the linear or the full-pool fit as sigma_max^2, the F test on
@@ -45,10 +48,14 @@ table holds.
 5. The detection limit: JSBSim Cn += K beta^3 for the sizes :data:`DETECTION_SIZES` on the
    records :data:`DETECTION_RECORDS` (case 5 of 20 and 40 s, case 5 flown two and four times
    and stacked, the 18 s aileron-rudder multisine): the seeds with exactly the true term.
+7. The search on the reconstructed record (``--part reconstructed`` runs only this part): every
+   row of parts 2 to 5 over the seeds, exactly the true terms on the records as measured and
+   reconstructed (``FlightPathReconstruction``'s defaults), and on fAttasAilRud1 and fAttasElv1
+   the extra terms before and after their configs' reconstruction.
 
 Writes OUT/summary.md (the tables of docs/studies/stepwise.md). Part 1 needs
 ../shared/reference/attas/ (left out, with a line saying so, where it is absent).
-``--smoke``: parts 2, 2b, 4, 5 and 6 with two seeds of one generator each, two rules and one term
+``--smoke``: parts 2, 2b, 4, 5, 6 and 7 with two seeds of one generator each, two rules and one term
 size (that the tool runs, not a study).
 """
 
@@ -72,7 +79,7 @@ from flightid.coefficients import coefficient_table
 from flightid.estimators.structure import structure
 from flightid.models.terms import term_columns
 from flightid.models.model_file import contract_terms
-from flightid.manoeuvres import preset
+from flightid.manoeuvres import preset, quasi_steady_stall
 from flightid.report.markdown import Table, markdown_table
 from flightid.report.structure import steps_table, write_structure
 from flightid.runs import MethodSpec, read_config, run
@@ -98,7 +105,7 @@ LONGITUDINAL_GENERATORS = {
     "independent, CL alpha^2": ("independent", {"CL_alpha2": -20.0}, "elv3211"),
     "JSBSim, Cm alpha^2 (elv3211)": ("jsbsim", {"Cm_alpha2": -20.0}, "elv3211"),
     "JSBSim, Cm alpha^2 (qstall, stall off)": ("jsbsim", {"Cm_alpha2": -5.0}, "qstall"),
-    "JSBSim, CD de^2 (qstall, stall off)": ("jsbsim", {"CD_de2": 2.0}, "qstall"),
+    "JSBSim, CD de^2 (qstall, 5 deg pull, stall off)": ("jsbsim", {"CD_de2": 2.0}, "qstall5"),
     "JSBSim, CD de^2 and Cm alpha^2 (qstall, stall off)": ("jsbsim", {"CD_de2": 2.0, "Cm_alpha2": -5.0}, "qstall")}
 #: the detection limit: JSBSim Cn += K beta^3 on these records (label -> (preset, duration,
 #: flights stacked)), K in DETECTION_SIZES
@@ -118,24 +125,46 @@ NO_TERM = {"JSBSim lateral (case5)": ("lateral", lambda s: simulate(preset("case
                                              lambda s: simulate(preset("elv3211"), "jsbsim", noise_pct=1.0, seed=s)),
            "JSBSim longitudinal phugoid (elvpulse, 60 s)": (
                "longitudinal", lambda s: simulate(preset("elvpulse"), "jsbsim", noise_pct=1.0, seed=s)),
+           "JSBSim longitudinal qstall (stall off, 45 s)": (
+               "longitudinal", lambda s: simulate(preset("qstall"), "jsbsim", noise_pct=1.0, seed=s)),
+           "JSBSim longitudinal qstall, 5 deg pull (stall off, 45 s)": (
+               "longitudinal", lambda s: simulate(manoeuvre("qstall5"), "jsbsim", noise_pct=1.0, seed=s)),
            "3-DOF lateral (case5)": ("lateral", lambda s: simulate(preset("case5"), "lateral", noise_pct=1.0, seed=s)),
            "transport lateral": ("lateral", lambda s: transport_record("lateral", noise_pct=1.0, seed=s, nonlinear={})),
            "transport longitudinal": ("longitudinal",
                                       lambda s: transport_record("longitudinal", noise_pct=1.0, seed=s, nonlinear={}))}
 NAMED = ("Cn_r", "Cy_dr")
+#: manoeuvres of this study that are not presets: the quasi-steady stall with a 5 deg pull (the
+#: preset's is 8 deg), which decelerates less and keeps alpha under the 12 deg where the JSBSim
+#: ATTAS's lift-loss table (aero/attas/CL-stall, there whenever the Kirchhoff model is off) starts
+STUDY_MANOEUVRES = {"qstall5": lambda: quasi_steady_stall(pull_deg=-5.0)}
+
+
+def manoeuvre(case: str):
+    """The preset ``case`` or the study's own manoeuvre of that name (:data:`STUDY_MANOEUVRES`)."""
+    if case in STUDY_MANOEUVRES:
+        m = STUDY_MANOEUVRES[case]()
+        m.name = case
+        return m
+    return preset(case)
 
 
 def md(frame: pd.DataFrame) -> str:
     return markdown_table(Table(list(frame.columns), [[str(v) for v in row] for row in frame.itertuples(index=False)]))
 
 
-def attas_records(out: Path, name: str = "ailrud1", axis: str = "lateral") -> list:
-    """The reconstructed records of tools/configs/attas_NAME.toml (a run of ls only): for
-    fAttasAilRud1 its aileron and rudder parts."""
+def attas_run(out: Path, name: str = "ailrud1", axis: str = "lateral"):
+    """tools/configs/attas_NAME.toml run with ls only (its records reconstructed as it says)."""
     config = read_config(REPO / "tools" / "configs" / f"attas_{name}.toml")
     config = dataclasses.replace(config, methods=[MethodSpec("ls", "ls", {"axis": axis})])
-    res = run(config, output=out / f"attas_{name}_run", force=True, progress=False)
-    return [r for r in res.records if r.name.startswith(f"{name}_") or name == "elv1"]
+    return run(config, output=out / f"attas_{name}_run", force=True, progress=False)
+
+
+def attas_records(out: Path, name: str = "ailrud1", axis: str = "lateral", measured: bool = False) -> list:
+    """The reconstructed records of tools/configs/attas_NAME.toml (a run of ls only): for
+    fAttasAilRud1 its aileron and rudder parts; ``measured``: the same before the reconstruction."""
+    res = attas_run(out, name, axis)
+    return [r for r in (res.measured if measured else res.records) if r.name.startswith(f"{name}_") or name == "elv1"]
 
 
 def attas_part(out: Path) -> str:
@@ -209,7 +238,7 @@ def longitudinal_record(simulator: str, nonlinear: dict, case: str, seed: int):
     3-2-1-1) or the JSBSim ATTAS flying the preset ``case``."""
     if simulator == "independent":
         return add_noise(independent_longitudinal_record(nonlinear=nonlinear), 1.0, seed)
-    return simulate(preset(case), "jsbsim", noise_pct=1.0, seed=seed, nonlinear=nonlinear)
+    return simulate(manoeuvre(case), "jsbsim", noise_pct=1.0, seed=seed, nonlinear=nonlinear)
 
 
 def true_terms(nonlinear: dict, axis: str) -> dict:
@@ -379,14 +408,19 @@ def detection_part(seeds, records=tuple(DETECTION_RECORDS), sizes=DETECTION_SIZE
             + md(pd.DataFrame(rows)))
 
 
-def invention(seeds) -> pd.DataFrame:
+#: the no-term records of the invention table: (axis, manoeuvre)
+INVENTION_CASES = (("lateral", "case5"), ("longitudinal", "elv3211"), ("longitudinal", "elvpulse"),
+                   ("longitudinal", "qstall"), ("longitudinal", "qstall5"))
+
+
+def invention(seeds, cases=INVENTION_CASES) -> pd.DataFrame:
     """Records with no extra term (the JSBSim ATTAS as it is, 1 % noise): per axis the seeds in
     which stepwise regression keeps no term beyond the linear ones."""
     rows = []
-    for axis, case in (("lateral", "case5"), ("longitudinal", "elv3211"), ("longitudinal", "elvpulse")):
+    for axis, case in cases:
         found = []
         for seed in seeds:
-            result = structure(simulate(preset(case), "jsbsim", noise_pct=1.0, seed=seed), axis)
+            result = structure(simulate(manoeuvre(case), "jsbsim", noise_pct=1.0, seed=seed), axis)
             extra = {c: [t for t in s.terms if t not in contract_terms(axis)[c]] for c, s in result.coefficients.items()}
             found.append("; ".join(f"{c}: {', '.join(t)}" for c, t in extra.items() if t))
         rows.append({"axis": axis, "manoeuvre": case, "seeds": len(found),
@@ -568,13 +602,13 @@ def _fourier_task(task) -> tuple:
     return i, hits, secs
 
 
-def fourier_part(out: Path, long_seeds, seeds, jobs: int = 1, smoke=False, real=True) -> str:
+def fourier_part(out: Path, long_seeds, seeds, jobs: int = 1, smoke=False, real=True, only=None) -> str:
     """Part 6: per row of parts 2 to 5 the seeds with exactly the true terms (no term: none) for
     each setting of ``smoothing`` (:data:`FOURIER_SETTINGS`), and the extra terms each keeps on
-    the real records; the tasks (row, seed) on ``jobs`` processes."""
+    the real records; the tasks (row, seed) on ``jobs`` processes; ``only``: those rows alone."""
     import multiprocessing
 
-    _FOURIER_ROWS[:] = fourier_rows(long_seeds, seeds, smoke)
+    _FOURIER_ROWS[:] = [r for r in fourier_rows(long_seeds, seeds, smoke) if only is None or r[1] in only]
     cost = [max([c for word, c in _LONG_ROWS if word in row[1]] + [1]) for row in _FOURIER_ROWS]
     tasks = sorted(((i, s) for i, row in enumerate(_FOURIER_ROWS) for s in row[5]), key=lambda task: -cost[task[0]])
     counts = [dict.fromkeys(FOURIER_SETTINGS, 0) for _ in _FOURIER_ROWS]
@@ -598,6 +632,119 @@ def fourier_part(out: Path, long_seeds, seeds, jobs: int = 1, smoke=False, real=
     return text + ("\n" + attas_rules(out, settings, "smoothing") if real else "")
 
 
+#: Part 7, the search on the reconstructed record: the parts of :func:`fourier_rows` it runs
+RECONSTRUCTED_PARTS = ("2", "2b", "3/4", "2c", "2d", "5", "5 (detection)")
+_RECON_ROWS: list = []  # as _FOURIER_ROWS
+_RECON_CACHE: list = []  # the folder of the reconstructed records
+
+
+def _reconstructed(row: str, seed: int, recs: list) -> tuple:
+    """The records of one (row, seed) reconstructed together (``FlightPathReconstruction``'s
+    defaults, as ``flightid reconstruct``) and the seconds it took; cached in _RECON_CACHE."""
+    import hashlib
+    import pickle
+
+    from flightid import FlightPathReconstruction
+
+    path = _RECON_CACHE[0] / f"{hashlib.sha1(row.encode()).hexdigest()[:12]}_{seed}.pkl"
+    if path.exists():
+        return pickle.loads(path.read_bytes())
+    t0 = time.perf_counter()
+    value = (FlightPathReconstruction().fit(recs).records, time.perf_counter() - t0)
+    path.write_bytes(pickle.dumps(value))
+    return value
+
+
+def _reconstructed_task(task) -> tuple:
+    """One (row, seed): whether the search keeps exactly the wanted terms on the records as
+    measured and on the reconstructed ones (None and the reason where they cannot be
+    reconstructed), the reconstruction's seconds per record."""
+    i, seed = task
+    _, row, axis, fly, want, _ = _RECON_ROWS[i]
+    warnings.simplefilter("ignore")
+    recs = fly(seed=seed)
+    measured = extra_terms(structure(recs, axis)) == want
+    try:
+        corrected, seconds = _reconstructed(row, seed, recs)
+    except FlightIDError as exc:
+        return i, measured, None, str(exc)
+    return i, measured, extra_terms(structure(corrected, axis)) == want, seconds / len(recs)
+
+
+def reconstructed_part(out: Path, seeds, jobs: int = 1, parts=RECONSTRUCTED_PARTS, smoke=False, real=True) -> str:
+    """Part 7: per row of ``parts`` (:func:`fourier_rows`, every row over ``seeds``) the seeds
+    with exactly the true terms (no term: none) on the records as measured and on the
+    reconstructed ones, and the reconstruction's mean seconds per record; the same on the real
+    records (their configs reconstruct them)."""
+    import multiprocessing
+
+    _RECON_ROWS[:] = [r for r in fourier_rows(seeds, seeds, smoke) if r[0] in parts]
+    _RECON_CACHE[:] = [out / "cache" / "reconstructed"]
+    _RECON_CACHE[0].mkdir(parents=True, exist_ok=True)
+    cost = [max([c for word, c in _LONG_ROWS if word in row[1]] + [1]) for row in _RECON_ROWS]
+    # seed by seed (the longest rows first in each), so that a run cut short has whole seeds
+    # in OUT/cache and one with fewer --seeds reads them back
+    tasks = sorted(((i, s) for i in range(len(_RECON_ROWS)) for s in seeds), key=lambda task: (task[1], -cost[task[0]]))
+    stats = [{"measured": 0, "measured, reconstructed seeds": 0, "reconstructed": 0, "seconds": [], "failed": []}
+             for _ in _RECON_ROWS]
+    t0 = time.perf_counter()
+    with multiprocessing.get_context("fork").Pool(jobs) if jobs > 1 else _Serial() as pool:
+        for n, (i, measured, hit, seconds) in enumerate(pool.imap_unordered(_reconstructed_task, tasks), 1):
+            print(f"part 7: {n}/{len(tasks)} {_RECON_ROWS[i][1]}: measured {measured}, reconstructed {hit} "
+                  f"({time.perf_counter() - t0:.0f} s)", file=sys.stderr, flush=True)
+            st = stats[i]
+            st["measured"] += measured
+            if hit is None:
+                st["failed"].append(seconds)
+            else:
+                st["measured, reconstructed seeds"] += measured
+                st["reconstructed"] += hit
+                st["seconds"].append(seconds)
+    wall = time.perf_counter() - t0
+    return reconstructed_text(stats, len(tasks), wall, jobs) + ("\n" + reconstructed_real(out) if real else "")
+
+
+def reconstructed_text(stats: list, records: int, wall: float, jobs: int) -> str:
+    """Part 7's table of the simulated rows: where some seeds cannot be reconstructed, the
+    comparison is on those that can (the measured count on them in brackets), and the reasons."""
+    table, reasons = [], {}
+    for (part, row, *_, ss), st in zip(_RECON_ROWS, stats):
+        done = len(st["seconds"])
+        for why in st["failed"]:
+            reasons.setdefault(why.split(":", 1)[-1].strip(), []).append(row)
+        same = st["measured, reconstructed seeds"]
+        table.append({"part": part, "row": row, "seeds": len(ss), "exact, measured (default)": st["measured"]
+                      if done in (0, len(ss)) else f"{st['measured']} ({same} of the {done} reconstructed)",
+                      "exact, reconstructed": "–" if not done else
+                      (st["reconstructed"] if done == len(ss) else f"{st['reconstructed']} of {done}"),
+                      "reconstructed >= measured": "–" if not done else ("yes" if st["reconstructed"] >= same else "NO"),
+                      "reconstruction s per record": "–" if not done else f"{np.mean(st['seconds']):.1f}"})
+    notes = "\n".join(f"- not reconstructed ({', '.join(dict.fromkeys(rows))}; {len(rows)} (row, seed) tasks): {why}"
+                      for why, rows in reasons.items())
+    return ("## The search on the reconstructed record: exactly the true terms (1 % noise)\n\n" + md(pd.DataFrame(table))
+            + f"\n\n{notes}\n\n{records} (row, seed) tasks, {wall:.0f} s wall on {jobs} process(es) "
+            "(2 cores, shared with other helpers; reconstructions read from OUT/cache where an earlier run made them)\n")
+
+
+def reconstructed_real(out: Path) -> str:
+    """Part 7 on the real records: the extra terms the search keeps on fAttasAilRud1 and
+    fAttasElv1 before and after their configs' reconstruction, and its seconds per record."""
+    rows = []
+    for name, axis, label in (("ailrud1", "lateral", "fAttasAilRud1"), ("elv1", "longitudinal", "fAttasElv1")):
+        try:
+            res = attas_run(out, name, axis)
+        except FlightIDError as exc:
+            return f"real records left out: {exc}\n"
+        keep = lambda recs: [r for r in recs if r.name.startswith(f"{name}_") or name == "elv1"]
+        found = {k: extra_terms(structure(keep(recs), axis)) for k, recs in
+                 (("measured", res.measured), ("reconstructed", res.records))}
+        rows.append({"record": label, **{f"extra terms, {k}": f"{sum(map(len, f.values()))}: " + "; ".join(
+            f"{c} {', '.join(t)}" for c, t in f.items() if t) for k, f in found.items()},
+            "reconstruction s per record": f"{res.timings.get('reconstruction', float('nan')) / len(res.measured):.1f} "
+                                           f"({len(res.measured)} records reconstructed together)"})
+    return "### The real records: the extra terms kept, as measured and reconstructed\n\n" + md(pd.DataFrame(rows)) + "\n"
+
+
 class _Serial:
     """A stand-in for a one-process pool (imap_unordered in this process)."""
 
@@ -610,6 +757,25 @@ class _Serial:
     @staticmethod
     def imap_unordered(fn, tasks):
         return map(fn, tasks)
+
+
+#: the rows of the quasi-steady stall (``--part stall-rows``): part 2b's generator flown with the
+#: 5 deg pull and the no-term records of parts 3, 4 and 6
+STALL_GENERATORS = ("JSBSim, CD de^2 (qstall, 5 deg pull, stall off)",)
+STALL_NO_TERM = ("JSBSim longitudinal qstall (stall off, 45 s)", "JSBSim longitudinal qstall, 5 deg pull (stall off, 45 s)")
+
+
+def stall_rows(out: Path, seeds, jobs: int = 1, smoke: bool = False) -> str:
+    """The quasi-steady stall's rows of parts 2b, 3, 4 and 6 alone (the same functions as the
+    whole run; ``smoke``: two seeds, parts 2b and 3)."""
+    parts = [longitudinal_part(seeds, STALL_GENERATORS),
+             "## No extra term to find: the JSBSim ATTAS as it is (1 % noise)\n\n"
+             + md(invention(seeds, INVENTION_CASES[3:]))]
+    if not smoke:
+        parts.append(rules_part(out, seeds, [], STALL_NO_TERM, real=False))
+        parts.append(fourier_part(out, range(1, 3 * len(seeds) + 1), seeds, jobs, real=False,
+                                  only=STALL_GENERATORS + tuple(f"no term, {x}" for x in STALL_NO_TERM)))
+    return "\n\n".join(parts) + "\n"
 
 
 def speed_check() -> str:
@@ -647,9 +813,11 @@ def main(argv=None) -> int:
     ap.add_argument("-o", "--output", required=True, help="output folder")
     ap.add_argument("--seeds", type=int, default=10, help="noise seeds per generator (default 10)")
     ap.add_argument("--smoke", action="store_true", help="two seeds of one generator per part, two rules, one term size: that it runs")
-    ap.add_argument("--part", choices=("all", "fourier"), default="all",
-                    help="all parts (default) or only part 6, the Fourier smoothing against the other settings")
-    ap.add_argument("--jobs", type=int, default=1, help="processes for part 6 (default 1)")
+    ap.add_argument("--part", choices=("all", "fourier", "stall-rows", "reconstructed"), default="all",
+                    help="all parts (default); only part 6, the Fourier smoothing against the other settings; "
+                         "only the quasi-steady stall rows of parts 2b, 3, 4 and 6; or only part 7, the search on "
+                         "the reconstructed record")
+    ap.add_argument("--jobs", type=int, default=1, help="processes for parts 6 and 7 (default 1)")
     args = ap.parse_args(argv)
     warnings.simplefilter("ignore")
     out = Path(args.output)
@@ -664,6 +832,13 @@ def main(argv=None) -> int:
     if args.part == "fourier":
         long_seeds = range(1, 2) if args.smoke else range(1, 3 * len(seeds) + 1)
         text = fourier_part(out, long_seeds, seeds, args.jobs, args.smoke, real=not args.smoke)
+        (out / "summary.md").write_text(text)
+        print(text)
+        return 0
+    if args.part in ("stall-rows", "reconstructed"):
+        text = (stall_rows(out, seeds, args.jobs, args.smoke) if args.part == "stall-rows"
+                else reconstructed_part(out, range(1, 2) if args.smoke else seeds, args.jobs, smoke=args.smoke,
+                                        real=not args.smoke))
         (out / "summary.md").write_text(text)
         print(text)
         return 0
@@ -688,6 +863,7 @@ def main(argv=None) -> int:
         parts.append(rules_part(out, seeds, gens))
         parts.append(smoothing_part(range(1, 3 * len(seeds) + 1), range(1, len(seeds) + 1)))
         parts.append(fourier_part(out, range(1, 3 * len(seeds) + 1), seeds, args.jobs))
+        parts.append(reconstructed_part(out, seeds, args.jobs))
     else:
         parts.append(longitudinal_part(seeds, ("independent, Cm alpha^2",)))
         parts.append(alpha2_noise_part(seeds, flights=(1,)))
@@ -696,6 +872,7 @@ def main(argv=None) -> int:
         parts.append(rules_part(out, seeds, gens, ("3-DOF lateral (case5)",), real=False))
         parts.append(smoothing_part(range(1, 2), range(0), SMOOTHING_ROWS[1:2]))
         parts.append(fourier_part(out, range(1, 2), seeds, args.jobs, smoke=True, real=False))
+        parts.append(reconstructed_part(out, range(1, 2), args.jobs, smoke=True, real=False))
     text = "\n\n".join(parts) + "\n"
     (out / "summary.md").write_text(text)
     print(text)
