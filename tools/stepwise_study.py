@@ -735,13 +735,15 @@ def reconstructed_real(out: Path) -> str:
             res = attas_run(out, name, axis)
         except FlightIDError as exc:
             return f"real records left out: {exc}\n"
-        keep = lambda recs: [r for r in recs if r.name.startswith(f"{name}_") or name == "elv1"]
-        found = {k: extra_terms(structure(keep(recs), axis)) for k, recs in
-                 (("measured", res.measured), ("reconstructed", res.records))}
-        rows.append({"record": label, **{f"extra terms, {k}": f"{sum(map(len, f.values()))}: " + "; ".join(
-            f"{c} {', '.join(t)}" for c, t in f.items() if t) for k, f in found.items()},
-            "reconstruction s per record": f"{res.timings.get('reconstruction', float('nan')) / len(res.measured):.1f} "
-                                           f"({len(res.measured)} records reconstructed together)"})
+        row = {"record": label}
+        for key, recs in (("measured", res.measured), ("reconstructed", res.records)):
+            found = extra_terms(structure([r for r in recs if r.name.startswith(f"{name}_") or name == "elv1"], axis))
+            row[f"extra terms, {key}"] = (f"{sum(map(len, found.values()))}: "
+                                          + "; ".join(f"{c} {', '.join(t)}" for c, t in found.items() if t))
+        n = len(res.measured)
+        row["reconstruction s per record"] = (f"{res.timings.get('reconstruction', float('nan')) / n:.1f} "
+                                              + (f"({n} records reconstructed together)" if n > 1 else "(1 record)"))
+        rows.append(row)
     return "### The real records: the extra terms kept, as measured and reconstructed\n\n" + md(pd.DataFrame(rows)) + "\n"
 
 
