@@ -749,3 +749,21 @@ def test_alpha_cost_curve_of_the_noiseless_transport_points_at_the_vane_lag():
     j = int(np.argmin(k))
     vertex = d[j] + 0.5 * (d[1] - d[0]) * (k[j - 1] - k[j + 1]) / (k[j - 1] - 2 * k[j] + k[j + 1])
     assert vertex == pytest.approx(2 * 0.7 / (2 * np.pi * 25.0), rel=0.05)
+
+
+def test_alphas_scale_is_held_where_alpha_barely_moves_and_beta_keeps_no_bias():
+    """A lateral manoeuvre of 40 s (JSBSim ATTAS, case 5, Cn += -60 beta^3, 1 % noise, no sensor
+    error): alpha moves by hundredths of a degree, its recorded noise is near the floor, so the
+    noise test alone would free its scale; freed, the fit drags it to a fraction of 1 and puts a
+    sideslip bias of some tenths of a degree beside it. The motion floor holds it, and beta's
+    bias stays within 3 of its stds of zero."""
+    from flightid.manoeuvres import preset
+    from flightid.reconstruction import FlightPathReconstruction
+    from flightid.simulation import simulate
+
+    rec = simulate(preset("case5"), "jsbsim", noise_pct=1.0, seed=1, nonlinear={"Cn_beta3": -60.0}, duration=40.0)
+    assert np.std(rec["alpha"]) < np.radians(0.05)  # hundredths of a degree
+    res = FlightPathReconstruction().fit([rec])
+    assert "scale_alpha" in res.held and "less than" in res.held["scale_alpha"], res.held
+    assert res.scale["alpha"] == 1.0
+    assert abs(res.bias["beta"]) < 3.0 * res.std["bias"]["beta"], (res.bias["beta"], res.std["bias"]["beta"])

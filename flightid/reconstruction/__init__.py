@@ -57,11 +57,11 @@ states: their corrected values are the channels p, q, r.
 from ..records.gravity import normal_gravity, record_latitude
 from .data import MIN_RECONSTRUCTION_SAMPLES, NOISE_FLOOR, shift
 from .estimator import FlightPathReconstruction
-from .likelihood import MAX_MISALIGNMENT_STD, MAX_SCALE_STD, MIN_SCALE_EXCITATION, PARAMETER_PRIOR, PROCESS_NOISE
+from .likelihood import MAX_MISALIGNMENT_STD, MAX_SCALE_STD, MIN_SCALE_EXCITATION, MIN_SCALE_MOTION, PARAMETER_PRIOR, PROCESS_NOISE
 from .model import INPUTS, OBSERVATIONS, SENSOR_PARAMETERS, SENSOR_PARAMETER_NAMES, STATES
 from .result import SMOOTHED_CHANNELS, ReconstructionResult
 
 __all__ = ["FlightPathReconstruction", "ReconstructionResult", "normal_gravity", "record_latitude",
            "shift", "STATES", "INPUTS", "OBSERVATIONS", "SENSOR_PARAMETERS", "SENSOR_PARAMETER_NAMES", "SMOOTHED_CHANNELS",
-           "NOISE_FLOOR", "PARAMETER_PRIOR", "PROCESS_NOISE", "MIN_SCALE_EXCITATION", "MAX_SCALE_STD",
+           "NOISE_FLOOR", "PARAMETER_PRIOR", "PROCESS_NOISE", "MIN_SCALE_EXCITATION", "MIN_SCALE_MOTION", "MAX_SCALE_STD",
            "MAX_MISALIGNMENT_STD", "MIN_RECONSTRUCTION_SAMPLES"]

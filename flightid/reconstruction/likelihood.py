@@ -35,6 +35,11 @@ OUTPUT_ERROR_NOISE = {"ax": 1e-4, "ay": 1e-4, "az": 1e-4, "p": 1e-6, "q": 1e-6, 
 #: A flow-angle scale factor is estimated only where the channel's variation over the records
 #: is at least this many times its noise ...
 MIN_SCALE_EXCITATION = 3.0
+#: ... and at least this (rad, its std noise removed): a vane's scale error acts on the angle's
+#: change, and over less than a tenth of a degree that is a change of thousandths of a degree,
+#: far below what the kinematics (integrated accelerations, their biases free) resolve; a noise
+#: estimate near its floor (a channel recorded almost clean) would otherwise pass any motion
+MIN_SCALE_MOTION = 0.1 * math.pi / 180.0
 #: ... and its estimated std is at most this; otherwise it is held at 1 (not identifiable).
 MAX_SCALE_STD = 0.02
 #: A misalignment angle whose estimated std exceeds this (rad, 0.17 deg) is held at 0: the
@@ -101,11 +106,11 @@ class Fit:
     def hold_unexcited_scales(self) -> None:
         """Hold the flow-angle scale factors the data cannot determine because the channel hardly
         moves: its variation over all the records (noise removed) is less than
-        ``MIN_SCALE_EXCITATION`` times its noise. A scale factor then only trades against the
-        bias (scale * x + bias with x nearly constant) and fits the noise: the filter's
-        linearised parameter update regresses the measurement on a state estimate whose error is
-        as large as the signal, which drags the scale towards 0 (an errors-in-variables bias)
-        far outside its reported std."""
+        ``MIN_SCALE_EXCITATION`` times its noise or less than ``MIN_SCALE_MOTION``. A scale factor
+        then only trades against the bias (scale * x + bias with x nearly constant) and fits the
+        noise: the filter's linearised parameter update regresses the measurement on a state
+        estimate whose error is as large as the signal, which drags the scale towards 0 (an
+        errors-in-variables bias) far outside its reported std, and a sideslip bias with it."""
         for ch in ("alpha", "beta"):
             if f"scale_{ch}" not in self.requested or f"scale_{ch}" in self.fixed:
                 continue
@@ -119,6 +124,9 @@ class Fit:
             if signal < MIN_SCALE_EXCITATION * noise:
                 self.hold(f"scale_{ch}", f"{ch} hardly moves: its variation {signal:.2g} rad is {signal / noise:.2g} "
                                          f"times its noise {noise:.2g} rad, less than {MIN_SCALE_EXCITATION:g}")
+            elif signal < MIN_SCALE_MOTION:
+                self.hold(f"scale_{ch}", f"{ch} hardly moves: its variation {signal:.2g} rad is less than "
+                                         f"{MIN_SCALE_MOTION:.2g} rad ({math.degrees(MIN_SCALE_MOTION):g} deg)")
 
     def hold_imprecise(self, cov) -> bool:
         """Hold the free scale factors whose estimated std (``cov``: covariance of the parameters)
