@@ -597,7 +597,11 @@ def command() -> None:
     code = main()
     sys.stdout.flush()
     sys.stderr.flush()
-    children = "multiprocessing" in sys.modules and sys.modules["multiprocessing"].active_children()
+    children = False
+    if "multiprocessing" in sys.modules:  # only a command that started processes imported it
+        import multiprocessing  # deferred: already loaded here; importing it otherwise costs every command
+
+        children = bool(multiprocessing.active_children())
     if children or threading.active_count() > 1:
         sys.exit(code)
     os._exit(code)

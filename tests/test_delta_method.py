@@ -489,7 +489,12 @@ def test_bootstrap_block_length_follows_the_residual_correlation():
 
 
 def test_auto_bootstrap_blocks_keep_the_value_and_give_a_std(case5_record):
-    short = case5_record.window(0, 12)
+    """With 1 % noise the residuals are nearly white, so block_seconds="auto" takes blocks of a
+    few samples where the fixed blocks are 1 s: another spread, the same value. (On the noiseless
+    record a residual's correlation can ask for the longest block, and the two then coincide.)"""
+    from flightid.noise import add_noise
+
+    short = add_noise(case5_record.window(0, 12), 1.0, 1)
     # the bootstrap's own std (the jackknife, the same for both, would cover the difference)
     fixed = _bootstrap_only(RefinedDelta(ensemble=3)).fit(short)
     auto = _bootstrap_only(RefinedDelta(ensemble=3, block_seconds="auto")).fit(short)

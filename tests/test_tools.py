@@ -47,6 +47,7 @@ SMALLEST = {
     "unit_check_margins.py": (["--smoke"], False),
     "reproduce_paper.py": (["--smoke"], True),
     "stall_second_flight.py": (["--smoke"], True),
+    "stall_fem.py": (["--smoke"], True),
     "stall_stabiliser.py": (["--smoke"], True),
     "stall_study.py": (["--smoke"], True),
     "validation_segments.py": (["--smoke"], False),

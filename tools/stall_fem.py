@@ -6,8 +6,8 @@ noise), and on the ATTAS quasi-steady stall fAttas_qst01.
     python3 tools/stall_fem.py [--smoke | --jsbsim]
 
 Records:
-- disturbed: the independent longitudinal simulator's stall (tests/test_stall_filter_error.py's
-  record: the pull through the stall of tests/test_stall.py, 20 s at 25 Hz) flown with a smooth
+- disturbed: the independent longitudinal simulator's stall (the record of the test suite's
+  stall filter-error test: its pull through the stall, 20 s at 25 Hz) flown with a smooth
   elevator disturbance of 0.003 rad std that the record's de leaves out, 1 % noise on every
   output (seed 1);
 - fAttas_qst01.asc from ../shared/reference/attas (when present), imported and read back as
