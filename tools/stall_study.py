@@ -21,9 +21,10 @@ pitch gyro's bias, the stabiliser trim), oem with the coefficients as outputs (F
 models (the whole record with the defaults; from 26 s, in 23.5-s segments with the pitch-rate
 bias: linear, the stall with its separation's shape held at the coefficient form's, and all
 free) with the fit per output (Theil's U, R^2); the seconds each fit took. The figure: the refined
-Delta's local CL_alpha (its per-sample readout binned by alpha, +/- the bins' std) against the
-stall model's lift slope, quasi-steady (x at its static value) and with x held (CL_alpha
-((1 + sqrt(x))/2)^2 along the record).
+Delta's local CL_alpha (its per-sample readout binned by alpha, +/- the bins' std) and stepwise
+regression's dCL/dalpha (its chosen CL model along the record, binned alike, +/- the std of each
+bin's mean) against the stall model's lift slope, quasi-steady (x at its static value) and with
+x held (CL_alpha ((1 + sqrt(x))/2)^2 along the record).
 
 ``--smoke``: the simulated record at 10 s, oem only, no figure.
 """
@@ -37,8 +38,12 @@ from pathlib import Path
 
 import numpy as np
 
+from flightid.estimators.delta_readout import LOCAL_BINS
 from flightid.estimators.output_error import OutputError
+from flightid.estimators.stepwise import derivative_along
+from flightid.estimators.structure import structure
 from flightid.models import kirchhoff as K
+from flightid.models.terms import term_columns
 from flightid.noise import add_noise
 from flightid.simulation.independent import longitudinal as L
 from local_slopes import band_figure, refined_local
@@ -217,21 +222,40 @@ def attas_part():
     return rec, coef
 
 
+def stepwise_local(record) -> dict:
+    """Stepwise regression's chosen CL model (``flightid.structure``, defaults) and its
+    dCL/dalpha along the record, binned by alpha as the Delta's readout is (equal counts,
+    LOCAL_BINS): each bin's mean and that mean's std from the refit's covariance; the kept terms."""
+    res = structure(record, "longitudinal")
+    slope, G, C = derivative_along(res, record, "CL", "alpha")
+    alpha = term_columns(record, "longitudinal", ["alpha"]).to_numpy()[:, 0]
+    out = {"centres": [], "values": [], "std": [], "terms": list(res.coefficients["CL"].terms)}
+    for rows in np.array_split(np.argsort(alpha, kind="stable"), LOCAL_BINS):
+        g = G[rows].mean(axis=0)
+        out["centres"].append(float(alpha[rows].mean()))
+        out["values"].append(float(slope[rows].mean()))
+        out["std"].append(float(np.sqrt(max(g @ C @ g, 0.0))))
+    return out
+
+
 def local_slopes(record, values: dict, x: np.ndarray) -> dict:
-    """The refined Delta's binned local CL_alpha and the stall model's slopes along the record."""
+    """The refined Delta's binned local CL_alpha, stepwise regression's dCL/dalpha and the stall
+    model's slopes along the record."""
     est = refined_local(record, "longitudinal", "alpha")
     local = est.diagnostics["local"]["CL_alpha"]
     alpha = K.measured_along([record])[0]["alpha"]
     grid = np.linspace(alpha.min(), alpha.max(), 200)
     held = values["CL_alpha"] * (0.5 * (1 + np.sqrt(np.clip(x, 0, 1)))) ** 2
     return {"local": local, "grid": grid, "steady": K.steady_lift_slope(values, grid), "alpha": alpha, "held": held,
-            "delta_value": est.parameters["CL_alpha"]}
+            "delta_value": est.parameters["CL_alpha"], "stepwise": stepwise_local(record)}
 
 
 def draw(panels: list[tuple[str, dict]], path: Path) -> None:
     band_figure([{"title": title, "xlabel": "alpha (deg)", "ylabel": "dCL/dalpha (1/rad)", "series": [
         {"x": np.degrees(s["local"]["centres"]), "y": s["local"]["values"], "std": s["local"]["std"], "fmt": "o-",
          "color": "C0", "label": "refined Delta local CL_alpha", "band_label": "refined Delta, bin std"},
+        {"x": np.degrees(s["stepwise"]["centres"]), "y": s["stepwise"]["values"], "std": s["stepwise"]["std"],
+         "fmt": "s--", "color": "C1", "label": "stepwise dCL/dalpha", "band_label": "stepwise, std of the bin mean"},
         {"x": np.degrees(s["grid"]), "y": s["steady"], "fmt": "-", "color": "C3", "label": "Kirchhoff, quasi-steady"},
         {"x": np.degrees(s["alpha"]), "y": s["held"], "fmt": ".", "color": "C2", "ms": 1.5,
          "label": "Kirchhoff, x held (along record)"}]} for title, s in panels], path)
@@ -239,9 +263,14 @@ def draw(panels: list[tuple[str, dict]], path: Path) -> None:
 
 def print_slopes(title: str, s: dict) -> None:
     print(f"\n{title}: refined Delta CL_alpha {s['delta_value']['value']:.3f} +- {s['delta_value']['std']:.3f}\n")
-    print("| alpha (deg) | Delta local CL_alpha | bin std | Kirchhoff quasi-steady |\n| --- | --- | --- | --- |")
-    for a, v, sd in zip(s["local"]["centres"], s["local"]["values"], s["local"]["std"]):
-        print(f"| {np.degrees(a):.1f} | {v:.2f} | {sd:.2f} | {float(np.interp(a, s['grid'], s['steady'])):.2f} |")
+    sw = s["stepwise"]
+    print(f"stepwise regression's CL terms: {', '.join(sw['terms'])}\n")
+    print("| alpha (deg) | Delta local CL_alpha | bin std | Kirchhoff quasi-steady | alpha (deg) | stepwise dCL/dalpha |\n"
+          "| --- | --- | --- | --- | --- | --- |")
+    for a, v, sd, b, w, ws in zip(s["local"]["centres"], s["local"]["values"], s["local"]["std"], sw["centres"],
+                                  sw["values"], sw["std"]):
+        print(f"| {np.degrees(a):.1f} | {v:.2f} | {sd:.2f} | {float(np.interp(a, s['grid'], s['steady'])):.2f} "
+              f"| {np.degrees(b):.1f} | {w:.2f} +- {ws:.2f} |")
 
 
 def slopes_panel(title: str, label: str, rec, est) -> tuple:
