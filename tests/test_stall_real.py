@@ -220,3 +220,19 @@ def test_export_carries_the_one_sided_hysteresis(tmp_path):
     # less attached on average while alpha rises (its separation not delayed)
     assert np.max(np.abs(both[:50] - falling[:50])) < 1e-8 and np.max(np.abs(both - falling)) > 0.1
     assert np.mean((both - falling)[rising]) > 0.005
+
+
+@pytest.mark.skipif(not QST01.exists(), reason=f"{QST01} not found")
+def test_an_axis_diverging_at_its_start_is_named_with_the_way_out(cli, tmp_path):
+    """fAttas_qst01 moves the ailerons too, so `estimate --method oem` fits both axes; the lateral
+    model's equation-error start diverges on that stall flight. The one line names the axis and
+    --axis; with --axis longitudinal the same command estimates."""
+    assert cli("import", QST01, "-o", tmp_path / "qst01").returncode == 0
+    out = tmp_path / "e.json"
+    res = cli("estimate", tmp_path / "qst01.csv", "--method", "oem", "--max-iterations", "2", "-o", out)
+    lines = res.stderr.strip().splitlines()
+    assert res.returncode == 2 and len(lines) == 1 and "lateral axis: the model diverges at the start values" in lines[0], res.stderr
+    assert "--axis" in lines[0] and not out.exists()
+    ok = cli("estimate", tmp_path / "qst01.csv", "--method", "oem", "--axis", "longitudinal", "--max-iterations", "2",
+             "-o", out)
+    assert ok.returncode == 0 and out.exists(), ok.stderr
