@@ -310,9 +310,8 @@ class OutputError(AxisEstimator, TwoStageStall):
         setup.lay_out(starts, bool(self.estimate_initial_state))
         setup.problem = self._problem(setup)
         if checked and not np.all(np.isfinite(setup.problem.residuals(setup.theta)[0])):
-            raise FlightIDError(f"{self.title}, {axis.name} axis: the model diverges at the start values (simulation "
-                                "overflows); give other start values (--start), fix the unstable derivatives, or "
-                                "leave the axis out (--axis)")
+            raise FlightIDError(f"{self.title}, {axis.name} axis: the model diverges at the start values (simulation overflows); "
+                                "give other start values (--start), fix the unstable derivatives, or leave the axis out (--axis)")
         return setup
 
     def _accuracy(self, setup: "_Setup", theta: np.ndarray) -> dict:
