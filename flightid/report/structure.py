@@ -17,7 +17,7 @@ from ..records import atomic_write, check_writable
 from .formatting import fmt_std, fmt_value
 from .markdown import Document, Table, to_markdown
 
-if TYPE_CHECKING:  # the result's module imports scipy's statistics: a run without [structure] need not
+if TYPE_CHECKING:  # the result's module imports scipy's FFT (its Fourier smoother): a run without [structure] need not
     from ..estimators.stepwise import StructureResult
 
 #: The files of a structure report.

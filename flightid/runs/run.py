@@ -247,7 +247,7 @@ def select_structure(config: Config, records: list[FlightRecord], out: Path, for
     """[structure]: the structure selected on the estimation ``records``, structure.md and
     model.toml written into ``out``; (the config, the selection's result). With ``use`` the
     config's methods that take a model file estimate that model.toml."""
-    from ..estimators.structure import selection_class  # deferred: the selection imports scipy's statistics
+    from ..estimators.structure import selection_class  # deferred: the selection imports scipy's FFT (its Fourier smoother)
 
     spec = config.structure
     with collected_warnings():
