@@ -451,7 +451,8 @@ class FilterError(OutputError):
 
 
 def _covariance_of(noise: dict, out_names) -> np.ndarray:
-    """The noise covariance of an estimate's ``noise_covariance`` diagnostics over ``out_names``."""
+    """The noise covariance of an estimate's ``noise_covariance`` diagnostics over ``out_names``
+    (all of them, in their own order: ``list(noise["diagonal"])``)."""
     if "matrix" in noise:
         order = [noise["order"].index(o) for o in out_names]
         return np.array(noise["matrix"])[np.ix_(order, order)]
@@ -466,7 +467,7 @@ def _noise_test(noisy: dict, calm: dict, dof: int) -> dict:
 
     def log_det(d: dict) -> float:
         nc = d["noise_covariance"]
-        return _log_det(np.array(nc["matrix"]) if "matrix" in nc else np.diag(list(nc["diagonal"].values())))
+        return _log_det(_covariance_of(nc, list(nc["diagonal"])))
 
     ratio = calm["samples"] * (log_det(calm) - log_det(noisy))
     critical = float(chi2.ppf(1.0 - NOISE_TEST_LEVEL, dof))
